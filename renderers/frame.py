@@ -1,0 +1,63 @@
+"""The one thing every renderer returns."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+MISS, HIT, UNRESOLVED = 0, 1, 2
+
+
+@dataclass
+class Frame:
+    """One rendered image and what it cost.
+
+    Attributes
+    ----------
+    method : str
+        "raster", "trace", "march" or "exact".
+    color : (H, W, 3) uint8
+        Lambert-shaded image (``scenes.shade`` of ``normal`` and ``status``).
+    depth : (H, W) float32
+        Distance along the unit ray from the eye to the first surface point;
+        +inf where nothing is hit.
+    normal : (H, W, 3) float32
+        Unit world-space outward normal of the face hit; 0 where nothing is hit.
+    status : (H, W) uint8
+        MISS (0), HIT (1) or UNRESOLVED (2: the marcher ran out of steps or
+        precision before it could decide).
+    steps : (H, W) int32 or None
+        Marching steps per pixel (march only).
+    stats : dict
+        ``setup_s``, ``render_s``, ``readback_s``, ``total_s`` (seconds),
+        ``setup_parts`` (seconds by part), ``triangles``, ``rays``,
+        ``de_evals``, ``scene_bytes`` and renderer-specific settings.
+    """
+
+    method: str
+    color: np.ndarray
+    depth: np.ndarray
+    normal: np.ndarray
+    status: np.ndarray
+    steps: np.ndarray | None = None
+    stats: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        h, w = self.status.shape
+        expect = {"color": (h, w, 3), "depth": (h, w), "normal": (h, w, 3)}
+        for name, shape in expect.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"{name} has shape {getattr(self, name).shape}, expected {shape}")
+        if self.steps is not None and self.steps.shape != (h, w):
+            raise ValueError(f"steps has shape {self.steps.shape}, expected {(h, w)}")
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.status == HIT
+
+    def arrays(self) -> dict:
+        """The arrays written to ``<method>.npz``."""
+        out = {"depth": self.depth, "normal": self.normal, "status": self.status}
+        if self.steps is not None:
+            out["steps"] = self.steps
+        return out

@@ -1,0 +1,118 @@
+"""Pinhole camera: the one ray convention every renderer follows.
+
+Pixel (row ``i`` from the top, column ``j``) looks along
+``normalize(f + x*r + y*u)`` with
+``x = ((j + 0.5) / W * 2 - 1) * tan(fov/2) * W / H`` and
+``y = (1 - (i + 0.5) / H * 2) * tan(fov/2)``, where
+``f = normalize(target - eye)``, ``r = normalize(f x up)``, ``u = r x f``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+UP = np.array([0.0, 1.0, 0.0])
+# Cosine above which the view direction counts as "straight along up": the
+# cross product f x up then loses more than half of float64's digits.
+_PARALLEL_COS = 1.0 - 1e-9
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera looking from ``eye`` at ``target``.
+
+    Parameters
+    ----------
+    eye, target : sequence of 3 floats
+        World-space positions. They must differ, and the view direction must
+        not be parallel to the up axis (0, 1, 0).
+    fov : float
+        Vertical field of view in degrees, in the open interval (0, 180).
+    width, height : int
+        Image size in pixels, each at least 1.
+    """
+
+    eye: tuple
+    target: tuple
+    fov: float = 40.0
+    width: int = 600
+    height: int = 600
+
+    def __post_init__(self):
+        eye = _vec3(self.eye, "eye")
+        target = _vec3(self.target, "target")
+        object.__setattr__(self, "eye", tuple(float(v) for v in eye))
+        object.__setattr__(self, "target", tuple(float(v) for v in target))
+        if not (0.0 < float(self.fov) < 180.0) or not np.isfinite(self.fov):
+            raise ValueError(f"fov must be in (0, 180) degrees, got {self.fov}: pass e.g. fov=40")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        view = target - eye
+        length = np.linalg.norm(view)
+        if length == 0.0:
+            raise ValueError("eye equals target: move the eye away from the target")
+        if abs(view @ UP) / length > _PARALLEL_COS:
+            raise ValueError(
+                "the view direction is parallel to the up axis (0,1,0): "
+                "move the eye off the vertical line through the target"
+            )
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return self.width, self.height
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the float64 orthonormal frame ``(f, r, u)``."""
+        eye = np.asarray(self.eye)
+        f = np.asarray(self.target) - eye
+        f = f / np.linalg.norm(f)
+        r = np.cross(f, UP)
+        r = r / np.linalg.norm(r)
+        u = np.cross(r, f)
+        return f, r, u
+
+    @property
+    def tan_half_fov(self) -> float:
+        return float(np.tan(np.radians(self.fov) / 2.0))
+
+    @property
+    def pixel_angle(self) -> float:
+        """Angular height of one pixel at the image centre, in radians (small-angle)."""
+        return 2.0 * self.tan_half_fov / self.height
+
+    def directions(self, rows=None, cols=None) -> np.ndarray:
+        """Unit float64 ray directions.
+
+        Parameters
+        ----------
+        rows, cols : array_like of int, optional
+            Pixel coordinates to generate; by default every pixel, returned
+            with shape (H, W, 3). With both given (same shape S), shape S + (3,).
+        """
+        if rows is None and cols is None:
+            cols, rows = np.meshgrid(np.arange(self.width), np.arange(self.height))
+        elif rows is None or cols is None:
+            raise ValueError("pass both rows and cols, or neither")
+        rows = np.asarray(rows, dtype=np.float64)
+        cols = np.asarray(cols, dtype=np.float64)
+        f, r, u = self.basis()
+        t = self.tan_half_fov
+        x = ((cols + 0.5) / self.width * 2.0 - 1.0) * t * self.width / self.height
+        y = (1.0 - (rows + 0.5) / self.height * 2.0) * t
+        d = f + x[..., None] * r + y[..., None] * u
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def _vec3(value, name) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be three numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be three finite numbers, got {value!r}")
+    return v

@@ -1,0 +1,71 @@
+"""The scene description every renderer takes, and the one shading rule.
+
+All three renderers hand their normal buffer to :func:`shade`, so their images
+differ only where their geometry does.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera
+from .sierpinski import check_level
+
+LIGHT = np.array([0.45, 0.8, 0.4]) / np.linalg.norm([0.45, 0.8, 0.4])  # towards the light
+ALBEDO = np.array([0.93, 0.78, 0.52])
+AMBIENT = 0.12
+BACKGROUND = np.array([30, 32, 38], dtype=np.uint8)
+UNRESOLVED = np.array([255, 0, 255], dtype=np.uint8)  # never confused with a miss
+
+
+def default_camera(width: int = 600, height: int = 600) -> Camera:
+    """A three-quarter view that frames the whole tetrahedron."""
+    return Camera(eye=(3.0, 2.2, 3.8), target=(0.0, 0.0, 0.0), fov=40.0, width=width, height=height)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What to draw: the level ``n`` and the camera.
+
+    Parameters
+    ----------
+    n : int
+        Recursion level, >= 0 (4 * 4**n triangles for the mesh methods).
+    camera : Camera
+        Viewpoint and image size; defaults to :func:`default_camera`.
+    """
+
+    n: int = 5
+    camera: Camera = field(default_factory=default_camera)
+
+    def __post_init__(self):
+        object.__setattr__(self, "n", check_level(self.n))
+        if not isinstance(self.camera, Camera):
+            raise ValueError("camera must be a scenes.Camera")
+
+
+def shade(normal: np.ndarray, status: np.ndarray) -> np.ndarray:
+    """Lambert shading from the fixed light ``LIGHT``.
+
+    Parameters
+    ----------
+    normal : (H, W, 3) float array
+        Unit world-space normals.
+    status : (H, W) int array
+        0 miss, 1 hit, 2 unresolved.
+
+    Returns
+    -------
+    (H, W, 3) uint8 image.
+    """
+    normal = np.asarray(normal, dtype=np.float64)
+    status = np.asarray(status)
+    if normal.shape[:-1] != status.shape or normal.shape[-1] != 3:
+        raise ValueError(f"normal {normal.shape} and status {status.shape} must be (H, W, 3) and (H, W)")
+    lambert = np.clip(normal @ LIGHT, 0.0, 1.0)
+    radiance = ALBEDO * (AMBIENT + (1.0 - AMBIENT) * lambert[..., None])
+    image = np.round(np.clip(radiance, 0.0, 1.0) * 255.0).astype(np.uint8)
+    image[status == 0] = BACKGROUND
+    image[status == 2] = UNRESOLVED
+    return image

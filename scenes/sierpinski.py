@@ -1,0 +1,131 @@
+"""The Sierpinski tetrahedron as an explicit solid: tetrahedra and a triangle mesh.
+
+Level 0 is the tetrahedron with vertices ``VERTICES``. Child ``i`` of a
+tetrahedron with vertices v0..v3 has vertices ``(v_i + v_j) / 2``, j = 0..3,
+and level n is the union of its 4**n solid tetrahedra.
+
+Children of one parent share the midpoints of the parent's six edges, and
+tetrahedra of one level touch only at corners, so level n+1 has the vertices of
+level n plus one new vertex per parent edge: 2 * 4**n + 2 in all. The mesh is
+built that way, structurally, with no search for duplicate vertices.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+VERTICES = np.array(
+    [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]
+)
+# Every tetrahedron of every level is a translated, halved copy of level 0, so
+# face k of any tetrahedron has the outward normal of face k of level 0.
+_EDGES = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
+# Face k is opposite corner k.
+_FACE_CORNERS = np.array([(1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)])
+
+
+def _outward(face_corners: np.ndarray) -> np.ndarray:
+    fixed = face_corners.copy()
+    for k, (a, b, c) in enumerate(face_corners):
+        normal = np.cross(VERTICES[b] - VERTICES[a], VERTICES[c] - VERTICES[a])
+        if normal @ (VERTICES[a] - VERTICES[k]) < 0:
+            fixed[k] = (a, c, b)
+    return fixed
+
+
+FACE_CORNERS = _outward(_FACE_CORNERS)
+FACE_NORMALS = -VERTICES / np.sqrt(3.0)  # face k's outward normal points away from corner k
+CIRCUMRADIUS = float(np.sqrt(3.0))  # every level lies inside the level-0 circumsphere
+EDGE_LENGTH = 2.0 * np.sqrt(2.0)  # of level 0; level n has EDGE_LENGTH / 2**n
+
+
+def counts(n: int) -> dict:
+    """Exact element counts of level ``n`` without building it."""
+    n = check_level(n)
+    return {
+        "tetrahedra": 4**n,
+        "triangles": 4 * 4**n,
+        "vertices": 2 * 4**n + 2,
+        "edges": 6 * 4**n,
+    }
+
+
+def mesh_bytes(n: int) -> int:
+    """Bytes of the float32 vertex + int32 index buffers of level ``n``."""
+    c = counts(n)
+    return c["vertices"] * 3 * 4 + c["triangles"] * 3 * 4
+
+
+def build_peak_bytes(n: int) -> int:
+    """Estimated peak memory of :func:`mesh` at level ``n``.
+
+    float64 vertices and int64 tetrahedra/faces while building, plus the
+    float32/int32 copies the renderers upload (measured at n = 10: about
+    1.1 GB peak for 4M triangles, i.e. ~260 bytes a triangle, rounded up).
+    """
+    return 300 * counts(n)["triangles"]
+
+
+def check_level(n) -> int:
+    """Validate a recursion level: a non-negative integer."""
+    if isinstance(n, bool) or int(n) != n or n < 0:
+        raise ValueError(f"n must be a non-negative integer, got {n!r}")
+    return int(n)
+
+
+def tetrahedra(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Shared vertices and corner indices of the 4**n tetrahedra of level ``n``.
+
+    Returns
+    -------
+    vertices : (2 * 4**n + 2, 3) float64 array
+        Exact: every coordinate is a dyadic fraction k / 2**n.
+    corners : (4**n, 4) int64 array
+        Corner ``k`` of tetrahedron ``t`` is ``vertices[corners[t, k]]``; the
+        tetrahedron is the level-0 one scaled by 2**-n, so corner k plays the
+        role of ``VERTICES[k]``.
+    """
+    n = check_level(n)
+    vertices = VERTICES.copy()
+    corners = np.arange(4, dtype=np.int64)[None, :]
+    for _ in range(n):
+        count = len(corners)
+        ends = corners[:, _EDGES]  # (t, 6, 2)
+        mids = len(vertices) + np.arange(6 * count, dtype=np.int64).reshape(count, 6)
+        vertices = np.concatenate(
+            [vertices, vertices[ends[..., 0]].reshape(-1, 3) / 2 + vertices[ends[..., 1]].reshape(-1, 3) / 2]
+        )
+        # child[t, i, j]: corner j of child i of tetrahedron t.
+        child = np.empty((count, 4, 4), dtype=np.int64)
+        idx = np.arange(4)
+        child[:, idx, idx] = corners
+        for e, (a, b) in enumerate(_EDGES):
+            child[:, a, b] = mids[:, e]
+            child[:, b, a] = mids[:, e]
+        corners = child.reshape(-1, 4)
+    return vertices, corners
+
+
+def faces(corners: np.ndarray) -> np.ndarray:
+    """Outward-wound triangles of the tetrahedra, 4 per tetrahedron, in order.
+
+    Face ``4 * t + k`` is face k of tetrahedron t, so its normal is
+    ``FACE_NORMALS[k]``.
+    """
+    return corners[:, FACE_CORNERS].reshape(-1, 3)
+
+
+def face_normals(face_ids) -> np.ndarray:
+    """Outward unit normals (float64) of faces given by index into :func:`faces`."""
+    return FACE_NORMALS[np.asarray(face_ids) % 4]
+
+
+def mesh(n: int):
+    """Level ``n`` as a watertight-per-tetrahedron ``trimesh.Trimesh``.
+
+    Vertices are shared (2 * 4**n + 2 of them), faces outward-wound
+    (4 * 4**n). Export with ``mesh(n).export("level.ply")`` or ``.glb``.
+    """
+    import trimesh
+
+    vertices, corners = tetrahedra(n)
+    return trimesh.Trimesh(vertices=vertices, faces=faces(corners), process=False, validate=False)
