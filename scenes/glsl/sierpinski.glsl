@@ -9,7 +9,8 @@
 // opposite corner k and its normal is -corner_k.
 const real3 TETRA_CORNER[4] = real3[4](
     real3(1, 1, 1), real3(1, -1, -1), real3(-1, 1, -1), real3(-1, -1, 1));
-const real INV_SQRT3 = real(0.57735026918962576451);
+// Spelled as an expression: an unsuffixed literal would be single precision.
+const real INV_SQRT3 = real(1) / sqrt(real(3));
 
 // Largest signed plane distance: exact inside, a lower bound outside.
 real sdTetra(real3 p, out int face) {

@@ -1,0 +1,1 @@
+"""Reads Frames: metrics, the command line, reports."""

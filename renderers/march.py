@@ -1,0 +1,156 @@
+"""Ray marching: the folding distance estimator sphere-traced in a GLSL fragment shader.
+
+Each pixel marches from where its ray enters the object's circumsphere; it is
+a hit when the DE drops below ``eps * t`` (``eps`` in pixel footprints, so the
+test scales with distance like the pixel does), a miss when it leaves the
+sphere (or passes ``max_dist``), and UNRESOLVED when it runs out of steps or
+its steps vanish in the rounding of ``t``.
+
+Normals are exact face normals, by undoing the folds at the hit point
+(``nSierpinski``): one more DE-sized evaluation per hit, where central
+differences would cost six and blur across edges once the tetrahedra are
+smaller than the difference step.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from scenes import Scene, shade
+from scenes.de import SHAPES
+from scenes.sierpinski import CIRCUMRADIUS
+
+from . import gl
+from .frame import HIT, Frame
+
+DEFAULTS = {
+    # 1% of a pixel footprint: depth within ~1e-4 relative, silhouettes within a
+    # hundredth of a pixel, and still ~50x above float32 rounding of the DE at n = 10.
+    "eps": 0.01,
+    "max_steps": 512,
+    "step_factor": 1.0,
+    "max_dist": 0.0,  # 0: the exit from the circumsphere
+    "shape": "planes",
+    "precision": "float32",
+}
+# Slightly larger than the circumsphere so rounding never starts a ray inside the object.
+_SPHERE_MARGIN = 1.001
+
+
+def check_settings(**settings) -> dict:
+    """Defaults filled in, each setting validated with a message that says what to pass."""
+    unknown = set(settings) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(f"unknown march settings {sorted(unknown)}: use {sorted(DEFAULTS)}")
+    s = {**DEFAULTS, **{k: v for k, v in settings.items() if v is not None}}
+    if not (s["eps"] > 0 and np.isfinite(s["eps"])):
+        raise ValueError(f"eps must be a positive number of pixel footprints, got {s['eps']}")
+    if int(s["max_steps"]) != s["max_steps"] or s["max_steps"] < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {s['max_steps']}")
+    if not (s["step_factor"] > 0 and np.isfinite(s["step_factor"])):
+        raise ValueError(f"step_factor must be positive (1 is exact sphere tracing), got {s['step_factor']}")
+    if not (s["max_dist"] >= 0 and np.isfinite(s["max_dist"])):
+        raise ValueError(f"max_dist must be >= 0 (0: the object's bounding sphere), got {s['max_dist']}")
+    if s["shape"] not in SHAPES:
+        raise ValueError(f"shape must be one of {SHAPES}, got {s['shape']!r}")
+    if s["precision"] not in gl.PRECISIONS:
+        raise ValueError(f"precision must be one of {gl.PRECISIONS}, got {s['precision']!r}")
+    s["max_steps"] = int(s["max_steps"])
+    return s
+
+
+def _set(program, name, value):
+    if name in program:  # the GLSL compiler drops uniforms it does not use
+        program[name].value = value
+
+
+def render(scene: Scene, **settings) -> Frame:
+    """Ray march ``scene`` and return its Frame (with per-pixel ``steps``).
+
+    Parameters
+    ----------
+    scene : Scene
+    eps : float
+        Hit threshold in pixel footprints (DE < eps * pixel_angle * t).
+    max_steps : int
+        DE evaluations allowed per ray before the pixel is UNRESOLVED.
+    step_factor : float
+        Multiplies each step; 1 is plain sphere tracing.
+    max_dist : float
+        Give up past this distance; 0 means where the ray leaves the circumsphere.
+    shape : {"planes", "exact"}
+        Final distance to the folded tetrahedron (see ``scenes.de``).
+    precision : {"float32", "float64"}
+        GLSL ``float`` or ``double`` for the whole march.
+    """
+    s = check_settings(**settings)
+    cam = scene.camera
+    ctx = gl.context()
+    start = time.perf_counter()
+    program = ctx.program(
+        vertex_shader=gl.glsl("fullscreen.vert"),
+        fragment_shader=gl.glsl("march.frag", s["precision"], with_de=True),
+    )
+    compile_s = time.perf_counter() - start
+
+    t0 = time.perf_counter()
+    f, r, u = cam.basis()
+    uniforms = {
+        "u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
+        "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
+        "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"],
+        "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"],
+        "u_max_dist": s["max_dist"], "u_radius": CIRCUMRADIUS * _SPHERE_MARGIN,
+    }
+    for name, value in uniforms.items():
+        _set(program, name, value)
+    hit_tex = ctx.texture(cam.size, 4, dtype="f4")
+    normal_tex = ctx.texture(cam.size, 4, dtype="f4")
+    fbo = ctx.framebuffer(color_attachments=[hit_tex, normal_tex])
+    vao = ctx.vertex_array(program, [])
+    ctx.finish()
+    upload_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    fbo.use()
+    ctx.viewport = (0, 0, cam.width, cam.height)
+    ctx.disable(ctx.DEPTH_TEST)
+    vao.render(vertices=3)
+    ctx.finish()
+    render_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    shape = (cam.height, cam.width, 4)
+    hit = np.frombuffer(hit_tex.read(), dtype=np.float32).reshape(shape)[::-1]
+    normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
+    readback_s = time.perf_counter() - t0
+    for obj in (fbo, normal_tex, hit_tex, vao, program):
+        obj.release()
+
+    status = hit[..., 1].astype(np.uint8)
+    steps = hit[..., 2].astype(np.int32)
+    hits = int((status == HIT).sum())
+    setup_s = compile_s + upload_s
+    return Frame(
+        method="march",
+        color=shade(normal, status),
+        depth=np.ascontiguousarray(hit[..., 0]),
+        normal=np.ascontiguousarray(normal),
+        status=np.ascontiguousarray(status),
+        steps=np.ascontiguousarray(steps),
+        stats={
+            "setup_s": setup_s,
+            "setup_parts": {"compile_s": compile_s, "upload_s": upload_s},
+            "render_s": render_s,
+            "readback_s": readback_s,
+            "total_s": setup_s + render_s + readback_s,
+            "triangles": 0,
+            "rays": int(cam.width * cam.height),
+            "de_evals": int(steps.sum()) + hits,  # + one normal evaluation per hit
+            "scene_bytes": 4,  # the level n, one int uniform: the folds are code
+            "unresolved": int((status == 2).sum()),
+            "max_steps_used": int(steps.max()),
+            "settings": s,
+        },
+    )

@@ -1,0 +1,179 @@
+"""Rasterization: the level-n mesh drawn with moderngl on a headless EGL context.
+
+Visibility comes from a depth buffer, then the depth value of each pixel is
+turned back into the distance ``t`` along its ray. Near and far hug the
+circumsphere of the object (radius sqrt(3) about the origin) so the buffer's
+resolution is spent where the object is; the resulting error is reported in
+``stats["depth_quantum"]``.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from scenes import Scene, shade
+from scenes.sierpinski import CIRCUMRADIUS
+
+from . import gl
+from .frame import HIT, MISS, Frame
+from .meshes import gpu_mesh
+
+# Keeps the circumsphere strictly inside the clip volume despite float32 rounding.
+_SPHERE_MARGIN = 1.01
+# Closest near plane, as a fraction of far, when the eye is inside the sphere.
+_NEAR_FLOOR = 1e-4
+
+
+def clip_planes(scene: Scene) -> tuple[float, float]:
+    """Near and far distances that bracket the object's circumsphere."""
+    distance = float(np.linalg.norm(scene.camera.eye))
+    radius = CIRCUMRADIUS * _SPHERE_MARGIN
+    far = distance + radius
+    near = max(distance - radius, far * _NEAR_FLOOR)
+    return near, far
+
+
+def view_projection(scene: Scene, near: float, far: float, reversed_z: bool) -> np.ndarray:
+    """OpenGL view-projection matrix (float64, row-major) of the scene's camera.
+
+    With ``reversed_z`` window depth is 1 at ``near`` and 0 at ``far``
+    (clip control zero-to-one); otherwise GL's usual 0 at near, 1 at far.
+    """
+    cam = scene.camera
+    f, r, u = cam.basis()
+    eye = np.asarray(cam.eye)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = r, u, -f
+    view[:3, 3] = -view[:3, :3] @ eye
+    t = cam.tan_half_fov
+    aspect = cam.width / cam.height
+    projection = np.zeros((4, 4))
+    projection[0, 0] = 1.0 / (t * aspect)
+    projection[1, 1] = 1.0 / t
+    if reversed_z:
+        projection[2, 2] = near / (far - near)
+        projection[2, 3] = far * near / (far - near)
+    else:
+        projection[2, 2] = -(far + near) / (far - near)
+        projection[2, 3] = -2.0 * far * near / (far - near)
+    projection[3, 2] = -1.0
+    return projection @ view
+
+
+def window_to_view_depth(window_depth, near: float, far: float, reversed_z: bool) -> np.ndarray:
+    """Invert the perspective depth mapping (float64)."""
+    z = np.asarray(window_depth, dtype=np.float64)
+    if reversed_z:
+        return near * far / (z * (far - near) + near)
+    return near * far / (far - z * (far - near))
+
+
+def render(
+    scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32"
+) -> Frame:
+    """Rasterize ``scene`` and return its Frame.
+
+    Parameters
+    ----------
+    scene : Scene
+    near, far : float, optional
+        Clip distances; by default they bracket the object's circumsphere.
+    depth_format : {"float32", "unorm24"}
+        Depth buffer storage (see :func:`renderers.gl.depth_texture`). float32
+        is drawn with reversed-Z, where it is finest; unorm24 the classic way.
+    """
+    cam = scene.camera
+    default_near, default_far = clip_planes(scene)
+    near = default_near if near is None else float(near)
+    far = default_far if far is None else float(far)
+    if not 0.0 < near < far:
+        raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
+    ctx = gl.context()
+
+    vertices, faces, mesh_build_s = gpu_mesh(scene.n)
+    t0 = time.perf_counter()
+    program = ctx.program(
+        vertex_shader=gl.glsl("raster.vert"),
+        geometry_shader=gl.glsl("raster.geom"),
+        fragment_shader=gl.glsl("raster.frag"),
+    )
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    vbo = ctx.buffer(vertices)
+    ibo = ctx.buffer(faces)
+    vao = ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
+    normal_tex = ctx.texture(cam.size, 4, dtype="f4")
+    depth_tex = gl.depth_texture(cam.size, depth_format)
+    fbo = ctx.framebuffer(color_attachments=[normal_tex], depth_attachment=depth_tex)
+    reversed_z = depth_format == "float32"
+    program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
+    ctx.finish()
+    upload_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    fbo.use()
+    ctx.viewport = (0, 0, cam.width, cam.height)
+    fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
+    ctx.enable(ctx.DEPTH_TEST)
+    ctx.depth_func = ">" if reversed_z else "<"
+    ctx.disable(ctx.CULL_FACE)  # a camera inside the solid sees faces from behind
+    gl.clip_control(zero_to_one=reversed_z)
+    vao.render()
+    ctx.finish()
+    gl.clip_control(zero_to_one=False)
+    render_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(cam.height, cam.width, 4)[::-1]
+    window_depth = np.frombuffer(depth_tex.read(), dtype=np.float32).reshape(cam.height, cam.width)[::-1]
+    readback_s = time.perf_counter() - t0
+
+    status = np.where(window_depth > 0.0 if reversed_z else window_depth < 1.0, HIT, MISS).astype(np.uint8)
+    # View-axis depth over the cosine to the axis is the distance along the ray.
+    t = window_to_view_depth(window_depth, near, far, reversed_z) / (cam.directions() @ cam.basis()[0])
+    depth = np.where(status == HIT, t, np.inf).astype(np.float32)
+    normal = np.where(status[..., None] == HIT, normal[..., :3], 0.0).astype(np.float32)
+    for obj in (fbo, depth_tex, normal_tex, vao, ibo, vbo, program):
+        obj.release()
+
+    setup_s = mesh_build_s + compile_s + upload_s
+    return Frame(
+        method="raster",
+        color=shade(normal, status),
+        depth=depth,
+        normal=normal,
+        status=status,
+        stats={
+            "setup_s": setup_s,
+            "setup_parts": {"mesh_build_s": mesh_build_s, "compile_s": compile_s, "upload_s": upload_s},
+            "render_s": render_s,
+            "readback_s": readback_s,
+            "total_s": setup_s + render_s + readback_s,
+            "triangles": int(len(faces)),
+            "rays": 0,
+            "de_evals": 0,
+            "scene_bytes": int(vertices.nbytes + faces.nbytes),
+            "near": near,
+            "far": far,
+            "depth_format": depth_format,
+            "depth_quantum": depth_quantum(near, far, reversed_z),
+        },
+    )
+
+
+def depth_quantum(near: float, far: float, reversed_z: bool) -> float:
+    """Largest gap between representable view depths on [near, far], in world units.
+
+    Sampled: each view depth is mapped to its float32 window depth, stepped by
+    one representable value (float32, or 2**-24 for unorm24) and mapped back.
+    """
+    z_view = np.linspace(near, far, 4097)
+    if reversed_z:
+        window = (near * far / z_view - near) / (far - near)
+        step = np.spacing(window.astype(np.float32)).astype(np.float64)
+    else:
+        window = (far - near * far / z_view) / (far - near)
+        step = np.full_like(window, 2.0**-24)
+    back = window_to_view_depth(np.clip(window + step, 0.0, 1.0), near, far, reversed_z)
+    return float(np.max(np.abs(back - z_view)))
