@@ -39,6 +39,7 @@ MISS, HIT, UNRESOLVED = 0, 1, 2  # same values as renderers.frame, without impor
 
 __all__ = [
     "status_mismatch",
+    "feature_edges",
     "depth_error",
     "normal_error",
     "image_similarity",
@@ -190,6 +191,53 @@ def status_mismatch(a, b, edge_px: int = 1) -> dict:
         "map": diff,
         "off_edge_map": off_edge,
     }
+
+
+def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: float = 0.05) -> np.ndarray:
+    """Pixels within ``edge_px`` of a silhouette, crease or occlusion edge.
+
+    There two techniques may legitimately see different faces (a centre ray
+    that grazes an edge can go either way), so depth and normal errors are
+    also reported away from them.
+
+    Parameters
+    ----------
+    status : (H, W) array of {0, 1, 2}
+    depth : (H, W) float array
+    normal : (H, W, 3) float array, optional
+    edge_px : int
+        Width of the band, in pixels (chessboard distance).
+    depth_jump : float
+        Relative depth change between 4-neighbours that counts as an occlusion edge.
+
+    Returns
+    -------
+    (H, W) bool array.
+    """
+    status = _status(status, "status")
+    depth = _array(depth, "depth", 2)
+    _same_shape(status, depth, "status and depth")
+    if int(edge_px) != edge_px or edge_px < 0:
+        raise ValueError(f"edge_px must be a non-negative integer, got {edge_px!r}")
+    edge = np.zeros(status.shape, dtype=bool)
+    finite = np.where(np.isfinite(depth), depth, 0.0)
+    for axis in (0, 1):
+        a = [slice(None)] * 2
+        b = [slice(None)] * 2
+        a[axis], b[axis] = slice(1, None), slice(None, -1)
+        a, b = tuple(a), tuple(b)
+        jump = status[a] != status[b]
+        scale = np.maximum(np.abs(finite[a]), np.abs(finite[b]))
+        with np.errstate(invalid="ignore"):
+            jump |= np.abs(finite[a] - finite[b]) > depth_jump * scale
+        if normal is not None:
+            n = _array(normal, "normal", 3, 3)
+            jump |= np.any(np.abs(n[a] - n[b]) > 1e-3, axis=-1)
+        edge[a] |= jump
+        edge[b] |= jump
+    if edge_px > 0:
+        edge = ndimage.binary_dilation(edge, structure=np.ones((2 * int(edge_px) + 1,) * 2, dtype=bool))
+    return edge
 
 
 def depth_error(a_depth, b_depth, mask=None) -> dict:
@@ -361,7 +409,9 @@ def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tupl
     summary : dict
         ``{"method", "vs", "shape", "status", "depth", "normal", "image"}``;
         each section is the matching function's dict without its maps.
-        Depth and normal are compared where both statuses are HIT. ``normal``
+        Depth and normal are compared where both statuses are HIT, and again
+        (``depth_interior``, ``normal_interior``) on those pixels away from
+        the reference's :func:`feature_edges`. ``normal``
         / ``image`` are None when either side lacks normals / colours.
         Pass it through :func:`jsonable` before ``json.dump``.
     maps : dict
@@ -382,14 +432,21 @@ def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tupl
                    {"map": "status", "off_edge_map": "status_off_edge"})
     both_hit = (np.asarray(t["status"]) == HIT) & (np.asarray(r["status"]) == HIT)
     depth = split(depth_error(t["depth"], r["depth"], both_hit), {"map": "depth_abs"})
-    normal = image = None
+    interior = both_hit & ~feature_edges(r["status"], r["depth"], r["normal"], edge_px)
+    maps["interior"] = interior
+    depth_interior = depth_error(t["depth"], r["depth"], interior)
+    depth_interior.pop("map")
+    normal = normal_interior = image = None
     if t["normal"] is not None and r["normal"] is not None:
         normal = split(normal_error(t["normal"], r["normal"], both_hit), {"map": "normal_deg"})
+        normal_interior = normal_error(t["normal"], r["normal"], interior)
+        normal_interior.pop("map")
     if t["color"] is not None and r["color"] is not None:
         image = split(image_similarity(t["color"], r["color"], flip), {"flip_map": "flip"})
 
     summary = {"method": t["method"], "vs": r["method"], "shape": list(maps["status"].shape),
-               "status": status, "depth": depth, "normal": normal, "image": image}
+               "status": status, "depth": depth, "normal": normal, "image": image,
+               "depth_interior": depth_interior, "normal_interior": normal_interior}
     return summary, maps
 
 
@@ -529,6 +586,7 @@ def plot_map(values, path, title: str = "", label: str = "", vrange: tuple | Non
     log : bool
         Log colour scale (errors span decades).
     """
+    import matplotlib
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
 
@@ -539,12 +597,12 @@ def plot_map(values, path, title: str = "", label: str = "", vrange: tuple | Non
         vrange = (sample.min(), sample.max()) if sample.size else DEPTH_RANGE
         if vrange[0] == vrange[1]:
             vrange = (vrange[0] / 2, vrange[0] * 2) if log else (vrange[0] - 1, vrange[0] + 1)
-    lo, hi = vrange
-    if log and not 0 < lo < hi:
-        raise ValueError(f"a log scale needs 0 < low < high, got vrange={vrange}")
+    lo, hi = float(vrange[0]), float(vrange[1])
+    if not lo < hi or (log and lo <= 0):
+        raise ValueError(f"vrange must satisfy low < high (and 0 < low for log=True), "
+                         f"got {vrange}")
     norm = LogNorm(lo, hi, clip=True) if log else Normalize(lo, hi, clip=True)
 
-    import matplotlib
     colormap = matplotlib.colormaps[cmap].with_extremes(bad=(0.85, 0.85, 0.85))
     shown = np.where(values <= 0, lo, values) if log else values  # log of 0 has no colour; nan stays
     fig = Figure(figsize=(6, 5), dpi=100)

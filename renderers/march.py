@@ -154,3 +154,28 @@ def render(scene: Scene, **settings) -> Frame:
             "settings": s,
         },
     )
+
+
+def evaluate_de(points, n: int, shape: str = "planes", precision: str = "float32") -> tuple[np.ndarray, np.ndarray]:
+    """Run the GLSL twin of the DE (and its normal) on points, in a compute shader.
+
+    Returns float64 copies of the GLSL results: distances (N,) and normals (N, 3).
+    Lets tests, and users checking their own DE, hold the shader against ``scenes.de``.
+    """
+    s = check_settings(shape=shape, precision=precision)
+    dtype = np.float32 if precision == "float32" else np.float64
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=dtype)
+    ctx = gl.context()
+    program = ctx.compute_shader(gl.glsl("de_eval.comp", precision, with_de=True))
+    source = ctx.buffer(points.tobytes())
+    result = ctx.buffer(reserve=max(1, len(points)) * 4 * points.itemsize)
+    source.bind_to_storage_buffer(0)
+    result.bind_to_storage_buffer(1)
+    program["u_n"] = int(n)
+    program["u_shape"] = SHAPES.index(s["shape"])
+    program["u_count"] = len(points)
+    program.run((len(points) + 63) // 64)
+    values = np.frombuffer(result.read(), dtype=dtype).reshape(-1, 4)[: len(points)].astype(np.float64)
+    for obj in (source, result, program):
+        obj.release()
+    return values[:, 0], values[:, 1:]

@@ -12,16 +12,18 @@ import numpy as np
 from .camera import Camera
 from .sierpinski import check_level
 
-LIGHT = np.array([0.45, 0.8, 0.4]) / np.linalg.norm([0.45, 0.8, 0.4])  # towards the light
+# Towards the light: the two face orientations the default view sees get
+# N.L = 0.69 and 0.29, so neighbouring tetrahedra stay apart on screen.
+LIGHT = np.array([0.9, 0.15, 0.45]) / np.linalg.norm([0.9, 0.15, 0.45])
 ALBEDO = np.array([0.93, 0.78, 0.52])
-AMBIENT = 0.12
+AMBIENT = 0.2
 BACKGROUND = np.array([30, 32, 38], dtype=np.uint8)
 UNRESOLVED = np.array([255, 0, 255], dtype=np.uint8)  # never confused with a miss
 
 
 def default_camera(width: int = 600, height: int = 600) -> Camera:
     """A three-quarter view that frames the whole tetrahedron."""
-    return Camera(eye=(3.0, 2.2, 3.8), target=(0.0, 0.0, 0.0), fov=40.0, width=width, height=height)
+    return Camera(eye=(4.8, 1.2, 1.6), target=(0.0, 0.0, 0.0), fov=40.0, width=width, height=height)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,55 @@
+"""Every tolerance the tests and ``check`` hold the renderers to, each with its reason.
+
+Depth tolerances are relative to the reference distance t; angles in degrees.
+"""
+FLOAT32_EPS = 2.0**-23
+
+# The twins: numpy float64 vs GLSL double run the same operations, so they
+# differ only by rounding order (a few float64 ulp of the coordinates, ~|p| <= 2).
+TWIN_F64_ATOL = 1e-14
+# GLSL float: each fold rounds the point once, but the scale 2**-n undoes the
+# doubling, so the DE keeps a few float32 ulp of |p| (|p| <= 4 in the tests).
+TWIN_F32_ATOL = 8 * FLOAT32_EPS * 4
+# Face normals are the same four unit vectors, rounded to float32 once.
+TWIN_NORMAL_ATOL = 2 * FLOAT32_EPS
+
+# A DE may under-estimate but never over-estimate: allow float64 rounding only.
+DE_BOUND_ATOL = 1e-12
+
+# Status masks: a pixel whose centre ray passes within a hair of an edge can go
+# either way between techniques, so mismatches count only off a one-pixel band
+# around status edges; off it none are allowed.
+EDGE_PX = 1
+OFF_EDGE_MISMATCH = 0
+# ... and even on edges only a few: this fraction of all pixels.
+EDGE_MISMATCH_FRACTION = 0.01
+
+# trace: Embree intersects in float32; t comes back within a few ulp
+# (float32 origins and directions, plus the edge-function solve).
+TRACE_DEPTH_REL = 16 * FLOAT32_EPS
+# raster: float32 reversed-Z depth (quantum ~2e-7 world units at t ~ 7) plus
+# llvmpipe's interpolation of window depth across each triangle; measured p99
+# ~1e-6, max ~3e-6 relative at 200x200, n <= 5: allow 8x the measured max.
+RASTER_DEPTH_REL = 3e-5
+# march: a hit stops at DE < eps * pixel_angle * t; the DE under-estimates by
+# up to 3x near edges and the ray may meet the face at a grazing angle, so the
+# error is a few eps pixel footprints: bound it by 50 eps pixel angles.
+MARCH_DEPTH_FOOTPRINTS = 50
+# Depth and normal errors are judged on pixels away from status edges, where
+# two techniques may legitimately see different faces; there, at the 99th
+# percentile (a silhouette pixel one side of an interior crease can still
+# differ) and at the max with a wider bound.
+DEPTH_PERCENTILE = 99
+# Normals are face normals from all three: float32 rounding of unit vectors.
+NORMAL_DEG = 0.01
+# A disagreement off any visible edge is still an edge when the geometry edge
+# lies closer to the pixel centre than a pixel can resolve: the reference ray,
+# moved by this many pixels in one of 8 directions, then sees what the frame
+# saw. Per method, by what it resolves:
+# - raster: GL snaps vertices to a subpixel grid (llvmpipe: 8 bits, 1/256 px);
+#   two grid steps;
+# - trace: float32 ray directions round by ~1e-7 rad, ~1e-4 of a pixel here;
+# - march: a hit is any ray passing within eps footprints of the surface, and
+#   the DE under-estimates by up to 3x (measured, tests/test_de.py): 3 eps.
+EDGE_JITTER_PX = {"raster": 2.0 / 256, "trace": 1.0 / 1024}
+MARCH_HIT_SLACK = 3.0
