@@ -26,7 +26,7 @@ import numpy as np
 from scenes.scene import shade
 from scenes.sierpinski import FACE_NORMALS, VERTICES, check_level
 
-from .frame import HIT, MISS, UNRESOLVED, Frame
+from .frame import HIT, MISS, UNRESOLVED, Frame, cost
 
 # Offsets of level n are multiples of 2**-n below 4 in size; up to here they
 # keep a few spare bits of float64's 53, so every node stays exact.
@@ -321,12 +321,8 @@ def render(scene, rows=None, cols=None) -> Frame:
     normal[rows, cols] = _normals(face)
     status[rows, cols] = np.where(face >= 0, HIT, MISS)
     color = shade(normal, status)
-    total_s = time.perf_counter() - start
-    stats = {
-        "setup_s": setup_s, "setup_parts": {"directions": setup_s}, "render_s": render_s,
-        "readback_s": 0.0, "total_s": total_s, "triangles": 0, "rays": int(len(t)), "de_evals": 0,
-        "scene_bytes": 0, "nodes_visited": int(expanded), "n": scene.n, "sampled": sampled,
-    }
+    stats = cost({"directions_s": setup_s}, render_s, 0.0, rays=len(t),
+                 nodes_visited=int(expanded), n=scene.n, sampled=sampled)
     return Frame(method="exact", color=color, depth=depth, normal=normal, status=status, stats=stats)
 
 

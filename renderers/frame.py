@@ -61,3 +61,21 @@ class Frame:
         if self.steps is not None:
             out["steps"] = self.steps
         return out
+
+
+def cost(setup_parts: dict, render_s: float, readback_s: float, *, triangles: int = 0, rays: int = 0,
+         de_evals: int = 0, scene_bytes: int = 0, **extra) -> dict:
+    """The stats every renderer reports, with setup and total summed one way for all."""
+    setup_s = float(sum(setup_parts.values()))
+    return {
+        "setup_s": setup_s,
+        "setup_parts": dict(setup_parts),
+        "render_s": float(render_s),
+        "readback_s": float(readback_s),
+        "total_s": setup_s + render_s + readback_s,
+        "triangles": int(triangles),
+        "rays": int(rays),
+        "de_evals": int(de_evals),
+        "scene_bytes": int(scene_bytes),
+        **extra,
+    }

@@ -22,7 +22,7 @@ from scenes.de import SHAPES
 from scenes.sierpinski import CIRCUMRADIUS
 
 from . import gl
-from .frame import HIT, Frame
+from .frame import HIT, Frame, cost
 
 DEFAULTS = {
     # 1% of a pixel footprint: depth within ~1e-4 relative, silhouettes within a
@@ -131,7 +131,6 @@ def render(scene: Scene, **settings) -> Frame:
     status = hit[..., 1].astype(np.uint8)
     steps = hit[..., 2].astype(np.int32)
     hits = int((status == HIT).sum())
-    setup_s = compile_s + upload_s
     return Frame(
         method="march",
         color=shade(normal, status),
@@ -139,20 +138,17 @@ def render(scene: Scene, **settings) -> Frame:
         normal=np.ascontiguousarray(normal),
         status=np.ascontiguousarray(status),
         steps=np.ascontiguousarray(steps),
-        stats={
-            "setup_s": setup_s,
-            "setup_parts": {"compile_s": compile_s, "upload_s": upload_s},
-            "render_s": render_s,
-            "readback_s": readback_s,
-            "total_s": setup_s + render_s + readback_s,
-            "triangles": 0,
-            "rays": int(cam.width * cam.height),
-            "de_evals": int(steps.sum()) + hits,  # + one normal evaluation per hit
-            "scene_bytes": 4,  # the level n, one int uniform: the folds are code
-            "unresolved": int((status == 2).sum()),
-            "max_steps_used": int(steps.max()),
-            "settings": s,
-        },
+        stats=cost(
+            {"compile_s": compile_s, "upload_s": upload_s},
+            render_s,
+            readback_s,
+            rays=cam.width * cam.height,
+            de_evals=int(steps.sum()) + hits,  # + one normal evaluation per hit
+            scene_bytes=4,  # the level n, one int uniform: the folds are code
+            unresolved=int((status == 2).sum()),
+            max_steps_used=int(steps.max()),
+            settings=s,
+        ),
     )
 
 

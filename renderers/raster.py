@@ -16,7 +16,7 @@ from scenes import Scene, shade
 from scenes.sierpinski import CIRCUMRADIUS
 
 from . import gl
-from .frame import HIT, MISS, Frame
+from .frame import HIT, MISS, Frame, cost
 from .meshes import gpu_mesh
 
 # Keeps the circumsphere strictly inside the clip volume despite float32 rounding.
@@ -137,28 +137,23 @@ def render(
     for obj in (fbo, depth_tex, normal_tex, vao, ibo, vbo, program):
         obj.release()
 
-    setup_s = mesh_build_s + compile_s + upload_s
     return Frame(
         method="raster",
         color=shade(normal, status),
         depth=depth,
         normal=normal,
         status=status,
-        stats={
-            "setup_s": setup_s,
-            "setup_parts": {"mesh_build_s": mesh_build_s, "compile_s": compile_s, "upload_s": upload_s},
-            "render_s": render_s,
-            "readback_s": readback_s,
-            "total_s": setup_s + render_s + readback_s,
-            "triangles": int(len(faces)),
-            "rays": 0,
-            "de_evals": 0,
-            "scene_bytes": int(vertices.nbytes + faces.nbytes),
-            "near": near,
-            "far": far,
-            "depth_format": depth_format,
-            "depth_quantum": depth_quantum(near, far, reversed_z),
-        },
+        stats=cost(
+            {"mesh_build_s": mesh_build_s, "compile_s": compile_s, "upload_s": upload_s},
+            render_s,
+            readback_s,
+            triangles=len(faces),
+            scene_bytes=vertices.nbytes + faces.nbytes,
+            near=near,
+            far=far,
+            depth_format=depth_format,
+            depth_quantum=depth_quantum(near, far, reversed_z),
+        ),
     )
 
 

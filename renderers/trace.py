@@ -16,7 +16,7 @@ import numpy as np
 from scenes import Scene, shade
 from scenes.sierpinski import face_normals
 
-from .frame import HIT, MISS, Frame
+from .frame import HIT, MISS, Frame, cost
 from .meshes import gpu_mesh
 
 CHUNK_RAYS = 1 << 15
@@ -85,25 +85,21 @@ def render(scene: Scene, threads: int | None = None) -> Frame:
     depth, normal, status = depth.reshape(shape), normal.reshape(shape + (3,)), status.reshape(shape)
     readback_s = time.perf_counter() - t0
 
-    setup_s = mesh_build_s + bvh_build_s
     return Frame(
         method="trace",
         color=shade(normal, status),
         depth=depth,
         normal=normal,
         status=status,
-        stats={
-            "setup_s": setup_s,
-            "setup_parts": {"mesh_build_s": mesh_build_s, "bvh_build_s": bvh_build_s},
-            "render_s": render_s,
-            "readback_s": readback_s,
-            "total_s": setup_s + render_s + readback_s,
-            "triangles": int(len(faces)),
-            "rays": int(len(directions)),
-            "de_evals": 0,
-            "scene_bytes": int(vertices.nbytes + faces.nbytes + bvh_bytes),
-            "mesh_bytes": int(vertices.nbytes + faces.nbytes),
-            "bvh_bytes_rss": int(bvh_bytes),
-            "threads": threads or os.cpu_count(),
-        },
+        stats=cost(
+            {"mesh_build_s": mesh_build_s, "bvh_build_s": bvh_build_s},
+            render_s,
+            readback_s,
+            triangles=len(faces),
+            rays=len(directions),
+            scene_bytes=vertices.nbytes + faces.nbytes + bvh_bytes,
+            mesh_bytes=int(vertices.nbytes + faces.nbytes),
+            bvh_bytes_rss=int(bvh_bytes),
+            threads=threads or os.cpu_count(),
+        ),
     )
