@@ -56,11 +56,11 @@ def mesh_bytes(n: int) -> int:
 
 
 def build_peak_bytes(n: int) -> int:
-    """Estimated peak memory of :func:`mesh` at level ``n``.
+    """Estimated peak memory of building and using level ``n``'s mesh, in bytes.
 
-    float64 vertices and int64 tetrahedra/faces while building, plus the
-    float32/int32 copies the renderers upload (measured at n = 10: about
-    1.1 GB peak for 4M triangles, i.e. ~260 bytes a triangle, rounded up).
+    Measured at n = 10 (4M triangles): the build peaks at ~76 bytes a
+    triangle (318 MB RSS), Embree's BVH adds ~80 bytes a triangle and the GL
+    copy 18; 300 a triangle leaves headroom for all of them.
     """
     return 300 * counts(n)["triangles"]
 
