@@ -19,6 +19,9 @@ ALBEDO = np.array([0.93, 0.78, 0.52])
 AMBIENT = 0.2
 BACKGROUND = np.array([30, 32, 38], dtype=np.uint8)
 UNRESOLVED = np.array([255, 0, 255], dtype=np.uint8)  # never confused with a miss
+# Share of a reflective surface's colour that comes from what it mirrors
+# (trace's optional reflection rays, as in the ray-budget seed).
+REFLECTIVITY = 0.3
 
 
 def default_camera(width: int = 600, height: int = 600) -> Camera:
@@ -47,7 +50,15 @@ class Scene:
             raise ValueError("camera must be a scenes.Camera")
 
 
-def shade(normal: np.ndarray, status: np.ndarray) -> np.ndarray:
+def radiance(normal: np.ndarray, lit=None) -> np.ndarray:
+    """Linear Lambert radiance (float64, ..., 3) from ``LIGHT``; ambient only where not ``lit``."""
+    lambert = np.clip(np.asarray(normal, dtype=np.float64) @ LIGHT, 0.0, 1.0)
+    if lit is not None:
+        lambert = np.where(lit, lambert, 0.0)
+    return ALBEDO * (AMBIENT + (1.0 - AMBIENT) * lambert[..., None])
+
+
+def shade(normal: np.ndarray, status: np.ndarray, lit=None, value=None) -> np.ndarray:
     """Lambert shading from the fixed light ``LIGHT``.
 
     Parameters
@@ -56,6 +67,11 @@ def shade(normal: np.ndarray, status: np.ndarray) -> np.ndarray:
         Unit world-space normals.
     status : (H, W) int array
         0 miss, 1 hit, 2 unresolved.
+    lit : (H, W) bool array, optional
+        False where a shadow ray found the light blocked (ambient only).
+    value : (H, W, 3) float array, optional
+        Precomputed linear radiance (e.g. with reflections mixed in) to use
+        instead of :func:`radiance`.
 
     Returns
     -------
@@ -65,9 +81,8 @@ def shade(normal: np.ndarray, status: np.ndarray) -> np.ndarray:
     status = np.asarray(status)
     if normal.shape[:-1] != status.shape or normal.shape[-1] != 3:
         raise ValueError(f"normal {normal.shape} and status {status.shape} must be (H, W, 3) and (H, W)")
-    lambert = np.clip(normal @ LIGHT, 0.0, 1.0)
-    radiance = ALBEDO * (AMBIENT + (1.0 - AMBIENT) * lambert[..., None])
-    image = np.round(np.clip(radiance, 0.0, 1.0) * 255.0).astype(np.uint8)
+    value = radiance(normal, lit) if value is None else value
+    image = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
     image[status == 0] = BACKGROUND
     image[status == 2] = UNRESOLVED
     return image
