@@ -16,8 +16,7 @@ HIT = metrics.HIT
 def depth_limit(frame, scene) -> dict:
     """The depth tolerance for this frame's method: relative, or in eps footprints for march."""
     if frame.method == "march":
-        eps = frame.stats["settings"]["eps"]
-        return {"kind": "footprints", "rel": tol.MARCH_DEPTH_FOOTPRINTS * eps * scene.camera.pixel_angle}
+        return {"kind": "footprints", "rel": tol.MARCH_DEPTH_FOOTPRINTS * tol.MARCH_EPS_PX * scene.camera.pixel_angle}
     if frame.method == "raster":
         return {"kind": "relative", "rel": tol.RASTER_DEPTH_REL}
     return {"kind": "relative", "rel": tol.TRACE_DEPTH_REL}
@@ -26,71 +25,112 @@ def depth_limit(frame, scene) -> dict:
 def jitter_px(frame) -> float:
     """How far off the pixel centre this method's view of an edge may be (pixels)."""
     if frame.method == "march":
-        return tol.MARCH_HIT_SLACK * frame.stats["settings"]["eps"]
+        return tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX
     return tol.EDGE_JITTER_PX.get(frame.method, tol.EDGE_JITTER_PX["trace"])
 
 
 def explained_by_jitter(frame, scene, candidates: np.ndarray, depth_rel: float) -> np.ndarray:
-    """Which candidate pixels the exact reference reproduces from a sub-pixel offset.
+    """Which candidate pixels an edge closer than the method resolves explains.
 
-    Each candidate's ray is moved ``jitter_px(frame)`` pixels in 8 directions
-    and traced exactly; the pixel is explained when one of those rays has the
-    frame's status (and, on a hit, its depth within ``depth_rel``): the frame
-    only resolved an edge that close to the centre the other way.
+    With ``delta = jitter_px(frame)`` pixels, a candidate is explained when
+
+    * the exact reference at the pixel centre sees what the frame saw (then
+      the *other* frame missed the edge), or
+    * the frame hit, no exact surface lies in front of its hit point, and that
+      point is within ``delta`` pixel footprints of the true surface; for the
+      mesh methods divided by the cosine between ray and face, because a
+      sub-pixel shift in screen space slides a grazing face a long way, or
+    * the frame saw nothing (miss or unresolved) and one of 16 exact rays
+      ``delta`` pixels off the centre misses too: an edge passes that close.
     """
     from renderers import exact
+    from scenes import exact as exact_distance
 
     explained = np.zeros_like(candidates)
     rows, cols = np.nonzero(candidates)
     if len(rows) == 0:
         return explained
-    cam = scene.camera
+    cam, n = scene.camera, scene.n
     delta = jitter_px(frame)
-    angles = np.arange(8) * np.pi / 4
+    eye = np.asarray(cam.eye)
     got_status = frame.status[rows, cols]
     got_depth = frame.depth[rows, cols].astype(np.float64)
-    ok = np.zeros(len(rows), dtype=bool)
-    for angle in angles:
-        d = cam.directions(rows + delta * np.sin(angle), cols + delta * np.cos(angle))
-        t, _, status, _ = exact.intersect(np.broadcast_to(np.asarray(cam.eye), d.shape), d, scene.n)
-        same = status == np.where(got_status == HIT, HIT, 0)
-        hit = got_status == HIT
-        same[hit] &= np.abs(t[hit] - got_depth[hit]) <= depth_rel * t[hit]
-        ok |= same
+    # A "hit" without a finite depth is explained by nothing.
+    hit = (got_status == HIT) & np.isfinite(got_depth)
+    d = cam.directions(rows, cols)
+    t, _, status, _ = exact.intersect(np.broadcast_to(eye, d.shape), d, n)
+    ok = status == np.where(hit, HIT, 0)
+    ok[hit] &= np.abs(t[hit] - got_depth[hit]) <= depth_rel * t[hit]
+
+    if hit.any():
+        t_hit = got_depth[hit]
+        slack = delta * cam.pixel_angle * t_hit
+        if frame.method != "march":
+            cos = np.abs(np.einsum("ij,ij->i", d[hit], frame.normal[rows[hit], cols[hit]].astype(np.float64)))
+            slack = slack / np.maximum(cos, tol.GRAZING_COS_FLOOR)
+        near_surface = exact_distance.distance(eye + t_hit[:, None] * d[hit], n) <= slack
+        nothing_in_front = t[hit] >= t_hit * (1.0 - depth_rel)
+        ok[hit] |= near_surface & nothing_in_front
+
+    blank = (got_status != HIT) & ~ok
+    if blank.any():
+        for angle in np.arange(16) * np.pi / 8:
+            dj = cam.directions(rows[blank] + delta * np.sin(angle), cols[blank] + delta * np.cos(angle))
+            missed = exact.intersect(np.broadcast_to(eye, dj.shape), dj, n)[2] != HIT
+            ok[np.flatnonzero(blank)[missed]] = True
     explained[rows, cols] = ok
     return explained
 
 
+def as_frame(frame):
+    """A Frame, or a dict of your own arrays (``depth``, ``status``, optional ``normal``,
+    ``color``, ``method``) turned into one; methods other than raster/march are
+    held to trace's tolerances."""
+    if not isinstance(frame, dict):
+        return frame
+    from renderers.frame import Frame
+    from scenes import shade
+
+    status = np.asarray(frame["status"], dtype=np.uint8)
+    normal = np.asarray(frame.get("normal", np.zeros(status.shape + (3,))), dtype=np.float32)
+    color = frame.get("color")
+    return Frame(method=frame.get("method", "yours"), depth=np.asarray(frame["depth"], dtype=np.float32),
+                 status=status, normal=normal, color=shade(normal, status) if color is None else np.asarray(color),
+                 stats={})
+
+
 def check(frame, reference, scene, edge_px: int = tol.EDGE_PX) -> dict:
-    """Compare ``frame`` with ``reference`` and judge it.
+    """Compare ``frame`` (a Frame, or a dict of your arrays: see :func:`as_frame`)
+    with ``reference`` and judge it.
 
     Returns
     -------
     dict
         ``passed`` (bool), ``failures`` (one line each), ``summary`` (from
-        :func:`compare.metrics.compare_frames`, plus ``explained_near_misses``
-        and the depth limit used) and ``maps``.
+        :func:`compare.metrics.compare_frames`, plus ``explained_subpixel``,
+        ``unexplained`` and the depth limit used) and ``maps``.
     """
+    frame, reference = as_frame(frame), as_frame(reference)
     summary, maps = metrics.compare_frames(frame, reference, edge_px=edge_px, flip=False)
     failures = []
     limit = depth_limit(frame, scene)
     summary["depth_limit"] = limit
     status = summary["status"]
-    off_edge = maps["status_off_edge"]
-    # Tolerance for "same surface" when a jittered ray reproduces a hit.
-    same_surface = max(limit["rel"], 1e-3)
-    explained = explained_by_jitter(frame, scene, off_edge, same_surface)
-    unexplained = off_edge & ~explained
+    # Every mismatch must be explained by an edge closer to the pixel centre
+    # than this method resolves; visible or not, none may be left over.
+    mismatch = maps["status"]
+    same_surface = max(limit["rel"], 1e-3)  # "same surface" for a jittered ray's hit
+    explained = explained_by_jitter(frame, scene, mismatch, same_surface)
+    unexplained = mismatch & ~explained
     maps["status_unexplained"] = unexplained
     status["explained_subpixel"] = int(explained.sum())
-    status["unexplained_off_edge"] = int(unexplained.sum())
-    if unexplained.sum() > tol.OFF_EDGE_MISMATCH:
+    status["unexplained"] = int(unexplained.sum())
+    status["unexplained_off_edge"] = int((unexplained & maps["status_off_edge"]).sum())
+    if unexplained.sum() > tol.UNEXPLAINED_MISMATCH:
         failures.append(
-            f"{int(unexplained.sum())} status mismatches away from any edge (allowed {tol.OFF_EDGE_MISMATCH})"
+            f"{int(unexplained.sum())} status mismatches no sub-pixel edge explains "
+            f"({status['unexplained_off_edge']} away from any visible edge; allowed {tol.UNEXPLAINED_MISMATCH})"
         )
-    allowed = int(tol.EDGE_MISMATCH_FRACTION * status["pixels"])
-    if status["count"] > allowed:
-        failures.append(f"{status['count']} status mismatches ({status['percent']:.2f}%), allowed {allowed}")
 
     # Face interiors: where a depth or normal is off, the same sub-pixel test
     # decides whether an edge the image cannot show was the cause.

@@ -84,7 +84,7 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     cam = default_camera()
     parser.add_argument("--n", type=_level, default=6, help="recursion level (default 6)")
     parser.add_argument("--size", type=_size, default=(cam.width, cam.height), help="WIDTHxHEIGHT (default 600x600)")
-    parser.add_argument("--eye", type=_vector, default=cam.eye, help="X,Y,Z (default 4.8,1.2,1.6)")
+    parser.add_argument("--eye", type=_vector, default=cam.eye, help="X,Y,Z (default 4.8,1.3,1.6)")
     parser.add_argument("--target", type=_vector, default=cam.target, help="X,Y,Z (default 0,0,0)")
     parser.add_argument("--fov", type=float, default=cam.fov, help="vertical field of view, degrees (default 40)")
     march = parser.add_argument_group("march settings")
@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--method", choices=(*METHODS, "all"), default="all")
     add_scene_arguments(render)
     render.add_argument("--out", type=Path, default=Path("out/render"), help="output folder (default out/render)")
+    from . import crosscheck
+    COMMANDS.update(crosscheck.register(commands))
+    from . import hardcases
+    COMMANDS.update(hardcases.register(commands))
     return parser
 
 

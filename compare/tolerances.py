@@ -17,11 +17,16 @@ TWIN_NORMAL_ATOL = 2 * FLOAT32_EPS
 DE_BOUND_ATOL = 1e-12
 
 # Status masks: a pixel whose centre ray passes within a hair of an edge can go
-# either way between techniques, so mismatches count only off a one-pixel band
-# around status edges; off it none are allowed.
+# either way between techniques. Every mismatch must be explained that way
+# (see EDGE_JITTER_PX below); none may be left over.
+UNEXPLAINED_MISMATCH = 0
+# Width of the band around visible status, crease and occlusion edges that is
+# left out of the face-interior depth and normal statistics.
 EDGE_PX = 1
-OFF_EDGE_MISMATCH = 0
-# ... and even on edges only a few: this fraction of all pixels.
+# "A few edge pixels" (issue: one scene, three renderers), held by the tests at
+# n <= 5: measured at most 0.4% of pixels (march vs trace). At n >= 8 nearly
+# every pixel is an edge and march's eps thickening alone reaches ~1.2% (all
+# explained), so `check` judges each mismatch instead of their number.
 EDGE_MISMATCH_FRACTION = 0.01
 
 # trace: Embree intersects in float32; t comes back within a few ulp
@@ -52,4 +57,11 @@ NORMAL_DEG = 0.01
 # - march: a hit is any ray passing within eps footprints of the surface, and
 #   the DE under-estimates by up to 3x (measured, tests/test_de.py): 3 eps.
 EDGE_JITTER_PX = {"raster": 2.0 / 256, "trace": 1.0 / 1024}
+# A face seen within ~0.6 degrees of edge-on is treated as seen at 0.6 degrees
+# when a sub-pixel screen shift is turned into a distance along the face.
+GRAZING_COS_FLOOR = 0.01
 MARCH_HIT_SLACK = 3.0
+# The hit threshold march is held to, in pixel footprints: its default. The
+# check judges against this, not against the frame's own eps, so a coarse eps
+# fails instead of excusing itself.
+MARCH_EPS_PX = 0.01

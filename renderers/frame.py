@@ -28,6 +28,9 @@ class Frame:
         precision before it could decide).
     steps : (H, W) int32 or None
         Marching steps per pixel (march only).
+    coverage : (H, W) float32 or None
+        Fraction of a pixel's samples that hit (supersampled raster only;
+        otherwise the hit mask is the coverage).
     stats : dict
         ``setup_s``, ``render_s``, ``readback_s``, ``total_s`` (seconds),
         ``setup_parts`` (seconds by part), ``triangles``, ``rays``,
@@ -41,6 +44,7 @@ class Frame:
     status: np.ndarray
     steps: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
+    coverage: np.ndarray | None = None
 
     def __post_init__(self):
         h, w = self.status.shape

@@ -9,6 +9,7 @@ resolution is spent where the object is; the resulting error is reported in
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -70,7 +71,8 @@ def window_to_view_depth(window_depth, near: float, far: float, reversed_z: bool
 
 
 def render(
-    scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32"
+    scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32",
+    supersample: int = 1,
 ) -> Frame:
     """Rasterize ``scene`` and return its Frame.
 
@@ -82,7 +84,16 @@ def render(
     depth_format : {"float32", "unorm24"}
         Depth buffer storage (see :func:`renderers.gl.depth_texture`). float32
         is drawn with reversed-Z, where it is finest; unorm24 the classic way.
+    supersample : int
+        Draw k x k samples per pixel on a regular grid and resolve them: colour
+        is their mean, ``coverage`` their hit fraction, status HIT where at
+        least half hit, depth and normal those of the hit sample nearest the
+        pixel centre.
     """
+    if int(supersample) != supersample or supersample < 1:
+        raise ValueError(f"supersample must be a positive integer (1, 2, 4), got {supersample!r}")
+    if supersample > 1:
+        return _supersampled(scene, int(supersample), near=near, far=far, depth_format=depth_format)
     cam = scene.camera
     default_near, default_far = clip_planes(scene)
     near = default_near if near is None else float(near)
@@ -155,6 +166,32 @@ def render(
             depth_quantum=depth_quantum(near, far, reversed_z),
         ),
     )
+
+
+def _supersampled(scene: Scene, k: int, **settings) -> Frame:
+    cam = scene.camera
+    fine = render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)), **settings)
+    h, w = cam.height, cam.width
+
+    def blocks(a):
+        return a.reshape(h, k, w, k, *a.shape[2:]).swapaxes(1, 2).reshape(h, w, k * k, *a.shape[2:])
+
+    hit = blocks(fine.status == HIT)
+    coverage = hit.mean(axis=2)
+    # Sub-samples ordered by distance from the pixel centre; take the nearest hit.
+    offsets = (np.arange(k) + 0.5) / k - 0.5
+    rank = np.argsort((offsets[:, None] ** 2 + offsets[None, :] ** 2).ravel(), kind="stable")
+    first = np.argmax(hit[:, :, rank], axis=2)
+    pick = rank[first][..., None]
+    status = np.where(coverage >= 0.5, HIT, MISS).astype(np.uint8)
+    depth = np.take_along_axis(blocks(fine.depth), pick, axis=2)[..., 0]
+    normal = np.take_along_axis(blocks(fine.normal), pick[..., None], axis=2)[:, :, 0]
+    depth = np.where(status == HIT, depth, np.inf).astype(np.float32)
+    normal = np.where(status[..., None] == HIT, normal, 0.0).astype(np.float32)
+    color = np.round(blocks(fine.color).astype(np.float64).mean(axis=2)).astype(np.uint8)
+    stats = dict(fine.stats, supersample=k)
+    return Frame(method="raster", color=color, depth=depth, normal=normal, status=status,
+                 coverage=coverage.astype(np.float32), stats=stats)
 
 
 def depth_quantum(near: float, far: float, reversed_z: bool) -> float:

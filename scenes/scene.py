@@ -25,8 +25,12 @@ REFLECTIVITY = 0.3
 
 
 def default_camera(width: int = 600, height: int = 600) -> Camera:
-    """A three-quarter view that frames the whole tetrahedron."""
-    return Camera(eye=(4.8, 1.2, 1.6), target=(0.0, 0.0, 0.0), fov=40.0, width=width, height=height)
+    """A three-quarter view that frames the whole tetrahedron.
+
+    The eye lies in no face plane of any level (those planes have dyadic
+    offsets), so no face is seen exactly edge-on.
+    """
+    return Camera(eye=(4.8, 1.3, 1.6), target=(0.0, 0.0, 0.0), fov=40.0, width=width, height=height)
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,18 @@
 """Raster, trace and march draw the same thing, within the named tolerances."""
 import pytest
 
+from compare import tolerances as tol
 from compare.checks import check
 from renderers import march, raster, trace
 from scenes import Camera, Scene
 
+# Generic eyes: none lies in the plane of any face of any level (the plane
+# offsets are dyadic), where a face is seen exactly edge-on and the
+# rasterizer's depth for it is garbage; that case is a hard case of its own.
 CAMERAS = {
-    "default": dict(eye=(3.0, 2.2, 3.8), target=(0.0, 0.0, 0.0), fov=40),
-    "side": dict(eye=(-2.0, 0.5, 3.0), target=(0.0, 0.0, 0.0), fov=40),
-    "below": dict(eye=(1.5, -2.5, 2.0), target=(0.0, 0.0, 0.0), fov=50),
+    "default": dict(eye=(4.8, 1.3, 1.6), target=(0.0, 0.0, 0.0), fov=40),
+    "side": dict(eye=(-2.0, 0.55, 3.0), target=(0.0, 0.0, 0.0), fov=40),
+    "below": dict(eye=(1.5, -2.45, 2.1), target=(0.0, 0.0, 0.0), fov=50),
     "close": dict(eye=(0.4, 0.9, 2.0), target=(0.1, 0.0, 0.0), fov=60),
 }
 
@@ -28,6 +32,8 @@ def test_raster_and_march_agree_with_trace(gl_context, n, camera):
     for frame in (raster.render(scene), march.render(scene)):
         verdict = check(frame, reference, scene)
         assert verdict["passed"], f"{frame.method} vs trace, n={n}, {camera}: {verdict['failures']}"
+        status = verdict["summary"]["status"]
+        assert status["count"] <= tol.EDGE_MISMATCH_FRACTION * status["pixels"], status["count"]
         if n < 3:  # interior pixels exist: the depth comparison really ran
             assert verdict["summary"]["depth_judged"]["count"] > 50
 
@@ -40,7 +46,7 @@ def test_check_fails_when_a_renderer_is_broken(gl_context):
     assert any("depth" in f or "status" in f for f in coarse["failures"])
     wrong_level = check(trace.render(Scene(2, scene.camera)), reference, scene)
     assert not wrong_level["passed"]
-    assert wrong_level["summary"]["status"]["unexplained_off_edge"] > 0
+    assert wrong_level["summary"]["status"]["unexplained"] > 0
 
 
 def test_march_reports_unresolved_when_steps_run_out(gl_context):
@@ -50,3 +56,17 @@ def test_march_reports_unresolved_when_steps_run_out(gl_context):
     assert unresolved.sum() > 0 and frame.stats["unresolved"] == unresolved.sum()
     assert (frame.steps[unresolved] == 3).all()
     assert not (frame.color[unresolved] == frame.color[frame.status == 0][0]).all(axis=-1).any()
+
+
+def test_your_own_arrays_can_be_checked_as_a_dict():
+    from renderers import exact
+
+    scene = scene_for(3, "side")
+    reference = exact.render(scene)
+    mine = trace.render(scene)
+    arrays = {"depth": mine.depth, "status": mine.status, "normal": mine.normal, "method": "mine"}
+    assert check(arrays, reference, scene)["passed"]
+    broken = dict(arrays, status=mine.status.copy())
+    broken["status"][40:60, 100:140] = 1 - broken["status"][40:60, 100:140]
+    verdict = check(broken, reference, scene)
+    assert not verdict["passed"] and verdict["summary"]["status"]["unexplained"] > 100

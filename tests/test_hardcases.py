@@ -1,0 +1,177 @@
+"""The hard cases of compare/hardcases.py: each test holds one case's measured behaviour.
+
+All cases run once, through the CLI (``hardcases --quick``), into a pytest
+temporary folder; the tests read the numbers back from ``hardcases.json``.
+"""
+import json
+
+import pytest
+
+from compare import cli
+
+
+@pytest.fixture(scope="module")
+def run(gl_context, tmp_path_factory):
+    out = tmp_path_factory.mktemp("hardcases") / "h"
+    rc = cli.main(["hardcases", "--quick", "--out", str(out)])
+    data = json.loads((out / "hardcases.json").read_text())
+    return {"rc": rc, "out": out, "cases": {c["case"]: c for c in data["cases"]}, "quick": data["quick"]}
+
+
+def numbers(run, name):
+    return run["cases"][name]["numbers"]
+
+
+def test_cli_writes_json_index_and_pngs(run):
+    assert run["rc"] == 0
+    assert run["quick"] is True
+    out = run["out"]
+    assert (out / "index.md").is_file() and (out / "hardcases.json").is_file()
+    names = [c["case"] for c in run["cases"].values()]
+    assert len(names) == 10
+    index = (out / "index.md").read_text()
+    for k, name in enumerate(names, 1):
+        assert (out / f"{k:02d}_{name}.png").is_file()
+        assert f"{k:02d}_{name}.png" in index
+    for case in run["cases"].values():
+        assert case["what_to_expect"] and case["fix"] and case["headline"]
+    assert not list(out.parent.glob(".h.*"))  # the scratch folder is gone
+
+
+def test_cli_unknown_flag_is_usage_error(tmp_path, capsys):
+    assert cli.main(["hardcases", "--bogus"]) == 2
+    assert "error:" in capsys.readouterr().err
+
+
+def test_grazing_mismatches_stay_on_the_in_plane_row(run):
+    g = numbers(run, "grazing")
+    assert g["centre_row_max_abs_d_dot_n"] < 1e-15  # the row really looks along the plane
+    for method in ("raster", "trace", "march"):
+        m = g[method]
+        assert m["mismatch_centre_row_px"] > 0  # the plane is hard for every method
+        assert m["mismatch_in_band_px"] >= m["mismatch_centre_row_px"]
+        assert m["off_edge_px"] == 0
+        # exact sees gaps in the row that raster and march fill
+    assert g["raster"]["centre_row_hits"] > g["exact_centre_row_hits"]
+    assert g["march"]["centre_row_hits"] > g["exact_centre_row_hits"]
+    assert g["raster"]["unresolved_px"] == 0 and g["trace"]["unresolved_px"] == 0
+
+
+def test_fold_plane_all_methods_pass(run):
+    f = numbers(run, "fold_plane")
+    assert f["eye"][0] + f["eye"][1] == 0
+    for method in ("raster", "trace", "march"):
+        assert f[method]["check_passed"], f[method]["failures"]
+        assert f[method]["off_edge_px"] == 0
+
+
+def test_inside_mesh_methods_see_exit_faces_march_reports_zero(run):
+    i = numbers(run, "inside")
+    pixels = i["size"][0] * i["size"][1]
+    assert i["exact_hit_px"] == pixels and i["exact_depth_min"] > 0.1
+    for method in ("raster", "trace"):
+        assert i[method]["mismatch_px"] == 0
+        assert i[method]["depth_rel_max"] < 1e-5
+    m = i["march"]
+    assert m["hit_px"] == pixels and m["depth_zero_px"] == pixels
+    assert m["depth_max"] == 0.0 and m["steps_max"] == 1
+    assert m["depth_rel_max"] == 1.0  # depth 0 against an exit face at t > 0
+
+
+def test_far_away_float32_origins_break_trace_and_march(run):
+    far = numbers(run, "far_away")
+    near_, away = far["1000"], far["100000"]
+    # At 1e3 float32 still places the object: march f32 matches f64 pixel for pixel.
+    assert near_["march_f32"]["mismatch_px"] == near_["march_f64"]["mismatch_px"]
+    # At 1e5 the float32 eye is off by ~0.008 units.
+    assert away["march_f32"]["unresolved_px"] > 0
+    assert away["march_f64"]["unresolved_px"] == 0
+    assert away["march_f32"]["mismatch_px"] > 10 * max(1, away["march_f64"]["mismatch_px"])
+    assert away["march_f32"]["mismatch_%"] > 5
+    assert away["trace"]["mismatch_px"] > near_["trace"]["mismatch_px"]
+    assert away["raster"]["mismatch_px"] <= 2  # relative-to-eye matrix in float64, rounded once
+
+
+def test_touch_points(run):
+    t = numbers(run, "touch_points")
+    rays = [k for k in t if k.startswith("v")]
+    assert len(rays) == 6
+    back = t["distance_to_point"]
+    for key in rays:
+        row = t[key]
+        assert row["de_at_point_f32"] == 0.0
+        assert row["march"]["at_touch"]  # the marcher always stops at the point
+        for method in ("exact", "trace", "raster", "march"):
+            assert row[method]["status"] == 1
+            # each method reports either the touching point or the next surface behind it
+            got = row[method]["t"]
+            assert abs(got - back) < 1e-3 or abs(got - row["exact_t_after_touch"]) < 1e-3, (key, method, got)
+        if row["direction_exact_in_float64"]:
+            assert row["exact"]["at_touch"]
+            assert row["exact_t_after_touch"] == pytest.approx(back + 2.0)  # the opposite touch point
+    assert t["rays_stopping_at_touch_point"]["march"] == 6
+    assert t["rays_stopping_at_touch_point"]["exact"] == sum(t[k]["direction_exact_in_float64"] for k in rays)
+
+
+def test_high_n(run):
+    h = numbers(run, "high_n")
+    scan = h["scan"]
+    assert [r["n"] for r in scan] == sorted(r["n"] for r in scan) and scan[-1]["n"] >= 24
+    for r in scan:
+        # float32 folds never part from float64 at the default eps: rounding << hit threshold
+        assert r["f32_vs_f64_%"] <= 0.1
+        assert r["f32_vs_f64_depth_abs_max"] < 1e-4
+        assert r["f32_unresolved_px"] == 0
+    assert h["first_n_march_f32_deviates_from_f64"] is None
+    # the eps-thickened dust departs from exact more and more with n
+    assert scan[-1]["f32_vs_exact_%"] > scan[0]["f32_vs_exact_%"]
+    assert scan[-1]["exact_hit_%_sampled"] < scan[0]["exact_hit_%_sampled"]
+    assert h["first_n_leaf_edge_below_hit_threshold"] == 13
+    mesh = h["mesh"]
+    assert mesh["first_n_edge_below_float32_spacing_at_1"] == 25
+    assert mesh["first_n_vertices_merge_computed"] == mesh["first_n_vertices_merge_measured"] == 26
+    for c in mesh["collisions"]:
+        assert c["distinct_float64"] == c["vertices"]
+        assert (c["merged"] > 0) == (c["n"] >= 26)
+
+
+def test_eps_tiny_gives_unresolved_never_misses(run):
+    e = numbers(run, "eps_tiny")
+    tiny, default = e["eps_1e-6"], e["eps_default"]
+    assert tiny["unresolved_px"] > 0
+    assert e["unresolved_where_exact_misses"] == 0
+    assert e["unresolved_where_exact_hits"] == tiny["unresolved_px"]
+    # tiny eps loses no hits: no pixel exact hits comes back a miss
+    assert tiny["miss_where_ref_hits"] == 0
+    assert tiny["miss_where_ref_hits"] <= default["miss_where_ref_hits"]
+    # and where it does resolve a hit its depth is float32-exact
+    assert tiny["depth_rel_max"] < 1e-5 < default["depth_rel_max"]
+
+
+def test_step_factor_over_one_overshoots(run):
+    s = numbers(run, "step_over")
+    one, two = s["step_1"], s["step_2"]
+    assert two["mismatch_px"] > 2 * one["mismatch_px"]
+    assert two["miss_where_ref_hits"] > one["miss_where_ref_hits"]  # holes
+    assert two["depth_rel_p99"] > one["depth_rel_p99"]
+    assert two["mean_steps"] < s["step_1.5"]["mean_steps"] < one["mean_steps"]
+
+
+def test_step_factor_under_one_costs_steps(run):
+    s = numbers(run, "step_under")
+    assert s["step_1"]["mean_steps"] < s["step_0.8"]["mean_steps"] < s["step_0.5"]["mean_steps"]
+    assert s["step_0.5"]["steps_ratio"] > 1.5
+    for key in ("step_0.8", "step_0.5"):
+        assert s[key]["mismatch_px"] <= s["step_1"]["mismatch_px"] + 10  # the picture barely changes
+        assert s[key]["time_ratio"] is None or s[key]["time_ratio"] > 0  # reported, not judged
+
+
+def test_near_plane_wrecks_unorm24_not_float32(run):
+    r = numbers(run, "near_plane")
+    default, f32, u24 = r["unorm24_near_default"], r["float32_near_1e-06"], r["unorm24_near_1e-06"]
+    assert u24["depth_rel_p99"] > 1000 * default["depth_rel_p99"]
+    assert u24["depth_rel_p99"] > 1e-2
+    assert u24["depth_quantum"] > 1.0 > r["unorm24_near_0.0001"]["depth_quantum"] > 1e-3
+    assert f32["depth_rel_p99"] < 1e-5 and f32["depth_quantum"] < 1e-6
+    assert r["float32_near_0.0001"]["depth_rel_p99"] < 1e-5
+    assert u24["miss_where_ref_hits"] > r["unorm24_near_0.0001"]["miss_where_ref_hits"]
