@@ -59,7 +59,7 @@ def explained_by_jitter(frame, scene, candidates: np.ndarray, depth_rel: float) 
     hit = (got_status == HIT) & np.isfinite(got_depth)
     d = cam.directions(rows, cols)
     t, _, status, _ = exact.intersect(np.broadcast_to(eye, d.shape), d, n)
-    ok = status == np.where(hit, HIT, 0)
+    ok = np.where(got_status == HIT, hit & (status == HIT), status == got_status)
     ok[hit] &= np.abs(t[hit] - got_depth[hit]) <= depth_rel * t[hit]
 
     if hit.any():
