@@ -105,10 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--method", choices=(*METHODS, "all"), default="all")
     add_scene_arguments(render)
     render.add_argument("--out", type=Path, default=Path("out/render"), help="output folder (default out/render)")
-    from . import crosscheck
-    COMMANDS.update(crosscheck.register(commands))
-    from . import hardcases
-    COMMANDS.update(hardcases.register(commands))
+    from . import crosscheck, hardcases, report, sweep
+
+    for module in (crosscheck, hardcases, sweep, report):
+        COMMANDS.update(module.register(commands))
     return parser
 
 

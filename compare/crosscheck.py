@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -29,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import cli, metrics
+from .metrics import wilson
 from . import tolerances as tol
 
 SAMPLE_ABOVE = 250_000  # pixels: above this the exact reference is sampled
@@ -67,19 +67,6 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
-
-
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple:
-    """95% Wilson score interval for a proportion k/n, in percent."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    low = 0.0 if k == 0 else max(0.0, centre - half)
-    high = 1.0 if k == n else min(1.0, centre + half)
-    return (100 * low, 100 * high)
 
 
 # --------------------------------------------------------------------------

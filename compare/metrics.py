@@ -39,6 +39,7 @@ MISS, HIT, UNRESOLVED = 0, 1, 2  # same values as renderers.frame, without impor
 
 __all__ = [
     "status_mismatch",
+    "wilson",
     "feature_edges",
     "depth_error",
     "normal_error",
@@ -712,3 +713,16 @@ def print_table(rows, file=None) -> None:
     for r in rows:
         table.add_row(*(_cell(r.get(c)) for c in cols))
     Console(file=file).print(table)
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple:
+    """95% Wilson score interval for a proportion k/n, in percent."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    low = 0.0 if k == 0 else max(0.0, centre - half)
+    high = 1.0 if k == n else min(1.0, centre + half)
+    return (100 * low, 100 * high)

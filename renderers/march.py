@@ -112,10 +112,18 @@ def render(scene: Scene, **settings) -> Frame:
     ctx.finish()
     upload_s = time.perf_counter() - t0
 
+    # llvmpipe compiles the shader at its first draw: one pixel puts that in
+    # setup (jit_s), not in render_s.
     t0 = time.perf_counter()
     fbo.use()
-    ctx.viewport = (0, 0, cam.width, cam.height)
     ctx.disable(ctx.DEPTH_TEST)
+    ctx.viewport = (0, 0, 1, 1)
+    vao.render(vertices=3)
+    ctx.finish()
+    jit_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    ctx.viewport = (0, 0, cam.width, cam.height)
     vao.render(vertices=3)
     ctx.finish()
     render_s = time.perf_counter() - t0
@@ -139,7 +147,7 @@ def render(scene: Scene, **settings) -> Frame:
         status=np.ascontiguousarray(status),
         steps=np.ascontiguousarray(steps),
         stats=cost(
-            {"compile_s": compile_s, "upload_s": upload_s},
+            {"compile_s": compile_s, "upload_s": upload_s, "jit_s": jit_s},
             render_s,
             readback_s,
             rays=cam.width * cam.height,

@@ -122,14 +122,22 @@ def render(
     ctx.finish()
     upload_s = time.perf_counter() - t0
 
+    # llvmpipe compiles shaders for the pipeline state at the first draw: one
+    # triangle into one pixel puts that in setup (jit_s), not in render_s.
     t0 = time.perf_counter()
     fbo.use()
-    ctx.viewport = (0, 0, cam.width, cam.height)
-    fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
     ctx.enable(ctx.DEPTH_TEST)
     ctx.depth_func = ">" if reversed_z else "<"
     ctx.disable(ctx.CULL_FACE)  # a camera inside the solid sees faces from behind
     gl.clip_control(zero_to_one=reversed_z)
+    ctx.viewport = (0, 0, 1, 1)
+    vao.render(vertices=3)
+    ctx.finish()
+    jit_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    ctx.viewport = (0, 0, cam.width, cam.height)
+    fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
     vao.render()
     ctx.finish()
     gl.clip_control(zero_to_one=False)
@@ -155,7 +163,7 @@ def render(
         normal=normal,
         status=status,
         stats=cost(
-            {"mesh_build_s": mesh_build_s, "compile_s": compile_s, "upload_s": upload_s},
+            {"mesh_build_s": mesh_build_s, "compile_s": compile_s, "upload_s": upload_s, "jit_s": jit_s},
             render_s,
             readback_s,
             triangles=len(faces),

@@ -1,0 +1,178 @@
+"""One benchmark case, run in a process of its own: ``python -m compare.case '<json spec>'``.
+
+A case renders one method at one level, size and setting: a warm-up, then
+``repeats`` timed runs from a cold mesh cache, then its error against the exact
+float64 reference on a pixel sample. It prints one JSON line and exits, so its
+peak memory is its own and a crash loses only this case.
+"""
+from __future__ import annotations
+
+import json
+import resource
+import sys
+import time
+
+import numpy as np
+
+from .metrics import wilson
+
+METHODS = ("raster", "trace", "march", "peer-trimesh", "peer-pyrender", "peer-numpy-march")
+TIMINGS = ("setup_s", "render_s", "readback_s", "total_s")
+# Pixels of the exact reference per case: enough for a +-1% (95%) interval on a
+# mismatch rate near 10%, and a few seconds of float64 tracing at n = 24.
+ERROR_SAMPLES = 4000
+# Coverage error: pixels and the k x k exact sub-samples each (8 x 8: the
+# reference coverage is exact to 1/64 per pixel).
+COVERAGE_PIXELS, COVERAGE_GRID = 400, 8
+
+
+def spread(values) -> dict:
+    values = np.asarray(values, dtype=np.float64)
+    return {"median": float(np.median(values)), "min": float(values.min()), "max": float(values.max())}
+
+
+def _renderer(method: str, scene, settings: dict):
+    from renderers import march, raster, trace
+
+    if method == "raster":
+        return lambda: raster.render(scene, **settings)
+    if method == "trace":
+        return lambda: trace.render(scene, **settings)
+    if method == "march":
+        return lambda: march.render(scene, **settings)
+    from . import peers
+
+    return {
+        "peer-trimesh": lambda: peers.trimesh_trace(scene, **settings),
+        "peer-pyrender": lambda: peers.pyrender_raster(scene, **settings),
+        "peer-numpy-march": lambda: peers.numpy_march(scene, **settings),
+    }[method]
+
+
+def _clear_caches():
+    from renderers.meshes import gpu_mesh
+
+    gpu_mesh.cache_clear()
+
+
+def error_against_exact(frame, scene, samples: int = ERROR_SAMPLES, seed: int = 0) -> dict:
+    """Status mismatch (with a 95% Wilson interval) and depth error on a pixel sample."""
+    from renderers import exact
+
+    cam = scene.camera
+    count = min(samples, cam.width * cam.height)
+    rows, cols = exact.sample_pixels(cam, count, seed)
+    reference = exact.render64(scene, rows, cols)
+    got = frame.status[rows, cols]
+    mismatch = got != reference["status"]
+    k = int(mismatch.sum())
+    both = (got == 1) & (reference["status"] == 1)
+    rel = np.abs(frame.depth[rows, cols][both].astype(np.float64) - reference["t"][both]) / reference["t"][both]
+    return {
+        "samples": int(count),
+        "mismatch": k,
+        "mismatch_pct": 100.0 * k / count,
+        "mismatch_pct_ci95": list(wilson(k, count)),
+        "unresolved": int((got == 2).sum()),
+        "depth_rel_median": float(np.median(rel)) if len(rel) else None,
+        "depth_rel_p99": float(np.percentile(rel, 99)) if len(rel) else None,
+        "depth_rel_max": float(rel.max()) if len(rel) else None,
+        "both_hit": int(both.sum()),
+        **coverage_error(frame, scene, seed),
+    }
+
+
+def coverage_error(frame, scene, seed: int = 0) -> dict:
+    """Mean |pixel coverage - exact coverage| on pixels that straddle or touch the object.
+
+    The exact coverage is the hit fraction of a COVERAGE_GRID^2 grid of exact
+    rays inside the pixel; a frame's coverage is its hit mask unless it
+    supersampled. Pixels sampled only among those the reference or the frame
+    touch, so empty sky does not dilute the figure.
+    """
+    from renderers import exact
+
+    cam = scene.camera
+    mine = frame.coverage if frame.coverage is not None else (frame.status == 1).astype(np.float32)
+    candidates = np.flatnonzero(mine.ravel() > 0)
+    rng = np.random.default_rng(seed)
+    rows, cols = exact.sample_pixels(cam, min(COVERAGE_PIXELS, cam.width * cam.height), seed)
+    picked = rng.choice(candidates, min(COVERAGE_PIXELS // 2, len(candidates)), replace=False) if len(candidates) else []
+    rows = np.concatenate([rows, np.asarray(picked, dtype=int) // cam.width])
+    cols = np.concatenate([cols, np.asarray(picked, dtype=int) % cam.width])
+    offsets = (np.arange(COVERAGE_GRID) + 0.5) / COVERAGE_GRID - 0.5
+    dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
+    d = cam.directions(rows[:, None] + dy.ravel(), cols[:, None] + dx.ravel()).reshape(-1, 3)
+    status = exact.intersect(np.broadcast_to(np.asarray(cam.eye), d.shape), d, scene.n)[2]
+    truth = status.reshape(len(rows), -1).mean(axis=1)
+    touched = (truth > 0) | (mine[rows, cols] > 0)
+    err = np.abs(mine[rows, cols] - truth)[touched]
+    return {"coverage_mae": float(err.mean()) if err.size else 0.0, "coverage_pixels": int(touched.sum())}
+
+
+def run_case(spec: dict) -> dict:
+    """Run the case ``spec`` and return its record (see module docstring)."""
+    from scenes import Camera, Scene, default_camera
+
+    method = spec["method"]
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}: use one of {METHODS}")
+    width, height = spec.get("size", (600, 600))
+    cam = default_camera(width, height)
+    view = spec.get("camera", {})
+    camera = Camera(eye=view.get("eye", cam.eye), target=view.get("target", cam.target),
+                    fov=view.get("fov", cam.fov), width=width, height=height)
+    scene = Scene(spec["n"], camera)
+    settings = dict(spec.get("settings", {}))
+    render = _renderer(method, scene, settings)
+
+    for _ in range(spec.get("warmup", 1)):
+        render()
+        _clear_caches()
+    runs, frame = [], None
+    for _ in range(spec.get("repeats", 3)):
+        frame = render()
+        runs.append(frame.stats)
+        _clear_caches()
+    stats = frame.stats
+    record = {
+        "timing": {key: spread([r[key] for r in runs]) for key in TIMINGS},
+        "setup_parts": {key: spread([r["setup_parts"][key] for r in runs]) for key in stats["setup_parts"]},
+        "repeats": len(runs),
+        "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "triangles": stats["triangles"],
+        "rays": stats["rays"],
+        "rays_by_kind": stats.get("rays_by_kind", {"primary": stats["rays"]}),
+        "de_evals": stats["de_evals"],
+        "scene_bytes": stats["scene_bytes"],
+        "hits": int((frame.status == 1).sum()),
+        "unresolved": int((frame.status == 2).sum()),
+    }
+    if frame.steps is not None:
+        hit_steps = frame.steps[frame.status == 1]
+        record["steps"] = {
+            "mean_per_hit": float(hit_steps.mean()) if hit_steps.size else None,
+            "mean_per_ray": float(frame.steps.mean()),
+            "histogram": np.bincount(frame.steps.ravel()).tolist(),
+        }
+    if spec.get("error", True):
+        t0 = time.perf_counter()
+        record["error"] = error_against_exact(frame, scene, spec.get("error_samples", ERROR_SAMPLES))
+        record["error"]["reference_s"] = time.perf_counter() - t0
+    if method in ("raster", "march"):
+        from renderers import gl
+
+        record["gl"] = gl.renderer_info()
+    return record
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    spec = json.loads(argv[0])
+    record = run_case(spec)
+    print(json.dumps(record))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,613 @@
+"""The seeds' claims, measured on this scene.
+
+Each ``claim`` function returns ``{"claim", "verdict", "number", "details"}``:
+the quoted seed text, "holds" / "holds in part" / "does not hold", the measured
+figure in a few words, and the numbers behind it. Functions that take
+``plot_path`` write a PNG there when it is given.
+
+1. :func:`ambient_occlusion` - "the surface complexity is usually proportional
+   to the number of steps taken": march steps against Embree hemisphere AO.
+2. :func:`convergence` - "it converges exponentially as we get closer": the
+   per-step DE ratio of a float64 sphere tracer, and steps vs log(1/eps).
+3. :func:`triangles` - "after just ten iterations ... a million triangles".
+4. :func:`de_bound` - "It's really only important that it not be MORE than the
+   real distance": DE / exact distance.
+5. :func:`ray_budget` / :func:`ray_budget_measure` - the 360,000 + 180,000 +
+   140,000 = 680,000 ray budget.
+6. :func:`mesh_growth`, :func:`march_cost_vs_triangles`, :func:`crossover` -
+   cost growth with n from sweep records (``compare.sweep``).
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+SEED_AO = ("The nice thing about ray marching is that the surface complexity is usually proportional "
+           "to the number of steps taken. This works great in practice, and it doesn't have any extra "
+           "calculations.")
+SEED_CONVERGENCE = ("This process repeats, until we're within a tolerance of the object and it converges "
+                    "exponentially as we get closer.")
+SEED_TRIANGLES = "After just ten iterations we're already rendering a million triangles."
+SEED_DE_BOUND = ("the distance estimator doesn't have to be EXACTLY the distance to the object. It's really "
+                 "only important that it not be MORE than the real distance.")
+SEED_RAY_BUDGET = ("The canvas I used was 600x600 pixels which means to create an image we need to cast exactly "
+                   "360,000 rays. [...] Given that about half of the picture is sky, we need to cast an additional "
+                   "180,000 or so rays to add shadows. [...] let's estimate around another 140,000 rays for this "
+                   "scenario bringing our total to 680,000 rays that need to be cast.")
+SEED_MARCH_COST = ("one way to build up the scene with a million objects, is just to take the minimum of a million "
+                   "distance estimators. But that's just as slow as ray-tracing [...] Suddenly, we have an infinite "
+                   "number of spheres, and it runs at nearly the same speed.")
+
+AO_RADIUS = 0.25  # a quarter of the object's size (edge 2.83, circumradius 1.73): local creases, not the whole solid
+EPS_SWEEP = (1.0, 0.1, 0.01, 0.001, 1e-4)
+MESH_METHODS = ("raster", "trace")
+TIMING_KEYS = ("setup_s", "render_s", "total_s")
+
+
+def _verdict_from_rho(rho: float) -> str:
+    if np.isfinite(rho) and rho >= 0.5:
+        return "holds"
+    if np.isfinite(rho) and rho >= 0.2:
+        return "holds in part"
+    return "does not hold"
+
+
+def _corr(x, y) -> dict:
+    from scipy import stats
+
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return {"spearman": float("nan"), "pearson": float("nan")}
+    return {"spearman": float(stats.spearmanr(x, y)[0]), "pearson": float(stats.pearsonr(x, y)[0])}
+
+
+# --------------------------------------------------------------------------
+# 1. ambient occlusion vs steps
+# --------------------------------------------------------------------------
+
+def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
+    """``count`` cosine-weighted unit directions about each normal: (N, count, 3) float64."""
+    normals = np.asarray(normals, dtype=np.float64)
+    # Any vector not parallel to n gives a tangent frame.
+    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    tangent = np.cross(normals, helper)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    bitangent = np.cross(normals, tangent)
+    u1 = rng.random((len(normals), count))
+    u2 = rng.random((len(normals), count))
+    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1.0 - u1))], axis=-1)
+    return (local[..., :1] * tangent[:, None] + local[..., 1:2] * bitangent[:, None]
+            + local[..., 2:] * normals[:, None])
+
+
+def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None) -> np.ndarray:
+    """Any-hit queries of unit rays limited to ``max_dist`` (embreex ``dists`` sets tfar); bool per ray."""
+    from renderers.trace import CHUNK_RAYS
+
+    origins = np.ascontiguousarray(origins, dtype=np.float32)
+    directions = np.ascontiguousarray(directions, dtype=np.float32)
+    blocked = np.empty(len(origins), dtype=bool)
+
+    def run(start):
+        stop = min(start + CHUNK_RAYS, len(origins))
+        dists = np.full(stop - start, max_dist, dtype=np.float32)
+        blocked[start:stop] = embree_scene.run(origins[start:stop], directions[start:stop], dists=dists,
+                                               query="OCCLUDED") >= 0
+
+    with ThreadPoolExecutor(max_workers=threads or os.cpu_count()) as pool:
+        list(pool.map(run, range(0, len(origins), CHUNK_RAYS)))
+    return blocked
+
+
+def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: int = 0, frame=None):
+    """Reference ambient occlusion of ``scene`` from Embree: (H, W) fraction unoccluded, nan off the object.
+
+    Returns ``(ao, frame)`` where ``frame`` is the trace Frame whose hits were shaded.
+    """
+    from renderers import trace
+    from renderers.meshes import gpu_mesh
+
+    radius = AO_RADIUS if radius is None else float(radius)
+    frame = trace.render(scene) if frame is None else frame
+    cam = scene.camera
+    hit = (frame.status == 1).ravel()
+    dirs = cam.directions().reshape(-1, 3)[hit]
+    t = frame.depth.ravel()[hit].astype(np.float64)
+    normal = frame.normal.reshape(-1, 3)[hit].astype(np.float64)
+    points = np.asarray(cam.eye) + dirs * t[:, None]
+    start = points + normal * (trace.SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
+    rng = np.random.default_rng(seed)
+    vertices, faces, _ = gpu_mesh(scene.n)
+    embree_scene = trace.build(vertices, faces)[0]
+    ao = np.full(hit.shape, np.nan)
+    values = np.empty(len(t))
+    batch = max(1, (1 << 20) // rays_per_pixel)  # ~1M rays per batch
+    for b in range(0, len(t), batch):
+        sl = slice(b, b + batch)
+        d = cosine_hemisphere(normal[sl], rays_per_pixel, rng).reshape(-1, 3)
+        o = np.repeat(start[sl], rays_per_pixel, axis=0)
+        blocked = occluded(embree_scene, o, d, radius).reshape(-1, rays_per_pixel)
+        values[sl] = 1.0 - blocked.mean(axis=1)
+    ao[hit] = values
+    return ao.reshape(frame.status.shape), frame
+
+
+def ambient_occlusion(n: int = 6, size=(200, 200), rays_per_pixel: int = 64, radius: float | None = None,
+                      seed: int = 0, plot_path=None) -> dict:
+    """March steps per pixel against reference AO (Embree hemisphere rays), on pixels both hit."""
+    from renderers import march
+    from scenes import Scene, default_camera
+
+    radius = AO_RADIUS if radius is None else float(radius)
+    scene = Scene(n, default_camera(*size))
+    ao, traced = ao_map(scene, rays_per_pixel, radius, seed)
+    marched = march.render(scene)
+    both = (traced.status == 1) & (marched.status == 1)
+    steps = marched.steps[both].astype(np.float64)
+    occ = 1.0 - ao[both]
+    depth = marched.depth[both].astype(np.float64)
+    c_ao = _corr(steps, occ)
+    c_depth_occ = _corr(depth, occ)
+    c_depth_steps = _corr(depth, steps)
+    # Partial rank correlation of steps and occlusion with depth held fixed.
+    rs, ro, rd = c_ao["spearman"], c_depth_occ["spearman"], c_depth_steps["spearman"]
+    partial = (rs - ro * rd) / np.sqrt(max(1e-300, (1 - ro**2) * (1 - rd**2)))
+    # Within-face-orientation correlation: the view shows faces of a few orientations.
+    from scenes.sierpinski import FACE_NORMALS
+
+    face = np.argmax(marched.normal[both] @ FACE_NORMALS.T, axis=1)
+    by_face = {}
+    for k in np.unique(face):
+        m = face == k
+        if m.sum() >= 30:
+            by_face[int(k)] = {"pixels": int(m.sum()), **_corr(steps[m], occ[m])}
+    rho = c_ao["spearman"]
+    details = {
+        "n": n, "size": list(size), "rays_per_pixel": rays_per_pixel, "radius": radius, "seed": seed,
+        "pixels_both_hit": int(both.sum()), "trace_hits": int((traced.status == 1).sum()),
+        "march_hits": int((marched.status == 1).sum()),
+        "spearman_steps_vs_occlusion": rho, "pearson_steps_vs_occlusion": c_ao["pearson"],
+        "spearman_depth_vs_occlusion": ro, "pearson_depth_vs_occlusion": c_depth_occ["pearson"],
+        "spearman_depth_vs_steps": rd,
+        "partial_spearman_steps_vs_occlusion_given_depth": float(partial),
+        "by_face_orientation": by_face,
+        "ao_mean": float(np.mean(ao[both])), "ao_min": float(np.min(ao[both])) if both.any() else None,
+        "steps_mean": float(steps.mean()) if steps.size else None,
+        "steps_max": int(steps.max()) if steps.size else None,
+    }
+    if plot_path is not None:
+        _plot_ao(plot_path, ao, marched.steps, marched.status, steps, occ, rho)
+    return {
+        "claim": SEED_AO,
+        "verdict": _verdict_from_rho(rho),
+        "number": f"Spearman rho(steps, 1-AO) = {rho:.2f} (depth baseline rho = {ro:.2f}) over {int(both.sum())} pixels",
+        "details": details,
+    }
+
+
+def _plot_ao(path, ao, steps_img, status, steps, occ, rho):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(14, 4.5), dpi=100)
+    a, b, c = fig.subplots(1, 3)
+    a.set_facecolor("navy")
+    im = a.imshow(ao, cmap="gray", vmin=0, vmax=1)
+    a.set_title("reference AO (Embree, fraction unoccluded)")
+    fig.colorbar(im, ax=a, fraction=0.046)
+    s = np.where(status == 1, steps_img, np.nan).astype(float)
+    b.set_facecolor("navy")
+    im = b.imshow(s, cmap="magma", vmax=np.nanpercentile(s, 99) if np.isfinite(s).any() else None)
+    b.set_title("march steps (hit pixels)")
+    fig.colorbar(im, ax=b, fraction=0.046)
+    jitter = np.random.default_rng(0).uniform(-0.3, 0.3, len(steps))
+    c.scatter(steps + jitter, occ, s=2, alpha=0.3)
+    c.set_xlabel("march steps")
+    c.set_ylabel("1 - AO")
+    c.set_title(f"Spearman rho = {rho:.2f}")
+    for ax in (a, b):
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+
+
+# --------------------------------------------------------------------------
+# 2. convergence
+# --------------------------------------------------------------------------
+
+def sphere_trace64(scene, rows, cols, eps: float = 0.01, max_steps: int = 512, shape: str = "planes") -> dict:
+    """Float64 numpy sphere tracer with renderers/march.py's rules; records every DE value.
+
+    Starts where the ray enters the circumsphere (x 1.001), hit when
+    d < eps * pixel_angle * t, miss past the exit. Returns ``d`` (rays, max_steps)
+    with nan after the last step, ``steps``, ``status`` (0/1/2), ``t`` and ``dirs``.
+    """
+    from scenes import de
+    from scenes.sierpinski import CIRCUMRADIUS
+
+    cam = scene.camera
+    dirs = cam.directions(np.asarray(rows), np.asarray(cols)).reshape(-1, 3)
+    eye = np.asarray(cam.eye, dtype=np.float64)
+    radius = CIRCUMRADIUS * 1.001
+    b = dirs @ eye
+    h = b * b - (eye @ eye - radius * radius)
+    count = len(dirs)
+    status = np.zeros(count, dtype=np.uint8)
+    steps = np.zeros(count, dtype=np.int32)
+    t = np.full(count, np.inf)
+    record = np.full((count, max_steps), np.nan)
+    inside = h >= 0
+    sq = np.sqrt(np.where(inside, h, 0.0))
+    t_cur = np.maximum(0.0, -b - sq)
+    t_end = -b + sq
+    alive = inside & (t_end >= 0)
+    status[alive] = 2
+    threshold = eps * cam.pixel_angle
+    for k in range(max_steps):
+        idx = np.flatnonzero(alive)
+        if not len(idx):
+            break
+        d = de.distance(eye + t_cur[idx, None] * dirs[idx], scene.n, shape=shape)
+        record[idx, k] = d
+        steps[idx] += 1
+        hit = d < threshold * t_cur[idx]
+        status[idx[hit]] = 1
+        t[idx[hit]] = t_cur[idx[hit]]
+        t_next = t_cur[idx] + d
+        gone = ~hit & (t_next > t_end[idx])
+        status[idx[gone]] = 0
+        lost = ~hit & ~gone & (t_next <= t_cur[idx])
+        t_cur[idx] = t_next
+        alive[idx[hit | gone | lost]] = False
+    return {"d": record, "steps": steps, "status": status, "t": t, "dirs": dirs}
+
+
+def _linfit(x, y) -> dict:
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if len(x) < 2 or np.ptp(x) == 0:
+        return {"slope": float("nan"), "intercept": float("nan"), "r2": float("nan"), "points": len(x)}
+    slope, intercept = np.polyfit(x, y, 1)
+    resid = y - (slope * x + intercept)
+    ss = np.sum((y - y.mean()) ** 2)
+    r2 = 1.0 - np.sum(resid**2) / ss if ss > 0 else 1.0
+    return {"slope": float(slope), "intercept": float(intercept), "r2": float(r2), "points": int(len(x))}
+
+
+def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, last: int = 5,
+                eps_values=EPS_SWEEP) -> dict:
+    """Per-step DE ratio near the hit (float64 tracer), and march steps per hit vs log10(1/eps)."""
+    from renderers import march
+    from scenes import Scene, de, default_camera
+
+    scene = Scene(n, default_camera(*size))
+    rows, cols = np.meshgrid(np.arange(0, size[1], stride), np.arange(0, size[0], stride), indexing="ij")
+    traced = sphere_trace64(scene, rows.ravel(), cols.ravel(), eps=0.01)
+    hit = traced["status"] == 1
+    d = traced["d"][hit]
+    steps = traced["steps"][hit]
+    # Ratios d_{k+1}/d_k over the last ``last`` steps of each hit ray.
+    finals, per_ray_median, predicted = [], [], []
+    points = np.asarray(scene.camera.eye) + traced["dirs"][hit] * traced["t"][hit, None]
+    normals = de.normal(points, n)
+    cos = np.abs(np.einsum("ij,ij->i", normals, traced["dirs"][hit]))
+    for i in range(len(d)):
+        seq = d[i, : steps[i]]
+        tail = seq[max(0, len(seq) - last - 1):]
+        if len(tail) < 3:
+            continue
+        r = tail[1:] / tail[:-1]
+        finals.append(r)
+        per_ray_median.append(np.median(r))
+        predicted.append(1.0 - cos[i])  # plane approached at angle: d_{k+1} = d_k (1 - |cos|)
+    ratios = np.concatenate(finals) if finals else np.zeros(0)
+    per_ray_median = np.asarray(per_ray_median)
+    predicted = np.asarray(predicted)
+    spread_rel = np.array([np.ptp(r) / max(np.mean(r), 1e-300) for r in finals]) if finals else np.zeros(0)
+
+    # Steps per hit vs log10(1/eps) with the GLSL marcher, on pixels hit at every eps.
+    frames = [march.render(scene, eps=e) for e in eps_values]
+    common = np.logical_and.reduce([f.status == 1 for f in frames])
+    mean_steps = [float(f.steps[common].mean()) if common.any() else float("nan") for f in frames]
+    x = np.log10(1.0 / np.asarray(eps_values, dtype=np.float64))
+    fit = _linfit(x, mean_steps)
+    # The per-decade step count a constant ratio rho predicts: ln(10) / -ln(rho).
+    valid = (per_ray_median > 0) & (per_ray_median < 1)
+    pred_per_decade = float(np.mean(np.log(10.0) / -np.log(per_ray_median[valid]))) if valid.any() else float("nan")
+    in_unit = float(np.mean((ratios > 0) & (ratios < 1))) if ratios.size else float("nan")
+    med = float(np.median(ratios)) if ratios.size else float("nan")
+    monotone = float(np.mean([np.all((r > 0) & (r < 1)) for r in finals])) if finals else float("nan")
+    constant = float(np.mean(spread_rel < 1e-6)) if spread_rel.size else float("nan")
+    geometric = in_unit >= 0.9 and fit["r2"] >= 0.95
+    details = {
+        "n": n, "size": list(size), "stride": stride, "last_steps": last,
+        "rays": int(len(traced["status"])), "hit_rays": int(hit.sum()), "rays_with_ratios": len(finals),
+        "ratio_median": med,
+        "ratio_p10": float(np.percentile(ratios, 10)) if ratios.size else None,
+        "ratio_p90": float(np.percentile(ratios, 90)) if ratios.size else None,
+        "ratio_max": float(ratios.max()) if ratios.size else None,
+        "fraction_ratios_in_0_1": in_unit,
+        "fraction_rays_tail_decreasing": monotone,
+        "fraction_rays_tail_constant_ratio_1e-6": constant,
+        "tail_ratio_relative_spread_median": float(np.median(spread_rel)) if spread_rel.size else None,
+        "ratio_vs_plane_prediction": {
+            "median_abs_error": float(np.median(np.abs(per_ray_median - predicted))) if len(predicted) else None,
+            **_corr(per_ray_median, predicted),
+        },
+        "mean_steps_per_hit_float64": float(steps.mean()) if steps.size else None,
+        "eps": list(eps_values), "log10_inv_eps": x.tolist(), "mean_steps_per_hit_march": mean_steps,
+        "steps_increment_per_decade": np.diff(mean_steps).tolist(),
+        "unresolved_by_eps": [int((f.status == 2).sum()) for f in frames],
+        "common_hit_pixels": int(common.sum()),
+        "steps_per_decade": fit["slope"], "fit_r2": fit["r2"], "fit_intercept": fit["intercept"],
+        "steps_per_decade_predicted_from_ratio": pred_per_decade,
+    }
+    if plot_path is not None:
+        _plot_convergence(plot_path, d, steps, x, mean_steps, fit)
+    return {
+        "claim": SEED_CONVERGENCE,
+        "verdict": "holds" if geometric else ("holds in part" if in_unit >= 0.5 or fit["r2"] >= 0.9 else "does not hold"),
+        "number": (f"d_(k+1)/d_k = {med:.2f} (median) over the last {last} steps; "
+                   f"{fit['slope']:.1f} steps per decade of eps, R^2 = {fit['r2']:.3f}"),
+        "details": details,
+    }
+
+
+def _plot_convergence(path, d, steps, x, mean_steps, fit, rays: int = 30):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 4.5), dpi=100)
+    a, b = fig.subplots(1, 2)
+    pick = np.linspace(0, len(d) - 1, min(rays, len(d))).astype(int) if len(d) else []
+    for i in pick:
+        seq = d[i, : steps[i]]
+        a.plot(np.arange(len(seq)) - len(seq) + 1, np.log10(np.maximum(seq, 1e-300)), lw=0.8)
+    a.set_xlabel("step k (0 = hit)")
+    a.set_ylabel("log10 DE")
+    a.set_title("DE along hit rays (float64 tracer)")
+    b.plot(x, mean_steps, "o")
+    xx = np.linspace(min(x), max(x), 10)
+    b.plot(xx, fit["slope"] * xx + fit["intercept"], "-",
+           label=f"{fit['slope']:.1f} steps/decade, R^2 {fit['r2']:.3f}")
+    b.set_xlabel("log10(1/eps)")
+    b.set_ylabel("mean march steps per hit")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+
+
+# --------------------------------------------------------------------------
+# 3. triangles
+# --------------------------------------------------------------------------
+
+def triangles(n: int = 10, build: bool = True) -> dict:
+    """Exact counts at level n; with ``build`` (n <= 10), the real mesh's face count too."""
+    from scenes.sierpinski import counts
+
+    c = counts(n)
+    details = {"n": n, **c}
+    if build and n <= 10:
+        from renderers.meshes import gpu_mesh
+
+        vertices, faces, build_s = gpu_mesh(n)
+        details.update({"mesh_faces": int(len(faces)), "mesh_vertices": int(len(vertices)),
+                        "mesh_build_s": build_s, "mesh_matches_counts": len(faces) == c["triangles"]})
+        if n == 10:
+            gpu_mesh.cache_clear()  # 4M faces: do not keep 100 MB alive
+    million = 1_000_000
+    tet, tri = c["tetrahedra"], c["triangles"]
+    verdict = "holds in part" if n == 10 else ("holds" if tri >= million else "does not hold")
+    return {
+        "claim": SEED_TRIANGLES,
+        "verdict": verdict,
+        "number": f"level {n}: {tet:,} tetrahedra, {tri:,} triangles",
+        "details": {**details, "tetrahedra_over_million": tet / million, "triangles_over_million": tri / million,
+                    "note": ("the 'million' is the tetrahedron count 4^10 = 1,048,576; the mesh has 4 triangles "
+                             "each, 4,194,304 (4.2 million); the marcher draws none of them") if n == 10 else ""},
+    }
+
+
+# --------------------------------------------------------------------------
+# 4. DE bound
+# --------------------------------------------------------------------------
+
+def de_bound(n: int = 6, samples: int = 20000, seed: int = 0) -> dict:
+    """DE / exact distance on compare.crosscheck's point groups (near surface, vertices, edges, folds, box, far)."""
+    from . import crosscheck
+
+    measured = crosscheck.de_ratios(n, crosscheck.sample_groups(n, samples, seed))
+    overall, groups = {}, {}
+    for shape in ("planes", "exact"):
+        r = np.concatenate([m["ratios"][shape] for m in measured.values()])
+        excess = np.concatenate([m["excess"][shape] for m in measured.values()])
+        true = np.concatenate([m.get("true", np.zeros(0)) for m in measured.values()])
+        overall[shape] = crosscheck._ratio_stats(r, excess, true)
+    for name, m in measured.items():
+        groups[name] = {s: crosscheck._ratio_stats(m["ratios"][s], m["excess"][s], m.get("true", np.zeros(0)))
+                        for s in m["ratios"]}
+    over = sum(overall[s]["over_estimates"] for s in overall)
+    worst = max(overall[s]["max"] for s in overall if overall[s]["max"] is not None)
+    return {
+        "claim": SEED_DE_BOUND,
+        "verdict": "holds" if over == 0 else "does not hold",
+        "number": (f"max DE/true = {worst:.12f} over {sum(overall[s]['count'] for s in overall):,} point-shape pairs; "
+                   f"{over} over-estimates"),
+        "details": {"n": n, "samples": samples, "seed": seed, "over_estimates": over, "overall": overall,
+                    "groups": groups, "median_ratio_planes": overall["planes"]["median"],
+                    "median_ratio_exact": overall["exact"]["median"]},
+    }
+
+
+# --------------------------------------------------------------------------
+# 5. ray budget
+# --------------------------------------------------------------------------
+
+def ray_budget(frame_plain, frame_shadow_reflect, seed_total: int = 680000) -> dict:
+    """Rays by kind of a primary-only trace Frame and a shadows=True, bounces=1 one, against the seed's budget."""
+    h, w = frame_plain.status.shape
+    pixels = h * w
+    hits = int((frame_plain.status == 1).sum())
+    hits_sr = int((frame_shadow_reflect.status == 1).sum())
+    plain = dict(frame_plain.stats.get("rays_by_kind", {"primary": frame_plain.stats.get("rays", pixels)}))
+    kinds = dict(frame_shadow_reflect.stats["rays_by_kind"])
+    total = int(sum(kinds.values()))
+    seed = {"primary": 360_000, "shadow": 180_000, "reflection": 140_000}
+    coverage = hits / pixels
+    # trace.secondary casts one shadow ray per primary hit and one more per reflection ray that
+    # hits the object (its light is shadow-tested too); the seed counts only the first kind.
+    shadow_primary = hits_sr
+    shadow_bounce = kinds["shadow"] - shadow_primary
+    checks = {
+        "seed_sum_is_680000": sum(seed.values()) == seed_total == 680_000,
+        "primary_equals_pixels": kinds["primary"] == pixels and plain.get("primary") == pixels,
+        "seed_primary_equals_600x600": seed["primary"] == 600 * 600,
+        "same_hits_both_frames": hits == hits_sr,
+        "shadow_at_least_hits": kinds["shadow"] >= hits_sr,
+        "shadow_beyond_hits_at_most_reflections": 0 <= shadow_bounce <= kinds["reflection"],
+        "reflection_equals_hits": kinds["reflection"] == hits_sr,
+        "plain_has_no_secondary": plain.get("shadow", 0) == 0 and plain.get("reflection", 0) == 0,
+    }
+    # The seed's own rule applied to this picture: pixels + hits (one light) + hits (one bounce).
+    rule_total = pixels + hits + hits
+    structural = all(checks.values())
+    verdict = "holds in part" if structural else "does not hold"
+    note = ("the seed's rules hold: primary = W*H exactly, one shadow ray per hit, one reflection ray per hit "
+            f"with one bounce; its figures do not: 180,000 assumes half sky (here {100 * (1 - coverage):.1f}% sky), "
+            "and by its own rule ('an additional ray for every pixel that has an object') its 140,000 "
+            "reflection rays should be at least its 180,000 shadow rays; the measured shadow count also holds "
+            f"{shadow_bounce:,} rays shadow-testing the points reflection rays hit, which the seed does not count")
+    return {
+        "claim": SEED_RAY_BUDGET,
+        "verdict": verdict,
+        "number": (f"{kinds['primary']:,} + {kinds['shadow']:,} + {kinds['reflection']:,} = {total:,} rays "
+                   f"(seed {seed_total:,}); object covers {100 * coverage:.1f}% of the frame"),
+        "details": {
+            "size": [w, h], "pixels": pixels, "hits": hits, "hits_shadow_reflect_frame": hits_sr,
+            "coverage": coverage, "sky_fraction": 1.0 - coverage, "seed_sky_fraction": 0.5,
+            "measured": {**kinds, "total": total}, "plain": plain, "seed": {**seed, "total": seed_total},
+            "seed_rule_total_for_this_frame": rule_total, "measured_over_seed": total / seed_total,
+            "shadow_at_primary_hits": shadow_primary, "shadow_at_reflection_hits": shadow_bounce,
+            "seed_reflection_below_its_own_rule": seed["reflection"] < seed["shadow"],
+            "checks": checks, "note": note,
+        },
+    }
+
+
+def ray_budget_measure(n: int = 6, size=(600, 600)) -> dict:
+    """Render the two trace Frames (primary only; shadows + one bounce) and judge the budget."""
+    from renderers import trace
+    from scenes import Scene, default_camera
+
+    scene = Scene(n, default_camera(*size))
+    return ray_budget(trace.render(scene), trace.render(scene, shadows=True, bounces=1))
+
+
+# --------------------------------------------------------------------------
+# 6. cost growth from sweep records
+# --------------------------------------------------------------------------
+
+def _cost_records(records, method: str) -> list[dict]:
+    out = []
+    for r in records:
+        spec = r.get("spec", {})
+        if not r.get("ok") or spec.get("method") != method:
+            continue
+        if spec.get("group", "cost") != "cost" or spec.get("settings"):
+            continue
+        out.append(r)
+    return out
+
+
+def _series(records, method: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(n, median seconds) per level, the median of records at the same n (sizes must agree)."""
+    by_n = {}
+    for r in _cost_records(records, method):
+        value = r.get("timing", {}).get(key, {}).get("median")
+        if value is not None:
+            by_n.setdefault(int(r["spec"]["n"]), []).append(float(value))
+    ns = np.array(sorted(by_n), dtype=np.float64)
+    return ns, np.array([np.median(by_n[int(k)]) for k in ns], dtype=np.float64)
+
+
+def mesh_growth(records, min_n: int = 5, methods=MESH_METHODS) -> dict:
+    """Per mesh method and timing: growth factor per level from a fit of log(time) vs n for n >= min_n."""
+    out = {}
+    for method in methods:
+        out[method] = {}
+        for key in TIMING_KEYS:
+            ns, t = _series(records, method, key)
+            keep = (ns >= min_n) & (t > 0)
+            fit = _linfit(ns[keep], np.log(t[keep]))
+            out[method][key] = {"growth_per_level": float(np.exp(fit["slope"])) if np.isfinite(fit["slope"]) else float("nan"),
+                                "r2": fit["r2"], "points": fit["points"],
+                                "n": ns[keep].astype(int).tolist(), "seconds": t[keep].tolist()}
+        tris = {int(r["spec"]["n"]): r.get("triangles") for r in _cost_records(records, method)}
+        out[method]["triangles"] = dict(sorted(tris.items()))
+    return out
+
+
+def march_cost_vs_triangles(records, min_n: int = 5) -> dict:
+    """Does march cost grow with the (equivalent) triangle count? Mesh growth per level vs march's."""
+    mesh = mesh_growth(records, min_n)
+    ns, render = _series(records, "march", "render_s")
+    _, total = _series(records, "march", "total_s")
+    lin = _linfit(ns, render)
+    keep = render > 0
+    logfit = _linfit(ns[keep], np.log(render[keep]))
+    march_growth = float(np.exp(logfit["slope"])) if np.isfinite(logfit["slope"]) else float("nan")
+    ratio = float(render[-1] / render[0]) if len(render) >= 2 and render[0] > 0 else float("nan")
+    march_tris = sorted({r.get("triangles", 0) for r in _cost_records(records, "march")})
+    mesh_render_growth = [mesh[m]["render_s"]["growth_per_level"] for m in mesh
+                          if np.isfinite(mesh[m]["render_s"]["growth_per_level"])]
+    mesh_total_growth = [mesh[m]["total_s"]["growth_per_level"] for m in mesh
+                         if np.isfinite(mesh[m]["total_s"]["growth_per_level"])]
+    # Per level the mesh has 4x the triangles; the marcher one more fold.
+    if not np.isfinite(ratio):
+        verdict = "does not hold"
+    elif ratio <= 2.0 and (not mesh_total_growth or march_growth < min(mesh_total_growth)):
+        verdict = "holds"
+    elif mesh_total_growth and march_growth < min(mesh_total_growth):
+        verdict = "holds in part"
+    else:
+        verdict = "does not hold"
+    return {
+        "claim": SEED_MARCH_COST,
+        "verdict": verdict,
+        "number": (f"march render_s x{ratio:.2f} from n={int(ns[0]) if len(ns) else '?'} to "
+                   f"n={int(ns[-1]) if len(ns) else '?'} ({1e3 * lin['slope']:.3f} ms per level, "
+                   f"x{march_growth:.3f} per level); mesh total_s x"
+                   + "/".join(f"{g:.2f}" for g in mesh_total_growth) + " per level"),
+        "details": {
+            "mesh": mesh,
+            "march": {"n": ns.astype(int).tolist(), "render_s": render.tolist(), "total_s": total.tolist(),
+                      "render_slope_s_per_level": lin["slope"], "render_intercept_s": lin["intercept"],
+                      "render_linear_r2": lin["r2"], "render_growth_per_level": march_growth,
+                      "render_ratio_max_over_min_n": ratio, "triangles": march_tris},
+            "mesh_render_growth_per_level": mesh_render_growth,
+            "mesh_total_growth_per_level": mesh_total_growth,
+            "note": ("the marcher holds no triangles (0 at every n): its cost follows the fold count n, "
+                     "i.e. log4 of the mesh's triangle count, while the mesh methods grow by the factor above "
+                     "per level once n >= %d" % min_n),
+        },
+    }
+
+
+def crossover(records, methods=MESH_METHODS, key: str = "total_s") -> dict:
+    """Per mesh method: smallest n from which march's median ``key`` < the method's for every larger n measured."""
+    mn, mt = _series(records, "march", key)
+    march = dict(zip(mn.astype(int).tolist(), mt.tolist()))
+    out = {}
+    for method in methods:
+        n, t = _series(records, method, key)
+        other = dict(zip(n.astype(int).tolist(), t.tolist()))
+        common = sorted(set(march) & set(other))
+        wins = [march[k] < other[k] for k in common]
+        found = None
+        for i in range(len(common) - 1, -1, -1):
+            if not wins[i]:
+                break
+            found = common[i]
+        out[method] = {"crossover_n": found, "levels": common, "march_faster": wins}
+    return out

@@ -1,0 +1,223 @@
+"""compare.claims: the seed measurements, at small sizes, and the sweep fits on synthetic records."""
+import math
+
+import numpy as np
+import pytest
+
+from compare import claims
+from scenes import Scene, default_camera
+
+VERDICTS = {"holds", "does not hold", "holds in part"}
+
+
+def _shape(result):
+    assert set(result) >= {"claim", "verdict", "number", "details"}
+    assert result["verdict"] in VERDICTS
+    assert isinstance(result["claim"], str) and result["claim"]
+    assert isinstance(result["number"], str) and result["number"]
+
+
+# --- triangles ---------------------------------------------------------------
+
+@pytest.mark.parametrize("n", [0, 1, 3, 6])
+def test_triangle_counts_match_the_built_mesh(n):
+    r = claims.triangles(n)
+    _shape(r)
+    d = r["details"]
+    assert d["tetrahedra"] == 4**n and d["triangles"] == 4 * 4**n
+    assert d["mesh_faces"] == 4 * 4**n and d["mesh_vertices"] == 2 * 4**n + 2 and d["mesh_matches_counts"]
+
+
+def test_ten_iterations_are_a_million_tetrahedra_not_triangles():
+    r = claims.triangles(10, build=False)  # counts only: the 4M-face build is exercised at small n above
+    assert r["details"]["tetrahedra"] == 1_048_576
+    assert r["details"]["triangles"] == 4_194_304
+    assert r["verdict"] == "holds in part"
+    assert "1,048,576" in r["number"] and "4,194,304" in r["number"]
+
+
+# --- DE bound ----------------------------------------------------------------
+
+def test_de_bound_small():
+    r = claims.de_bound(n=3, samples=600)
+    _shape(r)
+    assert r["details"]["over_estimates"] == 0 and r["verdict"] == "holds"
+    assert r["details"]["overall"]["planes"]["max"] <= 1 + 1e-6
+
+
+# --- ray budget --------------------------------------------------------------
+
+def test_ray_budget_counts_equal_hits():
+    from renderers import trace
+
+    scene = Scene(3, default_camera(64, 48))
+    plain, sr = trace.render(scene), trace.render(scene, shadows=True, bounces=1)
+    r = claims.ray_budget(plain, sr)
+    _shape(r)
+    d = r["details"]
+    hits = int((plain.status == 1).sum())
+    assert 0 < hits < 64 * 48
+    assert d["pixels"] == 64 * 48 == d["measured"]["primary"]
+    assert d["hits"] == hits and d["measured"]["reflection"] == hits
+    assert d["shadow_at_primary_hits"] == hits
+    assert 0 <= d["shadow_at_reflection_hits"] <= hits
+    assert d["measured"]["total"] == sum(d["measured"][k] for k in ("primary", "shadow", "reflection"))
+    assert d["coverage"] == pytest.approx(hits / (64 * 48))
+    assert d["seed"]["total"] == 680_000 and all(d["checks"].values())
+    assert d["seed_rule_total_for_this_frame"] == 64 * 48 + 2 * hits
+
+
+# --- hemisphere sampling and AO ----------------------------------------------
+
+def test_cosine_hemisphere_is_unit_and_cosine_weighted():
+    rng = np.random.default_rng(1)
+    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [1.0, 1.0, 1.0]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    d = claims.cosine_hemisphere(normals, 20000, rng)
+    assert d.shape == (4, 20000, 3)
+    assert np.allclose(np.linalg.norm(d, axis=-1), 1.0)
+    cos = np.einsum("nkj,nj->nk", d, normals)
+    assert (cos >= 0).all()
+    # Cosine-weighted: E[cos] = 2/3 (uniform would give 1/2).
+    assert np.allclose(cos.mean(axis=1), 2 / 3, atol=0.01)
+
+
+def test_occluded_respects_max_distance():
+    from renderers import trace
+    from renderers.meshes import gpu_mesh
+
+    v, f, _ = gpu_mesh(0)
+    scene = trace.build(v, f)[0]
+    o = np.array([[5.0, 0.0, 0.0]] * 2)
+    d = np.array([[-1.0, 0.0, 0.0]] * 2)
+    # The level-0 tetrahedron's face x = ... is within 5 of (5,0,0) along -x but not within 1.
+    assert claims.occluded(scene, o[:1], d[:1], 1.0).tolist() == [False]
+    assert claims.occluded(scene, o[1:], d[1:], 10.0).tolist() == [True]
+
+
+def test_ambient_occlusion_small(gl_context, tmp_path):
+    plot = tmp_path / "ao.png"
+    r = claims.ambient_occlusion(n=3, size=(48, 48), rays_per_pixel=8, plot_path=plot)
+    _shape(r)
+    d = r["details"]
+    assert d["pixels_both_hit"] > 100
+    assert 0.0 <= d["ao_min"] <= d["ao_mean"] <= 1.0
+    for key in ("spearman_steps_vs_occlusion", "pearson_steps_vs_occlusion", "spearman_depth_vs_occlusion"):
+        assert math.isfinite(d[key]) and -1 <= d[key] <= 1
+    assert plot.stat().st_size > 1000
+
+
+def test_ao_map_range_and_mask():
+    scene = Scene(2, default_camera(40, 40))
+    ao, frame = claims.ao_map(scene, rays_per_pixel=8)
+    hit = frame.status == 1
+    assert np.isnan(ao[~hit]).all()
+    assert ((ao[hit] >= 0) & (ao[hit] <= 1)).all()
+    # 8 rays: AO is a multiple of 1/8.
+    assert np.allclose(ao[hit] * 8, np.round(ao[hit] * 8))
+
+
+# --- convergence -------------------------------------------------------------
+
+def test_sphere_trace64_plane_ratio():
+    scene = Scene(0, default_camera(32, 32))
+    out = claims.sphere_trace64(scene, [16], [16])
+    assert out["status"][0] == 1
+    seq = out["d"][0, : out["steps"][0]]
+    assert np.isnan(out["d"][0, out["steps"][0]:]).all()
+    r = seq[1:] / seq[:-1]
+    assert ((r > 0) & (r < 1)).all()
+    # Level 0 at the image centre: a single face, approached geometrically at a constant ratio.
+    assert np.ptp(r[-3:]) < 1e-9
+
+
+def test_convergence_small(gl_context, tmp_path):
+    plot = tmp_path / "conv.png"
+    r = claims.convergence(n=3, size=(48, 48), stride=2, eps_values=(1.0, 0.1, 0.01), plot_path=plot)
+    _shape(r)
+    d = r["details"]
+    assert d["hit_rays"] > 20
+    assert 0 < d["ratio_median"] < 1
+    assert d["fraction_ratios_in_0_1"] > 0.8
+    assert d["steps_per_decade"] > 0 and 0 <= d["fit_r2"] <= 1
+    steps = d["mean_steps_per_hit_march"]
+    assert steps == sorted(steps)  # smaller eps, more steps
+    assert plot.stat().st_size > 1000
+
+
+# --- sweep fits on synthetic records -----------------------------------------
+
+def _record(method, n, seconds, setup=None, group="cost", settings=None, ok=True):
+    setup = seconds / 2 if setup is None else setup
+
+    def spread(v):
+        return {"median": v, "min": v * 0.9, "max": v * 1.1}
+
+    return {"spec": {"method": method, "n": n, "size": [600, 600], "settings": settings or {}, "group": group},
+            "ok": ok, "timing": {"render_s": spread(seconds), "setup_s": spread(setup),
+                                 "total_s": spread(seconds + setup)},
+            "triangles": 0 if method == "march" else 4 * 4**n, "scene_bytes": 0, "peak_rss_bytes": 0, "de_evals": 0}
+
+
+def _synthetic():
+    recs = []
+    for n in range(0, 10):
+        recs.append(_record("raster", n, 1e-3 + 2e-6 * 4**n, setup=1e-7 * 4**n))
+        recs.append(_record("trace", n, 3e-6 * 4**n))
+    for n in range(0, 17):
+        recs.append(_record("march", n, 0.05 + 0.004 * n, setup=0.02))
+    # Noise the fits must ignore: failed cases and other groups.
+    recs.append(_record("trace", 9, 1e3, ok=False))
+    recs.append(_record("march", 8, 1e3, group="pareto", settings={"eps": 1.0}))
+    return recs
+
+
+def test_mesh_growth_recovers_factor_4():
+    g = claims.mesh_growth(_synthetic())
+    assert g["trace"]["render_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
+    assert g["trace"]["setup_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
+    assert g["trace"]["total_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
+    assert g["raster"]["setup_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
+    assert 3.5 < g["raster"]["render_s"]["growth_per_level"] < 4.0  # the constant 1 ms shows at n = 5
+    assert g["trace"]["render_s"]["n"] == [5, 6, 7, 8, 9]
+    assert g["trace"]["triangles"][9] == 4 * 4**9
+
+
+def test_march_cost_linear_slope_and_verdict():
+    r = claims.march_cost_vs_triangles(_synthetic())
+    _shape(r)
+    m = r["details"]["march"]
+    assert m["render_slope_s_per_level"] == pytest.approx(0.004, rel=1e-9)
+    assert m["render_linear_r2"] == pytest.approx(1.0)
+    assert m["render_ratio_max_over_min_n"] == pytest.approx((0.05 + 0.064) / 0.05)
+    assert m["triangles"] == [0]
+    # x2.28 over 16 levels: grows (so only in part) but far slower than the mesh's x4 per level.
+    assert r["verdict"] == "holds in part"
+
+
+def test_march_cost_verdict_by_numbers():
+    flat = [r for r in _synthetic() if r["spec"]["method"] != "march"]
+    flat += [_record("march", n, 0.05 + 0.001 * n, setup=0.02) for n in range(17)]
+    assert claims.march_cost_vs_triangles(flat)["verdict"] == "holds"  # x1.32 over 16 levels
+    steep = [r for r in _synthetic() if r["spec"]["method"] != "march"]
+    steep += [_record("march", n, 1e-4 * 5.0**n, setup=0.02) for n in range(10)]
+    assert claims.march_cost_vs_triangles(steep)["verdict"] == "does not hold"
+
+
+def test_crossover_synthetic():
+    recs = _synthetic()
+    c = claims.crossover(recs)
+    # march total 0.07 + 0.004 n against trace 4.5e-6 * 4^n and raster 1e-3 + 2.1e-6 * 4^n: both cross at 8.
+    assert c["trace"]["crossover_n"] == 8 and c["raster"]["crossover_n"] == 8
+    assert c["trace"]["levels"] == list(range(10))
+    # A lone early win does not count: only "every larger n measured".
+    recs.append(_record("trace", 2, 1.0, setup=0.0))
+    recs = [r for r in recs if not (r["spec"]["method"] == "trace" and r["spec"]["n"] == 2 and r["timing"]["render_s"]["median"] < 1)]
+    c = claims.crossover(recs)
+    assert c["trace"]["march_faster"][2] is True and c["trace"]["crossover_n"] == 8
+    # The mesh always faster: no crossover.
+    only_small = [r for r in recs if r["spec"]["method"] == "march" or r["spec"]["n"] <= 6]
+    assert claims.crossover(only_small)["trace"]["crossover_n"] is None
+    # March faster everywhere: crossover at the first common level.
+    fast = [r for r in recs if r["spec"]["method"] != "march"] + [_record("march", n, 1e-9, setup=0.0) for n in range(10)]
+    assert claims.crossover(fast)["trace"]["crossover_n"] == 0

@@ -1,0 +1,153 @@
+"""Peers (compare/peers.py) draw the same scene as ours, held to measured bounds.
+
+Measured at n = 3, 96x96 (default view): trimesh and the numpy marcher match
+trace/exact status exactly off edges; pyrender (MSAA default) differs on ~195
+edge pixels, 1 off edge, depth p50 4e-3 relative; pyrender without MSAA matches
+status exactly and depth to 1e-7; numpy march depth p50 1e-4 (eps footprints,
+like the GLSL marcher) and its steps equal the GLSL float32 march's on every pixel.
+"""
+import os
+
+# pytest.importorskip("pyrender") imports PyOpenGL, which fixes its platform
+# for the process: choose EGL first, as compare.peers does.
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from compare import metrics, peers  # noqa: E402
+from renderers import exact, march, trace  # noqa: E402
+from renderers.frame import Frame  # noqa: E402
+from scenes import Scene, default_camera  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return Scene(3, default_camera(96, 96))
+
+
+@pytest.fixture(scope="module")
+def refs(scene, gl_context):
+    return {"trace": trace.render(scene), "exact": exact.render(scene), "march": march.render(scene)}
+
+
+def _agree(frame, ref, off_edge_max, p50_max):
+    m = metrics.status_mismatch(frame.status, ref.status)
+    assert m["off_edge"] <= off_edge_max, m
+    both = frame.hit & ref.hit
+    assert both.sum() > 0.1 * both.size
+    rel = np.abs(frame.depth[both].astype(np.float64) - ref.depth[both]) / ref.depth[both]
+    assert np.median(rel) <= p50_max, np.median(rel)
+    return m
+
+
+def _conventions(frame, method):
+    assert isinstance(frame, Frame) and frame.method == method
+    assert np.all(np.isinf(frame.depth[frame.status == 0]))
+    assert np.all(np.isfinite(frame.depth[frame.status == 1]))
+    for key in ("setup_s", "setup_parts", "render_s", "readback_s", "total_s", "triangles", "rays",
+                "de_evals", "scene_bytes"):
+        assert key in frame.stats
+
+
+def test_available_names_every_peer():
+    got = peers.available()
+    assert set(got) == {"peer-trimesh", "peer-pyrender", "peer-numpy-march"}
+    assert got["peer-numpy-march"] is None
+
+
+def test_trimesh_matches_trace_and_exact(scene, refs):
+    pytest.importorskip("trimesh")
+    frame = peers.trimesh_trace(scene)
+    _conventions(frame, "peer-trimesh")
+    assert frame.stats["engine"] in ("ray_pyembree", "ray_triangle")
+    assert frame.stats["triangles"] == 4 * 4**3
+    for ref in ("trace", "exact"):
+        m = _agree(frame, refs[ref], off_edge_max=0, p50_max=1e-6)
+        assert m["count"] <= 2
+    hit = frame.hit
+    np.testing.assert_allclose(frame.normal[hit], refs["trace"].normal[hit], atol=1e-6)
+
+
+def test_trimesh_fallback_engine_agrees(gl_context):
+    pytest.importorskip("trimesh")
+    pytest.importorskip("rtree")  # ray_triangle's dependency, not installed by default
+    small = Scene(2, default_camera(32, 32))
+    a = peers.trimesh_trace(small, engine="triangle")
+    assert a.stats["engine"] == "ray_triangle"
+    m = metrics.status_mismatch(a.status, exact.render(small).status)
+    assert m["off_edge"] == 0
+
+
+@pytest.mark.parametrize("multisample,off_edge_max,p50_max", [(True, 5, 1e-2), (False, 0, 1e-5)])
+def test_pyrender_matches_trace(scene, refs, multisample, off_edge_max, p50_max):
+    pytest.importorskip("pyrender")
+    frame = peers.pyrender_raster(scene, multisample=multisample)
+    _conventions(frame, "peer-pyrender")
+    for ref in ("trace", "exact"):
+        _agree(frame, refs[ref], off_edge_max, p50_max)
+    assert not frame.normal.any() and "not available" in frame.stats["normal"]
+
+
+def test_pyrender_leaves_our_gl_context_working(scene, refs):
+    pytest.importorskip("pyrender")
+    peers.pyrender_raster(Scene(1, default_camera(16, 16)))
+    again = march.render(scene)
+    np.testing.assert_array_equal(again.status, refs["march"].status)
+
+
+def test_pyrender_subprocess(scene, refs):
+    pytest.importorskip("pyrender")
+    frame = peers.pyrender_raster(scene, subprocess=True, multisample=False)
+    assert frame.stats["subprocess"] and frame.stats["subprocess_s"] > 0
+    _agree(frame, refs["exact"], off_edge_max=0, p50_max=1e-5)
+
+
+def test_numpy_march_matches_references_and_glsl_steps(scene, refs):
+    frame = peers.numpy_march(scene)
+    _conventions(frame, "peer-numpy-march")
+    for ref in ("trace", "exact"):
+        _agree(frame, refs[ref], off_edge_max=0, p50_max=5e-4)
+    glsl = refs["march"]
+    assert metrics.status_mismatch(frame.status, glsl.status)["count"] <= 5
+    diff = np.abs(frame.steps.astype(np.int64) - glsl.steps)
+    assert (diff <= 2).mean() >= 0.99, np.percentile(diff, [50, 99, 100])
+    hit = frame.hit & glsl.hit
+    cos = np.einsum("ij,ij->i", frame.normal[hit], glsl.normal[hit])
+    assert (cos > 0.9999).mean() >= 0.99
+
+
+def test_numpy_march_unresolved_when_steps_run_out(scene):
+    frame = peers.numpy_march(scene, max_steps=3)
+    assert (frame.status == 2).any()
+    assert frame.steps.max() <= 3
+
+
+@pytest.mark.parametrize("call", [
+    lambda: peers.trimesh_trace("not a scene"),
+    lambda: peers.trimesh_trace(Scene(1, default_camera(8, 8)), engine="optix"),
+    lambda: peers.pyrender_raster(None),
+    lambda: peers.pyrender_raster(Scene(1, default_camera(8, 8)), subprocess="yes"),
+    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), eps=0),
+    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), eps=float("nan")),
+    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), max_steps=0),
+    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), max_steps=2.5),
+])
+def test_bad_input_says_what_to_pass(call):
+    with pytest.raises(ValueError):
+        call()
+
+
+def test_missing_package_raises_peer_unavailable(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def fake(name, *args, **kwargs):
+        if name.startswith("trimesh"):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+    with pytest.raises(peers.PeerUnavailable, match="pip install"):
+        peers.trimesh_trace(Scene(1, default_camera(8, 8)))

@@ -1,0 +1,89 @@
+"""Sweeps: one process per case, one JSON line per finished case, resumable after SIGKILL."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+
+from compare import sweep
+
+
+def tiny_specs(count=4):
+    return [{"group": "custom", "method": "march", "n": n, "size": [24, 16], "settings": {}, "repeats": 1,
+             "warmup": 0, "error_samples": 50} for n in range(count)]
+
+
+def lines(path):
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def test_cases_run_in_their_own_process_and_record_what_was_asked(tmp_path):
+    records = sweep.sweep(tmp_path, tiny_specs(2), progress=False)
+    assert [r["spec"]["n"] for r in records] == [0, 1]
+    for r in records:
+        assert r["ok"], r
+        assert r["case_id"] == sweep.case_id(r["spec"])
+        assert set(r["timing"]) == {"setup_s", "render_s", "readback_s", "total_s"}
+        assert r["timing"]["render_s"]["min"] <= r["timing"]["render_s"]["median"] <= r["timing"]["render_s"]["max"]
+        assert r["rays"] == 24 * 16 and r["error"]["samples"] == 50
+        assert sum(r["steps"]["histogram"]) == 24 * 16
+    machine = json.loads((tmp_path / sweep.MACHINE).read_text())
+    assert machine["cores"] == os.cpu_count() and machine["versions"]["numpy"]
+    # Running again finds everything done and runs nothing.
+    again = sweep.sweep(tmp_path, tiny_specs(2), progress=False)
+    assert len(lines(tmp_path / sweep.RESULTS)) == 2 and len(again) == 2
+
+
+def test_a_crashing_case_is_recorded_as_failed_and_not_retried(tmp_path):
+    bad = [{"group": "custom", "method": "march", "n": 1, "size": [8, 8], "settings": {"eps": -1}, "repeats": 1}]
+    records = sweep.sweep(tmp_path, bad, progress=False)
+    assert not records[0]["ok"] and "eps" in records[0]["error"]
+    assert len(sweep.sweep(tmp_path, bad, progress=False)) == 1
+
+
+def test_a_half_written_last_line_is_cut_off(tmp_path):
+    path = tmp_path / sweep.RESULTS
+    path.write_text(json.dumps({"case_id": "a", "ok": True}) + "\n" + '{"case_id": "b", "ok": tr')
+    assert [r["case_id"] for r in sweep.load(tmp_path)] == ["a"]
+    assert path.read_text().endswith("\n")
+
+
+def test_sigkill_mid_sweep_resumes_without_losing_or_duplicating(tmp_path):
+    specs = tiny_specs(5)
+    (tmp_path / "specs.json").write_text(json.dumps(specs))
+    out = tmp_path / "sweep"
+    command = [sys.executable, "-m", "compare", "sweep", "--specs", str(tmp_path / "specs.json"), "--out", str(out)]
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results = out / sweep.RESULTS
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (results.exists() and len(lines(results)) >= 2):
+        time.sleep(0.05)
+    os.killpg(child.pid, signal.SIGKILL)  # the sweep and the case it is running
+    child.wait()
+    finished = len(lines(results))
+    assert 2 <= finished < len(specs), "the kill must land mid-sweep"
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    ids = [r["case_id"] for r in lines(results)]
+    assert sorted(ids) == sorted(sweep.case_id(s) for s in specs)  # none lost, none twice
+    assert all(r["ok"] for r in lines(results))
+
+
+def test_bad_specs_file_is_one_line_exit_2(tmp_path):
+    (tmp_path / "specs.json").write_text("{not json")
+    done = subprocess.run([sys.executable, "-m", "compare", "sweep", "--specs", str(tmp_path / "specs.json"),
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_default_grids_cover_what_the_report_needs():
+    full, quick = sweep.grid(), sweep.grid(quick=True)
+    assert max(s["n"] for s in full if s["method"] == "march") == 24
+    assert max(s["n"] for s in full if s["method"] in ("raster", "trace")) == 10
+    assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
+    for grid in (full, quick):
+        assert {s["group"] for s in grid} == {"cost", "pareto", "budget", "resolution", "peers"}
+        assert len({sweep.case_id(s) for s in grid}) == len(grid)
