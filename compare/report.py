@@ -152,7 +152,7 @@ def plot_pareto(records, n, path):
                     continue
                 # A zero has no place on a log axis: draw it at half the sample's resolution.
                 floor = {"mismatch_pct": 50.0 / max(r["error"]["samples"] for r in mine)}.get(key, 1e-9)
-                xy = [(median(r), max(r["error"][key], floor)) for r in mine]
+                xy = [(median(r, "render_s"), max(r["error"][key], floor)) for r in mine]
                 ax.loglog(*zip(*xy), "o", color=COLORS[method], ms=4, label=method, alpha=0.7)
                 front = pareto(xy)
                 fx = [xy[i] for i in front]
@@ -160,7 +160,7 @@ def plot_pareto(records, n, path):
                 for r, (x, y) in zip(mine, xy):
                     if not r["spec"]["settings"]:
                         ax.loglog([x], [y], "*", color=COLORS[method], ms=13, markeredgecolor="k")
-            ax.set_xlabel("total time (median, s)")
+            ax.set_xlabel("render time per frame (median, s)")
             ax.set_ylabel(label, fontsize=8)
             ax.legend(fontsize=7, title="* = default", title_fontsize=7)
     _figure(path, draw, (13, 4.2))
@@ -288,7 +288,7 @@ def build(records, machine, out_dir: Path, quick: bool) -> None:
 
     doc = Doc()
     size = tuple(_pareto_size(records) or (600, 600))
-    pareto_n = 4 if quick else 8
+    pareto_n = next((r["spec"]["n"] for r in ok(records, "pareto")), 4 if quick else 8)
     doc.h(f"Sierpinski tetrahedron: raster vs trace vs march ({'quick' if quick else 'full'} sweep)", 1)
     doc.p(f"Generated {machine.get('date')} by `python -m compare report{' --quick' if quick else ''}` on "
           f"{machine.get('cpu')} ({machine.get('cores')} cores), GL: {machine.get('gl', {}).get('GL_RENDERER')}. "
@@ -345,15 +345,17 @@ def build(records, machine, out_dir: Path, quick: bool) -> None:
     plot_pareto(records, pareto_n, out_dir / "pareto.png")
     doc.img("pareto.png", "time against error with Pareto fronts")
     points = pareto_points(records, pareto_n)
-    doc.p(f"Level {pareto_n} at {size[0]}x{size[1]}; each point is one setting, lines join each method's Pareto "
+    doc.p(f"Level {pareto_n} at {size[0]}x{size[1]}; each point is one setting, plotted at its render time per "
+          f"frame (setup is paid once per scene and shown above); lines join each method's Pareto "
           f"front, stars mark the defaults; a zero mismatch is drawn at half the sample's resolution. Coverage error compares each pixel's covered fraction with an 8x8 grid "
           f"of exact rays, so supersampling can show its worth.")
-    doc.table(["method", "setting", "total", "mismatch %", "95% CI", "coverage err", "depth rel p99", "unresolved",
+    doc.table(["method", "setting", "render", "total", "mismatch %", "95% CI", "coverage err", "depth rel p99", "unresolved",
                "steps/hit"],
-              [[r["spec"]["method"], setting_label(r["spec"]), timing_cell(r), r["error"]["mismatch_pct"],
+              [[r["spec"]["method"], setting_label(r["spec"]), timing_cell(r, "render_s"), timing_cell(r),
+                r["error"]["mismatch_pct"],
                 "{:.2g}-{:.2g}".format(*r["error"]["mismatch_pct_ci95"]), r["error"]["coverage_mae"],
                 r["error"]["depth_rel_p99"], r["unresolved"], (r.get("steps") or {}).get("mean_per_hit")]
-               for r in sorted(points, key=lambda r: (r["spec"]["method"], median(r)))])
+               for r in sorted(points, key=lambda r: (r["spec"]["method"], median(r, "render_s")))])
     doc.p(equal_time_and_error(points))
 
     doc.h("Peers, side by side in the same run")
@@ -383,22 +385,22 @@ def build(records, machine, out_dir: Path, quick: bool) -> None:
 
 
 def equal_time_and_error(points) -> str:
-    """Compare the methods at equal error and at equal time, the way rendering papers do."""
+    """Compare the methods at equal error and at equal render time, the way rendering papers do."""
     defaults = {r["spec"]["method"]: r for r in points if not r["spec"]["settings"]}
     if "march" not in defaults:
         return ""
     target = defaults["march"]["error"]["mismatch_pct"]
-    budget = median(defaults["march"])
+    budget = median(defaults["march"], "render_s")
     parts = []
     for method in COLORS:
         mine = [r for r in points if r["spec"]["method"] == method]
-        reach = [median(r) for r in mine if r["error"]["mismatch_pct"] <= target]
-        within = [r["error"]["mismatch_pct"] for r in mine if median(r) <= budget]
+        reach = [median(r, "render_s") for r in mine if r["error"]["mismatch_pct"] <= target]
+        within = [r["error"]["mismatch_pct"] for r in mine if median(r, "render_s") <= budget]
         parts.append(f"{method}: " + (f"reaches march's default error ({target:.2g}%) in {min(reach) * 1e3:.3g} ms"
                                       if reach else f"no setting reaches {target:.2g}%")
-                     + "; " + (f"best error within march's default time ({budget * 1e3:.3g} ms) {min(within):.2g}%"
-                               if within else "no setting fits in march's default time"))
-    return "At equal error and equal time: " + ". ".join(parts) + "."
+                     + "; " + (f"best error within march's default render time ({budget * 1e3:.3g} ms) {min(within):.2g}%"
+                               if within else "no setting renders within march's default time"))
+    return "At equal error and at equal render time: " + ". ".join(parts) + "."
 
 
 def peer_rows(records, n):
@@ -456,7 +458,7 @@ def ray_budget(records):
 def register(commands) -> dict:
     parser = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
     parser.add_argument("--quick", action="store_true", help="the quick sweep (about a minute)")
-    parser.add_argument("--name", help="report folder name (default: quick or full)")
+    parser.add_argument("--name", help="report folder name under --reports (default: quick or full)")
     parser.add_argument("--sweep", type=Path, help="sweep folder to run or reuse (default out/sweep[-quick])")
     parser.add_argument("--reports", type=Path, default=Path("reports"), help="where report folders go")
     return {"report": cmd_report}
