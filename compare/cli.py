@@ -54,14 +54,21 @@ def _size(text: str) -> tuple:
     return width, height
 
 
-def _level(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"n must be a whole number, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"n must be >= 0, got {n}")
-    return n
+def whole_number(minimum: int, name: str):
+    """An argparse type: a whole number >= ``minimum``, refused naming ``name``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {value}")
+        return value
+
+    return parse
+
+
+_level = whole_number(0, "n")
 
 
 def _join_vector_values(argv: list[str]) -> list[str]:

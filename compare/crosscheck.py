@@ -19,7 +19,6 @@ they would mostly compare the filled-in pixels.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -43,13 +42,13 @@ def register(commands) -> dict:
     cli.add_scene_arguments(check)
     check.add_argument("--against", choices=("exact", "trace"), default="exact",
                        help="reference: exact float64 intersector (default) or trace")
-    check.add_argument("--sample", type=_positive_int, default=DEFAULT_SAMPLE,
+    check.add_argument("--sample", type=cli.whole_number(1, "--sample"), default=DEFAULT_SAMPLE,
                        help=f"exact pixels to sample when W*H > {SAMPLE_ABOVE} (default {DEFAULT_SAMPLE})")
     check.add_argument("--out", type=Path, default=Path("out/check"), help="output folder (default out/check)")
 
     bound = commands.add_parser("de-bound", help="measure DE / true distance (must never exceed 1)")
     bound.add_argument("--n", type=cli._level, default=4, help="recursion level (default 4)")
-    bound.add_argument("--samples", type=_positive_int, default=20_000,
+    bound.add_argument("--samples", type=cli.whole_number(1, "--samples"), default=20_000,
                        help="points per group, roughly (default 20000)")
     bound.add_argument("--seed", type=int, default=0)
     bound.add_argument("--march-size", type=cli._size, default=(200, 200),
@@ -57,16 +56,6 @@ def register(commands) -> dict:
     bound.add_argument("--no-march", action="store_true", help="skip the march step comparison")
     bound.add_argument("--out", type=Path, default=Path("out/de-bound"), help="output folder (default out/de-bound)")
     return {"check": cmd_check, "de-bound": cmd_de_bound}
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 # --------------------------------------------------------------------------

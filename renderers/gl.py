@@ -106,3 +106,20 @@ def clip_control(zero_to_one: bool) -> None:
     at every distance; moderngl has no call for it, so it goes through GL.
     """
     _libgl().glClipControl(_GL_LOWER_LEFT, _GL_ZERO_TO_ONE if zero_to_one else _GL_NEGATIVE_ONE_TO_ONE)
+
+
+def first_draw(vao) -> float:
+    """Draw one triangle into one pixel and wait; returns the seconds it took.
+
+    llvmpipe compiles shaders for the current pipeline state at the first draw
+    that uses them, so renderers call this in setup (``jit_s``) with their state
+    already set, and ``render_s`` times only the drawing.
+    """
+    import time
+
+    ctx = context()
+    start = time.perf_counter()
+    ctx.viewport = (0, 0, 1, 1)
+    vao.render(vertices=3)
+    ctx.finish()
+    return time.perf_counter() - start

@@ -112,15 +112,9 @@ def render(scene: Scene, **settings) -> Frame:
     ctx.finish()
     upload_s = time.perf_counter() - t0
 
-    # llvmpipe compiles the shader at its first draw: one pixel puts that in
-    # setup (jit_s), not in render_s.
-    t0 = time.perf_counter()
     fbo.use()
     ctx.disable(ctx.DEPTH_TEST)
-    ctx.viewport = (0, 0, 1, 1)
-    vao.render(vertices=3)
-    ctx.finish()
-    jit_s = time.perf_counter() - t0
+    jit_s = gl.first_draw(vao)
 
     t0 = time.perf_counter()
     ctx.viewport = (0, 0, cam.width, cam.height)

@@ -122,18 +122,12 @@ def render(
     ctx.finish()
     upload_s = time.perf_counter() - t0
 
-    # llvmpipe compiles shaders for the pipeline state at the first draw: one
-    # triangle into one pixel puts that in setup (jit_s), not in render_s.
-    t0 = time.perf_counter()
     fbo.use()
     ctx.enable(ctx.DEPTH_TEST)
     ctx.depth_func = ">" if reversed_z else "<"
     ctx.disable(ctx.CULL_FACE)  # a camera inside the solid sees faces from behind
     gl.clip_control(zero_to_one=reversed_z)
-    ctx.viewport = (0, 0, 1, 1)
-    vao.render(vertices=3)
-    ctx.finish()
-    jit_s = time.perf_counter() - t0
+    jit_s = gl.first_draw(vao)
 
     t0 = time.perf_counter()
     ctx.viewport = (0, 0, cam.width, cam.height)
