@@ -127,11 +127,8 @@ def pareto_points(records, n):
     pts = []
     for r in ok(records):
         spec = r["spec"]
-        if spec["n"] != n or spec["group"] not in ("pareto", "cost") or spec["method"] not in COLORS:
-            continue
-        if spec["group"] == "cost" and spec["size"] != _pareto_size(records):
-            continue
-        pts.append(r)
+        if spec["n"] == n and spec["group"] == "pareto" and spec["method"] in COLORS:
+            pts.append(r)
     return pts
 
 
@@ -164,6 +161,52 @@ def plot_pareto(records, n, path):
             ax.set_ylabel(label, fontsize=8)
             ax.legend(fontsize=7, title="* = default", title_fontsize=7)
     _figure(path, draw, (13, 4.2))
+
+
+def where_defaults_sit(points) -> str:
+    """For each method: which settings beat its default beyond the timing noise.
+
+    A setting beats the default when its error is no larger and its slowest
+    repeat renders faster than the default's fastest one (with 3 repeats on a
+    shared machine, closer timings are not a difference).
+    """
+    parts = []
+    for method in COLORS:
+        mine = [r for r in points if r["spec"]["method"] == method]
+        default = next((r for r in mine if not r["spec"]["settings"]), None)
+        if default is None:
+            continue
+        fastest = default["timing"]["render_s"]["min"]
+        error = default["error"]["mismatch_pct"]
+        better = [setting_label(r["spec"]) for r in mine if r is not default
+                  and r["timing"]["render_s"]["max"] < fastest and r["error"]["mismatch_pct"] <= error]
+        if method == "march":  # DE evaluations count the work without the timing noise
+            fewer = [setting_label(r["spec"]) for r in mine if r is not default
+                     and r["de_evals"] < default["de_evals"] and r["error"]["mismatch_pct"] <= error]
+            better.append("by DE evaluations: " + (", ".join(fewer) if fewer else "none"))
+        depth = default["error"]["depth_rel_p99"]
+        parts.append(f"{method}'s default is " + ("beaten by " + ", ".join(better) if better else
+                                                  "on its front (no setting is both faster beyond noise and as accurate)")
+                     + f"; depth error p99 {depth:.2g}" + (", the float32 floor" if method != "march" else ""))
+    return "Where the defaults sit (render time against status mismatch): " + "; ".join(parts) + "."
+
+
+def plot_steps(records, path):
+    rows = sorted((r for r in ok(records, "cost", "march") if r.get("steps")), key=lambda r: r["spec"]["n"])
+    chosen = [r for r in rows if r["spec"]["n"] in (0, 4, 8, 16, 24)] or rows[:4]
+
+    def draw(fig):
+        ax = fig.add_subplot(1, 1, 1)
+        for r in chosen:
+            counts = np.asarray(r["steps"]["histogram"], dtype=float)
+            counts[0] = 0.0
+            if counts.sum():
+                ax.semilogy(np.arange(len(counts)), counts / counts.sum(), label=f"n = {r['spec']['n']}")
+        ax.set_xlabel("steps per ray")
+        ax.set_ylabel("fraction of rays that enter the sphere")
+        ax.set_xlim(0, 200)
+        ax.legend(fontsize=8)
+    _figure(path, draw)
 
 
 def showcase(n, size, out_dir):
@@ -357,6 +400,11 @@ def build(records, machine, out_dir: Path, quick: bool) -> None:
                 r["error"]["depth_rel_p99"], r["unresolved"], (r.get("steps") or {}).get("mean_per_hit")]
                for r in sorted(points, key=lambda r: (r["spec"]["method"], median(r, "render_s")))])
     doc.p(equal_time_and_error(points))
+    doc.p(where_defaults_sit(points))
+    plot_steps(records, out_dir / "steps.png")
+    doc.img("steps.png", "march step-count histograms")
+    doc.p("March steps per ray at the default settings, by level: the histogram the sweep records per case "
+          "(rays that miss the circumsphere take 0 steps and are left out).")
 
     doc.h("Peers, side by side in the same run")
     doc.table(["peer", "setting", "ours", "peer total", "our total", "peer/ours (total)", "peer/ours (render)",
@@ -405,8 +453,9 @@ def equal_time_and_error(points) -> str:
 
 def peer_rows(records, n):
     rows = []
-    ours = {r["spec"]["method"]: r for r in ok(records, "pareto") + ok(records, "cost")
-            if r["spec"]["n"] == n and not r["spec"]["settings"] and r["spec"]["size"] == _pareto_size(records)}
+    # Ours from the same stretch of the run as the peers: the defaults of the Pareto group.
+    ours = {r["spec"]["method"]: r for r in ok(records, "pareto")
+            if r["spec"]["n"] == n and not r["spec"]["settings"]}
     for r in ok(records, "peers"):
         mine = ours.get(PEER_OF[r["spec"]["method"]])
         if not mine:

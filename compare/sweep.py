@@ -52,9 +52,13 @@ def grid(quick: bool = False) -> list[dict]:
     for n in range(march_max + 1):
         add("march", n)
     pareto_n = 4 if quick else 8
-    for settings in MARCH_SETTINGS[:: 3 if quick else 1]:
+    # Each method's default runs again beside its variants: timings drift by
+    # tens of percent over minutes on a shared machine, so a front is only
+    # drawn from cases run next to each other.
+    add("trace", pareto_n, group="pareto")
+    for settings in [{}] + MARCH_SETTINGS[:: 3 if quick else 1]:
         add("march", pareto_n, settings, group="pareto")
-    for settings in RASTER_SETTINGS[:: 2 if quick else 1]:
+    for settings in [{}] + RASTER_SETTINGS[:: 2 if quick else 1]:
         add("raster", pareto_n, settings, group="pareto")
     budget = {"shadows": True, "bounces": 1}
     add("trace", pareto_n, budget, group="budget")

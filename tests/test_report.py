@@ -17,6 +17,7 @@ def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     specs = [spec("cost", m, n) for m in ("raster", "trace") for n in range(0, 7)]
     specs += [spec("cost", "march", n) for n in range(0, 9)]
+    specs += [spec("pareto", m, 3) for m in ("raster", "trace", "march")]
     specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "raster", 3, {"supersample": 2})]
     specs += [spec("budget", "trace", 3, {"shadows": True, "bounces": 1})]
     specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3)]
@@ -55,6 +56,7 @@ def test_numbers_come_from_the_records(built):
     assert re.search(r"\| peer-numpy-march \| default \| march \| .* \| [0-9.]+x \|", text)
     # A claim that could not be measured would say so; these all were.
     assert "not measured" not in text
+    assert "march's default is" in text and "At equal error and at equal render time" in text
 
 
 def test_pareto_front_is_the_non_dominated_set():
