@@ -19,8 +19,6 @@ figure in a few words, and the numbers behind it. Functions that take
 """
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -84,22 +82,10 @@ def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
 
 
 def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None) -> np.ndarray:
-    """Any-hit queries of unit rays limited to ``max_dist`` (embreex ``dists`` sets tfar); bool per ray."""
-    from renderers.trace import CHUNK_RAYS
+    """Any-hit queries of unit rays limited to ``max_dist``; bool per ray."""
+    from renderers.trace import cast
 
-    origins = np.ascontiguousarray(origins, dtype=np.float32)
-    directions = np.ascontiguousarray(directions, dtype=np.float32)
-    blocked = np.empty(len(origins), dtype=bool)
-
-    def run(start):
-        stop = min(start + CHUNK_RAYS, len(origins))
-        dists = np.full(stop - start, max_dist, dtype=np.float32)
-        blocked[start:stop] = embree_scene.run(origins[start:stop], directions[start:stop], dists=dists,
-                                               query="OCCLUDED") >= 0
-
-    with ThreadPoolExecutor(max_workers=threads or os.cpu_count()) as pool:
-        list(pool.map(run, range(0, len(origins), CHUNK_RAYS)))
-    return blocked
+    return cast(embree_scene, origins, directions, threads, occluded=True, max_dist=max_dist)["blocked"]
 
 
 def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: int = 0, frame=None):
@@ -219,50 +205,18 @@ def _plot_ao(path, ao, steps_img, status, steps, occ, rho):
 # --------------------------------------------------------------------------
 
 def sphere_trace64(scene, rows, cols, eps: float = 0.01, max_steps: int = 512, shape: str = "planes") -> dict:
-    """Float64 numpy sphere tracer with renderers/march.py's rules; records every DE value.
+    """The peer numpy sphere tracer (``compare.peers.sphere_trace``) on chosen pixels, every DE value kept.
 
-    Starts where the ray enters the circumsphere (x 1.001), hit when
-    d < eps * pixel_angle * t, miss past the exit. Returns ``d`` (rays, max_steps)
-    with nan after the last step, ``steps``, ``status`` (0/1/2), ``t`` and ``dirs``.
+    Returns ``d`` (rays, max_steps) with nan after the last step, ``steps``,
+    ``status`` (0/1/2), ``t`` (+inf where not hit) and ``dirs``.
     """
-    from scenes import de
-    from scenes.sierpinski import CIRCUMRADIUS
+    from .peers import sphere_trace
 
     cam = scene.camera
     dirs = cam.directions(np.asarray(rows), np.asarray(cols)).reshape(-1, 3)
     eye = np.asarray(cam.eye, dtype=np.float64)
-    radius = CIRCUMRADIUS * 1.001
-    b = dirs @ eye
-    h = b * b - (eye @ eye - radius * radius)
-    count = len(dirs)
-    status = np.zeros(count, dtype=np.uint8)
-    steps = np.zeros(count, dtype=np.int32)
-    t = np.full(count, np.inf)
-    record = np.full((count, max_steps), np.nan)
-    inside = h >= 0
-    sq = np.sqrt(np.where(inside, h, 0.0))
-    t_cur = np.maximum(0.0, -b - sq)
-    t_end = -b + sq
-    alive = inside & (t_end >= 0)
-    status[alive] = 2
-    threshold = eps * cam.pixel_angle
-    for k in range(max_steps):
-        idx = np.flatnonzero(alive)
-        if not len(idx):
-            break
-        d = de.distance(eye + t_cur[idx, None] * dirs[idx], scene.n, shape=shape)
-        record[idx, k] = d
-        steps[idx] += 1
-        hit = d < threshold * t_cur[idx]
-        status[idx[hit]] = 1
-        t[idx[hit]] = t_cur[idx[hit]]
-        t_next = t_cur[idx] + d
-        gone = ~hit & (t_next > t_end[idx])
-        status[idx[gone]] = 0
-        lost = ~hit & ~gone & (t_next <= t_cur[idx])
-        t_cur[idx] = t_next
-        alive[idx[hit | gone | lost]] = False
-    return {"d": record, "steps": steps, "status": status, "t": t, "dirs": dirs}
+    out = sphere_trace(eye, dirs, scene.n, eps * cam.pixel_angle, max_steps, shape=shape, record=True)
+    return {**out, "dirs": dirs}
 
 
 def _linfit(x, y) -> dict:

@@ -49,18 +49,15 @@ import time
 
 import numpy as np
 
+from renderers import raster
 from renderers.frame import HIT, MISS, UNRESOLVED, Frame, cost
+from renderers.march import SPHERE_MARGIN
 from scenes import Scene, shade
 from scenes import de as _de
 from scenes import sierpinski
 from scenes.sierpinski import CIRCUMRADIUS
 
 __all__ = ["PeerUnavailable", "available", "trimesh_trace", "pyrender_raster", "numpy_march", "PEERS"]
-
-# The same sphere margins as our renderers: raster's near/far, march's start/stop.
-_CLIP_MARGIN = 1.01
-_NEAR_FLOOR = 1e-4
-_MARCH_MARGIN = 1.001  # renderers.march._SPHERE_MARGIN
 
 _PYRENDER_HINT = "pip install 'sierpinski-compare[peers]' (or: pip install pyrender)"
 _TRIMESH_HINT = "pip install trimesh"
@@ -208,13 +205,6 @@ def trimesh_trace(scene: Scene, engine: str = "auto") -> Frame:
 # 2. pyrender
 # --------------------------------------------------------------------------
 
-def clip_planes(scene: Scene) -> tuple[float, float]:
-    """znear and zfar bracketing the circumsphere (radius sqrt(3) about the origin), as raster does."""
-    distance = float(np.linalg.norm(scene.camera.eye))
-    far = distance + CIRCUMRADIUS * _CLIP_MARGIN
-    return max(distance - CIRCUMRADIUS * _CLIP_MARGIN, far * _NEAR_FLOOR), far
-
-
 def camera_pose(scene: Scene) -> np.ndarray:
     """4x4 camera-to-world pose for pyrender/OpenGL cameras (which look down their -Z): columns r, u, -f, eye."""
     f, r, u = scene.camera.basis()
@@ -246,7 +236,7 @@ def _pyrender_arrays(scene: Scene, multisample: bool = True) -> dict:
     mesh_build_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     pmesh = pyrender.Mesh.from_trimesh(mesh, smooth=False)
-    near, far = clip_planes(scene)
+    near, far = raster.clip_planes(scene)  # the same near/far as our raster
     pscene = pyrender.Scene()
     node = pscene.add(pmesh)
     pscene.add(pyrender.PerspectiveCamera(yfov=math.radians(cam.fov), aspectRatio=cam.width / cam.height,
@@ -381,15 +371,62 @@ def pyrender_raster(scene: Scene, subprocess: bool = False, multisample: bool = 
 # 3. numpy sphere tracer
 # --------------------------------------------------------------------------
 
+def sphere_trace(eye, directions, n: int, threshold: float, max_steps: int, shape: str = "planes",
+                 record: bool = False) -> dict:
+    """Float64 numpy sphere tracing of ``scenes.de.distance`` with ``renderers.march``'s rules.
+
+    Each ray starts where it enters the circumsphere (radius sqrt(3) x
+    ``SPHERE_MARGIN``); it is a hit when DE < ``threshold * t``, a miss when
+    the next step passes the sphere's exit, UNRESOLVED when ``max_steps`` run
+    out or a step vanishes in ``t``'s rounding. Each iteration evaluates the
+    DE on the still-active rays only.
+
+    Returns ``t`` (+inf where not hit), ``status``, ``steps`` (DE evaluations
+    per ray) and, with ``record``, ``d``: every DE value, (rays, max_steps),
+    nan after a ray's last step.
+    """
+    count = len(directions)
+    radius = CIRCUMRADIUS * SPHERE_MARGIN
+    b = directions @ eye
+    h = b * b - (eye @ eye - radius * radius)
+    inside = h >= 0
+    h = np.sqrt(np.where(inside, h, 0.0))
+    t = np.maximum(0.0, -b - h)
+    t_end = -b + h
+    active = np.nonzero(inside & (t_end >= 0))[0]
+    status = np.full(count, MISS, dtype=np.uint8)
+    status[active] = UNRESOLVED  # until decided
+    steps = np.zeros(count, dtype=np.int32)
+    d_record = np.full((count, max_steps), np.nan) if record else None
+    for k in range(max_steps):
+        if not len(active):
+            break
+        ta = t[active]
+        d = _de.distance(eye + ta[:, None] * directions[active], n, shape)
+        if record:
+            d_record[active, k] = d
+        steps[active] += 1
+        hit = d < threshold * ta
+        t_next = ta + d
+        miss = ~hit & (t_next > t_end[active])
+        lost = ~hit & ~miss & (t_next <= ta)  # the step vanished in t's rounding: unresolved
+        status[active[hit]] = HIT
+        status[active[miss]] = MISS
+        go = ~(hit | miss | lost)
+        t[active[go]] = t_next[go]
+        active = active[go]
+    out = {"t": np.where(status == HIT, t, np.inf), "status": status, "steps": steps}
+    if record:
+        out["d"] = d_record
+    return out
+
+
 def numpy_march(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     """Sphere trace ``scene`` in float64 numpy and return its Frame ("peer-numpy-march").
 
-    The rules of ``renderers.march`` (shape "planes", step factor 1): start
-    where the ray enters the circumsphere (radius sqrt(3) x 1.001), a hit when
-    DE < ``eps * pixel_angle * t``, a miss when the next step passes the
-    sphere's exit, UNRESOLVED when ``max_steps`` run out or a step vanishes
-    in ``t``'s rounding. Each iteration evaluates the DE on the still-active
-    rays only. Normals from ``scenes.de.normal`` at the hit points; ``steps``
+    :func:`sphere_trace` on the camera rays with threshold
+    ``eps * pixel_angle`` (shape "planes", step factor 1, as the GLSL marcher's
+    defaults). Normals from ``scenes.de.normal`` at the hit points; ``steps``
     counts DE evaluations per pixel, as the GLSL marcher does.
     """
     _check_scene(scene)
@@ -399,48 +436,21 @@ def numpy_march(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer (e.g. 512), got {max_steps!r}")
     cam = scene.camera
-    n = scene.n
     t0 = time.perf_counter()
     eye, directions = _rays(scene)
     count = len(directions)
-    radius = CIRCUMRADIUS * _MARCH_MARGIN
-    b = directions @ eye
-    h = b * b - (eye @ eye - radius * radius)
-    inside = h >= 0
-    h = np.sqrt(np.where(inside, h, 0.0))
-    t = np.maximum(0.0, -b - h)
-    t_end = -b + h
-    active = np.nonzero(inside & (t_end >= 0))[0]
-    tol = float(eps) * cam.pixel_angle
     setup_s = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    status = np.full(count, MISS, dtype=np.uint8)
-    status[active] = UNRESOLVED  # until decided
-    steps = np.zeros(count, dtype=np.int32)
-    for _ in range(int(max_steps)):
-        if not len(active):
-            break
-        ta = t[active]
-        d = _de.distance(eye + ta[:, None] * directions[active], n, "planes")
-        steps[active] += 1
-        hit = d < tol * ta
-        t_next = ta + d
-        miss = ~hit & (t_next > t_end[active])
-        lost = ~hit & ~miss & (t_next <= ta)  # the step vanished in t's rounding: unresolved
-        status[active[hit]] = HIT
-        status[active[miss]] = MISS
-        go = ~(hit | miss | lost)
-        t[active[go]] = t_next[go]
-        active = active[go]
+    traced = sphere_trace(eye, directions, scene.n, float(eps) * cam.pixel_angle, int(max_steps))
+    t, status, steps = traced["t"], traced["status"], traced["steps"]
     hits = np.nonzero(status == HIT)[0]
-    points = eye + t[hits, None] * directions[hits]
     normal = np.zeros((count, 3))
-    normal[hits] = _de.normal(points, n)
+    normal[hits] = _de.normal(eye + t[hits, None] * directions[hits], scene.n)
     render_s = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    depth = np.where(status == HIT, t, np.inf)
+    depth = t  # +inf wherever the ray did not hit
     readback_s = time.perf_counter() - t0
     stats = cost({"rays_s": setup_s}, render_s, readback_s, rays=count,
                  de_evals=int(steps.sum()) + len(hits), scene_bytes=4,

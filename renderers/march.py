@@ -35,7 +35,7 @@ DEFAULTS = {
     "precision": "float32",
 }
 # Slightly larger than the circumsphere so rounding never starts a ray inside the object.
-_SPHERE_MARGIN = 1.001
+SPHERE_MARGIN = 1.001
 
 
 def check_settings(**settings) -> dict:
@@ -101,7 +101,7 @@ def render(scene: Scene, **settings) -> Frame:
         "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
         "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"],
         "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"],
-        "u_max_dist": s["max_dist"], "u_radius": CIRCUMRADIUS * _SPHERE_MARGIN,
+        "u_max_dist": s["max_dist"], "u_radius": CIRCUMRADIUS * SPHERE_MARGIN,
     }
     for name, value in uniforms.items():
         _set(program, name, value)

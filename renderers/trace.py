@@ -46,11 +46,13 @@ def build(vertices: np.ndarray, faces: np.ndarray):
 
 
 def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int | None = None,
-         occluded: bool = False) -> dict:
+         occluded: bool = False, max_dist: float | None = None) -> dict:
     """Closest hits (or, with ``occluded``, any hit) of float32 rays.
 
-    Chunks run on ``threads`` threads (default: all cores). Returns ``tfar``
-    and ``prim`` (-1 on a miss), or ``blocked`` (bool) for occlusion queries.
+    Chunks run on ``threads`` threads (default: all cores). ``max_dist``
+    limits each ray to that many direction lengths (Embree's tfar); by default
+    rays are unlimited. Returns ``tfar`` and ``prim`` (-1 on a miss), or
+    ``blocked`` (bool) for occlusion queries.
     """
     origins = np.ascontiguousarray(origins, dtype=np.float32)
     directions = np.ascontiguousarray(directions, dtype=np.float32)
@@ -60,10 +62,11 @@ def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int
 
     def run(start):
         stop = min(start + CHUNK_RAYS, count)
+        limit = {} if max_dist is None else {"dists": np.full(stop - start, max_dist, dtype=np.float32)}
         if occluded:
-            prim[start:stop] = embree_scene.run(origins[start:stop], directions[start:stop], query="OCCLUDED")
+            prim[start:stop] = embree_scene.run(origins[start:stop], directions[start:stop], query="OCCLUDED", **limit)
             return
-        result = embree_scene.run(origins[start:stop], directions[start:stop], output=1)
+        result = embree_scene.run(origins[start:stop], directions[start:stop], output=1, **limit)
         tfar[start:stop] = result["tfar"]
         prim[start:stop] = result["primID"]
 
