@@ -401,11 +401,17 @@ def de_bound(n: int = 6, samples: int = 20000, seed: int = 0) -> dict:
 def ray_budget(frame_plain, frame_shadow_reflect, seed_total: int = 680000) -> dict:
     """Rays by kind of a primary-only trace Frame and a shadows=True, bounces=1 one, against the seed's budget."""
     h, w = frame_plain.status.shape
-    pixels = h * w
-    hits = int((frame_plain.status == 1).sum())
-    hits_sr = int((frame_shadow_reflect.status == 1).sum())
-    plain = dict(frame_plain.stats.get("rays_by_kind", {"primary": frame_plain.stats.get("rays", pixels)}))
-    kinds = dict(frame_shadow_reflect.stats["rays_by_kind"])
+    plain = dict(frame_plain.stats.get("rays_by_kind", {"primary": frame_plain.stats.get("rays", h * w)}))
+    return ray_budget_counts((w, h), int((frame_plain.status == 1).sum()), plain,
+                             int((frame_shadow_reflect.status == 1).sum()),
+                             dict(frame_shadow_reflect.stats["rays_by_kind"]), seed_total)
+
+
+def ray_budget_counts(size, hits: int, plain: dict, hits_sr: int, kinds: dict, seed_total: int = 680000) -> dict:
+    """:func:`ray_budget` from counts: image size, primary hits and rays by kind of the plain
+    (primary-only) and the shadows + one-bounce render (e.g. from two sweep records)."""
+    w, h = size
+    pixels = w * h
     total = int(sum(kinds.values()))
     seed = {"primary": 360_000, "shadow": 180_000, "reflection": 140_000}
     coverage = hits / pixels

@@ -478,28 +478,23 @@ def claim_runs(records, quick, out_dir):
          lambda: claims.ambient_occlusion(n=4 if small else 6, size=(120, 120) if small else (200, 200),
                                           rays_per_pixel=16 if small else 64, plot_path=out_dir / "ao.png")),
         ("a DE must not overestimate", lambda: claims.de_bound(n=4 if small else 6, samples=4000 if small else 20000)),
-        ("the ray budget at 600x600", lambda: ray_budget(records)),
+        ("the ray budget", lambda: ray_budget(records)),
     ]
 
 
 def ray_budget(records):
-    """The seed's 360,000 + 180,000 + 140,000 = 680,000, counted for this scene from the sweep."""
-    cases = ok(records, "budget")
-    one = [r for r in cases if r["spec"]["settings"].get("bounces") == 1]
+    """The seed's 360,000 + 180,000 + 140,000 = 680,000, counted for this scene from the sweep's
+    shadows + one-bounce trace case and the primary-only trace case of the same level and size."""
+    one = [r for r in ok(records, "budget") if r["spec"]["settings"].get("bounces") == 1]
     if not one:
         raise LookupError("no ray-budget case in this sweep")
     r = one[0]
-    kinds = r["rays_by_kind"]
-    w, h = r["spec"]["size"]
-    total = sum(kinds.values())
-    coverage = r["hits"] / (w * h)
-    return {
-        "claim": "600x600 = 360,000 rays; +180,000 shadow (half the picture is sky); +140,000 reflection = 680,000",
-        "verdict": "holds as arithmetic; this scene differs" if (w, h) == (600, 600) else "measured at another size",
-        "number": (f"{w}x{h}: primary {kinds.get('primary', 0):,} + shadow {kinds.get('shadow', 0):,} + reflection "
-                   f"{kinds.get('reflection', 0):,} = {total:,}; the object covers {coverage:.1%} of the picture, "
-                   f"not half, so shadow rays are {kinds.get('shadow', 0) / (w * h):.1%} of primaries"),
-    }
+    plain = next((p for p in ok(records, method="trace") if not p["spec"]["settings"]
+                  and p["spec"]["n"] == r["spec"]["n"] and p["spec"]["size"] == r["spec"]["size"]), None)
+    if plain is None:
+        raise LookupError("no primary-only trace case beside the ray-budget case")
+    return claims.ray_budget_counts(r["spec"]["size"], plain["hits"], plain["rays_by_kind"], r["hits"],
+                                    r["rays_by_kind"])
 
 
 # ---------------------------------------------------------------- the command
