@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
+from .cli import METHODS, render_frames
 
 _SEP = 2  # pixels of white between the panels of a case image
 
@@ -81,7 +82,7 @@ def _timed(fn):
 
 def grazing(quick=False):
     """1. Camera in the plane of face 0 (x + y + z = -1), looking along it."""
-    from renderers import exact, march, raster, trace
+    from renderers import exact
 
     size = (65, 65) if quick else (161, 121)  # odd height: the centre row has y = 0 exactly
     # Eye and target both exactly on the plane a_0 . p = 1 with a_0 = (-1,-1,-1); the
@@ -90,7 +91,7 @@ def grazing(quick=False):
     # whole centre row of pixels looks along the plane (to float64 rounding).
     scene = _scene(3, eye=(2.5, -6.5, 3.0), target=(-0.5, -0.5, 0.0), fov=40.0, size=size)
     ref = exact.render(scene)
-    frames = {"raster": raster.render(scene), "trace": trace.render(scene), "march": march.render(scene)}
+    frames = render_frames(scene, METHODS, progress=False)
     cam = scene.camera
     normal = np.ones(3) / math.sqrt(3.0)
     band = np.abs(cam.directions() @ normal) < cam.pixel_angle  # pixels whose ray is within a pixel of the plane
@@ -129,14 +130,14 @@ def grazing(quick=False):
 
 def fold_plane(quick=False):
     """2. Eye exactly on the fold plane x + y = 0."""
-    from renderers import exact, march, raster, trace
+    from renderers import exact
 
     from .checks import check
 
     size = (64, 64) if quick else (128, 128)
     scene = _scene(4, eye=(3.5, -3.5, 1.5), size=size)
     ref = exact.render(scene)
-    frames = {"raster": raster.render(scene), "trace": trace.render(scene), "march": march.render(scene)}
+    frames = render_frames(scene, METHODS, progress=False)
     numbers = {"n": scene.n, "size": list(size), "eye": list(scene.camera.eye)}
     for name, frame in frames.items():
         verdict = check(frame, ref, scene)
@@ -158,7 +159,7 @@ def fold_plane(quick=False):
 
 def inside(quick=False):
     """3. Eye inside a solid leaf (the centroid of leaf 0 at n = 2)."""
-    from renderers import exact, march, raster, trace
+    from renderers import exact
     from scenes import sierpinski
 
     size = (64, 64) if quick else (128, 128)
@@ -166,7 +167,7 @@ def inside(quick=False):
     eye = vertices[corners[0]].mean(axis=0)  # (0.75, 0.75, 0.75)
     scene = _scene(2, eye=eye, fov=90.0, size=size)
     ref = exact.render(scene)
-    frames = {"raster": raster.render(scene), "trace": trace.render(scene), "march": march.render(scene)}
+    frames = render_frames(scene, METHODS, progress=False)
     numbers = {"n": 2, "size": list(size), "eye": [float(v) for v in eye],
                "exact_hit_px": int(ref.hit.sum()), "exact_depth_min": float(ref.depth[ref.hit].min())}
     for name, frame in frames.items():

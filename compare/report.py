@@ -20,6 +20,7 @@ import numpy as np
 
 from . import claims
 from . import sweep as sweeps
+from .cli import METHODS, render_frames
 
 MESH = ("raster", "trace")
 COLORS = {"raster": "tab:blue", "trace": "tab:orange", "march": "tab:green"}
@@ -211,13 +212,13 @@ def plot_steps(records, path):
 
 def showcase(n, size, out_dir):
     """Render the three techniques and the exact reference once, and the picture of them."""
-    from renderers import exact, march, raster, trace
+    from renderers import exact
     from scenes import Scene, default_camera
 
     from . import metrics
 
     scene = Scene(n, default_camera(*size))
-    frames = {"raster": raster.render(scene), "trace": trace.render(scene), "march": march.render(scene)}
+    frames = render_frames(scene, METHODS, progress=False)
     reference = exact.render(scene)
     summaries = {}
 
