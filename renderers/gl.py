@@ -22,7 +22,9 @@ def context():
     """The process's standalone EGL context (made once; llvmpipe on CPU-only machines)."""
     try:
         import moderngl
-
+    except ImportError as error:
+        raise GLUnavailable(f"moderngl is not importable ({error}): pip install moderngl") from None
+    try:
         return moderngl.create_standalone_context(backend="egl", require=GL_VERSION)
     except Exception as error:  # glcontext raises plain Exceptions with the EGL reason
         reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
