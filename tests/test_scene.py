@@ -40,7 +40,7 @@ def test_children_follow_the_convention():
             np.testing.assert_array_equal(vertices[corners[4 * t + i]], (parent[i] + parent) / 2)
 
 
-def test_level_10_builds_quickly_and_exports(tmp_path):
+def test_level_10_builds_and_small_levels_export(tmp_path):
     import time
 
     start = time.perf_counter()
