@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from scenes.status import HIT
+
 from . import metrics
 from . import tolerances as tol
-
-HIT = metrics.HIT
 
 
 def depth_limit(frame, scene) -> dict:
@@ -82,21 +82,68 @@ def explained_by_jitter(frame, scene, candidates: np.ndarray, depth_rel: float) 
     return explained
 
 
-def as_frame(frame):
-    """A Frame, or a dict of your own arrays (``depth``, ``status``, optional ``normal``,
-    ``color``, ``method``) turned into one; methods other than raster/march are
-    held to trace's tolerances."""
-    if not isinstance(frame, dict):
-        return frame
+def frame_from_arrays(arrays, method: str = "yours", content: bool = False):
+    """Your renderer's arrays as a Frame, validated: ValueError naming what is wrong.
+
+    ``arrays`` maps ``depth`` ((H, W) float, distance along the unit ray, +inf
+    on a miss) and ``status`` ((H, W) integer, 0 miss, 1 hit, 2 unresolved)
+    and optionally ``normal`` ((H, W, 3) float) and ``color`` ((H, W, 3) uint8).
+    Keys, shapes and dtypes are always checked. With ``content``, so are the
+    values: a status outside 0..2, or a hit whose depth is NaN, infinite or
+    negative, is refused too (``check`` instead fails such frames by name).
+    """
     from renderers.frame import Frame
     from scenes import shade
 
-    status = np.asarray(frame["status"], dtype=np.uint8)
-    normal = np.asarray(frame.get("normal", np.zeros(status.shape + (3,))), dtype=np.float32)
-    color = frame.get("color")
-    return Frame(method=frame.get("method", "yours"), depth=np.asarray(frame["depth"], dtype=np.float32),
-                 status=status, normal=normal, color=shade(normal, status) if color is None else np.asarray(color),
-                 stats={})
+    missing = [k for k in ("depth", "status") if k not in arrays]
+    if missing:
+        raise ValueError(f"no {' or '.join(repr(k) for k in missing)} array: save depth (H, W) and status (H, W), "
+                         "e.g. np.savez('mine.npz', depth=depth, status=status, normal=normal)")
+    depth, status = np.asarray(arrays["depth"]), np.asarray(arrays["status"])
+    if status.ndim != 2 or status.size == 0:
+        raise ValueError(f"status must be a non-empty (H, W) array, got shape {status.shape}")
+    if depth.shape != status.shape:
+        raise ValueError(f"depth has shape {depth.shape} but status {status.shape}: both must be (H, W)")
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise ValueError(f"depth must be floating point (float32 or float64), got {depth.dtype}")
+    if not (np.issubdtype(status.dtype, np.integer) or status.dtype == bool):
+        raise ValueError(f"status must be integers 0 miss, 1 hit, 2 unresolved, got dtype {status.dtype}")
+    bad = ~np.isin(status, (0, 1, 2))
+    if content and bad.any():
+        raise ValueError(f"status holds {np.unique(status[bad])[:5].tolist()} at {int(bad.sum())} pixels: "
+                         "use only 0 (miss), 1 (hit) and 2 (unresolved)")
+    hit = status == 1
+    for problem, where in (("NaN", np.isnan(depth) & hit), ("infinite", np.isinf(depth) & hit),
+                           ("negative", (depth < 0) & hit)):
+        if content and where.any():
+            raise ValueError(f"depth is {problem} at {int(where.sum())} hit pixels (first at row, col "
+                             f"{tuple(int(v) for v in np.argwhere(where)[0])}): a hit needs its distance along the ray")
+    normal = arrays.get("normal") if hasattr(arrays, "get") else None
+    if normal is not None:
+        normal = np.asarray(normal)
+        if normal.shape != status.shape + (3,) or not np.issubdtype(normal.dtype, np.floating):
+            raise ValueError(f"normal must be float (H, W, 3) = {status.shape + (3,)}, got {normal.dtype} {normal.shape}")
+    color = arrays.get("color") if hasattr(arrays, "get") else None
+    if color is not None:
+        color = np.asarray(color)
+        if color.shape != status.shape + (3,) or color.dtype != np.uint8:
+            raise ValueError(f"color must be uint8 (H, W, 3) = {status.shape + (3,)}, got {color.dtype} {color.shape}")
+    if status.min() < 0 or status.max() > 255:
+        raise ValueError(f"status holds values outside 0..255 ({status.min()}..{status.max()}): use 0, 1 and 2")
+    status = status.astype(np.uint8)
+    normal = np.zeros(status.shape + (3,), np.float32) if normal is None else normal.astype(np.float32)
+    return Frame(method=method, depth=depth.astype(np.float32), status=status, normal=normal,
+                 color=shade(normal, status) if color is None else color, stats={})
+
+
+
+def as_frame(frame):
+    """A Frame, or a dict of your own arrays (``depth``, ``status``, optional ``normal``,
+    ``color``, ``method``) turned into one by :func:`frame_from_arrays`; methods
+    other than raster/march are held to trace's tolerances."""
+    if not isinstance(frame, dict):
+        return frame
+    return frame_from_arrays(frame, method=frame.get("method", "yours"))
 
 
 def check(frame, reference, scene, edge_px: int = tol.EDGE_PX) -> dict:

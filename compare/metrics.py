@@ -4,9 +4,8 @@ The array functions (:func:`status_mismatch`, :func:`depth_error`,
 :func:`normal_error`, :func:`image_similarity`) take plain numpy arrays and
 return a dict of Python scalars plus, under keys ending in ``map``, per-pixel
 arrays. :func:`compare_frames` runs them all on two Frames and splits the
-result into a JSON-ready summary and a dict of maps; :func:`diff_maps`,
-:func:`write_maps` and :func:`plot_map` turn the maps into pictures;
-:func:`format_table` and :func:`print_table` turn summaries into text.
+result into a JSON-ready summary and a dict of maps. Pictures of the maps are
+in :mod:`compare.maps`, JSON and tables in :mod:`compare.io`.
 
 Conventions
 -----------
@@ -14,110 +13,23 @@ Conventions
   treats it as the ground truth, "test-only" / "reference-only" name the two.
 * A statistic over zero pixels is ``nan`` (there is nothing to report), never 0
   (which would read as "perfect").
-* ``inf`` is a real answer (PSNR of identical images). JSON has neither, so
-  :func:`jsonable` writes ``inf`` as the string ``"inf"`` (``-inf`` as
-  ``"-inf"``), which ``float()`` reads back, and ``nan`` as ``None`` (null).
+* ``inf`` is a real answer (PSNR of identical images); :func:`compare.io.jsonable`
+  writes it for JSON.
 """
 from __future__ import annotations
 
-import math
-import sys
-from pathlib import Path
-
+import flip_evaluator
 import numpy as np
 from scipy import ndimage
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
-try:  # FLIP is optional: every caller must cope with flip_mean = None.
-    import flip_evaluator as _flip
-    _FLIP_MISSING = None
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    _flip = None
-    _FLIP_MISSING = f"flip_evaluator is not installed ({exc}); pip install flip-evaluator"
+from scenes.status import HIT, MISS, UNRESOLVED
 
-MISS, HIT, UNRESOLVED = 0, 1, 2  # same values as renderers.frame, without importing it
+from .arrays import frame_fields, image_array, mask_array, same_shape, status_array, summary_stats
 
-__all__ = [
-    "status_mismatch",
-    "wilson",
-    "feature_edges",
-    "depth_error",
-    "normal_error",
-    "image_similarity",
-    "compare_frames",
-    "summary_row",
-    "diff_maps",
-    "write_maps",
-    "plot_map",
-    "jsonable",
-    "format_table",
-    "print_table",
-    "DEPTH_RANGE",
-    "ANGLE_RANGE",
-]
+__all__ = ["status_mismatch", "feature_edges", "depth_error", "normal_error", "image_similarity",
+           "compare_frames", "summary_row"]
 
-# Fixed colour ranges, so that two heatmaps from different runs are comparable
-# by eye. Depths are distances from an eye about 5.6 units from the model:
-# float32 resolves ~5e-7 there, and an error of 1 unit is a different object.
-DEPTH_RANGE = (1e-6, 1.0)
-# Degrees. 1e-4 deg is float32 noise on a unit normal; 180 is the maximum.
-ANGLE_RANGE = (1e-4, 180.0)
-
-
-# --------------------------------------------------------------------------
-# Validation helpers
-# --------------------------------------------------------------------------
-
-def _array(x, name: str, ndim: int, channels: int | None = None) -> np.ndarray:
-    x = np.asarray(x)
-    if x.ndim != ndim or (channels is not None and x.shape[-1] != channels):
-        want = "(H, W)" if ndim == 2 else f"(H, W, {channels})"
-        raise ValueError(f"{name} must have shape {want}, got {x.shape}")
-    if x.shape[0] == 0 or x.shape[1] == 0:
-        raise ValueError(f"{name} is empty (shape {x.shape}): pass an image at least 1x1")
-    return x
-
-
-def _same_shape(a: np.ndarray, b: np.ndarray, names: str) -> None:
-    if a.shape != b.shape:
-        raise ValueError(f"{names} differ in shape: {a.shape} vs {b.shape}; "
-                         "render both at the same camera size")
-
-
-def _mask(mask, shape: tuple, name: str = "mask") -> np.ndarray:
-    if mask is None:
-        return np.ones(shape, dtype=bool)
-    mask = np.asarray(mask)
-    if mask.shape != shape:
-        raise ValueError(f"{name} has shape {mask.shape}, expected {shape} (one flag per pixel)")
-    if mask.dtype != bool:
-        raise ValueError(f"{name} must be a boolean array, got dtype {mask.dtype}: "
-                         "pass e.g. status == 1")
-    return mask
-
-
-def _status(x, name: str) -> np.ndarray:
-    x = _array(x, name, 2)
-    if not np.isin(x, (MISS, HIT, UNRESOLVED)).all():
-        bad = np.unique(x[~np.isin(x, (MISS, HIT, UNRESOLVED))])[:5]
-        raise ValueError(f"{name} may only hold 0 (miss), 1 (hit) or 2 (unresolved); "
-                         f"found {bad.tolist()}")
-    return x.astype(np.uint8)
-
-
-def _stats(values: np.ndarray, prefix: str) -> dict:
-    """mean / p99 / max of a 1-D sample, nan when it is empty."""
-    if values.size == 0:
-        nan = float("nan")
-        return {f"{prefix}_mean": nan, f"{prefix}_p99": nan, f"{prefix}_max": nan}
-    return {f"{prefix}_mean": float(values.mean()),
-            f"{prefix}_p99": float(np.percentile(values, 99)),
-            f"{prefix}_max": float(values.max())}
-
-
-# --------------------------------------------------------------------------
-# Metrics on arrays
-# --------------------------------------------------------------------------
 
 def status_mismatch(a, b, edge_px: int = 1) -> dict:
     """Count pixels whose hit/miss/unresolved status differs.
@@ -154,9 +66,9 @@ def status_mismatch(a, b, edge_px: int = 1) -> dict:
     on open faces or empty background are off edge. ``unresolved`` counts
     them all regardless.
     """
-    a = _status(a, "a")
-    b = _status(b, "b")
-    _same_shape(a, b, "a and b")
+    a = status_array(a, "a")
+    b = status_array(b, "b")
+    same_shape(a, b, "a and b")
     if int(edge_px) != edge_px or edge_px < 0:
         raise ValueError(f"edge_px must be a non-negative integer, got {edge_px!r}")
     edge_px = int(edge_px)
@@ -215,9 +127,9 @@ def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: floa
     -------
     (H, W) bool array.
     """
-    status = _status(status, "status")
-    depth = _array(depth, "depth", 2)
-    _same_shape(status, depth, "status and depth")
+    status = status_array(status, "status")
+    depth = image_array(depth, "depth", 2)
+    same_shape(status, depth, "status and depth")
     if int(edge_px) != edge_px or edge_px < 0:
         raise ValueError(f"edge_px must be a non-negative integer, got {edge_px!r}")
     edge = np.zeros(status.shape, dtype=bool)
@@ -232,7 +144,7 @@ def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: floa
         with np.errstate(invalid="ignore"):
             jump |= np.abs(finite[a] - finite[b]) > depth_jump * scale
         if normal is not None:
-            n = _array(normal, "normal", 3, 3)
+            n = image_array(normal, "normal", 3, 3)
             jump |= np.any(np.abs(n[a] - n[b]) > 1e-3, axis=-1)
         edge[a] |= jump
         edge[b] |= jump
@@ -261,10 +173,10 @@ def depth_error(a_depth, b_depth, mask=None) -> dict:
         absolute error, nan where not compared. Statistics are nan when
         ``count == 0``.
     """
-    a = _array(a_depth, "a_depth", 2)
-    b = _array(b_depth, "b_depth", 2)
-    _same_shape(a, b, "a_depth and b_depth")
-    valid = _mask(mask, a.shape) & np.isfinite(a) & np.isfinite(b)
+    a = image_array(a_depth, "a_depth", 2)
+    b = image_array(b_depth, "b_depth", 2)
+    same_shape(a, b, "a_depth and b_depth")
+    valid = mask_array(mask, a.shape) & np.isfinite(a) & np.isfinite(b)
 
     # float64: float32 subtraction near depth 5 would blur errors below 1e-6.
     a64, b64 = a[valid].astype(np.float64), b[valid].astype(np.float64)
@@ -274,7 +186,7 @@ def depth_error(a_depth, b_depth, mask=None) -> dict:
 
     err_map = np.full(a.shape, np.nan, dtype=np.float32)
     err_map[valid] = abs_err
-    return {"count": int(valid.sum()), **_stats(abs_err, "abs"), **_stats(rel_err, "rel"),
+    return {"count": int(valid.sum()), **summary_stats(abs_err, "abs"), **summary_stats(rel_err, "rel"),
             "map": err_map}
 
 
@@ -301,10 +213,10 @@ def normal_error(a_normal, b_normal, mask=None) -> dict:
     0 and 180 degrees, so float rounding in the dot product would turn a
     1e-4 degree error into 0 or 0.1 degrees.
     """
-    a = _array(a_normal, "a_normal", 3, 3)
-    b = _array(b_normal, "b_normal", 3, 3)
-    _same_shape(a, b, "a_normal and b_normal")
-    valid = _mask(mask, a.shape[:2])
+    a = image_array(a_normal, "a_normal", 3, 3)
+    b = image_array(b_normal, "b_normal", 3, 3)
+    same_shape(a, b, "a_normal and b_normal")
+    valid = mask_array(mask, a.shape[:2])
     valid &= np.isfinite(a).all(-1) & np.isfinite(b).all(-1)
     valid &= a.any(-1) & b.any(-1)
 
@@ -315,26 +227,26 @@ def normal_error(a_normal, b_normal, mask=None) -> dict:
 
     deg_map = np.full(a.shape[:2], np.nan, dtype=np.float32)
     deg_map[valid] = deg
-    return {"count": int(valid.sum()), **_stats(deg, "deg"), "map": deg_map}
+    return {"count": int(valid.sum()), **summary_stats(deg, "deg"), "map": deg_map}
 
 
 def image_similarity(a_color, b_color, flip: bool = True) -> dict:
-    """SSIM, PSNR and (if available) FLIP between two 8-bit images.
+    """SSIM, PSNR and FLIP between two 8-bit images.
 
     Parameters
     ----------
     a_color, b_color : (H, W, 3) uint8 array
         The test and the reference image.
     flip : bool, optional
-        Compute FLIP when ``flip_evaluator`` is installed (a few ms per
+        Compute FLIP (``flip_evaluator``, a dependency; a few ms per
         megapixel; turn off in tight loops).
 
     Returns
     -------
     dict
         ``ssim``, ``ssim_win`` (window side used), ``psnr`` (dB; ``inf``
-        for identical images), ``flip_mean`` (None when not computed),
-        ``flip_note`` (why not, else None) and, when computed, ``flip_map``
+        for identical images), ``flip_mean`` (None when not requested) and,
+        when requested, ``flip_map``
         ((H, W) float32 per-pixel FLIP error in [0, 1]).
 
     Notes
@@ -344,9 +256,9 @@ def image_similarity(a_color, b_color, flip: bool = True) -> dict:
     has no variance, so sample covariance is switched off there and SSIM
     reduces to its luminance term.
     """
-    a = _array(a_color, "a_color", 3, 3)
-    b = _array(b_color, "b_color", 3, 3)
-    _same_shape(a, b, "a_color and b_color")
+    a = image_array(a_color, "a_color", 3, 3)
+    b = image_array(b_color, "b_color", 3, 3)
+    same_shape(a, b, "a_color and b_color")
     for name, x in (("a_color", a), ("b_color", b)):
         if x.dtype != np.uint8:
             raise ValueError(f"{name} must be uint8 in 0..255, got {x.dtype}: for floats in "
@@ -359,37 +271,14 @@ def image_similarity(a_color, b_color, flip: bool = True) -> dict:
     with np.errstate(divide="ignore"):  # identical images: mse 0 -> inf, as documented
         psnr = peak_signal_noise_ratio(b, a, data_range=255)
 
-    out = {"ssim": float(ssim), "ssim_win": int(win), "psnr": float(psnr),
-           "flip_mean": None, "flip_note": None}
-    if not flip:
-        out["flip_note"] = "not requested (flip=False)"
-    elif _flip is None:
-        out["flip_note"] = _FLIP_MISSING
-    else:
-        try:
-            err, mean, _ = _flip.evaluate(b.astype(np.float32) / 255, a.astype(np.float32) / 255,
-                                          "LDR", applyMagma=False)
-            out["flip_mean"] = float(mean)
-            out["flip_map"] = np.asarray(err, dtype=np.float32).reshape(a.shape[:2])
-        except Exception as exc:  # a broken optional dependency must not sink the report
-            out["flip_note"] = f"flip_evaluator failed: {type(exc).__name__}: {exc}"
+    out = {"ssim": float(ssim), "ssim_win": int(win), "psnr": float(psnr), "flip_mean": None}
+    if flip:
+        err, mean, _ = flip_evaluator.evaluate(b.astype(np.float32) / 255, a.astype(np.float32) / 255,
+                                               "LDR", applyMagma=False)
+        out["flip_mean"] = float(mean)
+        out["flip_map"] = np.asarray(err, dtype=np.float32).reshape(a.shape[:2])
     return out
 
-
-# --------------------------------------------------------------------------
-# Frames
-# --------------------------------------------------------------------------
-
-def _fields(frame, name: str) -> dict:
-    """Pull depth/status (required) and normal/color (optional) off a Frame,
-    any object with those attributes, or a dict with those keys."""
-    get = frame.get if isinstance(frame, dict) else (lambda k: getattr(frame, k, None))
-    out = {k: get(k) for k in ("depth", "status", "normal", "color", "method")}
-    missing = [k for k in ("depth", "status") if out[k] is None]
-    if missing:
-        raise ValueError(f"{name} has no {' or '.join(missing)}: pass a renderers.Frame, an "
-                         "object with .depth and .status, or a dict with those keys")
-    return out
 
 
 def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tuple[dict, dict]:
@@ -420,7 +309,7 @@ def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tupl
         ``normal_deg`` (float32, nan where not compared) and ``flip`` when
         FLIP ran.
     """
-    t, r = _fields(test, "test"), _fields(reference, "reference")
+    t, r = frame_fields(test, "test"), frame_fields(reference, "reference")
     maps = {}
 
     def split(result: dict, names: dict) -> dict:
@@ -470,259 +359,3 @@ def summary_row(summary: dict, method=None, vs=None) -> dict:
         "flip": image.get("flip_mean"),
     }
 
-
-# --------------------------------------------------------------------------
-# Pictures
-# --------------------------------------------------------------------------
-
-_STATUS_RGB = {
-    "agree_miss": (0, 0, 0),
-    "agree_hit": (128, 128, 128),
-    "test_only_hit": (230, 40, 40),
-    "reference_only_hit": (40, 90, 230),
-    "unresolved": (230, 0, 230),
-}
-
-
-def _log_heat(values: np.ndarray, vrange: tuple, cmap: str) -> np.ndarray:
-    """nan -> black; else log10 scaled over vrange (clipped) through cmap."""
-    import matplotlib
-
-    lo, hi = vrange
-    if not 0 < lo < hi:
-        raise ValueError(f"range must satisfy 0 < low < high, got {vrange}")
-    finite = np.isfinite(values)
-    with np.errstate(divide="ignore", invalid="ignore"):  # zeros clip to the bottom
-        t = (np.log10(np.clip(values, lo, hi)) - math.log10(lo)) / (math.log10(hi) - math.log10(lo))
-    rgb = (matplotlib.colormaps[cmap](np.where(finite, t, 0.0))[..., :3] * 255).round()
-    rgb[~finite] = 0
-    return rgb.astype(np.uint8)
-
-
-def diff_maps(test, reference, depth_range: tuple = DEPTH_RANGE,
-              angle_range: tuple = ANGLE_RANGE, edge_px: int = 1) -> dict:
-    """Pictures of where and how much two frames differ.
-
-    Parameters
-    ----------
-    test, reference : Frame, object or dict
-        As for :func:`compare_frames`.
-    depth_range : (float, float), optional
-        Absolute depth error (scene units) spanned by the colormap, log
-        scaled: errors at or below the low end (including exactly 0) get the
-        bottom colour, at or above the high end the top. Default
-        :data:`DEPTH_RANGE` = (1e-6, 1).
-    angle_range : (float, float), optional
-        Same for the normal angle in degrees. Default :data:`ANGLE_RANGE` =
-        (1e-4, 180).
-
-    Returns
-    -------
-    dict of (H, W, 3) uint8
-        ``status``: black agree-miss, grey agree-hit, red test-only hit, blue
-        reference-only hit, magenta where either is unresolved.
-        ``depth`` and ``normal`` (when both have normals): viridis heatmaps,
-        black where not compared (not both HIT).
-    """
-    t, r = _fields(test, "test"), _fields(reference, "reference")
-    ts, rs = _status(t["status"], "test status"), _status(r["status"], "reference status")
-    _same_shape(ts, rs, "test and reference status")
-
-    status = np.zeros(ts.shape + (3,), dtype=np.uint8)
-    # Later assignments win: unresolved is painted last because it overrides
-    # any hit/miss reading of that pixel.
-    for key, where in (("agree_hit", (ts == HIT) & (rs == HIT)),
-                       ("test_only_hit", (ts == HIT) & (rs == MISS)),
-                       ("reference_only_hit", (ts == MISS) & (rs == HIT)),
-                       ("unresolved", (ts == UNRESOLVED) | (rs == UNRESOLVED))):
-        status[where] = _STATUS_RGB[key]
-
-    both_hit = (ts == HIT) & (rs == HIT)
-    out = {"status": status,
-           "depth": _log_heat(depth_error(t["depth"], r["depth"], both_hit)["map"],
-                              depth_range, "viridis")}
-    if t["normal"] is not None and r["normal"] is not None:
-        out["normal"] = _log_heat(normal_error(t["normal"], r["normal"], both_hit)["map"],
-                                  angle_range, "viridis")
-    return out
-
-
-def write_maps(maps: dict, out_dir, prefix: str = "") -> list[Path]:
-    """Write each (H, W, 3) uint8 map as ``<out_dir>/<prefix>_<name>.png``.
-
-    Returns the paths written, in the order of ``maps``. ``out_dir`` is
-    created if needed.
-    """
-    from PIL import Image
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, rgb in maps.items():
-        rgb = np.asarray(rgb)
-        if rgb.ndim != 3 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"map {name!r} must be an (H, W, 3) uint8 image, got "
-                             f"{rgb.shape} {rgb.dtype}: pass the output of diff_maps")
-        path = out_dir / (f"{prefix}_{name}.png" if prefix else f"{name}.png")
-        Image.fromarray(rgb).save(path)
-        paths.append(path)
-    return paths
-
-
-def plot_map(values, path, title: str = "", label: str = "", vrange: tuple | None = None,
-             log: bool = True, cmap: str = "viridis") -> Path:
-    """Save a float map (e.g. ``maps["depth_abs"]``) as a PNG with a colorbar.
-
-    Parameters
-    ----------
-    values : (H, W) float array
-        nan pixels are drawn in light grey ("not compared").
-    path : str or Path
-        Output PNG.
-    title, label : str
-        Figure title and colorbar label (say the unit).
-    vrange : (float, float), optional
-        Colour range; default is the finite data's range (for ``log``, its
-        positive part, or :data:`DEPTH_RANGE` when nothing is positive).
-    log : bool
-        Log colour scale (errors span decades).
-    """
-    import matplotlib
-    from matplotlib.colors import LogNorm, Normalize
-    from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
-
-    values = _array(values, "values", 2).astype(np.float64)
-    finite = values[np.isfinite(values)]
-    if vrange is None:
-        sample = finite[finite > 0] if log else finite
-        vrange = (sample.min(), sample.max()) if sample.size else DEPTH_RANGE
-        if vrange[0] == vrange[1]:
-            vrange = (vrange[0] / 2, vrange[0] * 2) if log else (vrange[0] - 1, vrange[0] + 1)
-    lo, hi = float(vrange[0]), float(vrange[1])
-    if not lo < hi or (log and lo <= 0):
-        raise ValueError(f"vrange must satisfy low < high (and 0 < low for log=True), "
-                         f"got {vrange}")
-    norm = LogNorm(lo, hi, clip=True) if log else Normalize(lo, hi, clip=True)
-
-    colormap = matplotlib.colormaps[cmap].with_extremes(bad=(0.85, 0.85, 0.85))
-    shown = np.where(values <= 0, lo, values) if log else values  # log of 0 has no colour; nan stays
-    fig = Figure(figsize=(6, 5), dpi=100)
-    ax = fig.add_subplot()
-    image = ax.imshow(np.ma.masked_invalid(shown), cmap=colormap, norm=norm,
-                      interpolation="nearest")
-    ax.set_title(title)
-    ax.set_axis_off()
-    fig.colorbar(image, ax=ax, label=label)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
-
-
-# --------------------------------------------------------------------------
-# JSON and tables
-# --------------------------------------------------------------------------
-
-def jsonable(obj):
-    """Make a summary safe for ``json.dump(..., allow_nan=False)``.
-
-    numpy scalars become Python ones, tuples become lists, Paths strings;
-    ``inf`` / ``-inf`` become the strings ``"inf"`` / ``"-inf"`` (``float()``
-    reads them back) and ``nan`` becomes ``None``. Arrays raise TypeError:
-    maps belong in the maps dict, not in JSON.
-    """
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        raise TypeError(f"jsonable got an array of shape {obj.shape}: keep maps out of the "
-                        "summary (compare_frames returns them separately)")
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float):
-        if math.isnan(obj):
-            return None
-        if math.isinf(obj):
-            return "inf" if obj > 0 else "-inf"
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
-def _cell(v) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, (bool, np.bool_)):
-        return str(bool(v))
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return f"{v:.4g}"  # also "inf", "-inf", "nan"
-    return str(v)
-
-
-def _columns(rows: list) -> list:
-    cols = []
-    for row in rows:  # union of keys, in first-seen order
-        cols += [k for k in row if k not in cols]
-    return cols
-
-
-def format_table(rows) -> str:
-    """Plain-text table of dict rows: columns are the union of keys in
-    first-seen order, numbers right-aligned to 4 significant digits, missing
-    or None cells shown as ``-``."""
-    rows = list(rows)
-    if not all(isinstance(r, dict) for r in rows):
-        raise ValueError("rows must be dicts like {'method': 'raster', 'vs': 'trace', ...}")
-    if not rows:
-        return ""
-    cols = _columns(rows)
-    cells = [[_cell(r.get(c)) for c in cols] for r in rows]
-    numeric = [all(isinstance(r.get(c), (int, float, np.number)) or r.get(c) is None
-                   for r in rows) for c in cols]
-    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
-
-    def line(values):
-        return "  ".join(v.rjust(w) if num else v.ljust(w)
-                         for v, w, num in zip(values, widths, numeric)).rstrip()
-
-    return "\n".join([line(cols), line(["-" * w for w in widths]), *map(line, cells)])
-
-
-def print_table(rows, file=None) -> None:
-    """Print :func:`format_table` rows; as a rich table when ``rich`` is
-    installed and the output is a terminal, plain text otherwise (so logs
-    and pipes get no escape codes)."""
-    rows = list(rows)
-    file = sys.stdout if file is None else file
-    try:
-        from rich.console import Console
-        from rich.table import Table
-    except ImportError:
-        Console = None
-    if Console is None or not getattr(file, "isatty", lambda: False)() or not rows:
-        print(format_table(rows), file=file)
-        return
-    cols = _columns(rows)
-    table = Table()
-    for c in cols:
-        numeric = all(isinstance(r.get(c), (int, float, np.number)) or r.get(c) is None for r in rows)
-        table.add_column(c, justify="right" if numeric else "left")
-    for r in rows:
-        table.add_row(*(_cell(r.get(c)) for c in cols))
-    Console(file=file).print(table)
-
-
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple:
-    """95% Wilson score interval for a proportion k/n, in percent."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    low = 0.0 if k == 0 else max(0.0, centre - half)
-    high = 1.0 if k == n else min(1.0, centre + half)
-    return (100 * low, 100 * high)

@@ -1,4 +1,10 @@
-"""How it is drawn: raster (moderngl), trace (Embree), march (GLSL DE); each returns a Frame."""
-from .frame import HIT, MISS, UNRESOLVED, Frame
+"""How it is drawn: each method renders a Scene into the same Frame.
 
-__all__ = ["Frame", "HIT", "MISS", "UNRESOLVED"]
+``render(method, scene, **settings)`` is the one call; ``METHODS`` lists ours
+(raster, trace, march), the exact float64 reference and the peers.
+"""
+from .frame import HIT, MISS, UNRESOLVED, Frame
+from .registry import METHODS, OURS, PEERS, check_feasible, check_settings, render, render_each
+
+__all__ = ["Frame", "HIT", "MISS", "UNRESOLVED", "METHODS", "OURS", "PEERS", "render", "render_each",
+           "check_settings", "check_feasible"]

@@ -28,9 +28,6 @@ from scenes.sierpinski import FACE_NORMALS, VERTICES, check_level
 
 from .frame import HIT, MISS, UNRESOLVED, Frame, cost
 
-# Offsets of level n are multiples of 2**-n below 4 in size; up to here they
-# keep a few spare bits of float64's 53, so every node stays exact.
-MAX_LEVEL = 48
 _PLANES = -VERTICES  # row k: integer outward normal of face k
 _ROOT_OFFSETS = np.ones(4)
 # Rays traced in lockstep: big enough to amortise numpy's per-call cost, small
@@ -52,7 +49,7 @@ def intersect(origins, directions, n: int):
     directions : (N, 3) array_like of float
         Unit ray directions, finite.
     n : int
-        Level, 0 <= n <= ``MAX_LEVEL``.
+        Level, 0 <= n <= ``scenes.sierpinski.MAX_LEVEL``.
 
     Returns
     -------
@@ -79,7 +76,7 @@ def intersect(origins, directions, n: int):
 
 def _intersect(origins, directions, n):
     """:func:`intersect`'s work, plus the number of inner nodes expanded."""
-    n = _check_level(n)
+    n = check_level(n)
     origins = _check_rays(origins, "origins")
     directions = _check_rays(directions, "directions")
     if origins.shape != directions.shape:
@@ -211,16 +208,6 @@ def _normals(face):
     return normal
 
 
-def _check_level(n) -> int:
-    n = check_level(n)
-    if n > MAX_LEVEL:
-        raise ValueError(
-            f"n must be at most {MAX_LEVEL}: beyond that a leaf (2**-n) is finer than float64 "
-            f"can place it, got n={n}"
-        )
-    return n
-
-
 def _check_rays(value, name) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.ndim != 2 or array.shape[1] != 3:
@@ -277,6 +264,11 @@ def render64(scene, rows, cols) -> dict:
     shape = rows.shape
     return {"t": t.reshape(shape), "normal": normal.reshape(shape + (3,)),
             "status": status.reshape(shape), "face": face.reshape(shape)}
+
+
+def check_settings() -> dict:
+    """The exact reference has no settings: it is exact."""
+    return {}
 
 
 def render(scene, rows=None, cols=None) -> Frame:

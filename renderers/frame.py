@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MISS, HIT, UNRESOLVED = 0, 1, 2
+from scenes.status import HIT, MISS, UNRESOLVED  # noqa: F401  (re-exported for renderers)
 
 
 @dataclass
@@ -15,7 +15,8 @@ class Frame:
     Attributes
     ----------
     method : str
-        "raster", "trace", "march" or "exact".
+        A name from ``renderers.METHODS`` ("raster", "trace", "march",
+        "exact", or a peer such as "peer-trimesh"), or your own.
     color : (H, W, 3) uint8
         Lambert-shaded image (``scenes.shade`` of ``normal`` and ``status``).
     depth : (H, W) float32

@@ -22,7 +22,7 @@ from scenes.de import SHAPES
 from scenes.sierpinski import CIRCUMRADIUS
 
 from . import gl
-from .frame import HIT, Frame, cost
+from .frame import HIT, UNRESOLVED, Frame, cost
 
 DEFAULTS = {
     # 1% of a pixel footprint: depth within ~1e-4 relative, silhouettes within a
@@ -147,7 +147,7 @@ def render(scene: Scene, **settings) -> Frame:
             rays=cam.width * cam.height,
             de_evals=int(steps.sum()) + hits,  # + one normal evaluation per hit
             scene_bytes=4,  # the level n, one int uniform: the folds are code
-            unresolved=int((status == 2).sum()),
+            unresolved=int((status == UNRESOLVED).sum()),
             max_steps_used=int(steps.max()),
             settings=s,
         ),

@@ -24,6 +24,10 @@ from .meshes import gpu_mesh
 _SPHERE_MARGIN = 1.01
 # Closest near plane, as a fraction of far, when the eye is inside the sphere.
 _NEAR_FLOOR = 1e-4
+# Clip distances past this leave float32 (the view-projection is uploaded as f4).
+MAX_CLIP = 1e30
+# Supersampling draws k*k samples a pixel: 8 is already 64x the pixels.
+MAX_SUPERSAMPLE = 8
 
 
 def clip_planes(scene: Scene) -> tuple[float, float]:
@@ -70,6 +74,34 @@ def window_to_view_depth(window_depth, near: float, far: float, reversed_z: bool
     return near * far / (far - z * (far - near))
 
 
+def check_settings(near: float | None = None, far: float | None = None, depth_format: str = "float32",
+                   supersample: int = 1) -> dict:
+    """The settings of :func:`render`, validated, with a message that says what to pass."""
+    for name, value in (("near", near), ("far", far)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float, np.number))
+                                  or not 0.0 < value < MAX_CLIP or not np.isfinite(value)):
+            raise ValueError(f"{name} must be a positive distance below {MAX_CLIP:g}, got {value!r}")
+    if near is not None and far is not None and not near < far:
+        raise ValueError(f"need near < far, got near={near}, far={far}")
+    if depth_format not in gl.DEPTH_FORMATS:
+        raise ValueError(f"depth_format must be one of {gl.DEPTH_FORMATS}, got {depth_format!r}")
+    if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)) \
+            or not 1 <= supersample <= MAX_SUPERSAMPLE:
+        raise ValueError(f"supersample must be a whole number from 1 to {MAX_SUPERSAMPLE} (1, 2, 4), got {supersample!r}")
+    return {"near": None if near is None else float(near), "far": None if far is None else float(far),
+            "depth_format": depth_format, "supersample": int(supersample)}
+
+
+def check_scene(scene: Scene, near: float | None = None, far: float | None = None, **_) -> None:
+    """Refuse clip distances that leave no room for this scene: near must stay below far."""
+    default_near, default_far = clip_planes(scene)
+    near = default_near if near is None else near
+    far = default_far if far is None else far
+    if not near < far:
+        raise ValueError(f"near ({near:g}) must be below far ({far:g}) for this camera: "
+                         f"leave --near out or pass one below {far:g}")
+
+
 def render(
     scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32",
     supersample: int = 1,
@@ -90,8 +122,7 @@ def render(
         least half hit, depth and normal those of the hit sample nearest the
         pixel centre.
     """
-    if int(supersample) != supersample or supersample < 1:
-        raise ValueError(f"supersample must be a positive integer (1, 2, 4), got {supersample!r}")
+    check_settings(near=near, far=far, depth_format=depth_format, supersample=supersample)
     if supersample > 1:
         return _supersampled(scene, int(supersample), near=near, far=far, depth_format=depth_format)
     cam = scene.camera

@@ -124,6 +124,21 @@ def secondary(embree_scene, origins, directions, depth, normal, hit, shadows: bo
     return value, counts
 
 
+MAX_BOUNCES = 6
+
+
+def check_settings(threads: int | None = None, shadows: bool = False, bounces: int = 0) -> dict:
+    """The settings of :func:`render`, validated, with a message that says what to pass."""
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                or not 1 <= threads <= 256):
+        raise ValueError(f"threads must be a whole number from 1 to 256 (default: all cores), got {threads!r}")
+    if not isinstance(shadows, bool):
+        raise ValueError(f"shadows must be True or False, got {shadows!r}")
+    if isinstance(bounces, bool) or not isinstance(bounces, (int, np.integer)) or not 0 <= bounces <= MAX_BOUNCES:
+        raise ValueError(f"bounces must be a whole number from 0 to {MAX_BOUNCES}, got {bounces!r}")
+    return {"threads": None if threads is None else int(threads), "shadows": shadows, "bounces": int(bounces)}
+
+
 def render(scene: Scene, threads: int | None = None, shadows: bool = False, bounces: int = 0) -> Frame:
     """Ray trace ``scene`` and return its Frame.
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from .camera import Camera
 from .sierpinski import check_level
+from .status import MISS, UNRESOLVED
 
 # Towards the light: the two face orientations the default view sees get
 # N.L = 0.69 and 0.29, so neighbouring tetrahedra stay apart on screen.
@@ -18,7 +19,7 @@ LIGHT = np.array([0.9, 0.15, 0.45]) / np.linalg.norm([0.9, 0.15, 0.45])
 ALBEDO = np.array([0.93, 0.78, 0.52])
 AMBIENT = 0.2
 BACKGROUND = np.array([30, 32, 38], dtype=np.uint8)
-UNRESOLVED = np.array([255, 0, 255], dtype=np.uint8)  # never confused with a miss
+UNRESOLVED_RGB = np.array([255, 0, 255], dtype=np.uint8)  # magenta: never confused with a miss
 # Share of a reflective surface's colour that comes from what it mirrors
 # (trace's optional reflection rays, as in the ray-budget seed).
 REFLECTIVITY = 0.3
@@ -87,6 +88,6 @@ def shade(normal: np.ndarray, status: np.ndarray, lit=None, value=None) -> np.nd
         raise ValueError(f"normal {normal.shape} and status {status.shape} must be (H, W, 3) and (H, W)")
     value = radiance(normal, lit) if value is None else value
     image = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
-    image[status == 0] = BACKGROUND
-    image[status == 2] = UNRESOLVED
+    image[status == MISS] = BACKGROUND
+    image[status == UNRESOLVED] = UNRESOLVED_RGB
     return image

@@ -18,7 +18,7 @@ VERTICES = np.array(
 )
 # Every tetrahedron of every level is a translated, halved copy of level 0, so
 # face k of any tetrahedron has the outward normal of face k of level 0.
-_EDGES = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
+EDGES = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
 # Face k is opposite corner k.
 _FACE_CORNERS = np.array([(1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)])
 
@@ -36,6 +36,9 @@ FACE_CORNERS = _outward(_FACE_CORNERS)
 FACE_NORMALS = -VERTICES / np.sqrt(3.0)  # face k's outward normal points away from corner k
 CIRCUMRADIUS = float(np.sqrt(3.0))  # every level lies inside the level-0 circumsphere
 EDGE_LENGTH = 2.0 * np.sqrt(2.0)  # of level 0; level n has EDGE_LENGTH / 2**n
+# Plane offsets of level n are multiples of 2**-n below 4 in size; up to here
+# they keep a few spare bits of float64's 53, so every node stays exact.
+MAX_LEVEL = 48
 
 
 def counts(n: int) -> dict:
@@ -66,9 +69,15 @@ def build_peak_bytes(n: int) -> int:
 
 
 def check_level(n) -> int:
-    """Validate a recursion level: a non-negative integer."""
-    if isinstance(n, bool) or int(n) != n or n < 0:
-        raise ValueError(f"n must be a non-negative integer, got {n!r}")
+    """Validate a recursion level: a whole number from 0 to ``MAX_LEVEL``.
+
+    Checked before any arithmetic on ``n`` (4**n of a 27-digit n never ends).
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise ValueError(f"n must be a non-negative whole number, got {n!r}")
+    if n > MAX_LEVEL:
+        raise ValueError(f"n must be at most {MAX_LEVEL}: past that a leaf (2**-n) is finer than float64 "
+                         f"can place it, so no renderer or reference can draw it; got n={n}")
     return int(n)
 
 
@@ -89,7 +98,7 @@ def tetrahedra(n: int) -> tuple[np.ndarray, np.ndarray]:
     corners = np.arange(4, dtype=np.int64)[None, :]
     for _ in range(n):
         count = len(corners)
-        ends = corners[:, _EDGES]  # (t, 6, 2)
+        ends = corners[:, EDGES]  # (t, 6, 2)
         mids = len(vertices) + np.arange(6 * count, dtype=np.int64).reshape(count, 6)
         vertices = np.concatenate(
             [vertices, vertices[ends[..., 0]].reshape(-1, 3) / 2 + vertices[ends[..., 1]].reshape(-1, 3) / 2]
@@ -98,7 +107,7 @@ def tetrahedra(n: int) -> tuple[np.ndarray, np.ndarray]:
         child = np.empty((count, 4, 4), dtype=np.int64)
         idx = np.arange(4)
         child[:, idx, idx] = corners
-        for e, (a, b) in enumerate(_EDGES):
+        for e, (a, b) in enumerate(EDGES):
             child[:, a, b] = mids[:, e]
             child[:, b, a] = mids[:, e]
         corners = child.reshape(-1, 4)

@@ -1,10 +1,10 @@
-"""compare.claims: the seed measurements, at small sizes, and the sweep fits on synthetic records."""
+"""compare.bench.claims: the seed measurements, at small sizes, and the sweep fits on synthetic records."""
 import math
 
 import numpy as np
 import pytest
 
-from compare import claims
+from compare.bench import claims
 from scenes import Scene, default_camera
 
 VERDICTS = {"holds", "does not hold", "holds in part"}

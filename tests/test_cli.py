@@ -30,7 +30,7 @@ def test_render_all_writes_png_npz_json(tmp_path, gl_context, capsys):
 @pytest.mark.parametrize(
     "args, words",
     [
-        (["--n", "-1"], "n must be >= 0"),
+        (["--n", "-1"], "n must be from 0 to 48"),
         (["--size", "0x5"], "size"),
         (["--size", "big"], "WIDTHxHEIGHT"),
         (["--fov", "180"], "fov"),
@@ -41,7 +41,7 @@ def test_render_all_writes_png_npz_json(tmp_path, gl_context, capsys):
         (["--eye", "a,b,c"], "three numbers"),
         (["--method", "foo"], "invalid choice"),
         (["--method", "trace", "--n", "30"], "GiB"),
-        (["--method", "march", "--n", "99"], "float64"),
+        (["--method", "march", "--n", "99"], "n must be from 0 to 48"),
         (["--eps", "-1"], "eps"),
     ],
 )

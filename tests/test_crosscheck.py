@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from compare import crosscheck
 from compare.cli import main
+from compare.stats import wilson
 
 SIZE = "160x120"
 CAMERAS = {"default": [], "high": ["--eye", "3,2.2,3.8"]}
@@ -94,19 +94,19 @@ def test_large_image_is_sampled_with_wilson_interval(tmp_path, gl_context, capsy
 
 
 def test_wilson_interval():
-    assert crosscheck.wilson(0, 100)[0] == 0.0
-    low, high = crosscheck.wilson(50, 100)
+    assert wilson(0, 100)[0] == 0.0
+    low, high = wilson(50, 100)
     assert math.isclose(low, 40.38, abs_tol=0.01) and math.isclose(high, 59.62, abs_tol=0.01)
-    low, high = crosscheck.wilson(0, 20000)
+    low, high = wilson(0, 20000)
     assert 0.018 < high < 0.0193  # about 3.84 / n, "rule of three"-like
 
 
 @pytest.mark.parametrize("args, words", [
-    (["check", "--sample", "0"], "must be >= 1"),
+    (["check", "--sample", "0"], "--sample must be from 1 to"),
     (["check", "--against", "raster"], "invalid choice"),
-    (["check", "--n", "-2"], "n must be >= 0"),
+    (["check", "--n", "-2"], "n must be from 0 to 48"),
     (["de-bound", "--samples", "x"], "whole number"),
-    (["de-bound", "--n", "61"], "float64"),
+    (["de-bound", "--n", "49"], "n must be from 0 to 48"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
     out = tmp_path / "out"
@@ -141,7 +141,7 @@ def test_de_bound_march_comparison(tmp_path, gl_context, capsys):
     assert march["size"] == [96, 96]
     for shape in ("planes", "exact"):
         assert march[shape]["hits"] > 0 and march[shape]["mean_steps_per_hit"] >= 1
-        assert march[shape]["render_s"] >= 0
+        assert march[shape]["render_s"] > 0
     assert march["fewer_steps"] in ("planes", "exact")
     assert "fewer steps per hit" in capsys.readouterr().out
 

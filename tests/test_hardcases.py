@@ -1,4 +1,4 @@
-"""The hard cases of compare/hardcases.py: each test holds one case's measured behaviour.
+"""The hard cases of compare/bench/hardcases.py: each test holds one case's measured behaviour.
 
 All cases run once, through the CLI (``hardcases --quick``), into a pytest
 temporary folder; the tests read the numbers back from ``hardcases.json``.

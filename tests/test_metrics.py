@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from compare import io as cio
+from compare import maps as cmaps
 from compare import metrics as m
 from renderers.frame import HIT, MISS, UNRESOLVED, Frame
 
@@ -213,10 +215,7 @@ def test_identical_images_ssim_one_psnr_inf():
     r = m.image_similarity(img, img.copy())
     assert r["ssim"] == pytest.approx(1.0)
     assert r["psnr"] == math.inf
-    if r["flip_mean"] is not None:
-        assert r["flip_mean"] == pytest.approx(0.0, abs=1e-6)
-    else:
-        assert r["flip_note"]
+    assert r["flip_mean"] == pytest.approx(0.0, abs=1e-6)  # FLIP is a dependency: it must have run
 
 
 def test_different_images_lower_ssim_finite_psnr():
@@ -226,24 +225,14 @@ def test_different_images_lower_ssim_finite_psnr():
     r = m.image_similarity(other, img)
     assert r["ssim"] < 0.9
     assert 0 < r["psnr"] < 40
-    if r["flip_mean"] is not None:
-        assert r["flip_mean"] > 0.01
-        assert r["flip_map"].shape == (32, 32)
+    assert r["flip_mean"] > 0.01
+    assert r["flip_map"].shape == (32, 32)
 
 
-def test_flip_off_says_why():
+def test_flip_off_leaves_no_flip_figures():
     img = np.zeros((8, 8, 3), np.uint8)
     r = m.image_similarity(img, img, flip=False)
-    assert r["flip_mean"] is None
-    assert "flip=False" in r["flip_note"]
-
-
-def test_flip_missing_is_reported(monkeypatch):
-    monkeypatch.setattr(m, "_flip", None)
-    monkeypatch.setattr(m, "_FLIP_MISSING", "flip_evaluator is not installed")
-    img = np.zeros((8, 8, 3), np.uint8)
-    r = m.image_similarity(img, img)
-    assert r["flip_mean"] is None and "not installed" in r["flip_note"]
+    assert r["flip_mean"] is None and "flip_map" not in r
 
 
 @pytest.mark.parametrize("shape", [(1, 1), (2, 5), (3, 3), (6, 40), (7, 7)])
@@ -299,7 +288,7 @@ def test_compare_frames_on_frames():
     assert maps["status"].shape == (32, 32) and maps["status"].dtype == bool
     assert np.isnan(maps["depth_abs"][0, 0])  # miss in both
     # round-trips through strict JSON
-    text = json.dumps(m.jsonable(summary), allow_nan=False)
+    text = json.dumps(cio.jsonable(summary), allow_nan=False)
     assert json.loads(text)["depth"]["abs_max"] == 0.125
 
 
@@ -317,17 +306,17 @@ def test_identical_frames_psnr_inf_jsonable():
     f = frame(disc(16, 16, 8, 8, 5))
     summary, _ = m.compare_frames(f, f)
     assert summary["image"]["psnr"] == math.inf
-    js = json.loads(json.dumps(m.jsonable(summary), allow_nan=False))
+    js = json.loads(json.dumps(cio.jsonable(summary), allow_nan=False))
     assert js["image"]["psnr"] == "inf" and float(js["image"]["psnr"]) == math.inf
 
 
 def test_jsonable_convention():
-    out = m.jsonable({"a": np.float32(1.5), "b": np.int64(3), "c": float("nan"),
+    out = cio.jsonable({"a": np.float32(1.5), "b": np.int64(3), "c": float("nan"),
                       "d": -np.inf, "e": (np.bool_(True), None)})
     assert out == {"a": 1.5, "b": 3, "c": None, "d": "-inf", "e": [True, None]}
     assert type(out["b"]) is int
     with pytest.raises(TypeError, match="maps"):
-        m.jsonable({"map": np.zeros(3)})
+        cio.jsonable({"map": np.zeros(3)})
 
 
 # --- pictures and tables ----------------------------------------------------
@@ -339,7 +328,7 @@ def test_diff_maps_colours():
     test[1, 1] = HIT
     ref[2, 2] = HIT
     test[3, 3] = UNRESOLVED
-    maps = m.diff_maps(frame(test), frame(ref))
+    maps = cmaps.diff_maps(frame(test), frame(ref))
     s = maps["status"]
     assert tuple(s[0, 0]) == (128, 128, 128)
     assert tuple(s[5, 5]) == (0, 0, 0)
@@ -357,7 +346,7 @@ def test_depth_heatmap_is_log_scaled_and_ordered():
     ref = frame(st)
     test = frame(st)
     test.depth[0] = 5.0 + np.array([0.0, 1e-3, 10.0], np.float32)
-    rgb = m.diff_maps(test, ref)["depth"][0].astype(int)
+    rgb = cmaps.diff_maps(test, ref)["depth"][0].astype(int)
     assert tuple(rgb[0]) != tuple(rgb[1]) != tuple(rgb[2])
     # 1e-3 sits half-way through the log range (1e-6 .. 1): viridis middle is teal-green
     assert rgb[1, 1] > rgb[1, 0] and rgb[1, 1] > 100
@@ -366,18 +355,18 @@ def test_depth_heatmap_is_log_scaled_and_ordered():
 
 def test_write_maps_and_plot_map(tmp_path):
     st = disc(16, 16, 8, 8, 5)
-    maps = m.diff_maps(frame(np.roll(st, 1, 1)), frame(st))
-    paths = m.write_maps(maps, tmp_path / "out", prefix="raster_vs_trace")
+    maps = cmaps.diff_maps(frame(np.roll(st, 1, 1)), frame(st))
+    paths = cmaps.write_maps(maps, tmp_path / "out", prefix="raster_vs_trace")
     assert [p.name for p in paths] == [f"raster_vs_trace_{k}.png" for k in maps]
     with Image.open(paths[0]) as im:
         back = np.asarray(im)
     np.testing.assert_array_equal(back, maps["status"])
     with pytest.raises(ValueError, match="uint8"):
-        m.write_maps({"bad": np.zeros((2, 2))}, tmp_path)
+        cmaps.write_maps({"bad": np.zeros((2, 2))}, tmp_path)
 
     _, raw = m.compare_frames(frame(st), frame(st))
     raw["depth_abs"][8, 8] = 1e-3
-    png = m.plot_map(raw["depth_abs"], tmp_path / "depth.png", title="raster vs trace",
+    png = cmaps.plot_map(raw["depth_abs"], tmp_path / "depth.png", title="raster vs trace",
                      label="|depth error| (scene units)")
     with Image.open(png) as im:
         assert im.size[0] > 100
@@ -386,21 +375,21 @@ def test_write_maps_and_plot_map(tmp_path):
 def test_format_table():
     rows = [{"method": "raster", "vs": "trace", "mismatch_px": 12, "depth_abs_max": 1.23456e-6},
             {"method": "march", "vs": "trace", "mismatch_px": 3, "psnr": math.inf}]
-    text = m.format_table(rows)
+    text = cio.format_table(rows)
     lines = text.splitlines()
     assert len(lines) == 4
     assert lines[0].split() == ["method", "vs", "mismatch_px", "depth_abs_max", "psnr"]
     assert "1.235e-06" in lines[2] and "inf" in lines[3]
     assert lines[3].split()[3] == "-"  # missing cell
-    assert m.format_table([]) == ""
+    assert cio.format_table([]) == ""
     with pytest.raises(ValueError, match="dicts"):
-        m.format_table([1, 2])
+        cio.format_table([1, 2])
 
 
 def test_print_table_plain_when_not_a_terminal(capsys):
     rows = [{"method": "raster", "mismatch_px": 1}]
-    m.print_table(rows)
-    assert capsys.readouterr().out.strip() == m.format_table(rows)
+    cio.print_table(rows)
+    assert capsys.readouterr().out.strip() == cio.format_table(rows)
 
 
 def test_summary_row_feeds_table():
@@ -409,4 +398,4 @@ def test_summary_row_feeds_table():
     row = m.summary_row(summary)
     assert row["method"] == "raster" and row["vs"] == "trace"
     assert row["mismatch_px"] == summary["status"]["count"] > 0
-    assert "raster" in m.format_table([row])
+    assert "raster" in cio.format_table([row])

@@ -1,4 +1,4 @@
-"""Peers (compare/peers.py) draw the same scene as ours, held to measured bounds.
+"""Peers (renderers/peers/) draw the same scene as ours, held to measured bounds.
 
 Measured at n = 3, 96x96 (default view): trimesh and the numpy marcher match
 trace/exact status exactly off edges; pyrender (MSAA default) differs on ~195
@@ -9,13 +9,15 @@ like the GLSL marcher) and its steps equal the GLSL float32 march's on every pix
 import os
 
 # pytest.importorskip("pyrender") imports PyOpenGL, which fixes its platform
-# for the process: choose EGL first, as compare.peers does.
+# for the process: choose EGL first, as renderers.peers.pyrender_raster does.
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from compare import metrics, peers  # noqa: E402
+from compare import metrics  # noqa: E402
+from renderers import peers  # noqa: E402
+from renderers.peers import numpy_march, pyrender_raster, trimesh_ray  # noqa: E402
 from renderers import exact, march, trace  # noqa: E402
 from renderers.frame import Frame  # noqa: E402
 from scenes import Scene, default_camera  # noqa: E402
@@ -58,7 +60,7 @@ def test_available_names_every_peer():
 
 def test_trimesh_matches_trace_and_exact(scene, refs):
     pytest.importorskip("trimesh")
-    frame = peers.trimesh_trace(scene)
+    frame = trimesh_ray.render(scene)
     _conventions(frame, "peer-trimesh")
     assert frame.stats["engine"] in ("ray_pyembree", "ray_triangle")
     assert frame.stats["triangles"] == 4 * 4**3
@@ -73,7 +75,7 @@ def test_trimesh_fallback_engine_agrees(gl_context):
     pytest.importorskip("trimesh")
     pytest.importorskip("rtree")  # ray_triangle's dependency, not installed by default
     small = Scene(2, default_camera(32, 32))
-    a = peers.trimesh_trace(small, engine="triangle")
+    a = trimesh_ray.render(small, engine="triangle")
     assert a.stats["engine"] == "ray_triangle"
     m = metrics.status_mismatch(a.status, exact.render(small).status)
     assert m["off_edge"] == 0
@@ -82,7 +84,7 @@ def test_trimesh_fallback_engine_agrees(gl_context):
 @pytest.mark.parametrize("multisample,off_edge_max,p50_max", [(True, 5, 1e-2), (False, 0, 1e-5)])
 def test_pyrender_matches_trace(scene, refs, multisample, off_edge_max, p50_max):
     pytest.importorskip("pyrender")
-    frame = peers.pyrender_raster(scene, multisample=multisample)
+    frame = pyrender_raster.render(scene, multisample=multisample)
     _conventions(frame, "peer-pyrender")
     for ref in ("trace", "exact"):
         _agree(frame, refs[ref], off_edge_max, p50_max)
@@ -91,20 +93,20 @@ def test_pyrender_matches_trace(scene, refs, multisample, off_edge_max, p50_max)
 
 def test_pyrender_leaves_our_gl_context_working(scene, refs):
     pytest.importorskip("pyrender")
-    peers.pyrender_raster(Scene(1, default_camera(16, 16)))
+    pyrender_raster.render(Scene(1, default_camera(16, 16)))
     again = march.render(scene)
     np.testing.assert_array_equal(again.status, refs["march"].status)
 
 
 def test_pyrender_subprocess(scene, refs):
     pytest.importorskip("pyrender")
-    frame = peers.pyrender_raster(scene, subprocess=True, multisample=False)
+    frame = pyrender_raster.render(scene, subprocess=True, multisample=False)
     assert frame.stats["subprocess"] and frame.stats["subprocess_s"] > 0
     _agree(frame, refs["exact"], off_edge_max=0, p50_max=1e-5)
 
 
 def test_numpy_march_matches_references_and_glsl_steps(scene, refs):
-    frame = peers.numpy_march(scene)
+    frame = numpy_march.render(scene)
     _conventions(frame, "peer-numpy-march")
     for ref in ("trace", "exact"):
         _agree(frame, refs[ref], off_edge_max=0, p50_max=5e-4)
@@ -118,23 +120,23 @@ def test_numpy_march_matches_references_and_glsl_steps(scene, refs):
 
 
 def test_numpy_march_unresolved_when_steps_run_out(scene):
-    frame = peers.numpy_march(scene, max_steps=3)
+    frame = numpy_march.render(scene, max_steps=3)
     assert (frame.status == 2).any()
     assert frame.steps.max() <= 3
 
 
-@pytest.mark.parametrize("call", [
-    lambda: peers.trimesh_trace("not a scene"),
-    lambda: peers.trimesh_trace(Scene(1, default_camera(8, 8)), engine="optix"),
-    lambda: peers.pyrender_raster(None),
-    lambda: peers.pyrender_raster(Scene(1, default_camera(8, 8)), subprocess="yes"),
-    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), eps=0),
-    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), eps=float("nan")),
-    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), max_steps=0),
-    lambda: peers.numpy_march(Scene(1, default_camera(8, 8)), max_steps=2.5),
+@pytest.mark.parametrize("call, words", [
+    (lambda: trimesh_ray.render("not a scene"), "scene must be a scenes.Scene"),
+    (lambda: trimesh_ray.render(Scene(1, default_camera(8, 8)), engine="optix"), "engine must be one of"),
+    (lambda: pyrender_raster.render(None), "scene must be a scenes.Scene"),
+    (lambda: pyrender_raster.render(Scene(1, default_camera(8, 8)), subprocess="yes"), "subprocess must be True or False"),
+    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), eps=0), "eps must be a positive number"),
+    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), eps=float("nan")), "eps must be a positive number"),
+    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=0), "max_steps must be a positive integer"),
+    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=2.5), "max_steps must be a positive integer"),
 ])
-def test_bad_input_says_what_to_pass(call):
-    with pytest.raises(ValueError):
+def test_bad_input_says_what_to_pass(call, words):
+    with pytest.raises(ValueError, match=words):
         call()
 
 
@@ -150,4 +152,4 @@ def test_missing_package_raises_peer_unavailable(monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(peers.PeerUnavailable, match="pip install"):
-        peers.trimesh_trace(Scene(1, default_camera(8, 8)))
+        trimesh_ray.render(Scene(1, default_camera(8, 8)))

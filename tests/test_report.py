@@ -4,7 +4,8 @@ import re
 
 import pytest
 
-from compare import report, sweep
+from compare.bench import report, sweep
+from compare.stats import pareto
 
 
 def spec(group, method, n, settings=None, size=(48, 48)):
@@ -61,4 +62,4 @@ def test_numbers_come_from_the_records(built):
 
 def test_pareto_front_is_the_non_dominated_set():
     points = [(1.0, 5.0), (2.0, 1.0), (3.0, 3.0), (0.5, 9.0), (2.5, 0.5)]
-    assert sorted(report.pareto(points)) == [0, 1, 3, 4]
+    assert sorted(pareto(points)) == [0, 1, 3, 4]

@@ -7,7 +7,7 @@ import sys
 import time
 
 
-from compare import sweep
+from compare.bench import sweep
 
 
 def tiny_specs(count=4):

@@ -1,6 +1,6 @@
-"""The benchmark report: ``python -m compare report [--quick]``.
+"""The benchmark report: what ``python -m compare report [--quick]`` writes.
 
-Runs (or resumes, reusing every finished case) a sweep, then writes
+:func:`write` runs (or resumes, reusing every finished case) a sweep, then writes
 ``reports/<name>/README.md`` and ``index.html`` with the same content: images
 of the three techniques with diff and step maps, cost against n with fitted
 growth and crossovers, speed against error with Pareto fronts, the peers, the
@@ -13,18 +13,19 @@ import json
 import shutil
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
+from renderers import OURS, render_each
+from renderers.registry import PEER_OF
+
+from ..stats import pareto
 from . import claims
 from . import sweep as sweeps
-from .cli import METHODS, render_frames
 
 MESH = ("raster", "trace")
 COLORS = {"raster": "tab:blue", "trace": "tab:orange", "march": "tab:green"}
-PEER_OF = {"peer-trimesh": "trace", "peer-pyrender": "raster", "peer-numpy-march": "march"}
 
 
 # ---------------------------------------------------------------- the records
@@ -43,17 +44,6 @@ def by_n(records, method, key="total_s"):
     return np.array([r["spec"]["n"] for r in rows]), np.array([median(r, key) for r in rows]), rows
 
 
-def pareto(points):
-    """Indices of the non-dominated points of (time, error) pairs, both minimised."""
-    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
-    front, best = [], np.inf
-    for i in order:
-        if points[i][1] < best:
-            front.append(i)
-            best = points[i][1]
-    return front
-
-
 def setting_label(spec):
     s = spec["settings"]
     return ", ".join(f"{k}={v}" for k, v in s.items()) or "default"
@@ -62,16 +52,12 @@ def setting_label(spec):
 # ---------------------------------------------------------------- the pictures
 
 def _figure(path, draw, size=(7.0, 4.2)):
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: no global backend, no GUI state
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=size, dpi=100)
+    fig = Figure(figsize=size, dpi=100)
     draw(fig)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def plot_cost(records, path):
@@ -215,10 +201,10 @@ def showcase(n, size, out_dir):
     from renderers import exact
     from scenes import Scene, default_camera
 
-    from . import metrics
+    from .. import maps, metrics
 
     scene = Scene(n, default_camera(*size))
-    frames = render_frames(scene, METHODS, progress=False)
+    frames = render_each(OURS, scene)
     reference = exact.render(scene)
     summaries = {}
 
@@ -231,7 +217,7 @@ def showcase(n, size, out_dir):
             summary, _ = metrics.compare_frames(frame, reference, flip=False)
             summaries[method] = summary
             ax = fig.add_subplot(2, 4, col + 5)
-            ax.imshow(metrics.diff_maps(frame, reference)["status"])
+            ax.imshow(maps.diff_maps(frame, reference)["status"])
             ax.set_title(f"vs exact: {summary['status']['count']} px differ", fontsize=8)
             ax.axis("off")
         ax = fig.add_subplot(2, 4, 4)
@@ -500,32 +486,24 @@ def ray_budget(records):
 
 # ---------------------------------------------------------------- the command
 
-def register(commands) -> dict:
-    parser = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
-    parser.add_argument("--quick", action="store_true", help="the quick sweep (about a minute)")
-    parser.add_argument("--name", help="report folder name under --reports (default: quick or full)")
-    parser.add_argument("--sweep", type=Path, help="sweep folder to run or reuse (default out/sweep[-quick])")
-    parser.add_argument("--reports", type=Path, default=Path("reports"), help="where report folders go")
-    return {"report": cmd_report}
+def write(sweep_dir, target: Path, quick: bool, progress=True) -> Path:
+    """Run or resume the sweep in ``sweep_dir``, then write the report into ``target`` whole.
 
-
-def cmd_report(args) -> int:
-    sweep_dir = args.sweep or sweeps.default_dir(args.quick)
-    name = args.name or ("quick" if args.quick else "full")
-    records = sweeps.sweep(sweep_dir, sweeps.selected(args.quick))
+    The report is built in a scratch folder beside ``target`` and moved into
+    place only when it is complete.
+    """
+    records = sweeps.sweep(sweep_dir, sweeps.selected(quick), progress=progress)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
-    target = args.reports / name
+    target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
-    started = time.perf_counter()
+    scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
-        print("writing the report (showcase renders and the claims take a minute) ...", file=sys.stderr)
-        build(records, machine, scratch, args.quick)
+        if progress:
+            print("writing the report (showcase renders and the claims take a minute) ...", file=sys.stderr)
+        build(records, machine, scratch, quick)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    print(f"report written to {target / 'index.html'} and {target / 'README.md'} "
-          f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
-    return 0
+    return target

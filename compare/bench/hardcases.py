@@ -7,22 +7,24 @@ reference (``renderers.exact``) and returns::
     {"case": name, "what_to_expect": ..., "fix": which setting fixes it,
      "headline": one line of the key numbers, "numbers": {...}, "image": (H, W, 3) uint8 or None}
 
-``python -m compare hardcases [--quick] [--out DIR]`` runs them all and writes
-``hardcases.json``, one PNG per case and ``index.md``. Nothing here is
+:func:`run_all` runs them all; :func:`files` gives what
+``python -m compare hardcases [--quick] [--out DIR]`` writes: ``hardcases.json``,
+one PNG per case and ``index.md``. Nothing here is
 asserted; ``tests/test_hardcases.py`` holds the measured behaviour.
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from . import metrics
-from .cli import METHODS, render_frames
+from renderers import OURS, render_each
+from scenes.status import HIT, MISS, UNRESOLVED
+
+from .. import maps, metrics
+from ..io import json_text
 
 _SEP = 2  # pixels of white between the panels of a case image
 
@@ -54,7 +56,7 @@ def _strip(images) -> np.ndarray:
 def _vs(frame, reference) -> dict:
     """Status mismatch and depth error (where both hit) of ``frame`` against ``reference``."""
     status = metrics.status_mismatch(frame.status, reference.status)
-    both = (frame.status == metrics.HIT) & (reference.status == metrics.HIT)
+    both = (frame.status == HIT) & (reference.status == HIT)
     depth = metrics.depth_error(frame.depth, reference.depth, both)
     return {
         "mismatch_px": status["count"],
@@ -62,7 +64,7 @@ def _vs(frame, reference) -> dict:
         "off_edge_px": status["off_edge"],
         "hit_where_ref_misses": status["a_hit_b_miss"],
         "miss_where_ref_hits": status["a_miss_b_hit"],
-        "unresolved_px": int((frame.status == metrics.UNRESOLVED).sum()),
+        "unresolved_px": int((frame.status == UNRESOLVED).sum()),
         "depth_abs_p99": depth["abs_p99"],
         "depth_abs_max": depth["abs_max"],
         "depth_rel_p99": depth["rel_p99"],
@@ -91,7 +93,7 @@ def grazing(quick=False):
     # whole centre row of pixels looks along the plane (to float64 rounding).
     scene = _scene(3, eye=(2.5, -6.5, 3.0), target=(-0.5, -0.5, 0.0), fov=40.0, size=size)
     ref = exact.render(scene)
-    frames = render_frames(scene, METHODS, progress=False)
+    frames = render_each(OURS, scene)
     cam = scene.camera
     normal = np.ones(3) / math.sqrt(3.0)
     band = np.abs(cam.directions() @ normal) < cam.pixel_angle  # pixels whose ray is within a pixel of the plane
@@ -105,7 +107,7 @@ def grazing(quick=False):
         row["mismatch_in_band_px"] = int((diff & band).sum())
         row["mismatch_outside_band_px"] = int((diff & ~band).sum())
         row["mismatch_centre_row_px"] = int(diff[centre].sum())
-        row["centre_row_hits"] = int((frame.status[centre] == 1).sum())
+        row["centre_row_hits"] = int((frame.status[centre] == HIT).sum())
         row["hit_at_depth_le_0_px"] = int((frame.hit & (frame.depth <= 0)).sum())
         numbers[name] = row
     headline = ", ".join(f"{m} {numbers[m]['mismatch_px']} px ({numbers[m]['mismatch_centre_row_px']} on the in-plane row)"
@@ -124,7 +126,7 @@ def grazing(quick=False):
                "pixel footprint (or supersample) if those pixels matter",
         "headline": headline,
         "numbers": numbers,
-        "image": _strip([ref.color] + [metrics.diff_maps(f, ref)["status"] for f in frames.values()]),
+        "image": _strip([ref.color] + [maps.diff_maps(f, ref)["status"] for f in frames.values()]),
     }
 
 
@@ -132,12 +134,12 @@ def fold_plane(quick=False):
     """2. Eye exactly on the fold plane x + y = 0."""
     from renderers import exact
 
-    from .checks import check
+    from ..checks import check
 
     size = (64, 64) if quick else (128, 128)
     scene = _scene(4, eye=(3.5, -3.5, 1.5), size=size)
     ref = exact.render(scene)
-    frames = render_frames(scene, METHODS, progress=False)
+    frames = render_each(OURS, scene)
     numbers = {"n": scene.n, "size": list(size), "eye": list(scene.camera.eye)}
     for name, frame in frames.items():
         verdict = check(frame, ref, scene)
@@ -167,7 +169,7 @@ def inside(quick=False):
     eye = vertices[corners[0]].mean(axis=0)  # (0.75, 0.75, 0.75)
     scene = _scene(2, eye=eye, fov=90.0, size=size)
     ref = exact.render(scene)
-    frames = render_frames(scene, METHODS, progress=False)
+    frames = render_each(OURS, scene)
     numbers = {"n": 2, "size": list(size), "eye": [float(v) for v in eye],
                "exact_hit_px": int(ref.hit.sum()), "exact_depth_min": float(ref.depth[ref.hit].min())}
     for name, frame in frames.items():
@@ -211,7 +213,7 @@ def far_away(quick=False):
         }
         numbers[f"{dist:g}"] = {name: _vs(f, ref) for name, f in frames.items()}
         numbers[f"{dist:g}"]["exact_hit_px"] = int(ref.hit.sum())
-        panels += [ref.color] + [metrics.diff_maps(f, ref)["status"] for f in frames.values()]
+        panels += [ref.color] + [maps.diff_maps(f, ref)["status"] for f in frames.values()]
     far = numbers["100000"]
     headline = "at 1e5 mismatch px: " + ", ".join(f"{m} {far[m]['mismatch_px']}" for m in
                                                   ("raster", "trace", "march_f32", "march_f64"))
@@ -356,10 +358,10 @@ def high_n(quick=False):
             "n": n,
             "f32_vs_f64_%": s["percent"], "f32_vs_f64_off_edge_px": s["off_edge"],
             "f32_vs_exact_%": vs_exact(m32), "f64_vs_exact_%": vs_exact(m64),
-            "f32_unresolved_px": int((m32.status == 2).sum()), "f64_unresolved_px": int((m64.status == 2).sum()),
+            "f32_unresolved_px": int((m32.status == UNRESOLVED).sum()), "f64_unresolved_px": int((m64.status == UNRESOLVED).sum()),
             "exact_hit_%_sampled": 100.0 * float(ex_status.mean()),
         })
-        panels.append(metrics.diff_maps(m32, m64)["status"])
+        panels.append(maps.diff_maps(m32, m64)["status"])
     threshold = 1.0  # percent of pixels
 
     def first(key):
@@ -423,10 +425,10 @@ def eps_tiny(quick=False):
                "eps_default": _vs(default, ref) | {"mean_steps": float(default.steps.mean())},
                "eps_1e-6": _vs(tiny, ref) | {"mean_steps": float(tiny.steps.mean())}}
     t = numbers["eps_1e-6"]
-    unresolved = tiny.status == 2
+    unresolved = tiny.status == UNRESOLVED
     numbers["unresolved_where_exact_hits"] = int((unresolved & ref.hit).sum())
     numbers["unresolved_where_exact_misses"] = int((unresolved & ~ref.hit).sum())
-    numbers["tiny_miss_where_default_hit"] = int(((tiny.status == 0) & default.hit).sum())
+    numbers["tiny_miss_where_default_hit"] = int(((tiny.status == MISS) & default.hit).sum())
     return {
         "case": "eps_tiny",
         "what_to_expect": (
@@ -453,7 +455,7 @@ def step_over(quick=False):
     for factor in (1.0, 1.5, 2.0):
         frame = march.render(scene, step_factor=factor)
         numbers[f"step_{factor:g}"] = _vs(frame, ref) | {"mean_steps": float(frame.steps.mean())}
-        panels.append(metrics.diff_maps(frame, ref)["status"])
+        panels.append(maps.diff_maps(frame, ref)["status"])
     return {
         "case": "step_over",
         "what_to_expect": (
@@ -515,7 +517,7 @@ def near_plane(quick=False):
             key = f"{fmt}_near_{'default' if near is None else f'{near:g}'}"
             numbers[key] = _vs(frame, ref) | {"near": frame.stats["near"], "depth_quantum": frame.stats["depth_quantum"]}
             if near == 1e-6:
-                panels.append(metrics.diff_maps(frame, ref)["depth"])
+                panels.append(maps.diff_maps(frame, ref)["depth"])
     return {
         "case": "near_plane",
         "what_to_expect": (
@@ -562,34 +564,14 @@ def _index(rows) -> str:
     return "\n".join(lines) + "\n"
 
 
-def cmd_hardcases(args) -> int:
+def files(rows, quick: bool) -> dict:
+    """``{name: writer(path)}`` of the hard-case outputs, for :func:`compare.io.write_outputs`."""
     from skimage.io import imsave
 
-    from .cli import UsageError, _json_default, write_outputs
-    from renderers import gl
-
-    try:
-        gl.context()
-    except gl.GLUnavailable as error:
-        raise UsageError(str(error)) from None
-    rows = run_all(quick=args.quick)
-    metrics.print_table([{"#": k, "case": r["case"], "numbers": r["headline"], "s": r["seconds"]}
-                         for k, r in enumerate(rows, 1)])
-    record = [metrics.jsonable({k: v for k, v in r.items() if k != "image"}) for r in rows]
-    files = {"hardcases.json": lambda p: p.write_text(
-        json.dumps({"quick": bool(args.quick), "cases": record}, indent=2, default=_json_default, allow_nan=False) + "\n")}
+    record = [{k: v for k, v in r.items() if k != "image"} for r in rows]
+    out = {"hardcases.json": lambda p: p.write_text(json_text({"quick": bool(quick), "cases": record}))}
     for k, row in enumerate(rows, 1):
         if row.get("image") is not None:
-            files[f"{k:02d}_{row['case']}.png"] = (lambda image: lambda p: imsave(p, image, check_contrast=False))(row["image"])
-    files["index.md"] = lambda p: p.write_text(_index(rows))
-    write_outputs(args.out, files)
-    print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
-    return 0
-
-
-def register(commands) -> dict:
-    """Add the ``hardcases`` subcommand to ``commands`` (an argparse subparsers object)."""
-    parser = commands.add_parser("hardcases", help="run the hard cases against the exact reference")
-    parser.add_argument("--out", type=Path, default=Path("out/hardcases"), help="output folder (default out/hardcases)")
-    parser.add_argument("--quick", action="store_true", help="smaller images and fewer levels")
-    return {"hardcases": cmd_hardcases}
+            out[f"{k:02d}_{row['case']}.png"] = (lambda image: lambda p: imsave(p, image, check_contrast=False))(row["image"])
+    out["index.md"] = lambda p: p.write_text(_index(rows))
+    return out

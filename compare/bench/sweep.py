@@ -37,7 +37,7 @@ def case_id(spec: dict) -> str:
 
 
 def grid(quick: bool = False) -> list[dict]:
-    """The default grid of case specs (see the module docstring of compare.report)."""
+    """The default grid of case specs (see the module docstring of compare.bench.report)."""
     size = [200, 200] if quick else [600, 600]
     repeats, mesh_max, march_max = (1, 6, 12) if quick else (3, 10, 24)
     specs = []
@@ -76,8 +76,9 @@ def grid(quick: bool = False) -> list[dict]:
 
 def machine() -> dict:
     """What ran the sweep: CPU, cores, GL renderer, library versions, date."""
-    from .cli import machine as cpu, versions
     from renderers import gl
+
+    from ..io import machine as cpu, versions
 
     info = {**cpu(), "versions": versions(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "python": platform.python_version(), "child_env": CHILD_ENV}
@@ -118,7 +119,7 @@ def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
     env = {**os.environ, **CHILD_ENV}
     start = time.perf_counter()
     try:
-        done = subprocess.run([sys.executable, "-m", "compare.case", json.dumps(child)],
+        done = subprocess.run([sys.executable, "-m", "compare.bench.case", json.dumps(child)],
                               capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired:
         return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
@@ -191,17 +192,6 @@ class _Progress:
         return False
 
 
-def register(commands) -> dict:
-    """The ``sweep`` subcommand."""
-    parser = commands.add_parser("sweep", help="run the benchmark grid, one process per case, resumable")
-    parser.add_argument("--quick", action="store_true", help="a small grid that finishes in about a minute")
-    parser.add_argument("--out", type=Path, help="results folder (default out/sweep or out/sweep-quick)")
-    parser.add_argument("--retry-failed", action="store_true", help="run failed cases again")
-    parser.add_argument("--group", action="append", help="only cases of this group (cost, pareto, budget, resolution, peers)")
-    parser.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
-    return {"sweep": cmd_sweep}
-
-
 def default_dir(quick: bool) -> Path:
     return Path("out/sweep-quick" if quick else "out/sweep")
 
@@ -209,35 +199,20 @@ def default_dir(quick: bool) -> Path:
 def selected(quick: bool, groups=None) -> list[dict]:
     specs = grid(quick)
     if groups:
-        from .cli import UsageError
-
         known = {s["group"] for s in specs}
         unknown = set(groups) - known
         if unknown:
-            raise UsageError(f"unknown group {sorted(unknown)}: use {sorted(known)}")
+            raise ValueError(f"unknown group {sorted(unknown)}: use {sorted(known)}")
         specs = [s for s in specs if s["group"] in groups]
     return specs
 
 
 def read_specs(path: Path) -> list[dict]:
     """Case specs from a JSON file: a list of {method, n, size, settings, repeats, warmup, group}."""
-    from .cli import UsageError
-
     try:
         specs = json.loads(Path(path).read_text())
     except (OSError, ValueError) as error:
-        raise UsageError(f"cannot read specs from {path}: {error}") from None
+        raise ValueError(f"cannot read specs from {path}: {error}") from None
     if not isinstance(specs, list) or not all(isinstance(s, dict) and {"method", "n"} <= set(s) for s in specs):
-        raise UsageError(f"{path} must hold a JSON list of objects with at least 'method' and 'n'")
+        raise ValueError(f"{path} must hold a JSON list of objects with at least 'method' and 'n'")
     return [{"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1, **s} for s in specs]
-
-
-def cmd_sweep(args) -> int:
-    out = args.out or default_dir(args.quick)
-    specs = read_specs(args.specs) if args.specs else selected(args.quick, args.group)
-    records = sweep(out, specs, retry_failed=args.retry_failed)
-    failed = [r for r in records if not r.get("ok")]
-    print(f"{len(records)} cases in {out / RESULTS}; {len(failed)} failed", file=sys.stderr)
-    for r in failed:
-        print(f"  failed: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}", file=sys.stderr)
-    return 0

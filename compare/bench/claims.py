@@ -15,12 +15,15 @@ figure in a few words, and the numbers behind it. Functions that take
 5. :func:`ray_budget` / :func:`ray_budget_measure` - the 360,000 + 180,000 +
    140,000 = 680,000 ray budget.
 6. :func:`mesh_growth`, :func:`march_cost_vs_triangles`, :func:`crossover` -
-   cost growth with n from sweep records (``compare.sweep``).
+   cost growth with n from sweep records (``compare.bench.sweep``).
 """
 from __future__ import annotations
 
-
 import numpy as np
+
+from scenes.status import HIT, UNRESOLVED
+
+from ..stats import correlation, linfit
 
 SEED_AO = ("The nice thing about ray marching is that the surface complexity is usually proportional "
            "to the number of steps taken. This works great in practice, and it doesn't have any extra "
@@ -50,15 +53,6 @@ def _verdict_from_rho(rho: float) -> str:
     if np.isfinite(rho) and rho >= 0.2:
         return "holds in part"
     return "does not hold"
-
-
-def _corr(x, y) -> dict:
-    from scipy import stats
-
-    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
-        return {"spearman": float("nan"), "pearson": float("nan")}
-    return {"spearman": float(stats.spearmanr(x, y)[0]), "pearson": float(stats.pearsonr(x, y)[0])}
 
 
 # --------------------------------------------------------------------------
@@ -99,7 +93,7 @@ def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: i
     radius = AO_RADIUS if radius is None else float(radius)
     frame = trace.render(scene) if frame is None else frame
     cam = scene.camera
-    hit = (frame.status == 1).ravel()
+    hit = (frame.status == HIT).ravel()
     dirs = cam.directions().reshape(-1, 3)[hit]
     t = frame.depth.ravel()[hit].astype(np.float64)
     normal = frame.normal.reshape(-1, 3)[hit].astype(np.float64)
@@ -131,13 +125,13 @@ def ambient_occlusion(n: int = 6, size=(200, 200), rays_per_pixel: int = 64, rad
     scene = Scene(n, default_camera(*size))
     ao, traced = ao_map(scene, rays_per_pixel, radius, seed)
     marched = march.render(scene)
-    both = (traced.status == 1) & (marched.status == 1)
+    both = (traced.status == HIT) & (marched.status == HIT)
     steps = marched.steps[both].astype(np.float64)
     occ = 1.0 - ao[both]
     depth = marched.depth[both].astype(np.float64)
-    c_ao = _corr(steps, occ)
-    c_depth_occ = _corr(depth, occ)
-    c_depth_steps = _corr(depth, steps)
+    c_ao = correlation(steps, occ)
+    c_depth_occ = correlation(depth, occ)
+    c_depth_steps = correlation(depth, steps)
     # Partial rank correlation of steps and occlusion with depth held fixed.
     rs, ro, rd = c_ao["spearman"], c_depth_occ["spearman"], c_depth_steps["spearman"]
     partial = (rs - ro * rd) / np.sqrt(max(1e-300, (1 - ro**2) * (1 - rd**2)))
@@ -149,12 +143,12 @@ def ambient_occlusion(n: int = 6, size=(200, 200), rays_per_pixel: int = 64, rad
     for k in np.unique(face):
         m = face == k
         if m.sum() >= 30:
-            by_face[int(k)] = {"pixels": int(m.sum()), **_corr(steps[m], occ[m])}
+            by_face[int(k)] = {"pixels": int(m.sum()), **correlation(steps[m], occ[m])}
     rho = c_ao["spearman"]
     details = {
         "n": n, "size": list(size), "rays_per_pixel": rays_per_pixel, "radius": radius, "seed": seed,
-        "pixels_both_hit": int(both.sum()), "trace_hits": int((traced.status == 1).sum()),
-        "march_hits": int((marched.status == 1).sum()),
+        "pixels_both_hit": int(both.sum()), "trace_hits": int((traced.status == HIT).sum()),
+        "march_hits": int((marched.status == HIT).sum()),
         "spearman_steps_vs_occlusion": rho, "pearson_steps_vs_occlusion": c_ao["pearson"],
         "spearman_depth_vs_occlusion": ro, "pearson_depth_vs_occlusion": c_depth_occ["pearson"],
         "spearman_depth_vs_steps": rd,
@@ -183,7 +177,7 @@ def _plot_ao(path, ao, steps_img, status, steps, occ, rho):
     im = a.imshow(ao, cmap="gray", vmin=0, vmax=1)
     a.set_title("reference AO (Embree, fraction unoccluded)")
     fig.colorbar(im, ax=a, fraction=0.046)
-    s = np.where(status == 1, steps_img, np.nan).astype(float)
+    s = np.where(status == HIT, steps_img, np.nan).astype(float)
     b.set_facecolor("navy")
     im = b.imshow(s, cmap="magma", vmax=np.nanpercentile(s, 99) if np.isfinite(s).any() else None)
     b.set_title("march steps (hit pixels)")
@@ -205,29 +199,18 @@ def _plot_ao(path, ao, steps_img, status, steps, occ, rho):
 # --------------------------------------------------------------------------
 
 def sphere_trace64(scene, rows, cols, eps: float = 0.01, max_steps: int = 512, shape: str = "planes") -> dict:
-    """The peer numpy sphere tracer (``compare.peers.sphere_trace``) on chosen pixels, every DE value kept.
+    """The peer numpy sphere tracer (``renderers.peers.numpy_march.sphere_trace``) on chosen pixels, every DE value kept.
 
     Returns ``d`` (rays, max_steps) with nan after the last step, ``steps``,
     ``status`` (0/1/2), ``t`` (+inf where not hit) and ``dirs``.
     """
-    from .peers import sphere_trace
+    from renderers.peers.numpy_march import sphere_trace
 
     cam = scene.camera
     dirs = cam.directions(np.asarray(rows), np.asarray(cols)).reshape(-1, 3)
     eye = np.asarray(cam.eye, dtype=np.float64)
     out = sphere_trace(eye, dirs, scene.n, eps * cam.pixel_angle, max_steps, shape=shape, record=True)
     return {**out, "dirs": dirs}
-
-
-def _linfit(x, y) -> dict:
-    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    if len(x) < 2 or np.ptp(x) == 0:
-        return {"slope": float("nan"), "intercept": float("nan"), "r2": float("nan"), "points": len(x)}
-    slope, intercept = np.polyfit(x, y, 1)
-    resid = y - (slope * x + intercept)
-    ss = np.sum((y - y.mean()) ** 2)
-    r2 = 1.0 - np.sum(resid**2) / ss if ss > 0 else 1.0
-    return {"slope": float(slope), "intercept": float(intercept), "r2": float(r2), "points": int(len(x))}
 
 
 def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, last: int = 5,
@@ -239,7 +222,7 @@ def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, la
     scene = Scene(n, default_camera(*size))
     rows, cols = np.meshgrid(np.arange(0, size[1], stride), np.arange(0, size[0], stride), indexing="ij")
     traced = sphere_trace64(scene, rows.ravel(), cols.ravel(), eps=0.01)
-    hit = traced["status"] == 1
+    hit = traced["status"] == HIT
     d = traced["d"][hit]
     steps = traced["steps"][hit]
     # Ratios d_{k+1}/d_k over the last ``last`` steps of each hit ray.
@@ -263,10 +246,10 @@ def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, la
 
     # Steps per hit vs log10(1/eps) with the GLSL marcher, on pixels hit at every eps.
     frames = [march.render(scene, eps=e) for e in eps_values]
-    common = np.logical_and.reduce([f.status == 1 for f in frames])
+    common = np.logical_and.reduce([f.status == HIT for f in frames])
     mean_steps = [float(f.steps[common].mean()) if common.any() else float("nan") for f in frames]
     x = np.log10(1.0 / np.asarray(eps_values, dtype=np.float64))
-    fit = _linfit(x, mean_steps)
+    fit = linfit(x, mean_steps)
     # The per-decade step count a constant ratio rho predicts: ln(10) / -ln(rho).
     valid = (per_ray_median > 0) & (per_ray_median < 1)
     pred_per_decade = float(np.mean(np.log(10.0) / -np.log(per_ray_median[valid]))) if valid.any() else float("nan")
@@ -288,12 +271,12 @@ def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, la
         "tail_ratio_relative_spread_median": float(np.median(spread_rel)) if spread_rel.size else None,
         "ratio_vs_plane_prediction": {
             "median_abs_error": float(np.median(np.abs(per_ray_median - predicted))) if len(predicted) else None,
-            **_corr(per_ray_median, predicted),
+            **correlation(per_ray_median, predicted),
         },
         "mean_steps_per_hit_float64": float(steps.mean()) if steps.size else None,
         "eps": list(eps_values), "log10_inv_eps": x.tolist(), "mean_steps_per_hit_march": mean_steps,
         "steps_increment_per_decade": np.diff(mean_steps).tolist(),
-        "unresolved_by_eps": [int((f.status == 2).sum()) for f in frames],
+        "unresolved_by_eps": [int((f.status == UNRESOLVED).sum()) for f in frames],
         "common_hit_pixels": int(common.sum()),
         "steps_per_decade": fit["slope"], "fit_r2": fit["r2"], "fit_intercept": fit["intercept"],
         "steps_per_decade_predicted_from_ratio": pred_per_decade,
@@ -368,20 +351,12 @@ def triangles(n: int = 10, build: bool = True) -> dict:
 # --------------------------------------------------------------------------
 
 def de_bound(n: int = 6, samples: int = 20000, seed: int = 0) -> dict:
-    """DE / exact distance on compare.crosscheck's point groups (near surface, vertices, edges, folds, box, far)."""
-    from . import crosscheck
+    """DE / exact distance on compare.debound's point groups (near surface, vertices, edges, folds, box, far)."""
+    from .. import debound
 
-    measured = crosscheck.de_ratios(n, crosscheck.sample_groups(n, samples, seed))
-    overall, groups = {}, {}
-    for shape in ("planes", "exact"):
-        r = np.concatenate([m["ratios"][shape] for m in measured.values()])
-        excess = np.concatenate([m["excess"][shape] for m in measured.values()])
-        true = np.concatenate([m.get("true", np.zeros(0)) for m in measured.values()])
-        overall[shape] = crosscheck._ratio_stats(r, excess, true)
-    for name, m in measured.items():
-        groups[name] = {s: crosscheck._ratio_stats(m["ratios"][s], m["excess"][s], m.get("true", np.zeros(0)))
-                        for s in m["ratios"]}
-    over = sum(overall[s]["over_estimates"] for s in overall)
+    measured = debound.measure(n, samples, seed)
+    overall, groups = measured["overall"], measured["groups"]
+    over = measured["over_estimates"]
     worst = max(overall[s]["max"] for s in overall if overall[s]["max"] is not None)
     return {
         "claim": SEED_DE_BOUND,
@@ -402,8 +377,8 @@ def ray_budget(frame_plain, frame_shadow_reflect, seed_total: int = 680000) -> d
     """Rays by kind of a primary-only trace Frame and a shadows=True, bounces=1 one, against the seed's budget."""
     h, w = frame_plain.status.shape
     plain = dict(frame_plain.stats.get("rays_by_kind", {"primary": frame_plain.stats.get("rays", h * w)}))
-    return ray_budget_counts((w, h), int((frame_plain.status == 1).sum()), plain,
-                             int((frame_shadow_reflect.status == 1).sum()),
+    return ray_budget_counts((w, h), int((frame_plain.status == HIT).sum()), plain,
+                             int((frame_shadow_reflect.status == HIT).sum()),
                              dict(frame_shadow_reflect.stats["rays_by_kind"]), seed_total)
 
 
@@ -499,7 +474,7 @@ def mesh_growth(records, min_n: int = 5, methods=MESH_METHODS) -> dict:
         for key in TIMING_KEYS:
             ns, t = _series(records, method, key)
             keep = (ns >= min_n) & (t > 0)
-            fit = _linfit(ns[keep], np.log(t[keep]))
+            fit = linfit(ns[keep], np.log(t[keep]))
             out[method][key] = {"growth_per_level": float(np.exp(fit["slope"])) if np.isfinite(fit["slope"]) else float("nan"),
                                 "r2": fit["r2"], "points": fit["points"],
                                 "n": ns[keep].astype(int).tolist(), "seconds": t[keep].tolist()}
@@ -513,9 +488,9 @@ def march_cost_vs_triangles(records, min_n: int = 5) -> dict:
     mesh = mesh_growth(records, min_n)
     ns, render = _series(records, "march", "render_s")
     _, total = _series(records, "march", "total_s")
-    lin = _linfit(ns, render)
+    lin = linfit(ns, render)
     keep = render > 0
-    logfit = _linfit(ns[keep], np.log(render[keep]))
+    logfit = linfit(ns[keep], np.log(render[keep]))
     march_growth = float(np.exp(logfit["slope"])) if np.isfinite(logfit["slope"]) else float("nan")
     ratio = float(render[-1] / render[0]) if len(render) >= 2 and render[0] > 0 else float("nan")
     march_tris = sorted({r.get("triangles", 0) for r in _cost_records(records, "march")})

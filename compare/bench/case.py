@@ -1,4 +1,4 @@
-"""One benchmark case, run in a process of its own: ``python -m compare.case '<json spec>'``.
+"""One benchmark case, run in a process of its own: ``python -m compare.bench.case '<json spec>'``.
 
 A case renders one method at one level, size and setting: a warm-up, then
 ``repeats`` timed runs from a cold mesh cache, then its error against the exact
@@ -14,9 +14,11 @@ import time
 
 import numpy as np
 
-from .metrics import wilson
+from renderers import METHODS, render
+from scenes.status import HIT, UNRESOLVED
 
-METHODS = ("raster", "trace", "march", "peer-trimesh", "peer-pyrender", "peer-numpy-march")
+from ..stats import spread, wilson
+
 TIMINGS = ("setup_s", "render_s", "readback_s", "total_s")
 # Pixels of the exact reference per case: enough for a +-1% (95%) interval on a
 # mismatch rate near 10%, and a few seconds of float64 tracing at n = 24.
@@ -24,29 +26,6 @@ ERROR_SAMPLES = 4000
 # Coverage error: pixels and the k x k exact sub-samples each (8 x 8: the
 # reference coverage is exact to 1/64 per pixel).
 COVERAGE_PIXELS, COVERAGE_GRID = 400, 8
-
-
-def spread(values) -> dict:
-    values = np.asarray(values, dtype=np.float64)
-    return {"median": float(np.median(values)), "min": float(values.min()), "max": float(values.max())}
-
-
-def _renderer(method: str, scene, settings: dict):
-    from renderers import march, raster, trace
-
-    if method == "raster":
-        return lambda: raster.render(scene, **settings)
-    if method == "trace":
-        return lambda: trace.render(scene, **settings)
-    if method == "march":
-        return lambda: march.render(scene, **settings)
-    from . import peers
-
-    return {
-        "peer-trimesh": lambda: peers.trimesh_trace(scene, **settings),
-        "peer-pyrender": lambda: peers.pyrender_raster(scene, **settings),
-        "peer-numpy-march": lambda: peers.numpy_march(scene, **settings),
-    }[method]
 
 
 def _clear_caches():
@@ -66,14 +45,14 @@ def error_against_exact(frame, scene, samples: int = ERROR_SAMPLES, seed: int = 
     got = frame.status[rows, cols]
     mismatch = got != reference["status"]
     k = int(mismatch.sum())
-    both = (got == 1) & (reference["status"] == 1)
+    both = (got == HIT) & (reference["status"] == HIT)
     rel = np.abs(frame.depth[rows, cols][both].astype(np.float64) - reference["t"][both]) / reference["t"][both]
     return {
         "samples": int(count),
         "mismatch": k,
         "mismatch_pct": 100.0 * k / count,
         "mismatch_pct_ci95": list(wilson(k, count)),
-        "unresolved": int((got == 2).sum()),
+        "unresolved": int((got == UNRESOLVED).sum()),
         "depth_rel_median": float(np.median(rel)) if len(rel) else None,
         "depth_rel_p99": float(np.percentile(rel, 99)) if len(rel) else None,
         "depth_rel_max": float(rel.max()) if len(rel) else None,
@@ -93,7 +72,7 @@ def coverage_error(frame, scene, seed: int = 0) -> dict:
     from renderers import exact
 
     cam = scene.camera
-    mine = frame.coverage if frame.coverage is not None else (frame.status == 1).astype(np.float32)
+    mine = frame.coverage if frame.coverage is not None else (frame.status == HIT).astype(np.float32)
     candidates = np.flatnonzero(mine.ravel() > 0)
     rng = np.random.default_rng(seed)
     rows, cols = exact.sample_pixels(cam, min(COVERAGE_PIXELS, cam.width * cam.height), seed)
@@ -116,7 +95,7 @@ def run_case(spec: dict) -> dict:
 
     method = spec["method"]
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}: use one of {METHODS}")
+        raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
     width, height = spec.get("size", (600, 600))
     cam = default_camera(width, height)
     view = spec.get("camera", {})
@@ -124,14 +103,16 @@ def run_case(spec: dict) -> dict:
                     fov=view.get("fov", cam.fov), width=width, height=height)
     scene = Scene(spec["n"], camera)
     settings = dict(spec.get("settings", {}))
-    render = _renderer(method, scene, settings)
+
+    def draw():
+        return render(method, scene, **settings)
 
     for _ in range(spec.get("warmup", 1)):
-        render()
+        draw()
         _clear_caches()
     runs, frame = [], None
     for _ in range(spec.get("repeats", 3)):
-        frame = render()
+        frame = draw()
         runs.append(frame.stats)
         _clear_caches()
     stats = frame.stats
@@ -145,11 +126,11 @@ def run_case(spec: dict) -> dict:
         "rays_by_kind": stats.get("rays_by_kind", {"primary": stats["rays"]}),
         "de_evals": stats["de_evals"],
         "scene_bytes": stats["scene_bytes"],
-        "hits": int((frame.status == 1).sum()),
-        "unresolved": int((frame.status == 2).sum()),
+        "hits": int((frame.status == HIT).sum()),
+        "unresolved": int((frame.status == UNRESOLVED).sum()),
     }
     if frame.steps is not None:
-        hit_steps = frame.steps[frame.status == 1]
+        hit_steps = frame.steps[frame.status == HIT]
         record["steps"] = {
             "mean_per_hit": float(hit_steps.mean()) if hit_steps.size else None,
             "mean_per_ray": float(frame.steps.mean()),

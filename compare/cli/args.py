@@ -1,0 +1,222 @@
+"""argparse pieces every subcommand shares: one-line refusals, value types, scene and settings flags.
+
+Every value is bounded and finite at the door, so no command does work before
+refusing it.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+MAX_PIXELS = 8192 * 8192
+# The tetrahedron is 2 units wide; an eye farther than this sees it below a
+# float32 ulp of a pixel, and float32 GL matrices overflow long before 1e300.
+MAX_COORDINATE = 1e6
+# march: DE evaluations per ray. llvmpipe cuts loops short (see renderers.march).
+NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line and exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser that raises UsageError instead of printing usage and exiting."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)  # --ey must not silently mean --eye
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        raise UsageError(message)
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """Turn ``--eye -2,0.5,3`` into ``--eye=-2,0.5,3`` so argparse does not read ``-2,...`` as an option."""
+    out, i = [], 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg.startswith("--") and "=" not in arg and i + 1 < len(argv) and NEGATIVE_NUMBER.match(argv[i + 1]):
+            out.append(f"{arg}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(arg)
+            i += 1
+    return out
+
+
+def vector(text: str) -> tuple:
+    """X,Y,Z: three finite numbers, each within MAX_COORDINATE."""
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three numbers like 3,2.2,3.8, got {text!r}")
+    if max(abs(v) for v in values) > MAX_COORDINATE:
+        raise argparse.ArgumentTypeError(f"coordinates must be within +-{MAX_COORDINATE:g} "
+                                         f"(the object is 2 units wide), got {text!r}")
+    return values
+
+
+def size(text: str) -> tuple:
+    """WIDTHxHEIGHT, each positive, at most 8192x8192 pixels in all."""
+    try:
+        width, height = (int(p) for p in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT like 600x600, got {text!r}") from None
+    if width < 1 or height < 1 or width * height > MAX_PIXELS:
+        raise argparse.ArgumentTypeError(f"size must be positive and at most 8192x8192, got {text!r}")
+    return width, height
+
+
+def whole_number(minimum: int, name: str, maximum: int | None = None):
+    """An argparse type: a whole number in [minimum, maximum], refused naming ``name``."""
+    def parse(text: str) -> int:
+        if not re.fullmatch(r"[+-]?\d{1,12}", text.strip()):
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number"
+                                             + (f" from {minimum} to {maximum}" if maximum is not None else "")
+                                             + f", got {text!r}")
+        value = int(text)
+        if value < minimum or (maximum is not None and value > maximum):
+            bound = f"from {minimum} to {maximum}" if maximum is not None else f">= {minimum}"
+            raise argparse.ArgumentTypeError(f"{name} must be {bound}, got {value}")
+        return value
+
+    return parse
+
+
+def number(name: str, low: float, high: float, low_open: bool = True):
+    """An argparse type: a finite number in (low, high] (or [low, high] with ``low_open=False``)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        above = value > low if low_open else value >= low
+        if not math.isfinite(value) or not above or value > high:
+            raise argparse.ArgumentTypeError(
+                f"{name} must be {'>' if low_open else '>='} {low:g} and <= {high:g}, got {text!r}")
+        return value
+
+    return parse
+
+
+def level(text: str) -> int:
+    from scenes.sierpinski import MAX_LEVEL
+
+    return whole_number(0, "n", MAX_LEVEL)(text)
+
+
+def folder_name(text: str) -> str:
+    """A plain folder name: no separators, not '.' or '..', so it cannot escape its parent."""
+    if not text or text in (".", "..") or "/" in text or "\\" in text or "\0" in text or text.startswith("."):
+        raise argparse.ArgumentTypeError(f"a plain folder name like latest is needed (no '/', '..' or leading '.'), got {text!r}")
+    return text
+
+
+def out_dir(text: str) -> Path:
+    """An output folder: named, not a file, and writable (checked before any work)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("--out must name a folder, got an empty string")
+    return Path(text)
+
+
+def check_writable(path: Path, what: str = "--out") -> None:
+    """Refuse an output folder that is a file, lies under /proc, /sys or /dev, or cannot be written."""
+    resolved = Path(os.path.abspath(path))
+    if any(resolved.is_relative_to(p) for p in ("/proc", "/sys", "/dev")):
+        raise UsageError(f"{what} {path} is under /proc, /sys or /dev: pick a folder on disk")
+    if resolved.exists() and not resolved.is_dir():
+        raise UsageError(f"{what} {path} is a file, not a folder: pick a folder (it will be created)")
+    existing = resolved
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{what} {path} lies under the file {existing}: pick a folder")
+    try:
+        tempfile.TemporaryFile(dir=existing).close()
+    except OSError as error:
+        raise UsageError(f"{what} {path} cannot be written ({error.strerror}): pick a folder you can write to") from None
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scene flags shared by every subcommand that renders."""
+    from scenes import default_camera
+
+    cam = default_camera()
+    parser.add_argument("--n", type=level, default=6, help="recursion level, 0..48 (default 6)")
+    parser.add_argument("--size", type=size, default=(cam.width, cam.height), help="WIDTHxHEIGHT (default 600x600)")
+    parser.add_argument("--eye", type=vector, default=cam.eye, help="X,Y,Z (default %s)" % ",".join(f"{v:g}" for v in cam.eye))
+    parser.add_argument("--target", type=vector, default=cam.target, help="X,Y,Z (default 0,0,0)")
+    parser.add_argument("--fov", type=number("--fov", 0, 179.9), default=cam.fov,
+                        help="vertical field of view, degrees, in (0, 180) (default 40)")
+    march = parser.add_argument_group("march settings")
+    march.add_argument("--eps", type=number("--eps", 0, 1e3), help="hit threshold in pixel footprints (default 0.01)")
+    march.add_argument("--max-steps", type=whole_number(1, "--max-steps", 1_000_000),
+                       help="DE evaluations per ray (default 512)")
+    march.add_argument("--step-factor", type=number("--step-factor", 0, 100), help="step multiplier (default 1)")
+    march.add_argument("--precision", choices=("float32", "float64"), help="GLSL float or double (default float32)")
+    march.add_argument("--shape", choices=("planes", "exact"), help="final tetrahedron distance (default planes)")
+    raster = parser.add_argument_group("raster settings")
+    raster.add_argument("--near", type=number("--near", 0, 1e6), help="near clip distance (default: hugs the bounding sphere)")
+    raster.add_argument("--depth-format", choices=("float32", "unorm24"), help="depth buffer (default float32, reversed-Z)")
+
+
+def scene_from_args(args):
+    """The Scene the flags describe; raises UsageError naming the fix."""
+    from scenes import Camera, Scene, default_camera
+
+    width, height = args.size or default_camera().size
+    try:
+        camera = Camera(eye=args.eye, target=args.target, fov=args.fov, width=width, height=height)
+        return Scene(n=args.n, camera=camera)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
+def settings_from_args(args) -> dict:
+    """Per-method settings from the flags, each validated by its method: ``{method: settings}``."""
+    from renderers import check_settings
+
+    march = {"eps": args.eps, "max_steps": args.max_steps, "step_factor": args.step_factor,
+             "precision": args.precision, "shape": args.shape}
+    raster = {"near": args.near, "depth_format": args.depth_format}
+    try:
+        return {"march": check_settings("march", **{k: v for k, v in march.items() if v is not None}),
+                "raster": check_settings("raster", **{k: v for k, v in raster.items() if v is not None})}
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
+def check_feasible(scene, methods, settings=None) -> None:
+    """Refuse, before any work, what cannot run here: too big a mesh, no GL, settings the scene rules out."""
+    from renderers import check_feasible as feasible
+    from renderers.gl import GLUnavailable
+    from renderers.meshes import MeshTooLarge
+
+    for method in methods:
+        try:
+            feasible(method, scene, **(settings or {}).get(method, {}))
+        except (MeshTooLarge, GLUnavailable, ValueError) as error:
+            raise UsageError(str(error)) from None
+
+
+def progress_printer(scene):
+    """A ``renderers.render_each`` progress callback: one line per frame on stderr."""
+    import sys
+
+    cam = scene.camera
+
+    def show(method, frame):
+        if frame is None:
+            print(f"{method:>6}: rendering n={scene.n} at {cam.width}x{cam.height} ...", file=sys.stderr, end="", flush=True)
+        else:
+            s = frame.stats
+            print(f" setup {s['setup_s']:.3f} s, render {s['render_s']:.3f} s", file=sys.stderr)
+
+    return show

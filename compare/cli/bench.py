@@ -1,0 +1,80 @@
+"""The benchmark commands: ``hardcases``, ``sweep`` and ``report``."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..bench import hardcases, report, sweep
+from ..io import print_table, write_outputs
+from . import args as a
+
+
+def register(commands) -> dict:
+    hard = commands.add_parser("hardcases", help="run the hard cases against the exact reference")
+    hard.add_argument("--out", type=a.out_dir, default=Path("out/hardcases"), help="output folder (default out/hardcases)")
+    hard.add_argument("--quick", action="store_true", help="smaller images and fewer levels")
+
+    run = commands.add_parser("sweep", help="run the benchmark grid, one process per case, resumable")
+    run.add_argument("--quick", action="store_true", help="a small grid that finishes in about a minute")
+    run.add_argument("--out", type=a.out_dir, help="results folder (default out/sweep or out/sweep-quick)")
+    run.add_argument("--retry-failed", action="store_true", help="run failed cases again")
+    run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, budget, resolution, peers)")
+    run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
+
+    rep = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
+    rep.add_argument("--quick", action="store_true", help="the quick sweep (about a minute)")
+    rep.add_argument("--name", type=a.folder_name, help="report folder name under --reports (default: quick or full)")
+    rep.add_argument("--sweep", type=a.out_dir, help="sweep folder to run or reuse (default out/sweep[-quick])")
+    rep.add_argument("--reports", type=a.out_dir, default=Path("reports"), help="where report folders go (default reports)")
+    return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report}
+
+
+def _need_gl() -> None:
+    from renderers import gl
+
+    try:
+        gl.context()
+    except gl.GLUnavailable as error:
+        raise a.UsageError(str(error)) from None
+
+
+def cmd_hardcases(args) -> int:
+    a.check_writable(args.out)
+    _need_gl()
+    rows = hardcases.run_all(quick=args.quick)
+    print_table([{"#": k, "case": r["case"], "numbers": r["headline"], "s": r["seconds"]}
+                 for k, r in enumerate(rows, 1)])
+    files = hardcases.files(rows, args.quick)
+    write_outputs(args.out, files)
+    print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    out = args.out or sweep.default_dir(args.quick)
+    a.check_writable(out)
+    try:
+        specs = sweep.read_specs(args.specs) if args.specs else sweep.selected(args.quick, args.group)
+    except ValueError as error:
+        raise a.UsageError(str(error)) from None
+    records = sweep.sweep(out, specs, retry_failed=args.retry_failed)
+    failed = [r for r in records if not r.get("ok")]
+    print(f"{len(records)} cases in {Path(out) / sweep.RESULTS}; {len(failed)} failed", file=sys.stderr)
+    for r in failed:
+        print(f"  failed: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}", file=sys.stderr)
+    return 0
+
+
+def cmd_report(args) -> int:
+    import time
+
+    sweep_dir = args.sweep or sweep.default_dir(args.quick)
+    target = args.reports / (args.name or ("quick" if args.quick else "full"))
+    a.check_writable(target)
+    a.check_writable(sweep_dir, "--sweep")
+    _need_gl()
+    started = time.perf_counter()
+    written = report.write(sweep_dir, target, args.quick)
+    print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
+          f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
+    return 0

@@ -1,0 +1,159 @@
+"""Output: JSON-safe records, text tables, what ran (machine, versions), and folders written whole."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def jsonable(obj):
+    """Make a summary safe for ``json.dump(..., allow_nan=False)``.
+
+    numpy scalars become Python ones, tuples become lists, Paths strings;
+    ``inf`` / ``-inf`` become the strings ``"inf"`` / ``"-inf"`` (``float()``
+    reads them back) and ``nan`` becomes ``None``. Arrays raise TypeError:
+    maps belong in the maps dict, not in JSON.
+    """
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        raise TypeError(f"jsonable got an array of shape {obj.shape}: keep maps out of the "
+                        "summary (compare_frames returns them separately)")
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        if math.isnan(obj):
+            return None
+        if math.isinf(obj):
+            return "inf" if obj > 0 else "-inf"
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _cell(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return f"{v:.4g}"  # also "inf", "-inf", "nan"
+    return str(v)
+
+
+def _columns(rows: list) -> list:
+    cols = []
+    for row in rows:  # union of keys, in first-seen order
+        cols += [k for k in row if k not in cols]
+    return cols
+
+
+def format_table(rows) -> str:
+    """Plain-text table of dict rows: columns are the union of keys in
+    first-seen order, numbers right-aligned to 4 significant digits, missing
+    or None cells shown as ``-``."""
+    rows = list(rows)
+    if not all(isinstance(r, dict) for r in rows):
+        raise ValueError("rows must be dicts like {'method': 'raster', 'vs': 'trace', ...}")
+    if not rows:
+        return ""
+    cols = _columns(rows)
+    cells = [[_cell(r.get(c)) for c in cols] for r in rows]
+    numeric = [all(isinstance(r.get(c), (int, float, np.number)) or r.get(c) is None
+                   for r in rows) for c in cols]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
+
+    def line(values):
+        return "  ".join(v.rjust(w) if num else v.ljust(w)
+                         for v, w, num in zip(values, widths, numeric)).rstrip()
+
+    return "\n".join([line(cols), line(["-" * w for w in widths]), *map(line, cells)])
+
+
+def print_table(rows, file=None) -> None:
+    """Print :func:`format_table` rows; as a rich table when ``rich`` is
+    installed and the output is a terminal, plain text otherwise (so logs
+    and pipes get no escape codes)."""
+    rows = list(rows)
+    file = sys.stdout if file is None else file
+    try:
+        from rich.console import Console
+        from rich.table import Table
+    except ImportError:
+        Console = None
+    if Console is None or not getattr(file, "isatty", lambda: False)() or not rows:
+        print(format_table(rows), file=file)
+        return
+    cols = _columns(rows)
+    table = Table()
+    for c in cols:
+        numeric = all(isinstance(r.get(c), (int, float, np.number)) or r.get(c) is None for r in rows)
+        table.add_column(c, justify="right" if numeric else "left")
+    for r in rows:
+        table.add_row(*(_cell(r.get(c)) for c in cols))
+    Console(file=file).print(table)
+
+
+
+
+def versions() -> dict:
+    """Python and the versions of the libraries the renderers and metrics run on."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for package in ("moderngl", "embreex", "numpy", "trimesh", "scikit-image", "flip-evaluator"):
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = None
+    return out
+
+
+def machine() -> dict:
+    """CPU model, core count and platform of this machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as info:
+            cpu = next(line.split(":", 1)[1].strip() for line in info if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform()}
+
+
+def now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def json_text(obj) -> str:
+    """``obj`` as indented JSON through :func:`jsonable`: never NaN, never a numpy type."""
+    return json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n"
+
+
+def write_outputs(out_dir, files: dict) -> None:
+    """Write ``{name: writer(path)}`` into a scratch folder beside ``out_dir``, then move them all in.
+
+    Nothing appears in ``out_dir`` unless every writer succeeded.
+    """
+    out_dir = Path(out_dir).resolve()
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        for name, write in files.items():
+            write(scratch / name)
+        out_dir.mkdir(exist_ok=True)
+        for name in files:
+            os.replace(scratch / name, out_dir / name)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)

@@ -1,0 +1,110 @@
+"""peer-trimesh: ``trimesh.ray`` on ``scenes.sierpinski.mesh(n)``.
+
+The Embree-backed ``ray_pyembree.RayMeshIntersector`` when it imports, else the
+pure-numpy ``ray_triangle`` one (``stats["engine"]`` says which).
+``intersects_first`` gives the triangle index only; ``t`` comes from
+intersecting each ray with its hit triangle's plane in float64 (counted in
+``readback_s``).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from scenes import Scene, sierpinski
+
+from ..frame import HIT, MISS, Frame, cost
+from . import TRIMESH_HINT, PeerUnavailable, camera_rays, require_scene, to_frame
+
+ENGINES = ("auto", "embree", "triangle")
+
+
+def check_settings(engine: str = "auto") -> dict:
+    """The settings of :func:`render`, validated."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    return {"engine": engine}
+
+
+def render(scene: Scene, engine: str = "auto") -> Frame:
+    """Ray cast ``scene`` with ``trimesh.ray`` and return its Frame ("peer-trimesh").
+
+    Parameters
+    ----------
+    scene : Scene
+    engine : {"auto", "embree", "triangle"}
+        "auto": ``trimesh.ray.ray_pyembree`` if it imports (needs embreex), else
+        ``trimesh.ray.ray_triangle`` (pure numpy, far slower at large n).
+
+    Setup is ``mesh_build_s`` (``scenes.sierpinski.mesh``), ``intersector_s``
+    (making the intersector) and ``accel_build_s`` (a one-ray query that forces
+    trimesh's lazily built structures). ``render_s`` is ``intersects_first``;
+    ``readback_s`` turns triangle indices into ``t`` (ray/plane, float64),
+    normals and status.
+    """
+    require_scene(scene)
+    engine = check_settings(engine=engine)["engine"]
+    try:
+        import trimesh  # noqa: F401
+    except ImportError as exc:
+        raise PeerUnavailable(f"peer-trimesh needs trimesh ({exc}): {TRIMESH_HINT}") from None
+    intersector_cls, name = None, None
+    if engine in ("auto", "embree"):
+        try:
+            from trimesh.ray.ray_pyembree import RayMeshIntersector as intersector_cls
+            name = "ray_pyembree"
+        except ImportError as exc:
+            if engine == "embree":
+                raise PeerUnavailable(f"trimesh's Embree intersector needs embreex ({exc}): pip install embreex") from None
+    if intersector_cls is None:
+        import importlib.util
+
+        if importlib.util.find_spec("rtree") is None:  # ray_triangle's triangle tree
+            raise PeerUnavailable("trimesh's ray_triangle intersector needs rtree: pip install rtree "
+                                  "(or pip install embreex for the Embree one)")
+        from trimesh.ray.ray_triangle import RayMeshIntersector as intersector_cls
+        name = "ray_triangle"
+
+    t0 = time.perf_counter()
+    mesh = sierpinski.mesh(scene.n)
+    mesh_build_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    intersector = intersector_cls(mesh)
+    intersector_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    intersector.intersects_first(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]))  # builds the BVH/tree
+    accel_build_s = time.perf_counter() - t0
+
+    eye, directions = camera_rays(scene)
+    origins = np.broadcast_to(eye, directions.shape)
+    t0 = time.perf_counter()
+    tri = np.asarray(intersector.intersects_first(origins, directions))
+    render_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    hit = tri >= 0
+    idx = tri[hit]
+    v0 = mesh.vertices[mesh.faces[idx, 0]]
+    plane_n = sierpinski.face_normals(idx)
+    d = directions[hit]
+    t = np.einsum("ij,ij->i", v0 - eye, plane_n) / np.einsum("ij,ij->i", d, plane_n)
+    depth = np.full(len(tri), np.inf)
+    depth[hit] = t
+    normal = np.zeros((len(tri), 3))
+    normal[hit] = plane_n
+    status = np.where(hit, HIT, MISS)
+    frame_args = (depth, normal, status)
+    readback_s = time.perf_counter() - t0
+
+    faces = mesh.faces
+    stats = cost(
+        {"mesh_build_s": mesh_build_s, "intersector_s": intersector_s, "accel_build_s": accel_build_s},
+        render_s, readback_s,
+        triangles=len(faces), rays=len(directions),
+        scene_bytes=int(mesh.vertices.nbytes + faces.nbytes),  # trimesh's float64/int64 arrays; BVH not counted
+        engine=name,
+        trimesh_version=trimesh.__version__,
+    )
+    return to_frame("peer-trimesh", scene, *frame_args, stats=stats)
+

@@ -1,0 +1,96 @@
+"""One table of every renderer, and the one call that dispatches to them.
+
+Each method is a module with ``check_settings(**settings) -> dict`` (the
+method validates its own settings, raising ``ValueError`` that says what to
+pass) and ``render(scene, **settings) -> Frame``. Ours, the exact reference
+and the peers sit in the same table, so the sweep, ``check`` and the report
+measure ours and theirs alike.
+"""
+from __future__ import annotations
+
+import importlib
+
+from scenes import Scene
+from scenes.sierpinski import MAX_LEVEL
+
+OURS = ("raster", "trace", "march")
+REFERENCE = "exact"
+PEERS = ("peer-trimesh", "peer-pyrender", "peer-numpy-march")
+METHODS = OURS + (REFERENCE,) + PEERS
+# Which of ours each peer stands beside.
+PEER_OF = {"peer-trimesh": "trace", "peer-pyrender": "raster", "peer-numpy-march": "march"}
+# Methods that build the level-n mesh (4 * 4**n triangles) and so are bounded by memory.
+MESH_METHODS = ("raster", "trace", "peer-trimesh", "peer-pyrender")
+# Methods that need an OpenGL context.
+GL_METHODS = ("raster", "march", "peer-pyrender")
+
+_MODULES = {
+    "raster": "renderers.raster", "trace": "renderers.trace", "march": "renderers.march",
+    "exact": "renderers.exact", "peer-trimesh": "renderers.peers.trimesh_ray",
+    "peer-pyrender": "renderers.peers.pyrender_raster", "peer-numpy-march": "renderers.peers.numpy_march",
+}
+
+
+def module(method: str):
+    """The module that implements ``method``; ValueError naming the choices otherwise."""
+    if method not in _MODULES:
+        raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
+    return importlib.import_module(_MODULES[method])
+
+
+def check_settings(method: str, **settings) -> dict:
+    """``method``'s settings with its defaults filled in, validated by the method itself."""
+    try:
+        return module(method).check_settings(**settings)
+    except TypeError as error:  # an unknown keyword
+        import inspect
+
+        known = sorted(inspect.signature(module(method).check_settings).parameters)
+        raise ValueError(f"{method} has no such setting ({error}): use {', '.join(known) or 'none'}") from None
+
+
+def check_feasible(method: str, scene: Scene, **settings) -> None:
+    """Refuse, before any work, what ``method`` cannot do here: too big a mesh, no GL, settings this scene rules out.
+
+    Raises ``renderers.meshes.MeshTooLarge`` or ``renderers.gl.GLUnavailable``
+    (both say what to do instead) or ValueError (an unknown method, or settings
+    that do not fit the scene, from the method's own ``check_scene``).
+    """
+    implementation = module(method)
+    if scene.n > MAX_LEVEL:  # Scene refuses this already; kept for duck-typed scenes
+        raise ValueError(f"n must be at most {MAX_LEVEL}, got {scene.n}")
+    if hasattr(implementation, "check_scene"):
+        implementation.check_scene(scene, **check_settings(method, **settings))
+    if method in MESH_METHODS:
+        from .meshes import check_fits
+
+        check_fits(scene.n)
+    if method in GL_METHODS:
+        from . import gl
+
+        gl.context()
+
+
+def render(method: str, scene: Scene, **settings):
+    """Render ``scene`` with ``method`` (one of :data:`METHODS`) and return its Frame."""
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a scenes.Scene, got {type(scene).__name__}")
+    checked = check_settings(method, **settings)
+    return module(method).render(scene, **checked)
+
+
+def render_each(methods, scene: Scene, settings: dict | None = None, progress=None) -> dict:
+    """Render ``scene`` with each method in turn: ``{method: Frame}``.
+
+    ``settings`` maps a method to its settings; ``progress(method, frame)`` is
+    called before each render (``frame`` None) and after it.
+    """
+    settings = settings or {}
+    frames = {}
+    for method in methods:
+        if progress:
+            progress(method, None)
+        frames[method] = render(method, scene, **settings.get(method, {}))
+        if progress:
+            progress(method, frames[method])
+    return frames
