@@ -1,85 +1,235 @@
 """Hold a frame against a reference frame with the tolerances of ``compare.tolerances``.
 
 Used by the tests and by ``python -m compare check``: one verdict, with the
-numbers behind it and the maps that show where.
+numbers behind it and the maps that show where. Nothing is judged by a blanket
+threshold: every pixel either agrees within the method's stated tolerance or
+is explained, pixel by pixel, by an edge closer to its centre than the method
+resolves, checked with exact float64 rays and the exact distance to the solid.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from scenes.status import HIT
+from scenes.status import HIT, MISS, UNRESOLVED
 
 from . import metrics
 from . import tolerances as tol
 
-
-def depth_limit(frame, scene) -> dict:
-    """The depth tolerance for this frame's method: relative, or in eps footprints for march."""
-    if frame.method == "march":
-        return {"kind": "footprints", "rel": tol.MARCH_DEPTH_FOOTPRINTS * tol.MARCH_EPS_PX * scene.camera.pixel_angle}
-    if frame.method == "raster":
-        return {"kind": "relative", "rel": tol.RASTER_DEPTH_REL}
-    return {"kind": "relative", "rel": tol.TRACE_DEPTH_REL}
+# A normal counts as unit within this (float32 normals are within ~1e-7).
+UNIT_NORMAL_ATOL = 1e-3
+# Directions of the exact rays moved ``edge_px`` off the pixel centre.
+JITTER_DIRECTIONS = 16
 
 
-def jitter_px(frame) -> float:
-    """How far off the pixel centre this method's view of an edge may be (pixels)."""
-    if frame.method == "march":
-        return tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX
-    return tol.EDGE_JITTER_PX.get(frame.method, tol.EDGE_JITTER_PX["trace"])
+@dataclass(frozen=True)
+class Tolerance:
+    """What ``method`` resolves: depth along the ray (relative) and edges across it (pixels)."""
+
+    method: str
+    depth_rel: float
+    edge_px: float
+
+    def surface_slack(self, t, cos, pixel_angle: float):
+        """How far a hit point at distance ``t`` may lie off the true surface.
+
+        A marcher's hit is a point whose DE fell below eps footprints, so its
+        true distance is within ``edge_px`` (MARCH_HIT_SLACK eps) footprints.
+        A mesh method's hit lies on a face plane: off it along the ray by the
+        depth tolerance, and across it by ``edge_px`` footprints divided by
+        the cosine between ray and face (a sub-pixel shift on screen slides a
+        grazing face a long way; floored at GRAZING_COS_FLOOR).
+        """
+        if self.method == "march":
+            return t * self.edge_px * pixel_angle
+        return t * (self.depth_rel + self.edge_px * pixel_angle / np.maximum(cos, tol.GRAZING_COS_FLOOR))
 
 
-def explained_by_jitter(frame, scene, candidates: np.ndarray, depth_rel: float) -> np.ndarray:
-    """Which candidate pixels an edge closer than the method resolves explains.
+def tolerance(method: str, scene) -> Tolerance:
+    """The tolerance ``method`` is held to; methods other than raster and march get trace's.
 
-    With ``delta = jitter_px(frame)`` pixels, a candidate is explained when
+    March is held to its default eps, not its own setting, so a coarse eps
+    fails instead of excusing itself.
+    """
+    if method == "march":
+        footprint = tol.MARCH_EPS_PX * scene.camera.pixel_angle
+        return Tolerance("march", tol.MARCH_DEPTH_FOOTPRINTS * footprint, tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX)
+    if method == "raster":
+        return Tolerance("raster", tol.RASTER_DEPTH_REL, tol.EDGE_JITTER_PX["raster"])
+    return Tolerance(method, tol.TRACE_DEPTH_REL, tol.EDGE_JITTER_PX["trace"])
 
-    * the exact reference at the pixel centre sees what the frame saw (then
-      the *other* frame missed the edge), or
-    * the frame hit, no exact surface lies in front of its hit point, and that
-      point is within ``delta`` pixel footprints of the true surface; for the
-      mesh methods divided by the cosine between ray and face, because a
-      sub-pixel shift in screen space slides a grazing face a long way, or
-    * the frame saw nothing (miss or unresolved) and one of 16 exact rays
-      ``delta`` pixels off the centre misses too: an edge passes that close.
+
+def _exact_rays(scene, rows, cols):
+    """Exact float64 hits of the rays through (fractional) pixel positions: t, normal, status, directions."""
+    from renderers import exact
+
+    d = scene.camera.directions(rows, cols)
+    t, normal, status, _ = exact.intersect(np.broadcast_to(np.asarray(scene.camera.eye), d.shape), d, scene.n)
+    return t, normal, status, d
+
+
+def _jittered(scene, rows, cols, edge_px: float):
+    """Exact hits of JITTER_DIRECTIONS rays ``edge_px`` pixels off each centre: (t, normal, status) stacked on axis 0."""
+    found = []
+    for angle in np.arange(JITTER_DIRECTIONS) * 2 * np.pi / JITTER_DIRECTIONS:
+        t, normal, status, _ = _exact_rays(scene, rows + edge_px * np.sin(angle), cols + edge_px * np.cos(angle))
+        found.append((t, normal, status))
+    return tuple(np.stack(parts) for parts in zip(*found))
+
+
+def on_surface(frame, scene, rows, cols, tolerance: Tolerance) -> np.ndarray:
+    """Whether each hit point of ``frame`` at (rows, cols) lies within the tolerance of the true surface.
+
+    The distance is to the surface itself (``scenes.exact.distance(signed=True)``),
+    so a point pushed inside the solid is off the surface too.
+    """
+    from scenes import exact as exact_distance
+
+    cam = scene.camera
+    d = cam.directions(rows, cols)
+    t = frame.depth[rows, cols].astype(np.float64)
+    normal = frame.normal[rows, cols].astype(np.float64)
+    cos = np.abs(np.einsum("ij,ij->i", d, normal)) if normal.any() else np.ones(len(t))
+    off = np.abs(exact_distance.distance(np.asarray(cam.eye) + t[:, None] * d, scene.n, signed=True))
+    return off <= tolerance.surface_slack(t, cos, cam.pixel_angle)
+
+
+def explain_status(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
+    """Which status mismatches an edge closer than the method resolves explains.
+
+    A candidate is explained when
+
+    * the exact ray at the pixel centre sees what the frame saw (the *other*
+      frame missed the edge: only when the reference is not exact), or
+    * the frame hit, its hit point is on the true surface (:func:`on_surface`)
+      and no exact surface lies in front of it, or
+    * the frame saw nothing (miss or unresolved) and one of the exact rays
+      ``edge_px`` pixels off the centre misses too: an edge passes that close.
+    """
+    explained = np.zeros_like(candidates)
+    rows, cols = np.nonzero(candidates)
+    if len(rows) == 0:
+        return explained
+    got = frame.status[rows, cols]
+    depth = frame.depth[rows, cols].astype(np.float64)
+    t, _, status, _ = _exact_rays(scene, rows, cols)
+    hit = (got == HIT) & np.isfinite(depth) & (depth >= 0)  # a hit without a real depth is explained by nothing
+    ok = np.where(got == HIT, hit & (status == HIT), status == got)
+    ok[hit] &= np.abs(t[hit] - depth[hit]) <= tolerance.depth_rel * t[hit]
+    if hit.any():
+        nothing_in_front = t[hit] >= depth[hit] * (1.0 - tolerance.depth_rel)
+        ok[hit] |= on_surface(frame, scene, rows[hit], cols[hit], tolerance) & nothing_in_front
+    blank = (got != HIT) & ~ok
+    if blank.any():
+        _, _, jittered = _jittered(scene, rows[blank], cols[blank], tolerance.edge_px)
+        ok[np.flatnonzero(blank)] = (jittered != HIT).any(axis=0)
+    explained[rows, cols] = ok
+    return explained
+
+
+def explain_depth(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
+    """Which pixels where both hit but depths differ beyond the tolerance a sub-pixel edge explains.
+
+    The frame saw another surface than the exact centre ray: its hit point
+    must lie on the true surface (:func:`on_surface`), and when it lies
+    *behind* the exact hit, an exact ray ``edge_px`` pixels off the centre
+    must reach that far (the occluder's edge passes within the method's
+    resolution).
+    """
+    explained = np.zeros_like(candidates)
+    rows, cols = np.nonzero(candidates)
+    if len(rows) == 0:
+        return explained
+    depth = frame.depth[rows, cols].astype(np.float64)
+    t, _, _, _ = _exact_rays(scene, rows, cols)
+    ok = on_surface(frame, scene, rows, cols, tolerance)
+    behind = ok & (depth > t * (1.0 + tolerance.depth_rel))
+    if behind.any():
+        jt, _, jstatus = _jittered(scene, rows[behind], cols[behind], tolerance.edge_px)
+        reach = ((jstatus != HIT) | (jt >= depth[behind] * (1.0 - tolerance.depth_rel))).any(axis=0)
+        ok[np.flatnonzero(behind)] = reach
+    explained[rows, cols] = ok
+    return explained
+
+
+def explain_normals(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
+    """Which same-depth pixels with another normal than the reference's show a face that is really there.
+
+    At a crease, or where two faces lie closer in depth than the tolerance,
+    the frame may see a different face than the exact centre ray. It is
+    explained when the face it reports is really there: an exact ray
+    ``edge_px`` pixels off the centre sees a face with the frame's normal, or
+    an exact probe ray cast back along the frame's normal from just outside
+    the hit point meets, within twice the surface tolerance, a face with it.
     """
     from renderers import exact
-    from scenes import exact as exact_distance
 
     explained = np.zeros_like(candidates)
     rows, cols = np.nonzero(candidates)
     if len(rows) == 0:
         return explained
-    cam, n = scene.camera, scene.n
-    delta = jitter_px(frame)
-    eye = np.asarray(cam.eye)
-    got_status = frame.status[rows, cols]
-    got_depth = frame.depth[rows, cols].astype(np.float64)
-    # A "hit" without a finite depth is explained by nothing.
-    hit = (got_status == HIT) & np.isfinite(got_depth)
+    cam = scene.camera
     d = cam.directions(rows, cols)
-    t, _, status, _ = exact.intersect(np.broadcast_to(eye, d.shape), d, n)
-    ok = np.where(got_status == HIT, hit & (status == HIT), status == got_status)
-    ok[hit] &= np.abs(t[hit] - got_depth[hit]) <= depth_rel * t[hit]
-
-    if hit.any():
-        t_hit = got_depth[hit]
-        slack = delta * cam.pixel_angle * t_hit
-        if frame.method != "march":
-            cos = np.abs(np.einsum("ij,ij->i", d[hit], frame.normal[rows[hit], cols[hit]].astype(np.float64)))
-            slack = slack / np.maximum(cos, tol.GRAZING_COS_FLOOR)
-        near_surface = exact_distance.distance(eye + t_hit[:, None] * d[hit], n) <= slack
-        nothing_in_front = t[hit] >= t_hit * (1.0 - depth_rel)
-        ok[hit] |= near_surface & nothing_in_front
-
-    blank = (got_status != HIT) & ~ok
-    if blank.any():
-        for angle in np.arange(16) * np.pi / 8:
-            dj = cam.directions(rows[blank] + delta * np.sin(angle), cols[blank] + delta * np.cos(angle))
-            missed = exact.intersect(np.broadcast_to(eye, dj.shape), dj, n)[2] != HIT
-            ok[np.flatnonzero(blank)[missed]] = True
-    explained[rows, cols] = ok
+    t = frame.depth[rows, cols].astype(np.float64)
+    mine = frame.normal[rows, cols].astype(np.float64)
+    mine /= np.linalg.norm(mine, axis=1, keepdims=True)  # float32 normals are unit to ~1e-7 only
+    cos = np.abs(np.einsum("ij,ij->i", d, mine))
+    slack = tolerance.surface_slack(t, cos, cam.pixel_angle)[:, None]
+    point = np.asarray(cam.eye) + t[:, None] * d
+    # Probes start just outside the reported face, at its foot and up to the
+    # slack across it (the face may end within the slack of the hit point).
+    helper = np.where(np.abs(mine[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    u = np.cross(mine, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(mine, u)
+    agree = np.cos(np.radians(tol.NORMAL_DEG))
+    probed = np.zeros(len(rows), dtype=bool)
+    for angle in [None, *(np.arange(8) * np.pi / 4)]:
+        across = 0.0 if angle is None else slack * (np.cos(angle) * u + np.sin(angle) * v)
+        start = point + 2.0 * slack * mine + across
+        probe_t, probe_normal, probe_status, _ = exact.intersect(start, -mine, scene.n)
+        probed |= ((probe_status == HIT) & (probe_t <= 4.0 * slack[:, 0])
+                   & (np.einsum("ij,ij->i", probe_normal, mine) >= agree))
+    _, jnormal, jstatus = _jittered(scene, rows, cols, tolerance.edge_px)
+    seen_nearby = ((jstatus == HIT) & (np.einsum("kij,ij->ki", jnormal, mine) >= agree)).any(axis=0)
+    explained[rows, cols] = probed | seen_nearby
     return explained
+
+
+def content_failures(frame) -> tuple[list[str], np.ndarray]:
+    """Failures a frame shows on its own, each naming itself, and the hit pixels that are unusable.
+
+    A status outside 0..2; a hit with NaN, infinite or negative depth; when
+    the frame has normals at all, a hit without one or with one that is not
+    unit length.
+    """
+    failures = []
+    status = np.asarray(frame.status)
+    bad_status = ~np.isin(status, (MISS, HIT, UNRESOLVED))
+    if bad_status.any():
+        failures.append(f"status holds {np.unique(status[bad_status])[:5].tolist()} at {int(bad_status.sum())} "
+                        "pixels: only 0 (miss), 1 (hit) and 2 (unresolved) mean anything")
+    hit = status == HIT
+    depth = np.asarray(frame.depth, dtype=np.float64)
+    unusable = np.zeros(status.shape, dtype=bool)
+    for problem, where in (("NaN", np.isnan(depth)), ("infinite", np.isinf(depth)), ("negative", depth < 0)):
+        where = where & hit
+        if where.any():
+            failures.append(f"{int(where.sum())} hit pixels have {problem} depth")
+            unusable |= where
+    normal = np.asarray(frame.normal, dtype=np.float64)
+    if normal.any():
+        length = np.linalg.norm(normal, axis=-1)
+        missing = hit & (length == 0)
+        if missing.any():
+            failures.append(f"{int(missing.sum())} hit pixels have no normal")
+        skewed = hit & (length > 0) & ~(np.abs(length - 1.0) <= UNIT_NORMAL_ATOL)
+        if skewed.any():
+            failures.append(f"{int(skewed.sum())} hit pixels have a normal that is not unit length "
+                            f"(|n| from {np.nanmin(length[skewed]):.3g} to {np.nanmax(length[skewed]):.3g})")
+        unusable |= missing | skewed
+    return failures, unusable
 
 
 def frame_from_arrays(arrays, method: str = "yours", content: bool = False):
@@ -146,58 +296,90 @@ def as_frame(frame):
     return frame_from_arrays(frame, method=frame.get("method", "yours"))
 
 
-def check(frame, reference, scene, edge_px: int = tol.EDGE_PX) -> dict:
+def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None) -> dict:
     """Compare ``frame`` (a Frame, or a dict of your arrays: see :func:`as_frame`)
     with ``reference`` and judge it.
+
+    Parameters
+    ----------
+    frame, reference : Frame or dict
+    scene : scenes.Scene
+        The scene both show (the exact rays and distances of the explanations use it).
+    edge_px : int
+        Width of the visible-edge band the status summary splits mismatches by.
+    tolerances : str, optional
+        Hold the frame to this method's tolerances (default: the frame's own
+        method; unknown methods get trace's).
 
     Returns
     -------
     dict
         ``passed`` (bool), ``failures`` (one line each), ``summary`` (from
-        :func:`compare.metrics.compare_frames`, plus ``explained_subpixel``,
-        ``unexplained`` and the depth limit used) and ``maps``.
+        :func:`compare.metrics.compare_frames`, plus how each pixel was judged:
+        ``status`` gains ``explained_subpixel`` and ``unexplained``,
+        ``depth_judged`` counts ``same_surface``, ``subpixel_edge`` and
+        ``unexplained`` pixels where both hit with the depth error on the
+        first, ``normal_judged`` likewise) and ``maps``.
     """
     frame, reference = as_frame(frame), as_frame(reference)
+    rule = tolerance(tolerances or frame.method, scene)
+    failures, unusable = content_failures(frame)
+    if not np.isin(frame.status, (MISS, HIT, UNRESOLVED)).all():
+        return {"passed": False, "failures": failures, "summary": {"method": frame.method, "vs": reference.method},
+                "maps": {}}
     summary, maps = metrics.compare_frames(frame, reference, edge_px=edge_px, flip=False)
-    failures = []
-    limit = depth_limit(frame, scene)
-    summary["depth_limit"] = limit
-    status = summary["status"]
-    # Every mismatch must be explained by an edge closer to the pixel centre
-    # than this method resolves; visible or not, none may be left over.
+    summary["tolerance"] = {"method": rule.method, "depth_rel": rule.depth_rel, "edge_px": rule.edge_px}
+
+    # Every status mismatch must be explained by an edge closer to the pixel
+    # centre than this method resolves; visible or not, none may be left over.
     mismatch = maps["status"]
-    same_surface = max(limit["rel"], 1e-3)  # "same surface" for a jittered ray's hit
-    explained = explained_by_jitter(frame, scene, mismatch, same_surface)
+    explained = explain_status(frame, scene, mismatch, rule)
     unexplained = mismatch & ~explained
     maps["status_unexplained"] = unexplained
+    status = summary["status"]
     status["explained_subpixel"] = int(explained.sum())
     status["unexplained"] = int(unexplained.sum())
     status["unexplained_off_edge"] = int((unexplained & maps["status_off_edge"]).sum())
-    if unexplained.sum() > tol.UNEXPLAINED_MISMATCH:
-        failures.append(
-            f"{int(unexplained.sum())} status mismatches no sub-pixel edge explains "
-            f"({status['unexplained_off_edge']} away from any visible edge; allowed {tol.UNEXPLAINED_MISMATCH})"
-        )
+    if status["unexplained"] > tol.UNEXPLAINED_MISMATCH:
+        failures.append(f"{status['unexplained']} status mismatches no sub-pixel edge explains "
+                        f"({status['unexplained_off_edge']} away from any visible edge; allowed {tol.UNEXPLAINED_MISMATCH})")
 
-    # Face interiors: where a depth or normal is off, the same sub-pixel test
-    # decides whether an edge the image cannot show was the cause.
-    interior = maps["interior"]
-    rel = np.full(interior.shape, np.nan)
-    rel[interior] = np.abs(frame.depth[interior].astype(np.float64) - reference.depth[interior]) / reference.depth[interior]
-    angle = maps.get("normal_deg", np.zeros(interior.shape))
-    suspect = interior & ((rel > limit["rel"]) | (np.nan_to_num(angle) > tol.NORMAL_DEG))
-    explained_interior = explained_by_jitter(frame, scene, suspect, same_surface)
-    judged = interior & ~explained_interior
-    maps["judged"] = judged
-    depth = metrics.depth_error(frame.depth, reference.depth, judged)
-    depth.pop("map")
-    summary["depth_judged"] = depth | {"explained_subpixel": int(explained_interior.sum())}
-    if depth["count"] and depth["rel_max"] > limit["rel"]:
-        failures.append(f"depth off by {depth['rel_max']:.2e} relative on face interiors, allowed {limit['rel']:.2e}")
-    if summary["normal"] is not None:
-        normal = metrics.normal_error(frame.normal, reference.normal, judged)
-        normal.pop("map")
-        summary["normal_judged"] = normal
-        if normal["count"] and normal["deg_max"] > tol.NORMAL_DEG:
-            failures.append(f"normals off by {normal['deg_max']:.3g} deg on face interiors, allowed {tol.NORMAL_DEG}")
+    # Depth on every pixel where both hit: the same surface within the
+    # tolerance, or another surface that a sub-pixel edge explains.
+    both = (frame.status == HIT) & (reference.status == HIT) & ~unusable
+    t_ref = reference.depth.astype(np.float64)
+    rel = np.full(both.shape, np.nan)
+    rel[both] = np.abs(frame.depth[both].astype(np.float64) - t_ref[both]) / t_ref[both]
+    same = both & (rel <= rule.depth_rel)
+    edge = explain_depth(frame, scene, both & ~same, rule)
+    bad_depth = both & ~same & ~edge
+    maps["depth_unexplained"] = bad_depth
+    same_rel = rel[same]
+    summary["depth_judged"] = {
+        "count": int(both.sum()), "same_surface": int(same.sum()), "subpixel_edge": int(edge.sum()),
+        "unexplained": int(bad_depth.sum()), "limit_rel": rule.depth_rel,
+        "rel_p99": float(np.percentile(same_rel, 99)) if same_rel.size else float("nan"),
+        "rel_max": float(same_rel.max()) if same_rel.size else float("nan"),
+    }
+    if bad_depth.any():
+        failures.append(f"{int(bad_depth.sum())} pixels where both hit have depth off by up to "
+                        f"{np.nanmax(rel[bad_depth]):.2e} relative (allowed {rule.depth_rel:.2e}) on no true surface")
+    if not both.any():
+        failures.append("no pixel where both hit: depth was not judged (aim the camera at the object)")
+
+    # Normals where the surface is the same: the same face, or a crease within reach.
+    if summary["normal"] is not None and np.asarray(frame.normal).any():
+        angle = np.nan_to_num(maps["normal_deg"], nan=180.0)
+        off = same & (angle > tol.NORMAL_DEG)
+        crease = explain_normals(frame, scene, off, rule)
+        bad_normal = off & ~crease
+        maps["normal_unexplained"] = bad_normal
+        judged = same & ~crease
+        summary["normal_judged"] = {
+            "count": int(same.sum()), "crease": int(crease.sum()), "unexplained": int(bad_normal.sum()),
+            "deg_max": float(angle[judged & ~bad_normal].max()) if (judged & ~bad_normal).any() else float("nan"),
+        }
+        if bad_normal.any():
+            failures.append(f"{int(bad_normal.sum())} pixels on the same surface have normals off by up to "
+                            f"{angle[bad_normal].max():.3g} deg (allowed {tol.NORMAL_DEG})")
     return {"passed": not failures, "failures": failures, "summary": summary, "maps": maps}

@@ -69,10 +69,12 @@ def masked(frame, reference, traced):
 
 
 
-def judge(frame, reference, scene, sample=None) -> dict:
+def judge(frame, reference, scene, sample=None, tolerances=None) -> dict:
     """:func:`compare.checks.check` plus, when ``sample`` = (centre, traced), the sampled figures."""
     judged = frame if sample is None else masked(frame, reference, sample[1])
-    verdict = checks.check(judged, reference, scene)
+    verdict = checks.check(judged, reference, scene, tolerances=tolerances)
+    if "status" not in verdict["summary"]:
+        return verdict
     summary = verdict["summary"]
     if sample is None:
         summary["image"] = metrics.image_similarity(frame.color, reference.color)
@@ -92,32 +94,38 @@ def judge(frame, reference, scene, sample=None) -> dict:
 
 
 def verdict_row(method, verdict, frame) -> dict:
-    """One table row of a verdict: mismatches, what explained them, depth judged, the verdict."""
+    """One table row of a verdict; its counts add up.
+
+    ``mismatch_px = explained + unexplained`` (over every judged pixel: all of
+    them, or the traced ones of a sampled reference); ``judged_px`` (both hit)
+    ``= same_px + edge_px + bad_depth_px``. With a sampled reference the
+    mismatch percentage and its interval are over ``sampled_px`` centres.
+    """
     s = verdict["summary"]
-    status, depth = s["status"], s["depth_judged"]
-    normal, image = s.get("normal_judged") or {}, s.get("image") or {}
-    sample = s.get("sample")
-    row = {"method": method, "vs": s["vs"]}
+    row = {"method": method, "vs": s.get("vs")}
+    status, depth = s.get("status"), s.get("depth_judged")
+    if status is None:  # the frame could not be compared at all
+        return row | {"verdict": "FAIL"}
+    normal, image, sample = s.get("normal_judged") or {}, s.get("image") or {}, s.get("sample")
     if sample:
-        row.update({"sampled_px": sample["pixels"], "mismatch_px": sample["mismatches"],
-                    "mismatch_%": sample["percent"], "ci95_lo_%": sample["wilson95_percent"][0],
+        row.update({"traced_px": sample["traced_pixels"], "sampled_px": sample["pixels"],
+                    "sample_mismatch_%": sample["percent"], "ci95_lo_%": sample["wilson95_percent"][0],
                     "ci95_hi_%": sample["wilson95_percent"][1]})
     else:
-        row.update({"mismatch_px": status["count"], "mismatch_%": status["percent"]})
+        row.update({"mismatch_%": status["percent"]})
     row.update({
-        "unexplained": status["unexplained"],
-        "judged_px": depth["count"],
-        "depth_rel_p99": depth["rel_p99"], "depth_rel_max": depth["rel_max"],
+        "mismatch_px": status["count"], "explained": status["explained_subpixel"], "unexplained": status["unexplained"],
+        "judged_px": depth["count"], "same_px": depth["same_surface"], "edge_px": depth["subpixel_edge"],
+        "bad_depth_px": depth["unexplained"], "depth_rel_max": depth["rel_max"], "depth_limit": depth["limit_rel"],
         "normal_deg_max": normal.get("deg_max"),
         "ssim": image.get("ssim"), "psnr": image.get("psnr"), "flip": image.get("flip_mean"),
-        "time_s": frame.stats["total_s"],
+        "time_s": frame.stats.get("total_s"),
         "verdict": "PASS" if verdict["passed"] else "FAIL",
     })
     return row
 
 
-
-def check_frames(frames: dict, reference, scene, sample=None, settings=None) -> dict:
+def check_frames(frames: dict, reference, scene, sample=None, settings=None, tolerances=None) -> dict:
     """Judge every frame in ``frames`` against ``reference``.
 
     Returns ``{"passed", "failed", "verdicts", "rows", "record", "pictures"}``:
@@ -126,9 +134,11 @@ def check_frames(frames: dict, reference, scene, sample=None, settings=None) -> 
     """
     verdicts, rows, pictures = {}, [], {}
     for method, frame in frames.items():
-        verdict = judge(frame, reference, scene, sample)
+        verdict = judge(frame, reference, scene, sample, tolerances)
         verdicts[method] = verdict
         rows.append(verdict_row(method, verdict, frame))
+        if "status_unexplained" not in verdict["maps"]:
+            continue  # nothing to draw: the frame could not be compared
         shown = frame if sample is None else masked(frame, reference, sample[1])
         for name, rgb in maps.diff_maps(shown, reference).items():
             pictures[f"{method}_{name}"] = rgb

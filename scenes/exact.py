@@ -24,8 +24,8 @@ from .sierpinski import VERTICES, check_level
 _BATCH = 8192
 
 
-def distance(points, n: int) -> np.ndarray:
-    """Exact distance from points to the level-``n`` solid (0 inside).
+def distance(points, n: int, signed: bool = False) -> np.ndarray:
+    """Exact distance from points to the level-``n`` solid (0 inside, or negative with ``signed``).
 
     Parameters
     ----------
@@ -33,6 +33,10 @@ def distance(points, n: int) -> np.ndarray:
         Query points, finite, world units.
     n : int
         Level, >= 0.
+    signed : bool
+        Inside the solid, return minus the distance to its surface instead of
+        0. Leaves touch only at corners, so that is the distance to the
+        boundary of the one leaf holding the point.
 
     Returns
     -------
@@ -50,22 +54,24 @@ def distance(points, n: int) -> np.ndarray:
     p = p.reshape(-1, 3)
     out = np.empty(len(p))
     for start in range(0, len(p), _BATCH):
-        out[start:start + _BATCH] = _distance_batch(p[start:start + _BATCH], n)
+        out[start:start + _BATCH] = _distance_batch(p[start:start + _BATCH], n, signed)
     return out.reshape(shape)
 
 
-def _tetra_distance(points, centres, scale):
-    """Distance to the solid level-0 tetrahedron scaled by ``scale`` about ``centres``."""
-    return scale * np.maximum(sd_tetra_exact((points - centres) / scale[:, None]), 0.0)
+def _tetra_distance(points, centres, scale, signed=False):
+    """Distance to the solid level-0 tetrahedron scaled by ``scale`` about ``centres`` (negative inside if ``signed``)."""
+    d = scale * sd_tetra_exact((points - centres) / scale[:, None])
+    return d if signed else np.maximum(d, 0.0)
 
 
-def _distance_batch(p, n):
+def _distance_batch(p, n, signed=False):
     count = len(p)
-    best = np.maximum(sd_tetra_exact(p), 0.0)
+    root = sd_tetra_exact(p)
     if n == 0:
-        return best
-    root_bound = best
+        return root if signed else np.maximum(root, 0.0)
+    root_bound = np.maximum(root, 0.0)
     best = np.full(count, np.inf)
+    inside = np.zeros(count)  # minus the distance to the surface of the leaf holding the point
 
     depth = 3 * n + 1  # the root, then at most 3 waiting siblings per level
     stack_centre = np.zeros((count, depth, 3))
@@ -90,6 +96,11 @@ def _distance_batch(p, n):
 
         leaves = level + 1 == n
         best[points[leaves]] = np.minimum(best[points[leaves]], bound[leaves].min(axis=1))
+        if signed and leaves.any():
+            leaf_points = points[leaves]
+            raw = _tetra_distance(np.repeat(p[leaf_points], 4, axis=0), child_centre[leaves].reshape(-1, 3),
+                                  np.repeat(half[leaves], 4), signed=True).reshape(-1, 4).min(axis=1)
+            inside[leaf_points] = np.minimum(inside[leaf_points], raw)
 
         inner = np.flatnonzero(~leaves)
         if inner.size:
@@ -99,7 +110,7 @@ def _distance_batch(p, n):
             )
         size[best == 0.0] = 0  # inside a leaf: nothing can be nearer
         active = active[size[active] > 0]
-    return best
+    return np.where(best > 0.0, best, inside) if signed else best
 
 
 def _push_children(stack_centre, stack_level, stack_bound, size, points, child_centre, child_level, bound, best):

@@ -18,6 +18,8 @@ def register(commands) -> dict:
     check.set_defaults(size=None)  # 600x600, or the shape of --frame
     check.add_argument("--frame", type=Path, help="judge this npz of yours (depth, status, optional normal, color) "
                                                   "instead of our renderers; --size defaults to its shape")
+    check.add_argument("--tolerances", choices=OURS, default="trace",
+                       help="with --frame: hold it to this method's tolerances (default trace: float32 ray casting)")
     check.add_argument("--against", choices=("exact", "trace"), default="exact",
                        help="reference: exact float64 intersector (default) or trace")
     check.add_argument("--sample", type=a.whole_number(1, "--sample", 10_000_000), default=crosscheck.DEFAULT_SAMPLE,
@@ -59,7 +61,7 @@ def cmd_check(args) -> int:
         if yours.status.shape != (cam.height, cam.width):
             raise a.UsageError(f"--frame {args.frame} is {yours.status.shape[1]}x{yours.status.shape[0]} but --size is "
                                f"{cam.width}x{cam.height}: pass the size you rendered at")
-        frames, settings = {"yours": yours}, {}
+        frames, settings = {"yours": yours}, {"tolerances": args.tolerances}
     else:
         settings = a.settings_from_args(args)
         a.check_feasible(scene, OURS, settings)
@@ -78,7 +80,8 @@ def cmd_check(args) -> int:
         reference, sample = crosscheck.reference_for(scene, args.sample)
     reference_s = time.perf_counter() - start
 
-    result = crosscheck.check_frames(frames, reference, scene, sample, settings)
+    result = crosscheck.check_frames(frames, reference, scene, sample, settings,
+                                     tolerances=args.tolerances if args.frame is not None else None)
     print_table(result["rows"])
     for method in result["failed"]:
         for line in result["verdicts"][method]["failures"]:
