@@ -17,11 +17,6 @@ from scenes.status import HIT, MISS, UNRESOLVED
 from . import metrics
 from . import tolerances as tol
 
-# A normal counts as unit within this (float32 normals are within ~1e-7).
-UNIT_NORMAL_ATOL = 1e-3
-# Directions of the exact rays moved ``edge_px`` off the pixel centre.
-JITTER_DIRECTIONS = 16
-
 
 @dataclass(frozen=True)
 class Tolerance:
@@ -70,9 +65,9 @@ def _exact_rays(scene, rows, cols):
 
 
 def _jittered(scene, rows, cols, edge_px: float):
-    """Exact hits of JITTER_DIRECTIONS rays ``edge_px`` pixels off each centre: (t, normal, status) stacked on axis 0."""
+    """Exact hits of tol.JITTER_DIRECTIONS rays ``edge_px`` pixels off each centre: (t, normal, status) stacked on axis 0."""
     found = []
-    for angle in np.arange(JITTER_DIRECTIONS) * 2 * np.pi / JITTER_DIRECTIONS:
+    for angle in np.arange(tol.JITTER_DIRECTIONS) * 2 * np.pi / tol.JITTER_DIRECTIONS:
         t, normal, status, _ = _exact_rays(scene, rows + edge_px * np.sin(angle), cols + edge_px * np.cos(angle))
         found.append((t, normal, status))
     return tuple(np.stack(parts) for parts in zip(*found))
@@ -224,7 +219,7 @@ def content_failures(frame) -> tuple[list[str], np.ndarray]:
         missing = hit & (length == 0)
         if missing.any():
             failures.append(f"{int(missing.sum())} hit pixels have no normal")
-        skewed = hit & (length > 0) & ~(np.abs(length - 1.0) <= UNIT_NORMAL_ATOL)
+        skewed = hit & (length > 0) & ~(np.abs(length - 1.0) <= tol.UNIT_NORMAL_ATOL)
         if skewed.any():
             failures.append(f"{int(skewed.sum())} hit pixels have a normal that is not unit length "
                             f"(|n| from {np.nanmin(length[skewed]):.3g} to {np.nanmax(length[skewed]):.3g})")

@@ -2,6 +2,8 @@
 
 Depth tolerances are relative to the reference distance t; angles in degrees.
 """
+from renderers.march import DEFAULTS as _MARCH_DEFAULTS
+
 FLOAT32_EPS = 2.0**-23
 
 # The twins: numpy float64 vs GLSL double run the same operations, so they
@@ -40,17 +42,14 @@ RASTER_DEPTH_REL = 3e-5
 # up to 3x near edges and the ray may meet the face at a grazing angle, so the
 # error is a few eps pixel footprints: bound it by 50 eps pixel angles.
 MARCH_DEPTH_FOOTPRINTS = 50
-# Depth and normal errors are judged on pixels away from status edges, where
-# two techniques may legitimately see different faces; there, at the 99th
-# percentile (a silhouette pixel one side of an interior crease can still
-# differ) and at the max with a wider bound.
-DEPTH_PERCENTILE = 99
 # Normals are face normals from all three: float32 rounding of unit vectors.
 NORMAL_DEG = 0.01
+# A normal counts as unit length within this (float32 normals are within ~1e-7).
+UNIT_NORMAL_ATOL = 1e-3
 # A disagreement off any visible edge is still an edge when the geometry edge
 # lies closer to the pixel centre than a pixel can resolve: the reference ray,
-# moved by this many pixels in one of 8 directions, then sees what the frame
-# saw. Per method, by what it resolves:
+# moved by this many pixels in one of JITTER_DIRECTIONS directions, then sees
+# what the frame saw. Per method, by what it resolves:
 # - raster: GL snaps vertices to a subpixel grid (llvmpipe: 8 bits, 1/256 px);
 #   two grid steps;
 # - trace: float32 ray directions round by ~1e-7 rad, ~1e-4 of a pixel here;
@@ -61,7 +60,8 @@ EDGE_JITTER_PX = {"raster": 2.0 / 256, "trace": 1.0 / 1024}
 # when a sub-pixel screen shift is turned into a distance along the face.
 GRAZING_COS_FLOOR = 0.01
 MARCH_HIT_SLACK = 3.0
+JITTER_DIRECTIONS = 16
 # The hit threshold march is held to, in pixel footprints: its default. The
 # check judges against this, not against the frame's own eps, so a coarse eps
 # fails instead of excusing itself.
-MARCH_EPS_PX = 0.01
+MARCH_EPS_PX = _MARCH_DEFAULTS["eps"]

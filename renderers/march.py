@@ -36,6 +36,19 @@ DEFAULTS = {
 }
 # Slightly larger than the circumsphere so rounding never starts a ray inside the object.
 SPHERE_MARGIN = 1.001
+# llvmpipe ends every loop of a shader invocation once all its loops together
+# have run this often (gallivm's loop limiter; measured: max_steps above
+# 65535 / (n + 2) came back cut short, as false misses). A step runs the fold
+# loop n times plus the march loop once (and once more to test its condition).
+LOOP_BUDGET = 65535
+# Iterations each pass keeps back: the normal's fold loop (n) and slack.
+LOOP_RESERVE = 16
+MAX_STEPS = 10_000_000  # over all passes; beyond this a ray is better given more eps
+
+
+def steps_per_pass(n: int) -> int:
+    """March steps one pass can take at level ``n`` without reaching llvmpipe's loop budget."""
+    return max(1, (LOOP_BUDGET - LOOP_RESERVE - n) // (n + 2))
 
 
 def check_settings(**settings) -> dict:
@@ -46,8 +59,8 @@ def check_settings(**settings) -> dict:
     s = {**DEFAULTS, **{k: v for k, v in settings.items() if v is not None}}
     if not (s["eps"] > 0 and np.isfinite(s["eps"])):
         raise ValueError(f"eps must be a positive number of pixel footprints, got {s['eps']}")
-    if int(s["max_steps"]) != s["max_steps"] or s["max_steps"] < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {s['max_steps']}")
+    if isinstance(s["max_steps"], bool) or int(s["max_steps"]) != s["max_steps"] or not 1 <= s["max_steps"] <= MAX_STEPS:
+        raise ValueError(f"max_steps must be a whole number from 1 to {MAX_STEPS:,}, got {s['max_steps']}")
     if not (s["step_factor"] > 0 and np.isfinite(s["step_factor"])):
         raise ValueError(f"step_factor must be positive (1 is exact sphere tracing), got {s['step_factor']}")
     if not (s["max_dist"] >= 0 and np.isfinite(s["max_dist"])):
@@ -99,35 +112,47 @@ def render(scene: Scene, **settings) -> Frame:
     uniforms = {
         "u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
         "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
-        "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"],
+        "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"], "u_pass_steps": steps_per_pass(scene.n),
         "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"],
         "u_max_dist": s["max_dist"], "u_radius": CIRCUMRADIUS * SPHERE_MARGIN,
     }
     for name, value in uniforms.items():
         _set(program, name, value)
-    hit_tex = ctx.texture(cam.size, 4, dtype="f4")
-    normal_tex = ctx.texture(cam.size, 4, dtype="f4")
-    fbo = ctx.framebuffer(color_attachments=[hit_tex, normal_tex])
+    passes = -(-s["max_steps"] // steps_per_pass(scene.n))
+    # Two sets of (hit, normal, resume) targets: each pass reads the other's.
+    targets = [[ctx.texture(cam.size, 4, dtype="f4") for _ in range(3)] for _ in range(min(passes, 2))]
+    fbos = [ctx.framebuffer(color_attachments=t) for t in targets]
     vao = ctx.vertex_array(program, [])
+    _set(program, "u_prev_hit", 0)
+    _set(program, "u_prev_normal", 1)
+    _set(program, "u_prev_resume", 2)
     ctx.finish()
     upload_s = time.perf_counter() - t0
 
-    fbo.use()
+    fbos[0].use()
     ctx.disable(ctx.DEPTH_TEST)
+    _set(program, "u_first", True)
     jit_s = gl.first_draw(vao)
 
     t0 = time.perf_counter()
-    ctx.viewport = (0, 0, cam.width, cam.height)
-    vao.render(vertices=3)
+    for k in range(passes):
+        _set(program, "u_first", k == 0)
+        if k:
+            for unit, texture in zip((0, 1, 2), targets[(k - 1) % 2]):
+                texture.use(location=unit)
+        fbos[k % 2].use()
+        ctx.viewport = (0, 0, cam.width, cam.height)
+        vao.render(vertices=3)
     ctx.finish()
     render_s = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     shape = (cam.height, cam.width, 4)
+    hit_tex, normal_tex, _ = targets[(passes - 1) % 2]
     hit = np.frombuffer(hit_tex.read(), dtype=np.float32).reshape(shape)[::-1]
     normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
     readback_s = time.perf_counter() - t0
-    for obj in (fbo, normal_tex, hit_tex, vao, program):
+    for obj in (*fbos, *(t for group in targets for t in group), vao, program):
         obj.release()
 
     status = hit[..., 1].astype(np.uint8)
@@ -149,6 +174,7 @@ def render(scene: Scene, **settings) -> Frame:
             scene_bytes=4,  # the level n, one int uniform: the folds are code
             unresolved=int((status == UNRESOLVED).sum()),
             max_steps_used=int(steps.max()),
+            passes=passes,
             settings=s,
         ),
     )

@@ -70,3 +70,27 @@ def test_your_own_arrays_can_be_checked_as_a_dict():
     broken["status"][40:60, 100:140] = 1 - broken["status"][40:60, 100:140]
     verdict = check(broken, reference, scene)
     assert not verdict["passed"] and verdict["summary"]["status"]["unexplained"] > 100
+
+
+def test_long_marches_span_passes_and_never_turn_into_false_misses(gl_context):
+    """llvmpipe cuts every loop once a shader invocation has looped 65535 times (n + 2 per step);
+    the marcher splits longer marches into passes, so a ray is decided or UNRESOLVED, never a false MISS."""
+    from renderers import exact
+    from renderers.march import steps_per_pass
+    from compare.metrics import status_mismatch
+
+    scene = Scene(4, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), fov=40, width=48, height=48))
+    per_pass = steps_per_pass(scene.n)
+    reference = exact.render(scene)
+    long = march.render(scene, step_factor=0.002, max_steps=3 * per_pass + 7)
+    assert long.stats["passes"] == 4
+    assert long.steps.max() > per_pass  # rays really marched on in later passes
+    false_miss = (long.status == 0) & (reference.status == 1)
+    off_edge = status_mismatch(long.status, reference.status)["off_edge_map"]
+    assert not (false_miss & off_edge).any()
+    # Cut at one pass's worth, the same rays are unresolved, not misses.
+    short = march.render(scene, step_factor=0.002, max_steps=per_pass)
+    assert short.stats["passes"] == 1
+    decided_later = (short.status == 2) & (long.status != 2)
+    assert decided_later.any()
+    assert not ((short.status == 0) & (long.status == 1) & off_edge).any()
