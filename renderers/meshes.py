@@ -33,7 +33,7 @@ def check_fits(n: int, extra_bytes_per_triangle: int = 0) -> None:
     if need > have:
         raise MeshTooLarge(
             f"the level-{n} mesh ({sierpinski.counts(n)['triangles']:,} triangles) needs about "
-            f"{need / 2**30:.1f} GiB but {have / 2**30:.1f} GiB is available: use a smaller n "
+            f"{need / 2**30:,.0f} GiB but {have / 2**30:,.1f} GiB is available: use a smaller n "
             f"or --method march, which needs no mesh"
         )
 

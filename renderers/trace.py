@@ -200,8 +200,10 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
             triangles=len(faces),
             rays=sum(rays_by_kind.values()),
             rays_by_kind=rays_by_kind,
-            scene_bytes=vertices.nbytes + faces.nbytes + bvh_bytes,
-            mesh_bytes=int(vertices.nbytes + faces.nbytes),
+            # The arrays handed to Embree, counted as raster counts its upload.
+            # Embree reports no size of its own; the RSS growth across its build
+            # is kept apart (allocator reuse makes it 0 at some n, MBs at others).
+            scene_bytes=vertices.nbytes + faces.nbytes,
             bvh_bytes_rss=int(bvh_bytes),
             threads=threads or os.cpu_count(),
         ),

@@ -69,3 +69,50 @@ def test_missing_egl_is_reported_with_the_package_to_install(tmp_path, monkeypat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "apt-get install libegl1" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_render_folder_holds_one_run_only(tmp_path, gl_context, capsys):
+    out = tmp_path / "frames"
+    assert main(["render", "--method", "all", "--n", "2", "--size", "24x16", "--out", str(out)]) == 0
+    assert main(["render", "--method", "march", "--n", "3", "--size", "24x16", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["march.json", "march.npz", "march.png"]
+    assert json.loads((out / "march.json").read_text())["settings"]["n"] == 3
+
+
+def test_scene_bytes_grow_with_the_mesh_for_both_mesh_methods(gl_context):
+    from renderers import render
+    from scenes import Scene, default_camera
+    from scenes.sierpinski import mesh_bytes
+
+    for n in range(4):
+        scene = Scene(n, default_camera(8, 8))
+        for method in ("raster", "trace"):
+            assert render(method, scene).stats["scene_bytes"] == mesh_bytes(n)
+
+
+def test_mesh_export_writes_the_level_for_blender(tmp_path, capsys):
+    import trimesh
+
+    for suffix in ("ply", "obj", "glb"):
+        path = tmp_path / f"level.{suffix}"
+        assert main(["mesh", "--n", "2", "--out", str(path)]) == 0
+        loaded = trimesh.load(path, force="mesh", process=False)
+        assert len(loaded.faces) == 4 * 4**2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["level.glb", "level.obj", "level.ply"]
+
+
+def test_check_frame_passes_a_rendered_npz_and_fails_a_perturbed_one(tmp_path, gl_context, capsys):
+    frames = tmp_path / "frames"
+    assert main(["render", "--method", "trace", "--n", "4", "--size", "64x48", "--out", str(frames)]) == 0
+    assert main(["check", "--frame", str(frames / "trace.npz"), "--n", "4", "--out", str(tmp_path / "ok")]) == 0
+    record = json.loads((tmp_path / "ok" / "check.json").read_text())
+    assert record["passed"] and record["methods"]["yours"]["summary"]["depth_judged"]["count"] > 100
+    arrays = dict(np.load(frames / "trace.npz"))
+    arrays["depth"] = arrays["depth"] * np.float32(1.001)
+    np.savez(tmp_path / "bent.npz", **arrays)
+    assert main(["check", "--frame", str(tmp_path / "bent.npz"), "--n", "4", "--out", str(tmp_path / "bent")]) == 1
+    assert "FAIL yours" in capsys.readouterr().out
+    # raster's npz is held to raster's tolerances when asked
+    assert main(["render", "--method", "raster", "--n", "4", "--size", "64x48", "--out", str(frames)]) == 0
+    assert main(["check", "--frame", str(frames / "raster.npz"), "--tolerances", "raster", "--n", "4",
+                 "--out", str(tmp_path / "r")]) == 0

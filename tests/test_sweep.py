@@ -6,6 +6,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 
 from compare.bench import sweep
 
@@ -67,7 +69,8 @@ def test_sigkill_mid_sweep_resumes_without_losing_or_duplicating(tmp_path):
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     ids = [r["case_id"] for r in lines(results)]
-    assert sorted(ids) == sorted(sweep.case_id(s) for s in specs)  # none lost, none twice
+    expected = sweep.read_specs(tmp_path / "specs.json")  # the specs with their defaults filled in
+    assert sorted(ids) == sorted(sweep.case_id(s) for s in expected)  # none lost, none twice
     assert all(r["ok"] for r in lines(results))
 
 
@@ -87,3 +90,31 @@ def test_default_grids_cover_what_the_report_needs():
     for grid in (full, quick):
         assert {s["group"] for s in grid} == {"cost", "pareto", "budget", "resolution", "peers"}
         assert len({sweep.case_id(s) for s in grid}) == len(grid)
+
+
+def test_failed_cases_make_the_sweep_exit_1_with_their_ids(tmp_path, capsys):
+    from compare.cli import main
+
+    specs = tmp_path / "specs.json"
+    specs.write_text(json.dumps([{"method": "march", "n": 1, "size": [8, 8], "repeats": 1, "warmup": 0,
+                                  "error_samples": 10},
+                                 # valid, but its mesh cannot fit in memory: the case itself fails
+                                 {"method": "trace", "n": 14, "size": [8, 8], "repeats": 1, "warmup": 0}]))
+    code = main(["sweep", "--specs", str(specs), "--out", str(tmp_path / "out")])
+    records = sweep.load(tmp_path / "out")
+    failed = [r for r in records if not r["ok"]]
+    err = capsys.readouterr().err
+    assert code == 1
+    assert [r["spec"]["n"] for r in failed] == [14] and "GiB" in failed[0]["error"]
+    assert failed[0]["case_id"] in err
+
+
+def test_a_spec_is_checked_field_by_field():
+    good = sweep.check_spec({"method": "trace", "n": 3})
+    assert good["size"] == [600, 600] and good["settings"] == {} and good["repeats"] == 3
+    for bad, words in (({"method": "trace"}, "needs n"), ({"method": "trace", "n": 3, "eye": [1, 2, 3]}, "unknown keys"),
+                       ({"method": "trace", "n": 3, "warmup": -1}, "warmup"),
+                       ({"method": "trace", "n": 3, "camera": {"eye": [0, 5, 0]}}, "parallel to the up axis"),
+                       ({"method": "trace", "n": 3, "settings": {"bounces": 9}}, "bounces")):
+        with pytest.raises(ValueError, match=words):
+            sweep.check_spec(bad)

@@ -207,12 +207,70 @@ def selected(quick: bool, groups=None) -> list[dict]:
     return specs
 
 
+# Every key a case spec may hold, with its default ("method" and "n" have none).
+SPEC_DEFAULTS = {"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1,
+                 "camera": {}, "error": True, "error_samples": None}
+SPEC_EXAMPLE = ('[{"method": "march", "n": 12, "size": [600, 600], "settings": {"eps": 0.003}, '
+                '"camera": {"eye": [3, 2.2, 3.8]}, "repeats": 3}]')
+
+
+def _whole(value, name: str, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{name} must be a whole number from {low} to {high}, got {value!r}")
+    return value
+
+
+def check_spec(spec: dict, where: str = "spec") -> dict:
+    """One case spec with its defaults filled in, every field validated; ValueError naming the fix."""
+    from renderers import METHODS, check_settings
+    from scenes import Camera, Scene, default_camera
+
+    if not isinstance(spec, dict):
+        raise ValueError(f"{where} must be an object like {SPEC_EXAMPLE[1:-1]}")
+    unknown = sorted(set(spec) - set(SPEC_DEFAULTS) - {"method", "n"})
+    if unknown:
+        raise ValueError(f"{where} has unknown keys {unknown}: a spec holds method, n, "
+                         f"{', '.join(SPEC_DEFAULTS)} (renderer settings such as eps go under \"settings\")")
+    missing = [k for k in ("method", "n") if k not in spec]
+    if missing:
+        raise ValueError(f"{where} needs {' and '.join(missing)}, e.g. {SPEC_EXAMPLE[1:-1]}")
+    out = {**SPEC_DEFAULTS, **spec}
+    if out["error_samples"] is None:
+        del out["error_samples"]
+    if out["method"] not in METHODS:
+        raise ValueError(f"{where}: unknown method {out['method']!r}: use one of {', '.join(METHODS)}")
+    size = out["size"]
+    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
+            and min(size) >= 1 and size[0] * size[1] <= 8192 * 8192):
+        raise ValueError(f"{where}: size must be [width, height] in pixels like [600, 600], got {size!r}")
+    _whole(out["repeats"], f"{where}: repeats", 1, 1000)
+    _whole(out["warmup"], f"{where}: warmup", 0, 100)
+    if "error_samples" in out:
+        _whole(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
+    if not isinstance(out["error"], bool):
+        raise ValueError(f"{where}: error must be true or false, got {out['error']!r}")
+    for key in ("settings", "camera"):
+        if not isinstance(out[key], dict):
+            raise ValueError(f"{where}: {key} must be an object, got {out[key]!r}")
+    bad_view = sorted(set(out["camera"]) - {"eye", "target", "fov"})
+    if bad_view:
+        raise ValueError(f"{where}: camera has unknown keys {bad_view}: use eye, target, fov")
+    cam = default_camera(*size)
+    try:
+        Scene(out["n"], Camera(eye=out["camera"].get("eye", cam.eye), target=out["camera"].get("target", cam.target),
+                               fov=out["camera"].get("fov", cam.fov), width=size[0], height=size[1]))
+        check_settings(out["method"], **out["settings"])
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{where}: {error}") from None
+    return out
+
+
 def read_specs(path: Path) -> list[dict]:
-    """Case specs from a JSON file: a list of {method, n, size, settings, repeats, warmup, group}."""
+    """Case specs from a JSON file (a list like SPEC_EXAMPLE), each checked by :func:`check_spec`."""
     try:
         specs = json.loads(Path(path).read_text())
     except (OSError, ValueError) as error:
         raise ValueError(f"cannot read specs from {path}: {error}") from None
-    if not isinstance(specs, list) or not all(isinstance(s, dict) and {"method", "n"} <= set(s) for s in specs):
-        raise ValueError(f"{path} must hold a JSON list of objects with at least 'method' and 'n'")
-    return [{"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1, **s} for s in specs]
+    if not isinstance(specs, list) or not specs:
+        raise ValueError(f"{path} must hold a non-empty JSON list of case specs like {SPEC_EXAMPLE}")
+    return [check_spec(s, f"{path} case {k}") for k, s in enumerate(specs)]

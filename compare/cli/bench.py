@@ -61,13 +61,17 @@ def cmd_sweep(args) -> int:
     failed = [r for r in records if not r.get("ok")]
     print(f"{len(records)} cases in {Path(out) / sweep.RESULTS}; {len(failed)} failed", file=sys.stderr)
     for r in failed:
-        print(f"  failed: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}", file=sys.stderr)
-    return 0
+        print(f"  failed {r['case_id']}: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}",
+              file=sys.stderr)
+    return 1 if failed else 0
 
 
 def cmd_report(args) -> int:
     import time
 
+    if args.sweep is not None and not (args.sweep / sweep.RESULTS).is_file():
+        raise a.UsageError(f"--sweep {args.sweep} holds no {sweep.RESULTS}: run `python -m compare sweep --out "
+                           f"{args.sweep}` first, or leave --sweep out to run the default sweep")
     sweep_dir = args.sweep or sweep.default_dir(args.quick)
     target = args.reports / (args.name or ("quick" if args.quick else "full"))
     a.check_writable(target)
