@@ -65,6 +65,9 @@ def test_ray_budget_counts_equal_hits():
     assert d["coverage"] == pytest.approx(hits / (64 * 48))
     assert d["seed"]["total"] == 680_000 and all(d["checks"].values())
     assert d["seed_rule_total_for_this_frame"] == 64 * 48 + 2 * hits
+    assert r["verdict"] == "holds in part"  # the seed's rules hold, its figures do not
+    broken = claims.ray_budget_counts((64, 48), hits, d["plain"], hits, {**sr.stats["rays_by_kind"], "reflection": 0})
+    assert broken["verdict"] == "does not hold" and not broken["details"]["checks"]["reflection_equals_hits"]
 
 
 # --- hemisphere sampling and AO ----------------------------------------------
@@ -104,7 +107,15 @@ def test_ambient_occlusion_small(gl_context, tmp_path):
     assert 0.0 <= d["ao_min"] <= d["ao_mean"] <= 1.0
     for key in ("spearman_steps_vs_occlusion", "pearson_steps_vs_occlusion", "spearman_depth_vs_occlusion"):
         assert math.isfinite(d[key]) and -1 <= d[key] <= 1
+    assert r["verdict"] == claims.ao_verdict(d["spearman_steps_vs_occlusion"])
     assert plot.stat().st_size > 1000
+
+
+def test_claim_rules_give_each_outcome():
+    assert [claims.ao_verdict(rho) for rho in (0.7, 0.3, 0.1, float("nan"))] == [
+        "holds", "holds in part", "does not hold", "does not hold"]
+    assert [claims.convergence_verdict(f, r2) for f, r2 in ((0.95, 0.99), (0.95, 0.5), (0.2, 0.92), (0.2, 0.3))] == [
+        "holds", "holds in part", "holds in part", "does not hold"]
 
 
 def test_ao_map_range_and_mask():
@@ -142,6 +153,7 @@ def test_convergence_small(gl_context, tmp_path):
     assert d["steps_per_decade"] > 0 and 0 <= d["fit_r2"] <= 1
     steps = d["mean_steps_per_hit_march"]
     assert steps == sorted(steps)  # smaller eps, more steps
+    assert r["verdict"] == claims.convergence_verdict(d["fraction_ratios_in_0_1"], d["fit_r2"])
     assert plot.stat().st_size > 1000
 
 

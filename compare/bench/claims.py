@@ -47,7 +47,8 @@ MESH_METHODS = ("raster", "trace")
 TIMING_KEYS = ("setup_s", "render_s", "total_s")
 
 
-def _verdict_from_rho(rho: float) -> str:
+def ao_verdict(rho: float) -> str:
+    """The AO claim's rule: Spearman rho(steps, occlusion) >= 0.5 holds, >= 0.2 holds in part."""
     if np.isfinite(rho) and rho >= 0.5:
         return "holds"
     if np.isfinite(rho) and rho >= 0.2:
@@ -162,7 +163,7 @@ def ambient_occlusion(n: int = 6, size=(200, 200), rays_per_pixel: int = 64, rad
         _plot_ao(plot_path, ao, marched.steps, marched.status, steps, occ, rho)
     return {
         "claim": SEED_AO,
-        "verdict": _verdict_from_rho(rho),
+        "verdict": ao_verdict(rho),
         "number": f"Spearman rho(steps, 1-AO) = {rho:.2f} (depth baseline rho = {ro:.2f}) over {int(both.sum())} pixels",
         "details": details,
     }
@@ -213,6 +214,17 @@ def sphere_trace64(scene, rows, cols, eps: float = 0.01, max_steps: int = 512, s
     return {**out, "dirs": dirs}
 
 
+def convergence_verdict(fraction_shrinking: float, r2: float) -> str:
+    """The convergence claim's rule: holds when >= 90% of the last steps shrink the DE (ratio in (0, 1))
+    and steps grow linearly in log(1/eps) (R^2 >= 0.95); in part when either half-holds
+    (>= 50% shrinking or R^2 >= 0.9)."""
+    if fraction_shrinking >= 0.9 and r2 >= 0.95:
+        return "holds"
+    if fraction_shrinking >= 0.5 or r2 >= 0.9:
+        return "holds in part"
+    return "does not hold"
+
+
 def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, last: int = 5,
                 eps_values=EPS_SWEEP) -> dict:
     """Per-step DE ratio near the hit (float64 tracer), and march steps per hit vs log10(1/eps)."""
@@ -257,7 +269,6 @@ def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, la
     med = float(np.median(ratios)) if ratios.size else float("nan")
     monotone = float(np.mean([np.all((r > 0) & (r < 1)) for r in finals])) if finals else float("nan")
     constant = float(np.mean(spread_rel < 1e-6)) if spread_rel.size else float("nan")
-    geometric = in_unit >= 0.9 and fit["r2"] >= 0.95
     details = {
         "n": n, "size": list(size), "stride": stride, "last_steps": last,
         "rays": int(len(traced["status"])), "hit_rays": int(hit.sum()), "rays_with_ratios": len(finals),
@@ -285,7 +296,7 @@ def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, la
         _plot_convergence(plot_path, d, steps, x, mean_steps, fit)
     return {
         "claim": SEED_CONVERGENCE,
-        "verdict": "holds" if geometric else ("holds in part" if in_unit >= 0.5 or fit["r2"] >= 0.9 else "does not hold"),
+        "verdict": convergence_verdict(in_unit, fit["r2"]),
         "number": (f"d_(k+1)/d_k = {med:.2f} (median) over the last {last} steps; "
                    f"{fit['slope']:.1f} steps per decade of eps, R^2 = {fit['r2']:.3f}"),
         "details": details,

@@ -114,7 +114,7 @@ def _pyrender_arrays(scene: Scene, multisample: bool = True) -> dict:
             "pyrender_version": getattr(pyrender, "__version__", None)}
 
 
-def _child() -> None:
+def child_main() -> None:
     """Entry point of ``pyrender_raster(subprocess=True)``: pickled (scene, multisample) in, arrays out."""
     import pickle
     import sys
@@ -170,7 +170,7 @@ def render(scene: Scene, subprocess: bool = False, multisample: bool = True) -> 
         t0 = time.perf_counter()
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
         env.setdefault("PYOPENGL_PLATFORM", "egl")
-        done = _subprocess.run([sys.executable, "-c", "import renderers.peers.pyrender_raster as p; p._child()"],
+        done = _subprocess.run([sys.executable, "-c", "import renderers.peers.pyrender_raster as p; p.child_main()"],
                                input=pickle.dumps((scene, multisample)), capture_output=True, env=env)
         wall = time.perf_counter() - t0
         if done.returncode != 0:
