@@ -2,20 +2,33 @@
 
 All cases run once, through the CLI (``hardcases --quick``), into a pytest
 temporary folder; the tests read the numbers back from ``hardcases.json``.
+Each case also carries a verdict (its own rule over its numbers): the quick
+run must judge every case "as expected", and every rule must be able to say
+"NOT as expected" when fed numbers that break its expectation.
 """
+import contextlib
+import copy
+import io
 import json
+import math
+import re
 
 import pytest
 
 from compare import cli
+from compare.bench import hardcases
+from compare.bench.hardcases import AS_EXPECTED, NOT_AS_EXPECTED
 
 
 @pytest.fixture(scope="module")
 def run(gl_context, tmp_path_factory):
     out = tmp_path_factory.mktemp("hardcases") / "h"
-    rc = cli.main(["hardcases", "--quick", "--out", str(out)])
+    stderr = io.StringIO()  # run_all's progress lines, which carry the verdicts
+    with contextlib.redirect_stderr(stderr):
+        rc = cli.main(["hardcases", "--quick", "--out", str(out)])
     data = json.loads((out / "hardcases.json").read_text())
-    return {"rc": rc, "out": out, "cases": {c["case"]: c for c in data["cases"]}, "quick": data["quick"]}
+    return {"rc": rc, "out": out, "cases": {c["case"]: c for c in data["cases"]}, "quick": data["quick"],
+            "stderr": stderr.getvalue()}
 
 
 def numbers(run, name):
@@ -110,7 +123,8 @@ def test_touch_points(run):
             assert row["exact"]["at_touch"]
             assert row["exact_t_after_touch"] == pytest.approx(back + 2.0)  # the opposite touch point
     assert t["rays_stopping_at_touch_point"]["march"] == 6
-    assert t["rays_stopping_at_touch_point"]["exact"] == sum(t[k]["direction_exact_in_float64"] for k in rays)
+    # exact directions always touch; a rounded (tilted) one touches or not by its last bit
+    assert t["rays_stopping_at_touch_point"]["exact"] >= sum(t[k]["direction_exact_in_float64"] for k in rays)
 
 
 def test_high_n(run):
@@ -123,11 +137,19 @@ def test_high_n(run):
         assert r["f32_vs_f64_depth_abs_max"] < 1e-4
         assert r["f32_unresolved_px"] == 0
     assert h["first_n_march_f32_deviates_from_f64"] is None
+    # ... which the headline says in words, never as "n=None"
+    headline = run["cases"]["high_n"]["headline"]
+    assert "None" not in headline and f"never (n <= {scan[-1]['n']})" in headline
     # the eps-thickened dust departs from exact more and more with n
     assert scan[-1]["f32_vs_exact_%"] > scan[0]["f32_vs_exact_%"]
     assert scan[-1]["exact_hit_%_sampled"] < scan[0]["exact_hit_%_sampled"]
-    assert h["first_n_leaf_edge_below_hit_threshold"] == 13
+    # derived from the case's own image size and eye: the first level whose leaf edge 2*sqrt(2)/2^n
+    # is shorter than the hit threshold (eps pixel footprints at the eye's distance from the origin)
+    k = h["first_n_leaf_edge_below_hit_threshold"]
+    edge = lambda n: 2 * math.sqrt(2) / 2.0**n  # noqa: E731
+    assert edge(k) < h["hit_threshold_units_at_origin"] <= edge(k - 1)
     mesh = h["mesh"]
+    # float32 facts, the same for every image and eye: 24 significant bits
     assert mesh["first_n_edge_below_float32_spacing_at_1"] == 25
     assert mesh["first_n_vertices_merge_computed"] == mesh["first_n_vertices_merge_measured"] == 26
     for c in mesh["collisions"]:
@@ -163,7 +185,7 @@ def test_step_factor_under_one_costs_steps(run):
     assert s["step_0.5"]["steps_ratio"] > 1.5
     for key in ("step_0.8", "step_0.5"):
         assert s[key]["mismatch_px"] <= s["step_1"]["mismatch_px"] + 10  # the picture barely changes
-        assert s[key]["time_ratio"] is None or s[key]["time_ratio"] > 0  # reported, not judged
+        assert s[key]["time_ratio"] > 0  # reported, not judged: a real ratio of two measured times
 
 
 def test_near_plane_wrecks_unorm24_not_float32(run):
@@ -175,3 +197,84 @@ def test_near_plane_wrecks_unorm24_not_float32(run):
     assert f32["depth_rel_p99"] < 1e-5 and f32["depth_quantum"] < 1e-6
     assert r["float32_near_0.0001"]["depth_rel_p99"] < 1e-5
     assert u24["miss_where_ref_hits"] > r["unorm24_near_0.0001"]["miss_where_ref_hits"]
+
+
+# --------------------------------------------------------------------------
+# verdicts
+# --------------------------------------------------------------------------
+
+def test_every_case_has_a_rule_and_a_verdict(run):
+    assert [c.name for c in hardcases.CASES] == list(run["cases"])
+    index = (run["out"] / "index.md").read_text()
+    assert "| verdict |" in index
+    for case in hardcases.CASES:
+        row = run["cases"][case.name]
+        assert isinstance(case, hardcases.HardCase)
+        assert row["rule"] == case.rule and len(row["rule"]) > 20
+        assert row["verdict"] in (AS_EXPECTED, NOT_AS_EXPECTED)
+        # the verdict is a function of the stored numbers: re-judging hardcases.json agrees
+        assert case.verdict(row["numbers"]) == row["verdict"]
+        assert f"| {case.name} | {row['verdict']} |" in index
+        assert re.search(rf"\] {case.name} \.\.\. [\d.]+ s, {row['verdict']}: ", run["stderr"])  # the progress line
+
+
+def test_every_verdict_is_as_expected_in_the_quick_run(run):
+    wrong = {name: c["rule"] for name, c in run["cases"].items() if c["verdict"] != AS_EXPECTED}
+    assert not wrong, wrong
+
+
+def _set(path, value):
+    """A change to a copy of a case's numbers: ``path`` is the key chain, ``value`` a constant or ``f(numbers)``."""
+    def change(numbers):
+        target = numbers
+        for key in path[:-1]:
+            target = target[key]
+        target[path[-1]] = value(numbers) if callable(value) else value
+    return change
+
+
+# For every case, numbers that break its expectation (one figure changed).
+BREAKS = [
+    ("grazing", "march fills no hole", _set(("march", "centre_row_hits"), lambda g: g["exact_centre_row_hits"])),
+    ("grazing", "a mismatch off the edges", _set(("trace", "off_edge_px"), 1)),
+    ("fold_plane", "trace fails the check", _set(("trace", "check_passed"), False)),
+    ("inside", "march finds an exit face", _set(("march", "depth_zero_px"), lambda i: i["march"]["depth_zero_px"] - 1)),
+    ("inside", "raster depth unmeasured (nan)", _set(("raster", "depth_rel_max"), None)),
+    ("far_away", "float32 march resolves at 1e5", _set(("100000", "march_f32", "unresolved_px"), 0)),
+    ("touch_points", "march passes a touch point", _set(("v0v2", "march", "at_touch"), False)),
+    ("touch_points", "trace misses a ray", _set(("v1v2", "trace", "t"), "inf")),
+    ("high_n", "float32 march parts from float64", _set(("first_n_march_f32_deviates_from_f64",), 20)),
+    ("high_n", "vertices merge early", _set(("mesh", "first_n_vertices_merge_measured"), 24)),
+    ("eps_tiny", "tiny eps loses hits", _set(("eps_1e-6", "miss_where_ref_hits"), 3)),
+    ("step_over", "x2 no worse than x1", _set(("step_2", "mismatch_px"), lambda s: s["step_1"]["mismatch_px"])),
+    ("step_under", "x0.5 changes the picture",
+     _set(("step_0.5", "mismatch_px"), lambda s: s["step_1"]["mismatch_px"] + 50)),
+    ("near_plane", "float32 reversed-Z suffers too", _set(("float32_near_1e-06", "depth_rel_p99"), 0.1)),
+]
+
+
+def test_every_case_has_a_breaking_example():
+    assert {name for name, _, _ in BREAKS} == {c.name for c in hardcases.CASES}
+
+
+@pytest.mark.parametrize("name, why, change", BREAKS, ids=[f"{n}: {w}" for n, w, _ in BREAKS])
+def test_rule_fails_on_numbers_that_break_it(run, name, why, change):
+    case = next(c for c in hardcases.CASES if c.name == name)
+    numbers = run["cases"][name]["numbers"]
+    assert case.verdict(numbers) == AS_EXPECTED
+    broken = copy.deepcopy(numbers)
+    change(broken)
+    assert case.verdict(broken) == NOT_AS_EXPECTED, why
+    assert case.verdict(numbers) == AS_EXPECTED  # the rule judged the copy, not the stored numbers
+
+
+def test_index_marks_a_broken_expectation():
+    row = {"case": "x", "verdict": NOT_AS_EXPECTED, "headline": "h", "fix": "f", "what_to_expect": "w", "rule": "r"}
+    index = hardcases._index([row])
+    assert "| 1 | x | **NOT as expected** | h | f | - |" in index
+    assert "*Rule*: r. *Verdict*: NOT as expected." in index
+
+
+def test_first_n_words():
+    assert hardcases._first_n(8, 24) == "from n=8"
+    assert hardcases._first_n(None, 24) == "never (n <= 24)"

@@ -1,22 +1,31 @@
 """Hard cases: scenes where a technique is pushed past what it resolves.
 
-Each case is a small function ``case(quick=False) -> row`` that renders a
-scene built to hurt one technique, measures it against the exact float64
-reference (``renderers.exact``) and returns::
+Each case is a :class:`HardCase`: a measuring function that renders a scene
+built to hurt one technique and measures it against the exact float64
+reference (``renderers.exact``), plus the words that say what to expect, which
+setting fixes it, and a *rule*: a test over the case's own numbers that says
+whether the case behaved as the words expect (failed where a failure is
+expected, held up where it should). Calling a case,
+``case(quick=False)``, returns its row::
 
     {"case": name, "what_to_expect": ..., "fix": which setting fixes it,
-     "headline": one line of the key numbers, "numbers": {...}, "image": (H, W, 3) uint8 or None}
+     "rule": the rule in words, "verdict": "as expected" or "NOT as expected",
+     "headline": one line of the key numbers, "numbers": {...},
+     "image": (H, W, 3) uint8 or None}
 
-:func:`run_all` runs them all; :func:`files` gives what
+:func:`run_all` runs :data:`CASES` in order; :func:`files` gives what
 ``python -m compare hardcases [--quick] [--out DIR]`` writes: ``hardcases.json``,
-one PNG per case and ``index.md``. Nothing here is
-asserted; ``tests/test_hardcases.py`` holds the measured behaviour.
+one PNG per case and ``index.md`` (with a verdict column). Nothing here is
+asserted: a verdict reports, ``tests/test_hardcases.py`` holds the measured
+behaviour and checks that every verdict in the quick run is "as expected".
 """
 from __future__ import annotations
 
 import math
 import sys
 import time
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -24,9 +33,91 @@ from renderers import OURS, render_each
 from scenes.status import HIT, MISS, UNRESOLVED
 
 from .. import maps, metrics
-from ..io import json_text
+from ..io import json_text, jsonable
 
 _SEP = 2  # pixels of white between the panels of a case image
+AS_EXPECTED, NOT_AS_EXPECTED = "as expected", "NOT as expected"
+
+
+# --------------------------------------------------------------------------
+# the skeleton
+# --------------------------------------------------------------------------
+
+class Measured(NamedTuple):
+    """What a case's measuring function returns: all that differs between cases."""
+
+    numbers: dict
+    headline: str
+    image: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class HardCase:
+    """One hard case: how it is measured, what should happen and how to tell.
+
+    Attributes
+    ----------
+    name : str
+        The case's name, the ``"case"`` of its row and part of its PNG's name.
+    expect : str
+        What the technique is expected to do here (the row's ``"what_to_expect"``).
+    fix : str
+        Which setting fixes it, if anything needs fixing.
+    rule : str
+        ``holds`` in words, for the row and ``index.md``.
+    holds : callable
+        ``holds(numbers) -> bool``: whether ``numbers`` show the expected behaviour.
+    measure : callable
+        ``measure(quick) -> Measured``: renders and measures the case.
+    """
+
+    name: str
+    expect: str
+    fix: str
+    rule: str
+    holds: Callable[[dict], bool]
+    measure: Callable[[bool], Measured]
+
+    def verdict(self, numbers: dict) -> str:
+        """``"as expected"`` if ``numbers`` pass the rule, else ``"NOT as expected"``.
+
+        Parameters
+        ----------
+        numbers : dict
+            The case's numbers, live or as read back from ``hardcases.json``.
+        """
+        # Judge the JSON form (nan -> None, inf -> "inf", numpy -> Python) so a stored
+        # hardcases.json gets the very verdict the live run printed.
+        return AS_EXPECTED if bool(self.holds(jsonable(numbers))) else NOT_AS_EXPECTED
+
+    def __call__(self, quick: bool = False) -> dict:
+        """Measure the case and build its row (see the module docstring)."""
+        measured = self.measure(quick)
+        return {"case": self.name, "what_to_expect": self.expect, "fix": self.fix, "rule": self.rule,
+                "verdict": self.verdict(measured.numbers), "headline": measured.headline,
+                "numbers": measured.numbers, "image": measured.image}
+
+
+def hard_case(*, expect: str, fix: str, rule: str, holds: Callable[[dict], bool]):
+    """Decorator: turn ``measure(quick) -> Measured`` into a :class:`HardCase` of the same name.
+
+    Parameters
+    ----------
+    expect, fix, rule, holds
+        As in :class:`HardCase`.
+    """
+    def wrap(measure):
+        return HardCase(measure.__name__, expect, fix, rule, holds, measure)
+    return wrap
+
+
+def _f(x) -> float:
+    """A number from the JSON form: ``None`` (a nan) -> nan, ``"inf"`` -> inf.
+
+    Comparisons with nan are False, so a figure that could not be measured
+    never confirms an expectation.
+    """
+    return math.nan if x is None else float(x)
 
 
 # --------------------------------------------------------------------------
@@ -79,9 +170,30 @@ def _timed(fn):
 
 
 # --------------------------------------------------------------------------
-# the cases
+# the cases: each rule sits just above the case it judges
 # --------------------------------------------------------------------------
 
+def _grazing_holds(g) -> bool:
+    on_edges = all(g[m]["off_edge_px"] == 0 for m in ("raster", "trace", "march"))
+    filled = all(g[m]["centre_row_hits"] > g["exact_centre_row_hits"] for m in ("raster", "march"))
+    return on_edges and filled
+
+
+@hard_case(
+    expect=(
+        "The centre row of pixels looks along face 0's plane. Whether such a ray touches the face (exact: "
+        "the solid is closed, so touching is a hit) is decided by the last bit of a . d (~1e-17 here); the mesh "
+        "methods see edge-on triangles of zero area, and the marcher hits wherever the DE (0 on the plane) "
+        "drops below eps footprints. Expect mismatches only on that row (and at ordinary edges): exact "
+        "sees the holes of the level-n Sierpinski triangle on that face as gaps in the row, raster and march "
+        "fill them. The eye itself lies in the plane, and Embree may report a hit at t = 0 (-0.0) there."
+    ),
+    fix="none needed: the in-plane rays are a set of measure zero; move the eye off the plane by more than a "
+        "pixel footprint (or supersample) if those pixels matter",
+    rule="no method has a mismatch off the edges (the in-plane row counts as one), and raster and march each "
+         "hit more pixels of the in-plane row than exact (they fill its holes)",
+    holds=_grazing_holds,
+)
 def grazing(quick=False):
     """1. Camera in the plane of face 0 (x + y + z = -1), looking along it."""
     from renderers import exact
@@ -112,24 +224,25 @@ def grazing(quick=False):
         numbers[name] = row
     headline = ", ".join(f"{m} {numbers[m]['mismatch_px']} px ({numbers[m]['mismatch_centre_row_px']} on the in-plane row)"
                          for m in frames)
-    return {
-        "case": "grazing",
-        "what_to_expect": (
-            "The centre row of pixels looks along face 0's plane. Whether such a ray touches the face (exact: "
-            "the solid is closed, so touching is a hit) is decided by the last bit of a . d (~1e-17 here); the mesh "
-            "methods see edge-on triangles of zero area, and the marcher hits wherever the DE (0 on the plane) "
-            "drops below eps footprints. Expect mismatches only on that row (and at ordinary edges): exact "
-            "sees the holes of the level-n Sierpinski triangle on that face as gaps in the row, raster and march "
-            "fill them. The eye itself lies in the plane, and Embree may report a hit at t = 0 (-0.0) there."
-        ),
-        "fix": "none needed: the in-plane rays are a set of measure zero; move the eye off the plane by more than a "
-               "pixel footprint (or supersample) if those pixels matter",
-        "headline": headline,
-        "numbers": numbers,
-        "image": _strip([ref.color] + [maps.diff_maps(f, ref)["status"] for f in frames.values()]),
-    }
+    return Measured(numbers, headline, _strip([ref.color] + [maps.diff_maps(f, ref)["status"] for f in frames.values()]))
 
 
+def _fold_plane_holds(f) -> bool:
+    # The check, not off_edge_px: at 128 x 128 a lone pixel off the edge band is a sub-pixel
+    # feature that the check explains from the exact geometry, so it is agreement, not a fault.
+    return all(f[m]["check_passed"] for m in ("raster", "trace", "march"))
+
+
+@hard_case(
+    expect=(
+        "The eye lies on a mirror plane of the DE's folds; the fold leaves points with x + y = 0 where "
+        "they are, so rays starting there fold consistently. All methods still agree with exact."
+    ),
+    fix="nothing to fix",
+    rule="raster, trace and march each pass compare.checks.check against exact (status mismatches explained "
+         "by sub-pixel edges, depths and normals within the method's tolerance)",
+    holds=_fold_plane_holds,
+)
 def fold_plane(quick=False):
     """2. Eye exactly on the fold plane x + y = 0."""
     from renderers import exact
@@ -146,19 +259,27 @@ def fold_plane(quick=False):
         numbers[name] = _vs(frame, ref) | {"check_passed": verdict["passed"], "failures": verdict["failures"]}
     headline = ", ".join(f"{m} {'pass' if numbers[m]['check_passed'] else 'FAIL'} ({numbers[m]['mismatch_px']} px)"
                          for m in frames)
-    return {
-        "case": "fold_plane",
-        "what_to_expect": (
-            "The eye lies on a mirror plane of the DE's folds; the fold leaves points with x + y = 0 where "
-            "they are, so rays starting there fold consistently. All methods still agree with exact."
-        ),
-        "fix": "nothing to fix",
-        "headline": headline,
-        "numbers": numbers,
-        "image": _strip([ref.color] + [f.color for f in frames.values()]),
-    }
+    return Measured(numbers, headline, _strip([ref.color] + [f.color for f in frames.values()]))
 
 
+def _inside_holds(i) -> bool:
+    pixels = i["size"][0] * i["size"][1]
+    mesh_exits = all(i[m]["mismatch_px"] == 0 and _f(i[m]["depth_rel_max"]) < 1e-5 for m in ("raster", "trace"))
+    m = i["march"]
+    return mesh_exits and m["hit_px"] == m["depth_zero_px"] == pixels and m["steps_max"] == 1
+
+
+@hard_case(
+    expect=(
+        "Raster (no culling) and trace see the leaf's faces from behind and report where each ray leaves "
+        "the leaf, as exact does. The marcher's DE is <= 0 at the eye, so every pixel is a hit at t = 0 "
+        "(depth 0, one step): it reports 'inside', not the exit face."
+    ),
+    fix="keep the eye outside the solid for march (or march the negated DE from inside to find the exit)",
+    rule="raster and trace match exact (0 px off, depth rel error < 1e-5); march hits every pixel at depth 0 "
+         "in one step",
+    holds=_inside_holds,
+)
 def inside(quick=False):
     """3. Eye inside a solid leaf (the centroid of leaf 0 at n = 2)."""
     from renderers import exact
@@ -183,20 +304,31 @@ def inside(quick=False):
     )
     headline = (f"raster {numbers['raster']['mismatch_px']} px, trace {numbers['trace']['mismatch_px']} px off exact; "
                 f"march depth 0 on {numbers['march']['depth_zero_px']}/{m.status.size} px")
-    return {
-        "case": "inside",
-        "what_to_expect": (
-            "Raster (no culling) and trace see the leaf's faces from behind and report where each ray leaves "
-            "the leaf, as exact does. The marcher's DE is <= 0 at the eye, so every pixel is a hit at t = 0 "
-            "(depth 0, one step): it reports 'inside', not the exit face."
-        ),
-        "fix": "keep the eye outside the solid for march (or march the negated DE from inside to find the exit)",
-        "headline": headline,
-        "numbers": numbers,
-        "image": _strip([ref.color] + [f.color for f in frames.values()]),
-    }
+    return Measured(numbers, headline, _strip([ref.color] + [f.color for f in frames.values()]))
 
 
+def _far_away_holds(f) -> bool:
+    near, far = f["1000"], f["100000"]
+    f32, f64 = far["march_f32"], far["march_f64"]
+    march_breaks = f32["unresolved_px"] > 0 and f64["unresolved_px"] == 0 \
+        and f32["mismatch_px"] > 10 * max(1, f64["mismatch_px"])
+    trace_breaks = far["trace"]["mismatch_px"] > near["trace"]["mismatch_px"]
+    return march_breaks and trace_breaks and far["raster"]["mismatch_px"] < far["trace"]["mismatch_px"]
+
+
+@hard_case(
+    expect=(
+        "float32 holds the eye to ~|eye| * 6e-8 (0.008 units at 1e5, a fifth of a leaf at n = 4): trace and "
+        "march float32 place the object with that error, so silhouettes crumble and the march's steps "
+        "vanish in t's rounding (unresolved). Raster is computed relative to the eye in float64 and "
+        "rounded once into the matrix, so it holds up better. march float64 stays close to exact."
+    ),
+    fix="march --precision float64; for the mesh methods, move the world so the eye is near the origin "
+        "(camera-relative coordinates)",
+    rule="at 1e5, march float32 has unresolved px and over 10x the mismatches of march float64 (which has none "
+         "unresolved); trace mismatches more than at 1e3, and more than raster",
+    holds=_far_away_holds,
+)
 def far_away(quick=False):
     """4. Eye 1e3 and 1e5 units away, fov narrowed so the object fills the view."""
     from renderers import exact, march, raster, trace
@@ -218,20 +350,8 @@ def far_away(quick=False):
     headline = "at 1e5 mismatch px: " + ", ".join(f"{m} {far[m]['mismatch_px']}" for m in
                                                   ("raster", "trace", "march_f32", "march_f64"))
     rows = [_strip(panels[:5]), _strip(panels[5:])]
-    return {
-        "case": "far_away",
-        "what_to_expect": (
-            "float32 holds the eye to ~|eye| * 6e-8 (0.008 units at 1e5, a fifth of a leaf at n = 4): trace and "
-            "march float32 place the object with that error, so silhouettes crumble and the march's steps "
-            "vanish in t's rounding (unresolved). Raster is computed relative to the eye in float64 and "
-            "rounded once into the matrix, so it holds up better. march float64 stays close to exact."
-        ),
-        "fix": "march --precision float64; for the mesh methods, move the world so the eye is near the origin "
-               "(camera-relative coordinates)",
-        "headline": headline,
-        "numbers": numbers,
-        "image": np.concatenate([rows[0], np.full((_SEP, rows[0].shape[1], 3), 255, np.uint8), rows[1]]),
-    }
+    image = np.concatenate([rows[0], np.full((_SEP, rows[0].shape[1], 3), 255, np.uint8), rows[1]])
+    return Measured(numbers, headline, image)
 
 
 def _touch_points():
@@ -255,9 +375,79 @@ def _touch_points():
     return out
 
 
+_TOUCH_METHODS = ("exact", "trace", "raster", "march")
+
+
+def _touch_ray(embree_scene, m, d, n, back, size):
+    """Every method's answer on the one ray from ``back`` units along ``d`` through touch point ``m``.
+
+    Returns
+    -------
+    row : dict
+        Per method the status and t of the centre pixel, plus the DE at the point.
+    panel : (size, size, 3) uint8
+        The marcher's picture of the scene.
+    """
+    from renderers import exact, march, raster, trace
+
+    eye = m + back * d
+    scene = _scene(n, eye=eye, target=m, fov=20.0, size=(size, size))
+    c = size // 2
+    direction = scene.camera.directions(np.array([c]), np.array([c]))  # == normalize(m - eye)
+    t_exact, _, s_exact, _ = exact.intersect(eye[None], direction, n)
+    # The next surface once past the touching point.
+    skip = back + 1e-6
+    t_after = skip + exact.intersect(eye[None] + skip * direction, direction, n)[0][0]
+    tr = trace.cast(embree_scene, eye[None], direction)
+    t_trace = float(tr["tfar"][0] * np.linalg.norm(direction.astype(np.float32).astype(np.float64)))
+    r_frame, m_frame = raster.render(scene), march.render(scene)
+    # The DE along the ray at the touching point itself.
+    de32, _ = march.evaluate_de(m[None], n, precision="float32")
+    row = {
+        "exact": {"status": int(s_exact[0]), "t": float(t_exact[0])},
+        "trace": {"status": int(tr["prim"][0] >= 0), "t": t_trace if tr["prim"][0] >= 0 else float("inf")},
+        "raster": {"status": int(r_frame.status[c, c]), "t": float(r_frame.depth[c, c])},
+        "march": {"status": int(m_frame.status[c, c]), "t": float(m_frame.depth[c, c]),
+                  "steps": int(m_frame.steps[c, c])},
+        "de_at_point_f32": float(de32[0]),
+        "exact_t_after_touch": float(t_after),
+        "direction_exact_in_float64": bool(np.count_nonzero(d) == 1),
+    }
+    for method in _TOUCH_METHODS:
+        row[method]["at_touch"] = bool(abs(row[method]["t"] - back) < 1e-3)
+    return row, m_frame.color
+
+
+def _touch_points_holds(t) -> bool:
+    back, rays = t["distance_to_point"], [t[k] for k in t if k.startswith("v")]
+
+    def lands(row, method):  # a hit at the point itself or at the next surface behind it
+        got = _f(row[method]["t"])
+        return row[method]["status"] == HIT and (abs(got - back) < 1e-3 or abs(got - row["exact_t_after_touch"]) < 1e-3)
+
+    return (len(rays) == 6 and all(r["march"]["at_touch"] for r in rays)
+            and all(r["exact"]["at_touch"] for r in rays if r["direction_exact_in_float64"])
+            and all(lands(r, method) for r in rays for method in _TOUCH_METHODS))
+
+
+@hard_case(
+    expect=(
+        "A ray through the single point where two children touch meets the solid there only, then runs "
+        "through the central hole to a later surface (for the four axis rays, the opposite touch point at "
+        "t = 5). exact (closed solid) stops at the point when the ray passes exactly through it (the axis "
+        "rays); a tilted ray's direction is rounded, so whether it touches the point is decided by its last bit. Embree and the rasterizer "
+        "each count some rays through the shared vertex and skip others. The marcher stops at every one: "
+        "its DE is 0 there and eps footprints are far wider than the rounding."
+    ),
+    fix="none needed: a single point has no area, so any disagreement is one pixel that a sub-pixel "
+        "shift settles",
+    rule="march stops at all 6 touch points; exact stops at least at those whose ray direction is exact in "
+         "float64; every method hits every ray, at the point or at the next surface behind it",
+    holds=_touch_points_holds,
+)
 def touch_points(quick=False):
     """5. Rays straight through the points where children touch."""
-    from renderers import exact, march, raster, trace
+    from renderers import trace
     from renderers.meshes import gpu_mesh
 
     n, back, size = 3, 3.0, 33  # odd size: the centre pixel looks exactly along the view axis
@@ -265,51 +455,12 @@ def touch_points(quick=False):
     embree_scene, _, _ = trace.build(vertices, faces)
     numbers, panels = {"n": n, "distance_to_point": back}, []
     for name, m, d in _touch_points():
-        eye = m + back * d
-        scene = _scene(n, eye=eye, target=m, fov=20.0, size=(size, size))
-        c = size // 2
-        direction = scene.camera.directions(np.array([c]), np.array([c]))  # == normalize(m - eye)
-        t_exact, _, s_exact, _ = exact.intersect(eye[None], direction, n)
-        # The next surface once past the touching point.
-        skip = back + 1e-6
-        t_after = skip + exact.intersect(eye[None] + skip * direction, direction, n)[0][0]
-        tr = trace.cast(embree_scene, eye[None], direction)
-        t_trace = float(tr["tfar"][0] * np.linalg.norm(direction.astype(np.float32).astype(np.float64)))
-        r_frame, m_frame = raster.render(scene), march.render(scene)
-        # The DE along the ray at the touching point itself.
-        de32, _ = march.evaluate_de(m[None], n, precision="float32")
-        row = {
-            "exact": {"status": int(s_exact[0]), "t": float(t_exact[0])},
-            "trace": {"status": int(tr["prim"][0] >= 0), "t": t_trace if tr["prim"][0] >= 0 else float("inf")},
-            "raster": {"status": int(r_frame.status[c, c]), "t": float(r_frame.depth[c, c])},
-            "march": {"status": int(m_frame.status[c, c]), "t": float(m_frame.depth[c, c]),
-                      "steps": int(m_frame.steps[c, c])},
-            "de_at_point_f32": float(de32[0]),
-            "exact_t_after_touch": float(t_after),
-            "direction_exact_in_float64": bool(np.count_nonzero(d) == 1),
-        }
-        for method in ("exact", "trace", "raster", "march"):
-            row[method]["at_touch"] = bool(abs(row[method]["t"] - back) < 1e-3)
-        numbers[name] = row
-        panels.append(m_frame.color)
-    counts = {m: sum(numbers[k][m]["at_touch"] for k, _, _ in _touch_points()) for m in ("exact", "trace", "raster", "march")}
+        numbers[name], panel = _touch_ray(embree_scene, m, d, n, back, size)
+        panels.append(panel)
+    counts = {m: sum(numbers[k][m]["at_touch"] for k, _, _ in _touch_points()) for m in _TOUCH_METHODS}
     numbers["rays_stopping_at_touch_point"] = counts
-    return {
-        "case": "touch_points",
-        "what_to_expect": (
-            "A ray through the single point where two children touch meets the solid there only, then runs "
-            "through the central hole to a later surface (for the four axis rays, the opposite touch point at "
-            "t = 5). exact (closed solid) stops at the point when the ray passes exactly through it (the axis "
-            "rays); a tilted ray's direction is rounded and misses it by ~1e-16. Embree and the rasterizer "
-            "each count some rays through the shared vertex and skip others. The marcher stops at every one: "
-            "its DE is 0 there and eps footprints are far wider than the rounding."
-        ),
-        "fix": "none needed: a single point has no area, so any disagreement is one pixel that a sub-pixel "
-               "shift settles",
-        "headline": "rays stopping at the touch point (of 6): " + ", ".join(f"{k} {v}" for k, v in counts.items()),
-        "numbers": numbers,
-        "image": _strip(panels),
-    }
+    headline = "rays stopping at the touch point (of 6): " + ", ".join(f"{k} {v}" for k, v in counts.items())
+    return Measured(numbers, headline, _strip(panels))
 
 
 def float32_vertex_collisions(n: int, sub: int = 8) -> dict:
@@ -331,46 +482,118 @@ def float32_vertex_collisions(n: int, sub: int = 8) -> dict:
             "distinct_float32": distinct32, "merged": distinct64 - distinct32, "corner_cell": n > sub}
 
 
+def _vertex_precision() -> dict:
+    """float32 precision of mesh vertices, computed rather than rendered.
+
+    The mesh cannot be built past n ~ 11-12, so the levels where float32 vertices
+    fail are found from the vertex grid alone: vertices of level n are
+    multiples of 2**(1-n) in [-1, 1], and float32's 24 significant bits hold
+    k * 2**(1-n) exactly while n - 1 <= 24.
+    """
+    collisions = [float32_vertex_collisions(n) for n in (4, 8, 10, 20, 24, 25, 26, 27, 28)]
+    edge = [2 * math.sqrt(2) / 2.0**n for n in range(40)]
+    computed = next(n for n in range(1, 40) if (1.0 - 2.0 ** (1 - n)) != float(np.float32(1.0 - 2.0 ** (1 - n))))
+    return {
+        "note": "the mesh (300 bytes a triangle to build) cannot be built past n ~ 11-12 here; "
+                "vertex precision is computed instead",
+        "first_n_edge_below_float32_spacing_at_1": next(n for n in range(40) if edge[n] < 2.0**-23),
+        "first_n_vertices_merge_computed": computed,
+        "first_n_vertices_merge_measured": next((c["n"] for c in collisions if c["merged"]), None),
+        "collisions": collisions,
+    }
+
+
+def _scan_level(n, size, samples):
+    """float32 and float64 marchers at level ``n``, against each other and an exact pixel sample.
+
+    Returns
+    -------
+    row : dict
+        One entry of ``numbers["scan"]``.
+    panel : (H, W, 3) uint8
+        Where the float32 and float64 statuses differ.
+    """
+    from renderers import exact, march
+
+    scene = _scene(n, eye=(4.8, 1.3, 1.6), size=size)
+    m32, m64 = march.render(scene), march.render(scene, precision="float64")
+    rows, cols = exact.sample_pixels(scene.camera, samples, seed=n)
+    ex_status = exact.render64(scene, rows, cols)["status"]
+
+    def vs_exact(frame):
+        return 100.0 * float((frame.status[rows, cols] != ex_status).mean())
+
+    s = metrics.status_mismatch(m32.status, m64.status)
+    both = m32.hit & m64.hit
+    row = {
+        "f32_vs_f64_depth_abs_max": float(np.abs(m32.depth[both] - m64.depth[both].astype(np.float64)).max())
+        if both.any() else float("nan"),
+        "n": n,
+        "f32_vs_f64_%": s["percent"], "f32_vs_f64_off_edge_px": s["off_edge"],
+        "f32_vs_exact_%": vs_exact(m32), "f64_vs_exact_%": vs_exact(m64),
+        "f32_unresolved_px": int((m32.status == UNRESOLVED).sum()), "f64_unresolved_px": int((m64.status == UNRESOLVED).sum()),
+        "exact_hit_%_sampled": 100.0 * float(ex_status.mean()),
+    }
+    return row, maps.diff_maps(m32, m64)["status"]
+
+
+def _first_n(n, top) -> str:
+    """``"from n=8"``, or ``"never (n <= 24)"`` when nothing happened up to the highest level ``top`` looked at."""
+    return f"from n={n}" if n is not None else f"never (n <= {top})"
+
+
+def _high_n_headline(h) -> str:
+    scan, mesh = h["scan"], h["mesh"]
+    top, merge_top = scan[-1]["n"], max(c["n"] for c in mesh["collisions"])
+    return (f"march f32 vs f64 (>{h['deviation_threshold_%']:g}% px): "
+            f"{_first_n(h['first_n_march_f32_deviates_from_f64'], top)}; "
+            f"vs exact: {_first_n(h['first_n_march_f32_deviates_from_exact'], top)} "
+            f"({scan[0]['f32_vs_exact_%']:.1f}% -> {scan[-1]['f32_vs_exact_%']:.1f}% at n={top}); "
+            f"float32 vertices merge: {_first_n(mesh['first_n_vertices_merge_measured'], merge_top)}")
+
+
+def _high_n_holds(h) -> bool:
+    scan, mesh = h["scan"], h["mesh"]
+    folds_agree = h["first_n_march_f32_deviates_from_f64"] is None and all(r["f32_unresolved_px"] == 0 for r in scan)
+    dust_grows = scan[-1]["f32_vs_exact_%"] > scan[0]["f32_vs_exact_%"]
+    merge = mesh["first_n_vertices_merge_measured"] == mesh["first_n_vertices_merge_computed"] == 26
+    return folds_agree and dust_grows and merge
+
+
+@hard_case(
+    expect=(
+        "Once a leaf is smaller than the hit threshold (eps pixel footprints, n ~ 12 here) deeper levels "
+        "no longer change what the marcher hits: it draws the set thickened by eps footprints, so it "
+        "hits dust that exact rays slip through, and its mismatch vs exact grows with n (hits where "
+        "exact misses). float32 and float64 marchers agree pixel for pixel at every n scanned: the "
+        "folds' float32 rounding (~1e-7 units) stays far below the threshold. Mesh vertices (multiples "
+        "of 2^(1-n)) are exact in float32 up to n = 25 and merge from n = 26, though the mesh stops "
+        "fitting in memory long before (n ~ 12)."
+    ),
+    fix="a smaller eps (more footprints resolved) to follow the dust further, with --precision float64 "
+        "once eps * footprint nears float32 spacing; the mesh methods cannot go there at all",
+    rule="float32 and float64 marchers never differ on more than 1% of pixels at any n scanned, and float32 "
+         "leaves none unresolved; the march's mismatch vs exact is larger at the highest n than at the lowest; "
+         "float32 vertices first merge at n = 26, as computed",
+    holds=_high_n_holds,
+)
 def high_n(quick=False):
     """6. High n: where float32 marching and float32 vertices stop resolving the set."""
-    from renderers import exact, march
+    from renderers import march
 
     size = (64, 64) if quick else (96, 96)
     levels = [8, 12, 16, 20, 24] if quick else [8, 12, 16, 18, 20, 22, 24]
     samples = 600 if quick else 2000
     scan, panels = [], []
     for n in levels:
-        scene = _scene(n, eye=(4.8, 1.3, 1.6), size=size)
-        m32, m64 = march.render(scene), march.render(scene, precision="float64")
-        rows, cols = exact.sample_pixels(scene.camera, samples, seed=n)
-        ex = exact.render64(scene, rows, cols)
-        ex_status = ex["status"]
-
-        def vs_exact(frame):
-            got = frame.status[rows, cols]
-            return 100.0 * float((got != ex_status).mean())
-
-        s = metrics.status_mismatch(m32.status, m64.status)
-        both = m32.hit & m64.hit
-        scan.append({
-            "f32_vs_f64_depth_abs_max": float(np.abs(m32.depth[both] - m64.depth[both].astype(np.float64)).max())
-            if both.any() else float("nan"),
-            "n": n,
-            "f32_vs_f64_%": s["percent"], "f32_vs_f64_off_edge_px": s["off_edge"],
-            "f32_vs_exact_%": vs_exact(m32), "f64_vs_exact_%": vs_exact(m64),
-            "f32_unresolved_px": int((m32.status == UNRESOLVED).sum()), "f64_unresolved_px": int((m64.status == UNRESOLVED).sum()),
-            "exact_hit_%_sampled": 100.0 * float(ex_status.mean()),
-        })
-        panels.append(maps.diff_maps(m32, m64)["status"])
+        row, panel = _scan_level(n, size, samples)
+        scan.append(row)
+        panels.append(panel)
     threshold = 1.0  # percent of pixels
 
     def first(key):
         return next((r["n"] for r in scan if r[key] > threshold), None)
 
-    # float32 vertex precision: vertices of level n are multiples of 2**(1-n) in [-1, 1];
-    # float32 has 24 significant bits, so k * 2**(1-n) is exact while n - 1 <= 24.
-    collisions = [float32_vertex_collisions(n) for n in (4, 8, 10, 20, 24, 25, 26, 27, 28)]
-    edge = [2 * math.sqrt(2) / 2.0**n for n in range(40)]
     cam = _scene(1, eye=(4.8, 1.3, 1.6), size=size).camera
     threshold_units = march.DEFAULTS["eps"] * cam.pixel_angle * float(np.linalg.norm(cam.eye))
     numbers = {
@@ -380,39 +603,27 @@ def high_n(quick=False):
         "first_n_march_f32_deviates_from_f64": first("f32_vs_f64_%"),
         "first_n_march_f32_deviates_from_exact": first("f32_vs_exact_%"),
         "first_n_march_f64_deviates_from_exact": first("f64_vs_exact_%"),
-        "mesh": {
-            "note": "the mesh (300 bytes a triangle to build) cannot be built past n ~ 11-12 here; "
-                    "vertex precision is computed instead",
-            "first_n_edge_below_float32_spacing_at_1": next(n for n in range(40) if edge[n] < 2.0**-23),
-            "first_n_vertices_merge_computed": None,
-            "first_n_vertices_merge_measured": next((c["n"] for c in collisions if c["merged"]), None),
-            "collisions": collisions,
-        },
+        "mesh": _vertex_precision(),
     }
-    numbers["mesh"]["first_n_vertices_merge_computed"] = next(
-        n for n in range(1, 40) if (1.0 - 2.0 ** (1 - n)) != float(np.float32(1.0 - 2.0 ** (1 - n))))
-    return {
-        "case": "high_n",
-        "what_to_expect": (
-            "Once a leaf is smaller than the hit threshold (eps pixel footprints, n ~ 12 here) deeper levels "
-            "no longer change what the marcher hits: it draws the set thickened by eps footprints, so it "
-            "hits dust that exact rays slip through, and its mismatch vs exact grows with n (hits where "
-            "exact misses). float32 and float64 marchers agree pixel for pixel at every n scanned: the "
-            "folds' float32 rounding (~1e-7 units) stays far below the threshold. Mesh vertices (multiples "
-            "of 2^(1-n)) are exact in float32 up to n = 25 and merge from n = 26, though the mesh stops "
-            "fitting in memory long before (n ~ 12)."
-        ),
-        "fix": "a smaller eps (more footprints resolved) to follow the dust further, with --precision float64 "
-               "once eps * footprint nears float32 spacing; the mesh methods cannot go there at all",
-        "headline": (f"march f32 first deviates (>1%) from f64 at n={numbers['first_n_march_f32_deviates_from_f64']}, "
-                     f"from exact at n={numbers['first_n_march_f32_deviates_from_exact']} "
-                     f"({scan[0]['f32_vs_exact_%']:.1f}% -> {scan[-1]['f32_vs_exact_%']:.1f}% at n={scan[-1]['n']}); "
-                     f"float32 vertices merge from n={numbers['mesh']['first_n_vertices_merge_measured']}"),
-        "numbers": numbers,
-        "image": _strip(panels),
-    }
+    return Measured(numbers, _high_n_headline(numbers), _strip(panels))
 
 
+def _eps_tiny_holds(e) -> bool:
+    tiny = e["eps_1e-6"]
+    return tiny["unresolved_px"] > 0 and e["unresolved_where_exact_misses"] == 0 and tiny["miss_where_ref_hits"] == 0
+
+
+@hard_case(
+    expect=(
+        "The hit threshold eps * pixel_angle * t (~4e-8 at t ~ 5) is below float32 spacing at t, so steps "
+        "vanish in t's rounding before the DE gets that small: those pixels come back UNRESOLVED "
+        "(magenta), never as misses."
+    ),
+    fix="eps >= ~1e-3 in float32 (default 0.01), or --precision float64",
+    rule="eps = 1e-6 leaves some pixels unresolved, all of them where exact hits, and returns none of exact's "
+         "hits as a miss",
+    holds=_eps_tiny_holds,
+)
 def eps_tiny(quick=False):
     """7. eps = 1e-6 pixel footprints in float32."""
     from renderers import exact, march
@@ -429,21 +640,27 @@ def eps_tiny(quick=False):
     numbers["unresolved_where_exact_hits"] = int((unresolved & ref.hit).sum())
     numbers["unresolved_where_exact_misses"] = int((unresolved & ~ref.hit).sum())
     numbers["tiny_miss_where_default_hit"] = int(((tiny.status == MISS) & default.hit).sum())
-    return {
-        "case": "eps_tiny",
-        "what_to_expect": (
-            "The hit threshold eps * pixel_angle * t (~4e-8 at t ~ 5) is below float32 spacing at t, so steps "
-            "vanish in t's rounding before the DE gets that small: those pixels come back UNRESOLVED "
-            "(magenta), never as misses."
-        ),
-        "fix": "eps >= ~1e-3 in float32 (default 0.01), or --precision float64",
-        "headline": f"eps=1e-6: {t['unresolved_px']} unresolved px, {t['miss_where_ref_hits']} misses where exact hits "
-                    f"(default eps: {numbers['eps_default']['miss_where_ref_hits']})",
-        "numbers": numbers,
-        "image": _strip([ref.color, default.color, tiny.color]),
-    }
+    headline = (f"eps=1e-6: {t['unresolved_px']} unresolved px, {t['miss_where_ref_hits']} misses where exact hits "
+                f"(default eps: {numbers['eps_default']['miss_where_ref_hits']})")
+    return Measured(numbers, headline, _strip([ref.color, default.color, tiny.color]))
 
 
+def _step_over_holds(s) -> bool:
+    one, two = s["step_1"], s["step_2"]
+    return (two["mismatch_px"] > 2 * one["mismatch_px"] and two["miss_where_ref_hits"] > one["miss_where_ref_hits"]
+            and _f(two["depth_rel_p99"]) > _f(one["depth_rel_p99"]))
+
+
+@hard_case(
+    expect=(
+        "Stepping further than the DE allows can jump over thin parts and land inside or behind them: "
+        "holes and wrong (deeper) depths, more with larger factors."
+    ),
+    fix="step_factor <= 1 (default 1)",
+    rule="step_factor 2 mismatches more than twice as many pixels as 1, with more holes (misses where exact "
+         "hits) and a larger p99 depth error",
+    holds=_step_over_holds,
+)
 def step_over(quick=False):
     """8. step_factor > 1: overshoot."""
     from renderers import exact, march
@@ -456,20 +673,29 @@ def step_over(quick=False):
         frame = march.render(scene, step_factor=factor)
         numbers[f"step_{factor:g}"] = _vs(frame, ref) | {"mean_steps": float(frame.steps.mean())}
         panels.append(maps.diff_maps(frame, ref)["status"])
-    return {
-        "case": "step_over",
-        "what_to_expect": (
-            "Stepping further than the DE allows can jump over thin parts and land inside or behind them: "
-            "holes and wrong (deeper) depths, more with larger factors."
-        ),
-        "fix": "step_factor <= 1 (default 1)",
-        "headline": ", ".join(f"x{f}: {numbers[f'step_{f}']['mismatch_px']} px, depth max "
-                              f"{numbers[f'step_{f}']['depth_abs_max']:.2g}" for f in ("1", "1.5", "2")),
-        "numbers": numbers,
-        "image": _strip(panels),
-    }
+    headline = ", ".join(f"x{f}: {numbers[f'step_{f}']['mismatch_px']} px, depth max "
+                         f"{numbers[f'step_{f}']['depth_abs_max']:.2g}" for f in ("1", "1.5", "2"))
+    return Measured(numbers, headline, _strip(panels))
 
 
+def _step_under_holds(s) -> bool:
+    one, shorter = s["step_1"], (s["step_0.8"], s["step_0.5"])
+    more_steps = one["mean_steps"] < shorter[0]["mean_steps"] < shorter[1]["mean_steps"] \
+        and shorter[1]["steps_ratio"] > 1.5
+    # Time is left out on purpose: it is reported, never judged (it depends on the machine).
+    return more_steps and all(r["mismatch_px"] <= one["mismatch_px"] + 10 for r in shorter)
+
+
+@hard_case(
+    expect=(
+        "Shorter steps never overshoot but take more of them: ~1/factor as many near surfaces, so render "
+        "time grows about as much; the picture barely changes."
+    ),
+    fix="step_factor 1 (the DE is a true bound, so 1 is already safe)",
+    rule="mean steps rise as step_factor falls 1 -> 0.8 -> 0.5 (x0.5 takes over 1.5x the steps of x1) while "
+         "neither mismatches more than 10 px beyond x1; time is not judged",
+    holds=_step_under_holds,
+)
 def step_under(quick=False):
     """9. step_factor < 1: the cost of safety (timing is reported, never asserted)."""
     from renderers import exact, march
@@ -489,20 +715,27 @@ def step_under(quick=False):
         row = numbers[f"step_{factor}"]
         row["steps_ratio"] = row["mean_steps"] / base["mean_steps"]
         row["time_ratio"] = row["render_s"] / base["render_s"] if base["render_s"] > 0 else float("nan")
-    return {
-        "case": "step_under",
-        "what_to_expect": (
-            "Shorter steps never overshoot but take more of them: ~1/factor as many near surfaces, so render "
-            "time grows about as much; the picture barely changes."
-        ),
-        "fix": "step_factor 1 (the DE is a true bound, so 1 is already safe)",
-        "headline": ", ".join(f"x{f}: {numbers[f'step_{f}']['steps_ratio']:.2f}x steps, "
-                              f"{numbers[f'step_{f}']['time_ratio']:.2f}x time" for f in ("0.8", "0.5")),
-        "numbers": numbers,
-        "image": _strip(panels),
-    }
+    headline = ", ".join(f"x{f}: {numbers[f'step_{f}']['steps_ratio']:.2f}x steps, "
+                         f"{numbers[f'step_{f}']['time_ratio']:.2f}x time" for f in ("0.8", "0.5"))
+    return Measured(numbers, headline, _strip(panels))
 
 
+def _near_plane_holds(r) -> bool:
+    default, u24 = _f(r["unorm24_near_default"]["depth_rel_p99"]), _f(r["unorm24_near_1e-06"]["depth_rel_p99"])
+    return u24 > 1e-2 and u24 > 1000 * default and _f(r["float32_near_1e-06"]["depth_rel_p99"]) < 1e-5
+
+
+@hard_case(
+    expect=(
+        "A unorm24 buffer spends its 2^24 steps on 1/z: with near = 1e-6 almost all of them lie in front of "
+        "the object, so depths quantise to ~0.05-1 units and faces z-fight. float32 reversed-Z puts its "
+        "exponent range where 1/z is small and barely notices."
+    ),
+    fix="default near (hugs the bounding sphere) or --depth-format float32 (reversed-Z, the default)",
+    rule="with near = 1e-6, unorm24's p99 relative depth error exceeds 1e-2 and 1000x its default-near value, "
+         "while float32 reversed-Z stays below 1e-5",
+    holds=_near_plane_holds,
+)
 def near_plane(quick=False):
     """10. Raster near plane far too close for the depth buffer."""
     from renderers import exact, raster
@@ -518,19 +751,9 @@ def near_plane(quick=False):
             numbers[key] = _vs(frame, ref) | {"near": frame.stats["near"], "depth_quantum": frame.stats["depth_quantum"]}
             if near == 1e-6:
                 panels.append(maps.diff_maps(frame, ref)["depth"])
-    return {
-        "case": "near_plane",
-        "what_to_expect": (
-            "A unorm24 buffer spends its 2^24 steps on 1/z: with near = 1e-6 almost all of them lie in front of "
-            "the object, so depths quantise to ~0.05-1 units and faces z-fight. float32 reversed-Z puts its "
-            "exponent range where 1/z is small and barely notices."
-        ),
-        "fix": "default near (hugs the bounding sphere) or --depth-format float32 (reversed-Z, the default)",
-        "headline": ", ".join(f"{k}: p99 {numbers[k]['depth_rel_p99']:.2g}" for k in
-                              ("float32_near_1e-06", "unorm24_near_default", "unorm24_near_1e-06")),
-        "numbers": numbers,
-        "image": _strip(panels),
-    }
+    headline = ", ".join(f"{k}: p99 {numbers[k]['depth_rel_p99']:.2g}" for k in
+                         ("float32_near_1e-06", "unorm24_near_default", "unorm24_near_1e-06"))
+    return Measured(numbers, headline, _strip(panels))
 
 
 CASES = [grazing, fold_plane, inside, far_away, touch_points, high_n, eps_tiny, step_over, step_under, near_plane]
@@ -541,27 +764,46 @@ CASES = [grazing, fold_plane, inside, far_away, touch_points, high_n, eps_tiny, 
 # --------------------------------------------------------------------------
 
 def run_all(quick=False, progress=True) -> list:
+    """Run every case of :data:`CASES` in order.
+
+    Parameters
+    ----------
+    quick : bool
+        Smaller images and fewer levels.
+    progress : bool
+        Print one line a case (time, verdict, headline) to stderr.
+
+    Returns
+    -------
+    list of dict
+        The rows (see the module docstring), each with its ``"seconds"``.
+    """
     rows = []
     for k, case in enumerate(CASES, 1):
         if progress:
-            print(f"[{k}/{len(CASES)}] {case.__name__} ...", file=sys.stderr, end="", flush=True)
+            print(f"[{k}/{len(CASES)}] {case.name} ...", file=sys.stderr, end="", flush=True)
         row, seconds = _timed(lambda: case(quick=quick))
         row["seconds"] = seconds
         if progress:
-            print(f" {seconds:.1f} s: {row['headline']}", file=sys.stderr)
+            print(f" {seconds:.1f} s, {row['verdict']}: {row['headline']}", file=sys.stderr)
         rows.append(row)
     return rows
 
 
 def _index(rows) -> str:
-    lines = ["# Hard cases", "", "| # | case | numbers | fix | image |", "|---|---|---|---|---|"]
+    lines = ["# Hard cases", "", "| # | case | verdict | numbers | fix | image |", "|---|---|---|---|---|---|"]
     for k, row in enumerate(rows, 1):
         image = f"![{row['case']}]({k:02d}_{row['case']}.png)" if row.get("image") is not None else "-"
-        cells = [str(k), row["case"], row["headline"], row["fix"], image]
+        # Bold the exceptions so a broken expectation stands out in a column of "as expected".
+        verdict = row["verdict"] if row["verdict"] == AS_EXPECTED else f"**{row['verdict']}**"
+        cells = [str(k), row["case"], verdict, row["headline"], row["fix"], image]
         lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
-    lines += ["", "## What to expect", ""]
-    lines += [f"{k}. **{r['case']}**: {r['what_to_expect']}" for k, r in enumerate(rows, 1)]
-    return "\n".join(lines) + "\n"
+    lines += ["", "## What to expect, and the rule that judges it", ""]
+    for k, r in enumerate(rows, 1):
+        pad = " " * len(f"{k}. ")  # indent the rule under its item's text, so it stays inside the list item
+        lines += [f"{k}. **{r['case']}**: {r['what_to_expect']}", "",
+                  f"{pad}*Rule*: {r['rule']}. *Verdict*: {r['verdict']}.", ""]
+    return "\n".join(lines)
 
 
 def files(rows, quick: bool) -> dict:
