@@ -19,14 +19,13 @@ per ray.
 """
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
 from scenes.scene import shade
 from scenes.sierpinski import FACE_NORMALS, VERTICES, check_level
 
-from .frame import HIT, MISS, UNRESOLVED, Frame, cost
+from .frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
 
 _PLANES = -VERTICES  # row k: integer outward normal of face k
 _ROOT_OFFSETS = np.ones(4)
@@ -289,7 +288,7 @@ def render(scene, rows=None, cols=None) -> Frame:
         :func:`render64` for float64). ``stats["nodes_visited"]`` counts inner
         tetrahedra expanded, summed over rays.
     """
-    start = time.perf_counter()
+    span = Timer()
     camera = scene.camera
     if rows is None and cols is None:
         cols, rows = np.meshgrid(np.arange(camera.width), np.arange(camera.height))
@@ -298,12 +297,11 @@ def render(scene, rows=None, cols=None) -> Frame:
         sampled = True
     rows, cols = _check_pixels(camera, rows, cols)
     rows, cols = rows.reshape(-1), cols.reshape(-1)
-    directions = camera.directions(rows, cols)
-    origins = np.broadcast_to(np.asarray(camera.eye), directions.shape)
-    setup_s = time.perf_counter() - start
-
-    t, face, expanded = _intersect(origins, directions, scene.n)
-    render_s = time.perf_counter() - start - setup_s
+    with span("rays_s"):
+        directions = camera.directions(rows, cols)
+        origins = np.broadcast_to(np.asarray(camera.eye), directions.shape)
+    with span("cast_s"):
+        t, face, expanded = _intersect(origins, directions, scene.n)
 
     shape = (camera.height, camera.width)
     depth = np.full(shape, np.nan if sampled else np.inf, dtype=np.float32)
@@ -313,7 +311,7 @@ def render(scene, rows=None, cols=None) -> Frame:
     normal[rows, cols] = _normals(face)
     status[rows, cols] = np.where(face >= 0, HIT, MISS)
     color = shade(normal, status)
-    stats = cost({"directions_s": setup_s}, render_s, 0.0, rays=len(t),
+    stats = cost({}, span.parts, rays=len(t),
                  nodes_visited=int(expanded), n=scene.n, sampled=sampled)
     return Frame(method="exact", color=color, depth=depth, normal=normal, status=status, stats=stats)
 

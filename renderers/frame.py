@@ -1,6 +1,8 @@
 """The one thing every renderer returns."""
 from __future__ import annotations
 
+import contextlib
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,9 +35,10 @@ class Frame:
         Fraction of a pixel's samples that hit (supersampled raster only;
         otherwise the hit mask is the coverage).
     stats : dict
-        ``setup_s``, ``render_s``, ``readback_s``, ``total_s`` (seconds),
-        ``setup_parts`` (seconds by part), ``triangles``, ``rays``,
-        ``de_evals``, ``scene_bytes`` and renderer-specific settings.
+        ``setup_s`` and ``setup_parts``, ``render_s`` (the one timed span,
+        :data:`SPAN`) and ``render_parts``, ``readback_s``, ``total_s``
+        (seconds), ``triangles``, ``rays``, ``de_evals``, ``scene_bytes`` and
+        renderer-specific settings (see :func:`cost`).
     """
 
     method: str
@@ -68,16 +71,45 @@ class Frame:
         return out
 
 
-def cost(setup_parts: dict, render_s: float, readback_s: float, *, triangles: int = 0, rays: int = 0,
+# What ``render_s`` times, the same for every method and peer.
+SPAN = ("camera parameters to host-side depth, normal and status arrays: ray generation, "
+        "draw / cast / march, readback and conversion, each recorded in render_parts")
+
+
+class Timer:
+    """Seconds by named part: ``with timer("cast_s"): ...`` adds to ``timer.parts["cast_s"]``."""
+
+    def __init__(self):
+        self.parts = {}
+
+    @contextlib.contextmanager
+    def __call__(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.parts[name] = self.parts.get(name, 0.0) + time.perf_counter() - start
+
+
+def cost(setup_parts: dict, render_parts: dict, *, triangles: int = 0, rays: int = 0,
          de_evals: int = 0, scene_bytes: int = 0, **extra) -> dict:
-    """The stats every renderer reports, with setup and total summed one way for all."""
+    """The stats every renderer reports, summed one way for all.
+
+    ``render_s`` is the one timed span (:data:`SPAN`): the sum of
+    ``render_parts`` (``rays_s``, ``draw_s`` / ``cast_s`` / ``march_s``,
+    ``readback_s``, ``convert_s``, whichever the method has). ``readback_s``
+    repeats that part; ``total_s`` is setup plus the span.
+    """
     setup_s = float(sum(setup_parts.values()))
+    render_s = float(sum(render_parts.values()))
     return {
         "setup_s": setup_s,
-        "setup_parts": dict(setup_parts),
-        "render_s": float(render_s),
-        "readback_s": float(readback_s),
-        "total_s": setup_s + render_s + readback_s,
+        "setup_parts": {k: float(v) for k, v in setup_parts.items()},
+        "render_s": render_s,
+        "render_parts": {k: float(v) for k, v in render_parts.items()},
+        "readback_s": float(render_parts.get("readback_s", 0.0)),
+        "total_s": setup_s + render_s,
+        "span": SPAN,
         "triangles": int(triangles),
         "rays": int(rays),
         "de_evals": int(de_evals),

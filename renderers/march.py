@@ -13,7 +13,6 @@ smaller than the difference step.
 """
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -22,7 +21,7 @@ from scenes.de import SHAPES
 from scenes.sierpinski import CIRCUMRADIUS
 
 from . import gl
-from .frame import HIT, UNRESOLVED, Frame, cost
+from .frame import HIT, UNRESOLVED, Frame, Timer, cost
 
 DEFAULTS = {
     # 1% of a pixel footprint: depth within ~1e-4 relative, silhouettes within a
@@ -99,76 +98,38 @@ def render(scene: Scene, **settings) -> Frame:
     """
     s = check_settings(**settings)
     cam = scene.camera
-    ctx = gl.context()
-    start = time.perf_counter()
-    program = ctx.program(
-        vertex_shader=gl.glsl("fullscreen.vert"),
-        fragment_shader=gl.glsl("march.frag", s["precision"], with_de=True),
-    )
-    compile_s = time.perf_counter() - start
-
-    t0 = time.perf_counter()
-    f, r, u = cam.basis()
-    uniforms = {
-        "u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
-        "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
-        "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"], "u_pass_steps": steps_per_pass(scene.n),
-        "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"],
-        "u_max_dist": s["max_dist"], "u_radius": CIRCUMRADIUS * SPHERE_MARGIN,
-    }
-    for name, value in uniforms.items():
-        _set(program, name, value)
+    setup = Timer()
     passes = -(-s["max_steps"] // steps_per_pass(scene.n))
-    # Two sets of (hit, normal, resume) targets: each pass reads the other's.
-    targets = [[ctx.texture(cam.size, 4, dtype="f4") for _ in range(3)] for _ in range(min(passes, 2))]
-    fbos = [ctx.framebuffer(color_attachments=t) for t in targets]
-    vao = ctx.vertex_array(program, [])
-    _set(program, "u_prev_hit", 0)
-    _set(program, "u_prev_normal", 1)
-    _set(program, "u_prev_resume", 2)
-    ctx.finish()
-    upload_s = time.perf_counter() - t0
+    pipeline = _pipeline(scene, s, passes, setup)
 
-    fbos[0].use()
-    ctx.disable(ctx.DEPTH_TEST)
-    _set(program, "u_first", True)
-    jit_s = gl.first_draw(vao)
-
-    t0 = time.perf_counter()
-    for k in range(passes):
-        _set(program, "u_first", k == 0)
-        if k:
-            for unit, texture in zip((0, 1, 2), targets[(k - 1) % 2]):
-                texture.use(location=unit)
-        fbos[k % 2].use()
-        ctx.viewport = (0, 0, cam.width, cam.height)
-        vao.render(vertices=3)
-    ctx.finish()
-    render_s = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    shape = (cam.height, cam.width, 4)
-    hit_tex, normal_tex, _ = targets[(passes - 1) % 2]
-    hit = np.frombuffer(hit_tex.read(), dtype=np.float32).reshape(shape)[::-1]
-    normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
-    readback_s = time.perf_counter() - t0
-    for obj in (*fbos, *(t for group in targets for t in group), vao, program):
+    span = Timer()
+    with span("march_s"):  # ray generation happens in the shader, on this clock too
+        final = _march(scene, pipeline, passes)
+    with span("readback_s"):
+        shape = (cam.height, cam.width, 4)
+        hit_tex, normal_tex, _ = final
+        hit = np.frombuffer(hit_tex.read(), dtype=np.float32).reshape(shape)[::-1]
+        normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
+    with span("convert_s"):
+        status = np.ascontiguousarray(hit[..., 1].astype(np.uint8))
+        steps = np.ascontiguousarray(hit[..., 2].astype(np.int32))
+        depth = np.ascontiguousarray(hit[..., 0])
+        normal = np.ascontiguousarray(normal)
+    for obj in (*pipeline["fbos"], *(t for group in pipeline["targets"] for t in group), pipeline["vao"],
+                pipeline["program"]):
         obj.release()
 
-    status = hit[..., 1].astype(np.uint8)
-    steps = hit[..., 2].astype(np.int32)
     hits = int((status == HIT).sum())
     return Frame(
         method="march",
         color=shade(normal, status),
-        depth=np.ascontiguousarray(hit[..., 0]),
-        normal=np.ascontiguousarray(normal),
-        status=np.ascontiguousarray(status),
-        steps=np.ascontiguousarray(steps),
+        depth=depth,
+        normal=normal,
+        status=status,
+        steps=steps,
         stats=cost(
-            {"compile_s": compile_s, "upload_s": upload_s, "jit_s": jit_s},
-            render_s,
-            readback_s,
+            setup.parts,
+            span.parts,
             rays=cam.width * cam.height,
             de_evals=int(steps.sum()) + hits,  # + one normal evaluation per hit
             scene_bytes=4,  # the level n, one int uniform: the folds are code
@@ -178,6 +139,53 @@ def render(scene: Scene, **settings) -> Frame:
             settings=s,
         ),
     )
+
+
+def _pipeline(scene: Scene, s: dict, passes: int, setup: Timer) -> dict:
+    """Program, uniforms and the pass targets, with llvmpipe's JIT forced; each part timed into ``setup``."""
+    ctx = gl.context()
+    cam = scene.camera
+    with setup("compile_s"):
+        program = ctx.program(vertex_shader=gl.glsl("fullscreen.vert"),
+                              fragment_shader=gl.glsl("march.frag", s["precision"], with_de=True))
+    with setup("upload_s"):
+        f, r, u = cam.basis()
+        uniforms = {
+            "u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
+            "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
+            "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"],
+            "u_pass_steps": steps_per_pass(scene.n), "u_eps": s["eps"] * cam.pixel_angle,
+            "u_step_factor": s["step_factor"], "u_max_dist": s["max_dist"],
+            "u_radius": CIRCUMRADIUS * SPHERE_MARGIN, "u_prev_hit": 0, "u_prev_normal": 1, "u_prev_resume": 2,
+        }
+        for name, value in uniforms.items():
+            _set(program, name, value)
+        # Two sets of (hit, normal, resume) targets: each pass reads the other's.
+        targets = [[ctx.texture(cam.size, 4, dtype="f4") for _ in range(3)] for _ in range(min(passes, 2))]
+        fbos = [ctx.framebuffer(color_attachments=t) for t in targets]
+        vao = ctx.vertex_array(program, [])
+        ctx.finish()
+    fbos[0].use()
+    ctx.disable(ctx.DEPTH_TEST)
+    _set(program, "u_first", True)
+    setup.parts["jit_s"] = gl.first_draw(vao)
+    return {"program": program, "targets": targets, "fbos": fbos, "vao": vao}
+
+
+def _march(scene: Scene, pipeline: dict, passes: int):
+    """Draw every pass and wait; returns the (hit, normal, resume) textures of the last."""
+    ctx = gl.context()
+    program, targets, fbos = pipeline["program"], pipeline["targets"], pipeline["fbos"]
+    for k in range(passes):
+        _set(program, "u_first", k == 0)
+        if k:
+            for unit, texture in enumerate(targets[(k - 1) % 2]):
+                texture.use(location=unit)
+        fbos[k % 2].use()
+        ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
+        pipeline["vao"].render(vertices=3)
+    ctx.finish()
+    return targets[(passes - 1) % 2]
 
 
 def evaluate_de(points, n: int, shape: str = "planes", precision: str = "float32") -> tuple[np.ndarray, np.ndarray]:

@@ -14,10 +14,10 @@ from dataclasses import replace
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.sierpinski import CIRCUMRADIUS
+from scenes.sierpinski import CIRCUMRADIUS, counts, mesh_bytes
 
 from . import gl
-from .frame import HIT, MISS, Frame, cost
+from .frame import HIT, MISS, Frame, Timer, cost
 from .meshes import gpu_mesh
 
 # Keeps the circumsphere strictly inside the clip volume despite float32 rounding.
@@ -125,60 +125,27 @@ def render(
     check_settings(near=near, far=far, depth_format=depth_format, supersample=supersample)
     if supersample > 1:
         return _supersampled(scene, int(supersample), near=near, far=far, depth_format=depth_format)
-    cam = scene.camera
     default_near, default_far = clip_planes(scene)
     near = default_near if near is None else float(near)
     far = default_far if far is None else float(far)
     if not 0.0 < near < far:
         raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
-    ctx = gl.context()
-
-    vertices, faces, mesh_build_s = gpu_mesh(scene.n)
-    t0 = time.perf_counter()
-    program = ctx.program(
-        vertex_shader=gl.glsl("raster.vert"),
-        geometry_shader=gl.glsl("raster.geom"),
-        fragment_shader=gl.glsl("raster.frag"),
-    )
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    vbo = ctx.buffer(vertices)
-    ibo = ctx.buffer(faces)
-    vao = ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
-    normal_tex = ctx.texture(cam.size, 4, dtype="f4")
-    depth_tex = gl.depth_texture(cam.size, depth_format)
-    fbo = ctx.framebuffer(color_attachments=[normal_tex], depth_attachment=depth_tex)
     reversed_z = depth_format == "float32"
-    program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
-    ctx.finish()
-    upload_s = time.perf_counter() - t0
+    setup = Timer()
+    pipeline = _pipeline(scene, near, far, depth_format, setup)
 
-    fbo.use()
-    ctx.enable(ctx.DEPTH_TEST)
-    ctx.depth_func = ">" if reversed_z else "<"
-    ctx.disable(ctx.CULL_FACE)  # a camera inside the solid sees faces from behind
-    gl.clip_control(zero_to_one=reversed_z)
-    jit_s = gl.first_draw(vao)
-
-    t0 = time.perf_counter()
-    ctx.viewport = (0, 0, cam.width, cam.height)
-    fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
-    vao.render()
-    ctx.finish()
-    gl.clip_control(zero_to_one=False)
-    render_s = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(cam.height, cam.width, 4)[::-1]
-    window_depth = np.frombuffer(depth_tex.read(), dtype=np.float32).reshape(cam.height, cam.width)[::-1]
-    readback_s = time.perf_counter() - t0
-
-    status = np.where(window_depth > 0.0 if reversed_z else window_depth < 1.0, HIT, MISS).astype(np.uint8)
-    # View-axis depth over the cosine to the axis is the distance along the ray.
-    t = window_to_view_depth(window_depth, near, far, reversed_z) / (cam.directions() @ cam.basis()[0])
-    depth = np.where(status == HIT, t, np.inf).astype(np.float32)
-    normal = np.where(status[..., None] == HIT, normal[..., :3], 0.0).astype(np.float32)
-    for obj in (fbo, depth_tex, normal_tex, vao, ibo, vbo, program):
+    span = Timer()
+    with span("draw_s"):
+        _draw(scene, pipeline, reversed_z)
+    with span("readback_s"):
+        normal, window_depth = _read(scene, pipeline)
+    with span("convert_s"):
+        status = np.where(window_depth > 0.0 if reversed_z else window_depth < 1.0, HIT, MISS).astype(np.uint8)
+        # View-axis depth over the cosine to the axis is the distance along the ray.
+        t = window_to_view_depth(window_depth, near, far, reversed_z) / scene.camera.axis_cosines()
+        depth = np.where(status == HIT, t, np.inf).astype(np.float32)
+        normal = np.where(status[..., None] == HIT, normal[..., :3], 0.0).astype(np.float32)
+    for obj in pipeline.values():
         obj.release()
 
     return Frame(
@@ -188,11 +155,10 @@ def render(
         normal=normal,
         status=status,
         stats=cost(
-            {"mesh_build_s": mesh_build_s, "compile_s": compile_s, "upload_s": upload_s, "jit_s": jit_s},
-            render_s,
-            readback_s,
-            triangles=len(faces),
-            scene_bytes=vertices.nbytes + faces.nbytes,
+            setup.parts,
+            span.parts,
+            triangles=counts(scene.n)["triangles"],
+            scene_bytes=mesh_bytes(scene.n),
             near=near,
             far=far,
             depth_format=depth_format,
@@ -201,10 +167,60 @@ def render(
     )
 
 
+def _pipeline(scene: Scene, near: float, far: float, depth_format: str, setup: Timer) -> dict:
+    """Mesh, program, buffers and framebuffer, with llvmpipe's JIT forced; each part timed into ``setup``."""
+    ctx = gl.context()
+    cam = scene.camera
+    vertices, faces, mesh_build_s = gpu_mesh(scene.n)
+    setup.parts["mesh_build_s"] = mesh_build_s
+    with setup("compile_s"):
+        program = ctx.program(vertex_shader=gl.glsl("raster.vert"), geometry_shader=gl.glsl("raster.geom"),
+                              fragment_shader=gl.glsl("raster.frag"))
+    reversed_z = depth_format == "float32"
+    with setup("upload_s"):
+        vbo = ctx.buffer(vertices)
+        ibo = ctx.buffer(faces)
+        vao = ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
+        normal_tex = ctx.texture(cam.size, 4, dtype="f4")
+        depth_tex = gl.depth_texture(cam.size, depth_format)
+        fbo = ctx.framebuffer(color_attachments=[normal_tex], depth_attachment=depth_tex)
+        program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
+        ctx.finish()
+    fbo.use()
+    ctx.enable(ctx.DEPTH_TEST)
+    ctx.depth_func = ">" if reversed_z else "<"
+    ctx.disable(ctx.CULL_FACE)  # a camera inside the solid sees faces from behind
+    gl.clip_control(zero_to_one=reversed_z)
+    setup.parts["jit_s"] = gl.first_draw(vao)
+    gl.clip_control(zero_to_one=False)
+    return {"fbo": fbo, "depth_tex": depth_tex, "normal_tex": normal_tex, "vao": vao, "ibo": ibo, "vbo": vbo,
+            "program": program}
+
+
+def _draw(scene: Scene, pipeline: dict, reversed_z: bool) -> None:
+    ctx = gl.context()
+    cam = scene.camera
+    gl.clip_control(zero_to_one=reversed_z)
+    ctx.viewport = (0, 0, cam.width, cam.height)
+    pipeline["fbo"].clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
+    pipeline["vao"].render()
+    ctx.finish()
+    gl.clip_control(zero_to_one=False)
+
+
+def _read(scene: Scene, pipeline: dict):
+    """Normal (H, W, 4) and window depth (H, W), rows from the top."""
+    cam = scene.camera
+    normal = np.frombuffer(pipeline["normal_tex"].read(), dtype=np.float32).reshape(cam.height, cam.width, 4)[::-1]
+    depth = np.frombuffer(pipeline["depth_tex"].read(), dtype=np.float32).reshape(cam.height, cam.width)[::-1]
+    return normal, depth
+
+
 def _supersampled(scene: Scene, k: int, **settings) -> Frame:
     cam = scene.camera
     fine = render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)), **settings)
     h, w = cam.height, cam.width
+    start = time.perf_counter()
 
     def blocks(a):
         return a.reshape(h, k, w, k, *a.shape[2:]).swapaxes(1, 2).reshape(h, w, k * k, *a.shape[2:])
@@ -222,7 +238,11 @@ def _supersampled(scene: Scene, k: int, **settings) -> Frame:
     depth = np.where(status == HIT, depth, np.inf).astype(np.float32)
     normal = np.where(status[..., None] == HIT, normal, 0.0).astype(np.float32)
     color = np.round(blocks(fine.color).astype(np.float64).mean(axis=2)).astype(np.uint8)
+    resolve_s = time.perf_counter() - start
     stats = dict(fine.stats, supersample=k)
+    stats["render_parts"] = {**fine.stats["render_parts"], "resolve_s": resolve_s}  # the resolve is on the clock too
+    stats["render_s"] += resolve_s
+    stats["total_s"] += resolve_s
     return Frame(method="raster", color=color, depth=depth, normal=normal, status=status,
                  coverage=coverage.astype(np.float32), stats=stats)
 

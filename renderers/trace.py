@@ -8,7 +8,6 @@ the GIL, so chunks of rays run on a thread per core.
 from __future__ import annotations
 
 import os
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -17,7 +16,7 @@ from scenes import Scene, shade
 from scenes.scene import BACKGROUND, LIGHT, REFLECTIVITY, radiance
 from scenes.sierpinski import face_normals
 
-from .frame import HIT, MISS, Frame, cost
+from .frame import HIT, MISS, Frame, Timer, cost
 from .meshes import gpu_mesh
 
 CHUNK_RAYS = 1 << 15
@@ -32,17 +31,26 @@ def _rss_bytes() -> int:
 
 
 def build(vertices: np.ndarray, faces: np.ndarray):
-    """An Embree scene of the indexed mesh, BVH built; returns (scene, seconds, rss bytes added)."""
+    """An Embree scene of the indexed mesh, BVH built.
+
+    Returns ``(scene, parts, rss_bytes)``: ``parts`` holds ``embree_copy_s``
+    (embreex's ``TriangleMesh`` constructor, which copies the arrays into
+    Embree's buffers) and ``bvh_build_s`` (Embree's own build, which it runs
+    lazily at the first query: forced here by a one-ray query); ``rss_bytes``
+    is the resident memory the two added.
+    """
     from embreex import rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
     rss_before = _rss_bytes()
-    start = time.perf_counter()
-    scene = rtcore_scene.EmbreeScene()
-    TriangleMesh(scene, vertices, faces)
-    probe = np.zeros((1, 3), dtype=np.float32)
-    scene.run(probe, probe + np.float32(1.0), output=1)
-    return scene, time.perf_counter() - start, max(0, _rss_bytes() - rss_before)
+    timer = Timer()
+    with timer("embree_copy_s"):
+        scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(scene, vertices, faces)
+    with timer("bvh_build_s"):
+        probe = np.zeros((1, 3), dtype=np.float32)
+        scene.run(probe, probe + np.float32(1.0), output=1)
+    return scene, timer.parts, max(0, _rss_bytes() - rss_before)
 
 
 def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int | None = None,
@@ -156,36 +164,36 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
     Depth, normal and status always describe the primary hit; shadows and
     reflections change only the colour and ``stats["rays_by_kind"]``.
     """
-    if int(bounces) != bounces or bounces < 0:
-        raise ValueError(f"bounces must be a non-negative integer, got {bounces!r}")
+    check_settings(threads=threads, shadows=shadows, bounces=bounces)
     cam = scene.camera
     vertices, faces, mesh_build_s = gpu_mesh(scene.n)
-    embree_scene, bvh_build_s, bvh_bytes = build(vertices, faces)
+    embree_scene, build_parts, bvh_bytes = build(vertices, faces)
 
-    directions64 = cam.directions().reshape(-1, 3)
-    directions = directions64.astype(np.float32)
-    origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float32), directions.shape)
-    t0 = time.perf_counter()
-    hits = cast(embree_scene, origins, directions, threads)
-    hit = hits["prim"] >= 0
-    # tfar is in units of the float32 direction, whose length is not exactly 1.
-    length = np.linalg.norm(directions.astype(np.float64), axis=1)
-    depth = np.where(hit, hits["tfar"] * length, np.inf).astype(np.float32)
-    normal = np.zeros((len(hit), 3), dtype=np.float32)
-    normal[hit] = face_normals(hits["prim"][hit])
+    span = Timer()
+    with span("rays_s"):
+        directions64 = cam.directions().reshape(-1, 3)
+        directions = directions64.astype(np.float32)
+        origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float32), directions.shape)
+    with span("cast_s"):
+        hits = cast(embree_scene, origins, directions, threads)
+    with span("convert_s"):
+        hit = hits["prim"] >= 0
+        # tfar is in units of the float32 direction, whose length is not exactly 1.
+        length = np.linalg.norm(directions.astype(np.float64), axis=1)
+        depth = np.where(hit, hits["tfar"] * length, np.inf).astype(np.float32)
+        normal = np.zeros((len(hit), 3), dtype=np.float32)
+        normal[hit] = face_normals(hits["prim"][hit])
+        status = np.where(hit, HIT, MISS).astype(np.uint8)
     rays_by_kind = {"primary": int(len(directions)), "shadow": 0, "reflection": 0}
     value = None
     if shadows or bounces:
-        value, counts = secondary(embree_scene, origins, directions64, depth, normal, hit, shadows, int(bounces), threads)
-        rays_by_kind.update(counts)
-    render_s = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    status = np.where(hit, HIT, MISS).astype(np.uint8)
-    shape = (cam.height, cam.width)
-    depth, normal, status = depth.reshape(shape), normal.reshape(shape + (3,)), status.reshape(shape)
-    value = None if value is None else value.reshape(shape + (3,))
-    readback_s = time.perf_counter() - t0
+        with span("secondary_s"):
+            value, counts = secondary(embree_scene, origins, directions64, depth, normal, hit, shadows, int(bounces), threads)
+            rays_by_kind.update(counts)
+    with span("convert_s"):
+        shape = (cam.height, cam.width)
+        depth, normal, status = depth.reshape(shape), normal.reshape(shape + (3,)), status.reshape(shape)
+        value = None if value is None else value.reshape(shape + (3,))
 
     return Frame(
         method="trace",
@@ -194,9 +202,8 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
         normal=normal,
         status=status,
         stats=cost(
-            {"mesh_build_s": mesh_build_s, "bvh_build_s": bvh_build_s},
-            render_s,
-            readback_s,
+            {"mesh_build_s": mesh_build_s, **build_parts},
+            span.parts,
             triangles=len(faces),
             rays=sum(rays_by_kind.values()),
             rays_by_kind=rays_by_kind,

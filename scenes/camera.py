@@ -95,8 +95,8 @@ class Camera:
             with shape (H, W, 3). With both given (same shape S), shape S + (3,).
         """
         if rows is None and cols is None:
-            cols, rows = np.meshgrid(np.arange(self.width), np.arange(self.height))
-        elif rows is None or cols is None:
+            return self._all_directions()
+        if rows is None or cols is None:
             raise ValueError("pass both rows and cols, or neither")
         rows = np.asarray(rows, dtype=np.float64)
         cols = np.asarray(cols, dtype=np.float64)
@@ -105,7 +105,29 @@ class Camera:
         x = ((cols + 0.5) / self.width * 2.0 - 1.0) * t * self.width / self.height
         y = (1.0 - (rows + 0.5) / self.height * 2.0) * t
         d = f + x[..., None] * r + y[..., None] * u
-        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+        # The same arithmetic as the whole-image path, so both give the same bits.
+        return d * (1.0 / np.sqrt(1.0 + x**2 + y**2))[..., None]
+
+    def _xy(self):
+        """Image-plane coordinates of the pixel centres: x per column (W,), y per row (H,)."""
+        t = self.tan_half_fov
+        x = ((np.arange(self.width) + 0.5) / self.width * 2.0 - 1.0) * t * self.width / self.height
+        y = (1.0 - (np.arange(self.height) + 0.5) / self.height * 2.0) * t
+        return x, y
+
+    def axis_cosines(self) -> np.ndarray:
+        """(H, W) cosine between each pixel's ray and the view axis: 1 / |(1, x, y)|, as f, r, u are orthonormal."""
+        x, y = self._xy()
+        return 1.0 / np.sqrt(1.0 + x[None, :] ** 2 + y[:, None] ** 2)
+
+    def _all_directions(self) -> np.ndarray:
+        # Separable: x varies by column, y by row, and |f + x r + y u| = sqrt(1 + x^2 + y^2),
+        # so no meshgrid and no per-pixel norm (the full image is on every renderer's clock).
+        f, r, u = self.basis()
+        x, y = self._xy()
+        d = f + x[None, :, None] * r + y[:, None, None] * u
+        d *= self.axis_cosines()[..., None]
+        return d
 
 
 def _vec3(value, name) -> np.ndarray:

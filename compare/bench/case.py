@@ -119,6 +119,8 @@ def run_case(spec: dict) -> dict:
     record = {
         "timing": {key: spread([r[key] for r in runs]) for key in TIMINGS},
         "setup_parts": {key: spread([r["setup_parts"][key] for r in runs]) for key in stats["setup_parts"]},
+        "render_parts": {key: spread([r["render_parts"][key] for r in runs]) for key in stats["render_parts"]},
+        "span": stats["span"],
         "repeats": len(runs),
         "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
         "triangles": stats["triangles"],

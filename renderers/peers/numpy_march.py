@@ -6,7 +6,6 @@ the convergence claim records every DE value with.
 """
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -14,7 +13,7 @@ from scenes import Scene
 from scenes import de as _de
 from scenes.sierpinski import CIRCUMRADIUS
 
-from ..frame import HIT, MISS, UNRESOLVED, Frame, cost
+from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
 from ..march import SPHERE_MARGIN
 from . import camera_rays, require_scene, to_frame
 
@@ -90,25 +89,22 @@ def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     require_scene(scene)
     check_settings(eps=eps, max_steps=max_steps)
     cam = scene.camera
-    t0 = time.perf_counter()
-    eye, directions = camera_rays(scene)
+    span = Timer()
+    with span("rays_s"):
+        eye, directions = camera_rays(scene)
     count = len(directions)
-    setup_s = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    traced = sphere_trace(eye, directions, scene.n, float(eps) * cam.pixel_angle, int(max_steps))
-    t, status, steps = traced["t"], traced["status"], traced["steps"]
-    hits = np.nonzero(status == HIT)[0]
-    normal = np.zeros((count, 3))
-    normal[hits] = _de.normal(eye + t[hits, None] * directions[hits], scene.n)
-    render_s = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    depth = t  # +inf wherever the ray did not hit
-    readback_s = time.perf_counter() - t0
-    stats = cost({"rays_s": setup_s}, render_s, readback_s, rays=count,
+    with span("march_s"):
+        traced = sphere_trace(eye, directions, scene.n, float(eps) * cam.pixel_angle, int(max_steps))
+        t, status, steps = traced["t"], traced["status"], traced["steps"]
+    with span("convert_s"):  # normals at the hit points, as ours (one more DE-sized pass)
+        hits = np.nonzero(status == HIT)[0]
+        normal = np.zeros((count, 3))
+        normal[hits] = _de.normal(eye + t[hits, None] * directions[hits], scene.n)
+        depth = t  # +inf wherever the ray did not hit
+    stats = cost({}, span.parts, rays=count,
                  de_evals=int(steps.sum()) + len(hits), scene_bytes=4,
                  unresolved=int((status == UNRESOLVED).sum()), max_steps_used=int(steps.max()),
+                 threads=1, precision="float64",  # numpy runs one thread, in double
                  settings={"eps": float(eps), "max_steps": int(max_steps), "shape": "planes",
                            "precision": "float64"})
     return to_frame("peer-numpy-march", scene, depth, normal, status, steps=steps, stats=stats)

@@ -33,8 +33,8 @@ import numpy as np
 from scenes import Scene, sierpinski
 
 from .. import raster
-from ..frame import HIT, MISS, Frame, cost
-from . import PYRENDER_HINT, PeerUnavailable, camera_rays, require_scene, to_frame
+from ..frame import HIT, MISS, Frame, Timer, cost
+from . import PYRENDER_HINT, PeerUnavailable, require_scene, to_frame
 
 
 def check_settings(subprocess: bool = False, multisample: bool = True) -> dict:
@@ -155,9 +155,11 @@ def render(scene: Scene, subprocess: bool = False, multisample: bool = True) -> 
 
     Setup is mesh build, pyrender Mesh + Scene, OffscreenRenderer creation
     and a first (warm-up) render that uploads the mesh and compiles shaders;
-    ``render_s`` is one more ``render(flags=DEPTH_ONLY)``; ``readback_s`` is
-    the conversion of pyrender's view-axis z to ray distance ``t = z / (d . f)``.
-    ``normal`` is all zeros: pyrender returns no normal buffer.
+    the span (``render_s``) is one more ``render(flags=DEPTH_ONLY)``
+    (``draw_s``: pyrender draws and reads the depth back in one call) and
+    the conversion of its view-axis z to ray distance (``convert_s``).
+    ``normal`` is all zeros: pyrender returns no normal buffer, so it does
+    less work than ours (stated beside every ratio).
     """
     require_scene(scene)
     check_settings(subprocess=subprocess, multisample=multisample)
@@ -186,16 +188,15 @@ def render(scene: Scene, subprocess: bool = False, multisample: bool = True) -> 
         finally:
             _restore_moderngl()
 
-    t0 = time.perf_counter()
-    z = out["z"].astype(np.float64).reshape(-1)
-    f = scene.camera.basis()[0]
-    _, directions = camera_rays(scene)
-    hit = z > 0
-    depth = np.where(hit, z / (directions @ f), np.inf)
-    status = np.where(hit, HIT, MISS)
-    normal = np.zeros((len(z), 3))
-    readback_s = time.perf_counter() - t0
-    stats = cost(out["setup_parts"], out["render_s"], readback_s,
+    span = Timer()
+    span.parts["draw_s"] = out["render_s"]
+    with span("convert_s"):
+        z = out["z"].astype(np.float64).reshape(-1)
+        hit = z > 0
+        depth = np.where(hit, z / scene.camera.axis_cosines().reshape(-1), np.inf)
+        status = np.where(hit, HIT, MISS)
+        normal = np.zeros((len(z), 3))
+    stats = cost(out["setup_parts"], span.parts,
                  triangles=out["triangles"], rays=0, scene_bytes=out["scene_bytes"],
                  near=out["near"], far=out["far"], multisample=multisample,
                  depth_format="GL_DEPTH_COMPONENT24 (as pyrender requests it)", subprocess=subprocess, subprocess_s=subprocess_s,

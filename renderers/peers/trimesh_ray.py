@@ -8,13 +8,11 @@ intersecting each ray with its hit triangle's plane in float64 (counted in
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from scenes import Scene, sierpinski
 
-from ..frame import HIT, MISS, Frame, cost
+from ..frame import HIT, MISS, Frame, Timer, cost
 from . import TRIMESH_HINT, PeerUnavailable, camera_rays, require_scene, to_frame
 
 ENGINES = ("auto", "embree", "triangle")
@@ -66,44 +64,40 @@ def render(scene: Scene, engine: str = "auto") -> Frame:
         from trimesh.ray.ray_triangle import RayMeshIntersector as intersector_cls
         name = "ray_triangle"
 
-    t0 = time.perf_counter()
-    mesh = sierpinski.mesh(scene.n)
-    mesh_build_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    intersector = intersector_cls(mesh)
-    intersector_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    intersector.intersects_first(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]))  # builds the BVH/tree
-    accel_build_s = time.perf_counter() - t0
+    setup = Timer()
+    with setup("mesh_build_s"):
+        mesh = sierpinski.mesh(scene.n)
+    with setup("intersector_s"):
+        intersector = intersector_cls(mesh)
+    with setup("accel_build_s"):
+        intersector.intersects_first(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]))  # builds the BVH/tree
 
-    eye, directions = camera_rays(scene)
-    origins = np.broadcast_to(eye, directions.shape)
-    t0 = time.perf_counter()
-    tri = np.asarray(intersector.intersects_first(origins, directions))
-    render_s = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    hit = tri >= 0
-    idx = tri[hit]
-    v0 = mesh.vertices[mesh.faces[idx, 0]]
-    plane_n = sierpinski.face_normals(idx)
-    d = directions[hit]
-    t = np.einsum("ij,ij->i", v0 - eye, plane_n) / np.einsum("ij,ij->i", d, plane_n)
-    depth = np.full(len(tri), np.inf)
-    depth[hit] = t
-    normal = np.zeros((len(tri), 3))
-    normal[hit] = plane_n
-    status = np.where(hit, HIT, MISS)
-    frame_args = (depth, normal, status)
-    readback_s = time.perf_counter() - t0
+    span = Timer()
+    with span("rays_s"):
+        eye, directions = camera_rays(scene)
+        origins = np.broadcast_to(eye, directions.shape)
+    with span("cast_s"):
+        tri = np.asarray(intersector.intersects_first(origins, directions))
+    with span("convert_s"):  # the triangle index to t (ray/plane, float64), normal and status
+        hit = tri >= 0
+        idx = tri[hit]
+        v0 = mesh.vertices[mesh.faces[idx, 0]]
+        plane_n = sierpinski.face_normals(idx)
+        d = directions[hit]
+        t = np.einsum("ij,ij->i", v0 - eye, plane_n) / np.einsum("ij,ij->i", d, plane_n)
+        depth = np.full(len(tri), np.inf)
+        depth[hit] = t
+        normal = np.zeros((len(tri), 3))
+        normal[hit] = plane_n
+        status = np.where(hit, HIT, MISS)
+        frame_args = (depth, normal, status)
 
     faces = mesh.faces
     stats = cost(
-        {"mesh_build_s": mesh_build_s, "intersector_s": intersector_s, "accel_build_s": accel_build_s},
-        render_s, readback_s,
+        setup.parts, span.parts,
         triangles=len(faces), rays=len(directions),
         scene_bytes=int(mesh.vertices.nbytes + faces.nbytes),  # trimesh's float64/int64 arrays; BVH not counted
-        engine=name,
+        engine=name, threads=1,  # one intersects_first call: trimesh does not split rays over threads
         trimesh_version=trimesh.__version__,
     )
     return to_frame("peer-trimesh", scene, *frame_args, stats=stats)
