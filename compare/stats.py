@@ -57,3 +57,31 @@ def pareto(points):
             front.append(i)
             best = points[i][1]
     return front
+
+
+def bootstrap_median_ci(groups, resamples: int = 1000, seed: int = 0, level: float = 0.95) -> tuple:
+    """Percentile bootstrap interval of the median of grouped samples.
+
+    ``groups`` is a list of lists (e.g. the repeats of each process): each
+    resample draws the groups with replacement, then values within each drawn
+    group, so variation between groups counts as well as within them.
+    """
+    groups = [np.asarray(g, dtype=np.float64) for g in groups if len(g)]
+    if not groups:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    medians = np.empty(resamples)
+    for k in range(resamples):
+        picked = [groups[i] for i in rng.integers(0, len(groups), len(groups))]
+        medians[k] = np.median(np.concatenate([g[rng.integers(0, len(g), len(g))] for g in picked]))
+    tail = 100 * (1 - level) / 2
+    return (float(np.percentile(medians, tail)), float(np.percentile(medians, 100 - tail)))
+
+
+def compare_intervals(a, b) -> str:
+    """"faster" if interval ``a`` lies wholly below ``b``, "slower" if wholly above, else "indistinguishable"."""
+    if a[1] < b[0]:
+        return "faster"
+    if a[0] > b[1]:
+        return "slower"
+    return "indistinguishable"

@@ -157,17 +157,17 @@ def test_convergence_small(gl_context, tmp_path):
     assert plot.stat().st_size > 1000
 
 
-# --- sweep fits on synthetic records -----------------------------------------
+# --- costs from pooled sweep records (synthetic) --------------------------------
 
-def _record(method, n, seconds, setup=None, group="cost", settings=None, ok=True):
+def _record(method, n, seconds, setup=None, group="cost", settings=None, ok=True, noise=0.05):
     setup = seconds / 2 if setup is None else setup
 
-    def spread(v):
-        return {"median": v, "min": v * 0.9, "max": v * 1.1}
+    def timing(v):
+        return {"median": v, "min": v * (1 - noise), "max": v * (1 + noise), "ci95": [v * (1 - noise), v * (1 + noise)]}
 
     return {"spec": {"method": method, "n": n, "size": [600, 600], "settings": settings or {}, "group": group},
-            "ok": ok, "timing": {"render_s": spread(seconds), "setup_s": spread(setup),
-                                 "total_s": spread(seconds + setup)},
+            "ok": ok, "timing": {"render_s": timing(seconds), "setup_s": timing(setup),
+                                 "total_s": timing(seconds + setup)},
             "triangles": 0 if method == "march" else 4 * 4**n, "scene_bytes": 0, "peak_rss_bytes": 0, "de_evals": 0}
 
 
@@ -184,52 +184,43 @@ def _synthetic():
     return recs
 
 
-def test_mesh_growth_recovers_factor_4():
-    g = claims.mesh_growth(_synthetic())
-    assert g["trace"]["render_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
-    assert g["trace"]["setup_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
-    assert g["trace"]["total_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
-    assert g["raster"]["setup_s"]["growth_per_level"] == pytest.approx(4.0, rel=1e-9)
-    assert 3.5 < g["raster"]["render_s"]["growth_per_level"] < 4.0  # the constant 1 ms shows at n = 5
-    assert g["trace"]["render_s"]["n"] == [5, 6, 7, 8, 9]
-    assert g["trace"]["triangles"][9] == 4 * 4**9
+def test_cost_fit_separates_fixed_cost_and_cost_per_triangle():
+    from compare.bench import costs
+
+    f = costs.fits(_synthetic())
+    raster = f["raster"]["render_s"]
+    assert raster["per"] == "triangle"
+    assert raster["fixed_s"] == pytest.approx(1e-3, rel=1e-6) and raster["rate_s"] == pytest.approx(2e-6 / 4, rel=1e-6)
+    assert raster["max_abs_residual"] < 1e-9 and [r["n"] for r in raster["residuals"]] == list(range(10))
+    march = f["march"]["render_s"]
+    assert march["per"] == "level" and march["rate_s"] == pytest.approx(0.004) and march["fixed_s"] == pytest.approx(0.05)
 
 
-def test_march_cost_linear_slope_and_verdict():
-    r = claims.march_cost_vs_triangles(_synthetic())
-    _shape(r)
-    m = r["details"]["march"]
-    assert m["render_slope_s_per_level"] == pytest.approx(0.004, rel=1e-9)
-    assert m["render_linear_r2"] == pytest.approx(1.0)
-    assert m["render_ratio_max_over_min_n"] == pytest.approx((0.05 + 0.064) / 0.05)
-    assert m["triangles"] == [0]
-    # x2.28 over 16 levels: grows (so only in part) but far slower than the mesh's x4 per level.
-    assert r["verdict"] == "holds in part"
+def test_crossover_needs_disjoint_intervals():
+    from compare.bench import costs
 
-
-def test_march_cost_verdict_by_numbers():
-    flat = [r for r in _synthetic() if r["spec"]["method"] != "march"]
-    flat += [_record("march", n, 0.05 + 0.001 * n, setup=0.02) for n in range(17)]
-    assert claims.march_cost_vs_triangles(flat)["verdict"] == "holds"  # x1.32 over 16 levels
-    steep = [r for r in _synthetic() if r["spec"]["method"] != "march"]
-    steep += [_record("march", n, 1e-4 * 5.0**n, setup=0.02) for n in range(10)]
-    assert claims.march_cost_vs_triangles(steep)["verdict"] == "does not hold"
-
-
-def test_crossover_synthetic():
     recs = _synthetic()
-    c = claims.crossover(recs)
-    # march total 0.07 + 0.004 n against trace 4.5e-6 * 4^n and raster 1e-3 + 2.1e-6 * 4^n: both cross at 8.
-    assert c["trace"]["crossover_n"] == 8 and c["raster"]["crossover_n"] == 8
-    assert c["trace"]["levels"] == list(range(10))
-    # A lone early win does not count: only "every larger n measured".
-    recs.append(_record("trace", 2, 1.0, setup=0.0))
-    recs = [r for r in recs if not (r["spec"]["method"] == "trace" and r["spec"]["n"] == 2 and r["timing"]["render_s"]["median"] < 1)]
-    c = claims.crossover(recs)
-    assert c["trace"]["march_faster"][2] is True and c["trace"]["crossover_n"] == 8
+    c = costs.crossover(recs, "trace")
+    # march total 0.07 + 0.004 n against trace 4.5e-6 * 4^n (5% intervals): disjoint from n = 8 on.
+    assert c["crossover_n"] == 8 and c["levels"] == list(range(10))
+    assert "march faster" in costs.sentence(c, "trace") or "from n = 8" in costs.sentence(c, "trace")
+    # Widen trace's intervals at n = 8 until they overlap march's: that level is a tie, the crossover moves up.
+    wide = [dict(r, timing={**r["timing"], "total_s": {**r["timing"]["total_s"], "ci95": [0.0, 1.0]}})
+            if r["spec"]["method"] == "trace" and r["spec"]["n"] == 8 else r for r in recs]
+    c = costs.crossover(wide, "trace")
+    assert c["verdicts"][8] == "indistinguishable" and c["crossover_n"] == 9
+    assert "indistinguishable at n = 8" in costs.sentence(c, "trace")
     # The mesh always faster: no crossover.
     only_small = [r for r in recs if r["spec"]["method"] == "march" or r["spec"]["n"] <= 6]
-    assert claims.crossover(only_small)["trace"]["crossover_n"] is None
-    # March faster everywhere: crossover at the first common level.
-    fast = [r for r in recs if r["spec"]["method"] != "march"] + [_record("march", n, 1e-9, setup=0.0) for n in range(10)]
-    assert claims.crossover(fast)["trace"]["crossover_n"] == 0
+    assert costs.crossover(only_small, "trace")["crossover_n"] is None
+
+
+def test_march_cost_claim_rule_gives_each_outcome():
+    assert claims.march_cost_verdict(True, 1.5, 4.0) == "holds"
+    assert claims.march_cost_verdict(False, 1.2, 4.0) == "holds in part"
+    assert claims.march_cost_verdict(False, 3.0, 4.0) == "does not hold"
+    r = claims.march_cost_vs_triangles(_synthetic())
+    _shape(r)
+    # 0.05 + 0.004 n grows x1.06 a level (not flat at 5% intervals), far below sqrt(4): in part.
+    assert r["verdict"] == "holds in part"
+    assert r["details"]["matched_levels"][-1] == claims.resolved_levels([600, 600])

@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from compare.bench import report, sweep
+from compare.bench import doc, report, sweep
 from compare.stats import pareto
 
 
@@ -22,7 +22,7 @@ def built(tmp_path_factory):
     specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "raster", 3, {"supersample": 2})]
     specs += [spec("budget", "trace", 3, {"shadows": True, "bounces": 1})]
     specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3)]
-    records = sweep.sweep(root / "sweep", specs, progress=False)
+    records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2)
     machine = json.loads((root / "sweep" / sweep.MACHINE).read_text())
     out = root / "out"
     out.mkdir()
@@ -49,15 +49,29 @@ def test_numbers_come_from_the_records(built):
     text = (out / "README.md").read_text()
     # The tenth-level triangle count, counted, and the crossover sentence.
     assert "4,194,304 triangles" in text
-    assert "Crossover, total time (median)" in text
-    # Each cost row's median appears as measured.
-    march_n8 = next(r for r in records if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)
-    assert report.timing_cell(march_n8) in text
-    # Peers are compared with ours as ratios.
-    assert re.search(r"\| peer-numpy-march \| default \| march \| .* \| [0-9.]+x \|", text)
+    assert re.search(r"March is (not )?faster than trace .*\(total\)", text)
+    # Each cost row's median and interval appear as measured, from the pooled rounds.
+    pooled = sweep.aggregate(records)
+    march_n8 = next(r for r in pooled if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)
+    assert doc.timing_cell(march_n8) in text and march_n8["rounds"] == 2
+    # Peers are compared with ours as ratios, with a verdict from intervals and what differs.
+    assert re.search(r"\| peer-numpy-march \| default \| march \| .* \| [0-9.]+x \| "
+                     r"(ours faster|peer faster|indistinguishable) \|.*float64 numpy", text)
     # A claim that could not be measured would say so; these all were.
     assert "not measured" not in text
-    assert "march's default is" in text and "At equal error and at equal render time" in text
+    assert "beat the default" in text or "nothing beats the default" in text
+    assert "The timed span (`render_s`), the same words for every method and peer" in text
+
+
+def test_rounds_are_pooled_with_a_bootstrap_interval():
+    runs = [{"case_id": "a", "round": r, "ok": True, "spec": {"method": "march"},
+             "timing": {"render_s": {"median": m, "min": m, "max": m}}, "samples": {"render_s": [m, m]}}
+            for r, m in enumerate((1.0, 2.0, 3.0))]
+    (pooled,) = sweep.aggregate(runs)
+    t = pooled["timing"]["render_s"]
+    assert pooled["rounds"] == 3 and t["median"] == 2.0 and t["min"] == 1.0 and t["max"] == 3.0
+    assert 1.0 <= t["ci95"][0] <= 2.0 <= t["ci95"][1] <= 3.0 and t["ci95"][0] < t["ci95"][1]
+    assert sweep.aggregate(runs[:1])[0]["timing"]["render_s"]["ci95"] == [1.0, 1.0]
 
 
 def test_pareto_front_is_the_non_dominated_set():

@@ -22,8 +22,8 @@ def lines(path):
 
 
 def test_cases_run_in_their_own_process_and_record_what_was_asked(tmp_path):
-    records = sweep.sweep(tmp_path, tiny_specs(2), progress=False)
-    assert [r["spec"]["n"] for r in records] == [0, 1]
+    records = sweep.sweep(tmp_path, tiny_specs(2), progress=False, rounds=1)
+    assert sorted(r["spec"]["n"] for r in records) == [0, 1]
     for r in records:
         assert r["ok"], r
         assert r["case_id"] == sweep.case_id(r["spec"])
@@ -34,15 +34,28 @@ def test_cases_run_in_their_own_process_and_record_what_was_asked(tmp_path):
     machine = json.loads((tmp_path / sweep.MACHINE).read_text())
     assert machine["cores"] == os.cpu_count() and machine["versions"]["numpy"]
     # Running again finds everything done and runs nothing.
-    again = sweep.sweep(tmp_path, tiny_specs(2), progress=False)
+    again = sweep.sweep(tmp_path, tiny_specs(2), progress=False, rounds=1)
     assert len(lines(tmp_path / sweep.RESULTS)) == 2 and len(again) == 2
+
+
+def test_rounds_run_every_case_once_each_in_shuffled_order(tmp_path):
+    specs = tiny_specs(4)
+    plan = sweep.schedule(specs, 3)
+    assert len(plan) == 12 and [r for _, r in plan] == [0] * 4 + [1] * 4 + [2] * 4
+    orders = [[s["n"] for s, r in plan if r == k] for k in range(3)]
+    assert all(sorted(o) == [0, 1, 2, 3] for o in orders) and len({tuple(o) for o in orders}) > 1
+    records = sweep.sweep(tmp_path, specs[:2], progress=False, rounds=2)
+    assert sorted((r["spec"]["n"], r["round"]) for r in records) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert all(("error" in r) == (r["round"] == 0) for r in records)  # the error is measured once
+    pooled = sweep.aggregate(records)
+    assert len(pooled) == 2 and all(p["rounds"] == 2 and len(p["samples"]["render_s"]) == 2 for p in pooled)
 
 
 def test_a_crashing_case_is_recorded_as_failed_and_not_retried(tmp_path):
     bad = [{"group": "custom", "method": "march", "n": 1, "size": [8, 8], "settings": {"eps": -1}, "repeats": 1}]
-    records = sweep.sweep(tmp_path, bad, progress=False)
+    records = sweep.sweep(tmp_path, bad, progress=False, rounds=1)
     assert not records[0]["ok"] and "eps" in records[0]["error"]
-    assert len(sweep.sweep(tmp_path, bad, progress=False)) == 1
+    assert len(sweep.sweep(tmp_path, bad, progress=False, rounds=1)) == 1
 
 
 def test_a_half_written_last_line_is_cut_off(tmp_path):
@@ -56,7 +69,8 @@ def test_sigkill_mid_sweep_resumes_without_losing_or_duplicating(tmp_path):
     specs = tiny_specs(5)
     (tmp_path / "specs.json").write_text(json.dumps(specs))
     out = tmp_path / "sweep"
-    command = [sys.executable, "-m", "compare", "sweep", "--specs", str(tmp_path / "specs.json"), "--out", str(out)]
+    command = [sys.executable, "-m", "compare", "sweep", "--specs", str(tmp_path / "specs.json"), "--out", str(out),
+               "--rounds", "1"]
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     results = out / sweep.RESULTS
     deadline = time.monotonic() + 120
@@ -100,8 +114,8 @@ def test_failed_cases_make_the_sweep_exit_1_with_their_ids(tmp_path, capsys):
                                   "error_samples": 10},
                                  # valid, but its mesh cannot fit in memory: the case itself fails
                                  {"method": "trace", "n": 14, "size": [8, 8], "repeats": 1, "warmup": 0}]))
-    code = main(["sweep", "--specs", str(specs), "--out", str(tmp_path / "out")])
-    records = sweep.load(tmp_path / "out")
+    code = main(["sweep", "--specs", str(specs), "--out", str(tmp_path / "out"), "--rounds", "2"])
+    records = sweep.aggregate(sweep.load(tmp_path / "out"))
     failed = [r for r in records if not r["ok"]]
     err = capsys.readouterr().err
     assert code == 1

@@ -8,6 +8,7 @@ peak memory is its own and a crash loses only this case.
 from __future__ import annotations
 
 import json
+import os
 import resource
 import sys
 import time
@@ -23,9 +24,26 @@ TIMINGS = ("setup_s", "render_s", "readback_s", "total_s")
 # Pixels of the exact reference per case: enough for a +-1% (95%) interval on a
 # mismatch rate near 10%, and a few seconds of float64 tracing at n = 24.
 ERROR_SAMPLES = 4000
-# Coverage error: pixels and the k x k exact sub-samples each (8 x 8: the
-# reference coverage is exact to 1/64 per pixel).
+# Coverage error: edge pixels (from the error sample) and the k x k exact
+# sub-samples each (8 x 8: the reference coverage is exact to 1/64 per pixel).
 COVERAGE_PIXELS, COVERAGE_GRID = 400, 8
+
+
+def _peak_rss() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _baseline_rss(method: str) -> int:
+    """Resident memory once ``method``'s module is imported (and its GL context made): the process's floor."""
+    from renderers import registry
+
+    registry.module(method)
+    if method in registry.GL_METHODS:
+        from renderers import gl
+
+        gl.context()
+    with open("/proc/self/statm") as statm:
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 def _clear_caches():
@@ -57,36 +75,52 @@ def error_against_exact(frame, scene, samples: int = ERROR_SAMPLES, seed: int = 
         "depth_rel_p99": float(np.percentile(rel, 99)) if len(rel) else None,
         "depth_rel_max": float(rel.max()) if len(rel) else None,
         "both_hit": int(both.sum()),
-        **coverage_error(frame, scene, seed),
+        **coverage_error(frame, scene, rows, cols),
     }
 
 
-def coverage_error(frame, scene, seed: int = 0) -> dict:
-    """Mean |pixel coverage - exact coverage| on pixels that straddle or touch the object.
+def edge_sample(scene, rows, cols) -> tuple[np.ndarray, np.ndarray]:
+    """The shared sample of edge pixels: sampled pixels where an edge crosses the pixel.
 
-    The exact coverage is the hit fraction of a COVERAGE_GRID^2 grid of exact
-    rays inside the pixel; a frame's coverage is its hit mask unless it
-    supersampled. Pixels sampled only among those the reference or the frame
-    touch, so empty sky does not dilute the figure.
+    A pixel counts as an edge pixel when the exact rays through its centre and
+    its four corners do not all agree; up to COVERAGE_PIXELS of them, in
+    sample order. It depends on the scene alone, so every method and setting
+    of one scene is scored on the same pixels.
     """
     from renderers import exact
 
     cam = scene.camera
+    eye = np.asarray(cam.eye)
+    seen = []
+    for dr, dc in ((0.0, 0.0), (-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5), (0.5, 0.5)):
+        d = cam.directions(rows + dr, cols + dc)
+        seen.append(exact.intersect(np.broadcast_to(eye, d.shape), d, scene.n)[2] == HIT)
+    seen = np.stack(seen)
+    edge = np.flatnonzero(seen.any(axis=0) & ~seen.all(axis=0))[:COVERAGE_PIXELS]
+    return rows[edge], cols[edge]
+
+
+def coverage_error(frame, scene, rows, cols) -> dict:
+    """Mean |pixel coverage - exact coverage| on the shared edge pixels (:func:`edge_sample`).
+
+    The exact coverage is the hit fraction of a COVERAGE_GRID^2 grid of exact
+    rays inside the pixel; a frame's coverage is its hit mask unless it
+    anti-aliases (supersampling), which is where this axis shows its worth.
+    """
+    from renderers import exact
+
+    cam = scene.camera
+    er, ec = edge_sample(scene, rows, cols)
+    if not len(er):
+        return {"coverage_mae": None, "coverage_pixels": 0}
     mine = frame.coverage if frame.coverage is not None else (frame.status == HIT).astype(np.float32)
-    candidates = np.flatnonzero(mine.ravel() > 0)
-    rng = np.random.default_rng(seed)
-    rows, cols = exact.sample_pixels(cam, min(COVERAGE_PIXELS, cam.width * cam.height), seed)
-    picked = rng.choice(candidates, min(COVERAGE_PIXELS // 2, len(candidates)), replace=False) if len(candidates) else []
-    rows = np.concatenate([rows, np.asarray(picked, dtype=int) // cam.width])
-    cols = np.concatenate([cols, np.asarray(picked, dtype=int) % cam.width])
     offsets = (np.arange(COVERAGE_GRID) + 0.5) / COVERAGE_GRID - 0.5
     dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
-    d = cam.directions(rows[:, None] + dy.ravel(), cols[:, None] + dx.ravel()).reshape(-1, 3)
+    d = cam.directions(er[:, None] + dy.ravel(), ec[:, None] + dx.ravel()).reshape(-1, 3)
     status = exact.intersect(np.broadcast_to(np.asarray(cam.eye), d.shape), d, scene.n)[2]
-    truth = status.reshape(len(rows), -1).mean(axis=1)
-    touched = (truth > 0) | (mine[rows, cols] > 0)
-    err = np.abs(mine[rows, cols] - truth)[touched]
-    return {"coverage_mae": float(err.mean()) if err.size else 0.0, "coverage_pixels": int(touched.sum())}
+    truth = (status == HIT).reshape(len(er), -1).mean(axis=1)
+    err = np.abs(mine[er, ec] - truth)
+    return {"coverage_mae": float(err.mean()), "coverage_pixels": int(len(er))}
 
 
 def run_case(spec: dict) -> dict:
@@ -107,6 +141,7 @@ def run_case(spec: dict) -> dict:
     def draw():
         return render(method, scene, **settings)
 
+    baseline = _baseline_rss(method)
     for _ in range(spec.get("warmup", 1)):
         draw()
         _clear_caches()
@@ -118,11 +153,16 @@ def run_case(spec: dict) -> dict:
     stats = frame.stats
     record = {
         "timing": {key: spread([r[key] for r in runs]) for key in TIMINGS},
+        "samples": {key: [r[key] for r in runs] for key in TIMINGS},
         "setup_parts": {key: spread([r["setup_parts"][key] for r in runs]) for key in stats["setup_parts"]},
         "render_parts": {key: spread([r["render_parts"][key] for r in runs]) for key in stats["render_parts"]},
         "span": stats["span"],
         "repeats": len(runs),
-        "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "peak_rss_bytes": _peak_rss(),
+        # The scene's own memory: peak resident memory above what the process held
+        # once its libraries were imported and its GL context made.
+        "baseline_rss_bytes": baseline,
+        "scene_peak_bytes": max(0, _peak_rss() - baseline),
         "triangles": stats["triangles"],
         "rays": stats["rays"],
         "rays_by_kind": stats.get("rays_by_kind", {"primary": stats["rays"]}),
@@ -142,10 +182,14 @@ def run_case(spec: dict) -> dict:
         t0 = time.perf_counter()
         record["error"] = error_against_exact(frame, scene, spec.get("error_samples", ERROR_SAMPLES))
         record["error"]["reference_s"] = time.perf_counter() - t0
-    if method in ("raster", "march"):
+    from renderers import registry
+
+    if method in registry.GL_METHODS:
         from renderers import gl
 
         record["gl"] = gl.renderer_info()
+    record["threads"] = {"python": stats.get("threads"), "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
+                         "cores": os.cpu_count()}
     return record
 
 

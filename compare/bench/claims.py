@@ -451,109 +451,61 @@ def ray_budget_measure(n: int = 6, size=(600, 600)) -> dict:
 
 
 # --------------------------------------------------------------------------
-# 6. cost growth from sweep records
+# 6. march cost against n, from pooled sweep records
 # --------------------------------------------------------------------------
 
-def _cost_records(records, method: str) -> list[dict]:
-    out = []
-    for r in records:
-        spec = r.get("spec", {})
-        if not r.get("ok") or spec.get("method") != method:
-            continue
-        if spec.get("group", "cost") != "cost" or spec.get("settings"):
-            continue
-        out.append(r)
-    return out
+def resolved_levels(size, eps: float = 0.01) -> int:
+    """The last level whose leaf edge (2 sqrt(2) / 2^n) is still longer than march's hit threshold
+    (eps pixel footprints at the default eye's distance): past it the marcher draws the set
+    thickened by eps, so its error grows with n and costs across n are no longer at matched error."""
+    from scenes import default_camera
+
+    cam = default_camera(*size)
+    threshold = eps * cam.pixel_angle * float(np.linalg.norm(cam.eye))
+    return next(n for n in range(60) if 2 * np.sqrt(2) / 2.0 ** (n + 1) < threshold)
 
 
-def _series(records, method: str, key: str) -> tuple[np.ndarray, np.ndarray]:
-    """(n, median seconds) per level, the median of records at the same n (sizes must agree)."""
-    by_n = {}
-    for r in _cost_records(records, method):
-        value = r.get("timing", {}).get(key, {}).get("median")
-        if value is not None:
-            by_n.setdefault(int(r["spec"]["n"]), []).append(float(value))
-    ns = np.array(sorted(by_n), dtype=np.float64)
-    return ns, np.array([np.median(by_n[int(k)]) for k in ns], dtype=np.float64)
+def march_cost_verdict(flat: bool, march_growth: float, mesh_growth: float) -> str:
+    """The rule: holds when march's render time at the top matched level is indistinguishable from
+    the lowest (intervals overlap); in part when it grows, but by less than the square root of the
+    mesh's per-level growth (a cost in the fold count n grows by a constant per level, one in the
+    triangle count 4x per level); does not hold otherwise."""
+    if flat:
+        return "holds"
+    if np.isfinite(march_growth) and np.isfinite(mesh_growth) and march_growth < np.sqrt(mesh_growth):
+        return "holds in part"
+    return "does not hold"
 
 
-def mesh_growth(records, min_n: int = 5, methods=MESH_METHODS) -> dict:
-    """Per mesh method and timing: growth factor per level from a fit of log(time) vs n for n >= min_n."""
-    out = {}
-    for method in methods:
-        out[method] = {}
-        for key in TIMING_KEYS:
-            ns, t = _series(records, method, key)
-            keep = (ns >= min_n) & (t > 0)
-            fit = linfit(ns[keep], np.log(t[keep]))
-            out[method][key] = {"growth_per_level": float(np.exp(fit["slope"])) if np.isfinite(fit["slope"]) else float("nan"),
-                                "r2": fit["r2"], "points": fit["points"],
-                                "n": ns[keep].astype(int).tolist(), "seconds": t[keep].tolist()}
-        tris = {int(r["spec"]["n"]): r.get("triangles") for r in _cost_records(records, method)}
-        out[method]["triangles"] = dict(sorted(tris.items()))
-    return out
+def march_cost_vs_triangles(records) -> dict:
+    """Does march's cost grow with the mesh's triangle count? Render against render, at matched error."""
+    from ..stats import compare_intervals
+    from . import costs
 
-
-def march_cost_vs_triangles(records, min_n: int = 5) -> dict:
-    """Does march cost grow with the (equivalent) triangle count? Mesh growth per level vs march's."""
-    mesh = mesh_growth(records, min_n)
-    ns, render = _series(records, "march", "render_s")
-    _, total = _series(records, "march", "total_s")
-    lin = linfit(ns, render)
-    keep = render > 0
-    logfit = linfit(ns[keep], np.log(render[keep]))
-    march_growth = float(np.exp(logfit["slope"])) if np.isfinite(logfit["slope"]) else float("nan")
-    ratio = float(render[-1] / render[0]) if len(render) >= 2 and render[0] > 0 else float("nan")
-    march_tris = sorted({r.get("triangles", 0) for r in _cost_records(records, "march")})
-    mesh_render_growth = [mesh[m]["render_s"]["growth_per_level"] for m in mesh
-                          if np.isfinite(mesh[m]["render_s"]["growth_per_level"])]
-    mesh_total_growth = [mesh[m]["total_s"]["growth_per_level"] for m in mesh
-                         if np.isfinite(mesh[m]["total_s"]["growth_per_level"])]
-    # Per level the mesh has 4x the triangles; the marcher one more fold.
-    if not np.isfinite(ratio):
-        verdict = "does not hold"
-    elif ratio <= 2.0 and (not mesh_total_growth or march_growth < min(mesh_total_growth)):
-        verdict = "holds"
-    elif mesh_total_growth and march_growth < min(mesh_total_growth):
-        verdict = "holds in part"
-    else:
-        verdict = "does not hold"
+    rows = costs.series(records, "march", "render_s")
+    if len(rows) < 2:
+        raise LookupError("fewer than two march levels in the cost group")
+    top = min(resolved_levels(rows[0]["size"]), rows[-1]["n"])
+    matched = [row for row in rows if row["n"] <= top]
+    low, high = matched[0], matched[-1]
+    flat = compare_intervals(high["ci95"], low["ci95"]) == "indistinguishable"
+    span = max(1, high["n"] - low["n"])
+    march_growth = (high["median"] / low["median"]) ** (1 / span)
+    mesh = {}
+    for method in costs.MESH_METHODS:
+        mrows = costs.series(records, method, "render_s")
+        if len(mrows) >= 2:
+            mesh[method] = (mrows[-1]["median"] / mrows[-2]["median"])
+    mesh_growth = min(mesh.values()) if mesh else float("nan")
+    totals = {row["n"]: row["median"] for row in costs.series(records, "march", "total_s")}
     return {
         "claim": SEED_MARCH_COST,
-        "verdict": verdict,
-        "number": (f"march render_s x{ratio:.2f} from n={int(ns[0]) if len(ns) else '?'} to "
-                   f"n={int(ns[-1]) if len(ns) else '?'} ({1e3 * lin['slope']:.3f} ms per level, "
-                   f"x{march_growth:.3f} per level); mesh total_s x"
-                   + "/".join(f"{g:.2f}" for g in mesh_total_growth) + " per level"),
-        "details": {
-            "mesh": mesh,
-            "march": {"n": ns.astype(int).tolist(), "render_s": render.tolist(), "total_s": total.tolist(),
-                      "render_slope_s_per_level": lin["slope"], "render_intercept_s": lin["intercept"],
-                      "render_linear_r2": lin["r2"], "render_growth_per_level": march_growth,
-                      "render_ratio_max_over_min_n": ratio, "triangles": march_tris},
-            "mesh_render_growth_per_level": mesh_render_growth,
-            "mesh_total_growth_per_level": mesh_total_growth,
-            "note": ("the marcher holds no triangles (0 at every n): its cost follows the fold count n, "
-                     "i.e. log4 of the mesh's triangle count, while the mesh methods grow by the factor above "
-                     "per level once n >= %d" % min_n),
-        },
+        "verdict": march_cost_verdict(flat, march_growth, mesh_growth),
+        "number": (f"march render x{high['median'] / low['median']:.2f} from n = {low['n']} to {high['n']} "
+                   f"(x{march_growth:.3f} per level{', indistinguishable' if flat else ''}; levels past "
+                   f"{top} are not at matched error); mesh render x" + "/".join(f"{g:.2f}" for g in mesh.values())
+                   + " at its last level"),
+        "details": {"matched_levels": [row["n"] for row in matched], "resolved_levels": top,
+                    "march_render": {row["n"]: row["median"] for row in rows}, "march_total": totals,
+                    "march_growth_per_level": march_growth, "mesh_render_growth_last_level": mesh, "flat": flat},
     }
-
-
-def crossover(records, methods=MESH_METHODS, key: str = "total_s") -> dict:
-    """Per mesh method: smallest n from which march's median ``key`` < the method's for every larger n measured."""
-    mn, mt = _series(records, "march", key)
-    march = dict(zip(mn.astype(int).tolist(), mt.tolist()))
-    out = {}
-    for method in methods:
-        n, t = _series(records, method, key)
-        other = dict(zip(n.astype(int).tolist(), t.tolist()))
-        common = sorted(set(march) & set(other))
-        wins = [march[k] < other[k] for k in common]
-        found = None
-        for i in range(len(common) - 1, -1, -1):
-            if not wins[i]:
-                break
-            found = common[i]
-        out[method] = {"crossover_n": found, "levels": common, "march_faster": wins}
-    return out

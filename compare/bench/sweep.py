@@ -10,12 +10,16 @@ import hashlib
 import json
 import os
 import platform
+import random
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 RESULTS = "results.jsonl"
+# Each case runs this many times, each in its own process, in shuffled rounds
+# (the quick sweep: QUICK_ROUNDS).
+ROUNDS, QUICK_ROUNDS = 3, 2
 MACHINE = "machine.json"
 CASE_TIMEOUT_S = 900
 # Mesa's on-disk shader cache would make every compile after the first look free.
@@ -37,9 +41,15 @@ def case_id(spec: dict) -> str:
 
 
 def grid(quick: bool = False) -> list[dict]:
-    """The default grid of case specs (see the module docstring of compare.bench.report)."""
+    """The default grid of case specs (see the module docstring of compare.bench.report).
+
+    Groups: ``cost`` (every level of each method at the default size),
+    ``pareto`` (settings of each method at one level), ``budget`` (trace's ray
+    kinds), ``resolution`` (the levels around the crossovers at other image
+    sizes) and ``peers`` (theirs, and ours configured like them).
+    """
     size = [200, 200] if quick else [600, 600]
-    repeats, mesh_max, march_max = (1, 6, 12) if quick else (3, 10, 24)
+    repeats, mesh_max, march_max = (2, 6, 12) if quick else (2, 10, 24)
     specs = []
 
     def add(method, n, settings=None, case_size=None, group="cost"):
@@ -49,27 +59,29 @@ def grid(quick: bool = False) -> list[dict]:
     for n in range(mesh_max + 1):
         add("raster", n)
         add("trace", n)
-    for n in range(march_max + 1):
+    # Every level while the marcher still resolves the set at this size, then every fourth.
+    for n in [*range(13), *range(16, march_max + 1, 4)] if not quick else range(march_max + 1):
         add("march", n)
     pareto_n = 4 if quick else 8
-    # Each method's default runs again beside its variants: timings drift by
-    # tens of percent over minutes on a shared machine, so a front is only
-    # drawn from cases run next to each other.
-    add("trace", pareto_n, group="pareto")
-    for settings in [{}] + MARCH_SETTINGS[:: 3 if quick else 1]:
+    for settings in MARCH_SETTINGS[:: 3 if quick else 1]:
         add("march", pareto_n, settings, group="pareto")
-    for settings in [{}] + RASTER_SETTINGS[:: 2 if quick else 1]:
+    for settings in RASTER_SETTINGS[:: 2 if quick else 1]:
         add("raster", pareto_n, settings, group="pareto")
-    budget = {"shadows": True, "bounces": 1}
-    add("trace", pareto_n, budget, group="budget")
+    for method in ("raster", "trace", "march"):  # the defaults, beside their variants
+        add(method, pareto_n, group="pareto")
+    add("trace", pareto_n, {"shadows": True, "bounces": 1}, group="budget")
     add("trace", pareto_n, {"shadows": True, "bounces": 6}, group="budget")
-    for side in ([100, 400] if quick else [150, 300, 1200]):
-        for method in ("raster", "trace", "march"):
-            add(method, pareto_n, case_size=[side, side], group="resolution")
+    sides = ([100, 100], [400, 400]) if quick else ([150, 150], [1200, 1200], [1920, 1080])
+    levels = range(3, 7) if quick else range(6, 11)
+    for side in sides:
+        for n in levels:
+            for method in ("raster", "trace", "march"):
+                add(method, n, case_size=list(side), group="resolution")
     # Each peer against ours on the same scene, rays and mesh; pyrender both as
-    # a user gets it (4x multisampling) and single-sampled like ours.
+    # a user gets it (4x multisampling) and single-sampled like ours; our trace
+    # on one thread beside trimesh's one call.
     for method, settings in (("peer-trimesh", {}), ("peer-pyrender", {}), ("peer-pyrender", {"multisample": False}),
-                             ("peer-numpy-march", {})):
+                             ("peer-numpy-march", {}), ("trace", {"threads": 1})):
         add(method, pareto_n, settings, group="peers")
     return specs
 
@@ -131,24 +143,81 @@ def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
     return {"ok": True, "wall_s": wall, **json.loads(done.stdout.strip().splitlines()[-1])}
 
 
-def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool = False) -> list[dict]:
-    """Run every spec not already finished in ``out_dir``; return all records."""
+def schedule(specs: list[dict], rounds: int, seed: int = 0) -> list[tuple[dict, int]]:
+    """``(spec, round)`` pairs: every spec once per round, each round in its own shuffled order.
+
+    Every round holds every case, so the baselines a case is compared with ran
+    in the same stretch of time; shuffling spreads slow drifts of a shared
+    machine over all cases instead of onto the ones that happen to run late.
+    """
+    order = []
+    for r in range(rounds):
+        shuffled = list(specs)
+        random.Random(seed + r).shuffle(shuffled)
+        order += [(spec, r) for spec in shuffled]
+    return order
+
+
+def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool = False,
+          rounds: int = ROUNDS) -> list[dict]:
+    """Run every (spec, round) not already finished in ``out_dir``; return every run's record.
+
+    Each case runs ``rounds`` times, each time in a fresh process; only the
+    first round measures the error against the exact reference (the frames of
+    later rounds are the same). :func:`aggregate` pools the rounds.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if not (out_dir / MACHINE).exists():
         (out_dir / MACHINE).write_text(json.dumps(machine(), indent=2) + "\n")
     records = load(out_dir)
-    done = {r["case_id"] for r in records if r.get("ok") or not retry_failed}
-    todo = [s for s in specs if case_id(s) not in done]
+    done = {(r["case_id"], r.get("round", 0)) for r in records if r.get("ok") or not retry_failed}
+    plan = schedule(specs, rounds)
+    todo = [(spec, r) for spec, r in plan if (case_id(spec), r) not in done]
     path = out_dir / RESULTS
-    with _Progress(len(specs), len(specs) - len(todo), enabled=progress) as bar:
-        for spec in todo:
-            bar.describe(f"{spec['method']} n={spec['n']} {spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
-            record = {"case_id": case_id(spec), "spec": spec, **run_one(spec)}
+    with _Progress(len(plan), len(plan) - len(todo), enabled=progress) as bar:
+        for spec, r in todo:
+            bar.describe(f"round {r + 1}/{rounds}: {spec['method']} n={spec['n']} "
+                         f"{spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
+            run = spec if r == 0 else {**spec, "error": False}
+            record = {"case_id": case_id(spec), "round": r, "spec": spec, **run_one(run)}
             _append(path, record)
             records.append(record)
             bar.advance(record.get("wall_s", 0.0))
     return records
+
+
+def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
+    """One record per case, its rounds pooled.
+
+    ``timing[key]`` becomes the median, min and max over every repeat of every
+    round, with ``ci95``: a bootstrap 95% interval of that median, resampling
+    the rounds and then the repeats within them (so the spread between
+    processes counts, not only within one). The error and counts come from
+    round 0. A case whose every round failed stays a failed record.
+    """
+    from ..stats import bootstrap_median_ci, spread
+
+    by_case = {}
+    for r in records:
+        by_case.setdefault(r["case_id"], []).append(r)
+    out = []
+    for runs in by_case.values():
+        good = sorted((r for r in runs if r.get("ok")), key=lambda r: r.get("round", 0))
+        if not good:
+            out.append(runs[-1])
+            continue
+        pooled = dict(good[0])
+        pooled["rounds"] = len(good)
+        pooled["timing"] = {}
+        for key in good[0]["timing"]:
+            groups = [r.get("samples", {}).get(key) or [r["timing"][key]["median"]] for r in good]
+            pooled["timing"][key] = {**spread([v for g in groups for v in g]),
+                                     "ci95": list(bootstrap_median_ci(groups, seed=seed))}
+        pooled["samples"] = {key: [v for r in good for v in r.get("samples", {}).get(key, [])]
+                             for key in good[0].get("samples", {})}
+        out.append(pooled)
+    return out
 
 
 class _Progress:

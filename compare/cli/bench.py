@@ -18,6 +18,8 @@ def register(commands) -> dict:
     run.add_argument("--quick", action="store_true", help="a small grid that finishes in about a minute")
     run.add_argument("--out", type=a.out_dir, help="results folder (default out/sweep or out/sweep-quick)")
     run.add_argument("--retry-failed", action="store_true", help="run failed cases again")
+    run.add_argument("--rounds", type=a.whole_number(1, "--rounds", 20),
+                     help=f"fresh processes per case, in shuffled rounds (default {sweep.ROUNDS}, quick {sweep.QUICK_ROUNDS})")
     run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, budget, resolution, peers)")
     run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
 
@@ -57,9 +59,12 @@ def cmd_sweep(args) -> int:
         specs = sweep.read_specs(args.specs) if args.specs else sweep.selected(args.quick, args.group)
     except ValueError as error:
         raise a.UsageError(str(error)) from None
-    records = sweep.sweep(out, specs, retry_failed=args.retry_failed)
-    failed = [r for r in records if not r.get("ok")]
-    print(f"{len(records)} cases in {Path(out) / sweep.RESULTS}; {len(failed)} failed", file=sys.stderr)
+    rounds = args.rounds or (sweep.QUICK_ROUNDS if args.quick else sweep.ROUNDS)
+    records = sweep.sweep(out, specs, retry_failed=args.retry_failed, rounds=rounds)
+    cases = sweep.aggregate(records)
+    failed = [r for r in cases if not r.get("ok")]
+    print(f"{len(cases)} cases ({len(records)} runs in {rounds} rounds) in {Path(out) / sweep.RESULTS}; "
+          f"{len(failed)} failed", file=sys.stderr)
     for r in failed:
         print(f"  failed {r['case_id']}: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}",
               file=sys.stderr)

@@ -1,0 +1,90 @@
+"""The report's document: blocks written once, rendered as Markdown (README.md) and HTML (index.html)."""
+from __future__ import annotations
+
+import html
+
+class Doc:
+    """Blocks rendered twice: Markdown (README.md) and HTML (index.html)."""
+
+    def __init__(self):
+        self.blocks = []
+
+    def h(self, text, level=2):
+        self.blocks.append(("h", level, text))
+
+    def p(self, text):
+        self.blocks.append(("p", text))
+
+    def img(self, name, alt):
+        self.blocks.append(("img", name, alt))
+
+    def table(self, header, rows):
+        self.blocks.append(("table", header, [[cell(c) for c in row] for row in rows]))
+
+    def markdown(self) -> str:
+        out = []
+        for block in self.blocks:
+            if block[0] == "h":
+                out.append("#" * block[1] + " " + block[2])
+            elif block[0] == "p":
+                out.append(block[1])
+            elif block[0] == "img":
+                out.append(f"![{block[2]}]({block[1]})")
+            else:
+                header, rows = block[1], block[2]
+                out.append("| " + " | ".join(header) + " |")
+                out.append("|" + "---|" * len(header))
+                out.extend("| " + " | ".join(r) + " |" for r in rows)
+            out.append("")
+        return "\n".join(out)
+
+    def html(self, title) -> str:
+        out = [f"<!doctype html><meta charset='utf-8'><title>{html.escape(title)}</title>",
+               "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+               "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em;line-height:1.45}"
+               "table{border-collapse:collapse;font-size:13px;display:block;overflow-x:auto}"
+               "td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%;height:auto}"
+               "code{background:#f3f3f3;padding:0 3px}</style>"]
+        for block in self.blocks:
+            if block[0] == "h":
+                out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
+            elif block[0] == "p":
+                out.append(f"<p>{inline(block[1])}</p>")
+            elif block[0] == "img":
+                out.append(f"<p><img src='{html.escape(block[1])}' alt='{html.escape(block[2])}'></p>")
+            else:
+                out.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in block[1]) + "</tr>")
+                out.extend("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in row) + "</tr>" for row in block[2])
+                out.append("</table>")
+        return "\n".join(out) + "\n"
+
+
+def inline(text):
+    escaped = html.escape(text)
+    parts = escaped.split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def cell(value):
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if value == 0:
+            return "0"
+        return f"{value:.3g}" if abs(value) < 1e4 else f"{value:,.0f}"
+    if isinstance(value, int):
+        return f"{value:,}"
+    return str(value)
+
+
+
+
+def ms(seconds) -> str:
+    return f"{seconds * 1e3:.3g} ms"
+
+
+def timing_cell(record, key="total_s") -> str:
+    """Median with its bootstrap 95% interval (the min-max range when the record has none)."""
+    t = record["timing"][key]
+    low, high = t.get("ci95") or (t["min"], t["max"])
+    return f"{t['median'] * 1e3:.3g} ms [{low * 1e3:.3g}-{high * 1e3:.3g}]"

@@ -1,0 +1,148 @@
+"""The report's plots, each drawn from pooled sweep records onto a matplotlib Figure (no pyplot)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..stats import pareto
+from . import costs
+
+COLORS = {"raster": "tab:blue", "trace": "tab:orange", "march": "tab:green"}
+ERRORS = (("mismatch_pct", "status mismatch vs exact (%): centre-ray settings"),
+          ("coverage_mae", "coverage error on shared edge pixels: all settings"))
+
+
+def figure(path, draw, size=(7.0, 4.2)) -> None:
+    from matplotlib.figure import Figure  # no pyplot: no global backend, no GUI state
+
+    fig = Figure(figsize=size, dpi=100)
+    draw(fig)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def _errorbars(ax, rows, color, label, fmt="o"):
+    ns = [row["n"] for row in rows]
+    med = np.array([row["median"] for row in rows])
+    low = med - np.array([row["ci95"][0] for row in rows])
+    high = np.array([row["ci95"][1] for row in rows]) - med
+    ax.errorbar(ns, med, yerr=[np.maximum(low, 0), np.maximum(high, 0)], fmt=fmt, color=color, ms=4,
+                capsize=2, label=label)
+
+
+def plot_cost(records, path) -> None:
+    """Setup and render against n, medians with 95% intervals, and the fixed + per-unit fits."""
+    fitted = costs.fits(records)
+
+    def draw(fig):
+        for col, key, title in ((1, "setup_s", "setup (mesh, copy, BVH, compile, upload, JIT)"), (2, "render_s", "render (the one span)")):
+            ax = fig.add_subplot(1, 2, col)
+            for method, color in COLORS.items():
+                rows = costs.series(records, method, key)
+                if not rows:
+                    continue
+                _errorbars(ax, rows, color, method)
+                f = fitted[method][key]
+                if f["residuals"]:
+                    unit = "tri" if f["per"] == "triangle" else "level"
+                    ax.plot([r["n"] for r in f["residuals"]], [max(r["fitted_s"], 1e-6) for r in f["residuals"]], "-",
+                            color=color, alpha=0.5,
+                            label=f"{method}: {f['fixed_s'] * 1e3:.3g} ms + {f['rate_s'] * 1e9:.3g} ns/{unit}")
+            ax.set_yscale("log")
+            ax.set_xlabel("level n")
+            ax.set_ylabel(f"{key} (median, 95% CI; s)")
+            ax.set_title(title, fontsize=9)
+            ax.legend(fontsize=6)
+    figure(path, draw, (11, 4.4))
+
+
+def plot_total(records, path) -> None:
+    """Total time (setup + render) against n for the three, with march's crossovers marked."""
+    def draw(fig):
+        ax = fig.add_subplot(1, 1, 1)
+        for method, color in COLORS.items():
+            rows = costs.series(records, method, "total_s")
+            if rows:
+                _errorbars(ax, rows, color, method, fmt="o-")
+        for method in costs.MESH_METHODS:
+            found = costs.crossover(records, method, "total_s")
+            if found["crossover_n"] is not None:
+                ax.axvline(found["crossover_n"] - 0.5, color=COLORS[method], ls="--", alpha=0.6,
+                           label=f"march faster than {method} from n = {found['crossover_n']}")
+        ax.set_yscale("log")
+        ax.set_xlabel("level n")
+        ax.set_ylabel("total time per frame from scratch (s)")
+        ax.legend(fontsize=7)
+    figure(path, draw, (8, 4.6))
+
+
+def plot_memory(records, path) -> None:
+    """Scene bytes (arrays the method holds) and the scene's peak memory above the process's floor."""
+    def draw(fig):
+        ax = fig.add_subplot(1, 1, 1)
+        for method, color in COLORS.items():
+            rows = sorted((r for r in records if r.get("ok") and r["spec"]["method"] == method
+                           and r["spec"]["group"] == "cost" and not r["spec"]["settings"]), key=lambda r: r["spec"]["n"])
+            if not rows:
+                continue
+            ns = [r["spec"]["n"] for r in rows]
+            ax.semilogy(ns, [max(r["scene_bytes"], 1) for r in rows], "o-", color=color, label=f"{method} scene bytes")
+            ax.semilogy(ns, [max(r.get("scene_peak_bytes", 0), 1) for r in rows], "x--", color=color, alpha=0.6,
+                        label=f"{method} peak RSS above its floor")
+        ax.set_xlabel("level n")
+        ax.set_ylabel("bytes")
+        ax.legend(fontsize=7)
+    figure(path, draw)
+
+
+def plot_pareto(points, path, axis_of) -> None:
+    """Render time against error, one panel per error axis; hollow markers are anti-aliased settings.
+
+    ``axis_of(record)`` names the axis a setting is judged on: centre-ray
+    settings on status mismatch, anti-aliased ones on coverage error.
+    """
+    def draw(fig):
+        for col, (key, label) in enumerate(ERRORS, 1):
+            ax = fig.add_subplot(1, len(ERRORS), col)
+            for method, color in COLORS.items():
+                mine = [r for r in points if r["spec"]["method"] == method and r["error"].get(key) is not None
+                        and (key == "coverage_mae" or axis_of(r) == key)]
+                if not mine:
+                    continue
+                # A zero has no place on a log axis: draw it at half the sample's resolution.
+                floor = {"mismatch_pct": 50.0 / max(r["error"]["samples"] for r in mine)}.get(key, 1e-4)
+                xy = [(r["timing"]["render_s"]["median"], max(r["error"][key], floor)) for r in mine]
+                for r, (x, y) in zip(mine, xy):
+                    t = r["timing"]["render_s"]
+                    low, high = t.get("ci95") or (t["min"], t["max"])
+                    hollow = axis_of(r) == "coverage_mae"
+                    ax.errorbar([x], [y], xerr=[[x - low], [high - x]], fmt="o", ms=5 if not r["spec"]["settings"] else 4,
+                                color=color, mfc="white" if hollow else color, alpha=0.8)
+                    if not r["spec"]["settings"]:
+                        ax.plot([x], [y], "*", color=color, ms=13, markeredgecolor="k")
+                front = [xy[i] for i in pareto(xy)]
+                ax.plot(*zip(*front), "-", color=color, alpha=0.5, label=method)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("render time per frame (median, 95% CI; s)")
+            ax.set_ylabel(label, fontsize=8)
+            ax.legend(fontsize=7, title="* default, hollow anti-aliased", title_fontsize=7)
+    figure(path, draw, (12, 4.4))
+
+
+def plot_steps(records, path) -> None:
+    rows = sorted((r for r in records if r.get("ok") and r["spec"]["method"] == "march" and r["spec"]["group"] == "cost"
+                   and not r["spec"]["settings"] and r.get("steps")), key=lambda r: r["spec"]["n"])
+    chosen = [r for r in rows if r["spec"]["n"] in (0, 4, 8, 16, 24)] or rows[:4]
+
+    def draw(fig):
+        ax = fig.add_subplot(1, 1, 1)
+        for r in chosen:
+            counts = np.asarray(r["steps"]["histogram"], dtype=float)
+            counts[0] = 0.0
+            if counts.sum():
+                ax.semilogy(np.arange(len(counts)), counts / counts.sum(), label=f"n = {r['spec']['n']}")
+        ax.set_xlabel("steps per ray")
+        ax.set_ylabel("fraction of rays that enter the sphere")
+        ax.set_xlim(0, 200)
+        ax.legend(fontsize=8)
+    figure(path, draw)
