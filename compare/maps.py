@@ -178,3 +178,26 @@ def unexplained_map(test, reference, unexplained, traced=None) -> np.ndarray:
     base[blob] = (255, 230, 0)
     base[unexplained] = (255, 255, 255)
     return base
+
+
+def marked_differences(status_rgb: np.ndarray, differ: np.ndarray, radius: int = 3) -> np.ndarray:
+    """The status picture with every differing pixel ringed, so a handful of them can be found by eye.
+
+    ``status_rgb`` is :func:`diff_maps`' ``status`` picture, ``differ`` the (H, W)
+    bool map of pixels to mark. Each is ringed in yellow, ``radius`` pixels out.
+    """
+    image = np.asarray(status_rgb).copy()
+    if differ.any():
+        disk = np.add.outer(np.arange(-radius, radius + 1) ** 2, np.arange(-radius, radius + 1) ** 2) <= radius**2
+        ring = ndimage.binary_dilation(differ, structure=disk) & ~ndimage.binary_dilation(differ, iterations=1)
+        image[ring] = (255, 220, 0)
+    return image
+
+
+def densest_window(differ: np.ndarray, side: int) -> tuple[int, int]:
+    """Top-left corner of the ``side`` x ``side`` window holding the most differing pixels (for a zoom inset)."""
+    h, w = differ.shape
+    side = min(side, h, w)
+    counts = ndimage.uniform_filter(differ.astype(np.float64), size=side, mode="constant")
+    r, c = np.unravel_index(np.argmax(counts), counts.shape)
+    return int(np.clip(r - side // 2, 0, h - side)), int(np.clip(c - side // 2, 0, w - side))

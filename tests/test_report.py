@@ -77,3 +77,18 @@ def test_rounds_are_pooled_with_a_bootstrap_interval():
 def test_pareto_front_is_the_non_dominated_set():
     points = [(1.0, 5.0), (2.0, 1.0), (3.0, 3.0), (0.5, 9.0), (2.5, 0.5)]
     assert sorted(pareto(points)) == [0, 1, 3, 4]
+
+
+def test_bench_results_of_several_machines_sit_side_by_side():
+    def bench(card, ratio):
+        pair = {"target": "trace vs peer-trimesh at n = 8", "goal": 1.8, "ratio": ratio, "met": ratio >= 1.8,
+                "ours": {"median": 0.01}, "peer": {"median": 0.01 * ratio}}
+        floors = {t: {"fraction_of_floor": 0.5, "n": 8} for t in ("march", "raster", "trace")}
+        return {"pairs": [pair], "floors": floors, "gl": {"GL_RENDERER": card}, "machine": {"cpu": "x"},
+                "date": "today", "size": [600, 600], "repeats": 7}
+
+    document = doc.Doc()
+    report.bench_section(document, [bench("llvmpipe", 1.2), bench("NVIDIA H100", 2.4)])
+    text = document.markdown()
+    assert "1: llvmpipe / x" in text and "2: NVIDIA H100 / x" in text
+    assert "| trace vs peer-trimesh at n = 8 | 1.8 | 1.20x (10 ms vs 12 ms) NOT met | 2.40x (10 ms vs 24 ms) met |" in text

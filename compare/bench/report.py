@@ -63,7 +63,14 @@ def ci(record, key="render_s"):
 
 
 def showcase(n, size, out_dir):
-    """Render the three techniques and the exact reference once, and the picture of them."""
+    """Render the three techniques and the exact reference once, and the picture of them.
+
+    The status differences are ringed, and each panel carries a zoom inset of
+    its densest 40 x 40 window enlarged 4x, so a dozen differing pixels among
+    360,000 can be found by eye.
+    """
+    from matplotlib.patches import Rectangle
+
     from renderers import exact
     from scenes import Scene, default_camera
 
@@ -80,11 +87,19 @@ def showcase(n, size, out_dir):
             ax.imshow(frame.color)
             ax.set_title(method, fontsize=9)
             ax.axis("off")
-            summary, _ = metrics.compare_frames(frame, reference, flip=False)
+            summary, found = metrics.compare_frames(frame, reference, flip=False)
             summaries[method] = summary
             ax = fig.add_subplot(2, 4, col + 5)
-            ax.imshow(maps.diff_maps(frame, reference)["status"])
-            ax.set_title(f"vs exact: {summary['status']['count']} px differ", fontsize=8)
+            differ = found["status"]
+            picture = maps.marked_differences(maps.diff_maps(frame, reference)["status"], differ)
+            ax.imshow(picture)
+            r, c = maps.densest_window(differ, 40)
+            inset = ax.inset_axes([0.62, 0.62, 0.38, 0.38])
+            inset.imshow(np.kron(picture[r:r + 40, c:c + 40], np.ones((4, 4, 1), dtype=np.uint8)))
+            inset.set_xticks([])
+            inset.set_yticks([])
+            ax.add_patch(Rectangle((c, r), 40, 40, fill=False, edgecolor="yellow", lw=0.8))
+            ax.set_title(f"vs exact: {summary['status']['count']} px differ (ringed; inset 4x)", fontsize=8)
             ax.axis("off")
         ax = fig.add_subplot(2, 4, 4)
         ax.imshow(reference.color)
@@ -98,7 +113,6 @@ def showcase(n, size, out_dir):
         ax.axis("off")
     figure(out_dir / "images.png", draw, (13, 6.6))
     return summaries
-
 
 
 # ---------------------------------------------------------------- the sections
@@ -311,8 +325,35 @@ def ray_budget(records):
 
 
 
-def build(raw_records, machine, out_dir: Path, quick: bool) -> None:
-    """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs."""
+def bench_section(doc, benches) -> None:
+    """``python -m compare bench`` results, one column per machine, side by side."""
+    doc.h("Ours against the peers, target by target (`python -m compare bench`)")
+    names = [f"{b['gl'].get('GL_RENDERER')} / {b['machine'].get('cpu')}" for b in benches]
+    doc.p("Each pair rendered alternately in one process, medians of the spans; ratio = peer / ours; a target "
+          "is met when the ratio reaches it (and, for march, our error is no worse). Machines: "
+          + "; ".join(f"{k + 1}: {name} ({b['date']}, {b['size'][0]}x{b['size'][1]}, {b['repeats']} repeats)"
+                      for k, (name, b) in enumerate(zip(names, benches))) + ".")
+    labels = list(dict.fromkeys(p["target"] for b in benches for p in b["pairs"]))
+    rows = []
+    for label in labels:
+        row = [label, next(p["goal"] for b in benches for p in b["pairs"] if p["target"] == label)]
+        for b in benches:
+            pair = next((p for p in b["pairs"] if p["target"] == label), None)
+            row.append("-" if pair is None else f"{pair['ratio']:.2f}x ({ms(pair['ours']['median'])} vs "
+                                                 f"{ms(pair['peer']['median'])}) {'met' if pair['met'] else 'NOT met'}")
+        rows.append(row)
+    doc.table(["target", "goal", *(f"machine {k + 1}" for k in range(len(benches)))], rows)
+    doc.table(["technique", *(f"fraction of floor, machine {k + 1}" for k in range(len(benches)))],
+              [[t, *(f"{b['floors'][t]['fraction_of_floor']:.2f} (n = {b['floors'][t]['n']})" for b in benches)]
+               for t in ("march", "raster", "trace")])
+    doc.p("The floors: march's DE evaluations times the operations each costs, over the GLSL kernel of fused "
+          "multiply-adds' throughput; raster's triangles through a trivial pipeline; trace's rays at Embree's own "
+          "throughput per thread (one chunk, no conversion) times our threads.")
+
+
+def build(raw_records, machine, out_dir: Path, quick: bool, benches=()) -> None:
+    """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs
+    (and ``python -m compare bench`` results, one per machine)."""
     records = sweeps.aggregate(raw_records)
     doc = Doc()
     header(doc, records, machine, quick)
@@ -321,7 +362,9 @@ def build(raw_records, machine, out_dir: Path, quick: bool) -> None:
     summaries = showcase(show_n, show_size, out_dir)
     doc.img("images.png", "raster, trace, march and exact; status differences; march step heatmap")
     doc.p(f"Level {show_n} at {show_size[0]}x{show_size[1]}. Second row: status against the exact reference "
-          f"(grey both hit, red only the renderer hits, blue only the reference hits).")
+          f"(grey both hit, red only the renderer hits, blue only the reference hits), every differing pixel "
+          f"ringed in yellow and the densest 40x40 window enlarged 4x in the corner: look for where the rings "
+          f"gather (silhouettes, for march the dust it thickens), not at the grey.")
     doc.table(["method", "status mismatch px", "depth rel p99 (both hit)", "normal deg p99", "SSIM"],
               [[m, s["status"]["count"], s["depth"]["rel_p99"], (s["normal"] or {}).get("deg_p99"),
                 (s["image"] or {}).get("ssim")] for m, s in summaries.items()])
@@ -332,15 +375,25 @@ def build(raw_records, machine, out_dir: Path, quick: bool) -> None:
     doc.p("March steps per ray at the default settings, by level (rays that miss the circumsphere take 0 steps "
           "and are left out): the tail, not the mean, sets a SIMD renderer's time.")
     peers_section(doc, records)
+    if benches:
+        bench_section(doc, benches)
     memory_section(doc, records, out_dir)
     claims_section(doc, records, quick, out_dir)
+    doc.h("The construction in motion")
+    from ..demo.animation import make_animation
+
+    make_animation(out_dir / "fold.gif", n=3, progress=None)
+    doc.img("fold.gif", "the fold animation: the tetrahedron, each mirror plane sliding in and folding space, the scale")
+    doc.p("Seed 000's construction, rendered by the marcher with a partially applied fold "
+          "(`python -m compare animate --out fold.gif`): watch each mirror plane sweep in and fold its half of "
+          "space onto the other, then the scale about (1,1,1) shrink the copy to a corner; three levels.")
     doc.h("Machine")
     doc.table(["what", "value"], [[k, json.dumps(v) if isinstance(v, dict) else v] for k, v in machine.items()])
     (out_dir / "README.md").write_text(doc.markdown())
     (out_dir / "index.html").write_text(doc.html("Sierpinski: raster vs trace vs march"))
 
 
-def write(sweep_dir, target: Path, quick: bool, progress=True) -> Path:
+def write(sweep_dir, target: Path, quick: bool, progress=True, benches=()) -> Path:
     """Run or resume the sweep in ``sweep_dir``, then write the report into ``target`` whole.
 
     The report is built in a scratch folder beside ``target`` and moved into
@@ -355,7 +408,7 @@ def write(sweep_dir, target: Path, quick: bool, progress=True) -> Path:
     try:
         if progress:
             print("writing the report (showcase renders and the claims take a minute) ...", file=sys.stderr)
-        build(records, machine, scratch, quick)
+        build(records, machine, scratch, quick, benches)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

@@ -8,9 +8,9 @@ from __future__ import annotations
 import sys
 
 from . import args as a
-from . import bench, check, render
+from . import bench, check, demo, render
 
-COMMAND_MODULES = (render, check, bench)
+COMMAND_MODULES = (render, check, bench, demo)
 
 
 def build_parser():

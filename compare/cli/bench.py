@@ -28,7 +28,44 @@ def register(commands) -> dict:
     rep.add_argument("--name", type=a.folder_name, help="report folder name under --reports (default: quick or full)")
     rep.add_argument("--sweep", type=a.out_dir, help="sweep folder to run or reuse (default out/sweep[-quick])")
     rep.add_argument("--reports", type=a.out_dir, default=Path("reports"), help="where report folders go (default reports)")
-    return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report}
+    rep.add_argument("--bench", type=Path, nargs="+", default=[],
+                     help="bench.json files of `python -m compare bench`, one per machine, shown side by side")
+    ben = commands.add_parser("bench", help="ours against every peer back to back, each ratio against its target")
+    ben.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
+    ben.add_argument("--repeats", type=a.whole_number(1, "--repeats", 100), default=7,
+                     help="timed renders of each side, alternating (default 7)")
+    ben.add_argument("--quick", action="store_true", help="the n = 8 targets and march at n = 10 only")
+    ben.add_argument("--out", type=a.out_dir, default=Path("out/bench"), help="folder for bench.json (default out/bench)")
+    return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report, "bench": cmd_bench}
+
+
+def _read_bench(path: Path) -> dict:
+    import json
+
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise a.UsageError(f"--bench {path}: cannot read it as JSON ({error})") from None
+    if not isinstance(record, dict) or not {"pairs", "floors", "machine", "gl"} <= set(record):
+        raise a.UsageError(f"--bench {path} is not a bench.json from `python -m compare bench`")
+    return record
+
+
+def cmd_bench(args) -> int:
+    from ..bench import targets
+    from ..io import json_text
+
+    a.check_writable(args.out)
+    _need_gl()
+    chosen = targets.QUICK_TARGETS if args.quick else targets.TARGETS
+    record = targets.run(chosen, args.size, args.repeats, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    print(f"{record['gl'].get('GL_RENDERER')} on {record['machine']['cpu']}, {args.size[0]}x{args.size[1]}, "
+          f"medians of {args.repeats} alternating renders")
+    print_table(targets.table(record))
+    print_table(targets.floor_rows(record))
+    write_outputs(args.out, {"bench.json": lambda p: p.write_text(json_text(record))})
+    print(f"wrote {args.out / 'bench.json'}", file=sys.stderr)
+    return 0
 
 
 def _need_gl() -> None:
@@ -81,9 +118,10 @@ def cmd_report(args) -> int:
     target = args.reports / (args.name or ("quick" if args.quick else "full"))
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
+    benches = [_read_bench(path) for path in args.bench]
     _need_gl()
     started = time.perf_counter()
-    written = report.write(sweep_dir, target, args.quick)
+    written = report.write(sweep_dir, target, args.quick, benches=benches)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

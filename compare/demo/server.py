@@ -1,0 +1,244 @@
+"""The demo's HTTP server: the page, its static files, the render API and the image cache.
+
+Routes (all GET):
+
+``/``                    the page (``static/index.html``)
+``/static/<file>``       its scripts and styles, from ``static/`` only
+``/api/render?...``      render one method for one view (see ``params``): JSON
+``/api/health``          liveness, GL renderer, worker, cache and the server's limits
+``/api/progress``        what the render worker is doing now
+``/img/<key>/<name>.png`` an image of a recent render, from the in-memory cache
+
+Requests are handled on one thread each (ThreadingHTTPServer), but every
+render runs on the single :class:`~compare.demo.worker.RenderWorker` thread
+that owns the GL context. Every answer is JSON or a file; no handler error
+reaches the client as a traceback.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import json
+import re
+import socket
+import sys
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from urllib.parse import urlsplit
+
+from renderers.gl import GLUnavailable
+from renderers.registry import GL_METHODS
+
+from . import params, static_files
+from .cache import LRUCache
+from .comparison import Comparison
+from .worker import QueueFull, RenderWorker, create_gl_context
+
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+# A render the client waits for at most this long; it goes on and is cached.
+RENDER_WAIT_S = 300.0
+IMAGE_PATH = re.compile(r"/img/([0-9a-f]{16})/(color|diff|steps)\.png")
+SECURITY_HEADERS = {
+    "X-Content-Type-Options": "nosniff",
+    "Content-Security-Policy": "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'",
+    "Referrer-Policy": "no-referrer",
+}
+
+
+class DemoServer(ThreadingHTTPServer):
+    """ThreadingHTTPServer with the demo's render worker and caches.
+
+    Parameters
+    ----------
+    address : (host, port)
+        Where to listen; port 0 picks a free one (see :attr:`url`).
+    max_queued : int
+        Renders that may wait for the worker before requests get 503.
+    cache_entries, cache_bytes : int
+        Bounds of the cache of finished renders (JSON and PNGs).
+    verbose : bool
+        Log every request on stderr.
+    initialize : callable
+        Run on the worker thread first (default: make the GL context there).
+    """
+
+    daemon_threads = True  # a stalled client never keeps the process alive
+    allow_reuse_address = True
+    request_queue_size = 64
+
+    def __init__(self, address, max_queued: int = 8, cache_entries: int = 64,
+                 cache_bytes: int = 256 * 2**20, verbose: bool = False, initialize=create_gl_context):
+        self.address_family = socket.AF_INET6 if ":" in address[0] else socket.AF_INET
+        super().__init__(address, DemoHandler)
+        self.verbose = verbose
+        self.results = LRUCache(cache_entries, cache_bytes)
+        # Reference frames are ~20 bytes a pixel (colour, depth, normal, status).
+        self.comparison = Comparison(self.results, LRUCache(4))
+        self.worker = RenderWorker(max_queued, initialize)
+
+    @property
+    def url(self) -> str:
+        """The page's address, e.g. ``http://127.0.0.1:8000/``."""
+        host, port = self.server_address[:2]
+        return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
+
+    def start_worker(self) -> None:
+        """Start the render worker and wait for its GL context."""
+        self.worker.start()
+
+    def close(self) -> None:
+        """Stop listening and let the worker finish."""
+        self.server_close()
+        self.worker.stop()
+
+    def handle_error(self, request, client_address):
+        """One line for an unexpected handler error; nothing for a client that hung up."""
+        error = sys.exc_info()[1]
+        if not isinstance(error, (ConnectionError, TimeoutError)):
+            print(f"demo server: {type(error).__name__}: {error}", file=sys.stderr)
+
+    def health(self) -> dict:
+        """What ``/api/health`` answers."""
+        return {"ok": True, "gl_renderer": self.worker.info.get("GL_RENDERER"), "gl_error": self.worker.init_error,
+                "worker": self.worker.progress(), "cache": self.results.stats(),
+                "limits": {"max_side": params.MAX_SIDE, "max_mesh_level": params.MAX_MESH_LEVEL,
+                           "max_level": _max_level(), "max_march_work": params.MAX_MARCH_WORK}}
+
+
+def _max_level() -> int:
+    from scenes.sierpinski import MAX_LEVEL
+
+    return MAX_LEVEL
+
+
+class DemoHandler(BaseHTTPRequestHandler):
+    """One request: routed by path, answered with JSON, a static file or a cached PNG."""
+
+    server_version = "sierpinski-demo/0.1"
+    protocol_version = "HTTP/1.0"  # one request per connection: no idle keep-alive threads
+    timeout = 30  # seconds a client may take to send its request
+
+    def do_GET(self):
+        try:
+            self.route(urlsplit(self.path))
+        except (ConnectionError, TimeoutError):
+            pass  # the client hung up; nobody to answer
+        except Exception as error:  # noqa: BLE001  a bug here must still answer, and keep the server up
+            self.server.handle_error(self.request, self.client_address)
+            self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"internal error: {type(error).__name__}"})
+
+    def refuse_method(self):
+        """Anything but GET: 405 naming the one method served."""
+        self.send_json(HTTPStatus.METHOD_NOT_ALLOWED, {"error": f"{self.command} is not supported: use GET"},
+                       {"Allow": "GET"})
+
+    do_POST = do_PUT = do_DELETE = do_PATCH = do_HEAD = do_OPTIONS = refuse_method
+
+    def route(self, url) -> None:
+        """Answer ``url`` (a urlsplit result) by its path."""
+        path = url.path
+        if path in ("/", "/index.html"):
+            self.send_static("index.html")
+        elif path.startswith("/static/"):
+            self.send_static(path[len("/static/"):])
+        elif path == "/api/render":
+            self.api_render(url.query)
+        elif path == "/api/health":
+            self.send_json(HTTPStatus.OK, self.server.health())
+        elif path == "/api/progress":
+            self.send_json(HTTPStatus.OK, self.server.worker.progress())
+        elif path.startswith("/img/"):
+            self.send_image(path)
+        else:
+            self.send_json(HTTPStatus.NOT_FOUND, {"error": "not found: see /api/health and /"})
+
+    def api_render(self, query: str) -> None:
+        """Validate, look in the cache, else render on the worker and wait."""
+        server = self.server
+        try:
+            request = params.parse_request(query)
+            # GL methods are checked (check_feasible asks for the context) only once the
+            # worker has made it: the context must never be first made on this thread.
+            if request.method in GL_METHODS and not server.worker.ready:
+                raise GLUnavailable("the render worker is still making its OpenGL context: try again shortly")
+            if request.method in GL_METHODS and server.worker.init_error:
+                raise GLUnavailable(server.worker.init_error)
+            params.check_within_limits(request)
+        except params.BadParameter as error:
+            return self.send_json(HTTPStatus.BAD_REQUEST, {"error": str(error), "parameter": error.parameter})
+        except GLUnavailable as error:
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{request.method}: {error}"})
+        cached = server.results.get(request.key())
+        if cached is not None:
+            return self.send_json(HTTPStatus.OK, {**cached.record, "cached": True})
+        try:
+            future = server.worker.submit(request.key(), request.describe(),
+                                          lambda: server.comparison.render(request))
+            result = future.result(timeout=RENDER_WAIT_S)
+        except QueueFull as error:
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": str(error)}, {"Retry-After": "1"})
+        except concurrent.futures.TimeoutError:
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {
+                "error": f"{request.describe()} is still rendering after {RENDER_WAIT_S:.0f} s: ask again "
+                         "later, the result will be cached"})
+        except Exception as error:  # noqa: BLE001  the renderer's own failure, reported as its first line
+            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+            detail = " | ".join(line.strip() for line in str(error).splitlines()[:12] if line.strip())
+            print(f"demo server: {request.describe()} failed: {type(error).__name__}: {detail}", file=sys.stderr)
+            return self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"{request.describe()} failed: {reason}"})
+        self.send_json(HTTPStatus.OK, {**result.record, "cached": False})
+
+    def send_image(self, path: str) -> None:
+        """``/img/<key>/<name>.png`` from the cache of recent renders, or 404."""
+        match = IMAGE_PATH.fullmatch(path)
+        result = self.server.results.get(match.group(1)) if match else None
+        if result is None or match.group(2) not in result.images:
+            return self.send_json(HTTPStatus.NOT_FOUND, {"error": "no such image (renders are cached for a while only): "
+                                                                  "ask /api/render again"})
+        # Keys name the parameters and rendering is deterministic: an image never changes.
+        self.send_body(HTTPStatus.OK, result.images[match.group(2)], "image/png", {"Cache-Control": "max-age=3600"})
+
+    def send_static(self, relative: str) -> None:
+        """A file of ``static/`` (see :func:`static_files.resolve`), or its refusal as JSON."""
+        try:
+            path = static_files.resolve(relative)
+        except static_files.Refused as refusal:
+            return self.send_json(refusal.status, {"error": str(refusal)})
+        self.send_body(HTTPStatus.OK, path.read_bytes(), static_files.content_type(path), {"Cache-Control": "no-cache"})
+
+    def send_json(self, status, body: dict, headers: dict | None = None) -> None:
+        """``body`` as strict JSON (``allow_nan=False``: callers pass ``jsonable`` values)."""
+        data = json.dumps(body, allow_nan=False).encode()
+        self.send_body(status, data, "application/json", {"Cache-Control": "no-store", **(headers or {})})
+
+    def send_body(self, status, data: bytes, content_type: str, headers: dict | None = None) -> None:
+        """One complete response: status, headers (with the security ones), body."""
+        self.send_response(status)
+        for name, value in {"Content-Type": content_type, "Content-Length": str(len(data)),
+                            **SECURITY_HEADERS, **(headers or {})}.items():
+            self.send_header(name, value)
+        self.end_headers()
+        self.wfile.write(data)
+
+    def log_message(self, format, *args):
+        """Request log lines on stderr, only with ``--verbose``."""
+        if getattr(self.server, "verbose", False):
+            sys.stderr.write(f"{self.address_string()} - {format % args}\n")
+
+
+def make_server(host: str = "127.0.0.1", port: int = 8000, **options) -> DemoServer:
+    """A listening :class:`DemoServer` with its worker started (GL made on the worker thread).
+
+    Raises OSError when the address cannot be bound.
+    """
+    server = DemoServer((host, port), **options)
+    try:
+        server.start_worker()
+    except BaseException:
+        server.server_close()
+        raise
+    return server
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is reachable from this machine only."""
+    return host in LOOPBACK_HOSTS or host.startswith("127.")

@@ -1,0 +1,132 @@
+"""The GL render queue: one thread owns the OpenGL context and runs every render.
+
+An EGL context is current on one thread only and moderngl is not thread
+safe, so the HTTP threads never touch GL: they submit work here and wait on
+a Future. The queue is bounded, so a flood of requests is answered "busy"
+(503) at once instead of piling up renders nobody will wait for; identical
+requests already waiting share one render.
+"""
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+
+
+class QueueFull(RuntimeError):
+    """The render queue holds its maximum of waiting jobs: answered 503."""
+
+
+def create_gl_context() -> dict:
+    """Make the process's GL context on the calling thread; returns the GL renderer strings."""
+    from renderers import gl
+
+    gl.context()
+    return gl.renderer_info()
+
+
+@dataclass
+class _Job:
+    key: str
+    description: str
+    work: object  # a callable taking no arguments
+    future: Future = field(default_factory=Future)
+
+
+class RenderWorker:
+    """A single thread running submitted jobs in order, from a queue of at most ``max_queued``.
+
+    Parameters
+    ----------
+    max_queued : int
+        Jobs that may wait (the running one not counted) before
+        :meth:`submit` raises QueueFull.
+    initialize : callable, optional
+        Run first on the worker thread, so that whatever it makes (by default
+        the GL context, :func:`create_gl_context`) belongs to that thread. Its
+        return value is kept as :attr:`info`; an exception it raises is kept
+        as :attr:`init_error` and every later job still runs (and fails with
+        its own reason).
+    """
+
+    def __init__(self, max_queued: int = 8, initialize=create_gl_context):
+        self._jobs: queue.Queue = queue.Queue(maxsize=max_queued)
+        self._waiting: dict[str, _Job] = {}  # key -> job, queued or running
+        self._lock = threading.Lock()
+        self._initialize = initialize
+        self._ready = threading.Event()
+        self._current: tuple | None = None  # (description, monotonic start)
+        self.max_queued = max_queued
+        self.info: dict = {}
+        self.init_error: str | None = None
+        self._thread = threading.Thread(target=self._run, name="gl-render-worker", daemon=True)
+
+    def start(self, timeout: float = 120.0) -> RenderWorker:
+        """Start the thread and wait until ``initialize`` has run (it may take seconds: EGL, llvmpipe)."""
+        self._thread.start()
+        self._ready.wait(timeout)
+        return self
+
+    @property
+    def ready(self) -> bool:
+        """Whether ``initialize`` has finished (successfully or not)."""
+        return self._ready.is_set()
+
+    def submit(self, key: str, description: str, work) -> Future:
+        """Queue ``work()`` under ``key``; a job with the same key already waiting is shared.
+
+        Raises QueueFull when ``max_queued`` jobs are waiting already.
+        """
+        with self._lock:
+            if key in self._waiting:
+                return self._waiting[key].future
+            job = _Job(key, description, work)
+            try:
+                self._jobs.put_nowait(job)
+            except queue.Full:
+                raise QueueFull(f"the render queue is full ({self.max_queued} renders waiting): "
+                                "try again in a moment") from None
+            self._waiting[key] = job
+            return job.future
+
+    def progress(self) -> dict:
+        """What the worker is doing now: ``{"busy", "busy_s", "queued", "max_queued"}``."""
+        current = self._current
+        return {"busy": current[0] if current else None,
+                "busy_s": round(time.monotonic() - current[1], 2) if current else None,
+                "queued": self._jobs.qsize(), "max_queued": self.max_queued}
+
+    def stop(self, timeout: float = 1.0) -> None:
+        """Ask the thread to finish after its current job; waits at most ``timeout`` seconds.
+
+        The thread is a daemon, so a render still running does not keep the
+        process alive past this.
+        """
+        try:
+            self._jobs.put_nowait(None)
+        except queue.Full:
+            pass
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    def _run(self) -> None:
+        try:
+            self.info = self._initialize() or {}
+        except Exception as error:  # noqa: BLE001  e.g. GLUnavailable: kept and reported per request
+            self.init_error = str(error).splitlines()[0] if str(error) else type(error).__name__
+        self._ready.set()
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            self._current = (job.description, time.monotonic())
+            try:
+                job.future.set_result(job.work())
+            except Exception as error:  # noqa: BLE001  handed to whoever waits on the job
+                job.future.set_exception(error)
+            finally:
+                self._current = None
+                with self._lock:
+                    self._waiting.pop(job.key, None)
