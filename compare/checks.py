@@ -129,8 +129,8 @@ def explain_depth(frame, scene, candidates: np.ndarray, tolerance: Tolerance) ->
     The frame saw another surface than the exact centre ray: its hit point
     must lie on the true surface (:func:`on_surface`), and when it lies
     *behind* the exact hit, an exact ray ``edge_px`` pixels off the centre
-    must reach that far (the occluder's edge passes within the method's
-    resolution).
+    must get past the occluder (the occluder's edge passes within the
+    method's resolution).
     """
     explained = np.zeros_like(candidates)
     rows, cols = np.nonzero(candidates)
@@ -141,8 +141,10 @@ def explain_depth(frame, scene, candidates: np.ndarray, tolerance: Tolerance) ->
     ok = on_surface(frame, scene, rows, cols, tolerance)
     behind = ok & (depth > t * (1.0 + tolerance.depth_rel))
     if behind.any():
+        # The occluder's silhouette passes within the method's resolution when a
+        # ray that close to the centre gets past it (misses it, or hits behind it).
         jt, _, jstatus = _jittered(scene, rows[behind], cols[behind], tolerance.edge_px)
-        reach = ((jstatus != HIT) | (jt >= depth[behind] * (1.0 - tolerance.depth_rel))).any(axis=0)
+        reach = ((jstatus != HIT) | (jt > t[behind] * (1.0 + tolerance.depth_rel))).any(axis=0)
         ok[np.flatnonzero(behind)] = reach
     explained[rows, cols] = ok
     return explained
