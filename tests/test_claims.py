@@ -107,15 +107,19 @@ def test_ambient_occlusion_small(gl_context, tmp_path):
     assert 0.0 <= d["ao_min"] <= d["ao_mean"] <= 1.0
     for key in ("spearman_steps_vs_occlusion", "pearson_steps_vs_occlusion", "spearman_depth_vs_occlusion"):
         assert math.isfinite(d[key]) and -1 <= d[key] <= 1
-    assert r["verdict"] == claims.ao_verdict(d["spearman_steps_vs_occlusion"])
+    assert r["verdict"] == claims.ao_verdict(d["spearman_steps_vs_occlusion"], d["spearman_depth_vs_occlusion"])
     assert plot.stat().st_size > 1000
 
 
 def test_claim_rules_give_each_outcome():
-    assert [claims.ao_verdict(rho) for rho in (0.7, 0.3, 0.1, float("nan"))] == [
+    assert [claims.ao_verdict(rho, 0.1) for rho in (0.7, 0.35, 0.2, float("nan"))] == [
         "holds", "holds in part", "does not hold", "does not hold"]
-    assert [claims.convergence_verdict(f, r2) for f, r2 in ((0.95, 0.99), (0.95, 0.5), (0.2, 0.92), (0.2, 0.3))] == [
-        "holds", "holds in part", "holds in part", "does not hold"]
+    assert claims.ao_verdict(0.7, baseline=0.8) == "does not hold"  # depth alone explains it better
+    assert [claims.convergence_verdict(f, r2, m, p) for f, r2, m, p in (
+        (0.95, 0.99, 3.0, 3.1), (0.95, 0.99, 5.5, 2.0), (0.95, 0.5, 3, 3), (0.2, 0.92, 3, 3), (0.2, 0.3, 3, 3))] == [
+        "holds", "holds in part", "holds in part", "holds in part", "does not hold"]
+    assert [claims.ray_budget_verdict(s, t, 680_000, c) for s, t, c in (
+        (True, 700_000, 0.5), (True, 480_000, 0.14), (False, 680_000, 0.5))] == ["holds", "holds in part", "does not hold"]
 
 
 def test_ao_map_range_and_mask():
@@ -153,7 +157,8 @@ def test_convergence_small(gl_context, tmp_path):
     assert d["steps_per_decade"] > 0 and 0 <= d["fit_r2"] <= 1
     steps = d["mean_steps_per_hit_march"]
     assert steps == sorted(steps)  # smaller eps, more steps
-    assert r["verdict"] == claims.convergence_verdict(d["fraction_ratios_in_0_1"], d["fit_r2"])
+    assert r["verdict"] == claims.convergence_verdict(d["fraction_ratios_in_0_1"], d["fit_r2"], d["steps_per_decade"],
+                                                      d["steps_per_decade_predicted_from_ratio"])
     assert plot.stat().st_size > 1000
 
 

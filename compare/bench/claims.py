@@ -47,11 +47,19 @@ MESH_METHODS = ("raster", "trace")
 TIMING_KEYS = ("setup_s", "render_s", "total_s")
 
 
-def ao_verdict(rho: float) -> str:
-    """The AO claim's rule: Spearman rho(steps, occlusion) >= 0.5 holds, >= 0.2 holds in part."""
-    if np.isfinite(rho) and rho >= 0.5:
+# Cohen's conventions for a correlation: 0.5 is a large effect, 0.3 a medium one.
+RHO_LARGE, RHO_MEDIUM = 0.5, 0.3
+
+
+def ao_verdict(rho: float, baseline: float = float("-inf")) -> str:
+    """The AO claim's rule: step count must track the reference occlusion better than depth alone does
+    (``baseline``, the depth-occlusion rank correlation), with a large effect (Spearman rho >= 0.5,
+    Cohen) to hold and a medium one (>= 0.3) to hold in part."""
+    if not np.isfinite(rho) or rho <= baseline:
+        return "does not hold"
+    if rho >= RHO_LARGE:
         return "holds"
-    if np.isfinite(rho) and rho >= 0.2:
+    if rho >= RHO_MEDIUM:
         return "holds in part"
     return "does not hold"
 
@@ -163,7 +171,7 @@ def ambient_occlusion(n: int = 6, size=(200, 200), rays_per_pixel: int = 64, rad
         _plot_ao(plot_path, ao, marched.steps, marched.status, steps, occ, rho)
     return {
         "claim": SEED_AO,
-        "verdict": ao_verdict(rho),
+        "verdict": ao_verdict(rho, ro),
         "number": f"Spearman rho(steps, 1-AO) = {rho:.2f} (depth baseline rho = {ro:.2f}) over {int(both.sum())} pixels",
         "details": details,
     }
@@ -214,13 +222,19 @@ def sphere_trace64(scene, rows, cols, eps: float = 0.01, max_steps: int = 512, s
     return {**out, "dirs": dirs}
 
 
-def convergence_verdict(fraction_shrinking: float, r2: float) -> str:
-    """The convergence claim's rule: holds when >= 90% of the last steps shrink the DE (ratio in (0, 1))
-    and steps grow linearly in log(1/eps) (R^2 >= 0.95); in part when either half-holds
-    (>= 50% shrinking or R^2 >= 0.9)."""
-    if fraction_shrinking >= 0.9 and r2 >= 0.95:
+def convergence_verdict(fraction_shrinking: float, r2: float, measured_per_decade: float = float("nan"),
+                        predicted_per_decade: float = float("nan")) -> str:
+    """The convergence claim's rule. Exponential convergence means the DE shrinks by a steady factor
+    each step near the surface, so (a) >= 90% of the last steps shrink it, (b) steps grow linearly in
+    log(1/eps) (R^2 >= 0.95), and (c) the slope is what the measured ratio predicts, ln 10 / -ln(ratio)
+    steps a decade, within a factor 2 (the ratio varies ray to ray). All three: holds; (a) and (b)
+    without (c), or either of (a) and (b) half-met (>= 50% shrinking, R^2 >= 0.9): holds in part."""
+    geometric = fraction_shrinking >= 0.9 and r2 >= 0.95
+    predicted = (np.isfinite(measured_per_decade) and np.isfinite(predicted_per_decade) and predicted_per_decade > 0
+                 and 0.5 <= measured_per_decade / predicted_per_decade <= 2.0)
+    if geometric and predicted:
         return "holds"
-    if fraction_shrinking >= 0.5 or r2 >= 0.9:
+    if geometric or fraction_shrinking >= 0.5 or r2 >= 0.9:
         return "holds in part"
     return "does not hold"
 
@@ -296,7 +310,7 @@ def convergence(n: int = 8, size=(200, 200), plot_path=None, stride: int = 2, la
         _plot_convergence(plot_path, d, steps, x, mean_steps, fit)
     return {
         "claim": SEED_CONVERGENCE,
-        "verdict": convergence_verdict(in_unit, fit["r2"]),
+        "verdict": convergence_verdict(in_unit, fit["r2"], fit["slope"], pred_per_decade),
         "number": (f"d_(k+1)/d_k = {med:.2f} (median) over the last {last} steps; "
                    f"{fit['slope']:.1f} steps per decade of eps, R^2 = {fit['r2']:.3f}"),
         "details": details,
@@ -393,6 +407,18 @@ def ray_budget(frame_plain, frame_shadow_reflect, seed_total: int = 680000) -> d
                              dict(frame_shadow_reflect.stats["rays_by_kind"]), seed_total)
 
 
+def ray_budget_verdict(structural: bool, measured_total: int, seed_total: int, coverage: float) -> str:
+    """The ray-budget rule: the seed's counting rules must hold (one primary ray a pixel, one shadow ray a
+    hit, one reflection ray a reflective hit) for anything to hold; its figures hold too when its scene's
+    premise holds here (about half the picture is sky: coverage within 0.4..0.6) and the total is within
+    10% of its 680,000; the rules alone: holds in part."""
+    if not structural:
+        return "does not hold"
+    if 0.4 <= coverage <= 0.6 and abs(measured_total - seed_total) <= 0.1 * seed_total:
+        return "holds"
+    return "holds in part"
+
+
 def ray_budget_counts(size, hits: int, plain: dict, hits_sr: int, kinds: dict, seed_total: int = 680000) -> dict:
     """:func:`ray_budget` from counts: image size, primary hits and rays by kind of the plain
     (primary-only) and the shadows + one-bounce render (e.g. from two sweep records)."""
@@ -418,7 +444,7 @@ def ray_budget_counts(size, hits: int, plain: dict, hits_sr: int, kinds: dict, s
     # The seed's own rule applied to this picture: pixels + hits (one light) + hits (one bounce).
     rule_total = pixels + hits + hits
     structural = all(checks.values())
-    verdict = "holds in part" if structural else "does not hold"
+    verdict = ray_budget_verdict(structural, total, seed_total, coverage)
     note = ("the seed's rules hold: primary = W*H exactly, one shadow ray per hit, one reflection ray per hit "
             f"with one bounce; its figures do not: 180,000 assumes half sky (here {100 * (1 - coverage):.1f}% sky), "
             "and by its own rule ('an additional ray for every pixel that has an object') its 140,000 "
