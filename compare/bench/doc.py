@@ -15,6 +15,9 @@ class Doc:
     def p(self, text):
         self.blocks.append(("p", text))
 
+    def bullets(self, items):
+        self.blocks.append(("ul", list(items)))
+
     def img(self, name, alt):
         self.blocks.append(("img", name, alt))
 
@@ -28,6 +31,8 @@ class Doc:
                 out.append("#" * block[1] + " " + block[2])
             elif block[0] == "p":
                 out.append(block[1])
+            elif block[0] == "ul":
+                out.extend(f"- {item}" for item in block[1])
             elif block[0] == "img":
                 out.append(f"![{block[2]}]({block[1]})")
             else:
@@ -50,6 +55,8 @@ class Doc:
                 out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
             elif block[0] == "p":
                 out.append(f"<p>{inline(block[1])}</p>")
+            elif block[0] == "ul":
+                out.append("<ul>" + "".join(f"<li>{inline(item)}</li>" for item in block[1]) + "</ul>")
             elif block[0] == "img":
                 out.append(f"<p><img src='{html.escape(block[1])}' alt='{html.escape(block[2])}'></p>")
             else:

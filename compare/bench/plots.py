@@ -104,7 +104,7 @@ def plot_pareto(points, path, axis_of) -> None:
         for col, (key, label) in enumerate(ERRORS, 1):
             ax = fig.add_subplot(1, len(ERRORS), col)
             for method, color in COLORS.items():
-                mine = [r for r in points if r["spec"]["method"] == method and r["error"].get(key) is not None
+                mine = [r for r in points if r["spec"]["method"] == method and (r.get("error") or {}).get(key) is not None
                         and (key == "coverage_mae" or axis_of(r) == key)]
                 if not mine:
                     continue

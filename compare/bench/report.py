@@ -57,6 +57,11 @@ def error_axis(record) -> str:
     return "coverage_mae" if antialiased(record) else "mismatch_pct"
 
 
+def err(record, key):
+    """An error figure of a pooled record, None where its error was not measured (its first round failed)."""
+    return (record.get("error") or {}).get(key)
+
+
 def ci(record, key="render_s"):
     t = record["timing"][key]
     return t.get("ci95") or [t["min"], t["max"]]
@@ -183,7 +188,7 @@ def cost_table(doc, records) -> None:
             if r["spec"]["settings"]:
                 continue
             table.append([method, r["spec"]["n"], r["triangles"], timing_cell(r, "setup_s"), timing_cell(r, "render_s"),
-                          timing_cell(r, "total_s"), r["error"]["mismatch_pct"], r.get("de_evals")])
+                          timing_cell(r, "total_s"), err(r, "mismatch_pct"), r.get("de_evals")])
     doc.table(["method", "n", "triangles", "setup [95% CI]", "render", "total", "mismatch % vs exact", "DE evals"], table)
     failed = [r for r in records if not r.get("ok")]
     if failed:
@@ -207,8 +212,8 @@ def speed_error_section(doc, records, out_dir) -> None:
     doc.table(["method", "setting", "axis", "render [95% CI]", "mismatch %", "Wilson 95%", "coverage err",
                "depth rel p99", "steps/hit"],
               [[r["spec"]["method"], setting_label(r["spec"]), error_axis(r), timing_cell(r, "render_s"),
-                r["error"]["mismatch_pct"], "{:.2g}-{:.2g}".format(*r["error"]["mismatch_pct_ci95"]),
-                r["error"]["coverage_mae"], r["error"]["depth_rel_p99"], (r.get("steps") or {}).get("mean_per_hit")]
+                err(r, "mismatch_pct"), "{:.2g}-{:.2g}".format(*(err(r, "mismatch_pct_ci95") or (float("nan"),) * 2)),
+                err(r, "coverage_mae"), err(r, "depth_rel_p99"), (r.get("steps") or {}).get("mean_per_hit")]
                for r in sorted(points, key=lambda r: (r["spec"]["method"], r["timing"]["render_s"]["median"]))])
     doc.p(beats_the_default(points))
 
@@ -226,7 +231,7 @@ def beats_the_default(points) -> str:
             if r is default:
                 continue
             axis = error_axis(r)
-            no_worse = r["error"][axis] is not None and r["error"][axis] <= default["error"][axis]
+            no_worse = err(r, axis) is not None and err(default, axis) is not None and err(r, axis) <= err(default, axis)
             verdict = compare_intervals(ci(r), ci(default))
             if no_worse and verdict == "faster":
                 better.append(setting_label(r["spec"]))
@@ -260,7 +265,7 @@ def _peer_row(peer, ours) -> list:
             timing_cell(ours, "render_s"),
             f"{peer['timing']['render_s']['median'] / ours['timing']['render_s']['median']:.2f}x",
             {"faster": "ours faster", "slower": "peer faster"}.get(verdict, verdict),
-            peer["error"]["mismatch_pct"], PEER_DIFFERENCES.get(peer["spec"]["method"], "")]
+            err(peer, "mismatch_pct"), PEER_DIFFERENCES.get(peer["spec"]["method"], "")]
 
 
 def memory_section(doc, records, out_dir) -> None:
@@ -351,12 +356,50 @@ def bench_section(doc, benches) -> None:
           "throughput per thread (one chunk, no conversion) times our threads.")
 
 
+def findings(records) -> list[str]:
+    """The sentences a reader can quote, each with its figure, all from these records."""
+    out = []
+    for key, word in (("total_s", "on total time (setup + render)"), ("render_s", "on render time alone")):
+        parts = [costs.sentence(costs.crossover(records, m, key), m) for m in costs.MESH_METHODS]
+        out.append(f"At the default size, {word}: " + "; ".join(parts) + ".")
+    by_size = costs.crossover_by_size(records)
+    if len(by_size) > 1:
+        out.append("The crossover on total time moves with the image size: " + "; ".join(
+            f"{w}x{h}: trace {_crossing(f['trace'])}, raster {_crossing(f['raster'])}" for (w, h), f in by_size.items())
+            + " (march faster from that n on).")
+    fitted = costs.fits(records)
+    raster, trace, march = (fitted[m]["render_s"] for m in ("raster", "trace", "march"))
+    if raster["residuals"] and trace["residuals"] and march["residuals"]:
+        out.append(f"Each triangle costs raster {raster['rate_s'] * 1e9:.3g} ns of render time and trace "
+                   f"{fitted['trace']['setup_s']['rate_s'] * 1e9:.3g} ns of setup (copy and BVH) but "
+                   f"{trace['rate_s'] * 1e9:.2g} ns of render; each fold level costs march "
+                   f"{march['rate_s'] * 1e3:.2g} ms over a fixed {ms(march['fixed_s'])}.")
+    try:
+        claim = claims.march_cost_vs_triangles(records)
+        out.append(f"Marching cost against n, at matched error (levels <= {claim['details']['resolved_levels']}): "
+                   f"{claim['number']}; verdict: {claim['verdict']}.")
+    except LookupError:
+        pass
+    for r in ok(records, "peers"):
+        ours = [o for o in ok(records, "cost") if o["spec"]["method"] == PEER_OF.get(r["spec"]["method"])
+                and o["spec"]["n"] == r["spec"]["n"] and o["spec"]["size"] == r["spec"]["size"]]
+        if ours and r["spec"]["method"] in ("peer-trimesh", "peer-pyrender", "peer-glsl-march") and not r["spec"]["settings"]:
+            verdict = compare_intervals(ci(ours[0]), ci(r))
+            out.append(f"{r['spec']['method']} renders n = {r['spec']['n']} in {timing_cell(r, 'render_s')}, ours "
+                       f"({ours[0]['spec']['method']}) in {timing_cell(ours[0], 'render_s')}: "
+                       f"{ {'faster': 'ours is faster', 'slower': 'theirs is faster'}.get(verdict, 'indistinguishable') }"
+                       f" ({PEER_DIFFERENCES.get(r['spec']['method'], '')}).")
+    return out
+
+
 def build(raw_records, machine, out_dir: Path, quick: bool, benches=()) -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs
     (and ``python -m compare bench`` results, one per machine)."""
     records = sweeps.aggregate(raw_records)
     doc = Doc()
     header(doc, records, machine, quick)
+    doc.h("Findings")
+    doc.bullets(findings(records))
     doc.h("The three techniques side by side")
     show_n, show_size = (4, (300, 300)) if quick else (6, (600, 600))
     summaries = showcase(show_n, show_size, out_dir)

@@ -208,6 +208,9 @@ def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
             out.append(runs[-1])
             continue
         pooled = dict(good[0])
+        measured = next((r for r in good if "error" in r), None)  # round 0 measures it, unless it failed
+        if measured is not None:
+            pooled["error"] = measured["error"]
         pooled["rounds"] = len(good)
         pooled["timing"] = {}
         for key in good[0]["timing"]:
