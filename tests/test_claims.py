@@ -229,3 +229,27 @@ def test_march_cost_claim_rule_gives_each_outcome():
     # 0.05 + 0.004 n grows x1.06 a level (not flat at 5% intervals), far below sqrt(4): in part.
     assert r["verdict"] == "holds in part"
     assert r["details"]["matched_levels"][-1] == claims.resolved_levels([600, 600])
+
+
+def test_speed_claim_rules_give_each_outcome():
+    assert [claims.ray_tracing_slow_verdict(s, v) for s, v in ((True, "slower"), (True, "faster"), (False, "slower"))] == [
+        "holds", "holds in part", "does not hold"]
+    assert [claims.real_time_verdict(r, o) for r, o in ((8, [6, None]), (4, [6, 2]), (None, [6, 3]))] == [
+        "holds", "holds in part", "does not hold"]
+    assert [claims.better_estimate_verdict(f, t) for f, t in ((True, "faster"), (True, "indistinguishable"),
+                                                              (False, "faster"))] == [
+        "holds", "holds in part", "does not hold"]
+
+
+def test_speed_claims_read_the_synthetic_sweep():
+    recs = _synthetic()
+    slow = claims.ray_tracing_slow(recs)
+    _shape(slow)
+    # n = 9: trace total 3e-6*4^9*1.5 = 1.18 s is the slowest; its render 0.79 s is slower than march's 0.086 s.
+    assert slow["details"]["n"] == 9 and slow["verdict"] == "holds"
+    rt = claims.real_time(recs)
+    _shape(rt)
+    # within 1/60 s (interval top, 5% wide): raster 1e-3 + 2e-6 4^n to n = 6, trace 3e-6 4^n to n = 6, march never.
+    levels = rt["details"]["600x600"]
+    assert levels["raster"]["top_60fps"] == 6 and levels["trace"]["top_60fps"] == 6 and levels["march"]["top_60fps"] is None
+    assert rt["verdict"] == "holds"

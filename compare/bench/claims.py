@@ -535,3 +535,127 @@ def march_cost_vs_triangles(records) -> dict:
                     "march_render": {row["n"]: row["median"] for row in rows}, "march_total": totals,
                     "march_growth_per_level": march_growth, "mesh_render_growth_last_level": mesh, "flat": flat},
     }
+
+
+# --------------------------------------------------------------------------
+# 7. speed claims read off the pooled sweep (seed 000, seed 001)
+# --------------------------------------------------------------------------
+
+SEED_RT_SLOW = ("since every pixel has to trace so many paths and test intersection so many objects, it's very slow.")
+SEED_REAL_TIME = ("GPUs are heavily optimized for this which is why you'll generally see this used in video games "
+                  "[...] This allows games to run in real-time. / Imagine trying to render this for a game 60 times "
+                  "every second.")
+SEED_BETTER_ESTIMATE = "obviously the better the estimate, the less marches it'll take. And the faster it can render."
+FRAME_BUDGET_S = 1 / 60
+
+
+def ray_tracing_slow_verdict(slowest_total: bool, render_verdict: str) -> str:
+    """The rule: holds when trace is the slowest of the three on total time at the top level and its render
+    is slower than march's (disjoint intervals); in part when it is slowest only because of its setup (the
+    BVH), its render being faster or indistinguishable; does not hold when it is not the slowest on total."""
+    if not slowest_total:
+        return "does not hold"
+    return "holds" if render_verdict == "slower" else "holds in part"
+
+
+def ray_tracing_slow(records) -> dict:
+    """Is ray tracing the slow one? Render and setup apart, at the highest level all three measured."""
+    from ..stats import compare_intervals
+    from . import costs
+
+    series = {m: {row["n"]: row for row in costs.series(records, m, "total_s")} for m in ("raster", "trace", "march")}
+    renders = {m: {row["n"]: row for row in costs.series(records, m, "render_s")} for m in ("raster", "trace", "march")}
+    common = sorted(set.intersection(*(set(v) for v in series.values())))
+    if not common:
+        raise LookupError("no level measured by all three in the cost group")
+    n = common[-1]
+    totals = {m: series[m][n] for m in series}
+    slowest = all(compare_intervals(totals["trace"]["ci95"], totals[m]["ci95"]) == "slower" for m in ("raster", "march"))
+    render_verdict = compare_intervals(renders["trace"][n]["ci95"], renders["march"][n]["ci95"])
+    setup_share = 1 - renders["trace"][n]["median"] / totals["trace"]["median"]
+    return {
+        "claim": SEED_RT_SLOW,
+        "verdict": ray_tracing_slow_verdict(slowest, render_verdict),
+        "number": (f"at n = {n}: trace total {totals['trace']['median'] * 1e3:.4g} ms ({100 * setup_share:.0f}% setup: "
+                   f"copy + BVH), render {renders['trace'][n]['median'] * 1e3:.3g} ms against march's "
+                   f"{renders['march'][n]['median'] * 1e3:.3g} ms ({render_verdict}) and raster's "
+                   f"{renders['raster'][n]['median'] * 1e3:.3g} ms"),
+        "details": {"n": n, "trace_slowest_on_total": slowest, "trace_render_vs_march": render_verdict,
+                    "trace_setup_share": setup_share},
+    }
+
+
+def sixty_fps_levels(records) -> dict:
+    """Per image size and technique, the highest level whose render span fits a 60 fps frame (1/60 s)."""
+    from . import costs
+
+    out = {}
+    for group in ("cost", "resolution"):
+        sizes = {tuple(r["spec"]["size"]) for r in records if r.get("ok") and r["spec"]["group"] == group}
+        for size in sizes:
+            for m in ("raster", "trace", "march"):
+                rows = costs.series(records, m, "render_s", group, size)
+                if rows:
+                    fits = [row["n"] for row in rows if row["ci95"][1] <= FRAME_BUDGET_S]
+                    out.setdefault(size, {})[m] = {"levels": [row["n"] for row in rows],
+                                                   "fps": {row["n"]: 1 / row["median"] for row in rows},
+                                                   "top_60fps": max(fits) if fits else None}
+    return out
+
+
+def real_time_verdict(raster_top, others_top) -> str:
+    """The rule, at the largest size measured: rasterization is the real-time technique when it renders the
+    highest level within 1/60 s (its interval's top inside); in part when it reaches 60 fps at some level
+    but another technique reaches a higher one; does not hold when it never does."""
+    if raster_top is None:
+        return "does not hold"
+    return "holds" if all(o is None or raster_top >= o for o in others_top) else "holds in part"
+
+
+def real_time(records) -> dict:
+    """Frames per second of each technique by level and size, on this machine, against 60."""
+    levels = sixty_fps_levels(records)
+    if not levels:
+        raise LookupError("no cost or resolution cases")
+    largest = max(levels, key=lambda s: s[0] * s[1])
+    tops = {m: levels[largest].get(m, {}).get("top_60fps") for m in ("raster", "trace", "march")}
+    words = "; ".join(f"{w}x{h}: " + ", ".join(f"{m} to n = {v['top_60fps']}" if v["top_60fps"] is not None
+                                              else f"{m} never" for m, v in found.items())
+                      for (w, h), found in sorted(levels.items(), key=lambda kv: kv[0][0] * kv[0][1]))
+    return {
+        "claim": SEED_REAL_TIME,
+        "verdict": real_time_verdict(tops["raster"], [tops["trace"], tops["march"]]),
+        "number": f"highest level within 1/60 s of render, on this machine: {words}",
+        "details": {f"{w}x{h}": v for (w, h), v in levels.items()},
+    }
+
+
+def better_estimate_verdict(fewer_steps: bool, time_verdict: str) -> str:
+    """The rule: holds when the exact tetrahedron distance takes fewer steps per hit than the plane bound and
+    renders faster (disjoint intervals); in part when it takes fewer steps but is not faster (each exact
+    evaluation costs more); does not hold when it does not take fewer steps."""
+    if not fewer_steps:
+        return "does not hold"
+    return "holds" if time_verdict == "faster" else "holds in part"
+
+
+def better_estimate(records) -> dict:
+    """The plane bound against the exact tetrahedron distance: steps per hit and render time (pareto group)."""
+    from ..stats import compare_intervals
+
+    marches = [r for r in records if r.get("ok") and r["spec"]["method"] == "march" and r["spec"]["group"] == "pareto"]
+    plain = next((r for r in marches if not r["spec"]["settings"]), None)
+    exact = next((r for r in marches if r["spec"]["settings"] == {"shape": "exact"}), None)
+    if plain is None or exact is None:
+        raise LookupError("no march default and shape=exact pair in the pareto group")
+    steps = {k: r["steps"]["mean_per_hit"] for k, r in (("planes", plain), ("exact", exact))}
+    t = {k: r["timing"]["render_s"] for k, r in (("planes", plain), ("exact", exact))}
+    verdict = compare_intervals(t["exact"].get("ci95", [t["exact"]["min"], t["exact"]["max"]]),
+                                t["planes"].get("ci95", [t["planes"]["min"], t["planes"]["max"]]))
+    return {
+        "claim": SEED_BETTER_ESTIMATE,
+        "verdict": better_estimate_verdict(steps["exact"] < steps["planes"], verdict),
+        "number": (f"n = {plain['spec']['n']}: exact distance {steps['exact']:.1f} steps per hit, {t['exact']['median'] * 1e3:.3g} ms; "
+                   f"plane bound {steps['planes']:.1f} steps, {t['planes']['median'] * 1e3:.3g} ms ({verdict})"),
+        "details": {"steps_per_hit": steps, "render_s": {k: v["median"] for k, v in t.items()}, "time": verdict},
+    }

@@ -311,6 +311,9 @@ def claim_runs(records, quick, out_dir):
                                           rays_per_pixel=16 if small else 64, plot_path=out_dir / "ao.png")),
         ("a DE must not overestimate", lambda: claims.de_bound(n=4 if small else 6, samples=4000 if small else 20000)),
         ("the ray budget", lambda: ray_budget(records)),
+        ("ray tracing is very slow", lambda: claims.ray_tracing_slow(records)),
+        ("rasterization runs in real time; 60 times every second", lambda: claims.real_time(records)),
+        ("the better the estimate, the fewer marches", lambda: claims.better_estimate(records)),
     ]
 
 
