@@ -33,15 +33,17 @@ def _peak_rss() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def _baseline_rss(method: str) -> int:
-    """Resident memory once ``method``'s module is imported (and its GL context made): the process's floor."""
-    from renderers import registry
+def _baseline_rss(method: str, settings: dict) -> int:
+    """Resident memory once ``method`` has drawn the smallest scene (level 0, 8x8): the process's floor.
 
-    registry.module(method)
-    if method in registry.GL_METHODS:
-        from renderers import gl
+    That pulls in everything the method needs before its scene does: its
+    libraries (Embree's device, the GL driver), its GL context and llvmpipe's
+    compiled shaders. What the case's peak holds above it is the scene's.
+    """
+    from scenes import Scene, default_camera
 
-        gl.context()
+    render(method, Scene(0, default_camera(8, 8)), **settings)
+    _clear_caches()
     with open("/proc/self/statm") as statm:
         return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
@@ -141,7 +143,7 @@ def run_case(spec: dict) -> dict:
     def draw():
         return render(method, scene, **settings)
 
-    baseline = _baseline_rss(method)
+    baseline = _baseline_rss(method, settings)
     for _ in range(spec.get("warmup", 1)):
         draw()
         _clear_caches()
@@ -159,8 +161,8 @@ def run_case(spec: dict) -> dict:
         "span": stats["span"],
         "repeats": len(runs),
         "peak_rss_bytes": _peak_rss(),
-        # The scene's own memory: peak resident memory above what the process held
-        # once its libraries were imported and its GL context made.
+        # The scene's own memory: peak resident memory while rendering, above the
+        # process's floor (before the error against exact adds its own).
         "baseline_rss_bytes": baseline,
         "scene_peak_bytes": max(0, _peak_rss() - baseline),
         "triangles": stats["triangles"],

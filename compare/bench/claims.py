@@ -520,8 +520,8 @@ def march_cost_vs_triangles(records) -> dict:
     mesh = {}
     for method in costs.MESH_METHODS:
         mrows = costs.series(records, method, "render_s")
-        if len(mrows) >= 2:
-            mesh[method] = (mrows[-1]["median"] / mrows[-2]["median"])
+        if len(mrows) >= 2:  # the fitted fixed + per-triangle cost's factor at its last level
+            mesh[method] = costs.growth_at(costs.fit(mrows, "triangle"), mrows[-1]["n"])
     mesh_growth = min(mesh.values()) if mesh else float("nan")
     totals = {row["n"]: row["median"] for row in costs.series(records, "march", "total_s")}
     return {
@@ -530,7 +530,7 @@ def march_cost_vs_triangles(records) -> dict:
         "number": (f"march render x{high['median'] / low['median']:.2f} from n = {low['n']} to {high['n']} "
                    f"(x{march_growth:.3f} per level{', indistinguishable' if flat else ''}; levels past "
                    f"{top} are not at matched error); mesh render x" + "/".join(f"{g:.2f}" for g in mesh.values())
-                   + " at its last level"),
+                   + " a level at its last level (fitted)"),
         "details": {"matched_levels": [row["n"] for row in matched], "resolved_levels": top,
                     "march_render": {row["n"]: row["median"] for row in rows}, "march_total": totals,
                     "march_growth_per_level": march_growth, "mesh_render_growth_last_level": mesh, "flat": flat},

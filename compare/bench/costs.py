@@ -44,10 +44,13 @@ def fit(rows, per: str) -> dict:
         return {"fixed_s": math.nan, "rate_s": math.nan, "per": per, "r2": math.nan, "residuals": []}
     x = np.array([row["triangles"] if per == "triangle" else row["n"] for row in rows], dtype=np.float64)
     y = np.array([row["median"] for row in rows])
-    # Weighted by 1/y: each level's relative error counts alike (small levels would vanish otherwise).
+    # Weighted by 1/y: each level's relative error counts alike (small levels would vanish otherwise);
+    # non-negative, as neither a fixed cost nor a cost per unit can be below zero.
+    from scipy.optimize import nnls
+
     w = 1.0 / y
     design = np.stack([np.ones_like(x), x], axis=1) * w[:, None]
-    (fixed, rate), *_ = np.linalg.lstsq(design, y * w, rcond=None)
+    (fixed, rate), _ = nnls(design, y * w)
     fitted = fixed + rate * x
     resid = (y - fitted) / y
     ss = np.sum((y - y.mean()) ** 2)
@@ -56,6 +59,20 @@ def fit(rows, per: str) -> dict:
             "max_abs_residual": float(np.max(np.abs(resid))),
             "residuals": [{"n": row["n"], "measured_s": float(m), "fitted_s": float(f), "rel": float(e)}
                           for row, m, f, e in zip(rows, y, fitted, resid)]}
+
+
+def rate_text(f: dict) -> str:
+    """A fitted rate in words: ns per triangle, ms per level."""
+    if f["per"] == "triangle":
+        return f"{f['rate_s'] * 1e9:.3g} ns per triangle"
+    return f"{f['rate_s'] * 1e3:.3g} ms per level"
+
+
+def growth_at(f: dict, n: int) -> float:
+    """The fitted time's factor from level n - 1 to n (4x the triangles for a mesh, one more fold for march)."""
+    def at(k):
+        return f["fixed_s"] + f["rate_s"] * (4 * 4**k if f["per"] == "triangle" else k)
+    return at(n) / at(n - 1)
 
 
 def fits(records) -> dict:

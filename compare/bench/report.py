@@ -149,9 +149,8 @@ def cost_section(doc, records, out_dir) -> None:
         for key, f in keys.items():
             if not f["residuals"]:
                 continue
-            unit = "triangle" if f["per"] == "triangle" else "level"
             worst = max(f["residuals"], key=lambda r: abs(r["rel"]))
-            rows.append([method, key, ms(f["fixed_s"]), f"{f['rate_s'] * 1e9:.3g} ns per {unit}", f"{f['r2']:.3f}",
+            rows.append([method, key, ms(f["fixed_s"]), costs.rate_text(f), f"{f['r2']:.3f}",
                          f"{100 * worst['rel']:+.0f}% at n = {worst['n']}"])
     doc.table(["method", "time", "fixed", "rate", "R^2", "largest residual"], rows)
     plots.plot_total(records, out_dir / "total.png")
@@ -247,9 +246,14 @@ def peers_section(doc, records) -> None:
     rows = []
     for r in ok(records, "peers"):
         ours_name = PEER_OF.get(r["spec"]["method"])
-        for ours in [o for o in ok(records) if o["spec"]["method"] == ours_name
-                     and o["spec"]["n"] == r["spec"]["n"] and o["spec"]["size"] == r["spec"]["size"]
-                     and (not o["spec"]["settings"] or o["spec"]["settings"] == {"threads": 1})]:
+        if ours_name is None:
+            continue  # ours configured like a peer (trace on one thread): a row of its own below
+        same = [o for o in ok(records) if o["spec"]["method"] == ours_name and o["spec"]["n"] == r["spec"]["n"]
+                and o["spec"]["size"] == r["spec"]["size"]]
+        # Ours at its defaults (the cost group's case, with the most rounds), and configured like the peer.
+        default = sorted((o for o in same if not o["spec"]["settings"]), key=lambda o: o["spec"]["group"] != "cost")
+        alike = [o for o in same if o["spec"]["group"] == "peers"]
+        for ours in default[:1] + alike:
             rows.append(_peer_row(r, ours))
     doc.table(["peer", "setting", "ours", "peer render", "our render", "peer/ours", "verdict (intervals)",
                "peer mismatch %", "what differs"], rows)
@@ -274,14 +278,15 @@ def memory_section(doc, records, out_dir) -> None:
     doc.img("memory.png", "scene bytes and peak memory against n")
     doc.p("Scene bytes are the arrays a method holds for the scene (the mesh's vertex and index buffers, as "
           "uploaded to GL and copied into Embree; march: the level n). Peak above floor is the process's peak "
-          "resident memory minus what it held once its libraries were imported and its GL context made, in a "
-          "fresh process per case: the mesh build, the driver's copy, Embree's BVH (Embree reports no size of "
-          "its own) and the readback arrays.")
+          "resident memory while rendering minus what it held after drawing the smallest scene (level 0, 8x8: "
+          "its libraries, Embree's device, the GL context and compiled shaders), in a fresh process per case: "
+          "the mesh build, the driver's copy, Embree's BVH (Embree reports no size of its own), the image "
+          "buffers and readback arrays.")
     rows = [[r["spec"]["method"], r["spec"]["n"], r["scene_bytes"], r.get("scene_peak_bytes"),
              r.get("baseline_rss_bytes")]
             for r in sorted(ok(records, "cost"), key=lambda r: (r["spec"]["method"], r["spec"]["n"]))
             if not r["spec"]["settings"] and r["spec"]["n"] in (0, 4, 8, 10, 16, 24)]
-    doc.table(["method", "n", "scene bytes", "peak above floor", "floor (after imports)"], rows)
+    doc.table(["method", "n", "scene bytes", "peak above floor", "floor (after the smallest scene)"], rows)
 
 
 def claims_section(doc, records, quick, out_dir) -> None:
@@ -373,10 +378,10 @@ def findings(records) -> list[str]:
     fitted = costs.fits(records)
     raster, trace, march = (fitted[m]["render_s"] for m in ("raster", "trace", "march"))
     if raster["residuals"] and trace["residuals"] and march["residuals"]:
-        out.append(f"Each triangle costs raster {raster['rate_s'] * 1e9:.3g} ns of render time and trace "
-                   f"{fitted['trace']['setup_s']['rate_s'] * 1e9:.3g} ns of setup (copy and BVH) but "
-                   f"{trace['rate_s'] * 1e9:.2g} ns of render; each fold level costs march "
-                   f"{march['rate_s'] * 1e3:.2g} ms over a fixed {ms(march['fixed_s'])}.")
+        out.append(f"Fitted costs (fixed + rate): raster renders at {costs.rate_text(raster)} over "
+                   f"{ms(raster['fixed_s'])}; trace sets up at {costs.rate_text(fitted['trace']['setup_s'])} (copy "
+                   f"and BVH) and renders at {costs.rate_text(trace)} over {ms(trace['fixed_s'])}; march renders at "
+                   f"{costs.rate_text(march)} over {ms(march['fixed_s'])}.")
     try:
         claim = claims.march_cost_vs_triangles(records)
         out.append(f"Marching cost against n, at matched error (levels <= {claim['details']['resolved_levels']}): "
