@@ -43,8 +43,14 @@ def gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
     """float32 vertices, int32 faces (C-contiguous) and the seconds it took to build them."""
     check_fits(n)
     start = time.perf_counter()
-    vertices, corners = sierpinski.tetrahedra(n)
-    faces = sierpinski.faces(corners)
+    if n <= sierpinski.FLOAT32_EXACT_LEVEL:
+        # Straight into the float32/int32 arrays: equal to the float64 build cast
+        # (tests/test_raster_trace_speed.py), at ~1.1x their size at peak instead of ~4x.
+        vertices, faces = sierpinski.gpu_arrays(n)
+    else:
+        vertices, corners = sierpinski.tetrahedra(n)
+        faces = sierpinski.faces(corners)
+        del corners
     vertices = np.ascontiguousarray(vertices, dtype=np.float32)
     faces = np.ascontiguousarray(faces, dtype=np.int32)
     return vertices, faces, time.perf_counter() - start

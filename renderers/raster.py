@@ -8,13 +8,14 @@ resolution is spent where the object is; the resulting error is reported in
 """
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import replace
 
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.sierpinski import CIRCUMRADIUS, counts, mesh_bytes
+from scenes.sierpinski import CIRCUMRADIUS, FACE_CORNERS, FACE_NORMALS, VERTICES, counts, mesh_bytes
 
 from . import gl
 from .frame import HIT, MISS, Frame, Timer, cost
@@ -28,6 +29,28 @@ _NEAR_FLOOR = 1e-4
 MAX_CLIP = 1e30
 # Supersampling draws k*k samples a pixel: 8 is already 64x the pixels.
 MAX_SUPERSAMPLE = 8
+# Face code -> normal: code 0 is the clear (no surface), code k + 1 face k.
+NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.float32)
+# Back-face culling is exact (the same frame) only when no part of the solid's
+# hull lies in front of the near plane: then every ray's first surface is a
+# front face. Kept this far (relative) from the limit.
+_CULL_SLACK = 1e-6
+
+
+def cull_safe(scene: Scene, near: float) -> bool:
+    """Whether back-face culling gives the same frame as drawing every face.
+
+    Every tetrahedron is closed and outward-wound, so from an eye outside the
+    solid the first surface along any ray is a front face, and back faces only
+    ever lose the depth test. That fails when the near plane cuts the solid
+    (a clipped front face would show the back face behind it) or the eye is
+    inside it: both are ruled out when the whole level-0 hull (the convex
+    hull of every level) lies beyond the near plane. Otherwise every face is
+    drawn, unculled, as before.
+    """
+    f = scene.camera.basis()[0]
+    hull_near = float(np.min((VERTICES - np.asarray(scene.camera.eye)) @ f))
+    return near <= hull_near * (1.0 - _CULL_SLACK)
 
 
 def clip_planes(scene: Scene) -> tuple[float, float]:
@@ -138,15 +161,15 @@ def render(
     with span("draw_s"):
         _draw(scene, pipeline, reversed_z)
     with span("readback_s"):
-        normal, window_depth = _read(scene, pipeline)
+        code, t = _read(scene, pipeline)
     with span("convert_s"):
-        status = np.where(window_depth > 0.0 if reversed_z else window_depth < 1.0, HIT, MISS).astype(np.uint8)
-        # View-axis depth over the cosine to the axis is the distance along the ray.
-        t = window_to_view_depth(window_depth, near, far, reversed_z) / scene.camera.axis_cosines()
-        depth = np.where(status == HIT, t, np.inf).astype(np.float32)
-        normal = np.where(status[..., None] == HIT, normal[..., :3], 0.0).astype(np.float32)
-    for obj in pipeline.values():
-        obj.release()
+        # The fragment shader wrote the distance along the ray (+inf where nothing was drawn).
+        status = (code != 0).astype(np.uint8)  # HIT is 1, MISS 0
+        depth = np.ascontiguousarray(t)
+        normal = np.take(NORMAL_OF_CODE, code, axis=0)
+    pipeline_cull = pipeline["cull"]
+    for name in ("fbo", "depth_tex", "face_tex", "t_tex", "vao", "ibo", "vbo", "program"):
+        pipeline[name].release()
 
     return Frame(
         method="raster",
@@ -163,6 +186,7 @@ def render(
             far=far,
             depth_format=depth_format,
             depth_quantum=depth_quantum(near, far, reversed_z),
+            culled=bool(pipeline_cull),
         ),
     )
 
@@ -173,28 +197,68 @@ def _pipeline(scene: Scene, near: float, far: float, depth_format: str, setup: T
     cam = scene.camera
     vertices, faces, mesh_build_s = gpu_mesh(scene.n)
     setup.parts["mesh_build_s"] = mesh_build_s
+    with setup("group_s"):
+        grouped = face_groups(scene.n)
     with setup("compile_s"):
-        program = ctx.program(vertex_shader=gl.glsl("raster.vert"), geometry_shader=gl.glsl("raster.geom"),
-                              fragment_shader=gl.glsl("raster.frag"))
+        program = ctx.program(vertex_shader=gl.glsl("raster.vert"), fragment_shader=gl.glsl("raster.frag"))
     reversed_z = depth_format == "float32"
     with setup("upload_s"):
         vbo = ctx.buffer(vertices)
-        ibo = ctx.buffer(faces)
+        ibo = ctx.buffer(grouped)
         vao = ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
-        normal_tex = ctx.texture(cam.size, 4, dtype="f4")
+        face_tex = ctx.texture(cam.size, 1, dtype="f1")
+        t_tex = ctx.texture(cam.size, 1, dtype="f4")
         depth_tex = gl.depth_texture(cam.size, depth_format)
-        fbo = ctx.framebuffer(color_attachments=[normal_tex], depth_attachment=depth_tex)
+        fbo = ctx.framebuffer(color_attachments=[face_tex, t_tex], depth_attachment=depth_tex)
         program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
+        _set_ray_uniforms(program, scene, near, far, reversed_z)
         ctx.finish()
     fbo.use()
     ctx.enable(ctx.DEPTH_TEST)
     ctx.depth_func = ">" if reversed_z else "<"
-    ctx.disable(ctx.CULL_FACE)  # a camera inside the solid sees faces from behind
+    cull = cull_safe(scene, near)
+    _set_culling(ctx, cull)
     gl.clip_control(zero_to_one=reversed_z)
     setup.parts["jit_s"] = gl.first_draw(vao)
     gl.clip_control(zero_to_one=False)
-    return {"fbo": fbo, "depth_tex": depth_tex, "normal_tex": normal_tex, "vao": vao, "ibo": ibo, "vbo": vbo,
-            "program": program}
+    return {"fbo": fbo, "depth_tex": depth_tex, "face_tex": face_tex, "t_tex": t_tex, "vao": vao, "ibo": ibo, "vbo": vbo,
+            "program": program, "group": len(grouped) // 4, "cull": cull}
+
+
+def _set_ray_uniforms(program, scene: Scene, near: float, far: float, reversed_z: bool) -> None:
+    """What raster.frag needs to turn window depth into distance along the pixel's unit ray."""
+    cam = scene.camera
+    t = cam.tan_half_fov
+    aspect = cam.width / cam.height
+    # x = ((col + 0.5) / W * 2 - 1) * t * aspect with gl_FragCoord.x = col + 0.5; y likewise, rows from the bottom.
+    program["u_pixel"].value = (2.0 * t * aspect / cam.width, t * aspect, 2.0 * t / cam.height, t)
+    program["u_depth"].value = (near * far, far - near, near)
+    program["u_reversed"].value = 1.0 if reversed_z else 0.0
+
+
+def _set_culling(ctx, cull: bool) -> None:
+    if cull:
+        ctx.enable(ctx.CULL_FACE)
+        ctx.front_face = "ccw"  # the mesh is outward-wound, counter-clockwise seen from outside
+        ctx.cull_face = "back"
+    else:
+        ctx.disable(ctx.CULL_FACE)
+
+
+@functools.lru_cache(maxsize=1)
+def face_groups(n: int) -> np.ndarray:
+    """The faces of level ``n`` in four groups, face k of every tetrahedron in group k, (4 * 4**n, 3) int32.
+
+    Within a group all faces share one normal, ``FACE_NORMALS[k]``, so each
+    group is one draw with its normal's code as a uniform (no geometry
+    shader, no primitive id). Within a group the faces keep the mesh's
+    (hierarchical) order, which keeps llvmpipe's vertex cache warm: sorting
+    each group by plane offset, so that the faces the eye sees the front of
+    form a prefix to draw alone (culling on the host), measured slower than
+    drawing it whole with GL's culling.
+    """
+    faces = gpu_mesh(n)[1]
+    return np.ascontiguousarray(faces.reshape(-1, 4, 3).transpose(1, 0, 2)).reshape(-1, 3)
 
 
 def _draw(scene: Scene, pipeline: dict, reversed_z: bool) -> None:
@@ -203,17 +267,34 @@ def _draw(scene: Scene, pipeline: dict, reversed_z: bool) -> None:
     gl.clip_control(zero_to_one=reversed_z)
     ctx.viewport = (0, 0, cam.width, cam.height)
     pipeline["fbo"].clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
-    pipeline["vao"].render()
+    _clear_t(pipeline["fbo"])
+    group = pipeline["group"]
+    code = pipeline["program"]["u_face_code"]
+    for k in range(4):
+        code.value = (k + 1) / 255.0
+        pipeline["vao"].render(vertices=3 * group, first=3 * group * k)
     ctx.finish()
     gl.clip_control(zero_to_one=False)
 
 
+_GL_COLOR = 0x1800
+
+
+def _clear_t(fbo) -> None:
+    """Clear the distance attachment (draw buffer 1) to +inf: no surface."""
+    import ctypes
+
+    fbo.use()
+    value = (ctypes.c_float * 4)(np.inf, 0.0, 0.0, 0.0)
+    gl._libgl().glClearBufferfv(_GL_COLOR, 1, value)
+
+
 def _read(scene: Scene, pipeline: dict):
-    """Normal (H, W, 4) and window depth (H, W), rows from the top."""
+    """Face code (H, W) uint8 (0: none, k + 1: face k) and ray distance (H, W) float32, rows from the top."""
     cam = scene.camera
-    normal = np.frombuffer(pipeline["normal_tex"].read(), dtype=np.float32).reshape(cam.height, cam.width, 4)[::-1]
-    depth = np.frombuffer(pipeline["depth_tex"].read(), dtype=np.float32).reshape(cam.height, cam.width)[::-1]
-    return normal, depth
+    code = np.frombuffer(pipeline["face_tex"].read(alignment=1), dtype=np.uint8).reshape(cam.height, cam.width)[::-1]
+    t = np.frombuffer(pipeline["t_tex"].read(), dtype=np.float32).reshape(cam.height, cam.width)[::-1]
+    return code, t
 
 
 def _supersampled(scene: Scene, k: int, **settings) -> Frame:

@@ -7,6 +7,7 @@ the GIL, so chunks of rays run on a thread per core.
 """
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -14,12 +15,14 @@ import numpy as np
 
 from scenes import Scene, shade
 from scenes.scene import BACKGROUND, LIGHT, REFLECTIVITY, radiance
-from scenes.sierpinski import face_normals
+from scenes.sierpinski import FACE_NORMALS, face_normals
 
 from .frame import HIT, MISS, Frame, Timer, cost
 from .meshes import gpu_mesh
 
 CHUNK_RAYS = 1 << 15
+# Face code -> float32 normal: row 0 no hit, row k + 1 face k (FACE_NORMALS[k] cast).
+NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.float32)
 # Relative start offset of shadow and reflection rays (x max(t, 1)): ~100
 # float32 ulp, far below any feature of level <= 16 (edge 2.8 * 2**-16 = 4e-5).
 SECONDARY_OFFSET = 1e-5
@@ -30,23 +33,123 @@ def _rss_bytes() -> int:
         return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def build(vertices: np.ndarray, faces: np.ndarray):
+# Embree 4's C API, from the library embreex itself loads: used to hand the
+# arrays to Embree with one memcpy each instead of embreex's TriangleMesh,
+# which copies them element by element through Python (~1-2 us a triangle).
+_RTC_GEOMETRY_TYPE_TRIANGLE, _RTC_BUFFER_TYPE_INDEX, _RTC_BUFFER_TYPE_VERTEX = 0, 0, 1
+_RTC_FORMAT_UINT3, _RTC_FORMAT_FLOAT3 = 0x5003, 0x9003
+# Offsets of the C fields in embreex's EmbreeScene / EmbreeDevice objects
+# (rtcore_scene.pxd: scene_i, is_committed, device; rtcore.pxd: device), each
+# checked before use: the scene's device field must be the device object we
+# passed, and Embree must agree that the scene belongs to that device.
+_SCENE_PTR_OFFSET, _SCENE_DEVICE_OFFSET, _DEVICE_PTR_OFFSET = 16, 32, 16
+
+
+@functools.lru_cache(maxsize=1)
+def _embree_lib():
+    """ctypes handle on embreex's own libembree4, or None if it cannot be found."""
+    import ctypes
+    import glob
+
+    import embreex
+
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(embreex.__file__), os.pardir, "embreex.libs", "libembree4*")))
+    try:
+        lib = ctypes.CDLL(libs[0]) if libs else ctypes.CDLL("libembree4.so.4")
+    except OSError:
+        return None
+    p = ctypes.c_void_p
+    signatures = {
+        "rtcGetSceneDevice": (p, [p]),
+        "rtcNewGeometry": (p, [p, ctypes.c_int]),
+        "rtcSetNewGeometryBuffer": (p, [p, ctypes.c_int, ctypes.c_uint, ctypes.c_int, ctypes.c_size_t, ctypes.c_size_t]),
+        "rtcCommitGeometry": (None, [p]),
+        "rtcAttachGeometry": (ctypes.c_uint, [p, p]),
+        "rtcReleaseGeometry": (None, [p]),
+        "rtcGetDeviceError": (ctypes.c_int, [p]),
+    }
+    for name, (restype, argtypes) in signatures.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, argtypes
+    return lib
+
+
+def _c_handles(scene, device):
+    """(RTCScene, RTCDevice) of embreex objects, or None if the layout is not the one expected."""
+    import ctypes
+
+    lib = _embree_lib()
+    if lib is None or ctypes.c_void_p.from_address(id(scene) + _SCENE_DEVICE_OFFSET).value != id(device):
+        return None
+    scene_ptr = ctypes.c_void_p.from_address(id(scene) + _SCENE_PTR_OFFSET).value
+    device_ptr = ctypes.c_void_p.from_address(id(device) + _DEVICE_PTR_OFFSET).value
+    if not scene_ptr or not device_ptr or lib.rtcGetSceneDevice(scene_ptr) != device_ptr:
+        return None
+    return scene_ptr, device_ptr
+
+
+def add_mesh_direct(scene, device, vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Add the indexed mesh to an uncommitted embreex scene through Embree's C API; False if that is not possible.
+
+    Embree allocates its own (padded) vertex and index buffers
+    (``rtcSetNewGeometryBuffer``) and each array is copied in with one
+    memcpy: what Embree itself needs. The geometry is the one embreex's
+    ``TriangleMesh`` makes (a static triangle mesh), so hits are identical.
+    """
+    import ctypes
+
+    handles = _c_handles(scene, device)
+    if handles is None:
+        return False
+    lib = _embree_lib()
+    scene_ptr, device_ptr = handles
+    vertices = np.ascontiguousarray(vertices, dtype=np.float32)
+    faces = np.ascontiguousarray(faces, dtype=np.uint32) if faces.dtype != np.int32 else np.ascontiguousarray(faces)
+    geometry = lib.rtcNewGeometry(device_ptr, _RTC_GEOMETRY_TYPE_TRIANGLE)
+    if not geometry:
+        return False
+    try:
+        vbuf = lib.rtcSetNewGeometryBuffer(geometry, _RTC_BUFFER_TYPE_VERTEX, 0, _RTC_FORMAT_FLOAT3, 12, len(vertices))
+        ibuf = lib.rtcSetNewGeometryBuffer(geometry, _RTC_BUFFER_TYPE_INDEX, 0, _RTC_FORMAT_UINT3, 12, len(faces))
+        if not vbuf or not ibuf:
+            return False
+        ctypes.memmove(vbuf, vertices.ctypes.data, vertices.nbytes)
+        ctypes.memmove(ibuf, faces.ctypes.data, faces.nbytes)
+        lib.rtcCommitGeometry(geometry)
+        lib.rtcAttachGeometry(scene_ptr, geometry)
+    finally:
+        lib.rtcReleaseGeometry(geometry)  # the scene holds its own reference
+    return lib.rtcGetDeviceError(device_ptr) == 0
+
+
+# "direct": Embree's C API (one memcpy per array); "embreex": TriangleMesh.
+COPY_PATHS = ("direct", "embreex")
+
+
+def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct"):
     """An Embree scene of the indexed mesh, BVH built.
 
     Returns ``(scene, parts, rss_bytes)``: ``parts`` holds ``embree_copy_s``
-    (embreex's ``TriangleMesh`` constructor, which copies the arrays into
-    Embree's buffers) and ``bvh_build_s`` (Embree's own build, which it runs
+    (handing the arrays to Embree: by default, ``copy_path="direct"``, one
+    memcpy each into buffers Embree allocates, through its C API; with
+    ``"embreex"``, or where the direct path is unavailable, embreex's
+    ``TriangleMesh`` constructor, which copies element by element through Python) and ``bvh_build_s`` (Embree's own build, which it runs
     lazily at the first query: forced here by a one-ray query); ``rss_bytes``
     is the resident memory the two added.
     """
-    from embreex import rtcore_scene
+    from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
+    if copy_path not in COPY_PATHS:
+        raise ValueError(f"copy_path must be one of {COPY_PATHS}, got {copy_path!r}")
     rss_before = _rss_bytes()
     timer = Timer()
     with timer("embree_copy_s"):
-        scene = rtcore_scene.EmbreeScene()
-        TriangleMesh(scene, vertices, faces)
+        device = rtcore.EmbreeDevice()
+        scene = rtcore_scene.EmbreeScene(device)
+        if copy_path != "direct" or not add_mesh_direct(scene, device, vertices, faces):
+            scene = rtcore_scene.EmbreeScene(device)  # a fresh one, whatever the direct path left
+            TriangleMesh(scene, vertices, faces)
     with timer("bvh_build_s"):
         probe = np.zeros((1, 3), dtype=np.float32)
         scene.run(probe, probe + np.float32(1.0), output=1)
@@ -177,13 +280,15 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
     with span("cast_s"):
         hits = cast(embree_scene, origins, directions, threads)
     with span("convert_s"):
-        hit = hits["prim"] >= 0
+        prim = hits["prim"]
+        hit = prim >= 0
         # tfar is in units of the float32 direction, whose length is not exactly 1.
-        length = np.linalg.norm(directions.astype(np.float64), axis=1)
-        depth = np.where(hit, hits["tfar"] * length, np.inf).astype(np.float32)
-        normal = np.zeros((len(hit), 3), dtype=np.float32)
-        normal[hit] = face_normals(hits["prim"][hit])
-        status = np.where(hit, HIT, MISS).astype(np.uint8)
+        length = np.sqrt(np.einsum("ij,ij->i", directions, directions, dtype=np.float64))
+        depth = (hits["tfar"] * length).astype(np.float32)
+        depth[~hit] = np.inf
+        # Face 4t + k has normal FACE_NORMALS[k]: one gather from a 5-row table (row 0: no hit).
+        normal = np.take(NORMAL_OF_CODE, np.where(hit, (prim & 3) + 1, 0), axis=0)
+        status = hit.astype(np.uint8)  # HIT is 1, MISS 0
     rays_by_kind = {"primary": int(len(directions)), "shadow": 0, "reflection": 0}
     value = None
     if shadows or bounces:
@@ -213,5 +318,8 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
             scene_bytes=vertices.nbytes + faces.nbytes,
             bvh_bytes_rss=int(bvh_bytes),
             threads=threads or os.cpu_count(),
+            # Rays cast (primary and secondary) per second of casting, per casting thread.
+            rays_per_s_per_core=float(sum(rays_by_kind.values()) / max(
+                span.parts["cast_s"] + span.parts.get("secondary_s", 0.0), 1e-12) / (threads or os.cpu_count())),
         ),
     )

@@ -114,6 +114,66 @@ def tetrahedra(n: int) -> tuple[np.ndarray, np.ndarray]:
     return vertices, corners
 
 
+# Up to this level every coordinate k / 2**n (|k| <= 2**n) and every midpoint
+# sum is exact in float32, so float32 arithmetic gives the float64 build's bits.
+FLOAT32_EXACT_LEVEL = 22
+# Parent tetrahedra per chunk of the low-memory build (its temporaries are ~1 KB each).
+_BUILD_CHUNK = 1 << 14
+
+
+def gpu_arrays(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """float32 vertices and int32 faces of level ``n``, equal to the float64 build cast, in less memory.
+
+    The same structure as :func:`tetrahedra` then :func:`faces` (the same
+    vertices and faces, in the same order), written straight into the
+    returned arrays: midpoints in float32 (exact up to
+    ``FLOAT32_EXACT_LEVEL``, where halving and adding dyadic fractions rounds
+    nothing), corner indices in int32, and the last level's children turned
+    into faces chunk by chunk without its (4**n, 4) corner array. Peak memory
+    is the returned arrays plus the level n-1 corners (a sixth of the face
+    array) and a chunk's temporaries.
+    """
+    n = check_level(n)
+    if n > FLOAT32_EXACT_LEVEL:
+        raise ValueError(f"the float32 build is exact up to level {FLOAT32_EXACT_LEVEL}, got n={n}")
+    c = counts(n)
+    vertices = np.empty((c["vertices"], 3), dtype=np.float32)
+    out_faces = np.empty((c["triangles"], 3), dtype=np.int32)
+    vertices[:4] = VERTICES
+    corners = np.arange(4, dtype=np.int32)[None, :]
+    if n == 0:
+        out_faces[:] = faces(corners)
+        return vertices, out_faces
+    used = 4
+    idx = np.arange(4)
+    half = np.float32(0.5)
+    for level in range(n):
+        count = len(corners)
+        last = level == n - 1
+        children = None if last else np.empty((4 * count, 4), dtype=np.int32)
+        for start in range(0, count, _BUILD_CHUNK):
+            parents = corners[start:start + _BUILD_CHUNK]
+            m = len(parents)
+            ends = parents[:, EDGES]  # (m, 6, 2)
+            first = used + 6 * start
+            block = vertices[first:first + 6 * m]
+            np.multiply(vertices[ends[..., 0].reshape(-1)], half, out=block)
+            block += vertices[ends[..., 1].reshape(-1)] * half
+            mids = (first + np.arange(6 * m, dtype=np.int32)).reshape(m, 6)
+            child = np.empty((m, 4, 4), dtype=np.int32)
+            child[:, idx, idx] = parents
+            for e, (a, b) in enumerate(EDGES):
+                child[:, a, b] = mids[:, e]
+                child[:, b, a] = mids[:, e]
+            if last:
+                out_faces[16 * start:16 * (start + m)] = faces(child.reshape(-1, 4))
+            else:
+                children[4 * start:4 * (start + m)] = child.reshape(-1, 4)
+        used += 6 * count
+        corners = children
+    return vertices, out_faces
+
+
 def faces(corners: np.ndarray) -> np.ndarray:
     """Outward-wound triangles of the tetrahedra, 4 per tetrahedron, in order.
 

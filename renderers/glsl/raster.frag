@@ -1,6 +1,24 @@
-flat in vec3 g_normal;
-layout(location = 0) out vec4 out_normal;
+// Every tetrahedron is a translated copy of level 0, so face k of any of them
+// has normal FACE_NORMALS[k]: the mesh is drawn as four groups, one per k, and
+// the fragment writes the group's code, (k + 1) / 255 (0 is the clear: no
+// surface), which the host turns back into FACE_NORMALS[k] exactly.
+//
+// It also writes the distance along the pixel's unit ray: view depth from the
+// window depth (the inverse of the projection's depth mapping), times
+// sqrt(1 + x^2 + y^2), x and y the pixel centre's image-plane coordinates.
+// The clear is +inf (no surface).
+uniform float u_face_code;
+uniform vec3 u_depth;       // near * far, far - near, near
+uniform float u_reversed;   // 1: window depth 1 at near (reversed-Z); 0: GL's 0 at near
+uniform vec4 u_pixel;       // x = fc.x * u_pixel.x - u_pixel.y, y = fc.y * u_pixel.z - u_pixel.w
+layout(location = 0) out float out_face;
+layout(location = 1) out float out_t;
 
 void main() {
-    out_normal = vec4(g_normal, 1.0);
+    out_face = u_face_code;
+    float z = gl_FragCoord.z;
+    float view = u_reversed > 0.5 ? u_depth.x / (z * u_depth.y + u_depth.z)
+                                  : u_depth.x / ((u_depth.y + u_depth.z) - z * u_depth.y);
+    vec2 xy = vec2(gl_FragCoord.x * u_pixel.x - u_pixel.y, gl_FragCoord.y * u_pixel.z - u_pixel.w);
+    out_t = view * sqrt(1.0 + dot(xy, xy));
 }

@@ -1,0 +1,116 @@
+"""Correctness of the raster/trace speed work (issue 9). No test here asserts a speed or a timing."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from scenes import Scene, default_camera, sierpinski
+from renderers import render
+from renderers.meshes import gpu_mesh
+
+
+@pytest.mark.parametrize("n", range(0, 8))
+def test_low_memory_build_equals_float64_build_cast(n):
+    vertices, corners = sierpinski.tetrahedra(n)
+    want_v, want_f = vertices.astype(np.float32), sierpinski.faces(corners).astype(np.int32)
+    got_v, got_f = sierpinski.gpu_arrays(n)
+    assert got_v.dtype == np.float32 and got_f.dtype == np.int32
+    assert got_v.flags.c_contiguous and got_f.flags.c_contiguous
+    assert np.array_equal(got_v, want_v) and np.array_equal(got_f, want_f)
+    assert np.array_equal(got_v.astype(np.float64), vertices)  # exact: nothing rounded
+
+
+def test_gpu_mesh_uses_an_equal_build():
+    v, f, _ = gpu_mesh(5)
+    vertices, corners = sierpinski.tetrahedra(5)
+    assert np.array_equal(v, vertices.astype(np.float32))
+    assert np.array_equal(f, sierpinski.faces(corners).astype(np.int32))
+
+
+def test_face_groups_are_a_permutation_by_face_index():
+    from renderers.raster import face_groups
+
+    f = gpu_mesh(4)[1]
+    g = face_groups(4).reshape(4, -1, 3)
+    for k in range(4):
+        assert np.array_equal(g[k], f[k::4])
+
+
+@pytest.fixture(scope="module")
+def outside():
+    return Scene(5, default_camera(120, 120))
+
+
+def test_culling_is_safe_from_outside_and_matches_no_culling(outside, monkeypatch):
+    from renderers import raster
+
+    culled = render("raster", outside)
+    assert culled.stats["culled"]
+    monkeypatch.setattr(raster, "cull_safe", lambda scene, near: False)
+    full = render("raster", outside)
+    assert not full.stats["culled"]
+    assert np.array_equal(culled.status, full.status)
+    # Only pixels on an edge, where two faces tie in depth, may take the other face.
+    differ = (culled.depth != full.depth) | (culled.normal != full.normal).any(axis=-1)
+    assert differ.mean() < 2e-3
+
+
+def test_eye_inside_the_solid_turns_culling_off_and_passes_check():
+    from compare.checks import check
+
+    cam = replace(default_camera(64, 64), eye=(0.55, 0.5, 0.5), target=(0.0, 0.0, 0.0))
+    scene = Scene(3, cam)
+    frame = render("raster", scene)
+    assert not frame.stats["culled"]
+    verdict = check(frame, render("exact", scene), scene)
+    assert verdict["passed"], verdict["failures"]
+
+
+@pytest.mark.parametrize("depth_format", ["float32", "unorm24"])
+def test_raster_passes_check_and_normals_are_the_face_table(outside, depth_format):
+    from compare.checks import check
+
+    frame = render("raster", outside, depth_format=depth_format)
+    verdict = check(frame, render("exact", outside), outside)
+    assert verdict["passed"], verdict["failures"]
+    hit = frame.status == 1
+    table = np.concatenate([sierpinski.FACE_NORMALS.astype(np.float32)])
+    assert (frame.normal[hit][:, None, :] == table[None]).all(axis=-1).any(axis=1).all()
+    assert np.all(frame.normal[~hit] == 0) and np.all(np.isinf(frame.depth[~hit]))
+
+
+def test_direct_embree_copy_gives_identical_hits():
+    from renderers import trace
+
+    v, f, _ = gpu_mesh(4)
+    cam = default_camera(64, 64)
+    d = cam.directions().reshape(-1, 3).astype(np.float32)
+    o = np.ascontiguousarray(np.broadcast_to(np.asarray(cam.eye, np.float32), d.shape))
+    direct = trace.build(v, f, copy_path="direct")[0]
+    embreex = trace.build(v, f, copy_path="embreex")[0]
+    a, b = direct.run(o, d, output=1), embreex.run(o, d, output=1)
+    for key in ("primID", "tfar", "u", "v", "geomID"):
+        assert np.array_equal(a[key], b[key]), key
+    assert (a["primID"] >= 0).any()
+
+
+def test_direct_path_is_taken_and_falls_back(monkeypatch):
+    from embreex import rtcore, rtcore_scene
+
+    from renderers import trace
+
+    v, f, _ = gpu_mesh(2)
+    device = rtcore.EmbreeDevice()
+    assert trace.add_mesh_direct(rtcore_scene.EmbreeScene(device), device, v, f)
+    # A scene whose device is not the one passed: the layout check refuses it.
+    assert not trace.add_mesh_direct(rtcore_scene.EmbreeScene(), device, v, f)
+    monkeypatch.setattr(trace, "_c_handles", lambda scene, device: None)
+    scene = trace.build(v, f)[0]  # falls back to TriangleMesh
+    hit = scene.run(np.zeros((1, 3), np.float32) + 3, -np.ones((1, 3), np.float32), output=1)
+    assert hit["primID"][0] >= 0
+
+
+def test_trace_reports_rays_per_second_per_core():
+    frame = render("trace", Scene(3, default_camera(48, 48)))
+    assert frame.stats["rays_per_s_per_core"] > 0
+    assert set(frame.stats["setup_parts"]) >= {"mesh_build_s", "embree_copy_s", "bvh_build_s"}
