@@ -1,10 +1,28 @@
-"""Ray marching: the folding distance estimator sphere-traced in a GLSL fragment shader.
+"""Ray marching: the folding distance estimator sphere-traced in a GLSL compute shader.
 
-Each pixel marches from where its ray enters the object's circumsphere; it is
-a hit when the DE drops below ``eps * t`` (``eps`` in pixel footprints, so the
-test scales with distance like the pixel does), a miss when it leaves the
-sphere (or passes ``max_dist``), and UNRESOLVED when it runs out of steps or
-its steps vanish in the rounding of ``t``.
+Each pixel marches from where its ray enters the level-0 tetrahedron (its
+faces pushed out by twice the largest hit threshold; ``bound="sphere"``: the
+circumsphere); it is a hit when the DE drops below ``eps * t`` (``eps`` in
+pixel footprints, so the test scales with distance like the pixel does), a
+miss when it leaves the bound (or passes ``max_dist``), and UNRESOLVED when it
+runs out of steps or its steps vanish in the rounding of ``t``. Rays that miss
+the bound take no step at all.
+
+What makes it fast on llvmpipe (issue 9; measured against the plain GLSL
+tracer ``peer-glsl-march`` by ``renderers.peers.march_speed_probe``):
+
+* the tetrahedron bound: most rays that enter the circumsphere miss the
+  tetrahedron, and the rest start at its face, where the object begins;
+* the level, shape and packet size are compiled in (the fold loop has a fixed
+  trip count, which the compiler unrolls);
+* packets: an invocation marches ``packet`` neighbouring rays at once. llvmpipe
+  runs one SIMD vector of invocations at a time and each fold waits for the
+  one before, so independent rays keep the CPU busy; ray setup and normals
+  are computed for the whole packet at once too;
+* over-relaxed steps (``relax``, Keinert et al. 2014) with the fallback that
+  keeps them safe;
+* results written as planes of one buffer, which become the Frame's arrays
+  without conversion.
 
 Normals are exact face normals, by undoing the folds at the hit point
 (``nSierpinski``): one more DE-sized evaluation per hit, where central
@@ -12,7 +30,6 @@ differences would cost six and blur across edges once the tetrahedra are
 smaller than the difference step.
 """
 from __future__ import annotations
-
 
 import numpy as np
 
@@ -29,25 +46,49 @@ DEFAULTS = {
     "eps": 0.01,
     "max_steps": 512,
     "step_factor": 1.0,
-    "max_dist": 0.0,  # 0: the exit from the circumsphere
+    "max_dist": 0.0,  # 0: the exit from the bound
     "shape": "planes",
     "precision": "float32",
+    "bound": "tetra",
+    "relax": 1.2,
+    "packet": 4,
 }
+BOUNDS = ("sphere", "tetra")
+PACKETS = (1, 2, 4)
+# Rays of a packet side by side and stacked (march.frag's PACKET_SHAPE).
+PACKET_SHAPE = {1: (1, 1), 2: (1, 2), 4: (2, 2)}
+# Packets per work group of MODE_FIRST, across and down (march.frag's packetBase).
+GROUP_SHAPE = (8, 8)
+LANES_PER_GROUP = 64  # march.frag's local_size_x
+ENTRY_FLOATS = 12  # march.frag's ENTRY: one listed ray's state
+_VECTOR_TYPES = {"float32": "vec", "float64": "dvec"}
+_MODES = {"first": 0, "list": 1}
 # Slightly larger than the circumsphere so rounding never starts a ray inside the object.
 SPHERE_MARGIN = 1.001
 # llvmpipe ends every loop of a shader invocation once all its loops together
 # have run this often (gallivm's loop limiter; measured: max_steps above
-# 65535 / (n + 2) came back cut short, as false misses). A step runs the fold
-# loop n times plus the march loop once (and once more to test its condition).
+# 65535 / (n + 2) came back cut short, as false misses). A loop counts its
+# trips plus one (the test that ends it), unless the compiler unrolled it, so
+# a step costs at most n + 2: the fold loop's n + 1 and the march loop's one
+# (the exact shape adds its per-ray loops).
 LOOP_BUDGET = 65535
-# Iterations each pass keeps back: the normal's fold loop (n) and slack.
-LOOP_RESERVE = 16
+# Iterations each stage keeps back: loading and storing a packet's rays (a few
+# small loops per ray) and slack.
+LOOP_RESERVE = 64
 MAX_STEPS = 10_000_000  # over all passes; beyond this a ray is better given more eps
 
 
-def steps_per_pass(n: int) -> int:
-    """March steps one pass can take at level ``n`` without reaching llvmpipe's loop budget."""
-    return max(1, (LOOP_BUDGET - LOOP_RESERVE - n) // (n + 2))
+def steps_per_pass(n: int, shape: str = "planes", packet: int = 4) -> int:
+    """March steps one stage can take at level ``n`` without reaching llvmpipe's loop budget."""
+    per_step = n + 2 + (6 * packet + 1 if shape == "exact" else 0)
+    return max(1, (LOOP_BUDGET - LOOP_RESERVE - (n + 1)) // per_step)  # n + 1: the normals' fold loop
+
+
+def stage_caps(n: int, s: dict) -> list[int]:
+    """Steps of each stage, in order, summing to ``max_steps``: as many as the loop budget allows."""
+    longest = steps_per_pass(n, s["shape"], s["packet"])
+    full, rest = divmod(s["max_steps"], longest)
+    return [longest] * full + [rest] * (rest > 0)
 
 
 def check_settings(**settings) -> dict:
@@ -63,11 +104,17 @@ def check_settings(**settings) -> dict:
     if not (s["step_factor"] > 0 and np.isfinite(s["step_factor"])):
         raise ValueError(f"step_factor must be positive (1 is exact sphere tracing), got {s['step_factor']}")
     if not (s["max_dist"] >= 0 and np.isfinite(s["max_dist"])):
-        raise ValueError(f"max_dist must be >= 0 (0: the object's bounding sphere), got {s['max_dist']}")
+        raise ValueError(f"max_dist must be >= 0 (0: the object's bound), got {s['max_dist']}")
     if s["shape"] not in SHAPES:
         raise ValueError(f"shape must be one of {SHAPES}, got {s['shape']!r}")
     if s["precision"] not in gl.PRECISIONS:
         raise ValueError(f"precision must be one of {gl.PRECISIONS}, got {s['precision']!r}")
+    if s["bound"] not in BOUNDS:
+        raise ValueError(f"bound must be one of {BOUNDS} (what rays start and stop at), got {s['bound']!r}")
+    if isinstance(s["relax"], bool) or not (isinstance(s["relax"], (int, float)) and 1 <= s["relax"] < 2):
+        raise ValueError(f"relax must be from 1 (plain steps) to below 2 (over-relaxation factor), got {s['relax']!r}")
+    if isinstance(s["packet"], bool) or s["packet"] not in PACKETS:
+        raise ValueError(f"packet must be one of {PACKETS} (rays one invocation marches at once), got {s['packet']!r}")
     s["max_steps"] = int(s["max_steps"])
     return s
 
@@ -88,104 +135,163 @@ def render(scene: Scene, **settings) -> Frame:
     max_steps : int
         DE evaluations allowed per ray before the pixel is UNRESOLVED.
     step_factor : float
-        Multiplies each step; 1 is plain sphere tracing.
+        Multiplies each step; 1 is plain sphere tracing (only then is ``relax`` applied).
     max_dist : float
-        Give up past this distance; 0 means where the ray leaves the circumsphere.
+        Give up past this distance; 0 means where the ray leaves the bound.
     shape : {"planes", "exact"}
         Final distance to the folded tetrahedron (see ``scenes.de``).
     precision : {"float32", "float64"}
         GLSL ``float`` or ``double`` for the whole march.
+    bound : {"tetra", "sphere"}
+        Where rays start and stop: the level-0 tetrahedron or its circumsphere.
+    relax : float
+        Over-relaxation factor in [1, 2): steps of ``relax`` times the DE, checked.
+    packet : {1, 2, 4}
+        Neighbouring rays one shader invocation marches at once (the same frame).
     """
     s = check_settings(**settings)
     cam = scene.camera
+    caps = stage_caps(scene.n, s)
     setup = Timer()
-    passes = -(-s["max_steps"] // steps_per_pass(scene.n))
-    pipeline = _pipeline(scene, s, passes, setup)
+    pipeline = _pipeline(scene, s, len(caps), setup)
 
     span = Timer()
-    with span("march_s"):  # ray generation happens in the shader, on this clock too
-        final = _march(scene, pipeline, passes)
+    with span("march_s"):  # ray generation and normals happen in the shader, on this clock too
+        listed = _march(pipeline, caps)
     with span("readback_s"):
-        shape = (cam.height, cam.width, 4)
-        hit_tex, normal_tex, _ = final
-        hit = np.frombuffer(hit_tex.read(), dtype=np.float32).reshape(shape)[::-1]
-        normal = np.frombuffer(normal_tex.read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
+        count = cam.width * cam.height
+        # depth, status, steps, normal (xyz): the Frame's arrays. Not zero-filled
+        # first (bytearray would be): the copy is the first touch of its pages.
+        planes = np.empty(6 * count, dtype=np.float32)
+        pipeline["result"].read_into(planes, size=planes.nbytes)
     with span("convert_s"):
-        status = np.ascontiguousarray(hit[..., 1].astype(np.uint8))
-        steps = np.ascontiguousarray(hit[..., 2].astype(np.int32))
-        depth = np.ascontiguousarray(hit[..., 0])
-        normal = np.ascontiguousarray(normal)
-    for obj in (*pipeline["fbos"], *(t for group in pipeline["targets"] for t in group), pipeline["vao"],
-                pipeline["program"]):
+        shape = (cam.height, cam.width)
+        depth = planes[:count].reshape(shape)
+        status = planes[count:2 * count].astype(np.uint8).reshape(shape)
+        steps = planes[2 * count:3 * count].view(np.int32).reshape(shape)
+        normal = planes[3 * count:].reshape(shape + (3,))
+    for obj in pipeline["release"]:
         obj.release()
+    return _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed)
 
+
+def _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed) -> Frame:
     hits = int((status == HIT).sum())
-    return Frame(
-        method="march",
-        color=shade(normal, status),
-        depth=depth,
-        normal=normal,
-        status=status,
-        steps=steps,
-        stats=cost(
-            setup.parts,
-            span.parts,
-            rays=cam.width * cam.height,
-            de_evals=int(steps.sum()) + hits,  # + one normal evaluation per hit
-            scene_bytes=4,  # the level n, one int uniform: the folds are code
-            unresolved=int((status == UNRESOLVED).sum()),
-            max_steps_used=int(steps.max()),
-            passes=passes,
-            settings=s,
-        ),
+    stats = cost(
+        setup.parts, span.parts, rays=scene.camera.width * scene.camera.height,
+        # Every DE evaluation is a full one (all n folds), failed relaxed steps
+        # included, + one normal evaluation per hit.
+        de_evals=int(steps.sum()) + hits, de_evals_kind="full", scene_bytes=4,  # the level n: the folds are code
+        unresolved=int((status == UNRESOLVED).sum()), max_steps_used=int(steps.max()),
+        # Passes: the stages llvmpipe's loop budget splits a march into; stage_rays:
+        # how many rays each stage after the first resumed (none left: no more stages).
+        passes=len(caps), stages=1 + len(listed), stage_rays=listed, settings=s,
     )
+    return Frame(method="march", color=shade(normal, status), depth=depth, normal=normal, status=status,
+                 steps=steps, stats=stats)
 
 
-def _pipeline(scene: Scene, s: dict, passes: int, setup: Timer) -> dict:
-    """Program, uniforms and the pass targets, with llvmpipe's JIT forced; each part timed into ``setup``."""
+def shader_source(n: int, s: dict, mode: str) -> str:
+    """The marcher's GLSL: the DE and ``march.frag`` in ``mode`` with level, shape and packet compiled in."""
+    packet = s["packet"]
+    width = "" if packet == 1 else str(packet)
+    types = {"realP": f"{_VECTOR_TYPES[s['precision']]}{width}" if packet > 1 else "real",
+             "boolP": f"bvec{width}" if packet > 1 else "bool", "intP": f"ivec{width}" if packet > 1 else "int"}
+    packet_w, packet_h = PACKET_SHAPE[packet]
+    defines = {"MODE": _MODES[mode], "PACKET": packet, "N_LEVEL": n, "SHAPE": SHAPES.index(s["shape"]),
+               "BOUND_TETRA": int(s["bound"] == "tetra"), "PACKET_W": packet_w, "PACKET_H": packet_h, **types}
+    lines = "".join(f"#define {name} {value}\n" for name, value in defines.items())
+    source = gl.glsl("march.frag", s["precision"], with_de=True)
+    head, rest = source.split("#define real3", 1)
+    real3, rest = rest.split("\n", 1)
+    return f"{head}#define real3{real3}\n{lines}{rest}"
+
+
+def _pipeline(scene: Scene, s: dict, stages: int, setup: Timer) -> dict:
+    """Programs, uniforms and buffers, with llvmpipe's JIT forced; each part timed into ``setup``."""
     ctx = gl.context()
     cam = scene.camera
     with setup("compile_s"):
-        program = ctx.program(vertex_shader=gl.glsl("fullscreen.vert"),
-                              fragment_shader=gl.glsl("march.frag", s["precision"], with_de=True))
+        programs = {mode: ctx.compute_shader(shader_source(scene.n, s, mode)) for mode in _MODES}
     with setup("upload_s"):
         f, r, u = cam.basis()
         uniforms = {
             "u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
-            "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
-            "u_shape": SHAPES.index(s["shape"]), "u_max_steps": s["max_steps"],
-            "u_pass_steps": steps_per_pass(scene.n), "u_eps": s["eps"] * cam.pixel_angle,
-            "u_step_factor": s["step_factor"], "u_max_dist": s["max_dist"],
-            "u_radius": CIRCUMRADIUS * SPHERE_MARGIN, "u_prev_hit": 0, "u_prev_normal": 1, "u_prev_resume": 2,
+            "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_max_steps": s["max_steps"],
+            "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"], "u_max_dist": s["max_dist"],
+            # A step factor other than 1 is the user's own stepping: taken as it is, never relaxed.
+            "u_relax": s["relax"] if s["step_factor"] == 1 else 1.0,
+            "u_radius": CIRCUMRADIUS * SPHERE_MARGIN,
         }
-        for name, value in uniforms.items():
-            _set(program, name, value)
-        # Two sets of (hit, normal, resume) targets: each pass reads the other's.
-        targets = [[ctx.texture(cam.size, 4, dtype="f4") for _ in range(3)] for _ in range(min(passes, 2))]
-        fbos = [ctx.framebuffer(color_attachments=t) for t in targets]
-        vao = ctx.vertex_array(program, [])
+        for program in programs.values():
+            for name, value in uniforms.items():
+                _set(program, name, value)
+        count = cam.width * cam.height
+        # Lists hold the rays a stage leaves marching: any ray, where a later
+        # stage follows; else those of the JIT run's one work group.
+        entries = count if stages > 1 else LANES_PER_GROUP * s["packet"]
+        buffers = {"result": ctx.buffer(reserve=6 * count * 4),  # planes: depth, status, steps, normal (3)
+                   "lists": [ctx.buffer(reserve=entries * ENTRY_FLOATS * 4) for _ in range(2)],
+                   "count": ctx.buffer(reserve=4)}
         ctx.finish()
-    fbos[0].use()
-    ctx.disable(ctx.DEPTH_TEST)
-    _set(program, "u_first", True)
-    setup.parts["jit_s"] = gl.first_draw(vao)
-    return {"program": program, "targets": targets, "fbos": fbos, "vao": vao}
+    pipeline = {**programs, **buffers, "size": cam.size, "packet": s["packet"],
+                "release": [buffers["result"], *buffers["lists"], buffers["count"], *programs.values()]}
+    setup.parts["jit_s"] = _first_run(pipeline)
+    return pipeline
 
 
-def _march(scene: Scene, pipeline: dict, passes: int):
-    """Draw every pass and wait; returns the (hit, normal, resume) textures of the last."""
-    ctx = gl.context()
-    program, targets, fbos = pipeline["program"], pipeline["targets"], pipeline["fbos"]
-    for k in range(passes):
-        _set(program, "u_first", k == 0)
+def _groups(pipeline: dict, mode: str, listed: int = 0) -> tuple[int, int]:
+    """Work groups that cover the image (or the ``listed`` rays) for ``mode`` (march.frag's lane layouts)."""
+    width, height = pipeline["size"]
+    if mode == "list":
+        return max(1, -(-listed // (pipeline["packet"] * LANES_PER_GROUP))), 1
+    packet_w, packet_h = PACKET_SHAPE[pipeline["packet"]]
+    packets = (-(-width // packet_w), -(-height // packet_h))
+    return -(-packets[0] // GROUP_SHAPE[0]), -(-packets[1] // GROUP_SHAPE[1])
+
+
+def _stage(pipeline: dict, mode: str, cap: int, listed: int, k: int, groups=None) -> int:
+    """Run stage ``k`` of ``cap`` steps: "first" on the whole image, "list" on the ``listed``
+    rays of list k % 2, listing those left marching in the other; returns how many it listed."""
+    counter = pipeline["count"]
+    counter.write(bytes(4))
+    pipeline["result"].bind_to_storage_buffer(0)
+    pipeline["lists"][k % 2].bind_to_storage_buffer(1)
+    pipeline["lists"][(k + 1) % 2].bind_to_storage_buffer(2)
+    counter.bind_to_storage_buffer(3)
+    _set(pipeline[mode], "u_cap", cap)
+    _set(pipeline[mode], "u_count", listed)
+    pipeline[mode].run(*(groups or _groups(pipeline, mode, listed)))
+    gl.context().memory_barrier()
+    return int(np.frombuffer(counter.read(), dtype=np.uint32)[0])
+
+
+def _first_run(pipeline: dict) -> float:
+    """Run each program on one work group and wait: llvmpipe compiles at first use, so
+    ``render_s`` times only the marching. The real run overwrites what these wrote."""
+    import time
+
+    start = time.perf_counter()
+    _stage(pipeline, "first", 1, 0, 0, groups=(1, 1))
+    _stage(pipeline, "list", 1, 0, 1, groups=(1, 1))
+    gl.context().finish()
+    return time.perf_counter() - start
+
+
+def _march(pipeline: dict, caps: list[int]) -> list[int]:
+    """Every stage, each on the rays the last one left marching; waits for all.
+
+    Returns how many rays each stage after the first resumed.
+    """
+    listed, counts = 0, []
+    for k, cap in enumerate(caps):
+        if k and not listed:
+            break
         if k:
-            for unit, texture in enumerate(targets[(k - 1) % 2]):
-                texture.use(location=unit)
-        fbos[k % 2].use()
-        ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
-        pipeline["vao"].render(vertices=3)
-    ctx.finish()
-    return targets[(passes - 1) % 2]
+            counts.append(listed)
+        listed = _stage(pipeline, "list" if k else "first", cap, listed, k)
+    gl.context().finish()
+    return counts
 
 
 def evaluate_de(points, n: int, shape: str = "planes", precision: str = "float32") -> tuple[np.ndarray, np.ndarray]:

@@ -15,19 +15,21 @@ from scenes.sierpinski import MAX_LEVEL
 
 OURS = ("raster", "trace", "march")
 REFERENCE = "exact"
-PEERS = ("peer-trimesh", "peer-pyrender", "peer-numpy-march")
+PEERS = ("peer-trimesh", "peer-pyrender", "peer-numpy-march", "peer-glsl-march")
 METHODS = OURS + (REFERENCE,) + PEERS
 # Which of ours each peer stands beside.
-PEER_OF = {"peer-trimesh": "trace", "peer-pyrender": "raster", "peer-numpy-march": "march"}
+PEER_OF = {"peer-trimesh": "trace", "peer-pyrender": "raster", "peer-numpy-march": "march",
+           "peer-glsl-march": "march"}
 # Methods that build the level-n mesh (4 * 4**n triangles) and so are bounded by memory.
 MESH_METHODS = ("raster", "trace", "peer-trimesh", "peer-pyrender")
 # Methods that need an OpenGL context.
-GL_METHODS = ("raster", "march", "peer-pyrender")
+GL_METHODS = ("raster", "march", "peer-pyrender", "peer-glsl-march")
 
 _MODULES = {
     "raster": "renderers.raster", "trace": "renderers.trace", "march": "renderers.march",
     "exact": "renderers.exact", "peer-trimesh": "renderers.peers.trimesh_ray",
     "peer-pyrender": "renderers.peers.pyrender_raster", "peer-numpy-march": "renderers.peers.numpy_march",
+    "peer-glsl-march": "renderers.peers.glsl_march",
 }
 
 

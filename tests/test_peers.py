@@ -30,7 +30,10 @@ def scene():
 
 @pytest.fixture(scope="module")
 def refs(scene, gl_context):
-    return {"trace": trace.render(scene), "exact": exact.render(scene), "march": march.render(scene)}
+    # The numpy peer mirrors the plain sphere tracer: march from the circumsphere, no over-relaxation,
+    # one ray a lane; our defaults add a tighter bound, relaxed steps and packets, so steps differ.
+    plain = march.render(scene, bound="sphere", relax=1.0, packet=1)
+    return {"trace": trace.render(scene), "exact": exact.render(scene), "march": plain}
 
 
 def _agree(frame, ref, off_edge_max, p50_max):
@@ -94,7 +97,7 @@ def test_pyrender_matches_trace(scene, refs, multisample, off_edge_max, p50_max)
 def test_pyrender_leaves_our_gl_context_working(scene, refs):
     pytest.importorskip("pyrender")
     pyrender_raster.render(Scene(1, default_camera(16, 16)))
-    again = march.render(scene)
+    again = march.render(scene, bound="sphere", relax=1.0, packet=1)  # the settings refs["march"] used
     np.testing.assert_array_equal(again.status, refs["march"].status)
 
 

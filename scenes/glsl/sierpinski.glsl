@@ -87,3 +87,121 @@ real3 nSierpinski(real3 p, int n) {
     real3 local = -TETRA_CORNER[face] * INV_SQRT3;
     return real3(dot(c0, local), dot(c1, local), dot(c2, local));
 }
+
+#ifdef PACKET
+// Packets: PACKET independent points at once, one per component of realP
+// (the loader defines PACKET as 1, 2 or 4, realP as real or its 2-/4-vector
+// and boolP, floatP, intP likewise). llvmpipe runs a shader on one SIMD vector of pixels
+// at a time and each fold waits for the one before, so one ray's DE is a
+// chain of dependent instructions; the components of a packet are
+// independent chains the CPU overlaps. Same operations in the same order as
+// foldSierpinski and sdTetra, so each component equals sdSierpinski's result.
+#if PACKET == 1
+#define P_LT(a, b) ((a) < (b))
+#define P_GT(a, b) ((a) > (b))
+#define P_LE(a, b) ((a) <= (b))
+#define P_GE(a, b) ((a) >= (b))
+#define P_EQ(a, b) ((a) == (b))
+#define P_ANY(b) (b)
+#define P_NOT(b) (!(b))
+#define P_LANE(v, k) (v)
+#else
+#define P_LT(a, b) lessThan(a, b)
+#define P_GT(a, b) greaterThan(a, b)
+#define P_LE(a, b) lessThanEqual(a, b)
+#define P_GE(a, b) greaterThanEqual(a, b)
+#define P_EQ(a, b) equal(a, b)
+#define P_ANY(b) any(b)
+#define P_NOT(b) not(b)
+#define P_LANE(v, k) (v)[k]
+#endif
+// Componentwise and / or of boolP values (GLSL has && and || for bool only).
+#define P_AND(a, b) mix(boolP(false), b, a)
+#define P_OR(a, b) mix(b, boolP(true), a)
+
+// One fold and scale of each point of the packet (x, y, z: one point per component).
+void foldOnceP(inout realP x, inout realP y, inout realP z) {
+    boolP c = P_LT(x + y, realP(0));
+    realP a = mix(x, -y, c), b = mix(y, -x, c);
+    x = a; y = b;
+    c = P_LT(x + z, realP(0));
+    a = mix(x, -z, c); b = mix(z, -x, c);
+    x = a; z = b;
+    c = P_LT(y + z, realP(0));
+    a = mix(y, -z, c); b = mix(z, -y, c);
+    y = a; z = b;
+    x = real(2) * x - real(1); y = real(2) * y - real(1); z = real(2) * z - real(1);
+}
+
+// foldSierpinski of each point of the packet.
+void foldSierpinskiP(inout realP x, inout realP y, inout realP z, int n) {
+    for (int i = 0; i < n; i++) foldOnceP(x, y, z);
+}
+
+// sdTetra's plane bound of each folded point of the packet (same comparisons).
+realP sdTetraP(realP x, realP y, realP z) {
+    realP best = -x - y - z;
+    best = max(best, -x + y + z);
+    best = max(best, x - y + z);
+    best = max(best, x + y - z);
+    return (best - real(1)) * INV_SQRT3;
+}
+
+// sdSierpinski of each point of the packet.
+realP sdSierpinskiP(realP x, realP y, realP z, int n, int shape) {
+    foldSierpinskiP(x, y, z, n);
+    real scale = ldexp(real(1), -n);  // 2^-n exactly, as foldSierpinski's
+    if (shape == SHAPE_EXACT) {
+        realP d;
+        for (int k = 0; k < PACKET; k++) P_LANE(d, k) = sdTetraExact(real3(P_LANE(x, k), P_LANE(y, k), P_LANE(z, k)));
+        return d * scale;
+    }
+    return sdTetraP(x, y, z) * scale;
+}
+#endif
+
+#ifdef PACKET
+// nSierpinski of each point of the packet (x, y, z: one point per component):
+// the folds' reflections tracked on the basis vectors c0, c1, c2, the face
+// chosen as sdTetra chooses it, and the same dot products, so each component
+// equals nSierpinski's result.
+void nSierpinskiP(realP x, realP y, realP z, int n, out realP nx, out realP ny, out realP nz) {
+    realP c0x = realP(1), c0y = realP(0), c0z = realP(0);
+    realP c1x = realP(0), c1y = realP(1), c1z = realP(0);
+    realP c2x = realP(0), c2y = realP(0), c2z = realP(1);
+    for (int i = 0; i < n; i++) {
+        boolP f = P_LT(x + y, realP(0));
+        realP a = mix(x, -y, f); y = mix(y, -x, f); x = a;
+        a = mix(c0x, -c0y, f); c0y = mix(c0y, -c0x, f); c0x = a;
+        a = mix(c1x, -c1y, f); c1y = mix(c1y, -c1x, f); c1x = a;
+        a = mix(c2x, -c2y, f); c2y = mix(c2y, -c2x, f); c2x = a;
+        f = P_LT(x + z, realP(0));
+        a = mix(x, -z, f); z = mix(z, -x, f); x = a;
+        a = mix(c0x, -c0z, f); c0z = mix(c0z, -c0x, f); c0x = a;
+        a = mix(c1x, -c1z, f); c1z = mix(c1z, -c1x, f); c1x = a;
+        a = mix(c2x, -c2z, f); c2z = mix(c2z, -c2x, f); c2x = a;
+        f = P_LT(y + z, realP(0));
+        a = mix(y, -z, f); z = mix(z, -y, f); y = a;
+        a = mix(c0y, -c0z, f); c0z = mix(c0z, -c0y, f); c0y = a;
+        a = mix(c1y, -c1z, f); c1z = mix(c1z, -c1y, f); c1y = a;
+        a = mix(c2y, -c2z, f); c2z = mix(c2z, -c2y, f); c2y = a;
+        x = real(2) * x - real(1); y = real(2) * y - real(1); z = real(2) * z - real(1);
+    }
+    // local = -TETRA_CORNER[face] / sqrt(3) for sdTetra's face: the first largest plane value.
+    realP best = -x - y - z, lx = realP(-INV_SQRT3), ly = realP(-INV_SQRT3), lz = realP(-INV_SQRT3);
+    realP d = -x + y + z;
+    boolP take = P_GT(d, best);
+    best = mix(best, d, take);
+    lx = mix(lx, realP(-INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
+    d = x - y + z;
+    take = P_GT(d, best);
+    best = mix(best, d, take);
+    lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(-INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
+    d = x + y - z;
+    take = P_GT(d, best);
+    lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(-INV_SQRT3), take);
+    nx = c0x * lx + (c0y * ly + c0z * lz);  // dot's order
+    ny = c1x * lx + (c1y * ly + c1z * lz);
+    nz = c2x * lx + (c2y * ly + c2z * lz);
+}
+#endif
