@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.sierpinski import CIRCUMRADIUS, FACE_CORNERS, FACE_NORMALS, VERTICES, counts, mesh_bytes
+from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS, VERTICES, counts, mesh_bytes
 
 from . import gl
 from .frame import HIT, MISS, Frame, Timer, cost

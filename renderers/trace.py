@@ -17,7 +17,7 @@ from scenes import Scene, shade
 from scenes.scene import BACKGROUND, LIGHT, REFLECTIVITY, radiance
 from scenes.sierpinski import FACE_NORMALS, face_normals
 
-from .frame import HIT, MISS, Frame, Timer, cost
+from .frame import Frame, Timer, cost
 from .meshes import gpu_mesh
 
 CHUNK_RAYS = 1 << 15
