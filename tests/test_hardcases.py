@@ -16,6 +16,7 @@ import re
 import pytest
 
 from compare import cli
+from compare import tolerances as tol
 from compare.bench import hardcases
 from compare.bench.hardcases import AS_EXPECTED, NOT_AS_EXPECTED
 
@@ -131,10 +132,14 @@ def test_high_n(run):
     h = numbers(run, "high_n")
     scan = h["scan"]
     assert [r["n"] for r in scan] == sorted(r["n"] for r in scan) and scan[-1]["n"] >= 24
+    # Two marchers whose rounding differs may stop one step apart; a step near the surface is within
+    # march's own depth tolerance (MARCH_DEPTH_FOOTPRINTS eps footprints at t <= |eye| + sqrt(3),
+    # under 1.5 |eye| for this camera), which is what float32 must stay within.
+    depth_bound = tol.MARCH_DEPTH_FOOTPRINTS * h["hit_threshold_units_at_origin"] * 1.5
     for r in scan:
         # float32 folds never part from float64 at the default eps: rounding << hit threshold
         assert r["f32_vs_f64_%"] <= 0.1
-        assert r["f32_vs_f64_depth_abs_max"] < 1e-4
+        assert r["f32_vs_f64_depth_abs_max"] < depth_bound
         assert r["f32_unresolved_px"] == 0
     assert h["first_n_march_f32_deviates_from_f64"] is None
     # ... which the headline says in words, never as "n=None"

@@ -18,7 +18,7 @@ import pytest  # noqa: E402
 from compare import metrics  # noqa: E402
 from renderers import peers  # noqa: E402
 from renderers.peers import numpy_march, pyrender_raster, trimesh_ray  # noqa: E402
-from renderers import exact, march, trace  # noqa: E402
+from renderers import exact, march, raster, trace  # noqa: E402
 from renderers.frame import Frame  # noqa: E402
 from scenes import Scene, default_camera  # noqa: E402
 
@@ -57,7 +57,7 @@ def _conventions(frame, method):
 
 def test_available_names_every_peer():
     got = peers.available()
-    assert set(got) == {"peer-trimesh", "peer-pyrender", "peer-numpy-march"}
+    assert set(got) == {"peer-trimesh", "peer-pyrender", "peer-numpy-march", "peer-glsl-march"}
     assert got["peer-numpy-march"] is None
 
 
@@ -94,9 +94,14 @@ def test_pyrender_matches_trace(scene, refs, multisample, off_edge_max, p50_max)
     assert not frame.normal.any() and "not available" in frame.stats["normal"]
 
 
-def test_pyrender_leaves_our_gl_context_working(scene, refs):
+def test_pyrender_runs_apart_once_our_context_exists_and_our_frames_stay_intact(scene, refs):
     pytest.importorskip("pyrender")
-    pyrender_raster.render(Scene(1, default_camera(16, 16)))
+    before = raster.render(scene)
+    frame = pyrender_raster.render(Scene(1, default_camera(16, 16)))
+    assert frame.stats["subprocess"] is True  # gl_context exists: pyrender is kept out of this process
+    after = raster.render(scene)
+    np.testing.assert_array_equal(after.status, before.status)
+    assert np.array_equal(after.depth, before.depth) and np.isfinite(after.depth[after.status == 1]).all()
     again = march.render(scene, bound="sphere", relax=1.0, packet=1)  # the settings refs["march"] used
     np.testing.assert_array_equal(again.status, refs["march"].status)
 
@@ -132,7 +137,7 @@ def test_numpy_march_unresolved_when_steps_run_out(scene):
     (lambda: trimesh_ray.render("not a scene"), "scene must be a scenes.Scene"),
     (lambda: trimesh_ray.render(Scene(1, default_camera(8, 8)), engine="optix"), "engine must be one of"),
     (lambda: pyrender_raster.render(None), "scene must be a scenes.Scene"),
-    (lambda: pyrender_raster.render(Scene(1, default_camera(8, 8)), subprocess="yes"), "subprocess must be True or False"),
+    (lambda: pyrender_raster.render(Scene(1, default_camera(8, 8)), subprocess="yes"), "subprocess must be True, False or None"),
     (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), eps=0), "eps must be a positive number"),
     (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), eps=float("nan")), "eps must be a positive number"),
     (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=0), "max_steps must be a positive integer"),

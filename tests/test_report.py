@@ -19,7 +19,8 @@ def built(tmp_path_factory):
     specs = [spec("cost", m, n) for m in ("raster", "trace") for n in range(0, 7)]
     specs += [spec("cost", "march", n) for n in range(0, 9)]
     specs += [spec("pareto", m, 3) for m in ("raster", "trace", "march")]
-    specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "raster", 3, {"supersample": 2})]
+    specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "march", 3, {"shape": "exact"}),
+              spec("pareto", "raster", 3, {"supersample": 2})]
     specs += [spec("budget", "trace", 3, {"shadows": True, "bounces": 1})]
     specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3)]
     records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2)

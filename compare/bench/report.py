@@ -169,9 +169,21 @@ def cost_section(doc, records, out_dir) -> None:
                     "; ".join(f"{m}: {', '.join(str(n) for n, v in zip(found[m]['levels'], found[m]['verdicts']) if v == 'indistinguishable') or 'none'}"
                               for m in costs.MESH_METHODS)]
                    for (w, h), found in by_size.items()])
-        doc.p("Raster's cost grows with triangles and little with pixels; march's and trace's grow with pixels: "
-              "the crossover moves with the image size, so a level quoted at one size does not hold at another.")
+        doc.p(_size_sentence(by_size))
     cost_table(doc, records)
+
+
+def _size_sentence(by_size) -> str:
+    """Whether the crossover on total time moves with the image size, read off the table."""
+    parts = "; ".join(f"{w}x{h}: trace {_crossing(f['trace'])}, raster {_crossing(f['raster'])}"
+                      for (w, h), f in by_size.items())
+    moves = any(len({_crossing(f[m]) for f in by_size.values()}) > 1 for m in costs.MESH_METHODS)
+    measured = [set(f[m]["levels"]) for f in by_size.values() for m in costs.MESH_METHODS]
+    levels = sorted(set.intersection(*measured)) if measured else []
+    span = f" over the levels measured at every size (n = {levels[0]}..{levels[-1]})" if levels else ""
+    return (("The crossover on total time moves with the image size" if moves else
+             "The crossover on total time does not move with the image size") + span + ": " + parts
+            + " (march faster from that n on).")
 
 
 def _crossing(found) -> str:
@@ -372,9 +384,7 @@ def findings(records) -> list[str]:
         out.append(f"At the default size, {word}: " + "; ".join(parts) + ".")
     by_size = costs.crossover_by_size(records)
     if len(by_size) > 1:
-        out.append("The crossover on total time moves with the image size: " + "; ".join(
-            f"{w}x{h}: trace {_crossing(f['trace'])}, raster {_crossing(f['raster'])}" for (w, h), f in by_size.items())
-            + " (march faster from that n on).")
+        out.append(_size_sentence(by_size))
     fitted = costs.fits(records)
     raster, trace, march = (fitted[m]["render_s"] for m in ("raster", "trace", "march"))
     if raster["residuals"] and trace["residuals"] and march["residuals"]:

@@ -65,4 +65,5 @@ def available() -> dict:
     missing = [name for name in ("pyrender", "OpenGL", "trimesh") if importlib.util.find_spec(name) is None]
     out["peer-pyrender"] = f"{', '.join(missing)} not installed; {PYRENDER_HINT}" if missing else None
     out["peer-numpy-march"] = None  # numpy only
+    out["peer-glsl-march"] = None  # GLSL on our own context: renderers.gl says when there is none
     return out

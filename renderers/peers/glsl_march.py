@@ -7,7 +7,8 @@ loop of ``max_steps``, with the same hit rule (DE < ``eps * pixel_angle * t``)
 and the same ``eps`` default as ours. A ray is a miss once ``t`` passes
 ``|eye| + sqrt(3)`` (no surface lies farther), UNRESOLVED when its steps run
 out. Normals are central differences of six DE samples, ``NORMAL_STEP`` hit
-thresholds apart.
+thresholds apart. The level is a uniform, as a user would pass it (ours
+compiles it in, one of the techniques measured against this peer).
 
 It runs in one pass, so ``max_steps`` must keep a ray's loops under llvmpipe's
 budget (``renderers.march.LOOP_BUDGET``); :func:`check_scene` refuses more.

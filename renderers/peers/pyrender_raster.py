@@ -37,12 +37,19 @@ from ..frame import HIT, MISS, Frame, Timer, cost
 from . import PYRENDER_HINT, PeerUnavailable, require_scene, to_frame
 
 
-def check_settings(subprocess: bool = False, multisample: bool = True) -> dict:
-    """The settings of :func:`render`, validated."""
-    for name, value in (("subprocess", subprocess), ("multisample", multisample)):
-        if not isinstance(value, bool):
-            raise ValueError(f"{name} must be True or False, got {value!r}")
+def check_settings(subprocess: bool | None = None, multisample: bool = True) -> dict:
+    """The settings of :func:`render`, validated (``subprocess`` None: decided at render time)."""
+    if subprocess is not None and not isinstance(subprocess, bool):
+        raise ValueError(f"subprocess must be True, False or None (automatic), got {subprocess!r}")
+    if not isinstance(multisample, bool):
+        raise ValueError(f"multisample must be True or False, got {multisample!r}")
     return {"subprocess": subprocess, "multisample": multisample}
+
+
+def _our_context_exists() -> bool:
+    from .. import gl
+
+    return bool(gl.context.cache_info().currsize)
 
 
 def camera_pose(scene: Scene) -> np.ndarray:
@@ -134,7 +141,7 @@ def _restore_moderngl() -> None:
         gl.context().__enter__()  # make it current again (moderngl does not re-bind per call)
 
 
-def render(scene: Scene, subprocess: bool = False, multisample: bool = True) -> Frame:
+def render(scene: Scene, subprocess: bool | None = None, multisample: bool = True) -> Frame:
     """Rasterise ``scene`` with pyrender (depth only) and return its Frame ("peer-pyrender").
 
     Parameters
@@ -148,10 +155,12 @@ def render(scene: Scene, subprocess: bool = False, multisample: bool = True) -> 
         ~4e-3 relative at 96x96). False adds ``RenderFlags.SEG``, the one
         path where pyrender disables GL_MULTISAMPLE: samples at the pixel
         centre, as our convention has it.
-    subprocess : bool
+    subprocess : bool or None
         Run pyrender in a freshly spawned interpreter (safe whatever this
-        process has done with OpenGL); default: in this process, then make our
-        moderngl context current again.
+        process has done with OpenGL), or in this process (then our moderngl
+        context is made current again). None (default): a spawned interpreter
+        once our GL context exists in this process, since pyrender drawing
+        beside it left our raster's later frames with NaN depth (measured).
 
     Setup is mesh build, pyrender Mesh + Scene, OffscreenRenderer creation
     and a first (warm-up) render that uploads the mesh and compiles shaders;
@@ -163,6 +172,11 @@ def render(scene: Scene, subprocess: bool = False, multisample: bool = True) -> 
     """
     require_scene(scene)
     check_settings(subprocess=subprocess, multisample=multisample)
+    if subprocess is None:
+        # Measured: after pyrender draws in this process, our raster's later frames come back with NaN
+        # depth (status intact), though our context is current again. So once our GL context exists,
+        # pyrender runs in a spawned interpreter (its start-up reported apart, not in setup or render).
+        subprocess = _our_context_exists()
     subprocess_s = 0.0
     if subprocess:
         import pickle
