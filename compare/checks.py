@@ -255,11 +255,11 @@ def frame_from_arrays(arrays, method: str = "yours", content: bool = False):
         raise ValueError(f"depth must be floating point (float32 or float64), got {depth.dtype}")
     if not (np.issubdtype(status.dtype, np.integer) or status.dtype == bool):
         raise ValueError(f"status must be integers 0 miss, 1 hit, 2 unresolved, got dtype {status.dtype}")
-    bad = ~np.isin(status, (0, 1, 2))
+    bad = ~np.isin(status, (MISS, HIT, UNRESOLVED))
     if content and bad.any():
         raise ValueError(f"status holds {np.unique(status[bad])[:5].tolist()} at {int(bad.sum())} pixels: "
                          "use only 0 (miss), 1 (hit) and 2 (unresolved)")
-    hit = status == 1
+    hit = status == HIT
     for problem, where in (("NaN", np.isnan(depth) & hit), ("infinite", np.isinf(depth) & hit),
                            ("negative", (depth < 0) & hit)):
         if content and where.any():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes import de, exact as exact_distance
+from scenes import HIT, de, exact as exact_distance
 
 from . import tolerances as tol
 
@@ -36,7 +36,7 @@ def sample_groups(n: int, count: int, seed: int = 0) -> dict:
     directions = rng.uniform(-1, 1, size=origins.shape) - origins
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     t, normal, status, _ = exact.intersect(origins, directions, n)
-    hit = status == 1
+    hit = status == HIT
     surface = origins[hit] + t[hit, None] * directions[hit]
     normal = normal[hit]
     near = []

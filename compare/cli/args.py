@@ -6,16 +6,13 @@ refusing it.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import re
 import tempfile
 from pathlib import Path
 
-MAX_PIXELS = 8192 * 8192
-# The tetrahedron is 2 units wide; an eye farther than this sees it below a
-# float32 ulp of a pixel, and float32 GL matrices overflow long before 1e300.
-MAX_COORDINATE = 1e6
+from .. import values
+
 # march: DE evaluations per ray. llvmpipe cuts loops short (see renderers.march).
 NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
 
@@ -49,74 +46,30 @@ def join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
-def vector(text: str) -> tuple:
-    """X,Y,Z: three finite numbers, each within MAX_COORDINATE."""
-    try:
-        values = tuple(float(p) for p in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"expected three numbers like 3,2.2,3.8, got {text!r}")
-    if max(abs(v) for v in values) > MAX_COORDINATE:
-        raise argparse.ArgumentTypeError(f"coordinates must be within +-{MAX_COORDINATE:g} "
-                                         f"(the object is 2 units wide), got {text!r}")
-    return values
+def _typed(parse):
+    """An argparse type from a value parser: its ValueError becomes argparse's error, message kept."""
+    def typed(text: str):
+        try:
+            return parse(text)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+    return typed
 
 
-def size(text: str) -> tuple:
-    """WIDTHxHEIGHT, each positive, at most 8192x8192 pixels in all."""
-    try:
-        width, height = (int(p) for p in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT like 600x600, got {text!r}") from None
-    if width < 1 or height < 1 or width * height > MAX_PIXELS:
-        raise argparse.ArgumentTypeError(f"size must be positive and at most 8192x8192, got {text!r}")
-    return width, height
+vector = _typed(values.vector)
+size = _typed(values.size)
+level = _typed(values.level)
+folder_name = _typed(values.folder_name)
 
 
 def whole_number(minimum: int, name: str, maximum: int | None = None):
-    """An argparse type: a whole number in [minimum, maximum], refused naming ``name``."""
-    def parse(text: str) -> int:
-        if not re.fullmatch(r"[+-]?\d{1,12}", text.strip()):
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number"
-                                             + (f" from {minimum} to {maximum}" if maximum is not None else "")
-                                             + f", got {text!r}")
-        value = int(text)
-        if value < minimum or (maximum is not None and value > maximum):
-            bound = f"from {minimum} to {maximum}" if maximum is not None else f">= {minimum}"
-            raise argparse.ArgumentTypeError(f"{name} must be {bound}, got {value}")
-        return value
-
-    return parse
+    """An argparse type: a whole number in [minimum, maximum] (see :func:`compare.values.whole_number`)."""
+    return _typed(values.whole_number(minimum, name, maximum))
 
 
 def number(name: str, low: float, high: float, low_open: bool = True):
-    """An argparse type: a finite number in (low, high] (or [low, high] with ``low_open=False``)."""
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        above = value > low if low_open else value >= low
-        if not math.isfinite(value) or not above or value > high:
-            raise argparse.ArgumentTypeError(
-                f"{name} must be {'>' if low_open else '>='} {low:g} and <= {high:g}, got {text!r}")
-        return value
-
-    return parse
-
-
-def level(text: str) -> int:
-    from scenes.sierpinski import MAX_LEVEL
-
-    return whole_number(0, "n", MAX_LEVEL)(text)
-
-
-def folder_name(text: str) -> str:
-    """A plain folder name: no separators, not '.' or '..', so it cannot escape its parent."""
-    if not text or text in (".", "..") or "/" in text or "\\" in text or "\0" in text or text.startswith("."):
-        raise argparse.ArgumentTypeError(f"a plain folder name like latest is needed (no '/', '..' or leading '.'), got {text!r}")
-    return text
+    """An argparse type: a finite number in (low, high] (see :func:`compare.values.number`)."""
+    return _typed(values.number(name, low, high, low_open))
 
 
 def out_dir(text: str) -> Path:

@@ -1,6 +1,6 @@
 """One ``/api/render`` query string -> a validated, bounded view request.
 
-Every value is parsed by the CLI's own argparse types (``compare.cli.args``),
+Every value is parsed by the same parsers as the command line (``compare.values``),
 so the page and ``python -m compare render`` accept and refuse the same
 things, and then held to the server's time caps, which are tighter than the
 CLI's memory bounds: a page must answer in seconds, a batch job may take an
@@ -9,7 +9,6 @@ hour. Nothing here renders; a request that passes has been shown feasible by
 """
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 from dataclasses import dataclass, replace
@@ -21,7 +20,7 @@ from renderers.registry import MESH_METHODS
 from scenes import Camera, Scene, default_camera
 from scenes.sierpinski import counts
 
-from ..cli import args as cli_args
+from .. import values
 
 PARAMETERS = ("method", "n", "size", "eye", "target", "fov", "eps", "max_steps", "step_factor", "precision")
 MARCH_PARAMETERS = ("eps", "max_steps", "step_factor", "precision")
@@ -120,20 +119,20 @@ def query_fields(query: str) -> dict:
 
 
 def _parse(fields: dict, name: str, parse, default):
-    """One field through an argparse type, its ArgumentTypeError turned into BadParameter."""
+    """One field through a value parser, its ValueError turned into BadParameter."""
     if name not in fields:
         return default
     try:
         return parse(fields[name])
-    except argparse.ArgumentTypeError as error:
+    except ValueError as error:
         raise BadParameter(name, str(error)) from None
 
 
 def _choice(choices: tuple, name: str):
     def parse(text: str) -> str:
-        """``text`` if it is one of ``choices``; ArgumentTypeError naming them otherwise."""
+        """``text`` if it is one of ``choices``; ValueError naming them otherwise."""
         if text not in choices:
-            raise argparse.ArgumentTypeError(f"{name} must be one of {', '.join(choices)}, got {text!r}")
+            raise ValueError(f"{name} must be one of {', '.join(choices)}, got {text!r}")
         return text
 
     return parse
@@ -144,9 +143,9 @@ def _march_settings(fields: dict) -> tuple:
     from renderers.march import DEFAULTS
 
     settings = {
-        "eps": _parse(fields, "eps", cli_args.number("eps", 0, 1e3), DEFAULTS["eps"]),
-        "max_steps": _parse(fields, "max_steps", cli_args.whole_number(1, "max_steps", MAX_STEPS), DEFAULTS["max_steps"]),
-        "step_factor": _parse(fields, "step_factor", cli_args.number("step_factor", 0, 100), DEFAULTS["step_factor"]),
+        "eps": _parse(fields, "eps", values.number("eps", 0, 1e3), DEFAULTS["eps"]),
+        "max_steps": _parse(fields, "max_steps", values.whole_number(1, "max_steps", MAX_STEPS), DEFAULTS["max_steps"]),
+        "step_factor": _parse(fields, "step_factor", values.number("step_factor", 0, 100), DEFAULTS["step_factor"]),
         "precision": _parse(fields, "precision", _choice(PRECISIONS, "precision"), DEFAULTS["precision"]),
     }
     return tuple(sorted(settings.items()))
@@ -165,15 +164,15 @@ def parse_request(query: str) -> ViewRequest:
         raise BadParameter("method", f"required: one of {', '.join(OURS)}")
     camera = default_camera()
     method = _parse(fields, "method", _choice(OURS, "method"), None)
-    width, height = _parse(fields, "size", cli_args.size, DEFAULT_SIZE)
+    width, height = _parse(fields, "size", values.size, DEFAULT_SIZE)
     request = ViewRequest(
         method=method,
-        n=_parse(fields, "n", cli_args.level, DEFAULT_LEVEL),
+        n=_parse(fields, "n", values.level, DEFAULT_LEVEL),
         width=width,
         height=height,
-        eye=_parse(fields, "eye", cli_args.vector, camera.eye),
-        target=_parse(fields, "target", cli_args.vector, camera.target),
-        fov=_parse(fields, "fov", cli_args.number("fov", 0, 179.9), camera.fov),
+        eye=_parse(fields, "eye", values.vector, camera.eye),
+        target=_parse(fields, "target", values.vector, camera.target),
+        fov=_parse(fields, "fov", values.number("fov", 0, 179.9), camera.fov),
         march=_march_settings(fields),
     )
     if method != "march":
