@@ -146,6 +146,16 @@ def settings_from_args(args) -> dict:
         raise UsageError(str(error)) from None
 
 
+def need_gl() -> None:
+    """Refuse, before any work, a command that draws when no OpenGL context can be made here."""
+    from renderers import gl
+
+    try:
+        gl.context()
+    except gl.GLUnavailable as error:
+        raise UsageError(str(error)) from None
+
+
 def check_feasible(scene, methods, settings=None) -> None:
     """Refuse, before any work, what cannot run here: too big a mesh, no GL, settings the scene rules out."""
     from renderers import check_feasible as feasible

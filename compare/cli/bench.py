@@ -56,7 +56,7 @@ def cmd_bench(args) -> int:
     from ..io import json_text
 
     a.check_writable(args.out)
-    _need_gl()
+    a.need_gl()
     chosen = targets.QUICK_TARGETS if args.quick else targets.TARGETS
     record = targets.run(chosen, args.size, args.repeats, progress=lambda line: print(line, file=sys.stderr, flush=True))
     print(f"{record['gl'].get('GL_RENDERER')} on {record['machine']['cpu']}, {args.size[0]}x{args.size[1]}, "
@@ -68,18 +68,10 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def _need_gl() -> None:
-    from renderers import gl
-
-    try:
-        gl.context()
-    except gl.GLUnavailable as error:
-        raise a.UsageError(str(error)) from None
-
 
 def cmd_hardcases(args) -> int:
     a.check_writable(args.out)
-    _need_gl()
+    a.need_gl()
     rows = hardcases.run_all(quick=args.quick)
     print_table([{"#": k, "case": r["case"], "numbers": r["headline"], "s": r["seconds"]}
                  for k, r in enumerate(rows, 1)])
@@ -119,7 +111,7 @@ def cmd_report(args) -> int:
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
     benches = [_read_bench(path) for path in args.bench]
-    _need_gl()
+    a.need_gl()
     started = time.perf_counter()
     written = report.write(sweep_dir, target, args.quick, benches=benches)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "

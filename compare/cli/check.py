@@ -99,7 +99,7 @@ def cmd_check(args) -> int:
 def cmd_de_bound(args) -> int:
     a.check_writable(args.out)
     if not args.no_march:
-        _need_gl()
+        a.need_gl()
     start = time.perf_counter()
     report = debound.measure(args.n, args.samples, args.seed)
     report["sample_s"] = time.perf_counter() - start
@@ -119,11 +119,3 @@ def cmd_de_bound(args) -> int:
     print(f"wrote de_bound.json and de_bound.png to {args.out}", file=sys.stderr)
     return 0 if over == 0 else 1
 
-
-def _need_gl() -> None:
-    from renderers import gl
-
-    try:
-        gl.context()
-    except gl.GLUnavailable as error:
-        raise a.UsageError(str(error)) from None
