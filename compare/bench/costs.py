@@ -18,18 +18,23 @@ MESH_METHODS = ("raster", "trace")
 KEYS = ("setup_s", "render_s", "total_s")
 
 
+def default_cases(records, method: str, group: str = "cost", size=None) -> list[dict]:
+    """The finished default-settings cases of ``method`` in ``group`` (at ``size``), by n."""
+    found = [r for r in records if r.get("ok") and r["spec"].get("method") == method
+             and r["spec"].get("group", "cost") == group and not r["spec"].get("settings")
+             and (size is None or list(r["spec"]["size"]) == list(size))]
+    return sorted(found, key=lambda r: r["spec"]["n"])
+
+
 def series(records, method: str, key: str = "total_s", group: str = "cost", size=None) -> list[dict]:
     """The default-settings cases of ``method`` in ``group`` (at ``size``), by n: median, interval, counts."""
     rows = []
-    for r in records:
-        spec = r.get("spec", {})
-        if (not r.get("ok") or spec.get("method") != method or spec.get("group", "cost") != group
-                or spec.get("settings") or (size is not None and list(spec["size"]) != list(size))):
-            continue
+    for r in default_cases(records, method, group, size):
+        spec = r["spec"]
         t = r["timing"][key]
         rows.append({"n": int(spec["n"]), "median": t["median"], "ci95": t.get("ci95") or [t["min"], t["max"]],
                      "triangles": r.get("triangles", 0), "error": r.get("error"), "size": list(spec["size"])})
-    return sorted(rows, key=lambda row: row["n"])
+    return rows
 
 
 def fit(rows, per: str) -> dict:

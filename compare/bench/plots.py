@@ -80,8 +80,7 @@ def plot_memory(records, path) -> None:
     def draw(fig):
         ax = fig.add_subplot(1, 1, 1)
         for method, color in COLORS.items():
-            rows = sorted((r for r in records if r.get("ok") and r["spec"]["method"] == method
-                           and r["spec"]["group"] == "cost" and not r["spec"]["settings"]), key=lambda r: r["spec"]["n"])
+            rows = costs.default_cases(records, method)
             if not rows:
                 continue
             ns = [r["spec"]["n"] for r in rows]
@@ -130,8 +129,7 @@ def plot_pareto(points, path, axis_of) -> None:
 
 
 def plot_steps(records, path) -> None:
-    rows = sorted((r for r in records if r.get("ok") and r["spec"]["method"] == "march" and r["spec"]["group"] == "cost"
-                   and not r["spec"]["settings"] and r.get("steps")), key=lambda r: r["spec"]["n"])
+    rows = [r for r in costs.default_cases(records, "march") if r.get("steps")]
     chosen = [r for r in rows if r["spec"]["n"] in (0, 4, 8, 16, 24)] or rows[:4]
 
     def draw(fig):
