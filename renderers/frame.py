@@ -34,6 +34,12 @@ class Frame:
     coverage : (H, W) float32 or None
         Fraction of a pixel's samples that hit (supersampled raster only;
         otherwise the hit mask is the coverage).
+    maps : dict
+        Effect arrays of a lit scene (``Scene.effects``), each (H, W):
+        ``shadow`` (bool, True where a hit point does not see the first light;
+        hard shadows), ``visibility`` (float32, the fraction of the first light
+        a hit point sees; soft shadows), ``ao`` (float32, 1 unoccluded),
+        ``glow`` (float32, march), ``ground`` (bool, the hit is on the ground).
     stats : dict
         ``setup_s`` and ``setup_parts``, ``render_s`` (the one timed span,
         :data:`SPAN`) and ``render_parts``, ``readback_s``, ``total_s``
@@ -49,6 +55,7 @@ class Frame:
     steps: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
     coverage: np.ndarray | None = None
+    maps: dict = field(default_factory=dict)
 
     def __post_init__(self):
         h, w = self.status.shape
@@ -58,6 +65,9 @@ class Frame:
                 raise ValueError(f"{name} has shape {getattr(self, name).shape}, expected {shape}")
         if self.steps is not None and self.steps.shape != (h, w):
             raise ValueError(f"steps has shape {self.steps.shape}, expected {(h, w)}")
+        for name, array in self.maps.items():
+            if name not in MAP_NAMES or np.shape(array) != (h, w):
+                raise ValueError(f"map {name!r} has shape {np.shape(array)}: maps are {MAP_NAMES}, each {(h, w)}")
 
     @property
     def hit(self) -> np.ndarray:
@@ -68,8 +78,11 @@ class Frame:
         out = {"depth": self.depth, "normal": self.normal, "status": self.status}
         if self.steps is not None:
             out["steps"] = self.steps
-        return out
+        return {**out, **self.maps}
 
+
+# The effect arrays a Frame may carry (see Frame.maps).
+MAP_NAMES = ("shadow", "visibility", "ao", "glow", "ground")
 
 # What ``render_s`` times, the same for every method and peer.
 SPAN = ("camera parameters to host-side depth, normal and status arrays: ray generation, "

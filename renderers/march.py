@@ -53,6 +53,19 @@ DEFAULTS = {
     "relax": 1.2,
     "packet": 4,
 }
+# How march draws each effect (see renderers.registry.EFFECT_KINDS).
+EFFECTS = {
+    "light": ("native", "Lambert and inverse-square shading at the hit: no extra steps"),
+    "lights": ("extra rays", "one more shadow march per hit per light (with shadows)"),
+    "shadows": ("extra rays", "a shadow march per hit per light, toward the light"),
+    "soft-shadows": ("native", "the same one shadow march, keeping its closest approach min(k h / t)"),
+    "ao": ("native", "from the primary march's step count (ao_method='steps'); 'five-sample' adds five DE "
+                     "evaluations along the normal"),
+    "glow": ("native", "the smallest DE a missing ray met on its way"),
+    "orbit-trap": ("native", "colour from the folded point at the hit"),
+    "reflections": ("extra rays", "one mirror march per tetrahedron hit per bounce"),
+    "repeat": ("native", "the DE folds space into one tile (a modulo), whatever the number of copies"),
+}
 BOUNDS = ("sphere", "tetra")
 PACKETS = (1, 2, 4)
 # Rays of a packet side by side and stacked (march.frag's PACKET_SHAPE).

@@ -37,6 +37,25 @@ NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.floa
 _CULL_SLACK = 1e-6
 
 
+# How raster draws each effect (see renderers.registry.EFFECT_KINDS).
+EFFECTS = {
+    "light": ("native", "Lambert and inverse-square shading of the drawn surface: no extra pass"),
+    "lights": ("extra pass", "one more shadow map per light (with shadows)"),
+    "shadows": ("extra pass", "a shadow map per light: the scene drawn once more from the light"),
+    "soft-shadows": ("not possible", "a shadow map answers lit or not per texel; a penumbra needs the sphere "
+                                     "light's visibility, which filtered maps (PCF, PCSS) only imitate: not built"),
+    "ao": ("approximation", "screen-space AO from the depth buffer: one extra full-screen pass, blind to "
+                            "what the screen does not show"),
+    "glow": ("not possible", "a mesh has no distance field: how close a missing ray came needs the distance "
+                             "to the nearest of 4**n triangles per pixel"),
+    "orbit-trap": ("not possible", "a mesh has no fold orbit; baking the trap colour per tetrahedron would cost "
+                                   "a colour per vertex (4**n) and still be flat per tetrahedron"),
+    "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
+                                    "per bounce (screen-space reflections miss what is off screen)"),
+    "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
+}
+
+
 def cull_safe(scene: Scene, near: float) -> bool:
     """Whether back-face culling gives the same frame as drawing every face.
 

@@ -51,6 +51,36 @@ def check_settings(method: str, **settings) -> dict:
         raise ValueError(f"{method} has no such setting ({error}): use {', '.join(known) or 'none'}") from None
 
 
+# How each of ours draws each effect of ``scenes.effects`` (the feature
+# matrix's cells): "native" (the technique's own pass does it), "extra rays" /
+# "extra pass" (what it costs), "approximation" (a different quantity, measured
+# against the reference), "mesh copies" (memory per copy), or "not possible"
+# with the reason. Each renderer module declares its own ``EFFECTS``.
+EFFECT_KINDS = ("native", "extra rays", "extra pass", "approximation", "mesh copies", "not possible")
+
+
+def effect_support(method: str) -> dict:
+    """``{effect: (kind, how)}`` for ``method``; methods without effects answer "not possible" for each."""
+    from scenes.effects import NAMES
+
+    table = getattr(module(method), "EFFECTS", None)
+    if table is None:
+        return {name: ("not possible", f"{method} draws the bare scene only") for name in NAMES}
+    return table
+
+
+def check_effects(method: str, effects) -> None:
+    """Refuse an effect ``method`` cannot draw, saying why and who can."""
+    if effects is None:
+        return
+    support = effect_support(method)
+    for name in ["light"] + [on.partition(":")[0] for on in effects.switched_on()]:
+        kind, why = support[name]
+        if kind == "not possible":
+            able = [m for m in OURS if effect_support(m)[name][0] != "not possible"]
+            raise ValueError(f"{method} cannot draw {name}: {why}; use --method {' or '.join(able)}")
+
+
 def check_feasible(method: str, scene: Scene, **settings) -> None:
     """Refuse, before any work, what ``method`` cannot do here: too big a mesh, no GL, settings this scene rules out.
 
@@ -61,6 +91,7 @@ def check_feasible(method: str, scene: Scene, **settings) -> None:
     implementation = module(method)
     if scene.n > MAX_LEVEL:  # Scene refuses this already; kept for duck-typed scenes
         raise ValueError(f"n must be at most {MAX_LEVEL}, got {scene.n}")
+    check_effects(method, getattr(scene, "effects", None))
     if hasattr(implementation, "check_scene"):
         implementation.check_scene(scene, **check_settings(method, **settings))
     if method in MESH_METHODS:
@@ -78,6 +109,7 @@ def render(method: str, scene: Scene, **settings):
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a scenes.Scene, got {type(scene).__name__}")
     checked = check_settings(method, **settings)
+    check_effects(method, scene.effects)
     return module(method).render(scene, **checked)
 
 

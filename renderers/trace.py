@@ -235,7 +235,22 @@ def secondary(embree_scene, origins, directions, depth, normal, hit, shadows: bo
     return value, counts
 
 
-MAX_BOUNCES = 6
+# How trace draws each effect (see renderers.registry.EFFECT_KINDS). Trace is
+# the reference every other technique's effect is measured against.
+EFFECTS = {
+    "light": ("native", "Lambert and inverse-square shading of the primary hit: no extra rays"),
+    "lights": ("extra rays", "one more shadow ray per hit per light (with shadows)"),
+    "shadows": ("extra rays", "one occlusion ray per hit per light, to the light"),
+    "soft-shadows": ("extra rays", "shadow_rays occlusion rays per hit to points on the sphere light (the reference)"),
+    "ao": ("extra rays", "ao_rays cosine-weighted hemisphere rays per hit, AO_RADIUS long (the reference)"),
+    "glow": ("not possible", "Embree answers hit or miss, not how close a missing ray came; an equivalent needs "
+                             "the distance to the nearest of 4**n triangles along every ray"),
+    "orbit-trap": ("not possible", "a mesh has no fold orbit; baking the trap colour per tetrahedron would cost "
+                                   "a colour per vertex (4**n) and still be flat per tetrahedron"),
+    "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
+    "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
+}
+
 
 
 def check_settings(threads: int | None = None, shadows: bool = False, bounces: int = 0) -> dict:

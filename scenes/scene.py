@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
+from .effects import Effects
 from .sierpinski import check_level
 from .status import MISS, UNRESOLVED
 
@@ -36,7 +37,7 @@ def default_camera(width: int = 600, height: int = 600) -> Camera:
 
 @dataclass(frozen=True)
 class Scene:
-    """What to draw: the level ``n`` and the camera.
+    """What to draw: the level ``n``, the camera, and the effects.
 
     Parameters
     ----------
@@ -44,15 +45,22 @@ class Scene:
         Recursion level, >= 0 (4 * 4**n triangles for the mesh methods).
     camera : Camera
         Viewpoint and image size; defaults to :func:`default_camera`.
+    effects : Effects, optional
+        None (the default): the bare tetrahedron under the directional
+        ``LIGHT``, the scene the cross-check judges. An ``Effects``: seed 001's
+        lit scene (point lights, a ground square) with the effects it switches on.
     """
 
     n: int = 5
     camera: Camera = field(default_factory=default_camera)
+    effects: Effects | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "n", check_level(self.n))
         if not isinstance(self.camera, Camera):
             raise ValueError("camera must be a scenes.Camera")
+        if self.effects is not None and not isinstance(self.effects, Effects):
+            raise ValueError("effects must be a scenes.effects.Effects or None")
 
 
 def radiance(normal: np.ndarray, lit=None) -> np.ndarray:

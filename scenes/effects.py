@@ -1,0 +1,231 @@
+"""The seeds' lighting and space effects: what the lit scene holds, never how it is drawn.
+
+A bare :class:`~scenes.Scene` (``effects=None``) is the tetrahedron under the
+fixed directional ``LIGHT``, the scene every cross-check judges. An
+:class:`Effects` makes it the seeds' scene: point lights with Lambert's cosine
+law and inverse-square falloff (seed 001), a ground square under the
+tetrahedron, and whichever effects are switched on. Each renderer says which
+it can draw and at what kind of cost (``renderers.registry.EFFECT_SUPPORT``).
+
+Only what the scene needs: up to four point lights, one ground square, a
+``copies``-tile grid of the tetrahedron, no materials beyond two albedos and
+one reflectivity.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .sierpinski import CIRCUMRADIUS
+
+# The ground square: horizontal, just under the tetrahedron's lowest edge
+# (y = -1), so no face touches it and its shadow starts a little off the edge.
+GROUND_Y = -1.05
+GROUND_ALBEDO = np.array([0.55, 0.56, 0.6])
+# Half the side of the ground square around a single tetrahedron; grids of
+# copies get a square this much wider than the grid.
+GROUND_HALF = 12.0
+# Centre-to-centre distance of the copies' grid (x and z): the tetrahedron's
+# bounding box is 2 wide, so neighbours are 1 apart.
+REPEAT_SPACING = 3.0
+MAX_COPIES = 4096  # a 64 x 64 grid
+# Point lights, in order: ``lights=k`` uses the first k. Above and in front of
+# the default view, so shadows fall behind the tetrahedron onto the ground.
+LIGHT_POSITIONS = np.array([[3.0, 5.0, 2.5], [-2.5, 4.5, 3.5], [3.5, 4.0, -3.0], [-3.0, 5.5, -2.5]])
+# Radiant intensity: E = I cos(theta) / d**2, so a face turned to the first
+# light at the origin's distance (6.3) gets about 0.9 of full white.
+LIGHT_INTENSITY = 36.0
+MAX_LIGHTS = len(LIGHT_POSITIONS)
+# Soft shadows: the first light becomes a sphere of this radius (trace samples
+# it with shadow rays, the reference); march's penumbra sharpness k follows
+# from it (``penumbra_k``).
+LIGHT_RADIUS = 0.3
+# Ambient occlusion looks this far from the surface (all techniques alike).
+AO_RADIUS = 0.5
+MAX_REFLECTIONS = 6
+
+# The effects ``--effects`` names, in the order they are described.
+NAMES = ("light", "lights", "shadows", "soft-shadows", "ao", "glow", "orbit-trap", "reflections", "repeat")
+_HELP = {
+    "light": "point light + ground (implied by every other effect)",
+    "lights": "lights:K, K point lights (1..4)",
+    "shadows": "hard shadows",
+    "soft-shadows": "soft shadows (area light / penumbra)",
+    "ao": "ambient occlusion",
+    "glow": "glow around the object (march only)",
+    "orbit-trap": "orbit-trap colouring (march only)",
+    "reflections": "reflections:D, mirror rays up to depth D (0..6)",
+    "repeat": "repeat:C, C copies on a square grid (1, 4, 9, ... up to 4096)",
+}
+
+
+@dataclass(frozen=True)
+class Effects:
+    """The lit scene: point lights, ground, and the effects switched on.
+
+    Parameters
+    ----------
+    lights : int
+        Point lights (the first ``lights`` of ``LIGHT_POSITIONS``), 1..4.
+    shadows : {"off", "hard", "soft"}
+        Hard shadows from every light, or soft shadows from the first (a
+        sphere light of radius ``LIGHT_RADIUS``), hard from the others.
+    ao : bool
+        Ambient occlusion scales the ambient term.
+    glow : bool
+        Rays that miss glow with how close they came (march only).
+    orbit_trap : bool
+        Colour from the folded point's coordinates (march only).
+    reflections : int
+        Mirror-ray depth, 0..6: the tetrahedron reflects ``REFLECTIVITY`` of
+        what it mirrors; the ground does not reflect (seed 001's scene).
+    copies : int
+        Tetrahedra on a square grid of ``REPEAT_SPACING`` (1, 4, 9, ...).
+    """
+
+    lights: int = 1
+    shadows: str = "off"
+    ao: bool = False
+    glow: bool = False
+    orbit_trap: bool = False
+    reflections: int = 0
+    copies: int = 1
+
+    def __post_init__(self):
+        if isinstance(self.lights, bool) or not isinstance(self.lights, (int, np.integer)) \
+                or not 1 <= self.lights <= MAX_LIGHTS:
+            raise ValueError(f"lights must be a whole number from 1 to {MAX_LIGHTS}, got {self.lights!r}")
+        if self.shadows not in ("off", "hard", "soft"):
+            raise ValueError(f"shadows must be 'off', 'hard' or 'soft', got {self.shadows!r}")
+        for name in ("ao", "glow", "orbit_trap"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if isinstance(self.reflections, bool) or not isinstance(self.reflections, (int, np.integer)) \
+                or not 0 <= self.reflections <= MAX_REFLECTIONS:
+            raise ValueError(f"reflection depth must be a whole number from 0 to {MAX_REFLECTIONS}, "
+                             f"got {self.reflections!r}")
+        side = math.isqrt(self.copies) if isinstance(self.copies, (int, np.integer)) and self.copies > 0 else 0
+        if isinstance(self.copies, bool) or side * side != self.copies or self.copies > MAX_COPIES:
+            raise ValueError(f"copies must be a square number from 1 to {MAX_COPIES} (1, 4, 9, 16, ...), "
+                             f"got {self.copies!r}")
+
+    @property
+    def side(self) -> int:
+        """Copies along each axis of the grid."""
+        return math.isqrt(self.copies)
+
+    def light_positions(self) -> np.ndarray:
+        """(lights, 3) float64 world positions."""
+        return LIGHT_POSITIONS[: self.lights].copy()
+
+    def switched_on(self) -> list[str]:
+        """The effect names (as ``--effects`` spells them) this scene has beyond the light."""
+        on = []
+        if self.lights > 1:
+            on.append(f"lights:{self.lights}")
+        if self.shadows == "hard":
+            on.append("shadows")
+        if self.shadows == "soft":
+            on.append("soft-shadows")
+        on += [name for name, flag in (("ao", self.ao), ("glow", self.glow), ("orbit-trap", self.orbit_trap)) if flag]
+        if self.reflections:
+            on.append(f"reflections:{self.reflections}")
+        if self.copies > 1:
+            on.append(f"repeat:{self.copies}")
+        return on
+
+    def describe(self) -> str:
+        """``light`` plus the effects on, comma-separated: what ``parse`` reads back."""
+        return ",".join(["light"] + self.switched_on())
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def tile_offsets(copies: int) -> np.ndarray:
+    """(copies, 3) float64 offsets of the grid's tetrahedra, centred on the origin, on the ground's plane."""
+    side = math.isqrt(copies)
+    ticks = (np.arange(side) - (side - 1) / 2.0) * REPEAT_SPACING
+    gx, gz = np.meshgrid(ticks, ticks, indexing="ij")
+    return np.stack([gx.ravel(), np.zeros(copies), gz.ravel()], axis=1)
+
+
+def ground_half(copies: int = 1) -> float:
+    """Half the side of the ground square under a grid of ``copies``."""
+    return GROUND_HALF + (math.isqrt(copies) - 1) / 2.0 * REPEAT_SPACING
+
+
+def ground_triangles(copies: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The ground square as two upward-facing triangles: float32 (4, 3) vertices, int32 (2, 3) faces."""
+    h = ground_half(copies)
+    vertices = np.array([[-h, GROUND_Y, -h], [h, GROUND_Y, -h], [h, GROUND_Y, h], [-h, GROUND_Y, h]], dtype=np.float32)
+    faces = np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int32)  # counter-clockwise seen from above
+    return vertices, faces
+
+
+def ground_distance(points, copies: int = 1) -> np.ndarray:
+    """Exact unsigned distance from points (..., 3) to the ground square."""
+    p = np.asarray(points, dtype=np.float64)
+    h = ground_half(copies)
+    dx = np.maximum(np.abs(p[..., 0]) - h, 0.0)
+    dz = np.maximum(np.abs(p[..., 2]) - h, 0.0)
+    return np.sqrt(dx * dx + (p[..., 1] - GROUND_Y) ** 2 + dz * dz)
+
+
+def penumbra_k() -> float:
+    """March's soft-shadow sharpness from the sphere light seen from the origin.
+
+    The penumbra factor ``min(k h / t)`` reaches 1 where the shadow ray clears
+    the occluder by the light's angular radius, ``h / t = LIGHT_RADIUS / d``.
+    """
+    return float(np.linalg.norm(LIGHT_POSITIONS[0]) / LIGHT_RADIUS)
+
+
+def scene_radius(copies: int = 1) -> float:
+    """Radius about the origin holding every copy of the tetrahedron."""
+    return CIRCUMRADIUS + (math.isqrt(copies) - 1) / 2.0 * REPEAT_SPACING * math.sqrt(2.0)
+
+
+def parse(text: str) -> Effects:
+    """Read ``--effects`` text, e.g. ``"shadows,ao,reflections:2"``.
+
+    Names: ``light`` (point light + ground, implied by every other name),
+    ``lights:K``, ``shadows``, ``soft-shadows``, ``ao``, ``glow``,
+    ``orbit-trap``, ``reflections[:D]`` (D 0..6, 1 if left out),
+    ``repeat:C``. Raises ValueError naming the bad part and the names.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise ValueError(f"effects must be a comma-separated list of {', '.join(NAMES)}")
+    values: dict = {}
+    for part in (p.strip() for p in text.split(",")):
+        name, _, arg = part.partition(":")
+        if name not in NAMES:
+            choices = "; ".join(f"{n} ({_HELP[n]})" for n in NAMES)
+            raise ValueError(f"unknown effect {part!r}: use {choices}")
+        needs = name in ("lights", "reflections", "repeat")
+        if arg and not needs:
+            raise ValueError(f"effect {name!r} takes no value, got {part!r}")
+        if needs:
+            if not arg and name != "reflections":
+                raise ValueError(f"effect {name!r} needs a value: {_HELP[name]}")
+            try:
+                number = int(arg) if arg else 1
+            except ValueError:
+                raise ValueError(f"effect {name!r} needs a whole number ({_HELP[name]}), got {arg!r}") from None
+        if name == "lights":
+            values["lights"] = number
+        elif name in ("shadows", "soft-shadows"):
+            if values.get("shadows", "off") != "off":
+                raise ValueError("pass shadows or soft-shadows, not both")
+            values["shadows"] = "hard" if name == "shadows" else "soft"
+        elif name in ("ao", "glow"):
+            values[name] = True
+        elif name == "orbit-trap":
+            values["orbit_trap"] = True
+        elif name == "reflections":
+            values["reflections"] = number
+        elif name == "repeat":
+            values["copies"] = number
+    return Effects(**values)

@@ -1,0 +1,79 @@
+"""Shading of the lit scene (``scenes.effects``): the numpy twin of ``glsl/lighting.glsl``.
+
+Seed 001's model, nothing more: an ambient term (scaled by ambient occlusion
+where it is on) plus, per point light, Lambert's cosine law times
+inverse-square falloff, times how much of the light the point sees (0 in a
+hard shadow, a fraction in a penumbra). The tetrahedron has ``ALBEDO``, the
+ground ``GROUND_ALBEDO``; reflections mix ``REFLECTIVITY`` of what the mirror
+ray sees into the tetrahedron's colour (``mix_reflection``).
+
+Trace and raster shade on the host with these functions; march shades in its
+shader with the GLSL twin, whose constants come from here
+(:func:`glsl_source`), and tests hold the two against each other.
+"""
+from __future__ import annotations
+
+from importlib import resources
+
+import numpy as np
+
+from .effects import GROUND_ALBEDO, LIGHT_INTENSITY, LIGHT_POSITIONS, MAX_LIGHTS, Effects
+from .scene import ALBEDO, AMBIENT, BACKGROUND, REFLECTIVITY
+
+SKY = BACKGROUND / 255.0  # linear radiance of a ray that leaves the scene
+
+
+def radiance(points, normals, on_ground, effects: Effects, visibility=None, ao=None) -> np.ndarray:
+    """Linear radiance (N, 3) float64 of surface points under ``effects``' lights.
+
+    Parameters
+    ----------
+    points, normals : (N, 3) array_like
+        Hit points and their unit outward normals.
+    on_ground : (N,) bool array_like
+        Which points lie on the ground (its albedo) rather than the tetrahedron.
+    effects : Effects
+        Says how many lights shine.
+    visibility : (N, lights) array_like, optional
+        Fraction of each light each point sees, 0..1 (default: all of it).
+    ao : (N,) array_like, optional
+        Ambient occlusion factor, 1 unoccluded (default: 1).
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    ground = np.asarray(on_ground, dtype=bool).reshape(-1)
+    seen = np.ones((len(p), effects.lights)) if visibility is None else np.asarray(visibility, dtype=np.float64)
+    if seen.shape != (len(p), effects.lights):
+        raise ValueError(f"visibility must have shape {(len(p), effects.lights)}, got {seen.shape}")
+    ambient = AMBIENT * (np.ones(len(p)) if ao is None else np.asarray(ao, dtype=np.float64).reshape(-1))
+    irradiance = ambient.copy()
+    for k, position in enumerate(effects.light_positions()):
+        to_light = position - p
+        d2 = np.einsum("ij,ij->i", to_light, to_light)
+        cosine = np.maximum(np.einsum("ij,ij->i", n, to_light), 0.0) / np.sqrt(d2)
+        irradiance += (1.0 - AMBIENT) * LIGHT_INTENSITY * cosine / d2 * seen[:, k]
+    albedo = np.where(ground[:, None], GROUND_ALBEDO, ALBEDO)
+    return albedo * irradiance[:, None]
+
+
+def mix_reflection(local, mirrored, on_ground) -> np.ndarray:
+    """The tetrahedron's colour with ``REFLECTIVITY`` of its mirror ray's; the ground's unchanged."""
+    local = np.asarray(local, dtype=np.float64)
+    weight = np.where(np.asarray(on_ground, dtype=bool), 0.0, REFLECTIVITY)[..., None]
+    return (1.0 - weight) * local + weight * np.asarray(mirrored, dtype=np.float64)
+
+
+def glsl_source() -> str:
+    """``glsl/lighting.glsl`` with this module's constants as ``#define``s (needs ``real``/``real3``)."""
+    def vec(values):
+        return "real3(" + ", ".join(f"{float(v)!r}" for v in values) + ")"
+
+    defines = {
+        "MAX_LIGHTS": MAX_LIGHTS, "LIGHT_INTENSITY": f"real({LIGHT_INTENSITY!r})", "AMBIENT": f"real({AMBIENT!r})",
+        "REFLECTIVITY": f"real({REFLECTIVITY!r})", "ALBEDO": vec(ALBEDO), "GROUND_ALBEDO": vec(GROUND_ALBEDO),
+        "SKY": vec(SKY),
+    }
+    lines = "".join(f"#define {name} {value}\n" for name, value in defines.items())
+    positions = ", ".join(vec(p) for p in LIGHT_POSITIONS)
+    lines += f"const real3 LIGHT_POSITIONS[{MAX_LIGHTS}] = real3[{MAX_LIGHTS}]({positions});\n"
+    return lines + resources.files("scenes").joinpath("glsl/lighting.glsl").read_text()
