@@ -250,6 +250,7 @@ EFFECTS = {
     "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
     "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
 }
+MAX_BOUNCES = 6
 
 
 
