@@ -65,3 +65,19 @@ JITTER_DIRECTIONS = 16
 # check judges against this, not against the frame's own eps, so a coarse eps
 # fails instead of excusing itself.
 MARCH_EPS_PX = _MARCH_DEFAULTS["eps"]
+
+# Effects (issue 10), judged against trace, the reference:
+# - shadow masks are compared where both frames hit the same surface (the same
+#   ground flag, depths within SAME_SURFACE_REL); a mismatch is explained when
+#   trace's shadow boundary lies within the method's shadow resolution of the
+#   pixel: march marches the shadow ray to the same eps as its primary rays
+#   (its hit point may sit eps footprints off the face: about a pixel at
+#   most); raster's shadow map texel (2048 texels across the light's view of
+#   the scene) covers up to ~2 screen pixels on the ground at 600x600, and its
+#   depth bias moves a boundary by about one more.
+SAME_SURFACE_REL = 1e-2
+SHADOW_EDGE_PX = {"march": 1.5, "raster": 3.0}
+# Mismatches left unexplained after that, as a fraction of judged pixels:
+# none may be, beyond a hair (a boundary found through the mask of a 1-pixel
+# feature, which dilation of the boundary can miss).
+SHADOW_UNEXPLAINED_FRACTION = 2e-3

@@ -69,6 +69,18 @@ def effect_support(method: str) -> dict:
     return table
 
 
+def drawable_effects(method: str, effects):
+    """``(effects method can draw, {effect: why not} for those it cannot)``; the light itself must be drawable."""
+    if effects is None:
+        return None, {}
+    support = effect_support(method)
+    if support["light"][0] == "not possible":
+        check_effects(method, effects)  # raises: the method draws no lit scene at all
+    names = [on.partition(":")[0] for on in effects.switched_on()]
+    skipped = {name: support[name][1] for name in names if support[name][0] == "not possible"}
+    return effects.without(skipped), skipped
+
+
 def check_effects(method: str, effects) -> None:
     """Refuse an effect ``method`` cannot draw, saying why and who can."""
     if effects is None:

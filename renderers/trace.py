@@ -254,7 +254,11 @@ MAX_BOUNCES = 6
 
 
 
-def check_settings(threads: int | None = None, shadows: bool = False, bounces: int = 0) -> dict:
+MAX_EFFECT_RAYS = 4096  # per hit: AO or soft-shadow rays
+
+
+def check_settings(threads: int | None = None, shadows: bool = False, bounces: int = 0, ao_rays: int = 64,
+                   shadow_rays: int = 64) -> dict:
     """The settings of :func:`render`, validated, with a message that says what to pass."""
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
                                 or not 1 <= threads <= 256):
@@ -263,10 +267,15 @@ def check_settings(threads: int | None = None, shadows: bool = False, bounces: i
         raise ValueError(f"shadows must be True or False, got {shadows!r}")
     if isinstance(bounces, bool) or not isinstance(bounces, (int, np.integer)) or not 0 <= bounces <= MAX_BOUNCES:
         raise ValueError(f"bounces must be a whole number from 0 to {MAX_BOUNCES}, got {bounces!r}")
-    return {"threads": None if threads is None else int(threads), "shadows": shadows, "bounces": int(bounces)}
+    for name, value in (("ao_rays", ao_rays), ("shadow_rays", shadow_rays)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= MAX_EFFECT_RAYS:
+            raise ValueError(f"{name} must be a whole number of rays per hit from 1 to {MAX_EFFECT_RAYS}, got {value!r}")
+    return {"threads": None if threads is None else int(threads), "shadows": shadows, "bounces": int(bounces),
+            "ao_rays": int(ao_rays), "shadow_rays": int(shadow_rays)}
 
 
-def render(scene: Scene, threads: int | None = None, shadows: bool = False, bounces: int = 0) -> Frame:
+def render(scene: Scene, threads: int | None = None, shadows: bool = False, bounces: int = 0, ao_rays: int = 64,
+           shadow_rays: int = 64) -> Frame:
     """Ray trace ``scene`` and return its Frame.
 
     Parameters
@@ -279,11 +288,22 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
     bounces : int
         Reflection depth: every surface mirrors ``REFLECTIVITY`` of what its
         reflection ray sees, up to this many bounces (the seed's third kind).
+    ao_rays, shadow_rays : int
+        Lit scenes (``scene.effects``) only: hemisphere rays per hit for
+        ambient occlusion, and rays per hit to the sphere light for soft
+        shadows (see ``renderers.trace_lit``).
 
     Depth, normal and status always describe the primary hit; shadows and
     reflections change only the colour and ``stats["rays_by_kind"]``.
     """
-    check_settings(threads=threads, shadows=shadows, bounces=bounces)
+    check_settings(threads=threads, shadows=shadows, bounces=bounces, ao_rays=ao_rays, shadow_rays=shadow_rays)
+    if scene.effects is not None:
+        if shadows or bounces:
+            raise ValueError("a lit scene takes shadows and reflections from its effects "
+                             "(--effects shadows,reflections:D), not from trace's shadows/bounces settings")
+        from . import trace_lit
+
+        return trace_lit.render(scene, threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
     cam = scene.camera
     vertices, faces, mesh_build_s = gpu_mesh(scene.n)
     embree_scene, build_parts, bvh_bytes = build(vertices, faces)

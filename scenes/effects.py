@@ -140,6 +140,16 @@ class Effects:
         """``light`` plus the effects on, comma-separated: what ``parse`` reads back."""
         return ",".join(["light"] + self.switched_on())
 
+    def without(self, names) -> "Effects":
+        """These effects with the named ones (``--effects`` spelling, no values) switched off."""
+        off = {"lights": {"lights": 1}, "shadows": {"shadows": "off"}, "soft-shadows": {"shadows": "off"},
+               "ao": {"ao": False}, "glow": {"glow": False}, "orbit-trap": {"orbit_trap": False},
+               "reflections": {"reflections": 0}, "repeat": {"copies": 1}}
+        values = self.as_dict()
+        for name in names:
+            values.update(off[name])
+        return Effects(**values)
+
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 

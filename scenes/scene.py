@@ -35,6 +35,17 @@ def default_camera(width: int = 600, height: int = 600) -> Camera:
     return Camera(eye=(4.8, 1.3, 1.6), target=(0.0, 0.0, 0.0), fov=40.0, width=width, height=height)
 
 
+def view_camera(width: int = 600, height: int = 600) -> Camera:
+    """The picture view: from above the corner nearest the eye, so three faces and the depth of the holes show.
+
+    ``render``'s default and the report's pictures. The cross-check cameras
+    (:func:`default_camera` and the sweep's) are not changed by it. Under
+    ``LIGHT`` the three faces get N.L = 0, 0.34 and 0.68 (three shades); the
+    eye lies outside the range of every face plane, so no face is edge-on.
+    """
+    return Camera(eye=(2.7, 3.1, 3.9), target=(0.0, -0.15, 0.0), fov=40.0, width=width, height=height)
+
+
 @dataclass(frozen=True)
 class Scene:
     """What to draw: the level ``n``, the camera, and the effects.

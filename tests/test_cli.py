@@ -103,7 +103,9 @@ def test_mesh_export_writes_the_level_for_blender(tmp_path, capsys):
 
 def test_check_frame_passes_a_rendered_npz_and_fails_a_perturbed_one(tmp_path, gl_context, capsys):
     frames = tmp_path / "frames"
-    assert main(["render", "--method", "trace", "--n", "4", "--size", "64x48", "--out", str(frames)]) == 0
+    # render's default view is the picture view; check judges on the cross-check camera unless told
+    assert main(["render", "--method", "trace", "--n", "4", "--size", "64x48", "--eye", "4.8,1.3,1.6",
+                 "--target", "0,0,0", "--out", str(frames)]) == 0
     assert main(["check", "--frame", str(frames / "trace.npz"), "--n", "4", "--out", str(tmp_path / "ok")]) == 0
     record = json.loads((tmp_path / "ok" / "check.json").read_text())
     assert record["passed"] and record["methods"]["yours"]["summary"]["depth_judged"]["count"] > 100
@@ -113,6 +115,6 @@ def test_check_frame_passes_a_rendered_npz_and_fails_a_perturbed_one(tmp_path, g
     assert main(["check", "--frame", str(tmp_path / "bent.npz"), "--n", "4", "--out", str(tmp_path / "bent")]) == 1
     assert "FAIL yours" in capsys.readouterr().out
     # raster's npz is held to raster's tolerances when asked
-    assert main(["render", "--method", "raster", "--n", "4", "--size", "64x48", "--out", str(frames)]) == 0
+    assert main(["render", "--method", "raster", "--n", "4", "--size", "64x48", "--eye", "4.8,1.3,1.6", "--target", "0,0,0", "--out", str(frames)]) == 0
     assert main(["check", "--frame", str(frames / "raster.npz"), "--tolerances", "raster", "--n", "4",
                  "--out", str(tmp_path / "r")]) == 0

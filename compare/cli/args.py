@@ -97,15 +97,17 @@ def check_writable(path: Path, what: str = "--out") -> None:
         raise UsageError(f"{what} {path} cannot be written ({error.strerror}): pick a folder you can write to") from None
 
 
-def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
-    """The scene flags shared by every subcommand that renders."""
+def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
+    """The scene flags shared by every subcommand that renders (camera defaults from ``camera``,
+    else the cross-check's ``scenes.default_camera``)."""
     from scenes import default_camera
 
-    cam = default_camera()
+    cam = camera or default_camera()
     parser.add_argument("--n", type=level, default=6, help="recursion level, 0..48 (default 6)")
     parser.add_argument("--size", type=size, default=(cam.width, cam.height), help="WIDTHxHEIGHT (default 600x600)")
     parser.add_argument("--eye", type=vector, default=cam.eye, help="X,Y,Z (default %s)" % ",".join(f"{v:g}" for v in cam.eye))
-    parser.add_argument("--target", type=vector, default=cam.target, help="X,Y,Z (default 0,0,0)")
+    parser.add_argument("--target", type=vector, default=cam.target,
+                        help="X,Y,Z (default %s)" % ",".join(f"{v:g}" for v in cam.target))
     parser.add_argument("--fov", type=number("--fov", 0, 179.9), default=cam.fov,
                         help="vertical field of view, degrees, in (0, 180) (default 40)")
     march = parser.add_argument_group("march settings")
@@ -120,6 +122,33 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     raster.add_argument("--depth-format", choices=("float32", "unorm24"), help="depth buffer (default float32, reversed-Z)")
 
 
+# Settings of the effects' variants, by the method that has them.
+EFFECT_SETTINGS = {"ao_method": "march", "shadow_map": "raster", "ssao_samples": "raster", "ao_rays": "trace",
+                   "shadow_rays": "trace"}
+
+
+def add_effect_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--effects`` and the settings of each technique's effect variants."""
+    from scenes import effects
+
+    parser.add_argument("--effects", type=_typed(effects.parse), default=None, metavar="LIST",
+                        help="render seed 001's lit scene (point light, ground) with these effects, comma-"
+                             "separated: light; lights:K (1..4); shadows; soft-shadows; ao; glow (march); "
+                             "orbit-trap (march); reflections:D (0..6; trace, march); repeat:C (C copies, "
+                             "a square number). Default: the bare scene the cross-check judges")
+    group = parser.add_argument_group("effect settings")
+    group.add_argument("--ao-method", choices=("steps", "five-sample"),
+                       help="march AO: from the step count (default) or five DE samples along the normal")
+    group.add_argument("--ao-rays", type=whole_number(1, "--ao-rays", 4096),
+                       help="trace AO: hemisphere rays per hit (default 64)")
+    group.add_argument("--shadow-rays", type=whole_number(1, "--shadow-rays", 4096),
+                       help="trace soft shadows: rays per hit to the sphere light (default 64)")
+    group.add_argument("--shadow-map", type=whole_number(64, "--shadow-map", 8192),
+                       help="raster shadows: shadow map texels per side (default 2048)")
+    group.add_argument("--ssao-samples", type=whole_number(4, "--ssao-samples", 256),
+                       help="raster AO: screen-space samples per pixel (default 16)")
+
+
 def scene_from_args(args):
     """The Scene the flags describe; raises UsageError naming the fix."""
     from scenes import Camera, Scene, default_camera
@@ -127,7 +156,7 @@ def scene_from_args(args):
     width, height = args.size or default_camera().size
     try:
         camera = Camera(eye=args.eye, target=args.target, fov=args.fov, width=width, height=height)
-        return Scene(n=args.n, camera=camera)
+        return Scene(n=args.n, camera=camera, effects=getattr(args, "effects", None))
     except ValueError as error:
         raise UsageError(str(error)) from None
 
@@ -139,9 +168,14 @@ def settings_from_args(args) -> dict:
     march = {"eps": args.eps, "max_steps": args.max_steps, "step_factor": args.step_factor,
              "precision": args.precision, "shape": args.shape}
     raster = {"near": args.near, "depth_format": args.depth_format}
+    trace = {}
+    for name, method in EFFECT_SETTINGS.items():  # only where the command has the effects flags
+        if getattr(args, name, None) is not None:
+            {"march": march, "raster": raster, "trace": trace}[method][name] = getattr(args, name)
     try:
         return {"march": check_settings("march", **{k: v for k, v in march.items() if v is not None}),
-                "raster": check_settings("raster", **{k: v for k, v in raster.items() if v is not None})}
+                "raster": check_settings("raster", **{k: v for k, v in raster.items() if v is not None}),
+                "trace": check_settings("trace", **trace)}
     except ValueError as error:
         raise UsageError(str(error)) from None
 

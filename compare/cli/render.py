@@ -20,7 +20,10 @@ def register(commands) -> dict:
     render = commands.add_parser("render", help="render frames and write PNG, NPZ and JSON per method")
     render.add_argument("--method", choices=(*METHODS, "all"), default="all",
                         help="one method, or all (raster, trace and march; default)")
-    a.add_scene_arguments(render)
+    from scenes import view_camera
+
+    a.add_scene_arguments(render, view_camera())
+    a.add_effect_arguments(render)
     render.add_argument("--out", type=a.out_dir, default=Path("out/render"), help="output folder (default out/render)")
 
     mesh = commands.add_parser("mesh", help="write the level-n mesh (.ply, .glb, .obj, .stl) through trimesh")
@@ -43,7 +46,8 @@ def frame_record(frame, scene, settings: dict) -> dict:
     record.update(
         method=frame.method,
         settings={"n": scene.n, "size": [cam.width, cam.height], "eye": list(cam.eye),
-                  "target": list(cam.target), "fov": cam.fov, **settings},
+                  "target": list(cam.target), "fov": cam.fov,
+                  "effects": None if scene.effects is None else scene.effects.describe(), **settings},
         hits=int((frame.status == HIT).sum()),
         unresolved=int((frame.status == UNRESOLVED).sum()),
         versions=versions(),
@@ -74,16 +78,44 @@ def stale_frame_files(out_dir: Path, keep: dict) -> list[Path]:
             if f"{m}.{ext}" not in keep and (out_dir / f"{m}.{ext}").exists()]
 
 
+def scenes_by_method(scene, methods, every: bool) -> tuple[dict, dict]:
+    """Each method's scene and the effects it leaves out: with ``--method all`` a method draws the
+    effects it can (the rest are named); one method asked for an effect it cannot draw is refused."""
+    from dataclasses import replace
+
+    from renderers.registry import drawable_effects
+
+    scenes, skipped = {}, {}
+    for method in methods:
+        try:
+            effects, skipped[method] = drawable_effects(method, scene.effects)
+        except ValueError as error:
+            raise a.UsageError(str(error)) from None
+        if skipped[method] and not every:
+            name, why = next(iter(skipped[method].items()))
+            raise a.UsageError(f"{method} cannot draw {name}: {why}")
+        scenes[method] = replace(scene, effects=effects)
+    return scenes, skipped
+
+
 def cmd_render(args) -> int:
     scene = a.scene_from_args(args)
     methods = OURS if args.method == "all" else (args.method,)
     settings = a.settings_from_args(args)
     a.check_writable(args.out)
-    a.check_feasible(scene, methods, settings)
-    frames = render_each(methods, scene, settings, progress=a.progress_printer(scene))
+    scenes, skipped = scenes_by_method(scene, methods, args.method == "all")
+    for method in methods:
+        a.check_feasible(scenes[method], (method,), settings)
+    frames = {}
+    for method in methods:
+        for name, why in skipped[method].items():
+            print(f"{method:>6}: without {name} ({why})", file=sys.stderr)
+        frames.update(render_each((method,), scenes[method], settings, progress=a.progress_printer(scene)))
     files = {}
     for method, frame in frames.items():
-        files.update(frame_files(frame, frame_record(frame, scene, settings.get(method, {}))))
+        record = frame_record(frame, scenes[method], settings.get(method, {}))
+        record["effects_left_out"] = skipped[method]
+        files.update(frame_files(frame, record))
     write_outputs(args.out, files)
     for stale in stale_frame_files(args.out, files):
         stale.unlink()  # another method's frame from an earlier run: the folder holds one run only

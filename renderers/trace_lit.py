@@ -1,0 +1,226 @@
+"""Ray tracing of the lit scene (``scenes.effects``): every effect paid for in rays.
+
+The reference the other techniques' effects are measured against. The level-n
+mesh (copied once per tile: embreex has no instancing) and the ground square's
+two triangles go into one Embree scene; then, on the primary hits:
+
+* shadows: one occlusion ray per hit per light, stopping at the light
+  (hard), or ``shadow_rays`` rays to points on the first light's sphere
+  (soft: the fraction that get through is the visibility);
+* ambient occlusion: ``ao_rays`` cosine-weighted hemisphere rays per hit,
+  ``AO_RADIUS`` long; the unoccluded fraction scales the ambient term;
+* reflections: one mirror ray per tetrahedron hit per bounce, whose hit is
+  shaded the same way (shadows included, AO not) and mixed in by
+  ``scenes.lighting.mix_reflection``.
+
+Rays are counted by kind the way seed 001 counts them.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from scenes import Scene, shade
+from scenes.effects import AO_RADIUS, LIGHT_RADIUS, ground_triangles, tile_offsets
+from scenes.lighting import SKY, mix_reflection, radiance
+
+from .frame import Frame, Timer, cost
+from .meshes import gpu_mesh
+from .trace import NORMAL_OF_CODE, SECONDARY_OFFSET, build, cast
+
+UP = np.array([0.0, 1.0, 0.0])
+# Hard shadow rays stop this far (relative) short of the light: the light is a point, not a surface.
+LIGHT_STOP = 1.0 - 1e-6
+
+
+def lit_mesh(n: int, copies: int) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Vertices and faces of ``copies`` tiles of level ``n`` plus the ground; the first ground face; build seconds."""
+    vertices, faces, build_s = gpu_mesh(n)
+    offsets = tile_offsets(copies).astype(np.float32)
+    if copies > 1:
+        vertices = (vertices[None] + offsets[:, None]).reshape(-1, 3)
+        faces = (faces[None] + (np.arange(copies, dtype=np.int32) * len(gpu_mesh(n)[0]))[:, None, None]).reshape(-1, 3)
+    ground_v, ground_f = ground_triangles(copies)
+    first_ground = len(faces)
+    return (np.concatenate([vertices, ground_v]), np.concatenate([faces, ground_f + len(vertices)]),
+            first_ground, build_s)
+
+
+def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
+    """(len, count, 3) unit directions, cosine-weighted about each normal."""
+    u1, u2 = rng.random((2, len(normals), count))
+    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(1.0 - u1)], axis=-1)
+    tangent = np.cross(normals, np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    bitangent = np.cross(normals, tangent)
+    return (local[..., :1] * tangent[:, None] + local[..., 1:2] * bitangent[:, None]
+            + local[..., 2:] * normals[:, None])
+
+
+def disk_samples(centre: np.ndarray, points: np.ndarray, count: int, rng) -> np.ndarray:
+    """(len, count, 3) points spread uniformly over the sphere light's disk as each point sees it."""
+    axis = centre - points
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    tangent = np.cross(axis, np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    bitangent = np.cross(axis, tangent)
+    u1, u2 = rng.random((2, len(points), count))
+    r, phi = LIGHT_RADIUS * np.sqrt(u1), 2.0 * np.pi * u2
+    return (centre + (r * np.cos(phi))[..., None] * tangent[:, None]
+            + (r * np.sin(phi))[..., None] * bitangent[:, None])
+
+
+class _Rays:
+    """Occlusion and closest-hit queries on one Embree scene, counted by kind."""
+
+    def __init__(self, embree_scene, threads, first_ground: int):
+        self.scene, self.threads, self.first_ground = embree_scene, threads, first_ground
+        self.counts = {"primary": 0, "shadow": 0, "reflection": 0, "ao": 0}
+
+    def blocked(self, origins, targets, kind: str, max_dist: float = LIGHT_STOP) -> np.ndarray:
+        """Whether anything lies between each origin and its target (or within max_dist direction lengths)."""
+        self.counts[kind] += len(origins)
+        if not len(origins):
+            return np.zeros(0, dtype=bool)
+        return cast(self.scene, origins, targets - origins, self.threads, occluded=True, max_dist=max_dist)["blocked"]
+
+    def closest(self, origins, directions, kind: str) -> dict:
+        """Distance, normal and ground flag of each ray's first hit (hit False where none)."""
+        self.counts[kind] += len(origins)
+        directions32 = np.asarray(directions, dtype=np.float32)
+        found = cast(self.scene, origins, directions32, self.threads)
+        prim = found["prim"]
+        hit = prim >= 0
+        length = np.sqrt(np.einsum("ij,ij->i", directions32, directions32, dtype=np.float64))
+        t = np.where(hit, found["tfar"] * length, np.inf)
+        ground = hit & (prim >= self.first_ground)
+        normal = np.take(NORMAL_OF_CODE, np.where(hit, (prim & 3) + 1, 0), axis=0).astype(np.float64)
+        normal[ground] = UP
+        return {"t": t, "hit": hit, "ground": ground, "normal": normal}
+
+
+def _offset(points, normals, t):
+    # As trace: secondary rays leave the surface by more than float32 blurs at that distance.
+    return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
+
+
+def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -> np.ndarray:
+    """(len, lights) fraction of each light each start point sees: 1 without shadows."""
+    seen = np.ones((len(start), effects.lights))
+    if effects.shadows == "off":
+        return seen
+    for k, light in enumerate(effects.light_positions()):
+        if k == 0 and effects.shadows == "soft":
+            targets = disk_samples(light, start, shadow_rays, rng).reshape(-1, 3)
+            origins = np.repeat(start, shadow_rays, axis=0)
+            blocked = rays.blocked(origins, targets, "shadow").reshape(len(start), shadow_rays)
+            seen[:, 0] = 1.0 - blocked.mean(axis=1)
+        else:
+            seen[:, k] = ~rays.blocked(start, np.broadcast_to(light, start.shape), "shadow")
+    return seen
+
+
+def occlusion(rays: _Rays, start: np.ndarray, normals: np.ndarray, ao_rays: int, rng) -> np.ndarray:
+    """Unoccluded fraction of ``ao_rays`` cosine-weighted rays of length AO_RADIUS (1: open sky)."""
+    directions = cosine_hemisphere(normals, ao_rays, rng).reshape(-1, 3)
+    origins = np.repeat(start, ao_rays, axis=0)
+    blocked = rays.blocked(origins, origins + directions * AO_RADIUS, "ao", max_dist=1.0)
+    return 1.0 - blocked.reshape(len(start), ao_rays).mean(axis=1)
+
+
+def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, rng, with_ao: bool):
+    """Linear radiance of hit rays, the mirror rays' start points and directions, and the maps' values."""
+    idx = np.nonzero(hits["hit"])[0]
+    t = hits["t"][idx]
+    points = origins[idx] + directions[idx] * t[:, None]
+    normals = hits["normal"][idx]
+    start = _offset(points, normals, t)
+    seen = visibility(rays, effects, start, shadow_rays, rng)
+    ao = occlusion(rays, start, normals, ao_rays, rng) if with_ao else None
+    value = np.tile(SKY, (len(origins), 1))
+    value[idx] = radiance(points, normals, hits["ground"][idx], effects, seen, ao)
+    mirrored = directions[idx] - 2.0 * np.einsum("ij,ij->i", directions[idx], normals)[:, None] * normals
+    return value, idx, start, mirrored, seen, ao
+
+
+def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64, seed: int = 0) -> Frame:
+    """Ray trace the lit ``scene`` (``scene.effects`` set); see the module docstring."""
+    effects, cam = scene.effects, scene.camera
+    rng = np.random.default_rng(seed)
+    setup = Timer()
+    with setup("mesh_build_s"):
+        vertices, faces, first_ground, mesh_build_s = lit_mesh(scene.n, effects.copies)
+    setup.parts["mesh_build_s"] += mesh_build_s  # a cached level's build was paid by an earlier frame
+    embree_scene, build_parts, bvh_bytes = build(vertices, faces)
+    setup.parts.update(build_parts)
+    rays = _Rays(embree_scene, threads, first_ground)
+
+    span = Timer()
+    with span("rays_s"):
+        directions = cam.directions().reshape(-1, 3)
+        origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float64), directions.shape)
+    with span("cast_s"):
+        primary = rays.closest(origins, directions, "primary")
+    with span("secondary_s"):
+        value, idx, start, mirrored, seen, ao = shade_hits(
+            rays, effects, origins, directions, primary, shadow_rays, ao_rays, rng, effects.ao)
+        value = _reflect(rays, effects, value, idx, start, mirrored, primary["ground"][idx], shadow_rays, rng)
+    with span("convert_s"):
+        shape = (cam.height, cam.width)
+        hit = primary["hit"]
+        status = hit.astype(np.uint8).reshape(shape)
+        depth = primary["t"].astype(np.float32).reshape(shape)
+        normal = primary["normal"].astype(np.float32).reshape(shape + (3,))
+        maps = {"ground": primary["ground"].reshape(shape)}
+        if effects.shadows == "hard":
+            maps["shadow"] = _on_hits(hit, seen[:, 0] < 0.5, False).reshape(shape)
+        if effects.shadows == "soft":
+            maps["visibility"] = _on_hits(hit, seen[:, 0], 1.0).astype(np.float32).reshape(shape)
+        if effects.ao:
+            maps["ao"] = _on_hits(hit, ao, 1.0).astype(np.float32).reshape(shape)
+    return Frame(
+        method="trace", color=shade(normal, status, value=value.reshape(shape + (3,))), depth=depth, normal=normal,
+        status=status, maps=maps,
+        stats=cost(setup.parts, span.parts, triangles=len(faces), rays=sum(rays.counts.values()),
+                   rays_by_kind=dict(rays.counts), scene_bytes=vertices.nbytes + faces.nbytes,
+                   bvh_bytes_rss=int(bvh_bytes), threads=threads or os.cpu_count(), copies=effects.copies,
+                   effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
+                   shadow_rays=shadow_rays if effects.shadows == "soft" else 0),
+    )
+
+
+def _on_hits(hit: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
+    out = np.full(hit.shape, fill, dtype=np.asarray(values).dtype if len(values) else type(fill))
+    out[hit] = values
+    return out
+
+
+def _reflect(rays, effects, value, idx, start, mirrored, on_ground, shadow_rays, rng):
+    """Follow mirror rays from tetrahedron hits up to ``effects.reflections`` bounces and mix them in."""
+    if not effects.reflections:
+        return value
+    pixels = idx[~on_ground]  # image pixels whose ray goes on, and where it goes from
+    origin, direction = start[~on_ground], mirrored[~on_ground]
+    levels = []  # per bounce: (pixels, the radiance their mirror rays saw)
+    for _ in range(effects.reflections):
+        if not len(pixels):
+            break
+        hits = rays.closest(origin, direction, "reflection")
+        seen, sub, sub_start, sub_mirrored, _, _ = shade_hits(
+            rays, effects, origin, direction, hits, shadow_rays, 0, rng, False)
+        levels.append((pixels, seen))
+        onward = ~hits["ground"][sub]  # mirror rays that hit the tetrahedron reflect again
+        pixels, origin, direction = pixels[sub[onward]], sub_start[onward], sub_mirrored[onward]
+    # Back from the deepest bounce: each tetrahedron hit mixes in what its mirror ray saw.
+    out = value.copy()
+    deeper = None
+    for pixels, seen in reversed(levels):
+        colour = np.zeros_like(out)
+        colour[pixels] = seen
+        if deeper is not None:
+            colour[deeper[0]] = mix_reflection(colour[deeper[0]], deeper[1], False)
+        deeper = (pixels, colour[pixels])
+    out[deeper[0]] = mix_reflection(out[deeper[0]], deeper[1], False)
+    return out
