@@ -68,7 +68,7 @@ def _agreement(mine: np.ndarray, theirs: np.ndarray) -> dict:
     diff = mine - theirs
     c = correlation(mine, theirs) if len(mine) > 2 and np.ptp(mine) > 0 and np.ptp(theirs) > 0 else \
         {"pearson": float("nan"), "spearman": float("nan")}
-    return {"pixels": int(len(mine)), "mean_abs_error": float(np.mean(np.abs(diff))) if len(diff) else float("nan"),
+    return {"pixels": len(mine), "mean_abs_error": float(np.mean(np.abs(diff))) if len(diff) else float("nan"),
             "rms_error": float(np.sqrt(np.mean(diff**2))) if len(diff) else float("nan"),
             "bias": float(np.mean(diff)) if len(diff) else float("nan"), **c}
 

@@ -17,7 +17,13 @@ from importlib import resources
 
 import numpy as np
 
-from .effects import GROUND_ALBEDO, LIGHT_INTENSITY, LIGHT_POSITIONS, MAX_LIGHTS, Effects
+from .effects import (
+    GROUND_ALBEDO,
+    LIGHT_INTENSITY,
+    LIGHT_POSITIONS,
+    MAX_LIGHTS,
+    Effects,
+)
 from .scene import ALBEDO, AMBIENT, BACKGROUND, REFLECTIVITY
 
 SKY = BACKGROUND / 255.0  # linear radiance of a ray that leaves the scene

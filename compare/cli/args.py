@@ -105,9 +105,9 @@ def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
     cam = camera or default_camera()
     parser.add_argument("--n", type=level, default=6, help="recursion level, 0..48 (default 6)")
     parser.add_argument("--size", type=size, default=(cam.width, cam.height), help="WIDTHxHEIGHT (default 600x600)")
-    parser.add_argument("--eye", type=vector, default=cam.eye, help="X,Y,Z (default %s)" % ",".join(f"{v:g}" for v in cam.eye))
+    parser.add_argument("--eye", type=vector, default=cam.eye, help=f"X,Y,Z (default {','.join(f'{v:g}' for v in cam.eye)})")
     parser.add_argument("--target", type=vector, default=cam.target,
-                        help="X,Y,Z (default %s)" % ",".join(f"{v:g}" for v in cam.target))
+                        help=f"X,Y,Z (default {','.join(f'{v:g}' for v in cam.target)})")
     parser.add_argument("--fov", type=number("--fov", 0, 179.9), default=cam.fov,
                         help="vertical field of view, degrees, in (0, 180) (default 40)")
     march = parser.add_argument_group("march settings")
