@@ -140,7 +140,7 @@ class Effects:
         """``light`` plus the effects on, comma-separated: what ``parse`` reads back."""
         return ",".join(["light"] + self.switched_on())
 
-    def without(self, names) -> "Effects":
+    def without(self, names) -> Effects:
         """These effects with the named ones (``--effects`` spelling, no values) switched off."""
         off = {"lights": {"lights": 1}, "shadows": {"shadows": "off"}, "soft-shadows": {"shadows": "off"},
                "ao": {"ao": False}, "glow": {"glow": False}, "orbit-trap": {"orbit_trap": False},
