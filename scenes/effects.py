@@ -24,9 +24,10 @@ from .sierpinski import CIRCUMRADIUS
 # (y = -1), so no face touches it and its shadow starts a little off the edge.
 GROUND_Y = -1.05
 GROUND_ALBEDO = np.array([0.55, 0.56, 0.6])
-# Half the side of the ground square around a single tetrahedron; grids of
-# copies get a square this much wider than the grid.
-GROUND_HALF = 12.0
+# Half the side of the ground square around a single tetrahedron (wide enough
+# for every shadow the lights cast, small enough that sky shows behind it, as
+# in seed 001's picture); grids of copies get a square this much wider than the grid.
+GROUND_HALF = 4.0
 # Centre-to-centre distance of the copies' grid (x and z): the tetrahedron's
 # bounding box is 2 wide, so neighbours are 1 apart.
 REPEAT_SPACING = 3.0
@@ -34,9 +35,10 @@ MAX_COPIES = 4096  # a 64 x 64 grid
 # Point lights, in order: ``lights=k`` uses the first k. Above and in front of
 # the default view, so shadows fall behind the tetrahedron onto the ground.
 LIGHT_POSITIONS = np.array([[3.0, 5.0, 2.5], [-2.5, 4.5, 3.5], [3.5, 4.0, -3.0], [-3.0, 5.5, -2.5]])
-# Radiant intensity: E = I cos(theta) / d**2, so a face turned to the first
-# light at the origin's distance (6.3) gets about 0.9 of full white.
-LIGHT_INTENSITY = 36.0
+# Radiant intensity: E = I cos(theta) / d**2. The faces the picture view sees
+# are turned about 60 degrees from the first light, 6.3 away: they get about
+# 0.8 of full white, and the ground under the tetrahedron just reaches it.
+LIGHT_INTENSITY = 60.0
 MAX_LIGHTS = len(LIGHT_POSITIONS)
 # Soft shadows: the first light becomes a sphere of this radius (trace samples
 # it with shadow rays, the reference); march's penumbra sharpness k follows

@@ -36,7 +36,48 @@ def register(commands) -> dict:
                      help="timed renders of each side, alternating (default 7)")
     ben.add_argument("--quick", action="store_true", help="the n = 8 targets and march at n = 10 only")
     ben.add_argument("--out", type=a.out_dir, default=Path("out/bench"), help="folder for bench.json (default out/bench)")
-    return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report, "bench": cmd_bench}
+    fx = commands.add_parser("effects", help="every effect of every technique: the feature matrix, repetition, "
+                                             "lights, reflection depth and seed 001's ray budget")
+    fx.add_argument("--n", type=a.level, default=6, help="level (default 6)")
+    fx.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
+    fx.add_argument("--repeats", type=a.whole_number(1, "--repeats", 50), default=3,
+                    help="renders of each cell, median reported (default 3)")
+    fx.add_argument("--quick", action="store_true", help="n <= 4 at 200x200, one render a cell, up to 64 copies")
+    fx.add_argument("--out", type=a.out_dir, default=Path("out/effects"), help="output folder (default out/effects)")
+    return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report, "bench": cmd_bench,
+            "effects": cmd_effects}
+
+
+def effects_files(record: dict, frames: dict) -> dict:
+    """``{name: writer}``: effects.json, the matrix and repetition plots, and each cell's image."""
+    from skimage.io import imsave
+
+    from ..bench import effects
+    from ..io import json_text
+
+    files = {"effects.json": lambda p: p.write_text(json_text(record)),
+             "effects.png": lambda p: effects.plot_matrix(record["matrix"], frames, p),
+             "repetition.png": lambda p: effects.plot_repetition(record["repetition"], p)}
+    for (label, method), frame in frames.items():
+        name = label.replace(" ", "-").replace(":", "").replace("(", "").replace(")", "")
+        files[f"{name}_{method}.png"] = lambda p, f=frame: imsave(p, f.color, check_contrast=False)
+    return files
+
+
+def cmd_effects(args) -> int:
+    from ..bench import effects
+
+    a.check_writable(args.out)
+    a.need_gl()
+    record, frames = effects.run(args.n, args.size, args.repeats, args.quick,
+                                 progress=lambda line: print(line, file=sys.stderr, flush=True))
+    print_table(effects.matrix_rows(record))
+    for row in record["ray_budget"]:
+        print(f"seed 001's ray budget, reflection depth {row['depth']}: {row['line']} "
+              f"(seed: {row['seed_line']}; {100 * row['covered']:.0f}% of pixels hit)")
+    write_outputs(args.out, effects_files(record, frames))
+    print(f"wrote {args.out / 'effects.json'} and {len(frames) + 2} pictures", file=sys.stderr)
+    return 0
 
 
 def _read_bench(path: Path) -> dict:

@@ -1,0 +1,323 @@
+"""``python -m compare effects``: every effect of every technique, what it costs and how far it is from trace.
+
+One process, back to back, on the picture view (``scenes.view_camera``):
+
+* the feature matrix: each effect x technique at 600x600, n = 6, with the
+  cell's kind (``renderers.registry.effect_support``), the median render time
+  of ``repeats`` renders (min/max beside it), the extra work over the same
+  technique's light-only frame (rays, DE steps or passes) and the error
+  against trace's frame of the same effect (``compare.effects``);
+* repetition: setup and render against the number of copies (1, 4, 16, ...),
+  per technique, until a mesh method runs out of memory or of the time budget;
+* lights: rays and time against the number of lights (1, 2, 4), with shadows;
+* reflections: rays and time against the depth 0..6 (trace and march);
+* seed 001's ray budget from trace's real counts.
+
+Timings are reported, never asserted; they drift between runs, so each
+comparison is made inside one run.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from renderers import OURS, render
+from renderers.meshes import MeshTooLarge, check_fits
+from renderers.registry import effect_support
+from scenes import Camera, Scene, view_camera
+from scenes.effects import parse, scene_radius
+from scenes.status import HIT
+
+from .. import effects as judge
+from ..stats import spread
+
+# The matrix's rows: (label, --effects text, per-method settings).
+ROWS = (
+    ("light", "light", {}),
+    ("shadows", "shadows", {}),
+    ("soft-shadows", "soft-shadows", {}),
+    ("ao", "ao", {}),
+    ("ao (five-sample)", "ao", {"march": {"ao_method": "five-sample"}}),
+    ("glow", "glow", {}),
+    ("orbit-trap", "orbit-trap", {}),
+    ("reflections:2", "reflections:2", {}),
+    ("repeat:16", "repeat:16", {}),
+)
+COPIES = (1, 4, 16, 64, 256, 1024, 4096)
+LIGHTS = (1, 2, 4)
+DEPTHS = tuple(range(7))
+# A repetition case whose setup + render passes this is the technique's last.
+BUDGET_S = 60.0
+
+
+def timed(method: str, scene: Scene, settings: dict, repeats: int) -> tuple:
+    """The last of ``repeats`` frames and the spread of their render and setup seconds."""
+    renders, setups, frame = [], [], None
+    for _ in range(repeats):
+        frame = render(method, scene, **settings)
+        renders.append(frame.stats["render_s"])
+        setups.append(frame.stats["setup_s"])
+    return frame, spread(renders), spread(setups)
+
+
+def extra_work(frame, plain) -> dict:
+    """What the frame did beyond the light-only frame of its technique: rays, DE steps, passes by kind."""
+    out = {}
+    for key in ("rays_by_kind", "steps_by_kind", "passes_by_kind"):
+        mine, theirs = frame.stats.get(key) or {}, plain.stats.get(key) or {}
+        extra = {k: int(v) - int(theirs.get(k, 0)) for k, v in mine.items() if int(v) != int(theirs.get(k, 0))}
+        if extra:
+            out[key] = extra
+    return out
+
+
+def error_against_trace(frame, reference) -> dict | None:
+    """The effect's own error measure against trace's frame of the same scene (None for trace itself)."""
+    if frame.method == "trace" or reference is None:
+        return None
+    out = {"image": judge.image_error(frame, reference)}
+    if "shadow" in frame.maps and "shadow" in reference.maps:
+        agreement = judge.shadow_agreement(frame, reference)
+        agreement.pop("masks")
+        out["shadow"] = agreement | {"passes": judge.shadow_passes(agreement)}
+    if "visibility" in frame.maps and "visibility" in reference.maps:
+        out["penumbra"] = judge.penumbra_error(frame, reference)
+    if "ao" in frame.maps and "ao" in reference.maps:
+        out["ao"] = judge.ao_error(frame, reference)
+    return out
+
+
+def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tuple[list, dict]:
+    """The feature matrix's cells and the frames drawn (``{(label, method): Frame}``)."""
+    camera = view_camera(*size)
+    cells, frames, plains = [], {}, {}
+    for label, text, settings in ROWS:
+        effects = parse(text)
+        name = (effects.switched_on() or ["light"])[0].partition(":")[0]
+        for method in OURS:
+            kind, how = effect_support(method)[name]
+            cell = {"effect": label, "method": method, "kind": kind, "how": how}
+            if kind != "not possible":
+                progress(f"effects: {label} by {method} ...")
+                frame, render_s, setup_s = timed(method, Scene(n, camera, effects=effects),
+                                                 settings.get(method, {}), repeats)
+                frames[(label, method)] = frame
+                plains.setdefault(method, (frame, render_s) if label == "light" else None)
+                plain, plain_s = plains[method]
+                cell.update(render_s=render_s, setup_s=setup_s, extra_ms=1e3 * (render_s["median"] - plain_s["median"]),
+                            extra_work=extra_work(frame, plain), hits=int((frame.status == HIT).sum()),
+                            render_parts=frame.stats["render_parts"], rays_by_kind=frame.stats.get("rays_by_kind"))
+            cells.append(cell)
+        for cell in cells[-len(OURS):]:
+            if cell["kind"] != "not possible":
+                cell["error"] = error_against_trace(frames[(label, cell["method"])], frames.get((label, "trace")))
+    return cells, frames
+
+
+def grid_camera(copies: int, size) -> Camera:
+    """The picture view pulled back until every copy of the grid is in frame."""
+    base = view_camera(*size)
+    eye, target = np.asarray(base.eye), np.asarray(base.target)
+    reach = scene_radius(copies) / scene_radius(1)
+    return replace(base, eye=tuple(target + (eye - target) * reach), target=tuple(target))
+
+
+def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, budget_s: float = BUDGET_S,
+               progress=print) -> list:
+    """Setup and render against copies, per technique; a mesh method stops at its memory or time limit."""
+    rows, stopped = [], {}
+    for count in copies:
+        scene = Scene(n, grid_camera(count, size), effects=parse(f"repeat:{count}"))
+        for method in OURS:
+            if method in stopped:
+                continue
+            row = {"copies": count, "method": method}
+            if method != "march":
+                try:
+                    check_fits(n, 0) if count == 1 else _check_copies_fit(n, count)
+                except MeshTooLarge as error:
+                    stopped[method] = row["stopped"] = f"out of memory: {error}"
+                    rows.append(row)
+                    continue
+            progress(f"effects: repeat:{count} by {method} ...")
+            started = time.perf_counter()
+            frame, render_s, setup_s = timed(method, scene, {}, repeats)
+            row.update(render_s=render_s, setup_s=setup_s, triangles=frame.stats.get("triangles", 0),
+                       scene_bytes=frame.stats.get("scene_bytes", 0), hits=int((frame.status == HIT).sum()))
+            if (time.perf_counter() - started) / repeats > budget_s:
+                stopped[method] = f"past the {budget_s:.0f} s budget per frame at {count} copies"
+            rows.append(row)
+    return rows
+
+
+def _check_copies_fit(n: int, copies: int) -> None:
+    """Refuse a grid whose copied mesh (trace's layout: copies x the level's arrays) would not fit."""
+    from renderers.meshes import available_bytes
+    from scenes.sierpinski import mesh_bytes
+
+    need = 3 * copies * mesh_bytes(n)  # the copies, their float32 concatenation and Embree's own buffers
+    if need > available_bytes():
+        raise MeshTooLarge(f"{copies} copies of level {n} need about {need / 2**30:.1f} GiB")
+
+
+def lights(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
+    """Rays (or steps, passes) and time against the number of lights, each with hard shadows."""
+    rows = []
+    for count in LIGHTS:
+        scene = Scene(n, view_camera(*size), effects=parse(f"lights:{count},shadows"))
+        for method in OURS:
+            progress(f"effects: lights:{count} by {method} ...")
+            frame, render_s, _ = timed(method, scene, {}, repeats)
+            rows.append({"lights": count, "method": method, "render_s": render_s,
+                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind", "passes_by_kind")
+                            if frame.stats.get(k)}})
+    return rows
+
+
+def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
+    """Rays (steps) and time against the reflection depth, for the techniques that reflect."""
+    rows = []
+    for depth in DEPTHS:
+        scene = Scene(n, view_camera(*size), effects=parse(f"reflections:{depth}"))
+        for method in ("trace", "march"):
+            progress(f"effects: reflections:{depth} by {method} ...")
+            frame, render_s, _ = timed(method, scene, {}, repeats)
+            rows.append({"depth": depth, "method": method, "render_s": render_s,
+                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
+    return rows
+
+
+SEED_BUDGET = {"primary": 360_000, "shadow": 180_000, "reflection": 140_000}
+
+
+def ray_budget(n: int = 6, size=(600, 600), depths=(1, 6)) -> list:
+    """Seed 001's scene (object, ground, one light, reflective object) counted by trace, per reflection depth."""
+    rows = []
+    for depth in depths:
+        frame = render("trace", Scene(n, view_camera(*size), effects=parse(f"shadows,reflections:{depth}")))
+        kinds = {k: frame.stats["rays_by_kind"][k] for k in ("primary", "shadow", "reflection")}
+        hits = int((frame.status == HIT).sum())
+        tetra = int(((frame.status == HIT) & ~frame.maps["ground"]).sum())
+        rows.append({"depth": depth, "size": list(size), "rays": kinds, "total": sum(kinds.values()),
+                     "hits": hits, "tetrahedron_hits": tetra, "covered": hits / (size[0] * size[1]),
+                     "tetrahedron_covered": tetra / (size[0] * size[1]),
+                     "line": budget_line(kinds), "seed_line": budget_line(SEED_BUDGET)})
+    return rows
+
+
+def budget_line(kinds: dict) -> str:
+    """Rays by kind the way seed 001 writes them: '360,000 + 180,000 + 140,000 = 680,000'."""
+    parts = [kinds["primary"], kinds["shadow"], kinds["reflection"]]
+    return " + ".join(f"{v:,}" for v in parts) + f" = {sum(parts):,}"
+
+
+def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, progress=print) -> tuple[dict, dict]:
+    """Everything above: ``(record, frames)``; ``quick`` runs smaller and shorter."""
+    from ..io import machine, now, versions
+    from renderers import gl
+
+    if quick:
+        n, size, repeats = min(n, 4), (200, 200), 1
+    cells, frames = matrix(n, size, repeats, progress)
+    record = {
+        "n": n, "size": list(size), "repeats": repeats, "machine": machine(), "gl": gl.renderer_info(),
+        "versions": versions(), "date": now(), "camera": "scenes.view_camera",
+        "matrix": cells,
+        "repetition": repetition(n, size, COPIES[:4] if quick else COPIES, 1 if quick else 2, progress=progress),
+        "lights": lights(n, size, repeats, progress),
+        "reflections": reflection_depths(n, size, repeats, progress),
+        "ray_budget": ray_budget(n, (600, 600) if not quick else size),
+    }
+    return record, frames
+
+
+def plot_matrix(cells, frames, path) -> None:
+    """Every effect (rows) by every technique (columns): its image, or why it cannot be drawn."""
+    from .plots import figure
+
+    labels = [label for label, _, _ in ROWS]
+
+    def draw(fig):
+        axes = fig.subplots(len(labels), len(OURS))
+        for cell in cells:
+            ax = axes[labels.index(cell["effect"]), OURS.index(cell["method"])]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            frame = frames.get((cell["effect"], cell["method"]))
+            if frame is None:
+                ax.text(0.5, 0.5, "not possible", ha="center", va="center", fontsize=9, color="0.4")
+                ax.set_facecolor("0.93")
+            else:
+                ax.imshow(frame.color)
+                ms = 1e3 * cell["render_s"]["median"]
+                ax.set_xlabel(f"{cell['kind']}, {ms:.0f} ms", fontsize=7)
+            if cell["method"] == OURS[0]:
+                ax.set_ylabel(cell["effect"], fontsize=8)
+            if cell["effect"] == labels[0]:
+                ax.set_title(cell["method"], fontsize=9)
+
+    figure(path, draw, size=(6.0, 2.0 * len(labels)))
+
+
+def plot_repetition(rows, path) -> None:
+    """Setup and render time against the number of copies (log-log), each technique until it stops."""
+    from .plots import COLORS, figure
+
+    def draw(fig):
+        setup_ax, render_ax = fig.subplots(1, 2)
+        for method in OURS:
+            mine = [r for r in rows if r["method"] == method and "render_s" in r]
+            if not mine:
+                continue
+            copies = [r["copies"] for r in mine]
+            for ax, key in ((setup_ax, "setup_s"), (render_ax, "render_s")):
+                ax.loglog(copies, [max(r[key]["median"], 1e-4) for r in mine], "o-", color=COLORS[method], label=method)
+        for ax, title in ((setup_ax, "setup (s)"), (render_ax, "render (s)")):
+            ax.set_xlabel("copies of the tetrahedron")
+            ax.set_title(title)
+            ax.legend(fontsize=8)
+
+    figure(path, draw, size=(8.0, 3.4))
+
+
+def _error_text(cell: dict) -> str:
+    error = cell.get("error")
+    if cell["method"] == "trace":
+        return "the reference"
+    if not error:
+        return "no reference (trace cannot draw it)"
+    if "shadow" in error:
+        s = error["shadow"]
+        return (f"shadow mask {100 * s['mismatch_fraction']:.2f}% differ, {100 * s['unexplained_fraction']:.3f}% "
+                f"unexplained ({'passes' if s['passes'] else 'FAILS'})")
+    if "penumbra" in error:
+        return f"visibility mean |error| {error['penumbra']['mean_abs_error']:.3f}"
+    if "ao" in error:
+        return f"AO mean |error| {error['ao']['mean_abs_error']:.3f}, Spearman {error['ao']['spearman']:.2f}"
+    return f"image mean |error| {error['image']['mean_abs']:.1f}/255, {100 * error['image']['above_8_fraction']:.1f}% > 8"
+
+
+def _work_text(extra: dict) -> str:
+    parts = []
+    for key, unit in (("rays_by_kind", "rays"), ("steps_by_kind", "steps"), ("passes_by_kind", "passes")):
+        for kind, count in (extra.get(key) or {}).items():
+            parts.append(f"+{count:,} {kind} {unit}")
+    return ", ".join(parts) or "none"
+
+
+def matrix_rows(record: dict) -> list[dict]:
+    """The feature matrix as table rows: effect, then one cell per technique (kind, ms, extra work, error)."""
+    rows = []
+    for label, _, _ in ROWS:
+        row = {"effect": label}
+        for cell in (c for c in record["matrix"] if c["effect"] == label):
+            if cell["kind"] == "not possible":
+                row[cell["method"]] = "not possible"
+                continue
+            row[cell["method"]] = (f"{cell['kind']}: {1e3 * cell['render_s']['median']:.0f} ms "
+                                   f"({cell['extra_ms']:+.0f}); {_work_text(cell['extra_work'])}; "
+                                   f"{_error_text(cell)}")
+        rows.append(row)
+    return rows
