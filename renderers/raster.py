@@ -35,13 +35,18 @@ NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.floa
 # hull lies in front of the near plane: then every ray's first surface is a
 # front face. Kept this far (relative) from the limit.
 _CULL_SLACK = 1e-6
+# The lit scene's settings (renderers.raster_lit validates them): shadow-map
+# texels per side, SSAO samples a pixel.
+DEFAULT_SHADOW_MAP = 2048
+DEFAULT_SSAO_SAMPLES = 16
 
 
 # How raster draws each effect (see renderers.registry.EFFECT_KINDS).
 EFFECTS = {
     "light": ("native", "Lambert and inverse-square shading of the drawn surface: no extra pass"),
     "lights": ("extra pass", "one more shadow map per light (with shadows)"),
-    "shadows": ("extra pass", "a shadow map per light: the scene drawn once more from the light"),
+    "shadows": ("extra pass", "a shadow map per light: the tetrahedra drawn once more from the light "
+                              "(the ground, under every light and surface, occludes nothing)"),
     "soft-shadows": ("not possible", "a shadow map answers lit or not per texel; a penumbra needs the sphere "
                                      "light's visibility, which filtered maps (PCF, PCSS) only imitate: not built"),
     "ao": ("approximation", "screen-space AO from the depth buffer: one extra full-screen pass, blind to "
@@ -117,8 +122,15 @@ def window_to_view_depth(window_depth, near: float, far: float, reversed_z: bool
 
 
 def check_settings(near: float | None = None, far: float | None = None, depth_format: str = "float32",
-                   supersample: int = 1) -> dict:
-    """The settings of :func:`render`, validated, with a message that says what to pass."""
+                   supersample: int = 1, shadow_map: int = DEFAULT_SHADOW_MAP,
+                   ssao_samples: int = DEFAULT_SSAO_SAMPLES) -> dict:
+    """The settings of :func:`render`, validated, with a message that says what to pass.
+
+    ``shadow_map`` and ``ssao_samples`` matter only to the lit scene
+    (:mod:`renderers.raster_lit`), which owns their ranges.
+    """
+    from . import raster_lit
+
     for name, value in (("near", near), ("far", far)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float, np.number))
                                   or not 0.0 < value < MAX_CLIP or not np.isfinite(value)):
@@ -131,12 +143,22 @@ def check_settings(near: float | None = None, far: float | None = None, depth_fo
             or not 1 <= supersample <= MAX_SUPERSAMPLE:
         raise ValueError(f"supersample must be a whole number from 1 to {MAX_SUPERSAMPLE} (1, 2, 4), got {supersample!r}")
     return {"near": None if near is None else float(near), "far": None if far is None else float(far),
-            "depth_format": depth_format, "supersample": int(supersample)}
+            "depth_format": depth_format, "supersample": int(supersample),
+            "shadow_map": raster_lit.check_shadow_map(shadow_map),
+            "ssao_samples": raster_lit.check_ssao_samples(ssao_samples)}
 
 
-def check_scene(scene: Scene, near: float | None = None, far: float | None = None, **_) -> None:
-    """Refuse clip distances that leave no room for this scene: near must stay below far."""
-    default_near, default_far = clip_planes(scene)
+def check_scene(scene: Scene, near: float | None = None, far: float | None = None, supersample: int = 1,
+                **_) -> None:
+    """Refuse clip distances that leave no room for this scene (near must stay below far), and supersampled effects."""
+    if scene.effects is not None:
+        from . import raster_lit
+
+        if supersample != 1:
+            raise ValueError("supersample is drawn for the bare scene only: leave it at 1 with effects")
+        default_near, default_far = raster_lit.clip_planes(scene)
+    else:
+        default_near, default_far = clip_planes(scene)
     near = default_near if near is None else near
     far = default_far if far is None else far
     if not near < far:
@@ -146,7 +168,7 @@ def check_scene(scene: Scene, near: float | None = None, far: float | None = Non
 
 def render(
     scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32",
-    supersample: int = 1,
+    supersample: int = 1, shadow_map: int = DEFAULT_SHADOW_MAP, ssao_samples: int = DEFAULT_SSAO_SAMPLES,
 ) -> Frame:
     """Rasterize ``scene`` and return its Frame.
 
@@ -163,8 +185,19 @@ def render(
         is their mean, ``coverage`` their hit fraction, status HIT where at
         least half hit, depth and normal those of the hit sample nearest the
         pixel centre.
+    shadow_map, ssao_samples : int
+        Lit scene only: shadow-map texels per side, SSAO samples a pixel.
+
+    With ``scene.effects`` set the lit scene is drawn by
+    :func:`renderers.raster_lit.render`; the bare scene ignores both settings.
     """
-    check_settings(near=near, far=far, depth_format=depth_format, supersample=supersample)
+    check_settings(near=near, far=far, depth_format=depth_format, supersample=supersample,
+                   shadow_map=shadow_map, ssao_samples=ssao_samples)
+    if scene.effects is not None:
+        from . import raster_lit
+
+        return raster_lit.render(scene, near=near, far=far, depth_format=depth_format, supersample=supersample,
+                                 shadow_map=shadow_map, ssao_samples=ssao_samples)
     if supersample > 1:
         return _supersampled(scene, int(supersample), near=near, far=far, depth_format=depth_format)
     default_near, default_far = clip_planes(scene)
