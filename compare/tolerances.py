@@ -81,3 +81,14 @@ SHADOW_EDGE_PX = {"march": 1.5, "raster": 3.0}
 # none may be, beyond a hair (a boundary found through the mask of a 1-pixel
 # feature, which dilation of the boundary can miss).
 SHADOW_UNEXPLAINED_FRACTION = 2e-3
+
+# The lit marcher's GLSL twins (renderers/glsl/lit_scene.glsl, orbitTrapSierpinski)
+# against scenes.lit_de and scenes.de.orbit_trap, in float32:
+# - the scene DE: the tile's local point rounds once in float32 (|p| <= 16
+#   in the tests: ulp ~2e-6), then the level-n DE keeps a few float32 ulp of
+#   that magnitude, as TWIN_F32_ATOL does for |p| <= 4;
+LIT_DE_F32_ATOL = 8 * FLOAT32_EPS * 16
+# - the orbit trap takes |coordinates| before the 2**-n rescale, so a point's
+#   rounding doubles with each fold: TWIN_F32_ATOL times 2**n at the tests'
+#   largest level, 4.
+ORBIT_TRAP_F32_ATOL = TWIN_F32_ATOL * 2**4

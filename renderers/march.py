@@ -51,6 +51,7 @@ DEFAULTS = {
     "precision": "float32",
     "bound": "tetra",
     "relax": 1.2,
+    "ao_method": "steps",  # the lit scene's ambient occlusion (AO_METHODS)
     "packet": 4,
 }
 # How march draws each effect (see renderers.registry.EFFECT_KINDS).
@@ -64,9 +65,12 @@ EFFECTS = {
     "glow": ("native", "the smallest DE a missing ray met on its way"),
     "orbit-trap": ("native", "colour from the folded point at the hit"),
     "reflections": ("extra rays", "one mirror march per tetrahedron hit per bounce"),
-    "repeat": ("native", "the DE folds space into one tile (a modulo), whatever the number of copies"),
+    "repeat": ("native", "the DE moves each point into its own tile (a clamped modulo), capped by the gap to "
+                         "the neighbouring tiles, whatever the number of copies"),
 }
 BOUNDS = ("sphere", "tetra")
+# The lit scene's ambient occlusion: from the primary steps, or five DE samples along the normal.
+AO_METHODS = ("steps", "five-sample")
 PACKETS = (1, 2, 4)
 # Rays of a packet side by side and stacked (march.frag's PACKET_SHAPE).
 PACKET_SHAPE = {1: (1, 1), 2: (1, 2), 4: (2, 2)}
@@ -128,6 +132,9 @@ def check_settings(**settings) -> dict:
         raise ValueError(f"relax must be from 1 (plain steps) to below 2 (over-relaxation factor), got {s['relax']!r}")
     if isinstance(s["packet"], bool) or s["packet"] not in PACKETS:
         raise ValueError(f"packet must be one of {PACKETS} (rays one invocation marches at once), got {s['packet']!r}")
+    if s["ao_method"] not in AO_METHODS:
+        raise ValueError(f"ao_method must be one of {AO_METHODS} (ambient occlusion from the primary march's steps, "
+                         f"or five DE samples along the normal), got {s['ao_method']!r}")
     s["max_steps"] = int(s["max_steps"])
     return s
 
@@ -161,8 +168,16 @@ def render(scene: Scene, **settings) -> Frame:
         Over-relaxation factor in [1, 2): steps of ``relax`` times the DE, checked.
     packet : {1, 2, 4}
         Neighbouring rays one shader invocation marches at once (the same frame).
+    ao_method : {"steps", "five-sample"}
+        The lit scene's ambient occlusion (``scene.effects.ao``): from the
+        primary march's steps, or five DE samples along the normal. A scene
+        with effects is marched by ``renderers.march_lit``.
     """
     s = check_settings(**settings)
+    if scene.effects is not None:  # the lit scene has its own marcher; the bare one stays as it is
+        from . import march_lit
+
+        return march_lit.render(scene, s)
     cam = scene.camera
     caps = stage_caps(scene.n, s)
     setup = Timer()

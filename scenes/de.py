@@ -125,3 +125,37 @@ def normal(points, n: int) -> np.ndarray:
             m[flip, a] = -m[flip, b]
             m[flip, b] = -ma
     return m.reshape(shape_in + (3,))
+
+
+def orbit_trap(points, n: int) -> np.ndarray:
+    """Orbit trap of points: the componentwise smallest ``|coordinate|`` along the fold orbit.
+
+    The orbit is the point and its images after each of the n folds and
+    scalings (``fold``'s steps, same operations in the same order), so near
+    the solid every coordinate stays within the level-0 tetrahedron's
+    [-1, 1] and the trap lies in [0, 1]. The GLSL twin is ``orbitTrapSierpinski``.
+
+    Parameters
+    ----------
+    points : (..., 3) array_like
+        Query points, world units (a repeated tile's local coordinates).
+    n : int
+        Level, >= 0.
+
+    Returns
+    -------
+    (..., 3) float64 array, >= 0.
+    """
+    n = check_level(n)
+    shape_in = np.shape(points)[:-1]
+    p = _check_points(points).copy()
+    trap = np.abs(p)
+    for _ in range(n):
+        for a, b in ((0, 1), (0, 2), (1, 2)):
+            flip = p[:, a] + p[:, b] < 0.0
+            pa = p[flip, a].copy()
+            p[flip, a] = -p[flip, b]
+            p[flip, b] = -pa
+        p = 2.0 * p - 1.0
+        trap = np.minimum(trap, np.abs(p))
+    return trap.reshape(shape_in + (3,))

@@ -205,3 +205,18 @@ void nSierpinskiP(realP x, realP y, realP z, int n, out realP nx, out realP ny, 
     nz = c2x * lx + (c2y * ly + c2z * lz);
 }
 #endif
+
+// Orbit trap: the componentwise smallest |coordinate| of p and of its images
+// after each fold and scaling (foldSierpinski's operations, in its order):
+// the twin of scenes.de.orbit_trap. Near the solid it lies in [0, 1].
+real3 orbitTrapSierpinski(real3 p, int n) {
+    real3 trap = abs(p);
+    for (int i = 0; i < n; i++) {
+        if (p.x + p.y < real(0)) p.xy = -p.yx;
+        if (p.x + p.z < real(0)) p.xz = -p.zx;
+        if (p.y + p.z < real(0)) p.yz = -p.zy;
+        p = real(2) * p - real3(1);
+        trap = min(trap, abs(p));
+    }
+    return trap;
+}

@@ -1,0 +1,310 @@
+"""March of the lit scene (``scenes.effects``): point lights, ground, shadows, AO, glow, orbit trap, mirrors, copies.
+
+``renderers.march.render`` hands a scene with effects here; the bare scene
+never comes here, so its march is unchanged. One compute-shader invocation
+traces one pixel (``renderers/glsl/march_lit.comp``, float32), with the
+scene's DE ``min(repeated tetrahedra, ground square)``
+(``renderers/glsl/lit_scene.glsl``, twin of ``scenes.lit_de``):
+
+1. the primary ray marches from the eye (every ray takes at least one step,
+   so a miss always has a glow) until DE < eps * pixel_angle * t (march's
+   hit rule) or it leaves the scene's box; the normal is the exact face normal
+   (``nSierpinski``) on a tetrahedron and (0, 1, 0) on the ground;
+2. shading is ``radianceAt`` of ``scenes/glsl/lighting.glsl``; the host turns
+   the radiance into colour with ``scenes.shade`` like trace and raster do;
+3. shadows: one march per hit per light, from the hit pushed off along the
+   normal toward the light, blocked where the DE falls below the hit
+   threshold. It tests the tetrahedra only: every light lies above the
+   tetrahedra and the ground is the lowest thing there is, so the ground
+   never stands between a point and a light. Soft shadows keep, for light 0,
+   Quilez's penumbra ``min clamp(k h / s)`` with ``k = penumbra_k()``;
+4. ambient occlusion: ``ao_method="steps"`` from the primary ray's step
+   count, free; ``"five-sample"``: five DE samples along the normal;
+5. glow: the smallest tetrahedron DE a missing ray met (``maps["glow"]``,
+   world units; 0 where the ray hit or is unresolved), drawn as
+   ``GLOW_RGB * exp(-glow / GLOW_WIDTH)`` added to the background;
+6. orbit trap: the albedo ``TRAP_BASE + TRAP_SPAN * trap`` from the folded
+   point's coordinates (``scenes.de.orbit_trap``) replaces ``ALBEDO``;
+7. reflections: from tetrahedron hits a mirror march, shaded like a primary
+   hit (shadows on, no AO of its own), mixed back with ``mixReflection``;
+8. repetition: the DE folds space into the own tile with a safe cap (see
+   ``scenes.lit_de``).
+
+All of it in one dispatch, without stages: :func:`check_scene` refuses
+settings whose worst case reaches llvmpipe's loop budget, naming what to
+lower; a pixel any of whose marches used up its steps is UNRESOLVED.
+"""
+from __future__ import annotations
+
+import time
+from importlib import resources
+
+import numpy as np
+
+from scenes import Scene, lighting, shade
+from scenes.de import SHAPES
+from scenes.effects import (AO_RADIUS, GROUND_Y, LIGHT_POSITIONS, MAX_LIGHTS, REPEAT_SPACING, Effects,
+                            ground_half, penumbra_k)
+from scenes.lighting import SKY
+from scenes.lit_de import BOX_HALF
+
+from . import gl
+from .frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
+from .march import AO_METHODS, check_settings
+
+# The float planes march_lit.comp writes, in order (its PLANE_* defines).
+PLANES = ("depth", "status", "steps", "normal_x", "normal_y", "normal_z", "radiance_r", "radiance_g",
+          "radiance_b", "ground", "shadow", "visibility", "ao", "glow", "shadow_steps", "ao_evals",
+          "mirror_steps", "shadow_rays", "mirror_rays", "extra_evals")
+# Secondary rays start this many hit thresholds off the surface along its
+# normal: a hit lies within one threshold of the face, and the plane DE can
+# under-estimate by up to 3x near edges (tests/test_de.py), so 8 clears the
+# face it leaves while staying a tiny fraction of a pixel footprint.
+SHADOW_OFFSET = 8.0
+# ao_method="steps": ao = 1 - steps / AO_STEPS_SCALE. A ray meeting an open
+# face converges in few steps (the DE is exact there); one threading a crevice
+# or grazing past edges keeps meeting small distances and takes many. The
+# scale is about 5x the median primary steps of the default view's hits
+# (measured 19-20 at n = 4..6, 200-600 px, counted from the eye), so an open
+# face keeps ao ~ 0.8 and a crevice taking 5x the usual steps goes black.
+AO_STEPS_SCALE = 96.0
+# Glow added to the background: colour at zero distance and e-folding width
+# (world units: a twentieth of the tetrahedron's edge, 2 sqrt 2).
+GLOW_RGB = np.array([0.85, 0.55, 0.25])
+GLOW_WIDTH = 2.0 * np.sqrt(2.0) / 20.0
+# Orbit-trap albedo: TRAP_BASE + TRAP_SPAN * trap per channel (trap in [0, 1]).
+TRAP_BASE = 0.25
+TRAP_SPAN = 0.7
+# Boxes are this much larger than what they hold, so rounding never starts a ray inside.
+BOX_MARGIN = 1e-3
+WORKGROUP = (8, 8)  # march_lit.comp's local size
+LOOP_BUDGET = 65535  # llvmpipe's loops-per-invocation limit (see renderers.march.LOOP_BUDGET)
+LOOP_RESERVE = 64  # slack for loops the count below leaves out
+
+
+def step_caps(s: dict) -> dict:
+    """Steps each kind of march may take per ray: ``max_steps`` for all (one setting, one rule)."""
+    return {kind: s["max_steps"] for kind in ("primary", "shadow", "reflection")}
+
+
+def loop_iterations(n: int, s: dict, effects: Effects, max_steps: int | None = None) -> int:
+    """Worst-case loop iterations of one invocation (the quantity llvmpipe caps).
+
+    Every loop trip counts, plus one for the test that ends it; the fold loops
+    are counted as if not unrolled (n + 1 per DE), so this over-counts where
+    the compiler unrolls them.
+    """
+    m = s["max_steps"] if max_steps is None else max_steps
+    fold = n + 1 + (5 if s["shape"] == "exact" else 0)  # sdTetraExact's face loop
+    step = fold + 1  # + the march loop's own trip
+    lights = effects.lights
+    levels = 1 + effects.reflections  # surfaces shaded per pixel at most
+    per_surface = 2 * (n + 1) + (lights + 1)  # normal, orbit trap, radianceAt's light loop
+    if effects.shadows != "off":
+        per_surface += (lights + 1) + lights * (m * step + 1)
+    if s["ao_method"] == "five-sample" and effects.ao:
+        per_surface += 6 + 5 * fold
+    return (m * step + 1 + levels * per_surface + effects.reflections * (m * step + 1)
+            + 2 * (levels + 1) + LOOP_RESERVE)
+
+
+def check_scene(scene: Scene, **settings) -> None:
+    """Refuse settings this lit scene's one-dispatch march cannot honour (ValueError says what to lower)."""
+    s = check_settings(**settings)
+    if s["precision"] != "float32":
+        raise ValueError("the lit scene (effects) marches in float32 only: pass precision='float32'")
+    # The bare marcher's other march variants (where it has them) are not the lit marcher's.
+    for name, plain in (("stepping", "sphere"), ("de", "fold")):
+        if s.get(name, plain) != plain:
+            raise ValueError(f"the lit scene (effects) is sphere traced with the fold DE: pass {name}={plain!r}, "
+                             f"got {s[name]!r}")
+    needed = loop_iterations(scene.n, s, scene.effects)
+    if needed > LOOP_BUDGET:
+        most = 0
+        while loop_iterations(scene.n, s, scene.effects, most + 1) <= LOOP_BUDGET:
+            most += 1
+        hint = f"lower max_steps to at most {most}" if most else "lower n"
+        raise ValueError(
+            f"march of {scene.effects.describe()} at n = {scene.n} could run {needed:,} loop iterations per pixel, "
+            f"over llvmpipe's {LOOP_BUDGET:,} (it would cut marches short): {hint}, or lower reflections, "
+            f"lights or n")
+
+
+def _defines(n: int, s: dict, effects: Effects) -> dict:
+    """The compile-time constants of march_lit.comp and lit_scene.glsl."""
+    def real(value):
+        return repr(float(value))
+
+    tiles_half = (effects.side - 1) / 2.0 * REPEAT_SPACING + BOX_HALF
+    defines = {
+        "N_LEVEL": n, "SHAPE": SHAPES.index(s["shape"]), "LIT_SIDE": effects.side, "LIT_SPACING": real(REPEAT_SPACING),
+        "LIT_BOX_HALF": real(BOX_HALF), "LIT_GROUND_Y": real(GROUND_Y), "LIT_GROUND_HALF": real(ground_half(effects.copies)),
+        "LIT_TOP": real(BOX_HALF), "LIT_TILES_HALF": real(tiles_half), "LIT_MARGIN": real(BOX_MARGIN),
+        "LIGHTS": effects.lights, "SHADOWS": ("off", "hard", "soft").index(effects.shadows),
+        "PENUMBRA_K": real(penumbra_k()), "SHADOW_OFFSET": real(SHADOW_OFFSET),
+        "AO_METHOD": (1 + AO_METHODS.index(s["ao_method"])) if effects.ao else 0,
+        "AO_RADIUS": real(AO_RADIUS), "AO_STEPS_SCALE": real(AO_STEPS_SCALE),
+        "ORBIT_TRAP": int(effects.orbit_trap), "TRAP_BASE": real(TRAP_BASE), "TRAP_SPAN": real(TRAP_SPAN),
+        "REFLECTIONS": effects.reflections,
+    }
+    # Planes of the result buffer; the normal and radiance take three each.
+    index = {name: k for k, name in enumerate(PLANES)}
+    for name in ("depth", "status", "steps", "ground", "shadow", "visibility", "ao", "glow", "shadow_steps",
+                 "ao_evals", "mirror_steps", "shadow_rays", "mirror_rays", "extra_evals"):
+        defines[f"PLANE_{name.upper()}"] = index[name]
+    defines["PLANE_NORMAL"], defines["PLANE_RADIANCE"] = index["normal_x"], index["radiance_r"]
+    return defines
+
+
+def _source(name: str, n: int, s: dict, effects: Effects) -> str:
+    """GLSL of ``renderers/glsl/<name>``: version, types, constants, lighting, the DEs, then the file."""
+    defines = "".join(f"#define {k} {v}\n" for k, v in _defines(n, s, effects).items())
+    glsl_dir = resources.files("renderers").joinpath("glsl")
+    body = glsl_dir.joinpath(name).read_text()
+    # gl.glsl: the version line, the real types, sierpinski.glsl, then the file.
+    version, rest = gl.glsl(name, "float32", with_de=True).split("\n", 1)
+    prefix = rest[: len(rest) - len(body)]
+    return "\n".join([version, defines + prefix, lighting.glsl_source(), glsl_dir.joinpath("lit_scene.glsl").read_text(),
+                      body])
+
+
+def shader_source(n: int, s: dict, effects: Effects) -> str:
+    """The lit marcher's GLSL with level, shape and the effects compiled in."""
+    if len(LIGHT_POSITIONS) != MAX_LIGHTS:
+        raise AssertionError("march_lit.comp's visibility array is written for MAX_LIGHTS lights")
+    return _source("march_lit.comp", n, s, effects)
+
+
+def render(scene: Scene, s: dict) -> Frame:
+    """March the lit ``scene`` with march's checked settings ``s`` and return its Frame.
+
+    ``packet``, ``relax`` and ``bound`` are the bare marcher's speed-ups and do
+    not apply: every ray here takes plain steps (times ``step_factor``) and
+    starts at the eye. ``ao_method`` picks the ambient occlusion (see the module).
+    """
+    check_scene(scene, **s)
+    effects, cam = scene.effects, scene.camera
+    setup = Timer()
+    program, result = _pipeline(scene, s, setup)
+    span = Timer()
+    count = cam.width * cam.height
+    with span("march_s"):
+        program.run(*_groups(cam.size))
+        gl.context().finish()
+    with span("readback_s"):
+        planes = np.empty(len(PLANES) * count, dtype=np.float32)
+        result.read_into(planes, size=planes.nbytes)
+    with span("convert_s"):
+        maps_in = {name: planes[k * count:(k + 1) * count].reshape(cam.height, cam.width)
+                   for k, name in enumerate(PLANES)}
+        frame_parts = _arrays(maps_in, effects)
+    with span("shade_s"):
+        color = shade(frame_parts["normal"], frame_parts["status"], value=frame_parts["radiance"])
+        if effects.glow:
+            _add_glow(color, frame_parts["status"], frame_parts["maps"]["glow"])
+    for obj in (program, result):
+        obj.release()
+    return _frame(scene, s, setup, span, color, frame_parts, maps_in)
+
+
+def _arrays(planes: dict, effects: Effects) -> dict:
+    """The Frame's arrays and maps from the result planes."""
+    status = planes["status"].astype(np.uint8)
+    hit = status == HIT
+    normal = np.stack([planes["normal_x"], planes["normal_y"], planes["normal_z"]], axis=-1)
+    radiance = np.stack([planes["radiance_r"], planes["radiance_g"], planes["radiance_b"]], axis=-1)
+    maps = {"ground": (planes["ground"] > 0) & hit}
+    if effects.shadows != "off":
+        maps["shadow"] = (planes["shadow"] > 0) & hit
+    if effects.shadows == "soft":
+        maps["visibility"] = np.where(hit, planes["visibility"], np.float32(1.0)).astype(np.float32)
+    if effects.ao:
+        maps["ao"] = np.ascontiguousarray(planes["ao"], dtype=np.float32)
+    if effects.glow:
+        maps["glow"] = np.ascontiguousarray(planes["glow"], dtype=np.float32)
+    return {"status": status, "depth": np.ascontiguousarray(planes["depth"]), "normal": normal,
+            "radiance": radiance.astype(np.float64), "steps": planes["steps"].astype(np.int32), "maps": maps}
+
+
+def _add_glow(color: np.ndarray, status: np.ndarray, glow: np.ndarray) -> None:
+    """Misses get ``SKY + GLOW_RGB * exp(-glow / GLOW_WIDTH)``, quantised as ``shade`` does."""
+    miss = status == MISS
+    value = SKY + GLOW_RGB * np.exp(-glow[miss].astype(np.float64) / GLOW_WIDTH)[:, None]
+    color[miss] = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def _frame(scene, s, setup, span, color, parts, planes) -> Frame:
+    hit = parts["status"] == HIT
+    effects = scene.effects
+
+    def total(name):
+        return int(planes[name].astype(np.float64).sum())
+
+    # Counted as the ray-budget seed counts rays: one shadow ray per hit per
+    # light, one mirror ray per tetrahedron hit per bounce; every pixel's primary.
+    rays_by_kind = {"primary": scene.camera.width * scene.camera.height,
+                    "shadow": total("shadow_rays"), "reflection": total("mirror_rays")}
+    steps_by_kind = {"primary": int(parts["steps"].sum(dtype=np.int64)), "shadow": total("shadow_steps"),
+                     "ao": total("ao_evals"), "reflection": total("mirror_steps")}
+    stats = cost(
+        setup.parts, span.parts, rays=sum(rays_by_kind.values()), rays_by_kind=rays_by_kind,
+        steps_by_kind=steps_by_kind,
+        # Every step is one full scene DE; + a fold-sized evaluation per normal and orbit trap.
+        de_evals=sum(steps_by_kind.values()) + total("extra_evals"), de_evals_kind="full", scene_bytes=4,
+        unresolved=int((parts["status"] == UNRESOLVED).sum()), max_steps_used=int(parts["steps"].max()),
+        passes=1, stages=1, step_caps=step_caps(s), loop_iterations_worst=loop_iterations(scene.n, s, effects),
+        effects=effects.describe(), settings=s, hits=int(hit.sum()),
+    )
+    return Frame(method="march", color=color, depth=parts["depth"], normal=parts["normal"], status=parts["status"],
+                 steps=parts["steps"], stats=stats, maps=parts["maps"])
+
+
+def _groups(size) -> tuple[int, int]:
+    return -(-size[0] // WORKGROUP[0]), -(-size[1] // WORKGROUP[1])
+
+
+def _pipeline(scene: Scene, s: dict, setup: Timer):
+    """Program, uniforms and result buffer, with llvmpipe's JIT forced by one work group; timed into ``setup``."""
+    ctx = gl.context()
+    cam = scene.camera
+    with setup("compile_s"):
+        program = ctx.compute_shader(shader_source(scene.n, s, scene.effects))
+    with setup("upload_s"):
+        f, r, u = cam.basis()
+        uniforms = {"u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
+                    "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_max_steps": s["max_steps"],
+                    "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"],
+                    "u_max_dist": s["max_dist"]}
+        for name, value in uniforms.items():
+            if name in program:  # the GLSL compiler drops uniforms it does not use
+                program[name].value = value
+        result = ctx.buffer(reserve=len(PLANES) * cam.width * cam.height * 4)
+        result.bind_to_storage_buffer(0)
+        ctx.finish()
+    start = time.perf_counter()
+    program.run(1, 1)  # llvmpipe compiles at first use; the real run overwrites this group's pixels
+    ctx.finish()
+    setup.parts["jit_s"] = time.perf_counter() - start
+    return program, result
+
+
+def evaluate_scene_de(points, n: int, effects: Effects, shape: str = "planes") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the GLSL twins (scene DE and orbit trap) on points, in a compute shader.
+
+    Returns float64 copies of the GLSL results: distances (N,), on-ground
+    flags (N,) bool and orbit traps (N, 3) (of the points as given, at level n).
+    """
+    s = check_settings(shape=shape)
+    p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=np.float32)
+    ctx = gl.context()
+    program = ctx.compute_shader(_source("lit_eval.comp", n, s, effects))
+    source = ctx.buffer(p.tobytes())
+    result = ctx.buffer(reserve=max(1, len(p)) * 5 * 4)
+    source.bind_to_storage_buffer(0)
+    result.bind_to_storage_buffer(1)
+    program["u_count"] = len(p)
+    program.run((len(p) + 63) // 64)
+    values = np.frombuffer(result.read(), dtype=np.float32).reshape(-1, 5)[: len(p)].astype(np.float64)
+    for obj in (source, result, program):
+        obj.release()
+    return values[:, 0], values[:, 1] > 0, values[:, 2:]
