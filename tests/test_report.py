@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from compare.bench import doc, report, sweep
+from compare.bench import doc, effects, report, sweep
 from compare.stats import pareto
 
 
@@ -21,13 +21,16 @@ def built(tmp_path_factory):
     specs += [spec("pareto", m, 3) for m in ("raster", "trace", "march")]
     specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "march", 3, {"shape": "exact"}),
               spec("pareto", "raster", 3, {"supersample": 2})]
-    specs += [spec("budget", "trace", 3, {"shadows": True, "bounces": 1})]
     specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3)]
     records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2)
     machine = json.loads((root / "sweep" / sweep.MACHINE).read_text())
     out = root / "out"
     out.mkdir()
-    report.build(records, machine, out, quick=True)
+    record, frames = effects.run(n=2, size=(48, 48), repeats=1, copies=(1, 4), budget_size=(48, 48), progress=print)
+    (root / "effects").mkdir()
+    for name, write in effects.files(record, frames).items():
+        write(root / "effects" / name)
+    report.build(records, machine, out, quick=True, effects_path=root / "effects" / "effects.json")
     return out, records
 
 
@@ -35,7 +38,8 @@ def test_every_section_is_there_with_pictures(built):
     out, _ = built
     text = (out / "README.md").read_text()
     for heading in ("The three techniques side by side", "Cost against n", "Speed against error",
-                    "Peers, side by side in the same run", "The seeds' claims, measured", "Machine"):
+                    "Peers, side by side in the same run", "Effects, technique by technique",
+                    "The seeds' claims, measured", "Machine"):
         assert f"## {heading}" in text, heading
     for picture in re.findall(r"!\[[^]]*\]\(([^)]+)\)", text):
         assert (out / picture).stat().st_size > 1000, picture

@@ -52,7 +52,7 @@ class Doc:
                "code{background:#f3f3f3;padding:0 3px}</style>"]
         for block in self.blocks:
             if block[0] == "h":
-                out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
+                out.append(f"<h{block[1]} id='{slug(block[2])}'>{html.escape(block[2])}</h{block[1]}>")
             elif block[0] == "p":
                 out.append(f"<p>{inline(block[1])}</p>")
             elif block[0] == "ul":
@@ -66,10 +66,28 @@ class Doc:
         return "\n".join(out) + "\n"
 
 
+def slug(heading: str) -> str:
+    """The anchor GitHub gives a Markdown heading (and index.html gives its h tag): lower case, spaces to
+    hyphens, punctuation dropped."""
+    import re
+
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def link(text: str, heading: str) -> str:
+    """A Markdown link to a heading of the same document."""
+    return f"[{text}](#{slug(heading)})"
+
+
 def inline(text):
-    escaped = html.escape(text)
+    """A Markdown line as HTML: `code`, **bold** and [links](#anchor) (what the report writes)."""
+    import re
+
+    escaped = html.escape(text, quote=False)
     parts = escaped.split("`")
-    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+    out = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+    out = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", out)
+    return re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r"<a href='\2'>\1</a>", out)
 
 
 def cell(value):

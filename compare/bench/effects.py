@@ -213,22 +213,26 @@ def budget_line(kinds: dict) -> str:
     return " + ".join(f"{v:,}" for v in parts) + f" = {sum(parts):,}"
 
 
-def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, progress=print) -> tuple[dict, dict]:
-    """Everything above: ``(record, frames)``; ``quick`` runs smaller and shorter."""
-    from ..io import machine, now, versions
+def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
+        progress=print) -> tuple[dict, dict]:
+    """Everything above: ``(record, frames)``. ``quick``: n <= 4 at 200x200, one render a cell, up to 64
+    copies, the ray budget at 200x200; ``copies`` and ``budget_size`` override (tests run tiny ones)."""
     from renderers import gl
 
+    from ..io import machine, now, versions
+
     if quick:
-        n, size, repeats = min(n, 4), (200, 200), 1
+        n, size, repeats, budget_size = min(n, 4), (200, 200), 1, (200, 200)
+    copies = copies or (COPIES[:4] if quick else COPIES)
     cells, frames = matrix(n, size, repeats, progress)
     record = {
         "n": n, "size": list(size), "repeats": repeats, "machine": machine(), "gl": gl.renderer_info(),
         "versions": versions(), "date": now(), "camera": "scenes.view_camera",
         "matrix": cells,
-        "repetition": repetition(n, size, COPIES[:4] if quick else COPIES, 1 if quick else 2, progress=progress),
+        "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
-        "ray_budget": ray_budget(n, (600, 600) if not quick else size),
+        "ray_budget": ray_budget(n, budget_size),
     }
     return record, frames
 
@@ -321,3 +325,22 @@ def matrix_rows(record: dict) -> list[dict]:
                                    f"{_error_text(cell)}")
         rows.append(row)
     return rows
+
+
+def picture_name(label: str) -> str:
+    """File stem of a matrix cell's picture: 'ao (five-sample)' -> 'ao-five-sample'."""
+    return label.replace(" ", "-").replace(":", "").replace("(", "").replace(")", "")
+
+
+def files(record: dict, frames: dict) -> dict:
+    """``{name: writer}``: effects.json, the matrix and repetition plots, and each cell's picture."""
+    from skimage.io import imsave
+
+    from ..io import json_text
+
+    out = {"effects.json": lambda p: p.write_text(json_text(record)),
+           "effects.png": lambda p: plot_matrix(record["matrix"], frames, p),
+           "repetition.png": lambda p: plot_repetition(record["repetition"], p)}
+    for (label, method), frame in frames.items():
+        out[f"{picture_name(label)}_{method}.png"] = lambda p, f=frame: imsave(p, f.color, check_contrast=False)
+    return out

@@ -9,6 +9,7 @@ this run; every ranking rests on disjoint bootstrap intervals.
 """
 from __future__ import annotations
 
+import inspect
 import json
 import shutil
 import sys
@@ -301,53 +302,60 @@ def memory_section(doc, records, out_dir) -> None:
     doc.table(["method", "n", "scene bytes", "peak above floor", "floor (after the smallest scene)"], rows)
 
 
-def claims_section(doc, records, quick, out_dir) -> None:
-    doc.h("The seeds' claims, measured")
+CLAIMS = "The seeds' claims, measured"
+
+
+def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
+    """One row per claim: the seed's words, the rule that decides (written beside the claim, not by
+    hand), the verdict, the figure, and the command that measures it."""
+    from . import effect_claims
+
+    doc.h(CLAIMS)
+    doc.p("Each verdict is one of holds / holds in part / does not hold, decided by the rule in its row from this "
+          "run's numbers; a claim this run could not measure says why.")
     rows = []
-    for name, run in claim_runs(records, quick, out_dir):
+    for name, run, verdict_fn in claim_runs(records, quick, out_dir):
         try:
             result = run()
         except Exception as error:  # a claim that cannot be measured is reported, not hidden
             result = {"claim": name, "verdict": "not measured", "number": f"{type(error).__name__}: {error}"}
-        rows.append([result["claim"], result["verdict"], result["number"]])
-    doc.table(["claim", "verdict", "measured"], rows)
-    for picture in ("ao.png", "convergence.png"):
+        rule = " ".join(inspect.getdoc(verdict_fn).split()) if verdict_fn else result.get("rule", "")
+        rows.append([result.get("seed", "000"), result["claim"], rule, result["verdict"], result["number"],
+                     "`python -m compare report`"])
+    for result in effect_claims.all_claims(effects_record) if effects_record else []:
+        rows.append([result["seed"], result["claim"], result["rule"], result["verdict"], result["number"],
+                     f"`{result['command']}`"])
+    doc.table(["seed", "claim (the seed's words)", "rule", "verdict", "measured", "command"], rows)
+    for picture, caption in (("ao.png", "Step count against hemisphere occlusion: look for dark steps where the "
+                                        "reference AO is dark (creases), not along silhouettes."),
+                             ("convergence.png", "The DE along rays approaching the surface: straight lines on the "
+                                                 "log axis are exponential convergence.")):
         if (out_dir / picture).exists():
             doc.img(picture, picture[:-4])
+            doc.p(caption)
 
 
 def claim_runs(records, quick, out_dir):
+    """(name, measure, verdict rule) of each sweep-based claim."""
     small = quick
     return [
-        ("after ten iterations a million triangles", lambda: claims.triangles(10)),
-        ("marching cost does not grow with the number of triangles", lambda: claims.march_cost_vs_triangles(records)),
+        ("after ten iterations a million triangles", lambda: claims.triangles(10), None),
+        ("marching cost does not grow with the number of triangles", lambda: claims.march_cost_vs_triangles(records),
+         claims.march_cost_verdict),
         ("converges exponentially as it gets closer",
-         lambda: claims.convergence(n=4 if small else 8, plot_path=out_dir / "convergence.png")),
+         lambda: claims.convergence(n=4 if small else 8, plot_path=out_dir / "convergence.png"), claims.convergence_verdict),
         ("step count gives ambient occlusion for free",
          lambda: claims.ambient_occlusion(n=4 if small else 6, size=(120, 120) if small else (200, 200),
-                                          rays_per_pixel=16 if small else 64, plot_path=out_dir / "ao.png")),
-        ("a DE must not overestimate", lambda: claims.de_bound(n=4 if small else 6, samples=4000 if small else 20000)),
-        ("the ray budget", lambda: ray_budget(records)),
-        ("ray tracing is very slow", lambda: claims.ray_tracing_slow(records)),
-        ("rasterization runs in real time; 60 times every second", lambda: claims.real_time(records)),
-        ("the better the estimate, the fewer marches", lambda: claims.better_estimate(records)),
+                                          rays_per_pixel=16 if small else 64, plot_path=out_dir / "ao.png"),
+         claims.ao_verdict),
+        ("a DE must not overestimate", lambda: claims.de_bound(n=4 if small else 6, samples=4000 if small else 20000),
+         None),
+        ("ray tracing is very slow", lambda: claims.ray_tracing_slow(records), claims.ray_tracing_slow_verdict),
+        ("rasterization runs in real time; 60 times every second", lambda: claims.real_time(records),
+         claims.real_time_verdict),
+        ("the better the estimate, the fewer marches", lambda: claims.better_estimate(records),
+         claims.better_estimate_verdict),
     ]
-
-
-def ray_budget(records):
-    """The seed's 360,000 + 180,000 + 140,000 = 680,000, counted for this scene from the sweep's
-    shadows + one-bounce trace case and the primary-only trace case of the same level and size."""
-    one = [r for r in ok(records, "budget") if r["spec"]["settings"].get("bounces") == 1]
-    if not one:
-        raise LookupError("no ray-budget case in this sweep")
-    r = one[0]
-    plain = next((p for p in ok(records, method="trace") if not p["spec"]["settings"]
-                  and p["spec"]["n"] == r["spec"]["n"] and p["spec"]["size"] == r["spec"]["size"]), None)
-    if plain is None:
-        raise LookupError("no primary-only trace case beside the ray-budget case")
-    return claims.ray_budget_counts(r["spec"]["size"], plain["hits"], plain["rays_by_kind"], r["hits"],
-                                    r["rays_by_kind"])
-
 
 
 def bench_section(doc, benches) -> None:
@@ -410,14 +418,18 @@ def findings(records) -> list[str]:
     return out
 
 
-def build(raw_records, machine, out_dir: Path, quick: bool, benches=()) -> None:
+def build(raw_records, machine, out_dir: Path, quick: bool, benches=(), effects_path=None) -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs
-    (and ``python -m compare bench`` results, one per machine)."""
+    (``python -m compare bench`` results, one per machine, and a ``python -m compare effects`` record,
+    measured now when ``effects_path`` is None)."""
+    from . import report_effects
+
     records = sweeps.aggregate(raw_records)
+    effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
     doc = Doc()
     header(doc, records, machine, quick)
     doc.h("Findings")
-    doc.bullets(findings(records))
+    doc.bullets(findings(records) + report_effects.findings(effects_record))
     doc.h("The three techniques side by side")
     show_n, show_size = (4, (300, 300)) if quick else (6, (600, 600))
     summaries = showcase(show_n, show_size, out_dir)
@@ -439,7 +451,8 @@ def build(raw_records, machine, out_dir: Path, quick: bool, benches=()) -> None:
     if benches:
         bench_section(doc, benches)
     memory_section(doc, records, out_dir)
-    claims_section(doc, records, quick, out_dir)
+    report_effects.section(doc, effects_record)
+    claims_section(doc, records, quick, out_dir, effects_record)
     doc.h("The construction in motion")
     from ..demo.animation import make_animation
 
@@ -454,7 +467,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, benches=()) -> None:
     (out_dir / "index.html").write_text(doc.html("Sierpinski: raster vs trace vs march"))
 
 
-def write(sweep_dir, target: Path, quick: bool, progress=True, benches=()) -> Path:
+def write(sweep_dir, target: Path, quick: bool, progress=True, benches=(), effects_path=None) -> Path:
     """Run or resume the sweep in ``sweep_dir``, then write the report into ``target`` whole.
 
     The report is built in a scratch folder beside ``target`` and moved into
@@ -468,8 +481,9 @@ def write(sweep_dir, target: Path, quick: bool, progress=True, benches=()) -> Pa
     scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
         if progress:
-            print("writing the report (showcase renders and the claims take a minute) ...", file=sys.stderr)
-        build(records, machine, scratch, quick, benches)
+            print("writing the report (showcase renders and the claims take a minute"
+                  f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
+        build(records, machine, scratch, quick, benches, effects_path)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

@@ -30,6 +30,8 @@ def register(commands) -> dict:
     rep.add_argument("--reports", type=a.out_dir, default=Path("reports"), help="where report folders go (default reports)")
     rep.add_argument("--bench", type=Path, nargs="+", default=[],
                      help="bench.json files of `python -m compare bench`, one per machine, shown side by side")
+    rep.add_argument("--effects", type=Path, help="effects.json of `python -m compare effects` (its pictures "
+                                                  "beside it); default: measure the effects now")
     ben = commands.add_parser("bench", help="ours against every peer back to back, each ratio against its target")
     ben.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
     ben.add_argument("--repeats", type=a.whole_number(1, "--repeats", 100), default=7,
@@ -48,22 +50,6 @@ def register(commands) -> dict:
             "effects": cmd_effects}
 
 
-def effects_files(record: dict, frames: dict) -> dict:
-    """``{name: writer}``: effects.json, the matrix and repetition plots, and each cell's image."""
-    from skimage.io import imsave
-
-    from ..bench import effects
-    from ..io import json_text
-
-    files = {"effects.json": lambda p: p.write_text(json_text(record)),
-             "effects.png": lambda p: effects.plot_matrix(record["matrix"], frames, p),
-             "repetition.png": lambda p: effects.plot_repetition(record["repetition"], p)}
-    for (label, method), frame in frames.items():
-        name = label.replace(" ", "-").replace(":", "").replace("(", "").replace(")", "")
-        files[f"{name}_{method}.png"] = lambda p, f=frame: imsave(p, f.color, check_contrast=False)
-    return files
-
-
 def cmd_effects(args) -> int:
     from ..bench import effects
 
@@ -75,7 +61,7 @@ def cmd_effects(args) -> int:
     for row in record["ray_budget"]:
         print(f"seed 001's ray budget, reflection depth {row['depth']}: {row['line']} "
               f"(seed: {row['seed_line']}; {100 * row['covered']:.0f}% of pixels hit)")
-    write_outputs(args.out, effects_files(record, frames))
+    write_outputs(args.out, effects.files(record, frames))
     print(f"wrote {args.out / 'effects.json'} and {len(frames) + 2} pictures", file=sys.stderr)
     return 0
 
@@ -90,6 +76,16 @@ def _read_bench(path: Path) -> dict:
     if not isinstance(record, dict) or not {"pairs", "floors", "machine", "gl"} <= set(record):
         raise a.UsageError(f"--bench {path} is not a bench.json from `python -m compare bench`")
     return record
+
+
+def _is_effects_record(path: Path) -> bool:
+    import json
+
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(record, dict) and {"matrix", "repetition", "lights", "reflections", "ray_budget"} <= set(record)
 
 
 def cmd_bench(args) -> int:
@@ -152,9 +148,11 @@ def cmd_report(args) -> int:
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
     benches = [_read_bench(path) for path in args.bench]
+    if args.effects is not None and not _is_effects_record(args.effects):
+        raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
     a.need_gl()
     started = time.perf_counter()
-    written = report.write(sweep_dir, target, args.quick, benches=benches)
+    written = report.write(sweep_dir, target, args.quick, benches=benches, effects_path=args.effects)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

@@ -1,0 +1,129 @@
+"""The report's effects section and effect findings, from one ``python -m compare effects`` record."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from renderers import OURS
+
+from . import effects
+from .doc import ms
+
+SECTION = "Effects, technique by technique"
+
+
+def obtain(record_path: Path | None, out_dir: Path, quick: bool, progress=print) -> dict:
+    """The effects record with its pictures in ``out_dir``: read from ``record_path``'s folder, or measured now."""
+    import json
+
+    if record_path is not None:
+        record = json.loads(Path(record_path).read_text())
+        for picture in Path(record_path).parent.glob("*.png"):
+            shutil.copy(picture, out_dir / picture.name)
+        return record
+    return measure(out_dir, quick, progress)
+
+
+def measure(out_dir: Path, quick: bool, progress=print) -> dict:
+    """Run the effects benchmark now and write its files (effects.json and the pictures) into ``out_dir``."""
+    record, frames = effects.run(quick=quick, progress=progress)
+    for name, write in effects.files(record, frames).items():
+        write(out_dir / name)
+    return record
+
+
+def section(doc, record: dict) -> None:
+    n, (w, h) = record["n"], record["size"]
+    doc.h(SECTION)
+    doc.p(f"Seed 001's lit scene (a point light with Lambert's cosine law and inverse-square falloff, a ground "
+          f"square) and every effect of both seeds, at {w}x{h}, n = {n}, from the picture view; medians of "
+          f"{record['repeats']} renders in one process (`python -m compare effects`, {record['date']}). A cell's "
+          f"kind says what the technique pays: native (its own pass does it), extra rays, extra pass, approximation "
+          f"(a different quantity, measured against the reference), mesh copies, or not possible (with the reason). "
+          f"Extra time and work are over the same technique's light-only frame; errors are against trace's frame "
+          f"of the same effect, on the pixels both see on the same surface.")
+    doc.table(["effect", *OURS], [[row["effect"], *(row.get(m, "") for m in OURS)]
+                                  for row in effects.matrix_rows(record)])
+    reasons = {(c["effect"], c["method"]): c["how"] for c in record["matrix"] if c["kind"] == "not possible"}
+    doc.bullets([f"{method}, {effect}: {how}" for (effect, method), how in reasons.items()])
+    doc.img("effects.png", "every effect (rows) by every technique (columns)")
+    doc.p("Look across a row: where trace, march and raster agree the pictures match pixel for pixel; raster's AO "
+          "is screen-space (it darkens what the depth buffer shows, not what the hemisphere holds), march's "
+          "step-count AO darkens where rays grazed edges, and its five-sample AO tracks trace's hemisphere rays. "
+          "Soft shadows: march's one shadow march against trace's N rays to the sphere light.")
+    _repetition(doc, record)
+    _lights(doc, record)
+    _reflections(doc, record)
+    _budget(doc, record)
+
+
+def _repetition(doc, record) -> None:
+    doc.h("Repetition: copies against cost", 3)
+    rows = []
+    for r in record["repetition"]:
+        if "render_s" not in r:
+            rows.append([r["copies"], r["method"], "-", "-", "-", r.get("stopped", "")])
+            continue
+        rows.append([r["copies"], r["method"], f"{r['setup_s']['median']:.3f} s", ms(r["render_s"]["median"]),
+                     f"{r['triangles']:,}", ""])
+    doc.table(["copies", "method", "setup", "render", "triangles", "stopped"], rows)
+    stops = [f"{r['method']} stops at {r['copies']} copies ({r['stopped']})" for r in record["repetition"] if r.get("stopped")]
+    doc.p("The camera pulls back until every copy is in frame. March folds space into one tile (a modulo), so "
+          "its cost follows the pixels the copies cover, not their number; raster draws one mesh instanced; "
+          "trace copies the mesh per tile (embreex has no instancing) and builds a BVH over all of it. "
+          + ("; ".join(stops) + "." if stops else "No technique ran out of memory or time up to the largest grid."))
+    doc.img("repetition.png", "setup and render time against copies")
+    doc.p("Look at the slopes: a technique whose line rises with the copies pays per copy; a flat line pays per pixel.")
+
+
+def _lights(doc, record) -> None:
+    doc.h("Lights: one, two, four", 3)
+    rows = []
+    for r in record["lights"]:
+        work = r.get("rays_by_kind") or r.get("passes_by_kind") or {}
+        rows.append([r["lights"], r["method"], ms(r["render_s"]["median"]),
+                     ", ".join(f"{k} {v:,}" for k, v in work.items() if v)])
+    doc.table(["lights", "method", "render", "rays or passes"], rows)
+
+
+def _reflections(doc, record) -> None:
+    doc.h("Reflections by depth", 3)
+    rows = [[r["depth"], r["method"], ms(r["render_s"]["median"]),
+             f"{(r.get('rays_by_kind') or {}).get('reflection', 0):,}",
+             f"{(r.get('steps_by_kind') or {}).get('reflection', 0):,}"] for r in record["reflections"]]
+    doc.table(["depth", "method", "render", "reflection rays", "reflection DE steps"], rows)
+    doc.p("Depth 0 is the light-only frame exactly (tested). Rasterization cannot mirror: it draws what one eye sees.")
+
+
+def _budget(doc, record) -> None:
+    doc.h("Seed 001's ray budget, counted", 3)
+    for r in record["ray_budget"]:
+        doc.p(f"Reflection depth {r['depth']}: **{r['line']}** rays (primary + shadow + reflection), against the "
+              f"seed's {r['seed_line']}. Here {100 * r['covered']:.0f}% of the {r['size'][0]}x{r['size'][1]} frame "
+              f"is object or ground (the seed: about half is sky) and the tetrahedron covers "
+              f"{100 * r['tetrahedron_covered']:.0f}% (the only reflective surface, as in the seed, where all but "
+              f"the ground reflect); every hit sends a shadow ray, so do the points mirror rays reach.")
+
+
+def findings(record: dict) -> list[str]:
+    """Quotable sentences from the effects record, each with its figure."""
+    out = []
+    cells = {(c["effect"], c["method"]): c for c in record["matrix"]}
+    try:
+        soft_t, soft_m = cells[("soft-shadows", "trace")], cells[("soft-shadows", "march")]
+        err = (soft_m.get("error") or {}).get("penumbra", {})
+        out.append(f"Soft shadows: march's one shadow march renders in {ms(soft_m['render_s']['median'])} against "
+                   f"trace's {ms(soft_t['render_s']['median'])} for its area light; the penumbra's mean error "
+                   f"against trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.")
+        shadow = (cells[("shadows", "march")].get("error") or {}).get("shadow", {})
+        raster = (cells[("shadows", "raster")].get("error") or {}).get("shadow", {})
+        out.append(f"Hard shadows agree with trace's on {100 * (1 - shadow.get('mismatch_fraction', 1)):.2f}% of "
+                   f"pixels for march and {100 * (1 - raster.get('mismatch_fraction', 1)):.2f}% for raster's shadow "
+                   f"map; the rest lie within each one's resolution of the shadow's edge.")
+        copies = [r for r in record["repetition"] if r["method"] == "march" and "render_s" in r]
+        if len(copies) > 1:
+            out.append(f"{copies[-1]['copies']} copies cost march x{copies[-1]['render_s']['median'] / copies[0]['render_s']['median']:.2f} "
+                       f"its render for one; raster and trace pay per copy (see the repetition table).")
+    except KeyError:
+        pass
+    return out
