@@ -34,8 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.de import SHAPES
-from scenes.sierpinski import CIRCUMRADIUS
+from scenes.de import SHAPES, glsl_source, min_of_n_glsl_source, tetrahedron_centres
+from scenes.sierpinski import CIRCUMRADIUS, EDGE_LENGTH, check_level
 
 from . import gl
 from .frame import HIT, UNRESOLVED, Frame, Timer, cost
@@ -53,6 +53,9 @@ DEFAULTS = {
     "relax": 1.2,
     "ao_method": "steps",  # the lit scene's ambient occlusion (AO_METHODS)
     "packet": 4,
+    "stepping": "sphere",
+    "fixed_step": 0.0,  # world units; set only with stepping="fixed"
+    "de": "fold",
 }
 # How march draws each effect (see renderers.registry.EFFECT_KINDS).
 EFFECTS = {
@@ -71,6 +74,12 @@ EFFECTS = {
 BOUNDS = ("sphere", "tetra")
 # The lit scene's ambient occlusion: from the primary steps, or five DE samples along the normal.
 AO_METHODS = ("steps", "five-sample")
+# How a step's length is chosen: the DE (sphere tracing) or a fixed length
+# (the seeds' "step-amount" march, set against sphere tracing).
+STEPPINGS = ("sphere", "fixed")
+# The DE marched: the n folds, or the minimum of the 4**n tetrahedra's plane
+# bounds (seed 000's "minimum of a million distance estimators"; equal values).
+DES = ("fold", "min-of-n")
 PACKETS = (1, 2, 4)
 # Rays of a packet side by side and stacked (march.frag's PACKET_SHAPE).
 PACKET_SHAPE = {1: (1, 1), 2: (1, 2), 4: (2, 2)}
@@ -93,6 +102,9 @@ LOOP_BUDGET = 65535
 # small loops per ray) and slack.
 LOOP_RESERVE = 64
 MAX_STEPS = 10_000_000  # over all passes; beyond this a ray is better given more eps
+# The longest stretch a ray can march: a diameter of the (marginal) circumsphere,
+# which holds either bound.
+LONGEST_MARCH = 2.0 * CIRCUMRADIUS * SPHERE_MARGIN
 
 
 def steps_per_pass(n: int, shape: str = "planes", packet: int = 4) -> int:
@@ -101,11 +113,85 @@ def steps_per_pass(n: int, shape: str = "planes", packet: int = 4) -> int:
     return max(1, (LOOP_BUDGET - LOOP_RESERVE - (n + 1)) // per_step)  # n + 1: the normals' fold loop
 
 
+def min_of_n_steps_per_pass(n: int) -> int:
+    """March steps one stage can take with ``de="min-of-n"`` at level ``n``; 0 where not even one fits.
+
+    Its DE is one loop over the 4**n tetrahedra (4**n + 1 trips, whatever the
+    packet: its rays share each trip), the march loop adds one a step, and the
+    hits' normals take one more pass over the tetrahedra.
+    """
+    tetrahedra = 4 ** check_level(n)
+    return max(0, (LOOP_BUDGET - LOOP_RESERVE - (tetrahedra + 1)) // (tetrahedra + 2))
+
+
+def min_of_n_max_level() -> int:
+    """The highest level at which one ``de="min-of-n"`` step fits llvmpipe's loop budget."""
+    n = 0
+    while min_of_n_steps_per_pass(n + 1) >= 1:
+        n += 1
+    return n
+
+
+def fixed_max_steps(fixed_step: float) -> int:
+    """Steps a fixed-step ray needs to cross the longest stretch it can march (the default max_steps)."""
+    return int(np.ceil(LONGEST_MARCH / fixed_step)) + 1
+
+
 def stage_caps(n: int, s: dict) -> list[int]:
     """Steps of each stage, in order, summing to ``max_steps``: as many as the loop budget allows."""
-    longest = steps_per_pass(n, s["shape"], s["packet"])
+    if s["de"] == "min-of-n":
+        longest = min_of_n_steps_per_pass(n)
+        if longest < 1:
+            raise ValueError(_min_of_n_too_deep(n))
+    else:
+        longest = steps_per_pass(n, s["shape"], s["packet"])
     full, rest = divmod(s["max_steps"], longest)
     return [longest] * full + [rest] * (rest > 0)
+
+
+def _min_of_n_too_deep(n: int) -> str:
+    return (f"de='min-of-n' at n={n} loops over {4 ** n:,} tetrahedra per DE call, so not one march step fits "
+            f"llvmpipe's loop budget of {LOOP_BUDGET:,} iterations per shader invocation: use n <= "
+            f"{min_of_n_max_level()} or de='fold' (the same distance in n folds)")
+
+
+def check_scene(scene: Scene, **settings) -> None:
+    """Refuse settings this scene rules out, before any work: a min-of-N DE too deep for one step,
+    or a variant on the lit scene (``renderers.march_lit`` sphere-traces the fold only)."""
+    s = check_settings(**settings)
+    variants = {k: s[k] for k in ("stepping", "de") if s[k] != DEFAULTS[k]}
+    if variants and getattr(scene, "effects", None) is not None:
+        raise ValueError(f"{', '.join(f'{k}={v!r}' for k, v in variants.items())} draws the bare scene only "
+                         "(the lit scene's marcher sphere-traces the fold): drop the effects or these settings")
+    if s["de"] == "min-of-n" and min_of_n_steps_per_pass(scene.n) < 1:
+        raise ValueError(_min_of_n_too_deep(scene.n))
+
+
+def _check_variants(s: dict, given: dict) -> None:
+    """Validate stepping, fixed_step and de, and fill in a fixed march's max_steps (in place)."""
+    if s["stepping"] not in STEPPINGS:
+        raise ValueError(f"stepping must be one of {STEPPINGS} (step by the DE, or by fixed_step), got {s['stepping']!r}")
+    if isinstance(s["fixed_step"], bool) or not isinstance(s["fixed_step"], (int, float)) or not np.isfinite(s["fixed_step"]):
+        raise ValueError(f"fixed_step must be a number of world units, got {s['fixed_step']!r}")
+    if s["stepping"] == "fixed":
+        if not s["fixed_step"] > 0:
+            raise ValueError(f"stepping='fixed' needs fixed_step > 0, the step length in world units "
+                             f"(the object is {EDGE_LENGTH:.2f} across; e.g. fixed_step=0.01), got {s['fixed_step']!r}")
+        if s["step_factor"] != 1:
+            raise ValueError(f"step_factor scales the DE's step; with stepping='fixed' pass step_factor=1 and "
+                             f"scale fixed_step instead, got step_factor={s['step_factor']}")
+        if given.get("max_steps") is None:  # enough to cross the bound, so no ray runs out of steps
+            s["max_steps"] = fixed_max_steps(s["fixed_step"])
+            if s["max_steps"] > MAX_STEPS:
+                raise ValueError(f"fixed_step={s['fixed_step']} takes {s['max_steps']:,} steps to cross the "
+                                 f"object, more than {MAX_STEPS:,}: pass fixed_step >= {LONGEST_MARCH / MAX_STEPS:.2g}")
+    elif s["fixed_step"] != 0:
+        raise ValueError(f"fixed_step applies to stepping='fixed' only: pass stepping='fixed' or leave "
+                         f"fixed_step out, got fixed_step={s['fixed_step']}")
+    if s["de"] not in DES:
+        raise ValueError(f"de must be one of {DES} (the n folds, or the minimum over the 4**n tetrahedra), got {s['de']!r}")
+    if s["de"] == "min-of-n" and s["shape"] != "planes":
+        raise ValueError(f"de='min-of-n' takes each tetrahedron's plane bound: pass shape='planes', got {s['shape']!r}")
 
 
 def check_settings(**settings) -> dict:
@@ -135,6 +221,7 @@ def check_settings(**settings) -> dict:
     if s["ao_method"] not in AO_METHODS:
         raise ValueError(f"ao_method must be one of {AO_METHODS} (ambient occlusion from the primary march's steps, "
                          f"or five DE samples along the normal), got {s['ao_method']!r}")
+    _check_variants(s, settings)
     s["max_steps"] = int(s["max_steps"])
     return s
 
@@ -172,8 +259,23 @@ def render(scene: Scene, **settings) -> Frame:
         The lit scene's ambient occlusion (``scene.effects.ao``): from the
         primary march's steps, or five DE samples along the normal. A scene
         with effects is marched by ``renderers.march_lit``.
+    stepping : {"sphere", "fixed"}
+        "sphere": each step is the DE (sphere tracing). "fixed": each step is
+        ``fixed_step``, the DE only testing each sample for a hit (below the
+        hit threshold, or inside); the hit is that sample, unrefined, as the
+        seeds' fixed march has it (depth up to a step deep, thin parts stepped
+        over). ``relax`` does not apply to it.
+    fixed_step : float
+        World units a fixed step (stepping="fixed" only). There ``max_steps``
+        defaults to the steps that cross the bound (:func:`fixed_max_steps`).
+    de : {"fold", "min-of-n"}
+        "fold": the n folds. "min-of-n": the minimum of the 4**n level-n
+        tetrahedra's plane bounds (equal values, 4**n times the work a call;
+        up to :func:`min_of_n_max_level`, where one step still fits
+        llvmpipe's loop budget), normals from the nearest tetrahedron.
     """
     s = check_settings(**settings)
+    check_scene(scene, **s)
     if scene.effects is not None:  # the lit scene has its own marcher; the bare one stays as it is
         from . import march_lit
 
@@ -207,9 +309,11 @@ def _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed) ->
     hits = int((status == HIT).sum())
     stats = cost(
         setup.parts, span.parts, rays=scene.camera.width * scene.camera.height,
-        # Every DE evaluation is a full one (all n folds), failed relaxed steps
-        # included, + one normal evaluation per hit.
-        de_evals=int(steps.sum()) + hits, de_evals_kind="full", scene_bytes=4,  # the level n: the folds are code
+        # Every DE evaluation is a full one (all n folds, or all 4**n tetrahedra),
+        # failed relaxed steps included, + one normal evaluation per hit.
+        de_evals=int(steps.sum()) + hits, de_evals_kind="full" if s["de"] == "fold" else "min-of-n",
+        # The fold's scene is the level n (the folds are code); min-of-N's its buffer of centres.
+        scene_bytes=4 if s["de"] == "fold" else 16 * 4 ** scene.n,
         unresolved=int((status == UNRESOLVED).sum()), max_steps_used=int(steps.max()),
         # Passes: the stages llvmpipe's loop budget splits a march into; stage_rays:
         # how many rays each stage after the first resumed (none left: no more stages).
@@ -227,12 +331,39 @@ def shader_source(n: int, s: dict, mode: str) -> str:
              "boolP": f"bvec{width}" if packet > 1 else "bool", "intP": f"ivec{width}" if packet > 1 else "int"}
     packet_w, packet_h = PACKET_SHAPE[packet]
     defines = {"MODE": _MODES[mode], "PACKET": packet, "N_LEVEL": n, "SHAPE": SHAPES.index(s["shape"]),
-               "BOUND_TETRA": int(s["bound"] == "tetra"), "PACKET_W": packet_w, "PACKET_H": packet_h, **types}
-    lines = "".join(f"#define {name} {value}\n" for name, value in defines.items())
+               "BOUND_TETRA": int(s["bound"] == "tetra"), "PACKET_W": packet_w, "PACKET_H": packet_h, **types,
+               **_variant_defines(n, s)}
     source = gl.glsl("march.frag", s["precision"], with_de=True)
+    return _with_defines(_with_min_of_n(source, s["de"]), defines)
+
+
+def _variant_defines(n: int, s: dict) -> dict:
+    """The stepping and DE variants' switches (both 0: the default sphere tracer of the fold)."""
+    return {"STEPPING_FIXED": int(s["stepping"] == "fixed"), "DE_MIN_OF_N": int(s["de"] == "min-of-n"),
+            "N_TETRAHEDRA": 4 ** n}
+
+
+def _with_defines(source: str, defines: dict) -> str:
+    """``source`` with ``#define`` lines right after its ``real3`` line, ahead of the DE that reads them."""
+    lines = "".join(f"#define {name} {value}\n" for name, value in defines.items())
     head, rest = source.split("#define real3", 1)
     real3, rest = rest.split("\n", 1)
     return f"{head}#define real3{real3}\n{lines}{rest}"
+
+
+def _with_min_of_n(source: str, de: str) -> str:
+    """``source`` with the min-of-N DE right after the fold's (whose macros it uses), for de="min-of-n"."""
+    if de != "min-of-n":
+        return source
+    fold = glsl_source()
+    return source.replace(fold, f"{fold}\n{min_of_n_glsl_source()}", 1)
+
+
+def _centres_buffer(ctx, n: int):
+    """The level-n tetrahedra's centres as std430 vec4s (min_of_n.glsl's Tetrahedra buffer)."""
+    centres = np.zeros((4 ** n, 4), dtype=np.float32)
+    centres[:, :3] = tetrahedron_centres(n)  # dyadic: exact in float32 up to level 22
+    return ctx.buffer(centres.tobytes())
 
 
 def _pipeline(scene: Scene, s: dict, stages: int, setup: Timer) -> dict:
@@ -249,7 +380,7 @@ def _pipeline(scene: Scene, s: dict, stages: int, setup: Timer) -> dict:
             "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"], "u_max_dist": s["max_dist"],
             # A step factor other than 1 is the user's own stepping: taken as it is, never relaxed.
             "u_relax": s["relax"] if s["step_factor"] == 1 else 1.0,
-            "u_radius": CIRCUMRADIUS * SPHERE_MARGIN,
+            "u_radius": CIRCUMRADIUS * SPHERE_MARGIN, "u_fixed_step": s["fixed_step"],
         }
         for program in programs.values():
             for name, value in uniforms.items():
@@ -261,9 +392,12 @@ def _pipeline(scene: Scene, s: dict, stages: int, setup: Timer) -> dict:
         buffers = {"result": ctx.buffer(reserve=6 * count * 4),  # planes: depth, status, steps, normal (3)
                    "lists": [ctx.buffer(reserve=entries * ENTRY_FLOATS * 4) for _ in range(2)],
                    "count": ctx.buffer(reserve=4)}
+        if s["de"] == "min-of-n":
+            buffers["centres"] = _centres_buffer(ctx, scene.n)
         ctx.finish()
     pipeline = {**programs, **buffers, "size": cam.size, "packet": s["packet"],
-                "release": [buffers["result"], *buffers["lists"], buffers["count"], *programs.values()]}
+                "release": [buffers["result"], *buffers["lists"], buffers["count"], *programs.values(),
+                            *([buffers["centres"]] if "centres" in buffers else [])]}
     setup.parts["jit_s"] = _first_run(pipeline)
     return pipeline
 
@@ -287,6 +421,8 @@ def _stage(pipeline: dict, mode: str, cap: int, listed: int, k: int, groups=None
     pipeline["lists"][k % 2].bind_to_storage_buffer(1)
     pipeline["lists"][(k + 1) % 2].bind_to_storage_buffer(2)
     counter.bind_to_storage_buffer(3)
+    if "centres" in pipeline:
+        pipeline["centres"].bind_to_storage_buffer(4)
     _set(pipeline[mode], "u_cap", cap)
     _set(pipeline[mode], "u_count", listed)
     pipeline[mode].run(*(groups or _groups(pipeline, mode, listed)))
@@ -343,5 +479,34 @@ def evaluate_de(points, n: int, shape: str = "planes", precision: str = "float32
     program.run((len(points) + 63) // 64)
     values = np.frombuffer(result.read(), dtype=dtype).reshape(-1, 4)[: len(points)].astype(np.float64)
     for obj in (source, result, program):
+        obj.release()
+    return values[:, 0], values[:, 1:]
+
+
+def evaluate_min_of_n(points, n: int, precision: str = "float32") -> tuple[np.ndarray, np.ndarray]:
+    """Run the GLSL min-of-N DE (``scenes/glsl/min_of_n.glsl``) and its normal on points.
+
+    Returns float64 copies of the GLSL results: distances (N,) and normals (N, 3),
+    to hold against ``scenes.de.nearest_tetrahedron``. Refuses ``n`` past
+    :func:`min_of_n_max_level`, as the marcher does.
+    """
+    s = check_settings(precision=precision, de="min-of-n")
+    if min_of_n_steps_per_pass(n) < 1:
+        raise ValueError(_min_of_n_too_deep(n))
+    dtype = np.float32 if precision == "float32" else np.float64
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=dtype)
+    ctx = gl.context()
+    # One point per invocation: the packet functions with packets of one.
+    defines = {"PACKET": 1, "realP": "real", "boolP": "bool", "intP": "int", "N_LEVEL": n, "N_TETRAHEDRA": 4 ** n}
+    source = _with_defines(_with_min_of_n(gl.glsl("min_of_n_eval.comp", s["precision"], with_de=True), s["de"]), defines)
+    program = ctx.compute_shader(source)
+    buffers = [ctx.buffer(points.tobytes()), ctx.buffer(reserve=max(1, len(points)) * 4 * points.itemsize),
+               _centres_buffer(ctx, n)]
+    for binding, buffer in zip((0, 1, 4), buffers):
+        buffer.bind_to_storage_buffer(binding)
+    program["u_count"] = len(points)
+    program.run((len(points) + 63) // 64)
+    values = np.frombuffer(buffers[1].read(), dtype=dtype).reshape(-1, 4)[: len(points)].astype(np.float64)
+    for obj in (*buffers, program):
         obj.release()
     return values[:, 0], values[:, 1:]

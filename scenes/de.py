@@ -9,6 +9,13 @@ twin the marcher runs), here in float64 as the reference:
    largest face-plane distance, exact inside and a lower bound outside;
    ``shape="exact"``: the exact distance);
 3. divide by 2**n.
+
+:func:`distance_min_of_n` is the same distance built the other way, as the
+minimum of 4**n distance estimators: each level-n tetrahedron's own plane
+bound (``scenes/glsl/min_of_n.glsl`` is its GLSL twin). Measured here, the two
+are equal to float64 rounding everywhere (the folds land every point on the
+tetrahedron whose plane bound is smallest): the fold computes that minimum in
+n steps instead of 4**n.
 """
 from __future__ import annotations
 
@@ -16,7 +23,7 @@ from importlib import resources
 
 import numpy as np
 
-from .sierpinski import VERTICES, check_level
+from .sierpinski import VERTICES, check_level, tetrahedra
 
 SHAPES = ("planes", "exact")
 _INV_SQRT3 = 1.0 / np.sqrt(3.0)
@@ -27,6 +34,12 @@ _EDGES = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
 def glsl_source() -> str:
     """The GLSL twin's source; it expects ``real`` and ``real3`` to be defined."""
     return resources.files("scenes").joinpath("glsl/sierpinski.glsl").read_text()
+
+
+def min_of_n_glsl_source() -> str:
+    """GLSL of :func:`distance_min_of_n`; it comes after :func:`glsl_source` and needs
+    ``PACKET``, ``realP``, ``boolP`` and ``N_LEVEL``, ``N_TETRAHEDRA`` defined."""
+    return resources.files("scenes").joinpath("glsl/min_of_n.glsl").read_text()
 
 
 def sd_tetra(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +138,73 @@ def normal(points, n: int) -> np.ndarray:
             m[flip, a] = -m[flip, b]
             m[flip, b] = -ma
     return m.reshape(shape_in + (3,))
+
+
+# Points times tetrahedra per block of the min-of-N twin: bounds its temporaries to ~10 MB.
+_MIN_OF_N_BLOCK = 1 << 18
+
+
+def tetrahedron_centres(n: int) -> np.ndarray:
+    """Centres of the 4**n level-n tetrahedra, (4**n, 3) float64, exact (dyadic).
+
+    Each is the level-0 tetrahedron scaled by 2**-n about its centre, so its
+    centre and n place it: the mean of its corners from
+    :func:`scenes.sierpinski.tetrahedra`.
+    """
+    vertices, corners = tetrahedra(n)
+    return vertices[corners].mean(axis=1)
+
+
+def nearest_tetrahedron(points, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum over the level-n tetrahedra of each one's plane bound (min-of-N DE).
+
+    Returns
+    -------
+    distance : (N,) float64
+        ``min_T (max_k s_k . (p - c_T) - 2**-n) / sqrt(3)``: the plane bound of
+        tetrahedron T (centre c_T, face normals s_k / sqrt(3)), smallest over T.
+    tetrahedron : (N,) int64
+        Index (in :func:`tetrahedron_centres`) of the first smallest bound.
+    face : (N,) int64
+        Its face whose plane gives that bound (first largest, like ``sd_tetra``).
+    """
+    n = check_level(n)
+    p = _check_points(points)
+    centres = tetrahedron_centres(n)
+    best = np.empty(len(p))
+    index = np.empty(len(p), dtype=np.int64)
+    face = np.empty(len(p), dtype=np.int64)
+    block = max(1, _MIN_OF_N_BLOCK // len(centres))
+    for start in range(0, len(p), block):
+        q = p[start:start + block, None, :] - centres[None]  # (points, tetrahedra, 3)
+        planes = q @ _PLANE_SIGNS.T  # the GLSL's four sums, one per face
+        per_tetra = planes.max(axis=-1)
+        k = np.argmin(per_tetra, axis=1)
+        rows = np.arange(len(k))
+        best[start:start + block] = per_tetra[rows, k]
+        index[start:start + block] = k
+        face[start:start + block] = np.argmax(planes[rows, k], axis=-1)
+    # The offset and 1/sqrt(3) are the same for every tetrahedron, so they come after the minimum.
+    return (best - 0.5**n) * _INV_SQRT3, index, face
+
+
+def distance_min_of_n(points, n: int) -> np.ndarray:
+    """Distance estimate of level ``n`` as the minimum of its 4**n tetrahedra's plane bounds.
+
+    Parameters
+    ----------
+    points : (..., 3) array_like
+        Query points, world units.
+    n : int
+        Level, >= 0. Costs 4**n plane bounds a point.
+
+    Returns
+    -------
+    (...) float64 array: equal to ``distance(points, n)`` (the fold, plane
+    bound) to rounding; never more than the true distance.
+    """
+    shape_in = np.shape(points)[:-1]
+    return nearest_tetrahedron(points, n)[0].reshape(shape_in)
 
 
 def orbit_trap(points, n: int) -> np.ndarray:

@@ -253,3 +253,61 @@ def test_speed_claims_read_the_synthetic_sweep():
     levels = rt["details"]["600x600"]
     assert levels["raster"]["top_60fps"] == 6 and levels["trace"]["top_60fps"] == 6 and levels["march"]["top_60fps"] is None
     assert rt["verdict"] == "holds"
+
+
+# --- fixed steps and min-of-N (seed 000, seed 001) ---------------------------
+
+def test_fixed_step_rule_gives_each_outcome():
+    big = 2 * claims.INEFFICIENT_FACTOR
+    assert [claims.fixed_step_verdict(w, s, t) for w, s, t in (
+        (True, big, big),                              # worse at equal cost, an order costlier at equal error
+        (True, 2.0, 2.0),                              # worse at equal cost only
+        (False, big, 0.5 * claims.INEFFICIENT_FACTOR),  # costlier at equal error, not worse at equal cost
+        (False, 1.0, 1.0),                             # no worse and no costlier
+        (False, float("nan"), float("nan")),
+    )] == ["holds", "holds in part", "holds in part", "does not hold", "does not hold"]
+
+
+def test_min_of_n_rule_gives_each_outcome():
+    fast, slow = 1.5 * claims.MIN_OF_N_GROWTH, 0.5 * claims.MIN_OF_N_GROWTH
+    assert [claims.min_of_n_verdict(g, s) for g, s in ((fast, True), (fast, False), (slow, True), (slow, False),
+                                                       (float("nan"), False))] == [
+        "holds", "holds in part", "holds in part", "does not hold", "does not hold"]
+
+
+def test_fixed_step_claim_small(gl_context):
+    r = claims.fixed_step(n=3, size=(48, 40), smallest=2e-3, repeats=1)
+    _shape(r)
+    assert r["rule"] == claims.FIXED_STEP_RULE
+    d = r["details"]
+    steps = [row["mean_steps"] for row in d["sweep"]]
+    assert steps == sorted(steps) and d["sweep"][-1]["fixed_step"] >= 2e-3  # halving steps: more of them
+    # At sphere tracing's cost the fixed step lies inside the sweep, and its steps are near sphere tracing's.
+    assert d["sweep"][-1]["fixed_step"] <= d["equal_cost"]["fixed_step"] <= d["sweep"][0]["fixed_step"]
+    assert d["equal_cost"]["mean_steps"] == pytest.approx(d["sphere"]["mean_steps"], rel=0.5)
+    assert r["verdict"] == claims.fixed_step_verdict(d["worse_at_equal_cost"], d["steps_ratio_at_equal_error"],
+                                                     d["time_ratio_at_equal_error"])
+
+
+def test_min_of_n_claim_small(gl_context):
+    r = claims.min_of_n(levels=(0, 1, 2, 3), size=(96, 80), budget=1 << 16, repeats=1)
+    _shape(r)
+    assert r["rule"] == claims.MIN_OF_N_RULE
+    rows = r["details"]["levels"]
+    assert [row["n"] for row in rows] == [0, 1, 2, 3]
+    assert not rows[0]["sampled"] and rows[-1]["sampled"]  # 96x80 x 64 tetrahedra is past the budget
+    for row in rows:
+        w, h = row["sample_size"]
+        assert w <= 96 and h <= 80 and (w * h * 4 ** row["n"] <= 1 << 16 or claims.min_sample_side() in (w, h))
+        assert row["same_status_sampled"] >= 0.99  # the same DE values: the same picture
+    assert r["verdict"] == claims.min_of_n_verdict(r["details"]["growth_per_level"],
+                                                   r["details"]["slower_than_trace_at_top"])
+
+
+def test_min_of_n_samples_fewer_rays_as_the_tetrahedra_multiply():
+    assert claims.sample_size((200, 100), 0, 1 << 22) == (200, 100)
+    w, h = claims.sample_size((200, 100), 5, 1 << 24)
+    assert w / h == pytest.approx(2, rel=0.05) and w * h * 4**5 <= 1 << 24 and w < 200
+    low = claims.min_sample_side()
+    assert claims.sample_size((200, 100), 9, 1) == (low, low)  # enough work groups for every core
+    assert claims.sample_size((low // 2, low // 2), 9, 1) == (low // 2, low // 2)  # never above the size asked

@@ -117,6 +117,18 @@ def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
     march.add_argument("--step-factor", type=number("--step-factor", 0, 100), help="step multiplier (default 1)")
     march.add_argument("--precision", choices=("float32", "float64"), help="GLSL float or double (default float32)")
     march.add_argument("--shape", choices=("planes", "exact"), help="final tetrahedron distance (default planes)")
+    from renderers.march import DES, STEPPINGS, min_of_n_max_level
+    from scenes.sierpinski import EDGE_LENGTH
+
+    march.add_argument("--stepping", choices=STEPPINGS,
+                       help="step by the DE (sphere tracing; default) or by --fixed-step, the DE only "
+                            "testing each sample for a hit (the seeds' fixed march)")
+    march.add_argument("--fixed-step", type=number("--fixed-step", 0, 10),
+                       help=f"with --stepping fixed: world units a step (the object is {EDGE_LENGTH:.2f} across; "
+                            "e.g. 0.01); --max-steps then defaults to enough steps to cross it")
+    march.add_argument("--de", choices=DES,
+                       help="distance estimator: the n folds (default) or the minimum over the 4**n tetrahedra's "
+                            f"plane bounds (the same distance, 4**n work a call; n <= {min_of_n_max_level()})")
     raster = parser.add_argument_group("raster settings")
     raster.add_argument("--near", type=number("--near", 0, 1e6), help="near clip distance (default: hugs the bounding sphere)")
     raster.add_argument("--depth-format", choices=("float32", "unorm24"), help="depth buffer (default float32, reversed-Z)")
@@ -166,7 +178,8 @@ def settings_from_args(args) -> dict:
     from renderers import check_settings
 
     march = {"eps": args.eps, "max_steps": args.max_steps, "step_factor": args.step_factor,
-             "precision": args.precision, "shape": args.shape}
+             "precision": args.precision, "shape": args.shape, "stepping": args.stepping,
+             "fixed_step": args.fixed_step, "de": args.de}
     raster = {"near": args.near, "depth_format": args.depth_format}
     trace = {}
     for name, method in EFFECT_SETTINGS.items():  # only where the command has the effects flags

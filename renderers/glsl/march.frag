@@ -19,6 +19,13 @@
 // still marching at its end with their whole state, so stages change nothing
 // in a ray's march. A ray still MARCHING after u_max_steps is UNRESOLVED.
 //
+// Two variants, compiled in by march.py's defines, the default shader being
+// neither (both 0):
+// STEPPING_FIXED: the fixed-step march the seeds set sphere tracing against:
+//   every step advances u_fixed_step, whatever the DE says (see marchStep).
+// DE_MIN_OF_N: the DE as the minimum of the 4^n tetrahedra's own plane bounds
+//   (scenes/glsl/min_of_n.glsl), its normals from the nearest tetrahedron.
+//
 // Results go to one buffer of planes (march.py reads them as arrays): depth
 // (float t of a hit, +inf otherwise), status, steps (int bits) and the normal
 // (xyz per pixel).
@@ -39,6 +46,9 @@ uniform real u_step_factor;  // < 1 is safer, > 1 overshoots
 uniform real u_relax;        // over-relaxation factor (1: plain steps)
 uniform real u_max_dist;     // <= 0: stop where the ray leaves the bound
 uniform real u_radius;       // circumsphere of the object
+#if STEPPING_FIXED
+uniform real u_fixed_step;   // world units a step, whatever the DE
+#endif
 
 layout(std430, binding = 0) buffer Result { float result[]; };
 layout(std430, binding = 1) readonly buffer ListIn { float list_in[]; };
@@ -116,6 +126,47 @@ void aimPacket(inout March m, realP px, realP py) {
     m.status = mix(realP(MISS), realP(MARCHING), inside);
 }
 
+// The scene's DE and exact normals at each point of the packet: the fold, or
+// (DE_MIN_OF_N) the minimum over the level-n tetrahedra.
+realP sceneDEP(realP x, realP y, realP z) {
+#if DE_MIN_OF_N
+    return sdMinOfNP(x, y, z);
+#else
+    return sdSierpinskiP(x, y, z, N_LEVEL, SHAPE);
+#endif
+}
+
+void sceneNormalP(realP x, realP y, realP z, out realP nx, out realP ny, out realP nz) {
+#if DE_MIN_OF_N
+    nMinOfNP(x, y, z, nx, ny, nz);
+#else
+    nSierpinskiP(x, y, z, N_LEVEL, nx, ny, nz);
+#endif
+}
+
+#if STEPPING_FIXED
+// One fixed step of every ray of the packet still MARCHING, as seed 001's
+// "step-amount" rays walk: the DE is read only to ask "are we in (or within
+// the hit threshold of) the object yet?", never to size the step. A hit is
+// the first sample that is, at that sample's t, unrefined: the seeds' march
+// stops where it finds itself inside, so its depth overshoots the surface by
+// up to one step and a part thinner than a step can be stepped over. No
+// relaxation state: t and steps are all a ray carries.
+void marchStep(inout March m) {
+    boolP going = P_EQ(m.status, realP(MARCHING));
+    realP d = sceneDEP(u_eye.x + m.t * m.dx, u_eye.y + m.t * m.dy, u_eye.z + m.t * m.dz);
+    m.steps = mix(m.steps, m.steps + real(1), going);
+    realP t_next = m.t + realP(u_fixed_step);
+    // The later rule wins, as in sphere tracing's step.
+    realP now = mix(realP(MARCHING), realP(UNRESOLVED), P_LE(t_next, m.t));
+    now = mix(now, realP(MISS), P_GT(t_next, m.t_end));
+    now = mix(now, realP(HIT), P_LT(d, u_eps * m.t));
+    m.status = mix(m.status, now, going);
+    m.t = mix(m.t, t_next, P_AND(going, P_EQ(m.status, realP(MARCHING))));
+    boolP spent = P_AND(P_EQ(m.status, realP(MARCHING)), P_GE(m.steps, realP(u_max_steps)));
+    m.status = mix(m.status, realP(UNRESOLVED), spent);
+}
+#else
 // One step of every ray of the packet still MARCHING.
 //
 // Over-relaxation (Keinert et al. 2014): a step is u_relax times the DE; it
@@ -125,7 +176,7 @@ void aimPacket(inout March m, realP px, realP py) {
 // lost steps on the plain step, so relaxing never passes a surface.
 void marchStep(inout March m) {
     boolP going = P_EQ(m.status, realP(MARCHING));
-    realP d = sdSierpinskiP(u_eye.x + m.t * m.dx, u_eye.y + m.t * m.dy, u_eye.z + m.t * m.dz, N_LEVEL, SHAPE);
+    realP d = sceneDEP(u_eye.x + m.t * m.dx, u_eye.y + m.t * m.dy, u_eye.z + m.t * m.dz);
     m.steps = mix(m.steps, m.steps + real(1), going);
     boolP fail = P_AND(P_AND(going, m.relaxed), P_LT(d + m.d_prev, m.step_prev));
     m.t = mix(m.t, m.t_prev + m.d_prev, fail);
@@ -148,6 +199,7 @@ void marchStep(inout March m) {
     boolP spent = P_AND(P_EQ(m.status, realP(MARCHING)), P_GE(m.steps, realP(u_max_steps)));
     m.status = mix(m.status, realP(UNRESOLVED), spent);
 }
+#endif
 
 void storeResult(int pixel, float status, real t, float steps, vec3 normal) {
     result[planeIndex(PLANE_DEPTH, pixel)] = status == HIT ? float(t) : INF;
@@ -204,11 +256,12 @@ void marchStage(inout March m, intP pixels) {
         if (!P_ANY(P_EQ(m.status, realP(MARCHING)))) break;
         marchStep(m);
     }
-    // Exact outward normals of the hits, by undoing the folds at the hit point:
-    // one more DE-sized evaluation, for the whole packet at once.
+    // Exact outward normals of the hits, by undoing the folds at the hit point
+    // (or from the nearest tetrahedron): one more DE-sized evaluation, for the
+    // whole packet at once.
     realP nx = realP(0), ny = realP(0), nz = realP(0);
     boolP hit = P_EQ(m.status, realP(HIT));
-    if (P_ANY(hit)) nSierpinskiP(u_eye.x + m.t * m.dx, u_eye.y + m.t * m.dy, u_eye.z + m.t * m.dz, N_LEVEL, nx, ny, nz);
+    if (P_ANY(hit)) sceneNormalP(u_eye.x + m.t * m.dx, u_eye.y + m.t * m.dy, u_eye.z + m.t * m.dz, nx, ny, nz);
     for (int k = 0; k < PACKET; k++) {
         float s = float(P_LANE(m.status, k));
         vec3 normal = s == HIT ? vec3(P_LANE(nx, k), P_LANE(ny, k), P_LANE(nz, k)) : vec3(0.0);
