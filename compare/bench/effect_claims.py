@@ -16,7 +16,7 @@ SEED_LIGHTS = "If we add another light source that number doubles to 360,000 and
 SEED_REFLECTIONS = ("you can go to a depth of reflections within reflections that is pretty hard to match with any "
                     "other method.")
 SEED_LIKE_TRACING = ("Reflections, hard shadows [...] are essentially identical to how you do them with ray tracing.")
-SEED_AO_FREE = "This works great in practice, and it doesn't have any extra calculations."
+SEED_AO_FREE = "[ambient occlusion] This works great in practice, and it doesn't have any extra calculations."
 SEED_GLOW = "Glow is another effect you can get for free."
 SEED_SOFT = "Another effect Is soft shadows. And again, it doesn't add much computation at all."
 SEED_MODULO = "Suddenly, we have an infinite number of spheres, and it runs at nearly the same speed."

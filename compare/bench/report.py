@@ -78,11 +78,11 @@ def showcase(n, size, out_dir):
     from matplotlib.patches import Rectangle
 
     from renderers import exact
-    from scenes import Scene, default_camera
+    from scenes import Scene, view_camera
 
     from .. import maps, metrics
 
-    scene = Scene(n, default_camera(*size))
+    scene = Scene(n, view_camera(*size))
     frames = render_each(OURS, scene)
     reference = exact.render(scene)
     summaries = {}
@@ -434,7 +434,9 @@ def build(raw_records, machine, out_dir: Path, quick: bool, benches=(), effects_
     show_n, show_size = (4, (300, 300)) if quick else (6, (600, 600))
     summaries = showcase(show_n, show_size, out_dir)
     doc.img("images.png", "raster, trace, march and exact; status differences; march step heatmap")
-    doc.p(f"Level {show_n} at {show_size[0]}x{show_size[1]}. Second row: status against the exact reference "
+    doc.p(f"Level {show_n} at {show_size[0]}x{show_size[1]}, from the picture view (`scenes.view_camera`, "
+          f"`render`'s default since the lit scene: above the corner nearest the eye, so three faces in three "
+          f"shades and the depth of the holes show; the sweep and the cross-check keep their cameras). Second row: status against the exact reference "
           f"(grey both hit, red only the renderer hits, blue only the reference hits), every differing pixel "
           f"ringed in yellow and the densest 40x40 window enlarged 4x in the corner: look for where the rings "
           f"gather (silhouettes, for march the dust it thickens), not at the grey.")

@@ -1,0 +1,77 @@
+"""The effect claims' rules: each outcome reachable, and the figures read from the record they are given."""
+import pytest
+
+from compare.bench import effect_claims as ec
+from compare.bench import effects
+
+
+@pytest.mark.parametrize("args, verdict", [((0, 0.02, False), "holds"), ((0, 0.5, True), "holds"),
+                                           ((0, 0.5, False), "holds in part"), ((10, 0.0, True), "does not hold")])
+def test_free_rule(args, verdict):
+    assert ec.free_verdict(*args) == verdict
+
+
+@pytest.mark.parametrize("args, verdict", [((0, 0.05, 20.0), "holds"), ((0, 0.5, 20.0), "holds in part"),
+                                           ((100, 0.0, 20.0), "holds in part"), ((100, 0.5, 1.2), "does not hold")])
+def test_soft_rule(args, verdict):
+    assert ec.soft_verdict(*args) == verdict
+
+
+@pytest.mark.parametrize("ratio, verdict", [(1.2, "holds"), (2.0, "holds in part"), (5.0, "does not hold")])
+def test_modulo_rule(ratio, verdict):
+    assert ec.modulo_verdict(ratio) == verdict
+
+
+@pytest.mark.parametrize("args, verdict", [((0, 0.05), "holds"), ((0, 0.4), "holds in part"), ((5, 0.0), "does not hold")])
+def test_lambert_rule(args, verdict):
+    assert ec.lambert_verdict(*args) == verdict
+
+
+def test_lights_reflections_like_tracing_and_budget_rules():
+    assert ec.lights_verdict(True) == "holds" and ec.lights_verdict(False) == "does not hold"
+    assert ec.reflections_verdict(False, False) == "holds"
+    assert ec.reflections_verdict(False, True) == "holds in part"
+    assert ec.reflections_verdict(True, True) == "does not hold"
+    assert [ec.like_tracing_verdict(a, b) for a, b in ((True, True), (True, False), (False, False))] == \
+        ["holds", "holds in part", "does not hold"]
+    assert ec.budget_verdict(True, 690_000, 680_000, 0.5) == "holds"
+    assert ec.budget_verdict(True, 900_000, 680_000, 0.5) == "holds in part"
+    assert ec.budget_verdict(True, 680_000, 680_000, 0.2) == "holds in part"
+    assert ec.budget_verdict(False, 680_000, 680_000, 0.5) == "does not hold"
+
+
+def spread(ms):
+    return {"median": ms / 1e3, "min": ms / 1e3, "max": ms / 1e3}
+
+
+def cell(effect, method, ms, kind="native", extra=None, error=None, **more):
+    return {"effect": effect, "method": method, "kind": kind, "how": "", "render_s": spread(ms),
+            "setup_s": spread(1.0), "extra_ms": 0.0, "extra_work": extra or {}, "error": error, **more}
+
+
+def test_claims_read_their_figures_from_the_record():
+    record = {
+        "matrix": [cell("light", "march", 20.0), cell("ao", "march", 20.5), cell("glow", "march", 40.0),
+                   cell("shadows", "march", 30.0, extra={"steps_by_kind": {"shadow": 1000}}),
+                   cell("soft-shadows", "march", 31.0, extra={"steps_by_kind": {"shadow": 1000}}),
+                   cell("shadows", "trace", 30.0), cell("soft-shadows", "trace", 600.0),
+                   cell("light", "trace", 50.0, render_parts={"cast_s": 0.045, "secondary_s": 0.005},
+                        rays_by_kind={"primary": 100, "shadow": 0})],
+        "repetition": [{"method": "march", "copies": 1, "render_s": spread(10.0), "setup_s": spread(0.5)},
+                       {"method": "march", "copies": 64, "render_s": spread(12.0), "setup_s": spread(0.5)}],
+    }
+    assert ec.ao_free(record)["verdict"] == "holds"
+    glow = ec.glow_free(record)
+    assert glow["verdict"] == "holds in part" and "+100%" in glow["number"]
+    assert ec.soft_cheap(record)["verdict"] == "holds" and "x20.0" in ec.soft_cheap(record)["number"]
+    assert ec.modulo(record)["verdict"] == "holds" and "x1.20" in ec.modulo(record)["number"]
+    lam = ec.lambert(record)
+    assert lam["verdict"] == "holds" and "10%" in lam["number"]
+    rows = ec.all_claims(record)  # what the record lacks is said, not hidden
+    assert any(r["verdict"] == "not measured" and "lacks" in r["number"] for r in rows)
+    assert all(r["rule"] for r in rows if r["verdict"] != "not measured")
+
+
+def test_budget_line_is_written_the_seed_way():
+    assert effects.budget_line(effects.SEED_BUDGET) == "360,000 + 180,000 + 140,000 = 680,000"
+    assert effects.picture_name("ao (five-sample)") == "ao-five-sample"
