@@ -165,6 +165,10 @@ def check_scene(scene: Scene, **settings) -> None:
                          "(the lit scene's marcher sphere-traces the fold): drop the effects or these settings")
     if s["de"] == "min-of-n" and min_of_n_steps_per_pass(scene.n) < 1:
         raise ValueError(_min_of_n_too_deep(scene.n))
+    if getattr(scene, "effects", None) is not None:
+        from . import march_lit
+
+        march_lit.check_scene(scene, **s)  # its loop budget, before anything is compiled
 
 
 def _check_variants(s: dict, given: dict) -> None:

@@ -14,8 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.scene import BACKGROUND, LIGHT, REFLECTIVITY, radiance
-from scenes.sierpinski import FACE_NORMALS, face_normals
+from scenes.sierpinski import FACE_NORMALS
 
 from .frame import Frame, Timer, cost
 from .meshes import gpu_mesh
@@ -23,9 +22,6 @@ from .meshes import gpu_mesh
 CHUNK_RAYS = 1 << 15
 # Face code -> float32 normal: row 0 no hit, row k + 1 face k (FACE_NORMALS[k] cast).
 NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.float32)
-# Relative start offset of shadow and reflection rays (x max(t, 1)): ~100
-# float32 ulp, far below any feature of level <= 16 (edge 2.8 * 2**-16 = 4e-5).
-SECONDARY_OFFSET = 1e-5
 
 
 def _rss_bytes() -> int:
@@ -188,53 +184,6 @@ def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int
     return {"tfar": tfar, "prim": prim}
 
 
-def _offset(points: np.ndarray, normals: np.ndarray, t: np.ndarray) -> np.ndarray:
-    # Secondary rays start off the surface by more than float32 can blur at
-    # that distance, else they hit the face they leave (shadow acne).
-    return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
-
-
-def secondary(embree_scene, origins, directions, depth, normal, hit, shadows: bool, bounces: int, threads):
-    """Shadow rays to the light and reflection rays up to ``bounces`` deep, on the primary hits.
-
-    Returns linear radiance per ray and the rays cast by kind, counted the way
-    the ray-budget seed counts them: one shadow ray per hit per light, one
-    reflection ray per reflective hit per bounce.
-    """
-    counts = {"shadow": 0, "reflection": 0}
-    value = np.zeros((len(hit), 3))
-    weight = np.ones(len(hit))
-    alive = hit.copy()
-    origin = np.asarray(origins, dtype=np.float64).copy()
-    direction = np.asarray(directions, dtype=np.float64).copy()
-    t, n = depth.astype(np.float64), normal.astype(np.float64)
-    for bounce in range(bounces + 1):
-        idx = np.nonzero(alive)[0]
-        points = origin[idx] + direction[idx] * t[idx, None]
-        start = _offset(points, n[idx], t[idx])
-        lit = np.ones(len(idx), dtype=bool)
-        if shadows and len(idx):
-            lit = ~cast(embree_scene, start, np.broadcast_to(LIGHT, start.shape), threads, occluded=True)["blocked"]
-            counts["shadow"] += len(idx)
-        keep = 1.0 - REFLECTIVITY if bounce < bounces else 1.0
-        value[idx] += (weight[idx] * keep)[:, None] * radiance(n[idx], lit)
-        if bounce == bounces or not len(idx):
-            break
-        # Mirror the ray about the normal and follow it.
-        weight[idx] *= REFLECTIVITY
-        mirrored = direction[idx] - 2.0 * np.einsum("ij,ij->i", direction[idx], n[idx])[:, None] * n[idx]
-        hits = cast(embree_scene, start, mirrored, threads)
-        counts["reflection"] += len(idx)
-        found = hits["prim"] >= 0
-        value[idx[~found]] += weight[idx[~found], None] * BACKGROUND / 255.0
-        alive[:] = False
-        alive[idx[found]] = True
-        origin[idx], direction[idx] = start, mirrored
-        t[idx[found]] = hits["tfar"][found] * np.linalg.norm(mirrored[found].astype(np.float32), axis=1)
-        n[idx[found]] = face_normals(hits["prim"][found])
-    return value, counts
-
-
 # How trace draws each effect (see renderers.registry.EFFECT_KINDS). Trace is
 # the reference every other technique's effect is measured against.
 EFFECTS = {
@@ -250,32 +199,25 @@ EFFECTS = {
     "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
     "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
 }
-MAX_BOUNCES = 6
 
 
 
 MAX_EFFECT_RAYS = 4096  # per hit: AO or soft-shadow rays
 
 
-def check_settings(threads: int | None = None, shadows: bool = False, bounces: int = 0, ao_rays: int = 64,
-                   shadow_rays: int = 64) -> dict:
+def check_settings(threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64) -> dict:
     """The settings of :func:`render`, validated, with a message that says what to pass."""
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
                                 or not 1 <= threads <= 256):
         raise ValueError(f"threads must be a whole number from 1 to 256 (default: all cores), got {threads!r}")
-    if not isinstance(shadows, bool):
-        raise ValueError(f"shadows must be True or False, got {shadows!r}")
-    if isinstance(bounces, bool) or not isinstance(bounces, (int, np.integer)) or not 0 <= bounces <= MAX_BOUNCES:
-        raise ValueError(f"bounces must be a whole number from 0 to {MAX_BOUNCES}, got {bounces!r}")
     for name, value in (("ao_rays", ao_rays), ("shadow_rays", shadow_rays)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= MAX_EFFECT_RAYS:
             raise ValueError(f"{name} must be a whole number of rays per hit from 1 to {MAX_EFFECT_RAYS}, got {value!r}")
-    return {"threads": None if threads is None else int(threads), "shadows": shadows, "bounces": int(bounces),
-            "ao_rays": int(ao_rays), "shadow_rays": int(shadow_rays)}
+    return {"threads": None if threads is None else int(threads), "ao_rays": int(ao_rays),
+            "shadow_rays": int(shadow_rays)}
 
 
-def render(scene: Scene, threads: int | None = None, shadows: bool = False, bounces: int = 0, ao_rays: int = 64,
-           shadow_rays: int = 64) -> Frame:
+def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64) -> Frame:
     """Ray trace ``scene`` and return its Frame.
 
     Parameters
@@ -283,24 +225,16 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
     scene : Scene
     threads : int, optional
         Threads casting chunks of rays (default: all cores).
-    shadows : bool
-        Cast a shadow ray from every hit to the light (the seed's second ray kind).
-    bounces : int
-        Reflection depth: every surface mirrors ``REFLECTIVITY`` of what its
-        reflection ray sees, up to this many bounces (the seed's third kind).
     ao_rays, shadow_rays : int
         Lit scenes (``scene.effects``) only: hemisphere rays per hit for
         ambient occlusion, and rays per hit to the sphere light for soft
         shadows (see ``renderers.trace_lit``).
 
-    Depth, normal and status always describe the primary hit; shadows and
-    reflections change only the colour and ``stats["rays_by_kind"]``.
+    Shadows, reflections and the other effects belong to the lit scene
+    (``scene.effects``, drawn by ``renderers.trace_lit``).
     """
-    check_settings(threads=threads, shadows=shadows, bounces=bounces, ao_rays=ao_rays, shadow_rays=shadow_rays)
+    check_settings(threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
     if scene.effects is not None:
-        if shadows or bounces:
-            raise ValueError("a lit scene takes shadows and reflections from its effects "
-                             "(--effects shadows,reflections:D), not from trace's shadows/bounces settings")
         from . import trace_lit
 
         return trace_lit.render(scene, threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
@@ -310,8 +244,7 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
 
     span = Timer()
     with span("rays_s"):
-        directions64 = cam.directions().reshape(-1, 3)
-        directions = directions64.astype(np.float32)
+        directions = cam.directions().reshape(-1, 3).astype(np.float32)
         origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float32), directions.shape)
     with span("cast_s"):
         hits = cast(embree_scene, origins, directions, threads)
@@ -325,20 +258,14 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
         # Face 4t + k has normal FACE_NORMALS[k]: one gather from a 5-row table (row 0: no hit).
         normal = np.take(NORMAL_OF_CODE, np.where(hit, (prim & 3) + 1, 0), axis=0)
         status = hit.astype(np.uint8)  # HIT is 1, MISS 0
-    rays_by_kind = {"primary": int(len(directions)), "shadow": 0, "reflection": 0}
-    value = None
-    if shadows or bounces:
-        with span("secondary_s"):
-            value, counts = secondary(embree_scene, origins, directions64, depth, normal, hit, shadows, int(bounces), threads)
-            rays_by_kind.update(counts)
+    rays_by_kind = {"primary": int(len(directions))}
     with span("convert_s"):
         shape = (cam.height, cam.width)
         depth, normal, status = depth.reshape(shape), normal.reshape(shape + (3,)), status.reshape(shape)
-        value = None if value is None else value.reshape(shape + (3,))
 
     return Frame(
         method="trace",
-        color=shade(normal, status, value=value),
+        color=shade(normal, status),
         depth=depth,
         normal=normal,
         status=status,
@@ -354,8 +281,8 @@ def render(scene: Scene, threads: int | None = None, shadows: bool = False, boun
             scene_bytes=vertices.nbytes + faces.nbytes,
             bvh_bytes_rss=int(bvh_bytes),
             threads=threads or os.cpu_count(),
-            # Rays cast (primary and secondary) per second of casting, per casting thread.
-            rays_per_s_per_core=float(sum(rays_by_kind.values()) / max(
-                span.parts["cast_s"] + span.parts.get("secondary_s", 0.0), 1e-12) / (threads or os.cpu_count())),
+            # Rays cast per second of casting, per casting thread.
+            rays_per_s_per_core=float(sum(rays_by_kind.values()) / max(span.parts["cast_s"], 1e-12)
+                                      / (threads or os.cpu_count())),
         ),
     )

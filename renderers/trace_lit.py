@@ -27,9 +27,12 @@ from scenes.lighting import SKY, mix_reflection, radiance
 
 from .frame import Frame, Timer, cost
 from .meshes import gpu_mesh
-from .trace import NORMAL_OF_CODE, SECONDARY_OFFSET, build, cast
+from .trace import NORMAL_OF_CODE, build, cast
 
 UP = np.array([0.0, 1.0, 0.0])
+# Relative start offset of shadow, AO and mirror rays (x max(t, 1)): ~100
+# float32 ulp, far below any feature of level <= 16 (edge 2.8 * 2**-16 = 4e-5).
+SECONDARY_OFFSET = 1e-5
 # Hard shadow rays stop this far (relative) short of the light: the light is a point, not a surface.
 LIGHT_STOP = 1.0 - 1e-6
 
@@ -51,7 +54,7 @@ def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
     """(len, count, 3) unit directions, cosine-weighted about each normal."""
     u1, u2 = rng.random((2, len(normals), count))
     r, phi = np.sqrt(u1), 2.0 * np.pi * u2
-    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(1.0 - u1)], axis=-1)
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1.0 - u1))], axis=-1)
     tangent = np.cross(normals, np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     bitangent = np.cross(normals, tangent)
@@ -102,7 +105,8 @@ class _Rays:
 
 
 def _offset(points, normals, t):
-    # As trace: secondary rays leave the surface by more than float32 blurs at that distance.
+    # Secondary rays leave the surface by more than float32 blurs at that distance, else they hit
+    # the face they leave (shadow acne).
     return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
 
 

@@ -45,31 +45,6 @@ def test_de_bound_small():
     assert r["details"]["overall"]["planes"]["max"] <= 1 + 1e-6
 
 
-# --- ray budget --------------------------------------------------------------
-
-def test_ray_budget_counts_equal_hits():
-    from renderers import trace
-
-    scene = Scene(3, default_camera(64, 48))
-    plain, sr = trace.render(scene), trace.render(scene, shadows=True, bounces=1)
-    r = claims.ray_budget(plain, sr)
-    _shape(r)
-    d = r["details"]
-    hits = int((plain.status == 1).sum())
-    assert 0 < hits < 64 * 48
-    assert d["pixels"] == 64 * 48 == d["measured"]["primary"]
-    assert d["hits"] == hits and d["measured"]["reflection"] == hits
-    assert d["shadow_at_primary_hits"] == hits
-    assert 0 <= d["shadow_at_reflection_hits"] <= hits
-    assert d["measured"]["total"] == sum(d["measured"][k] for k in ("primary", "shadow", "reflection"))
-    assert d["coverage"] == pytest.approx(hits / (64 * 48))
-    assert d["seed"]["total"] == 680_000 and all(d["checks"].values())
-    assert d["seed_rule_total_for_this_frame"] == 64 * 48 + 2 * hits
-    assert r["verdict"] == "holds in part"  # the seed's rules hold, its figures do not
-    broken = claims.ray_budget_counts((64, 48), hits, d["plain"], hits, {**sr.stats["rays_by_kind"], "reflection": 0})
-    assert broken["verdict"] == "does not hold" and not broken["details"]["checks"]["reflection_equals_hits"]
-
-
 # --- hemisphere sampling and AO ----------------------------------------------
 
 def test_cosine_hemisphere_is_unit_and_cosine_weighted():
@@ -118,8 +93,9 @@ def test_claim_rules_give_each_outcome():
     assert [claims.convergence_verdict(f, r2, m, p) for f, r2, m, p in (
         (0.95, 0.99, 3.0, 3.1), (0.95, 0.99, 5.5, 2.0), (0.95, 0.5, 3, 3), (0.2, 0.92, 3, 3), (0.2, 0.3, 3, 3))] == [
         "holds", "holds in part", "holds in part", "holds in part", "does not hold"]
-    assert [claims.ray_budget_verdict(s, t, 680_000, c) for s, t, c in (
-        (True, 700_000, 0.5), (True, 480_000, 0.14), (False, 680_000, 0.5))] == ["holds", "holds in part", "does not hold"]
+    assert [claims.triangles_verdict(t, 4 * t) for t in (1_048_576, 300_000)] == ["holds in part", "does not hold"]
+    assert claims.triangles_verdict(250_000, 1_000_000) == "holds"
+    assert [claims.de_bound_verdict(k) for k in (0, 1)] == ["holds", "does not hold"]
 
 
 def test_ao_map_range_and_mask():

@@ -114,6 +114,6 @@ def test_the_judges_pass_a_frame_against_itself_and_fail_a_wrong_one():
         judge.penumbra_error(frame, frame)
 
 
-def test_lit_scene_refuses_the_bare_scene_shadow_settings():
-    with pytest.raises(ValueError, match="from its effects"):
+def test_shadows_are_an_effect_not_a_trace_setting():
+    with pytest.raises(ValueError, match="no such setting"):
         render("trace", lit(1, "light"), shadows=True)

@@ -102,7 +102,7 @@ def test_default_grids_cover_what_the_report_needs():
     assert max(s["n"] for s in full if s["method"] in ("raster", "trace")) == 10
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
     for grid in (full, quick):
-        assert {s["group"] for s in grid} == {"cost", "pareto", "budget", "resolution", "peers"}
+        assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers"}
         assert len({sweep.case_id(s) for s in grid}) == len(grid)
 
 
@@ -129,6 +129,6 @@ def test_a_spec_is_checked_field_by_field():
     for bad, words in (({"method": "trace"}, "needs n"), ({"method": "trace", "n": 3, "eye": [1, 2, 3]}, "unknown keys"),
                        ({"method": "trace", "n": 3, "warmup": -1}, "warmup"),
                        ({"method": "trace", "n": 3, "camera": {"eye": [0, 5, 0]}}, "parallel to the up axis"),
-                       ({"method": "trace", "n": 3, "settings": {"bounces": 9}}, "bounces")):
+                       ({"method": "trace", "n": 3, "settings": {"ao_rays": 0}}, "ao_rays")):
         with pytest.raises(ValueError, match=words):
             sweep.check_spec(bad)

@@ -12,10 +12,15 @@ figure in a few words, and the numbers behind it. Functions that take
 3. :func:`triangles` - "after just ten iterations ... a million triangles".
 4. :func:`de_bound` - "It's really only important that it not be MORE than the
    real distance": DE / exact distance.
-5. :func:`ray_budget` / :func:`ray_budget_measure` - the 360,000 + 180,000 +
-   140,000 = 680,000 ray budget.
+5. the 360,000 + 180,000 + 140,000 = 680,000 ray budget: seed 001's scene is
+   lit, so ``compare.bench.effects`` counts it and ``effect_claims`` judges it.
 6. :func:`mesh_growth`, :func:`march_cost_vs_triangles`, :func:`crossover` -
    cost growth with n from sweep records (``compare.bench.sweep``).
+7. speed claims read off the sweep: ray tracing slow, real time, better estimate.
+8. :func:`fixed_step` and :func:`min_of_n`: the marches the seeds warn about.
+
+The effects' claims (Lambert, lights, reflections, glow, soft shadows, AO's
+cost, the modulo) live in ``compare.bench.effect_claims``.
 """
 from __future__ import annotations
 
@@ -33,13 +38,9 @@ SEED_CONVERGENCE = ("This process repeats, until we're within a tolerance of the
 SEED_TRIANGLES = "After just ten iterations we're already rendering a million triangles."
 SEED_DE_BOUND = ("the distance estimator doesn't have to be EXACTLY the distance to the object. It's really "
                  "only important that it not be MORE than the real distance.")
-SEED_RAY_BUDGET = ("The canvas I used was 600x600 pixels which means to create an image we need to cast exactly "
-                   "360,000 rays. [...] Given that about half of the picture is sky, we need to cast an additional "
-                   "180,000 or so rays to add shadows. [...] let's estimate around another 140,000 rays for this "
-                   "scenario bringing our total to 680,000 rays that need to be cast.")
-SEED_MARCH_COST = ("one way to build up the scene with a million objects, is just to take the minimum of a million "
-                   "distance estimators. But that's just as slow as ray-tracing [...] Suddenly, we have an infinite "
-                   "number of spheres, and it runs at nearly the same speed.")
+SEED_MARCH_COST = ("Notice that the mirrors can take a single object and appear to split it into multiple pieces. "
+                   "[...] That completes one iteration. [...] After just ten iterations we're already rendering a "
+                   "million triangles. [the marcher folds n times instead of drawing 4^n pieces]")
 
 AO_RADIUS = 0.25  # a quarter of the object's size (edge 2.83, circumradius 1.73): local creases, not the whole solid
 EPS_SWEEP = (1.0, 0.1, 0.01, 0.001, 1e-4)
@@ -69,19 +70,10 @@ def ao_verdict(rho: float, baseline: float = float("-inf")) -> str:
 # --------------------------------------------------------------------------
 
 def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
-    """``count`` cosine-weighted unit directions about each normal: (N, count, 3) float64."""
-    normals = np.asarray(normals, dtype=np.float64)
-    # Any vector not parallel to n gives a tangent frame.
-    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    tangent = np.cross(normals, helper)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    bitangent = np.cross(normals, tangent)
-    u1 = rng.random((len(normals), count))
-    u2 = rng.random((len(normals), count))
-    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
-    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1.0 - u1))], axis=-1)
-    return (local[..., :1] * tangent[:, None] + local[..., 1:2] * bitangent[:, None]
-            + local[..., 2:] * normals[:, None])
+    """``count`` cosine-weighted unit directions about each normal: (N, count, 3) float64 (trace's own sampler)."""
+    from renderers.trace_lit import cosine_hemisphere as sample
+
+    return sample(np.asarray(normals, dtype=np.float64), count, rng)
 
 
 def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None) -> np.ndarray:
@@ -98,6 +90,7 @@ def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: i
     """
     from renderers import trace
     from renderers.meshes import gpu_mesh
+    from renderers.trace_lit import SECONDARY_OFFSET
 
     radius = AO_RADIUS if radius is None else float(radius)
     frame = trace.render(scene) if frame is None else frame
@@ -107,7 +100,7 @@ def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: i
     t = frame.depth.ravel()[hit].astype(np.float64)
     normal = frame.normal.reshape(-1, 3)[hit].astype(np.float64)
     points = np.asarray(cam.eye) + dirs * t[:, None]
-    start = points + normal * (trace.SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
+    start = points + normal * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
     rng = np.random.default_rng(seed)
     vertices, faces, _ = gpu_mesh(scene.n)
     embree_scene = trace.build(vertices, faces)[0]
@@ -344,6 +337,15 @@ def _plot_convergence(path, d, steps, x, mean_steps, fit, rays: int = 30):
 # 3. triangles
 # --------------------------------------------------------------------------
 
+def triangles_verdict(tetrahedra: int, triangles: int) -> str:
+    """Holds when the level has a million triangles (within 10%); in part when the million is its
+    tetrahedra (within 10%) and the triangles are four times as many; does not hold when neither is."""
+    def about(count):
+        return abs(count - 1_000_000) <= 100_000
+
+    return "holds" if about(triangles) else "holds in part" if about(tetrahedra) else "does not hold"
+
+
 def triangles(n: int = 10, build: bool = True) -> dict:
     """Exact counts at level n; with ``build`` (n <= 10), the real mesh's face count too."""
     from scenes.sierpinski import counts
@@ -360,7 +362,7 @@ def triangles(n: int = 10, build: bool = True) -> dict:
             gpu_mesh.cache_clear()  # 4M faces: do not keep 100 MB alive
     million = 1_000_000
     tet, tri = c["tetrahedra"], c["triangles"]
-    verdict = "holds in part" if n == 10 else ("holds" if tri >= million else "does not hold")
+    verdict = triangles_verdict(tet, tri)
     return {
         "claim": SEED_TRIANGLES,
         "verdict": verdict,
@@ -375,6 +377,12 @@ def triangles(n: int = 10, build: bool = True) -> dict:
 # 4. DE bound
 # --------------------------------------------------------------------------
 
+def de_bound_verdict(over_estimates: int) -> str:
+    """Holds when no sampled point's DE exceeds its exact distance beyond float64 rounding (DE_BOUND_ATOL);
+    a single over-estimate and it does not hold."""
+    return "holds" if over_estimates == 0 else "does not hold"
+
+
 def de_bound(n: int = 6, samples: int = 20000, seed: int = 0) -> dict:
     """DE / exact distance on compare.debound's point groups (near surface, vertices, edges, folds, box, far)."""
     from .. import debound
@@ -385,7 +393,7 @@ def de_bound(n: int = 6, samples: int = 20000, seed: int = 0) -> dict:
     worst = max(overall[s]["max"] for s in overall if overall[s]["max"] is not None)
     return {
         "claim": SEED_DE_BOUND,
-        "verdict": "holds" if over == 0 else "does not hold",
+        "verdict": de_bound_verdict(over),
         "number": (f"max DE/true = {worst:.12f} over {sum(overall[s]['count'] for s in overall):,} point-shape pairs; "
                    f"{over} over-estimates"),
         "details": {"n": n, "samples": samples, "seed": seed, "over_estimates": over, "overall": overall,
@@ -395,86 +403,9 @@ def de_bound(n: int = 6, samples: int = 20000, seed: int = 0) -> dict:
 
 
 # --------------------------------------------------------------------------
-# 5. ray budget
+# 5. ray budget: seed 001's scene is lit, so it is counted by the effects
+#    benchmark (compare.bench.effects.ray_budget, judged in effect_claims)
 # --------------------------------------------------------------------------
-
-def ray_budget(frame_plain, frame_shadow_reflect, seed_total: int = 680000) -> dict:
-    """Rays by kind of a primary-only trace Frame and a shadows=True, bounces=1 one, against the seed's budget."""
-    h, w = frame_plain.status.shape
-    plain = dict(frame_plain.stats.get("rays_by_kind", {"primary": frame_plain.stats.get("rays", h * w)}))
-    return ray_budget_counts((w, h), int((frame_plain.status == HIT).sum()), plain,
-                             int((frame_shadow_reflect.status == HIT).sum()),
-                             dict(frame_shadow_reflect.stats["rays_by_kind"]), seed_total)
-
-
-def ray_budget_verdict(structural: bool, measured_total: int, seed_total: int, coverage: float) -> str:
-    """The ray-budget rule: the seed's counting rules must hold (one primary ray a pixel, one shadow ray a
-    hit, one reflection ray a reflective hit) for anything to hold; its figures hold too when its scene's
-    premise holds here (about half the picture is sky: coverage within 0.4..0.6) and the total is within
-    10% of its 680,000; the rules alone: holds in part."""
-    if not structural:
-        return "does not hold"
-    if 0.4 <= coverage <= 0.6 and abs(measured_total - seed_total) <= 0.1 * seed_total:
-        return "holds"
-    return "holds in part"
-
-
-def ray_budget_counts(size, hits: int, plain: dict, hits_sr: int, kinds: dict, seed_total: int = 680000) -> dict:
-    """:func:`ray_budget` from counts: image size, primary hits and rays by kind of the plain
-    (primary-only) and the shadows + one-bounce render (e.g. from two sweep records)."""
-    w, h = size
-    pixels = w * h
-    total = int(sum(kinds.values()))
-    seed = {"primary": 360_000, "shadow": 180_000, "reflection": 140_000}
-    coverage = hits / pixels
-    # trace.secondary casts one shadow ray per primary hit and one more per reflection ray that
-    # hits the object (its light is shadow-tested too); the seed counts only the first kind.
-    shadow_primary = hits_sr
-    shadow_bounce = kinds["shadow"] - shadow_primary
-    checks = {
-        "seed_sum_is_680000": sum(seed.values()) == seed_total == 680_000,
-        "primary_equals_pixels": kinds["primary"] == pixels and plain.get("primary") == pixels,
-        "seed_primary_equals_600x600": seed["primary"] == 600 * 600,
-        "same_hits_both_frames": hits == hits_sr,
-        "shadow_at_least_hits": kinds["shadow"] >= hits_sr,
-        "shadow_beyond_hits_at_most_reflections": 0 <= shadow_bounce <= kinds["reflection"],
-        "reflection_equals_hits": kinds["reflection"] == hits_sr,
-        "plain_has_no_secondary": plain.get("shadow", 0) == 0 and plain.get("reflection", 0) == 0,
-    }
-    # The seed's own rule applied to this picture: pixels + hits (one light) + hits (one bounce).
-    rule_total = pixels + hits + hits
-    structural = all(checks.values())
-    verdict = ray_budget_verdict(structural, total, seed_total, coverage)
-    note = ("the seed's rules hold: primary = W*H exactly, one shadow ray per hit, one reflection ray per hit "
-            f"with one bounce; its figures do not: 180,000 assumes half sky (here {100 * (1 - coverage):.1f}% sky), "
-            "and by its own rule ('an additional ray for every pixel that has an object') its 140,000 "
-            "reflection rays should be at least its 180,000 shadow rays; the measured shadow count also holds "
-            f"{shadow_bounce:,} rays shadow-testing the points reflection rays hit, which the seed does not count")
-    return {
-        "claim": SEED_RAY_BUDGET,
-        "verdict": verdict,
-        "number": (f"{kinds['primary']:,} + {kinds['shadow']:,} + {kinds['reflection']:,} = {total:,} rays "
-                   f"(seed {seed_total:,}); object covers {100 * coverage:.1f}% of the frame"),
-        "details": {
-            "size": [w, h], "pixels": pixels, "hits": hits, "hits_shadow_reflect_frame": hits_sr,
-            "coverage": coverage, "sky_fraction": 1.0 - coverage, "seed_sky_fraction": 0.5,
-            "measured": {**kinds, "total": total}, "plain": plain, "seed": {**seed, "total": seed_total},
-            "seed_rule_total_for_this_frame": rule_total, "measured_over_seed": total / seed_total,
-            "shadow_at_primary_hits": shadow_primary, "shadow_at_reflection_hits": shadow_bounce,
-            "seed_reflection_below_its_own_rule": seed["reflection"] < seed["shadow"],
-            "checks": checks, "note": note,
-        },
-    }
-
-
-def ray_budget_measure(n: int = 6, size=(600, 600)) -> dict:
-    """Render the two trace Frames (primary only; shadows + one bounce) and judge the budget."""
-    from renderers import trace
-    from scenes import Scene, default_camera
-
-    scene = Scene(n, default_camera(*size))
-    return ray_budget(trace.render(scene), trace.render(scene, shadows=True, bounces=1))
-
 
 # --------------------------------------------------------------------------
 # 6. march cost against n, from pooled sweep records

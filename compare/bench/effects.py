@@ -96,7 +96,9 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
     for label, text, settings in ROWS:
         effects = parse(text)
         name = (effects.switched_on() or ["light"])[0].partition(":")[0]
-        for method in OURS:
+        # A variant row (its own settings) is drawn by the techniques it is a variant of, and by trace.
+        methods = [m for m in OURS if not settings or m in settings or m == "trace"]
+        for method in methods:
             kind, how = effect_support(method)[name]
             cell = {"effect": label, "method": method, "kind": kind, "how": how}
             if kind != "not possible":
@@ -110,7 +112,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
                             extra_work=extra_work(frame, plain), hits=int((frame.status == HIT).sum()),
                             render_parts=frame.stats["render_parts"], rays_by_kind=frame.stats.get("rays_by_kind"))
             cells.append(cell)
-        for cell in cells[-len(OURS):]:
+        for cell in cells[-len(methods):]:
             if cell["kind"] != "not possible":
                 cell["error"] = error_against_trace(frames[(label, cell["method"])], frames.get((label, "trace")))
     return cells, frames
@@ -245,8 +247,11 @@ def plot_matrix(cells, frames, path) -> None:
 
     def draw(fig):
         axes = fig.subplots(len(labels), len(OURS))
+        for ax in axes.ravel():
+            ax.axis("off")  # cells a row does not have (a variant's) stay blank
         for cell in cells:
             ax = axes[labels.index(cell["effect"]), OURS.index(cell["method"])]
+            ax.axis("on")
             ax.set_xticks([])
             ax.set_yticks([])
             frame = frames.get((cell["effect"], cell["method"]))
@@ -257,7 +262,7 @@ def plot_matrix(cells, frames, path) -> None:
                 ax.imshow(frame.color)
                 ms = 1e3 * cell["render_s"]["median"]
                 ax.set_xlabel(f"{cell['kind']}, {ms:.0f} ms", fontsize=7)
-            if cell["method"] == OURS[0]:
+            if cell is next(c for c in cells if c["effect"] == cell["effect"]):  # the row's first cell
                 ax.set_ylabel(cell["effect"], fontsize=8)
             if cell["effect"] == labels[0]:
                 ax.set_title(cell["method"], fontsize=9)
@@ -315,7 +320,7 @@ def matrix_rows(record: dict) -> list[dict]:
     """The feature matrix as table rows: effect, then one cell per technique (kind, ms, extra work, error)."""
     rows = []
     for label, _, _ in ROWS:
-        row = {"effect": label}
+        row = {"effect": label, **{m: "-" for m in OURS}}
         for cell in (c for c in record["matrix"] if c["effect"] == label):
             if cell["kind"] == "not possible":
                 row[cell["method"]] = "not possible"

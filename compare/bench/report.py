@@ -319,7 +319,7 @@ def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
             result = run()
         except Exception as error:  # a claim that cannot be measured is reported, not hidden
             result = {"claim": name, "verdict": "not measured", "number": f"{type(error).__name__}: {error}"}
-        rule = " ".join(inspect.getdoc(verdict_fn).split()) if verdict_fn else result.get("rule", "")
+        rule = result.get("rule") or (" ".join(inspect.getdoc(verdict_fn).split()) if verdict_fn else "")
         rows.append([result.get("seed", "000"), result["claim"], rule, result["verdict"], result["number"],
                      "`python -m compare report`"])
     for result in effect_claims.all_claims(effects_record) if effects_record else []:
@@ -339,7 +339,7 @@ def claim_runs(records, quick, out_dir):
     """(name, measure, verdict rule) of each sweep-based claim."""
     small = quick
     return [
-        ("after ten iterations a million triangles", lambda: claims.triangles(10), None),
+        ("after ten iterations a million triangles", lambda: claims.triangles(10), claims.triangles_verdict),
         ("marching cost does not grow with the number of triangles", lambda: claims.march_cost_vs_triangles(records),
          claims.march_cost_verdict),
         ("converges exponentially as it gets closer",
@@ -349,12 +349,18 @@ def claim_runs(records, quick, out_dir):
                                           rays_per_pixel=16 if small else 64, plot_path=out_dir / "ao.png"),
          claims.ao_verdict),
         ("a DE must not overestimate", lambda: claims.de_bound(n=4 if small else 6, samples=4000 if small else 20000),
-         None),
+         claims.de_bound_verdict),
         ("ray tracing is very slow", lambda: claims.ray_tracing_slow(records), claims.ray_tracing_slow_verdict),
         ("rasterization runs in real time; 60 times every second", lambda: claims.real_time(records),
          claims.real_time_verdict),
         ("the better the estimate, the fewer marches", lambda: claims.better_estimate(records),
          claims.better_estimate_verdict),
+        ("a fixed step overshoots or crawls",
+         lambda: claims.fixed_step(n=4 if small else 6, size=(100, 100) if small else (200, 200)),
+         claims.fixed_step_verdict),
+        ("the minimum of a million DEs is as slow as ray tracing",
+         lambda: claims.min_of_n(levels=tuple(range(4 if small else 6)), size=(100, 100) if small else (200, 200)),
+         claims.min_of_n_verdict),
     ]
 
 

@@ -47,14 +47,25 @@ def section(doc, record: dict) -> None:
     reasons = {(c["effect"], c["method"]): c["how"] for c in record["matrix"] if c["kind"] == "not possible"}
     doc.bullets([f"{method}, {effect}: {how}" for (effect, method), how in reasons.items()])
     doc.img("effects.png", "every effect (rows) by every technique (columns)")
-    doc.p("Look across a row: where trace, march and raster agree the pictures match pixel for pixel; raster's AO "
-          "is screen-space (it darkens what the depth buffer shows, not what the hemisphere holds), march's "
-          "step-count AO darkens where rays grazed edges, and its five-sample AO tracks trace's hemisphere rays. "
-          "Soft shadows: march's one shadow march against trace's N rays to the sphere light.")
+    doc.p("Look across a row: the same effect by each technique that has it, the cell's kind and render time "
+          "under each picture; the table gives each one's error against trace's. " + _ao_sentence(record))
     _repetition(doc, record)
     _lights(doc, record)
     _reflections(doc, record)
     _budget(doc, record)
+
+
+def _ao_sentence(record) -> str:
+    """How well each AO tracks trace's hemisphere rays, from the record (Spearman over same-surface pixels)."""
+    parts = []
+    for cell in record["matrix"]:
+        ao = ((cell.get("error") or {}).get("ao") or {})
+        if cell["effect"].startswith("ao") and ao:
+            variant = cell["effect"].partition(" ")[2].strip("()") or {"march": "step count", "raster": "screen-space"}.get(
+                cell["method"], "")
+            parts.append(f"{cell['method']} ({variant}) rank-correlates {ao['spearman']:.2f} with it "
+                         f"(mean |error| {ao['mean_abs_error']:.3f})")
+    return ("Ambient occlusion against trace's hemisphere rays: " + "; ".join(parts) + ".") if parts else ""
 
 
 def _repetition(doc, record) -> None:

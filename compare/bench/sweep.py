@@ -44,8 +44,7 @@ def grid(quick: bool = False) -> list[dict]:
     """The default grid of case specs (see the module docstring of compare.bench.report).
 
     Groups: ``cost`` (every level of each method at the default size),
-    ``pareto`` (settings of each method at one level), ``budget`` (trace's ray
-    kinds), ``resolution`` (the levels around the crossovers at other image
+    ``pareto`` (settings of each method at one level), ``resolution`` (the levels around the crossovers at other image
     sizes) and ``peers`` (theirs, and ours configured like them).
     """
     size = [200, 200] if quick else [600, 600]
@@ -69,8 +68,6 @@ def grid(quick: bool = False) -> list[dict]:
         add("raster", pareto_n, settings, group="pareto")
     for method in ("raster", "trace", "march"):  # the defaults, beside their variants
         add(method, pareto_n, group="pareto")
-    add("trace", pareto_n, {"shadows": True, "bounces": 1}, group="budget")
-    add("trace", pareto_n, {"shadows": True, "bounces": 6}, group="budget")
     sides = ([100, 100], [400, 400]) if quick else ([150, 150], [1200, 1200], [1920, 1080])
     levels = range(3, 7) if quick else range(6, 11)
     for side in sides:

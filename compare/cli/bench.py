@@ -20,7 +20,7 @@ def register(commands) -> dict:
     run.add_argument("--retry-failed", action="store_true", help="run failed cases again")
     run.add_argument("--rounds", type=a.whole_number(1, "--rounds", 20),
                      help=f"fresh processes per case, in shuffled rounds (default {sweep.ROUNDS}, quick {sweep.QUICK_ROUNDS})")
-    run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, budget, resolution, peers)")
+    run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, resolution, peers)")
     run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
 
     rep = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
