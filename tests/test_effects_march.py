@@ -160,13 +160,13 @@ def test_shadow_mask_agrees_with_trace_where_trace_has_one(gl_context):
 
     scene = Scene(3, default_camera(SIZE, SIZE), Effects(shadows="hard"))
     reference = trace.render(scene)
-    if "shadow" not in reference.maps:
-        pytest.skip("trace draws no shadow map yet (Frame.maps['shadow']); the exact-distance check above stands in")
+    assert "shadow" in reference.maps
     frame = march.render(scene)
     # Judged: both hit the same surface, which faces the light clearly (grazing faces go
     # either way between techniques), off trace's shadow boundary by more than a pixel.
-    same = frame.hit & reference.hit & (frame.maps["ground"] == reference.maps["ground"])
-    same &= np.abs(frame.depth - reference.depth) <= 1e-2 * reference.depth
+    from compare.effects import same_surface
+
+    same = same_surface(frame, reference)
     points = np.asarray(scene.camera.eye) + scene.camera.directions() * frame.depth[..., None].astype(np.float64)
     to_light = LIGHT_POSITIONS[0] - points
     facing = np.einsum("hwk,hwk->hw", frame.normal, to_light) / np.linalg.norm(to_light, axis=-1) > GRAZING_COS

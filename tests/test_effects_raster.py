@@ -213,8 +213,7 @@ def test_ssao_range_misses_and_reference(gl_context):
     assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 0, "ssao": 1}
     assert frame.stats["ssao_samples"] == raster.DEFAULT_SSAO_SAMPLES
     reference = trace.render(scene)
-    if "ao" not in reference.maps:
-        pytest.skip("trace does not draw ao yet: no reference to correlate SSAO with")
+    assert "ao" in reference.maps  # trace is the reference
     both = frame.hit & reference.hit & (frame.maps["ground"] == reference.maps["ground"])
     rho = spearmanr(ao[both], reference.maps["ao"][both]).statistic
     assert rho > SSAO_MIN_SPEARMAN

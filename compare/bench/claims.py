@@ -510,7 +510,8 @@ def ray_tracing_slow(records) -> dict:
         "number": (f"at n = {n}: trace total {totals['trace']['median'] * 1e3:.4g} ms ({100 * setup_share:.0f}% setup: "
                    f"copy + BVH), render {renders['trace'][n]['median'] * 1e3:.3g} ms against march's "
                    f"{renders['march'][n]['median'] * 1e3:.3g} ms ({render_verdict}) and raster's "
-                   f"{renders['raster'][n]['median'] * 1e3:.3g} ms"),
+                   f"{renders['raster'][n]['median'] * 1e3:.3g} ms; on total, "
+                   + "; ".join(costs.sentence(costs.crossover(records, m, "total_s"), m) for m in costs.MESH_METHODS)),
         "details": {"n": n, "trace_slowest_on_total": slowest, "trace_render_vs_march": render_verdict,
                     "trace_setup_share": setup_share},
     }

@@ -25,7 +25,7 @@ from renderers.registry import PEER_OF
 from ..stats import compare_intervals
 from . import claims, costs, plots
 from . import sweep as sweeps
-from .doc import Doc, ms, timing_cell
+from .doc import Doc, link, ms, timing_cell
 from .plots import COLORS, figure
 
 # What a peer does differently from ours, stated beside every ratio.
@@ -390,37 +390,33 @@ def bench_section(doc, benches) -> None:
           "throughput per thread (one chunk, no conversion) times our threads.")
 
 
-def findings(records) -> list[str]:
-    """The sentences a reader can quote, each with its figure, all from these records."""
+def findings(records) -> list[tuple[str, str]]:
+    """The sentences a reader can quote, each with its figure and the heading of its section, from these records."""
     out = []
     for key, word in (("total_s", "on total time (setup + render)"), ("render_s", "on render time alone")):
         parts = [costs.sentence(costs.crossover(records, m, key), m) for m in costs.MESH_METHODS]
-        out.append(f"At the default size, {word}: " + "; ".join(parts) + ".")
+        out.append((f"At the default size, {word}: " + "; ".join(parts) + ".", "Cost against n"))
     by_size = costs.crossover_by_size(records)
     if len(by_size) > 1:
-        out.append(_size_sentence(by_size))
-    fitted = costs.fits(records)
-    raster, trace, march = (fitted[m]["render_s"] for m in ("raster", "trace", "march"))
-    if raster["residuals"] and trace["residuals"] and march["residuals"]:
-        out.append(f"Fitted costs (fixed + rate): raster renders at {costs.rate_text(raster)} over "
-                   f"{ms(raster['fixed_s'])}; trace sets up at {costs.rate_text(fitted['trace']['setup_s'])} (copy "
-                   f"and BVH) and renders at {costs.rate_text(trace)} over {ms(trace['fixed_s'])}; march renders at "
-                   f"{costs.rate_text(march)} over {ms(march['fixed_s'])}.")
+        out.append((_size_sentence(by_size), "Crossover by image size"))
     try:
         claim = claims.march_cost_vs_triangles(records)
-        out.append(f"Marching cost against n, at matched error (levels <= {claim['details']['resolved_levels']}): "
-                   f"{claim['number']}; verdict: {claim['verdict']}.")
+        out.append((f"Marching cost against n, at matched error (levels <= {claim['details']['resolved_levels']}): "
+                    f"{claim['number']}; verdict: {claim['verdict']}.", CLAIMS))
     except LookupError:
         pass
+    peers = []
     for r in ok(records, "peers"):
         ours = [o for o in ok(records, "cost") if o["spec"]["method"] == PEER_OF.get(r["spec"]["method"])
                 and o["spec"]["n"] == r["spec"]["n"] and o["spec"]["size"] == r["spec"]["size"]]
         if ours and r["spec"]["method"] in ("peer-trimesh", "peer-pyrender", "peer-glsl-march") and not r["spec"]["settings"]:
             verdict = compare_intervals(ci(ours[0]), ci(r))
-            out.append(f"{r['spec']['method']} renders n = {r['spec']['n']} in {timing_cell(r, 'render_s')}, ours "
-                       f"({ours[0]['spec']['method']}) in {timing_cell(ours[0], 'render_s')}: "
-                       f"{ {'faster': 'ours is faster', 'slower': 'theirs is faster'}.get(verdict, 'indistinguishable') }"
-                       f" ({PEER_DIFFERENCES.get(r['spec']['method'], '')}).")
+            peers.append(f"{r['spec']['method']} {timing_cell(r, 'render_s')} against ours ({ours[0]['spec']['method']}) "
+                         f"{timing_cell(ours[0], 'render_s')} at n = {r['spec']['n']}: "
+                         f"{ {'faster': 'ours is faster', 'slower': 'theirs is faster'}.get(verdict, 'indistinguishable') }")
+    if peers:
+        out.append(("Against the peers, on render time: " + "; ".join(peers) + " (what differs is in the table).",
+                    "Peers, side by side in the same run"))
     return out
 
 
@@ -435,7 +431,8 @@ def build(raw_records, machine, out_dir: Path, quick: bool, benches=(), effects_
     doc = Doc()
     header(doc, records, machine, quick)
     doc.h("Findings")
-    doc.bullets(findings(records) + report_effects.findings(effects_record))
+    doc.bullets(f"{sentence} ({link('section', heading)})"
+                for sentence, heading in findings(records) + report_effects.findings(effects_record))
     doc.h("The three techniques side by side")
     show_n, show_size = (4, (300, 300)) if quick else (6, (600, 600))
     summaries = showcase(show_n, show_size, out_dir)

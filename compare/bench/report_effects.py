@@ -116,25 +116,40 @@ def _budget(doc, record) -> None:
               f"the ground reflect); every hit sends a shadow ray, so do the points mirror rays reach.")
 
 
-def findings(record: dict) -> list[str]:
-    """Quotable sentences from the effects record, each with its figure."""
+def _mesh_stops(record) -> str:
+    parts = []
+    for method in ("raster", "trace"):
+        rows = [r for r in record["repetition"] if r["method"] == method and "render_s" in r]
+        if rows:
+            top = rows[-1]
+            stop = next((r["stopped"] for r in record["repetition"] if r["method"] == method and r.get("stopped")), None)
+            parts.append(f"{method} x{top['render_s']['median'] / rows[0]['render_s']['median']:.1f} render and "
+                         f"{ms(top['setup_s']['median'])} setup at {top['copies']} copies"
+                         + (f", then {stop.split(':')[0]}" if stop else ""))
+    return "; ".join(parts)
+
+
+def findings(record: dict) -> list[tuple[str, str]]:
+    """Quotable sentences from the effects record, each with its figure and its section's heading."""
     out = []
     cells = {(c["effect"], c["method"]): c for c in record["matrix"]}
     try:
         soft_t, soft_m = cells[("soft-shadows", "trace")], cells[("soft-shadows", "march")]
         err = (soft_m.get("error") or {}).get("penumbra", {})
-        out.append(f"Soft shadows: march's one shadow march renders in {ms(soft_m['render_s']['median'])} against "
+        out.append((f"Soft shadows: march's one shadow march renders in {ms(soft_m['render_s']['median'])} against "
                    f"trace's {ms(soft_t['render_s']['median'])} for its area light; the penumbra's mean error "
-                   f"against trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.")
+                   f"against trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.", SECTION))
         shadow = (cells[("shadows", "march")].get("error") or {}).get("shadow", {})
         raster = (cells[("shadows", "raster")].get("error") or {}).get("shadow", {})
-        out.append(f"Hard shadows agree with trace's on {100 * (1 - shadow.get('mismatch_fraction', 1)):.2f}% of "
+        out.append((f"Hard shadows agree with trace's on {100 * (1 - shadow.get('mismatch_fraction', 1)):.2f}% of "
                    f"pixels for march and {100 * (1 - raster.get('mismatch_fraction', 1)):.2f}% for raster's shadow "
-                   f"map; the rest lie within each one's resolution of the shadow's edge.")
+                   f"map, {100 * shadow.get('unexplained_fraction', 1):.3f}% and "
+                   f"{100 * raster.get('unexplained_fraction', 1):.3f}% farther from its edge than each one's "
+                   f"resolution.", SECTION))
         copies = [r for r in record["repetition"] if r["method"] == "march" and "render_s" in r]
         if len(copies) > 1:
-            out.append(f"{copies[-1]['copies']} copies cost march x{copies[-1]['render_s']['median'] / copies[0]['render_s']['median']:.2f} "
-                       f"its render for one; raster and trace pay per copy (see the repetition table).")
+            out.append((f"{copies[-1]['copies']} copies cost march x{copies[-1]['render_s']['median'] / copies[0]['render_s']['median']:.2f} "
+                       f"its render for one; " + _mesh_stops(record) + ".", "Repetition: copies against cost"))
     except KeyError:
         pass
     return out

@@ -46,19 +46,8 @@ void nMinOfNP(realP x, realP y, realP z, out realP nx, out realP ny, out realP n
     for (int i = 0; i < N_TETRAHEDRA; i++) {
         real3 c = tetraCentre(i);
         realP qx = x - c.x, qy = y - c.y, qz = z - c.z;
-        realP best = -qx - qy - qz, lx = realP(-INV_SQRT3), ly = realP(-INV_SQRT3), lz = realP(-INV_SQRT3);
-        realP d = -qx + qy + qz;
-        boolP take = P_GT(d, best);
-        best = mix(best, d, take);
-        lx = mix(lx, realP(-INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
-        d = qx - qy + qz;
-        take = P_GT(d, best);
-        best = mix(best, d, take);
-        lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(-INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
-        d = qx + qy - qz;
-        take = P_GT(d, best);
-        best = mix(best, d, take);
-        lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(-INV_SQRT3), take);
+        realP lx, ly, lz;
+        realP best = largestFaceP(qx, qy, qz, lx, ly, lz);
         boolP nearer = i == 0 ? boolP(true) : P_LT(best, least);
         least = mix(least, best, nearer);
         nx = mix(nx, lx, nearer); ny = mix(ny, ly, nearer); nz = mix(nz, lz, nearer);

@@ -161,6 +161,26 @@ realP sdSierpinskiP(realP x, realP y, realP z, int n, int shape) {
 #endif
 
 #ifdef PACKET
+// The largest face-plane sum of each point about the level-0 tetrahedron (the
+// first largest, as sdTetra chooses its face) and that face's outward normal
+// l = -TETRA_CORNER[face] / sqrt(3).
+realP largestFaceP(realP x, realP y, realP z, out realP lx, out realP ly, out realP lz) {
+    realP best = -x - y - z;
+    lx = realP(-INV_SQRT3); ly = realP(-INV_SQRT3); lz = realP(-INV_SQRT3);
+    realP d = -x + y + z;
+    boolP take = P_GT(d, best);
+    best = mix(best, d, take);
+    lx = mix(lx, realP(-INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
+    d = x - y + z;
+    take = P_GT(d, best);
+    best = mix(best, d, take);
+    lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(-INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
+    d = x + y - z;
+    take = P_GT(d, best);
+    lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(-INV_SQRT3), take);
+    return mix(best, d, take);
+}
+
 // nSierpinski of each point of the packet (x, y, z: one point per component):
 // the folds' reflections tracked on the basis vectors c0, c1, c2, the face
 // chosen as sdTetra chooses it, and the same dot products, so each component
@@ -187,19 +207,8 @@ void nSierpinskiP(realP x, realP y, realP z, int n, out realP nx, out realP ny, 
         a = mix(c2y, -c2z, f); c2z = mix(c2z, -c2y, f); c2y = a;
         x = real(2) * x - real(1); y = real(2) * y - real(1); z = real(2) * z - real(1);
     }
-    // local = -TETRA_CORNER[face] / sqrt(3) for sdTetra's face: the first largest plane value.
-    realP best = -x - y - z, lx = realP(-INV_SQRT3), ly = realP(-INV_SQRT3), lz = realP(-INV_SQRT3);
-    realP d = -x + y + z;
-    boolP take = P_GT(d, best);
-    best = mix(best, d, take);
-    lx = mix(lx, realP(-INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
-    d = x - y + z;
-    take = P_GT(d, best);
-    best = mix(best, d, take);
-    lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(-INV_SQRT3), take); lz = mix(lz, realP(INV_SQRT3), take);
-    d = x + y - z;
-    take = P_GT(d, best);
-    lx = mix(lx, realP(INV_SQRT3), take); ly = mix(ly, realP(INV_SQRT3), take); lz = mix(lz, realP(-INV_SQRT3), take);
+    realP lx, ly, lz;
+    largestFaceP(x, y, z, lx, ly, lz);
     nx = c0x * lx + (c0y * ly + c0z * lz);  // dot's order
     ny = c1x * lx + (c1y * ly + c1z * lz);
     nz = c2x * lx + (c2y * ly + c2z * lz);
