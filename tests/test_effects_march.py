@@ -4,15 +4,21 @@ Small frames (<= 96 x 96, n <= 4): each render compiles a shader on llvmpipe.
 """
 import numpy as np
 import pytest
-from scipy import ndimage
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import ndimage
 
 from compare.tolerances import DE_BOUND_ATOL, LIT_DE_F32_ATOL, ORBIT_TRAP_F32_ATOL
 from renderers import march, march_lit
-from renderers.frame import HIT, MISS, UNRESOLVED
+from renderers.frame import MISS, UNRESOLVED
 from scenes import Scene, de, default_camera, exact, lit_de
-from scenes.effects import LIGHT_POSITIONS, Effects, ground_distance, ground_half, tile_offsets
+from scenes.effects import (
+    LIGHT_POSITIONS,
+    Effects,
+    ground_distance,
+    ground_half,
+    tile_offsets,
+)
 
 SIZE = 64
 # Shadow checks judge faces the light meets at more than ~12 degrees from grazing.
@@ -170,7 +176,10 @@ def test_shadow_mask_agrees_with_trace_where_trace_has_one(gl_context):
     points = np.asarray(scene.camera.eye) + scene.camera.directions() * frame.depth[..., None].astype(np.float64)
     to_light = LIGHT_POSITIONS[0] - points
     facing = np.einsum("hwk,hwk->hw", frame.normal, to_light) / np.linalg.norm(to_light, axis=-1) > GRAZING_COS
-    from compare.tolerances import SHADOW_EDGE_PX, SHADOW_UNEXPLAINED_FRACTION  # beside trace's effects
+    from compare.tolerances import (  # beside trace's effects
+        SHADOW_EDGE_PX,
+        SHADOW_UNEXPLAINED_FRACTION,
+    )
 
     shadow = reference.maps["shadow"]
     band = int(np.ceil(SHADOW_EDGE_PX["march"]))
