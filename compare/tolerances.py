@@ -92,3 +92,24 @@ LIT_DE_F32_ATOL = 8 * FLOAT32_EPS * 16
 #   rounding doubles with each fold: TWIN_F32_ATOL times 2**n at the tests'
 #   largest level, 4.
 ORBIT_TRAP_F32_ATOL = TWIN_F32_ATOL * 2**4
+# Soft shadows: march's one-march penumbra (Quilez's min k h / t) against
+# trace's area light sampled by N rays. They are different estimates of the
+# same visibility: the penumbra assumes the closest approach alone decides it,
+# and trace's N = 64 rays carry binomial noise (sd up to 0.06 a pixel). The
+# mean error over the judged pixels stays within 0.05 of full light and the
+# two rise and fall together (Pearson).
+PENUMBRA_MEAN_ABS = 0.05
+PENUMBRA_MIN_PEARSON = 0.8
+# Ambient occlusion against trace's hemisphere rays (rank correlation over the
+# pixels both see on the same surface): the five-sample march and raster's
+# SSAO estimate the same occlusion and must track it strongly (Cohen's "large"
+# effect, 0.5); the step count is the seed's free proxy, which follows
+# grazing rays as much as creases: it must only correlate positively.
+AO_MIN_SPEARMAN = 0.5
+STEP_AO_MIN_SPEARMAN = 0.0
+# Reflections: march's mirror marches against trace's mirror rays, both shaded
+# by the same twins, differ where a mirror ray grazes an edge (one technique's
+# eps-thick edge against the other's exact one): at most 2 of 255 on average
+# and 2% of the pixels by more than 8.
+REFLECTION_MEAN_ABS = 2.0
+REFLECTION_ABOVE_8 = 0.02

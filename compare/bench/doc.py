@@ -39,7 +39,8 @@ class Doc:
                 header, rows = block[1], block[2]
                 out.append("| " + " | ".join(header) + " |")
                 out.append("|" + "---|" * len(header))
-                out.extend("| " + " | ".join(r) + " |" for r in rows)
+                # A cell's own '|' (as in "mean |error|") would split it: Markdown escapes it.
+                out.extend("| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows)
             out.append("")
         return "\n".join(out)
 
@@ -105,7 +106,8 @@ def cell(value):
 
 
 def ms(seconds) -> str:
-    return f"{seconds * 1e3:.3g} ms"
+    """A duration for people: three significant figures, in ms below a second, else in s."""
+    return f"{seconds * 1e3:.3g} ms" if seconds < 0.9995 else f"{seconds:.3g} s" if seconds < 1000 else f"{seconds:,.0f} s"
 
 
 def timing_cell(record, key="total_s") -> str:
