@@ -82,7 +82,11 @@ def _repetition(doc, record) -> None:
     doc.p("The camera pulls back until every copy is in frame. March folds space into one tile (a modulo), so "
           "its cost follows the pixels the copies cover, not their number; raster draws one mesh instanced; "
           "trace copies the mesh per tile (embreex has no instancing) and builds a BVH over all of it. "
-          + ("; ".join(stops) + "." if stops else "No technique ran out of memory or time up to the largest grid."))
+          + ("; ".join(stops) + "." if stops else f"No technique ran out of memory or of the {effects.BUDGET_S:.0f} s "
+             f"budget per frame up to the largest grid ({record['repetition'][-1]['copies']} copies, the most "
+             f"`repeat` takes).")
+          + " Setup here is measured in one process with Mesa's shader cache on, so shader compiles after the "
+            "first are served from it; the sweep's fresh processes (cache off) give the cold compile times.")
     doc.img("repetition.png", "setup and render time against copies")
     doc.p("Look at the slopes: a technique whose line rises with the copies pays per copy; a flat line pays per pixel.")
 
