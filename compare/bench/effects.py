@@ -11,6 +11,7 @@ One process, back to back, on the picture view (``scenes.view_camera``):
   per technique, until a mesh method runs out of memory or of the time budget;
 * lights: rays and time against the number of lights (1, 2, 4), with shadows;
 * reflections: rays and time against the depth 0..6 (trace and march);
+* raster's shadow-map resolution against its shadow error;
 * seed 001's ray budget from trace's real counts.
 
 Timings are reported, never asserted; they drift between runs, so each
@@ -191,6 +192,24 @@ def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=pr
     return rows
 
 
+SHADOW_MAPS = (256, 512, 1024, 2048, 4096)
+
+
+def shadow_map_error(n: int = 6, size=(600, 600), texels=SHADOW_MAPS, progress=print) -> list:
+    """Raster's hard-shadow mask against trace's as its shadow map grows: mismatch, unexplained, render time."""
+    scene = Scene(n, view_camera(*size), effects=parse("shadows"))
+    reference = render("trace", scene)
+    rows = []
+    for count in texels:
+        progress(f"effects: raster shadow map {count} ...")
+        frame = render("raster", scene, shadow_map=count)
+        agreement = judge.shadow_agreement(frame, reference)
+        rows.append({"shadow_map": count, "render_s": frame.stats["render_s"],
+                     **{k: agreement[k] for k in ("judged", "mismatch", "mismatch_fraction", "unexplained",
+                                                  "unexplained_fraction", "edge_px")}})
+    return rows
+
+
 SEED_BUDGET = {"primary": 360_000, "shadow": 180_000, "reflection": 140_000}
 
 
@@ -234,6 +253,7 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
+        "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
         "ray_budget": ray_budget(n, budget_size),
     }
     return record, frames

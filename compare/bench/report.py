@@ -326,6 +326,7 @@ def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
         rows.append([result["seed"], result["claim"], result["rule"], result["verdict"], result["number"],
                      f"`{result['command']}`"])
     doc.table(["seed", "claim (the seed's words)", "rule", "verdict", "measured", "command"], rows)
+    _fps_table(doc, records)
     for picture, caption in (("ao.png", "Step count against hemisphere occlusion: look for dark steps where the "
                                         "reference AO is dark (creases), not along silhouettes."),
                              ("convergence.png", "The DE along rays approaching the surface: straight lines on the "
@@ -333,6 +334,21 @@ def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
         if (out_dir / picture).exists():
             doc.img(picture, picture[:-4])
             doc.p(caption)
+
+
+def _fps_table(doc, records) -> None:
+    """Frames per second (1 / median render span) of each technique by level, per image size measured."""
+    levels = claims.sixty_fps_levels(records)
+    if not levels:
+        return
+    rows = []
+    for (w, h), found in sorted(levels.items(), key=lambda kv: kv[0][0] * kv[0][1]):
+        for method, v in found.items():
+            rows.append([f"{w}x{h}", method, ", ".join(f"n={n}: {fps:.3g}" for n, fps in sorted(v["fps"].items()))])
+    doc.p("Frames per second by level (one over the median render span, on this run's machine), for the real-time "
+          "claims. Where a `bench.json` from a GPU machine is passed (`report --bench`), its render medians at "
+          "n = 8, 10 and 20 stand beside this machine's in the bench section.")
+    doc.table(["size", "method", "frames per second by level"], rows)
 
 
 def claim_runs(records, quick, out_dir):

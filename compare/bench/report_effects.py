@@ -50,6 +50,7 @@ def section(doc, record: dict) -> None:
     doc.p("Look across a row: the same effect by each technique that has it, the cell's kind and render time "
           "under each picture; the table gives each one's error against trace's. " + _ao_sentence(record))
     _repetition(doc, record)
+    _shadow_maps(doc, record)
     _lights(doc, record)
     _reflections(doc, record)
     _budget(doc, record)
@@ -89,6 +90,19 @@ def _repetition(doc, record) -> None:
             "first are served from it; the sweep's fresh processes (cache off) give the cold compile times.")
     doc.img("repetition.png", "setup and render time against copies")
     doc.p("Look at the slopes: a technique whose line rises with the copies pays per copy; a flat line pays per pixel.")
+
+
+def _shadow_maps(doc, record) -> None:
+    rows = record.get("shadow_maps") or []
+    if not rows:
+        return
+    doc.h("Raster's shadow map: resolution against error", 3)
+    doc.table(["texels per side", "mask differs from trace", "unexplained (beyond the edge band)", "render"],
+              [[r["shadow_map"], f"{100 * r['mismatch_fraction']:.3f}% ({r['mismatch']:,} px)",
+                f"{100 * r['unexplained_fraction']:.4f}% ({r['unexplained']:,} px)", ms(r["render_s"])] for r in rows])
+    doc.p(f"The same scene and camera as the matrix; the differences gather on the shadow's edge, where a texel "
+          f"covers several screen pixels, and fall as the map grows (the edge band is {rows[0]['edge_px']:g} px, "
+          f"`compare.tolerances.SHADOW_EDGE_PX`).")
 
 
 def _lights(doc, record) -> None:
