@@ -100,8 +100,12 @@ def _shadow_maps(doc, record) -> None:
     doc.table(["texels per side", "mask differs from trace", "unexplained (beyond the edge band)", "render"],
               [[r["shadow_map"], f"{100 * r['mismatch_fraction']:.3f}% ({r['mismatch']:,} px)",
                 f"{100 * r['unexplained_fraction']:.4f}% ({r['unexplained']:,} px)", ms(r["render_s"])] for r in rows])
-    doc.p(f"The same scene and camera as the matrix; the differences gather on the shadow's edge, where a texel "
-          f"covers several screen pixels, and fall as the map grows (the edge band is {rows[0]['edge_px']:g} px, "
+    fractions = [r["mismatch_fraction"] for r in rows]
+    trend = ("fall as the map grows" if all(a >= b for a, b in zip(fractions, fractions[1:]))
+             else "do not fall steadily with the map's size")
+    doc.p(f"The same scene and camera as the matrix. The differences gather on the shadow's edge, where a texel "
+          f"covers several screen pixels, and {trend}: {100 * fractions[0]:.2f}% at {rows[0]['shadow_map']} texels, "
+          f"{100 * fractions[-1]:.2f}% at {rows[-1]['shadow_map']} (the edge band is {rows[0]['edge_px']:g} px, "
           f"`compare.tolerances.SHADOW_EDGE_PX`).")
 
 
