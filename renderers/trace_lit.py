@@ -37,17 +37,14 @@ SECONDARY_OFFSET = 1e-5
 LIGHT_STOP = 1.0 - 1e-6
 
 
-def lit_mesh(n: int, copies: int) -> tuple[np.ndarray, np.ndarray, int, float]:
-    """Vertices and faces of ``copies`` tiles of level ``n`` plus the ground; the first ground face; build seconds."""
-    vertices, faces, build_s = gpu_mesh(n)
-    offsets = tile_offsets(copies).astype(np.float32)
+def lit_mesh(vertices: np.ndarray, faces: np.ndarray, copies: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The level's mesh copied onto each of ``copies`` tiles, plus the ground: vertices, faces, first ground face."""
     if copies > 1:
+        offsets = tile_offsets(copies).astype(np.float32)
+        faces = (faces[None] + (np.arange(copies, dtype=np.int32) * len(vertices))[:, None, None]).reshape(-1, 3)
         vertices = (vertices[None] + offsets[:, None]).reshape(-1, 3)
-        faces = (faces[None] + (np.arange(copies, dtype=np.int32) * len(gpu_mesh(n)[0]))[:, None, None]).reshape(-1, 3)
     ground_v, ground_f = ground_triangles(copies)
-    first_ground = len(faces)
-    return (np.concatenate([vertices, ground_v]), np.concatenate([faces, ground_f + len(vertices)]),
-            first_ground, build_s)
+    return (np.concatenate([vertices, ground_v]), np.concatenate([faces, ground_f + len(vertices)]), len(faces))
 
 
 def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
@@ -154,9 +151,9 @@ def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_r
     effects, cam = scene.effects, scene.camera
     rng = np.random.default_rng(seed)
     setup = Timer()
-    with setup("mesh_build_s"):
-        vertices, faces, first_ground, mesh_build_s = lit_mesh(scene.n, effects.copies)
-    setup.parts["mesh_build_s"] += mesh_build_s  # a cached level's build was paid by an earlier frame
+    level_vertices, level_faces, setup.parts["mesh_build_s"] = gpu_mesh(scene.n)  # as trace: the level's build
+    with setup("tile_copy_s"):
+        vertices, faces, first_ground = lit_mesh(level_vertices, level_faces, effects.copies)
     embree_scene, build_parts, bvh_bytes = build(vertices, faces)
     setup.parts.update(build_parts)
     rays = _Rays(embree_scene, threads, first_ground)
