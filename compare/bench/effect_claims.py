@@ -108,21 +108,13 @@ def modulo_verdict(ratio: float) -> str:
 
 
 def modulo(record) -> dict:
-    rows = {(r["method"], r["copies"]): r for r in record["repetition"] if "render_s" in r}
-    march = sorted(c for m, c in rows if m == "march")
-    one, most = rows[("march", march[0])], rows[("march", march[-1])]
-    ratio = most["render_s"]["median"] / one["render_s"]["median"]
-    mesh = []
-    for method in ("raster", "trace"):
-        counts = sorted(c for m, c in rows if m == method)
-        if counts:
-            top = rows[(method, counts[-1])]
-            stop = next((r.get("stopped") for r in record["repetition"] if r["method"] == method and r.get("stopped")), None)
-            mesh.append(f"{method} to {counts[-1]} copies: render x{top['render_s']['median'] / rows[(method, counts[0])]['render_s']['median']:.1f}, "
-                        f"setup {top['setup_s']['median']:.2f} s" + (f" (then {stop.split(':')[0]})" if stop else ""))
-    return _row("000", SEED_MODULO, modulo_verdict, modulo_verdict(ratio),
-                f"march: {march[-1]} copies render in {_ms(most['render_s'])} against {_ms(one['render_s'])} for one "
-                f"(x{ratio:.2f}); " + "; ".join(mesh))
+    from .effects import mesh_repetition_text, repetition_growth
+
+    march = repetition_growth(record["repetition"], "march")
+    one, most = march["first"], march["last"]
+    return _row("000", SEED_MODULO, modulo_verdict, modulo_verdict(march["render_ratio"]),
+                f"march: {most['copies']} copies render in {_ms(most['render_s'])} against {_ms(one['render_s'])} "
+                f"for {one['copies']} (x{march['render_ratio']:.2f}); " + mesh_repetition_text(record["repetition"]))
 
 
 def lambert_verdict(extra_rays: int, shading_share: float) -> str:
@@ -247,7 +239,7 @@ def all_claims(record) -> list[dict]:
     for claim in CLAIMS:
         try:
             out.append(claim(record))
-        except (KeyError, StopIteration, ZeroDivisionError) as error:
+        except (KeyError, StopIteration, ZeroDivisionError, TypeError) as error:  # TypeError: no rows (None)
             out.append({"seed": "", "claim": claim.__name__, "rule": "", "verdict": "not measured",
                         "number": f"the effects record lacks what it needs ({type(error).__name__}: {error})",
                         "command": COMMAND, "section": "effects"})

@@ -107,7 +107,8 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
                 frame, render_s, setup_s = timed(method, Scene(n, camera, effects=effects),
                                                  settings.get(method, {}), repeats)
                 frames[(label, method)] = frame
-                plains.setdefault(method, (frame, render_s) if label == "light" else None)
+                if label == "light":  # the first row: every later cell is measured against it
+                    plains[method] = (frame, render_s)
                 plain, plain_s = plains[method]
                 cell.update(render_s=render_s, setup_s=setup_s, extra_ms=1e3 * (render_s["median"] - plain_s["median"]),
                             extra_work=extra_work(frame, plain), hits=int((frame.status == HIT).sum()),
@@ -139,7 +140,8 @@ def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, bud
             row = {"copies": count, "method": method}
             if method != "march":
                 try:
-                    check_fits(n, 0) if count == 1 else _check_copies_fit(n, count)
+                    check_fits(n)
+                    _check_copies_fit(n, count)
                 except MeshTooLarge as error:
                     stopped[method] = row["stopped"] = f"out of memory: {error}"
                     rows.append(row)
@@ -153,6 +155,32 @@ def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, bud
                 stopped[method] = f"past the {budget_s:.0f} s budget per frame at {count} copies"
             rows.append(row)
     return rows
+
+
+def repetition_growth(rows: list, method: str) -> dict | None:
+    """One technique's repetition rows from its fewest copies to its most: the two rows, the render ratio
+    between them and where (and why) it stopped, if it did; None if it measured none."""
+    measured = sorted((r for r in rows if r["method"] == method and "render_s" in r), key=lambda r: r["copies"])
+    if not measured:
+        return None
+    stopped = next((r["stopped"] for r in rows if r["method"] == method and r.get("stopped")), None)
+    return {"first": measured[0], "last": measured[-1], "stopped": stopped,
+            "render_ratio": measured[-1]["render_s"]["median"] / measured[0]["render_s"]["median"]}
+
+
+def mesh_repetition_text(rows: list) -> str:
+    """The mesh methods' repetition in words: render growth and setup at their most copies, and any stop."""
+    from .doc import ms
+
+    parts = []
+    for method in ("raster", "trace"):
+        growth = repetition_growth(rows, method)
+        if growth:
+            last = growth["last"]
+            parts.append(f"{method} x{growth['render_ratio']:.1f} render and {ms(last['setup_s']['median'])} setup "
+                         f"at {last['copies']} copies"
+                         + (f", then {growth['stopped'].split(':')[0]}" if growth["stopped"] else ""))
+    return "; ".join(parts)
 
 
 def _check_copies_fit(n: int, copies: int) -> None:

@@ -138,19 +138,6 @@ def _budget(doc, record) -> None:
               f"the ground reflect); every hit sends a shadow ray, so do the points mirror rays reach.")
 
 
-def _mesh_stops(record) -> str:
-    parts = []
-    for method in ("raster", "trace"):
-        rows = [r for r in record["repetition"] if r["method"] == method and "render_s" in r]
-        if rows:
-            top = rows[-1]
-            stop = next((r["stopped"] for r in record["repetition"] if r["method"] == method and r.get("stopped")), None)
-            parts.append(f"{method} x{top['render_s']['median'] / rows[0]['render_s']['median']:.1f} render and "
-                         f"{ms(top['setup_s']['median'])} setup at {top['copies']} copies"
-                         + (f", then {stop.split(':')[0]}" if stop else ""))
-    return "; ".join(parts)
-
-
 def findings(record: dict) -> list[tuple[str, str]]:
     """Quotable sentences from the effects record, each with its figure and its section's heading."""
     out = []
@@ -168,10 +155,11 @@ def findings(record: dict) -> list[tuple[str, str]]:
                    f"map, {100 * shadow.get('unexplained_fraction', 1):.3f}% and "
                    f"{100 * raster.get('unexplained_fraction', 1):.3f}% farther from its edge than each one's "
                    f"resolution.", SECTION))
-        copies = [r for r in record["repetition"] if r["method"] == "march" and "render_s" in r]
-        if len(copies) > 1:
-            out.append((f"{copies[-1]['copies']} copies cost march x{copies[-1]['render_s']['median'] / copies[0]['render_s']['median']:.2f} "
-                       f"its render for one; " + _mesh_stops(record) + ".", "Repetition: copies against cost"))
+        march = effects.repetition_growth(record["repetition"], "march")
+        if march and march["last"]["copies"] > march["first"]["copies"]:
+            out.append((f"{march['last']['copies']} copies cost march x{march['render_ratio']:.2f} its render for "
+                        f"{march['first']['copies']}; " + effects.mesh_repetition_text(record["repetition"]) + ".",
+                        "Repetition: copies against cost"))
     except KeyError:
         pass
     return out
