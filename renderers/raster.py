@@ -19,7 +19,7 @@ from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS, VERTICES, counts, mesh
 
 from . import gl
 from .frame import HIT, MISS, Frame, Timer, cost
-from .meshes import gpu_mesh
+from .meshes import NO_FOLD_ORBIT, gpu_mesh
 
 # Keeps the circumsphere strictly inside the clip volume despite float32 rounding.
 _SPHERE_MARGIN = 1.01
@@ -53,8 +53,7 @@ EFFECTS = {
                             "what the screen does not show"),
     "glow": ("not possible", "a mesh has no distance field: how close a missing ray came needs the distance "
                              "to the nearest of 4**n triangles per pixel"),
-    "orbit-trap": ("not possible", "a mesh has no fold orbit; baking the trap colour per tetrahedron would cost "
-                                   "a colour per vertex (4**n) and still be flat per tetrahedron"),
+    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
     "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
                                     "per bounce (screen-space reflections miss what is off screen)"),
     "repeat": ("native", "instanced draw: one mesh, one offset per copy"),

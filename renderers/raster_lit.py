@@ -82,22 +82,21 @@ SHADOW_EDGE_ON_COS = 1e-5
 # Settings
 
 
+def _whole_number(name: str, value, low: int, high: int, default: int, what: str = "") -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        raise ValueError(f"{name} must be a whole number{what} from {low} to {high} (default {default}), got {value!r}")
+    return int(value)
+
+
 def check_shadow_map(value) -> int:
     """A shadow map size (texels per side), validated."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-            or not MIN_SHADOW_MAP <= value <= MAX_SHADOW_MAP:
-        raise ValueError(f"shadow_map must be a whole number of texels per side from {MIN_SHADOW_MAP} to "
-                         f"{MAX_SHADOW_MAP} (default {DEFAULT_SHADOW_MAP}), got {value!r}")
-    return int(value)
+    return _whole_number("shadow_map", value, MIN_SHADOW_MAP, MAX_SHADOW_MAP, DEFAULT_SHADOW_MAP,
+                         " of texels per side")
 
 
 def check_ssao_samples(value) -> int:
     """An SSAO sample count, validated."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-            or not MIN_SSAO_SAMPLES <= value <= MAX_SSAO_SAMPLES:
-        raise ValueError(f"ssao_samples must be a whole number from {MIN_SSAO_SAMPLES} to {MAX_SSAO_SAMPLES} "
-                         f"(default {DEFAULT_SSAO_SAMPLES}), got {value!r}")
-    return int(value)
+    return _whole_number("ssao_samples", value, MIN_SSAO_SAMPLES, MAX_SSAO_SAMPLES, DEFAULT_SSAO_SAMPLES)
 
 
 # ---------------------------------------------------------------------------

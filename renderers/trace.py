@@ -17,7 +17,7 @@ from scenes import Scene, shade
 from scenes.sierpinski import FACE_NORMALS
 
 from .frame import Frame, Timer, cost
-from .meshes import gpu_mesh
+from .meshes import NO_FOLD_ORBIT, gpu_mesh
 
 CHUNK_RAYS = 1 << 15
 # Face code -> float32 normal: row 0 no hit, row k + 1 face k (FACE_NORMALS[k] cast).
@@ -194,8 +194,7 @@ EFFECTS = {
     "ao": ("extra rays", "ao_rays cosine-weighted hemisphere rays per hit, AO_RADIUS long (the reference)"),
     "glow": ("not possible", "Embree answers hit or miss, not how close a missing ray came; an equivalent needs "
                              "the distance to the nearest of 4**n triangles along every ray"),
-    "orbit-trap": ("not possible", "a mesh has no fold orbit; baking the trap colour per tetrahedron would cost "
-                                   "a colour per vertex (4**n) and still be flat per tetrahedron"),
+    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
     "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
     "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
 }

@@ -117,3 +117,14 @@ def test_the_judges_pass_a_frame_against_itself_and_fail_a_wrong_one():
 def test_shadows_are_an_effect_not_a_trace_setting():
     with pytest.raises(ValueError, match="no such setting"):
         render("trace", lit(1, "light"), shadows=True)
+
+
+@pytest.mark.parametrize("method", ["raster", "trace", "march"])
+def test_each_effects_table_names_every_effect_with_a_known_kind(method):
+    from renderers.registry import EFFECT_KINDS, effect_support
+    from scenes.effects import NAMES
+
+    table = effect_support(method)
+    assert set(table) == set(NAMES)
+    for name, (kind, how) in table.items():
+        assert kind in EFFECT_KINDS and how, (method, name)
