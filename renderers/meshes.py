@@ -31,15 +31,26 @@ def available_bytes() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def check_fits(n: int, extra_bytes_per_triangle: int = 0) -> None:
-    """Refuse, before allocating, a level whose mesh would not fit in memory."""
-    need = sierpinski.build_peak_bytes(n) + extra_bytes_per_triangle * sierpinski.counts(n)["triangles"]
+# Bytes a triangle of a tiled copy costs the mesh methods that copy it (trace:
+# embreex has no instancing): its share of the tiled vertex and index arrays
+# (about 18 bytes) twice (the tiling and the concatenation with the ground),
+# Embree's own buffers (18) and its BVH (~80, measured at n = 10).
+TILED_BYTES_PER_TRIANGLE = 150
+
+
+def check_fits(n: int, extra_bytes_per_triangle: int = 0, copies: int = 1) -> None:
+    """Refuse, before allocating, a level whose mesh (copied onto ``copies`` tiles) would not fit in memory."""
+    triangles = sierpinski.counts(n)["triangles"]
+    need = sierpinski.build_peak_bytes(n) + extra_bytes_per_triangle * triangles
+    if copies > 1:
+        need += TILED_BYTES_PER_TRIANGLE * copies * triangles
     have = available_bytes()
     if need > have:
+        what = f"the level-{n} mesh ({triangles:,} triangles)" if copies == 1 else \
+            f"{copies:,} copies of the level-{n} mesh ({copies * triangles:,} triangles)"
         raise MeshTooLarge(
-            f"the level-{n} mesh ({sierpinski.counts(n)['triangles']:,} triangles) needs about "
-            f"{need / 2**30:,.0f} GiB but {have / 2**30:,.1f} GiB is available: use a smaller n "
-            f"or --method march, which needs no mesh"
+            f"{what} needs about {need / 2**30:,.0f} GiB but {have / 2**30:,.1f} GiB is available: use a smaller n"
+            f"{' or fewer copies' if copies > 1 else ''}, or --method march, which needs no mesh"
         )
 
 

@@ -27,6 +27,10 @@ _SPHERE_MARGIN = 1.01
 _NEAR_FLOOR = 1e-4
 # Clip distances past this leave float32 (the view-projection is uploaded as f4).
 MAX_CLIP = 1e30
+# Instanced copies escape the mesh's memory bound (one mesh, drawn many times),
+# so their triangles are bounded by time instead: llvmpipe sets up ~14 M
+# triangles a second on one thread (4,096 copies of level 6, 67 M, took 4.9 s).
+MAX_DRAWN_TRIANGLES = 1 << 28
 # Supersampling draws k*k samples a pixel: 8 is already 64x the pixels.
 MAX_SUPERSAMPLE = 8
 # Face code -> normal: code 0 is the clear (no surface), code k + 1 face k.
@@ -155,6 +159,11 @@ def check_scene(scene: Scene, near: float | None = None, far: float | None = Non
 
         if supersample != 1:
             raise ValueError("supersample is drawn for the bare scene only: leave it at 1 with effects")
+        drawn = scene.effects.copies * counts(scene.n)["triangles"]
+        if drawn > MAX_DRAWN_TRIANGLES:
+            raise ValueError(f"{scene.effects.copies:,} instanced copies of level {scene.n} draw {drawn:,} triangles, "
+                             f"over {MAX_DRAWN_TRIANGLES:,} (about 20 s a frame on llvmpipe): use fewer copies or a "
+                             f"smaller n, or --method march, whose copies cost no triangles")
         default_near, default_far = raster_lit.clip_planes(scene)
     else:
         default_near, default_far = clip_planes(scene)

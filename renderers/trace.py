@@ -17,7 +17,7 @@ from scenes import Scene, shade
 from scenes.sierpinski import FACE_NORMALS
 
 from .frame import Frame, Timer, cost
-from .meshes import NO_FOLD_ORBIT, gpu_mesh
+from .meshes import NO_FOLD_ORBIT, check_fits, gpu_mesh
 
 CHUNK_RAYS = 1 << 15
 # Face code -> float32 normal: row 0 no hit, row k + 1 face k (FACE_NORMALS[k] cast).
@@ -216,6 +216,12 @@ def check_settings(threads: int | None = None, ao_rays: int = 64, shadow_rays: i
             "shadow_rays": int(shadow_rays)}
 
 
+def check_scene(scene: Scene, **_) -> None:
+    """Refuse a grid of copies whose copied mesh would not fit in memory (trace copies the mesh per tile)."""
+    if getattr(scene, "effects", None) is not None and scene.effects.copies > 1:
+        check_fits(scene.n, copies=scene.effects.copies)
+
+
 def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64) -> Frame:
     """Ray trace ``scene`` and return its Frame.
 
@@ -236,6 +242,7 @@ def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_r
     if scene.effects is not None:
         from . import trace_lit
 
+        check_scene(scene)  # before the copies are allocated
         return trace_lit.render(scene, threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
     cam = scene.camera
     vertices, faces, mesh_build_s = gpu_mesh(scene.n)

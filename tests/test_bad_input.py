@@ -55,6 +55,8 @@ BAD = [
     (["render", "--method", "trace", "--effects", "glow"], "trace cannot draw glow"),
     (["render", "--method", "peer-trimesh", "--effects", "shadows"], "draws the bare scene only"),
     (["render", "--effects", "repeat:5"], "square number"),
+    (["render", "--method", "trace", "--n", "12", "--effects", "repeat:4096"], "copies of the level-12 mesh"),
+    (["render", "--method", "raster", "--n", "9", "--effects", "repeat:4096"], "instanced copies of level 9"),
     (["render", "--effects", "shadows,soft-shadows"], "not both"),
     (["render", "--effects", ""], "comma-separated list"),
     (["render", "--ao-rays", "0"], "--ao-rays"),

@@ -25,8 +25,8 @@ from dataclasses import replace
 import numpy as np
 
 from renderers import OURS, render
-from renderers.meshes import MeshTooLarge, check_fits
-from renderers.registry import effect_support
+from renderers.meshes import MeshTooLarge
+from renderers.registry import check_feasible, effect_support
 from scenes import Camera, Scene, view_camera
 from scenes.effects import parse, scene_radius
 from scenes.status import HIT
@@ -140,10 +140,10 @@ def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, bud
             row = {"copies": count, "method": method}
             if method != "march":
                 try:
-                    check_fits(n)
-                    _check_copies_fit(n, count)
-                except MeshTooLarge as error:
-                    stopped[method] = row["stopped"] = f"out of memory: {error}"
+                    check_feasible(method, scene)  # trace's copies must fit in memory, raster's draws in time
+                except (MeshTooLarge, ValueError) as error:
+                    reason = "out of memory" if isinstance(error, MeshTooLarge) else "too many triangles"
+                    stopped[method] = row["stopped"] = f"{reason}: {error}"
                     rows.append(row)
                     continue
             progress(f"effects: repeat:{count} by {method} ...")
@@ -152,7 +152,8 @@ def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, bud
             row.update(render_s=render_s, setup_s=setup_s, triangles=frame.stats.get("triangles", 0),
                        scene_bytes=frame.stats.get("scene_bytes", 0), hits=int((frame.status == HIT).sum()))
             if (time.perf_counter() - started) / repeats > budget_s:
-                stopped[method] = f"past the {budget_s:.0f} s budget per frame at {count} copies"
+                # Measured, and the last: the row says why nothing larger follows.
+                stopped[method] = row["stopped"] = f"past the {budget_s:.0f} s budget per frame at {count} copies"
             rows.append(row)
     return rows
 
@@ -181,16 +182,6 @@ def mesh_repetition_text(rows: list) -> str:
                          f"at {last['copies']} copies"
                          + (f", then {growth['stopped'].split(':')[0]}" if growth["stopped"] else ""))
     return "; ".join(parts)
-
-
-def _check_copies_fit(n: int, copies: int) -> None:
-    """Refuse a grid whose copied mesh (trace's layout: copies x the level's arrays) would not fit."""
-    from renderers.meshes import available_bytes
-    from scenes.sierpinski import mesh_bytes
-
-    need = 3 * copies * mesh_bytes(n)  # the copies, their float32 concatenation and Embree's own buffers
-    if need > available_bytes():
-        raise MeshTooLarge(f"{copies} copies of level {n} need about {need / 2**30:.1f} GiB")
 
 
 def lights(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
