@@ -75,3 +75,18 @@ def test_claims_read_their_figures_from_the_record():
 def test_budget_line_is_written_the_seed_way():
     assert effects.budget_line(effects.SEED_BUDGET) == "360,000 + 180,000 + 140,000 = 680,000"
     assert effects.picture_name("ao (five-sample)") == "ao-five-sample"
+
+
+def test_repetition_says_where_each_technique_stops(gl_context, monkeypatch):
+    from renderers import meshes
+
+    monkeypatch.setattr(meshes, "available_bytes", lambda: 2**30)  # the same verdict on any machine
+    rows = effects.repetition(n=8, size=(32, 32), copies=(1, 4096), repeats=1, progress=lambda line: None)
+    by = {(r["method"], r["copies"]): r for r in rows}
+    assert by[("trace", 4096)]["stopped"].startswith("out of memory")  # 4096 copies of 262,144 triangles
+    assert by[("raster", 4096)]["stopped"].startswith("too many triangles")
+    assert "render_s" in by[("march", 4096)] and "stopped" not in by[("march", 4096)]
+    assert effects.repetition_growth(rows, "trace")["stopped"].startswith("out of memory")
+    # A measured case past the time budget is kept, says so, and is the technique's last.
+    timed = effects.repetition(n=1, size=(16, 16), copies=(1, 4), repeats=1, budget_s=0.0, progress=lambda line: None)
+    assert all(r["copies"] == 1 and r["stopped"].startswith("past the") for r in timed)

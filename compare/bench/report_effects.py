@@ -77,7 +77,7 @@ def _repetition(doc, record) -> None:
             rows.append([r["copies"], r["method"], "-", "-", "-", r.get("stopped", "")])
             continue
         rows.append([r["copies"], r["method"], f"{r['setup_s']['median']:.3f} s", ms(r["render_s"]["median"]),
-                     f"{r['triangles']:,}", ""])
+                     f"{r['triangles']:,}", r.get("stopped", "")])
     doc.table(["copies", "method", "setup", "render", "triangles", "stopped"], rows)
     stops = [f"{r['method']} stops at {r['copies']} copies ({r['stopped']})" for r in record["repetition"] if r.get("stopped")]
     doc.p("The camera pulls back until every copy is in frame. March folds space into one tile (a modulo), so "
