@@ -216,10 +216,26 @@ def check_settings(threads: int | None = None, ao_rays: int = 64, shadow_rays: i
             "shadow_rays": int(shadow_rays)}
 
 
-def check_scene(scene: Scene, **_) -> None:
-    """Refuse a grid of copies whose copied mesh would not fit in memory (trace copies the mesh per tile)."""
-    if getattr(scene, "effects", None) is not None and scene.effects.copies > 1:
-        check_fits(scene.n, copies=scene.effects.copies)
+# Per-hit sample rays (soft shadows, AO) a frame may ask for: 2**31 is about five
+# minutes of casting on two cores (~7 M rays a second); past it a frame is a hang.
+MAX_SAMPLE_RAYS = 1 << 31
+
+
+def check_scene(scene: Scene, ao_rays: int = 64, shadow_rays: int = 64, **_) -> None:
+    """Refuse, before any work, a lit scene trace cannot draw here: a grid of copies whose copied mesh
+    would not fit in memory (trace copies the mesh per tile), or more per-hit sample rays than a frame
+    should take (every pixel counted as a hit)."""
+    effects = getattr(scene, "effects", None)
+    if effects is None:
+        return
+    if effects.copies > 1:
+        check_fits(scene.n, copies=effects.copies)
+    per_hit = (ao_rays if effects.ao else 0) + (shadow_rays if effects.shadows == "soft" else 0)
+    pixels = scene.camera.width * scene.camera.height
+    if pixels * per_hit > MAX_SAMPLE_RAYS:
+        raise ValueError(f"{pixels:,} pixels x {per_hit:,} sample rays a hit (AO, soft shadows) could cast "
+                         f"{pixels * per_hit:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
+                         f"--ao-rays / --shadow-rays or the image size")
 
 
 def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64) -> Frame:
@@ -242,7 +258,7 @@ def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_r
     if scene.effects is not None:
         from . import trace_lit
 
-        check_scene(scene)  # before the copies are allocated
+        check_scene(scene, ao_rays=ao_rays, shadow_rays=shadow_rays)  # before anything is allocated
         return trace_lit.render(scene, threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
     cam = scene.camera
     vertices, faces, mesh_build_s = gpu_mesh(scene.n)

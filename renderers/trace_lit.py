@@ -107,6 +107,24 @@ def _offset(points, normals, t):
     return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
 
 
+# Per-hit sample rays (area-light shadows, AO) are cast in batches of at most
+# this many, which bounds the arrays in flight (~100 bytes a ray, 1.6 GB); a
+# 600x600 frame at the default 64 rays a hit (16.6 M) is one batch.
+SAMPLE_BATCH_RAYS = 1 << 24
+
+
+def _unblocked(rays: _Rays, points: np.ndarray, count: int, targets_of, kind: str, max_dist: float) -> np.ndarray:
+    """Fraction of ``count`` rays per point that reach their targets (``targets_of(slice)``: (m, count, 3))."""
+    out = np.empty(len(points))
+    step = max(1, SAMPLE_BATCH_RAYS // count)
+    for first in range(0, len(points), step):
+        batch = slice(first, first + step)
+        origins = np.repeat(points[batch], count, axis=0)
+        blocked = rays.blocked(origins, targets_of(batch).reshape(-1, 3), kind, max_dist)
+        out[batch] = 1.0 - blocked.reshape(-1, count).mean(axis=1)
+    return out
+
+
 def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -> np.ndarray:
     """(len, lights) fraction of each light each start point sees: 1 without shadows."""
     seen = np.ones((len(start), effects.lights))
@@ -114,10 +132,8 @@ def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -
         return seen
     for k, light in enumerate(effects.light_positions()):
         if k == 0 and effects.shadows == "soft":
-            targets = disk_samples(light, start, shadow_rays, rng).reshape(-1, 3)
-            origins = np.repeat(start, shadow_rays, axis=0)
-            blocked = rays.blocked(origins, targets, "shadow").reshape(len(start), shadow_rays)
-            seen[:, 0] = 1.0 - blocked.mean(axis=1)
+            seen[:, 0] = _unblocked(rays, start, shadow_rays,
+                                    lambda batch: disk_samples(light, start[batch], shadow_rays, rng), "shadow", LIGHT_STOP)
         else:
             seen[:, k] = ~rays.blocked(start, np.broadcast_to(light, start.shape), "shadow")
     return seen
@@ -125,10 +141,9 @@ def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -
 
 def occlusion(rays: _Rays, start: np.ndarray, normals: np.ndarray, ao_rays: int, rng) -> np.ndarray:
     """Unoccluded fraction of ``ao_rays`` cosine-weighted rays of length AO_RADIUS (1: open sky)."""
-    directions = cosine_hemisphere(normals, ao_rays, rng).reshape(-1, 3)
-    origins = np.repeat(start, ao_rays, axis=0)
-    blocked = rays.blocked(origins, origins + directions * AO_RADIUS, "ao", max_dist=1.0)
-    return 1.0 - blocked.reshape(len(start), ao_rays).mean(axis=1)
+    return _unblocked(rays, start, ao_rays,
+                      lambda batch: start[batch, None] + cosine_hemisphere(normals[batch], ao_rays, rng) * AO_RADIUS,
+                      "ao", 1.0)
 
 
 def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, rng, with_ao: bool):

@@ -57,6 +57,7 @@ BAD = [
     (["render", "--effects", "repeat:5"], "square number"),
     (["render", "--method", "trace", "--n", "12", "--effects", "repeat:4096"], "copies of the level-12 mesh"),
     (["render", "--method", "raster", "--n", "9", "--effects", "repeat:4096"], "instanced copies of level 9"),
+    (["render", "--method", "trace", "--size", "8192x8192", "--effects", "ao", "--ao-rays", "4096"], "sample rays a hit"),
     (["render", "--effects", "shadows,soft-shadows"], "not both"),
     (["render", "--effects", ""], "comma-separated list"),
     (["render", "--ao-rays", "0"], "--ao-rays"),

@@ -128,3 +128,16 @@ def test_each_effects_table_names_every_effect_with_a_known_kind(method):
     assert set(table) == set(NAMES)
     for name, (kind, how) in table.items():
         assert kind in EFFECT_KINDS and how, (method, name)
+
+
+def test_sample_rays_in_batches_count_the_same_and_agree(monkeypatch):
+    from renderers import trace_lit
+
+    whole = render("trace", lit(2, "soft-shadows,ao"), ao_rays=32, shadow_rays=32)
+    monkeypatch.setattr(trace_lit, "SAMPLE_BATCH_RAYS", 1000)  # many batches
+    batched = render("trace", lit(2, "soft-shadows,ao"), ao_rays=32, shadow_rays=32)
+    assert batched.stats["rays_by_kind"] == whole.stats["rays_by_kind"]
+    for name in ("visibility", "ao"):
+        a, b = whole.maps[name], batched.maps[name]
+        assert 0 <= b.min() and b.max() <= 1
+        assert abs(float(a.mean()) - float(b.mean())) < 0.02  # other random samples, the same estimate
