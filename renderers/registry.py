@@ -76,8 +76,7 @@ def drawable_effects(method: str, effects):
     support = effect_support(method)
     if support["light"][0] == "not possible":
         check_effects(method, effects)  # raises: the method draws no lit scene at all
-    names = [on.partition(":")[0] for on in effects.switched_on()]
-    skipped = {name: support[name][1] for name in names if support[name][0] == "not possible"}
+    skipped = {name: support[name][1] for name in effects.names() if support[name][0] == "not possible"}
     return effects.without(skipped), skipped
 
 
@@ -86,7 +85,7 @@ def check_effects(method: str, effects) -> None:
     if effects is None:
         return
     support = effect_support(method)
-    for name in ["light"] + [on.partition(":")[0] for on in effects.switched_on()]:
+    for name in ["light", *effects.names()]:
         kind, why = support[name]
         if kind == "not possible":
             able = [m for m in OURS if effect_support(m)[name][0] != "not possible"]

@@ -138,6 +138,10 @@ class Effects:
             on.append(f"repeat:{self.copies}")
         return on
 
+    def names(self) -> list[str]:
+        """The effects switched on, by name alone (``repeat``, not ``repeat:16``)."""
+        return [on.partition(":")[0] for on in self.switched_on()]
+
     def describe(self) -> str:
         """``light`` plus the effects on, comma-separated: what ``parse`` reads back."""
         return ",".join(["light"] + self.switched_on())

@@ -96,7 +96,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
     cells, frames, plains = [], {}, {}
     for label, text, settings in ROWS:
         effects = parse(text)
-        name = (effects.switched_on() or ["light"])[0].partition(":")[0]
+        name = (effects.names() or ["light"])[0]
         # A variant row (its own settings) is drawn by the techniques it is a variant of, and by trace.
         methods = [m for m in OURS if not settings or m in settings or m == "trace"]
         for method in methods:

@@ -83,17 +83,16 @@ def scenes_by_method(scene, methods, every: bool) -> tuple[dict, dict]:
     effects it can (the rest are named); one method asked for an effect it cannot draw is refused."""
     from dataclasses import replace
 
-    from renderers.registry import drawable_effects
+    from renderers.registry import check_effects, drawable_effects
 
     scenes, skipped = {}, {}
     for method in methods:
         try:
+            if not every:
+                check_effects(method, scene.effects)  # says why, and who can
             effects, skipped[method] = drawable_effects(method, scene.effects)
         except ValueError as error:
             raise a.UsageError(str(error)) from None
-        if skipped[method] and not every:
-            name, why = next(iter(skipped[method].items()))
-            raise a.UsageError(f"{method} cannot draw {name}: {why}")
         scenes[method] = replace(scene, effects=effects)
     return scenes, skipped
 
