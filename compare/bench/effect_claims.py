@@ -114,7 +114,7 @@ def modulo(record) -> dict:
     one, most = march["first"], march["last"]
     return _row("000", SEED_MODULO, modulo_verdict, modulo_verdict(march["render_ratio"]),
                 f"march: {most['copies']} copies render in {_ms(most['render_s'])} against {_ms(one['render_s'])} "
-                f"for {one['copies']} (x{march['render_ratio']:.2f}); " + mesh_repetition_text(record["repetition"]))
+                f"for {one['copies']} cop{'y' if one['copies'] == 1 else 'ies'} (x{march['render_ratio']:.2f}); " + mesh_repetition_text(record["repetition"]))
 
 
 def lambert_verdict(extra_rays: int, shading_share: float) -> str:

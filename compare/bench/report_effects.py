@@ -158,7 +158,8 @@ def findings(record: dict) -> list[tuple[str, str]]:
         march = effects.repetition_growth(record["repetition"], "march")
         if march and march["last"]["copies"] > march["first"]["copies"]:
             out.append((f"{march['last']['copies']} copies cost march x{march['render_ratio']:.2f} its render for "
-                        f"{march['first']['copies']}; " + effects.mesh_repetition_text(record["repetition"]) + ".",
+                        f"{march['first']['copies']} cop{'y' if march['first']['copies'] == 1 else 'ies'}; "
+                        + effects.mesh_repetition_text(record["repetition"]) + ".",
                         "Repetition: copies against cost"))
     except KeyError:
         pass
