@@ -1,11 +1,46 @@
+"""What every room's tests share: the ``gl`` and ``slow`` markers, the GL context, the ``method`` fixture.
+
+* ``gl``: the test needs an OpenGL 4.5 context through EGL. Where none can be
+  made the test is skipped with the reason (and how to install Mesa). A test
+  that asks for the ``gl_context`` fixture is marked ``gl`` by that alone.
+* ``slow``: left out of the default run (``pytest -m slow`` runs them).
+"""
+import functools
+
 import pytest
 
-from renderers import gl
+from renderers import OURS, gl
+from renderers.registry import GL_METHODS
+
+
+@functools.lru_cache(maxsize=1)
+def gl_unavailable() -> str | None:
+    """Why no GL context can be made here, or None when one can."""
+    try:
+        gl.context()
+    except gl.GLUnavailable as error:
+        return str(error)
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "gl_context" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.gl)
+        if item.get_closest_marker("gl") is not None and gl_unavailable():
+            item.add_marker(pytest.mark.skip(reason=f"no GL here: {gl_unavailable()}"))
 
 
 @pytest.fixture(scope="session")
 def gl_context():
-    try:
-        return gl.context()
-    except gl.GLUnavailable as error:  # every machine this runs on has Mesa; say so loudly if not
-        pytest.fail(str(error))
+    """The process's EGL context (tests asking for it are skipped where there is none)."""
+    reason = gl_unavailable()
+    if reason:
+        pytest.skip(f"no GL here: {reason}")
+    return gl.context()
+
+
+@pytest.fixture(params=[pytest.param(m, marks=[pytest.mark.gl] if m in GL_METHODS else []) for m in OURS])
+def method(request):
+    """Each of our techniques in turn: raster, trace, march."""
+    return request.param

@@ -7,6 +7,8 @@ import pytest
 from compare.bench import doc, effects, report, sweep
 from compare.stats import pareto
 
+pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
+
 
 def spec(group, method, n, settings=None, size=(48, 48)):
     return {"group": group, "method": method, "n": n, "size": list(size), "settings": settings or {},

@@ -4,9 +4,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from scenes import Scene, default_camera, sierpinski
 from renderers import render
 from renderers.meshes import gpu_mesh
+from scenes import Scene, default_camera, sierpinski
+
+pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
 
 
 @pytest.mark.parametrize("n", range(0, 8))

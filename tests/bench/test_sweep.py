@@ -8,8 +8,9 @@ import time
 
 import pytest
 
-
 from compare.bench import sweep
+
+pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
 
 
 def tiny_specs(count=4):

@@ -16,10 +16,15 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from compare import metrics  # noqa: E402
-from renderers import peers  # noqa: E402
-from renderers.peers import numpy_march, pyrender_raster, trimesh_ray  # noqa: E402
-from renderers import exact, march, raster, trace  # noqa: E402
+from renderers import (  # noqa: E402
+    exact,
+    march,
+    peers,  # noqa: E402
+    raster,
+    trace,
+)
 from renderers.frame import Frame  # noqa: E402
+from renderers.peers import numpy_march, pyrender_raster, trimesh_ray  # noqa: E402
 from scenes import Scene, default_camera  # noqa: E402
 
 

@@ -75,9 +75,9 @@ def test_your_own_arrays_can_be_checked_as_a_dict():
 def test_long_marches_span_passes_and_never_turn_into_false_misses(gl_context):
     """llvmpipe cuts every loop once a shader invocation has looped 65535 times (n + 2 per step);
     the marcher splits longer marches into passes, so a ray is decided or UNRESOLVED, never a false MISS."""
+    from compare.metrics import status_mismatch
     from renderers import exact
     from renderers.march import steps_per_pass
-    from compare.metrics import status_mismatch
 
     scene = Scene(4, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), fov=40, width=48, height=48))
     per_pass = steps_per_pass(scene.n)

@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from scenes import Camera, Scene, default_camera
-from scenes import sierpinski
+from scenes import Camera, Scene, default_camera, sierpinski
 
 
 @pytest.mark.parametrize("n", range(0, 6))
