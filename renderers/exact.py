@@ -19,7 +19,6 @@ per ray.
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 from scenes.scene import shade

@@ -1,7 +1,18 @@
-"""The headless OpenGL context and GLSL loading shared by raster and march."""
+"""The headless OpenGL context and the GL plumbing every GL renderer shares.
+
+One shader loader (:func:`glsl`, :class:`ProgramDescription`, :func:`program`:
+the version line, the ``real`` precision types, ``#define``s and ``#include``
+lines resolved from ``renderers/glsl`` and ``scenes/glsl``), pipelines that
+release their GL objects also when a render raises (:class:`Pipeline`), and
+the GL entry points moderngl does not expose (a float32 depth buffer, clip
+control, clearing one attachment to +inf).
+"""
 from __future__ import annotations
 
+import ctypes
 import functools
+import re
+from dataclasses import dataclass, field
 from importlib import resources
 
 GL_VERSION = 450
@@ -37,28 +48,141 @@ def renderer_info() -> dict:
     return {key: info[key] for key in ("GL_RENDERER", "GL_VENDOR", "GL_VERSION")}
 
 
-def glsl(name: str, precision: str = "float32", with_de: bool = False) -> str:
-    """Source of ``renderers/glsl/<name>``, with the version line and ``real`` types.
+# Where ``#include "name"`` lines are looked up, in order: the renderers' own
+# shaders, then the scene's GLSL twins (the DE, the lighting).
+SOURCE_FOLDERS = (("renderers", "glsl"), ("scenes", "glsl"))
+_INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+class ShaderSourceError(ValueError):
+    """A shader file, or a file it includes, cannot be found or assembled."""
+
+
+def _read(name: str, folders, included_by: str | None) -> str:
+    for package, folder in folders:
+        path = resources.files(package).joinpath(folder, name)
+        if path.is_file():
+            return path.read_text()
+    where = ", ".join(f"{package}/{folder}" for package, folder in folders)
+    by = f" (included by {included_by})" if included_by else ""
+    raise ShaderSourceError(f"GLSL file {name!r}{by} is in none of {where}: check the name or add the file there")
+
+
+def _expand(name: str, folders, stack: tuple, seen: set) -> str:
+    """``name``'s text with each ``#include`` line replaced by that file, once per program (as #pragma once)."""
+    if name in stack:
+        raise ShaderSourceError(f"{' includes '.join(stack + (name,))}: a file cannot include itself")
+    text = _read(name, folders, stack[-1] if stack else None)
+    seen.add(name)
+
+    def include(match) -> str:
+        included = match.group(1)
+        if included in seen and included not in stack + (name,):
+            return f"// {included}: included above"
+        return _expand(included, folders, stack + (name,), seen)
+
+    return _INCLUDE.sub(include, text)
+
+
+def glsl(name: str, precision: str = "float32", defines: dict | None = None, folders=SOURCE_FOLDERS) -> str:
+    """The full source of shader file ``name``: the version line, the ``real`` types, ``defines``, then the file.
 
     Parameters
     ----------
     name : str
-        File name inside ``renderers/glsl``.
+        A file in one of ``folders`` (by default ``renderers/glsl``, then
+        ``scenes/glsl``).
     precision : {"float32", "float64"}
         What ``real`` and ``real3`` mean in the shader.
-    with_de : bool
-        Prepend the distance estimator (``scenes/glsl/sierpinski.glsl``).
+    defines : dict, optional
+        ``#define NAME value`` lines, in order, ahead of the file (so ahead of
+        everything it includes).
+    folders : sequence of (package, folder)
+        Where the file and its ``#include "other.glsl"`` lines are looked up.
+
+    Raises ShaderSourceError (a ValueError) naming a missing file and who
+    included it, an include cycle, or a define that is not one line.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    from scenes.de import glsl_source
-
     real, real3 = _REAL_TYPES[precision]
-    parts = [f"#version {GL_VERSION}\n#define real {real}\n#define real3 {real3}\n"]
-    if with_de:
-        parts.append(glsl_source())
-    parts.append(resources.files("renderers").joinpath("glsl", name).read_text())
-    return "\n".join(parts)
+    lines = [f"#version {GL_VERSION}", f"#define real {real}", f"#define real3 {real3}"]
+    for key, value in (defines or {}).items():
+        if not _IDENTIFIER.fullmatch(str(key)) or "\n" in str(value):
+            raise ShaderSourceError(f"define {key!r} = {value!r}: a define is a GLSL name and a one-line value")
+        lines.append(f"#define {key} {value}")
+    return "\n".join(lines) + "\n" + _expand(name, folders, (), set())
+
+
+@dataclass(frozen=True)
+class ProgramDescription:
+    """A GL program as files plus what the loader puts ahead of them (moderngl-window's ProgramDescription).
+
+    Give ``compute_shader``, or ``vertex_shader`` and ``fragment_shader``
+    (file names for :func:`glsl`); ``precision`` and ``defines`` apply to every
+    stage.
+    """
+
+    vertex_shader: str | None = None
+    fragment_shader: str | None = None
+    compute_shader: str | None = None
+    precision: str = "float32"
+    defines: dict = field(default_factory=dict)
+
+    def sources(self) -> dict:
+        """``{stage: full source}``, the keyword arguments of moderngl's ``program``."""
+        stages = {"vertex_shader": self.vertex_shader, "fragment_shader": self.fragment_shader,
+                  "compute_shader": self.compute_shader}
+        given = {stage: name for stage, name in stages.items() if name is not None}
+        if set(given) not in ({"compute_shader"}, {"vertex_shader", "fragment_shader"}):
+            raise ValueError(f"a program is a compute shader or a vertex and a fragment shader, got {sorted(given)}")
+        return {stage: glsl(name, self.precision, self.defines) for stage, name in given.items()}
+
+
+def program(description: ProgramDescription):
+    """Compile ``description`` on :func:`context`: a moderngl ComputeShader or Program."""
+    sources = description.sources()
+    if "compute_shader" in sources:
+        return context().compute_shader(sources["compute_shader"])
+    return context().program(**sources)
+
+
+class Pipeline:
+    """The GL objects one render makes, released together: on exit of its ``with``, or when building fails.
+
+    A subclass builds in :meth:`build` (called with the constructor's
+    arguments), passing each GL object through :meth:`own`. Use it as
+    ``with SomePipeline(...) as pipeline:`` so that a render that raises still
+    frees what it made (the context lives on).
+    """
+
+    def __init__(self, *args, **kwargs):
+        self._owned = []
+        try:
+            self.build(*args, **kwargs)
+        except BaseException:
+            self.release()
+            raise
+
+    def build(self, *args, **kwargs) -> None:
+        raise NotImplementedError
+
+    def own(self, obj):
+        """Keep ``obj`` to release with the pipeline; returns it."""
+        self._owned.append(obj)
+        return obj
+
+    def release(self) -> None:
+        """Release every owned object, the last made first."""
+        while self._owned:
+            self._owned.pop().release()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
 
 DEPTH_FORMATS = ("float32", "unorm24")
@@ -67,7 +191,6 @@ _GL_TEXTURE_2D, _GL_DEPTH_COMPONENT32F, _GL_DEPTH_COMPONENT, _GL_FLOAT = 0x0DE1,
 
 @functools.lru_cache(maxsize=1)
 def _libgl():
-    import ctypes
     import ctypes.util
 
     return ctypes.CDLL(ctypes.util.find_library("OpenGL") or "libOpenGL.so.0")
@@ -125,3 +248,16 @@ def first_draw(vao) -> float:
     vao.render(vertices=3)
     ctx.finish()
     return time.perf_counter() - start
+
+
+_GL_COLOR = 0x1800
+
+
+def clear_to_infinity(fbo, draw_buffer: int) -> None:
+    """Clear colour attachment ``draw_buffer`` of ``fbo`` to +inf: no surface.
+
+    moderngl's ``clear`` sets one colour for every attachment, and the
+    distance attachments need +inf where the code attachments need 0.
+    """
+    fbo.use()
+    _libgl().glClearBufferfv(_GL_COLOR, draw_buffer, (ctypes.c_float * 4)(float("inf"), 0.0, 0.0, 0.0))

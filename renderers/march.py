@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.de import SHAPES, glsl_source, min_of_n_glsl_source, tetrahedron_centres
+from scenes.de import SHAPES, tetrahedron_centres
 from scenes.sierpinski import CIRCUMRADIUS, EDGE_LENGTH, check_level
 
 from . import gl
@@ -329,6 +329,11 @@ def _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed) ->
 
 def shader_source(n: int, s: dict, mode: str) -> str:
     """The marcher's GLSL: the DE and ``march.frag`` in ``mode`` with level, shape and packet compiled in."""
+    return program_description(n, s, mode).sources()["compute_shader"]
+
+
+def program_description(n: int, s: dict, mode: str) -> gl.ProgramDescription:
+    """``march.frag`` in ``mode`` with level, shape, packet and the variants compiled in (it includes the DE)."""
     packet = s["packet"]
     width = "" if packet == 1 else str(packet)
     types = {"realP": f"{_VECTOR_TYPES[s['precision']]}{width}" if packet > 1 else "real",
@@ -337,30 +342,13 @@ def shader_source(n: int, s: dict, mode: str) -> str:
     defines = {"MODE": _MODES[mode], "PACKET": packet, "N_LEVEL": n, "SHAPE": SHAPES.index(s["shape"]),
                "BOUND_TETRA": int(s["bound"] == "tetra"), "PACKET_W": packet_w, "PACKET_H": packet_h, **types,
                **_variant_defines(n, s)}
-    source = gl.glsl("march.frag", s["precision"], with_de=True)
-    return _with_defines(_with_min_of_n(source, s["de"]), defines)
+    return gl.ProgramDescription(compute_shader="march.frag", precision=s["precision"], defines=defines)
 
 
 def _variant_defines(n: int, s: dict) -> dict:
     """The stepping and DE variants' switches (both 0: the default sphere tracer of the fold)."""
     return {"STEPPING_FIXED": int(s["stepping"] == "fixed"), "DE_MIN_OF_N": int(s["de"] == "min-of-n"),
             "N_TETRAHEDRA": 4 ** n}
-
-
-def _with_defines(source: str, defines: dict) -> str:
-    """``source`` with ``#define`` lines right after its ``real3`` line, ahead of the DE that reads them."""
-    lines = "".join(f"#define {name} {value}\n" for name, value in defines.items())
-    head, rest = source.split("#define real3", 1)
-    real3, rest = rest.split("\n", 1)
-    return f"{head}#define real3{real3}\n{lines}{rest}"
-
-
-def _with_min_of_n(source: str, de: str) -> str:
-    """``source`` with the min-of-N DE right after the fold's (whose macros it uses), for de="min-of-n"."""
-    if de != "min-of-n":
-        return source
-    fold = glsl_source()
-    return source.replace(fold, f"{fold}\n{min_of_n_glsl_source()}", 1)
 
 
 def _centres_buffer(ctx, n: int):
@@ -375,7 +363,7 @@ def _pipeline(scene: Scene, s: dict, stages: int, setup: Timer) -> dict:
     ctx = gl.context()
     cam = scene.camera
     with setup("compile_s"):
-        programs = {mode: ctx.compute_shader(shader_source(scene.n, s, mode)) for mode in _MODES}
+        programs = {mode: gl.program(program_description(scene.n, s, mode)) for mode in _MODES}
     with setup("upload_s"):
         f, r, u = cam.basis()
         uniforms = {
@@ -472,7 +460,7 @@ def evaluate_de(points, n: int, shape: str = "planes", precision: str = "float32
     dtype = np.float32 if precision == "float32" else np.float64
     points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=dtype)
     ctx = gl.context()
-    program = ctx.compute_shader(gl.glsl("de_eval.comp", precision, with_de=True))
+    program = gl.program(gl.ProgramDescription(compute_shader="de_eval.comp", precision=precision))
     source = ctx.buffer(points.tobytes())
     result = ctx.buffer(reserve=max(1, len(points)) * 4 * points.itemsize)
     source.bind_to_storage_buffer(0)
@@ -502,8 +490,8 @@ def evaluate_min_of_n(points, n: int, precision: str = "float32") -> tuple[np.nd
     ctx = gl.context()
     # One point per invocation: the packet functions with packets of one.
     defines = {"PACKET": 1, "realP": "real", "boolP": "bool", "intP": "int", "N_LEVEL": n, "N_TETRAHEDRA": 4 ** n}
-    source = _with_defines(_with_min_of_n(gl.glsl("min_of_n_eval.comp", s["precision"], with_de=True), s["de"]), defines)
-    program = ctx.compute_shader(source)
+    program = gl.program(gl.ProgramDescription(compute_shader="min_of_n_eval.comp", precision=s["precision"],
+                                               defines=defines))
     buffers = [ctx.buffer(points.tobytes()), ctx.buffer(reserve=max(1, len(points)) * 4 * points.itemsize),
                _centres_buffer(ctx, n)]
     for binding, buffer in zip((0, 1, 4), buffers):

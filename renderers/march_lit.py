@@ -37,14 +37,21 @@ lower; a pixel any of whose marches used up its steps is UNRESOLVED.
 from __future__ import annotations
 
 import time
-from importlib import resources
 
 import numpy as np
 
 from scenes import Scene, lighting, shade
 from scenes.de import SHAPES
-from scenes.effects import (AO_RADIUS, GROUND_Y, LIGHT_POSITIONS, MAX_LIGHTS, REPEAT_SPACING, Effects,
-                            ground_half, penumbra_k)
+from scenes.effects import (
+    AO_RADIUS,
+    GROUND_Y,
+    LIGHT_POSITIONS,
+    MAX_LIGHTS,
+    REPEAT_SPACING,
+    Effects,
+    ground_half,
+    penumbra_k,
+)
 from scenes.lighting import SKY
 from scenes.lit_de import BOX_HALF
 
@@ -156,23 +163,17 @@ def _defines(n: int, s: dict, effects: Effects) -> dict:
     return defines
 
 
-def _source(name: str, n: int, s: dict, effects: Effects) -> str:
-    """GLSL of ``renderers/glsl/<name>``: version, types, constants, lighting, the DEs, then the file."""
-    defines = "".join(f"#define {k} {v}\n" for k, v in _defines(n, s, effects).items())
-    glsl_dir = resources.files("renderers").joinpath("glsl")
-    body = glsl_dir.joinpath(name).read_text()
-    # gl.glsl: the version line, the real types, sierpinski.glsl, then the file.
-    version, rest = gl.glsl(name, "float32", with_de=True).split("\n", 1)
-    prefix = rest[: len(rest) - len(body)]
-    return "\n".join([version, defines + prefix, lighting.glsl_source(), glsl_dir.joinpath("lit_scene.glsl").read_text(),
-                      body])
+def _description(name: str, n: int, s: dict, effects: Effects) -> gl.ProgramDescription:
+    """``renderers/glsl/<name>`` (which includes the DEs and the lighting) with this scene's constants and the lighting's."""
+    return gl.ProgramDescription(compute_shader=name, precision="float32",
+                                 defines={**_defines(n, s, effects), **lighting.glsl_defines()})
 
 
 def shader_source(n: int, s: dict, effects: Effects) -> str:
     """The lit marcher's GLSL with level, shape and the effects compiled in."""
     if len(LIGHT_POSITIONS) != MAX_LIGHTS:
         raise AssertionError("march_lit.comp's visibility array is written for MAX_LIGHTS lights")
-    return _source("march_lit.comp", n, s, effects)
+    return _description("march_lit.comp", n, s, effects).sources()["compute_shader"]
 
 
 def render(scene: Scene, s: dict) -> Frame:
@@ -268,7 +269,7 @@ def _pipeline(scene: Scene, s: dict, setup: Timer):
     ctx = gl.context()
     cam = scene.camera
     with setup("compile_s"):
-        program = ctx.compute_shader(shader_source(scene.n, s, scene.effects))
+        program = gl.program(_description("march_lit.comp", scene.n, s, scene.effects))
     with setup("upload_s"):
         f, r, u = cam.basis()
         uniforms = {"u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
@@ -297,7 +298,7 @@ def evaluate_scene_de(points, n: int, effects: Effects, shape: str = "planes") -
     s = check_settings(shape=shape)
     p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=np.float32)
     ctx = gl.context()
-    program = ctx.compute_shader(_source("lit_eval.comp", n, s, effects))
+    program = gl.program(_description("lit_eval.comp", n, s, effects))
     source = ctx.buffer(p.tobytes())
     result = ctx.buffer(reserve=max(1, len(p)) * 5 * 4)
     source.bind_to_storage_buffer(0)

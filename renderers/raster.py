@@ -260,7 +260,7 @@ def _pipeline(scene: Scene, near: float, far: float, depth_format: str, setup: T
     with setup("group_s"):
         grouped = face_groups(scene.n)
     with setup("compile_s"):
-        program = ctx.program(vertex_shader=gl.glsl("raster.vert"), fragment_shader=gl.glsl("raster.frag"))
+        program = gl.program(gl.ProgramDescription(vertex_shader="raster.vert", fragment_shader="raster.frag"))
     reversed_z = depth_format == "float32"
     with setup("upload_s"):
         vbo = ctx.buffer(vertices)
@@ -327,7 +327,7 @@ def _draw(scene: Scene, pipeline: dict, reversed_z: bool) -> None:
     gl.clip_control(zero_to_one=reversed_z)
     ctx.viewport = (0, 0, cam.width, cam.height)
     pipeline["fbo"].clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
-    _clear_t(pipeline["fbo"])
+    gl.clear_to_infinity(pipeline["fbo"], 1)
     group = pipeline["group"]
     code = pipeline["program"]["u_face_code"]
     for k in range(4):
@@ -335,18 +335,6 @@ def _draw(scene: Scene, pipeline: dict, reversed_z: bool) -> None:
         pipeline["vao"].render(vertices=3 * group, first=3 * group * k)
     ctx.finish()
     gl.clip_control(zero_to_one=False)
-
-
-_GL_COLOR = 0x1800
-
-
-def _clear_t(fbo) -> None:
-    """Clear the distance attachment (draw buffer 1) to +inf: no surface."""
-    import ctypes
-
-    fbo.use()
-    value = (ctypes.c_float * 4)(np.inf, 0.0, 0.0, 0.0)
-    gl._libgl().glClearBufferfv(_GL_COLOR, 1, value)
 
 
 def _read(scene: Scene, pipeline: dict):

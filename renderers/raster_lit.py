@@ -266,24 +266,19 @@ def _radical_inverse(i: np.ndarray, base: int) -> np.ndarray:
 # GL objects
 
 
-def _source(name: str, **defines) -> str:
-    """``renderers/glsl/<name>`` with ``#define``s after its version line (the constants this module owns)."""
-    version, rest = gl.glsl(name).split("\n", 1)
-    return "\n".join([version] + [f"#define {key} {value}" for key, value in defines.items()] + [rest])
-
-
 def _programs(ctx, shadows: bool, ao: bool) -> dict:
     main_defines = {"MAX_LIGHTS": MAX_LIGHTS, "SHADOWS": int(shadows), "SHADOW_BIAS_TEXELS": SHADOW_BIAS_TEXELS,
                     "SHADOW_BIAS_SLOPE": SHADOW_BIAS_SLOPE, "SHADOW_MAX_SLOPE": SHADOW_MAX_SLOPE,
                     "SHADOW_EDGE_ON_COS": SHADOW_EDGE_ON_COS}
-    programs = {"main": ctx.program(vertex_shader=gl.glsl("raster_lit.vert"),
-                                    fragment_shader=_source("raster_lit.frag", **main_defines))}
+    programs = {"main": gl.program(gl.ProgramDescription(vertex_shader="raster_lit.vert",
+                                                         fragment_shader="raster_lit.frag", defines=main_defines))}
     if shadows:
-        programs["shadow"] = ctx.program(vertex_shader=gl.glsl("raster_lit.vert"),
-                                         fragment_shader=gl.glsl("shadow_map.frag"))
+        programs["shadow"] = gl.program(gl.ProgramDescription(vertex_shader="raster_lit.vert",
+                                                              fragment_shader="shadow_map.frag"))
     if ao:
-        programs["ssao"] = ctx.program(vertex_shader=gl.glsl("fullscreen.vert"), fragment_shader=_source(
-            "ssao.frag", MAX_SSAO_SAMPLES=MAX_SSAO_SAMPLES, NORMAL_CODES=len(NORMAL_OF_CODE)))
+        programs["ssao"] = gl.program(gl.ProgramDescription(
+            vertex_shader="fullscreen.vert", fragment_shader="ssao.frag",
+            defines={"MAX_SSAO_SAMPLES": MAX_SSAO_SAMPLES, "NORMAL_CODES": len(NORMAL_OF_CODE)}))
     return programs
 
 
@@ -366,17 +361,6 @@ def _set_ssao_uniforms(program, scene: Scene, samples: int) -> None:
     kernel = np.zeros((MAX_SSAO_SAMPLES, 3), dtype=np.float32)
     kernel[:samples] = ao_kernel(samples)
     program["u_kernel"].write(kernel.tobytes())
-
-
-_GL_COLOR = 0x1800
-
-
-def _clear_to_infinity(fbo, draw_buffer: int) -> None:
-    """Clear one float attachment to +inf, no surface (moderngl's clear sets one colour for every attachment)."""
-    import ctypes
-
-    fbo.use()
-    gl._libgl().glClearBufferfv(_GL_COLOR, draw_buffer, (ctypes.c_float * 4)(np.inf, 0.0, 0.0, 0.0))
 
 
 # ---------------------------------------------------------------------------
@@ -552,7 +536,7 @@ def _shadow_pass(scene: Scene, pipeline: dict) -> None:
         size = frustum["camera"].width
         ctx.viewport = (0, 0, size, size)
         target["fbo"].clear(depth=1.0)
-        _clear_to_infinity(target["fbo"], 0)
+        gl.clear_to_infinity(target["fbo"], 0)
         program["u_view_projection"].write(frustum["view_projection"].T.astype("f4").tobytes())
         program["u_light"].value = tuple(float(v) for v in frustum["camera"].eye)
         pipeline["shadow_vao"].render(vertices=3 * triangles, instances=scene.effects.copies)
@@ -578,7 +562,7 @@ def _main_pass(scene: Scene, pipeline: dict, reversed_z: bool) -> None:
     _main_state(ctx, pipeline, reversed_z)
     ctx.viewport = (0, 0, cam.width, cam.height)
     pipeline["main"]["fbo"].clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
-    _clear_to_infinity(pipeline["main"]["fbo"], 1)
+    gl.clear_to_infinity(pipeline["main"]["fbo"], 1)
     group = pipeline["group"]
     for k in range(len(FACE_NORMALS)):
         program["u_face_code"].value = (k + 1) / 255.0

@@ -9,11 +9,9 @@ ray sees into the tetrahedron's colour (``mix_reflection``).
 
 Trace and raster shade on the host with these functions; march shades in its
 shader with the GLSL twin, whose constants come from here
-(:func:`glsl_source`), and tests hold the two against each other.
+(:func:`glsl_defines`), and tests hold the two against each other.
 """
 from __future__ import annotations
-
-from importlib import resources
 
 import numpy as np
 
@@ -69,17 +67,13 @@ def mix_reflection(local, mirrored, on_ground) -> np.ndarray:
     return (1.0 - weight) * local + weight * np.asarray(mirrored, dtype=np.float64)
 
 
-def glsl_source() -> str:
-    """``glsl/lighting.glsl`` with this module's constants as ``#define``s (needs ``real``/``real3``)."""
+def glsl_defines() -> dict:
+    """This module's constants as the ``#define``s of ``glsl/lighting.glsl`` (which needs ``real``/``real3``)."""
     def vec(values):
         return "real3(" + ", ".join(f"{float(v)!r}" for v in values) + ")"
 
-    defines = {
+    return {
         "MAX_LIGHTS": MAX_LIGHTS, "LIGHT_INTENSITY": f"real({LIGHT_INTENSITY!r})", "AMBIENT": f"real({AMBIENT!r})",
         "REFLECTIVITY": f"real({REFLECTIVITY!r})", "ALBEDO": vec(ALBEDO), "GROUND_ALBEDO": vec(GROUND_ALBEDO),
-        "SKY": vec(SKY),
+        "SKY": vec(SKY), "LIGHT_POSITIONS_LIST": ", ".join(vec(p) for p in LIGHT_POSITIONS),
     }
-    lines = "".join(f"#define {name} {value}\n" for name, value in defines.items())
-    positions = ", ".join(vec(p) for p in LIGHT_POSITIONS)
-    lines += f"const real3 LIGHT_POSITIONS[{MAX_LIGHTS}] = real3[{MAX_LIGHTS}]({positions});\n"
-    return lines + resources.files("scenes").joinpath("glsl/lighting.glsl").read_text()

@@ -1,5 +1,7 @@
 // Evaluates the GLSL distance estimator and normal at given points, so tests
 // can hold the GLSL twin against the numpy twin.
+
+#include "sierpinski.glsl"
 layout(local_size_x = 64) in;
 
 layout(std430, binding = 0) readonly buffer Points { real points[]; };

@@ -1,5 +1,9 @@
 // Evaluates the lit scene's DE and the orbit trap at given points, so tests
 // can hold the GLSL twins against scenes/lit_de.py and scenes.de.orbit_trap.
+
+#include "sierpinski.glsl"
+#include "lighting.glsl"
+#include "lit_scene.glsl"
 layout(local_size_x = 64) in;
 
 layout(std430, binding = 0) readonly buffer Points { float points[]; };

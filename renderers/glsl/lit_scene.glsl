@@ -4,6 +4,8 @@
 // each tetrahedron within LIT_BOX_HALF of its tile's offset) and the ground
 // square (height LIT_GROUND_Y, half side LIT_GROUND_HALF).
 
+#include "sierpinski.glsl"
+
 // Cell of p along x and z, clamped so only the grid's tiles exist; local: p
 // moved into that tile. floor(v + 0.5), as the numpy twin rounds.
 vec2 tileCell(real3 p, out real3 local) {

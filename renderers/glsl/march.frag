@@ -29,6 +29,12 @@
 // Results go to one buffer of planes (march.py reads them as arrays): depth
 // (float t of a hit, +inf otherwise), status, steps (int bits) and the normal
 // (xyz per pixel).
+
+#include "sierpinski.glsl"
+#if DE_MIN_OF_N
+#include "min_of_n.glsl"
+#endif
+
 #define MODE_FIRST 0
 #define MODE_LIST 1
 

@@ -12,6 +12,10 @@
 //
 // Results are planes of one float buffer (march_lit.PLANES names them).
 
+#include "sierpinski.glsl"
+#include "lighting.glsl"
+#include "lit_scene.glsl"
+
 layout(local_size_x = 8, local_size_y = 8) in;
 
 uniform vec3 u_eye;

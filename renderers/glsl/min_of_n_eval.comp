@@ -1,6 +1,9 @@
 // Evaluates the min-of-N DE (scenes/glsl/min_of_n.glsl) and its nearest
 // tetrahedron's normal at given points, one point per invocation (PACKET 1),
 // so tests can hold it against scenes/de.py's nearest_tetrahedron.
+
+#include "sierpinski.glsl"
+#include "min_of_n.glsl"
 layout(local_size_x = 64) in;
 
 layout(std430, binding = 0) readonly buffer Points { real points[]; };

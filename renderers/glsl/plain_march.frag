@@ -5,6 +5,8 @@
 // by central differences of six DE samples. No bounding volume, no passes:
 // renderers/peers/glsl_march.py refuses step counts that would reach
 // llvmpipe's loop budget.
+
+#include "sierpinski.glsl"
 uniform vec3 u_eye;
 uniform vec3 u_forward;
 uniform vec3 u_right;

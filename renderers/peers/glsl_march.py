@@ -100,8 +100,7 @@ def _pipeline(scene: Scene, s: dict, setup: Timer):
     ctx = gl.context()
     cam = scene.camera
     with setup("compile_s"):
-        program = ctx.program(vertex_shader=gl.glsl("fullscreen.vert"),
-                              fragment_shader=gl.glsl("plain_march.frag", "float32", with_de=True))
+        program = gl.program(gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="plain_march.frag"))
     with setup("upload_s"):
         f, r, u = cam.basis()
         threshold = s["eps"] * cam.pixel_angle

@@ -6,7 +6,6 @@ the convergence claim records every DE value with.
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 from scenes import Scene

@@ -1,7 +1,9 @@
 // Shading of the lit scene: the GLSL twin of scenes/lighting.py, whose
-// glsl_source() prepends the constants (MAX_LIGHTS, LIGHT_POSITIONS,
-// LIGHT_INTENSITY, AMBIENT, ALBEDO, GROUND_ALBEDO, REFLECTIVITY, SKY).
-// Needs `real` and `real3`.
+// glsl_defines() are its constants (MAX_LIGHTS, LIGHT_POSITIONS_LIST,
+// LIGHT_INTENSITY, AMBIENT, ALBEDO, GROUND_ALBEDO, REFLECTIVITY, SKY), passed
+// to the shader loader as defines. Needs `real` and `real3`.
+
+const real3 LIGHT_POSITIONS[MAX_LIGHTS] = real3[MAX_LIGHTS](LIGHT_POSITIONS_LIST);
 
 // Linear radiance of a surface point: ambient (times ao) plus, for each of
 // the first `lights` point lights, Lambert's cosine law times inverse-square

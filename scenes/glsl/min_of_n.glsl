@@ -9,6 +9,9 @@
 // Every level-n tetrahedron is the level-0 one scaled by 2^-n about its centre,
 // so the buffer holds centres only (x, y, z and a pad: std430's vec4 stride),
 // from scenes/de.py's tetrahedron_centres (exact in float up to level 22).
+
+#include "sierpinski.glsl"
+
 layout(std430, binding = 4) readonly buffer Tetrahedra { float tetra_centre[]; };
 
 // Largest of a tetrahedron's four face sums at q = p - centre (sdTetraP's order).

@@ -77,7 +77,9 @@ def test_the_variants_refuse_the_lit_scene(settings):
 def test_the_default_shader_compiles_neither_variant():
     source = march.shader_source(3, march.check_settings(), "first")
     assert "#define STEPPING_FIXED 0\n" in source and "#define DE_MIN_OF_N 0\n" in source
-    assert "realP sdMinOfNP" not in source  # the min-of-N GLSL is added only when asked for
+    # The min-of-N GLSL sits only inside #if DE_MIN_OF_N, which the preprocessor drops here.
+    guarded = source.split("#if DE_MIN_OF_N\n", 1)[1].split("\n#endif", 1)[0]
+    assert source.count("realP sdMinOfNP") == 1 and "realP sdMinOfNP" in guarded
 
 
 # --- fixed steps -------------------------------------------------------------
