@@ -30,7 +30,7 @@ def test_gpu_mesh_uses_an_equal_build():
 
 
 def test_face_groups_are_a_permutation_by_face_index():
-    from renderers.raster import face_groups
+    from renderers.raster.common import face_groups
 
     f = gpu_mesh(4)[1]
     g = face_groups(4).reshape(4, -1, 3)
@@ -44,11 +44,11 @@ def outside():
 
 
 def test_culling_is_safe_from_outside_and_matches_no_culling(outside, monkeypatch):
-    from renderers import raster
+    from renderers.raster import bare
 
     culled = render("raster", outside)
     assert culled.stats["culled"]
-    monkeypatch.setattr(raster, "cull_safe", lambda scene, near: False)
+    monkeypatch.setattr(bare, "cull_safe", lambda eye, forward, near, offsets: False)
     full = render("raster", outside)
     assert not full.stats["culled"]
     assert np.array_equal(culled.status, full.status)

@@ -13,6 +13,7 @@ from scipy import ndimage
 from scipy.stats import spearmanr
 
 from renderers import raster, registry, trace
+from renderers.settings import find
 from scenes import Scene
 from scenes.camera import Camera
 from scenes.effects import GROUND_Y, Effects, ground_half, parse
@@ -211,7 +212,7 @@ def test_ssao_range_misses_and_reference(gl_context):
     assert ao.dtype == np.float32 and ao.min() >= 0.0 and ao.max() <= 1.0
     assert np.all(ao[~frame.hit] == 1.0) and ao[frame.hit].min() < 0.9
     assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 0, "ssao": 1}
-    assert frame.stats["ssao_samples"] == raster.DEFAULT_SSAO_SAMPLES
+    assert frame.stats["ssao_samples"] == find(raster.SETTINGS, "ssao_samples").default
     reference = trace.render(scene)
     assert "ao" in reference.maps  # trace is the reference
     both = frame.hit & reference.hit & (frame.maps["ground"] == reference.maps["ground"])

@@ -1,0 +1,88 @@
+"""Rasterization: the level-n mesh drawn with moderngl on a headless EGL context.
+
+Visibility comes from a depth buffer, then the depth value of each pixel is
+turned back into the distance ``t`` along its ray. :func:`render` draws the
+bare scene with :mod:`.bare` and a scene with effects with :mod:`.lit`
+(lights, hard shadows through :mod:`.shadow_maps`, SSAO through :mod:`.ssao`,
+instanced copies); what both share is in :mod:`.common`, the settings
+(:data:`SETTINGS`) among it.
+"""
+from __future__ import annotations
+
+from scenes import Scene
+from scenes.sierpinski import counts
+
+from ..frame import Frame
+from ..meshes import NO_FOLD_ORBIT
+from . import bare, lit
+from .common import SETTINGS, check_settings, clip_distances, clip_planes, view_projection
+from .geometry import lit_clip_planes
+
+__all__ = ["SETTINGS", "EFFECTS", "check_settings", "check_scene", "render", "clip_planes", "view_projection"]
+
+# Instanced copies escape the mesh's memory bound (one mesh, drawn many times),
+# so their triangles are bounded by time instead: llvmpipe sets up ~14 M
+# triangles a second on one thread (4,096 copies of level 6, 67 M, took 4.9 s).
+MAX_DRAWN_TRIANGLES = 1 << 28
+
+# How raster draws each effect (see renderers.registry.EFFECT_KINDS).
+EFFECTS = {
+    "light": ("native", "Lambert and inverse-square shading of the drawn surface: no extra pass"),
+    "lights": ("extra pass", "one more shadow map per light (with shadows)"),
+    "shadows": ("extra pass", "a shadow map per light: the tetrahedra drawn once more from the light "
+                              "(the ground, under every light and surface, occludes nothing)"),
+    "soft-shadows": ("not possible", "a shadow map answers lit or not per texel; a penumbra needs the sphere "
+                                     "light's visibility, which filtered maps (PCF, PCSS) only imitate: not built"),
+    "ao": ("approximation", "screen-space AO from the depth buffer: one extra full-screen pass, blind to "
+                            "what the screen does not show"),
+    "glow": ("not possible", "a mesh has no distance field: how close a missing ray came needs the distance "
+                             "to the nearest of 4**n triangles per pixel"),
+    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
+    "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
+                                    "per bounce (screen-space reflections miss what is off screen)"),
+    "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
+}
+
+
+def check_scene(scene: Scene, **settings) -> None:
+    """Refuse, before any work, settings this scene rules out.
+
+    Clip distances that leave no room for this scene (near must stay below
+    far); with effects, supersampling (drawn for the bare scene only) and
+    more instanced triangles than a frame should take.
+    """
+    s = check_settings(**settings)
+    if scene.effects is None:
+        clip_distances(s["near"], s["far"], clip_planes(scene))
+        return
+    if s["supersample"] != 1:
+        raise ValueError("supersample is drawn for the bare scene only: leave it at 1 with effects")
+    drawn = scene.effects.copies * counts(scene.n)["triangles"]
+    if drawn > MAX_DRAWN_TRIANGLES:
+        raise ValueError(f"{scene.effects.copies:,} instanced copies of level {scene.n} draw {drawn:,} triangles, "
+                         f"over {MAX_DRAWN_TRIANGLES:,} (about 20 s a frame on llvmpipe): use fewer copies or a "
+                         f"smaller n, or --method march, whose copies cost no triangles")
+    clip_distances(s["near"], s["far"], lit_clip_planes(scene))
+
+
+def render(scene: Scene, **settings) -> Frame:
+    """Rasterize ``scene`` and return its Frame: the bare scene, or the lit one where ``scene.effects`` is set.
+
+    Parameters
+    ----------
+    scene : Scene
+    **settings
+        See :data:`SETTINGS` (``renderers.settings.Setting``): ``near`` and
+        ``far`` (clip distances; by default they bracket what is drawn),
+        ``depth_format`` ("float32", drawn reversed-Z where it is finest, or
+        "unorm24" the classic way), ``supersample`` (k x k samples a pixel,
+        the bare scene only), and for the lit scene ``shadow_map`` (texels per
+        side) and ``ssao_samples``.
+    """
+    s = check_settings(**settings)
+    check_scene(scene, **s)
+    if scene.effects is None:
+        return bare.render(scene, near=s["near"], far=s["far"], depth_format=s["depth_format"],
+                           supersample=s["supersample"])
+    return lit.render(scene, near=s["near"], far=s["far"], depth_format=s["depth_format"],
+                      shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"])
