@@ -69,18 +69,9 @@ def ao_verdict(rho: float, baseline: float = float("-inf")) -> str:
 # 1. ambient occlusion vs steps
 # --------------------------------------------------------------------------
 
-def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
-    """``count`` cosine-weighted unit directions about each normal: (N, count, 3) float64 (trace's own sampler)."""
-    from renderers.trace_lit import cosine_hemisphere as sample
-
-    return sample(np.asarray(normals, dtype=np.float64), count, rng)
-
-
-def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None) -> np.ndarray:
-    """Any-hit queries of unit rays limited to ``max_dist``; bool per ray."""
-    from renderers.trace import cast
-
-    return cast(embree_scene, origins, directions, threads, occluded=True, max_dist=max_dist)["blocked"]
+# The reference AO casts its hemisphere rays in batches of about this many; the
+# sampler draws per batch, so this size is part of what fixes the figures for a seed.
+AO_BATCH_RAYS = 1 << 20
 
 
 def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: int = 0, frame=None):
@@ -90,7 +81,8 @@ def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: i
     """
     from renderers import trace
     from renderers.meshes import gpu_mesh
-    from renderers.trace_lit import SECONDARY_OFFSET
+    from renderers.samplers import cosine_hemisphere
+    from renderers.trace import embree
 
     radius = AO_RADIUS if radius is None else float(radius)
     frame = trace.render(scene) if frame is None else frame
@@ -100,20 +92,14 @@ def ao_map(scene, rays_per_pixel: int = 64, radius: float | None = None, seed: i
     t = frame.depth.ravel()[hit].astype(np.float64)
     normal = frame.normal.reshape(-1, 3)[hit].astype(np.float64)
     points = np.asarray(cam.eye) + dirs * t[:, None]
-    start = points + normal * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
+    start = embree.lift(points, normal, t)
     rng = np.random.default_rng(seed)
     vertices, faces, _ = gpu_mesh(scene.n)
-    embree_scene = trace.build(vertices, faces)[0]
+    embree_scene = embree.build(vertices, faces)[0]
     ao = np.full(hit.shape, np.nan)
-    values = np.empty(len(t))
-    batch = max(1, (1 << 20) // rays_per_pixel)  # ~1M rays per batch
-    for b in range(0, len(t), batch):
-        sl = slice(b, b + batch)
-        d = cosine_hemisphere(normal[sl], rays_per_pixel, rng).reshape(-1, 3)
-        o = np.repeat(start[sl], rays_per_pixel, axis=0)
-        blocked = occluded(embree_scene, o, d, radius).reshape(-1, rays_per_pixel)
-        values[sl] = 1.0 - blocked.mean(axis=1)
-    ao[hit] = values
+    ao[hit] = embree.unblocked_fraction(
+        embree_scene, start, rays_per_pixel,
+        lambda batch, _: cosine_hemisphere(normal[batch], rays_per_pixel, rng).reshape(-1, 3), radius, AO_BATCH_RAYS)
     return ao.reshape(frame.status.shape), frame
 
 

@@ -111,11 +111,11 @@ def raster_ceiling(scene, repeats: int = 5) -> dict:
 
 def embree_rays(scene, repeats: int = 3) -> dict:
     """Embree's closest-hit throughput on the scene's camera rays: one chunk, one thread, no conversion."""
-    from renderers import trace
     from renderers.meshes import gpu_mesh
+    from renderers.trace import embree
 
     vertices, faces, _ = gpu_mesh(scene.n)
-    embree_scene = trace.build(vertices, faces)[0]
+    embree_scene = embree.build(vertices, faces)[0]
     d = scene.camera.directions().reshape(-1, 3).astype(np.float32)
     o = np.ascontiguousarray(np.broadcast_to(np.asarray(scene.camera.eye, np.float32), d.shape))
     seconds = _best(lambda: embree_scene.run(o, d), repeats)

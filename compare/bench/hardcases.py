@@ -388,7 +388,8 @@ def _touch_ray(embree_scene, m, d, n, back, size):
     panel : (size, size, 3) uint8
         The marcher's picture of the scene.
     """
-    from renderers import exact, march, raster, trace
+    from renderers import exact, march, raster
+    from renderers.trace import embree
 
     eye = m + back * d
     scene = _scene(n, eye=eye, target=m, fov=20.0, size=(size, size))
@@ -398,7 +399,7 @@ def _touch_ray(embree_scene, m, d, n, back, size):
     # The next surface once past the touching point.
     skip = back + 1e-6
     t_after = skip + exact.intersect(eye[None] + skip * direction, direction, n)[0][0]
-    tr = trace.cast(embree_scene, eye[None], direction)
+    tr = embree.cast(embree_scene, eye[None], direction)
     t_trace = float(tr["tfar"][0] * np.linalg.norm(direction.astype(np.float32).astype(np.float64)))
     r_frame, m_frame = raster.render(scene), march.render(scene)
     # The DE along the ray at the touching point itself.
@@ -447,12 +448,12 @@ def _touch_points_holds(t) -> bool:
 )
 def touch_points(quick=False):
     """5. Rays straight through the points where children touch."""
-    from renderers import trace
     from renderers.meshes import gpu_mesh
+    from renderers.trace import embree
 
     n, back, size = 3, 3.0, 33  # odd size: the centre pixel looks exactly along the view axis
     vertices, faces, _ = gpu_mesh(n)
-    embree_scene, _, _ = trace.build(vertices, faces)
+    embree_scene, _, _ = embree.build(vertices, faces)
     numbers, panels = {"n": n, "distance_to_point": back}, []
     for name, m, d in _touch_points():
         numbers[name], panel = _touch_ray(embree_scene, m, d, n, back, size)

@@ -45,33 +45,8 @@ def test_de_bound_small():
     assert r["details"]["overall"]["planes"]["max"] <= 1 + 1e-6
 
 
-# --- hemisphere sampling and AO ----------------------------------------------
-
-def test_cosine_hemisphere_is_unit_and_cosine_weighted():
-    rng = np.random.default_rng(1)
-    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [1.0, 1.0, 1.0]])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    d = claims.cosine_hemisphere(normals, 20000, rng)
-    assert d.shape == (4, 20000, 3)
-    assert np.allclose(np.linalg.norm(d, axis=-1), 1.0)
-    cos = np.einsum("nkj,nj->nk", d, normals)
-    assert (cos >= 0).all()
-    # Cosine-weighted: E[cos] = 2/3 (uniform would give 1/2).
-    assert np.allclose(cos.mean(axis=1), 2 / 3, atol=0.01)
-
-
-def test_occluded_respects_max_distance():
-    from renderers import trace
-    from renderers.meshes import gpu_mesh
-
-    v, f, _ = gpu_mesh(0)
-    scene = trace.build(v, f)[0]
-    o = np.array([[5.0, 0.0, 0.0]] * 2)
-    d = np.array([[-1.0, 0.0, 0.0]] * 2)
-    # The level-0 tetrahedron's face x = ... is within 5 of (5,0,0) along -x but not within 1.
-    assert claims.occluded(scene, o[:1], d[:1], 1.0).tolist() == [False]
-    assert claims.occluded(scene, o[1:], d[1:], 10.0).tolist() == [True]
-
+# --- AO ----------------------------------------------------------------------
+# (the hemisphere sampler and the occlusion query are tested with them: tests/renderers/test_samplers.py, test_embree.py)
 
 def test_ambient_occlusion_small(gl_context, tmp_path):
     plot = tmp_path / "ao.png"

@@ -82,14 +82,14 @@ def test_raster_passes_check_and_normals_are_the_face_table(outside, depth_forma
 
 
 def test_direct_embree_copy_gives_identical_hits():
-    from renderers import trace
+    from renderers.trace import embree
 
     v, f, _ = gpu_mesh(4)
     cam = default_camera(64, 64)
     d = cam.directions().reshape(-1, 3).astype(np.float32)
     o = np.ascontiguousarray(np.broadcast_to(np.asarray(cam.eye, np.float32), d.shape))
-    direct = trace.build(v, f, copy_path="direct")[0]
-    embreex = trace.build(v, f, copy_path="embreex")[0]
+    direct = embree.build(v, f, copy_path="direct")[0]
+    embreex = embree.build(v, f, copy_path="embreex")[0]
     a, b = direct.run(o, d, output=1), embreex.run(o, d, output=1)
     for key in ("primID", "tfar", "u", "v", "geomID"):
         assert np.array_equal(a[key], b[key]), key
@@ -99,15 +99,15 @@ def test_direct_embree_copy_gives_identical_hits():
 def test_direct_path_is_taken_and_falls_back(monkeypatch):
     from embreex import rtcore, rtcore_scene
 
-    from renderers import trace
+    from renderers.trace import embree
 
     v, f, _ = gpu_mesh(2)
     device = rtcore.EmbreeDevice()
-    assert trace.add_mesh_direct(rtcore_scene.EmbreeScene(device), device, v, f)
+    assert embree.add_mesh_direct(rtcore_scene.EmbreeScene(device), device, v, f)
     # A scene whose device is not the one passed: the layout check refuses it.
-    assert not trace.add_mesh_direct(rtcore_scene.EmbreeScene(), device, v, f)
-    monkeypatch.setattr(trace, "_c_handles", lambda scene, device: None)
-    scene = trace.build(v, f)[0]  # falls back to TriangleMesh
+    assert not embree.add_mesh_direct(rtcore_scene.EmbreeScene(), device, v, f)
+    monkeypatch.setattr(embree, "_c_handles", lambda scene, device: None)
+    scene = embree.build(v, f)[0]  # falls back to TriangleMesh
     hit = scene.run(np.zeros((1, 3), np.float32) + 3, -np.ones((1, 3), np.float32), output=1)
     assert hit["primID"][0] >= 0
 

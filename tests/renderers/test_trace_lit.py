@@ -131,7 +131,7 @@ def test_each_effects_table_names_every_effect_with_a_known_kind(method):
 
 
 def test_sample_rays_in_batches_count_the_same_and_agree(monkeypatch):
-    from renderers import trace_lit
+    from renderers.trace import lit as trace_lit
 
     whole = render("trace", lit(2, "soft-shadows,ao"), ao_rays=32, shadow_rays=32)
     monkeypatch.setattr(trace_lit, "SAMPLE_BATCH_RAYS", 1000)  # many batches
@@ -141,3 +141,27 @@ def test_sample_rays_in_batches_count_the_same_and_agree(monkeypatch):
         a, b = whole.maps[name], batched.maps[name]
         assert 0 <= b.min() and b.max() <= 1
         assert abs(float(a.mean()) - float(b.mean())) < 0.02  # other random samples, the same estimate
+
+
+def test_the_sample_rays_seed_is_a_setting():
+    scene = lit(2, "soft-shadows,ao", size=(48, 40))
+    first = render("trace", scene, ao_rays=8, shadow_rays=8, seed=7)
+    again = render("trace", scene, ao_rays=8, shadow_rays=8, seed=7)
+    other = render("trace", scene, ao_rays=8, shadow_rays=8, seed=8)
+    assert first.stats["seed"] == 7
+    for name in ("ao", "visibility"):
+        assert np.array_equal(first.maps[name], again.maps[name])
+        assert not np.array_equal(first.maps[name], other.maps[name])
+    with pytest.raises(ValueError, match="seed must be a whole number from 0"):
+        render("trace", scene, seed=-1)
+
+
+def test_reflections_with_no_tetrahedron_in_view_draw_the_ground_alone():
+    # The eye under the ground looks up at its underside: no primary ray meets a tetrahedron, so no
+    # mirror ray starts (this used to fail with a TypeError); every hit is the ground.
+    from scenes.camera import Camera
+
+    cam = Camera(eye=(2.1, -1.3, 3.7), target=(0.1, 0.2, -0.1), fov=55.0, width=40, height=30)
+    frame = render("trace", Scene(3, cam, effects=parse("reflections:2")))
+    assert frame.status.any() and frame.maps["ground"][frame.status == HIT].all()
+    assert frame.stats["rays_by_kind"]["reflection"] == 0

@@ -13,7 +13,8 @@ two triangles go into one Embree scene; then, on the primary hits:
   shaded the same way (shadows included, AO not) and mixed in by
   ``scenes.lighting.mix_reflection``.
 
-Rays are counted by kind the way seed 001 counts them.
+Rays are counted by kind the way seed 001 counts them. Sample rays draw
+from one ``numpy.random.Generator`` seeded with the ``seed`` setting.
 """
 from __future__ import annotations
 
@@ -25,14 +26,13 @@ from scenes import Scene, shade
 from scenes.effects import AO_RADIUS, LIGHT_RADIUS, ground_triangles, tile_offsets
 from scenes.lighting import SKY, mix_reflection, radiance
 
-from .frame import Frame, Timer, cost
-from .meshes import gpu_mesh
-from .trace import NORMAL_OF_CODE, build, cast
+from ..frame import Frame, Timer, cost
+from ..meshes import gpu_mesh
+from ..samplers import cosine_hemisphere, light_disk
+from .common import surface_hits
+from .embree import build, cast, lift, occluded, unblocked_fraction
 
 UP = np.array([0.0, 1.0, 0.0])
-# Relative start offset of shadow, AO and mirror rays (x max(t, 1)): ~100
-# float32 ulp, far below any feature of level <= 16 (edge 2.8 * 2**-16 = 4e-5).
-SECONDARY_OFFSET = 1e-5
 # Hard shadow rays stop this far (relative) short of the light: the light is a point, not a surface.
 LIGHT_STOP = 1.0 - 1e-6
 
@@ -47,31 +47,6 @@ def lit_mesh(vertices: np.ndarray, faces: np.ndarray, copies: int) -> tuple[np.n
     return (np.concatenate([vertices, ground_v]), np.concatenate([faces, ground_f + len(vertices)]), len(faces))
 
 
-def cosine_hemisphere(normals: np.ndarray, count: int, rng) -> np.ndarray:
-    """(len, count, 3) unit directions, cosine-weighted about each normal."""
-    u1, u2 = rng.random((2, len(normals), count))
-    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
-    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1.0 - u1))], axis=-1)
-    tangent = np.cross(normals, np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    bitangent = np.cross(normals, tangent)
-    return (local[..., :1] * tangent[:, None] + local[..., 1:2] * bitangent[:, None]
-            + local[..., 2:] * normals[:, None])
-
-
-def disk_samples(centre: np.ndarray, points: np.ndarray, count: int, rng) -> np.ndarray:
-    """(len, count, 3) points spread uniformly over the sphere light's disk as each point sees it."""
-    axis = centre - points
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    tangent = np.cross(axis, np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    bitangent = np.cross(axis, tangent)
-    u1, u2 = rng.random((2, len(points), count))
-    r, phi = LIGHT_RADIUS * np.sqrt(u1), 2.0 * np.pi * u2
-    return (centre + (r * np.cos(phi))[..., None] * tangent[:, None]
-            + (r * np.sin(phi))[..., None] * bitangent[:, None])
-
-
 class _Rays:
     """Occlusion and closest-hit queries on one Embree scene, counted by kind."""
 
@@ -79,50 +54,35 @@ class _Rays:
         self.scene, self.threads, self.first_ground = embree_scene, threads, first_ground
         self.counts = {"primary": 0, "shadow": 0, "reflection": 0, "ao": 0}
 
-    def blocked(self, origins, targets, kind: str, max_dist: float = LIGHT_STOP) -> np.ndarray:
-        """Whether anything lies between each origin and its target (or within max_dist direction lengths)."""
+    def blocked(self, origins, targets, kind: str) -> np.ndarray:
+        """Whether anything lies between each origin and its target (a point light: stopping just short of it)."""
         self.counts[kind] += len(origins)
         if not len(origins):
             return np.zeros(0, dtype=bool)
-        return cast(self.scene, origins, targets - origins, self.threads, occluded=True, max_dist=max_dist)["blocked"]
+        return occluded(self.scene, origins, targets - origins, LIGHT_STOP, self.threads)
+
+    def unblocked(self, points: np.ndarray, count: int, targets_of, kind: str, max_dist: float) -> np.ndarray:
+        """Fraction of ``count`` rays per point that reach their targets (``targets_of(slice)``: (m, count, 3))."""
+        self.counts[kind] += len(points) * count
+        return unblocked_fraction(self.scene, points, count,
+                                  lambda batch, origins: targets_of(batch).reshape(-1, 3) - origins, max_dist,
+                                  SAMPLE_BATCH_RAYS, self.threads)
 
     def closest(self, origins, directions, kind: str) -> dict:
         """Distance, normal and ground flag of each ray's first hit (hit False where none)."""
         self.counts[kind] += len(origins)
         directions32 = np.asarray(directions, dtype=np.float32)
-        found = cast(self.scene, origins, directions32, self.threads)
-        prim = found["prim"]
-        hit = prim >= 0
-        length = np.sqrt(np.einsum("ij,ij->i", directions32, directions32, dtype=np.float64))
-        t = np.where(hit, found["tfar"] * length, np.inf)
-        ground = hit & (prim >= self.first_ground)
-        normal = np.take(NORMAL_OF_CODE, np.where(hit, (prim & 3) + 1, 0), axis=0).astype(np.float64)
+        hits = surface_hits(cast(self.scene, origins, directions32, self.threads), directions32)
+        ground = hits["hit"] & (hits["prim"] >= self.first_ground)
+        normal = hits["normal"].astype(np.float64)
         normal[ground] = UP
-        return {"t": t, "hit": hit, "ground": ground, "normal": normal}
-
-
-def _offset(points, normals, t):
-    # Secondary rays leave the surface by more than float32 blurs at that distance, else they hit
-    # the face they leave (shadow acne).
-    return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
+        return {"t": hits["t"], "hit": hits["hit"], "ground": ground, "normal": normal}
 
 
 # Per-hit sample rays (area-light shadows, AO) are cast in batches of at most
 # this many, which bounds the arrays in flight (~100 bytes a ray, 1.6 GB); a
 # 600x600 frame at the default 64 rays a hit (16.6 M) is one batch.
 SAMPLE_BATCH_RAYS = 1 << 24
-
-
-def _unblocked(rays: _Rays, points: np.ndarray, count: int, targets_of, kind: str, max_dist: float) -> np.ndarray:
-    """Fraction of ``count`` rays per point that reach their targets (``targets_of(slice)``: (m, count, 3))."""
-    out = np.empty(len(points))
-    step = max(1, SAMPLE_BATCH_RAYS // count)
-    for first in range(0, len(points), step):
-        batch = slice(first, first + step)
-        origins = np.repeat(points[batch], count, axis=0)
-        blocked = rays.blocked(origins, targets_of(batch).reshape(-1, 3), kind, max_dist)
-        out[batch] = 1.0 - blocked.reshape(-1, count).mean(axis=1)
-    return out
 
 
 def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -> np.ndarray:
@@ -132,8 +92,9 @@ def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -
         return seen
     for k, light in enumerate(effects.light_positions()):
         if k == 0 and effects.shadows == "soft":
-            seen[:, 0] = _unblocked(rays, start, shadow_rays,
-                                    lambda batch: disk_samples(light, start[batch], shadow_rays, rng), "shadow", LIGHT_STOP)
+            seen[:, 0] = rays.unblocked(start, shadow_rays,
+                                        lambda batch: light_disk(light, LIGHT_RADIUS, start[batch], shadow_rays, rng),
+                                        "shadow", LIGHT_STOP)
         else:
             seen[:, k] = ~rays.blocked(start, np.broadcast_to(light, start.shape), "shadow")
     return seen
@@ -141,9 +102,9 @@ def visibility(rays: _Rays, effects, start: np.ndarray, shadow_rays: int, rng) -
 
 def occlusion(rays: _Rays, start: np.ndarray, normals: np.ndarray, ao_rays: int, rng) -> np.ndarray:
     """Unoccluded fraction of ``ao_rays`` cosine-weighted rays of length AO_RADIUS (1: open sky)."""
-    return _unblocked(rays, start, ao_rays,
-                      lambda batch: start[batch, None] + cosine_hemisphere(normals[batch], ao_rays, rng) * AO_RADIUS,
-                      "ao", 1.0)
+    return rays.unblocked(start, ao_rays,
+                          lambda batch: start[batch, None] + cosine_hemisphere(normals[batch], ao_rays, rng) * AO_RADIUS,
+                          "ao", 1.0)
 
 
 def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, rng, with_ao: bool):
@@ -152,7 +113,7 @@ def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, r
     t = hits["t"][idx]
     points = origins[idx] + directions[idx] * t[:, None]
     normals = hits["normal"][idx]
-    start = _offset(points, normals, t)
+    start = lift(points, normals, t)
     seen = visibility(rays, effects, start, shadow_rays, rng)
     ao = occlusion(rays, start, normals, ao_rays, rng) if with_ao else None
     value = np.tile(SKY, (len(origins), 1))
@@ -162,7 +123,7 @@ def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, r
 
 
 def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64, seed: int = 0) -> Frame:
-    """Ray trace the lit ``scene`` (``scene.effects`` set); see the module docstring."""
+    """Ray trace the lit ``scene`` (``scene.effects`` set; settings checked by ``renderers.trace``); see the module."""
     effects, cam = scene.effects, scene.camera
     rng = np.random.default_rng(seed)
     setup = Timer()
@@ -203,7 +164,8 @@ def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_r
                    rays_by_kind=dict(rays.counts), scene_bytes=vertices.nbytes + faces.nbytes,
                    bvh_bytes_rss=int(bvh_bytes), threads=threads or os.cpu_count(), copies=effects.copies,
                    effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
-                   shadow_rays=shadow_rays if effects.shadows == "soft" else 0),
+                   shadow_rays=shadow_rays if effects.shadows == "soft" else 0,
+                   **({"seed": seed} if effects.ao or effects.shadows == "soft" else {})),
     )
 
 
@@ -229,6 +191,8 @@ def _reflect(rays, effects, value, idx, start, mirrored, on_ground, shadow_rays,
         levels.append((pixels, seen))
         onward = ~hits["ground"][sub]  # mirror rays that hit the tetrahedron reflect again
         pixels, origin, direction = pixels[sub[onward]], sub_start[onward], sub_mirrored[onward]
+    if not levels:  # no primary ray hit a tetrahedron (the eye under the ground, say): nothing mirrors
+        return value
     # Back from the deepest bounce: each tetrahedron hit mixes in what its mirror ray saw.
     out = value.copy()
     deeper = None

@@ -1,9 +1,10 @@
-"""Ray tracing: the level-n mesh intersected by Intel Embree (embreex).
+"""The one Embree layer (embreex): build a scene from arrays, cast rays, ask for occlusion.
 
-Embree takes float32 only. It builds its BVH lazily on the first query, so a
-one-ray query right after adding the mesh forces the build into ``setup``
-(``bvh_build_s``) instead of the first chunk of camera rays. Queries release
-the GIL, so chunks of rays run on a thread per core.
+trace, the lit trace, the claims' reference AO and the hard cases all cast
+through here. Embree takes float32 only. It builds its BVH lazily on the
+first query, so a one-ray query right after adding the mesh forces the build
+into ``setup`` (``bvh_build_s``) instead of the first chunk of camera rays.
+Queries release the GIL, so chunks of rays run on a thread per core.
 """
 from __future__ import annotations
 
@@ -13,15 +14,12 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from scenes import Scene, shade
-from scenes.sierpinski import FACE_NORMALS
-
-from .frame import Frame, Timer, cost
-from .meshes import NO_FOLD_ORBIT, check_fits, gpu_mesh
+from ..frame import Timer
 
 CHUNK_RAYS = 1 << 15
-# Face code -> float32 normal: row 0 no hit, row k + 1 face k (FACE_NORMALS[k] cast).
-NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.float32)
+# Relative start offset of secondary rays (x max(t, 1)): ~100 float32 ulp, far
+# below any feature of level <= 16 (edge 2.8 * 2**-16 = 4e-5).
+SECONDARY_OFFSET = 1e-5
 
 
 def _rss_bytes() -> int:
@@ -184,127 +182,36 @@ def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int
     return {"tfar": tfar, "prim": prim}
 
 
-# How trace draws each effect (see renderers.registry.EFFECT_KINDS). Trace is
-# the reference every other technique's effect is measured against.
-EFFECTS = {
-    "light": ("native", "Lambert and inverse-square shading of the primary hit: no extra rays"),
-    "lights": ("extra rays", "one more shadow ray per hit per light (with shadows)"),
-    "shadows": ("extra rays", "one occlusion ray per hit per light, to the light"),
-    "soft-shadows": ("extra rays", "shadow_rays occlusion rays per hit to points on the sphere light (the reference)"),
-    "ao": ("extra rays", "ao_rays cosine-weighted hemisphere rays per hit, AO_RADIUS long (the reference)"),
-    "glow": ("not possible", "Embree answers hit or miss, not how close a missing ray came; an equivalent needs "
-                             "the distance to the nearest of 4**n triangles along every ray"),
-    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
-    "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
-    "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
-}
+def lift(points: np.ndarray, normals: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Where secondary rays from surface points at distance ``t`` start: pushed off along the normal.
 
-
-
-MAX_EFFECT_RAYS = 4096  # per hit: AO or soft-shadow rays
-
-
-def check_settings(threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64) -> dict:
-    """The settings of :func:`render`, validated, with a message that says what to pass."""
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-                                or not 1 <= threads <= 256):
-        raise ValueError(f"threads must be a whole number from 1 to 256 (default: all cores), got {threads!r}")
-    for name, value in (("ao_rays", ao_rays), ("shadow_rays", shadow_rays)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= MAX_EFFECT_RAYS:
-            raise ValueError(f"{name} must be a whole number of rays per hit from 1 to {MAX_EFFECT_RAYS}, got {value!r}")
-    return {"threads": None if threads is None else int(threads), "ao_rays": int(ao_rays),
-            "shadow_rays": int(shadow_rays)}
-
-
-# Per-hit sample rays (soft shadows, AO) a frame may ask for: 2**31 is about five
-# minutes of casting on two cores (~7 M rays a second); past it a frame is a hang.
-MAX_SAMPLE_RAYS = 1 << 31
-
-
-def check_scene(scene: Scene, ao_rays: int = 64, shadow_rays: int = 64, **_) -> None:
-    """Refuse, before any work, a lit scene trace cannot draw here: a grid of copies whose copied mesh
-    would not fit in memory (trace copies the mesh per tile), or more per-hit sample rays than a frame
-    should take (every pixel counted as a hit)."""
-    effects = getattr(scene, "effects", None)
-    if effects is None:
-        return
-    if effects.copies > 1:
-        check_fits(scene.n, copies=effects.copies)
-    per_hit = (ao_rays if effects.ao else 0) + (shadow_rays if effects.shadows == "soft" else 0)
-    pixels = scene.camera.width * scene.camera.height
-    if pixels * per_hit > MAX_SAMPLE_RAYS:
-        raise ValueError(f"{pixels:,} pixels x {per_hit:,} sample rays a hit (AO, soft shadows) could cast "
-                         f"{pixels * per_hit:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
-                         f"--ao-rays / --shadow-rays or the image size")
-
-
-def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64) -> Frame:
-    """Ray trace ``scene`` and return its Frame.
-
-    Parameters
-    ----------
-    scene : Scene
-    threads : int, optional
-        Threads casting chunks of rays (default: all cores).
-    ao_rays, shadow_rays : int
-        Lit scenes (``scene.effects``) only: hemisphere rays per hit for
-        ambient occlusion, and rays per hit to the sphere light for soft
-        shadows (see ``renderers.trace_lit``).
-
-    Shadows, reflections and the other effects belong to the lit scene
-    (``scene.effects``, drawn by ``renderers.trace_lit``).
+    They leave the surface by more than float32 blurs at that distance,
+    else they hit the face they leave (shadow acne).
     """
-    check_settings(threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
-    if scene.effects is not None:
-        from . import trace_lit
+    return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
 
-        check_scene(scene, ao_rays=ao_rays, shadow_rays=shadow_rays)  # before anything is allocated
-        return trace_lit.render(scene, threads=threads, ao_rays=ao_rays, shadow_rays=shadow_rays)
-    cam = scene.camera
-    vertices, faces, mesh_build_s = gpu_mesh(scene.n)
-    embree_scene, build_parts, bvh_bytes = build(vertices, faces)
 
-    span = Timer()
-    with span("rays_s"):
-        directions = cam.directions().reshape(-1, 3).astype(np.float32)
-        origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float32), directions.shape)
-    with span("cast_s"):
-        hits = cast(embree_scene, origins, directions, threads)
-    with span("convert_s"):
-        prim = hits["prim"]
-        hit = prim >= 0
-        # tfar is in units of the float32 direction, whose length is not exactly 1.
-        length = np.sqrt(np.einsum("ij,ij->i", directions, directions, dtype=np.float64))
-        depth = (hits["tfar"] * length).astype(np.float32)
-        depth[~hit] = np.inf
-        # Face 4t + k has normal FACE_NORMALS[k]: one gather from a 5-row table (row 0: no hit).
-        normal = np.take(NORMAL_OF_CODE, np.where(hit, (prim & 3) + 1, 0), axis=0)
-        status = hit.astype(np.uint8)  # HIT is 1, MISS 0
-    rays_by_kind = {"primary": int(len(directions))}
-    with span("convert_s"):
-        shape = (cam.height, cam.width)
-        depth, normal, status = depth.reshape(shape), normal.reshape(shape + (3,)), status.reshape(shape)
+def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None) -> np.ndarray:
+    """Any-hit queries limited to ``max_dist`` direction lengths: bool per ray."""
+    return cast(embree_scene, origins, directions, threads, occluded=True, max_dist=max_dist)["blocked"]
 
-    return Frame(
-        method="trace",
-        color=shade(normal, status),
-        depth=depth,
-        normal=normal,
-        status=status,
-        stats=cost(
-            {"mesh_build_s": mesh_build_s, **build_parts},
-            span.parts,
-            triangles=len(faces),
-            rays=sum(rays_by_kind.values()),
-            rays_by_kind=rays_by_kind,
-            # The arrays handed to Embree, counted as raster counts its upload.
-            # Embree reports no size of its own; the RSS growth across its build
-            # is kept apart (allocator reuse makes it 0 at some n, MBs at others).
-            scene_bytes=vertices.nbytes + faces.nbytes,
-            bvh_bytes_rss=int(bvh_bytes),
-            threads=threads or os.cpu_count(),
-            # Rays cast per second of casting, per casting thread.
-            rays_per_s_per_core=float(sum(rays_by_kind.values()) / max(span.parts["cast_s"], 1e-12)
-                                      / (threads or os.cpu_count())),
-        ),
-    )
+
+def unblocked_fraction(embree_scene, points: np.ndarray, count: int, directions_of, max_dist: float,
+                       batch_rays: int, threads: int | None = None) -> np.ndarray:
+    """Fraction of ``count`` rays from each point that nothing blocks within ``max_dist`` direction lengths.
+
+    ``directions_of(batch, origins)`` gives the ``(m * count, 3)`` directions
+    of the points in slice ``batch`` (``origins``: those points, each repeated
+    ``count`` times). Points go in batches of at most ``batch_rays`` rays (at
+    least one point), which bounds the arrays in flight; a sampler drawing
+    its random numbers per batch draws them in batch order, so the batch
+    size is part of what a seed reproduces.
+    """
+    out = np.empty(len(points))
+    step = max(1, batch_rays // count)
+    for first in range(0, len(points), step):
+        batch = slice(first, first + step)
+        origins = np.repeat(points[batch], count, axis=0)
+        blocked = occluded(embree_scene, origins, directions_of(batch, origins), max_dist, threads)
+        out[batch] = 1.0 - blocked.reshape(-1, count).mean(axis=1)
+    return out
