@@ -117,7 +117,8 @@ def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
     march.add_argument("--step-factor", type=number("--step-factor", 0, 100), help="step multiplier (default 1)")
     march.add_argument("--precision", choices=("float32", "float64"), help="GLSL float or double (default float32)")
     march.add_argument("--shape", choices=("planes", "exact"), help="final tetrahedron distance (default planes)")
-    from renderers.march import DES, STEPPINGS, min_of_n_max_level
+    from renderers.march.budget import min_of_n_max_level
+    from renderers.march.common import DES, STEPPINGS
     from scenes.sierpinski import EDGE_LENGTH
 
     march.add_argument("--stepping", choices=STEPPINGS,

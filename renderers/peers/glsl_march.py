@@ -22,7 +22,8 @@ from scenes.sierpinski import CIRCUMRADIUS
 
 from .. import gl
 from ..frame import HIT, UNRESOLVED, Frame, Timer, cost
-from ..march import LOOP_BUDGET, SPHERE_MARGIN
+from ..march.budget import LOOP_BUDGET
+from ..march.common import SPHERE_MARGIN
 from . import require_scene, to_frame
 
 # Central-difference step in hit thresholds (eps footprints): small enough to

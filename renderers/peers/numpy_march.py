@@ -13,7 +13,7 @@ from scenes import de as _de
 from scenes.sierpinski import CIRCUMRADIUS
 
 from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
-from ..march import SPHERE_MARGIN
+from ..march.common import SPHERE_MARGIN
 from . import camera_rays, require_scene, to_frame
 
 

@@ -77,7 +77,7 @@ def test_long_marches_span_passes_and_never_turn_into_false_misses(gl_context):
     the marcher splits longer marches into passes, so a ray is decided or UNRESOLVED, never a false MISS."""
     from compare.metrics import status_mismatch
     from renderers import exact
-    from renderers.march import steps_per_pass
+    from renderers.march.budget import steps_per_pass
 
     scene = Scene(4, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), fov=40, width=48, height=48))
     per_pass = steps_per_pass(scene.n)

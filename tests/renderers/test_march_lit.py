@@ -1,4 +1,4 @@
-"""The lit scene's march (renderers.march_lit): its twins agree, its DE stays a bound, its maps mean what they say.
+"""The lit scene's march (renderers.march.lit): its twins agree, its DE stays a bound, its maps mean what they say.
 
 Small frames (<= 96 x 96, n <= 4): each render compiles a shader on llvmpipe.
 """
@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 from compare.tolerances import DE_BOUND_ATOL, LIT_DE_F32_ATOL, ORBIT_TRAP_F32_ATOL
-from renderers import march, march_lit
+from renderers import march
+from renderers.march import common
 from renderers.frame import MISS, UNRESOLVED
 from scenes import Scene, de, default_camera, exact, lit_de
 from scenes.effects import (
@@ -72,7 +73,7 @@ def test_glsl_scene_de_agrees_with_numpy(gl_context, n, copies):
     reach = ground_half(copies) + 1.0
     points = np.random.default_rng(n + copies).uniform([-reach, -2.0, -reach], [reach, 2.0, reach], (2000, 3))
     points = points.astype(np.float32).astype(np.float64)  # the points the shader sees
-    glsl, glsl_ground, _ = march_lit.evaluate_scene_de(points, n, effects)
+    glsl, glsl_ground, _ = march.evaluate_scene_de(points, n, effects)
     ref, ref_ground = lit_de.scene_distance(points, n, effects)
     np.testing.assert_allclose(glsl, ref, rtol=0, atol=LIT_DE_F32_ATOL)
     clear = np.abs(lit_de.tetra_distance(points, n, copies) - ground_distance(points, copies)) > LIT_DE_F32_ATOL
@@ -82,7 +83,7 @@ def test_glsl_scene_de_agrees_with_numpy(gl_context, n, copies):
 @pytest.mark.parametrize("n", [0, 1, 4])
 def test_orbit_trap_twins_agree(gl_context, n):
     points = np.random.default_rng(n).uniform(-1.2, 1.2, (2000, 3)).astype(np.float32).astype(np.float64)
-    _, _, glsl = march_lit.evaluate_scene_de(points, n, Effects())
+    _, _, glsl = march.evaluate_scene_de(points, n, Effects())
     np.testing.assert_allclose(glsl, de.orbit_trap(points, n), rtol=0, atol=ORBIT_TRAP_F32_ATOL)
 
 
@@ -191,7 +192,7 @@ def test_shadow_mask_agrees_with_trace_where_trace_has_one(gl_context):
     assert (judged & (frame.maps["shadow"] != shadow)).sum() <= SHADOW_UNEXPLAINED_FRACTION * judged.sum()
 
 
-@pytest.mark.parametrize("method", march.AO_METHODS)
+@pytest.mark.parametrize("method", common.AO_METHODS)
 def test_ao_is_a_fraction_and_one_on_misses(gl_context, method):
     frame = lit_frame_with({"ao_method": method}, ao=True)
     ao = frame.maps["ao"]

@@ -19,6 +19,7 @@ import pytest
 from compare.checks import check
 from compare.metrics import status_mismatch
 from renderers import exact, march, registry, render
+from renderers.march import bare, common
 from renderers.frame import HIT, MISS
 from scenes import Camera, Scene, de, default_camera
 
@@ -91,7 +92,7 @@ def test_a_step_factor_is_taken_as_given_never_relaxed(gl_context):
 @pytest.mark.parametrize("settings", [{}, {"precision": "float64"}, {"shape": "exact"}, {"max_steps": 5}])
 def test_every_packet_size_gives_the_same_frame(gl_context, settings):
     scene = scene_for(5, "close")
-    frames = [march.render(scene, packet=p, **settings) for p in march.PACKETS]
+    frames = [march.render(scene, packet=p, **settings) for p in common.PACKETS]
     for frame in frames[1:]:
         assert_same_frame(frames[0], frame)
 
@@ -102,7 +103,7 @@ def test_stages_resume_each_ray_exactly(gl_context, monkeypatch, precision):
     scene = scene_for(6, "side")
     whole = march.render(scene, precision=precision)
     assert whole.stats["stages"] == 1
-    monkeypatch.setattr(march, "steps_per_pass", lambda n, shape="planes", packet=4: 3)
+    monkeypatch.setattr(bare, "steps_per_pass", lambda n, shape="planes", packet=4: 3)
     split = march.render(scene, precision=precision)
     assert split.stats["stages"] > 5 and split.stats["stage_rays"][0] > 0
     assert_same_frame(whole, split)

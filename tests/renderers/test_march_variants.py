@@ -14,6 +14,7 @@ import pytest
 
 from compare.cli import main
 from renderers import check_feasible, exact, march
+from renderers.march import bare
 from renderers.frame import HIT, MISS, UNRESOLVED
 from scenes import Scene, de, default_camera
 from scenes.sierpinski import FACE_NORMALS, VERTICES
@@ -33,7 +34,7 @@ def assert_same_frame(a, b):
 @pytest.mark.parametrize("settings, match", [
     ({"stepping": "tiny"}, "stepping must be one of"),
     ({"stepping": "fixed"}, r"needs fixed_step > 0"),
-    ({"stepping": "fixed", "fixed_step": -0.1}, r"needs fixed_step > 0"),
+    ({"stepping": "fixed", "fixed_step": -0.1}, r"fixed_step must be a number >= 0"),
     ({"stepping": "fixed", "fixed_step": float("nan")}, "fixed_step must be a number"),
     ({"stepping": "fixed", "fixed_step": True}, "fixed_step must be a number"),
     ({"fixed_step": 0.01}, "pass stepping='fixed'"),
@@ -75,7 +76,7 @@ def test_the_variants_refuse_the_lit_scene(settings):
 
 
 def test_the_default_shader_compiles_neither_variant():
-    source = march.shader_source(3, march.check_settings(), "first")
+    source = bare.shader_source(3, march.check_settings(), "first")
     assert "#define STEPPING_FIXED 0\n" in source and "#define DE_MIN_OF_N 0\n" in source
     # The min-of-N GLSL sits only inside #if DE_MIN_OF_N, which the preprocessor drops here.
     guarded = source.split("#if DE_MIN_OF_N\n", 1)[1].split("\n#endif", 1)[0]
@@ -121,7 +122,7 @@ def test_fixed_steps_cost_what_their_length_says(gl_context):
 def test_fixed_marches_split_into_stages_give_the_same_frame(gl_context, monkeypatch):
     scene = small(2, 37, 29)  # odd: packets overhang the edges
     whole = march.render(scene, stepping="fixed", fixed_step=0.01)
-    monkeypatch.setattr(march, "steps_per_pass", lambda n, shape="planes", packet=4: 7)
+    monkeypatch.setattr(bare, "steps_per_pass", lambda n, shape="planes", packet=4: 7)
     staged = march.render(scene, stepping="fixed", fixed_step=0.01)
     assert staged.stats["passes"] > 1 and staged.stats["stages"] > 1
     assert_same_frame(whole, staged)
@@ -178,7 +179,7 @@ def test_min_of_n_frames_agree_with_the_folds(gl_context, n):
 def test_min_of_n_marches_split_into_stages_give_the_same_frame(gl_context, monkeypatch):
     scene = small(3, 37, 29)
     whole = march.render(scene, de="min-of-n")
-    monkeypatch.setattr(march, "min_of_n_steps_per_pass", lambda n: 2)
+    monkeypatch.setattr(bare, "min_of_n_steps_per_pass", lambda n: 2)
     staged = march.render(scene, de="min-of-n")
     assert staged.stats["stages"] > 1
     assert_same_frame(whole, staged)

@@ -1,7 +1,7 @@
 """March of the lit scene (``scenes.effects``): point lights, ground, shadows, AO, glow, orbit trap, mirrors, copies.
 
-``renderers.march.render`` hands a scene with effects here; the bare scene
-never comes here, so its march is unchanged. One compute-shader invocation
+``renderers.march.render`` hands a scene with effects here (the bare scene
+goes to :mod:`.bare`). One compute-shader invocation
 traces one pixel (``renderers/glsl/march_lit.comp``, float32), with the
 scene's DE ``min(repeated tetrahedra, ground square)``
 (``renderers/glsl/lit_scene.glsl``, twin of ``scenes.lit_de``):
@@ -55,9 +55,10 @@ from scenes.effects import (
 from scenes.lighting import SKY
 from scenes.lit_de import BOX_HALF
 
-from . import gl
-from .frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
-from .march import AO_METHODS, check_settings
+from .. import gl
+from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
+from .budget import LOOP_BUDGET, LOOP_RESERVE
+from .common import AO_METHODS, camera_uniforms, set_uniforms
 
 # The float planes march_lit.comp writes, in order (its PLANE_* defines).
 PLANES = ("depth", "status", "steps", "normal_x", "normal_y", "normal_z", "radiance_r", "radiance_g",
@@ -85,8 +86,6 @@ TRAP_SPAN = 0.7
 # Boxes are this much larger than what they hold, so rounding never starts a ray inside.
 BOX_MARGIN = 1e-3
 WORKGROUP = (8, 8)  # march_lit.comp's local size
-LOOP_BUDGET = 65535  # llvmpipe's loops-per-invocation limit (see renderers.march.LOOP_BUDGET)
-LOOP_RESERVE = 64  # slack for loops the count below leaves out
 
 
 def step_caps(s: dict) -> dict:
@@ -115,16 +114,14 @@ def loop_iterations(n: int, s: dict, effects: Effects, max_steps: int | None = N
             + 2 * (levels + 1) + LOOP_RESERVE)
 
 
-def check_scene(scene: Scene, **settings) -> None:
-    """Refuse settings this lit scene's one-dispatch march cannot honour (ValueError says what to lower)."""
-    s = check_settings(**settings)
+def check_scene(scene: Scene, **s) -> None:
+    """Refuse march's checked settings ``s`` that this lit scene's one-dispatch march cannot honour.
+
+    The ValueError says what to lower. (``renderers.march.check_scene`` has
+    refused the bare marcher's stepping and DE variants already.)
+    """
     if s["precision"] != "float32":
         raise ValueError("the lit scene (effects) marches in float32 only: pass precision='float32'")
-    # The bare marcher's other march variants (where it has them) are not the lit marcher's.
-    for name, plain in (("stepping", "sphere"), ("de", "fold")):
-        if s.get(name, plain) != plain:
-            raise ValueError(f"the lit scene (effects) is sphere traced with the fold DE: pass {name}={plain!r}, "
-                             f"got {s[name]!r}")
     needed = loop_iterations(scene.n, s, scene.effects)
     if needed > LOOP_BUDGET:
         most = 0
@@ -138,7 +135,7 @@ def check_scene(scene: Scene, **settings) -> None:
 
 
 def _defines(n: int, s: dict, effects: Effects) -> dict:
-    """The compile-time constants of march_lit.comp and lit_scene.glsl."""
+    """The compile-time constants of march_lit.comp and lit_scene.glsl (each a GLSL literal)."""
     def real(value):
         return repr(float(value))
 
@@ -163,7 +160,7 @@ def _defines(n: int, s: dict, effects: Effects) -> dict:
     return defines
 
 
-def _description(name: str, n: int, s: dict, effects: Effects) -> gl.ProgramDescription:
+def description(name: str, n: int, s: dict, effects: Effects) -> gl.ProgramDescription:
     """``renderers/glsl/<name>`` (which includes the DEs and the lighting) with this scene's constants and the lighting's."""
     return gl.ProgramDescription(compute_shader=name, precision="float32",
                                  defines={**_defines(n, s, effects), **lighting.glsl_defines()})
@@ -173,28 +170,27 @@ def shader_source(n: int, s: dict, effects: Effects) -> str:
     """The lit marcher's GLSL with level, shape and the effects compiled in."""
     if len(LIGHT_POSITIONS) != MAX_LIGHTS:
         raise AssertionError("march_lit.comp's visibility array is written for MAX_LIGHTS lights")
-    return _description("march_lit.comp", n, s, effects).sources()["compute_shader"]
+    return description("march_lit.comp", n, s, effects).sources()["compute_shader"]
 
 
-def render(scene: Scene, s: dict) -> Frame:
+def render(scene: Scene, **s) -> Frame:
     """March the lit ``scene`` with march's checked settings ``s`` and return its Frame.
 
     ``packet``, ``relax`` and ``bound`` are the bare marcher's speed-ups and do
     not apply: every ray here takes plain steps (times ``step_factor``) and
     starts at the eye. ``ao_method`` picks the ambient occlusion (see the module).
     """
-    check_scene(scene, **s)
     effects, cam = scene.effects, scene.camera
     setup = Timer()
-    program, result = _pipeline(scene, s, setup)
-    span = Timer()
     count = cam.width * cam.height
-    with span("march_s"):
-        program.run(*_groups(cam.size))
-        gl.context().finish()
-    with span("readback_s"):
-        planes = np.empty(len(PLANES) * count, dtype=np.float32)
-        result.read_into(planes, size=planes.nbytes)
+    with _Pipeline(scene, s, setup) as pipeline:
+        span = Timer()
+        with span("march_s"):
+            pipeline.program.run(*_groups(cam.size))
+            gl.context().finish()
+        with span("readback_s"):
+            planes = np.empty(len(PLANES) * count, dtype=np.float32)
+            pipeline.result.read_into(planes, size=planes.nbytes)
     with span("convert_s"):
         maps_in = {name: planes[k * count:(k + 1) * count].reshape(cam.height, cam.width)
                    for k, name in enumerate(PLANES)}
@@ -203,8 +199,6 @@ def render(scene: Scene, s: dict) -> Frame:
         color = shade(frame_parts["normal"], frame_parts["status"], value=frame_parts["radiance"])
         if effects.glow:
             _add_glow(color, frame_parts["status"], frame_parts["maps"]["glow"])
-    for obj in (program, result):
-        obj.release()
     return _frame(scene, s, setup, span, color, frame_parts, maps_in)
 
 
@@ -264,48 +258,20 @@ def _groups(size) -> tuple[int, int]:
     return -(-size[0] // WORKGROUP[0]), -(-size[1] // WORKGROUP[1])
 
 
-def _pipeline(scene: Scene, s: dict, setup: Timer):
+class _Pipeline(gl.Pipeline):
     """Program, uniforms and result buffer, with llvmpipe's JIT forced by one work group; timed into ``setup``."""
-    ctx = gl.context()
-    cam = scene.camera
-    with setup("compile_s"):
-        program = gl.program(_description("march_lit.comp", scene.n, s, scene.effects))
-    with setup("upload_s"):
-        f, r, u = cam.basis()
-        uniforms = {"u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
-                    "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_max_steps": s["max_steps"],
-                    "u_eps": s["eps"] * cam.pixel_angle, "u_step_factor": s["step_factor"],
-                    "u_max_dist": s["max_dist"]}
-        for name, value in uniforms.items():
-            if name in program:  # the GLSL compiler drops uniforms it does not use
-                program[name].value = value
-        result = ctx.buffer(reserve=len(PLANES) * cam.width * cam.height * 4)
-        result.bind_to_storage_buffer(0)
+
+    def build(self, scene: Scene, s: dict, setup: Timer) -> None:
+        ctx = gl.context()
+        cam = scene.camera
+        with setup("compile_s"):
+            self.program = self.own(gl.program(description("march_lit.comp", scene.n, s, scene.effects)))
+        with setup("upload_s"):
+            set_uniforms(self.program, camera_uniforms(cam, s))
+            self.result = self.own(ctx.buffer(reserve=len(PLANES) * cam.width * cam.height * 4))
+            self.result.bind_to_storage_buffer(0)
+            ctx.finish()
+        start = time.perf_counter()
+        self.program.run(1, 1)  # llvmpipe compiles at first use; the real run overwrites this group's pixels
         ctx.finish()
-    start = time.perf_counter()
-    program.run(1, 1)  # llvmpipe compiles at first use; the real run overwrites this group's pixels
-    ctx.finish()
-    setup.parts["jit_s"] = time.perf_counter() - start
-    return program, result
-
-
-def evaluate_scene_de(points, n: int, effects: Effects, shape: str = "planes") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the GLSL twins (scene DE and orbit trap) on points, in a compute shader.
-
-    Returns float64 copies of the GLSL results: distances (N,), on-ground
-    flags (N,) bool and orbit traps (N, 3) (of the points as given, at level n).
-    """
-    s = check_settings(shape=shape)
-    p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=np.float32)
-    ctx = gl.context()
-    program = gl.program(_description("lit_eval.comp", n, s, effects))
-    source = ctx.buffer(p.tobytes())
-    result = ctx.buffer(reserve=max(1, len(p)) * 5 * 4)
-    source.bind_to_storage_buffer(0)
-    result.bind_to_storage_buffer(1)
-    program["u_count"] = len(p)
-    program.run((len(p) + 63) // 64)
-    values = np.frombuffer(result.read(), dtype=np.float32).reshape(-1, 5)[: len(p)].astype(np.float64)
-    for obj in (source, result, program):
-        obj.release()
-    return values[:, 0], values[:, 1] > 0, values[:, 2:]
+        setup.parts["jit_s"] = time.perf_counter() - start

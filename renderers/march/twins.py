@@ -1,0 +1,56 @@
+"""The GLSL twins of the scene's distance estimators, run on points in a compute shader.
+
+Tests, the hard cases and users checking their own DE hold these against the
+numpy twins in ``scenes.de`` and ``scenes.lit_de``: each returns float64
+copies of what the shader computed, with the same shader code the marchers
+include.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from scenes.de import SHAPES
+from scenes.effects import Effects
+
+from .. import gl
+from . import bare, lit
+from .budget import min_of_n_steps_per_pass, min_of_n_too_deep
+from .common import check_settings, run_on_points
+
+
+def evaluate_de(points, n: int, shape: str = "planes", precision: str = "float32") -> tuple[np.ndarray, np.ndarray]:
+    """The GLSL fold DE (``scenes/glsl/sierpinski.glsl``) and its normal at ``points``: (N,) and (N, 3)."""
+    s = check_settings(shape=shape, precision=precision)
+    dtype = np.float32 if precision == "float32" else np.float64
+    values = run_on_points(gl.ProgramDescription(compute_shader="de_eval.comp", precision=precision), points, dtype,
+                           4, {"u_n": int(n), "u_shape": SHAPES.index(s["shape"])})
+    return values[:, 0], values[:, 1:]
+
+
+def evaluate_min_of_n(points, n: int, precision: str = "float32") -> tuple[np.ndarray, np.ndarray]:
+    """The GLSL min-of-N DE (``scenes/glsl/min_of_n.glsl``) and its nearest tetrahedron's normal at ``points``.
+
+    Returns distances (N,) and normals (N, 3), to hold against
+    ``scenes.de.nearest_tetrahedron``. Refuses ``n`` past
+    ``budget.min_of_n_max_level()``, as the marcher does.
+    """
+    s = check_settings(precision=precision, de="min-of-n")
+    if min_of_n_steps_per_pass(n) < 1:
+        raise ValueError(min_of_n_too_deep(n))
+    dtype = np.float32 if precision == "float32" else np.float64
+    # One point per invocation: the packet functions with packets of one.
+    defines = {"PACKET": 1, "realP": "real", "boolP": "bool", "intP": "int", "N_LEVEL": n, "N_TETRAHEDRA": 4 ** n}
+    description = gl.ProgramDescription(compute_shader="min_of_n_eval.comp", precision=s["precision"],
+                                        defines=defines)
+    values = run_on_points(description, points, dtype, 4, extra=[(4, bare.centres_buffer(gl.context(), n))])
+    return values[:, 0], values[:, 1:]
+
+
+def evaluate_scene_de(points, n: int, effects: Effects, shape: str = "planes") -> tuple[np.ndarray, ...]:
+    """The lit scene's GLSL DE (``lit_scene.glsl``) and orbit trap at ``points``, at level ``n``.
+
+    Returns distances (N,), on-ground flags (N,) bool and orbit traps (N, 3).
+    """
+    s = check_settings(shape=shape)
+    values = run_on_points(lit.description("lit_eval.comp", n, s, effects), points, np.float32, 5)
+    return values[:, 0], values[:, 1] > 0, values[:, 2:]
