@@ -25,6 +25,7 @@ from scenes.scene import shade
 from scenes.sierpinski import FACE_NORMALS, VERTICES, check_level
 
 from .frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
+from .settings import validate
 
 _PLANES = -VERTICES  # row k: integer outward normal of face k
 _ROOT_OFFSETS = np.ones(4)
@@ -264,9 +265,13 @@ def render64(scene, rows, cols) -> dict:
             "status": status.reshape(shape), "face": face.reshape(shape)}
 
 
-def check_settings() -> dict:
-    """The exact reference has no settings: it is exact."""
-    return {}
+# The exact reference has no settings: it is exact.
+SETTINGS = ()
+
+
+def check_settings(**settings) -> dict:
+    """No settings: anything passed is refused, naming that there are none."""
+    return validate(SETTINGS, settings, "exact")
 
 
 def render(scene, rows=None, cols=None) -> Frame:

@@ -1,10 +1,11 @@
 """One table of every renderer, and the one call that dispatches to them.
 
-Each method is a module with ``check_settings(**settings) -> dict`` (the
-method validates its own settings, raising ``ValueError`` that says what to
-pass) and ``render(scene, **settings) -> Frame``. Ours, the exact reference
-and the peers sit in the same table, so the sweep, ``check`` and the report
-measure ours and theirs alike.
+Each method is a module (ours are packages) with ``SETTINGS`` (its settings
+declared as data, ``renderers.settings.Setting``), ``check_settings(**settings)
+-> dict`` (validated against that declaration, raising ``ValueError`` that
+says what to pass) and ``render(scene, **settings) -> Frame``. Ours, the exact
+reference and the peers sit in the same table, so the sweep, ``check`` and the
+report measure ours and theirs alike.
 """
 from __future__ import annotations
 
@@ -40,15 +41,18 @@ def module(method: str):
     return importlib.import_module(_MODULES[method])
 
 
-def check_settings(method: str, **settings) -> dict:
-    """``method``'s settings with its defaults filled in, validated by the method itself."""
-    try:
-        return module(method).check_settings(**settings)
-    except TypeError as error:  # an unknown keyword
-        import inspect
+def declaration(method: str) -> tuple:
+    """``method``'s settings declaration: a tuple of ``renderers.settings.Setting``."""
+    return module(method).SETTINGS
 
-        known = sorted(inspect.signature(module(method).check_settings).parameters)
-        raise ValueError(f"{method} has no such setting ({error}): use {', '.join(known) or 'none'}") from None
+
+def check_settings(method: str, **settings) -> dict:
+    """``method``'s settings with its defaults filled in, validated by the method itself.
+
+    ValueError names an unknown setting (and the known ones) or a value that
+    does not fit its declaration.
+    """
+    return module(method).check_settings(**settings)
 
 
 # How each of ours draws each effect of ``scenes.effects`` (the feature

@@ -5,7 +5,8 @@ fixed directional ``LIGHT``, the scene every cross-check judges. An
 :class:`Effects` makes it the seeds' scene: point lights with Lambert's cosine
 law and inverse-square falloff (seed 001), a ground square under the
 tetrahedron, and whichever effects are switched on. Each renderer says which
-it can draw and at what kind of cost (``renderers.registry.EFFECT_SUPPORT``).
+it can draw and at what kind of cost (its ``EFFECTS`` table, read through
+``renderers.registry.effect_support``).
 
 Only what the scene needs: up to four point lights, one ground square, a
 ``copies``-tile grid of the tetrahedron, no materials beyond two albedos and

@@ -1,7 +1,10 @@
 """argparse pieces every subcommand shares: one-line refusals, value types, scene and settings flags.
 
 Every value is bounded and finite at the door, so no command does work before
-refusing it.
+refusing it. The renderers' settings flags are made from their declarations
+(``renderers.registry.declaration``): flag, type, range, choices and help come
+from the one ``Setting`` each, so the command line cannot drift from what the
+renderer accepts.
 """
 from __future__ import annotations
 
@@ -13,7 +16,6 @@ from pathlib import Path
 
 from .. import values
 
-# march: DE evaluations per ray. llvmpipe cuts loops short (see renderers.march).
 NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
 
 
@@ -110,34 +112,40 @@ def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
                         help=f"X,Y,Z (default {','.join(f'{v:g}' for v in cam.target)})")
     parser.add_argument("--fov", type=number("--fov", 0, 179.9), default=cam.fov,
                         help="vertical field of view, degrees, in (0, 180) (default 40)")
-    march = parser.add_argument_group("march settings")
-    march.add_argument("--eps", type=number("--eps", 0, 1e3), help="hit threshold in pixel footprints (default 0.01)")
-    march.add_argument("--max-steps", type=whole_number(1, "--max-steps", 1_000_000),
-                       help="DE evaluations per ray (default 512)")
-    march.add_argument("--step-factor", type=number("--step-factor", 0, 100), help="step multiplier (default 1)")
-    march.add_argument("--precision", choices=("float32", "float64"), help="GLSL float or double (default float32)")
-    march.add_argument("--shape", choices=("planes", "exact"), help="final tetrahedron distance (default planes)")
-    from renderers.march.budget import min_of_n_max_level
-    from renderers.march.common import DES, STEPPINGS
-    from scenes.sierpinski import EDGE_LENGTH
-
-    march.add_argument("--stepping", choices=STEPPINGS,
-                       help="step by the DE (sphere tracing; default) or by --fixed-step, the DE only "
-                            "testing each sample for a hit (the seeds' fixed march)")
-    march.add_argument("--fixed-step", type=number("--fixed-step", 0, 10),
-                       help=f"with --stepping fixed: world units a step (the object is {EDGE_LENGTH:.2f} across; "
-                            "e.g. 0.01); --max-steps then defaults to enough steps to cross it")
-    march.add_argument("--de", choices=DES,
-                       help="distance estimator: the n folds (default) or the minimum over the 4**n tetrahedra's "
-                            f"plane bounds (the same distance, 4**n work a call; n <= {min_of_n_max_level()})")
-    raster = parser.add_argument_group("raster settings")
-    raster.add_argument("--near", type=number("--near", 0, 1e6), help="near clip distance (default: hugs the bounding sphere)")
-    raster.add_argument("--depth-format", choices=("float32", "unorm24"), help="depth buffer (default float32, reversed-Z)")
+    _add_setting_flags(parser, effects=False)
 
 
-# Settings of the effects' variants, by the method that has them.
-EFFECT_SETTINGS = {"ao_method": "march", "shadow_map": "raster", "ssao_samples": "raster", "ao_rays": "trace",
-                   "shadow_rays": "trace"}
+def _declared_flags(effects: bool):
+    """``(method, [Setting, ...])`` of our techniques: the settings the command line offers, of every scene
+    (``effects=False``) or of the effects' variants (``effects=True``)."""
+    from renderers import OURS
+    from renderers.registry import declaration
+
+    for method in OURS:
+        chosen = [s for s in declaration(method) if s.cli and bool(s.effects) == effects]
+        if chosen:
+            yield method, chosen
+
+
+def _add_setting_flags(parser: argparse.ArgumentParser, effects: bool) -> None:
+    """One flag per declared setting: a group per technique, or one "effect settings" group."""
+    group = parser.add_argument_group("effect settings") if effects else None
+    for method, chosen in _declared_flags(effects):
+        target = group or parser.add_argument_group(f"{method} settings")
+        for setting in chosen:
+            target.add_argument(setting.flag, dest=setting.name, help=setting_help(setting), **_flag_kind(setting))
+
+
+def setting_help(setting) -> str:
+    """``--help``'s line for a setting: what it does, then :meth:`Setting.describe` (range and default)."""
+    return f"{setting.help}: {setting.describe()}".replace("%", "%%")
+
+
+def _flag_kind(setting) -> dict:
+    """argparse's choices for a choice of words; else a type that parses and checks the number as the setting does."""
+    if setting.choices and setting.kind is str:
+        return {"choices": setting.choices}
+    return {"type": _typed(lambda text: setting.parse(text, setting.flag)), "metavar": setting.name.upper()}
 
 
 def add_effect_arguments(parser: argparse.ArgumentParser) -> None:
@@ -149,17 +157,7 @@ def add_effect_arguments(parser: argparse.ArgumentParser) -> None:
                              "separated: light; lights:K (1..4); shadows; soft-shadows; ao; glow (march); "
                              "orbit-trap (march); reflections:D (0..6; trace, march); repeat:C (C copies, "
                              "a square number). Default: the bare scene the cross-check judges")
-    group = parser.add_argument_group("effect settings")
-    group.add_argument("--ao-method", choices=("steps", "five-sample"),
-                       help="march AO: from the step count (default) or five DE samples along the normal")
-    group.add_argument("--ao-rays", type=whole_number(1, "--ao-rays", 4096),
-                       help="trace AO: hemisphere rays per hit (default 64)")
-    group.add_argument("--shadow-rays", type=whole_number(1, "--shadow-rays", 4096),
-                       help="trace soft shadows: rays per hit to the sphere light (default 64)")
-    group.add_argument("--shadow-map", type=whole_number(64, "--shadow-map", 8192),
-                       help="raster shadows: shadow map texels per side (default 2048)")
-    group.add_argument("--ssao-samples", type=whole_number(4, "--ssao-samples", 256),
-                       help="raster AO: screen-space samples per pixel (default 16)")
+    _add_setting_flags(parser, effects=True)
 
 
 def scene_from_args(args):
@@ -176,22 +174,18 @@ def scene_from_args(args):
 
 def settings_from_args(args) -> dict:
     """Per-method settings from the flags, each validated by its method: ``{method: settings}``."""
-    from renderers import check_settings
+    from renderers import OURS, check_settings
+    from renderers.registry import declaration
 
-    march = {"eps": args.eps, "max_steps": args.max_steps, "step_factor": args.step_factor,
-             "precision": args.precision, "shape": args.shape, "stepping": args.stepping,
-             "fixed_step": args.fixed_step, "de": args.de}
-    raster = {"near": args.near, "depth_format": args.depth_format}
-    trace = {}
-    for name, method in EFFECT_SETTINGS.items():  # only where the command has the effects flags
-        if getattr(args, name, None) is not None:
-            {"march": march, "raster": raster, "trace": trace}[method][name] = getattr(args, name)
-    try:
-        return {"march": check_settings("march", **{k: v for k, v in march.items() if v is not None}),
-                "raster": check_settings("raster", **{k: v for k, v in raster.items() if v is not None}),
-                "trace": check_settings("trace", **trace)}
-    except ValueError as error:
-        raise UsageError(str(error)) from None
+    out = {}
+    for method in OURS:  # a flag the command does not have (the effects' ones) is left to the default
+        given = {s.name: getattr(args, s.name) for s in declaration(method)
+                 if s.cli and getattr(args, s.name, None) is not None}
+        try:
+            out[method] = check_settings(method, **given)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
+    return out
 
 
 def need_gl() -> None:

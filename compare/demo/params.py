@@ -1,11 +1,12 @@
 """One ``/api/render`` query string -> a validated, bounded view request.
 
-Every value is parsed by the same parsers as the command line (``compare.values``),
-so the page and ``python -m compare render`` accept and refuse the same
-things, and then held to the server's time caps, which are tighter than the
-CLI's memory bounds: a page must answer in seconds, a batch job may take an
-hour. Nothing here renders; a request that passes has been shown feasible by
-``renderers.check_feasible`` as well.
+Every value is parsed by the same parsers as the command line (``compare.values``
+for the scene, march's own settings declaration, ``renderers.march.SETTINGS``,
+for its settings), so the page and ``python -m compare render`` accept and
+refuse the same things with the same words, and then held to the server's
+time caps, which are tighter than the CLI's memory bounds: a page must answer
+in seconds, a batch job may take an hour. Nothing here renders; a request
+that passes has been shown feasible by ``renderers.check_feasible`` as well.
 """
 from __future__ import annotations
 
@@ -22,9 +23,9 @@ from scenes.sierpinski import counts
 
 from .. import values
 
-PARAMETERS = ("method", "n", "size", "eye", "target", "fov", "eps", "max_steps", "step_factor", "precision")
+# The march settings the page offers (their types, ranges and defaults: renderers.march.SETTINGS).
 MARCH_PARAMETERS = ("eps", "max_steps", "step_factor", "precision")
-PRECISIONS = ("float32", "float64")
+PARAMETERS = ("method", "n", "size", "eye", "target", "fov", *MARCH_PARAMETERS)
 DEFAULT_LEVEL = 4
 DEFAULT_SIZE = (256, 256)
 # Server time caps (the CLI's bounds are memory bounds). Measured on 2 cores
@@ -35,7 +36,7 @@ MAX_MESH_LEVEL = 11
 # march's worst case is every ray running out of steps: max_steps x pixels DE
 # evaluations, ~2**30 of which llvmpipe runs in tens of seconds here.
 MAX_MARCH_WORK = 2**30
-MAX_STEPS = 100_000
+MAX_STEPS = 100_000  # of march's 10,000,000: a page answers in seconds
 # Longer values are never meaningful ("1e-3" .. "1024x1024") and only cost parsing.
 MAX_VALUE_CHARS = 64
 MAX_FIELDS = 2 * len(PARAMETERS)
@@ -139,15 +140,19 @@ def _choice(choices: tuple, name: str):
 
 
 def _march_settings(fields: dict) -> tuple:
-    """The march settings, each parsed and bounded; missing ones are left to march's defaults."""
-    from renderers.march import DEFAULTS
+    """The march settings, each parsed and checked by its declaration, then held to the server's step cap;
+    missing ones take march's defaults."""
+    from renderers.march import SETTINGS
+    from renderers.settings import find
 
-    settings = {
-        "eps": _parse(fields, "eps", values.number("eps", 0, 1e3), DEFAULTS["eps"]),
-        "max_steps": _parse(fields, "max_steps", values.whole_number(1, "max_steps", MAX_STEPS), DEFAULTS["max_steps"]),
-        "step_factor": _parse(fields, "step_factor", values.number("step_factor", 0, 100), DEFAULTS["step_factor"]),
-        "precision": _parse(fields, "precision", _choice(PRECISIONS, "precision"), DEFAULTS["precision"]),
-    }
+    settings = {}
+    for name in MARCH_PARAMETERS:
+        setting = find(SETTINGS, name)
+        settings[name] = _parse(fields, name, setting.parse, setting.default)
+    if settings["max_steps"] > MAX_STEPS:
+        raise BadParameter("max_steps", f"max_steps must be at most {MAX_STEPS:,} on the demo server (a page "
+                                        f"answers in seconds), got {settings['max_steps']:,}: use python -m compare "
+                                        f"render for more")
     return tuple(sorted(settings.items()))
 
 

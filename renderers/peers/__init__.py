@@ -13,6 +13,12 @@ treat ours and theirs alike.
     pyrender's ``OffscreenRenderer`` (PyOpenGL on EGL), depth only.
 ``peer-numpy-march`` (:mod:`.numpy_march`)
     A plain vectorised float64 numpy sphere tracer of ``scenes.de.distance``.
+``peer-glsl-march`` (:mod:`.glsl_march`)
+    The textbook GLSL sphere tracer of the same DE: one full-screen pass from
+    the eye, no bound, no stages.
+
+Each declares its settings (``SETTINGS``); those it shares with ours (the
+marchers' ``eps`` and ``max_steps``) are ours, with the peer's own range.
 
 :func:`available` says which peers can run here and, for those that cannot, why.
 """

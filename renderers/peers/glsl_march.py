@@ -15,6 +15,8 @@ budget (``renderers.march.LOOP_BUDGET``); :func:`check_scene` refuses more.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from scenes import Scene
@@ -23,7 +25,9 @@ from scenes.sierpinski import CIRCUMRADIUS
 from .. import gl
 from ..frame import HIT, UNRESOLVED, Frame, Timer, cost
 from ..march.budget import LOOP_BUDGET
-from ..march.common import SPHERE_MARGIN
+from ..march.common import SETTINGS as MARCH_SETTINGS
+from ..march.common import SPHERE_MARGIN, set_uniforms
+from ..settings import find, validate
 from . import require_scene, to_frame
 
 # Central-difference step in hit thresholds (eps footprints): small enough to
@@ -32,14 +36,13 @@ from . import require_scene, to_frame
 NORMAL_STEP = 10.0
 
 
-def check_settings(eps: float = 0.01, max_steps: int = 512) -> dict:
-    """The settings of :func:`render`, validated."""
-    if isinstance(eps, bool) or not (isinstance(eps, (int, float, np.floating, np.integer))
-                                     and eps > 0 and np.isfinite(eps)):
-        raise ValueError(f"eps must be a positive number of pixel footprints (e.g. 0.01), got {eps!r}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or not 1 <= max_steps < LOOP_BUDGET:
-        raise ValueError(f"max_steps must be a whole number from 1 to {LOOP_BUDGET - 1} (e.g. 512), got {max_steps!r}")
-    return {"eps": float(eps), "max_steps": int(max_steps)}
+# march's eps and max_steps, meaning the same here; one pass, so max_steps stays under the loop budget.
+SETTINGS = (find(MARCH_SETTINGS, "eps"), replace(find(MARCH_SETTINGS, "max_steps"), high=LOOP_BUDGET - 1))
+
+
+def check_settings(**settings) -> dict:
+    """The settings of :func:`render`, validated against :data:`SETTINGS`."""
+    return validate(SETTINGS, settings, "peer-glsl-march")
 
 
 def loop_iterations(n: int, max_steps: int) -> int:
@@ -67,25 +70,22 @@ def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     check_scene(scene, **s)
     cam = scene.camera
     setup = Timer()
-    program, fbo, targets, vao = _pipeline(scene, s, setup)
-
-    span = Timer()
-    with span("march_s"):
-        fbo.use()
-        gl.context().viewport = (0, 0, cam.width, cam.height)
-        vao.render(vertices=3)
-        gl.context().finish()
-    with span("readback_s"):
-        shape = (cam.height, cam.width, 4)
-        hit = np.frombuffer(targets[0].read(), dtype=np.float32).reshape(shape)[::-1]
-        normal = np.frombuffer(targets[1].read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
+    with _Pipeline(scene, s, setup) as pipeline:
+        span = Timer()
+        with span("march_s"):
+            pipeline.fbo.use()
+            gl.context().viewport = (0, 0, cam.width, cam.height)
+            pipeline.vao.render(vertices=3)
+            gl.context().finish()
+        with span("readback_s"):
+            shape = (cam.height, cam.width, 4)
+            hit = np.frombuffer(pipeline.targets[0].read(), dtype=np.float32).reshape(shape)[::-1]
+            normal = np.frombuffer(pipeline.targets[1].read(), dtype=np.float32).reshape(shape)[::-1, :, :3]
     with span("convert_s"):  # contiguous here, so to_frame's copies are no-ops off the clock
         status = hit[..., 1].astype(np.uint8)
         steps = hit[..., 2].astype(np.int32)
         depth = np.ascontiguousarray(hit[..., 0])
         normal = np.ascontiguousarray(normal)
-    for obj in (fbo, *targets, vao, program):
-        obj.release()
 
     hits = int((status == HIT).sum())
     stats = cost(setup.parts, span.parts, rays=cam.width * cam.height,
@@ -96,28 +96,27 @@ def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     return to_frame("peer-glsl-march", scene, depth, normal, status, steps=steps, stats=stats)
 
 
-def _pipeline(scene: Scene, s: dict, setup: Timer):
+class _Pipeline(gl.Pipeline):
     """Program, uniforms, targets and the first (JIT-forcing) draw, each timed into ``setup``."""
-    ctx = gl.context()
-    cam = scene.camera
-    with setup("compile_s"):
-        program = gl.program(gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="plain_march.frag"))
-    with setup("upload_s"):
-        f, r, u = cam.basis()
-        threshold = s["eps"] * cam.pixel_angle
-        far = float(np.linalg.norm(cam.eye)) + CIRCUMRADIUS * SPHERE_MARGIN
-        uniforms = {"u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r), "u_up": tuple(u),
-                    "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size, "u_n": scene.n,
-                    "u_max_steps": s["max_steps"], "u_eps": threshold, "u_far": far,
-                    "u_normal_h": NORMAL_STEP * threshold}
-        for name, value in uniforms.items():
-            if name in program:  # the GLSL compiler drops uniforms it does not use
-                program[name].value = value
-        targets = [ctx.texture(cam.size, 4, dtype="f4") for _ in range(2)]
-        fbo = ctx.framebuffer(color_attachments=targets)
-        vao = ctx.vertex_array(program, [])
-        ctx.finish()
-    fbo.use()
-    ctx.disable(ctx.DEPTH_TEST)
-    setup.parts["jit_s"] = gl.first_draw(vao)
-    return program, fbo, targets, vao
+
+    def build(self, scene: Scene, s: dict, setup: Timer) -> None:
+        ctx = gl.context()
+        cam = scene.camera
+        with setup("compile_s"):
+            program = self.own(gl.program(gl.ProgramDescription(vertex_shader="fullscreen.vert",
+                                                                 fragment_shader="plain_march.frag")))
+        with setup("upload_s"):
+            f, r, u = cam.basis()
+            threshold = s["eps"] * cam.pixel_angle
+            far = float(np.linalg.norm(cam.eye)) + CIRCUMRADIUS * SPHERE_MARGIN
+            set_uniforms(program, {"u_eye": tuple(cam.eye), "u_forward": tuple(f), "u_right": tuple(r),
+                                   "u_up": tuple(u), "u_tan_half_fov": cam.tan_half_fov, "u_size": cam.size,
+                                   "u_n": scene.n, "u_max_steps": s["max_steps"], "u_eps": threshold, "u_far": far,
+                                   "u_normal_h": NORMAL_STEP * threshold})
+            self.targets = [self.own(ctx.texture(cam.size, 4, dtype="f4")) for _ in range(2)]
+            self.fbo = self.own(ctx.framebuffer(color_attachments=self.targets))
+            self.vao = self.own(ctx.vertex_array(program, []))
+            ctx.finish()
+        self.fbo.use()
+        ctx.disable(ctx.DEPTH_TEST)
+        setup.parts["jit_s"] = gl.first_draw(self.vao)

@@ -6,6 +6,8 @@ the convergence claim records every DE value with.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from scenes import Scene
@@ -13,18 +15,18 @@ from scenes import de as _de
 from scenes.sierpinski import CIRCUMRADIUS
 
 from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
+from ..march.common import SETTINGS as MARCH_SETTINGS
 from ..march.common import SPHERE_MARGIN
+from ..settings import find, validate
 from . import camera_rays, require_scene, to_frame
 
+# march's eps and max_steps, meaning the same here; numpy has no loop budget, so no step cap.
+SETTINGS = (find(MARCH_SETTINGS, "eps"), replace(find(MARCH_SETTINGS, "max_steps"), high=None))
 
-def check_settings(eps: float = 0.01, max_steps: int = 512) -> dict:
-    """The settings of :func:`render`, validated."""
-    if isinstance(eps, bool) or not (isinstance(eps, (int, float, np.floating, np.integer))
-                                     and eps > 0 and np.isfinite(eps)):
-        raise ValueError(f"eps must be a positive number of pixel footprints (e.g. 0.01), got {eps!r}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer (e.g. 512), got {max_steps!r}")
-    return {"eps": float(eps), "max_steps": int(max_steps)}
+
+def check_settings(**settings) -> dict:
+    """The settings of :func:`render`, validated against :data:`SETTINGS`."""
+    return validate(SETTINGS, settings, "peer-numpy-march")
 
 
 def sphere_trace(eye, directions, n: int, threshold: float, max_steps: int, shape: str = "planes",
@@ -86,7 +88,8 @@ def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     counts DE evaluations per pixel, as the GLSL marcher does.
     """
     require_scene(scene)
-    check_settings(eps=eps, max_steps=max_steps)
+    s = check_settings(eps=eps, max_steps=max_steps)
+    eps, max_steps = s["eps"], s["max_steps"]
     cam = scene.camera
     span = Timer()
     with span("rays_s"):

@@ -34,16 +34,19 @@ from scenes import Scene, sierpinski
 
 from .. import raster
 from ..frame import HIT, MISS, Frame, Timer, cost
+from ..settings import Setting, validate
 from . import PYRENDER_HINT, PeerUnavailable, require_scene, to_frame
 
+SETTINGS = (
+    Setting("subprocess", bool, None, "render in a freshly spawned interpreter", none=True,
+            default_text="decided at render time"),
+    Setting("multisample", bool, True, "pyrender's 4x MSAA buffer (False: samples at the pixel centre)"),
+)
 
-def check_settings(subprocess: bool | None = None, multisample: bool = True) -> dict:
-    """The settings of :func:`render`, validated (``subprocess`` None: decided at render time)."""
-    if subprocess is not None and not isinstance(subprocess, bool):
-        raise ValueError(f"subprocess must be True, False or None (automatic), got {subprocess!r}")
-    if not isinstance(multisample, bool):
-        raise ValueError(f"multisample must be True or False, got {multisample!r}")
-    return {"subprocess": subprocess, "multisample": multisample}
+
+def check_settings(**settings) -> dict:
+    """The settings of :func:`render`, validated against :data:`SETTINGS`."""
+    return validate(SETTINGS, settings, "peer-pyrender")
 
 
 def _our_context_exists() -> bool:

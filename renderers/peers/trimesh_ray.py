@@ -13,16 +13,17 @@ import numpy as np
 from scenes import Scene, sierpinski
 
 from ..frame import HIT, MISS, Frame, Timer, cost
+from ..settings import Setting, validate
 from . import TRIMESH_HINT, PeerUnavailable, camera_rays, require_scene, to_frame
 
 ENGINES = ("auto", "embree", "triangle")
+SETTINGS = (Setting("engine", str, "auto", "trimesh's ray intersector (auto: Embree's if it imports)",
+                    choices=ENGINES),)
 
 
-def check_settings(engine: str = "auto") -> dict:
-    """The settings of :func:`render`, validated."""
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-    return {"engine": engine}
+def check_settings(**settings) -> dict:
+    """The settings of :func:`render`, validated against :data:`SETTINGS`."""
+    return validate(SETTINGS, settings, "peer-trimesh")
 
 
 def render(scene: Scene, engine: str = "auto") -> Frame:

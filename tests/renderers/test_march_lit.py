@@ -10,8 +10,8 @@ from scipy import ndimage
 
 from compare.tolerances import DE_BOUND_ATOL, LIT_DE_F32_ATOL, ORBIT_TRAP_F32_ATOL
 from renderers import march
-from renderers.march import common
 from renderers.frame import MISS, UNRESOLVED
+from renderers.march import common
 from scenes import Scene, de, default_camera, exact, lit_de
 from scenes.effects import (
     LIGHT_POSITIONS,

@@ -19,8 +19,8 @@ import pytest
 from compare.checks import check
 from compare.metrics import status_mismatch
 from renderers import exact, march, registry, render
-from renderers.march import bare, common
 from renderers.frame import HIT, MISS
+from renderers.march import bare, common
 from scenes import Camera, Scene, de, default_camera
 
 CAMERAS = {

@@ -14,8 +14,8 @@ import pytest
 
 from compare.cli import main
 from renderers import check_feasible, exact, march
-from renderers.march import bare
 from renderers.frame import HIT, MISS, UNRESOLVED
+from renderers.march import bare
 from scenes import Scene, de, default_camera
 from scenes.sierpinski import FACE_NORMALS, VERTICES
 

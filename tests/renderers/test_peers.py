@@ -145,8 +145,8 @@ def test_numpy_march_unresolved_when_steps_run_out(scene):
     (lambda: pyrender_raster.render(Scene(1, default_camera(8, 8)), subprocess="yes"), "subprocess must be True, False or None"),
     (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), eps=0), "eps must be a positive number"),
     (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), eps=float("nan")), "eps must be a positive number"),
-    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=0), "max_steps must be a positive integer"),
-    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=2.5), "max_steps must be a positive integer"),
+    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=0), "max_steps must be a whole number >= 1"),
+    (lambda: numpy_march.render(Scene(1, default_camera(8, 8)), max_steps=2.5), "max_steps must be a whole number >= 1"),
 ])
 def test_bad_input_says_what_to_pass(call, words):
     with pytest.raises(ValueError, match=words):
