@@ -14,6 +14,7 @@ import functools
 import re
 from dataclasses import dataclass, field
 from importlib import resources
+from pathlib import Path
 
 GL_VERSION = 450
 INSTALL_HINT = (
@@ -48,8 +49,9 @@ def renderer_info() -> dict:
     return {key: info[key] for key in ("GL_RENDERER", "GL_VENDOR", "GL_VERSION")}
 
 
-# Where ``#include "name"`` lines are looked up, in order: the renderers' own
-# shaders, then the scene's GLSL twins (the DE, the lighting).
+# Where shader files and their ``#include "name"`` lines are looked up, in order:
+# the renderers' own shaders, then the scene's GLSL twins (the DE, the lighting).
+# Each is a (package, folder) pair, or a folder path.
 SOURCE_FOLDERS = (("renderers", "glsl"), ("scenes", "glsl"))
 _INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -59,12 +61,20 @@ class ShaderSourceError(ValueError):
     """A shader file, or a file it includes, cannot be found or assembled."""
 
 
+def _folder(entry):
+    """A (package, folder) pair or a path, as something to join file names to."""
+    if isinstance(entry, (str, Path)):
+        return Path(entry)
+    package, folder = entry
+    return resources.files(package).joinpath(folder)
+
+
 def _read(name: str, folders, included_by: str | None) -> str:
-    for package, folder in folders:
-        path = resources.files(package).joinpath(folder, name)
+    for entry in folders:
+        path = _folder(entry).joinpath(name)
         if path.is_file():
             return path.read_text()
-    where = ", ".join(f"{package}/{folder}" for package, folder in folders)
+    where = ", ".join(str(entry) if isinstance(entry, (str, Path)) else "/".join(entry) for entry in folders)
     by = f" (included by {included_by})" if included_by else ""
     raise ShaderSourceError(f"GLSL file {name!r}{by} is in none of {where}: check the name or add the file there")
 
@@ -98,8 +108,9 @@ def glsl(name: str, precision: str = "float32", defines: dict | None = None, fol
     defines : dict, optional
         ``#define NAME value`` lines, in order, ahead of the file (so ahead of
         everything it includes).
-    folders : sequence of (package, folder)
-        Where the file and its ``#include "other.glsl"`` lines are looked up.
+    folders : sequence of (package, folder) or paths
+        Where the file and its ``#include "other.glsl"`` lines are looked up,
+        in order.
 
     Raises ShaderSourceError (a ValueError) naming a missing file and who
     included it, an include cycle, or a define that is not one line.
@@ -120,8 +131,8 @@ class ProgramDescription:
     """A GL program as files plus what the loader puts ahead of them (moderngl-window's ProgramDescription).
 
     Give ``compute_shader``, or ``vertex_shader`` and ``fragment_shader``
-    (file names for :func:`glsl`); ``precision`` and ``defines`` apply to every
-    stage.
+    (file names for :func:`glsl`); ``precision``, ``defines`` and ``folders``
+    apply to every stage.
     """
 
     vertex_shader: str | None = None
@@ -129,6 +140,7 @@ class ProgramDescription:
     compute_shader: str | None = None
     precision: str = "float32"
     defines: dict = field(default_factory=dict)
+    folders: tuple = SOURCE_FOLDERS
 
     def sources(self) -> dict:
         """``{stage: full source}``, the keyword arguments of moderngl's ``program``."""
@@ -137,7 +149,7 @@ class ProgramDescription:
         given = {stage: name for stage, name in stages.items() if name is not None}
         if set(given) not in ({"compute_shader"}, {"vertex_shader", "fragment_shader"}):
             raise ValueError(f"a program is a compute shader or a vertex and a fragment shader, got {sorted(given)}")
-        return {stage: glsl(name, self.precision, self.defines) for stage, name in given.items()}
+        return {stage: glsl(name, self.precision, self.defines, self.folders) for stage, name in given.items()}
 
 
 def program(description: ProgramDescription):
