@@ -86,6 +86,8 @@ class Setting:
             return "one of " + ", ".join(_show(c) for c in self.choices)
         if self.kind is bool:
             return "True, False or None" if self.none else "True or False"
+        if self.kind is str:
+            return "a string"
         if self.kind is int:
             if self.high is None:
                 return f"a whole number >= {self.low:,}"
@@ -122,7 +124,7 @@ class Setting:
         if self.kind is bool:
             return isinstance(value, bool)
         if self.kind is str:
-            return isinstance(value, str) and value in self.choices
+            return isinstance(value, str) and (not self.choices or value in self.choices)
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             return False
         if self.kind is int and not isinstance(value, numbers.Integral):

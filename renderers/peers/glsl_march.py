@@ -51,22 +51,22 @@ def loop_iterations(n: int, max_steps: int) -> int:
     return max_steps * (n + 2) + 6 * n + 1
 
 
-def check_scene(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> None:
+def check_scene(scene: Scene, **settings) -> None:
     """Refuse a ``max_steps`` whose single pass would reach llvmpipe's loop budget at this level."""
-    if loop_iterations(scene.n, max_steps) >= LOOP_BUDGET:
+    if loop_iterations(scene.n, check_settings(**settings)["max_steps"]) >= LOOP_BUDGET:
         most = (LOOP_BUDGET - 1 - 6 * scene.n - 1) // (scene.n + 2)
         raise ValueError(f"peer-glsl-march marches in one pass: at n = {scene.n} max_steps may be at most {most} "
                          f"(llvmpipe cuts loops after {LOOP_BUDGET} iterations); use method 'march' for more")
 
 
-def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
+def render(scene: Scene, **settings) -> Frame:
     """Sphere trace ``scene`` with the textbook GLSL marcher and return its Frame ("peer-glsl-march").
 
     ``render_s`` spans what ``renderers.march``'s does: the draw (rays are
     made in the shader), the readback and the conversion to host arrays.
     """
     require_scene(scene)
-    s = check_settings(eps=eps, max_steps=max_steps)
+    s = check_settings(**settings)
     check_scene(scene, **s)
     cam = scene.camera
     setup = Timer()

@@ -79,7 +79,7 @@ def sphere_trace(eye, directions, n: int, threshold: float, max_steps: int, shap
     return out
 
 
-def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
+def render(scene: Scene, **settings) -> Frame:
     """Sphere trace ``scene`` in float64 numpy and return its Frame ("peer-numpy-march").
 
     :func:`sphere_trace` on the camera rays with threshold
@@ -88,7 +88,7 @@ def render(scene: Scene, eps: float = 0.01, max_steps: int = 512) -> Frame:
     counts DE evaluations per pixel, as the GLSL marcher does.
     """
     require_scene(scene)
-    s = check_settings(eps=eps, max_steps=max_steps)
+    s = check_settings(**settings)
     eps, max_steps = s["eps"], s["max_steps"]
     cam = scene.camera
     span = Timer()

@@ -144,13 +144,15 @@ def _restore_moderngl() -> None:
         gl.context().__enter__()  # make it current again (moderngl does not re-bind per call)
 
 
-def render(scene: Scene, subprocess: bool | None = None, multisample: bool = True) -> Frame:
+def render(scene: Scene, **settings) -> Frame:
     """Rasterise ``scene`` with pyrender (depth only) and return its Frame ("peer-pyrender").
 
     Parameters
     ----------
     scene : Scene
         The eye must be outside the circumsphere's near floor like raster's.
+    **settings
+        ``multisample`` and ``subprocess`` (:data:`SETTINGS`):
     multisample : bool
         pyrender's default (True) draws into a 4x MSAA buffer whose depth is
         resolved from off-centre samples, so silhouettes and depth are those
@@ -174,7 +176,8 @@ def render(scene: Scene, subprocess: bool | None = None, multisample: bool = Tru
     less work than ours (stated beside every ratio).
     """
     require_scene(scene)
-    check_settings(subprocess=subprocess, multisample=multisample)
+    s = check_settings(**settings)
+    subprocess, multisample = s["subprocess"], s["multisample"]
     if subprocess is None:
         # Measured: after pyrender draws in this process, our raster's later frames come back with NaN
         # depth (status intact), though our context is current again. So once our GL context exists,

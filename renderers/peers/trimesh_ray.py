@@ -26,15 +26,16 @@ def check_settings(**settings) -> dict:
     return validate(SETTINGS, settings, "peer-trimesh")
 
 
-def render(scene: Scene, engine: str = "auto") -> Frame:
+def render(scene: Scene, **settings) -> Frame:
     """Ray cast ``scene`` with ``trimesh.ray`` and return its Frame ("peer-trimesh").
 
     Parameters
     ----------
     scene : Scene
     engine : {"auto", "embree", "triangle"}
-        "auto": ``trimesh.ray.ray_pyembree`` if it imports (needs embreex), else
-        ``trimesh.ray.ray_triangle`` (pure numpy, far slower at large n).
+        The one setting (:data:`SETTINGS`). "auto": ``trimesh.ray.ray_pyembree``
+        if it imports (needs embreex), else ``trimesh.ray.ray_triangle`` (pure
+        numpy, far slower at large n).
 
     Setup is ``mesh_build_s`` (``scenes.sierpinski.mesh``), ``intersector_s``
     (making the intersector) and ``accel_build_s`` (a one-ray query that forces
@@ -43,7 +44,7 @@ def render(scene: Scene, engine: str = "auto") -> Frame:
     normals and status.
     """
     require_scene(scene)
-    engine = check_settings(engine=engine)["engine"]
+    engine = check_settings(**settings)["engine"]
     try:
         import trimesh  # noqa: F401
     except ImportError as exc:

@@ -32,8 +32,7 @@ from .common import (
 )
 
 
-def render(scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32",
-           supersample: int = 1) -> Frame:
+def render(scene: Scene, *, near: float | None, far: float | None, depth_format: str, supersample: int) -> Frame:
     """Rasterize the bare ``scene`` (settings checked by ``renderers.raster``) and return its Frame.
 
     ``supersample`` k > 1 draws k x k samples per pixel on a regular grid and
@@ -42,7 +41,7 @@ def render(scene: Scene, near: float | None = None, far: float | None = None, de
     sample nearest the pixel centre.
     """
     if supersample > 1:
-        return _supersampled(scene, int(supersample), near=near, far=far, depth_format=depth_format)
+        return _supersampled(scene, supersample, near=near, far=far, depth_format=depth_format)
     near, far = clip_distances(near, far, clip_planes(scene))
     reversed_z = depth_format == "float32"
     setup = Timer()
@@ -138,7 +137,7 @@ def _draw(scene: Scene, pipeline: _Pipeline, reversed_z: bool) -> None:
 def _supersampled(scene: Scene, k: int, **settings) -> Frame:
     """The frame drawn at k times the size, each pixel resolved from its k x k samples."""
     cam = scene.camera
-    fine = render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)), **settings)
+    fine = render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)), supersample=1, **settings)
     h, w = cam.height, cam.width
     start = time.perf_counter()
 

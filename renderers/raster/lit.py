@@ -47,8 +47,8 @@ GROUND_CODE = len(FACE_NORMALS) + 1
 NORMAL_OF_CODE = np.concatenate([common.NORMAL_OF_CODE, [[0.0, 1.0, 0.0]]]).astype(np.float32)
 
 
-def render(scene: Scene, near: float | None = None, far: float | None = None, depth_format: str = "float32",
-           shadow_map: int = 2048, ssao_samples: int = 16) -> Frame:
+def render(scene: Scene, *, near: float | None, far: float | None, depth_format: str, shadow_map: int,
+           ssao_samples: int) -> Frame:
     """Rasterize the lit ``scene`` (settings checked by ``renderers.raster``) and return its Frame.
 
     ``shadow_map`` is the texels per side of each light's shadow map (hard

@@ -13,7 +13,7 @@ from .common import surface_hits
 from .embree import build, cast
 
 
-def render(scene: Scene, threads: int | None = None) -> Frame:
+def render(scene: Scene, *, threads: int | None) -> Frame:
     """Ray trace the bare ``scene`` on ``threads`` threads (default: all cores) and return its Frame."""
     cam = scene.camera
     vertices, faces, mesh_build_s = gpu_mesh(scene.n)

@@ -122,7 +122,7 @@ def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, r
     return value, idx, start, mirrored, seen, ao
 
 
-def render(scene: Scene, threads: int | None = None, ao_rays: int = 64, shadow_rays: int = 64, seed: int = 0) -> Frame:
+def render(scene: Scene, *, threads: int | None, ao_rays: int, shadow_rays: int, seed: int) -> Frame:
     """Ray trace the lit ``scene`` (``scene.effects`` set; settings checked by ``renderers.trace``); see the module."""
     effects, cam = scene.effects, scene.camera
     rng = np.random.default_rng(seed)
