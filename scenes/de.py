@@ -36,12 +36,6 @@ def glsl_source() -> str:
     return resources.files("scenes").joinpath("glsl/sierpinski.glsl").read_text()
 
 
-def min_of_n_glsl_source() -> str:
-    """GLSL of :func:`distance_min_of_n`; it comes after :func:`glsl_source` and needs
-    ``PACKET``, ``realP``, ``boolP`` and ``N_LEVEL``, ``N_TETRAHEDRA`` defined."""
-    return resources.files("scenes").joinpath("glsl/min_of_n.glsl").read_text()
-
-
 def sd_tetra(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Plane bound of the level-0 tetrahedron and the index of the maximal face."""
     planes = points @ _PLANE_SIGNS.T
