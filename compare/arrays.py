@@ -44,11 +44,11 @@ def status_array(x, name: str) -> np.ndarray:
 
 
 def summary_stats(values: np.ndarray, prefix: str) -> dict:
-    """mean / p99 / max of a 1-D sample, nan when it is empty."""
+    """median / mean / p99 / max of a 1-D sample, nan when it is empty."""
     if values.size == 0:
         nan = float("nan")
-        return {f"{prefix}_mean": nan, f"{prefix}_p99": nan, f"{prefix}_max": nan}
-    return {f"{prefix}_mean": float(values.mean()),
+        return {f"{prefix}_median": nan, f"{prefix}_mean": nan, f"{prefix}_p99": nan, f"{prefix}_max": nan}
+    return {f"{prefix}_median": float(np.median(values)), f"{prefix}_mean": float(values.mean()),
             f"{prefix}_p99": float(np.percentile(values, 99)),
             f"{prefix}_max": float(values.max())}
 

@@ -14,8 +14,8 @@ import numpy as np
 
 from scenes.status import HIT, MISS, UNRESOLVED
 
-from . import metrics
 from . import tolerances as tol
+from .score import compare_frames
 
 
 @dataclass(frozen=True)
@@ -312,7 +312,7 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     -------
     dict
         ``passed`` (bool), ``failures`` (one line each), ``summary`` (from
-        :func:`compare.metrics.compare_frames`, plus how each pixel was judged:
+        :func:`compare.score.compare_frames`, plus how each pixel was judged:
         ``status`` gains ``explained_subpixel`` and ``unexplained``,
         ``depth_judged`` counts ``same_surface``, ``subpixel_edge`` and
         ``unexplained`` pixels where both hit with the depth error on the
@@ -324,7 +324,7 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     if not np.isin(frame.status, (MISS, HIT, UNRESOLVED)).all():
         return {"passed": False, "failures": failures, "summary": {"method": frame.method, "vs": reference.method},
                 "maps": {}}
-    summary, maps = metrics.compare_frames(frame, reference, edge_px=edge_px, flip=False)
+    summary, maps = compare_frames(frame, reference, edge_px=edge_px, flip=False)
     summary["tolerance"] = {"method": rule.method, "depth_rel": rule.depth_rel, "edge_px": rule.edge_px}
 
     # Every status mismatch must be explained by an edge closer to the pixel

@@ -25,7 +25,7 @@ from renderers.frame import Frame
 
 from . import checks, maps, metrics
 from .io import machine, now, versions
-from .stats import wilson
+from .score import score
 
 SAMPLE_ABOVE = 250_000  # pixels: above this the exact reference is sampled
 DEFAULT_SAMPLE = 20_000
@@ -80,14 +80,12 @@ def judge(frame, reference, scene, sample=None, tolerances=None) -> dict:
         summary["image"] = metrics.image_similarity(frame.color, reference.color)
         summary["image"].pop("flip_map", None)
     else:
-        centre = sample[0]
-        diff = verdict["maps"]["status"] & centre
-        k, n = int(diff.sum()), int(centre.sum())
-        low, high = wilson(k, n)
+        centre, traced = sample
+        status = score(frame, reference, judged=centre, traced=traced).figures["status"]
         summary["image"] = None
         summary["sample"] = {
-            "pixels": n, "traced_pixels": int(sample[1].sum()), "mismatches": k,
-            "percent": 100.0 * k / n, "wilson95_percent": [low, high],
+            "pixels": status["pixels"], "traced_pixels": int(traced.sum()), "mismatches": status["count"],
+            "percent": status["percent"], "wilson95_percent": status["wilson95_percent"],
             "unexplained_at_samples": int((verdict["maps"]["status_unexplained"] & centre).sum()),
         }
     return verdict

@@ -51,7 +51,7 @@ def diff_maps(test, reference, depth_range: tuple = DEPTH_RANGE,
     Parameters
     ----------
     test, reference : Frame, object or dict
-        As for :func:`compare_frames`.
+        As for :func:`compare.score.compare_frames`.
     depth_range : (float, float), optional
         Absolute depth error (scene units) spanned by the colormap, log
         scaled: errors at or below the low end (including exactly 0) get the

@@ -3,9 +3,9 @@
 The array functions (:func:`status_mismatch`, :func:`depth_error`,
 :func:`normal_error`, :func:`image_similarity`) take plain numpy arrays and
 return a dict of Python scalars plus, under keys ending in ``map``, per-pixel
-arrays. :func:`compare_frames` runs them all on two Frames and splits the
-result into a JSON-ready summary and a dict of maps. Pictures of the maps are
-in :mod:`compare.maps`, JSON and tables in :mod:`compare.io`.
+arrays. Frames against a reference are scored by :mod:`compare.score`, which
+builds on them (:func:`compare.score.compare_frames` runs them all). Pictures
+of the maps are in :mod:`compare.maps`, JSON and tables in :mod:`compare.io`.
 
 Conventions
 -----------
@@ -25,10 +25,35 @@ from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
 from scenes.status import HIT, MISS, UNRESOLVED
 
-from .arrays import frame_fields, image_array, mask_array, same_shape, status_array, summary_stats
+from .arrays import image_array, mask_array, same_shape, status_array, summary_stats
 
-__all__ = ["status_mismatch", "feature_edges", "depth_error", "normal_error", "image_similarity",
-           "compare_frames", "summary_row"]
+__all__ = ["status_counts", "status_mismatch", "feature_edges", "depth_statistics", "depth_error", "normal_error",
+           "image_similarity"]
+
+
+def status_counts(a, b) -> dict:
+    """How the statuses of ``a`` and ``b`` (the reference) differ, pixel for pixel, in counts.
+
+    Parameters
+    ----------
+    a, b : array of {0, 1, 2}, same shape
+        Statuses; any shape (an image, or the pixels of a sample).
+
+    Returns
+    -------
+    dict
+        ``count`` (pixels whose status differs), ``a_hit_b_miss``,
+        ``a_miss_b_hit``, ``unresolved`` (mismatches where either is
+        unresolved) and ``pixels``.
+    """
+    diff = a != b
+    return {
+        "count": int(diff.sum()),
+        "a_hit_b_miss": int(((a == HIT) & (b == MISS)).sum()),
+        "a_miss_b_hit": int(((a == MISS) & (b == HIT)).sum()),
+        "unresolved": int((diff & ((a == UNRESOLVED) | (b == UNRESOLVED))).sum()),
+        "pixels": int(diff.size),
+    }
 
 
 def status_mismatch(a, b, edge_px: int = 1) -> dict:
@@ -46,10 +71,9 @@ def status_mismatch(a, b, edge_px: int = 1) -> dict:
     Returns
     -------
     dict
-        ``count``, ``percent`` (of all pixels), ``a_hit_b_miss``,
-        ``a_miss_b_hit``, ``unresolved`` (mismatches where either is
-        unresolved), ``off_edge``, ``edge_px``, ``pixels``, and the boolean
-        maps ``map`` (status differs) and ``off_edge_map``.
+        :func:`status_counts`, ``off_edge``, ``edge_px`` and the boolean
+        maps ``map`` (status differs) and ``off_edge_map``. Percentages and
+        their interval are :func:`compare.score.score`'s.
 
     Notes
     -----
@@ -90,20 +114,8 @@ def status_mismatch(a, b, edge_px: int = 1) -> dict:
         on_edge |= (a == UNRESOLVED) & diff & near_b[HIT] & near_b[MISS]
         on_edge |= (b == UNRESOLVED) & diff & near_a[HIT] & near_a[MISS]
     off_edge = diff & ~on_edge
-
-    count = int(diff.sum())
-    return {
-        "count": count,
-        "percent": 100.0 * count / diff.size,
-        "a_hit_b_miss": int(((a == HIT) & (b == MISS)).sum()),
-        "a_miss_b_hit": int(((a == MISS) & (b == HIT)).sum()),
-        "unresolved": int((diff & ((a == UNRESOLVED) | (b == UNRESOLVED))).sum()),
-        "off_edge": int(off_edge.sum()),
-        "edge_px": edge_px,
-        "pixels": int(diff.size),
-        "map": diff,
-        "off_edge_map": off_edge,
-    }
+    return {**status_counts(a, b), "off_edge": int(off_edge.sum()), "edge_px": edge_px,
+            "map": diff, "off_edge_map": off_edge}
 
 
 def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: float = 0.05) -> np.ndarray:
@@ -153,8 +165,33 @@ def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: floa
     return edge
 
 
+def depth_statistics(test, reference) -> dict:
+    """Absolute and relative depth error of paired depths, where both are finite.
+
+    Parameters
+    ----------
+    test, reference : (N,) float arrays
+        Depths of the same pixels; ``reference``'s divide the relative error.
+
+    Returns
+    -------
+    dict
+        ``count`` (pairs compared) and ``abs_`` / ``rel_`` ``median``,
+        ``mean``, ``p99``, ``max`` (``|a - b|`` and ``|a - b| / |b|``; pairs
+        with ``b == 0`` are left out of the relative figures); nan when
+        nothing was compared.
+    """
+    # float64: float32 subtraction near depth 5 would blur errors below 1e-6.
+    a64, b64 = np.asarray(test, dtype=np.float64), np.asarray(reference, dtype=np.float64)
+    valid = np.isfinite(a64) & np.isfinite(b64)
+    abs_err = np.abs(a64[valid] - b64[valid])
+    nonzero = b64[valid] != 0
+    rel_err = abs_err[nonzero] / np.abs(b64[valid][nonzero])
+    return {"count": int(valid.sum()), **summary_stats(abs_err, "abs"), **summary_stats(rel_err, "rel")}
+
+
 def depth_error(a_depth, b_depth, mask=None) -> dict:
-    """Absolute and relative depth error where both depths are finite.
+    """:func:`depth_statistics` of two depth images, and the map of the absolute error.
 
     Parameters
     ----------
@@ -167,27 +204,16 @@ def depth_error(a_depth, b_depth, mask=None) -> dict:
     Returns
     -------
     dict
-        ``count`` (pixels compared), ``abs_mean``, ``abs_p99``, ``abs_max``,
-        ``rel_mean``, ``rel_p99``, ``rel_max`` (``|a - b| / |b|``; pixels with
-        ``b == 0`` are left out of the relative figures) and ``map``: float32
-        absolute error, nan where not compared. Statistics are nan when
-        ``count == 0``.
+        :func:`depth_statistics` of the masked pixels, and ``map``: float32
+        absolute error, nan where not compared.
     """
     a = image_array(a_depth, "a_depth", 2)
     b = image_array(b_depth, "b_depth", 2)
     same_shape(a, b, "a_depth and b_depth")
     valid = mask_array(mask, a.shape) & np.isfinite(a) & np.isfinite(b)
-
-    # float64: float32 subtraction near depth 5 would blur errors below 1e-6.
-    a64, b64 = a[valid].astype(np.float64), b[valid].astype(np.float64)
-    abs_err = np.abs(a64 - b64)
-    nonzero = b64 != 0
-    rel_err = abs_err[nonzero] / np.abs(b64[nonzero])
-
     err_map = np.full(a.shape, np.nan, dtype=np.float32)
-    err_map[valid] = abs_err
-    return {"count": int(valid.sum()), **summary_stats(abs_err, "abs"), **summary_stats(rel_err, "rel"),
-            "map": err_map}
+    err_map[valid] = np.abs(a[valid].astype(np.float64) - b[valid].astype(np.float64))
+    return {**depth_statistics(a[valid], b[valid]), "map": err_map}
 
 
 def normal_error(a_normal, b_normal, mask=None) -> dict:
@@ -278,84 +304,3 @@ def image_similarity(a_color, b_color, flip: bool = True) -> dict:
         out["flip_mean"] = float(mean)
         out["flip_map"] = np.asarray(err, dtype=np.float32).reshape(a.shape[:2])
     return out
-
-
-
-def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tuple[dict, dict]:
-    """All metrics between two frames.
-
-    Parameters
-    ----------
-    test, reference : Frame, object or dict
-        Anything with ``depth`` and ``status`` (attributes or dict keys);
-        ``normal`` and ``color`` are used when present.
-    edge_px : int, optional
-        Passed to :func:`status_mismatch`.
-    flip : bool, optional
-        Passed to :func:`image_similarity`.
-
-    Returns
-    -------
-    summary : dict
-        ``{"method", "vs", "shape", "status", "depth", "normal", "image"}``;
-        each section is the matching function's dict without its maps.
-        Depth and normal are compared where both statuses are HIT, and again
-        (``depth_interior``, ``normal_interior``) on those pixels away from
-        the reference's :func:`feature_edges`. ``normal``
-        / ``image`` are None when either side lacks normals / colours.
-        Pass it through :func:`jsonable` before ``json.dump``.
-    maps : dict
-        ``status`` and ``status_off_edge`` (bool), ``depth_abs`` and
-        ``normal_deg`` (float32, nan where not compared) and ``flip`` when
-        FLIP ran.
-    """
-    t, r = frame_fields(test, "test"), frame_fields(reference, "reference")
-    maps = {}
-
-    def split(result: dict, names: dict) -> dict:
-        for key, map_name in names.items():
-            if key in result:
-                maps[map_name] = result.pop(key)
-        return result
-
-    status = split(status_mismatch(t["status"], r["status"], edge_px),
-                   {"map": "status", "off_edge_map": "status_off_edge"})
-    both_hit = (np.asarray(t["status"]) == HIT) & (np.asarray(r["status"]) == HIT)
-    depth = split(depth_error(t["depth"], r["depth"], both_hit), {"map": "depth_abs"})
-    interior = both_hit & ~feature_edges(r["status"], r["depth"], r["normal"], edge_px)
-    maps["interior"] = interior
-    depth_interior = depth_error(t["depth"], r["depth"], interior)
-    depth_interior.pop("map")
-    normal = normal_interior = image = None
-    if t["normal"] is not None and r["normal"] is not None:
-        normal = split(normal_error(t["normal"], r["normal"], both_hit), {"map": "normal_deg"})
-        normal_interior = normal_error(t["normal"], r["normal"], interior)
-        normal_interior.pop("map")
-    if t["color"] is not None and r["color"] is not None:
-        image = split(image_similarity(t["color"], r["color"], flip), {"flip_map": "flip"})
-
-    summary = {"method": t["method"], "vs": r["method"], "shape": list(maps["status"].shape),
-               "status": status, "depth": depth, "normal": normal, "image": image,
-               "depth_interior": depth_interior, "normal_interior": normal_interior}
-    return summary, maps
-
-
-def summary_row(summary: dict, method=None, vs=None) -> dict:
-    """Flatten a :func:`compare_frames` summary into one :func:`format_table` row."""
-    normal = summary.get("normal") or {}
-    image = summary.get("image") or {}
-    status, depth = summary["status"], summary["depth"]
-    return {
-        "method": method if method is not None else summary.get("method"),
-        "vs": vs if vs is not None else summary.get("vs"),
-        "mismatch_px": status["count"],
-        "mismatch_%": status["percent"],
-        "off_edge_px": status["off_edge"],
-        "depth_abs_max": depth["abs_max"],
-        "depth_rel_p99": depth["rel_p99"],
-        "normal_deg_max": normal.get("deg_max"),
-        "ssim": image.get("ssim"),
-        "psnr": image.get("psnr"),
-        "flip": image.get("flip_mean"),
-    }
-

@@ -18,7 +18,8 @@ import numpy as np
 from renderers import METHODS, render
 from scenes.status import HIT, UNRESOLVED
 
-from ..stats import spread, wilson
+from ..score import PixelSample, score
+from ..stats import spread
 
 TIMINGS = ("setup_s", "render_s", "readback_s", "total_s")
 # Pixels of the exact reference per case: enough for a +-1% (95%) interval on a
@@ -55,29 +56,29 @@ def _clear_caches():
 
 
 def error_against_exact(frame, scene, samples: int = ERROR_SAMPLES, seed: int = 0) -> dict:
-    """Status mismatch (with a 95% Wilson interval) and depth error on a pixel sample."""
-    from renderers import exact
+    """Status mismatch (with a 95% Wilson interval) and depth error on a pixel sample, and the coverage error.
 
-    cam = scene.camera
-    count = min(samples, cam.width * cam.height)
-    rows, cols = exact.sample_pixels(cam, count, seed)
-    reference = exact.render64(scene, rows, cols)
-    got = frame.status[rows, cols]
-    mismatch = got != reference["status"]
-    k = int(mismatch.sum())
-    both = (got == HIT) & (reference["status"] == HIT)
-    rel = np.abs(frame.depth[rows, cols][both].astype(np.float64) - reference["t"][both]) / reference["t"][both]
+    The figures are :func:`compare.score.score`'s against the exact float64
+    reference at ``samples`` pixels; a statistic over no pixels is None.
+    """
+    sample = PixelSample.exact(scene, samples, seed)
+    figures = score(frame, sample).figures
+    status, depth = figures["status"], figures["depth"]
+
+    def measured(value):
+        return None if np.isnan(value) else value
+
     return {
-        "samples": int(count),
-        "mismatch": k,
-        "mismatch_pct": 100.0 * k / count,
-        "mismatch_pct_ci95": list(wilson(k, count)),
-        "unresolved": int((got == UNRESOLVED).sum()),
-        "depth_rel_median": float(np.median(rel)) if len(rel) else None,
-        "depth_rel_p99": float(np.percentile(rel, 99)) if len(rel) else None,
-        "depth_rel_max": float(rel.max()) if len(rel) else None,
-        "both_hit": int(both.sum()),
-        **coverage_error(frame, scene, rows, cols),
+        "samples": figures["pixels"],
+        "mismatch": status["count"],
+        "mismatch_pct": status["percent"],
+        "mismatch_pct_ci95": status["wilson95_percent"],
+        "unresolved": status["frame_unresolved"],
+        "depth_rel_median": measured(depth["rel_median"]),
+        "depth_rel_p99": measured(depth["rel_p99"]),
+        "depth_rel_max": measured(depth["rel_max"]),
+        "both_hit": depth["count"],
+        **coverage_error(frame, scene, sample.rows, sample.cols),
     }
 
 

@@ -623,23 +623,9 @@ def fixed_step_verdict(worse_at_equal_cost: bool, steps_ratio: float, time_ratio
     return "does not hold"
 
 
-def frame_error(frame, reference) -> dict:
-    """A march frame's error against the exact reference: ``status`` (fraction of pixels whose
-    status differs), ``depth`` (median relative depth error where both hit) and ``missed``
-    (reference hits the frame misses: surfaces stepped over)."""
-    from ..metrics import status_mismatch
-
-    mismatch = status_mismatch(frame.status, reference.status, edge_px=0)
-    both = (frame.status == HIT) & (reference.status == HIT)
-    ref = reference.depth[both].astype(np.float64)
-    rel = np.abs(frame.depth[both].astype(np.float64) - ref) / ref
-    return {"status": mismatch["count"] / mismatch["pixels"], "depth": float(np.median(rel)) if rel.size else float("nan"),
-            "missed": mismatch["a_miss_b_hit"]}
-
-
-def _no_worse(error: dict, target: dict, pixels: int) -> bool:
+def _no_worse(error: dict, target: dict) -> bool:
     """Error at most the target's on both measures; status within one pixel counts as a tie."""
-    return error["status"] <= target["status"] + 1.0 / pixels and error["depth"] <= target["depth"]
+    return error["mismatch_px"] <= target["mismatch_px"] + 1 and error["depth"] <= target["depth"]
 
 
 def _best_render(scene, repeats: int, **settings):
@@ -651,9 +637,17 @@ def _best_render(scene, repeats: int, **settings):
 
 
 def _march_row(frame, reference, **extra) -> dict:
-    """One march's cost and error, as the fixed-step claim reports it."""
+    """One march's cost and its error against the exact reference, as the fixed-step claim reports it:
+    status mismatch, median relative depth error where both hit, and ``missed`` (reference hits the
+    frame misses: surfaces stepped over)."""
+    from ..score import score
+
+    figures = score(frame, reference).figures
+    status = figures["status"]
     return {**extra, "mean_steps": float(frame.steps.mean()), "max_steps_used": int(frame.steps.max()),
-            "render_s": frame.stats["render_s"], "passes": frame.stats["passes"], **frame_error(frame, reference)}
+            "render_s": frame.stats["render_s"], "passes": frame.stats["passes"],
+            "mismatch_px": status["count"], "status_pct": status["percent"], "depth": figures["depth"]["rel_median"],
+            "missed": status["a_miss_b_hit"]}
 
 
 def _step_at_cost(rows, steps: float) -> float:
@@ -677,13 +671,12 @@ def fixed_step(n: int = 6, size=(200, 200), smallest: float = 1e-4, repeats: int
 
     scene = Scene(n, default_camera(*size))
     reference = exact.render(scene)
-    pixels = size[0] * size[1]
     sphere = _march_row(_best_render(scene, repeats), reference, fixed_step=None)
     sweep, h = [], march.LONGEST_MARCH / 4
     while h >= smallest:
         sweep.append(_march_row(march.render(scene, stepping="fixed", fixed_step=h), reference, fixed_step=h))
         h /= 2
-    equal = next((r for r in sweep if _no_worse(r, sphere, pixels)), None)
+    equal = next((r for r in sweep if _no_worse(r, sphere)), None)
     reached = equal is not None
     if reached:  # retime it as sphere tracing was timed
         equal = _march_row(_best_render(scene, repeats, stepping="fixed", fixed_step=equal["fixed_step"]), reference,
@@ -692,7 +685,7 @@ def fixed_step(n: int = 6, size=(200, 200), smallest: float = 1e-4, repeats: int
         equal = sweep[-1]
     h_cost = _step_at_cost(sweep, sphere["mean_steps"])
     at_cost = _march_row(march.render(scene, stepping="fixed", fixed_step=h_cost), reference, fixed_step=h_cost)
-    worse = not _no_worse(at_cost, sphere, pixels)
+    worse = not _no_worse(at_cost, sphere)
     steps_ratio = equal["mean_steps"] / sphere["mean_steps"]
     time_ratio = equal["render_s"] / sphere["render_s"]
     at_least = "" if reached else "at least "
@@ -701,10 +694,10 @@ def fixed_step(n: int = 6, size=(200, 200), smallest: float = 1e-4, repeats: int
         "verdict": fixed_step_verdict(worse, steps_ratio, time_ratio),
         "rule": FIXED_STEP_RULE,
         "number": (f"n = {n}, {size[0]}x{size[1]}: sphere tracing {sphere['mean_steps']:.2f} steps a pixel, "
-                   f"{sphere['render_s'] * 1e3:.3g} ms, {100 * sphere['status']:.2f}% status / {sphere['depth']:.2g} "
+                   f"{sphere['render_s'] * 1e3:.3g} ms, {sphere['status_pct']:.2f}% status / {sphere['depth']:.2g} "
                    f"depth error; fixed steps reach that error at step {equal['fixed_step']:.3g} with {at_least}"
                    f"{steps_ratio:.1f}x the steps and {time_ratio:.1f}x the time; at equal steps (step "
-                   f"{h_cost:.3g}) they make {100 * at_cost['status']:.2f}% status / {at_cost['depth']:.2g} depth "
+                   f"{h_cost:.3g}) they make {at_cost['status_pct']:.2f}% status / {at_cost['depth']:.2g} depth "
                    f"error and miss {at_cost['missed']} hit pixels"),
         "details": {"n": n, "size": list(size), "sphere": sphere, "sweep": sweep, "equal_error": equal,
                     "equal_error_reached": reached, "equal_cost": at_cost, "worse_at_equal_cost": worse,

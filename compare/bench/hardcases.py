@@ -32,8 +32,9 @@ import numpy as np
 from renderers import OURS, render_each
 from scenes.status import HIT, MISS, UNRESOLVED
 
-from .. import maps, metrics
+from .. import maps
 from ..io import json_text, jsonable
+from ..score import PixelSample, percent, score
 
 _SEP = 2  # pixels of white between the panels of a case image
 AS_EXPECTED, NOT_AS_EXPECTED = "as expected", "NOT as expected"
@@ -145,17 +146,16 @@ def _strip(images) -> np.ndarray:
 
 
 def _vs(frame, reference) -> dict:
-    """Status mismatch and depth error (where both hit) of ``frame`` against ``reference``."""
-    status = metrics.status_mismatch(frame.status, reference.status)
-    both = (frame.status == HIT) & (reference.status == HIT)
-    depth = metrics.depth_error(frame.depth, reference.depth, both)
+    """Status mismatch and depth error (where both hit) of ``frame`` against ``reference``, from the scorer."""
+    figures = score(frame, reference).figures
+    status, depth = figures["status"], figures["depth"]
     return {
         "mismatch_px": status["count"],
         "mismatch_%": status["percent"],
         "off_edge_px": status["off_edge"],
         "hit_where_ref_misses": status["a_hit_b_miss"],
         "miss_where_ref_hits": status["a_miss_b_hit"],
-        "unresolved_px": int((frame.status == UNRESOLVED).sum()),
+        "unresolved_px": status["frame_unresolved"],
         "depth_abs_p99": depth["abs_p99"],
         "depth_abs_max": depth["abs_max"],
         "depth_rel_p99": depth["rel_p99"],
@@ -513,26 +513,22 @@ def _scan_level(n, size, samples):
     panel : (H, W, 3) uint8
         Where the float32 and float64 statuses differ.
     """
-    from renderers import exact, march
+    from renderers import march
 
     scene = _scene(n, eye=(4.8, 1.3, 1.6), size=size)
     m32, m64 = march.render(scene), march.render(scene, precision="float64")
-    rows, cols = exact.sample_pixels(scene.camera, samples, seed=n)
-    ex_status = exact.render64(scene, rows, cols)["status"]
-
-    def vs_exact(frame):
-        return 100.0 * float((frame.status[rows, cols] != ex_status).mean())
-
-    s = metrics.status_mismatch(m32.status, m64.status)
+    exact = PixelSample.exact(scene, samples, seed=n)
+    s = score(m32, m64).figures["status"]
     both = m32.hit & m64.hit
     row = {
         "f32_vs_f64_depth_abs_max": float(np.abs(m32.depth[both] - m64.depth[both].astype(np.float64)).max())
         if both.any() else float("nan"),
         "n": n,
         "f32_vs_f64_%": s["percent"], "f32_vs_f64_off_edge_px": s["off_edge"],
-        "f32_vs_exact_%": vs_exact(m32), "f64_vs_exact_%": vs_exact(m64),
+        "f32_vs_exact_%": score(m32, exact).figures["status"]["percent"],
+        "f64_vs_exact_%": score(m64, exact).figures["status"]["percent"],
         "f32_unresolved_px": int((m32.status == UNRESOLVED).sum()), "f64_unresolved_px": int((m64.status == UNRESOLVED).sum()),
-        "exact_hit_%_sampled": 100.0 * float(ex_status.mean()),
+        "exact_hit_%_sampled": percent(int((exact.status == HIT).sum()), len(exact.status)),
     }
     return row, maps.diff_maps(m32, m64)["status"]
 

@@ -11,14 +11,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 import renderers
-from scenes.status import HIT, UNRESOLVED
 
-from .. import metrics
 from ..crosscheck import reference_for
 from ..io import jsonable
+from ..score import score
 from . import images
 from .cache import LRUCache
 from .params import ViewRequest
@@ -60,29 +57,21 @@ def error_figures(frame, reference, sample=None) -> dict:
         ``depth_interior_rel_max`` over those pixels away from the reference's
         silhouettes and creases (nan when nothing was compared).
     """
-    status = frame.status if sample is None else np.where(sample[1], frame.status, reference.status)
-    judged = np.ones(status.shape, dtype=bool) if sample is None else sample[0]
-    mismatch = metrics.status_mismatch(status, reference.status, edge_px=1)
-    both_hit = (status == HIT) & (reference.status == HIT) & judged
-    depth = metrics.depth_error(frame.depth, reference.depth, both_hit)
-    # At silhouettes and creases a pixel centre may see either of two faces;
-    # away from them any depth difference is the method's own error.
-    interior = both_hit & ~metrics.feature_edges(reference.status, reference.depth, reference.normal, 1)
-    depth_interior = metrics.depth_error(frame.depth, reference.depth, interior)
-    judged_px = int(judged.sum())
-    count = int((mismatch["map"] & judged).sum())
+    centre, traced = (None, None) if sample is None else sample
+    figures = score(frame, reference, judged=centre, traced=traced).figures
+    status, depth, interior = figures["status"], figures["depth"], figures["depth_interior"]
     return {
-        "judged_px": judged_px,
-        "status_mismatch_px": count,
-        "status_mismatch_percent": 100.0 * count / max(judged_px, 1),
-        "off_edge_px": int((mismatch["off_edge_map"] & judged).sum()),
-        "unresolved_px": int(((frame.status == UNRESOLVED) & judged).sum()),
-        "depth_compared_px": int(depth["count"]),
+        "judged_px": figures["pixels"],
+        "status_mismatch_px": status["count"],
+        "status_mismatch_percent": status["percent"],
+        "off_edge_px": status["off_edge"],
+        "unresolved_px": status["frame_unresolved"],
+        "depth_compared_px": depth["count"],
         "depth_abs_max": depth["abs_max"],
         "depth_rel_max": depth["rel_max"],
         "depth_rel_mean": depth["rel_mean"],
-        "depth_interior_px": int(depth_interior["count"]),
-        "depth_interior_rel_max": depth_interior["rel_max"],
+        "depth_interior_px": interior["count"],
+        "depth_interior_rel_max": interior["rel_max"],
     }
 
 

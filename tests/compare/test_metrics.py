@@ -1,4 +1,4 @@
-"""compare.metrics on synthetic arrays whose answers are known in advance."""
+"""compare.metrics (and compare.score.compare_frames over it) on synthetic arrays whose answers are known in advance."""
 import json
 import math
 
@@ -9,6 +9,7 @@ from PIL import Image
 from compare import io as cio
 from compare import maps as cmaps
 from compare import metrics as m
+from compare import score as sc
 from renderers.frame import HIT, MISS, UNRESOLVED, Frame
 
 
@@ -50,7 +51,7 @@ def test_disc_shifted_one_pixel_mismatches_only_on_edge(dy, dx):
     assert not r["off_edge_map"].any()
     assert r["count"] == r["a_hit_b_miss"] + r["a_miss_b_hit"]
     assert r["a_hit_b_miss"] == int(((a == 1) & (b == 0)).sum())
-    assert r["percent"] == pytest.approx(100 * r["count"] / a.size)
+    assert r["pixels"] == a.size
     np.testing.assert_array_equal(r["map"], a != b)
 
 
@@ -126,7 +127,6 @@ def test_identical_status_has_no_mismatch():
     a = disc()
     r = m.status_mismatch(a, a.copy())
     assert r["count"] == r["off_edge"] == 0
-    assert r["percent"] == 0.0
 
 
 def test_bool_masks_accepted():
@@ -262,7 +262,7 @@ def test_small_images_do_not_crash_ssim(shape):
     (lambda: m.image_similarity(np.zeros((4, 4, 4), np.uint8), np.zeros((4, 4, 4), np.uint8)),
      r"\(H, W, 3\)"),
     (lambda: m.depth_error(np.zeros((0, 3)), np.zeros((0, 3))), "empty"),
-    (lambda: m.compare_frames({"depth": np.zeros((2, 2))}, {"depth": np.zeros((2, 2))}), "status"),
+    (lambda: sc.compare_frames({"depth": np.zeros((2, 2))}, {"depth": np.zeros((2, 2))}), "status"),
 ])
 def test_bad_input_raises_helpful_valueerror(call, match):
     with pytest.raises(ValueError, match=match):
@@ -276,7 +276,7 @@ def test_compare_frames_on_frames():
     ref = frame(st, method="trace")  # depth 5 on hits
     test = frame(np.roll(st, 1, axis=1), method="raster")
     test.depth[test.status == HIT] = 5.125
-    summary, maps = m.compare_frames(test, ref)
+    summary, maps = sc.compare_frames(test, ref)
     assert summary["method"] == "raster" and summary["vs"] == "trace"
     assert summary["shape"] == [32, 32]
     assert summary["status"]["count"] > 0 and summary["status"]["off_edge"] == 0
@@ -295,7 +295,7 @@ def test_compare_frames_on_frames():
 def test_compare_frames_accepts_dict_without_normal_or_color():
     st = disc(16, 16, 8, 8, 5)
     d = np.where(st == HIT, 3.0, np.inf)
-    summary, maps = m.compare_frames({"depth": d, "status": st}, {"depth": d, "status": st})
+    summary, maps = sc.compare_frames({"depth": d, "status": st}, {"depth": d, "status": st})
     assert summary["status"]["count"] == 0
     assert summary["depth"]["abs_max"] == 0.0
     assert summary["normal"] is None and summary["image"] is None
@@ -304,7 +304,7 @@ def test_compare_frames_accepts_dict_without_normal_or_color():
 
 def test_identical_frames_psnr_inf_jsonable():
     f = frame(disc(16, 16, 8, 8, 5))
-    summary, _ = m.compare_frames(f, f)
+    summary, _ = sc.compare_frames(f, f)
     assert summary["image"]["psnr"] == math.inf
     js = json.loads(json.dumps(cio.jsonable(summary), allow_nan=False))
     assert js["image"]["psnr"] == "inf" and float(js["image"]["psnr"]) == math.inf
@@ -364,7 +364,7 @@ def test_write_maps_and_plot_map(tmp_path):
     with pytest.raises(ValueError, match="uint8"):
         cmaps.write_maps({"bad": np.zeros((2, 2))}, tmp_path)
 
-    _, raw = m.compare_frames(frame(st), frame(st))
+    _, raw = sc.compare_frames(frame(st), frame(st))
     raw["depth_abs"][8, 8] = 1e-3
     png = cmaps.plot_map(raw["depth_abs"], tmp_path / "depth.png", title="raster vs trace",
                      label="|depth error| (scene units)")
@@ -394,8 +394,8 @@ def test_print_table_plain_when_not_a_terminal(capsys):
 
 def test_summary_row_feeds_table():
     st = disc(16, 16, 8, 8, 5)
-    summary, _ = m.compare_frames(frame(np.roll(st, 1, 1), method="raster"), frame(st, method="trace"))
-    row = m.summary_row(summary)
+    summary, _ = sc.compare_frames(frame(np.roll(st, 1, 1), method="raster"), frame(st, method="trace"))
+    row = sc.summary_row(summary)
     assert row["method"] == "raster" and row["vs"] == "trace"
     assert row["mismatch_px"] == summary["status"]["count"] > 0
     assert "raster" in cio.format_table([row])
