@@ -1,66 +1,42 @@
-"""Speed and error of ``march`` against ``peer-glsl-march``, measured back to back.
+"""Speed and error of ``march`` variants against ``peer-glsl-march``, measured back to back.
 
 Run from the repository root::
 
-    .venv/bin/python -m renderers.peers.march_speed_probe --n 10 20 --size 600x600 --repeats 9 \\
+    .venv/bin/python -m compare.bench.march_speed_probe --n 10 20 --size 600x600 --repeats 9 \\
         --variant 'ours={}' --variant 'sphere={"bound": "sphere"}'
 
-Every variant is ``march`` with the given settings (JSON), except ``peer``
-(always measured first, the plain GLSL sphere tracer) and ``before`` (the
-marcher of commit BEFORE, loaded from git: give it settings it knew). Renders are
-interleaved (peer, v1, v2, ..., peer, v1, ...) so that load from others on
-the machine hits all alike; the speed of a variant is the median over rounds
-of ``peer render_s / variant render_s`` in the same round (the span of
-``renderers.frame.SPAN``). Errors are against the exact reference
-(every pixel, or ``--sample`` pixels), held to march's tolerances: status
-mismatch % (of all pixels, or of the sampled ones), depth error
-(p99 and max, relative, where both hit the same surface) and the verdict of
+Every variant is ``march`` with the given settings (JSON); ``peer`` (the plain
+GLSL sphere tracer) is always measured first. Renders are interleaved (peer,
+v1, v2, ..., peer, v1, ...) so that load from others on the machine hits all
+alike; the speed of a variant is the median over rounds of ``peer render_s /
+variant render_s`` in the same round (the span of ``renderers.frame.SPAN``).
+Errors are against the exact reference (every pixel, or ``--sample``
+pixels), held to march's tolerances by :func:`compare.crosscheck.judge`:
+status mismatch % (of all pixels, or of the sampled ones), depth error (p99
+and max, relative, where both hit the same surface) and the verdict of
 ``compare.checks.check``. Timings are reported, never asserted.
+
+The probe once also loaded the marcher of an old commit from git (variant
+``before``) by running its source against today's GL module; that baseline
+is recorded in ``renderers/MARCH_SPEED.md`` and was dropped: it reached into
+private GL internals of another commit, broke in clones without that commit,
+and the peer measured in the same run is the yardstick every ratio uses.
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.util
 import json
-import subprocess
+import sys
 import time
-import types
-from pathlib import Path
 
 import numpy as np
 
-# The marcher before issue 9's work, loaded from git as a baseline (variant "before").
-BEFORE = "c2f13d7"
-ROOT = Path(__file__).resolve().parents[2]
+from renderers import exact
+from renderers.frame import Timer
+from scenes import Scene, default_camera
 
-
-def _git_show(path: str) -> str:
-    return subprocess.run(["git", "-C", str(ROOT), "show", f"{BEFORE}:{path}"], capture_output=True, text=True,
-                          check=True).stdout
-
-
-def march_before():
-    """``renderers.march`` as of commit BEFORE (its march.py, march.frag and DE), as a module."""
-    from renderers import gl
-
-    frag, de = _git_show("renderers/glsl/march.frag"), _git_show("scenes/glsl/sierpinski.glsl")
-    real_types = {"float32": ("float", "vec3"), "float64": ("double", "dvec3")}
-
-    def glsl(name, precision="float32", with_de=False):
-        if name != "march.frag":
-            return gl.glsl(name, precision, with_de)
-        real, real3 = real_types[precision]
-        return "\n".join([f"#version {gl.GL_VERSION}\n#define real {real}\n#define real3 {real3}\n", de, frag])
-
-    old_gl = types.SimpleNamespace(**{k: getattr(gl, k) for k in dir(gl) if not k.startswith("__")}, )
-    old_gl.glsl = glsl
-    module = importlib.util.module_from_spec(importlib.util.spec_from_loader(f"renderers.march_{BEFORE}", None))
-    module.__package__ = "renderers"
-    source = _git_show("renderers/march.py").replace("from . import gl\n", "")
-    module.gl = old_gl
-    exec(compile(source, f"march@{BEFORE}.py", "exec"), module.__dict__)
-    return module
+from .. import crosscheck
 
 
 class _CpuTimer:
@@ -72,8 +48,6 @@ class _CpuTimer:
     """
 
     def __init__(self):
-        from renderers.frame import Timer
-
         self._wall, self.cpu = Timer(), {}
         self.parts = self._wall.parts
 
@@ -88,9 +62,11 @@ class _CpuTimer:
 
 
 @contextlib.contextmanager
-def _cpu_clock(modules, log: list):
-    """Swap each module's Timer for _CpuTimer; ``log`` gets every timer made, in order."""
-    saved = [module.Timer for module in modules]
+def _cpu_clock(log: list):
+    """Swap the Timer of every loaded renderer module for _CpuTimer; ``log`` gets every timer made, in order."""
+    # Found rather than listed, so the probe follows the renderers wherever their modules move.
+    modules = [m for name, m in sys.modules.items() if name.startswith("renderers.") and name != "renderers.frame"
+               and getattr(m, "Timer", None) is Timer]
 
     def make():
         log.append(_CpuTimer())
@@ -101,40 +77,31 @@ def _cpu_clock(modules, log: list):
     try:
         yield
     finally:
-        for module, timer in zip(modules, saved):
-            module.Timer = timer
+        for module in modules:
+            module.Timer = Timer
 
 
 def _frames_and_times(scene, variants: dict, repeats: int):
-    """Interleaved renders: ``{name: [render_s, ...]}`` and the last frame of each."""
-    from renderers import render as render_method
-
-    before = march_before() if any(method == "before" for method, _ in variants.values()) else None
-
-    def render(method, settings):
-        return before.render(scene, **settings) if method == "before" else render_method(method, scene, **settings)
-
-    from renderers import march
-    from renderers.peers import glsl_march
+    """Interleaved renders: ``{name: [render_s, ...]}``, CPU seconds of each span and the last frame of each."""
+    from renderers import render
 
     times = {name: [] for name in variants}
     cpu = {name: [] for name in variants}
     frames = {}
     for name, (method, settings) in variants.items():  # warm-up: JIT, caches, page faults
-        render(method, settings)
+        render(method, scene, **settings)
     timers = []
-    with _cpu_clock([m for m in (march, glsl_march, before) if m is not None], timers):
+    with _cpu_clock(timers):
         for _ in range(repeats):
             for name, (method, settings) in variants.items():
-                frames[name] = render(method, settings)
+                frames[name] = render(method, scene, **settings)
                 times[name].append(frames[name].stats["render_s"])
                 cpu[name].append(sum(timers[-1].cpu.values()))  # the last timer made is the span's
     return times, cpu, frames
 
 
 def _error(frame, reference, sample, scene) -> dict:
-    from compare import crosscheck
-
+    """The variant's error, as :func:`compare.crosscheck.judge` (its figures :func:`compare.score.score`'s) gives it."""
     verdict = crosscheck.judge(frame, reference, scene, sample, tolerances="march")
     summary = verdict["summary"]
     mismatch = summary["sample"]["percent"] if summary.get("sample") else summary["status"]["percent"]
@@ -151,13 +118,8 @@ def measure(n: int, size: tuple[int, int], variants: dict, repeats: int = 9, sam
     then a count over the whole image, not an estimate); otherwise
     ``compare.crosscheck.reference_for`` samples that many pixels.
     """
-    from compare import crosscheck
-    from renderers import exact
-    from scenes import Scene, default_camera
-
     scene = Scene(n, default_camera(*size))
-    runs = {"peer": ("peer-glsl-march", {})} | {name: ("before" if name == "before" else "march", s)
-                                                 for name, s in variants.items()}
+    runs = {"peer": ("peer-glsl-march", {})} | {name: ("march", s) for name, s in variants.items()}
     times, cpu, frames = _frames_and_times(scene, runs, repeats)
     reference, sampled = (exact.render(scene), None) if sample == 0 else crosscheck.reference_for(scene, sample)
     peer, peer_cpu = np.array(times["peer"]), np.array(cpu["peer"])
@@ -172,6 +134,20 @@ def measure(n: int, size: tuple[int, int], variants: dict, repeats: int = 9, sam
     return out
 
 
+def _variants(texts, parser) -> dict:
+    """``name=JSON`` texts as ``{name: settings}``; a malformed one is the parser's one-line error (exit 2)."""
+    variants = {}
+    for text in texts or ["ours={}"]:
+        name, _, settings = text.partition("=")
+        try:
+            variants[name] = json.loads(settings)
+        except ValueError:
+            parser.error(f"--variant {text!r}: write name=JSON settings of march, e.g. 'sphere={{\"bound\": \"sphere\"}}'")
+        if name == "peer" or not isinstance(variants[name], dict):
+            parser.error(f"--variant {text!r}: the name must not be 'peer' and the settings a JSON object")
+    return variants
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, nargs="+", default=[10, 20])
@@ -182,8 +158,7 @@ def main(argv=None) -> None:
                         help="name=JSON settings of march (default: ours={})")
     args = parser.parse_args(argv)
     size = tuple(int(v) for v in args.size.split("x"))
-    variants = dict(v.split("=", 1) for v in args.variant) or {"ours": "{}"}
-    variants = {name: json.loads(settings) for name, settings in variants.items()}
+    variants = _variants(args.variant, parser)
     for n in args.n:
         result = measure(n, size, variants, args.repeats, args.sample)
         for name, row in result.items():
