@@ -436,10 +436,12 @@ def findings(records) -> list[tuple[str, str]]:
     return out
 
 
-def build(raw_records, machine, out_dir: Path, quick: bool, benches=(), effects_path=None) -> None:
-    """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs
-    (``python -m compare bench`` results, one per machine, and a ``python -m compare effects`` record,
-    measured now when ``effects_path`` is None)."""
+def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None) -> None:
+    """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs,
+    the fold animation (a .gif of ``python -m compare animate``), ``python -m compare bench`` results
+    (one per machine) and a ``python -m compare effects`` record (measured now when ``effects_path`` is None)."""
+    if not Path(animation).is_file():
+        raise ValueError(f"no animation at {animation}: make one with `python -m compare animate --out fold.gif`")
     from . import report_effects
 
     records = sweeps.aggregate(raw_records)
@@ -475,9 +477,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, benches=(), effects_
     report_effects.section(doc, effects_record)
     claims_section(doc, records, quick, out_dir, effects_record)
     doc.h("The construction in motion")
-    from ..demo.animation import make_animation
-
-    make_animation(out_dir / "fold.gif", n=3, progress=None)
+    shutil.copy(animation, out_dir / "fold.gif")
     doc.img("fold.gif", "the fold animation: the tetrahedron, each mirror plane sliding in and folding space, the scale")
     doc.p("Seed 000's construction, rendered by the marcher with a partially applied fold "
           "(`python -m compare animate --out fold.gif`): watch each mirror plane sweep in and fold its half of "
@@ -488,8 +488,9 @@ def build(raw_records, machine, out_dir: Path, quick: bool, benches=(), effects_
     (out_dir / "index.html").write_text(doc.html("Sierpinski: raster vs trace vs march"))
 
 
-def write(sweep_dir, target: Path, quick: bool, progress=True, benches=(), effects_path=None) -> Path:
-    """Run or resume the sweep in ``sweep_dir``, then write the report into ``target`` whole.
+def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None) -> Path:
+    """Run or resume the sweep in ``sweep_dir``, then write the report (with ``animation``, the fold .gif)
+    into ``target`` whole.
 
     The report is built in a scratch folder beside ``target`` and moved into
     place only when it is complete.
@@ -504,7 +505,7 @@ def write(sweep_dir, target: Path, quick: bool, progress=True, benches=(), effec
         if progress:
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
-        build(records, machine, scratch, quick, benches, effects_path)
+        build(records, machine, scratch, quick, animation, benches, effects_path)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

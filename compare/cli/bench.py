@@ -138,7 +138,10 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
+    import tempfile
     import time
+
+    from ..demo.animation import make_animation
 
     if args.sweep is not None and not (args.sweep / sweep.RESULTS).is_file():
         raise a.UsageError(f"--sweep {args.sweep} holds no {sweep.RESULTS}: run `python -m compare sweep --out "
@@ -152,7 +155,11 @@ def cmd_report(args) -> int:
         raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
     a.need_gl()
     started = time.perf_counter()
-    written = report.write(sweep_dir, target, args.quick, benches=benches, effects_path=args.effects)
+    with tempfile.TemporaryDirectory() as scratch:
+        # The report takes the fold animation as a file: the demo makes it, the report only shows it.
+        animation = Path(scratch) / "fold.gif"
+        make_animation(animation, n=3, progress=None)
+        written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

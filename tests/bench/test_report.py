@@ -5,6 +5,7 @@ import re
 import pytest
 
 from compare.bench import doc, effects, report, sweep
+from compare.demo.animation import make_animation
 from compare.stats import pareto
 
 pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
@@ -32,7 +33,9 @@ def built(tmp_path_factory):
     (root / "effects").mkdir()
     for name, write in effects.files(record, frames).items():
         write(root / "effects" / name)
-    report.build(records, machine, out, quick=True, effects_path=root / "effects" / "effects.json")
+    animation = root / "fold.gif"  # the report shows the demo's animation, handed over as a file
+    make_animation(animation, n=1, size=(48, 48), frames_per_step=2, progress=None)
+    report.build(records, machine, out, quick=True, animation=animation, effects_path=root / "effects" / "effects.json")
     return out, records
 
 
