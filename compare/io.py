@@ -1,11 +1,13 @@
-"""Output: JSON-safe records, text tables, what ran (machine, versions), and folders written whole."""
+"""Output: JSON-safe records, text tables, what ran (machine, versions, code), and folders written whole."""
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
 import platform
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -122,14 +124,64 @@ def versions() -> dict:
 
 
 def machine() -> dict:
-    """CPU model, core count and platform of this machine."""
+    """CPU model, core count and platform of this machine, and the code that runs (:func:`code_identity`)."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as info:
             cpu = next(line.split(":", 1)[1].strip() for line in info if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform()}
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "code": code_identity()}
+
+
+# The code whose results a record holds: what draws (the renderers) and what is drawn (the scenes).
+SOURCE_ROOTS = ("renderers", "scenes")
+SOURCE_SUFFIXES = (".py", ".glsl", ".frag", ".vert", ".comp")
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+def _git(root: Path, *command) -> str | None:
+    """``git -C root command``'s output, or None where there is no git or no repository."""
+    try:
+        done = subprocess.run(["git", "-C", str(root), *command], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return done.stdout if done.returncode == 0 else None
+
+
+def sources_sha256(root: Path = REPOSITORY) -> str:
+    """sha256 over the renderer and scene sources under ``root``: each file's path and bytes, in path order."""
+    digest = hashlib.sha256()
+    for top in SOURCE_ROOTS:
+        for path in sorted((root / top).rglob("*")):
+            if path.suffix in SOURCE_SUFFIXES and path.is_file() and "__pycache__" not in path.parts:
+                digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def code_identity(root: Path = REPOSITORY) -> dict:
+    """Which code this is: ``commit`` (git HEAD, None without git), ``dirty`` (the tree differs from it:
+    changed, staged or untracked files git does not ignore; None without git) and ``sources_sha256``
+    (:func:`sources_sha256`, which tells two dirty trees apart)."""
+    commit = _git(root, "rev-parse", "HEAD")
+    status = _git(root, "status", "--porcelain") if commit else None
+    return {"commit": commit.strip() if commit else None, "dirty": None if status is None else bool(status.strip()),
+            "sources_sha256": sources_sha256(root)}
+
+
+def code_version(code: dict | None) -> str:
+    """One short string per version of the code, e.g. ``"3f2a9c1d0b7e+dirty/src:5c1e09a4d2b3"``: equal
+    exactly when commit, dirty flag and source hash are (``"unknown"`` for records made before
+    records carried their code)."""
+    if not code:
+        return "unknown"
+    dirty = "+dirty" if code.get("dirty") else ""
+    return f"{(code.get('commit') or 'no-git')[:12]}{dirty}/src:{code['sources_sha256'][:12]}"
+
+
+def code_of(record: dict) -> dict | None:
+    """The code identity a record carries: its own ``code``, or its machine's."""
+    return record.get("code") or (record.get("machine") or {}).get("code")
 
 
 def now() -> str:

@@ -3,6 +3,12 @@
 Every finished case is appended to ``results.jsonl`` (flushed and fsynced)
 the moment it ends, so a sweep killed at any point resumes where it stopped:
 finished cases are skipped by id, and a half-written last line is cut off.
+
+Each run's record carries the code that ran it (``code``:
+:func:`compare.io.code_identity`), and a case's id hashes its spec *and*
+that code's version, so a sweep resumed after the code changed runs every
+case again instead of mixing the results of two versions; ``mixed=True``
+reuses finished runs of any version (the records still say which).
 """
 from __future__ import annotations
 
@@ -15,6 +21,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from ..io import code_identity, code_version
 
 RESULTS = "results.jsonl"
 # Each case runs this many times, each in its own process, in shuffled rounds
@@ -35,9 +43,16 @@ MARCH_SETTINGS = (
 RASTER_SETTINGS = [{"depth_format": "unorm24"}, {"supersample": 2}, {"supersample": 4}]
 
 
-def case_id(spec: dict) -> str:
-    """Stable id of a case: a hash of its spec."""
+def spec_id(spec: dict) -> str:
+    """Stable id of a spec, whatever code runs it: a hash of the spec."""
     return hashlib.sha1(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def case_id(spec: dict, code: dict | None = None) -> str:
+    """Stable id of a case as one version of the code runs it: a hash of its spec and
+    :func:`compare.io.code_version` of ``code`` (default: the code here now)."""
+    version = code_version(code_identity() if code is None else code)
+    return hashlib.sha1(json.dumps({"spec": spec, "code": version}, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def grid(quick: bool = False) -> list[dict]:
@@ -84,7 +99,8 @@ def grid(quick: bool = False) -> list[dict]:
 
 
 def machine() -> dict:
-    """What ran the sweep: CPU, cores, GL renderer, library versions, date."""
+    """What ran the sweep: CPU, cores, the code (at the sweep's start; each run records its own), GL
+    renderer, library versions, date."""
     from renderers import gl
 
     from ..io import machine as cpu, versions
@@ -156,28 +172,38 @@ def schedule(specs: list[dict], rounds: int, seed: int = 0) -> list[tuple[dict, 
 
 
 def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool = False,
-          rounds: int = ROUNDS) -> list[dict]:
+          rounds: int = ROUNDS, mixed: bool = False) -> list[dict]:
     """Run every (spec, round) not already finished in ``out_dir``; return every run's record.
 
     Each case runs ``rounds`` times, each time in a fresh process; only the
     first round measures the error against the exact reference (the frames of
-    later rounds are the same). :func:`aggregate` pools the rounds.
+    later rounds are the same). :func:`aggregate` pools the rounds. A run
+    counts as finished when it ran under the code here now; with ``mixed``,
+    under any code (and every record in ``out_dir`` is returned, not only
+    those of this code).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if not (out_dir / MACHINE).exists():
         (out_dir / MACHINE).write_text(json.dumps(machine(), indent=2) + "\n")
-    records = load(out_dir)
-    done = {(r["case_id"], r.get("round", 0)) for r in records if r.get("ok") or not retry_failed}
+    now = code_identity()
+    records = [r for r in load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
+
+    def key(spec, r):  # the resume key: the case id (spec and code), or with mixed the spec alone
+        return (spec_id(spec) if mixed else case_id(spec, now), r)
+
+    done = {(spec_id(r["spec"]) if mixed else r["case_id"], r.get("round", 0))
+            for r in records if r.get("ok") or not retry_failed}
     plan = schedule(specs, rounds)
-    todo = [(spec, r) for spec, r in plan if (case_id(spec), r) not in done]
+    todo = [(spec, r) for spec, r in plan if key(spec, r) not in done]
     path = out_dir / RESULTS
     with _Progress(len(plan), len(plan) - len(todo), enabled=progress) as bar:
         for spec, r in todo:
             bar.describe(f"round {r + 1}/{rounds}: {spec['method']} n={spec['n']} "
                          f"{spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
             run = spec if r == 0 else {**spec, "error": False}
-            record = {"case_id": case_id(spec), "round": r, "spec": spec, **run_one(run)}
+            code = code_identity()  # now, not at the start: a change mid-sweep shows in the records it made
+            record = {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code, **run_one(run)}
             _append(path, record)
             records.append(record)
             bar.advance(record.get("wall_s", 0.0))
@@ -185,7 +211,8 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
 
 
 def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
-    """One record per case, its rounds pooled.
+    """One record per spec, its rounds pooled (across code versions only where the records are mixed:
+    ``codes`` lists the versions pooled).
 
     ``timing[key]`` becomes the median, min and max over every repeat of every
     round, with ``ci95``: a bootstrap 95% interval of that median, resampling
@@ -197,7 +224,7 @@ def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
 
     by_case = {}
     for r in records:
-        by_case.setdefault(r["case_id"], []).append(r)
+        by_case.setdefault(spec_id(r["spec"]), []).append(r)
     out = []
     for runs in by_case.values():
         good = sorted((r for r in runs if r.get("ok")), key=lambda r: r.get("round", 0))
@@ -209,6 +236,7 @@ def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
         if measured is not None:
             pooled["error"] = measured["error"]
         pooled["rounds"] = len(good)
+        pooled["codes"] = sorted({code_version(r.get("code")) for r in good})
         pooled["timing"] = {}
         for key in good[0]["timing"]:
             groups = [r.get("samples", {}).get(key) or [r["timing"][key]["median"]] for r in good]

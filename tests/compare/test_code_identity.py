@@ -1,0 +1,58 @@
+"""compare.io.code_identity: the commit, whether the tree differs from it, and a hash of the sources."""
+import subprocess
+
+import pytest
+
+from compare import io
+
+
+def git(root, *command):
+    subprocess.run(["git", "-C", str(root), "-c", "user.name=t", "-c", "user.email=t@example.com", *command],
+                   check=True, capture_output=True)
+
+
+@pytest.fixture
+def repository(tmp_path):
+    (tmp_path / "renderers").mkdir()
+    (tmp_path / "scenes" / "glsl").mkdir(parents=True)
+    (tmp_path / "renderers" / "draw.py").write_text("X = 1\n")
+    (tmp_path / "renderers" / "NOTES.md").write_text("notes\n")
+    (tmp_path / "scenes" / "glsl" / "de.glsl").write_text("float de();\n")
+    git(tmp_path, "init", "-q")
+    git(tmp_path, "add", "-A")
+    git(tmp_path, "commit", "-qm", "first")
+    return tmp_path
+
+
+def test_a_clean_tree_names_its_commit(repository):
+    code = io.code_identity(repository)
+    head = subprocess.run(["git", "-C", str(repository), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+    assert code["commit"] == head.strip() and code["dirty"] is False
+    assert io.code_version(code).startswith(head[:12]) and "+dirty" not in io.code_version(code)
+
+
+def test_a_source_change_changes_the_version_and_a_note_only_dirties_the_tree(repository):
+    before = io.code_identity(repository)
+    (repository / "renderers" / "NOTES.md").write_text("more notes\n")
+    notes = io.code_identity(repository)
+    assert notes["dirty"] is True and notes["sources_sha256"] == before["sources_sha256"]
+    (repository / "scenes" / "glsl" / "de.glsl").write_text("float de(vec3 p);\n")
+    changed = io.code_identity(repository)
+    assert changed["sources_sha256"] != before["sources_sha256"]
+    assert len({io.code_version(c) for c in (before, notes, changed)}) == 3
+    git(repository, "commit", "-qam", "second")
+    assert io.code_identity(repository)["commit"] != before["commit"]
+
+
+def test_without_git_the_sources_still_say_which_code(tmp_path):
+    (tmp_path / "renderers").mkdir()
+    (tmp_path / "renderers" / "draw.py").write_text("X = 1\n")
+    code = io.code_identity(tmp_path)
+    assert code["commit"] is None and code["dirty"] is None
+    assert io.code_version(code).startswith("no-git/src:")
+    assert io.code_version(None) == "unknown"
+
+
+def test_records_carry_the_code_through_machine():
+    assert io.code_of({"machine": io.machine()}) == io.code_identity()
+    assert io.code_of({"code": {"sources_sha256": "ab"}, "machine": {}}) == {"sources_sha256": "ab"}
