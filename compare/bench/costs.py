@@ -12,9 +12,12 @@ import math
 
 import numpy as np
 
+from renderers.registry import MESH_METHODS, OURS
+
 from ..stats import compare_intervals
 
-MESH_METHODS = ("raster", "trace")
+# Our techniques that draw the mesh (the registry's mesh methods are ours and the peers').
+OUR_MESH_METHODS = tuple(m for m in OURS if m in MESH_METHODS)
 KEYS = ("setup_s", "render_s", "total_s")
 
 
@@ -83,7 +86,7 @@ def growth_at(f: dict, n: int) -> float:
 def fits(records) -> dict:
     """:func:`fit` for every method and timing key of the cost group."""
     return {m: {key: fit(series(records, m, key), "level" if m == "march" else "triangle") for key in KEYS}
-            for m in (*MESH_METHODS, "march")}
+            for m in (*OUR_MESH_METHODS, "march")}
 
 
 def crossover(records, method: str, key: str = "total_s", group: str = "cost", size=None) -> dict:
@@ -123,7 +126,7 @@ def crossover_by_size(records, key: str = "total_s") -> dict:
     out = {}
     for size in sorted(sizes, key=lambda s: s[0] * s[1]):
         out[size] = {}
-        for method in MESH_METHODS:
+        for method in OUR_MESH_METHODS:
             found = crossover(records, method, key, "cost", size)
             if not found["levels"]:
                 found = crossover(records, method, key, "resolution", size)

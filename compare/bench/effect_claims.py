@@ -1,13 +1,24 @@
 """The seeds' claims about effects, judged from one ``python -m compare effects`` record.
 
-Each claim is a function of the record returning the seed's words, the rule
-(the docstring of its ``..._verdict`` function, which decides), the verdict
-and the figure. Times are medians of the record's repeats with min/max; a
-time "within noise" is one whose difference is inside the two spreads.
+Each claim is a :class:`compare.bench.protocol.Claim` measured from the
+record alone (``Inputs.effects``): its figures, the rule (a string beside
+its verdict function, which decides) and the verdict. Times are medians of
+the record's repeats with min/max; a time "within noise" is one whose
+difference is inside the two spreads.
 """
 from __future__ import annotations
 
-import inspect
+from .protocol import (
+    DOES_NOT_HOLD,
+    EFFECTS,
+    EFFECTS_COMMAND,
+    HOLDS,
+    IN_PART,
+    SEED_OUTCOMES,
+    Claim,
+    Measured,
+    number,
+)
 
 SEED_LAMBERT = ("This is super simple to implement and it makes things look way better with only a marginal "
                 "increase in processing time because we don't actually have to cast any new rays. / [inverse-square] "
@@ -22,13 +33,8 @@ SEED_SOFT = "Another effect Is soft shadows. And again, it doesn't add much comp
 SEED_MODULO = "Suddenly, we have an infinite number of spheres, and it runs at nearly the same speed."
 SEED_BUDGET_001 = ("Given that about half of the picture is sky, we need to cast an additional 180,000 or so rays [...] "
                    "another 140,000 rays for this scenario bringing our total to 680,000 rays")
-COMMAND = "python -m compare effects"
 # "Marginal" and "not much": at most this share of the plain frame's render time.
 MARGINAL = 0.10
-
-
-def _rule(verdict_fn) -> str:
-    return " ".join(inspect.getdoc(verdict_fn).split())
 
 
 def _cell(record, effect, method):
@@ -48,121 +54,157 @@ def _within_noise(cell, plain) -> bool:
     return cell["render_s"]["min"] <= plain["render_s"]["max"] and plain["render_s"]["min"] <= cell["render_s"]["max"]
 
 
-def _row(seed, words, verdict_fn, verdict, number, section="effects") -> dict:
-    return {"seed": seed, "claim": words, "rule": _rule(verdict_fn), "verdict": verdict, "number": number,
-            "command": COMMAND, "section": section}
+def _claim(name, seed, words, rule, measure, judge, outcomes=SEED_OUTCOMES) -> Claim:
+    """An effect claim: measured from the effects record, by ``python -m compare effects``."""
+    return Claim(name, seed, words, rule, EFFECTS, measure=lambda inputs: measure(inputs.effects), judge=judge,
+                 command=EFFECTS_COMMAND, outcomes=outcomes)
+
+
+FREE_RULE = ("Holds when the effect adds no ray, step or DE evaluation and its extra render time is within the "
+             "repeats' spread or at most 10% (MARGINAL) of the plain march; in part when it adds no work but costs "
+             "more time than that; does not hold when it adds work.")
 
 
 def free_verdict(extra_evaluations: int, overhead: float, noise: bool) -> str:
-    """Holds when the effect adds no ray, step or DE evaluation and its extra render time is within the
-    repeats' spread or at most 10% (MARGINAL) of the plain march; in part when it adds no work but costs
-    more time than that; does not hold when it adds work."""
+    """:data:`FREE_RULE` on the effect's extra work, its time's share over the plain march, and its noise."""
     if extra_evaluations:
-        return "does not hold"
-    return "holds" if noise or overhead <= MARGINAL else "holds in part"
+        return DOES_NOT_HOLD
+    return HOLDS if noise or overhead <= MARGINAL else IN_PART
 
 
-def _free(record, effect, seed, words) -> dict:
+def _free(record, effect) -> Measured:
     cell, plain = _cell(record, effect, "march"), _cell(record, "light", "march")
     extra = sum(sum(v.values()) for v in cell["extra_work"].values())
     overhead = _overhead(cell, plain)
-    return _row(seed, words, free_verdict, free_verdict(extra, overhead, _within_noise(cell, plain)),
-                f"march {effect}: {_ms(cell['render_s'])} against {_ms(plain['render_s'])} without "
-                f"({100 * overhead:+.0f}%), {extra:,} extra DE steps")
+    return Measured({"extra_evaluations": extra, "overhead": overhead, "within_noise": _within_noise(cell, plain)},
+                    f"march {effect}: {_ms(cell['render_s'])} against {_ms(plain['render_s'])} without "
+                    f"({100 * overhead:+.0f}%), {extra:,} extra DE steps")
 
 
-def ao_free(record) -> dict:
-    return _free(record, "ao", "000", SEED_AO_FREE)
+def _judge_free(d) -> str:
+    return free_verdict(d["extra_evaluations"], number(d["overhead"]), d["within_noise"])
 
 
-def glow_free(record) -> dict:
-    return _free(record, "glow", "000", SEED_GLOW)
+AO_FREE = _claim("ao_free", "000", SEED_AO_FREE, FREE_RULE, lambda record: _free(record, "ao"), _judge_free)
+GLOW_FREE = _claim("glow_free", "000", SEED_GLOW, FREE_RULE, lambda record: _free(record, "glow"), _judge_free)
+
+
+SOFT_RULE = ("Holds when march's soft shadows take no more steps than its hard shadows (the same shadow march) and at "
+             "most 10% more render time; in part when they cost more than that but still less than trace's N-ray area "
+             "light does over its hard shadows; does not hold otherwise.")
 
 
 def soft_verdict(extra_over_hard: int, overhead_over_hard: float, trace_factor: float) -> str:
-    """Holds when march's soft shadows take no more steps than its hard shadows (the same shadow march)
-    and at most 10% more render time; in part when they cost more than that but still less than trace's
-    N-ray area light does over its hard shadows; does not hold otherwise."""
+    """:data:`SOFT_RULE` on march's extra steps and time over its hard shadows, and trace's factor."""
     if extra_over_hard <= 0 and overhead_over_hard <= MARGINAL:
-        return "holds"
-    return "holds in part" if trace_factor > 1 + overhead_over_hard else "does not hold"
+        return HOLDS
+    return IN_PART if trace_factor > 1 + overhead_over_hard else DOES_NOT_HOLD
 
 
-def soft_cheap(record) -> dict:
+def soft_cheap(record) -> Measured:
     soft, hard = _cell(record, "soft-shadows", "march"), _cell(record, "shadows", "march")
     steps = sum((soft["extra_work"].get("steps_by_kind") or {}).values())
     hard_steps = sum((hard["extra_work"].get("steps_by_kind") or {}).values())
     overhead = _overhead(soft, hard)
     t_soft, t_hard = _cell(record, "soft-shadows", "trace"), _cell(record, "shadows", "trace")
     factor = t_soft["render_s"]["median"] / t_hard["render_s"]["median"]
-    return _row("000", SEED_SOFT, soft_verdict, soft_verdict(steps - hard_steps, overhead, factor),
-                f"march soft {_ms(soft['render_s'])} vs hard {_ms(hard['render_s'])} ({100 * overhead:+.0f}%, "
-                f"{steps - hard_steps:+,} steps); trace's area light costs x{factor:.1f} its "
-                f"hard shadows")
+    return Measured({"extra_steps_over_hard": steps - hard_steps, "overhead_over_hard": overhead,
+                     "trace_factor": factor},
+                    f"march soft {_ms(soft['render_s'])} vs hard {_ms(hard['render_s'])} ({100 * overhead:+.0f}%, "
+                    f"{steps - hard_steps:+,} steps); trace's area light costs x{factor:.1f} its hard shadows")
+
+
+SOFT_CHEAP = _claim("soft_cheap", "000", SEED_SOFT, SOFT_RULE, soft_cheap,
+                    lambda d: soft_verdict(d["extra_steps_over_hard"], number(d["overhead_over_hard"]),
+                                           number(d["trace_factor"])))
+
+
+MODULO_RULE = ("Holds when march's render time at the most copies measured is at most 1.5x its time for one copy "
+               "(\"nearly the same speed\"); in part up to 3x; does not hold beyond.")
 
 
 def modulo_verdict(ratio: float) -> str:
-    """Holds when march's render time at the most copies measured is at most 1.5x its time for one copy
-    ("nearly the same speed"); in part up to 3x; does not hold beyond."""
-    return "holds" if ratio <= 1.5 else "holds in part" if ratio <= 3.0 else "does not hold"
+    """:data:`MODULO_RULE` on march's render ratio, most copies over one."""
+    return HOLDS if ratio <= 1.5 else IN_PART if ratio <= 3.0 else DOES_NOT_HOLD
 
 
-def modulo(record) -> dict:
+def modulo(record) -> Measured:
     from .effects import mesh_repetition_text, repetition_growth
 
     march = repetition_growth(record["repetition"], "march")
     one, most = march["first"], march["last"]
-    return _row("000", SEED_MODULO, modulo_verdict, modulo_verdict(march["render_ratio"]),
-                f"march: {most['copies']} copies render in {_ms(most['render_s'])} against {_ms(one['render_s'])} "
-                f"for {one['copies']} cop{'y' if one['copies'] == 1 else 'ies'} (x{march['render_ratio']:.2f}); " + mesh_repetition_text(record["repetition"]))
+    return Measured({"render_ratio": march["render_ratio"], "copies": most["copies"]},
+                    f"march: {most['copies']} copies render in {_ms(most['render_s'])} against {_ms(one['render_s'])} "
+                    f"for {one['copies']} cop{'y' if one['copies'] == 1 else 'ies'} (x{march['render_ratio']:.2f}); "
+                    + mesh_repetition_text(record["repetition"]))
+
+
+MODULO = _claim("modulo", "000", SEED_MODULO, MODULO_RULE, modulo, lambda d: modulo_verdict(number(d["render_ratio"])))
+
+
+LAMBERT_RULE = ("Holds when trace's lit frame casts no ray beyond one per pixel and shading (Lambert and inverse "
+                "square, on the host) is at most 10% of its render time; in part when no rays are added but shading "
+                "takes more; does not hold when shading adds rays.")
 
 
 def lambert_verdict(extra_rays: int, shading_share: float) -> str:
-    """Holds when trace's lit frame casts no ray beyond one per pixel and shading (Lambert and inverse
-    square, on the host) is at most 10% of its render time; in part when no rays are added but shading
-    takes more; does not hold when shading adds rays."""
+    """:data:`LAMBERT_RULE` on trace's rays beyond the primary ones and its shading's share of the render."""
     if extra_rays:
-        return "does not hold"
-    return "holds" if shading_share <= MARGINAL else "holds in part"
+        return DOES_NOT_HOLD
+    return HOLDS if shading_share <= MARGINAL else IN_PART
 
 
-def lambert(record) -> dict:
+def lambert(record) -> Measured:
     cell = _cell(record, "light", "trace")
     parts = cell.get("render_parts") or {}
     share = parts.get("secondary_s", 0.0) / max(sum(parts.values()), 1e-12)
     rays = cell.get("rays_by_kind") or {}
     extra = sum(v for k, v in rays.items() if k != "primary")
-    return _row("001", SEED_LAMBERT, lambert_verdict, lambert_verdict(extra, share),
-                f"trace, lit by one point light: {rays.get('primary', 0):,} primary rays and {extra:,} others; "
-                f"shading is {100 * share:.0f}% of its {_ms(cell['render_s'])} render")
+    return Measured({"extra_rays": extra, "shading_share": share},
+                    f"trace, lit by one point light: {rays.get('primary', 0):,} primary rays and {extra:,} others; "
+                    f"shading is {100 * share:.0f}% of its {_ms(cell['render_s'])} render")
+
+
+LAMBERT = _claim("lambert", "001", SEED_LAMBERT, LAMBERT_RULE, lambert,
+                 lambda d: lambert_verdict(d["extra_rays"], number(d["shading_share"])))
+
+
+LIGHTS_RULE = ("Holds when trace's shadow rays at 2 and 4 lights are exactly 2x and 4x those at 1 light; does not "
+               "hold otherwise (no partial verdict: the count either doubles or it does not).")
 
 
 def lights_verdict(proportional: bool) -> str:
-    """Holds when trace's shadow rays at 2 and 4 lights are exactly 2x and 4x those at 1 light; does not
-    hold otherwise (no partial verdict: the count either doubles or it does not)."""
-    return "holds" if proportional else "does not hold"
+    """:data:`LIGHTS_RULE`."""
+    return HOLDS if proportional else DOES_NOT_HOLD
 
 
-def lights(record) -> dict:
+def lights(record) -> Measured:
     rows = {(r["method"], r["lights"]): r for r in record["lights"]}
     shadow = {k: rows[("trace", k)]["rays_by_kind"]["shadow"] for k in (1, 2, 4)}
-    ok = shadow[2] == 2 * shadow[1] and shadow[4] == 4 * shadow[1]
     times = ", ".join(f"{k} lights {_ms(rows[('trace', k)]['render_s'])}" for k in (1, 2, 4))
     march = ", ".join(f"{k}: {_ms(rows[('march', k)]['render_s'])}" for k in (1, 2, 4) if ("march", k) in rows)
     raster = ", ".join(f"{k}: {(rows[('raster', k)].get('passes_by_kind') or {}).get('shadow_map', '?')} shadow maps"
                        for k in (1, 2, 4) if ("raster", k) in rows)
-    return _row("001", SEED_LIGHTS, lights_verdict, lights_verdict(ok),
-                f"trace shadow rays {shadow[1]:,} / {shadow[2]:,} / {shadow[4]:,} for 1 / 2 / 4 lights ({times}); "
-                f"march {march}; raster {raster}")
+    return Measured({"shadow_rays": shadow,
+                     "proportional": shadow[2] == 2 * shadow[1] and shadow[4] == 4 * shadow[1]},
+                    f"trace shadow rays {shadow[1]:,} / {shadow[2]:,} / {shadow[4]:,} for 1 / 2 / 4 lights "
+                    f"({times}); march {march}; raster {raster}")
+
+
+LIGHTS = _claim("lights", "001", SEED_LIGHTS, LIGHTS_RULE, lights, lambda d: lights_verdict(d["proportional"]),
+                outcomes=(HOLDS, DOES_NOT_HOLD))
+
+
+REFLECTIONS_RULE = ("Holds when neither other technique can draw reflections within reflections; in part when the "
+                    "rasterizer cannot but the marcher matches trace's image (mean error at most 2 of 255, at most 1% "
+                    "of pixels off by more than 8); does not hold when the rasterizer can.")
 
 
 def reflections_verdict(raster_can: bool, march_matches: bool) -> str:
-    """Holds when neither other technique can draw reflections within reflections; in part when the
-    rasterizer cannot but the marcher matches trace's image (mean error at most 2 of 255, at most 1% of
-    pixels off by more than 8); does not hold when the rasterizer can."""
+    """:data:`REFLECTIONS_RULE`."""
     if raster_can:
-        return "does not hold"
-    return "holds in part" if march_matches else "holds"
+        return DOES_NOT_HOLD
+    return IN_PART if march_matches else HOLDS
 
 
 def _march_matches(error) -> bool:
@@ -170,17 +212,20 @@ def _march_matches(error) -> bool:
     return bool(image) and image["mean_abs"] <= 2.0 and image["above_8_fraction"] <= 0.01
 
 
-def reflections(record) -> dict:
+def reflections(record) -> Measured:
     raster = _cell(record, "reflections:2", "raster")
     march = _cell(record, "reflections:2", "march")
     rows = {(r["method"], r["depth"]): r for r in record["reflections"]}
     by_depth = "; ".join(
         f"depth {d}: trace {rows[('trace', d)]['rays_by_kind']['reflection']:,} rays {_ms(rows[('trace', d)]['render_s'])}, "
         f"march {_ms(rows[('march', d)]['render_s'])}" for d in (1, 2, 6) if ("trace", d) in rows and ("march", d) in rows)
-    matches = _march_matches(march.get("error"))
-    return _row("001", SEED_REFLECTIONS, reflections_verdict,
-                reflections_verdict(raster["kind"] != "not possible", matches),
-                f"raster: {raster['kind']}; march at depth 2 against trace: {_error_text(march.get('error'))}; {by_depth}")
+    return Measured({"raster_can": raster["kind"] != "not possible", "march_matches": _march_matches(march.get("error"))},
+                    f"raster: {raster['kind']}; march at depth 2 against trace: {_error_text(march.get('error'))}; "
+                    f"{by_depth}")
+
+
+REFLECTIONS = _claim("reflections", "001", SEED_REFLECTIONS, REFLECTIONS_RULE, reflections,
+                     lambda d: reflections_verdict(d["raster_can"], d["march_matches"]))
 
 
 def _error_text(error) -> str:
@@ -189,58 +234,58 @@ def _error_text(error) -> str:
                                           f"{100 * image['above_8_fraction']:.2f}% of pixels off by more than 8")
 
 
+LIKE_TRACING_RULE = ("Holds when march's hard-shadow mask passes the shadow check against trace's (every mismatch "
+                     "within march's shadow resolution of trace's boundary, up to SHADOW_UNEXPLAINED_FRACTION) and its "
+                     "reflections match trace's image (as in the reflections rule); in part when one of the two does; "
+                     "else does not hold.")
+
+
 def like_tracing_verdict(shadows_pass: bool, reflections_match: bool) -> str:
-    """Holds when march's hard-shadow mask passes the shadow check against trace's (every mismatch within
-    march's shadow resolution of trace's boundary, up to SHADOW_UNEXPLAINED_FRACTION) and its reflections
-    match trace's image (as in the reflections rule); in part when one of the two does; else does not hold."""
-    return {2: "holds", 1: "holds in part"}.get(int(shadows_pass) + int(reflections_match), "does not hold")
+    """:data:`LIKE_TRACING_RULE`."""
+    return {2: HOLDS, 1: IN_PART}.get(int(shadows_pass) + int(reflections_match), DOES_NOT_HOLD)
 
 
-def like_tracing(record) -> dict:
+def like_tracing(record) -> Measured:
     shadow = (_cell(record, "shadows", "march").get("error") or {}).get("shadow") or {}
     march = _cell(record, "reflections:2", "march")
-    passes = bool(shadow.get("passes"))
-    return _row("000", SEED_LIKE_TRACING, like_tracing_verdict,
-                like_tracing_verdict(passes, _march_matches(march.get("error"))),
-                f"shadow masks: {100 * shadow.get('mismatch_fraction', float('nan')):.2f}% of {shadow.get('judged', 0):,} "
-                f"pixels differ, {100 * shadow.get('unexplained_fraction', float('nan')):.3f}% unexplained; "
-                f"reflections: {_error_text(march.get('error'))}")
+    return Measured({"shadows_pass": bool(shadow.get("passes")), "reflections_match": _march_matches(march.get("error"))},
+                    f"shadow masks: {100 * shadow.get('mismatch_fraction', float('nan')):.2f}% of "
+                    f"{shadow.get('judged', 0):,} pixels differ, {100 * shadow.get('unexplained_fraction', float('nan')):.3f}% "
+                    f"unexplained; reflections: {_error_text(march.get('error'))}")
+
+
+LIKE_TRACING = _claim("like_tracing", "000", SEED_LIKE_TRACING, LIKE_TRACING_RULE, like_tracing,
+                      lambda d: like_tracing_verdict(d["shadows_pass"], d["reflections_match"]))
+
+
+BUDGET_RULE = ("Holds when the seed's counting rules hold (one primary ray a pixel, one shadow ray a hit per light, "
+               "one reflection ray a reflective hit per bounce), its premise holds here (sky 40..60% of the frame) and "
+               "the total is within 10% of 680,000; in part when only the rules hold; does not hold otherwise.")
+SEED_TOTAL = 680_000
 
 
 def budget_verdict(rules_hold: bool, total: int, seed_total: int, sky: float) -> str:
-    """Holds when the seed's counting rules hold (one primary ray a pixel, one shadow ray a hit per light,
-    one reflection ray a reflective hit per bounce), its premise holds here (sky 40..60% of the frame) and
-    the total is within 10% of 680,000; in part when only the rules hold; does not hold otherwise."""
+    """:data:`BUDGET_RULE`."""
     if not rules_hold:
-        return "does not hold"
-    return "holds" if 0.4 <= sky <= 0.6 and abs(total - seed_total) <= 0.1 * seed_total else "holds in part"
+        return DOES_NOT_HOLD
+    return HOLDS if 0.4 <= sky <= 0.6 and abs(total - seed_total) <= 0.1 * seed_total else IN_PART
 
 
-def ray_budget(record) -> dict:
+def ray_budget(record) -> Measured:
     rows = record["ray_budget"]
     one = next(r for r in rows if r["depth"] == 1)
     w, h = one["size"]
     rules = (one["rays"]["primary"] == w * h and one["rays"]["reflection"] == one["tetrahedron_hits"]
              and one["rays"]["shadow"] >= one["hits"])
-    seed_total = 680_000
     lines = "; ".join(f"depth {r['depth']}: {r['line']}" for r in rows)
-    return _row("001", SEED_BUDGET_001, budget_verdict, budget_verdict(rules, one["total"], seed_total, 1 - one["covered"]),
-                f"{lines} (seed: {one['seed_line']}); {100 * one['covered']:.0f}% of the frame is object or ground "
-                f"(the seed assumes half), the tetrahedron {100 * one['tetrahedron_covered']:.0f}%; shadow rays "
-                f"beyond the hits test the points mirror rays reach")
+    return Measured({"rules_hold": rules, "total": one["total"], "sky": 1 - one["covered"]},
+                    f"{lines} (seed: {one['seed_line']}); {100 * one['covered']:.0f}% of the frame is object or "
+                    f"ground (the seed assumes half), the tetrahedron {100 * one['tetrahedron_covered']:.0f}%; shadow "
+                    f"rays beyond the hits test the points mirror rays reach")
 
 
-CLAIMS = (lambert, lights, ray_budget, reflections, like_tracing, ao_free, glow_free, soft_cheap, modulo)
+RAY_BUDGET = _claim("ray_budget", "001", SEED_BUDGET_001, BUDGET_RULE, ray_budget,
+                    lambda d: budget_verdict(d["rules_hold"], d["total"], SEED_TOTAL, number(d["sky"])))
 
-
-def all_claims(record) -> list[dict]:
-    """Every effect claim's row; a claim this record cannot judge says why instead."""
-    out = []
-    for claim in CLAIMS:
-        try:
-            out.append(claim(record))
-        except (KeyError, StopIteration, ZeroDivisionError, TypeError) as error:  # TypeError: no rows (None)
-            out.append({"seed": "", "claim": claim.__name__, "rule": "", "verdict": "not measured",
-                        "number": f"the effects record lacks what it needs ({type(error).__name__}: {error})",
-                        "command": COMMAND, "section": "effects"})
-    return out
+# The report's order.
+CLAIMS = (LAMBERT, LIGHTS, RAY_BUDGET, REFLECTIONS, LIKE_TRACING, AO_FREE, GLOW_FREE, SOFT_CHEAP, MODULO)

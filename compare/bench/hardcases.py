@@ -1,31 +1,24 @@
 """Hard cases: scenes where a technique is pushed past what it resolves.
 
-Each case is a :class:`HardCase`: a measuring function that renders a scene
+Each case is a :class:`compare.bench.protocol.Claim` like every seed claim,
+made by :func:`hard_case` from a measuring function that renders a scene
 built to hurt one technique and measures it against the exact float64
-reference (``renderers.exact``), plus the words that say what to expect, which
-setting fixes it, and a *rule*: a test over the case's own numbers that says
-whether the case behaved as the words expect (failed where a failure is
-expected, held up where it should). Calling a case,
-``case(quick=False)``, returns its row::
+reference (``renderers.exact``): the words say what to expect, ``fix`` which
+setting fixes it, and the *rule* is a test over the case's own numbers that
+says whether the case behaved as the words expect (failed where a failure is
+expected, held up where it should): "as expected" or "NOT as expected".
 
-    {"case": name, "what_to_expect": ..., "fix": which setting fixes it,
-     "rule": the rule in words, "verdict": "as expected" or "NOT as expected",
-     "headline": one line of the key numbers, "numbers": {...},
-     "image": (H, W, 3) uint8 or None}
-
-:func:`run_all` runs :data:`CASES` in order; :func:`files` gives what
-``python -m compare hardcases [--quick] [--out DIR]`` writes: ``hardcases.json``,
-one PNG per case and ``index.md`` (with a verdict column). Nothing here is
-asserted: a verdict reports, ``tests/test_hardcases.py`` holds the measured
-behaviour and checks that every verdict in the quick run is "as expected".
+:data:`CASES` lists them in order; ``python -m compare hardcases [--quick]
+[--out DIR]`` runs them from the registry (:mod:`compare.bench.claims`) and
+writes :func:`files`: ``hardcases.json``, one PNG per case and ``index.md``
+(with a verdict column). Nothing here is asserted: a verdict reports,
+``tests/bench/test_hardcases.py`` holds the measured behaviour and checks
+that every verdict in the quick run is "as expected".
 """
 from __future__ import annotations
 
 import math
-import sys
-import time
-from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import Callable
 
 import numpy as np
 
@@ -33,92 +26,42 @@ from renderers import OURS, render_each
 from scenes.status import HIT, MISS, UNRESOLVED
 
 from .. import maps
-from ..io import json_text, jsonable
+from ..io import json_text, machine, now
 from ..score import PixelSample, percent, score
+from .protocol import (
+    AS_EXPECTED,
+    CASE_OUTCOMES,
+    HARD_CASES_SECTION,
+    HARDCASES,
+    RENDERS,
+    Claim,
+    Measured,
+    expected,
+    number,
+)
 
 _SEP = 2  # pixels of white between the panels of a case image
-AS_EXPECTED, NOT_AS_EXPECTED = "as expected", "NOT as expected"
 
 
-# --------------------------------------------------------------------------
-# the skeleton
-# --------------------------------------------------------------------------
+def hard_case(*, expect: str, fix: str, rule: str, holds: Callable[[dict], bool]):
+    """Decorator: turn ``measure(quick) -> Measured`` into a hard case of the same name.
 
-class Measured(NamedTuple):
-    """What a case's measuring function returns: all that differs between cases."""
-
-    numbers: dict
-    headline: str
-    image: np.ndarray | None
-
-
-@dataclass(frozen=True)
-class HardCase:
-    """One hard case: how it is measured, what should happen and how to tell.
-
-    Attributes
+    Parameters
     ----------
-    name : str
-        The case's name, the ``"case"`` of its row and part of its PNG's name.
     expect : str
-        What the technique is expected to do here (the row's ``"what_to_expect"``).
+        What the technique is expected to do here (the claim's words).
     fix : str
         Which setting fixes it, if anything needs fixing.
     rule : str
         ``holds`` in words, for the row and ``index.md``.
     holds : callable
-        ``holds(numbers) -> bool``: whether ``numbers`` show the expected behaviour.
-    measure : callable
-        ``measure(quick) -> Measured``: renders and measures the case.
-    """
-
-    name: str
-    expect: str
-    fix: str
-    rule: str
-    holds: Callable[[dict], bool]
-    measure: Callable[[bool], Measured]
-
-    def verdict(self, numbers: dict) -> str:
-        """``"as expected"`` if ``numbers`` pass the rule, else ``"NOT as expected"``.
-
-        Parameters
-        ----------
-        numbers : dict
-            The case's numbers, live or as read back from ``hardcases.json``.
-        """
-        # Judge the JSON form (nan -> None, inf -> "inf", numpy -> Python) so a stored
-        # hardcases.json gets the very verdict the live run printed.
-        return AS_EXPECTED if bool(self.holds(jsonable(numbers))) else NOT_AS_EXPECTED
-
-    def __call__(self, quick: bool = False) -> dict:
-        """Measure the case and build its row (see the module docstring)."""
-        measured = self.measure(quick)
-        return {"case": self.name, "what_to_expect": self.expect, "fix": self.fix, "rule": self.rule,
-                "verdict": self.verdict(measured.numbers), "headline": measured.headline,
-                "numbers": measured.numbers, "image": measured.image}
-
-
-def hard_case(*, expect: str, fix: str, rule: str, holds: Callable[[dict], bool]):
-    """Decorator: turn ``measure(quick) -> Measured`` into a :class:`HardCase` of the same name.
-
-    Parameters
-    ----------
-    expect, fix, rule, holds
-        As in :class:`HardCase`.
+        ``holds(numbers) -> bool``: whether ``numbers`` (their JSON form) show the expected behaviour.
     """
     def wrap(measure):
-        return HardCase(measure.__name__, expect, fix, rule, holds, measure)
+        return Claim(measure.__name__, "", expect, rule, RENDERS, measure=lambda inputs: measure(inputs.quick),
+                     judge=expected(holds), command=HARDCASES, section=HARD_CASES_SECTION, outcomes=CASE_OUTCOMES,
+                     fix=fix)
     return wrap
-
-
-def _f(x) -> float:
-    """A number from the JSON form: ``None`` (a nan) -> nan, ``"inf"`` -> inf.
-
-    Comparisons with nan are False, so a figure that could not be measured
-    never confirms an expectation.
-    """
-    return math.nan if x is None else float(x)
 
 
 # --------------------------------------------------------------------------
@@ -161,12 +104,6 @@ def _vs(frame, reference) -> dict:
         "depth_rel_p99": depth["rel_p99"],
         "depth_rel_max": depth["rel_max"],
     }
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
 
 
 # --------------------------------------------------------------------------
@@ -264,7 +201,7 @@ def fold_plane(quick=False):
 
 def _inside_holds(i) -> bool:
     pixels = i["size"][0] * i["size"][1]
-    mesh_exits = all(i[m]["mismatch_px"] == 0 and _f(i[m]["depth_rel_max"]) < 1e-5 for m in ("raster", "trace"))
+    mesh_exits = all(i[m]["mismatch_px"] == 0 and number(i[m]["depth_rel_max"]) < 1e-5 for m in ("raster", "trace"))
     m = i["march"]
     return mesh_exits and m["hit_px"] == m["depth_zero_px"] == pixels and m["steps_max"] == 1
 
@@ -422,7 +359,7 @@ def _touch_points_holds(t) -> bool:
     back, rays = t["distance_to_point"], [t[k] for k in t if k.startswith("v")]
 
     def lands(row, method):  # a hit at the point itself or at the next surface behind it
-        got = _f(row[method]["t"])
+        got = number(row[method]["t"])
         return row[method]["status"] == HIT and (abs(got - back) < 1e-3 or abs(got - row["exact_t_after_touch"]) < 1e-3)
 
     return (len(rays) == 6 and all(r["march"]["at_touch"] for r in rays)
@@ -644,7 +581,7 @@ def eps_tiny(quick=False):
 def _step_over_holds(s) -> bool:
     one, two = s["step_1"], s["step_2"]
     return (two["mismatch_px"] > 2 * one["mismatch_px"] and two["miss_where_ref_hits"] > one["miss_where_ref_hits"]
-            and _f(two["depth_rel_p99"]) > _f(one["depth_rel_p99"]))
+            and number(two["depth_rel_p99"]) > number(one["depth_rel_p99"]))
 
 
 @hard_case(
@@ -717,8 +654,8 @@ def step_under(quick=False):
 
 
 def _near_plane_holds(r) -> bool:
-    default, u24 = _f(r["unorm24_near_default"]["depth_rel_p99"]), _f(r["unorm24_near_1e-06"]["depth_rel_p99"])
-    return u24 > 1e-2 and u24 > 1000 * default and _f(r["float32_near_1e-06"]["depth_rel_p99"]) < 1e-5
+    default, u24 = number(r["unorm24_near_default"]["depth_rel_p99"]), number(r["unorm24_near_1e-06"]["depth_rel_p99"])
+    return u24 > 1e-2 and u24 > 1000 * default and number(r["float32_near_1e-06"]["depth_rel_p99"]) < 1e-5
 
 
 @hard_case(
@@ -752,64 +689,41 @@ def near_plane(quick=False):
     return Measured(numbers, headline, _strip(panels))
 
 
-CASES = [grazing, fold_plane, inside, far_away, touch_points, high_n, eps_tiny, step_over, step_under, near_plane]
+CASES = (grazing, fold_plane, inside, far_away, touch_points, high_n, eps_tiny, step_over, step_under, near_plane)
 
 
 # --------------------------------------------------------------------------
-# command line
+# what ``python -m compare hardcases`` writes (it runs the cases from the registry)
 # --------------------------------------------------------------------------
-
-def run_all(quick=False, progress=True) -> list:
-    """Run every case of :data:`CASES` in order.
-
-    Parameters
-    ----------
-    quick : bool
-        Smaller images and fewer levels.
-    progress : bool
-        Print one line a case (time, verdict, headline) to stderr.
-
-    Returns
-    -------
-    list of dict
-        The rows (see the module docstring), each with its ``"seconds"``.
-    """
-    rows = []
-    for k, case in enumerate(CASES, 1):
-        if progress:
-            print(f"[{k}/{len(CASES)}] {case.name} ...", file=sys.stderr, end="", flush=True)
-        row, seconds = _timed(lambda: case(quick=quick))
-        row["seconds"] = seconds
-        if progress:
-            print(f" {seconds:.1f} s, {row['verdict']}: {row['headline']}", file=sys.stderr)
-        rows.append(row)
-    return rows
-
 
 def _index(rows) -> str:
     lines = ["# Hard cases", "", "| # | case | verdict | numbers | fix | image |", "|---|---|---|---|---|---|"]
     for k, row in enumerate(rows, 1):
-        image = f"![{row['case']}]({k:02d}_{row['case']}.png)" if row.get("image") is not None else "-"
+        image = f"![{row['name']}]({k:02d}_{row['name']}.png)" if row.get("image") is not None else "-"
         # Bold the exceptions so a broken expectation stands out in a column of "as expected".
         verdict = row["verdict"] if row["verdict"] == AS_EXPECTED else f"**{row['verdict']}**"
-        cells = [str(k), row["case"], verdict, row["headline"], row["fix"], image]
+        cells = [str(k), row["name"], verdict, row["figure"], row["fix"], image]
         lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
     lines += ["", "## What to expect, and the rule that judges it", ""]
     for k, r in enumerate(rows, 1):
         pad = " " * len(f"{k}. ")  # indent the rule under its item's text, so it stays inside the list item
-        lines += [f"{k}. **{r['case']}**: {r['what_to_expect']}", "",
+        lines += [f"{k}. **{r['name']}**: {r['claim']}", "",
                   f"{pad}*Rule*: {r['rule']}. *Verdict*: {r['verdict']}.", ""]
     return "\n".join(lines)
 
 
 def files(rows, quick: bool) -> dict:
-    """``{name: writer(path)}`` of the hard-case outputs, for :func:`compare.io.write_outputs`."""
+    """``{name: writer(path)}`` of the hard-case outputs, for :func:`compare.io.write_outputs`.
+
+    ``rows`` are the cases' rows (:meth:`compare.bench.protocol.Claim.run`), each with its ``seconds``.
+    """
     from skimage.io import imsave
 
     record = [{k: v for k, v in r.items() if k != "image"} for r in rows]
-    out = {"hardcases.json": lambda p: p.write_text(json_text({"quick": bool(quick), "cases": record}))}
+    ran = {"quick": bool(quick), "machine": machine(), "date": now()}  # the code that ran them is the machine's
+    out = {"hardcases.json": lambda p: p.write_text(json_text({**ran, "cases": record}))}
     for k, row in enumerate(rows, 1):
         if row.get("image") is not None:
-            out[f"{k:02d}_{row['case']}.png"] = (lambda image: lambda p: imsave(p, image, check_contrast=False))(row["image"])
+            out[f"{k:02d}_{row['name']}.png"] = (lambda image: lambda p: imsave(p, image, check_contrast=False))(row["image"])
     out["index.md"] = lambda p: p.write_text(_index(rows))
     return out

@@ -63,7 +63,7 @@ def plot_total(records, path) -> None:
             rows = costs.series(records, method, "total_s")
             if rows:
                 _errorbars(ax, rows, color, method, fmt="o-")
-        for method in costs.MESH_METHODS:
+        for method in costs.OUR_MESH_METHODS:
             found = costs.crossover(records, method, "total_s")
             if found["crossover_n"] is not None:
                 ax.axvline(found["crossover_n"] - 0.5, color=COLORS[method], ls="--", alpha=0.6,

@@ -9,11 +9,11 @@ this run; every ranking rests on disjoint bootstrap intervals.
 """
 from __future__ import annotations
 
-import inspect
 import json
 import shutil
 import sys
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +22,13 @@ from renderers import OURS, render_each
 from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
+from ..io import code_identity, code_of, code_version
 from ..stats import compare_intervals
-from . import claims, costs, plots
+from . import claims, cost_claims, costs, plots
 from . import sweep as sweeps
 from .doc import Doc, link, ms, timing_cell
 from .plots import COLORS, figure
+from .protocol import CLAIMS_SECTION, NOT_MEASURED, Inputs
 
 # What a peer does differently from ours, stated beside every ratio.
 PEER_DIFFERENCES = {
@@ -80,7 +82,8 @@ def showcase(n, size, out_dir):
     from renderers import exact
     from scenes import Scene, view_camera
 
-    from .. import maps, metrics
+    from .. import maps
+    from ..score import compare_frames
 
     scene = Scene(n, view_camera(*size))
     frames = render_each(OURS, scene)
@@ -93,7 +96,7 @@ def showcase(n, size, out_dir):
             ax.imshow(frame.color)
             ax.set_title(method, fontsize=9)
             ax.axis("off")
-            summary, found = metrics.compare_frames(frame, reference, flip=False)
+            summary, found = compare_frames(frame, reference, flip=False)
             summaries[method] = summary
             ax = fig.add_subplot(2, 4, col + 5)
             differ = found["status"]
@@ -121,9 +124,51 @@ def showcase(n, size, out_dir):
     return summaries
 
 
+# ---------------------------------------------------------------- which code the records come from
+
+def code_versions(runs, benches=(), effects_record=None) -> dict:
+    """``{code version: [what holds it]}`` over a report's inputs (sweep runs, bench.json records, the
+    effects record) and the renders the report makes itself, with the code here now."""
+    held = {}
+    for version, count in Counter(code_version(run.get("code")) for run in runs).items():
+        held[version] = [f"{count} sweep runs"]
+    for k, record in enumerate(benches, 1):
+        held.setdefault(code_version(code_of(record)), []).append(f"bench.json {k}")
+    if effects_record is not None:
+        held.setdefault(code_version(code_of(effects_record)), []).append("the effects record")
+    held.setdefault(code_version(code_identity()), []).append("this run's renders")
+    return held
+
+
+def check_inputs(sweep_dir, benches=(), effects_path=None, mixed: bool = False) -> None:
+    """Refuse (:func:`refuse_mixed`) a report whose sweep folder, bench or effects records hold another
+    version of the code than this one, before anything runs."""
+    effects_record = json.loads(Path(effects_path).read_text()) if effects_path else None
+    refuse_mixed(code_versions(sweeps.load(sweep_dir), benches, effects_record), mixed)
+
+
+def refuse_mixed(held: dict, mixed: bool) -> None:
+    """ValueError (one line, naming each version and the fix) when ``held`` has two versions, unless ``mixed``."""
+    if len(held) > 1 and not mixed:
+        raise ValueError(f"the report's records come from {len(held)} versions of the code ("
+                         + "; ".join(f"{version}: {', '.join(what)}" for version, what in held.items())
+                         + "): pass --mixed to report them together, or --sweep a new folder to measure them all "
+                           "under this code")
+
+
+def code_sentence(held: dict) -> str:
+    """Which code versions the report holds, in words."""
+    what = "the git commit (+dirty where the tree differed from it) and a hash of the renderer and scene sources"
+    if len(held) == 1:
+        (version, parts), = held.items()
+        return f"Code: one version, `{version}` ({what}), for {', '.join(parts)}."
+    return (f"Code: {len(held)} versions ({what}), reported together as asked (`--mixed`): "
+            + "; ".join(f"`{version}` for {', '.join(parts)}" for version, parts in held.items()) + ".")
+
+
 # ---------------------------------------------------------------- the sections
 
-def header(doc, records, machine, quick) -> None:
+def header(doc, records, machine, quick, held) -> None:
     rounds = max((r.get("rounds", 1) for r in ok(records)), default=1)
     repeats = max((r.get("repeats", 1) for r in ok(records)), default=1)
     doc.h(f"Sierpinski tetrahedron: raster vs trace vs march ({'quick' if quick else 'full'} sweep)", 1)
@@ -136,6 +181,7 @@ def header(doc, records, machine, quick) -> None:
           f"indistinguishable. Errors are against the exact float64 reference on a pixel sample.")
     doc.p(f"The timed span (`render_s`), the same words for every method and peer: {SPAN}. Setup (mesh build, "
           f"copy into Embree, BVH build, shader compile, upload, llvmpipe's JIT) is timed apart and added for the total.")
+    doc.p(code_sentence(held))
 
 
 def cost_section(doc, records, out_dir) -> None:
@@ -158,17 +204,17 @@ def cost_section(doc, records, out_dir) -> None:
     doc.img("total.png", "total time against n with the crossovers")
     doc.p("Total time from scratch (setup + render) for the three, with the level from which march is faster "
           "marked. " + " ".join(costs.sentence(costs.crossover(records, m, "total_s"), m).capitalize() + " (total)."
-                                for m in costs.MESH_METHODS)
+                                for m in costs.OUR_MESH_METHODS)
           + " On render alone: " + "; ".join(costs.sentence(costs.crossover(records, m, "render_s"), m)
-                                             for m in costs.MESH_METHODS) + ".")
+                                             for m in costs.OUR_MESH_METHODS) + ".")
     by_size = costs.crossover_by_size(records)
     if by_size:
         doc.h("Crossover by image size", 3)
-        doc.table(["size", "pixels", *(f"march faster than {m} (total) from n" for m in costs.MESH_METHODS),
+        doc.table(["size", "pixels", *(f"march faster than {m} (total) from n" for m in costs.OUR_MESH_METHODS),
                    "indistinguishable at n"],
-                  [[f"{w}x{h}", w * h, *(_crossing(found[m]) for m in costs.MESH_METHODS),
+                  [[f"{w}x{h}", w * h, *(_crossing(found[m]) for m in costs.OUR_MESH_METHODS),
                     "; ".join(f"{m}: {', '.join(str(n) for n, v in zip(found[m]['levels'], found[m]['verdicts']) if v == 'indistinguishable') or 'none'}"
-                              for m in costs.MESH_METHODS)]
+                              for m in costs.OUR_MESH_METHODS)]
                    for (w, h), found in by_size.items()])
         doc.p(_size_sentence(by_size))
     cost_table(doc, records)
@@ -178,8 +224,8 @@ def _size_sentence(by_size) -> str:
     """Whether the crossover on total time moves with the image size, read off the table."""
     parts = "; ".join(f"{w}x{h}: trace {_crossing(f['trace'])}, raster {_crossing(f['raster'])}"
                       for (w, h), f in by_size.items())
-    moves = any(len({_crossing(f[m]) for f in by_size.values()}) > 1 for m in costs.MESH_METHODS)
-    measured = [set(f[m]["levels"]) for f in by_size.values() for m in costs.MESH_METHODS]
+    moves = any(len({_crossing(f[m]) for f in by_size.values()}) > 1 for m in costs.OUR_MESH_METHODS)
+    measured = [set(f[m]["levels"]) for f in by_size.values() for m in costs.OUR_MESH_METHODS]
     levels = sorted(set.intersection(*measured)) if measured else []
     span = f" over the levels measured at every size (n = {levels[0]}..{levels[-1]})" if levels else ""
     return (("The crossover on total time moves with the image size" if moves else
@@ -302,30 +348,16 @@ def memory_section(doc, records, out_dir) -> None:
     doc.table(["method", "n", "scene bytes", "peak above floor", "floor (after the smallest scene)"], rows)
 
 
-CLAIMS = "The seeds' claims, measured"
-
-
 def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
-    """One row per claim: the seed's words, the rule that decides (written beside the claim, not by
-    hand), the verdict, the figure, and the command that measures it."""
-    from . import effect_claims
-
-    doc.h(CLAIMS)
+    """One row per claim of the registry's claims section: the seed's words, the rule that decides, the
+    verdict, the figure, and the command that measures it."""
+    doc.h(CLAIMS_SECTION)
     doc.p("Each verdict is one of holds / holds in part / does not hold, decided by the rule in its row from this "
           "run's numbers; a claim this run could not measure says why.")
-    rows = []
-    for name, run, verdict_fn in claim_runs(records, quick, out_dir):
-        try:
-            result = run()
-        except Exception as error:  # a claim that cannot be measured is reported, not hidden
-            result = {"claim": name, "verdict": "not measured", "number": f"{type(error).__name__}: {error}"}
-        rule = result.get("rule") or (" ".join(inspect.getdoc(verdict_fn).split()) if verdict_fn else "")
-        rows.append([result.get("seed", "000"), result["claim"], rule, result["verdict"], result["number"],
-                     "`python -m compare report`"])
-    for result in effect_claims.all_claims(effects_record) if effects_record else []:
-        rows.append([result["seed"], result["claim"], result["rule"], result["verdict"], result["number"],
-                     f"`{result['command']}`"])
-    doc.table(["seed", "claim (the seed's words)", "rule", "verdict", "measured", "command"], rows)
+    inputs = Inputs(quick=quick, records=records, effects=effects_record, out_dir=out_dir)
+    rows = claims.run_all(claims.REGISTRY.in_section(CLAIMS_SECTION), inputs)
+    doc.table(["seed", "claim (the seed's words)", "rule", "verdict", "measured", "command"],
+              [[r["seed"], r["claim"], r["rule"], r["verdict"], r["figure"], f"`{r['command']}`"] for r in rows])
     _fps_table(doc, records)
     for picture, caption in (("ao.png", "Step count against hemisphere occlusion: look for dark steps where the "
                                         "reference AO is dark (creases), not along silhouettes."),
@@ -338,7 +370,7 @@ def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
 
 def _fps_table(doc, records) -> None:
     """Frames per second (1 / median render span) of each technique by level, per image size measured."""
-    levels = claims.sixty_fps_levels(records)
+    levels = cost_claims.sixty_fps_levels(records)
     if not levels:
         return
     rows = []
@@ -349,35 +381,6 @@ def _fps_table(doc, records) -> None:
           "claims. Where a `bench.json` from a GPU machine is passed (`report --bench`), its render medians at "
           "n = 8, 10 and 20 stand beside this machine's in the bench section.")
     doc.table(["size", "method", "frames per second by level"], rows)
-
-
-def claim_runs(records, quick, out_dir):
-    """(name, measure, verdict rule) of each sweep-based claim."""
-    small = quick
-    return [
-        ("after ten iterations a million triangles", lambda: claims.triangles(10), claims.triangles_verdict),
-        ("marching cost does not grow with the number of triangles", lambda: claims.march_cost_vs_triangles(records),
-         claims.march_cost_verdict),
-        ("converges exponentially as it gets closer",
-         lambda: claims.convergence(n=4 if small else 8, plot_path=out_dir / "convergence.png"), claims.convergence_verdict),
-        ("step count gives ambient occlusion for free",
-         lambda: claims.ambient_occlusion(n=4 if small else 6, size=(120, 120) if small else (200, 200),
-                                          rays_per_pixel=16 if small else 64, plot_path=out_dir / "ao.png"),
-         claims.ao_verdict),
-        ("a DE must not overestimate", lambda: claims.de_bound(n=4 if small else 6, samples=4000 if small else 20000),
-         claims.de_bound_verdict),
-        ("ray tracing is very slow", lambda: claims.ray_tracing_slow(records), claims.ray_tracing_slow_verdict),
-        ("rasterization runs in real time; 60 times every second", lambda: claims.real_time(records),
-         claims.real_time_verdict),
-        ("the better the estimate, the fewer marches", lambda: claims.better_estimate(records),
-         claims.better_estimate_verdict),
-        ("a fixed step overshoots or crawls",
-         lambda: claims.fixed_step(n=4 if small else 6, size=(100, 100) if small else (200, 200)),
-         claims.fixed_step_verdict),
-        ("the minimum of a million DEs is as slow as ray tracing",
-         lambda: claims.min_of_n(levels=tuple(range(4 if small else 6)), size=(100, 100) if small else (200, 200)),
-         claims.min_of_n_verdict),
-    ]
 
 
 def bench_section(doc, benches) -> None:
@@ -410,17 +413,15 @@ def findings(records) -> list[tuple[str, str]]:
     """The sentences a reader can quote, each with its figure and the heading of its section, from these records."""
     out = []
     for key, word in (("total_s", "on total time (setup + render)"), ("render_s", "on render time alone")):
-        parts = [costs.sentence(costs.crossover(records, m, key), m) for m in costs.MESH_METHODS]
+        parts = [costs.sentence(costs.crossover(records, m, key), m) for m in costs.OUR_MESH_METHODS]
         out.append((f"At the default size, {word}: " + "; ".join(parts) + ".", "Cost against n"))
     by_size = costs.crossover_by_size(records)
     if len(by_size) > 1:
         out.append((_size_sentence(by_size), "Crossover by image size"))
-    try:
-        claim = claims.march_cost_vs_triangles(records)
-        out.append((f"Marching cost against n, at matched error (levels <= {claim['details']['resolved_levels']}): "
-                    f"{claim['number']}; verdict: {claim['verdict']}.", CLAIMS))
-    except LookupError:
-        pass
+    cost = claims.REGISTRY.get("march_cost").run(Inputs(records=records))
+    if cost["verdict"] != NOT_MEASURED:
+        out.append((f"Marching cost against n, at matched error (levels <= {cost['numbers']['resolved_levels']}): "
+                    f"{cost['figure']}; verdict: {cost['verdict']}.", CLAIMS_SECTION))
     peers = []
     for r in ok(records, "peers"):
         ours = [o for o in ok(records, "cost") if o["spec"]["method"] == PEER_OF.get(r["spec"]["method"])
@@ -436,18 +437,24 @@ def findings(records) -> list[tuple[str, str]]:
     return out
 
 
-def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None) -> None:
+def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None,
+          mixed: bool = False) -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs,
     the fold animation (a .gif of ``python -m compare animate``), ``python -m compare bench`` results
-    (one per machine) and a ``python -m compare effects`` record (measured now when ``effects_path`` is None)."""
+    (one per machine) and a ``python -m compare effects`` record (measured now when ``effects_path`` is None).
+
+    Records of two code versions are refused (ValueError, nothing written) unless ``mixed``.
+    """
     if not Path(animation).is_file():
         raise ValueError(f"no animation at {animation}: make one with `python -m compare animate --out fold.gif`")
     from . import report_effects
 
+    held = code_versions(raw_records, benches, json.loads(Path(effects_path).read_text()) if effects_path else None)
+    refuse_mixed(held, mixed)
     records = sweeps.aggregate(raw_records)
     effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
     doc = Doc()
-    header(doc, records, machine, quick)
+    header(doc, records, machine, quick, held)
     doc.h("Findings")
     doc.bullets(f"{sentence} ({link('section', heading)})"
                 for sentence, heading in findings(records) + report_effects.findings(effects_record))
@@ -488,15 +495,19 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     (out_dir / "index.html").write_text(doc.html("Sierpinski: raster vs trace vs march"))
 
 
-def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None) -> Path:
+def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None,
+          mixed: bool = False) -> Path:
     """Run or resume the sweep in ``sweep_dir``, then write the report (with ``animation``, the fold .gif)
     into ``target`` whole.
 
-    The report is built in a scratch folder beside ``target`` and moved into
-    place only when it is complete.
+    Unless ``mixed``, every input must come from the code here now: runs of
+    another version in ``sweep_dir``, or a bench or effects record of one,
+    are refused (ValueError) before anything runs. The report is built in a
+    scratch folder beside ``target`` and moved into place only when it is complete.
     """
+    check_inputs(sweep_dir, benches, effects_path, mixed)
     records = sweeps.sweep(sweep_dir, sweeps.selected(quick), progress=progress,
-                           rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS)
+                           rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -505,7 +516,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
         if progress:
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
-        build(records, machine, scratch, quick, animation, benches, effects_path)
+        build(records, machine, scratch, quick, animation, benches, effects_path, mixed)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

@@ -32,6 +32,9 @@ def register(commands) -> dict:
                      help="bench.json files of `python -m compare bench`, one per machine, shown side by side")
     rep.add_argument("--effects", type=Path, help="effects.json of `python -m compare effects` (its pictures "
                                                   "beside it); default: measure the effects now")
+    rep.add_argument("--mixed", action="store_true",
+                     help="report records of several versions of the code together (reusing finished sweep runs of "
+                          "any version; the report names each); default: refuse them")
     ben = commands.add_parser("bench", help="ours against every peer back to back, each ratio against its target")
     ben.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
     ben.add_argument("--repeats", type=a.whole_number(1, "--repeats", 100), default=7,
@@ -107,15 +110,21 @@ def cmd_bench(args) -> int:
 
 
 def cmd_hardcases(args) -> int:
+    from ..bench import claims
+    from ..bench.protocol import HARD_CASES_SECTION, NOT_MEASURED, Inputs
+
     a.check_writable(args.out)
     a.need_gl()
-    rows = hardcases.run_all(quick=args.quick)
-    print_table([{"#": k, "case": r["case"], "numbers": r["headline"], "s": r["seconds"]}
+    rows = claims.run_all(claims.REGISTRY.in_section(HARD_CASES_SECTION), Inputs(quick=args.quick), progress=True)
+    print_table([{"#": k, "case": r["name"], "numbers": r["figure"], "s": r["seconds"]}
                  for k, r in enumerate(rows, 1)])
     files = hardcases.files(rows, args.quick)
     write_outputs(args.out, files)
     print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
-    return 0
+    unmeasured = [r["name"] for r in rows if r["verdict"] == NOT_MEASURED]
+    if unmeasured:  # a case that crashed is reported in its row and fails the command
+        print(f"could not measure {', '.join(unmeasured)}: see {args.out / 'index.md'}", file=sys.stderr)
+    return 1 if unmeasured else 0
 
 
 def cmd_sweep(args) -> int:
@@ -153,13 +162,15 @@ def cmd_report(args) -> int:
     benches = [_read_bench(path) for path in args.bench]
     if args.effects is not None and not _is_effects_record(args.effects):
         raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
+    report.check_inputs(sweep_dir, benches, args.effects, args.mixed)  # before the animation and the sweep
     a.need_gl()
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
         # The report takes the fold animation as a file: the demo makes it, the report only shows it.
         animation = Path(scratch) / "fold.gif"
         make_animation(animation, n=3, progress=None)
-        written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects)
+        written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
+                               mixed=args.mixed)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

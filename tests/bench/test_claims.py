@@ -1,48 +1,51 @@
-"""compare.bench.claims: the seed measurements, at small sizes, and the sweep fits on synthetic records."""
+"""The seeds' claims (compare.bench.seed_claims, march_claims, cost_claims): the measurements at small
+sizes, each judged by its claim's rule, and the sweep fits on synthetic records."""
 import math
 
 import numpy as np
 import pytest
 
-from compare.bench import claims
+from compare.bench import cost_claims, march_claims, reference_ao, seed_claims
+from compare.bench.protocol import SEED_OUTCOMES, Measured
 from scenes import Scene, default_camera
 
-VERDICTS = {"holds", "does not hold", "holds in part"}
 
-
-def _shape(result):
-    assert set(result) >= {"claim", "verdict", "number", "details"}
-    assert result["verdict"] in VERDICTS
-    assert isinstance(result["claim"], str) and result["claim"]
-    assert isinstance(result["number"], str) and result["number"]
+def _shape(claim, measured):
+    """The claim's row of ``measured``: its rule's verdict, the seed's words and a figure."""
+    assert isinstance(measured, Measured) and isinstance(measured.numbers, dict)
+    row = claim.row(measured)
+    assert row["verdict"] in SEED_OUTCOMES and row["verdict"] == claim.verdict(measured.numbers)
+    assert isinstance(row["claim"], str) and row["claim"] and row["rule"]
+    assert isinstance(row["figure"], str) and row["figure"]
+    return row
 
 
 # --- triangles ---------------------------------------------------------------
 
 @pytest.mark.parametrize("n", [0, 1, 3, 6])
 def test_triangle_counts_match_the_built_mesh(n):
-    r = claims.triangles(n)
-    _shape(r)
-    d = r["details"]
+    r = seed_claims.triangles(n)
+    _shape(seed_claims.TRIANGLES, r)
+    d = r.numbers
     assert d["tetrahedra"] == 4**n and d["triangles"] == 4 * 4**n
     assert d["mesh_faces"] == 4 * 4**n and d["mesh_vertices"] == 2 * 4**n + 2 and d["mesh_matches_counts"]
 
 
 def test_ten_iterations_are_a_million_tetrahedra_not_triangles():
-    r = claims.triangles(10, build=False)  # counts only: the 4M-face build is exercised at small n above
-    assert r["details"]["tetrahedra"] == 1_048_576
-    assert r["details"]["triangles"] == 4_194_304
-    assert r["verdict"] == "holds in part"
-    assert "1,048,576" in r["number"] and "4,194,304" in r["number"]
+    r = seed_claims.triangles(10, build=False)  # counts only: the 4M-face build is exercised at small n above
+    assert r.numbers["tetrahedra"] == 1_048_576
+    assert r.numbers["triangles"] == 4_194_304
+    assert _shape(seed_claims.TRIANGLES, r)["verdict"] == "holds in part"
+    assert "1,048,576" in r.figure and "4,194,304" in r.figure
 
 
 # --- DE bound ----------------------------------------------------------------
 
 def test_de_bound_small():
-    r = claims.de_bound(n=3, samples=600)
-    _shape(r)
-    assert r["details"]["over_estimates"] == 0 and r["verdict"] == "holds"
-    assert r["details"]["overall"]["planes"]["max"] <= 1 + 1e-6
+    r = seed_claims.de_bound(n=3, samples=600)
+    assert _shape(seed_claims.DE_BOUND, r)["verdict"] == "holds"
+    assert r.numbers["over_estimates"] == 0
+    assert r.numbers["overall"]["planes"]["max"] <= 1 + 1e-6
 
 
 # --- hemisphere sampling and AO ----------------------------------------------
@@ -51,7 +54,7 @@ def test_cosine_hemisphere_is_unit_and_cosine_weighted():
     rng = np.random.default_rng(1)
     normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [1.0, 1.0, 1.0]])
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    d = claims.cosine_hemisphere(normals, 20000, rng)
+    d = reference_ao.cosine_hemisphere(normals, 20000, rng)
     assert d.shape == (4, 20000, 3)
     assert np.allclose(np.linalg.norm(d, axis=-1), 1.0)
     cos = np.einsum("nkj,nj->nk", d, normals)
@@ -69,38 +72,38 @@ def test_occluded_respects_max_distance():
     o = np.array([[5.0, 0.0, 0.0]] * 2)
     d = np.array([[-1.0, 0.0, 0.0]] * 2)
     # The level-0 tetrahedron's face x = ... is within 5 of (5,0,0) along -x but not within 1.
-    assert claims.occluded(scene, o[:1], d[:1], 1.0).tolist() == [False]
-    assert claims.occluded(scene, o[1:], d[1:], 10.0).tolist() == [True]
+    assert reference_ao.occluded(scene, o[:1], d[:1], 1.0).tolist() == [False]
+    assert reference_ao.occluded(scene, o[1:], d[1:], 10.0).tolist() == [True]
 
 
 def test_ambient_occlusion_small(gl_context, tmp_path):
     plot = tmp_path / "ao.png"
-    r = claims.ambient_occlusion(n=3, size=(48, 48), rays_per_pixel=8, plot_path=plot)
-    _shape(r)
-    d = r["details"]
+    r = seed_claims.ambient_occlusion(n=3, size=(48, 48), rays_per_pixel=8, plot_path=plot)
+    row = _shape(seed_claims.AMBIENT_OCCLUSION, r)
+    d = r.numbers
     assert d["pixels_both_hit"] > 100
     assert 0.0 <= d["ao_min"] <= d["ao_mean"] <= 1.0
     for key in ("spearman_steps_vs_occlusion", "pearson_steps_vs_occlusion", "spearman_depth_vs_occlusion"):
         assert math.isfinite(d[key]) and -1 <= d[key] <= 1
-    assert r["verdict"] == claims.ao_verdict(d["spearman_steps_vs_occlusion"], d["spearman_depth_vs_occlusion"])
+    assert row["verdict"] == seed_claims.ao_verdict(d["spearman_steps_vs_occlusion"], d["spearman_depth_vs_occlusion"])
     assert plot.stat().st_size > 1000
 
 
 def test_claim_rules_give_each_outcome():
-    assert [claims.ao_verdict(rho, 0.1) for rho in (0.7, 0.35, 0.2, float("nan"))] == [
+    assert [seed_claims.ao_verdict(rho, 0.1) for rho in (0.7, 0.35, 0.2, float("nan"))] == [
         "holds", "holds in part", "does not hold", "does not hold"]
-    assert claims.ao_verdict(0.7, baseline=0.8) == "does not hold"  # depth alone explains it better
-    assert [claims.convergence_verdict(f, r2, m, p) for f, r2, m, p in (
+    assert seed_claims.ao_verdict(0.7, baseline=0.8) == "does not hold"  # depth alone explains it better
+    assert [seed_claims.convergence_verdict(f, r2, m, p) for f, r2, m, p in (
         (0.95, 0.99, 3.0, 3.1), (0.95, 0.99, 5.5, 2.0), (0.95, 0.5, 3, 3), (0.2, 0.92, 3, 3), (0.2, 0.3, 3, 3))] == [
         "holds", "holds in part", "holds in part", "holds in part", "does not hold"]
-    assert [claims.triangles_verdict(t, 4 * t) for t in (1_048_576, 300_000)] == ["holds in part", "does not hold"]
-    assert claims.triangles_verdict(250_000, 1_000_000) == "holds"
-    assert [claims.de_bound_verdict(k) for k in (0, 1)] == ["holds", "does not hold"]
+    assert [seed_claims.triangles_verdict(t, 4 * t) for t in (1_048_576, 300_000)] == ["holds in part", "does not hold"]
+    assert seed_claims.triangles_verdict(250_000, 1_000_000) == "holds"
+    assert [seed_claims.de_bound_verdict(k) for k in (0, 1)] == ["holds", "does not hold"]
 
 
 def test_ao_map_range_and_mask():
     scene = Scene(2, default_camera(40, 40))
-    ao, frame = claims.ao_map(scene, rays_per_pixel=8)
+    ao, frame = reference_ao.ao_map(scene, rays_per_pixel=8)
     hit = frame.status == 1
     assert np.isnan(ao[~hit]).all()
     assert ((ao[hit] >= 0) & (ao[hit] <= 1)).all()
@@ -110,9 +113,12 @@ def test_ao_map_range_and_mask():
 
 # --- convergence -------------------------------------------------------------
 
-def test_sphere_trace64_plane_ratio():
-    scene = Scene(0, default_camera(32, 32))
-    out = claims.sphere_trace64(scene, [16], [16])
+def test_the_float64_tracer_records_a_constant_ratio_on_a_plane():
+    from renderers.peers.numpy_march import sphere_trace
+
+    cam = default_camera(32, 32)
+    out = sphere_trace(np.asarray(cam.eye, dtype=np.float64), cam.directions(np.array([16]), np.array([16])), 0,
+                       0.01 * cam.pixel_angle, 512, record=True)  # what the convergence claim traces
     assert out["status"][0] == 1
     seq = out["d"][0, : out["steps"][0]]
     assert np.isnan(out["d"][0, out["steps"][0]:]).all()
@@ -124,17 +130,18 @@ def test_sphere_trace64_plane_ratio():
 
 def test_convergence_small(gl_context, tmp_path):
     plot = tmp_path / "conv.png"
-    r = claims.convergence(n=3, size=(48, 48), stride=2, eps_values=(1.0, 0.1, 0.01), plot_path=plot)
-    _shape(r)
-    d = r["details"]
+    r = seed_claims.convergence(n=3, size=(48, 48), stride=2, eps_values=(1.0, 0.1, 0.01), plot_path=plot)
+    row = _shape(seed_claims.CONVERGENCE, r)
+    d = r.numbers
     assert d["hit_rays"] > 20
     assert 0 < d["ratio_median"] < 1
     assert d["fraction_ratios_in_0_1"] > 0.8
     assert d["steps_per_decade"] > 0 and 0 <= d["fit_r2"] <= 1
     steps = d["mean_steps_per_hit_march"]
     assert steps == sorted(steps)  # smaller eps, more steps
-    assert r["verdict"] == claims.convergence_verdict(d["fraction_ratios_in_0_1"], d["fit_r2"], d["steps_per_decade"],
-                                                      d["steps_per_decade_predicted_from_ratio"])
+    assert row["verdict"] == seed_claims.convergence_verdict(d["fraction_ratios_in_0_1"], d["fit_r2"],
+                                                             d["steps_per_decade"],
+                                                             d["steps_per_decade_predicted_from_ratio"])
     assert plot.stat().st_size > 1000
 
 
@@ -197,93 +204,91 @@ def test_crossover_needs_disjoint_intervals():
 
 
 def test_march_cost_claim_rule_gives_each_outcome():
-    assert claims.march_cost_verdict(True, 1.5, 4.0) == "holds"
-    assert claims.march_cost_verdict(False, 1.2, 4.0) == "holds in part"
-    assert claims.march_cost_verdict(False, 3.0, 4.0) == "does not hold"
-    r = claims.march_cost_vs_triangles(_synthetic())
-    _shape(r)
+    assert cost_claims.march_cost_verdict(True, 1.5, 4.0) == "holds"
+    assert cost_claims.march_cost_verdict(False, 1.2, 4.0) == "holds in part"
+    assert cost_claims.march_cost_verdict(False, 3.0, 4.0) == "does not hold"
+    r = cost_claims.march_cost_vs_triangles(_synthetic())
     # 0.05 + 0.004 n grows x1.06 a level (not flat at 5% intervals), far below sqrt(4): in part.
-    assert r["verdict"] == "holds in part"
-    assert r["details"]["matched_levels"][-1] == claims.resolved_levels([600, 600])
+    assert _shape(cost_claims.MARCH_COST, r)["verdict"] == "holds in part"
+    assert r.numbers["matched_levels"][-1] == cost_claims.resolved_levels([600, 600])
 
 
 def test_speed_claim_rules_give_each_outcome():
-    assert [claims.ray_tracing_slow_verdict(s, v) for s, v in ((True, "slower"), (True, "faster"), (False, "slower"))] == [
+    assert [cost_claims.ray_tracing_slow_verdict(s, v) for s, v in ((True, "slower"), (True, "faster"),
+                                                                    (False, "slower"))] == [
         "holds", "holds in part", "does not hold"]
-    assert [claims.real_time_verdict(r, o) for r, o in ((8, [6, None]), (4, [6, 2]), (None, [6, 3]))] == [
+    assert [cost_claims.real_time_verdict(r, o) for r, o in ((8, [6, None]), (4, [6, 2]), (None, [6, 3]))] == [
         "holds", "holds in part", "does not hold"]
-    assert [claims.better_estimate_verdict(f, t) for f, t in ((True, "faster"), (True, "indistinguishable"),
-                                                              (False, "faster"))] == [
+    assert [cost_claims.better_estimate_verdict(f, t) for f, t in ((True, "faster"), (True, "indistinguishable"),
+                                                                   (False, "faster"))] == [
         "holds", "holds in part", "does not hold"]
 
 
 def test_speed_claims_read_the_synthetic_sweep():
     recs = _synthetic()
-    slow = claims.ray_tracing_slow(recs)
-    _shape(slow)
+    slow = cost_claims.ray_tracing_slow(recs)
     # n = 9: trace total 3e-6*4^9*1.5 = 1.18 s is the slowest; its render 0.79 s is slower than march's 0.086 s.
-    assert slow["details"]["n"] == 9 and slow["verdict"] == "holds"
-    rt = claims.real_time(recs)
-    _shape(rt)
+    assert slow.numbers["n"] == 9 and _shape(cost_claims.RAY_TRACING_SLOW, slow)["verdict"] == "holds"
+    rt = cost_claims.real_time(recs)
     # within 1/60 s (interval top, 5% wide): raster 1e-3 + 2e-6 4^n to n = 6, trace 3e-6 4^n to n = 6, march never.
-    levels = rt["details"]["600x600"]
+    levels = rt.numbers["levels"]["600x600"]
     assert levels["raster"]["top_60fps"] == 6 and levels["trace"]["top_60fps"] == 6 and levels["march"]["top_60fps"] is None
-    assert rt["verdict"] == "holds"
+    assert _shape(cost_claims.REAL_TIME, rt)["verdict"] == "holds"
 
 
 # --- fixed steps and min-of-N (seed 000, seed 001) ---------------------------
 
 def test_fixed_step_rule_gives_each_outcome():
-    big = 2 * claims.INEFFICIENT_FACTOR
-    assert [claims.fixed_step_verdict(w, s, t) for w, s, t in (
+    big = 2 * march_claims.INEFFICIENT_FACTOR
+    assert [march_claims.fixed_step_verdict(w, s, t) for w, s, t in (
         (True, big, big),                              # worse at equal cost, an order costlier at equal error
         (True, 2.0, 2.0),                              # worse at equal cost only
-        (False, big, 0.5 * claims.INEFFICIENT_FACTOR),  # costlier at equal error, not worse at equal cost
+        (False, big, 0.5 * march_claims.INEFFICIENT_FACTOR),  # costlier at equal error, not worse at equal cost
         (False, 1.0, 1.0),                             # no worse and no costlier
         (False, float("nan"), float("nan")),
     )] == ["holds", "holds in part", "holds in part", "does not hold", "does not hold"]
 
 
 def test_min_of_n_rule_gives_each_outcome():
-    fast, slow = 1.5 * claims.MIN_OF_N_GROWTH, 0.5 * claims.MIN_OF_N_GROWTH
-    assert [claims.min_of_n_verdict(g, s) for g, s in ((fast, True), (fast, False), (slow, True), (slow, False),
-                                                       (float("nan"), False))] == [
+    fast, slow = 1.5 * march_claims.MIN_OF_N_GROWTH, 0.5 * march_claims.MIN_OF_N_GROWTH
+    assert [march_claims.min_of_n_verdict(g, s) for g, s in ((fast, True), (fast, False), (slow, True), (slow, False),
+                                                             (float("nan"), False))] == [
         "holds", "holds in part", "holds in part", "does not hold", "does not hold"]
 
 
 def test_fixed_step_claim_small(gl_context):
-    r = claims.fixed_step(n=3, size=(48, 40), smallest=2e-3, repeats=1)
-    _shape(r)
-    assert r["rule"] == claims.FIXED_STEP_RULE
-    d = r["details"]
+    r = march_claims.fixed_step(n=3, size=(48, 40), smallest=2e-3, repeats=1)
+    row = _shape(march_claims.FIXED_STEP, r)
+    assert row["rule"] == march_claims.FIXED_STEP_RULE
+    d = r.numbers
     steps = [row["mean_steps"] for row in d["sweep"]]
     assert steps == sorted(steps) and d["sweep"][-1]["fixed_step"] >= 2e-3  # halving steps: more of them
     # At sphere tracing's cost the fixed step lies inside the sweep, and its steps are near sphere tracing's.
     assert d["sweep"][-1]["fixed_step"] <= d["equal_cost"]["fixed_step"] <= d["sweep"][0]["fixed_step"]
     assert d["equal_cost"]["mean_steps"] == pytest.approx(d["sphere"]["mean_steps"], rel=0.5)
-    assert r["verdict"] == claims.fixed_step_verdict(d["worse_at_equal_cost"], d["steps_ratio_at_equal_error"],
-                                                     d["time_ratio_at_equal_error"])
+    assert row["verdict"] == march_claims.fixed_step_verdict(d["worse_at_equal_cost"], d["steps_ratio_at_equal_error"],
+                                                             d["time_ratio_at_equal_error"])
 
 
 def test_min_of_n_claim_small(gl_context):
-    r = claims.min_of_n(levels=(0, 1, 2, 3), size=(96, 80), budget=1 << 16, repeats=1)
-    _shape(r)
-    assert r["rule"] == claims.MIN_OF_N_RULE
-    rows = r["details"]["levels"]
+    r = march_claims.min_of_n(levels=(0, 1, 2, 3), size=(96, 80), budget=1 << 16, repeats=1)
+    row = _shape(march_claims.MIN_OF_N, r)
+    assert row["rule"] == march_claims.MIN_OF_N_RULE
+    rows = r.numbers["levels"]
     assert [row["n"] for row in rows] == [0, 1, 2, 3]
     assert not rows[0]["sampled"] and rows[-1]["sampled"]  # 96x80 x 64 tetrahedra is past the budget
     for row in rows:
         w, h = row["sample_size"]
-        assert w <= 96 and h <= 80 and (w * h * 4 ** row["n"] <= 1 << 16 or claims.min_sample_side() in (w, h))
+        assert w <= 96 and h <= 80 and (w * h * 4 ** row["n"] <= 1 << 16 or march_claims.min_sample_side() in (w, h))
         assert row["same_status_sampled"] >= 0.99  # the same DE values: the same picture
-    assert r["verdict"] == claims.min_of_n_verdict(r["details"]["growth_per_level"],
-                                                   r["details"]["slower_than_trace_at_top"])
+    assert _shape(march_claims.MIN_OF_N, r)["verdict"] == march_claims.min_of_n_verdict(
+        r.numbers["growth_per_level"], r.numbers["slower_than_trace_at_top"])
 
 
 def test_min_of_n_samples_fewer_rays_as_the_tetrahedra_multiply():
-    assert claims.sample_size((200, 100), 0, 1 << 22) == (200, 100)
-    w, h = claims.sample_size((200, 100), 5, 1 << 24)
+    assert march_claims.sample_size((200, 100), 0, 1 << 22) == (200, 100)
+    w, h = march_claims.sample_size((200, 100), 5, 1 << 24)
     assert w / h == pytest.approx(2, rel=0.05) and w * h * 4**5 <= 1 << 24 and w < 200
-    low = claims.min_sample_side()
-    assert claims.sample_size((200, 100), 9, 1) == (low, low)  # enough work groups for every core
-    assert claims.sample_size((low // 2, low // 2), 9, 1) == (low // 2, low // 2)  # never above the size asked
+    low = march_claims.min_sample_side()
+    assert march_claims.sample_size((200, 100), 9, 1) == (low, low)  # enough work groups for every core
+    assert march_claims.sample_size((low // 2, low // 2), 9, 1) == (low // 2, low // 2)  # never above the size asked

@@ -3,6 +3,12 @@ import pytest
 
 from compare.bench import effect_claims as ec
 from compare.bench import effects
+from compare.bench.protocol import Inputs
+
+
+def judged(claim, record) -> dict:
+    """The claim's row, measured from ``record`` as the report measures it."""
+    return claim.run(Inputs(effects=record))
 
 
 @pytest.mark.parametrize("args, verdict", [((0, 0.02, False), "holds"), ((0, 0.5, True), "holds"),
@@ -60,16 +66,19 @@ def test_claims_read_their_figures_from_the_record():
         "repetition": [{"method": "march", "copies": 1, "render_s": spread(10.0), "setup_s": spread(0.5)},
                        {"method": "march", "copies": 64, "render_s": spread(12.0), "setup_s": spread(0.5)}],
     }
-    assert ec.ao_free(record)["verdict"] == "holds"
-    glow = ec.glow_free(record)
-    assert glow["verdict"] == "holds in part" and "+100%" in glow["number"]
-    assert ec.soft_cheap(record)["verdict"] == "holds" and "x20.0" in ec.soft_cheap(record)["number"]
-    assert ec.modulo(record)["verdict"] == "holds" and "x1.20" in ec.modulo(record)["number"]
-    lam = ec.lambert(record)
-    assert lam["verdict"] == "holds" and "10%" in lam["number"]
-    rows = ec.all_claims(record)  # what the record lacks is said, not hidden
-    assert any(r["verdict"] == "not measured" and "lacks" in r["number"] for r in rows)
-    assert all(r["rule"] for r in rows if r["verdict"] != "not measured")
+    assert judged(ec.AO_FREE, record)["verdict"] == "holds"
+    glow = judged(ec.GLOW_FREE, record)
+    assert glow["verdict"] == "holds in part" and "+100%" in glow["figure"]
+    soft = judged(ec.SOFT_CHEAP, record)
+    assert soft["verdict"] == "holds" and "x20.0" in soft["figure"]
+    modulo = judged(ec.MODULO, record)
+    assert modulo["verdict"] == "holds" and "x1.20" in modulo["figure"]
+    lam = judged(ec.LAMBERT, record)
+    assert lam["verdict"] == "holds" and "10%" in lam["figure"]
+    rows = [judged(claim, record) for claim in ec.CLAIMS]  # what the record lacks is said, not hidden
+    assert any(r["verdict"] == "not measured" and "lacks what it needs" in r["figure"] for r in rows)
+    assert all(r["rule"] and r["command"] == "python -m compare effects" for r in rows)
+    assert judged(ec.LAMBERT, None)["figure"] == "no effects record"
 
 
 def test_budget_line_is_written_the_seed_way():

@@ -17,8 +17,13 @@ import pytest
 
 from compare import cli
 from compare import tolerances as tol
-from compare.bench import hardcases
-from compare.bench.hardcases import AS_EXPECTED, NOT_AS_EXPECTED
+from compare.bench import claims, hardcases
+from compare.bench.protocol import (
+    AS_EXPECTED,
+    HARD_CASES_SECTION,
+    NOT_AS_EXPECTED,
+    Claim,
+)
 
 
 @pytest.fixture(scope="module")
@@ -28,8 +33,8 @@ def run(gl_context, tmp_path_factory):
     with contextlib.redirect_stderr(stderr):
         rc = cli.main(["hardcases", "--quick", "--out", str(out)])
     data = json.loads((out / "hardcases.json").read_text())
-    return {"rc": rc, "out": out, "cases": {c["case"]: c for c in data["cases"]}, "quick": data["quick"],
-            "stderr": stderr.getvalue()}
+    return {"rc": rc, "out": out, "cases": {c["name"]: c for c in data["cases"]}, "quick": data["quick"],
+            "code": data["machine"]["code"], "stderr": stderr.getvalue()}
 
 
 def numbers(run, name):
@@ -41,14 +46,14 @@ def test_cli_writes_json_index_and_pngs(run):
     assert run["quick"] is True
     out = run["out"]
     assert (out / "index.md").is_file() and (out / "hardcases.json").is_file()
-    names = [c["case"] for c in run["cases"].values()]
+    names = [c["name"] for c in run["cases"].values()]
     assert len(names) == 10
     index = (out / "index.md").read_text()
     for k, name in enumerate(names, 1):
         assert (out / f"{k:02d}_{name}.png").is_file()
         assert f"{k:02d}_{name}.png" in index
     for case in run["cases"].values():
-        assert case["what_to_expect"] and case["fix"] and case["headline"]
+        assert case["claim"] and case["fix"] and case["figure"]
     assert not list(out.parent.glob(".h.*"))  # the scratch folder is gone
 
 
@@ -142,8 +147,8 @@ def test_high_n(run):
         assert r["f32_vs_f64_depth_abs_max"] < depth_bound
         assert r["f32_unresolved_px"] == 0
     assert h["first_n_march_f32_deviates_from_f64"] is None
-    # ... which the headline says in words, never as "n=None"
-    headline = run["cases"]["high_n"]["headline"]
+    # ... which the figure says in words, never as "n=None"
+    headline = run["cases"]["high_n"]["figure"]
     assert "None" not in headline and f"never (n <= {scan[-1]['n']})" in headline
     # the eps-thickened dust departs from exact more and more with n
     assert scan[-1]["f32_vs_exact_%"] > scan[0]["f32_vs_exact_%"]
@@ -210,11 +215,13 @@ def test_near_plane_wrecks_unorm24_not_float32(run):
 
 def test_every_case_has_a_rule_and_a_verdict(run):
     assert [c.name for c in hardcases.CASES] == list(run["cases"])
+    assert claims.REGISTRY.in_section(HARD_CASES_SECTION) == hardcases.CASES  # the command ran the registry's
+    assert run["code"]["sources_sha256"]  # the record says which code ran it
     index = (run["out"] / "index.md").read_text()
     assert "| verdict |" in index
     for case in hardcases.CASES:
         row = run["cases"][case.name]
-        assert isinstance(case, hardcases.HardCase)
+        assert isinstance(case, Claim) and row["command"] == "python -m compare hardcases"
         assert row["rule"] == case.rule and len(row["rule"]) > 20
         assert row["verdict"] in (AS_EXPECTED, NOT_AS_EXPECTED)
         # the verdict is a function of the stored numbers: re-judging hardcases.json agrees
@@ -274,7 +281,7 @@ def test_rule_fails_on_numbers_that_break_it(run, name, why, change):
 
 
 def test_index_marks_a_broken_expectation():
-    row = {"case": "x", "verdict": NOT_AS_EXPECTED, "headline": "h", "fix": "f", "what_to_expect": "w", "rule": "r"}
+    row = {"name": "x", "verdict": NOT_AS_EXPECTED, "figure": "h", "fix": "f", "claim": "w", "rule": "r"}
     index = hardcases._index([row])
     assert "| 1 | x | **NOT as expected** | h | f | - |" in index
     assert "*Rule*: r. *Verdict*: NOT as expected." in index
