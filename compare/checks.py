@@ -293,7 +293,7 @@ def as_frame(frame):
     return frame_from_arrays(frame, method=frame.get("method", "yours"))
 
 
-def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None) -> dict:
+def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None, traced=None) -> dict:
     """Compare ``frame`` (a Frame, or a dict of your arrays: see :func:`as_frame`)
     with ``reference`` and judge it.
 
@@ -307,6 +307,9 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     tolerances : str, optional
         Hold the frame to this method's tolerances (default: the frame's own
         method; unknown methods get trace's).
+    traced : (H, W) bool array, optional
+        Where a sampled reference was traced (``compare.crosscheck``): its
+        feature edges are found between traced pixels only.
 
     Returns
     -------
@@ -324,7 +327,7 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     if not np.isin(frame.status, (MISS, HIT, UNRESOLVED)).all():
         return {"passed": False, "failures": failures, "summary": {"method": frame.method, "vs": reference.method},
                 "maps": {}}
-    summary, maps = compare_frames(frame, reference, edge_px=edge_px, flip=False)
+    summary, maps = compare_frames(frame, reference, edge_px=edge_px, flip=False, traced=traced)
     summary["tolerance"] = {"method": rule.method, "depth_rel": rule.depth_rel, "edge_px": rule.edge_px}
 
     # Every status mismatch must be explained by an edge closer to the pixel

@@ -72,7 +72,7 @@ def masked(frame, reference, traced):
 def judge(frame, reference, scene, sample=None, tolerances=None) -> dict:
     """:func:`compare.checks.check` plus, when ``sample`` = (centre, traced), the sampled figures."""
     judged = frame if sample is None else masked(frame, reference, sample[1])
-    verdict = checks.check(judged, reference, scene, tolerances=tolerances)
+    verdict = checks.check(judged, reference, scene, tolerances=tolerances, traced=None if sample is None else sample[1])
     if "status" not in verdict["summary"]:
         return verdict
     summary = verdict["summary"]

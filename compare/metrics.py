@@ -118,7 +118,7 @@ def status_mismatch(a, b, edge_px: int = 1) -> dict:
             "map": diff, "off_edge_map": off_edge}
 
 
-def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: float = 0.05) -> np.ndarray:
+def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: float = 0.05, known=None) -> np.ndarray:
     """Pixels within ``edge_px`` of a silhouette, crease or occlusion edge.
 
     There two techniques may legitimately see different faces (a centre ray
@@ -134,6 +134,9 @@ def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: floa
         Width of the band, in pixels (chessboard distance).
     depth_jump : float
         Relative depth change between 4-neighbours that counts as an occlusion edge.
+    known : (H, W) bool array, optional
+        Where the images hold real values (a reference traced at some pixels
+        only); a neighbour pair with an unknown pixel is no edge. Default: all.
 
     Returns
     -------
@@ -144,6 +147,7 @@ def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: floa
     same_shape(status, depth, "status and depth")
     if int(edge_px) != edge_px or edge_px < 0:
         raise ValueError(f"edge_px must be a non-negative integer, got {edge_px!r}")
+    known = mask_array(known, status.shape, "known")
     edge = np.zeros(status.shape, dtype=bool)
     finite = np.where(np.isfinite(depth), depth, 0.0)
     for axis in (0, 1):
@@ -158,6 +162,7 @@ def feature_edges(status, depth, normal=None, edge_px: int = 1, depth_jump: floa
         if normal is not None:
             n = image_array(normal, "normal", 3, 3)
             jump |= np.any(np.abs(n[a] - n[b]) > 1e-3, axis=-1)
+        jump &= known[a] & known[b]
         edge[a] |= jump
         edge[b] |= jump
     if edge_px > 0:

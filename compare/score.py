@@ -158,7 +158,9 @@ def score(frame, reference, *, edge_px: int = tol.EDGE_PX, judged=None, traced=N
     depth = metrics.depth_error(f["depth"], r["depth"], both_hit)
     # At silhouettes and creases a pixel centre may see either of two faces;
     # away from them any depth difference is the method's own error.
-    interior = both_hit & ~metrics.feature_edges(want, r["depth"], r["normal"], edge_px)
+    # Edges of a reference traced at some pixels only are found between traced pixels: an untraced
+    # neighbour holds no surface, so it is no edge (or no sampled pixel would ever be interior).
+    interior = both_hit & ~metrics.feature_edges(want, r["depth"], r["normal"], edge_px, known=traced)
     depth_interior = metrics.depth_error(f["depth"], r["depth"], interior)
     figures = {"reference": "frame" if traced is None else "sampled frame", "pixels": status["pixels"],
                "status": status, "depth": {k: v for k, v in depth.items() if k != "map"},
@@ -168,7 +170,7 @@ def score(frame, reference, *, edge_px: int = tol.EDGE_PX, judged=None, traced=N
     return Score(figures, maps)
 
 
-def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tuple[dict, dict]:
+def compare_frames(test, reference, edge_px: int = 1, flip: bool = True, traced=None) -> tuple[dict, dict]:
     """All metrics between two frames.
 
     Parameters
@@ -180,6 +182,8 @@ def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tupl
         Passed to :func:`score`.
     flip : bool, optional
         Passed to :func:`compare.metrics.image_similarity`.
+    traced : (H, W) bool array, optional
+        Where a sampled reference was traced (passed to :func:`score`).
 
     Returns
     -------
@@ -197,7 +201,7 @@ def compare_frames(test, reference, edge_px: int = 1, flip: bool = True) -> tupl
         compared) and ``flip`` when FLIP ran.
     """
     t, r = frame_fields(test, "test"), frame_fields(reference, "reference")
-    scored = score(test, reference, edge_px=edge_px)
+    scored = score(test, reference, edge_px=edge_px, traced=traced)
     maps = dict(scored.maps)
     both_hit = (np.asarray(t["status"]) == HIT) & (np.asarray(r["status"]) == HIT)
     interior = maps["interior"]

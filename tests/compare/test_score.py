@@ -122,3 +122,17 @@ def test_bad_input_names_the_fix():
         score(arrays(disc(8, 8, 3)), arrays(disc(8, 9, 3)))
     with pytest.raises(ValueError, match="boolean"):
         score(arrays(disc()), arrays(disc()), judged=np.ones((40, 40)))
+
+
+def test_a_sampled_reference_has_an_interior_away_from_its_edges():
+    # Its untraced pixels hold no surface: a centre deep inside the disc is interior, one on the rim is not.
+    ref = disc()
+    centre = np.zeros(ref.shape, bool)
+    centre[20, 20] = centre[20, 8] = True
+    traced = np.zeros(ref.shape, bool)
+    for r, c in zip(*np.nonzero(centre)):
+        traced[r - 1:r + 2, c - 1:c + 2] = True
+    sampled = np.where(traced, ref, UNRESOLVED).astype(np.uint8)
+    figures = score(arrays(ref, 4.5), arrays(sampled), judged=centre, traced=traced).figures
+    assert figures["depth"]["count"] == 2 and figures["depth_interior"]["count"] == 1
+    assert figures["depth_interior"]["rel_max"] == 0.125
