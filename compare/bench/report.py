@@ -13,7 +13,6 @@ import json
 import shutil
 import sys
 import tempfile
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +21,10 @@ from renderers import OURS, render_each
 from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
-from ..io import code_identity, code_of, code_version
 from ..stats import compare_intervals
 from . import claims, cost_claims, costs, plots
 from . import sweep as sweeps
+from .code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
 from .doc import Doc, link, ms, timing_cell
 from .plots import COLORS, figure
 from .protocol import CLAIMS_SECTION, NOT_MEASURED, Inputs
@@ -122,48 +121,6 @@ def showcase(n, size, out_dir):
         ax.axis("off")
     figure(out_dir / "images.png", draw, (13, 6.6))
     return summaries
-
-
-# ---------------------------------------------------------------- which code the records come from
-
-def code_versions(runs, benches=(), effects_record=None) -> dict:
-    """``{code version: [what holds it]}`` over a report's inputs (sweep runs, bench.json records, the
-    effects record) and the renders the report makes itself, with the code here now."""
-    held = {}
-    for version, count in Counter(code_version(run.get("code")) for run in runs).items():
-        held[version] = [f"{count} sweep runs"]
-    for k, record in enumerate(benches, 1):
-        held.setdefault(code_version(code_of(record)), []).append(f"bench.json {k}")
-    if effects_record is not None:
-        held.setdefault(code_version(code_of(effects_record)), []).append("the effects record")
-    held.setdefault(code_version(code_identity()), []).append("this run's renders")
-    return held
-
-
-def check_inputs(sweep_dir, benches=(), effects_path=None, mixed: bool = False) -> None:
-    """Refuse (:func:`refuse_mixed`) a report whose sweep folder, bench or effects records hold another
-    version of the code than this one, before anything runs."""
-    effects_record = json.loads(Path(effects_path).read_text()) if effects_path else None
-    refuse_mixed(code_versions(sweeps.load(sweep_dir), benches, effects_record), mixed)
-
-
-def refuse_mixed(held: dict, mixed: bool) -> None:
-    """ValueError (one line, naming each version and the fix) when ``held`` has two versions, unless ``mixed``."""
-    if len(held) > 1 and not mixed:
-        raise ValueError(f"the report's records come from {len(held)} versions of the code ("
-                         + "; ".join(f"{version}: {', '.join(what)}" for version, what in held.items())
-                         + "): pass --mixed to report them together, or --sweep a new folder to measure them all "
-                           "under this code")
-
-
-def code_sentence(held: dict) -> str:
-    """Which code versions the report holds, in words."""
-    what = "the git commit (+dirty where the tree differed from it) and a hash of the renderer and scene sources"
-    if len(held) == 1:
-        (version, parts), = held.items()
-        return f"Code: one version, `{version}` ({what}), for {', '.join(parts)}."
-    return (f"Code: {len(held)} versions ({what}), reported together as asked (`--mixed`): "
-            + "; ".join(f"`{version}` for {', '.join(parts)}" for version, parts in held.items()) + ".")
 
 
 # ---------------------------------------------------------------- the sections

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..bench import hardcases, report, sweep
+from ..bench import code_versions, hardcases, report, sweep
 from ..io import print_table, write_outputs
 from . import args as a
 
@@ -162,7 +162,7 @@ def cmd_report(args) -> int:
     benches = [_read_bench(path) for path in args.bench]
     if args.effects is not None and not _is_effects_record(args.effects):
         raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
-    report.check_inputs(sweep_dir, benches, args.effects, args.mixed)  # before the animation and the sweep
+    code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed)  # before the animation and the sweep
     a.need_gl()
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from compare import cli
+from compare.bench import code_versions as versions
 from compare.bench import report, sweep
 from compare.io import code_identity, code_version
 
@@ -41,16 +42,16 @@ def run_record(code):
 
 def test_the_report_names_each_version_and_refuses_two_unless_mixed(tmp_path):
     ours, theirs = code_version(code_identity()), code_version(another_code())
-    held = report.code_versions([run_record(code_identity()), run_record(another_code())],
+    held = versions.code_versions([run_record(code_identity()), run_record(another_code())],
                                 benches=[{"machine": {"code": another_code()}}])
     assert held == {ours: ["1 sweep runs", "this run's renders"], theirs: ["1 sweep runs", "bench.json 1"]}
     with pytest.raises(ValueError, match="2 versions of the code .*--mixed"):
-        report.refuse_mixed(held, mixed=False)
-    report.refuse_mixed(held, mixed=True)
-    assert ours in report.code_sentence(held) and theirs in report.code_sentence(held)
-    one = report.code_versions([run_record(code_identity())])
-    report.refuse_mixed(one, mixed=False)
-    assert report.code_sentence(one).startswith(f"Code: one version, `{ours}`")
+        versions.refuse_mixed(held, mixed=False)
+    versions.refuse_mixed(held, mixed=True)
+    assert ours in versions.code_sentence(held) and theirs in versions.code_sentence(held)
+    one = versions.code_versions([run_record(code_identity())])
+    versions.refuse_mixed(one, mixed=False)
+    assert versions.code_sentence(one).startswith(f"Code: one version, `{ours}`")
     # build refuses before it writes anything
     (tmp_path / "fold.gif").write_bytes(b"GIF89a")
     (tmp_path / "out").mkdir()
