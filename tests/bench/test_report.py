@@ -71,7 +71,7 @@ def test_numbers_come_from_the_records(built):
     assert "not measured" not in text
     assert "beat the default" in text or "nothing beats the default" in text
     assert "The timed span (`render_s`), the same words for every method and peer" in text
-    assert "Code: one version, `" in text and "sweep runs, this run's renders" in text
+    assert "Code: one version, `" in text and "sweep runs, the effects record, this run's renders" in text
 
 
 def test_rounds_are_pooled_with_a_bootstrap_interval():
