@@ -1,18 +1,25 @@
 """The demo's HTTP server: the page, its static files, the render API and the image cache.
 
-Routes (all GET):
+Routes (GET unless said):
 
 ``/``                    the page (``static/index.html``)
 ``/static/<file>``       its scripts and styles, from ``static/`` only
 ``/api/render?...``      render one method for one view (see ``params``): JSON
+``/api/lit?...``         one method drawing the lit view (see ``live``): JSON
+``/api/live/config``     the live marcher's defaults and limits
+``/api/live/shader?...`` the live marcher's WebGL2 shaders (see ``webgl``)
+``POST /api/check``      judge the browser's frame against the exact reference (see ``live``)
 ``/api/health``          liveness, GL renderer, worker, cache and the server's limits
 ``/api/progress``        what the render worker is doing now
 ``/img/<key>/<name>.png`` an image of a recent render, from the in-memory cache
 
-Requests are handled on one thread each (ThreadingHTTPServer), but every
-render runs on the single :class:`~compare.demo.worker.RenderWorker` thread
-that owns the GL context. Every answer is JSON or a file; no handler error
-reaches the client as a traceback.
+Requests are handled on one thread each (ThreadingHTTPServer). Every render
+goes through the single :class:`~compare.demo.worker.RenderWorker` queue to
+the :class:`~compare.demo.worker.RenderProcess`, a child process that owns
+the GL context: what renders hold (Embree's BVH build holds the GIL for
+seconds) never stalls the HTTP threads, so ``/api/health`` answers at once.
+Every answer is JSON or a file; no handler error reaches the client as a
+traceback.
 """
 from __future__ import annotations
 
@@ -28,15 +35,14 @@ from urllib.parse import urlsplit
 from renderers.gl import GLUnavailable
 from renderers.registry import GL_METHODS
 
-from . import params, static_files
+from . import jobs, live, params, static_files, webgl
 from .cache import LRUCache
-from .comparison import Comparison
-from .worker import QueueFull, RenderWorker, create_gl_context
+from .worker import QueueFull, RenderProcess, RenderWorker, create_gl_context
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 # A render the client waits for at most this long; it goes on and is cached.
 RENDER_WAIT_S = 300.0
-IMAGE_PATH = re.compile(r"/img/([0-9a-f]{16})/(color|diff|steps)\.png")
+IMAGE_PATH = re.compile(r"/img/([0-9a-f]{16})/(color|diff|steps|status|depth|normal|status_unexplained)\.png")
 SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "Content-Security-Policy": "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'",
@@ -58,7 +64,8 @@ class DemoServer(ThreadingHTTPServer):
     verbose : bool
         Log every request on stderr.
     initialize : callable
-        Run on the worker thread first (default: make the GL context there).
+        Run first in the render process (default: make the GL context there);
+        a module-level function.
     """
 
     daemon_threads = True  # a stalled client never keeps the process alive
@@ -71,9 +78,25 @@ class DemoServer(ThreadingHTTPServer):
         super().__init__(address, DemoHandler)
         self.verbose = verbose
         self.results = LRUCache(cache_entries, cache_bytes)
-        # Reference frames are ~20 bytes a pixel (colour, depth, normal, status).
-        self.comparison = Comparison(self.results, LRUCache(4))
-        self.worker = RenderWorker(max_queued, initialize)
+        self.renders = RenderProcess(initialize)
+        self.worker = RenderWorker(max_queued, self._start_renders)
+
+    def _start_renders(self) -> dict:
+        """The worker thread's first job: start the render process (its GL context), then make this
+        process's own context there too, which ``check_feasible`` asks for (it never draws)."""
+        info = self.renders.start()
+        create_gl_context()
+        return info
+
+    def run_job(self, function, request):
+        """``function(request)`` in the render process, its result cached under ``request.key()``.
+
+        Runs on the worker thread; the result is cached whether or not the
+        client is still waiting, for the next identical request.
+        """
+        result = self.renders.call(function, request)
+        self.results.put(request.key(), result, size=result.size)
+        return result
 
     @property
     def url(self) -> str:
@@ -86,9 +109,10 @@ class DemoServer(ThreadingHTTPServer):
         self.worker.start()
 
     def close(self) -> None:
-        """Stop listening and let the worker finish."""
+        """Stop listening, let the worker finish and end the render process."""
         self.server_close()
         self.worker.stop()
+        self.renders.stop()
 
     def handle_error(self, request, client_address):
         """One line for an unexpected handler error; nothing for a client that hung up."""
@@ -118,20 +142,31 @@ class DemoHandler(BaseHTTPRequestHandler):
     timeout = 30  # seconds a client may take to send its request
 
     def do_GET(self):
+        self.answer(lambda: self.route(urlsplit(self.path)))
+
+    def do_POST(self):
+        path = urlsplit(self.path).path
+        if path != "/api/check":
+            return self.refuse_method()
+        self.answer(self.api_check)
+
+    def answer(self, handle) -> None:
+        """Run ``handle``; a bug there still answers (500, one line) and keeps the server up."""
         try:
-            self.route(urlsplit(self.path))
+            handle()
         except (ConnectionError, TimeoutError):
             pass  # the client hung up; nobody to answer
-        except Exception as error:  # noqa: BLE001  a bug here must still answer, and keep the server up
+        except Exception as error:  # noqa: BLE001
             self.server.handle_error(self.request, self.client_address)
             self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"internal error: {type(error).__name__}"})
 
     def refuse_method(self):
-        """Anything but GET: 405 naming the one method served."""
-        self.send_json(HTTPStatus.METHOD_NOT_ALLOWED, {"error": f"{self.command} is not supported: use GET"},
-                       {"Allow": "GET"})
+        """Anything but GET (and POST to /api/check): 405 naming what is served."""
+        self.send_json(HTTPStatus.METHOD_NOT_ALLOWED,
+                       {"error": f"{self.command} is not supported here: use GET (POST only to /api/check)"},
+                       {"Allow": "GET, POST" if urlsplit(self.path).path == "/api/check" else "GET"})
 
-    do_POST = do_PUT = do_DELETE = do_PATCH = do_HEAD = do_OPTIONS = refuse_method
+    do_PUT = do_DELETE = do_PATCH = do_HEAD = do_OPTIONS = refuse_method
 
     def route(self, url) -> None:
         """Answer ``url`` (a urlsplit result) by its path."""
@@ -142,6 +177,14 @@ class DemoHandler(BaseHTTPRequestHandler):
             self.send_static(path[len("/static/"):])
         elif path == "/api/render":
             self.api_render(url.query)
+        elif path == "/api/lit":
+            self.api_lit(url.query)
+        elif path == "/api/live/config":
+            self.send_json(HTTPStatus.OK, live.config())
+        elif path == "/api/live/shader":
+            self.api_live_shader(url.query)
+        elif path == "/api/check":
+            self.refuse_method()
         elif path == "/api/health":
             self.send_json(HTTPStatus.OK, self.server.health())
         elif path == "/api/progress":
@@ -151,28 +194,79 @@ class DemoHandler(BaseHTTPRequestHandler):
         else:
             self.send_json(HTTPStatus.NOT_FOUND, {"error": "not found: see /api/health and /"})
 
+    def gl_ready(self, method: str) -> None:
+        """Raise GLUnavailable while ``method`` needs GL and the render process has none (yet)."""
+        server = self.server
+        # GL methods are checked (check_feasible asks for the context) only once the
+        # worker has made it: the context must never be first made on this thread.
+        if method in GL_METHODS and not server.worker.ready:
+            raise GLUnavailable("the render worker is still making its OpenGL context: try again shortly")
+        if method in GL_METHODS and server.worker.init_error:
+            raise GLUnavailable(server.worker.init_error)
+
     def api_render(self, query: str) -> None:
         """Validate, look in the cache, else render on the worker and wait."""
-        server = self.server
         try:
             request = params.parse_request(query)
-            # GL methods are checked (check_feasible asks for the context) only once the
-            # worker has made it: the context must never be first made on this thread.
-            if request.method in GL_METHODS and not server.worker.ready:
-                raise GLUnavailable("the render worker is still making its OpenGL context: try again shortly")
-            if request.method in GL_METHODS and server.worker.init_error:
-                raise GLUnavailable(server.worker.init_error)
+            self.gl_ready(request.method)
             params.check_within_limits(request)
         except params.BadParameter as error:
-            return self.send_json(HTTPStatus.BAD_REQUEST, {"error": str(error), "parameter": error.parameter})
+            return self.send_bad(error)
         except GLUnavailable as error:
             return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{request.method}: {error}"})
+        self.run_and_answer(jobs.render_view, request)
+
+    def api_lit(self, query: str) -> None:
+        """One method drawing the lit view (the effects it cannot draw left out, named)."""
+        try:
+            request = live.parse_lit_request(query)
+            self.gl_ready(request.view.method)
+            live.check_lit_within_limits(request)
+        except params.BadParameter as error:
+            return self.send_bad(error)
+        except GLUnavailable as error:
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{request.view.method}: {error}"})
+        self.run_and_answer(jobs.render_lit, request)
+
+    def api_live_shader(self, query: str) -> None:
+        """The live marcher's shaders: text work, answered on this thread."""
+        try:
+            arguments = live.parse_shader_query(query)
+        except params.BadParameter as error:
+            return self.send_bad(error)
+        self.send_json(HTTPStatus.OK, webgl.live_sources(**arguments))
+
+    def api_check(self) -> None:
+        """``POST /api/check``: the browser's frame, judged against the exact reference in the render process."""
+        length = self.headers.get("Content-Length")
+        if self.headers.get_content_type() != "application/json":
+            return self.send_json(HTTPStatus.UNSUPPORTED_MEDIA_TYPE,
+                                  {"error": "post the frame as Content-Type: application/json", "parameter": "body"})
+        if length is None or not length.isdigit():
+            return self.send_json(HTTPStatus.LENGTH_REQUIRED,
+                                  {"error": "a Content-Length header is required", "parameter": "body"})
+        if int(length) > live.MAX_POST_BYTES:
+            return self.send_json(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, {
+                "error": f"the frame is {int(length):,} bytes; at most {live.MAX_POST_BYTES:,} are read "
+                         f"(up to {live.MAX_POST_SIDE}x{live.MAX_POST_SIDE} pixels)", "parameter": "body"})
+        body = self.rfile.read(int(length))
+        try:
+            if len(body) != int(length):
+                raise params.BadParameter("body", f"the body ended after {len(body):,} of {int(length):,} bytes")
+            posted = live.parse_posted_frame(body)
+        except params.BadParameter as error:
+            return self.send_bad(error)
+        self.run_and_answer(jobs.judge_frame, posted)
+
+    def run_and_answer(self, function, request) -> None:
+        """Answer from the cache, else run ``function(request)`` in the render process and wait."""
+        server = self.server
         cached = server.results.get(request.key())
         if cached is not None:
             return self.send_json(HTTPStatus.OK, {**cached.record, "cached": True})
         try:
             future = server.worker.submit(request.key(), request.describe(),
-                                          lambda: server.comparison.render(request))
+                                          lambda: server.run_job(function, request))
             result = future.result(timeout=RENDER_WAIT_S)
         except QueueFull as error:
             return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": str(error)}, {"Retry-After": "1"})
@@ -186,6 +280,9 @@ class DemoHandler(BaseHTTPRequestHandler):
             print(f"demo server: {request.describe()} failed: {type(error).__name__}: {detail}", file=sys.stderr)
             return self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"{request.describe()} failed: {reason}"})
         self.send_json(HTTPStatus.OK, {**result.record, "cached": False})
+
+    def send_bad(self, error: params.BadParameter) -> None:
+        self.send_json(HTTPStatus.BAD_REQUEST, {"error": str(error).splitlines()[0], "parameter": error.parameter})
 
     def send_image(self, path: str) -> None:
         """``/img/<key>/<name>.png`` from the cache of recent renders, or 404."""

@@ -8,7 +8,9 @@ requests already waiting share one render.
 """
 from __future__ import annotations
 
+import multiprocessing
 import queue
+import signal
 import threading
 import time
 from concurrent.futures import Future
@@ -130,3 +132,132 @@ class RenderWorker:
                 self._current = None
                 with self._lock:
                     self._waiting.pop(job.key, None)
+
+
+class RenderFailed(RuntimeError):
+    """A job failed in the render process in a way that could not be handed back as its own exception."""
+
+
+def _serve_jobs(connection, initialize) -> None:
+    """The render process: make what ``initialize`` makes (the GL context), then run jobs until told to stop.
+
+    Each message is ``(function, args)`` (module-level functions, sent by
+    reference) or None; each answer ``("ok", value)`` or ``("failed", error)``.
+    Ctrl-C is the parent's to handle: this process ends when it is told to,
+    or when the parent's end of the pipe closes.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        connection.send(("ok", initialize() or {}))
+    except Exception as error:  # noqa: BLE001  e.g. GLUnavailable: the parent reports it per request
+        connection.send(("failed", RenderFailed(str(error).splitlines()[0] if str(error) else type(error).__name__)))
+    while True:
+        try:
+            message = connection.recv()
+        except (EOFError, OSError):
+            return
+        if message is None:
+            return
+        function, args = message
+        try:
+            answer = ("ok", function(*args))
+        except Exception as error:  # noqa: BLE001  handed back to whoever waits on the job
+            answer = ("failed", error)
+        try:
+            connection.send(answer)
+        except Exception as error:  # noqa: BLE001  an answer that does not pickle
+            connection.send(("failed", RenderFailed(f"{type(error).__name__}: {error}")))
+
+
+class RenderProcess:
+    """A child process that owns the GL context and runs the renders, so the server's own GIL stays free.
+
+    Embree's BVH build holds the GIL of the process it runs in for seconds (a
+    level-10 trace: measured 2.5 s here), and numpy holds it through each of
+    its calls: in the server's own process either would stall every HTTP
+    thread. Here they stall only this child. :meth:`call` is meant for one
+    thread (the :class:`RenderWorker`'s): jobs go one at a time, in order.
+
+    Parameters
+    ----------
+    initialize : callable
+        Run first in the child (default: make the GL context there); a
+        module-level function, since it is sent by reference.
+    """
+
+    def __init__(self, initialize=create_gl_context):
+        self._initialize = initialize
+        self._process = None
+        self._connection = None
+        self.info: dict = {}
+        self.init_error: str | None = None
+
+    def start(self) -> dict:
+        """Start the child and wait for ``initialize``; returns its answer (the GL renderer strings).
+
+        Raises RenderFailed with ``initialize``'s reason when it failed (the child still runs jobs).
+        """
+        context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads or GL state
+        parent_end, child_end = context.Pipe()
+        self._process = context.Process(target=_serve_jobs, args=(child_end, self._initialize),
+                                        name="render-process", daemon=True)
+        self._process.start()
+        child_end.close()
+        self._connection = parent_end
+        status, value = self._receive("starting")
+        if status == "failed":
+            self.init_error = str(value)
+            raise value
+        self.info = value
+        return value
+
+    def call(self, function, *args):
+        """``function(*args)`` in the child; its value, or the exception it raised, raised here.
+
+        A child that died is started again for the next call, and this call
+        raises RenderFailed saying so.
+        """
+        if self._process is None or not self._process.is_alive():
+            self._restart()
+        try:
+            self._connection.send((function, args))
+        except (BrokenPipeError, OSError):
+            self._restart()
+            self._connection.send((function, args))
+        status, value = self._receive(getattr(function, "__name__", "a job"))
+        if status == "failed":
+            raise value
+        return value
+
+    def _receive(self, doing: str):
+        try:
+            return self._connection.recv()
+        except (EOFError, OSError):
+            self._process.join(5)
+            code = self._process.exitcode
+            self._process = None
+            raise RenderFailed(f"the render process died (exit code {code}) while {doing}; "
+                               "it starts again with the next render") from None
+
+    def _restart(self) -> None:
+        self.stop()
+        try:
+            self.start()
+        except Exception:  # noqa: BLE001  init_error says why; the job then fails with its own reason
+            pass
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Tell the child to finish and wait for it (then end it)."""
+        if self._connection is not None:
+            try:
+                self._connection.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            self._connection.close()
+            self._connection = None
+        if self._process is not None:
+            self._process.join(timeout)
+            if self._process.is_alive():
+                self._process.terminate()
+                self._process.join(timeout)
+            self._process = None

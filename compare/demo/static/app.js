@@ -41,8 +41,8 @@ function enabledMethods() {
   return RENDER_ORDER.filter((m) => $(`method-${m}`).checked);
 }
 
-async function fetchRender(method, params) {
-  const url = `/api/render?${new URLSearchParams({ method, ...params })}`;
+async function fetchRender(method, params, path = "/api/render") {
+  const url = `${path}?${new URLSearchParams({ method, ...params })}`;
   for (let attempt = 0; ; attempt++) {
     let response;
     try {
