@@ -275,9 +275,10 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
         raise BadParameter("size", f"size must be [width, height], each a whole number from 1 to {MAX_POST_SIDE}, "
                                    f"got {json.dumps(size)[:40]}")
     width, height = size
+    eye, target = _vector(data, "eye"), _vector(data, "target")
+    fov = _number(data, "fov", values.number("fov", 0, 179.9))
     try:
-        camera = Camera(eye=_vector(data, "eye"), target=_vector(data, "target"),
-                        fov=_number(data, "fov", values.number("fov", 0, 179.9)), width=width, height=height)
+        camera = Camera(eye=eye, target=target, fov=fov, width=width, height=height)
     except ValueError as error:
         raise BadParameter("eye", str(error)) from None
     try:

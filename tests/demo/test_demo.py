@@ -1,9 +1,7 @@
 """The demo: the page in a real browser, the API under load and at its door, the cache, the fold animation."""
 from __future__ import annotations
 
-import http.client
 import json
-import os
 import random
 import signal
 import subprocess
@@ -11,7 +9,6 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
@@ -19,62 +16,12 @@ import pytest
 from compare.cli import main
 from compare.demo import params, static_files, timeline
 from compare.demo.cache import LRUCache
-from compare.demo.screenshot import (
-    CHROMIUM,
-    image_sources,
-    launch_chromium,
-    served,
-    wait_for_images,
-)
+from compare.demo.screenshot import image_sources, served, wait_for_images
 from compare.demo.worker import QueueFull, RenderWorker
 
+from .helpers import get, get_json
+
 SMALL = "size=64x64"
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    """One demo server subprocess for the module: ``(host, port)``; its stderr is in ``server.log``."""
-    with served(log=tmp_path_factory.mktemp("demo") / "server.log") as (url, _process):
-        parts = urlsplit(url)
-        yield parts.hostname, parts.port
-
-
-def get(server, path: str, timeout: float = 60.0):
-    """GET ``path`` exactly as written (no client-side normalising): ``(status, body bytes, headers)``."""
-    connection = http.client.HTTPConnection(*server, timeout=timeout)
-    try:
-        connection.request("GET", path)
-        response = connection.getresponse()
-        return response.status, response.read(), dict(response.getheaders())
-    finally:
-        connection.close()
-
-
-def get_json(server, path: str):
-    status, body, _ = get(server, path)
-    return status, json.loads(body)
-
-
-# ---------------------------------------------------------------- the page, in Chromium
-
-
-@pytest.fixture
-def browser():
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError as error:
-        pytest.skip(f"Playwright for Python is not installed ({error}): pip install -e '.[test]'")
-    if not os.path.exists(CHROMIUM):
-        pytest.skip(f"{CHROMIUM} is missing: apt-get install -y chromium")
-    playwright = sync_playwright().start()
-    try:
-        launched = launch_chromium(playwright)
-    except Exception as error:  # noqa: BLE001  whatever stops Chromium is the skip reason
-        playwright.stop()
-        pytest.skip(f"headless Chromium could not start: {str(error).strip().splitlines()[0]}")
-    yield launched
-    launched.close()
-    playwright.stop()
 
 
 def stats_text(page) -> str:
@@ -185,6 +132,36 @@ def test_200_mixed_requests_in_10_seconds_all_answered_and_alive(server):
     status, health = get_json(server, "/api/health")
     assert status == 200 and health["ok"] is True
     assert get_json(server, f"/api/render?method=march&n=2&{SMALL}")[0] == 200
+
+
+# /api/health must answer in about 100 ms while a render runs; asserted with 10x
+# slack because the 2 cores are shared (the render itself takes both). What it
+# holds: renders run outside the server's process, whose GIL Embree's BVH build
+# held for the whole build (measured 2.5 s at n = 10, when renders ran on a
+# thread of the server's own process).
+HEALTH_BOUND_S = 1.0
+
+
+def test_health_answers_at_once_while_a_level_10_trace_builds(server):
+    path = f"/api/render?method=trace&n=10&{SMALL}&eye=4.1,1.9,2.2"  # a view no other test renders
+    answer = {}
+    render = threading.Thread(target=lambda: answer.update(zip(("status", "body"), get(server, path, timeout=300)[:2])))
+    render.start()
+    deadline = time.monotonic() + 60
+    while "trace n=10" not in str(get_json(server, "/api/progress")[1]["busy"]) and render.is_alive():
+        assert time.monotonic() < deadline, "the level-10 trace never started"
+        time.sleep(0.02)
+    latencies = []
+    while render.is_alive():
+        start = time.monotonic()
+        status, health = get_json(server, "/api/health")
+        latencies.append(time.monotonic() - start)
+        assert status == 200 and health["ok"] is True
+        time.sleep(0.05)
+    render.join()
+    assert answer["status"] == 200, answer
+    assert len(latencies) >= 5, f"the render ended after {len(latencies)} health checks: it did not run long enough to measure"
+    assert max(latencies) < HEALTH_BOUND_S, f"/api/health took up to {max(latencies):.2f} s while trace n = 10 built"
 
 
 # ---------------------------------------------------------------- the API at its door

@@ -332,6 +332,7 @@ const liveMarcher = (() => {
     $("server-budget-march").textContent = server
       ? (server.server_march ? format(server.server_march) : `refused: ${server.server_march_refused}`) : "-";
     $("server-budget-frame").dataset.counts = server ? JSON.stringify(server.frame) : "";
+    $("server-budget-march").dataset.counts = server && server.server_march ? JSON.stringify(server.server_march) : "";
   }
 
   // ------------------------------------------------------------------ the lit view on the server
@@ -467,5 +468,11 @@ const liveMarcher = (() => {
 
   document.addEventListener("DOMContentLoaded", () => { init().catch((error) => { $("live-error").textContent = error.message; }); });
   return { state: S, uniforms, judge, countBudget, build, programsFor, draw, readPlanes,
-           useSources(sources) { S.loading++; S.current = build(sources); changed(); } };
+           // A test hook: draw (and judge) the current choice with these sources instead of the server's.
+           useSources(sources) {
+             S.loading++;
+             S.current = build(sources);
+             S.programs.set(shaderQuery(lit() ? "lit" : "bare"), S.current);
+             changed();
+           } };
 })();
