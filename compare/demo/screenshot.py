@@ -1,8 +1,11 @@
-"""Drive the demo page in headless Chromium: the README screenshot, and the helpers the tests use.
+"""Drive the demo page in headless Chromium: the README screenshots, and the helpers the tests use.
 
-Run once by hand to refresh the README's picture::
+Run once by hand to refresh the README's pictures::
 
     .venv/bin/python -m compare.demo.screenshot [--out reports/demo.png] [--n 4]
+    .venv/bin/python -m compare.demo.screenshot --live [--out reports/live.png]
+
+``--live`` also prints the frames per second the live marcher drew here.
 
 Needs Playwright for Python (the ``test`` extra) and Debian's ``chromium``
 at ``/usr/bin/chromium``; Playwright's own browser download is not used.
@@ -21,8 +24,10 @@ import urllib.request
 from pathlib import Path
 
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+# --disable-gpu leaves WebGL2 to SwiftShader (ANGLE on its Vulkan), which
+# --enable-unsafe-swiftshader keeps allowed where Chromium no longer falls back to it by itself.
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 VIEWPORT = {"width": 1280, "height": 1000}
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -118,13 +123,73 @@ def take_screenshot(out: Path, n: int = 4) -> Path:
     return out
 
 
+def live_fps(page, seconds: float = 5.0) -> float:
+    """Frames per second the live view draws, over ``seconds`` (the page's own frame count and clock)."""
+    start = page.evaluate("[liveMarcher.state.frames, performance.now()]")
+    page.wait_for_timeout(seconds * 1000)
+    end = page.evaluate("[liveMarcher.state.frames, performance.now()]")
+    return (end[0] - start[0]) / ((end[1] - start[1]) / 1000)
+
+
+def _live_settled(page) -> None:
+    page.wait_for_function("() => liveMarcher.state.current && document.getElementById('live-status').textContent === ''",
+                           timeout=60_000)
+    frames = page.evaluate("liveMarcher.state.frames")
+    page.wait_for_function(f"() => liveMarcher.state.frames > {frames + 2}", timeout=60_000)
+
+
+def take_live_screenshot(out: Path, n: int = 4) -> dict:
+    """The live section: the lit scene (hard shadows, one reflection) at level ``n``, judged, and the server's three.
+
+    Returns the GPU string and the fps measured for the bare and the lit view at 256x256.
+    """
+    from playwright.sync_api import sync_playwright
+
+    with served() as (url, _), sync_playwright() as playwright:
+        browser = launch_chromium(playwright)
+        try:
+            page = browser.new_page(viewport=VIEWPORT)
+            page.goto(url)
+            wait_for_images(page)  # the server's own renders done: they would share the CPU with SwiftShader
+            page.wait_for_function("() => document.getElementById('progress').textContent === ''")
+            page.locator("#live").scroll_into_view_if_needed()
+            page.fill("#live-n", str(n))
+            _live_settled(page)
+            measured = {"gpu": page.text_content("#live-gpu"), "bare_fps": live_fps(page)}
+            page.select_option("#live-scene", "lit")
+            page.select_option("#fx-shadows", "hard")
+            page.check("#fx-ao")
+            page.fill("#fx-reflections", "1")
+            page.dispatch_event("#fx-reflections", "change")
+            _live_settled(page)
+            measured["lit_fps"] = live_fps(page)
+            page.click("#judge")
+            page.wait_for_function("() => !document.getElementById('judge').disabled", timeout=300_000)
+            page.click("#lit-render")
+            page.wait_for_function("() => ['march', 'raster', 'trace'].every((m) => "
+                                   "document.querySelector(`#lit-${m} img`).complete && "
+                                   "document.querySelector(`#lit-${m} .lit-note`).textContent)", timeout=300_000)
+            measured["verdict"] = page.text_content("#verdict")
+            page.locator("#live").screenshot(path=str(out))
+        finally:
+            browser.close()
+    return measured
+
+
 def main(argv=None) -> int:
-    """``python -m compare.demo.screenshot``: write the README screenshot."""
+    """``python -m compare.demo.screenshot``: write a README screenshot."""
     parser = argparse.ArgumentParser(prog="python -m compare.demo.screenshot", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("reports/demo.png"))
+    parser.add_argument("--out", type=Path, default=None, help="default reports/demo.png (reports/live.png with --live)")
     parser.add_argument("--n", type=int, default=4)
+    parser.add_argument("--live", action="store_true", help="the live marcher's section, and its frames per second")
     args = parser.parse_args(argv)
-    print(f"wrote {take_screenshot(args.out, args.n)}", file=sys.stderr)
+    if args.live:
+        out = args.out or Path("reports/live.png")
+        measured = take_live_screenshot(out, args.n)
+        print(f"wrote {out}: {measured['gpu']}; {measured['bare_fps']:.1f} fps bare, {measured['lit_fps']:.1f} fps lit "
+              f"(256x256, n = {args.n}); the frame judged {measured['verdict']}", file=sys.stderr)
+        return 0
+    print(f"wrote {take_screenshot(args.out or Path('reports/demo.png'), args.n)}", file=sys.stderr)
     return 0
 
 
