@@ -1,10 +1,13 @@
-"""The GL render queue: one thread owns the OpenGL context and runs every render.
+"""The render queue, and the process that renders: the HTTP threads never touch GL, nor hold the GIL long.
 
-An EGL context is current on one thread only and moderngl is not thread
-safe, so the HTTP threads never touch GL: they submit work here and wait on
-a Future. The queue is bounded, so a flood of requests is answered "busy"
-(503) at once instead of piling up renders nobody will wait for; identical
-requests already waiting share one render.
+:class:`RenderWorker` is one thread running submitted jobs in order from a
+bounded queue, so a flood of requests is answered "busy" (503) at once
+instead of piling up renders nobody will wait for; identical requests
+already waiting share one render. The demo server's jobs hand the work on to
+:class:`RenderProcess`, a child process that owns the OpenGL context (an EGL
+context is current on one thread only and moderngl is not thread safe) and
+runs every render there, so what a render holds, the GIL included, never
+stalls the server's own threads.
 """
 from __future__ import annotations
 

@@ -256,7 +256,7 @@ function init() {
   $("controls").addEventListener("submit", (event) => { event.preventDefault(); scheduleRender(0); });
   $("diff-method").addEventListener("change", showDiffAndSteps);
   $("reset-view").addEventListener("click", resetView);
-  document.querySelectorAll(".view img").forEach(attachDrag);
+  document.querySelectorAll(".results .view img").forEach(attachDrag); // the server's views, not the live section's
   $("n-value").textContent = $("n").value;
   renderAll();
 }
