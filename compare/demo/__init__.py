@@ -7,13 +7,19 @@ Modules, one concept each:
 ``cache``
     A thread-safe LRU, bounded by entries and bytes (renders, reference frames).
 ``worker``
-    The one thread that owns the GL context and runs renders from a bounded queue.
+    The one thread that runs renders from a bounded queue, and the child process that owns the GL context.
+``jobs``
+    What that process runs: a view against the exact reference, the lit view, the browser's frame judged.
 ``comparison``
     What one request renders: the method's frame against the exact reference, as PNGs and figures.
 ``images``
     PNG encoding and the march step-count heatmap.
 ``static_files``
     Serving ``static/`` without ever leaving it.
+``webgl``
+    The live marcher's WebGL2 shaders, translated from the project's GLSL.
+``live``
+    The live view's requests: its shaders, the lit view, the posted frame, validated at the door.
 ``server``
     The HTTP routes (``python -m compare serve``).
 ``timeline`` and ``animation``

@@ -206,27 +206,26 @@ class DemoHandler(BaseHTTPRequestHandler):
 
     def api_render(self, query: str) -> None:
         """Validate, look in the cache, else render on the worker and wait."""
-        try:
-            request = params.parse_request(query)
-            self.gl_ready(request.method)
-            params.check_within_limits(request)
-        except params.BadParameter as error:
-            return self.send_bad(error)
-        except GLUnavailable as error:
-            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{request.method}: {error}"})
-        self.run_and_answer(jobs.render_view, request)
+        self.render_view(jobs.render_view, lambda: params.parse_request(query), params.check_within_limits,
+                         lambda request: request.method)
 
     def api_lit(self, query: str) -> None:
         """One method drawing the lit view (the effects it cannot draw left out, named)."""
+        self.render_view(jobs.render_lit, lambda: live.parse_lit_request(query), live.check_lit_within_limits,
+                         lambda request: request.view.method)
+
+    def render_view(self, job, parse, check, method_of) -> None:
+        """``parse()`` a view request and ``check`` it (400 naming the parameter; 503 while its method has no GL),
+        then answer ``job(request)``."""
         try:
-            request = live.parse_lit_request(query)
-            self.gl_ready(request.view.method)
-            live.check_lit_within_limits(request)
+            request = parse()
+            self.gl_ready(method_of(request))
+            check(request)
         except params.BadParameter as error:
             return self.send_bad(error)
         except GLUnavailable as error:
-            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{request.view.method}: {error}"})
-        self.run_and_answer(jobs.render_lit, request)
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{method_of(request)}: {error}"})
+        self.run_and_answer(job, request)
 
     def api_live_shader(self, query: str) -> None:
         """The live marcher's shaders: text work, answered on this thread."""

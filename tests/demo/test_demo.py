@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import random
 import signal
 import subprocess
@@ -17,7 +18,7 @@ from compare.cli import main
 from compare.demo import params, static_files, timeline
 from compare.demo.cache import LRUCache
 from compare.demo.screenshot import image_sources, served, wait_for_images
-from compare.demo.worker import QueueFull, RenderWorker
+from compare.demo.worker import QueueFull, RenderFailed, RenderProcess, RenderWorker
 
 from .helpers import get, get_json
 
@@ -304,6 +305,24 @@ def test_worker_runs_in_order_shares_equal_jobs_and_refuses_when_full():
     finally:
         release.set()
         worker.stop()
+
+
+def test_render_process_runs_jobs_in_a_child_and_starts_again_after_it_dies():
+    import operator
+
+    process = RenderProcess(initialize=dict)  # no GL needed: builtins are sent by reference
+    try:
+        assert process.start() == {}
+        child = process.call(os.getpid)
+        assert child != os.getpid()
+        with pytest.raises(ZeroDivisionError):  # a job's own exception, raised here
+            process.call(operator.truediv, 1, 0)
+        assert process.call(os.getpid) == child  # and the child goes on
+        with pytest.raises(RenderFailed, match="exit code 3"):
+            process.call(os._exit, 3)
+        assert process.call(os.getpid) not in (child, os.getpid())  # a new child for the next job
+    finally:
+        process.stop()
 
 
 def test_request_key_depends_on_what_the_method_uses():
