@@ -10,6 +10,7 @@ import functools
 import time
 
 import renderers
+from renderers.gl import GLUnavailable
 from scenes import Scene
 
 from .. import crosscheck
@@ -83,7 +84,7 @@ def judge_frame(posted: PostedFrame) -> RenderResult:
             lit = renderers.render("march", Scene(n=posted.n, camera=cam, effects=posted.effects),
                                    **posted.settings, ao_method=posted.ao_method)
             budget["server_march"] = lit.stats["rays_by_kind"]
-        except ValueError as error:  # e.g. past llvmpipe's loop budget: the browser has none
+        except (ValueError, GLUnavailable) as error:  # e.g. past llvmpipe's loop budget, which the browser has not
             budget["server_march"] = None
             budget["server_march_refused"] = str(error).splitlines()[0]
     key = posted.key()

@@ -29,10 +29,14 @@ planes into the picture (shaded, or steps per pixel) with the constants of
 """
 from __future__ import annotations
 
+import functools
 import re
 from importlib import resources
 
 import numpy as np
+from matplotlib import (
+    colormaps,  # here, not at a request: importing it holds the server's GIL for a while
+)
 
 from renderers import gl, march_lit
 from renderers.march import check_settings
@@ -169,8 +173,6 @@ def _vec3(values) -> str:
 
 def live_defines(effects: Effects | None) -> dict:
     """The live shaders' own constants, from the Python values they stand for."""
-    from matplotlib import colormaps
-
     samples = colormaps[STEPS_COLORMAP](np.linspace(0.0, 1.0, COLORMAP_SAMPLES))[:, :3]
     return {
         "LIVE_BARE": int(effects is None), "LIVE_GLOW": int(effects is not None and effects.glow),
@@ -199,6 +201,7 @@ def check_live(n: int, shape: str = "planes", ao_method: str = "steps") -> dict:
     return check_settings(shape=shape, ao_method=ao_method)
 
 
+@functools.lru_cache(maxsize=64)
 def live_sources(n: int, effects: Effects | None = None, shape: str = "planes", ao_method: str = "steps") -> dict:
     """The live marcher's WebGL2 program and display program for level ``n`` and ``effects``.
 

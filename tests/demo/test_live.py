@@ -91,7 +91,11 @@ def test_a_change_of_the_de_shows_up_in_the_page_shader(monkeypatch):
     changed = original.replace("return (best - real(1)) * INV_SQRT3;", "return (best - real(1.02)) * INV_SQRT3;")
     assert changed != original
     monkeypatch.setattr(scenes.de, "glsl_source", lambda: changed)
-    generated = webgl.live_sources(4)["march"]
+    webgl.live_sources.cache_clear()  # a server generates each variant once; this test changes the file under it
+    try:
+        generated = webgl.live_sources(4)["march"]
+    finally:
+        webgl.live_sources.cache_clear()
     assert "return (best - real(1.02)) * INV_SQRT3;" in generated
     assert "return (best - real(1)) * INV_SQRT3;" not in generated
 
