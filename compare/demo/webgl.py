@@ -92,12 +92,13 @@ def _drop_group(source: str, opening: str) -> str:
 
 
 def _function_spans(source: str) -> dict:
-    """``{name: (start, end)}`` of each top-level function definition (body braces matched)."""
+    """``{name: (start, end)}`` of each top-level function definition (body braces matched, comments skipped)."""
+    masked = _COMMENT.sub(lambda comment: re.sub(r"[^\n]", " ", comment.group()), source)  # same offsets
     spans = {}
-    for match in _FUNCTION.finditer(source):
+    for match in _FUNCTION.finditer(masked):
         depth, at = 0, match.end() - 1
         while True:
-            char = source[at]
+            char = masked[at]
             depth += (char == "{") - (char == "}")
             at += 1
             if depth == 0:
