@@ -62,6 +62,8 @@ def _pairs(query: str, names: tuple) -> dict:
         raise BadParameter("query", f"too many parameters: use at most {', '.join(names)}") from None
     fields = {}
     for name, value in pairs:
+        if name not in names:
+            raise BadParameter(name[:params.MAX_VALUE_CHARS], f"unknown parameter: use {', '.join(names)}")
         if name in fields:
             raise BadParameter(name[:params.MAX_VALUE_CHARS], "given more than once: pass it once")
         if len(value) > 4 * params.MAX_VALUE_CHARS:
@@ -86,9 +88,6 @@ def _ao_method(text: str) -> str:
 def parse_shader_query(query: str) -> dict:
     """The keyword arguments of ``webgl.live_sources`` a ``/api/live/shader`` query asks for."""
     fields = _pairs(query, SHADER_FIELDS)
-    unknown = sorted(set(fields) - set(SHADER_FIELDS))
-    if unknown:
-        raise BadParameter(unknown[0][:params.MAX_VALUE_CHARS], f"unknown parameter: use {', '.join(SHADER_FIELDS)}")
     try:
         n = values.whole_number(0, "n", webgl.MAX_LEVEL)(fields.get("n", str(params.DEFAULT_LEVEL)))
     except ValueError as error:
