@@ -41,8 +41,8 @@ function enabledMethods() {
   return RENDER_ORDER.filter((m) => $(`method-${m}`).checked);
 }
 
-async function fetchRender(method, params) {
-  const url = `/api/render?${new URLSearchParams({ method, ...params })}`;
+async function fetchRender(method, params, path = "/api/render") {
+  const url = `${path}?${new URLSearchParams({ method, ...params })}`;
   for (let attempt = 0; ; attempt++) {
     let response;
     try {
@@ -256,7 +256,7 @@ function init() {
   $("controls").addEventListener("submit", (event) => { event.preventDefault(); scheduleRender(0); });
   $("diff-method").addEventListener("change", showDiffAndSteps);
   $("reset-view").addEventListener("click", resetView);
-  document.querySelectorAll(".view img").forEach(attachDrag);
+  document.querySelectorAll(".results .view img").forEach(attachDrag); // the server's views, not the live section's
   $("n-value").textContent = $("n").value;
   renderAll();
 }
