@@ -27,10 +27,12 @@ from urllib.parse import parse_qsl, urlencode
 import numpy as np
 
 from renderers import check_feasible
-from renderers.march import AO_METHODS, check_settings
 from renderers.march import DEFAULTS as MARCH_DEFAULTS
+from renderers.march import SETTINGS as MARCH_SETTINGS
+from renderers.march import check_settings
 from renderers.meshes import MeshTooLarge
 from renderers.registry import MESH_METHODS, drawable_effects, effect_support
+from renderers.settings import find
 from scenes import Camera, Scene, default_camera
 from scenes import effects as scene_effects
 from scenes.effects import Effects
@@ -79,10 +81,14 @@ def _effects(text: str) -> Effects:
         raise BadParameter("effects", str(error)) from None
 
 
+AO_METHOD = find(MARCH_SETTINGS, "ao_method")  # march's declaration: its choices, default and words
+
+
 def _ao_method(text: str) -> str:
-    if text not in AO_METHODS:
-        raise BadParameter("ao_method", f"ao_method must be one of {', '.join(AO_METHODS)}, got {text!r}")
-    return text
+    try:
+        return AO_METHOD.check(text)
+    except ValueError as error:
+        raise BadParameter("ao_method", str(error)) from None
 
 
 def parse_shader_query(query: str) -> dict:
@@ -117,7 +123,7 @@ def config() -> dict:
                    "max_reflections": scene_effects.MAX_REFLECTIONS, "max_copies": scene_effects.MAX_COPIES,
                    "max_post_side": MAX_POST_SIDE, "max_steps": params.MAX_STEPS},
         "targets": [list(target) for target in webgl.TARGETS],
-        "ao_methods": list(AO_METHODS),
+        "ao_methods": list(AO_METHOD.choices),
     }
 
 
@@ -319,7 +325,7 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
 
 def rays_of_counters(width: int, height: int, counters: dict) -> dict:
     """A frame's rays by kind from its per-pixel counters, as ``python -m compare effects`` counts them
-    (``renderers.march_lit``: every pixel's primary; the shadow and mirror rays its shader counted)."""
+    (``renderers.march.lit``: every pixel's primary; the shadow and mirror rays its shader counted)."""
     return {"primary": width * height, "shadow": int(counters["shadow_rays"].astype(np.float64).sum()),
             "reflection": int(counters["mirror_rays"].astype(np.float64).sum())}
 

@@ -1,7 +1,7 @@
 """The live marcher's WebGL2 shaders, generated from the project's own GLSL: nothing is copied by hand.
 
 The page marches in the viewer's browser with the desktop lit marcher's
-code: :func:`live_sources` takes the very source ``renderers.march_lit``
+code: :func:`live_sources` takes the very source ``renderers.march.lit``
 compiles (its constants as ``#define`` lines, injected exactly as the desktop
 injects them; the DE of ``scenes/glsl/sierpinski.glsl``, the shading of
 ``scenes/glsl/lighting.glsl``, the scene DE of
@@ -38,8 +38,9 @@ from matplotlib import (
     colormaps,  # here, not at a request: importing it holds the server's GIL for a while
 )
 
-from renderers import gl, march_lit
+from renderers import gl
 from renderers.march import check_settings
+from renderers.march import lit as march_lit
 from scenes.effects import Effects
 from scenes.scene import BACKGROUND, LIGHT, UNRESOLVED_RGB
 
@@ -223,11 +224,12 @@ def live_sources(n: int, effects: Effects | None = None, shape: str = "planes", 
     """
     s = check_live(n, shape, ao_method)
     lit = Effects() if effects is None else effects
-    desktop = march_lit.shader_source(n, s, lit)
+    description = march_lit.description("march_lit.comp", n, s, lit)
+    desktop = description.sources()["compute_shader"]
     translated = to_glsl_es(desktop, storage_replacement=_glsl_file("live_planes.glsl"))
     defines = live_defines(effects)
     march = _with_defines(translated, defines) + "\n" + _glsl_file("live.frag")
     vertex = to_glsl_es(gl.glsl("fullscreen.vert"))
     display = _with_defines(f"{ES_VERSION}\n{ES_PRECISION}", defines) + _glsl_file("live_display.frag")
-    desktop_defines = dict(re.findall(r"^#define (\w+) (.+)$", desktop.split("#define real ", 1)[0], re.M))
+    desktop_defines = {name: str(value) for name, value in description.defines.items()}
     return {"vertex": vertex, "march": march, "display": display, "defines": {**desktop_defines, **defines}}

@@ -12,8 +12,9 @@ import pytest
 from compare import crosscheck
 from compare import tolerances as tol
 from compare.demo import live, params, webgl
-from renderers import march_lit, render
+from renderers import gl, render
 from renderers.march import DEFAULTS, check_settings
+from renderers.march import lit as march_lit
 from renderers.registry import effect_support
 from scenes import Camera, Scene, default_camera, lighting
 from scenes.effects import Effects
@@ -53,7 +54,7 @@ def test_translation_is_glsl_es_300_without_what_webgl2_lacks():
 
 def test_translation_refuses_what_it_cannot_translate():
     with pytest.raises(ValueError, match="no doubles"):
-        webgl.to_glsl_es(march_lit.gl.glsl("de_eval.comp", "float64", with_de=True), "void store() {}")
+        webgl.to_glsl_es(gl.glsl("de_eval.comp", "float64"), "void store() {}")
     with pytest.raises(ValueError, match="storage buffers"):
         webgl.to_glsl_es(march_lit.shader_source(3, check_settings(), Effects()))
     with pytest.raises(ValueError, match="must define"):
@@ -85,12 +86,18 @@ def test_generated_shader_holds_each_function_of_the_project_source_verbatim(sou
 
 
 def test_a_change_of_the_de_shows_up_in_the_page_shader(monkeypatch):
-    import scenes.de
+    # The page's shader is assembled by the project's loader from scenes/glsl/sierpinski.glsl:
+    # change that file as the loader reads it, and the page's shader changes with it.
+    read = gl._read
 
-    original = scenes.de.glsl_source()
-    changed = original.replace("return (best - real(1)) * INV_SQRT3;", "return (best - real(1.02)) * INV_SQRT3;")
-    assert changed != original
-    monkeypatch.setattr(scenes.de, "glsl_source", lambda: changed)
+    def changed_read(name, folders, included_by):
+        text = read(name, folders, included_by)
+        if name == "sierpinski.glsl":
+            assert "return (best - real(1)) * INV_SQRT3;" in text
+            text = text.replace("return (best - real(1)) * INV_SQRT3;", "return (best - real(1.02)) * INV_SQRT3;")
+        return text
+
+    monkeypatch.setattr(gl, "_read", changed_read)
     webgl.live_sources.cache_clear()  # a server generates each variant once; this test changes the file under it
     try:
         generated = webgl.live_sources(4)["march"]
@@ -123,8 +130,9 @@ def test_the_page_constants_equal_the_python_ones():
 
     samples = colormaps["inferno"](np.linspace(0, 1, webgl.COLORMAP_SAMPLES))[:, :3].ravel()
     assert np.array_equal(_number_list(defines["LIVE_COLORMAP"])[1:], samples)  # [0] is the array size
-    # The lighting constants come with the shader source the desktop uses (lighting.glsl_source).
-    assert lighting.glsl_source() in sources["march"]
+    # The lighting constants are the desktop's (scenes.lighting.glsl_defines), injected the same way.
+    for name, value in lighting.glsl_defines().items():
+        assert defines[name] == str(value), name
     # webgl.TARGETS names march_lit's planes, each once (live.frag writes them in that order).
     flat = [name for target in webgl.TARGETS for name in target]
     assert len(flat) == len(set(flat)) and set(flat) <= set(march_lit.PLANES)

@@ -230,7 +230,7 @@ const liveMarcher = (() => {
   }
 
   // ------------------------------------------------------------------ ray budget (seed 001)
-  // Counted as `python -m compare effects` counts (renderers/march_lit.py): every
+  // Counted as `python -m compare effects` counts (renderers/march/lit.py): every
   // pixel's primary ray; the shadow and mirror rays the shader counted per pixel.
   function countBudget() {
     const [width, height] = S.size;
