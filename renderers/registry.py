@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 
 from scenes import Scene
-from scenes.sierpinski import MAX_LEVEL
+from scenes.sierpinski import MAX_LEVEL, check_level
 
 OURS = ("raster", "trace", "march")
 REFERENCE = "exact"
@@ -117,6 +117,25 @@ def check_feasible(method: str, scene: Scene, **settings) -> None:
         from . import gl
 
         gl.context()
+
+
+def open(method: str, n: int, effects=None, **settings):  # noqa: A001 (renderers.open, like io.open)
+    """A renderer of ``method`` kept for level ``n`` (and ``effects``): see :mod:`renderers.kept`.
+
+    Its ``render(camera) -> Frame`` reuses what it built; ``close()`` (or a
+    ``with`` block) frees it. A method whose module has no ``open`` of its own
+    is served one-shot (:class:`renderers.kept.OneShot`: setup on every frame).
+    """
+    from .kept import OneShot
+
+    implementation = module(method)
+    checked = check_settings(method, **settings)
+    check_effects(method, effects)
+    check_level(n)
+    opener = getattr(implementation, "open", None)
+    if opener is None:
+        return OneShot(method, n, effects, checked, implementation)
+    return opener(n, effects, **checked)
 
 
 def render(method: str, scene: Scene, **settings):
