@@ -139,12 +139,15 @@ def open(method: str, n: int, effects=None, **settings):  # noqa: A001 (renderer
 
 
 def render(method: str, scene: Scene, **settings):
-    """Render ``scene`` with ``method`` (one of :data:`METHODS`) and return its Frame."""
+    """Render ``scene`` with ``method`` (one of :data:`METHODS`) and return its Frame.
+
+    The one-shot call: a renderer opened for the scene's level and effects,
+    drawing its camera once, then closed (:func:`open`).
+    """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a scenes.Scene, got {type(scene).__name__}")
-    checked = check_settings(method, **settings)
-    check_effects(method, scene.effects)
-    return module(method).render(scene, **checked)
+    with open(method, scene.n, scene.effects, **settings) as kept:
+        return kept.render(scene.camera)
 
 
 def render_each(methods, scene: Scene, settings: dict | None = None, progress=None) -> dict:
