@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import time
-from importlib import resources
 
 import numpy as np
 
@@ -28,7 +27,7 @@ FLOPS_PER_STEP = 6
 
 
 def _source(name: str) -> str:
-    return f"#version {gl.GL_VERSION}\n" + resources.files("compare.bench").joinpath("glsl", name).read_text()
+    return gl.glsl(name, folders=(("compare.bench", "glsl"),))
 
 
 def _best(run, repeats: int) -> float:

@@ -13,13 +13,11 @@ import os
 import sys
 import tempfile
 import time
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from scenes import Camera, shade
-from scenes.de import glsl_source
 
 from .timeline import AnimationFrame, timeline
 
@@ -40,12 +38,11 @@ CAPTION_TEXT = (225, 228, 235)
 
 
 def construction_source() -> str:
-    """Fragment shader source: the level-n DE, the partial step on top, the tracer."""
-    from renderers.gl import GL_VERSION
+    """Fragment shader source: the level-n DE, the partial step on top, the tracer (``construction.frag``
+    and what it includes, through the renderers' shader loader)."""
+    from renderers import gl
 
-    folder = resources.files("compare.demo").joinpath("glsl")
-    return "\n".join([f"#version {GL_VERSION}\n#define real float\n#define real3 vec3\n", glsl_source(),
-                      folder.joinpath("construction.glsl").read_text(), folder.joinpath("construction.frag").read_text()])
+    return gl.glsl("construction.frag", folders=(("compare.demo", "glsl"), *gl.SOURCE_FOLDERS))
 
 
 def animation_camera(width: int, height: int) -> Camera:

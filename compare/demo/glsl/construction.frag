@@ -2,6 +2,8 @@
 // animation: one ray per pixel centre, the camera convention of
 // scenes/camera.py, float precision, one pass (at most ~12 loop iterations
 // per step, far below llvmpipe's 65535 loop budget; see renderers/march.py).
+#include "construction.glsl"
+
 uniform vec3 u_eye;
 uniform vec3 u_forward;
 uniform vec3 u_right;

@@ -1,6 +1,6 @@
 // The Sierpinski construction caught part way: the folding DE of
-// scenes/glsl/sierpinski.glsl (prepended; it defines foldSierpinski and
-// sdTetra) with one more fold-and-scale step joining at the front.
+// scenes/glsl/sierpinski.glsl (included below; it defines foldSierpinski
+// and sdTetra) with one more fold-and-scale step joining at the front.
 //
 // Level k+1 is level k seen through one more "fold by x+y=0, x+z=0, y+z=0,
 // then scale by 2 about (1,1,1)", applied to p BEFORE the k folds already
@@ -17,6 +17,8 @@
 // A plane not yet joined is ignored; a plane at offset c reflects the points
 // with dot(p, normal) < c across dot(p, normal) = c, so at c = 0 it is the
 // loop's own fold.
+
+#include "sierpinski.glsl"
 uniform int u_levels;
 uniform int u_step;
 uniform float u_scale;
