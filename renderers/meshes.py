@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 import time
 
 import numpy as np
@@ -53,9 +54,25 @@ def check_fits(n: int, extra_bytes_per_triangle: int = 0, copies: int = 1) -> No
         )
 
 
-@functools.lru_cache(maxsize=1)
+_BUILD_LOCK = threading.Lock()
+
+
 def gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """float32 vertices, int32 faces (C-contiguous) and the seconds it took to build them."""
+    """float32 vertices, int32 faces (C-contiguous) and the seconds this call spent building them.
+
+    The last level built is held for the process (``gpu_mesh.cache_clear()``
+    drops it); a call served from it builds nothing and says so: 0.0 seconds,
+    so no frame reports a build it did not do, or a build twice.
+    """
+    with _BUILD_LOCK:
+        built_before = _built_mesh.cache_info().misses
+        vertices, faces, seconds = _built_mesh(n)
+        built = _built_mesh.cache_info().misses > built_before
+    return vertices, faces, seconds if built else 0.0
+
+
+@functools.lru_cache(maxsize=1)
+def _built_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
     check_fits(n)
     start = time.perf_counter()
     if n <= sierpinski.FLOAT32_EXACT_LEVEL:
@@ -69,3 +86,6 @@ def gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
     vertices = np.ascontiguousarray(vertices, dtype=np.float32)
     faces = np.ascontiguousarray(faces, dtype=np.int32)
     return vertices, faces, time.perf_counter() - start
+
+
+gpu_mesh.cache_clear = _built_mesh.cache_clear
