@@ -4,10 +4,23 @@
   made the test is skipped with the reason (and how to install Mesa). A test
   that asks for the ``gl_context`` fixture is marked ``gl`` by that alone.
 * ``slow``: left out of the default run (``pytest -m slow`` runs them).
+
+Compiled code (trace's kernel, the bench's floor) is cached in a folder made
+for the session and removed after it: tests write only to temp folders.
 """
+import atexit
 import functools
+import os
+import shutil
+import tempfile
 
 import pytest
+
+from renderers.trace import native
+
+if not os.environ.get(native.CACHE_ENV):
+    os.environ[native.CACHE_ENV] = tempfile.mkdtemp(prefix="sierpinski-native-")
+    atexit.register(shutil.rmtree, os.environ[native.CACHE_ENV], True)
 
 from renderers import OURS, gl
 from renderers.registry import GL_METHODS

@@ -4,17 +4,19 @@ trace, the lit trace, the claims' reference AO and the hard cases all cast
 through here. Embree takes float32 only. It builds its BVH lazily on the
 first query, so a one-ray query right after adding the mesh forces the build
 into ``setup`` (``bvh_build_s``) instead of the first chunk of camera rays.
-Queries release the GIL, so chunks of rays run on a thread per core.
+Queries release the GIL, so chunks of rays run on a thread per core; where
+trace's compiled kernel (:mod:`.kernel`) is on the scene, it casts instead
+(Embree's C API from C threads, the same answers).
 """
 from __future__ import annotations
 
-import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from ..frame import Timer
+from . import capi
 
 CHUNK_RAYS = 1 << 15
 # Relative start offset of secondary rays (x max(t, 1)): ~100 float32 ulp, far
@@ -27,59 +29,10 @@ def _rss_bytes() -> int:
         return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-# Embree 4's C API, from the library embreex itself loads: used to hand the
-# arrays to Embree with one memcpy each instead of embreex's TriangleMesh,
-# which copies them element by element through Python (~1-2 us a triangle).
-_RTC_GEOMETRY_TYPE_TRIANGLE, _RTC_BUFFER_TYPE_INDEX, _RTC_BUFFER_TYPE_VERTEX = 0, 0, 1
-_RTC_FORMAT_UINT3, _RTC_FORMAT_FLOAT3 = 0x5003, 0x9003
-# Offsets of the C fields in embreex's EmbreeScene / EmbreeDevice objects
-# (rtcore_scene.pxd: scene_i, is_committed, device; rtcore.pxd: device), each
-# checked before use: the scene's device field must be the device object we
-# passed, and Embree must agree that the scene belongs to that device.
-_SCENE_PTR_OFFSET, _SCENE_DEVICE_OFFSET, _DEVICE_PTR_OFFSET = 16, 32, 16
-
-
-@functools.lru_cache(maxsize=1)
-def _embree_lib():
-    """ctypes handle on embreex's own libembree4, or None if it cannot be found."""
-    import ctypes
-    import glob
-
-    import embreex
-
-    libs = sorted(glob.glob(os.path.join(os.path.dirname(embreex.__file__), os.pardir, "embreex.libs", "libembree4*")))
-    try:
-        lib = ctypes.CDLL(libs[0]) if libs else ctypes.CDLL("libembree4.so.4")
-    except OSError:
-        return None
-    p = ctypes.c_void_p
-    signatures = {
-        "rtcGetSceneDevice": (p, [p]),
-        "rtcNewGeometry": (p, [p, ctypes.c_int]),
-        "rtcSetNewGeometryBuffer": (p, [p, ctypes.c_int, ctypes.c_uint, ctypes.c_int, ctypes.c_size_t, ctypes.c_size_t]),
-        "rtcCommitGeometry": (None, [p]),
-        "rtcAttachGeometry": (ctypes.c_uint, [p, p]),
-        "rtcReleaseGeometry": (None, [p]),
-        "rtcGetDeviceError": (ctypes.c_int, [p]),
-    }
-    for name, (restype, argtypes) in signatures.items():
-        fn = getattr(lib, name)
-        fn.restype, fn.argtypes = restype, argtypes
-    return lib
-
-
-def _c_handles(scene, device):
-    """(RTCScene, RTCDevice) of embreex objects, or None if the layout is not the one expected."""
-    import ctypes
-
-    lib = _embree_lib()
-    if lib is None or ctypes.c_void_p.from_address(id(scene) + _SCENE_DEVICE_OFFSET).value != id(device):
-        return None
-    scene_ptr = ctypes.c_void_p.from_address(id(scene) + _SCENE_PTR_OFFSET).value
-    device_ptr = ctypes.c_void_p.from_address(id(device) + _DEVICE_PTR_OFFSET).value
-    if not scene_ptr or not device_ptr or lib.rtcGetSceneDevice(scene_ptr) != device_ptr:
-        return None
-    return scene_ptr, device_ptr
+# Embree's C API (capi): the mesh handed to Embree with one memcpy per array
+# instead of embreex's TriangleMesh, which copies element by element through
+# Python (~1-2 us a triangle).
+_c_handles = capi.c_handles
 
 
 def add_mesh_direct(scene, device, vertices: np.ndarray, faces: np.ndarray) -> bool:
@@ -95,16 +48,16 @@ def add_mesh_direct(scene, device, vertices: np.ndarray, faces: np.ndarray) -> b
     handles = _c_handles(scene, device)
     if handles is None:
         return False
-    lib = _embree_lib()
+    lib = capi.embree_lib()
     scene_ptr, device_ptr = handles
     vertices = np.ascontiguousarray(vertices, dtype=np.float32)
     faces = np.ascontiguousarray(faces, dtype=np.uint32) if faces.dtype != np.int32 else np.ascontiguousarray(faces)
-    geometry = lib.rtcNewGeometry(device_ptr, _RTC_GEOMETRY_TYPE_TRIANGLE)
+    geometry = lib.rtcNewGeometry(device_ptr, capi.RTC_GEOMETRY_TYPE_TRIANGLE)
     if not geometry:
         return False
     try:
-        vbuf = lib.rtcSetNewGeometryBuffer(geometry, _RTC_BUFFER_TYPE_VERTEX, 0, _RTC_FORMAT_FLOAT3, 12, len(vertices))
-        ibuf = lib.rtcSetNewGeometryBuffer(geometry, _RTC_BUFFER_TYPE_INDEX, 0, _RTC_FORMAT_UINT3, 12, len(faces))
+        vbuf = lib.rtcSetNewGeometryBuffer(geometry, capi.RTC_BUFFER_TYPE_VERTEX, 0, capi.RTC_FORMAT_FLOAT3, 12, len(vertices))
+        ibuf = lib.rtcSetNewGeometryBuffer(geometry, capi.RTC_BUFFER_TYPE_INDEX, 0, capi.RTC_FORMAT_UINT3, 12, len(faces))
         if not vbuf or not ibuf:
             return False
         ctypes.memmove(vbuf, vertices.ctypes.data, vertices.nbytes)
@@ -151,14 +104,21 @@ def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct"):
 
 
 def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int | None = None,
-         occluded: bool = False, max_dist: float | None = None) -> dict:
+         occluded: bool = False, max_dist: float | None = None, kernel=None) -> dict:
     """Closest hits (or, with ``occluded``, any hit) of float32 rays.
 
-    Chunks run on ``threads`` threads (default: all cores). ``max_dist``
+    ``threads`` threads (default: all cores) share the rays. ``max_dist``
     limits each ray to that many direction lengths (Embree's tfar); by default
     rays are unlimited. Returns ``tfar`` and ``prim`` (-1 on a miss), or
-    ``blocked`` (bool) for occlusion queries.
+    ``blocked`` (bool) for occlusion queries. ``kernel``: the compiled kernel
+    on this scene (``kernel.Kernel``), which casts the same rays with the same
+    answers as embreex's loop (chunks of rays on a Python thread pool), used
+    without it.
     """
+    if kernel is not None:
+        if occluded:
+            return {"blocked": kernel.occluded(origins, directions, threads, max_dist)}
+        return kernel.cast(origins, directions, threads, max_dist)
     origins = np.ascontiguousarray(origins, dtype=np.float32)
     directions = np.ascontiguousarray(directions, dtype=np.float32)
     count = len(origins)
@@ -191,13 +151,14 @@ def lift(points: np.ndarray, normals: np.ndarray, t: np.ndarray) -> np.ndarray:
     return points + normals * (SECONDARY_OFFSET * np.maximum(t, 1.0))[:, None]
 
 
-def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None) -> np.ndarray:
-    """Any-hit queries limited to ``max_dist`` direction lengths: bool per ray."""
-    return cast(embree_scene, origins, directions, threads, occluded=True, max_dist=max_dist)["blocked"]
+def occluded(embree_scene, origins, directions, max_dist: float, threads: int | None = None,
+             kernel=None) -> np.ndarray:
+    """Any-hit queries limited to ``max_dist`` direction lengths: bool per ray (``kernel``: see :func:`cast`)."""
+    return cast(embree_scene, origins, directions, threads, occluded=True, max_dist=max_dist, kernel=kernel)["blocked"]
 
 
 def unblocked_fraction(embree_scene, points: np.ndarray, count: int, directions_of, max_dist: float,
-                       batch_rays: int, threads: int | None = None) -> np.ndarray:
+                       batch_rays: int, threads: int | None = None, kernel=None) -> np.ndarray:
     """Fraction of ``count`` rays from each point that nothing blocks within ``max_dist`` direction lengths.
 
     ``directions_of(batch, origins)`` gives the ``(m * count, 3)`` directions
@@ -205,13 +166,13 @@ def unblocked_fraction(embree_scene, points: np.ndarray, count: int, directions_
     ``count`` times). Points go in batches of at most ``batch_rays`` rays (at
     least one point), which bounds the arrays in flight; a sampler drawing
     its random numbers per batch draws them in batch order, so the batch
-    size is part of what a seed reproduces.
+    size is part of what a seed reproduces. ``kernel``: see :func:`cast`.
     """
     out = np.empty(len(points))
     step = max(1, batch_rays // count)
     for first in range(0, len(points), step):
         batch = slice(first, first + step)
         origins = np.repeat(points[batch], count, axis=0)
-        blocked = occluded(embree_scene, origins, directions_of(batch, origins), max_dist, threads)
+        blocked = occluded(embree_scene, origins, directions_of(batch, origins), max_dist, threads, kernel)
         out[batch] = 1.0 - blocked.reshape(-1, count).mean(axis=1)
     return out

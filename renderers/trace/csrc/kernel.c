@@ -1,0 +1,326 @@
+/* trace's compiled kernel: Embree's C API called directly, rays made where they are cast.
+ *
+ * sk_primary  - one camera ray per pixel, made here by the arithmetic of
+ *               scenes.Camera.directions (float64, then float32), cast with
+ *               rtcIntersect1; depth, normal, status and the face code written
+ *               straight into the Frame's arrays.
+ * sk_cast     - closest hits of given float32 rays (the lit scene's rays).
+ * sk_occluded - any-hit queries of given float32 rays (shadow, AO rays).
+ * sk_shade    - the colour: scenes.shade's quantisation of linear radiance.
+ * sk_probe    - one ray's raw RTCRayHit, for the layout check in kernel.py.
+ *
+ * Work is shared by `threads` POSIX threads (the caller's one of them) taking
+ * blocks from one atomic counter; no thread outlives a call, so nothing is
+ * left running across fork(). Compiled with -ffp-contract=off: every
+ * operation rounds as numpy's does, so the rays and depths equal numpy's bit
+ * for bit.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "embree4.h"
+
+_Static_assert(sizeof(struct RTCRay) == 48, "RTCRay is 48 bytes");
+_Static_assert(sizeof(struct RTCHit) == 48, "RTCHit is 48 bytes (aligned 16)");
+_Static_assert(sizeof(struct RTCRayHit) == 96, "RTCRayHit is 96 bytes");
+
+/* What every cast needs: Embree's two single-ray queries and the scene. */
+struct sk_tracer {
+  rtc_intersect1_fn intersect1;
+  rtc_occluded1_fn occluded1;
+  void *scene;
+};
+
+/* scenes.Camera: eye, the float64 basis (forward, right, up), tan(fov / 2), size. */
+struct sk_pinhole {
+  double eye[3], forward[3], right[3], up[3];
+  double tan_half_fov;
+  int32_t width, height;
+};
+
+/* ---- a parallel loop over blocks ---------------------------------------- */
+
+typedef void (*sk_work_fn)(void *ctx, long first, long last);
+
+struct sk_loop {
+  sk_work_fn work;
+  void *ctx;
+  long count, block;
+  long next; /* the next block's first index, taken atomically */
+};
+
+static void *sk_worker(void *arg) {
+  struct sk_loop *loop = arg;
+  for (;;) {
+    long first = __atomic_fetch_add(&loop->next, loop->block, __ATOMIC_RELAXED);
+    if (first >= loop->count) return NULL;
+    long last = first + loop->block < loop->count ? first + loop->block : loop->count;
+    loop->work(loop->ctx, first, last);
+  }
+}
+
+/* Run work over [0, count) in blocks on `threads` threads; the caller is one of them. */
+static void sk_parallel(sk_work_fn work, void *ctx, long count, long block, int threads) {
+  struct sk_loop loop = {work, ctx, count, block > 0 ? block : 1, 0};
+  enum { MAX_THREADS = 256 };
+  pthread_t ids[MAX_THREADS];
+  int started = 0;
+  if (threads > MAX_THREADS) threads = MAX_THREADS;
+  long blocks = (count + loop.block - 1) / loop.block;
+  if (threads > blocks) threads = (int)blocks;
+  for (int k = 1; k < threads; k++)
+    if (pthread_create(&ids[started], NULL, sk_worker, &loop) == 0) started++;
+  sk_worker(&loop); /* a thread that failed to start leaves its share to the others */
+  for (int k = 0; k < started; k++) pthread_join(ids[k], NULL);
+}
+
+/* ---- camera rays -------------------------------------------------------- */
+
+/* Image-plane coordinates of pixel centres as scenes.Camera._xy computes them. */
+static double sk_x(const struct sk_pinhole *c, int j) {
+  return (((double)j + 0.5) / c->width * 2.0 - 1.0) * c->tan_half_fov * c->width / c->height;
+}
+
+static double sk_y(const struct sk_pinhole *c, int i) {
+  return (1.0 - ((double)i + 0.5) / c->height * 2.0) * c->tan_half_fov;
+}
+
+/* Camera._all_directions, ((f + x r) + y u) / sqrt((1 + x^2) + y^2) then float32, with the
+ * column terms (col: f + x r, then 1 + x^2) and the row terms (y u, y^2) hoisted. */
+static inline void sk_direction(const double *col, const double yu[3], double y2, float dir[3]) {
+  const double scale = 1.0 / sqrt(col[3] + y2);
+  for (int k = 0; k < 3; k++) dir[k] = (float)((col[k] + yu[k]) * scale);
+}
+
+/* The column terms of every column (4 doubles each), or NULL without memory. */
+static double *sk_columns(const struct sk_pinhole *c) {
+  double *column = malloc(4 * sizeof(double) * (size_t)c->width);
+  for (int j = 0; column && j < c->width; j++) {
+    const double x = sk_x(c, j);
+    for (int k = 0; k < 3; k++) column[4 * j + k] = c->forward[k] + x * c->right[k];
+    column[4 * j + 3] = 1.0 + x * x;
+  }
+  return column;
+}
+
+static void sk_row_terms(const struct sk_pinhole *c, long i, double yu[3], double *y2) {
+  const double y = sk_y(c, (int)i);
+  for (int k = 0; k < 3; k++) yu[k] = y * c->up[k];
+  *y2 = y * y;
+}
+
+/* ---- primary rays ------------------------------------------------------- */
+
+/* Whether the ray o + t d (t >= 0) meets the convex hull {x : n_k . x <= h_k, k < 4}
+ * (planes as 4 x (n, h)); the caller widens h so that the test can only err
+ * towards casting. */
+static inline int sk_meets_hull(const double *hull, const float o[3], const float d[3]) {
+  /* First the sphere through the hull's corners (hull[16]: its radius squared, centred on
+   * the origin): no division, and most missing rays miss it too. */
+  double b = o[0] * (double)d[0] + o[1] * (double)d[1] + o[2] * (double)d[2];
+  double dd = (double)d[0] * d[0] + (double)d[1] * d[1] + (double)d[2] * d[2];
+  double c = (double)o[0] * o[0] + (double)o[1] * o[1] + (double)o[2] * o[2] - hull[16];
+  if (c > 0.0 && (b > 0.0 || b * b < dd * c)) return 0;
+  double near = 0.0, far = INFINITY;
+  for (int k = 0; k < 4; k++) {
+    const double *plane = hull + 4 * k;
+    double num = plane[3] - (plane[0] * o[0] + plane[1] * o[1] + plane[2] * o[2]);
+    double den = plane[0] * d[0] + plane[1] * d[1] + plane[2] * d[2];
+    if (den == 0.0) {
+      if (num < 0.0) return 0;
+    } else if (den > 0.0) {
+      double t = num / den;
+      if (t < far) far = t;
+    } else {
+      double t = num / den;
+      if (t > near) near = t;
+    }
+  }
+  return near <= far;
+}
+
+struct sk_primary_job {
+  const struct sk_tracer *tracer;
+  const struct sk_pinhole *camera;
+  const float *normal_of_code; /* 5 x 3: row 0 no hit, row k + 1 face k */
+  const double *hull;          /* 4 planes (n, h) every hit lies inside, then the radius^2 of a sphere; or NULL */
+  const double *column;        /* per column j: f + x_j r (3), 1 + x_j^2 */
+  float *depth, *normal;
+  uint8_t *status, *code;
+  long cast; /* rays handed to Embree, summed atomically */
+};
+
+/* Pixel p: its ray made, cast unless it misses the hull, its depth, normal, status and code written.
+ * Returns whether it was cast. */
+static inline int sk_primary_pixel(const struct sk_primary_job *job, const float org[3], long p, const double *col,
+                                    const double yu[3], double y2) {
+  float dir[3];
+  sk_direction(col, yu, y2, dir);
+  uint8_t code = 0;
+  const int cast = !job->hull || sk_meets_hull(job->hull, org, dir);
+  if (cast) {
+    struct RTCRayHit rh;
+    rtc_init_rayhit(&rh, org, dir, 1e37f);
+    job->tracer->intersect1(job->tracer->scene, &rh, NULL);
+    if (rh.hit.primID != RTC_INVALID_GEOMETRY_ID) {
+      /* trace.common.surface_hits: tfar times |d32| in float64, then float32 */
+      double length = sqrt((double)dir[0] * dir[0] + (double)dir[1] * dir[1] + (double)dir[2] * dir[2]);
+      job->depth[p] = (float)((double)rh.ray.tfar * length);
+      code = (uint8_t)((rh.hit.primID & 3u) + 1u);
+    }
+  }
+  if (!code) job->depth[p] = INFINITY;
+  memcpy(job->normal + 3 * p, job->normal_of_code + 3 * code, 3 * sizeof(float));
+  job->status[p] = code != 0; /* HIT 1, MISS 0 */
+  job->code[p] = code;
+  return cast;
+}
+
+/* Camera rays go in square tiles: neighbouring rays walk the same BVH nodes
+ * (measured 1.1-1.2x rows at n = 8 and 10; 8 and 16 about equal). */
+enum { SK_TILE = 16 };
+
+/* Tiles [first, last) of the image, numbered along rows of tiles. */
+static void sk_primary_tiles(void *ctx, long first, long last) {
+  struct sk_primary_job *job = ctx;
+  const struct sk_pinhole *c = job->camera;
+  const float org[3] = {(float)c->eye[0], (float)c->eye[1], (float)c->eye[2]};
+  const long across = (c->width + SK_TILE - 1) / SK_TILE;
+  long cast = 0;
+  for (long t = first; t < last; t++) {
+    const long i0 = t / across * SK_TILE, j0 = t % across * SK_TILE;
+    const long i1 = i0 + SK_TILE < c->height ? i0 + SK_TILE : c->height;
+    const long j1 = j0 + SK_TILE < c->width ? j0 + SK_TILE : c->width;
+    for (long i = i0; i < i1; i++) {
+      double yu[3], y2;
+      sk_row_terms(c, i, yu, &y2);
+      for (long j = j0; j < j1; j++) cast += sk_primary_pixel(job, org, i * c->width + j, job->column + 4 * j, yu, y2);
+    }
+  }
+  __atomic_fetch_add(&job->cast, cast, __ATOMIC_RELAXED);
+}
+
+/* The number of rays cast (the rest missed the hull), or -1 without memory for the column terms. */
+long sk_primary(const struct sk_tracer *tracer, const struct sk_pinhole *camera, const float *normal_of_code,
+               const double *hull, int threads, float *depth, float *normal, uint8_t *status, uint8_t *code) {
+  double *column = sk_columns(camera);
+  if (!column) return -1;
+  struct sk_primary_job job = {tracer, camera, normal_of_code, hull, column, depth, normal, status, code, 0};
+  const long tiles = (long)((camera->width + SK_TILE - 1) / SK_TILE) * ((camera->height + SK_TILE - 1) / SK_TILE);
+  sk_parallel(sk_primary_tiles, &job, tiles, 1, threads);
+  free(column);
+  return job.cast;
+}
+
+/* The float32 directions sk_primary casts, (H, W, 3): for the test that holds them to numpy's. 0, or -1. */
+int sk_directions(const struct sk_pinhole *camera, float *out) {
+  double *column = sk_columns(camera);
+  if (!column) return -1;
+  for (long i = 0; i < camera->height; i++) {
+    double yu[3], y2;
+    sk_row_terms(camera, i, yu, &y2);
+    for (int j = 0; j < camera->width; j++) sk_direction(column + 4 * j, yu, y2, out + 3 * (i * camera->width + j));
+  }
+  free(column);
+  return 0;
+}
+
+/* ---- given rays --------------------------------------------------------- */
+
+struct sk_rays_job {
+  const struct sk_tracer *tracer;
+  const float *org; long org_stride; /* 0: one origin for all */
+  const float *dir;
+  float tfar;
+  float *out_tfar; int32_t *out_prim; uint8_t *out_blocked;
+};
+
+enum { SK_RAYS_BLOCK = 1024 };
+
+static void sk_cast_block(void *ctx, long first, long last) {
+  const struct sk_rays_job *job = ctx;
+  struct RTCRayHit rh;
+  for (long i = first; i < last; i++) {
+    rtc_init_rayhit(&rh, job->org + i * job->org_stride, job->dir + 3 * i, job->tfar);
+    job->tracer->intersect1(job->tracer->scene, &rh, NULL);
+    job->out_tfar[i] = rh.ray.tfar;
+    job->out_prim[i] = rh.hit.primID == RTC_INVALID_GEOMETRY_ID ? -1 : (int32_t)rh.hit.primID;
+  }
+}
+
+/* Closest hits: tfar (unchanged on a miss) and primID (-1 on a miss), as embreex's run(output=1). */
+void sk_cast(const struct sk_tracer *tracer, long count, const float *org, long org_stride, const float *dir,
+             float tfar, int threads, float *out_tfar, int32_t *out_prim) {
+  struct sk_rays_job job = {tracer, org, org_stride, dir, tfar, out_tfar, out_prim, NULL};
+  sk_parallel(sk_cast_block, &job, count, SK_RAYS_BLOCK, threads);
+}
+
+static void sk_occluded_block(void *ctx, long first, long last) {
+  const struct sk_rays_job *job = ctx;
+  struct RTCRayHit rh;
+  for (long i = first; i < last; i++) {
+    rtc_init_rayhit(&rh, job->org + i * job->org_stride, job->dir + 3 * i, job->tfar);
+    job->tracer->occluded1(job->tracer->scene, &rh.ray, NULL);
+    job->out_blocked[i] = rh.ray.tfar < 0.0f; /* Embree 4 sets tfar to -inf when occluded */
+  }
+}
+
+void sk_occluded(const struct sk_tracer *tracer, long count, const float *org, long org_stride, const float *dir,
+                 float tfar, int threads, uint8_t *out_blocked) {
+  struct sk_rays_job job = {tracer, org, org_stride, dir, tfar, NULL, NULL, out_blocked};
+  sk_parallel(sk_occluded_block, &job, count, SK_RAYS_BLOCK, threads);
+}
+
+/* ---- colour ------------------------------------------------------------- */
+
+struct sk_shade_job {
+  const double *rows;        /* linear radiance, 3 per row */
+  const uint8_t *row_of;     /* the row of each pixel; NULL: pixel p has row p */
+  const uint8_t *status;
+  const uint8_t *fixed;      /* 6 bytes: the miss colour, then the unresolved colour */
+  uint8_t *rgb;
+};
+
+/* scenes.shade: round(clip(v, 0, 1) * 255) per channel (rint: half to even, as np.round),
+ * the background on a miss (status 0), magenta where unresolved (status 2). */
+static void sk_shade_block(void *ctx, long first, long last) {
+  const struct sk_shade_job *job = ctx;
+  for (long p = first; p < last; p++) {
+    uint8_t *out = job->rgb + 3 * p;
+    uint8_t s = job->status[p];
+    if (s == 0 || s == 2) {
+      memcpy(out, job->fixed + (s == 0 ? 0 : 3), 3);
+      continue;
+    }
+    const double *v = job->rows + 3 * (job->row_of ? (long)job->row_of[p] : p);
+    for (int k = 0; k < 3; k++) {
+      double c = v[k] < 0.0 ? 0.0 : (v[k] > 1.0 ? 1.0 : v[k]);
+      out[k] = (uint8_t)rint(c * 255.0);
+    }
+  }
+}
+
+void sk_shade(const double *rows, const uint8_t *row_of, const uint8_t *status, long count, const uint8_t *fixed,
+              int threads, uint8_t *rgb) {
+  struct sk_shade_job job = {rows, row_of, status, fixed, rgb};
+  sk_parallel(sk_shade_block, &job, count, 1 << 14, threads);
+}
+
+/* ---- layout check ------------------------------------------------------- */
+
+/* One ray cast into a zeroed RTCRayHit followed by 64 guard bytes of 0xA5: the
+ * caller reads the fields at this file's offsets and checks the guard. */
+void sk_probe(const struct sk_tracer *tracer, const float org[3], const float dir[3], uint8_t *out, long out_size) {
+  union {
+    struct RTCRayHit rh;
+    uint8_t bytes[sizeof(struct RTCRayHit) + 64];
+  } __attribute__((aligned(64))) probe;
+  memset(probe.bytes, 0xA5, sizeof probe.bytes);
+  memset(&probe.rh, 0, sizeof probe.rh);
+  rtc_init_rayhit(&probe.rh, org, dir, 1e37f);
+  tracer->intersect1(tracer->scene, &probe.rh, NULL);
+  memcpy(out, probe.bytes, out_size < (long)sizeof probe.bytes ? out_size : (long)sizeof probe.bytes);
+}

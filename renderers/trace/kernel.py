@@ -1,0 +1,245 @@
+"""trace's compiled kernel (``csrc/kernel.c``): Embree's C API called directly, rays made where they are cast.
+
+Compiled at first use (:mod:`.native`) and checked before it is trusted: a
+ray cast by the kernel into a one-triangle scene must come back with the
+hit embreex reports for it (distance, primitive, geometry, barycentrics and
+normal at this module's field offsets, the bytes after the struct untouched),
+and its occlusion queries must agree with embreex's. Where the compiler is
+missing, the compile fails or that check fails, :func:`loaded` says why and
+trace casts through embreex instead (the frame's ``cast_route`` says which).
+"""
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+import time
+
+import numpy as np
+
+from . import capi, native
+
+RAYHIT_BYTES, GUARD_BYTES = 96, 64
+# Field offsets in RTCRayHit (csrc/embree4.h): the ray's tfar, the hit's Ng, u, v, primID, geomID, instID[0].
+OFFSETS = {"tfar": 32, "Ng": 48, "u": 60, "v": 64, "primID": 68, "geomID": 72, "instID": 76}
+INVALID_ID = 0xFFFFFFFF
+# sk_primary returns the rays it cast, sk_directions 0; both -1 where malloc failed.
+RETURNS = {"sk_primary": ctypes.c_long, "sk_directions": ctypes.c_int}
+DEFAULT_TFAR = np.float32(1e37)  # embreex's tfar where no distance is given
+
+
+class Pinhole(ctypes.Structure):
+    """``struct sk_pinhole``: a ``scenes.Camera`` as the kernel reads it."""
+
+    _fields_ = [("eye", ctypes.c_double * 3), ("forward", ctypes.c_double * 3), ("right", ctypes.c_double * 3),
+                ("up", ctypes.c_double * 3), ("tan_half_fov", ctypes.c_double), ("width", ctypes.c_int32),
+                ("height", ctypes.c_int32)]
+
+    @classmethod
+    def of(cls, camera) -> "Pinhole":
+        f, r, u = camera.basis()
+        return cls(tuple(camera.eye), tuple(f), tuple(r), tuple(u), camera.tan_half_fov, camera.width, camera.height)
+
+
+class Tracer(ctypes.Structure):
+    """``struct sk_tracer``: Embree's two single-ray queries and the scene they query."""
+
+    _fields_ = [("intersect1", ctypes.c_void_p), ("occluded1", ctypes.c_void_p), ("scene", ctypes.c_void_p)]
+
+
+def _pointer(array: np.ndarray):
+    return ctypes.c_void_p(array.ctypes.data)
+
+
+def _declare(lib) -> None:
+    p, long, i32, f32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_float
+    signatures = {
+        "sk_primary": [p, p, p, p, i32, p, p, p, p],
+        "sk_directions": [p, p],
+        "sk_cast": [p, long, p, long, p, f32, i32, p, p],
+        "sk_occluded": [p, long, p, long, p, f32, i32, p],
+        "sk_shade": [p, p, p, long, p, i32, p],
+        "sk_probe": [p, p, p, p, long],
+    }
+    for name, argtypes in signatures.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = RETURNS.get(name), argtypes
+
+
+@functools.lru_cache(maxsize=1)
+def loaded():
+    """``(library, None, seconds)`` once compiled, loaded and checked, else ``(None, why, seconds)``."""
+    start = time.perf_counter()
+    try:
+        lib = native.library("trace_kernel", native.SOURCES / "kernel.c")
+        _declare(lib)
+        problem = layout_problem(lib)
+    except native.Unavailable as error:
+        lib, problem = None, str(error)
+    return (None if problem else lib), problem, time.perf_counter() - start
+
+
+def load() -> tuple[object, str | None, float]:
+    """:func:`loaded`, and the seconds this call spent loading (0.0 once the process holds it)."""
+    held = loaded.cache_info().currsize
+    lib, problem, seconds = loaded()
+    return lib, problem, (seconds if not held else 0.0)
+
+
+def _functions():
+    intersect, occluded = capi.function_pointer("rtcIntersect1"), capi.function_pointer("rtcOccluded1")
+    if not intersect or not occluded:
+        raise native.Unavailable("embreex's libembree4 (rtcIntersect1, rtcOccluded1) cannot be loaded")
+    return intersect, occluded
+
+
+def tracer_of(embree_scene) -> Tracer:
+    """The kernel's handle on an embreex scene (which the caller keeps alive); Unavailable if it has none."""
+    pointer = capi.scene_pointer(embree_scene)
+    if not pointer:
+        raise native.Unavailable("the RTCScene inside embreex's EmbreeScene cannot be read (its layout changed)")
+    return Tracer(*_functions(), pointer)
+
+
+def layout_problem(lib) -> str | None:
+    """What is wrong with ``csrc/embree4.h``'s declarations against this Embree (see the module), or None."""
+    from embreex import rtcore, rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    device = rtcore.EmbreeDevice()
+    scene = rtcore_scene.EmbreeScene(device)
+    TriangleMesh(scene, np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32), np.array([[0, 1, 2]], np.int32))
+    origin = np.array([[0.2, 0.3, 1.0]], np.float32)
+    direction = np.array([[0.01, -0.02, -1.0]], np.float32)
+    expected = scene.run(origin, direction, output=1)  # commits the scene too
+    tracer = tracer_of(scene)
+    raw = np.zeros(RAYHIT_BYTES + GUARD_BYTES, np.uint8)
+    lib.sk_probe(ctypes.byref(tracer), _pointer(origin), _pointer(direction), _pointer(raw), raw.size)
+
+    def field(name, dtype, count=1):
+        return np.frombuffer(raw, dtype, count, OFFSETS[name])
+
+    got = {"tfar": field("tfar", np.float32), "Ng": field("Ng", np.float32, 3), "u": field("u", np.float32),
+           "v": field("v", np.float32), "primID": field("primID", np.int32), "geomID": field("geomID", np.int32)}
+    for name, value in got.items():
+        if not np.array_equal(value.reshape(-1), np.asarray(expected[name]).reshape(-1)):
+            return f"Embree's RTCRayHit differs from csrc/embree4.h ({name}: {value} here, {expected[name]} by embreex)"
+    if field("instID", np.uint32)[0] != INVALID_ID or np.any(raw[RAYHIT_BYTES:] != 0xA5):
+        return "Embree wrote outside the RTCRayHit declared in csrc/embree4.h"
+    rays = np.concatenate([origin, origin]), np.concatenate([direction, -direction])
+    theirs = scene.run(*rays, query="OCCLUDED") >= 0
+    blocked = np.empty(2, np.uint8)
+    lib.sk_occluded(ctypes.byref(tracer), 2, _pointer(rays[0]), 3, _pointer(rays[1]), _tfar(None), 1,
+                    _pointer(blocked))
+    if blocked.astype(bool).tolist() != theirs.tolist() or theirs.tolist() != [True, False]:
+        return f"rtcOccluded1 as declared answers {blocked.tolist()}, embreex {theirs.tolist()}"
+    return None
+
+
+def _threads(threads: int | None) -> int:
+    return int(threads or os.cpu_count() or 1)
+
+
+class Kernel:
+    """The compiled kernel on one embreex scene, which it keeps alive; Unavailable where it cannot run."""
+
+    def __init__(self, embree_scene):
+        lib, problem, _ = loaded()
+        if lib is None:
+            raise native.Unavailable(problem)
+        self.lib, self.embree_scene = lib, embree_scene
+        self.tracer = tracer_of(embree_scene)
+
+    def primary(self, camera, threads: int | None, normal_of_code: np.ndarray, hull: np.ndarray | None = None) -> dict:
+        """A camera ray per pixel: ``depth``, ``normal``, ``status`` and ``code`` (0 miss, face k + 1), (H, W) each,
+        and ``cast``, the number of rays handed to Embree.
+
+        ``normal_of_code`` (5, 3): the normal written for each code. ``hull``
+        (4, 4), optional: planes (n, h) of a convex hull every triangle lies
+        inside (n . x <= h), already widened past float32 rounding; a ray that
+        misses it is a miss without being cast.
+        """
+        shape = (camera.height, camera.width)
+        out = {"depth": np.empty(shape, np.float32), "normal": np.empty(shape + (3,), np.float32),
+               "status": np.empty(shape, np.uint8), "code": np.empty(shape, np.uint8)}
+        table = np.ascontiguousarray(normal_of_code, dtype=np.float32).reshape(5, 3)
+        planes = None if hull is None else np.ascontiguousarray(hull, dtype=np.float64).reshape(17)
+        cast = self.lib.sk_primary(ctypes.byref(self.tracer), ctypes.byref(Pinhole.of(camera)), _pointer(table),
+                                   None if planes is None else _pointer(planes), _threads(threads),
+                                   *(_pointer(out[k]) for k in ("depth", "normal", "status", "code")))
+        if cast < 0:
+            raise MemoryError(f"no memory for {camera.width} columns of ray terms")
+        return {**out, "cast": int(cast)}
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray, threads: int | None, tfar=None) -> dict:
+        """Closest hits of float32 rays: ``tfar`` and ``prim`` (-1 on a miss), as embreex's ``run(output=1)``.
+
+        ``tfar``: how far (in direction lengths) each ray looks; None, embreex's 1e37.
+        """
+        origins, stride, directions = _rays(origins, directions)
+        count = len(directions)
+        out = {"tfar": np.empty(count, np.float32), "prim": np.empty(count, np.int32)}
+        self.lib.sk_cast(ctypes.byref(self.tracer), count, _pointer(origins), stride, _pointer(directions),
+                         _tfar(tfar), _threads(threads), _pointer(out["tfar"]), _pointer(out["prim"]))
+        return out
+
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, threads: int | None, tfar=None):
+        """Any-hit queries of float32 rays within ``tfar`` direction lengths: bool per ray."""
+        origins, stride, directions = _rays(origins, directions)
+        blocked = np.empty(len(directions), np.uint8)
+        self.lib.sk_occluded(ctypes.byref(self.tracer), len(directions), _pointer(origins), stride,
+                             _pointer(directions), _tfar(tfar), _threads(threads), _pointer(blocked))
+        return blocked.view(bool)
+
+
+def _tfar(tfar):
+    """A ray's tfar as Embree gets it from embreex: float32 (1e37 for None)."""
+    return float(DEFAULT_TFAR if tfar is None else np.float32(tfar))
+
+
+def _rays(origins, directions):
+    """float32 C arrays of the rays; one origin for all (stride 0) where every row is the same broadcast one."""
+    directions = np.ascontiguousarray(directions, dtype=np.float32).reshape(-1, 3)
+    origins = np.asarray(origins)
+    if origins.ndim == 2 and origins.strides[0] == 0:
+        return np.ascontiguousarray(origins[:1], dtype=np.float32), 0, directions
+    origins = np.ascontiguousarray(origins, dtype=np.float32).reshape(-1, 3)
+    if origins.shape != directions.shape:
+        raise ValueError(f"origins {origins.shape} and directions {directions.shape} must both be (N, 3)")
+    return origins, 3, directions
+
+
+def directions(camera) -> np.ndarray:
+    """The float32 camera rays the kernel casts, (H, W, 3) (for the test that holds them to numpy's)."""
+    lib, problem, _ = loaded()
+    if lib is None:
+        raise native.Unavailable(problem)
+    out = np.empty((camera.height, camera.width, 3), np.float32)
+    if lib.sk_directions(ctypes.byref(Pinhole.of(camera)), _pointer(out)):
+        raise MemoryError(f"no memory for {camera.width} columns of ray terms")
+    return out
+
+
+def shade(rows: np.ndarray, row_of: np.ndarray | None, status: np.ndarray, fixed: np.ndarray,
+          threads: int | None) -> np.ndarray:
+    """The colour on the kernel's threads: ``scenes.shade``'s rule on linear radiance ``rows``.
+
+    Pixel p's radiance is ``rows[row_of[p]]`` (``row_of`` None: ``rows[p]``);
+    ``fixed`` is the miss colour then the unresolved colour (6 bytes).
+    Returns (H, W, 3) uint8 in ``status``'s shape.
+    """
+    lib, problem, _ = loaded()
+    if lib is None:
+        raise native.Unavailable(problem)
+    rows = np.ascontiguousarray(rows, dtype=np.float64).reshape(-1, 3)
+    status = np.ascontiguousarray(status, dtype=np.uint8)
+    index = None if row_of is None else np.ascontiguousarray(row_of, dtype=np.uint8)
+    if (index is None and len(rows) != status.size) or (index is not None and index.size != status.size):
+        raise ValueError(f"{len(rows)} radiance rows for {status.size} pixels: give a row per pixel or row_of")
+    if index is not None and index.size and int(index.max()) >= len(rows):
+        raise ValueError(f"row_of names row {int(index.max())} of {len(rows)} radiance rows")
+    rgb = np.empty(status.shape + (3,), np.uint8)
+    fixed = np.ascontiguousarray(fixed, dtype=np.uint8)
+    lib.sk_shade(_pointer(rows), None if index is None else _pointer(index), _pointer(status), status.size,
+                 _pointer(fixed), _threads(threads), _pointer(rgb))
+    return rgb
