@@ -1,21 +1,25 @@
-"""Ray tracing: the level-n mesh intersected by Intel Embree (embreex).
+"""Ray tracing: the level-n mesh intersected by Intel Embree.
 
-:func:`render` traces the bare scene with :mod:`.bare` (a camera ray per
-pixel) and a scene with effects with :mod:`.lit` (every effect paid for in
-rays: the reference the other techniques' effects are measured against).
-Both cast through :mod:`.embree`, the one Embree layer, and share
-:mod:`.common` (the settings, :data:`SETTINGS`, among it).
+:func:`open` gives a renderer you keep (:mod:`.held`): the level's Embree
+scene is built at its first frame and cast by every camera after it.
+:func:`render` is the one-shot call on top of it. The bare scene is drawn by
+:mod:`.bare` (a camera ray per pixel), a scene with effects by :mod:`.lit`
+(every effect paid for in rays: the reference the other techniques' effects
+are measured against). Rays are cast by the compiled kernel (:mod:`.kernel`,
+Embree's C API from C, built at first use by :mod:`.native`), or by embreex
+where it cannot be built, through :mod:`.embree`, the one Embree layer; both
+share :mod:`.common` (the settings, :data:`SETTINGS`, and the colour rule).
 """
 from __future__ import annotations
 
 from scenes import Scene
 
 from ..frame import Frame
-from ..meshes import NO_FOLD_ORBIT, check_fits
-from . import bare, lit
-from .common import SETTINGS, check_settings
+from ..meshes import NO_FOLD_ORBIT
+from .common import MAX_SAMPLE_RAYS, SETTINGS, check_scene, check_settings
+from .held import TraceRenderer
 
-__all__ = ["SETTINGS", "EFFECTS", "check_settings", "check_scene", "render"]
+__all__ = ["SETTINGS", "EFFECTS", "MAX_SAMPLE_RAYS", "check_settings", "check_scene", "open", "render"]
 
 # How trace draws each effect (see renderers.registry.EFFECT_KINDS). Trace is
 # the reference every other technique's effect is measured against.
@@ -31,30 +35,11 @@ EFFECTS = {
     "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
     "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
 }
-# Per-hit sample rays (soft shadows, AO) a frame may ask for: 2**31 is about five
-# minutes of casting on two cores (~7 M rays a second); past it a frame is a hang.
-MAX_SAMPLE_RAYS = 1 << 31
 
 
-def check_scene(scene: Scene, **settings) -> None:
-    """Refuse, before any work, a lit scene trace cannot draw here.
-
-    A grid of copies whose copied mesh would not fit in memory (trace copies
-    the mesh per tile), or more per-hit sample rays than a frame should take
-    (every pixel counted as a hit).
-    """
-    s = check_settings(**settings)
-    effects = scene.effects
-    if effects is None:
-        return
-    if effects.copies > 1:
-        check_fits(scene.n, copies=effects.copies)
-    per_hit = (s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
-    pixels = scene.camera.width * scene.camera.height
-    if pixels * per_hit > MAX_SAMPLE_RAYS:
-        raise ValueError(f"{pixels:,} pixels x {per_hit:,} sample rays a hit (AO, soft shadows) could cast "
-                         f"{pixels * per_hit:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
-                         f"--ao-rays / --shadow-rays or the image size")
+def open(n: int, effects=None, **settings) -> TraceRenderer:  # noqa: A001 (renderers.open's per-method hook)
+    """A trace renderer kept for level ``n`` and ``effects`` (see :mod:`.held`); settings as :func:`render`'s."""
+    return TraceRenderer(n, effects, check_settings(**settings))
 
 
 def render(scene: Scene, **settings) -> Frame:
@@ -68,10 +53,12 @@ def render(scene: Scene, **settings) -> Frame:
         casting chunks of rays (default: all cores); for the lit scene
         ``ao_rays`` (hemisphere rays per hit), ``shadow_rays`` (rays per hit
         to the sphere light, soft shadows) and ``seed`` (of those rays'
-        random numbers).
+        random numbers); ``cast``, "compiled" (the kernel; embreex where it
+        cannot be built, as the frame's ``cast_route`` says) or "embreex".
+
+    The one-shot call: a renderer opened for the scene's level, one frame, closed.
     """
     s = check_settings(**settings)
     check_scene(scene, **s)  # before anything is allocated
-    if scene.effects is None:
-        return bare.render(scene, threads=s["threads"])
-    return lit.render(scene, **s)
+    with open(scene.n, scene.effects, **s) as kept:
+        return kept.render(scene.camera)

@@ -1,58 +1,77 @@
-"""Ray tracing of the bare scene: one camera ray per pixel against the level-n mesh in Embree."""
+"""Ray tracing of the bare scene: one camera ray per pixel against the level-n mesh in Embree.
+
+With the compiled kernel (``level.kernel``) the rays are made where they are
+cast and the kernel writes depth, normal, status and each pixel's face code
+(``cast_s``); camera rays that miss the level-0 hull (``common.HULL``) are
+misses without a cast. Without it (embreex, the fallback) the rays are made
+in numpy (``rays_s``), cast in chunks (``cast_s``) and converted
+(``convert_s``). Either way the colour is made inside the span (``shade_s``,
+``common.colour``): in the bare scene a pixel's radiance depends on its face
+alone, so the rule runs on ``common.RADIANCE_OF_CODE``, five rows.
+"""
 from __future__ import annotations
 
 import os
 
 import numpy as np
 
-from scenes import Scene, shade
+from scenes import Scene
 
 from ..frame import Frame, Timer, cost
-from ..meshes import gpu_mesh
-from .common import surface_hits
-from .embree import build, cast
+from .common import HULL, NORMAL_OF_CODE, colour, surface_hits
+from .embree import cast
 
 
-def render(scene: Scene, *, threads: int | None) -> Frame:
-    """Ray trace the bare ``scene`` on ``threads`` threads (default: all cores) and return its Frame."""
+def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, **_) -> Frame:
+    """The bare ``scene`` cast into ``level`` (``held.Level``) on ``threads`` threads (default: all cores)."""
     cam = scene.camera
-    vertices, faces, mesh_build_s = gpu_mesh(scene.n)
-    embree_scene, build_parts, bvh_bytes = build(vertices, faces)
-
+    shape = (cam.height, cam.width)
     span = Timer()
-    with span("rays_s"):
-        directions = cam.directions().reshape(-1, 3).astype(np.float32)
-        origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float32), directions.shape)
-    with span("cast_s"):
-        found = cast(embree_scene, origins, directions, threads)
-    with span("convert_s"):
-        hits = surface_hits(found, directions)
-        shape = (cam.height, cam.width)
-        depth = hits["t"].astype(np.float32).reshape(shape)
-        normal = hits["normal"].reshape(shape + (3,))
-        status = hits["hit"].astype(np.uint8).reshape(shape)  # HIT is 1, MISS 0
-    rays_by_kind = {"primary": int(len(directions))}
-
+    if level.kernel is not None:
+        with span("cast_s"):
+            out = level.kernel.primary(cam, threads, NORMAL_OF_CODE, HULL)
+        depth, normal, status = out["depth"], out["normal"], out["status"]
+        cast_rays = out["cast"]
+        with span("shade_s"):
+            color = colour(status, threads, True, codes=out["code"])
+    else:
+        with span("rays_s"):
+            directions = cam.directions().reshape(-1, 3).astype(np.float32)
+            origins = np.broadcast_to(np.asarray(cam.eye, dtype=np.float32), directions.shape)
+        with span("cast_s"):
+            found = cast(level.embree_scene, origins, directions, threads)
+        with span("convert_s"):
+            hits = surface_hits(found, directions)
+            depth = hits["t"].astype(np.float32).reshape(shape)
+            normal = hits["normal"].reshape(shape + (3,))
+            status = hits["hit"].astype(np.uint8).reshape(shape)  # HIT is 1, MISS 0
+        cast_rays = len(directions)
+        with span("shade_s"):
+            color = colour(status, threads, False, normal=normal)
+    rays_by_kind = {"primary": cam.width * cam.height}
+    used = threads or os.cpu_count()
     return Frame(
         method="trace",
-        color=shade(normal, status),
+        color=color,
         depth=depth,
         normal=normal,
         status=status,
         stats=cost(
-            {"mesh_build_s": mesh_build_s, **build_parts},
+            setup_parts,
             span.parts,
-            triangles=len(faces),
+            triangles=level.triangles,
             rays=sum(rays_by_kind.values()),
             rays_by_kind=rays_by_kind,
+            # The camera rays handed to Embree: the kernel answers those that miss the hull without it.
+            rays_cast=int(cast_rays),
+            cast_route=level.route,
             # The arrays handed to Embree, counted as raster counts its upload.
             # Embree reports no size of its own; the RSS growth across its build
             # is kept apart (allocator reuse makes it 0 at some n, MBs at others).
-            scene_bytes=vertices.nbytes + faces.nbytes,
-            bvh_bytes_rss=int(bvh_bytes),
-            threads=threads or os.cpu_count(),
-            # Rays cast per second of casting, per casting thread.
-            rays_per_s_per_core=float(sum(rays_by_kind.values()) / max(span.parts["cast_s"], 1e-12)
-                                      / (threads or os.cpu_count())),
+            scene_bytes=level.scene_bytes,
+            bvh_bytes_rss=level.bvh_bytes_rss,
+            threads=used,
+            # Rays per second of casting, per casting thread.
+            rays_per_s_per_core=float(sum(rays_by_kind.values()) / max(span.parts["cast_s"], 1e-12) / used),
         ),
     )

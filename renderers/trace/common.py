@@ -1,15 +1,26 @@
-"""What trace's bare and lit paths share: the settings and the conversion of Embree's hits to a surface."""
+"""What trace's bare and lit paths share: the settings, the scene's refusals, hits to a surface, the colour rule."""
 from __future__ import annotations
 
 import numpy as np
 
-from scenes.sierpinski import FACE_NORMALS
+from scenes import Scene, shade
+from scenes.scene import BACKGROUND, UNRESOLVED_RGB, radiance
+from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS, VERTICES
 
+from ..meshes import check_fits
 from ..settings import Setting, validate
+from . import kernel
 
 # Face code -> float32 normal: row 0 no hit, row k + 1 face k (FACE_NORMALS[k] cast).
 NORMAL_OF_CODE = np.concatenate([np.zeros((1, 3)), FACE_NORMALS]).astype(np.float32)
 MAX_EFFECT_RAYS = 4096  # per hit: AO or soft-shadow rays
+# Every level lies inside the level-0 tetrahedron: its four face planes (n, h),
+# n . x <= h, widened by HULL_MARGIN (~1000x the float32 rounding of its unit
+# coordinates, and of Embree's hit test), so a camera ray the kernel finds
+# outside them misses every level and is not cast (kernel.Kernel.primary).
+HULL_MARGIN = 1e-4
+HULL = np.append(np.column_stack([FACE_NORMALS, (VERTICES @ FACE_NORMALS.T).max(axis=0) + HULL_MARGIN]),
+                 (CIRCUMRADIUS + HULL_MARGIN) ** 2)
 
 SETTINGS = (
     Setting("threads", int, None, "threads casting chunks of rays", low=1, high=256, none=True,
@@ -19,12 +30,64 @@ SETTINGS = (
             high=MAX_EFFECT_RAYS, effects=("soft-shadows",)),
     Setting("seed", int, 0, "trace soft shadows and AO: seed of the sample rays' random numbers", low=0,
             high=2**32 - 1, effects=("soft-shadows", "ao")),
+    Setting("cast", str, "compiled", "how rays are cast: the compiled kernel (embreex where it cannot be built) "
+            "or always embreex's loop", choices=("compiled", "embreex"), cli=False),
 )
+# Per-hit sample rays (soft shadows, AO) a frame may ask for: 2**31 is about five
+# minutes of casting on two cores (~7 M rays a second); past it a frame is a hang.
+MAX_SAMPLE_RAYS = 1 << 31
 
 
 def check_settings(**settings) -> dict:
     """The settings of ``renderers.trace.render``, validated against :data:`SETTINGS`, defaults filled in."""
     return validate(SETTINGS, settings, "trace")
+
+
+def check_scene(scene: Scene, **settings) -> None:
+    """Refuse, before any work, a lit scene trace cannot draw here.
+
+    A grid of copies whose copied mesh would not fit in memory (trace copies
+    the mesh per tile), or more per-hit sample rays than a frame should take
+    (every pixel counted as a hit).
+    """
+    s = check_settings(**settings)
+    effects = scene.effects
+    if effects is None:
+        return
+    if effects.copies > 1:
+        check_fits(scene.n, copies=effects.copies)
+    per_hit = (s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
+    pixels = scene.camera.width * scene.camera.height
+    if pixels * per_hit > MAX_SAMPLE_RAYS:
+        raise ValueError(f"{pixels:,} pixels x {per_hit:,} sample rays a hit (AO, soft shadows) could cast "
+                         f"{pixels * per_hit:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
+                         f"--ao-rays / --shadow-rays or the image size")
+
+
+# The colour's fixed entries (scenes.shade): a miss, then an unresolved pixel.
+FIXED_COLOURS = np.concatenate([BACKGROUND, UNRESOLVED_RGB]).astype(np.uint8)
+# Linear radiance of each face code in the bare scene (row 0, a miss, is never
+# shaded): what scenes.shade computes for every pixel with that face's normal.
+RADIANCE_OF_CODE = radiance(NORMAL_OF_CODE)
+
+
+def colour(status: np.ndarray, threads: int | None, compiled: bool, *, codes: np.ndarray | None = None,
+           value: np.ndarray | None = None, normal: np.ndarray | None = None) -> np.ndarray:
+    """The frame's colour by ``scenes.shade``'s rule, for the bare and the lit scene alike.
+
+    Each hit pixel's linear radiance is clipped to 0..1, scaled by 255 and
+    rounded half to even; a miss gets the background. The radiance is the lit
+    scene's per-pixel ``value`` (H, W, 3), or in the bare scene the row of
+    :data:`RADIANCE_OF_CODE` for the pixel's face ``codes`` (a pixel's radiance
+    there depends on its face alone). ``compiled``: on the kernel's threads
+    (:func:`.kernel.shade`); otherwise ``scenes.shade`` itself on the host, of
+    ``normal`` (and ``value`` where given).
+    """
+    if compiled:
+        if codes is not None:
+            return kernel.shade(RADIANCE_OF_CODE, codes, status, FIXED_COLOURS, threads)
+        return kernel.shade(value, None, status, FIXED_COLOURS, threads)
+    return shade(normal, status, value=value)
 
 
 def surface_hits(found: dict, directions32: np.ndarray) -> dict:

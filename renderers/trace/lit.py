@@ -14,7 +14,11 @@ two triangles go into one Embree scene; then, on the primary hits:
   ``scenes.lighting.mix_reflection``.
 
 Rays are counted by kind the way seed 001 counts them. Sample rays draw
-from one ``numpy.random.Generator`` seeded with the ``seed`` setting.
+from one ``numpy.random.Generator`` seeded with the ``seed`` setting, anew
+each frame. Every ray is cast by the level's compiled kernel where it has one
+(``held.Level``), else by embreex: the same rays, the same answers. The
+colour is made inside the span (``shade_s``) by the bare scene's rule
+(``common.colour``) from the per-pixel radiance.
 """
 from __future__ import annotations
 
@@ -22,15 +26,14 @@ import os
 
 import numpy as np
 
-from scenes import Scene, shade
+from scenes import Scene
 from scenes.effects import AO_RADIUS, LIGHT_RADIUS, ground_triangles, tile_offsets
 from scenes.lighting import SKY, mix_reflection, radiance
 
 from ..frame import Frame, Timer, cost
-from ..meshes import gpu_mesh
 from ..samplers import cosine_hemisphere, light_disk
-from .common import surface_hits
-from .embree import build, cast, lift, occluded, unblocked_fraction
+from .common import colour, surface_hits
+from .embree import cast, lift, occluded, unblocked_fraction
 
 UP = np.array([0.0, 1.0, 0.0])
 # Hard shadow rays stop this far (relative) short of the light: the light is a point, not a surface.
@@ -48,10 +51,11 @@ def lit_mesh(vertices: np.ndarray, faces: np.ndarray, copies: int) -> tuple[np.n
 
 
 class _Rays:
-    """Occlusion and closest-hit queries on one Embree scene, counted by kind."""
+    """Occlusion and closest-hit queries on one level's Embree scene (its kernel's where it has one), by kind."""
 
-    def __init__(self, embree_scene, threads, first_ground: int):
-        self.scene, self.threads, self.first_ground = embree_scene, threads, first_ground
+    def __init__(self, level, threads):
+        self.scene, self.kernel, self.threads, self.first_ground = (level.embree_scene, level.kernel, threads,
+                                                                    level.first_ground)
         self.counts = {"primary": 0, "shadow": 0, "reflection": 0, "ao": 0}
 
     def blocked(self, origins, targets, kind: str) -> np.ndarray:
@@ -59,20 +63,20 @@ class _Rays:
         self.counts[kind] += len(origins)
         if not len(origins):
             return np.zeros(0, dtype=bool)
-        return occluded(self.scene, origins, targets - origins, LIGHT_STOP, self.threads)
+        return occluded(self.scene, origins, targets - origins, LIGHT_STOP, self.threads, self.kernel)
 
     def unblocked(self, points: np.ndarray, count: int, targets_of, kind: str, max_dist: float) -> np.ndarray:
         """Fraction of ``count`` rays per point that reach their targets (``targets_of(slice)``: (m, count, 3))."""
         self.counts[kind] += len(points) * count
         return unblocked_fraction(self.scene, points, count,
                                   lambda batch, origins: targets_of(batch).reshape(-1, 3) - origins, max_dist,
-                                  SAMPLE_BATCH_RAYS, self.threads)
+                                  SAMPLE_BATCH_RAYS, self.threads, self.kernel)
 
     def closest(self, origins, directions, kind: str) -> dict:
         """Distance, normal and ground flag of each ray's first hit (hit False where none)."""
         self.counts[kind] += len(origins)
         directions32 = np.asarray(directions, dtype=np.float32)
-        hits = surface_hits(cast(self.scene, origins, directions32, self.threads), directions32)
+        hits = surface_hits(cast(self.scene, origins, directions32, self.threads, kernel=self.kernel), directions32)
         ground = hits["hit"] & (hits["prim"] >= self.first_ground)
         normal = hits["normal"].astype(np.float64)
         normal[ground] = UP
@@ -122,17 +126,12 @@ def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, r
     return value, idx, start, mirrored, seen, ao
 
 
-def render(scene: Scene, *, threads: int | None, ao_rays: int, shadow_rays: int, seed: int) -> Frame:
-    """Ray trace the lit ``scene`` (``scene.effects`` set; settings checked by ``renderers.trace``); see the module."""
+def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays: int, shadow_rays: int, seed: int,
+         **_) -> Frame:
+    """The lit ``scene`` (``scene.effects`` set) cast into ``level`` (``held.Level``); see the module."""
     effects, cam = scene.effects, scene.camera
     rng = np.random.default_rng(seed)
-    setup = Timer()
-    level_vertices, level_faces, setup.parts["mesh_build_s"] = gpu_mesh(scene.n)  # as trace: the level's build
-    with setup("tile_copy_s"):
-        vertices, faces, first_ground = lit_mesh(level_vertices, level_faces, effects.copies)
-    embree_scene, build_parts, bvh_bytes = build(vertices, faces)
-    setup.parts.update(build_parts)
-    rays = _Rays(embree_scene, threads, first_ground)
+    rays = _Rays(level, threads)
 
     span = Timer()
     with span("rays_s"):
@@ -157,12 +156,13 @@ def render(scene: Scene, *, threads: int | None, ao_rays: int, shadow_rays: int,
             maps["visibility"] = _on_hits(hit, seen[:, 0], 1.0).astype(np.float32).reshape(shape)
         if effects.ao:
             maps["ao"] = _on_hits(hit, ao, 1.0).astype(np.float32).reshape(shape)
+    with span("shade_s"):
+        color = colour(status, threads, level.kernel is not None, value=value.reshape(shape + (3,)), normal=normal)
     return Frame(
-        method="trace", color=shade(normal, status, value=value.reshape(shape + (3,))), depth=depth, normal=normal,
-        status=status, maps=maps,
-        stats=cost(setup.parts, span.parts, triangles=len(faces), rays=sum(rays.counts.values()),
-                   rays_by_kind=dict(rays.counts), scene_bytes=vertices.nbytes + faces.nbytes,
-                   bvh_bytes_rss=int(bvh_bytes), threads=threads or os.cpu_count(), copies=effects.copies,
+        method="trace", color=color, depth=depth, normal=normal, status=status, maps=maps,
+        stats=cost(setup_parts, span.parts, triangles=level.triangles, rays=sum(rays.counts.values()),
+                   rays_by_kind=dict(rays.counts), cast_route=level.route, scene_bytes=level.scene_bytes,
+                   bvh_bytes_rss=level.bvh_bytes_rss, threads=threads or os.cpu_count(), copies=effects.copies,
                    effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
                    shadow_rays=shadow_rays if effects.shadows == "soft" else 0,
                    **({"seed": seed} if effects.ao or effects.shadows == "soft" else {})),

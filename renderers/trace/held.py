@@ -1,0 +1,94 @@
+"""A trace renderer you keep: the level's Embree scene built once, at its first frame, then cast by every camera.
+
+:class:`TraceRenderer` (``renderers.open("trace", n, effects)``) builds, at
+the first :meth:`~renderers.kept.Renderer.render`, what :class:`Level` holds:
+the level's mesh (the lit scene: copied onto its tiles, plus the ground) in
+one Embree scene with its BVH, and the compiled kernel on it. That frame
+reports the build in ``setup_parts`` (``setup_ran`` True); every later frame
+casts into what is held (``setup_ran`` False, ``setup_s`` 0). ``close()``
+drops the Embree scene (embreex releases it with its last reference).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..frame import Timer
+from ..kept import Renderer
+from ..meshes import gpu_mesh
+from . import bare, embree, kernel, lit, native
+from .common import check_scene
+
+
+@dataclass
+class Level:
+    """What a trace renderer builds once for its level and effects.
+
+    ``kernel`` is the compiled kernel on ``embree_scene``, or None where it
+    cannot run (``route`` then says why, and embreex casts instead).
+    ``first_ground`` is the first face of the ground (the lit scene), else None.
+    """
+
+    embree_scene: object
+    kernel: kernel.Kernel | None
+    route: str
+    triangles: int
+    scene_bytes: int
+    bvh_bytes_rss: int
+    first_ground: int | None
+    setup_parts: dict
+
+
+def build_level(n: int, effects, cast: str) -> Level:
+    """The Embree scene of level ``n`` (with ``effects``' tiles and ground), BVH built, and its kernel.
+
+    ``setup_parts``: ``mesh_build_s`` (0.0 where this process already held the
+    level's arrays, ``meshes.gpu_mesh``), ``tile_copy_s`` (lit), Embree's
+    ``embree_copy_s`` and ``bvh_build_s``, and ``kernel_load_s`` (compiling or
+    loading and checking the kernel; 0.0 once the process holds it).
+    """
+    setup = Timer()
+    vertices, faces, setup.parts["mesh_build_s"] = gpu_mesh(n)
+    first_ground = None
+    if effects is not None:
+        with setup("tile_copy_s"):
+            vertices, faces, first_ground = lit.lit_mesh(vertices, faces, effects.copies)
+    embree_scene, build_parts, bvh_bytes = embree.build(vertices, faces)
+    setup.parts.update(build_parts)
+    caster, route, setup.parts["kernel_load_s"] = _kernel_on(embree_scene, cast)
+    return Level(embree_scene, caster, route, len(faces), vertices.nbytes + faces.nbytes, int(bvh_bytes),
+                 first_ground, setup.parts)
+
+
+def _kernel_on(embree_scene, cast: str):
+    """(kernel or None, the route in words, seconds this call spent loading the kernel)."""
+    if cast == "embreex":
+        return None, "embreex (asked for)", 0.0
+    _, problem, seconds = kernel.load()
+    if problem is None:
+        try:
+            return kernel.Kernel(embree_scene), "compiled", seconds
+        except native.Unavailable as error:
+            problem = str(error)
+    return None, f"embreex (fallback: {problem})", seconds
+
+
+class TraceRenderer(Renderer):
+    """trace kept for one level and set of effects: see the module."""
+
+    def __init__(self, n: int, effects, settings: dict):
+        super().__init__("trace", n, effects, settings)
+        self.level: Level | None = None
+
+    def _render(self, scene):
+        check_scene(scene, **self.settings)  # before anything is built
+        setup_parts = {}
+        if self.level is None:
+            self.level = build_level(self.n, self.effects, self.settings["cast"])
+            setup_parts = self.level.setup_parts
+        draw = bare.draw if self.effects is None else lit.draw
+        frame = draw(self.level, scene, setup_parts, **self.settings)
+        frame.stats["setup_ran"] = bool(setup_parts)
+        return frame
+
+    def _release(self) -> None:
+        self.level = None
