@@ -58,7 +58,7 @@ def _declare(lib) -> None:
         "sk_directions": [p, p],
         "sk_cast": [p, long, p, long, p, f32, i32, p, p],
         "sk_occluded": [p, long, p, long, p, f32, i32, p],
-        "sk_shade": [p, p, p, long, p, i32, p],
+        "sk_shade": [p, long, p, p, long, p, i32, p],
         "sk_probe": [p, p, p, p, long],
     }
     for name, argtypes in signatures.items():
@@ -102,13 +102,19 @@ def tracer_of(embree_scene) -> Tracer:
 
 
 def layout_problem(lib) -> str | None:
-    """What is wrong with ``csrc/embree4.h``'s declarations against this Embree (see the module), or None."""
+    """What is wrong with ``csrc/embree4.h``'s declarations against this Embree (see the module), or None.
+
+    Every field compared holds a different value, so a field read at another's offset is caught.
+    """
     from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
     device = rtcore.EmbreeDevice()
     scene = rtcore_scene.EmbreeScene(device)
-    TriangleMesh(scene, np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32), np.array([[0, 1, 2]], np.int32))
+    # Three triangles, the ray meeting the last (primID 2, geomID 0, u != v, a normal with three different parts).
+    corners = np.array([[0, 0, 0], [1, 0, 0.1], [0, 1, 0.3]], np.float32)
+    vertices = np.concatenate([corners + (10, 0, 0), corners + (20, 0, 0), corners])
+    TriangleMesh(scene, vertices, np.arange(9, dtype=np.int32).reshape(3, 3))
     origin = np.array([[0.2, 0.3, 1.0]], np.float32)
     direction = np.array([[0.01, -0.02, -1.0]], np.float32)
     expected = scene.run(origin, direction, output=1)  # commits the scene too
@@ -225,7 +231,8 @@ def shade(rows: np.ndarray, row_of: np.ndarray | None, status: np.ndarray, fixed
     """The colour on the kernel's threads: ``scenes.shade``'s rule on linear radiance ``rows``.
 
     Pixel p's radiance is ``rows[row_of[p]]`` (``row_of`` None: ``rows[p]``);
-    ``fixed`` is the miss colour then the unresolved colour (6 bytes).
+    ``fixed`` is the miss colour then the unresolved colour (6 bytes). With
+    ``row_of`` (at most 256 rows) each row is quantised once.
     Returns (H, W, 3) uint8 in ``status``'s shape.
     """
     lib, problem, _ = loaded()
@@ -236,10 +243,12 @@ def shade(rows: np.ndarray, row_of: np.ndarray | None, status: np.ndarray, fixed
     index = None if row_of is None else np.ascontiguousarray(row_of, dtype=np.uint8)
     if (index is None and len(rows) != status.size) or (index is not None and index.size != status.size):
         raise ValueError(f"{len(rows)} radiance rows for {status.size} pixels: give a row per pixel or row_of")
+    if index is not None and len(rows) > 256:
+        raise ValueError(f"row_of indexes at most 256 radiance rows, got {len(rows)}")
     if index is not None and index.size and int(index.max()) >= len(rows):
         raise ValueError(f"row_of names row {int(index.max())} of {len(rows)} radiance rows")
     rgb = np.empty(status.shape + (3,), np.uint8)
     fixed = np.ascontiguousarray(fixed, dtype=np.uint8)
-    lib.sk_shade(_pointer(rows), None if index is None else _pointer(index), _pointer(status), status.size,
+    lib.sk_shade(_pointer(rows), len(rows), None if index is None else _pointer(index), _pointer(status), status.size,
                  _pointer(fixed), _threads(threads), _pointer(rgb))
     return rgb

@@ -101,7 +101,7 @@ def _compile(cc: str, source: Path, command_flags: tuple[str, ...], target: Path
                                 capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
         if result.returncode != 0:
             lines = result.stderr.strip().splitlines() or ["(no message)"]
-            first = next((line for line in lines if "error" in line), lines[0])
+            first = next((line for line in lines if " error: " in line), lines[0])
             raise Unavailable(f"{Path(cc).name} failed on {source.name}: {first}")
         os.replace(partial, target)
     except subprocess.TimeoutExpired:

@@ -179,8 +179,8 @@ static inline int sk_primary_pixel(const struct sk_primary_job *job, const float
   return cast;
 }
 
-/* Camera rays go in square tiles: neighbouring rays walk the same BVH nodes
- * (measured 1.1-1.2x rows at n = 8 and 10; 8 and 16 about equal). */
+/* Camera rays go in square tiles, so neighbouring rays walk the same BVH nodes:
+ * about equal to rows on the default view, up to 1.04x on a close one (n = 10). */
 enum { SK_TILE = 16 };
 
 /* Tiles [first, last) of the image, numbered along rows of tiles. */
@@ -281,32 +281,42 @@ struct sk_shade_job {
   const uint8_t *row_of;     /* the row of each pixel; NULL: pixel p has row p */
   const uint8_t *status;
   const uint8_t *fixed;      /* 6 bytes: the miss colour, then the unresolved colour */
+  const uint8_t *table;      /* with row_of: each row's colour, made once */
   uint8_t *rgb;
 };
 
-/* scenes.shade: round(clip(v, 0, 1) * 255) per channel (rint: half to even, as np.round),
- * the background on a miss (status 0), magenta where unresolved (status 2). */
+/* scenes.shade's rule for one radiance: round(clip(v, 0, 1) * 255) per channel
+ * (rint: half to even, as np.round). */
+static inline void sk_quantise(const double v[3], uint8_t out[3]) {
+  for (int k = 0; k < 3; k++) {
+    double c = v[k] < 0.0 ? 0.0 : (v[k] > 1.0 ? 1.0 : v[k]);
+    out[k] = (uint8_t)rint(c * 255.0);
+  }
+}
+
+/* The background on a miss (status 0), magenta where unresolved (2), else the pixel's radiance quantised. */
 static void sk_shade_block(void *ctx, long first, long last) {
   const struct sk_shade_job *job = ctx;
   for (long p = first; p < last; p++) {
     uint8_t *out = job->rgb + 3 * p;
     uint8_t s = job->status[p];
-    if (s == 0 || s == 2) {
+    if (s == 0 || s == 2)
       memcpy(out, job->fixed + (s == 0 ? 0 : 3), 3);
-      continue;
-    }
-    const double *v = job->rows + 3 * (job->row_of ? (long)job->row_of[p] : p);
-    for (int k = 0; k < 3; k++) {
-      double c = v[k] < 0.0 ? 0.0 : (v[k] > 1.0 ? 1.0 : v[k]);
-      out[k] = (uint8_t)rint(c * 255.0);
-    }
+    else if (job->row_of)
+      memcpy(out, job->table + 3 * job->row_of[p], 3);
+    else
+      sk_quantise(job->rows + 3 * p, out);
   }
 }
 
-void sk_shade(const double *rows, const uint8_t *row_of, const uint8_t *status, long count, const uint8_t *fixed,
-              int threads, uint8_t *rgb) {
-  struct sk_shade_job job = {rows, row_of, status, fixed, rgb};
-  sk_parallel(sk_shade_block, &job, count, 1 << 14, threads);
+/* With row_of (at most 256 rows), each row is quantised once and pixels copy their row's colour. */
+void sk_shade(const double *rows, long row_count, const uint8_t *row_of, const uint8_t *status, long count,
+              const uint8_t *fixed, int threads, uint8_t *rgb) {
+  uint8_t table[3 * 256];
+  if (row_of)
+    for (long r = 0; r < row_count && r < 256; r++) sk_quantise(rows + 3 * r, table + 3 * r);
+  struct sk_shade_job job = {rows, row_of, status, fixed, table, rgb};
+  sk_parallel(sk_shade_block, &job, count, 1 << 15, threads);
 }
 
 /* ---- layout check ------------------------------------------------------- */
