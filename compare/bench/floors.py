@@ -5,13 +5,20 @@
   its floor is its DE evaluations times the operations each costs over this.
 * :func:`numpy_flops` - numpy's matrix multiply, the ceiling of numpy code.
 * :func:`raster_ceiling` - the same triangles drawn with a trivial pipeline.
-* :func:`embree_rays` - Embree's own throughput on the same rays, one large
-  chunk on one thread, without our conversion.
+* :func:`embree_native` - Embree called natively (``floor/embree_floor.c``):
+  the camera's rays made where they are cast, one ``rtcIntersect1`` each on
+  OpenMP threads, distance and primitive out; trace's floor.
+* :func:`embree_rays` - embreex's own loop on the same rays, one large chunk
+  on one thread, without our conversion (what a Python caller of embreex gets).
 """
 from __future__ import annotations
 
+import ctypes
+import functools
+import os
 import time
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -120,3 +127,69 @@ def embree_rays(scene, repeats: int = 3) -> dict:
     o = np.ascontiguousarray(np.broadcast_to(np.asarray(scene.camera.eye, np.float32), d.shape))
     seconds = _best(lambda: embree_scene.run(o, d), repeats)
     return {"seconds": seconds, "rays": int(len(d)), "rays_per_s_per_thread": len(d) / seconds}
+
+
+FLOOR_SOURCE = Path(__file__).parent / "floor" / "embree_floor.c"
+
+
+@functools.lru_cache(maxsize=1)
+def _passive_openmp() -> str:
+    """Ask OpenMP's threads to sleep, not spin, between frames, where libgomp is not loaded yet; the policy in force.
+
+    Spinning, libgomp's default, keeps a core busy for milliseconds after each
+    floor frame, which the next frame of ours, alternating with it, would pay.
+    The policy is read once, when libgomp starts.
+    """
+    with open("/proc/self/maps") as maps:
+        loaded = "libgomp" in maps.read()
+    if not loaded:
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    return os.environ.get("OMP_WAIT_POLICY", "default") + (" (libgomp was already loaded)" if loaded else "")
+
+
+class EmbreeFloor:
+    """The floor C loop on one level's Embree scene (built as trace builds it), ready to cast frames.
+
+    Raises ``renderers.trace.native.Unavailable`` where it cannot be compiled
+    (no C compiler, no OpenMP) or Embree's functions cannot be found.
+    """
+
+    def __init__(self, n: int):
+        from renderers.meshes import gpu_mesh
+        from renderers.trace import capi, embree, kernel, native
+
+        self.omp_wait_policy = _passive_openmp()
+        self.lib = native.library("embree_floor", FLOOR_SOURCE, flags=("-fopenmp",))
+        self.lib.embree_floor.restype = None
+        p = ctypes.c_void_p
+        self.lib.embree_floor.argtypes = [p, p, p, ctypes.c_int, p, p]
+        vertices, faces, _ = gpu_mesh(n)
+        self.embree_scene = embree.build(vertices, faces)[0]
+        self.tracer = kernel.tracer_of(self.embree_scene)
+        self.intersect1 = capi.function_pointer("rtcIntersect1")
+        self.n = n
+
+    def frame(self, camera, threads: int) -> dict:
+        """One frame of ``camera``'s rays: seconds (around the C call), distances and primitives (-1: miss)."""
+        from renderers.trace import kernel
+
+        pinhole = kernel.Pinhole.of(camera)
+        tfar = np.empty(camera.width * camera.height, np.float32)
+        prim = np.empty(camera.width * camera.height, np.int32)
+        start = time.perf_counter()
+        self.lib.embree_floor(self.intersect1, self.tracer.scene, ctypes.byref(pinhole), threads,
+                              tfar.ctypes.data, prim.ctypes.data)
+        return {"seconds": time.perf_counter() - start, "tfar": tfar, "prim": prim}
+
+
+def embree_native(scene, threads: int = 2, repeats: int = 7) -> dict:
+    """The Embree floor (:class:`EmbreeFloor`) on ``scene``'s camera: median, min and max ms of ``repeats`` frames."""
+    from ..stats import spread
+
+    floor = EmbreeFloor(scene.n)
+    floor.frame(scene.camera, threads)  # warm-up: OpenMP's threads, the caches
+    frames = [floor.frame(scene.camera, threads) for _ in range(repeats)]
+    ms = spread([1e3 * f["seconds"] for f in frames])
+    return {"n": scene.n, "threads": threads, "repeats": repeats, "omp_wait_policy": floor.omp_wait_policy,
+            "rays": int(len(frames[-1]["prim"])),
+            "hits": int((frames[-1]["prim"] >= 0).sum()), **{f"{k}_ms": v for k, v in ms.items()}}

@@ -362,8 +362,10 @@ def bench_section(doc, benches) -> None:
               [[t, *(f"{b['floors'][t]['fraction_of_floor']:.2f} (n = {b['floors'][t]['n']})" for b in benches)]
                for t in ("march", "raster", "trace")])
     doc.p("The floors: march's DE evaluations times the operations each costs, over the GLSL kernel of fused "
-          "multiply-adds' throughput; raster's triangles through a trivial pipeline; trace's rays at Embree's own "
-          "throughput per thread (one chunk, no conversion) times our threads.")
+          "multiply-adds' throughput; raster's triangles through a trivial pipeline; trace's: Embree called "
+          "natively on the same camera rays (compare/bench/floor/embree_floor.c, a frame of it alternating with "
+          "a frame of our kept renderer; records before issue 18: embreex's loop at its one-thread rate times our "
+          "threads).")
 
 
 def findings(records) -> list[tuple[str, str]]:

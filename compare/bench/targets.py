@@ -82,7 +82,7 @@ def run_pair(target: Target, size, repeats: int) -> dict:
 
 def floors_of(size, n_mesh: int = 8, n_march: int = 10) -> dict:
     """Each technique's floor (see :mod:`compare.bench.floors`) and ours as a fraction of it."""
-    from . import floors
+    from . import floors, trace_floor
 
     out = {"gl_flops": floors.gl_flops(), "numpy_flops": floors.numpy_flops()}
     march_scene = Scene(n_march, default_camera(*size))
@@ -96,13 +96,8 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10) -> dict:
     raster = render("raster", mesh_scene)
     out["raster"] = {"n": n_mesh, **ceiling, "draw_s": raster.stats["render_parts"]["draw_s"],
                      "fraction_of_floor": ceiling["seconds"] / raster.stats["render_s"]}
-    embree = floors.embree_rays(mesh_scene)
-    trace = render("trace", mesh_scene)
-    threads = trace.stats["threads"]
-    floor_s = embree["rays"] / (embree["rays_per_s_per_thread"] * threads)
-    out["trace"] = {"n": n_mesh, **embree, "threads": threads, "floor_s": floor_s, "render_s": trace.stats["render_s"],
-                    "cast_s": trace.stats["render_parts"]["cast_s"], "fraction_of_floor": floor_s / trace.stats["render_s"],
-                    "rays_per_s_per_core": trace.stats["rays"] / trace.stats["render_parts"]["cast_s"] / threads}
+    out["trace"] = trace_floor.run(size)  # at n = 8 and 10, alternating with the Embree floor
+    out["trace"]["embreex_loop"] = floors.embree_rays(mesh_scene)  # what a Python caller of embreex gets
     return out
 
 
@@ -138,7 +133,7 @@ def floor_rows(record) -> list[dict]:
     return [{"technique": name, "n": f[name]["n"], "fraction_of_floor": f[name]["fraction_of_floor"],
              "floor_from": {"march": f"GLSL FMA peak {f['gl_flops']['flops_per_s'] / 1e9:.1f} GFLOP/s",
                             "raster": f"trivial pipeline {f['raster']['triangles_per_s'] / 1e6:.1f} M tri/s",
-                            "trace": f"Embree {f['trace']['rays_per_s_per_thread'] / 1e6:.2f} M rays/s/thread"}[name]}
+                            "trace": "Embree called natively on the same rays (floor/embree_floor.c)"}[name]}
             for name in ("march", "raster", "trace")]
 
 

@@ -92,7 +92,7 @@ def _is_effects_record(path: Path) -> bool:
 
 
 def cmd_bench(args) -> int:
-    from ..bench import targets
+    from ..bench import targets, trace_floor
     from ..io import json_text
 
     a.check_writable(args.out)
@@ -103,6 +103,7 @@ def cmd_bench(args) -> int:
           f"medians of {args.repeats} alternating renders")
     print_table(targets.table(record))
     print_table(targets.floor_rows(record))
+    print_table(trace_floor.rows(record["floors"]["trace"]))
     write_outputs(args.out, {"bench.json": lambda p: p.write_text(json_text(record))})
     print(f"wrote {args.out / 'bench.json'}", file=sys.stderr)
     return 0
