@@ -143,8 +143,8 @@ MODULO = _claim("modulo", "000", SEED_MODULO, MODULO_RULE, modulo, lambda d: mod
 
 
 LAMBERT_RULE = ("Holds when trace's lit frame casts no ray beyond one per pixel and shading (Lambert and inverse "
-                "square, on the host) is at most 10% of its render time; in part when no rays are added but shading "
-                "takes more; does not hold when shading adds rays.")
+                "square, and the colour made from it) is at most 10% of its render time; in part when no rays are "
+                "added but shading takes more; does not hold when shading adds rays.")
 
 
 def lambert_verdict(extra_rays: int, shading_share: float) -> str:
@@ -157,7 +157,7 @@ def lambert_verdict(extra_rays: int, shading_share: float) -> str:
 def lambert(record) -> Measured:
     cell = _cell(record, "light", "trace")
     parts = cell.get("render_parts") or {}
-    share = parts.get("secondary_s", 0.0) / max(sum(parts.values()), 1e-12)
+    share = (parts.get("secondary_s", 0.0) + parts.get("shade_s", 0.0)) / max(sum(parts.values()), 1e-12)
     rays = cell.get("rays_by_kind") or {}
     extra = sum(v for k, v in rays.items() if k != "primary")
     return Measured({"extra_rays": extra, "shading_share": share},

@@ -1,4 +1,5 @@
 """``python -m compare bench``: pairs rendered alternately, ratios against targets, floors; no speed asserted."""
+import numpy as np
 import pytest
 
 from compare.bench import floors, targets
@@ -40,3 +41,30 @@ def test_every_target_names_a_registered_pair():
     for t in targets.TARGETS:
         assert t.ours in METHODS and t.peer in METHODS and t.ratio > 1
     assert {t.label for t in targets.QUICK_TARGETS} <= {t.label for t in targets.TARGETS}
+
+
+def test_the_embree_floor_casts_the_cameras_rays():
+    from compare import tolerances as tol
+    from renderers import render
+    from scenes import Scene, default_camera
+
+    scene = Scene(3, default_camera(40, 30))
+    floor = floors.embree_native(scene, threads=2, repeats=2)
+    assert floor["rays"] == 40 * 30 and floor["min_ms"] <= floor["median_ms"] <= floor["max_ms"]
+    # Its rays are the camera's, made in float32: they hit where trace's do but at edges, at the same distance.
+    frame = render("trace", scene)
+    hits = floors.EmbreeFloor(3).frame(scene.camera, 2)
+    hit = frame.hit.reshape(-1)
+    assert hit.any() and np.sum((hits["prim"] >= 0) != hit) <= tol.EDGE_MISMATCH_FRACTION * hit.size
+    both = (hits["prim"] >= 0) & hit
+    assert np.allclose(hits["tfar"][both], frame.depth.reshape(-1)[both], rtol=tol.TRACE_DEPTH_REL, atol=0)
+
+
+def test_trace_against_its_floor_reports_the_fraction_and_the_goal():
+    from compare.bench import trace_floor
+
+    r = trace_floor.measure(2, size=(24, 16), repeats=2)
+    assert r["fraction_of_floor"] == pytest.approx(r["floor_ms"]["median"] / r["render_ms"]["median"])
+    assert r["met"] == (r["fraction_of_floor"] >= trace_floor.GOAL) and r["cast_route"] == "compiled"
+    row = trace_floor.rows({"levels": [r]})[0]
+    assert row["met"] in ("met", "NOT met") and "n = 2" in row["target"]

@@ -49,3 +49,12 @@ def test_gpu_mesh_refuses_before_building(monkeypatch):
     with pytest.raises(meshes.MeshTooLarge):
         meshes.gpu_mesh(4)
     meshes.gpu_mesh.cache_clear()
+
+
+def test_gpu_mesh_reports_a_build_only_when_it_builds():
+    meshes.gpu_mesh.cache_clear()
+    first, again = meshes.gpu_mesh(3), meshes.gpu_mesh(3)
+    assert first[2] > 0 and again[2] == 0.0
+    assert again[0] is first[0] and again[1] is first[1]  # the held arrays, not a rebuild
+    meshes.gpu_mesh.cache_clear()
+    assert meshes.gpu_mesh(3)[2] > 0
