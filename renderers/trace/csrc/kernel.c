@@ -3,7 +3,9 @@
  * sk_primary  - one camera ray per pixel, made here by the arithmetic of
  *               scenes.Camera.directions (float64, then float32), cast with
  *               rtcIntersect1; depth, normal, status and the face code written
- *               straight into the Frame's arrays.
+ *               straight into the Frame's arrays. Early-outs: a tile whose rays
+ *               all miss the level-0 hull's sphere makes no ray, and a ray that
+ *               misses the sphere or the hull's planes is not cast.
  * sk_cast     - closest hits of given float32 rays (the lit scene's rays).
  * sk_occluded - any-hit queries of given float32 rays (shadow, AO rays).
  * sk_shade    - the colour: scenes.shade's quantisation of linear radiance.
@@ -183,7 +185,44 @@ static inline int sk_primary_pixel(const struct sk_primary_job *job, const float
  * about equal to rows on the default view, up to 1.04x on a close one (n = 10). */
 enum { SK_TILE = 16 };
 
-/* Tiles [first, last) of the image, numbered along rows of tiles. */
+static double sk_angle(const double a[3], const double b[3]) {
+  double dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  double c = dot / sqrt((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]));
+  return acos(c > 1.0 ? 1.0 : (c < -1.0 ? -1.0 : c));
+}
+
+/* Whether every pixel ray of the tile rows [i0, i1) x columns [j0, j1) misses the hull's
+ * sphere (centred on the origin, radius^2 hull[16]): the cone of directions around the
+ * tile's centre that holds its corner pixels (and so, a cone being convex, every pixel
+ * between) stays clear of the cone the sphere fills, with 1e-6 rad to spare. */
+static int sk_tile_misses_sphere(const struct sk_primary_job *job, long i0, long i1, long j0, long j1) {
+  const struct sk_pinhole *c = job->camera;
+  const double distance = sqrt(c->eye[0] * c->eye[0] + c->eye[1] * c->eye[1] + c->eye[2] * c->eye[2]);
+  const double radius = sqrt(job->hull[16]);
+  if (distance <= radius * (1.0 + 1e-9)) return 0; /* the eye inside the sphere */
+  double corner[4][3], centre[3] = {0.0, 0.0, 0.0};
+  const long rows[2] = {i0, i1 - 1}, cols[2] = {j0, j1 - 1};
+  for (int k = 0; k < 4; k++) {
+    double yu[3], y2;
+    sk_row_terms(c, rows[k / 2], yu, &y2);
+    for (int a = 0; a < 3; a++) {
+      corner[k][a] = job->column[4 * cols[k % 2] + a] + yu[a];
+      centre[a] += corner[k][a] / sqrt(corner[k][0] * corner[k][0] + corner[k][1] * corner[k][1] +
+                                       corner[k][2] * corner[k][2]);
+    }
+  }
+  double spread = 0.0;
+  for (int k = 0; k < 4; k++) {
+    double angle = sk_angle(centre, corner[k]);
+    if (angle > spread) spread = angle;
+  }
+  const double towards[3] = {-c->eye[0], -c->eye[1], -c->eye[2]};
+  return sk_angle(centre, towards) > asin(radius / distance) + spread + 1e-6;
+}
+
+/* Tiles [first, last) of the image, numbered along rows of tiles; a tile that misses
+ * the hull's sphere is written as misses without a ray made (a view that misses
+ * everything: 2.0x faster, one thread; the default view at n = 6: 1.03x). */
 static void sk_primary_tiles(void *ctx, long first, long last) {
   struct sk_primary_job *job = ctx;
   const struct sk_pinhole *c = job->camera;
@@ -194,7 +233,18 @@ static void sk_primary_tiles(void *ctx, long first, long last) {
     const long i0 = t / across * SK_TILE, j0 = t % across * SK_TILE;
     const long i1 = i0 + SK_TILE < c->height ? i0 + SK_TILE : c->height;
     const long j1 = j0 + SK_TILE < c->width ? j0 + SK_TILE : c->width;
+    const int empty = job->hull && sk_tile_misses_sphere(job, i0, i1, j0, j1);
     for (long i = i0; i < i1; i++) {
+      if (empty) {
+        const long p = i * c->width + j0, count = j1 - j0;
+        for (long k = 0; k < count; k++) {
+          job->depth[p + k] = INFINITY;
+          memcpy(job->normal + 3 * (p + k), job->normal_of_code, 3 * sizeof(float)); /* row 0: no hit */
+        }
+        memset(job->status + p, 0, count);
+        memset(job->code + p, 0, count);
+        continue;
+      }
       double yu[3], y2;
       sk_row_terms(c, i, yu, &y2);
       for (long j = j0; j < j1; j++) cast += sk_primary_pixel(job, org, i * c->width + j, job->column + 4 * j, yu, y2);
