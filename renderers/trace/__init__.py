@@ -50,7 +50,7 @@ def render(scene: Scene, **settings) -> Frame:
     scene : Scene
     **settings
         See :data:`SETTINGS` (``renderers.settings.Setting``): ``threads``
-        casting chunks of rays (default: all cores); for the lit scene
+        casting rays (default: all cores); for the lit scene
         ``ao_rays`` (hemisphere rays per hit), ``shadow_rays`` (rays per hit
         to the sphere light, soft shadows) and ``seed`` (of those rays'
         random numbers); ``cast``, "compiled" (the kernel; embreex where it

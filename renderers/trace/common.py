@@ -23,7 +23,7 @@ HULL = np.append(np.column_stack([FACE_NORMALS, (VERTICES @ FACE_NORMALS.T).max(
                  (CIRCUMRADIUS + HULL_MARGIN) ** 2)
 
 SETTINGS = (
-    Setting("threads", int, None, "threads casting chunks of rays", low=1, high=256, none=True,
+    Setting("threads", int, None, "threads casting rays", low=1, high=256, none=True,
             default_text="all cores", cli=False),
     Setting("ao_rays", int, 64, "trace AO: hemisphere rays per hit", low=1, high=MAX_EFFECT_RAYS, effects=("ao",)),
     Setting("shadow_rays", int, 64, "trace soft shadows: rays per hit to the sphere light", low=1,
