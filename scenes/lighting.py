@@ -7,8 +7,8 @@ hard shadow, a fraction in a penumbra). The tetrahedron has ``ALBEDO``, the
 ground ``GROUND_ALBEDO``; reflections mix ``REFLECTIVITY`` of what the mirror
 ray sees into the tetrahedron's colour (``mix_reflection``).
 
-Trace and raster shade on the host with these functions; march shades in its
-shader with the GLSL twin, whose constants come from here
+Trace shades on the host with these functions; march and raster shade in
+their shaders with the GLSL twin, whose constants come from here
 (:func:`glsl_defines`), and tests hold the two against each other.
 """
 from __future__ import annotations
@@ -67,13 +67,22 @@ def mix_reflection(local, mirrored, on_ground) -> np.ndarray:
     return (1.0 - weight) * local + weight * np.asarray(mirrored, dtype=np.float64)
 
 
-def glsl_defines() -> dict:
-    """This module's constants as the ``#define``s of ``glsl/lighting.glsl`` (which needs ``real``/``real3``)."""
+def glsl_defines(precision: str = "float32") -> dict:
+    """This module's constants as the ``#define``s of ``glsl/lighting.glsl`` (which needs ``real``/``real3``).
+
+    ``precision`` is the shader's: with "float64" the literals are doubles
+    (``LF``), so each constant is this module's float64 value, not a float's.
+    """
+    suffix = {"float32": "", "float64": "LF"}[precision]
+
+    def real(value):
+        return f"real({float(value)!r}{suffix})"
+
     def vec(values):
-        return "real3(" + ", ".join(f"{float(v)!r}" for v in values) + ")"
+        return "real3(" + ", ".join(f"{float(v)!r}{suffix}" for v in values) + ")"
 
     return {
-        "MAX_LIGHTS": MAX_LIGHTS, "LIGHT_INTENSITY": f"real({LIGHT_INTENSITY!r})", "AMBIENT": f"real({AMBIENT!r})",
-        "REFLECTIVITY": f"real({REFLECTIVITY!r})", "ALBEDO": vec(ALBEDO), "GROUND_ALBEDO": vec(GROUND_ALBEDO),
+        "MAX_LIGHTS": MAX_LIGHTS, "LIGHT_INTENSITY": real(LIGHT_INTENSITY), "AMBIENT": real(AMBIENT),
+        "REFLECTIVITY": real(REFLECTIVITY), "ALBEDO": vec(ALBEDO), "GROUND_ALBEDO": vec(GROUND_ALBEDO),
         "SKY": vec(SKY), "LIGHT_POSITIONS_LIST": ", ".join(vec(p) for p in LIGHT_POSITIONS),
     }

@@ -1,7 +1,8 @@
 """The scene description every renderer takes, and the one shading rule.
 
-All three renderers hand their normal buffer to :func:`shade`, so their images
-differ only where their geometry does.
+Every renderer's colour follows :func:`shade`, so their images differ only
+where their geometry does: trace calls it, raster and march run its GLSL twin
+(``glsl/shade.glsl``, constants from :func:`glsl_defines`) on the GPU.
 """
 from __future__ import annotations
 
@@ -110,3 +111,15 @@ def shade(normal: np.ndarray, status: np.ndarray, lit=None, value=None) -> np.nd
     image[status == MISS] = BACKGROUND
     image[status == UNRESOLVED] = UNRESOLVED_RGB
     return image
+
+
+def glsl_defines() -> dict:
+    """This module's shading constants as the ``#define``s of ``glsl/shade.glsl`` (double and uint literals)."""
+    def dvec(values):
+        return "dvec3(" + ", ".join(f"{float(v)!r}LF" for v in values) + ")"
+
+    def uvec(values):
+        return "uvec3(" + ", ".join(f"{int(v)}u" for v in values) + ")"
+
+    return {"SHADE_LIGHT": dvec(LIGHT), "SHADE_ALBEDO": dvec(ALBEDO), "SHADE_AMBIENT": f"{float(AMBIENT)!r}LF",
+            "BACKGROUND_RGB": uvec(BACKGROUND), "UNRESOLVED_RGB": uvec(UNRESOLVED_RGB)}
