@@ -3,9 +3,10 @@
 One shader loader (:func:`glsl`, :class:`ProgramDescription`, :func:`program`:
 the version line, the ``real`` precision types, ``#define``s and ``#include``
 lines resolved from ``renderers/glsl`` and ``scenes/glsl``), pipelines that
-release their GL objects also when a render raises (:class:`Pipeline`), and
-the GL entry points moderngl does not expose (a float32 depth buffer, clip
-control, clearing one attachment to +inf).
+release their GL objects also when a render raises (:class:`Pipeline`), the
+kept GL renderer that holds one pipeline for its level and one for its image
+size (:class:`KeptPipelines`), and the GL entry points moderngl does not
+expose (a float32 depth buffer, clip control, clearing one attachment to +inf).
 """
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+
+from .kept import Renderer
 
 GL_VERSION = 450
 INSTALL_HINT = (
@@ -195,6 +198,67 @@ class Pipeline:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+class KeptPipelines(Renderer):
+    """A kept GL renderer (:class:`renderers.kept.Renderer`): what its level costs, built once, and what its image size costs.
+
+    The first frame builds the level's pipeline (:meth:`level_pipeline`:
+    programs, buffers, llvmpipe's first runs); a frame whose camera has
+    another size than the last re-makes the size's pipeline
+    (:meth:`size_pipeline`, with a ``size`` attribute). Both are timed into
+    that frame's ``setup`` Timer, which :meth:`draw` puts in the frame's stats
+    (empty, so ``setup_s`` 0 and ``setup_ran`` False, when nothing was built).
+    ``close()`` releases both.
+    """
+
+    def __init__(self, method: str, n: int, effects, settings: dict):
+        super().__init__(method, n, effects, settings)
+        self.level = self.sized = None
+
+    def level_pipeline(self, setup):
+        raise NotImplementedError
+
+    def size_pipeline(self, size: tuple, setup):
+        raise NotImplementedError
+
+    def draw(self, scene, setup):
+        """Draw ``scene`` with the held pipelines; ``setup`` holds what this frame built."""
+        raise NotImplementedError
+
+    def _render(self, scene):
+        from .frame import Timer
+
+        setup = Timer()
+        if self.level is None:
+            self.level = self.level_pipeline(setup)
+        size = scene.camera.size
+        if self.sized is not None and self.sized.size != size:
+            self.sized.release()
+            self.sized = None
+        if self.sized is None:
+            self.sized = self.size_pipeline(size, setup)
+        return self.draw(scene, setup)
+
+    def pipelines(self) -> list:
+        """The pipelines held now (the level's, then the size's)."""
+        return [p for p in (self.level, self.sized) if p is not None]
+
+    def _release(self) -> None:
+        for pipeline in reversed(self.pipelines()):
+            pipeline.release()
+        self.level = self.sized = None
+
+
+def rgb_of(rgba):
+    """The (H, W, 3) colour of an (H, W, 4) uint8 RGBA image, contiguous: a channel at a time
+    (measured 0.5 ms at 600x600, where one strided copy of the three takes 4 ms)."""
+    import numpy as np
+
+    out = np.empty(rgba.shape[:2] + (3,), dtype=np.uint8)
+    for channel in range(3):
+        out[..., channel] = rgba[..., channel]
+    return out
 
 
 DEPTH_FORMATS = ("float32", "unorm24")
