@@ -26,11 +26,14 @@
 // DE_MIN_OF_N: the DE as the minimum of the 4^n tetrahedra's own plane bounds
 //   (scenes/glsl/min_of_n.glsl), its normals from the nearest tetrahedron.
 //
-// Results go to one buffer of planes (march.py reads them as arrays): depth
-// (float t of a hit, +inf otherwise), status, steps (int bits) and the normal
-// (xyz per pixel).
+// Results go to one buffer of three planes (march.py reads them as arrays):
+// depth (float t of a hit, +inf otherwise), steps (int bits) and the pixel's
+// colour as RGBA8 (scenes/glsl/shade.glsl's rule, the twin of scenes.shade)
+// whose alpha is its code: the status, plus 4 x the face of a hit (its normal
+// FACE_NORMALS[face], which the host looks up).
 
 #include "sierpinski.glsl"
+#include "shade.glsl"
 #if DE_MIN_OF_N
 #include "min_of_n.glsl"
 #endif
@@ -60,7 +63,7 @@ layout(std430, binding = 0) buffer Result { float result[]; };
 layout(std430, binding = 1) readonly buffer ListIn { float list_in[]; };
 layout(std430, binding = 2) writeonly buffer ListOut { float list_out[]; };
 layout(std430, binding = 3) buffer Count { uint list_count; };
-const int PLANE_DEPTH = 0, PLANE_STATUS = 1, PLANE_STEPS = 2, PLANE_NORMAL = 3;
+const int PLANE_DEPTH = 0, PLANE_STEPS = 1, PLANE_COLOUR = 2;
 const int ENTRY = 12;  // floats per list entry: see saveRay
 
 layout(local_size_x = 64) in;
@@ -207,11 +210,17 @@ void marchStep(inout March m) {
 }
 #endif
 
+// Which face a hit's normal is: FACE_NORMALS[k] (= -TETRA_CORNER[k] / sqrt 3)
+// has x > 0 for k = 2, 3 and y > 0 for k = 1, 3.
+uint faceOf(vec3 normal) { return (normal.x > 0.0 ? 2u : 0u) + (normal.y > 0.0 ? 1u : 0u); }
+
+// A pixel's three planes: depth, steps, and its colour with its code.
 void storeResult(int pixel, float status, real t, float steps, vec3 normal) {
     result[planeIndex(PLANE_DEPTH, pixel)] = status == HIT ? float(t) : INF;
-    result[planeIndex(PLANE_STATUS, pixel)] = status;
     result[planeIndex(PLANE_STEPS, pixel)] = intBitsToFloat(int(steps));
-    for (int c = 0; c < 3; c++) result[planeIndex(PLANE_NORMAL, 0) + 3 * pixel + c] = normal[c];
+    uint code = uint(status) + (status == HIT ? 4u * faceOf(normal) : 0u);
+    uvec3 rgb = pixelColour(int(status), lambertRadiance(dvec3(normal)));
+    result[planeIndex(PLANE_COLOUR, pixel)] = uintBitsToFloat(packRGBA8(rgb, code));
 }
 
 // A real as two floats (hi + lo: exact for float, to ~48 bits for double).

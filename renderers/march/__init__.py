@@ -18,7 +18,7 @@ from .budget import min_of_n_max_level, min_of_n_steps_per_pass, min_of_n_too_de
 from .common import DEFAULTS, LONGEST_MARCH, SETTINGS, check_lit_variants, check_settings, fixed_max_steps
 from .twins import evaluate_de, evaluate_min_of_n, evaluate_scene_de
 
-__all__ = ["SETTINGS", "DEFAULTS", "EFFECTS", "check_settings", "check_scene", "render", "evaluate_de",
+__all__ = ["SETTINGS", "DEFAULTS", "EFFECTS", "check_settings", "check_scene", "open", "render", "evaluate_de",
            "evaluate_min_of_n", "evaluate_scene_de", "fixed_max_steps", "min_of_n_max_level", "LONGEST_MARCH",
            "PACKET_SHAPE", "GROUP_SHAPE"]
 
@@ -45,16 +45,35 @@ def check_scene(scene: Scene, **settings) -> None:
     marcher's variants (stepping, de) and anything its one-dispatch march
     cannot honour (:func:`.lit.check_scene`: its loop budget, float32 only).
     """
+    _check_level(scene.n, scene.effects, check_settings(**settings))
+
+
+def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook)
+    """A marcher kept for level ``n`` (and ``effects``): :class:`.bare.Kept` or :class:`.lit.Kept`.
+
+    What the level costs (compiled programs, min-of-N's centres, llvmpipe's
+    first runs) is built at its first frame, the buffers for an image size at
+    the first frame of that size; a new camera sets uniforms only. Refuses
+    here, before any work, what :func:`check_scene` refuses (none of it
+    depends on the camera). ``close()`` releases every GL object.
+    """
     s = check_settings(**settings)
-    if scene.effects is not None:
+    _check_level(n, effects, s)
+    if effects is None:
+        return bare.open(n, s)
+    return lit.open(n, effects, s)
+
+
+def _check_level(n: int, effects, s: dict) -> None:
+    if effects is not None:
         check_lit_variants(s)
-        lit.check_scene(scene, **s)
-    elif s["de"] == "min-of-n" and min_of_n_steps_per_pass(scene.n) < 1:
-        raise ValueError(min_of_n_too_deep(scene.n))
+        lit.check_level(n, effects, s)
+    elif s["de"] == "min-of-n" and min_of_n_steps_per_pass(n) < 1:
+        raise ValueError(min_of_n_too_deep(n))
 
 
 def render(scene: Scene, **settings) -> Frame:
-    """Ray march ``scene`` and return its Frame (with per-pixel ``steps``).
+    """Ray march ``scene`` and return its Frame (with per-pixel ``steps``): the one-shot call (open, draw, close).
 
     Parameters
     ----------
@@ -67,8 +86,5 @@ def render(scene: Scene, **settings) -> Frame:
         ``packet``, ``stepping``/``fixed_step`` and ``de`` (the bare scene's
         variants), and ``ao_method`` (the lit scene's AO).
     """
-    s = check_settings(**settings)
-    check_scene(scene, **s)
-    if scene.effects is None:
-        return bare.render(scene, **s)
-    return lit.render(scene, **s)
+    with open(scene.n, scene.effects, **settings) as kept:
+        return kept.render(scene.camera)

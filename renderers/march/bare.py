@@ -21,21 +21,29 @@ tracer ``peer-glsl-march`` by ``compare.bench.march_speed_probe``):
   are computed for the whole packet at once too;
 * over-relaxed steps (``relax``, Keinert et al. 2014) with the fallback that
   keeps them safe;
-* results written as planes of one buffer, which become the Frame's arrays
-  without conversion.
+* results written as three planes of one buffer (depth, steps, and the
+  colour as RGBA8 with the pixel's status and face code in its alpha), which
+  become the Frame's arrays with a table lookup for the normal.
 
 Normals are exact face normals, by undoing the folds at the hit point
 (``nSierpinski``): one more DE-sized evaluation per hit, where central
 differences would cost six and blur across edges once the tetrahedra are
-smaller than the difference step.
+smaller than the difference step. The shader writes which face (a code), the
+host takes the normal from the face table. The colour is made in the march
+shader too, by ``scenes/glsl/shade.glsl`` (the twin of ``scenes.shade``), so
+the picture is inside the span (``march_shade_s``).
+
+The marcher is kept (:class:`Kept`, ``renderers.open``): its programs for the
+level, its buffers for the image size; a new camera only sets uniforms.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from scenes import Scene, shade
+from scenes import Scene
+from scenes.scene import glsl_defines as shade_defines
 from scenes.de import SHAPES, tetrahedron_centres
-from scenes.sierpinski import CIRCUMRADIUS
+from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS
 
 from .. import gl
 from ..frame import HIT, UNRESOLVED, Frame, Timer, cost
@@ -64,8 +72,19 @@ def stage_caps(n: int, s: dict) -> list[int]:
     return [longest] * full + [rest] * (rest > 0)
 
 
-def render(scene: Scene, **s) -> Frame:
-    """Ray march the bare ``scene`` with march's checked settings ``s`` and return its Frame (with ``steps``).
+def open(n: int, s: dict) -> "Kept":  # noqa: A001 (the package's open, as renderers.open)
+    """The bare scene's marcher kept for level ``n`` with march's checked settings ``s`` (see :class:`Kept`)."""
+    return Kept(n, s)
+
+
+class Kept(gl.KeptPipelines):
+    """The bare scene marched at one level with one set of settings, kept between frames.
+
+    Built at the first frame: the compiled programs (one per mode, the level,
+    shape, packet and variants compiled in), min-of-N's buffer of centres and
+    llvmpipe's first run of each (``jit_s``). Built for the image size (again
+    when it changes): the result planes, the two ray lists and their counter.
+    A camera after that sets the camera's uniforms only.
 
     The settings are documented in ``renderers.march.SETTINGS``; ``stepping``
     "fixed" steps by ``fixed_step``, the DE only testing each sample for a hit
@@ -77,29 +96,56 @@ def render(scene: Scene, **s) -> Frame:
     step still fits llvmpipe's loop budget), normals from the nearest
     tetrahedron.
     """
-    cam = scene.camera
-    caps = stage_caps(scene.n, s)
-    setup = Timer()
-    with _Pipeline(scene, s, len(caps), setup) as pipeline:
+
+    def __init__(self, n: int, s: dict):
+        super().__init__("march", n, None, s)
+        self.caps = stage_caps(n, s)
+
+    def level_pipeline(self, setup: Timer) -> "_Programs":
+        return _Programs(self.n, self.settings, setup)
+
+    def size_pipeline(self, size: tuple, setup: Timer) -> "_Buffers":
+        return _Buffers(size, self.settings["packet"], len(self.caps), setup)
+
+    def draw(self, scene: Scene, setup: Timer) -> Frame:
+        cam = scene.camera
+        programs, buffers = self.level, self.sized
+        for program in programs.programs.values():
+            set_uniforms(program, camera_uniforms(cam, self.settings))
+        if not programs.warm:  # llvmpipe compiles at first use: once a level, whatever the size
+            setup.parts["jit_s"] = _first_run(programs, buffers)
         span = Timer()
-        with span("march_s"):  # ray generation and normals happen in the shader, on this clock too
-            listed = _march(pipeline, caps)
+        # Ray generation, normals and the colour (shade.glsl) happen in the shader, on this clock too.
+        with span("march_shade_s"):
+            listed = _march(programs, buffers, self.caps)
         with span("readback_s"):
             count = cam.width * cam.height
-            # depth, status, steps, normal (xyz): the Frame's arrays. Not zero-filled
+            # depth, steps, colour and code: the Frame's arrays. Not zero-filled
             # first (bytearray would be): the copy is the first touch of its pages.
-            planes = np.empty(6 * count, dtype=np.float32)
-            pipeline.result.read_into(planes, size=planes.nbytes)
-    with span("convert_s"):
-        shape = (cam.height, cam.width)
-        depth = planes[:count].reshape(shape)
-        status = planes[count:2 * count].astype(np.uint8).reshape(shape)
-        steps = planes[2 * count:3 * count].view(np.int32).reshape(shape)
-        normal = planes[3 * count:].reshape(shape + (3,))
-    return _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed)
+            planes = np.empty(len(PLANES) * count, dtype=np.float32)
+            buffers.result.read_into(planes, size=planes.nbytes)
+        with span("convert_s"):
+            shape = (cam.height, cam.width)
+            depth = planes[:count].reshape(shape)
+            steps = planes[count:2 * count].view(np.int32).reshape(shape)
+            rgba = planes[2 * count:].view(np.uint8).reshape(shape + (4,))
+            code = rgba[..., 3]
+            status = code & STATUS_BITS
+            normal = np.take(NORMAL_OF_CODE, code, axis=0)
+            color = gl.rgb_of(rgba)
+        return _frame(scene, self.settings, setup, span, color, depth, normal, status, steps, self.caps, listed)
 
 
-def _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed) -> Frame:
+# The result planes march.frag writes, in order (its PLANE_* constants): float
+# depth, int steps, and the colour as RGBA8 whose alpha is the pixel's code:
+# status in the low two bits, the hit's face k (normal FACE_NORMALS[k]) above.
+PLANES = ("depth", "steps", "colour_code")
+STATUS_BITS = 3
+NORMAL_OF_CODE = np.zeros((256, 3), dtype=np.float32)
+NORMAL_OF_CODE[HIT + 4 * np.arange(4)] = FACE_NORMALS
+
+
+def _frame(scene, s, setup, span, color, depth, normal, status, steps, caps, listed) -> Frame:
     hits = int((status == HIT).sum())
     stats = cost(
         setup.parts, span.parts, rays=scene.camera.width * scene.camera.height,
@@ -112,9 +158,9 @@ def _frame(scene, s, setup, span, depth, normal, status, steps, caps, listed) ->
         # Passes: the stages llvmpipe's loop budget splits a march into; stage_rays:
         # how many rays each stage after the first resumed (none left: no more stages).
         passes=len(caps), stages=1 + len(listed), stage_rays=listed, settings=s,
+        color_part="march_shade_s",
     )
-    return Frame(method="march", color=shade(normal, status), depth=depth, normal=normal, status=status,
-                 steps=steps, stats=stats)
+    return Frame(method="march", color=color, depth=depth, normal=normal, status=status, steps=steps, stats=stats)
 
 
 def shader_source(n: int, s: dict, mode: str) -> str:
@@ -133,7 +179,7 @@ def program_description(n: int, s: dict, mode: str) -> gl.ProgramDescription:
                "BOUND_TETRA": int(s["bound"] == "tetra"), "PACKET_W": packet_w, "PACKET_H": packet_h, **types,
                # The stepping and DE variants' switches (both 0: the default sphere tracer of the fold).
                "STEPPING_FIXED": int(s["stepping"] == "fixed"), "DE_MIN_OF_N": int(s["de"] == "min-of-n"),
-               "N_TETRAHEDRA": 4 ** n}
+               "N_TETRAHEDRA": 4 ** n, **shade_defines()}
     return gl.ProgramDescription(compute_shader="march.frag", precision=s["precision"], defines=defines)
 
 
@@ -144,77 +190,83 @@ def centres_buffer(ctx, n: int):
     return ctx.buffer(centres.tobytes())
 
 
-class _Pipeline(gl.Pipeline):
-    """Programs, uniforms and buffers, with llvmpipe's JIT forced; each part timed into ``setup``."""
+class _Programs(gl.Pipeline):
+    """The level's programs (and min-of-N's centres), their fixed uniforms set; timed into ``setup``."""
 
-    def build(self, scene: Scene, s: dict, stages: int, setup: Timer) -> None:
-        ctx = gl.context()
-        cam = scene.camera
+    def build(self, n: int, s: dict, setup: Timer) -> None:
         with setup("compile_s"):
-            self.programs = {mode: self.own(gl.program(program_description(scene.n, s, mode))) for mode in _MODES}
+            self.programs = {mode: self.own(gl.program(program_description(n, s, mode))) for mode in _MODES}
         with setup("upload_s"):
-            uniforms = {
-                **camera_uniforms(cam, s),
+            fixed = {
                 # A step factor other than 1 is the user's own stepping: taken as it is, never relaxed.
                 "u_relax": s["relax"] if s["step_factor"] == 1 else 1.0,
                 "u_radius": CIRCUMRADIUS * SPHERE_MARGIN, "u_fixed_step": s["fixed_step"],
             }
             for program in self.programs.values():
-                set_uniforms(program, uniforms)
-            count = cam.width * cam.height
+                set_uniforms(program, fixed)
+            self.centres = self.own(centres_buffer(gl.context(), n)) if s["de"] == "min-of-n" else None
+        self.packet, self.warm = s["packet"], False
+
+
+class _Buffers(gl.Pipeline):
+    """The result planes and the stages' ray lists for one image size; timed into ``setup``."""
+
+    def build(self, size: tuple, packet: int, stages: int, setup: Timer) -> None:
+        ctx = gl.context()
+        with setup("buffers_s"):
+            count = size[0] * size[1]
             # Lists hold the rays a stage leaves marching: any ray, where a later
             # stage follows; else those of the JIT run's one work group.
-            entries = count if stages > 1 else LANES_PER_GROUP * s["packet"]
-            self.result = self.own(ctx.buffer(reserve=6 * count * 4))  # planes: depth, status, steps, normal (3)
+            entries = count if stages > 1 else LANES_PER_GROUP * packet
+            self.result = self.own(ctx.buffer(reserve=len(PLANES) * count * 4))
             self.lists = [self.own(ctx.buffer(reserve=entries * ENTRY_FLOATS * 4)) for _ in range(2)]
             self.count = self.own(ctx.buffer(reserve=4))
-            self.centres = self.own(centres_buffer(ctx, scene.n)) if s["de"] == "min-of-n" else None
             ctx.finish()
-        self.size, self.packet = cam.size, s["packet"]
-        setup.parts["jit_s"] = _first_run(self)
+        self.size = size
 
 
-def _groups(pipeline: _Pipeline, mode: str, listed: int = 0) -> tuple[int, int]:
+def _groups(programs: _Programs, buffers: _Buffers, mode: str, listed: int = 0) -> tuple[int, int]:
     """Work groups that cover the image (or the ``listed`` rays) for ``mode`` (march.frag's lane layouts)."""
-    width, height = pipeline.size
+    width, height = buffers.size
     if mode == "list":
-        return max(1, -(-listed // (pipeline.packet * LANES_PER_GROUP))), 1
-    packet_w, packet_h = PACKET_SHAPE[pipeline.packet]
+        return max(1, -(-listed // (programs.packet * LANES_PER_GROUP))), 1
+    packet_w, packet_h = PACKET_SHAPE[programs.packet]
     packets = (-(-width // packet_w), -(-height // packet_h))
     return -(-packets[0] // GROUP_SHAPE[0]), -(-packets[1] // GROUP_SHAPE[1])
 
 
-def _stage(pipeline: _Pipeline, mode: str, cap: int, listed: int, k: int, groups=None) -> int:
+def _stage(programs: _Programs, buffers: _Buffers, mode: str, cap: int, listed: int, k: int, groups=None) -> int:
     """Run stage ``k`` of ``cap`` steps: "first" on the whole image, "list" on the ``listed``
     rays of list k % 2, listing those left marching in the other; returns how many it listed."""
-    counter = pipeline.count
+    counter = buffers.count
     counter.write(bytes(4))
-    pipeline.result.bind_to_storage_buffer(0)
-    pipeline.lists[k % 2].bind_to_storage_buffer(1)
-    pipeline.lists[(k + 1) % 2].bind_to_storage_buffer(2)
+    buffers.result.bind_to_storage_buffer(0)
+    buffers.lists[k % 2].bind_to_storage_buffer(1)
+    buffers.lists[(k + 1) % 2].bind_to_storage_buffer(2)
     counter.bind_to_storage_buffer(3)
-    if pipeline.centres is not None:
-        pipeline.centres.bind_to_storage_buffer(4)
-    program = pipeline.programs[mode]
+    if programs.centres is not None:
+        programs.centres.bind_to_storage_buffer(4)
+    program = programs.programs[mode]
     set_uniforms(program, {"u_cap": cap, "u_count": listed})
-    program.run(*(groups or _groups(pipeline, mode, listed)))
+    program.run(*(groups or _groups(programs, buffers, mode, listed)))
     gl.context().memory_barrier()
     return int(np.frombuffer(counter.read(), dtype=np.uint32)[0])
 
 
-def _first_run(pipeline: _Pipeline) -> float:
+def _first_run(programs: _Programs, buffers: _Buffers) -> float:
     """Run each program on one work group and wait: llvmpipe compiles at first use, so
     ``render_s`` times only the marching. The real run overwrites what these wrote."""
     import time
 
     start = time.perf_counter()
-    _stage(pipeline, "first", 1, 0, 0, groups=(1, 1))
-    _stage(pipeline, "list", 1, 0, 1, groups=(1, 1))
+    _stage(programs, buffers, "first", 1, 0, 0, groups=(1, 1))
+    _stage(programs, buffers, "list", 1, 0, 1, groups=(1, 1))
     gl.context().finish()
+    programs.warm = True
     return time.perf_counter() - start
 
 
-def _march(pipeline: _Pipeline, caps: list[int]) -> list[int]:
+def _march(programs: _Programs, buffers: _Buffers, caps: list[int]) -> list[int]:
     """Every stage, each on the rays the last one left marching; waits for all.
 
     Returns how many rays each stage after the first resumed.
@@ -225,6 +277,6 @@ def _march(pipeline: _Pipeline, caps: list[int]) -> list[int]:
             break
         if k:
             counts.append(listed)
-        listed = _stage(pipeline, "list" if k else "first", cap, listed, k)
+        listed = _stage(programs, buffers, "list" if k else "first", cap, listed, k)
     gl.context().finish()
     return counts

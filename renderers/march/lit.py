@@ -10,8 +10,10 @@ scene's DE ``min(repeated tetrahedra, ground square)``
    so a miss always has a glow) until DE < eps * pixel_angle * t (march's
    hit rule) or it leaves the scene's box; the normal is the exact face normal
    (``nSierpinski``) on a tetrahedron and (0, 1, 0) on the ground;
-2. shading is ``radianceAt`` of ``scenes/glsl/lighting.glsl``; the host turns
-   the radiance into colour with ``scenes.shade`` like trace and raster do;
+2. shading is ``radianceAt`` of ``scenes/glsl/lighting.glsl``; a colour pass
+   of its own (``march_lit_colour.comp``, ``shade_s``) turns the radiance into
+   colour with ``scenes/glsl/shade.glsl``, the twin of ``scenes.shade``, on the
+   GPU (apart from the marcher, which stays float32 for the browser's copy);
 3. shadows: one march per hit per light, from the hit pushed off along the
    normal toward the light, blocked where the DE falls below the hit
    threshold. It tests the tetrahedra only: every light lies above the
@@ -54,6 +56,7 @@ from scenes.effects import (
 )
 from scenes.lighting import SKY
 from scenes.lit_de import BOX_HALF
+from scenes.scene import glsl_defines as shade_defines
 
 from .. import gl
 from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
@@ -86,6 +89,7 @@ TRAP_SPAN = 0.7
 # Boxes are this much larger than what they hold, so rounding never starts a ray inside.
 BOX_MARGIN = 1e-3
 WORKGROUP = (8, 8)  # march_lit.comp's local size
+COLOUR_GROUP = 64  # march_lit_colour.comp's local size
 
 
 def step_caps(s: dict) -> dict:
@@ -115,21 +119,27 @@ def loop_iterations(n: int, s: dict, effects: Effects, max_steps: int | None = N
 
 
 def check_scene(scene: Scene, **s) -> None:
-    """Refuse march's checked settings ``s`` that this lit scene's one-dispatch march cannot honour.
+    """Refuse march's checked settings ``s`` that this lit scene's one-dispatch march cannot honour (:func:`check_level`)."""
+    check_level(scene.n, scene.effects, s)
+
+
+def check_level(n: int, effects: Effects, s: dict) -> None:
+    """Refuse march's checked settings ``s`` that the one-dispatch march of ``effects`` at level ``n`` cannot honour.
 
     The ValueError says what to lower. (``renderers.march.check_scene`` has
-    refused the bare marcher's stepping and DE variants already.)
+    refused the bare marcher's stepping and DE variants already.) Nothing
+    here depends on the camera.
     """
     if s["precision"] != "float32":
         raise ValueError("the lit scene (effects) marches in float32 only: pass precision='float32'")
-    needed = loop_iterations(scene.n, s, scene.effects)
+    needed = loop_iterations(n, s, effects)
     if needed > LOOP_BUDGET:
         most = 0
-        while loop_iterations(scene.n, s, scene.effects, most + 1) <= LOOP_BUDGET:
+        while loop_iterations(n, s, effects, most + 1) <= LOOP_BUDGET:
             most += 1
         hint = f"lower max_steps to at most {most}" if most else "lower n"
         raise ValueError(
-            f"march of {scene.effects.describe()} at n = {scene.n} could run {needed:,} loop iterations per pixel, "
+            f"march of {effects.describe()} at n = {n} could run {needed:,} loop iterations per pixel, "
             f"over llvmpipe's {LOOP_BUDGET:,} (it would cut marches short): {hint}, or lower reflections, "
             f"lights or n")
 
@@ -166,6 +176,18 @@ def description(name: str, n: int, s: dict, effects: Effects) -> gl.ProgramDescr
                                  defines={**_defines(n, s, effects), **lighting.glsl_defines()})
 
 
+def colour_description(n: int, s: dict, effects: Effects) -> gl.ProgramDescription:
+    """The colour pass (``march_lit_colour.comp``): the planes' layout, the colour rule's constants and the glow's,
+    in double as the host's rule (apart from :func:`description`, whose source stays float32 for the browser)."""
+    def dvec3(values):
+        return "dvec3(" + ", ".join(f"{float(v)!r}LF" for v in values) + ")"
+
+    glow = {"GLOW": int(effects.glow), "GLOW_SKY": dvec3(SKY), "GLOW_RGB": dvec3(GLOW_RGB),
+            "GLOW_WIDTH": repr(float(GLOW_WIDTH))}
+    return gl.ProgramDescription(compute_shader="march_lit_colour.comp",
+                                 defines={**_defines(n, s, effects), **shade_defines(), **glow})
+
+
 def shader_source(n: int, s: dict, effects: Effects) -> str:
     """The lit marcher's GLSL with level, shape and the effects compiled in."""
     if len(LIGHT_POSITIONS) != MAX_LIGHTS:
@@ -173,33 +195,62 @@ def shader_source(n: int, s: dict, effects: Effects) -> str:
     return description("march_lit.comp", n, s, effects).sources()["compute_shader"]
 
 
-def render(scene: Scene, **s) -> Frame:
-    """March the lit ``scene`` with march's checked settings ``s`` and return its Frame.
+def open(n: int, effects: Effects, s: dict) -> "Kept":  # noqa: A001 (the package's open, as renderers.open)
+    """The lit scene's marcher kept for level ``n`` and ``effects`` with march's checked settings ``s``."""
+    return Kept(n, effects, s)
+
+
+class Kept(gl.KeptPipelines):
+    """The lit scene marched at one level with one set of effects and settings, kept between frames.
+
+    Built at the first frame: the marcher (``march_lit.comp`` with the level,
+    shape and effects compiled in), the colour pass (``march_lit_colour.comp``)
+    and llvmpipe's first run of each (``jit_s``); for the image size (again
+    when it changes): the result planes and the colour plane. A camera after
+    that sets the marcher's camera uniforms only.
 
     ``packet``, ``relax`` and ``bound`` are the bare marcher's speed-ups and do
     not apply: every ray here takes plain steps (times ``step_factor``) and
     starts at the eye. ``ao_method`` picks the ambient occlusion (see the module).
     """
-    effects, cam = scene.effects, scene.camera
-    setup = Timer()
-    count = cam.width * cam.height
-    with _Pipeline(scene, s, setup) as pipeline:
+
+    def __init__(self, n: int, effects: Effects, s: dict):
+        super().__init__("march", n, effects, s)
+
+    def level_pipeline(self, setup: Timer) -> "_Programs":
+        return _Programs(self.n, self.settings, self.effects, setup)
+
+    def size_pipeline(self, size: tuple, setup: Timer) -> "_Buffers":
+        return _Buffers(size, setup)
+
+    def draw(self, scene: Scene, setup: Timer) -> Frame:
+        effects, cam = scene.effects, scene.camera
+        programs, buffers = self.level, self.sized
+        count = cam.width * cam.height
+        set_uniforms(programs.march, camera_uniforms(cam, self.settings))
+        set_uniforms(programs.colour, {"u_count": count})
+        buffers.result.bind_to_storage_buffer(0)
+        buffers.colour.bind_to_storage_buffer(1)
+        if not programs.warm:
+            setup.parts["jit_s"] = programs.first_run()
         span = Timer()
         with span("march_s"):
-            pipeline.program.run(*_groups(cam.size))
+            programs.march.run(*_groups(cam.size))
+            gl.context().finish()
+        with span("shade_s"):  # the colour, on the GPU: scenes/glsl/shade.glsl's rule, and the glow
+            programs.colour.run(-(-count // COLOUR_GROUP))
             gl.context().finish()
         with span("readback_s"):
             planes = np.empty(len(PLANES) * count, dtype=np.float32)
-            pipeline.result.read_into(planes, size=planes.nbytes)
-    with span("convert_s"):
-        maps_in = {name: planes[k * count:(k + 1) * count].reshape(cam.height, cam.width)
-                   for k, name in enumerate(PLANES)}
-        frame_parts = _arrays(maps_in, effects)
-    with span("shade_s"):
-        color = shade(frame_parts["normal"], frame_parts["status"], value=frame_parts["radiance"])
-        if effects.glow:
-            _add_glow(color, frame_parts["status"], frame_parts["maps"]["glow"])
-    return _frame(scene, s, setup, span, color, frame_parts, maps_in)
+            buffers.result.read_into(planes, size=planes.nbytes)
+            rgba = np.empty((cam.height, cam.width, 4), dtype=np.uint8)
+            buffers.colour.read_into(rgba, size=rgba.nbytes)
+        with span("convert_s"):
+            maps_in = {name: planes[k * count:(k + 1) * count].reshape(cam.height, cam.width)
+                       for k, name in enumerate(PLANES)}
+            frame_parts = _arrays(maps_in, effects)
+            color = gl.rgb_of(rgba)
+        return _frame(scene, self.settings, setup, span, color, frame_parts, maps_in)
 
 
 def _arrays(planes: dict, effects: Effects) -> dict:
@@ -207,7 +258,6 @@ def _arrays(planes: dict, effects: Effects) -> dict:
     status = planes["status"].astype(np.uint8)
     hit = status == HIT
     normal = np.stack([planes["normal_x"], planes["normal_y"], planes["normal_z"]], axis=-1)
-    radiance = np.stack([planes["radiance_r"], planes["radiance_g"], planes["radiance_b"]], axis=-1)
     maps = {"ground": (planes["ground"] > 0) & hit}
     if effects.shadows != "off":
         maps["shadow"] = (planes["shadow"] > 0) & hit
@@ -218,14 +268,23 @@ def _arrays(planes: dict, effects: Effects) -> dict:
     if effects.glow:
         maps["glow"] = np.ascontiguousarray(planes["glow"], dtype=np.float32)
     return {"status": status, "depth": np.ascontiguousarray(planes["depth"]), "normal": normal,
-            "radiance": radiance.astype(np.float64), "steps": planes["steps"].astype(np.int32), "maps": maps}
+            "steps": planes["steps"].astype(np.int32), "maps": maps}
 
 
-def _add_glow(color: np.ndarray, status: np.ndarray, glow: np.ndarray) -> None:
-    """Misses get ``SKY + GLOW_RGB * exp(-glow / GLOW_WIDTH)``, quantised as ``shade`` does."""
-    miss = status == MISS
-    value = SKY + GLOW_RGB * np.exp(-glow[miss].astype(np.float64) / GLOW_WIDTH)[:, None]
-    color[miss] = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
+def host_color(planes: dict, effects: Effects) -> np.ndarray:
+    """The colour rule on the host (the numpy twin of the colour pass): ``scenes.shade`` of the radiance planes,
+    misses with glow ``SKY + GLOW_RGB * exp(-glow / GLOW_WIDTH)``, quantised as ``shade`` does.
+
+    ``planes`` are the result planes by name, as ``Kept.draw`` reads them.
+    """
+    parts = _arrays(planes, effects)
+    radiance = np.stack([planes["radiance_r"], planes["radiance_g"], planes["radiance_b"]], axis=-1)
+    color = shade(parts["normal"], parts["status"], value=radiance.astype(np.float64))
+    if effects.glow:
+        miss = parts["status"] == MISS
+        value = SKY + GLOW_RGB * np.exp(-planes["glow"][miss].astype(np.float64) / GLOW_WIDTH)[:, None]
+        color[miss] = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
+    return color
 
 
 def _frame(scene, s, setup, span, color, parts, planes) -> Frame:
@@ -248,7 +307,7 @@ def _frame(scene, s, setup, span, color, parts, planes) -> Frame:
         de_evals=sum(steps_by_kind.values()) + total("extra_evals"), de_evals_kind="full", scene_bytes=4,
         unresolved=int((parts["status"] == UNRESOLVED).sum()), max_steps_used=int(parts["steps"].max()),
         passes=1, stages=1, step_caps=step_caps(s), loop_iterations_worst=loop_iterations(scene.n, s, effects),
-        effects=effects.describe(), settings=s, hits=int(hit.sum()),
+        effects=effects.describe(), settings=s, hits=int(hit.sum()), color_part="shade_s",
     )
     return Frame(method="march", color=color, depth=parts["depth"], normal=parts["normal"], status=parts["status"],
                  steps=parts["steps"], stats=stats, maps=parts["maps"])
@@ -258,20 +317,33 @@ def _groups(size) -> tuple[int, int]:
     return -(-size[0] // WORKGROUP[0]), -(-size[1] // WORKGROUP[1])
 
 
-class _Pipeline(gl.Pipeline):
-    """Program, uniforms and result buffer, with llvmpipe's JIT forced by one work group; timed into ``setup``."""
+class _Programs(gl.Pipeline):
+    """The marcher and the colour pass of one level and set of effects; timed into ``setup``."""
 
-    def build(self, scene: Scene, s: dict, setup: Timer) -> None:
-        ctx = gl.context()
-        cam = scene.camera
+    def build(self, n: int, s: dict, effects: Effects, setup: Timer) -> None:
         with setup("compile_s"):
-            self.program = self.own(gl.program(description("march_lit.comp", scene.n, s, scene.effects)))
-        with setup("upload_s"):
-            set_uniforms(self.program, camera_uniforms(cam, s))
-            self.result = self.own(ctx.buffer(reserve=len(PLANES) * cam.width * cam.height * 4))
-            self.result.bind_to_storage_buffer(0)
-            ctx.finish()
+            self.march = self.own(gl.program(description("march_lit.comp", n, s, effects)))
+            self.colour = self.own(gl.program(colour_description(n, s, effects)))
+        self.warm = False
+
+    def first_run(self) -> float:
+        """Run each program on one work group and wait (llvmpipe compiles at first use); the real run overwrites it."""
         start = time.perf_counter()
-        self.program.run(1, 1)  # llvmpipe compiles at first use; the real run overwrites this group's pixels
-        ctx.finish()
-        setup.parts["jit_s"] = time.perf_counter() - start
+        self.march.run(1, 1)
+        self.colour.run(1)
+        gl.context().finish()
+        self.warm = True
+        return time.perf_counter() - start
+
+
+class _Buffers(gl.Pipeline):
+    """The result planes and the colour plane of one image size; timed into ``setup``."""
+
+    def build(self, size: tuple, setup: Timer) -> None:
+        ctx = gl.context()
+        with setup("buffers_s"):
+            count = size[0] * size[1]
+            self.result = self.own(ctx.buffer(reserve=len(PLANES) * count * 4))
+            self.colour = self.own(ctx.buffer(reserve=count * 4))
+            ctx.finish()
+        self.size = size

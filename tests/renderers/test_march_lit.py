@@ -243,4 +243,4 @@ def test_stats_count_rays_and_steps_by_kind(gl_context):
     assert stats["steps_by_kind"]["primary"] == int(frame.steps.sum())
     assert set(stats["steps_by_kind"]) == {"primary", "shadow", "ao", "reflection"}
     assert stats["de_evals"] >= sum(stats["steps_by_kind"].values())
-    assert {"compile_s", "upload_s", "jit_s"} <= set(stats["setup_parts"])
+    assert {"compile_s", "buffers_s", "jit_s"} <= set(stats["setup_parts"])
