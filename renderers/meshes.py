@@ -1,4 +1,4 @@
-"""The level-n mesh as the mesh renderers upload it, built once per process and level."""
+"""The level-n mesh as the mesh renderers upload it: :func:`build_gpu_mesh` each call, :func:`gpu_mesh` cached."""
 from __future__ import annotations
 
 import functools
@@ -53,9 +53,25 @@ def check_fits(n: int, extra_bytes_per_triangle: int = 0, copies: int = 1) -> No
         )
 
 
-@functools.lru_cache(maxsize=1)
 def gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """float32 vertices, int32 faces (C-contiguous) and the seconds it took to build them."""
+    """:func:`build_gpu_mesh`'s arrays, cached for one level (for callers that reuse a level across calls),
+    and the seconds this call took: the build's when it built, the cache lookup's when it did not."""
+    start = time.perf_counter()
+    vertices, faces = _cached_arrays(n)
+    return vertices, faces, time.perf_counter() - start
+
+
+@functools.lru_cache(maxsize=1)
+def _cached_arrays(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return build_gpu_mesh(n)[:2]
+
+
+gpu_mesh.cache_clear = _cached_arrays.cache_clear  # what callers clear between a case's repeats
+
+
+def build_gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """float32 vertices, int32 faces (C-contiguous) and the seconds it took to build them, built on every call
+    (a renderer that keeps the level keeps what it made of them)."""
     check_fits(n)
     start = time.perf_counter()
     if n <= sierpinski.FLOAT32_EXACT_LEVEL:

@@ -18,7 +18,7 @@ from . import bare, lit
 from .common import SETTINGS, check_settings, clip_distances, clip_planes, view_projection
 from .geometry import lit_clip_planes
 
-__all__ = ["SETTINGS", "EFFECTS", "check_settings", "check_scene", "render", "clip_planes", "view_projection"]
+__all__ = ["SETTINGS", "EFFECTS", "check_settings", "check_scene", "open", "render", "clip_planes", "view_projection"]
 
 # Instanced copies escape the mesh's memory bound (one mesh, drawn many times),
 # so their triangles are bounded by time instead: llvmpipe sets up ~14 M
@@ -65,8 +65,29 @@ def check_scene(scene: Scene, **settings) -> None:
     clip_distances(s["near"], s["far"], lit_clip_planes(scene))
 
 
+def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook)
+    """A rasterizer kept for level ``n`` (and ``effects``): :class:`.bare.Kept` or :class:`.lit.Kept`.
+
+    What the level costs (the mesh and its grouped index buffer, the vertex
+    arrays, the compiled programs, llvmpipe's first draws, the shadow maps'
+    targets and the lights' frusta) is built at its first frame, the
+    attachments for an image size at the first frame of that size; a new
+    camera sets uniforms (and the clip planes and culling it decides). Each
+    frame is checked by :func:`check_scene` first (the clip planes depend on
+    the camera). ``close()`` releases every GL object.
+    """
+    s = check_settings(**settings)
+    if effects is None:
+        return bare.open(n, near=s["near"], far=s["far"], depth_format=s["depth_format"], supersample=s["supersample"])
+    return lit.open(n, effects, near=s["near"], far=s["far"], depth_format=s["depth_format"],
+                    shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"])
+
+
 def render(scene: Scene, **settings) -> Frame:
     """Rasterize ``scene`` and return its Frame: the bare scene, or the lit one where ``scene.effects`` is set.
+
+    The one-shot call: a renderer opened for the scene's level (:func:`open`),
+    drawing its camera once, then closed.
 
     Parameters
     ----------
@@ -79,10 +100,5 @@ def render(scene: Scene, **settings) -> Frame:
         the bare scene only), and for the lit scene ``shadow_map`` (texels per
         side) and ``ssao_samples``.
     """
-    s = check_settings(**settings)
-    check_scene(scene, **s)
-    if scene.effects is None:
-        return bare.render(scene, near=s["near"], far=s["far"], depth_format=s["depth_format"],
-                           supersample=s["supersample"])
-    return lit.render(scene, near=s["near"], far=s["far"], depth_format=s["depth_format"],
-                      shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"])
+    with open(scene.n, scene.effects, **settings) as kept:
+        return kept.render(scene.camera)

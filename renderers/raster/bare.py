@@ -3,7 +3,14 @@
 The depth value of each pixel is turned back into the distance ``t`` along
 its ray. Near and far hug the circumsphere of the object (radius sqrt(3)
 about the origin) so the buffer's resolution is spent where the object is;
-the resulting error is reported in ``stats["depth_quantum"]``.
+the resulting error is reported in ``stats["depth_quantum"]``. The fragment
+shader writes the pixel's colour too (``scenes/glsl/shade.glsl``, the twin of
+``scenes.shade``), with the face code in its alpha, so the picture is inside
+the span (``draw_shade_s``).
+
+The rasterizer is kept (:class:`Kept`, ``renderers.open``): the mesh, its
+buffers and the program for the level, the attachments for the image size;
+a new camera only sets uniforms.
 """
 from __future__ import annotations
 
@@ -12,12 +19,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from scenes import Scene, shade
+from scenes import Scene
+from scenes.scene import BACKGROUND
+from scenes.scene import glsl_defines as shade_defines
 from scenes.sierpinski import counts, mesh_bytes
 
 from .. import gl
 from ..frame import HIT, MISS, Frame, Timer, cost
-from ..meshes import gpu_mesh
+from ..meshes import build_gpu_mesh
 from .common import (
     NORMAL_OF_CODE,
     clip_distances,
@@ -32,112 +41,162 @@ from .common import (
 )
 
 
-def render(scene: Scene, *, near: float | None, far: float | None, depth_format: str, supersample: int) -> Frame:
-    """Rasterize the bare ``scene`` (settings checked by ``renderers.raster``) and return its Frame.
+def open(n: int, *, near: float | None, far: float | None, depth_format: str, supersample: int) -> "Kept":  # noqa: A001
+    """The bare scene's rasterizer kept for level ``n`` (settings checked by ``renderers.raster``): see :class:`Kept`."""
+    return Kept(n, {"near": near, "far": far, "depth_format": depth_format, "supersample": supersample})
+
+
+class Kept(gl.KeptPipelines):
+    """The bare scene rasterized at one level, kept between frames.
+
+    Built at the first frame: the mesh (built, grouped by face direction and
+    uploaded; the host's copy is let go), the program, the vertex array and
+    llvmpipe's first draw in each culling state (``jit_s``). Built for the
+    image size (again when it changes): the colour, distance and depth
+    attachments and their framebuffer. A camera after that sets the uniforms
+    it changes: the view-projection, the clip planes that hug the object from
+    that eye (``near``/``far`` unless given), the ray uniforms and whether
+    back faces may be culled.
 
     ``supersample`` k > 1 draws k x k samples per pixel on a regular grid and
     resolves them: colour is their mean, ``coverage`` their hit fraction,
     status HIT where at least half hit, depth and normal those of the hit
     sample nearest the pixel centre.
     """
-    if supersample > 1:
-        return _supersampled(scene, supersample, near=near, far=far, depth_format=depth_format)
-    near, far = clip_distances(near, far, clip_planes(scene))
-    reversed_z = depth_format == "float32"
-    setup = Timer()
-    with _Pipeline(scene, near, far, depth_format, setup) as pipeline:
+
+    def __init__(self, n: int, settings: dict):
+        super().__init__("raster", n, None, settings)
+        self.reversed_z = settings["depth_format"] == "float32"
+
+    def _render(self, scene: Scene) -> Frame:
+        from . import check_scene
+
+        check_scene(scene, **self.settings)
+        k = self.settings["supersample"]
+        if k == 1:
+            return super()._render(scene)
+        cam = scene.camera
+        fine = super()._render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)))
+        return _resolved(fine, scene, k)
+
+    def level_pipeline(self, setup: Timer) -> "_Level":
+        return _Level(self.n, setup)
+
+    def size_pipeline(self, size: tuple, setup: Timer) -> "_Targets":
+        return _Targets(size, self.settings["depth_format"], setup)
+
+    def draw(self, scene: Scene, setup: Timer) -> Frame:
+        level, targets, reversed_z = self.level, self.sized, self.reversed_z
+        near, far = clip_distances(self.settings["near"], self.settings["far"], clip_planes(scene))
+        cam = scene.camera
+        level.program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
+        set_ray_uniforms(level.program, scene, near, far, reversed_z)
+        cull = cull_safe(cam.eye, cam.basis()[0], near, np.zeros((1, 3)))
+        if not level.warm:
+            setup.parts["jit_s"] = level.first_draws(targets.fbo, reversed_z)
         span = Timer()
-        with span("draw_s"):
-            _draw(scene, pipeline, reversed_z)
+        with span("draw_shade_s"):  # the fragment shader writes the colour too (shade.glsl)
+            _draw(scene, level, targets, reversed_z, cull)
         with span("readback_s"):
-            code = read_plane(pipeline.face_tex, scene.camera.size, np.uint8)
-            t = read_plane(pipeline.t_tex, scene.camera.size, np.float32)
+            rgba = read_plane(targets.colour, cam.size, np.uint8, components=4)
+            t = read_plane(targets.t, cam.size, np.float32)
         with span("convert_s"):
-            # The fragment shader wrote the distance along the ray (+inf where nothing was drawn).
+            # The alpha is the face code; the fragment shader wrote the distance along the ray (+inf where nothing was drawn).
+            code = rgba[..., 3]
             status = (code != 0).astype(np.uint8)  # HIT is 1, MISS 0
             depth = np.ascontiguousarray(t)
             normal = np.take(NORMAL_OF_CODE, code, axis=0)
+            color = gl.rgb_of(rgba)
 
-    return Frame(
-        method="raster",
-        color=shade(normal, status),
-        depth=depth,
-        normal=normal,
-        status=status,
-        stats=cost(
-            setup.parts,
-            span.parts,
-            triangles=counts(scene.n)["triangles"],
-            scene_bytes=mesh_bytes(scene.n),
-            near=near,
-            far=far,
-            depth_format=depth_format,
-            depth_quantum=depth_quantum(near, far, reversed_z),
-            culled=bool(pipeline.cull),
-        ),
-    )
+        return Frame(
+            method="raster", color=color, depth=depth, normal=normal, status=status,
+            stats=cost(
+                setup.parts, span.parts,
+                triangles=counts(scene.n)["triangles"], scene_bytes=mesh_bytes(scene.n),
+                near=near, far=far, depth_format=self.settings["depth_format"],
+                depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull), color_part="draw_shade_s",
+            ),
+        )
 
 
-class _Pipeline(gl.Pipeline):
-    """Mesh, program, buffers and framebuffer, with llvmpipe's JIT forced; each part timed into ``setup``."""
+class _Level(gl.Pipeline):
+    """The level's mesh on the GPU (faces grouped by direction), the program and the vertex array; timed into ``setup``."""
 
-    def build(self, scene: Scene, near: float, far: float, depth_format: str, setup: Timer) -> None:
+    def build(self, n: int, setup: Timer) -> None:
         ctx = gl.context()
-        cam = scene.camera
-        vertices, faces, mesh_build_s = gpu_mesh(scene.n)
-        setup.parts["mesh_build_s"] = mesh_build_s
+        vertices, faces, setup.parts["mesh_build_s"] = build_gpu_mesh(n)
         with setup("group_s"):
-            grouped = face_groups(scene.n)
+            grouped = face_groups(faces)
+        del faces
         with setup("compile_s"):
-            self.program = self.own(gl.program(gl.ProgramDescription(vertex_shader="raster.vert",
-                                                                      fragment_shader="raster.frag")))
-        reversed_z = depth_format == "float32"
+            self.program = self.own(gl.program(PROGRAM))
         with setup("upload_s"):
             vbo = self.own(ctx.buffer(vertices))
             ibo = self.own(ctx.buffer(grouped))
             self.vao = self.own(ctx.vertex_array(self.program, [(vbo, "3f", "in_position")], index_buffer=ibo,
                                                  index_element_size=4))
-            self.face_tex = self.own(ctx.texture(cam.size, 1, dtype="f1"))
-            self.t_tex = self.own(ctx.texture(cam.size, 1, dtype="f4"))
-            depth_tex = self.own(gl.depth_texture(cam.size, depth_format))
-            self.fbo = self.own(ctx.framebuffer(color_attachments=[self.face_tex, self.t_tex],
-                                                depth_attachment=depth_tex))
-            self.program["u_view_projection"].write(
-                view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
-            set_ray_uniforms(self.program, scene, near, far, reversed_z)
             ctx.finish()
-        self.group = len(grouped) // 4
-        self.fbo.use()
+        self.group, self.warm = len(grouped) // 4, False
+
+    def first_draws(self, fbo, reversed_z: bool) -> float:
+        """llvmpipe's first draw with this program in each culling state (it compiles per state at first use)."""
+        ctx = gl.context()
+        fbo.use()
         ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = ">" if reversed_z else "<"
-        self.cull = cull_safe(cam.eye, cam.basis()[0], near, np.zeros((1, 3)))
-        set_culling(ctx, self.cull)
         gl.clip_control(zero_to_one=reversed_z)
-        setup.parts["jit_s"] = gl.first_draw(self.vao)
+        seconds = 0.0
+        for cull in (True, False):
+            set_culling(ctx, cull)
+            seconds += gl.first_draw(self.vao)
         gl.clip_control(zero_to_one=False)
+        self.warm = True
+        return seconds
 
 
-def _draw(scene: Scene, pipeline: _Pipeline, reversed_z: bool) -> None:
-    """The four face groups, each with its face code, into the cleared framebuffer; waits for them."""
+class _Targets(gl.Pipeline):
+    """The colour (RGBA8: colour and face code), distance and depth attachments of one image size; timed into ``setup``."""
+
+    def build(self, size: tuple, depth_format: str, setup: Timer) -> None:
+        ctx = gl.context()
+        with setup("targets_s"):
+            self.colour = self.own(ctx.texture(size, 4, dtype="f1"))
+            self.t = self.own(ctx.texture(size, 1, dtype="f4"))
+            depth = self.own(gl.depth_texture(size, depth_format))
+            self.fbo = self.own(ctx.framebuffer(color_attachments=[self.colour, self.t], depth_attachment=depth))
+        self.size = size
+
+
+PROGRAM = gl.ProgramDescription(vertex_shader="raster.vert", fragment_shader="raster.frag", defines=shade_defines())
+# The clear: the background's colour with code 0 (no surface).
+CLEAR = tuple(float(v) / 255.0 for v in BACKGROUND) + (0.0,)
+
+
+def _draw(scene: Scene, level: _Level, targets: _Targets, reversed_z: bool, cull: bool) -> None:
+    """The four face groups, each with its face code and normal, into the cleared framebuffer; waits for them."""
     ctx = gl.context()
     cam = scene.camera
+    targets.fbo.use()
+    ctx.enable(ctx.DEPTH_TEST)
+    ctx.depth_func = ">" if reversed_z else "<"
+    set_culling(ctx, cull)
     gl.clip_control(zero_to_one=reversed_z)
     ctx.viewport = (0, 0, cam.width, cam.height)
-    pipeline.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
-    gl.clear_to_infinity(pipeline.fbo, 1)
-    group = pipeline.group
-    code = pipeline.program["u_face_code"]
+    targets.fbo.clear(*CLEAR, depth=0.0 if reversed_z else 1.0)
+    gl.clear_to_infinity(targets.fbo, 1)
+    group = level.group
+    program = level.program
     for k in range(4):
-        code.value = (k + 1) / 255.0
-        pipeline.vao.render(vertices=3 * group, first=3 * group * k)
+        program["u_code"].value = k + 1
+        program["u_normal"].value = tuple(float(v) for v in NORMAL_OF_CODE[k + 1])
+        level.vao.render(vertices=3 * group, first=3 * group * k)
     ctx.finish()
     gl.clip_control(zero_to_one=False)
 
 
-def _supersampled(scene: Scene, k: int, **settings) -> Frame:
-    """The frame drawn at k times the size, each pixel resolved from its k x k samples."""
+def _resolved(fine: Frame, scene: Scene, k: int) -> Frame:
+    """The frame drawn at k times the size (``fine``), each pixel resolved from its k x k samples."""
     cam = scene.camera
-    fine = render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)), supersample=1, **settings)
     h, w = cam.height, cam.width
     start = time.perf_counter()
 

@@ -1,15 +1,12 @@
 """What raster's bare and lit paths share: the settings, the clip planes, the projection, depth back to distance, culling."""
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from scenes import Scene
 from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS, VERTICES
 
 from .. import gl
-from ..meshes import gpu_mesh
 from ..settings import Setting, validate
 
 # Keeps the circumsphere strictly inside the clip volume despite float32 rounding.
@@ -163,9 +160,8 @@ def set_culling(ctx, cull: bool) -> None:
         ctx.disable(ctx.CULL_FACE)
 
 
-@functools.lru_cache(maxsize=1)
-def face_groups(n: int) -> np.ndarray:
-    """The faces of level ``n`` in four groups, face k of every tetrahedron in group k, (4 * 4**n, 3) int32.
+def face_groups(faces: np.ndarray) -> np.ndarray:
+    """A level's ``faces`` (``meshes.build_gpu_mesh``) in four groups, face k of every tetrahedron in group k, (4 * 4**n, 3) int32.
 
     Within a group all faces share one normal, ``FACE_NORMALS[k]``, so each
     group is one draw with its normal's code as a uniform (no geometry
@@ -173,9 +169,9 @@ def face_groups(n: int) -> np.ndarray:
     (hierarchical) order, which keeps llvmpipe's vertex cache warm: sorting
     each group by plane offset, so that the faces the eye sees the front of
     form a prefix to draw alone (culling on the host), measured slower than
-    drawing it whole with GL's culling.
+    drawing it whole with GL's culling. Not cached: a kept renderer holds
+    the grouped buffer on the GPU, so a one-shot frame pays for grouping.
     """
-    faces = gpu_mesh(n)[1]
     return np.ascontiguousarray(faces.reshape(-1, 4, 3).transpose(1, 0, 2)).reshape(-1, 3)
 
 

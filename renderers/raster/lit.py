@@ -4,8 +4,11 @@ The level-n mesh is drawn instanced, one instance per copy of the grid
 (``scenes.effects.tile_offsets``), plus the ground square once, with the
 scene camera; near and far bracket every copy the camera can see and the
 visible part of the ground (``geometry.lit_clip_planes``). Colour is shaded on
-the host by ``scenes.lighting.radiance``, as trace shades, so only the
-visibility and occlusion inputs differ between the techniques.
+the GPU by the GLSL twins of ``scenes.lighting.radiance`` and ``scenes.shade``
+(``scenes/glsl/lighting.glsl``, ``shade.glsl``), in double as the host's
+rule, at the point along each pixel's ray (``camera.glsl``, the twin of
+``Camera.directions``), as trace shades, so only the visibility and occlusion
+inputs differ between the techniques.
 
 Passes, each a draw timed in ``render_parts``:
 
@@ -13,22 +16,26 @@ Passes, each a draw timed in ``render_parts``:
   (:mod:`.shadow_maps`);
 * ``draw_s``: the main pass, which also looks each fragment up in every
   light's map (lit or blocked, with a slope-scaled bias);
-* ``ssao_s``: with ``ao``, screen-space ambient occlusion (:mod:`.ssao`).
+* ``ssao_s``: with ``ao``, screen-space ambient occlusion (:mod:`.ssao`);
+* ``shade_s``: the colour, one full-screen pass (``raster_shade.frag``) over
+  the main pass's codes, distances and visibility and the SSAO.
+
+The rasterizer is kept (:class:`Kept`, ``renderers.open``): the mesh, the
+programs, the lights' frusta and shadow maps' targets for the level and
+effects, the attachments for the image size; a camera sets uniforms.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from scenes import Scene, shade
+from scenes import Scene, lighting
 from scenes.effects import MAX_LIGHTS, ground_triangles, tile_offsets
-from scenes.lighting import radiance
+from scenes.scene import glsl_defines as shade_defines
 from scenes.sierpinski import FACE_NORMALS, counts, mesh_bytes
 
 from .. import gl
 from ..frame import Frame, Timer, cost
-from ..meshes import gpu_mesh
+from ..meshes import build_gpu_mesh
 from . import common, shadow_maps, ssao
 from .common import (
     clip_distances,
@@ -47,93 +54,115 @@ GROUND_CODE = len(FACE_NORMALS) + 1
 NORMAL_OF_CODE = np.concatenate([common.NORMAL_OF_CODE, [[0.0, 1.0, 0.0]]]).astype(np.float32)
 
 
-def render(scene: Scene, *, near: float | None, far: float | None, depth_format: str, shadow_map: int,
-           ssao_samples: int) -> Frame:
-    """Rasterize the lit ``scene`` (settings checked by ``renderers.raster``) and return its Frame.
+def open(n: int, effects, *, near: float | None, far: float | None, depth_format: str, shadow_map: int,  # noqa: A001
+         ssao_samples: int) -> "Kept":
+    """The lit scene's rasterizer kept for level ``n`` and ``effects`` (settings checked by ``renderers.raster``)."""
+    return Kept(n, effects, {"near": near, "far": far, "depth_format": depth_format, "shadow_map": shadow_map,
+                             "ssao_samples": ssao_samples})
+
+
+class Kept(gl.KeptPipelines):
+    """The lit scene rasterized at one level with one set of effects, kept between frames.
+
+    Built at the first frame: the lights' frusta, the mesh (faces grouped by
+    direction), the copies' offsets and the ground, the programs of every
+    pass, their vertex arrays, the shadow maps' targets and llvmpipe's first
+    draw of each pass (``jit_s``). Built for the image size (again when it
+    changes): the main pass's, the SSAO's and the colour's attachments. A
+    camera sets the uniforms it changes (the view-projection, the clip planes
+    that bracket what it sees, unless given, the ray uniforms, the SSAO's and
+    the colour pass's camera) and whether back faces may be culled.
 
     ``shadow_map`` is the texels per side of each light's shadow map (hard
     shadows), ``ssao_samples`` the hemisphere samples a pixel of the SSAO pass
     (ao). The Frame has depth, normal and status of the first surface (the
     ground too, normal (0, 1, 0)); ``maps["ground"]``, ``maps["shadow"]``
     (hard shadows: a hit that does not see light 0) and ``maps["ao"]`` (ao:
-    float32 in [0, 1], 1 on misses); the colour shaded by
-    ``scenes.lighting.radiance``.
+    float32 in [0, 1], 1 on misses); the colour shaded as
+    ``scenes.lighting.radiance`` then ``scenes.shade`` shade.
     """
-    effects = scene.effects
-    near, far = clip_distances(near, far, lit_clip_planes(scene))
-    shadows, ao = effects.shadows == "hard", bool(effects.ao)
-    reversed_z = depth_format == "float32"
-    setup = Timer()
-    with setup("frusta_s"):
-        frusta = [light_frustum(scene, k, shadow_map) for k in range(effects.lights)] if shadows else []
-    with _Pipeline(scene, near, far, depth_format, frusta, shadow_map, ssao_samples, setup) as pipeline:
+
+    def __init__(self, n: int, effects, settings: dict):
+        super().__init__("raster", n, effects, settings)
+        self.reversed_z = settings["depth_format"] == "float32"
+
+    def _render(self, scene: Scene) -> Frame:
+        from . import check_scene
+
+        check_scene(scene, **self.settings)
+        return super()._render(scene)
+
+    def level_pipeline(self, setup: Timer) -> "_Level":
+        return _Level(self.n, self.effects, self.settings, setup)
+
+    def size_pipeline(self, size: tuple, setup: Timer) -> "_Targets":
+        return _Targets(size, self.settings["depth_format"], bool(self.effects.ao), setup)
+
+    def draw(self, scene: Scene, setup: Timer) -> Frame:
+        effects, level, targets, reversed_z = scene.effects, self.level, self.sized, self.reversed_z
+        shadows, ao = bool(level.frusta), bool(effects.ao)
+        near, far = clip_distances(self.settings["near"], self.settings["far"], lit_clip_planes(scene))
+        _set_camera_uniforms(level, scene, near, far, reversed_z)
+        cull = cull_safe(scene.camera.eye, scene.camera.basis()[0], near, tile_offsets(effects.copies))
+        if not level.warm:
+            setup.parts["jit_s"] = level.first_draws(targets, reversed_z, cull)
         span = Timer()
         if shadows:
             with span("shadow_map_s"):
-                shadow_maps.draw(scene, pipeline.shadow_program, pipeline.shadow_vao, frusta, pipeline.shadow_targets,
-                                 4 * pipeline.group)
+                shadow_maps.draw(scene, level.shadow_program, level.shadow_vao, level.frusta, level.shadow_targets,
+                                 4 * level.group)
         with span("draw_s"):
-            _main_pass(scene, pipeline, reversed_z)
+            _main_pass(scene, level, targets, reversed_z, cull)
         if ao:
             with span("ssao_s"):
-                ssao.draw(scene, pipeline.ssao_vao, pipeline.ao_fbo, pipeline.main.t, pipeline.main.code)
+                ssao.draw(scene, level.ssao_vao, targets.ao_fbo, targets.t, targets.code)
+        with span("shade_s"):
+            _shade_pass(scene, level, targets)
         with span("readback_s"):
-            read = _read(scene, pipeline, shadows, ao)
-    with span("convert_s"):
-        code, depth = read["code"], np.ascontiguousarray(read["t"])
-        status = (code != 0).astype(np.uint8)  # HIT is 1, MISS 0
-        normal = np.take(NORMAL_OF_CODE, code, axis=0)
-        maps = {"ground": code == GROUND_CODE}
-        visibility = None
-        if shadows:
-            visibility = read["visible"][..., : effects.lights] > 127  # 255 lit, 0 blocked
-            maps["shadow"] = (status == 1) & ~visibility[..., 0]
-        if ao:
-            maps["ao"] = np.clip(read["ao"], 0.0, 1.0).astype(np.float32)
-    with span("shade_s"):
-        value = _radiance(scene, depth, normal, status == 1, maps, visibility)
+            read = _read(scene, targets, shadows, ao)
+        with span("convert_s"):
+            code, depth = read["rgba"][..., 3], np.ascontiguousarray(read["t"])
+            status = (code != 0).astype(np.uint8)  # HIT is 1, MISS 0
+            normal = np.take(NORMAL_OF_CODE, code, axis=0)
+            color = gl.rgb_of(read["rgba"])
+            maps = {"ground": code == GROUND_CODE}
+            if shadows:
+                maps["shadow"] = (status == 1) & (read["visible"][..., 0] <= 127)  # 255 lit, 0 blocked
+            if ao:
+                maps["ao"] = np.clip(read["ao"], 0.0, 1.0).astype(np.float32)
 
-    return Frame(
-        method="raster", color=shade(normal, status, value=value), depth=depth, normal=normal, status=status,
-        maps=maps,
-        stats=cost(
-            setup.parts, span.parts,
-            triangles=effects.copies * counts(scene.n)["triangles"] + len(ground_triangles()[1]),
-            scene_bytes=pipeline.bytes,
-            near=near, far=far, depth_format=depth_format,
-            depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(pipeline.cull),
-            instances=effects.copies, effects=effects.describe(),
-            passes_by_kind={"main": 1, "shadow_map": len(frusta), "ssao": int(ao)},
-            shadow_map=shadow_map if shadows else 0,
-            shadow_frustum_capped=any(f.capped for f in frusta),
-            light_fov_deg=[float(f.camera.fov) for f in frusta],
-            ssao_samples=ssao_samples if ao else 0,
-        ),
-    )
+        frusta = level.frusta
+        return Frame(
+            method="raster", color=color, depth=depth, normal=normal, status=status, maps=maps,
+            stats=cost(
+                setup.parts, span.parts,
+                triangles=effects.copies * counts(scene.n)["triangles"] + len(ground_triangles()[1]),
+                scene_bytes=level.bytes,
+                near=near, far=far, depth_format=self.settings["depth_format"],
+                depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull),
+                instances=effects.copies, effects=effects.describe(),
+                passes_by_kind={"main": 1, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1},
+                shadow_map=self.settings["shadow_map"] if shadows else 0,
+                shadow_frustum_capped=any(f.capped for f in frusta),
+                light_fov_deg=[float(f.camera.fov) for f in frusta],
+                ssao_samples=self.settings["ssao_samples"] if ao else 0, color_part="shade_s",
+            ),
+        )
 
 
-@dataclass
-class _MainTargets:
-    """The main pass's attachments: face code, ray distance, per-light visibility, depth."""
+class _Level(gl.Pipeline):
+    """Frusta, mesh, programs, vertex arrays and shadow targets of one level and set of effects; parts timed into ``setup``."""
 
-    code: object
-    t: object
-    visible: object
-    depth: object
-    fbo: object
-
-
-class _Pipeline(gl.Pipeline):
-    """Programs, buffers, targets and vertex arrays, with llvmpipe's JIT forced for each pass; parts timed into ``setup``."""
-
-    def build(self, scene: Scene, near: float, far: float, depth_format: str, frusta: list, texels: int,
-              samples: int, setup: Timer) -> None:
+    def build(self, n: int, effects, s: dict, setup: Timer) -> None:
         ctx = gl.context()
-        shadows, ao = bool(frusta), bool(scene.effects.ao)
-        reversed_z = depth_format == "float32"
-        setup.parts["mesh_build_s"] = gpu_mesh(scene.n)[2]
+        shadows, ao = effects.shadows == "hard", bool(effects.ao)
+        with setup("frusta_s"):  # the lights and the copies decide them, not the camera
+            scene = Scene(n, effects=effects)
+            self.frusta = [light_frustum(scene, k, s["shadow_map"]) for k in range(effects.lights)] if shadows else []
+        vertices, faces, setup.parts["mesh_build_s"] = build_gpu_mesh(n)
         with setup("group_s"):
-            face_groups(scene.n)
+            grouped = face_groups(faces)
+        del faces
         with setup("compile_s"):
             main_defines = {"MAX_LIGHTS": MAX_LIGHTS, "SHADOWS": int(shadows), **shadow_maps.LOOKUP_DEFINES}
             self.main_program = self.own(gl.program(gl.ProgramDescription(
@@ -142,34 +171,32 @@ class _Pipeline(gl.Pipeline):
                 self.shadow_program = self.own(gl.program(shadow_maps.PROGRAM))
             if ao:
                 self.ssao_program = self.own(gl.program(ssao.program_description(len(NORMAL_OF_CODE))))
+            self.shade_program = self.own(gl.program(shade_description(effects)))
         with setup("upload_s"):
-            self._upload(ctx, scene)
-            self.group, self.frusta = len(face_groups(scene.n)) // 4, frusta
+            self._upload(ctx, n, effects, vertices, grouped)
+            self.group = len(grouped) // 4
             self.tetra_vao, self.ground_vao = self._vertex_arrays(ctx, self.main_program)
-            self.main = self._main_targets(ctx, scene.camera.size, depth_format)
-            _set_main_uniforms(self.main_program, scene, near, far, reversed_z, frusta)
+            _set_light_uniforms(self.main_program, self.frusta)
             if shadows:
                 self.shadow_vao = self._vertex_arrays(ctx, self.shadow_program)[0]
-                self.shadow_targets = shadow_maps.targets(self.own, frusta, texels)
+                self.shadow_targets = shadow_maps.targets(self.own, self.frusta, s["shadow_map"])
             if ao:
                 self.ssao_vao = self.own(ctx.vertex_array(self.ssao_program, []))
-                self.ao = self.own(shadow_maps.float_target(ctx, scene.camera.size))
-                self.ao_fbo = self.own(ctx.framebuffer(color_attachments=[self.ao]))
-                ssao.set_uniforms(self.ssao_program, scene, samples, NORMAL_OF_CODE)
+                ssao.set_kernel(self.ssao_program, s["ssao_samples"], NORMAL_OF_CODE)
+            self.shade_vao = self.own(ctx.vertex_array(self.shade_program, []))
+            _set_shade_constants(self.shade_program)
             ctx.finish()
-        self.cull = cull_safe(scene.camera.eye, scene.camera.basis()[0], near, tile_offsets(scene.effects.copies))
-        setup.parts["jit_s"] = self._warm(ctx, reversed_z)
+        self.copies, self.warm = effects.copies, False
 
-    def _upload(self, ctx, scene: Scene) -> None:
+    def _upload(self, ctx, n: int, effects, vertices, grouped) -> None:
         """The mesh (faces grouped by direction), the copies' offsets, the ground and a zero offset."""
-        vertices = gpu_mesh(scene.n)[0]
-        ground_vertices, ground_faces = ground_triangles(scene.effects.copies)
-        offsets = tile_offsets(scene.effects.copies).astype(np.float32)
-        self.vbo, self.ibo = self.own(ctx.buffer(vertices)), self.own(ctx.buffer(face_groups(scene.n)))
+        ground_vertices, ground_faces = ground_triangles(effects.copies)
+        offsets = tile_offsets(effects.copies).astype(np.float32)
+        self.vbo, self.ibo = self.own(ctx.buffer(vertices)), self.own(ctx.buffer(grouped))
         self.offsets = self.own(ctx.buffer(offsets))
         self.ground_vbo, self.ground_ibo = self.own(ctx.buffer(ground_vertices)), self.own(ctx.buffer(ground_faces))
         self.zero = self.own(ctx.buffer(np.zeros(3, dtype=np.float32)))
-        self.bytes = int(mesh_bytes(scene.n) + ground_vertices.nbytes + ground_faces.nbytes + offsets.nbytes)
+        self.bytes = int(mesh_bytes(n) + ground_vertices.nbytes + ground_faces.nbytes + offsets.nbytes)
 
     def _vertex_arrays(self, ctx, program) -> tuple:
         """(tetrahedra, ground) vertex arrays of ``program``: the offset is an instance attribute."""
@@ -179,34 +206,80 @@ class _Pipeline(gl.Pipeline):
                                   index_buffer=self.ground_ibo, index_element_size=4)
         return self.own(tetra), self.own(ground)
 
-    def _main_targets(self, ctx, size, depth_format: str) -> _MainTargets:
-        code = self.own(ctx.texture(size, 1, dtype="f1"))
-        code.filter = (ctx.NEAREST, ctx.NEAREST)
-        t = self.own(shadow_maps.float_target(ctx, size))
-        visible = self.own(ctx.texture(size, 4, dtype="f1"))
-        depth = self.own(gl.depth_texture(size, depth_format))
-        fbo = self.own(ctx.framebuffer(color_attachments=[code, t, visible], depth_attachment=depth))
-        return _MainTargets(code, t, visible, depth, fbo)
+    def first_draws(self, targets: "_Targets", reversed_z: bool, cull: bool) -> float:
+        """First draw of every pass with its own state (llvmpipe compiles per state at first use): seconds.
 
-    def _warm(self, ctx, reversed_z: bool) -> float:
-        """First draw of every pass with its own state (llvmpipe compiles per state at first use): seconds."""
+        The main pass is drawn in both culling states, so that a camera that
+        changes it compiles nothing inside its span."""
+        ctx = gl.context()
         seconds = 0.0
         if self.frusta:
             shadow_maps.use_state(ctx, self.shadow_targets[0].fbo)
             seconds += gl.first_draw(self.shadow_vao)
-        _main_state(ctx, self, reversed_z)
-        for vao in (self.tetra_vao, self.ground_vao):
-            seconds += gl.first_draw(vao)
+        for state in (not cull, cull):
+            _main_state(ctx, self, targets, reversed_z, state)
+            for vao in (self.tetra_vao, self.ground_vao):
+                seconds += gl.first_draw(vao)
         gl.clip_control(zero_to_one=False)
         if hasattr(self, "ssao_vao"):
-            ssao.use_state(ctx, self.ao_fbo, self.main.t, self.main.code)
+            ssao.use_state(ctx, targets.ao_fbo, targets.t, targets.code)
             seconds += gl.first_draw(self.ssao_vao)
+        _shade_state(ctx, targets)
+        seconds += gl.first_draw(self.shade_vao)
+        self.warm = True
         return seconds
 
 
-def _set_main_uniforms(program, scene: Scene, near: float, far: float, reversed_z: bool, frusta: list) -> None:
+class _Targets(gl.Pipeline):
+    """The main pass's attachments (face code, ray distance, per-light visibility, depth), the SSAO's and the
+    colour pass's, for one image size; timed into ``setup``."""
+
+    def build(self, size: tuple, depth_format: str, ao: bool, setup: Timer) -> None:
+        ctx = gl.context()
+        with setup("targets_s"):
+            self.code = self.own(ctx.texture(size, 1, dtype="f1"))
+            self.code.filter = (ctx.NEAREST, ctx.NEAREST)
+            self.t = self.own(shadow_maps.float_target(ctx, size))
+            self.visible = self.own(ctx.texture(size, 4, dtype="f1"))
+            self.visible.filter = (ctx.NEAREST, ctx.NEAREST)
+            depth = self.own(gl.depth_texture(size, depth_format))
+            self.fbo = self.own(ctx.framebuffer(color_attachments=[self.code, self.t, self.visible],
+                                                depth_attachment=depth))
+            if ao:
+                self.ao = self.own(shadow_maps.float_target(ctx, size))
+                self.ao_fbo = self.own(ctx.framebuffer(color_attachments=[self.ao]))
+            self.colour = self.own(ctx.texture(size, 4, dtype="f1"))
+            self.colour_fbo = self.own(ctx.framebuffer(color_attachments=[self.colour]))
+        self.size = size
+
+
+def shade_description(effects) -> gl.ProgramDescription:
+    """The colour pass: ``raster_shade.frag`` with the lighting's constants in double, the colour rule's and the effects'."""
+    defines = {**lighting.glsl_defines(precision="float64"), **shade_defines(), "LIGHTS": effects.lights,
+               "SHADOWS": int(effects.shadows == "hard"), "AO": int(bool(effects.ao)), "GROUND_CODE": GROUND_CODE,
+               "NORMAL_CODES": len(NORMAL_OF_CODE)}
+    return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="raster_shade.frag",
+                                 precision="float64", defines=defines)
+
+
+def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, reversed_z: bool) -> None:
+    """What a camera changes: the main pass's projection and ray uniforms, the SSAO's and the colour pass's camera."""
+    program = level.main_program
     program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
     set_ray_uniforms(program, scene, near, far, reversed_z)
+    if hasattr(level, "ssao_program"):
+        ssao.set_camera(level.ssao_program, scene)
+    cam = scene.camera
+    f, r, u = cam.basis()
+    shade = level.shade_program
+    for name, value in (("u_eye", cam.eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
+        shade[name].write(np.asarray(value, dtype=np.float64).tobytes())
+    shade["u_tan_half_fov"].write(np.float64(cam.tan_half_fov).tobytes())
+    shade["u_size"].value = cam.size
+
+
+def _set_light_uniforms(program, frusta: list) -> None:
+    """The main pass's shadow lookup: each light's map, frustum and position (none without shadows)."""
     if not frusta:
         return
     lights = len(frusta)
@@ -220,34 +293,42 @@ def _set_main_uniforms(program, scene: Scene, near: float, far: float, reversed_
     program["u_texel_angle"].write(np.array([f.texel_angle for f in frusta] + [0.0] * pad, dtype="f4").tobytes())
 
 
-def _main_state(ctx, pipeline: _Pipeline, reversed_z: bool) -> None:
-    pipeline.main.fbo.use()
+def _set_shade_constants(program) -> None:
+    """The colour pass's texture units and code -> normal table (the host's float32 table, in double)."""
+    for unit, name in enumerate(("u_code", "u_distance", "u_visible", "u_ao")):
+        if name in program:
+            program[name].value = unit
+    program["u_normals"].write(NORMAL_OF_CODE.astype(np.float64).tobytes())
+
+
+def _main_state(ctx, level: _Level, targets: "_Targets", reversed_z: bool, cull: bool) -> None:
+    targets.fbo.use()
     ctx.enable(ctx.DEPTH_TEST)
     ctx.depth_func = ">" if reversed_z else "<"
     gl.clip_control(zero_to_one=reversed_z)
-    set_culling(ctx, pipeline.cull)
-    for k, target in enumerate(getattr(pipeline, "shadow_targets", [])):
+    set_culling(ctx, cull)
+    for k, target in enumerate(getattr(level, "shadow_targets", [])):
         target.map.use(location=k)
 
 
-def _main_pass(scene: Scene, pipeline: _Pipeline, reversed_z: bool) -> None:
+def _main_pass(scene: Scene, level: _Level, targets: "_Targets", reversed_z: bool, cull: bool) -> None:
     """The copies, four instanced draws by face direction, then the ground once (unculled: seen from either side)."""
     ctx = gl.context()
     cam = scene.camera
-    program = pipeline.main_program
-    _main_state(ctx, pipeline, reversed_z)
+    program = level.main_program
+    _main_state(ctx, level, targets, reversed_z, cull)
     ctx.viewport = (0, 0, cam.width, cam.height)
-    pipeline.main.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
-    gl.clear_to_infinity(pipeline.main.fbo, 1)
-    group = pipeline.group
+    targets.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0 if reversed_z else 1.0)
+    gl.clear_to_infinity(targets.fbo, 1)
+    group = level.group
     for k in range(len(FACE_NORMALS)):
         program["u_face_code"].value = (k + 1) / 255.0
         _set_normal(program, FACE_NORMALS[k])
-        pipeline.tetra_vao.render(vertices=3 * group, first=3 * group * k, instances=scene.effects.copies)
+        level.tetra_vao.render(vertices=3 * group, first=3 * group * k, instances=scene.effects.copies)
     program["u_face_code"].value = GROUND_CODE / 255.0
     _set_normal(program, NORMAL_OF_CODE[GROUND_CODE])
     ctx.disable(ctx.CULL_FACE)
-    pipeline.ground_vao.render()
+    level.ground_vao.render()
     ctx.finish()
     gl.clip_control(zero_to_one=False)
 
@@ -258,23 +339,31 @@ def _set_normal(program, normal) -> None:
         program["u_normal"].value = tuple(float(v) for v in normal)
 
 
-def _read(scene: Scene, pipeline: _Pipeline, shadows: bool, ao: bool) -> dict:
-    """Face code, ray distance, and (where drawn) per-light visibility and ao, each (H, W[, C]) rows from the top."""
+def _shade_state(ctx, targets: "_Targets") -> None:
+    """Into the colour target, no depth test nor culling, reading the main pass's (and the SSAO's) textures."""
+    targets.colour_fbo.use()
+    ctx.disable(ctx.DEPTH_TEST)
+    ctx.disable(ctx.CULL_FACE)
+    for unit, texture in enumerate((targets.code, targets.t, targets.visible, getattr(targets, "ao", None))):
+        if texture is not None:
+            texture.use(location=unit)
+
+
+def _shade_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
+    """The colour of every pixel, one full-screen triangle; waits for it."""
+    ctx = gl.context()
+    _shade_state(ctx, targets)
+    ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
+    level.shade_vao.render(vertices=3)
+    ctx.finish()
+
+
+def _read(scene: Scene, targets: "_Targets", shadows: bool, ao: bool) -> dict:
+    """Colour with face code, ray distance, and (where drawn) per-light visibility and ao, each (H, W[, C]) rows from the top."""
     size = scene.camera.size
-    out = {"code": read_plane(pipeline.main.code, size, np.uint8), "t": read_plane(pipeline.main.t, size, np.float32)}
+    out = {"rgba": read_plane(targets.colour, size, np.uint8, components=4), "t": read_plane(targets.t, size, np.float32)}
     if shadows:
-        out["visible"] = read_plane(pipeline.main.visible, size, np.uint8, components=4)
+        out["visible"] = read_plane(targets.visible, size, np.uint8, components=4)
     if ao:
-        out["ao"] = read_plane(pipeline.ao, size, np.float32)
+        out["ao"] = read_plane(targets.ao, size, np.float32)
     return out
-
-
-def _radiance(scene: Scene, depth, normal, hit, maps: dict, visibility) -> np.ndarray:
-    """(H, W, 3) linear radiance of the hit pixels (0 elsewhere) at eye + direction * depth."""
-    cam = scene.camera
-    points = np.asarray(cam.eye) + cam.directions()[hit] * depth[hit, None].astype(np.float64)
-    value = np.zeros(depth.shape + (3,))
-    value[hit] = radiance(points, normal[hit], maps["ground"][hit], scene.effects,
-                          visibility=None if visibility is None else visibility[hit].astype(np.float64),
-                          ao=maps["ao"][hit] if "ao" in maps else None)
-    return value

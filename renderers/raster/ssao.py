@@ -41,22 +41,27 @@ def ao_kernel(samples: int) -> np.ndarray:
     return (cosine_directions(u1, u2) * reach[:, None]).astype(np.float32)
 
 
-def set_uniforms(program, scene: Scene, samples: int, normal_of_code: np.ndarray) -> None:
-    """The camera, the code -> normal table and ``samples`` kernel offsets (texture units: distance 0, codes 1)."""
-    cam = scene.camera
-    f, r, u = cam.basis()
+def set_kernel(program, samples: int, normal_of_code: np.ndarray) -> None:
+    """What no camera changes: the code -> normal table, ``samples`` kernel offsets and the radius
+    (texture units: distance 0, codes 1)."""
     program["u_distance"].value = 0
     program["u_code"].value = 1
     program["u_normals"].write(normal_of_code.astype("f4").tobytes())
-    for name, value in (("u_eye", cam.eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
-        program[name].value = tuple(float(v) for v in value)
-    program["u_tan"].value = (cam.tan_half_fov * cam.width / cam.height, cam.tan_half_fov)
-    program["u_pixel_angle"].value = cam.pixel_angle
     program["u_radius"].value = AO_RADIUS
     program["u_samples"].value = samples
     kernel = np.zeros((MAX_SSAO_SAMPLES, 3), dtype=np.float32)
     kernel[:samples] = ao_kernel(samples)
     program["u_kernel"].write(kernel.tobytes())
+
+
+def set_camera(program, scene: Scene) -> None:
+    """The camera's uniforms: its frame, field of view and pixel angle."""
+    cam = scene.camera
+    f, r, u = cam.basis()
+    for name, value in (("u_eye", cam.eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
+        program[name].value = tuple(float(v) for v in value)
+    program["u_tan"].value = (cam.tan_half_fov * cam.width / cam.height, cam.tan_half_fov)
+    program["u_pixel_angle"].value = cam.pixel_angle
 
 
 def use_state(ctx, fbo, distance, code) -> None:

@@ -33,7 +33,7 @@ def test_face_groups_are_a_permutation_by_face_index():
     from renderers.raster.common import face_groups
 
     f = gpu_mesh(4)[1]
-    g = face_groups(4).reshape(4, -1, 3)
+    g = face_groups(f).reshape(4, -1, 3)
     for k in range(4):
         assert np.array_equal(g[k], f[k::4])
 
