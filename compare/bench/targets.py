@@ -94,7 +94,7 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10) -> dict:
     mesh_scene = Scene(n_mesh, default_camera(*size))
     ceiling = floors.raster_ceiling(mesh_scene)
     raster = render("raster", mesh_scene)
-    out["raster"] = {"n": n_mesh, **ceiling, "draw_s": raster.stats["render_parts"]["draw_s"],
+    out["raster"] = {"n": n_mesh, **ceiling, "draw_s": raster.stats["render_parts"]["draw_shade_s"],
                      "fraction_of_floor": ceiling["seconds"] / raster.stats["render_s"]}
     embree = floors.embree_rays(mesh_scene)
     trace = render("trace", mesh_scene)
