@@ -66,6 +66,15 @@ JITTER_DIRECTIONS = 16
 # fails instead of excusing itself.
 MARCH_EPS_PX = _MARCH_DEFAULTS["eps"]
 
+# GPU colour (raster and march: scenes/glsl/shade.glsl, in double) against the
+# host's rule (scenes.shade of scenes.scene.radiance or scenes.lighting.radiance):
+# bit for bit where the GPU shades the host's inputs (every bare frame; raster's
+# lit frames, shaded in double at the float32 distance). One uint8 level where
+# a float32 value comes first: the lit marcher's radiance (float32 points and
+# lighting, as it marches) and its glow's exponential (GLSL has no double exp)
+# against float64 on the host can round to the other side of a half level.
+GPU_COLOUR_LEVELS = 1
+
 # Effects (issue 10), judged against trace, the reference:
 # - shadow masks are compared where both frames hit the same surface (the same
 #   ground flag, depths within SAME_SURFACE_REL); a mismatch is explained when

@@ -16,10 +16,10 @@ from . import bare, lit
 from .bare import GROUP_SHAPE, PACKET_SHAPE
 from .budget import min_of_n_max_level, min_of_n_steps_per_pass, min_of_n_too_deep
 from .common import DEFAULTS, LONGEST_MARCH, SETTINGS, check_lit_variants, check_settings, fixed_max_steps
-from .twins import evaluate_de, evaluate_min_of_n, evaluate_scene_de
+from .twins import evaluate_colour, evaluate_de, evaluate_min_of_n, evaluate_scene_de
 
 __all__ = ["SETTINGS", "DEFAULTS", "EFFECTS", "check_settings", "check_scene", "open", "render", "evaluate_de",
-           "evaluate_min_of_n", "evaluate_scene_de", "fixed_max_steps", "min_of_n_max_level", "LONGEST_MARCH",
+           "evaluate_min_of_n", "evaluate_scene_de", "evaluate_colour", "fixed_max_steps", "min_of_n_max_level", "LONGEST_MARCH",
            "PACKET_SHAPE", "GROUP_SHAPE"]
 
 # How march draws each effect (see renderers.registry.EFFECT_KINDS).

@@ -120,14 +120,14 @@ def set_uniforms(program, uniforms: dict) -> None:
 
 
 def run_on_points(description: gl.ProgramDescription, points, dtype, floats: int, uniforms: dict | None = None,
-                  extra=()) -> np.ndarray:
+                  extra=(), columns: int = 3) -> np.ndarray:
     """Run a one-point-per-invocation compute shader (64 a group) and read its ``floats`` results per point.
 
-    ``points`` (N, 3) go to binding 0 as ``dtype``, results come from binding
-    1; ``extra`` are ``(binding, buffer)`` pairs the caller made (released
-    here too). Returns the results as float64, (N, floats).
+    ``points`` (N, ``columns``) go to binding 0 as ``dtype``, results come
+    from binding 1; ``extra`` are ``(binding, buffer)`` pairs the caller made
+    (released here too). Returns the results as float64, (N, floats).
     """
-    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3), dtype=dtype)
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, columns), dtype=dtype)
     with _PointRun(description, points, floats, extra) as run:
         set_uniforms(run.program, {"u_count": len(points), **(uniforms or {})})
         run.program.run((len(points) + 63) // 64)

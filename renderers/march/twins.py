@@ -1,9 +1,10 @@
-"""The GLSL twins of the scene's distance estimators, run on points in a compute shader.
+"""The GLSL twins of the scene's distance estimators and of its colour rule, run on points in a compute shader.
 
 Tests, the hard cases and users checking their own DE hold these against the
-numpy twins in ``scenes.de`` and ``scenes.lit_de``: each returns float64
-copies of what the shader computed, with the same shader code the marchers
-include.
+numpy twins in ``scenes.de`` and ``scenes.lit_de`` (and the colour rule,
+``scenes/glsl/shade.glsl``, which the marchers and the rasterizer include,
+against ``scenes.shade``): each returns float64 copies of what the shader
+computed, with the same shader code the renderers include.
 """
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 
 from scenes.de import SHAPES
 from scenes.effects import Effects
+from scenes.scene import glsl_defines as shade_defines
 
 from .. import gl
 from . import bare, lit
@@ -54,3 +56,18 @@ def evaluate_scene_de(points, n: int, effects: Effects, shape: str = "planes") -
     s = check_settings(shape=shape)
     values = run_on_points(lit.description("lit_eval.comp", n, s, effects), points, np.float32, 5)
     return values[:, 0], values[:, 1] > 0, values[:, 2:]
+
+
+def evaluate_colour(normals, status, values=None) -> np.ndarray:
+    """The GLSL colour rule (``scenes/glsl/shade.glsl``) on (N, 3) unit ``normals`` and (N,) ``status``: (N, 3) uint8.
+
+    ``values``, (N, 3) linear radiance (NaN rows: none), are quantised in place
+    of the Lambert radiance of the normal, as ``scenes.shade(..., value=)`` does.
+    """
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    given = np.full(normals.shape, np.nan) if values is None else np.asarray(values, dtype=np.float64).reshape(-1, 3)
+    has = ~np.isnan(given).any(axis=1)
+    inputs = np.column_stack([normals, np.asarray(status, dtype=np.float64).reshape(-1), np.where(has[:, None], given, 0.0),
+                              has.astype(np.float64)])
+    description = gl.ProgramDescription(compute_shader="colour_eval.comp", defines=shade_defines())
+    return run_on_points(description, inputs, np.float64, 3, columns=8).astype(np.uint8)
