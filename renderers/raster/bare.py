@@ -26,7 +26,8 @@ from scenes.sierpinski import counts, mesh_bytes
 
 from .. import gl
 from ..frame import HIT, MISS, Frame, Timer, cost
-from ..meshes import build_gpu_mesh
+from ..meshes import build_gpu_mesh, check_fits
+from .culling import Culler
 from .common import (
     NORMAL_OF_CODE,
     clip_distances,
@@ -89,14 +90,17 @@ class Kept(gl.KeptPipelines):
         level, targets, reversed_z = self.level, self.sized, self.reversed_z
         near, far = clip_distances(self.settings["near"], self.settings["far"], clip_planes(scene))
         cam = scene.camera
-        level.program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
+        vp = view_projection(scene, near, far, reversed_z)
+        level.program["u_view_projection"].write(vp.T.astype("f4").tobytes())
         set_ray_uniforms(level.program, scene, near, far, reversed_z)
         cull = cull_safe(cam.eye, cam.basis()[0], near, np.zeros((1, 3)))
         if not level.warm:
             setup.parts["jit_s"] = level.first_draws(targets.fbo, reversed_z)
         span = Timer()
+        with span("cull_s"):  # faces that cannot make a fragment left out (the same frame): see .culling
+            draws = level.draws(level.culler.plan(scene, vp, near, far, cull))
         with span("draw_shade_s"):  # the fragment shader writes the colour too (shade.glsl)
-            _draw(scene, level, targets, reversed_z, cull)
+            _draw(scene, level, targets, reversed_z, cull, draws)
         with span("readback_s"):
             rgba = read_plane(targets.colour, cam.size, np.uint8, components=4)
             t = read_plane(targets.t, cam.size, np.float32)
@@ -115,19 +119,24 @@ class Kept(gl.KeptPipelines):
                 triangles=counts(scene.n)["triangles"], scene_bytes=mesh_bytes(scene.n),
                 near=near, far=far, depth_format=self.settings["depth_format"],
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull), color_part="draw_shade_s",
+                drawn_triangles=sum(count for group in draws for _, _, count in group),
             ),
         )
 
 
 class _Level(gl.Pipeline):
-    """The level's mesh on the GPU (faces grouped by direction), the program and the vertex array; timed into ``setup``."""
+    """The level's mesh on the GPU (faces grouped by direction) and the host's copy the culling reads, the
+    program, the vertex arrays (the whole mesh; the faces left by culling); timed into ``setup``."""
 
     def build(self, n: int, setup: Timer) -> None:
         ctx = gl.context()
+        check_fits(n, extra_bytes_per_triangle=HELD_BYTES_PER_TRIANGLE)
         vertices, faces, setup.parts["mesh_build_s"] = build_gpu_mesh(n)
         with setup("group_s"):
             grouped = face_groups(faces)
         del faces
+        with setup("cull_setup_s"):
+            self.culler = Culler(n, vertices, grouped.reshape(4, -1, 3))
         with setup("compile_s"):
             self.program = self.own(gl.program(PROGRAM))
         with setup("upload_s"):
@@ -135,8 +144,24 @@ class _Level(gl.Pipeline):
             ibo = self.own(ctx.buffer(grouped))
             self.vao = self.own(ctx.vertex_array(self.program, [(vbo, "3f", "in_position")], index_buffer=ibo,
                                                  index_element_size=4))
+            self.kept_ibo = self.own(ctx.buffer(reserve=grouped.nbytes))
+            self.kept_vao = self.own(ctx.vertex_array(self.program, [(vbo, "3f", "in_position")],
+                                                      index_buffer=self.kept_ibo, index_element_size=4))
             ctx.finish()
         self.group, self.warm = len(grouped) // 4, False
+
+    def draws(self, plan) -> list:
+        """Each group's draws, (vertex array, first face, faces), from a :meth:`Culler.plan` (copied faces uploaded)."""
+        kind, parts = plan
+        if kind == "runs":
+            return [[(self.vao, k * self.group + first, count) for first, count in runs] for k, runs in enumerate(parts)]
+        out, first = [], 0
+        for faces in parts:
+            if len(faces):
+                self.kept_ibo.write(faces, offset=12 * first)
+            out.append([(self.kept_vao, first, len(faces))] if len(faces) else [])
+            first += len(faces)
+        return out
 
     def first_draws(self, fbo, reversed_z: bool) -> float:
         """llvmpipe's first draw with this program in each culling state (it compiles per state at first use)."""
@@ -167,13 +192,19 @@ class _Targets(gl.Pipeline):
         self.size = size
 
 
+# Bytes a triangle costs a kept level beyond the mesh: the host's grouped copy the culling copies from
+# (12), its share of the tetrahedra's float32 centres (3) and the index buffer of the faces left (12).
+HELD_BYTES_PER_TRIANGLE = 27
 PROGRAM = gl.ProgramDescription(vertex_shader="raster.vert", fragment_shader="raster.frag", defines=shade_defines())
 # The clear: the background's colour with code 0 (no surface).
 CLEAR = tuple(float(v) / 255.0 for v in BACKGROUND) + (0.0,)
 
 
-def _draw(scene: Scene, level: _Level, targets: _Targets, reversed_z: bool, cull: bool) -> None:
-    """The four face groups, each with its face code and normal, into the cleared framebuffer; waits for them."""
+def _draw(scene: Scene, level: _Level, targets: _Targets, reversed_z: bool, cull: bool, draws: list) -> None:
+    """The four face groups, each with its face code and normal, into the cleared framebuffer; waits for them.
+
+    ``draws``: each group's (vertex array, first face, faces) (``_Level.draws``).
+    """
     ctx = gl.context()
     cam = scene.camera
     targets.fbo.use()
@@ -184,12 +215,12 @@ def _draw(scene: Scene, level: _Level, targets: _Targets, reversed_z: bool, cull
     ctx.viewport = (0, 0, cam.width, cam.height)
     targets.fbo.clear(*CLEAR, depth=0.0 if reversed_z else 1.0)
     gl.clear_to_infinity(targets.fbo, 1)
-    group = level.group
     program = level.program
     for k in range(4):
         program["u_code"].value = k + 1
         program["u_normal"].value = tuple(float(v) for v in NORMAL_OF_CODE[k + 1])
-        level.vao.render(vertices=3 * group, first=3 * group * k)
+        for vao, first, count in draws[k]:
+            vao.render(vertices=3 * count, first=3 * first)
     ctx.finish()
     gl.clip_control(zero_to_one=False)
 
