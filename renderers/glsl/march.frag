@@ -280,7 +280,8 @@ void marchStage(inout March m, intP pixels) {
     for (int k = 0; k < PACKET; k++) {
         float s = float(P_LANE(m.status, k));
         vec3 normal = s == HIT ? vec3(P_LANE(nx, k), P_LANE(ny, k), P_LANE(nz, k)) : vec3(0.0);
-        if (s != MARCHING && s != EMPTY) storeResult(P_LANE(pixels, k), s, P_LANE(m.t, k), float(P_LANE(m.steps, k)), normal);
+        // A ray that missed its bound took no step: the planes hold its miss already (march.py writes them first).
+        if (s != MARCHING && s != EMPTY && !(s == MISS && P_LANE(m.steps, k) == real(0))) storeResult(P_LANE(pixels, k), s, P_LANE(m.t, k), float(P_LANE(m.steps, k)), normal);
     }
     listRays(m, pixels);
 }
@@ -309,7 +310,6 @@ void main() {
     aimPacket(m, px, py);
     for (int k = 0; k < PACKET; k++) {
         if (P_LANE(px, k) >= real(u_size.x) || P_LANE(py, k) >= real(u_size.y)) P_LANE(m.status, k) = EMPTY;  // a packet at the image's edge
-        else if (P_LANE(m.status, k) == MISS) storeResult(P_LANE(pixels, k), MISS, real(0), 0.0, vec3(0.0));
     }
     if (!P_ANY(P_EQ(m.status, realP(MARCHING)))) return;
     marchStage(m, pixels);

@@ -41,12 +41,13 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import Scene
+from scenes.scene import BACKGROUND
 from scenes.scene import glsl_defines as shade_defines
 from scenes.de import SHAPES, tetrahedron_centres
 from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS
 
 from .. import gl
-from ..frame import HIT, UNRESOLVED, Frame, Timer, cost
+from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
 from .budget import min_of_n_steps_per_pass, min_of_n_too_deep, steps_per_pass
 from .common import SPHERE_MARGIN, camera_uniforms, set_uniforms
 
@@ -219,6 +220,12 @@ class _Buffers(gl.Pipeline):
             # stage follows; else those of the JIT run's one work group.
             entries = count if stages > 1 else LANES_PER_GROUP * packet
             self.result = self.own(ctx.buffer(reserve=len(PLANES) * count * 4))
+            # What a ray that misses the bound leaves (it stores nothing): depth +inf, no steps, the
+            # background with code MISS; written over the planes before each march.
+            self.misses = np.empty(len(PLANES) * count, dtype=np.float32)
+            self.misses[:count] = np.inf
+            self.misses[count:2 * count] = 0.0
+            self.misses.view(np.uint32)[2 * count:] = int.from_bytes(bytes([*BACKGROUND, MISS]), "little")
             self.lists = [self.own(ctx.buffer(reserve=entries * ENTRY_FLOATS * 4)) for _ in range(2)]
             self.count = self.own(ctx.buffer(reserve=4))
             ctx.finish()
@@ -271,6 +278,7 @@ def _march(programs: _Programs, buffers: _Buffers, caps: list[int]) -> list[int]
 
     Returns how many rays each stage after the first resumed.
     """
+    buffers.result.write(buffers.misses)
     listed, counts = 0, []
     for k, cap in enumerate(caps):
         if k and not listed:
