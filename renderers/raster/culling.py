@@ -131,6 +131,12 @@ class Culler:
         facing test applies only then.
         """
         facing = self.facing(scene, near, far) if culled else np.ones((4 ** self.chunk_level, 4), dtype=bool)
+        cam = scene.camera
+        focal_px = cam.height / (2.0 * cam.tan_half_fov)
+        if 2.0 * float(self.radius) * focal_px / far >= 1.0:
+            # Every tetrahedron's box is a pixel wide at least, so it holds a pixel centre where it is on
+            # screen: coverage could drop only what lies off screen, not worth the test.
+            return "runs", [_runs(facing[:, k], self.per_chunk) for k in range(4)]
         covering = self.covering(scene, view_projection)
         if np.count_nonzero(covering) >= COPY_BELOW * len(covering):
             return "runs", [_runs(facing[:, k], self.per_chunk) for k in range(4)]
