@@ -10,24 +10,19 @@ instanced copies); what both share is in :mod:`.common`, the settings
 from __future__ import annotations
 
 from scenes import Scene
-from scenes.sierpinski import counts
 
 from ..frame import Frame
 from ..meshes import NO_FOLD_ORBIT
 from . import bare, lit
-from .common import SETTINGS, check_settings, clip_distances, clip_planes, view_projection
-from .geometry import lit_clip_planes
+from .common import SETTINGS, check_settings, clip_planes, view_projection
+from .refusals import MAX_DRAWN_TRIANGLES, check_scene
 
-__all__ = ["SETTINGS", "EFFECTS", "check_settings", "check_scene", "open", "render", "clip_planes", "view_projection"]
-
-# Instanced copies escape the mesh's memory bound (one mesh, drawn many times),
-# so their triangles are bounded by time instead: llvmpipe sets up ~14 M
-# triangles a second on one thread (4,096 copies of level 6, 67 M, took 4.9 s).
-MAX_DRAWN_TRIANGLES = 1 << 28
+__all__ = ["SETTINGS", "EFFECTS", "MAX_DRAWN_TRIANGLES", "check_settings", "check_scene", "open", "render",
+           "clip_planes", "view_projection"]
 
 # How raster draws each effect (see renderers.registry.EFFECT_KINDS).
 EFFECTS = {
-    "light": ("native", "Lambert and inverse-square shading of the drawn surface: no extra pass"),
+    "light": ("native", "Lambert and inverse-square shading of the drawn surface: one full-screen colour pass"),
     "lights": ("extra pass", "one more shadow map per light (with shadows)"),
     "shadows": ("extra pass", "a shadow map per light: the tetrahedra drawn once more from the light "
                               "(the ground, under every light and surface, occludes nothing)"),
@@ -42,27 +37,6 @@ EFFECTS = {
                                     "per bounce (screen-space reflections miss what is off screen)"),
     "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
 }
-
-
-def check_scene(scene: Scene, **settings) -> None:
-    """Refuse, before any work, settings this scene rules out.
-
-    Clip distances that leave no room for this scene (near must stay below
-    far); with effects, supersampling (drawn for the bare scene only) and
-    more instanced triangles than a frame should take.
-    """
-    s = check_settings(**settings)
-    if scene.effects is None:
-        clip_distances(s["near"], s["far"], clip_planes(scene))
-        return
-    if s["supersample"] != 1:
-        raise ValueError("supersample is drawn for the bare scene only: leave it at 1 with effects")
-    drawn = scene.effects.copies * counts(scene.n)["triangles"]
-    if drawn > MAX_DRAWN_TRIANGLES:
-        raise ValueError(f"{scene.effects.copies:,} instanced copies of level {scene.n} draw {drawn:,} triangles, "
-                         f"over {MAX_DRAWN_TRIANGLES:,} (about 20 s a frame on llvmpipe): use fewer copies or a "
-                         f"smaller n, or --method march, whose copies cost no triangles")
-    clip_distances(s["near"], s["far"], lit_clip_planes(scene))
 
 
 def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook)

@@ -27,7 +27,6 @@ from scenes.sierpinski import counts, mesh_bytes
 from .. import gl
 from ..frame import HIT, MISS, Frame, Timer, cost
 from ..meshes import build_gpu_mesh, check_fits
-from .culling import Culler
 from .common import (
     NORMAL_OF_CODE,
     clip_distances,
@@ -40,6 +39,8 @@ from .common import (
     set_ray_uniforms,
     view_projection,
 )
+from .culling import Culler
+from .refusals import check_scene
 
 
 def open(n: int, *, near: float | None, far: float | None, depth_format: str, supersample: int) -> "Kept":  # noqa: A001
@@ -70,8 +71,6 @@ class Kept(gl.KeptPipelines):
         self.reversed_z = settings["depth_format"] == "float32"
 
     def _render(self, scene: Scene) -> Frame:
-        from . import check_scene
-
         check_scene(scene, **self.settings)
         k = self.settings["supersample"]
         if k == 1:

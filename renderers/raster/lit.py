@@ -48,6 +48,7 @@ from .common import (
     view_projection,
 )
 from .geometry import light_frustum, lit_clip_planes
+from .refusals import check_scene
 
 # Face code -> normal: the bare scene's table (0 none, k + 1 face k) plus the ground's up.
 GROUND_CODE = len(FACE_NORMALS) + 1
@@ -87,8 +88,6 @@ class Kept(gl.KeptPipelines):
         self.reversed_z = settings["depth_format"] == "float32"
 
     def _render(self, scene: Scene) -> Frame:
-        from . import check_scene
-
         check_scene(scene, **self.settings)
         return super()._render(scene)
 

@@ -1,0 +1,34 @@
+"""What raster refuses before it draws a scene (every frame: the clip planes depend on the camera)."""
+from __future__ import annotations
+
+from scenes import Scene
+from scenes.sierpinski import counts
+
+from .common import check_settings, clip_distances, clip_planes
+from .geometry import lit_clip_planes
+
+# Instanced copies escape the mesh's memory bound (one mesh, drawn many times),
+# so their triangles are bounded by time instead: llvmpipe sets up ~14 M
+# triangles a second on one thread (4,096 copies of level 6, 67 M, took 4.9 s).
+MAX_DRAWN_TRIANGLES = 1 << 28
+
+
+def check_scene(scene: Scene, **settings) -> None:
+    """Refuse, before any work, settings this scene rules out.
+
+    Clip distances that leave no room for this scene (near must stay below
+    far); with effects, supersampling (drawn for the bare scene only) and
+    more instanced triangles than a frame should take.
+    """
+    s = check_settings(**settings)
+    if scene.effects is None:
+        clip_distances(s["near"], s["far"], clip_planes(scene))
+        return
+    if s["supersample"] != 1:
+        raise ValueError("supersample is drawn for the bare scene only: leave it at 1 with effects")
+    drawn = scene.effects.copies * counts(scene.n)["triangles"]
+    if drawn > MAX_DRAWN_TRIANGLES:
+        raise ValueError(f"{scene.effects.copies:,} instanced copies of level {scene.n} draw {drawn:,} triangles, "
+                         f"over {MAX_DRAWN_TRIANGLES:,} (about 20 s a frame on llvmpipe): use fewer copies or a "
+                         f"smaller n, or --method march, whose copies cost no triangles")
+    clip_distances(s["near"], s["far"], lit_clip_planes(scene))
