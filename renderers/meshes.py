@@ -1,4 +1,4 @@
-"""The level-n mesh as the mesh renderers upload it, built once per process and level."""
+"""The level-n mesh as the mesh renderers upload it: :func:`build_gpu_mesh` each call, :func:`gpu_mesh` cached."""
 from __future__ import annotations
 
 import functools
@@ -58,21 +58,32 @@ _BUILD_LOCK = threading.Lock()
 
 
 def gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """float32 vertices, int32 faces (C-contiguous) and the seconds this call spent building them.
+    """:func:`build_gpu_mesh`'s arrays, the last level held for the process, and the seconds this call spent building.
 
-    The last level built is held for the process (``gpu_mesh.cache_clear()``
-    drops it); a call served from it builds nothing and says so: 0.0 seconds,
-    so no frame reports a build it did not do, or a build twice.
+    A call served from the held level builds nothing and says so: 0.0 seconds,
+    so no frame reports a build it did not do, or a build twice
+    (``gpu_mesh.cache_clear()`` drops the level).
     """
     with _BUILD_LOCK:
-        built_before = _built_mesh.cache_info().misses
-        vertices, faces, seconds = _built_mesh(n)
-        built = _built_mesh.cache_info().misses > built_before
+        built_before = _cached_arrays.cache_info().misses
+        start = time.perf_counter()
+        vertices, faces = _cached_arrays(n)
+        seconds = time.perf_counter() - start
+        built = _cached_arrays.cache_info().misses > built_before
     return vertices, faces, seconds if built else 0.0
 
 
 @functools.lru_cache(maxsize=1)
-def _built_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
+def _cached_arrays(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return build_gpu_mesh(n)[:2]
+
+
+gpu_mesh.cache_clear = _cached_arrays.cache_clear  # what callers clear between a case's repeats
+
+
+def build_gpu_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """float32 vertices, int32 faces (C-contiguous) and the seconds it took to build them, built on every call
+    (a renderer that keeps the level keeps what it made of them)."""
     check_fits(n)
     start = time.perf_counter()
     if n <= sierpinski.FLOAT32_EXACT_LEVEL:
@@ -87,5 +98,3 @@ def _built_mesh(n: int) -> tuple[np.ndarray, np.ndarray, float]:
     faces = np.ascontiguousarray(faces, dtype=np.int32)
     return vertices, faces, time.perf_counter() - start
 
-
-gpu_mesh.cache_clear = _built_mesh.cache_clear
