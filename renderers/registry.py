@@ -16,21 +16,25 @@ from scenes.sierpinski import MAX_LEVEL, check_level
 
 OURS = ("raster", "trace", "march")
 REFERENCE = "exact"
-PEERS = ("peer-trimesh", "peer-pyrender", "peer-numpy-march", "peer-glsl-march")
+PEERS = ("peer-trimesh", "peer-pyrender", "peer-numpy-march", "peer-glsl-march", "peer-open3d", "peer-mitsuba",
+         "peer-numba-march", "peer-vtk")
 METHODS = OURS + (REFERENCE,) + PEERS
 # Which of ours each peer stands beside.
 PEER_OF = {"peer-trimesh": "trace", "peer-pyrender": "raster", "peer-numpy-march": "march",
-           "peer-glsl-march": "march"}
+           "peer-glsl-march": "march", "peer-open3d": "trace", "peer-mitsuba": "trace",
+           "peer-numba-march": "march", "peer-vtk": "raster"}
 # Methods that build the level-n mesh (4 * 4**n triangles) and so are bounded by memory.
-MESH_METHODS = ("raster", "trace", "peer-trimesh", "peer-pyrender")
-# Methods that need an OpenGL context.
-GL_METHODS = ("raster", "march", "peer-pyrender", "peer-glsl-march")
+MESH_METHODS = ("raster", "trace", "peer-trimesh", "peer-pyrender", "peer-open3d", "peer-mitsuba", "peer-vtk")
+# Methods that need an OpenGL context (peer-vtk makes its own, in a child process, but needs EGL all the same).
+GL_METHODS = ("raster", "march", "peer-pyrender", "peer-glsl-march", "peer-vtk")
 
 _MODULES = {
     "raster": "renderers.raster", "trace": "renderers.trace", "march": "renderers.march",
     "exact": "renderers.exact", "peer-trimesh": "renderers.peers.trimesh_ray",
     "peer-pyrender": "renderers.peers.pyrender_raster", "peer-numpy-march": "renderers.peers.numpy_march",
-    "peer-glsl-march": "renderers.peers.glsl_march",
+    "peer-glsl-march": "renderers.peers.glsl_march", "peer-open3d": "renderers.peers.open3d_ray",
+    "peer-mitsuba": "renderers.peers.mitsuba_ray", "peer-numba-march": "renderers.peers.numba_march",
+    "peer-vtk": "renderers.peers.vtk_raster",
 }
 
 

@@ -16,6 +16,18 @@ treat ours and theirs alike.
 ``peer-glsl-march`` (:mod:`.glsl_march`)
     The textbook GLSL sphere tracer of the same DE: one full-screen pass from
     the eye, no bound, no stages.
+``peer-open3d`` (:mod:`.open3d_ray`)
+    Open3D's ``RaycastingScene`` (Embree inside), kept: built once, cast per frame.
+``peer-mitsuba`` (:mod:`.mitsuba_ray`)
+    Mitsuba 3's ``scene.ray_intersect`` on the ``llvm_ad_rgb`` variant (Dr.Jit's LLVM JIT), kept.
+``peer-numba-march`` (:mod:`.numba_march`)
+    The numpy marcher's rules compiled by numba, parallel over pixels, kept (compiled once a process).
+``peer-vtk`` (:mod:`.vtk_raster`)
+    VTK's offscreen ``vtkRenderWindow`` (EGL), kept, in a child process of its own.
+
+The kept ones (:class:`KeptPeer`) build what their library keeps once per
+level and draw each camera with it, like ours through ``renderers.open``;
+each states its threads in its stats.
 
 Each declares its settings (``SETTINGS``); those it shares with ours (the
 marchers' ``eps`` and ``max_steps``) are ours, with the peer's own range.
@@ -24,16 +36,35 @@ marchers' ``eps`` and ``max_steps``) are ours, with the peer's own range.
 """
 from __future__ import annotations
 
+import importlib
 import importlib.util
 
 import numpy as np
 
 from scenes import Scene, shade
 
-from ..frame import Frame
+from ..frame import Frame, Timer
+from ..kept import Renderer
 
 PYRENDER_HINT = "pip install 'sierpinski-compare[peers]' (or: pip install pyrender)"
 TRIMESH_HINT = "pip install trimesh"
+# The stronger peers' packages, each also in the ``peers`` extra.
+PACKAGES = {"peer-open3d": ("open3d", "open3d-cpu"), "peer-mitsuba": ("mitsuba", "mitsuba"),
+            "peer-numba-march": ("numba", "numba"), "peer-vtk": ("vtkmodules", "vtk")}
+
+
+def install_hint(method: str) -> str:
+    """What to install for ``method``'s package."""
+    return f"pip install 'sierpinski-compare[peers]' (or: pip install {PACKAGES[method][1]})"
+
+
+def require_package(method: str):
+    """Import ``method``'s package, or raise PeerUnavailable saying what to install."""
+    module = PACKAGES[method][0]
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise PeerUnavailable(f"{method} needs {PACKAGES[method][1]} ({exc}): {install_hint(method)}") from None
 
 
 class PeerUnavailable(RuntimeError):
@@ -72,4 +103,45 @@ def available() -> dict:
     out["peer-pyrender"] = f"{', '.join(missing)} not installed; {PYRENDER_HINT}" if missing else None
     out["peer-numpy-march"] = None  # numpy only
     out["peer-glsl-march"] = None  # GLSL on our own context: renderers.gl says when there is none
+    for method, (module, _) in PACKAGES.items():
+        found = importlib.util.find_spec(module) is not None
+        out[method] = None if found else f"{PACKAGES[method][1]} is not installed; {install_hint(method)}"
     return out
+
+
+class KeptPeer(Renderer):
+    """A peer kept for one level: :meth:`build` makes what its library keeps, once; :meth:`draw` casts a camera.
+
+    The first frame times :meth:`build` into its ``setup_parts`` (``setup_ran``
+    True); later frames build nothing. Subclasses set :attr:`NAME` and
+    implement :meth:`build` and :meth:`draw`, and :meth:`_release` where
+    they hold something to free.
+    """
+
+    def __init__(self, n: int, effects, settings: dict):
+        if effects is not None:
+            raise ValueError(f"{self.NAME} draws the bare scene only: pass effects=None, or use raster, trace or march")
+        super().__init__(self.NAME, n, effects, settings)
+        self.built = False
+
+    def _render(self, scene: Scene) -> Frame:
+        setup = Timer()
+        if not self.built:
+            self.build(scene, setup)
+            self.built = True
+        frame = self.draw(scene, setup)
+        frame.stats["setup_ran"] = bool(setup.parts)
+        return frame
+
+    def build(self, scene: Scene, setup: Timer) -> None:
+        raise NotImplementedError
+
+    def draw(self, scene: Scene, setup: Timer) -> Frame:
+        """The frame of ``scene``'s camera; ``setup.parts`` (this frame's setup) go into its stats."""
+        raise NotImplementedError
+
+
+def render_once(opener, scene, settings: dict) -> Frame:
+    """A kept peer's one-shot render: open for the scene's level, draw its camera, close."""
+    with opener(require_scene(scene).n, scene.effects, **settings) as kept:
+        return kept.render(scene.camera)

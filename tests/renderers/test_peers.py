@@ -5,6 +5,12 @@ trace/exact status exactly off edges; pyrender (MSAA default) differs on ~195
 edge pixels, 1 off edge, depth p50 4e-3 relative; pyrender without MSAA matches
 status exactly and depth to 1e-7; numpy march depth p50 1e-4 (eps footprints,
 like the GLSL marcher) and its steps equal the GLSL float32 march's on every pixel.
+The stronger peers, same scene: Open3D and Mitsuba match trace/exact status
+exactly (0 mismatched pixels), depth max 6.3e-6 relative to exact (float32,
+as trace), normals equal trace's on every pixel; VTK (single-sampled, 24-bit
+depth) matches status exactly, depth max 2.4e-6 against exact, normals equal;
+the numba marcher equals the numpy marcher bit for bit (status, steps, depth,
+normal).
 """
 import os
 
@@ -15,6 +21,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+import renderers  # noqa: E402
 from compare import metrics  # noqa: E402
 from renderers import (  # noqa: E402
     exact,
@@ -25,7 +32,10 @@ from renderers import (  # noqa: E402
 )
 from renderers.frame import Frame  # noqa: E402
 from renderers.peers import numpy_march, pyrender_raster, trimesh_ray  # noqa: E402
-from scenes import Scene, default_camera  # noqa: E402
+from scenes import Camera, Scene, default_camera  # noqa: E402
+
+# The stronger peers and the package each needs (importorskip'd by name).
+KEPT_PEERS = {"peer-open3d": "open3d", "peer-mitsuba": "mitsuba", "peer-numba-march": "numba", "peer-vtk": "vtkmodules"}
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +72,7 @@ def _conventions(frame, method):
 
 def test_available_names_every_peer():
     got = peers.available()
-    assert set(got) == {"peer-trimesh", "peer-pyrender", "peer-numpy-march", "peer-glsl-march"}
+    assert set(got) == set(renderers.PEERS)
     assert got["peer-numpy-march"] is None
 
 
@@ -166,3 +176,125 @@ def test_missing_package_raises_peer_unavailable(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(peers.PeerUnavailable, match="pip install"):
         trimesh_ray.render(Scene(1, default_camera(8, 8)))
+
+
+@pytest.mark.parametrize("method", ["peer-open3d", "peer-mitsuba"])
+def test_ray_casting_peers_match_trace_and_exact(scene, refs, method):
+    pytest.importorskip(KEPT_PEERS[method])
+    frame = renderers.render(method, scene)
+    _conventions(frame, method)
+    assert frame.stats["threads"] >= 1 and frame.stats["triangles"] == 4 * 4**3
+    for ref in ("trace", "exact"):
+        m = _agree(frame, refs[ref], off_edge_max=0, p50_max=1e-6)
+        assert m["count"] == 0, m
+    both = frame.hit & refs["trace"].hit
+    np.testing.assert_allclose(frame.normal[both], refs["trace"].normal[both], atol=1e-6)
+
+
+def test_vtk_matches_trace_and_exact_with_normals_from_its_colour_codes(scene, refs):
+    pytest.importorskip("vtkmodules")
+    frame = renderers.render("peer-vtk", scene)
+    _conventions(frame, "peer-vtk")
+    assert frame.stats["window"] == "vtkEGLRenderWindow" and frame.stats["ipc_s"] >= 0
+    for ref in ("trace", "exact"):
+        m = _agree(frame, refs[ref], off_edge_max=0, p50_max=1e-5)
+        assert m["count"] == 0, m
+    both = frame.hit & refs["trace"].hit
+    np.testing.assert_allclose(frame.normal[both], refs["trace"].normal[both], atol=1e-6)
+
+
+def test_vtk_in_its_own_process_leaves_our_gl_frames_intact(scene, refs):
+    pytest.importorskip("vtkmodules")
+    before = raster.render(scene)
+    renderers.render("peer-vtk", Scene(1, default_camera(16, 16)))
+    after = raster.render(scene)
+    np.testing.assert_array_equal(after.status, before.status)
+    assert np.array_equal(after.depth, before.depth)
+
+
+def test_numba_march_equals_the_numpy_marcher_bit_for_bit(scene, refs):
+    pytest.importorskip("numba")
+    frame = renderers.render("peer-numba-march", scene)
+    _conventions(frame, "peer-numba-march")
+    plain = numpy_march.render(scene)
+    for name in ("status", "steps", "depth", "normal"):
+        np.testing.assert_array_equal(getattr(frame, name), getattr(plain, name), err_msg=name)
+    assert frame.stats["de_evals"] == plain.stats["de_evals"] and frame.stats["threads"] >= 1
+    for ref in ("trace", "exact"):
+        _agree(frame, refs[ref], off_edge_max=0, p50_max=5e-4)
+
+
+def test_numba_march_unresolved_when_steps_run_out(scene):
+    pytest.importorskip("numba")
+    frame = renderers.render("peer-numba-march", scene, max_steps=3)
+    assert (frame.status == 2).any() and frame.steps.max() <= 3
+
+
+@pytest.mark.parametrize("method", sorted(KEPT_PEERS))
+def test_a_kept_peer_builds_once_and_draws_what_a_one_shot_render_draws(method, gl_context):
+    pytest.importorskip(KEPT_PEERS[method])
+    cameras = [default_camera(40, 32), Camera(eye=(3.0, 2.0, 4.2), target=(0, 0, 0), fov=40, width=40, height=32)]
+    with renderers.open(method, 3) as kept:
+        frames = [kept.render(camera) for camera in (*cameras, cameras[0])]
+    assert [f.stats["setup_ran"] for f in frames] == [True, False, False]
+    assert frames[1].stats["setup_s"] == 0 and frames[1].stats["setup_parts"] == {}
+    assert not np.array_equal(frames[0].status, frames[1].status)  # the second camera is drawn, not the first again
+    for frame, camera in zip(frames, (*cameras, cameras[0])):
+        once = renderers.render(method, Scene(3, camera))
+        for name in ("status", "depth", "normal", "color"):
+            np.testing.assert_array_equal(getattr(frame, name), getattr(once, name), err_msg=name)
+
+
+def test_mitsuba_compiles_its_kernel_once_and_later_cameras_compile_nothing():
+    pytest.importorskip("mitsuba")
+    with renderers.open("peer-mitsuba", 2) as kept:
+        frames = [kept.render(Camera(eye=(3.0, 2.0, 4.0 + 0.1 * k), target=(0, 0, 0), fov=40, width=24, height=16))
+                  for k in range(3)]
+    assert "jit_s" in frames[0].stats["setup_parts"]
+    for frame in frames[1:]:
+        assert frame.stats["jit"]["kernels"] >= 1 and frame.stats["jit"]["compiled"] == 0, frame.stats["jit"]
+
+
+def test_numba_clear_caches_makes_the_next_frame_compile_again(monkeypatch):
+    numba_march = pytest.importorskip("renderers.peers.numba_march")
+    pytest.importorskip("numba")
+    camera = default_camera(16, 16)
+    with renderers.open("peer-numba-march", 2) as kept:
+        kept.render(camera)  # compiled now, if it was not
+        compiled = numba_march._kernel
+        monkeypatch.setattr(numba_march, "_compile", lambda: compiled)  # "compiling" again takes no seconds here
+        assert kept.render(camera).stats["setup_ran"] is False
+        numba_march.clear_caches()
+        again = kept.render(camera)
+    assert again.stats["setup_ran"] is True and "jit_s" in again.stats["setup_parts"]
+
+
+@pytest.mark.parametrize("method", sorted(KEPT_PEERS))
+def test_a_missing_package_says_what_to_install(method, monkeypatch):
+    import importlib
+
+    real = importlib.import_module
+    module = KEPT_PEERS[method]
+
+    def missing(name, *args, **kwargs):
+        if name.split(".")[0] == module:
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", missing)
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name.split(".")[0] == module else
+                        importlib.machinery.PathFinder.find_spec(name))
+    if method == "peer-numba-march":
+        monkeypatch.setattr("renderers.peers.numba_march._kernel", None)
+    with pytest.raises(peers.PeerUnavailable, match=r"pip install 'sierpinski-compare\[peers\]'"):
+        renderers.render(method, Scene(1, default_camera(8, 8)))
+    assert "pip install" in peers.available()[method]
+
+
+def test_kept_peers_refuse_effects_and_unknown_settings():
+    from scenes.effects import Effects
+
+    with pytest.raises(ValueError, match="cannot draw light"):
+        renderers.open("peer-open3d", 2, Effects())
+    with pytest.raises(ValueError, match="no such setting"):
+        renderers.open("peer-vtk", 2, threads=2)
