@@ -1,6 +1,8 @@
 """What one render request computes: the method's frame against the exact reference.
 
-Runs on the render worker's thread (it draws with GL). The exact reference
+Runs on the render worker's thread (it draws with GL), through the renderers
+the demo keeps (:mod:`compare.demo.kept`): moving the camera over a level it
+holds builds nothing. The exact reference
 depends on the scene alone, so it is computed once per view and shared by
 the three methods; above ``compare.crosscheck.SAMPLE_ABOVE`` pixels it is
 traced at sampled pixels only (``reference_for``), and the figures then count
@@ -11,16 +13,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import renderers
-
 from ..crosscheck import reference_for
 from ..io import jsonable
 from ..score import score
 from . import images
 from .cache import LRUCache
+from .kept import KeptRenderers
 from .params import ViewRequest
 
-STAT_KEYS = ("setup_s", "render_s", "readback_s", "total_s", "triangles", "rays", "de_evals")
+STAT_KEYS = ("setup_s", "render_s", "readback_s", "total_s", "call_s", "setup_ran", "triangles", "rays", "de_evals")
 
 
 @dataclass
@@ -86,11 +87,15 @@ class Comparison:
         waiting still leaves it for the next identical request.
     references : LRUCache
         Exact reference frames by ``request.scene_key()``.
+    kept : KeptRenderers, optional
+        The renderers kept per (method, n, effects, settings) that draw each
+        request (a new one, bounded as :mod:`compare.demo.kept` says, by default).
     """
 
-    def __init__(self, results: LRUCache, references: LRUCache):
+    def __init__(self, results: LRUCache, references: LRUCache, kept: KeptRenderers | None = None):
         self.results = results
         self.references = references
+        self.kept = kept if kept is not None else KeptRenderers()
 
     def reference(self, request: ViewRequest, scene):
         """``(reference, sample, seconds)`` for the request's scene, computed once per view."""
@@ -107,7 +112,7 @@ class Comparison:
         """Render ``request``, compare it, encode its images and cache the result."""
         start = time.perf_counter()
         scene = request.scene()
-        frame = renderers.render(request.method, scene, **request.settings())
+        frame = self.kept.render(request.method, scene, request.settings())
         reference, sample, reference_s = self.reference(request, scene)
         compare_start = time.perf_counter()
         figures = error_figures(frame, reference, sample)

@@ -2,14 +2,14 @@
 
 Each returns a :class:`~compare.demo.comparison.RenderResult` (its JSON
 record and PNGs) for the server to cache. What they keep between jobs (the
-exact reference frames of recent views) lives in this process only.
+exact reference frames of recent views, and the renderers kept per method,
+level, effects and settings: :mod:`compare.demo.kept`) lives in this process only.
 """
 from __future__ import annotations
 
 import functools
 import time
 
-import renderers
 from renderers.gl import GLUnavailable
 from scenes import Scene
 
@@ -20,7 +20,8 @@ from .cache import LRUCache
 from .comparison import Comparison, RenderResult
 from .live import LitRequest, PostedFrame, rays_of_counters
 
-LIT_STAT_KEYS = ("setup_s", "render_s", "total_s", "rays", "rays_by_kind", "hits", "triangles", "de_evals")
+LIT_STAT_KEYS = ("setup_s", "render_s", "total_s", "call_s", "setup_ran", "rays", "rays_by_kind", "hits", "triangles",
+                 "de_evals")
 
 
 @functools.lru_cache(maxsize=1)
@@ -37,7 +38,7 @@ def render_view(request) -> RenderResult:
 def render_lit(request: LitRequest) -> RenderResult:
     """``/api/lit``: the method's frame of the lit view, with what it left out and why."""
     start = time.perf_counter()
-    frame = renderers.render(request.view.method, request.scene(), **request.settings())
+    frame = _comparison().kept.render(request.view.method, request.scene(), request.settings())
     drawn, left_out = request.drawn()
     key = request.key()
     view = request.view
@@ -81,8 +82,8 @@ def judge_frame(posted: PostedFrame) -> RenderResult:
         budget = {"effects": posted.effects.describe(),
                   "frame": rays_of_counters(cam.width, cam.height, posted.counters)}
         try:
-            lit = renderers.render("march", Scene(n=posted.n, camera=cam, effects=posted.effects),
-                                   **posted.settings, ao_method=posted.ao_method)
+            lit = _comparison().kept.render("march", Scene(n=posted.n, camera=cam, effects=posted.effects),
+                                            {**posted.settings, "ao_method": posted.ao_method})
             budget["server_march"] = lit.stats["rays_by_kind"]
         except (ValueError, GLUnavailable) as error:  # e.g. past llvmpipe's loop budget, which the browser has not
             budget["server_march"] = None
