@@ -45,6 +45,20 @@ def module(method: str):
     return importlib.import_module(_MODULES[method])
 
 
+def clear_method_caches() -> list[str]:
+    """Call ``clear_caches()`` of every method module loaded that has one (what it compiled or holds between
+    renders: numba's kernel, Dr.Jit's kernels); the names of those called."""
+    import sys
+
+    called = []
+    for name in _MODULES.values():
+        hook = getattr(sys.modules.get(name), "clear_caches", None)
+        if hook is not None:
+            hook()
+            called.append(f"{name}.clear_caches")
+    return called
+
+
 def declaration(method: str) -> tuple:
     """``method``'s settings declaration: a tuple of ``renderers.settings.Setting``."""
     return module(method).SETTINGS

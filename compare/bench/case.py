@@ -1,9 +1,20 @@
 """One benchmark case, run in a process of its own: ``python -m compare.bench.case '<json spec>'``.
 
 A case renders one method at one level, size and setting: a warm-up, then
-``repeats`` timed runs from a cold mesh cache, then its error against the exact
-float64 reference on a pixel sample. It prints one JSON line and exits, so its
-peak memory is its own and a crash loses only this case.
+``repeats`` timed one-shot renders (``renderers.render``), then its error
+against the exact float64 reference on a pixel sample. It prints one JSON line
+and exits, so its peak memory is its own and a crash loses only this case.
+
+Every cache a repeat could reuse is cleared before each repeat
+(:func:`clear_caches`): every ``functools`` cache of the ``renderers`` and
+``scenes`` modules loaded (the level's mesh, raster's face groups, ...)
+except the process's own handles (:data:`PROCESS_HANDLES`), each method
+module's ``clear_caches()`` (numba's compiled kernel, Dr.Jit's kernels in
+memory), and the on-disk kernel folders the sweep gave this case
+(:data:`SCRATCH_CACHES`: Dr.Jit's). The record names them (``caches``). A
+spec with ``"warm": true`` clears nothing and says so (``warm``). Each
+repeat records the whole call as a user times it (``call_s``: the
+``renderers.render`` call, open to close, colour included) beside the span.
 """
 from __future__ import annotations
 
@@ -21,7 +32,13 @@ from scenes.status import HIT, UNRESOLVED
 from ..score import PixelSample, score
 from ..stats import spread
 
-TIMINGS = ("setup_s", "render_s", "readback_s", "total_s")
+TIMINGS = ("setup_s", "render_s", "readback_s", "total_s", "call_s")
+# What clear_caches keeps, and why: the process's, not the scene's (a case's first render made them).
+PROCESS_HANDLES = {"renderers.gl.context": "the process's EGL context (the device, as a GPU's driver would be)",
+                   "renderers.gl._libgl": "the OpenGL library's handle",
+                   "renderers.trace.embree._embree_lib": "Embree's library handle"}
+# Folders (os.pathsep-separated) of on-disk caches made for this case alone, emptied between repeats.
+SCRATCH_CACHES = "COMPARE_CASE_SCRATCH_CACHES"
 # Pixels of the exact reference per case: enough for a +-1% (95%) interval on a
 # mismatch rate near 10%, and a few seconds of float64 tracing at n = 24.
 ERROR_SAMPLES = 4000
@@ -44,15 +61,36 @@ def _baseline_rss(method: str, settings: dict) -> int:
     from scenes import Scene, default_camera
 
     render(method, Scene(0, default_camera(8, 8)), **settings)
-    _clear_caches()
+    clear_caches()
     with open("/proc/self/statm") as statm:
         return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def _clear_caches():
-    from renderers.meshes import gpu_mesh
+def clear_caches() -> list[str]:
+    """Clear every cache a repeat could reuse (see the module docstring); the names of what was cleared."""
+    import shutil
 
-    gpu_mesh.cache_clear()
+    from renderers import registry
+
+    cleared, seen = [], set()
+    for name, module in list(sys.modules.items()):
+        if name.split(".")[0] not in ("renderers", "scenes") or module is None:
+            continue
+        for value in list(vars(module).values()):
+            if not (callable(value) and hasattr(value, "cache_clear") and hasattr(value, "cache_info")):
+                continue
+            qualified = f"{value.__module__}.{value.__qualname__}"
+            if qualified in PROCESS_HANDLES or qualified in seen:
+                continue
+            seen.add(qualified)
+            value.cache_clear()
+            cleared.append(qualified)
+    cleared += registry.clear_method_caches()
+    for folder in filter(None, os.environ.get(SCRATCH_CACHES, "").split(os.pathsep)):
+        for entry in os.scandir(folder):
+            shutil.rmtree(entry.path) if entry.is_dir() else os.remove(entry.path)
+        cleared.append(f"on-disk cache {folder}")
+    return sorted(cleared)
 
 
 def error_against_exact(frame, scene, samples: int = ERROR_SAMPLES, seed: int = 0) -> dict:
@@ -141,18 +179,26 @@ def run_case(spec: dict) -> dict:
     scene = Scene(spec["n"], camera)
     settings = dict(spec.get("settings", {}))
 
-    def draw():
-        return render(method, scene, **settings)
+    warm = bool(spec.get("warm", False))
 
-    baseline = _baseline_rss(method, settings)
+    def draw():
+        start = time.perf_counter()
+        frame = render(method, scene, **settings)
+        return frame, {**frame.stats, "call_s": time.perf_counter() - start}
+
+    def between():
+        return [] if warm else clear_caches()
+
+    baseline = _baseline_rss(method, settings)  # clears the caches its render made
+    cleared = []
     for _ in range(spec.get("warmup", 1)):
         draw()
-        _clear_caches()
+        cleared = between()
     runs, frame = [], None
     for _ in range(spec.get("repeats", 3)):
-        frame = draw()
-        runs.append(frame.stats)
-        _clear_caches()
+        frame, stats = draw()
+        runs.append(stats)
+        between()
     stats = frame.stats
     record = {
         "timing": {key: spread([r[key] for r in runs]) for key in TIMINGS},
@@ -160,6 +206,10 @@ def run_case(spec: dict) -> dict:
         "setup_parts": {key: spread([r["setup_parts"][key] for r in runs]) for key in stats["setup_parts"]},
         "render_parts": {key: spread([r["render_parts"][key] for r in runs]) for key in stats["render_parts"]},
         "span": stats["span"],
+        "call": "call_s: the whole renderers.render call as a user times it (open to close, colour included)",
+        "warm": warm,
+        "caches": {"cleared_between_repeats": cleared, "kept": PROCESS_HANDLES} if not warm else
+                  {"cleared_between_repeats": [], "kept": "every cache: the spec asked for a warm case"},
         "repeats": len(runs),
         "peak_rss_bytes": _peak_rss(),
         # The scene's own memory: peak resident memory while rendering, above the

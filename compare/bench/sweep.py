@@ -91,9 +91,12 @@ def grid(quick: bool = False) -> list[dict]:
                 add(method, n, case_size=list(side), group="resolution")
     # Each peer against ours on the same scene, rays and mesh; pyrender both as
     # a user gets it (4x multisampling) and single-sampled like ours; our trace
-    # on one thread beside trimesh's one call.
+    # on one thread beside trimesh's one call; the stronger peers (Open3D,
+    # Mitsuba, numba, VTK) and the plain GLSL marcher at the same level.
     for method, settings in (("peer-trimesh", {}), ("peer-pyrender", {}), ("peer-pyrender", {"multisample": False}),
-                             ("peer-numpy-march", {}), ("trace", {"threads": 1})):
+                             ("peer-numpy-march", {}), ("trace", {"threads": 1}), ("peer-open3d", {}),
+                             ("peer-mitsuba", {}), ("peer-numba-march", {}), ("peer-vtk", {}),
+                             ("peer-glsl-march", {})):
         add(method, pareto_n, settings, group="peers")
     return specs
 
@@ -139,15 +142,27 @@ def _append(path: Path, record: dict) -> None:
 
 
 def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
-    """Run one case in a fresh interpreter; a crash or timeout becomes a failed record."""
+    """Run one case in a fresh interpreter; a crash or timeout becomes a failed record.
+
+    Dr.Jit's on-disk kernel cache goes to a fresh folder of the case's own
+    (which the case empties between repeats: ``case.SCRATCH_CACHES``), so no
+    case starts from kernels another compiled.
+    """
+    import tempfile
+
+    from .case import SCRATCH_CACHES
+
     child = {k: v for k, v in spec.items() if k != "group"}
-    env = {**os.environ, **CHILD_ENV}
     start = time.perf_counter()
-    try:
-        done = subprocess.run([sys.executable, "-m", "compare.bench.case", json.dumps(child)],
-                              capture_output=True, text=True, timeout=timeout, env=env)
-    except subprocess.TimeoutExpired:
-        return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
+    with tempfile.TemporaryDirectory(prefix="case-") as scratch:
+        drjit = Path(scratch) / "drjit"
+        drjit.mkdir()
+        env = {**os.environ, **CHILD_ENV, "DRJIT_CACHE_DIR": str(drjit), SCRATCH_CACHES: str(drjit)}
+        try:
+            done = subprocess.run([sys.executable, "-m", "compare.bench.case", json.dumps(child)],
+                                  capture_output=True, text=True, timeout=timeout, env=env)
+        except subprocess.TimeoutExpired:
+            return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
     wall = time.perf_counter() - start
     if done.returncode != 0:
         lines = (done.stderr or "").strip().splitlines() or [f"exit code {done.returncode}"]
@@ -306,7 +321,7 @@ def selected(quick: bool, groups=None) -> list[dict]:
 
 # Every key a case spec may hold, with its default ("method" and "n" have none).
 SPEC_DEFAULTS = {"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1,
-                 "camera": {}, "error": True, "error_samples": None}
+                 "camera": {}, "error": True, "error_samples": None, "warm": False}
 SPEC_EXAMPLE = ('[{"method": "march", "n": 12, "size": [600, 600], "settings": {"eps": 0.003}, '
                 '"camera": {"eye": [3, 2.2, 3.8]}, "repeats": 3}]')
 
@@ -344,8 +359,9 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
     _whole(out["warmup"], f"{where}: warmup", 0, 100)
     if "error_samples" in out:
         _whole(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
-    if not isinstance(out["error"], bool):
-        raise ValueError(f"{where}: error must be true or false, got {out['error']!r}")
+    for key in ("error", "warm"):
+        if not isinstance(out[key], bool):
+            raise ValueError(f"{where}: {key} must be true or false, got {out[key]!r}")
     for key in ("settings", "camera"):
         if not isinstance(out[key], dict):
             raise ValueError(f"{where}: {key} must be an object, got {out[key]!r}")

@@ -9,6 +9,7 @@ import time
 import pytest
 
 from compare.bench import sweep
+from renderers import PEERS
 
 pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
 
@@ -28,7 +29,10 @@ def test_cases_run_in_their_own_process_and_record_what_was_asked(tmp_path):
     for r in records:
         assert r["ok"], r
         assert r["case_id"] == sweep.case_id(r["spec"])
-        assert set(r["timing"]) == {"setup_s", "render_s", "readback_s", "total_s"}
+        assert set(r["timing"]) == {"setup_s", "render_s", "readback_s", "total_s", "call_s"}
+        # The whole call as a user times it holds the span and the setup.
+        assert all(c >= t for c, t in zip(r["samples"]["call_s"], r["samples"]["total_s"]))
+        assert r["warm"] is False and "renderers.meshes.gpu_mesh" not in r["caches"]["kept"]
         assert r["timing"]["render_s"]["min"] <= r["timing"]["render_s"]["median"] <= r["timing"]["render_s"]["max"]
         assert r["rays"] == 24 * 16 and r["error"]["samples"] == 50
         assert sum(r["steps"]["histogram"]) == 24 * 16
@@ -104,6 +108,8 @@ def test_default_grids_cover_what_the_report_needs():
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
     for grid in (full, quick):
         assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers"}
+        # Every peer stands in the peers group, beside ours at the same level.
+        assert set(PEERS) <= {s["method"] for s in grid if s["group"] == "peers"}
         assert len({sweep.case_id(s) for s in grid}) == len(grid)
 
 
@@ -133,3 +139,26 @@ def test_a_spec_is_checked_field_by_field():
                        ({"method": "trace", "n": 3, "settings": {"ao_rays": 0}}, "ao_rays")):
         with pytest.raises(ValueError, match=words):
             sweep.check_spec(bad)
+
+
+def test_a_case_clears_every_cache_between_repeats_or_says_it_is_warm(tmp_path, monkeypatch, gl_context):
+    from compare.bench import case
+    from renderers.meshes import gpu_mesh
+    from renderers.raster.common import face_groups
+
+    gpu_mesh(2), face_groups(2)
+    scratch = tmp_path / "kernels"
+    scratch.mkdir()
+    (scratch / "kernel.bin").write_bytes(b"x")
+    monkeypatch.setenv(case.SCRATCH_CACHES, str(scratch))
+    cleared = case.clear_caches()
+    assert gpu_mesh.cache_info().currsize == 0 and face_groups.cache_info().currsize == 0
+    assert {"renderers.meshes.gpu_mesh", "renderers.raster.common.face_groups"} <= set(cleared)
+    assert not any(name in cleared for name in case.PROCESS_HANDLES)  # the process's handles stay
+    assert gl_context is not None and list(scratch.iterdir()) == [] and f"on-disk cache {scratch}" in cleared
+
+    spec = {"method": "raster", "n": 2, "size": [16, 16], "repeats": 2, "warmup": 1, "error": False}
+    cold, warm = case.run_case(spec), case.run_case({**spec, "warm": True})
+    assert cold["warm"] is False and "renderers.raster.common.face_groups" in cold["caches"]["cleared_between_repeats"]
+    assert warm["warm"] is True and warm["caches"]["cleared_between_repeats"] == []
+    assert "call_s" in cold["timing"] and "whole renderers.render call" in cold["call"]
