@@ -66,16 +66,22 @@ def bootstrap_median_ci(groups, resamples: int = 1000, seed: int = 0, level: flo
     resample draws the groups with replacement, then values within each drawn
     group, so variation between groups counts as well as within them.
     """
+    return bootstrap_ci(groups, np.median, resamples, seed, level)
+
+
+def bootstrap_ci(groups, statistic, resamples: int = 1000, seed: int = 0, level: float = 0.95) -> tuple:
+    """Percentile bootstrap interval of ``statistic`` (of one array of values) over grouped samples,
+    resampled as :func:`bootstrap_median_ci` does: the groups, then the values within each."""
     groups = [np.asarray(g, dtype=np.float64) for g in groups if len(g)]
     if not groups:
         return (math.nan, math.nan)
     rng = np.random.default_rng(seed)
-    medians = np.empty(resamples)
+    values = np.empty(resamples)
     for k in range(resamples):
         picked = [groups[i] for i in rng.integers(0, len(groups), len(groups))]
-        medians[k] = np.median(np.concatenate([g[rng.integers(0, len(g), len(g))] for g in picked]))
+        values[k] = statistic(np.concatenate([g[rng.integers(0, len(g), len(g))] for g in picked]))
     tail = 100 * (1 - level) / 2
-    return (float(np.percentile(medians, tail)), float(np.percentile(medians, 100 - tail)))
+    return (float(np.percentile(values, tail)), float(np.percentile(values, 100 - tail)))
 
 
 def compare_intervals(a, b) -> str:

@@ -1,8 +1,9 @@
-"""The seeds' claims read from pooled sweep records: what march's cost does with n, and who is fast.
+"""The seeds' claims read from pooled sweep records (and the camera path): what march's cost does with n, and who is fast.
 
 Each claim is a :class:`compare.bench.protocol.Claim` measured from the
 records alone (``Inputs.records``, :func:`compare.bench.sweep.aggregate`'s
-pooled cases), so it costs nothing to judge and a stored sweep gives the
+pooled cases; the real-time claim from the camera path's summaries,
+``Inputs.path``), so it costs nothing to judge and a stored record gives the
 same verdict; every ranking rests on disjoint bootstrap intervals
 (:func:`compare.stats.compare_intervals`), as in :mod:`compare.bench.costs`.
 """
@@ -14,7 +15,16 @@ from scenes import default_camera
 
 from ..stats import compare_intervals
 from . import costs
-from .protocol import DOES_NOT_HOLD, HOLDS, IN_PART, SWEEP, Claim, Measured, number
+from .protocol import (
+    DOES_NOT_HOLD,
+    HOLDS,
+    IN_PART,
+    PATH,
+    SWEEP,
+    Claim,
+    Measured,
+    number,
+)
 
 SEED_MARCH_COST = ("Notice that the mirrors can take a single object and appear to split it into multiple pieces. "
                    "[...] That completes one iteration. [...] After just ten iterations we're already rendering a "
@@ -133,24 +143,25 @@ RAY_TRACING_SLOW = Claim(
     judge=lambda d: ray_tracing_slow_verdict(d["trace_slowest_on_total"], d["trace_render_vs_march"]))
 
 
-REAL_TIME_RULE = ("The rule, at the largest size measured: rasterization is the real-time technique when it renders "
-                  "the highest level within 1/60 s (its interval's top inside); in part when it reaches 60 fps at some "
-                  "level but another technique reaches a higher one; does not hold when it never does.")
+REAL_TIME_RULE = ("The rule, on the camera path (each technique kept for its level along an orbit, sustained "
+                  "frames per second with colour: the frames after the first over their summed whole calls, cold "
+                  "label): rasterization is the real-time technique when it sustains 60 fps (its interval's low end "
+                  "at or above 60) at the highest level any technique does; in part when it sustains 60 fps at some "
+                  "level but another technique at a higher one; does not hold when it never does.")
 
 
-def sixty_fps_levels(records) -> dict:
-    """Per image size and technique, the highest level whose render span fits a 60 fps frame (1/60 s)."""
+def sixty_fps_levels(path) -> dict:
+    """Per image size and technique of the camera path (cold label): sustained fps with colour by level, the
+    highest level whose interval's low end reaches 60 fps."""
     out = {}
-    for group in ("cost", "resolution"):
-        sizes = {tuple(r["spec"]["size"]) for r in records if r.get("ok") and r["spec"]["group"] == group}
-        for size in sizes:
-            for m in TECHNIQUES:
-                rows = costs.series(records, m, "render_s", group, size)
-                if rows:
-                    fits = [row["n"] for row in rows if row["ci95"][1] <= FRAME_BUDGET_S]
-                    out.setdefault(size, {})[m] = {"levels": [row["n"] for row in rows],
-                                                   "fps": {row["n"]: 1 / row["median"] for row in rows},
-                                                   "top_60fps": max(fits) if fits else None}
+    for s in path:
+        if s["label"] != "cold" or s["method"] not in TECHNIQUES or s["fps_call"] is None:
+            continue
+        found = out.setdefault(tuple(s["size"]), {}).setdefault(s["method"], {"levels": [], "fps": {}, "top_60fps": None})
+        found["levels"].append(s["n"])
+        found["fps"][s["n"]] = s["fps_call"]["median"]
+        if s["fps_call"]["ci95"][0] >= 1 / FRAME_BUDGET_S:
+            found["top_60fps"] = max(s["n"], found["top_60fps"] if found["top_60fps"] is not None else s["n"])
     return out
 
 
@@ -161,24 +172,26 @@ def real_time_verdict(raster_top, others_top) -> str:
     return HOLDS if all(o is None or raster_top >= o for o in others_top) else IN_PART
 
 
-def real_time(records) -> Measured:
-    """Frames per second of each technique by level and size, on this machine, against 60."""
-    levels = sixty_fps_levels(records)
+def real_time(path) -> Measured:
+    """Sustained frames per second with colour of each technique by level on the camera path, against 60."""
+    levels = sixty_fps_levels(path)
     if not levels:
-        raise LookupError("no cost or resolution cases")
+        raise LookupError("the camera-path record holds no cold run of raster, trace or march past its first frame")
     largest = max(levels, key=lambda s: s[0] * s[1])
     tops = {m: levels[largest].get(m, {}).get("top_60fps") for m in TECHNIQUES}
     words = "; ".join(f"{w}x{h}: " + ", ".join(f"{m} to n = {v['top_60fps']}" if v["top_60fps"] is not None
-                                              else f"{m} never" for m, v in found.items())
+                                              else f"{m} never (of n = {min(v['levels'])}..{max(v['levels'])})"
+                                              for m, v in found.items())
                       for (w, h), found in sorted(levels.items(), key=lambda kv: kv[0][0] * kv[0][1]))
     return Measured({"levels": {f"{w}x{h}": v for (w, h), v in levels.items()},
                      "largest_size": f"{largest[0]}x{largest[1]}", "top_60fps_at_largest": tops},
-                    f"highest level within 1/60 s of render, on this machine: {words}")
+                    f"highest level sustaining 60 fps with colour on the camera path, on this machine: {words}")
 
 
 REAL_TIME = Claim(
-    "real_time", "000", SEED_REAL_TIME, REAL_TIME_RULE, SWEEP,
-    measure=lambda inputs: real_time(inputs.records),
+    "real_time", "000", SEED_REAL_TIME, REAL_TIME_RULE, PATH,
+    measure=lambda inputs: real_time(inputs.path),
+    command="python -m compare path",
     judge=lambda d: real_time_verdict(d["top_60fps_at_largest"]["raster"],
                                       [d["top_60fps_at_largest"]["trace"], d["top_60fps_at_largest"]["march"]]))
 

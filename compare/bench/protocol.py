@@ -29,7 +29,7 @@ CASE_OUTCOMES = (AS_EXPECTED, NOT_AS_EXPECTED)
 NOT_MEASURED = "not measured"
 
 # What a claim is measured from (its ``source``), and what the report's sections are called.
-RENDERS, SWEEP, EFFECTS = "renders", "sweep records", "effects record"
+RENDERS, SWEEP, EFFECTS, PATH = "renders", "sweep records", "effects record", "camera-path record"
 CLAIMS_SECTION, HARD_CASES_SECTION = "The seeds' claims, measured", "Hard cases"
 REPORT, EFFECTS_COMMAND, HARDCASES = "python -m compare report", "python -m compare effects", "python -m compare hardcases"
 
@@ -54,12 +54,14 @@ class Measured(NamedTuple):
 @dataclass(frozen=True)
 class Inputs:
     """What claims are measured from: ``quick`` (smaller renders), pooled sweep ``records``, the
-    ``effects`` record and ``out_dir`` (where a claim's picture goes; None: no pictures)."""
+    ``effects`` record, the camera path's ``path`` summaries (:func:`compare.bench.path_summary.summarise`)
+    and ``out_dir`` (where a claim's picture goes; None: no pictures)."""
 
     quick: bool = False
     records: list | None = None
     effects: dict | None = None
     out_dir: Path | None = None
+    path: list | None = None
 
     def picture(self, name: str) -> Path | None:
         """Where a claim writes its picture ``name``, or None when pictures are not wanted."""
@@ -81,7 +83,7 @@ class Claim:
     rule : str
         How the verdict is decided, in words.
     source : str
-        What it is measured from: RENDERS, SWEEP or EFFECTS.
+        What it is measured from: RENDERS, SWEEP, EFFECTS or PATH.
     measure : callable
         ``measure(inputs) -> Measured``.
     judge : callable
@@ -121,7 +123,9 @@ class Claim:
     def run(self, inputs: Inputs) -> dict:
         """Measure and judge; a claim that cannot be measured from ``inputs`` says why, as ``not measured``."""
         missing = {SWEEP: inputs.records is None and "no sweep records",
-                   EFFECTS: inputs.effects is None and "no effects record"}.get(self.source)
+                   EFFECTS: inputs.effects is None and "no effects record",
+                   PATH: not inputs.path and "no camera-path record: run `python -m compare path`, then "
+                                             "`python -m compare report --path out/path`"}.get(self.source)
         if missing:
             return self.unmeasured(missing)
         try:

@@ -22,7 +22,7 @@ from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
 from ..stats import compare_intervals
-from . import claims, cost_claims, costs, plots
+from . import claims, cost_claims, costs, plots, report_path
 from . import sweep as sweeps
 from .code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
 from .doc import Doc, link, ms, timing_cell
@@ -37,6 +37,14 @@ PEER_DIFFERENCES = {
                      "reversed-Z); draw and readback in one call",
     "peer-numpy-march": "float64 numpy on one thread (ours: float32 GLSL on llvmpipe's threads); same DE and rules",
     "peer-glsl-march": "the same DE in a plain full-screen GLSL sphere tracer with six-sample normals",
+    "peer-open3d": "Open3D's RaycastingScene (Embree inside) on its own threads; normals from the hit triangle's "
+                   "winding; the same float32 rays",
+    "peer-mitsuba": "Mitsuba 3's ray_intersect, Dr.Jit's LLVM JIT on its threads (the kernel compiled in setup); "
+                    "the geometric normal; the same float32 rays",
+    "peer-numba-march": "the numpy marcher's rules compiled by numba, float64, a prange over pixels (ours: float32 "
+                        "GLSL, a tighter bound, relaxed steps, packets); the same DE and hit rule",
+    "peer-vtk": "VTK's offscreen EGL window in a child process (ours: moderngl in this one); 24-bit depth (ours float32 "
+                "reversed-Z); normals from per-triangle colour codes; arrays pickled back outside the span",
 }
 
 
@@ -145,7 +153,11 @@ def cost_section(doc, records, out_dir) -> None:
     doc.h("Cost against n")
     plots.plot_cost(records, out_dir / "cost.png")
     doc.img("cost.png", "setup and render time against n with fits")
-    doc.p("Medians with 95% intervals; lines are least-squares fits of a fixed cost plus a cost per triangle "
+    doc.p("What is plotted: the timed span (`render_s`) and setup, each frame built from scratch (the sweep's "
+          "cases are one-shot renders). The whole call as a user times it (`call_s`: the one-shot render call, "
+          "setup, span, the host-side colour image and the conversion outside the span) is in the table below "
+          "beside them, and the camera path's section plots the sustained rate of kept renderers. "
+          "Medians with 95% intervals; lines are least-squares fits of a fixed cost plus a cost per triangle "
           "(mesh methods) or per level (march), weighted so each level's relative error counts alike. Look at "
           "where the mesh methods' render curves bend upward from their fixed floor, and at how flat march stays.")
     rows = []
@@ -203,8 +215,10 @@ def cost_table(doc, records) -> None:
             if r["spec"]["settings"]:
                 continue
             table.append([method, r["spec"]["n"], r["triangles"], timing_cell(r, "setup_s"), timing_cell(r, "render_s"),
-                          timing_cell(r, "total_s"), err(r, "mismatch_pct"), r.get("de_evals")])
-    doc.table(["method", "n", "triangles", "setup [95% CI]", "render", "total", "mismatch % vs exact", "DE evals"], table)
+                          timing_cell(r, "total_s"), timing_cell(r, "call_s") if "call_s" in r["timing"] else "-",
+                          err(r, "mismatch_pct"), r.get("de_evals")])
+    doc.table(["method", "n", "triangles", "setup [95% CI]", "render (span)", "total (setup + span)",
+               "whole call", "mismatch % vs exact", "DE evals"], table)
     failed = [r for r in records if not r.get("ok")]
     if failed:
         doc.p("Cases that did not finish: " + "; ".join(
@@ -305,13 +319,13 @@ def memory_section(doc, records, out_dir) -> None:
     doc.table(["method", "n", "scene bytes", "peak above floor", "floor (after the smallest scene)"], rows)
 
 
-def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
+def claims_section(doc, records, quick, out_dir, effects_record=None, path=None) -> None:
     """One row per claim of the registry's claims section: the seed's words, the rule that decides, the
     verdict, the figure, and the command that measures it."""
     doc.h(CLAIMS_SECTION)
     doc.p("Each verdict is one of holds / holds in part / does not hold, decided by the rule in its row from this "
           "run's numbers; a claim this run could not measure says why.")
-    inputs = Inputs(quick=quick, records=records, effects=effects_record, out_dir=out_dir)
+    inputs = Inputs(quick=quick, records=records, effects=effects_record, out_dir=out_dir, path=path)
     rows = claims.run_all(claims.REGISTRY.in_section(CLAIMS_SECTION), inputs)
     doc.table(["seed", "claim (the seed's words)", "rule", "verdict", "measured", "command"],
               [[r["seed"], r["claim"], r["rule"], r["verdict"], r["figure"], f"`{r['command']}`"] for r in rows])
@@ -326,37 +340,47 @@ def claims_section(doc, records, quick, out_dir, effects_record=None) -> None:
 
 
 def _fps_table(doc, records) -> None:
-    """Frames per second (1 / median render span) of each technique by level, per image size measured."""
-    levels = cost_claims.sixty_fps_levels(records)
-    if not levels:
-        return
+    """One over the median span of each technique by level, per image size of the sweep: not a rate a caller
+    reaches while every call rebuilds (the camera path's section has the sustained rates)."""
     rows = []
-    for (w, h), found in sorted(levels.items(), key=lambda kv: kv[0][0] * kv[0][1]):
-        for method, v in found.items():
-            rows.append([f"{w}x{h}", method, ", ".join(f"n={n}: {fps:.3g}" for n, fps in sorted(v["fps"].items()))])
-    doc.p("Frames per second by level (one over the median render span, on this run's machine), for the real-time "
-          "claims. Where a `bench.json` from a GPU machine is passed (`report --bench`), its render medians at "
-          "n = 8, 10 and 20 stand beside this machine's in the bench section.")
-    doc.table(["size", "method", "frames per second by level"], rows)
+    for group in ("cost", "resolution"):
+        sizes = {tuple(r["spec"]["size"]) for r in ok(records, group)}
+        for size in sorted(sizes, key=lambda s: s[0] * s[1]):
+            for method in cost_claims.TECHNIQUES:
+                found = costs.series(records, method, "render_s", group, size)
+                if found:
+                    rows.append([f"{size[0]}x{size[1]}", method,
+                                 ", ".join(f"n={row['n']}: {1 / row['median']:.3g}" for row in found)])
+    if not rows:
+        return
+    doc.p("One over the median span (`render_s`) by level, from the sweep's one-shot cases: the span alone, setup "
+          "and the host-side colour left out, so not a rate any caller reaches while every call rebuilds. The "
+          "real-time claim is judged on the camera path's sustained frames per second with colour instead "
+          f"({link('its section', report_path.SECTION)}, where a `python -m compare path` record is given).")
+    doc.table(["size", "method", "1 / median span by level"], rows)
 
 
 def bench_section(doc, benches) -> None:
     """``python -m compare bench`` results, one column per machine, side by side."""
+    from . import targets
+
     doc.h("Ours against the peers, target by target (`python -m compare bench`)")
     names = [f"{b['gl'].get('GL_RENDERER')} / {b['machine'].get('cpu')}" for b in benches]
-    doc.p("Each pair rendered alternately in one process, medians of the spans; ratio = peer / ours; a target "
-          "is met when the ratio reaches it (and, for march, our error is no worse). Machines: "
+    doc.p("Each pair rendered alternately in one process, each side kept for its level; ratio = theirs / ours on "
+          "the span, the median of the paired repeats with [min-max] of them; a target is met when the ratio reaches "
+          "it (and, for march, our error is no worse). The floor: Embree called natively over our span. Held frames: "
+          "a kept renderer's frames after the first must run no setup and their whole call stay within 1.2x their "
+          "span. Machines: "
           + "; ".join(f"{k + 1}: {name} ({b['date']}, {b['size'][0]}x{b['size'][1]}, {b['repeats']} repeats)"
                       for k, (name, b) in enumerate(zip(names, benches))) + ".")
-    labels = list(dict.fromkeys(p["target"] for b in benches for p in b["pairs"]))
+    by_machine = [{r["target"]: r for r in targets.table(b)} for b in benches]
+    labels = list(dict.fromkeys(label for rows in by_machine for label in rows))
     rows = []
     for label in labels:
-        row = [label, next(p["goal"] for b in benches for p in b["pairs"] if p["target"] == label)]
-        for b in benches:
-            pair = next((p for p in b["pairs"] if p["target"] == label), None)
-            row.append("-" if pair is None else f"{pair['ratio']:.2f}x ({ms(pair['ours']['median'])} vs "
-                                                 f"{ms(pair['peer']['median'])}) {'met' if pair['met'] else 'NOT met'}")
-        rows.append(row)
+        goal = next(rows[label]["goal"] for rows in by_machine if label in rows)
+        cells = ["-" if label not in found else f"{found[label]['measured']}: {found[label]['verdict']}"
+                 for found in by_machine]
+        rows.append([label, goal, *cells])
     doc.table(["target", "goal", *(f"machine {k + 1}" for k in range(len(benches)))], rows)
     doc.table(["technique", *(f"fraction of floor, machine {k + 1}" for k in range(len(benches)))],
               [[t, *(f"{b['floors'][t]['fraction_of_floor']:.2f} (n = {b['floors'][t]['n']})" for b in benches)]
@@ -395,7 +419,7 @@ def findings(records) -> list[tuple[str, str]]:
 
 
 def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None,
-          mixed: bool = False) -> None:
+          mixed: bool = False, path_records=None) -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs,
     the fold animation (a .gif of ``python -m compare animate``), ``python -m compare bench`` results
     (one per machine) and a ``python -m compare effects`` record (measured now when ``effects_path`` is None).
@@ -406,7 +430,8 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
         raise ValueError(f"no animation at {animation}: make one with `python -m compare animate --out fold.gif`")
     from . import report_effects
 
-    held = code_versions(raw_records, benches, json.loads(Path(effects_path).read_text()) if effects_path else None)
+    held = code_versions(raw_records, benches, json.loads(Path(effects_path).read_text()) if effects_path else None,
+                         path_records or ())
     refuse_mixed(held, mixed)
     records = sweeps.aggregate(raw_records)
     effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
@@ -437,9 +462,10 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     peers_section(doc, records)
     if benches:
         bench_section(doc, benches)
+    path = report_path.section(doc, path_records, out_dir) if path_records else None
     memory_section(doc, records, out_dir)
     report_effects.section(doc, effects_record)
-    claims_section(doc, records, quick, out_dir, effects_record)
+    claims_section(doc, records, quick, out_dir, effects_record, path)
     doc.h("The construction in motion")
     shutil.copy(animation, out_dir / "fold.gif")
     doc.img("fold.gif", "the fold animation: the tetrahedron, each mirror plane sliding in and folding space, the scale")
@@ -453,16 +479,20 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
 
 
 def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None,
-          mixed: bool = False) -> Path:
+          mixed: bool = False, path_dir=None) -> Path:
     """Run or resume the sweep in ``sweep_dir``, then write the report (with ``animation``, the fold .gif)
     into ``target`` whole.
 
+    ``path_dir``: a ``python -m compare path`` results folder, for the
+    camera-path section and the real-time claim (None: both say not measured).
+
     Unless ``mixed``, every input must come from the code here now: runs of
-    another version in ``sweep_dir``, or a bench or effects record of one,
+    another version in ``sweep_dir`` or ``path_dir``, or a bench or effects record of one,
     are refused (ValueError) before anything runs. The report is built in a
     scratch folder beside ``target`` and moved into place only when it is complete.
     """
-    check_inputs(sweep_dir, benches, effects_path, mixed)
+    path_records = report_path.load(path_dir) if path_dir is not None else None
+    check_inputs(sweep_dir, benches, effects_path, mixed, path_records or ())
     records = sweeps.sweep(sweep_dir, sweeps.selected(quick), progress=progress,
                            rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
@@ -473,7 +503,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
         if progress:
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
-        build(records, machine, scratch, quick, animation, benches, effects_path, mixed)
+        build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

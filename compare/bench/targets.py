@@ -1,20 +1,38 @@
-"""``python -m compare bench``: ours against every peer, back to back on one scene, against the targets.
+"""``python -m compare bench``: ours against the strongest peers, back to back on one scene, against the targets.
 
-Each pair renders alternately (ours, theirs, ours, ...) in one process, so a
-slow minute of a shared machine lands on both; a ratio is the peer's median
-span over ours. Each target names the speed-up the project aims for (issue
-"every technique at its best"); met or not is printed with the number.
-Timings are reported, never asserted.
+Three kinds of target, each printed with its measured figure, its interval and
+met / missed (never asserted):
+
+* **pairs** (:data:`TARGETS`): ours and a peer, each kept (``renderers.open``)
+  for the level, render alternately in one process (ours, theirs, ours, ...),
+  after one warm-up frame each that pays the setup, so a slow minute of a
+  shared machine lands on both. Each repeat gives a paired ratio, theirs /
+  ours on the timed span (``render_s``); the figure is the median of the
+  paired ratios, the interval their min and max. A pair without a goal is
+  reported alike ("no target").
+* **the floor** (:data:`FLOOR_TARGETS`): trace's span against Embree called
+  natively (``compare.bench.floors.embree_native``, where that exists), as
+  the floor's seconds over each of our repeats' span.
+* **held frames** (:data:`HELD_TARGETS`): each of ours kept for a level draws
+  a moving camera; every frame after the first must run no setup and its
+  whole call (``call_s``) stay within 1.2x its span (figure: the median of
+  call_s / render_s over those frames, interval min-max).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 
-from renderers import render
+import renderers
 from scenes import Scene, default_camera
 
 from ..stats import spread
+from .camera_path import orbit
+
+INTERVALS = ("median of the paired repeats (ours k, then theirs k, in one process) with [min-max] of those "
+             "repeats; each side kept for its level, its warm-up frame (setup) not counted")
+NOT_MEASURED = "not measured"
 
 
 @dataclass(frozen=True)
@@ -22,26 +40,68 @@ class Target:
     ours: str
     peer: str
     n: int
-    ratio: float  # peer / ours, on the timed span (render_s)
+    ratio: float | None  # goal: peer / ours on the timed span (render_s); None: reported, no target
     peer_settings: dict = field(default_factory=dict)
     note: str = ""
+    ours_settings: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
-        settings = ", ".join(f"{k}={v}" for k, v in self.peer_settings.items())
-        return f"{self.ours} vs {self.peer}{f' ({settings})' if settings else ''} at n = {self.n}"
+        def side(method, settings):
+            words = ", ".join(f"{k}={v}" for k, v in settings.items())
+            return f"{method} ({words})" if words else method
+        return f"{side(self.ours, self.ours_settings)} vs {side(self.peer, self.peer_settings)} at n = {self.n}"
 
 
 TARGETS = (
+    Target("trace", "peer-open3d", 8, 2.0),
+    Target("trace", "peer-open3d", 10, 2.0),
+    Target("trace", "peer-mitsuba", 8, None),
+    Target("trace", "peer-mitsuba", 10, None),
+    Target("trace", "peer-trimesh", 8, 1.8),
     Target("march", "peer-glsl-march", 10, 2.0, note="at equal error"),
+    Target("march", "peer-glsl-march", 10, 2.0, {"eps": 0.5}, "at equal error", {"eps": 0.5}),
     Target("march", "peer-glsl-march", 20, 3.0, note="at equal error"),
+    Target("march", "peer-numba-march", 10, None),
     Target("raster", "peer-pyrender", 8, 1.5, {"multisample": False}),
     Target("raster", "peer-pyrender", 10, 1.5, {"multisample": False}),
     Target("raster", "peer-pyrender", 8, 2.5),
     Target("raster", "peer-pyrender", 10, 2.5),
-    Target("trace", "peer-trimesh", 8, 1.8),
+    Target("raster", "peer-vtk", 8, None),
+    Target("raster", "peer-vtk", 10, None),
 )
 QUICK_TARGETS = tuple(t for t in TARGETS if t.n == 8 or t.ours == "march" and t.n == 10)
+
+
+@dataclass(frozen=True)
+class FloorTarget:
+    """trace's span against Embree's native floor at level n: floor seconds / our span >= ``fraction``."""
+
+    n: int
+    fraction: float = 0.7
+
+    @property
+    def label(self) -> str:
+        return f"trace vs Embree's native floor at n = {self.n}"
+
+
+@dataclass(frozen=True)
+class HeldTarget:
+    """``method`` kept for level n: later frames run no setup and their whole call is <= ``ratio`` x the span."""
+
+    method: str
+    n: int
+    ratio: float = 1.2
+
+    @property
+    def label(self) -> str:
+        return f"{self.method}: frames after the first of a held level at n = {self.n}"
+
+
+FLOOR_TARGETS = (FloorTarget(8), FloorTarget(10))
+HELD_TARGETS = tuple(HeldTarget(m, 10) for m in renderers.OURS)
+QUICK_FLOOR_TARGETS = FLOOR_TARGETS[:1]
+QUICK_HELD_TARGETS = tuple(HeldTarget(m, 8) for m in renderers.OURS)
 
 
 def error_of(frame, scene, samples: int = 4000) -> dict:
@@ -62,22 +122,173 @@ def no_worse(ours: dict, peer: dict) -> bool:
 
 
 def run_pair(target: Target, size, repeats: int) -> dict:
-    """Alternate ours and the peer ``repeats`` times (after one warm-up each); spans, ratio and errors."""
+    """Ours and the peer, each kept, alternately ``repeats`` times after a warm-up frame each; ratio and errors."""
     scene = Scene(target.n, default_camera(*size))
+    sides = (("ours", target.ours, target.ours_settings), ("peer", target.peer, target.peer_settings))
     runs = {"ours": [], "peer": []}
+    calls = {"ours": [], "peer": []}
     frames = {}
-    for k in range(repeats + 1):
-        for side, method, settings in (("ours", target.ours, {}), ("peer", target.peer, target.peer_settings)):
-            frames[side] = render(method, scene, **settings)
-            if k:  # the first round is the warm-up
-                runs[side].append(frames[side].stats["render_s"])
-    ours, peer = spread(runs["ours"]), spread(runs["peer"])
-    ratio = peer["median"] / ours["median"]
+    kept = {}
+    try:
+        for side, method, settings in sides:
+            kept[side] = renderers.open(method, target.n, **settings)
+        for k in range(repeats + 1):
+            for side, _, _ in sides:
+                frames[side] = kept[side].render(scene.camera)
+                if k:  # the first round is the warm-up (and the setup)
+                    runs[side].append(frames[side].stats["render_s"])
+                    calls[side].append(frames[side].stats["call_s"])
+    finally:
+        for renderer in kept.values():
+            renderer.close()
+    paired = np.asarray(runs["peer"]) / np.asarray(runs["ours"])
+    ratio = spread(paired)
     errors = {side: error_of(frame, scene) for side, frame in frames.items()}
     held = no_worse(errors["ours"], errors["peer"]) if target.note else True
-    return {"target": target.label, "ours": ours, "peer": peer, "ratio": ratio, "goal": target.ratio,
-            "met": bool(ratio >= target.ratio and held), "errors": errors, "equal_error_held": bool(held),
-            "note": target.note, "size": list(size), "repeats": repeats}
+    met = None if target.ratio is None else bool(ratio["median"] >= target.ratio and held)
+    return {"target": target.label, "ours": spread(runs["ours"]), "peer": spread(runs["peer"]),
+            "ours_call": spread(calls["ours"]), "peer_call": spread(calls["peer"]),
+            "ratio": ratio["median"], "ratio_interval": [ratio["min"], ratio["max"]], "paired_ratios": paired.tolist(),
+            "goal": target.ratio, "met": met, "errors": errors, "equal_error_held": bool(held), "note": target.note,
+            "threads": {side: threads_of(method, frames[side]) for side, method, _ in sides},
+            "size": list(size), "repeats": repeats}
+
+
+def threads_of(method: str, frame):
+    """The threads a frame says it ran on; for a GL method that does not say, its GL's (llvmpipe's threads)."""
+    import os
+
+    from renderers import gl
+    from renderers.registry import GL_METHODS
+
+    if frame.stats.get("threads"):
+        return frame.stats["threads"]
+    if method in GL_METHODS:
+        name = gl.renderer_info()["GL_RENDERER"]
+        return f"llvmpipe's {os.environ.get('LP_NUM_THREADS') or os.cpu_count()}" if "llvmpipe" in name else name
+    return None
+
+
+def run_floor(target: FloorTarget, size, repeats: int) -> dict:
+    """Embree's native floor (``floors.embree_native(scene)``, if that exists) over trace's span at level n."""
+    from . import floors
+
+    scene = Scene(target.n, default_camera(*size))
+    out = {"target": target.label, "goal": target.fraction, "n": target.n}
+    native = getattr(floors, "embree_native", None)
+    if native is None:
+        return {**out, "met": None, "why": "floor: not measured (needs the native floor, floors.embree_native)"}
+    floor = native(scene)
+    seconds = floor.get("seconds") if isinstance(floor, dict) else None
+    if not isinstance(seconds, (int, float)) or seconds <= 0:
+        return {**out, "met": None, "floor": floor,
+                "why": f"floor: not measured (floors.embree_native gave no positive 'seconds': {floor!r:.80})"}
+    with renderers.open("trace", target.n) as kept:
+        kept.render(scene.camera)  # the warm-up frame (setup)
+        spans = [kept.render(scene.camera).stats["render_s"] for _ in range(repeats)]
+    fraction = spread(seconds / np.asarray(spans))
+    return {**out, "floor": floor, "floor_s": float(seconds), "ours": spread(spans), "fraction": fraction["median"],
+            "fraction_interval": [fraction["min"], fraction["max"]], "met": bool(fraction["median"] >= target.fraction),
+            "beyond_floor_s": spread(spans)["median"] - float(seconds)}
+
+
+def run_held(target: HeldTarget, size, repeats: int) -> dict:
+    """``method`` kept for level n along an orbit: setup on later frames, and their call over their span."""
+    cameras = orbit(repeats + 1, *size)
+    with renderers.open(target.method, target.n) as kept:
+        frames = [kept.render(camera).stats for camera in cameras]
+    later = frames[1:]
+    overhead = spread([f["call_s"] / f["render_s"] for f in later])
+    setups = sum(bool(f["setup_ran"]) for f in later)
+    met = setups == 0 and overhead["median"] <= target.ratio
+    return {"target": target.label, "goal": target.ratio, "n": target.n, "method": target.method,
+            "first_setup_ran": bool(frames[0]["setup_ran"]), "later_setups": setups, "later_frames": len(later),
+            "call_over_span": overhead["median"], "call_over_span_interval": [overhead["min"], overhead["max"]],
+            "call": spread([f["call_s"] for f in later]), "span": spread([f["render_s"] for f in later]),
+            "met": bool(met)}
+
+
+def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor_targets=FLOOR_TARGETS,
+        held_targets=HELD_TARGETS) -> dict:
+    """Every target's pair, the floor targets, the held-frame targets, then the floors; the results record."""
+    from renderers import gl
+
+    from ..io import machine, now, versions
+
+    def each(kind, chosen, measure):
+        results = []
+        for k, target in enumerate(chosen, 1):
+            if progress:
+                progress(f"[{kind} {k}/{len(chosen)}] {target.label} ...")
+            try:
+                results.append({"kind": kind, **measure(target, size, repeats)})
+            except Exception as error:  # noqa: BLE001  e.g. a peer not installed: its row says why, the rest run
+                goal = target.fraction if kind == "floor" else target.ratio
+                results.append({"kind": kind, "target": target.label, "goal": goal, "met": None,
+                                "why": f"{NOT_MEASURED}: {type(error).__name__}: {str(error).splitlines()[0]}"})
+            if progress:
+                progress(f"    {row(results[-1])['measured']}: {row(results[-1])['verdict']}")
+        return results
+
+    record = {"pairs": each("pair", targets, run_pair), "floor_targets": each("floor", floor_targets, run_floor),
+              "held": each("held", held_targets, run_held)}
+    if progress:
+        progress("floors ...")
+    return {**record, "floors": floors_of(size), "machine": machine(), "gl": gl.renderer_info(),
+            "versions": versions(), "date": now(), "size": list(size), "repeats": repeats, "intervals": INTERVALS}
+
+
+def verdict(result) -> str:
+    """met / missed / no target / not measured."""
+    if "why" in result:
+        return NOT_MEASURED
+    if result["met"] is None:
+        return "no target"
+    return "met" if result["met"] else "missed"
+
+
+def row(result) -> dict:
+    """One result's row: the target, what was measured (figure [interval]), the goal, the verdict, details."""
+    if "why" in result:
+        return {"target": result["target"], "measured": result["why"], "goal": _goal(result), "verdict": NOT_MEASURED,
+                "detail": ""}
+    kind = result.get("kind", "pair")
+    if kind == "pair":
+        low, high = result["ratio_interval"]
+        detail = (f"ours {1e3 * result['ours']['median']:.3g} ms, theirs {1e3 * result['peer']['median']:.3g} ms; "
+                  f"threads {result['threads']['ours']} / {result['threads']['peer']}")
+        if result["note"]:
+            detail += f"; equal error {'held' if result['equal_error_held'] else 'NOT held'}"
+        measured = f"{result['ratio']:.2f}x [{low:.2f}-{high:.2f}]"
+    elif kind == "floor":
+        low, high = result["fraction_interval"]
+        measured = f"{result['fraction']:.2f} of the floor [{low:.2f}-{high:.2f}]"
+        detail = (f"floor {1e3 * result['floor_s']:.3g} ms, ours {1e3 * result['ours']['median']:.3g} ms "
+                  f"({1e3 * result['beyond_floor_s']:.3g} ms beyond it)")
+    else:
+        low, high = result["call_over_span_interval"]
+        measured = (f"call {result['call_over_span']:.2f}x the span [{low:.2f}-{high:.2f}], setup on "
+                    f"{result['later_setups']} of {result['later_frames']} later frames")
+        detail = f"call {1e3 * result['call']['median']:.3g} ms, span {1e3 * result['span']['median']:.3g} ms"
+    return {"target": result["target"], "measured": measured, "goal": _goal(result), "verdict": verdict(result),
+            "detail": detail}
+
+
+def _goal(result) -> str:
+    goal = result.get("goal")
+    if goal is None:
+        return "-"
+    kind = result.get("kind", "pair")
+    if kind == "floor":
+        return f">= {goal} of the floor"
+    if kind == "held":
+        return f"no setup, call <= {goal}x span"
+    return f">= {goal}x"
+
+
+def table(record) -> list[dict]:
+    """Every target's row (:func:`row`), pairs, floor and held frames, for :func:`compare.io.print_table`."""
+    return [row(r) for key in ("pairs", "floor_targets", "held") for r in record.get(key, [])]
 
 
 def floors_of(size, n_mesh: int = 8, n_march: int = 10) -> dict:
@@ -86,51 +297,24 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10) -> dict:
 
     out = {"gl_flops": floors.gl_flops(), "numpy_flops": floors.numpy_flops()}
     march_scene = Scene(n_march, default_camera(*size))
-    frame = render("march", march_scene)
+    frame = renderers.render("march", march_scene)
     steps = int(frame.steps.sum())
     floor_s = floors.march_floor(frame.stats["de_evals"], n_march, steps, out["gl_flops"]["flops_per_s"])
     out["march"] = {"n": n_march, "de_evals": frame.stats["de_evals"], "floor_s": floor_s,
                     "render_s": frame.stats["render_s"], "fraction_of_floor": floor_s / frame.stats["render_s"]}
     mesh_scene = Scene(n_mesh, default_camera(*size))
     ceiling = floors.raster_ceiling(mesh_scene)
-    raster = render("raster", mesh_scene)
+    raster = renderers.render("raster", mesh_scene)
     out["raster"] = {"n": n_mesh, **ceiling, "draw_s": raster.stats["render_parts"]["draw_s"],
                      "fraction_of_floor": ceiling["seconds"] / raster.stats["render_s"]}
     embree = floors.embree_rays(mesh_scene)
-    trace = render("trace", mesh_scene)
+    trace = renderers.render("trace", mesh_scene)
     threads = trace.stats["threads"]
     floor_s = embree["rays"] / (embree["rays_per_s_per_thread"] * threads)
     out["trace"] = {"n": n_mesh, **embree, "threads": threads, "floor_s": floor_s, "render_s": trace.stats["render_s"],
                     "cast_s": trace.stats["render_parts"]["cast_s"], "fraction_of_floor": floor_s / trace.stats["render_s"],
                     "rays_per_s_per_core": trace.stats["rays"] / trace.stats["render_parts"]["cast_s"] / threads}
     return out
-
-
-def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None) -> dict:
-    """Every target's pair, then the floors; returns the results record (JSON-ready through compare.io)."""
-    from renderers import gl
-
-    from ..io import machine, now, versions
-
-    results = []
-    for k, target in enumerate(targets, 1):
-        if progress:
-            progress(f"[{k}/{len(targets)}] {target.label} ...")
-        results.append(run_pair(target, size, repeats))
-        if progress:
-            r = results[-1]
-            progress(f"    ratio {r['ratio']:.2f}x (goal {r['goal']}x): {'met' if r['met'] else 'NOT met'}")
-    if progress:
-        progress("floors ...")
-    return {"pairs": results, "floors": floors_of(size), "machine": machine(), "gl": gl.renderer_info(),
-            "versions": versions(), "date": now(), "size": list(size), "repeats": repeats}
-
-
-def table(record) -> list[dict]:
-    """One row per target for :func:`compare.io.print_table`."""
-    return [{"target": r["target"], "ours_ms": 1e3 * r["ours"]["median"], "peer_ms": 1e3 * r["peer"]["median"],
-             "ratio": r["ratio"], "goal": r["goal"], "equal_error": r["equal_error_held"] if r["note"] else None,
-             "met": "met" if r["met"] else "NOT met"} for r in record["pairs"]]
 
 
 def floor_rows(record) -> list[dict]:
@@ -140,5 +324,3 @@ def floor_rows(record) -> list[dict]:
                             "raster": f"trivial pipeline {f['raster']['triangles_per_s'] / 1e6:.1f} M tri/s",
                             "trace": f"Embree {f['trace']['rays_per_s_per_thread'] / 1e6:.2f} M rays/s/thread"}[name]}
             for name in ("march", "raster", "trace")]
-
-

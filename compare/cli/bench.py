@@ -1,10 +1,10 @@
-"""The benchmark commands: ``hardcases``, ``sweep`` and ``report``."""
+"""The benchmark commands: ``hardcases``, ``sweep``, ``report``, ``bench``, ``path`` and ``effects``."""
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from ..bench import code_versions, hardcases, report, sweep
+from ..bench import camera_path, code_versions, hardcases, report, report_path, sweep
 from ..io import print_table, write_outputs
 from . import args as a
 
@@ -39,8 +39,23 @@ def register(commands) -> dict:
     ben.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
     ben.add_argument("--repeats", type=a.whole_number(1, "--repeats", 100), default=7,
                      help="timed renders of each side, alternating (default 7)")
-    ben.add_argument("--quick", action="store_true", help="the n = 8 targets and march at n = 10 only")
+    ben.add_argument("--quick", action="store_true", help="the n = 8 targets and march at n = 10 only "
+                                                           "(held frames at n = 8)")
     ben.add_argument("--out", type=a.out_dir, default=Path("out/bench"), help="folder for bench.json (default out/bench)")
+    path = commands.add_parser("path", help="the camera-path benchmark: a kept renderer along an orbit of frames, "
+                                            "setup cold and warm, sustained fps, still frame against animation")
+    path.add_argument("--quick", action="store_true", help="a small grid (n = 2, 3 at 96x96, 10 frames) that "
+                                                           "finishes in about a minute")
+    path.add_argument("--out", type=a.out_dir, help="results folder (default out/path or out/path-quick)")
+    path.add_argument("--rounds", type=a.whole_number(1, "--rounds", 20),
+                      help=f"fresh processes per case, in shuffled rounds (default {camera_path.ROUNDS}, "
+                           f"quick {camera_path.QUICK_ROUNDS})")
+    path.add_argument("--method", action="append", choices=camera_path.OURS + camera_path.KEPT_PEERS,
+                      help="only this technique (repeat it for several; default: ours and the kept peers)")
+    path.add_argument("--n", type=a.level, action="append", help="only this level (repeat it; default 6..12)")
+    path.add_argument("--frames", type=a.whole_number(1, "--frames", 1000),
+                      help=f"frames of the orbit (default {max(camera_path.FRAMES)}; quick 10)")
+    path.add_argument("--size", type=a.size, help="WIDTHxHEIGHT (default 600x600; quick 96x96)")
     fx = commands.add_parser("effects", help="every effect of every technique: the feature matrix, repetition, "
                                              "lights, reflection depth and seed 001's ray budget")
     fx.add_argument("--n", type=a.level, default=6, help="level (default 6)")
@@ -49,8 +64,10 @@ def register(commands) -> dict:
                     help="renders of each cell, median reported (default 3)")
     fx.add_argument("--quick", action="store_true", help="n <= 4 at 200x200, one render a cell, up to 64 copies")
     fx.add_argument("--out", type=a.out_dir, default=Path("out/effects"), help="output folder (default out/effects)")
+    rep.add_argument("--path", type=a.out_dir, help="a camera-path results folder of `python -m compare path` "
+                                                    "(its section and the real-time claims on sustained path fps)")
     return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report, "bench": cmd_bench,
-            "effects": cmd_effects}
+            "effects": cmd_effects, "path": cmd_path}
 
 
 def cmd_effects(args) -> int:
@@ -98,15 +115,39 @@ def cmd_bench(args) -> int:
     a.check_writable(args.out)
     a.need_gl()
     chosen = targets.QUICK_TARGETS if args.quick else targets.TARGETS
-    record = targets.run(chosen, args.size, args.repeats, progress=lambda line: print(line, file=sys.stderr, flush=True))
-    print(f"{record['gl'].get('GL_RENDERER')} on {record['machine']['cpu']}, {args.size[0]}x{args.size[1]}, "
-          f"medians of {args.repeats} alternating renders")
+    record = targets.run(chosen, args.size, args.repeats, progress=lambda line: print(line, file=sys.stderr, flush=True),
+                         floor_targets=targets.QUICK_FLOOR_TARGETS if args.quick else targets.FLOOR_TARGETS,
+                         held_targets=targets.QUICK_HELD_TARGETS if args.quick else targets.HELD_TARGETS)
+    print(f"{record['gl'].get('GL_RENDERER')} on {record['machine']['cpu']} ({record['machine']['cores']} cores), "
+          f"{args.size[0]}x{args.size[1]}, {args.repeats} repeats each; figures: {record['intervals']}")
     print_table(targets.table(record))
     print_table(targets.floor_rows(record))
     write_outputs(args.out, {"bench.json": lambda p: p.write_text(json_text(record))})
     print(f"wrote {args.out / 'bench.json'}", file=sys.stderr)
     return 0
 
+
+def cmd_path(args) -> int:
+    from ..bench import path_summary
+
+    out = args.out or Path("out/path-quick" if args.quick else "out/path")
+    a.check_writable(out)
+    a.need_gl()
+    specs = camera_path.grid(args.quick, args.method, args.n, args.frames, args.size)
+    rounds = args.rounds or (camera_path.QUICK_ROUNDS if args.quick else camera_path.ROUNDS)
+    records = camera_path.run(out, specs, rounds, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    summaries = path_summary.summarise(records)
+    print(f"camera path: an orbit of {specs[0]['frames']} frames at {specs[0]['size'][0]}x{specs[0]['size'][1]}, "
+          f"{rounds} rounds of fresh processes; medians [bootstrap 95% over rounds]; fps = frames after the first "
+          f"over their summed whole calls (colour included) or spans")
+    print_table(path_summary.rows(summaries))
+    for c in path_summary.crossovers(summaries):
+        print(path_summary.crossover_sentence(c))
+    failed = [r for r in records if not r.get("ok")]
+    for r in failed:
+        print(f"  failed: {r['spec']['method']} n={r['spec']['n']} {r['spec']['label']}: {r['error']}", file=sys.stderr)
+    print(f"{len(records)} runs in {out / camera_path.RESULTS}; {len(failed)} failed", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def cmd_hardcases(args) -> int:
@@ -162,7 +203,11 @@ def cmd_report(args) -> int:
     benches = [_read_bench(path) for path in args.bench]
     if args.effects is not None and not _is_effects_record(args.effects):
         raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
-    code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed)  # before the animation and the sweep
+    try:
+        path_records = report_path.load(args.path) if args.path is not None else ()
+    except ValueError as error:
+        raise a.UsageError(str(error)) from None
+    code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed, path_records)  # before the animation and the sweep
     a.need_gl()
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
@@ -170,6 +215,7 @@ def cmd_report(args) -> int:
         animation = Path(scratch) / "fold.gif"
         make_animation(animation, n=3, progress=None)
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
+                               path_dir=args.path,
                                mixed=args.mixed)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)

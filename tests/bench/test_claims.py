@@ -204,11 +204,8 @@ def test_speed_claims_read_the_synthetic_sweep():
     slow = cost_claims.ray_tracing_slow(recs)
     # n = 9: trace total 3e-6*4^9*1.5 = 1.18 s is the slowest; its render 0.79 s is slower than march's 0.086 s.
     assert slow.numbers["n"] == 9 and _shape(cost_claims.RAY_TRACING_SLOW, slow)["verdict"] == "holds"
-    rt = cost_claims.real_time(recs)
-    # within 1/60 s (interval top, 5% wide): raster 1e-3 + 2e-6 4^n to n = 6, trace 3e-6 4^n to n = 6, march never.
-    levels = rt.numbers["levels"]["600x600"]
-    assert levels["raster"]["top_60fps"] == 6 and levels["trace"]["top_60fps"] == 6 and levels["march"]["top_60fps"] is None
-    assert _shape(cost_claims.REAL_TIME, rt)["verdict"] == "holds"
+    # The real-time claim is judged on the camera path (tests/bench/test_camera_path.py), not on these spans.
+    assert cost_claims.REAL_TIME.source == "camera-path record"
 
 
 # --- fixed steps and min-of-N (seed 000, seed 001) ---------------------------

@@ -137,7 +137,7 @@ def test_the_sweep_claims_run_from_records_through_the_registry():
 
     rows = claims.run_all([c for c in claims.REGISTRY.in_section(CLAIMS_SECTION) if c.source == SWEEP],
                           Inputs(records=_synthetic()))
-    assert [r["name"] for r in rows] == ["march_cost", "ray_tracing_slow", "real_time", "better_estimate"]
+    assert [r["name"] for r in rows] == ["march_cost", "ray_tracing_slow", "better_estimate"]
     # The synthetic records hold no pareto pair: that claim says so; the others are judged.
-    assert [r["verdict"] for r in rows] == [IN_PART, HOLDS, HOLDS, NOT_MEASURED]
+    assert [r["verdict"] for r in rows] == [IN_PART, HOLDS, NOT_MEASURED]
     assert "pareto" in rows[-1]["figure"] and all(r["seconds"] >= 0 for r in rows)

@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from compare.bench import doc, effects, report, sweep
+from compare.bench import camera_path, doc, effects, report, report_path, sweep
 from compare.demo.animation import make_animation
 from compare.stats import pareto
 
@@ -24,8 +24,10 @@ def built(tmp_path_factory):
     specs += [spec("pareto", m, 3) for m in ("raster", "trace", "march")]
     specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "march", 3, {"shape": "exact"}),
               spec("pareto", "raster", 3, {"supersample": 2})]
-    specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3)]
+    specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3), spec("peers", "peer-open3d", 3)]
     records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2)
+    path = camera_path.run(root / "path", camera_path.grid(methods=camera_path.OURS, levels=(2,), frames=3,
+                                                           size=(24, 24)), rounds=2)
     machine = json.loads((root / "sweep" / sweep.MACHINE).read_text())
     out = root / "out"
     out.mkdir()
@@ -35,7 +37,8 @@ def built(tmp_path_factory):
         write(root / "effects" / name)
     animation = root / "fold.gif"  # the report shows the demo's animation, handed over as a file
     make_animation(animation, n=1, size=(48, 48), frames_per_step=2, progress=None)
-    report.build(records, machine, out, quick=True, animation=animation, effects_path=root / "effects" / "effects.json")
+    report.build(records, machine, out, quick=True, animation=animation, effects_path=root / "effects" / "effects.json",
+                 path_records=path)
     return out, records
 
 
@@ -43,7 +46,7 @@ def test_every_section_is_there_with_pictures(built):
     out, _ = built
     text = (out / "README.md").read_text()
     for heading in ("The three techniques side by side", "Cost against n", "Speed against error",
-                    "Peers, side by side in the same run", "Effects, technique by technique",
+                    "Peers, side by side in the same run", report_path.SECTION, "Effects, technique by technique",
                     "The seeds' claims, measured", "Machine"):
         assert f"## {heading}" in text, heading
     for picture in re.findall(r"!\[[^]]*\]\(([^)]+)\)", text):
@@ -71,7 +74,13 @@ def test_numbers_come_from_the_records(built):
     assert "not measured" not in text
     assert "beat the default" in text or "nothing beats the default" in text
     assert "The timed span (`render_s`), the same words for every method and peer" in text
-    assert "Code: one version, `" in text and "sweep runs, the effects record, this run's renders" in text
+    assert "Code: one version, `" in text and "sweep runs, 12 camera-path runs, the effects record, this run's renders" in text
+    # The stronger peers sit in the peer table with what differs; the real-time claim is judged on the path.
+    if "peer-open3d" in {r["spec"]["method"] for r in records if r.get("ok")}:
+        assert re.search(r"\| peer-open3d \| default \| trace \| .* \| [0-9.]+x \|.*RaycastingScene", text)
+    assert "sustaining 60 fps with colour on the camera path" in text
+    assert "path_fps.png" in text and re.search(r"march vs raster at n = 2 \((cold|warm)\): F = 1: ", text)
+    assert "which it plots" not in text and "What is plotted: the timed span" in text
 
 
 def test_rounds_are_pooled_with_a_bootstrap_interval():
@@ -92,14 +101,19 @@ def test_pareto_front_is_the_non_dominated_set():
 
 def test_bench_results_of_several_machines_sit_side_by_side():
     def bench(card, ratio):
-        pair = {"target": "trace vs peer-trimesh at n = 8", "goal": 1.8, "ratio": ratio, "met": ratio >= 1.8,
-                "ours": {"median": 0.01}, "peer": {"median": 0.01 * ratio}}
+        pair = {"kind": "pair", "target": "trace vs peer-open3d at n = 8", "goal": 2.0, "ratio": ratio,
+                "ratio_interval": [ratio - 0.1, ratio + 0.1], "met": ratio >= 2.0, "note": "", "equal_error_held": True,
+                "ours": {"median": 0.01}, "peer": {"median": 0.01 * ratio}, "threads": {"ours": 2, "peer": 2}}
+        floor = {"kind": "floor", "target": "trace vs Embree's native floor at n = 8", "goal": 0.7, "met": None,
+                 "why": "floor: not measured (needs the native floor, floors.embree_native)"}
         floors = {t: {"fraction_of_floor": 0.5, "n": 8} for t in ("march", "raster", "trace")}
-        return {"pairs": [pair], "floors": floors, "gl": {"GL_RENDERER": card}, "machine": {"cpu": "x"},
-                "date": "today", "size": [600, 600], "repeats": 7}
+        return {"pairs": [pair], "floor_targets": [floor], "held": [], "floors": floors, "gl": {"GL_RENDERER": card},
+                "machine": {"cpu": "x"}, "date": "today", "size": [600, 600], "repeats": 7}
 
     document = doc.Doc()
     report.bench_section(document, [bench("llvmpipe", 1.2), bench("NVIDIA H100", 2.4)])
     text = document.markdown()
     assert "1: llvmpipe / x" in text and "2: NVIDIA H100 / x" in text
-    assert "| trace vs peer-trimesh at n = 8 | 1.8 | 1.20x (10 ms vs 12 ms) NOT met | 2.40x (10 ms vs 24 ms) met |" in text
+    assert ("| trace vs peer-open3d at n = 8 | >= 2.0x | 1.20x [1.10-1.30]: missed | 2.40x [2.30-2.50]: met |"
+            in text)
+    assert "| trace vs Embree's native floor at n = 8 | >= 0.7 of the floor | floor: not measured" in text

@@ -1,7 +1,13 @@
-"""``python -m compare bench``: pairs rendered alternately, ratios against targets, floors; no speed asserted."""
+"""``python -m compare bench``: pairs of kept renderers alternating, the floor, held frames; every target a row
+saying met / missed / no target / not measured with its figure and interval. No speed is asserted."""
+import re
+
+import numpy as np
 import pytest
 
 from compare.bench import floors, targets
+
+VERDICTS = ("met", "missed", "no target", "not measured")
 
 
 def test_no_worse_uses_the_peers_interval_and_depth():
@@ -11,15 +17,83 @@ def test_no_worse_uses_the_peers_interval_and_depth():
     assert not targets.no_worse({"mismatch_pct": 0.5, "depth_rel_p99": 2e-4}, peer)
 
 
-def test_a_pair_alternates_and_reports_its_ratio_and_goal(gl_context):
+def test_a_pair_alternates_kept_renderers_and_reports_its_paired_ratio(gl_context):
     target = targets.Target("march", "peer-numpy-march", 2, 1.5, note="at equal error")
-    r = targets.run_pair(target, (24, 16), repeats=2)
-    assert r["repeats"] == 2 and r["ours"]["min"] <= r["ours"]["median"] <= r["ours"]["max"]
-    assert r["ratio"] == pytest.approx(r["peer"]["median"] / r["ours"]["median"])
+    r = {"kind": "pair", **targets.run_pair(target, (24, 16), repeats=3)}
+    assert r["repeats"] == 3 and len(r["paired_ratios"]) == 3
+    assert r["ratio"] == pytest.approx(np.median(r["paired_ratios"]))
+    assert r["ratio_interval"] == [min(r["paired_ratios"]), max(r["paired_ratios"])]
     assert r["met"] == (r["ratio"] >= 1.5 and r["equal_error_held"])
     assert set(r["errors"]) == {"ours", "peer"} and "mismatch_pct" in r["errors"]["ours"]
-    row = targets.table({"pairs": [r]})[0]
-    assert row["goal"] == 1.5 and row["met"] in ("met", "NOT met")
+    row = targets.row(r)
+    assert row["goal"] == ">= 1.5x" and row["verdict"] == ("met" if r["met"] else "missed")
+    assert re.fullmatch(r"[0-9.]+x \[[0-9.]+-[0-9.]+\]", row["measured"]) and "equal error" in row["detail"]
+    # The same pair with no goal is reported alike, as "no target".
+    free = {"kind": "pair", **targets.run_pair(targets.Target("march", "peer-numpy-march", 1, None), (8, 8), 1)}
+    assert free["met"] is None and targets.row(free)["verdict"] == "no target" and targets.row(free)["goal"] == "-"
+
+
+def test_the_floor_target_says_not_measured_without_the_native_floor(monkeypatch):
+    monkeypatch.delattr(floors, "embree_native", raising=False)
+    r = targets.run_floor(targets.FloorTarget(2), (16, 16), 2)
+    assert r["met"] is None and "floor: not measured (needs the native floor" in r["why"]
+    row = targets.row({"kind": "floor", **r})
+    assert row["verdict"] == "not measured" and row["goal"] == ">= 0.7 of the floor"
+
+
+def test_the_floor_target_is_the_floor_over_each_of_our_spans(monkeypatch):
+    monkeypatch.setattr(floors, "embree_native", lambda scene: {"seconds": 1e-4, "rays": scene.camera.width ** 2},
+                        raising=False)
+    r = {"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (16, 16), 3)}
+    assert r["floor_s"] == 1e-4 and r["fraction"] == pytest.approx(1e-4 / r["ours"]["median"])
+    assert r["fraction_interval"][0] <= r["fraction"] <= r["fraction_interval"][1]
+    assert r["met"] == (r["fraction"] >= 0.7)
+    assert targets.row(r)["verdict"] in ("met", "missed") and "beyond it" in targets.row(r)["detail"]
+    monkeypatch.setattr(floors, "embree_native", lambda scene: {"rays": 1}, raising=False)
+    assert "gave no positive 'seconds'" in targets.run_floor(targets.FloorTarget(2), (16, 16), 1)["why"]
+
+
+def test_held_frames_count_setups_and_the_call_over_the_span():
+    one_shot = {"kind": "held", **targets.run_held(targets.HeldTarget("trace", 2), (16, 16), 3)}
+    # trace is served one-shot today: every later frame builds, so the target is missed, and says why.
+    assert one_shot["later_frames"] == 3 and one_shot["first_setup_ran"]
+    assert one_shot["met"] == (one_shot["later_setups"] == 0 and one_shot["call_over_span"] <= 1.2)
+    row = targets.row(one_shot)
+    assert row["verdict"] in ("met", "missed") and f"setup on {one_shot['later_setups']} of 3 later frames" in row["measured"]
+    pytest.importorskip("open3d")
+    kept = targets.run_held(targets.HeldTarget("peer-open3d", 2), (16, 16), 3)
+    assert kept["later_setups"] == 0 and kept["first_setup_ran"]
+
+
+def test_every_kind_of_target_is_a_row_and_a_failure_says_why(monkeypatch):
+    monkeypatch.setattr(targets, "floors_of", lambda size: {})
+    monkeypatch.setattr(floors, "embree_native", lambda scene: {"seconds": 1e-4}, raising=False)
+    missing = targets.Target("trace", "peer-trimesh", 1, 1.8)
+    monkeypatch.setattr(targets, "run_pair", lambda *a: (_ for _ in ()).throw(RuntimeError("peer not here")))
+    record = targets.run([missing], (8, 8), 1, floor_targets=[targets.FloorTarget(1)],
+                         held_targets=[targets.HeldTarget("trace", 1)])
+    rows = targets.table(record)
+    assert [r["target"] for r in rows] == [missing.label, "trace vs Embree's native floor at n = 1",
+                                            "trace: frames after the first of a held level at n = 1"]
+    assert rows[0]["verdict"] == "not measured" and "RuntimeError: peer not here" in rows[0]["measured"]
+    assert all(r["verdict"] in VERDICTS and r["measured"] for r in rows)
+    assert "paired repeats" in record["intervals"]
+
+
+def test_every_target_names_a_registered_pair_and_the_issues_targets_are_there():
+    from renderers import METHODS, OURS
+
+    for t in targets.TARGETS:
+        assert t.ours in METHODS and t.peer in METHODS and (t.ratio is None or t.ratio > 1)
+    assert {t.label for t in targets.QUICK_TARGETS} <= {t.label for t in targets.TARGETS}
+    goals = {(t.ours, t.peer, t.n, tuple(t.ours_settings.items())): t.ratio for t in targets.TARGETS}
+    for n in (8, 10):
+        assert goals[("trace", "peer-open3d", n, ())] == 2.0 and goals[("raster", "peer-pyrender", n, ())] == 2.5
+    assert goals[("march", "peer-glsl-march", 10, ())] == goals[("march", "peer-glsl-march", 10, (("eps", 0.5),))] == 2.0
+    assert {t.n for t in targets.FLOOR_TARGETS} == {8, 10} and all(t.fraction == 0.7 for t in targets.FLOOR_TARGETS)
+    assert {t.method for t in targets.HELD_TARGETS} == set(OURS) and all(t.ratio == 1.2 for t in targets.HELD_TARGETS)
+    for peer in ("peer-mitsuba", "peer-numba-march", "peer-vtk"):  # the stronger peers join, reported
+        assert any(t.peer == peer for t in targets.TARGETS)
 
 
 def test_floors_are_positive_throughputs(gl_context):
@@ -32,11 +106,3 @@ def test_floors_are_positive_throughputs(gl_context):
     assert floors.embree_rays(scene, repeats=1)["rays"] == 32 * 32
     # The march floor counts every DE evaluation's folds: more folds, more time.
     assert floors.march_floor(1000, 10, 900, 1e9) > floors.march_floor(1000, 5, 900, 1e9) > 0
-
-
-def test_every_target_names_a_registered_pair():
-    from renderers import METHODS
-
-    for t in targets.TARGETS:
-        assert t.ours in METHODS and t.peer in METHODS and t.ratio > 1
-    assert {t.label for t in targets.QUICK_TARGETS} <= {t.label for t in targets.TARGETS}

@@ -103,6 +103,13 @@ BAD = [
     (["sweep", "--specs", "{tmp}/bad_method.json"], "unknown method 'rasterize'"),
     (["sweep", "--specs", "{tmp}/empty.json"], "non-empty JSON list"),
     (["sweep", "--group", "bogus"], "unknown group"),
+    (["report", "--path", "{tmp}/no_path_here"], "holds no results.jsonl"),
+    # the camera path
+    (["path", "--method", "peer-trimesh"], "invalid choice"),
+    (["path", "--n", "49"], "n must be from 0 to 48"),
+    (["path", "--frames", "0"], "--frames must be"),
+    (["path", "--rounds", "0"], "--rounds must be"),
+    (["path", "--out", "{tmp}/afile"], "is a file"),
     # mesh export
     (["mesh", "--n", "3", "--out", "{tmp}/level.txt"], "must end in one of"),
     (["mesh", "--n", "20", "--out", "{tmp}/big.ply"], "GiB"),
