@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -133,18 +132,7 @@ def run_one(spec: dict, cache_dir: Path, timeout: float = RUN_TIMEOUT_S) -> dict
     """One run in a fresh interpreter under its label's caches; a crash or timeout becomes a failed record."""
     with tempfile.TemporaryDirectory(prefix="path-") as scratch:
         env = label_env(spec["label"], Path(cache_dir), Path(scratch))
-        start = time.perf_counter()
-        try:
-            done = subprocess.run([sys.executable, "-m", "compare.bench.camera_path", json.dumps(spec)],
-                                  capture_output=True, text=True, timeout=timeout, env=env)
-        except subprocess.TimeoutExpired:
-            return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
-    wall = time.perf_counter() - start
-    if done.returncode != 0:
-        lines = (done.stderr or "").strip().splitlines() or [f"exit code {done.returncode}"]
-        return {"ok": False, "error": "killed (out of memory?)" if done.returncode < 0 else lines[-1],
-                "wall_s": wall}
-    return {"ok": True, "wall_s": wall, **json.loads(done.stdout.strip().splitlines()[-1])}
+        return sweeps.run_child("compare.bench.camera_path", spec, env, timeout)
 
 
 def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None) -> list[dict]:
@@ -168,13 +156,13 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None) -> list
             prime = {**spec, "frames": 1}
             result = run_one(prime, cache_dir)
             record = {"case_id": sweeps.case_id(spec, now), "priming": True, "spec": prime, "code": now, **result}
-            sweeps._append(out_dir / RESULTS, record)
+            sweeps.append_record(out_dir / RESULTS, record)
             primed.add(record["case_id"])
         if progress:
             progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
         record = {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec, "code": code_identity(),
                   **run_one(spec, cache_dir)}
-        sweeps._append(out_dir / RESULTS, record)
+        sweeps.append_record(out_dir / RESULTS, record)
         records.append(record)
     return [r for r in records if not r.get("priming")]
 

@@ -48,6 +48,11 @@ PEER_DIFFERENCES = {
 }
 
 
+# The peers the findings name (each against ours at its defaults); the table holds them all.
+FINDING_PEERS = ("peer-trimesh", "peer-pyrender", "peer-glsl-march", "peer-open3d", "peer-mitsuba", "peer-numba-march",
+                 "peer-vtk")
+
+
 def ok(records, group=None, method=None):
     return [r for r in records if r.get("ok") and (group is None or r["spec"]["group"] == group)
             and (method is None or r["spec"]["method"] == method)]
@@ -407,7 +412,7 @@ def findings(records) -> list[tuple[str, str]]:
     for r in ok(records, "peers"):
         ours = [o for o in ok(records, "cost") if o["spec"]["method"] == PEER_OF.get(r["spec"]["method"])
                 and o["spec"]["n"] == r["spec"]["n"] and o["spec"]["size"] == r["spec"]["size"]]
-        if ours and r["spec"]["method"] in ("peer-trimesh", "peer-pyrender", "peer-glsl-march") and not r["spec"]["settings"]:
+        if ours and r["spec"]["method"] in FINDING_PEERS and not r["spec"]["settings"]:
             verdict = compare_intervals(ci(ours[0]), ci(r))
             peers.append(f"{r['spec']['method']} {timing_cell(r, 'render_s')} against ours ({ours[0]['spec']['method']}) "
                          f"{timing_cell(ours[0], 'render_s')} at n = {r['spec']['n']}: "

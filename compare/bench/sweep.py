@@ -134,7 +134,8 @@ def load(out_dir: Path) -> list[dict]:
     return records
 
 
-def _append(path: Path, record: dict) -> None:
+def append_record(path: Path, record: dict) -> None:
+    """Append one record as a JSON line to ``path``, flushed and fsynced (a kill loses at most the line it cut)."""
     with open(path, "a") as file:
         file.write(json.dumps(record) + "\n")
         file.flush()
@@ -153,16 +154,22 @@ def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
     from .case import SCRATCH_CACHES
 
     child = {k: v for k, v in spec.items() if k != "group"}
-    start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="case-") as scratch:
         drjit = Path(scratch) / "drjit"
         drjit.mkdir()
         env = {**os.environ, **CHILD_ENV, "DRJIT_CACHE_DIR": str(drjit), SCRATCH_CACHES: str(drjit)}
-        try:
-            done = subprocess.run([sys.executable, "-m", "compare.bench.case", json.dumps(child)],
-                                  capture_output=True, text=True, timeout=timeout, env=env)
-        except subprocess.TimeoutExpired:
-            return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
+        return run_child("compare.bench.case", child, env, timeout)
+
+
+def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:
+    """``python -m module '<spec as JSON>'`` in a fresh interpreter: its last stdout line (a JSON record) with
+    ``ok`` and ``wall_s``, or a failed record (a crash, a kill, a timeout) saying why."""
+    start = time.perf_counter()
+    try:
+        done = subprocess.run([sys.executable, "-m", module, json.dumps(spec)],
+                              capture_output=True, text=True, timeout=timeout, env=env)
+    except subprocess.TimeoutExpired:
+        return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
     wall = time.perf_counter() - start
     if done.returncode != 0:
         lines = (done.stderr or "").strip().splitlines() or [f"exit code {done.returncode}"]
@@ -219,7 +226,7 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
             run = spec if r == 0 else {**spec, "error": False}
             code = code_identity()  # now, not at the start: a change mid-sweep shows in the records it made
             record = {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code, **run_one(run)}
-            _append(path, record)
+            append_record(path, record)
             records.append(record)
             bar.advance(record.get("wall_s", 0.0))
     return records

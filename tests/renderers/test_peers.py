@@ -178,26 +178,16 @@ def test_missing_package_raises_peer_unavailable(monkeypatch):
         trimesh_ray.render(Scene(1, default_camera(8, 8)))
 
 
-@pytest.mark.parametrize("method", ["peer-open3d", "peer-mitsuba"])
-def test_ray_casting_peers_match_trace_and_exact(scene, refs, method):
+@pytest.mark.parametrize("method, p50_max", [("peer-open3d", 1e-6), ("peer-mitsuba", 1e-6), ("peer-vtk", 1e-5)])
+def test_stronger_mesh_peers_match_trace_and_exact_normals_included(scene, refs, method, p50_max):
     pytest.importorskip(KEPT_PEERS[method])
     frame = renderers.render(method, scene)
     _conventions(frame, method)
     assert frame.stats["threads"] >= 1 and frame.stats["triangles"] == 4 * 4**3
+    if method == "peer-vtk":  # EGL headless, in its own process; normals from its colour codes
+        assert frame.stats["window"] == "vtkEGLRenderWindow" and frame.stats["ipc_s"] >= 0
     for ref in ("trace", "exact"):
-        m = _agree(frame, refs[ref], off_edge_max=0, p50_max=1e-6)
-        assert m["count"] == 0, m
-    both = frame.hit & refs["trace"].hit
-    np.testing.assert_allclose(frame.normal[both], refs["trace"].normal[both], atol=1e-6)
-
-
-def test_vtk_matches_trace_and_exact_with_normals_from_its_colour_codes(scene, refs):
-    pytest.importorskip("vtkmodules")
-    frame = renderers.render("peer-vtk", scene)
-    _conventions(frame, "peer-vtk")
-    assert frame.stats["window"] == "vtkEGLRenderWindow" and frame.stats["ipc_s"] >= 0
-    for ref in ("trace", "exact"):
-        m = _agree(frame, refs[ref], off_edge_max=0, p50_max=1e-5)
+        m = _agree(frame, refs[ref], off_edge_max=0, p50_max=p50_max)
         assert m["count"] == 0, m
     both = frame.hit & refs["trace"].hit
     np.testing.assert_allclose(frame.normal[both], refs["trace"].normal[both], atol=1e-6)
