@@ -6,16 +6,19 @@ over as Dr.Jit arrays and evaluates one ``ray_intersect``: ``si.t`` (ray
 distance for unit directions, inf on a miss), ``si.n`` (the geometric
 normal, from the winding: outward) and ``si.is_valid()``.
 
-Dr.Jit traces the Python calls into a kernel and compiles it with LLVM at
-the first evaluation. The first frame therefore casts once in its setup
-(``jit_s``: tracing, compiling or loading the kernel from Dr.Jit's on-disk
-cache, and one cast) before its timed cast; later frames reuse the compiled
-kernel from memory. Each frame's ``stats["jit"]`` counts the kernels it
-launched and how many of them had to be compiled (from Dr.Jit's kernel
-history), so the claim "later frames compile nothing" is measured, not
-assumed. The eye goes in as a full array, not a Python float: a float is
-baked into the kernel as a literal and every new camera compiled again
-(measured: a compile on every other frame).
+Dr.Jit traces the Python calls into kernels and compiles them with LLVM at
+their first evaluation: the cast's, and the copies that hand its arrays to
+numpy. The first frame therefore draws once whole in its setup (``jit_s``:
+tracing, compiling or loading the kernels from Dr.Jit's on-disk cache, and
+one frame's work) before its timed frame; every timed frame reuses the
+compiled kernels from memory. Each frame's ``stats["jit"]`` counts the
+kernels it launched and how many had to be compiled (Dr.Jit's kernel
+history, kept on from the start since the JIT's flags are part of a
+kernel's key), so "no timed frame compiles" is measured, not assumed
+(measured: a warm-up of the cast alone left the numpy copies to compile in
+the first timed frame, 0.2 s). The eye goes in as a full array, not a
+Python float: a float is baked into the kernel as a literal and new
+cameras compiled again (measured: a compile on every other frame).
 """
 from __future__ import annotations
 
@@ -77,8 +80,11 @@ class MitsubaRenderer(KeptPeer):
             params.update()
             self.mitsuba_scene = mi.load_dict({"type": "scene", "mesh": mesh})
             dr.eval()
-        with setup("jit_s"):  # trace and compile (or load) the kernel, on this camera's rays
-            self.cast(self.rays(scene))
+        # Kernel history on for good: the JIT's flags are part of a kernel's cache key, so turning it on
+        # for the timed casts only would compile their kernel again in the first frame's span.
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        with setup("jit_s"):  # trace and compile (or load) the kernels, a whole frame of this camera's rays
+            self.trace(scene, Timer())
         self.triangles = len(faces)
         self.scene_bytes = int(vertices.nbytes + faces.nbytes)
 
@@ -94,25 +100,28 @@ class MitsubaRenderer(KeptPeer):
         self.dr.eval(*found)
         return found
 
-    def draw(self, scene: Scene, setup: Timer) -> Frame:
-        dr = self.dr
-        dr.set_flag(dr.JitFlag.KernelHistory, True)
-        dr.kernel_history()  # empties the history: what follows is this frame's
-        span = Timer()
+    def trace(self, scene: Scene, span: Timer) -> tuple:
+        """Depth, normal and status of ``scene``'s camera rays, each part timed into ``span``."""
         with span("rays_s"):
             ray = self.rays(scene)
         with span("cast_s"):
             t, n, valid = self.cast(ray)
-        with span("convert_s"):
+        with span("convert_s"):  # to numpy: Dr.Jit runs its own (compiled) copy kernels here
             hit = np.asarray(valid)
             depth = np.where(hit, np.asarray(t), np.inf)
             normal = np.where(hit[:, None], np.asarray(n).T, np.float32(0))
             status = np.where(hit, HIT, MISS)
+        return depth, normal, status
+
+    def draw(self, scene: Scene, setup: Timer) -> Frame:
+        dr = self.dr
+        dr.kernel_history()  # empties the history: what follows is this frame's
+        span = Timer()
+        depth, normal, status = self.trace(scene, span)
         kernels = [k for k in dr.kernel_history() if "cache_hit" in k]
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
         jit = {"kernels": len(kernels), "compiled": sum(not k["cache_hit"] for k in kernels),
                "compile_ms": float(sum(k.get("backend_time", 0.0) for k in kernels))}
-        stats = cost(setup.parts, span.parts, triangles=self.triangles, rays=len(hit), scene_bytes=self.scene_bytes,
+        stats = cost(setup.parts, span.parts, triangles=self.triangles, rays=len(status), scene_bytes=self.scene_bytes,
                      threads=int(dr.thread_count()), variant=VARIANT, jit=jit,
                      mitsuba_version=self.mi.__version__, drjit_version=dr.__version__,
                      normal="si.n (the geometric normal, from the winding)")

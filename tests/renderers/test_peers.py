@@ -235,13 +235,13 @@ def test_a_kept_peer_builds_once_and_draws_what_a_one_shot_render_draws(method, 
             np.testing.assert_array_equal(getattr(frame, name), getattr(once, name), err_msg=name)
 
 
-def test_mitsuba_compiles_its_kernel_once_and_later_cameras_compile_nothing():
+def test_mitsuba_compiles_its_kernels_in_setup_and_no_timed_cast_compiles():
     pytest.importorskip("mitsuba")
     with renderers.open("peer-mitsuba", 2) as kept:
         frames = [kept.render(Camera(eye=(3.0, 2.0, 4.0 + 0.1 * k), target=(0, 0, 0), fov=40, width=24, height=16))
                   for k in range(3)]
-    assert "jit_s" in frames[0].stats["setup_parts"]
-    for frame in frames[1:]:
+    assert "jit_s" in frames[0].stats["setup_parts"]  # the first frame compiles in its setup, not in its span
+    for frame in frames:
         assert frame.stats["jit"]["kernels"] >= 1 and frame.stats["jit"]["compiled"] == 0, frame.stats["jit"]
 
 
