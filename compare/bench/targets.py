@@ -234,8 +234,12 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
               "held": each("held", held_targets, run_held)}
     if progress:
         progress("floors ...")
+    import os
+
+    cache = "off" if os.environ.get("MESA_SHADER_CACHE_DISABLE", "").lower() in ("1", "true", "yes") else "on"
     return {**record, "floors": floors_of(size), "machine": machine(), "gl": gl.renderer_info(),
-            "versions": versions(), "date": now(), "size": list(size), "repeats": repeats, "intervals": INTERVALS}
+            "versions": versions(), "date": now(), "size": list(size), "repeats": repeats, "intervals": INTERVALS,
+            "mesa_shader_cache": cache}
 
 
 def verdict(result) -> str:

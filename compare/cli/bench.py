@@ -119,7 +119,8 @@ def cmd_bench(args) -> int:
                          floor_targets=targets.QUICK_FLOOR_TARGETS if args.quick else targets.FLOOR_TARGETS,
                          held_targets=targets.QUICK_HELD_TARGETS if args.quick else targets.HELD_TARGETS)
     print(f"{record['gl'].get('GL_RENDERER')} on {record['machine']['cpu']} ({record['machine']['cores']} cores), "
-          f"{args.size[0]}x{args.size[1]}, {args.repeats} repeats each; figures: {record['intervals']}")
+          f"{args.size[0]}x{args.size[1]}, {args.repeats} repeats each, Mesa's shader cache {record['mesa_shader_cache']}; "
+          f"figures: {record['intervals']}")
     print_table(targets.table(record))
     print_table(targets.floor_rows(record))
     write_outputs(args.out, {"bench.json": lambda p: p.write_text(json_text(record))})

@@ -109,3 +109,17 @@ def test_the_real_time_claim_reads_sustained_path_fps_or_says_not_measured():
     tops = found["numbers"]["top_60fps_at_largest"]
     assert tops == {"raster": 6, "trace": None, "march": 8}  # raster at n = 8: 20 fps
     assert found["verdict"] == "holds in part" and "march to n = 8" in found["figure"]
+
+
+def test_the_path_command_prints_every_case_and_its_crossovers(tmp_path, capsys):
+    from compare.cli import main
+
+    argv = ["path", "--method", "trace", "--method", "raster", "--n", "1", "--frames", "2", "--size", "16x16",
+            "--rounds", "1", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "an orbit of 2 frames at 16x16, 1 rounds" in out and "fps with colour (calls)" in out
+    rows = [line.split() for line in out.splitlines() if "OneShot" in line]
+    assert sorted((r[0], r[2]) for r in rows) == [("raster", "cold"), ("raster", "warm"), ("trace", "cold"),
+                                                  ("trace", "warm")]
+    assert "raster vs trace at n = 1 (cold): F = 1: " in out and (tmp_path / camera_path.RESULTS).is_file()
