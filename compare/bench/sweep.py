@@ -91,9 +91,12 @@ def grid(quick: bool = False) -> list[dict]:
                 add(method, n, case_size=list(side), group="resolution")
     # Each peer against ours on the same scene, rays and mesh; pyrender both as
     # a user gets it (4x multisampling) and single-sampled like ours; our trace
-    # on one thread beside trimesh's one call.
+    # on one thread beside trimesh's one call; the stronger peers (Open3D,
+    # Mitsuba, numba, VTK) and the plain GLSL marcher at the same level.
     for method, settings in (("peer-trimesh", {}), ("peer-pyrender", {}), ("peer-pyrender", {"multisample": False}),
-                             ("peer-numpy-march", {}), ("trace", {"threads": 1})):
+                             ("peer-numpy-march", {}), ("trace", {"threads": 1}), ("peer-open3d", {}),
+                             ("peer-mitsuba", {}), ("peer-numba-march", {}), ("peer-vtk", {}),
+                             ("peer-glsl-march", {})):
         add(method, pareto_n, settings, group="peers")
     return specs
 
@@ -131,7 +134,8 @@ def load(out_dir: Path) -> list[dict]:
     return records
 
 
-def _append(path: Path, record: dict) -> None:
+def append_record(path: Path, record: dict) -> None:
+    """Append one record as a JSON line to ``path``, flushed and fsynced (a kill loses at most the line it cut)."""
     with open(path, "a") as file:
         file.write(json.dumps(record) + "\n")
         file.flush()
@@ -139,12 +143,30 @@ def _append(path: Path, record: dict) -> None:
 
 
 def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
-    """Run one case in a fresh interpreter; a crash or timeout becomes a failed record."""
+    """Run one case in a fresh interpreter; a crash or timeout becomes a failed record.
+
+    Dr.Jit's on-disk kernel cache goes to a fresh folder of the case's own
+    (which the case empties between repeats: ``case.SCRATCH_CACHES``), so no
+    case starts from kernels another compiled.
+    """
+    import tempfile
+
+    from .case import SCRATCH_CACHES
+
     child = {k: v for k, v in spec.items() if k != "group"}
-    env = {**os.environ, **CHILD_ENV}
+    with tempfile.TemporaryDirectory(prefix="case-") as scratch:
+        drjit = Path(scratch) / "drjit"
+        drjit.mkdir()
+        env = {**os.environ, **CHILD_ENV, "DRJIT_CACHE_DIR": str(drjit), SCRATCH_CACHES: str(drjit)}
+        return run_child("compare.bench.case", child, env, timeout)
+
+
+def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:
+    """``python -m module '<spec as JSON>'`` in a fresh interpreter: its last stdout line (a JSON record) with
+    ``ok`` and ``wall_s``, or a failed record (a crash, a kill, a timeout) saying why."""
     start = time.perf_counter()
     try:
-        done = subprocess.run([sys.executable, "-m", "compare.bench.case", json.dumps(child)],
+        done = subprocess.run([sys.executable, "-m", module, json.dumps(spec)],
                               capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired:
         return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
@@ -204,7 +226,7 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
             run = spec if r == 0 else {**spec, "error": False}
             code = code_identity()  # now, not at the start: a change mid-sweep shows in the records it made
             record = {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code, **run_one(run)}
-            _append(path, record)
+            append_record(path, record)
             records.append(record)
             bar.advance(record.get("wall_s", 0.0))
     return records
@@ -306,7 +328,7 @@ def selected(quick: bool, groups=None) -> list[dict]:
 
 # Every key a case spec may hold, with its default ("method" and "n" have none).
 SPEC_DEFAULTS = {"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1,
-                 "camera": {}, "error": True, "error_samples": None}
+                 "camera": {}, "error": True, "error_samples": None, "warm": False}
 SPEC_EXAMPLE = ('[{"method": "march", "n": 12, "size": [600, 600], "settings": {"eps": 0.003}, '
                 '"camera": {"eye": [3, 2.2, 3.8]}, "repeats": 3}]')
 
@@ -344,8 +366,9 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
     _whole(out["warmup"], f"{where}: warmup", 0, 100)
     if "error_samples" in out:
         _whole(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
-    if not isinstance(out["error"], bool):
-        raise ValueError(f"{where}: error must be true or false, got {out['error']!r}")
+    for key in ("error", "warm"):
+        if not isinstance(out[key], bool):
+            raise ValueError(f"{where}: {key} must be true or false, got {out[key]!r}")
     for key in ("settings", "camera"):
         if not isinstance(out[key], dict):
             raise ValueError(f"{where}: {key} must be an object, got {out[key]!r}")
