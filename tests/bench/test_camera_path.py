@@ -34,7 +34,8 @@ def test_the_grids_hold_each_technique_level_and_label():
 def test_a_run_records_every_frame_and_stops_at_its_budget():
     spec = {"method": "trace", "n": 1, "size": [16, 16], "frames": 4, "label": "cold", "budget_s": 60}
     run = camera_path.run_path(spec)
-    assert run["frames_done"] == 4 and not run["cut_short"] and run["renderer"] == "OneShot"
+    assert run["frames_done"] == 4 and not run["cut_short"] and run["renderer"] != "OneShot"
+    assert run["frames"]["setup_ran"] == [True, False, False, False]  # trace keeps its level
     for key in ("call_s", "render_s", "setup_s", "setup_ran"):
         assert len(run["frames"][key]) == 4
     assert all(c >= r for c, r in zip(run["frames"]["call_s"], run["frames"]["render_s"]))
@@ -119,7 +120,8 @@ def test_the_path_command_prints_every_case_and_its_crossovers(tmp_path, capsys)
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "an orbit of 2 frames at 16x16, 1 rounds" in out and "fps with colour (calls)" in out
-    rows = [line.split() for line in out.splitlines() if "OneShot" in line]
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] in (["raster"], ["trace"])
+            and line.split()[2:3] in (["cold"], ["warm"])]
     assert sorted((r[0], r[2]) for r in rows) == [("raster", "cold"), ("raster", "warm"), ("trace", "cold"),
                                                   ("trace", "warm")]
     assert "raster vs trace at n = 1 (cold): F = 1: " in out and (tmp_path / camera_path.RESULTS).is_file()

@@ -1,11 +1,9 @@
 """The demo keeps renderers (compare.demo.kept): moving the camera over a level it holds builds nothing.
 
-A build is a frame whose stats say ``setup_ran``. Until our techniques keep
-what they build (``renderers.open`` serving them with ``kept.OneShot``, which
-builds every frame), the real n = 10 test is an expected failure, strict:
-it starts passing, and must, the day the technique's module gets its own
-``open``. The demo's side is held now with a fake kept method (a module
-``open`` patched in) and with a kept peer.
+A build is a frame whose stats say ``setup_ran``. Each of our techniques
+keeps its level (its module's ``open``); the demo's own bookkeeping (one
+renderer per level and settings, built once) is held with a fake kept method
+(a module ``open`` patched in, counting opens) and with a kept peer.
 """
 from __future__ import annotations
 
@@ -33,35 +31,31 @@ def builds_while_moving(method: str, n: int, comparison=None) -> tuple[int, int]
     return sum(bool(r["stats"]["setup_ran"]) for r in records), comparison.kept.stats()["builds"]
 
 
-def keeps(method: str) -> bool:
-    return hasattr(registry.module(method), "open")
-
-
 @pytest.mark.gl
-@pytest.mark.parametrize("method", [
-    pytest.param(m, marks=pytest.mark.xfail(not keeps(m), strict=True,
-                                            reason=f"{m} is served one-shot (kept.OneShot: setup every frame) "
-                                                   f"until its module gets an open of its own"))
-    for m in ("trace", "march")])
+@pytest.mark.parametrize("method", ["raster", "trace", "march"])
 def test_moving_the_camera_at_n_10_builds_the_level_once(method):
     in_records, counted = builds_while_moving(method, 10)
     assert in_records == counted == 1
 
 
+_MARCH_OPEN = registry.module("march").open  # march's own, before a test patches a counting one in
+
+
 class _Counting(Renderer):
-    """A fake kept method: draws with march's one-shot render, but builds (setup_ran) only at its first frame."""
+    """A kept method that counts how often the demo opens it: march's kept renderer inside."""
 
     opened = 0
 
     def __init__(self, n, effects, **settings):  # a module's open(n, effects, **checked_settings)
         super().__init__("march", n, effects, settings)
         type(self).opened += 1
-        self.built = False
+        self.inner = _MARCH_OPEN(n, effects, **settings)
 
     def _render(self, scene):
-        frame = registry.module("march").render(scene, **self.settings)
-        frame.stats["setup_ran"], self.built = not self.built, True
-        return frame
+        return self.inner.render(scene.camera)
+
+    def _release(self):
+        self.inner.close()
 
 
 @pytest.mark.gl
