@@ -91,3 +91,107 @@ def compare_intervals(a, b) -> str:
     if a[0] > b[1]:
         return "slower"
     return "indistinguishable"
+
+
+# ---------------------------------------------------------------- processes as the unit of replication
+#
+# A timed case runs in k fresh processes with a few repeats each. Repeats inside one process share its
+# layout, JIT and frequency, so they are not independent draws: the process is the unit. Each process
+# contributes its median; intervals and tests are on those k medians, in log space (a time is positive
+# and its spread multiplicative), with Student's t (scipy), which holds its level for k >= 5 or so where
+# a percentile bootstrap of k values does not.
+
+
+def process_medians(groups) -> np.ndarray:
+    """The median of each non-empty group (a process's repeats)."""
+    return np.array([np.median(np.asarray(g, dtype=np.float64)) for g in groups if len(g)])
+
+
+def log_t_interval(medians, level: float = 0.95) -> tuple:
+    """Geometric mean of positive process medians (the last axis) and its two-sided ``level`` Student t
+    interval (scipy's, on the logs): ``(center, low, high)``, arrays over the leading axes."""
+    from scipy import stats
+
+    logs = np.log(np.asarray(medians, dtype=np.float64))
+    found = stats.ttest_1samp(logs, 0.0, axis=-1).confidence_interval(level)
+    return np.exp(logs.mean(axis=-1)), np.exp(found.low), np.exp(found.high)
+
+
+def center_interval(groups, level: float = 0.95) -> dict:
+    """The typical process's time and its interval, from grouped repeats.
+
+    Returns ``center`` (the geometric mean of the process medians), ``ci`` (its two-sided ``level``
+    t interval, :func:`log_t_interval`; nan below 2 processes), ``processes``,
+    ``between_cv`` (the standard deviation of the log process medians: the spread between processes,
+    as a fraction) and ``within_cv`` (the median over processes of the standard deviation of the log
+    repeats, nan with one repeat a process).
+    """
+    medians = process_medians(groups)
+    if not len(medians) or np.any(medians <= 0):
+        return {"center": math.nan, "ci": [math.nan, math.nan], "processes": int(len(medians)),
+                "between_cv": math.nan, "within_cv": math.nan}
+    center, low, high = log_t_interval(medians, level) if len(medians) >= 2 else (
+        np.exp(np.log(medians).mean()), math.nan, math.nan)
+    between = float(np.std(np.log(medians), ddof=1)) if len(medians) >= 2 else math.nan
+    within = [np.std(np.log(np.asarray(g, dtype=np.float64)), ddof=1) for g in groups if len(g) >= 2]
+    return {"center": float(center), "ci": [float(low), float(high)], "processes": int(len(medians)),
+            "between_cv": between, "within_cv": float(np.median(within)) if within else math.nan}
+
+
+def two_samples(a, b, margin: float, level: float = 0.95) -> dict:
+    """Positive process medians ``a`` against ``b`` (the last axis; leading axes are many comparisons at
+    once): the raw p-values of the difference (two-sided Mann-Whitney U, exact for small samples) and of
+    equivalence (TOST: two one-sided Welch t-tests on the logs that a / b lies inside
+    ``[1 / (1 + margin), 1 + margin]``, the larger p), the ratio of geometric means and its Welch
+    ``level`` interval. All from scipy.stats."""
+    from scipy import stats
+
+    la, lb = np.log(np.asarray(a, dtype=np.float64)), np.log(np.asarray(b, dtype=np.float64))
+    delta = math.log1p(margin)
+    found = stats.ttest_ind(la, lb, equal_var=False, axis=-1).confidence_interval(level)
+    lower = stats.ttest_ind(la, lb - delta, equal_var=False, alternative="greater", axis=-1).pvalue
+    upper = stats.ttest_ind(la, lb + delta, equal_var=False, alternative="less", axis=-1).pvalue
+    return {"p_difference": stats.mannwhitneyu(a, b, alternative="two-sided", axis=-1).pvalue,
+            "p_equivalence": np.maximum(lower, upper), "ratio": np.exp(la.mean(axis=-1) - lb.mean(axis=-1)),
+            "ratio_ci": (np.exp(found.low), np.exp(found.high))}
+
+
+def two_cases(a_groups, b_groups, margin: float, level: float = 0.95) -> dict:
+    """Case a against case b, each a list of processes' repeats: :func:`two_samples` of their process
+    medians, as plain numbers with ``processes`` and ``margin``.
+
+    Fewer than two processes a side: every p-value is 1 (nothing decided) and the interval nan.
+    """
+    a, b = process_medians(a_groups), process_medians(b_groups)
+    out = {"processes": [int(len(a)), int(len(b))], "p_difference": 1.0, "p_equivalence": 1.0,
+           "ratio": math.nan, "ratio_ci": [math.nan, math.nan], "margin": margin}
+    if not (len(a) and len(b)) or np.any(a <= 0) or np.any(b <= 0):
+        return out
+    if len(a) < 2 or len(b) < 2:
+        return {**out, "ratio": float(np.exp(np.log(a).mean() - np.log(b).mean()))}
+    found = two_samples(a, b, margin, level)
+    return {**out, "p_difference": float(found["p_difference"]), "p_equivalence": float(found["p_equivalence"]),
+            "ratio": float(found["ratio"]), "ratio_ci": [float(v) for v in found["ratio_ci"]]}
+
+
+def holm(pvalues) -> np.ndarray:
+    """Holm's step-down adjusted p-values (family-wise error control; scipy has only BH's FDR)."""
+    p = np.asarray(pvalues, dtype=np.float64)
+    order = np.argsort(p)
+    stepped = np.maximum.accumulate((len(p) - np.arange(len(p))) * p[order])
+    out = np.empty_like(p)
+    out[order] = np.minimum(stepped, 1.0)
+    return out
+
+
+FASTER, SLOWER, EQUIVALENT, NOT_DECIDED = "faster", "slower", "equivalent", "not decided"
+
+
+def decide(p_difference: float, p_equivalence: float, ratio: float, alpha: float) -> str:
+    """A verdict on a against b from Holm-adjusted p-values: faster / slower where the difference test
+    rejects, equivalent where the equivalence test does, otherwise not decided."""
+    if p_difference <= alpha:
+        return FASTER if ratio < 1 else SLOWER
+    if p_equivalence <= alpha:
+        return EQUIVALENT
+    return NOT_DECIDED

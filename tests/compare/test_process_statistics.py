@@ -1,0 +1,97 @@
+"""The sampling scheme simulated: processes x repeats with 10-15% spread between processes.
+
+The intervals and tests of compare.stats are judged on data whose truth is known: each
+simulated case is a true time, each process draws its own level around it (lognormal,
+10-15% between processes), each repeat its own noise inside the process (with occasional
+slow spikes). The stated 95% must cover the truth about 95% of the time, and identical
+cases must be called different at most alpha of the time; the old scheme (3 processes, a
+nested bootstrap) is shown to fall short, so the check can fail. The simulations run many
+cases at once through the same functions the report calls (their ``axis`` form).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from compare import stats
+
+TRUTH = 0.030  # seconds: the geometric mean of the process levels
+# Allowed distance of a simulated rate from its nominal level: 3 standard errors of a
+# proportion near 0.95 over TRIALS trials (0.007 at 10,000), rounded up.
+TRIALS, SLACK = 10_000, 0.01
+
+
+def simulate(rng, trials, processes, repeats, between, within=0.05, spike_rate=0.1):
+    """``trials`` cases of ``processes`` x ``repeats`` times: per-process levels, per-repeat noise, spikes."""
+    levels = TRUTH * np.exp(rng.normal(0, between, (trials, processes, 1)))
+    noise = np.exp(rng.normal(0, within, (trials, processes, repeats)))
+    spikes = 1 + (rng.random(noise.shape) < spike_rate) * rng.exponential(0.3, noise.shape)  # a slow repeat now and then
+    return levels * noise * spikes
+
+
+def medians(times):
+    return np.median(times, axis=-1)
+
+
+@pytest.mark.parametrize("between, repeats", [(0.10, 2), (0.15, 2), (0.10, 3), (0.15, 3)])
+def test_the_stated_interval_covers_95_percent(between, repeats):
+    rng = np.random.default_rng(7)
+    _, low, high = stats.log_t_interval(medians(simulate(rng, TRIALS, 10, repeats, between)), 0.95)
+    # The truth of the scheme: the geometric mean of the process medians' distribution (spikes shift it).
+    truth = np.exp(np.log(medians(simulate(rng, 200_000 // 10, 10, repeats, between))).mean())
+    coverage = np.mean((low <= truth) & (truth <= high))
+    assert abs(coverage - 0.95) <= SLACK, coverage
+
+
+def test_center_interval_is_the_t_interval_of_one_case():
+    rng = np.random.default_rng(1)
+    case = simulate(rng, 1, 10, 2, 0.12)[0]
+    found = stats.center_interval(list(case))
+    center, low, high = stats.log_t_interval(medians(case))
+    assert found["ci"] == [pytest.approx(low), pytest.approx(high)] and found["center"] == pytest.approx(center)
+    assert found["processes"] == 10 and 0.03 < found["between_cv"] < 0.3
+
+
+def test_the_old_scheme_falls_short():
+    """3 processes x 2 repeats with the nested percentile bootstrap: the coverage the issue found (~82%)."""
+    rng = np.random.default_rng(7)
+    cases = simulate(rng, 100, 3, 2, 0.12)
+    truth = np.exp(np.log(medians(simulate(rng, 20_000, 3, 2, 0.12))).mean())
+    covered = [low <= truth <= high for low, high in (stats.bootstrap_median_ci(list(c), resamples=100) for c in cases)]
+    assert np.mean(covered) < 0.90, np.mean(covered)
+
+
+def test_identical_cases_are_rarely_called_different_and_holm_keeps_the_family():
+    rng = np.random.default_rng(11)
+    a, b = (medians(simulate(rng, TRIALS, 10, 2, 0.12)) for _ in range(2))
+    p = stats.two_samples(a, b, margin=0.10)["p_difference"]
+    assert np.mean(p <= 0.05) <= 0.05 + SLACK
+    # Families of 100 identical comparisons: Holm lets any be called different in at most 1 family in 20.
+    families = p.reshape(-1, 100)
+    assert np.mean([np.any(stats.holm(f) <= 0.05) for f in families]) <= 0.05 + 0.05
+
+
+def test_a_real_difference_is_found_with_its_effect_size():
+    rng = np.random.default_rng(3)
+    fast, slow = simulate(rng, 1, 10, 2, 0.10)[0], 1.3 * simulate(rng, 1, 10, 2, 0.10)[0]
+    found = stats.two_cases(list(fast), list(slow), margin=0.10)
+    assert found["p_difference"] < 0.01
+    assert found["ratio_ci"][0] < 1 / 1.3 < found["ratio_ci"][1] < 1
+    assert stats.decide(found["p_difference"], found["p_equivalence"], found["ratio"], 0.05) == stats.FASTER
+
+
+def test_equivalence_needs_evidence_not_noise():
+    """TOST: identical tight cases are equivalent within 10%; noisy ones stay not decided (noise is no support)."""
+    rng = np.random.default_rng(5)
+    tight = stats.two_samples(*(medians(simulate(rng, 200, 10, 2, 0.03, within=0.02, spike_rate=0)) for _ in range(2)), margin=0.10)
+    assert np.mean(tight["p_equivalence"] <= 0.05) > 0.9
+    noisy = stats.two_samples(*(medians(simulate(rng, 200, 10, 2, 0.4)) for _ in range(2)), margin=0.10)
+    assert np.mean(noisy["p_equivalence"] <= 0.05) < 0.05 + 0.03
+    assert stats.decide(1.0, 0.5, 1.0, 0.05) == stats.NOT_DECIDED
+    few = stats.two_cases([[1.0]], [[1.0]], margin=0.10)
+    assert few["p_difference"] == few["p_equivalence"] == 1.0
+
+
+def test_holm_against_a_worked_example():
+    # sorted p 0.005, 0.01, 0.03, 0.04 over m = 4: 4 x 0.005, 3 x 0.01, max(2 x 0.03, 0.03), max(0.04, 0.06)
+    np.testing.assert_allclose(stats.holm([0.01, 0.04, 0.03, 0.005]), [0.03, 0.06, 0.06, 0.02])
