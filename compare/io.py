@@ -134,6 +134,61 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "code": code_identity()}
 
 
+
+# Environment variables that size a thread pool: llvmpipe's, OpenMP's, the BLAS libraries numpy may use.
+THREAD_ENV = ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def _read(path: str) -> str | None:
+    try:
+        with open(path) as file:
+            return file.read().strip()
+    except OSError:
+        return None
+
+
+def machine_state() -> dict:
+    """What the machine is doing now, where the kernel lets us read it (None where it does not).
+
+    ``load``: the 1, 5 and 15-minute load averages; ``cpu_jiffies``: the ``cpu`` line of /proc/stat
+    (user, nice, system, idle, iowait, irq, softirq, steal): two of them give the share of time stolen
+    by a hypervisor between them (:func:`steal_share`); ``mhz``: each core's current frequency
+    (cpufreq, else /proc/cpuinfo's); ``governor``: cpufreq's scaling governor; ``thread_env``: the
+    variables that size thread pools; ``thread_pools``: threadpoolctl's view of numpy's BLAS/OpenMP
+    pools where threadpoolctl is installed.
+    """
+    cores = os.cpu_count() or 1
+    stat = _read("/proc/stat")
+    jiffies = [int(v) for v in stat.splitlines()[0].split()[1:9]] if stat else None
+    mhz = [_read(f"/sys/devices/system/cpu/cpu{k}/cpufreq/scaling_cur_freq") for k in range(cores)]
+    if all(v is not None for v in mhz):
+        mhz = [int(v) / 1e3 for v in mhz]
+    else:
+        info = _read("/proc/cpuinfo") or ""
+        mhz = [float(line.split(":", 1)[1]) for line in info.splitlines() if line.startswith("cpu MHz")] or None
+    try:
+        from threadpoolctl import threadpool_info
+
+        pools = [{k: p.get(k) for k in ("user_api", "internal_api", "num_threads")} for p in threadpool_info()]
+    except ImportError:
+        pools = None
+    return {"time": time.time(), "load": list(os.getloadavg()), "cores": cores, "cpu_jiffies": jiffies, "mhz": mhz,
+            "governor": _read("/sys/devices/system/cpu/cpu0/cpufreq/scaling_governor"),
+            "thread_env": {k: os.environ.get(k) for k in THREAD_ENV}, "thread_pools": pools}
+
+
+def steal_share(before: dict, after: dict) -> float | None:
+    """The share of CPU time a hypervisor stole between two :func:`machine_state` readings (None unreadable)."""
+    a, b = before.get("cpu_jiffies"), after.get("cpu_jiffies")
+    if not a or not b or sum(b) <= sum(a):
+        return None
+    return (b[7] - a[7]) / (sum(b) - sum(a))
+
+
+def under_load(before: dict, after: dict, per_core: float) -> bool:
+    """Whether the 1-minute load average before or after exceeded ``per_core`` times the cores."""
+    return max(before["load"][0], after["load"][0]) > per_core * before["cores"]
+
 # The code whose results a record holds: what draws (the renderers) and what is drawn (the scenes).
 SOURCE_ROOTS = ("renderers", "scenes")
 SOURCE_SUFFIXES = (".py", ".glsl", ".frag", ".vert", ".comp")

@@ -4,23 +4,24 @@ Each claim is a :class:`compare.bench.protocol.Claim` measured from the
 records alone (``Inputs.records``, :func:`compare.bench.sweep.aggregate`'s
 pooled cases; the real-time claim from the camera path's summaries,
 ``Inputs.path``), so it costs nothing to judge and a stored record gives the
-same verdict; every ranking rests on disjoint bootstrap intervals
-(:func:`compare.stats.compare_intervals`), as in :mod:`compare.bench.costs`.
+same verdict; every ranking rests on the report's Holm-corrected family of
+rank tests (:mod:`compare.bench.verdicts`), sameness on an equivalence test
+with the margin of ``rules.toml``; "not decided" is an outcome, never support.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from scenes import default_camera
-
-from ..stats import compare_intervals
-from . import costs
+from ..stats import FASTER, SLOWER
+from . import costs, rules, verdicts
 from .protocol import (
     DOES_NOT_HOLD,
     HOLDS,
     IN_PART,
+    NOT_DECIDED,
     PATH,
     SWEEP,
+    TIMED_OUTCOMES,
     Claim,
     Measured,
     number,
@@ -42,105 +43,118 @@ TECHNIQUES = ("raster", "trace", "march")
 # march's cost against n, at matched error (seed 000)
 # --------------------------------------------------------------------------
 
-MARCH_COST_RULE = ("The rule: holds when march's render time at the top matched level is indistinguishable from the "
-                   "lowest (intervals overlap); in part when it grows, but by less than the square root of the mesh's "
-                   "per-level growth (a cost in the fold count n grows by a constant per level, one in the triangle "
-                   "count 4x per level); does not hold otherwise.")
+MARCH_COST_RULE = ("The rule: holds when march's render time at the top resolved level is equivalent to the lowest "
+                   "level's (TOST on the log ratio of process medians, margin rules.toml's equivalence_margin, Holm "
+                   "over the equivalence family); in part when it is decided slower (rank test, Holm over the report's "
+                   "family) but grows per level by less than the square root of the mesh's fitted per-level growth (a "
+                   "cost in the fold count n grows by a constant per level, one in the triangle count 4x per level); "
+                   "does not hold when decided slower and growing faster; not decided otherwise.")
 
 
-def resolved_levels(size, eps: float = 0.01) -> int:
-    """The last level whose leaf edge (2 sqrt(2) / 2^n) is still longer than march's hit threshold
-    (eps pixel footprints at the default eye's distance): past it the marcher draws the set
-    thickened by eps, so its error grows with n and costs across n are no longer at matched error."""
-    cam = default_camera(*size)
-    threshold = eps * cam.pixel_angle * float(np.linalg.norm(cam.eye))
-    return next(n for n in range(60) if 2 * np.sqrt(2) / 2.0 ** (n + 1) < threshold)
-
-
-def march_cost_verdict(flat: bool, march_growth: float, mesh_growth: float) -> str:
+def march_cost_verdict(equivalent: bool, decided_slower: bool, march_growth: float, mesh_growth: float) -> str:
     """:data:`MARCH_COST_RULE` on its figures."""
-    if flat:
+    if equivalent:
         return HOLDS
+    if not decided_slower:
+        return NOT_DECIDED
     if np.isfinite(march_growth) and np.isfinite(mesh_growth) and march_growth < np.sqrt(mesh_growth):
         return IN_PART
     return DOES_NOT_HOLD
 
 
+def resolved_levels(size, eps: float = 0.01) -> int:
+    """:func:`compare.bench.costs.resolved_levels` (kept here for the claim's readers)."""
+    return costs.resolved_levels(size, eps)
+
+
 def march_cost_vs_triangles(records) -> Measured:
-    """Does march's cost grow with the mesh's triangle count? Render against render, at matched error."""
+    """Does march's cost grow with the mesh's triangle count? Render against render, over the resolved levels."""
     rows = costs.series(records, "march", "render_s")
-    if len(rows) < 2:
+    low_case, high_case = costs.resolved_march_ends(records)
+    if low_case is None:
         raise LookupError("fewer than two march levels in the cost group")
-    top = min(resolved_levels(rows[0]["size"]), rows[-1]["n"])
+    top = high_case["spec"]["n"]
     matched = [row for row in rows if row["n"] <= top]
     low, high = matched[0], matched[-1]
-    flat = compare_intervals(high["ci95"], low["ci95"]) == "indistinguishable"
+    found = verdicts.of(records).get(high_case, low_case, "render_s")
+    [equivalence] = verdicts.equivalent([found])
     span = max(1, high["n"] - low["n"])
-    march_growth = (high["median"] / low["median"]) ** (1 / span)
+    march_growth = found["ratio"] ** (1 / span)
     mesh = {}
     for method in costs.OUR_MESH_METHODS:
         mrows = costs.series(records, method, "render_s")
         if len(mrows) >= 2:  # the fitted fixed + per-triangle cost's factor at its last level
             mesh[method] = costs.growth_at(costs.fit(mrows, "triangle"), mrows[-1]["n"])
     totals = {row["n"]: row["median"] for row in costs.series(records, "march", "total_s")}
-    figure = (f"march render x{high['median'] / low['median']:.2f} from n = {low['n']} to {high['n']} "
-              f"(x{march_growth:.3f} per level{', indistinguishable' if flat else ''}; levels past "
-              f"{top} are not at matched error); mesh render x" + "/".join(f"{g:.2f}" for g in mesh.values())
-              + " a level at its last level (fitted)")
+    errors = [(row["error"] or {}).get("mismatch_pct") for row in (low, high)]
+    error_words = ("mismatch vs exact " + " -> ".join("-" if e is None else f"{e:.3g}%" for e in errors)
+                   + (" (not matched)" if None not in errors and errors[0] != errors[1] else ""))
+    figure = (f"march render {verdicts.ratio_text(found)} from n = {low['n']} to {high['n']} "
+              f"(x{march_growth:.3f} per level; {found['verdict']}, {equivalence} within "
+              f"{100 * rules.MARGIN:.0f}%; {error_words}); mesh render x"
+              + "/".join(f"{g:.2f}" for g in mesh.values()) + " a level at its last level (fitted)")
     return Measured({"matched_levels": [row["n"] for row in matched], "resolved_levels": top,
                      "march_render": {row["n"]: row["median"] for row in rows}, "march_total": totals,
                      "march_growth_per_level": march_growth, "mesh_render_growth_last_level": mesh,
-                     "mesh_growth": min(mesh.values()) if mesh else float("nan"), "flat": flat}, figure)
+                     "mesh_growth": min(mesh.values()) if mesh else float("nan"), "comparison": found,
+                     "equivalent": equivalence == verdicts.EQUIVALENT, "decided_slower": found["verdict"] == SLOWER,
+                     "mismatch_pct_ends": errors}, figure)
 
 
 MARCH_COST = Claim(
     "march_cost", "000", SEED_MARCH_COST, MARCH_COST_RULE, SWEEP,
     measure=lambda inputs: march_cost_vs_triangles(inputs.records),
-    judge=lambda d: march_cost_verdict(d["flat"], number(d["march_growth_per_level"]), number(d["mesh_growth"])))
+    judge=lambda d: march_cost_verdict(d["equivalent"], d["decided_slower"], number(d["march_growth_per_level"]),
+                                       number(d["mesh_growth"])), outcomes=TIMED_OUTCOMES)
 
 
 # --------------------------------------------------------------------------
 # speed claims (seed 000)
 # --------------------------------------------------------------------------
 
-RAY_TRACING_SLOW_RULE = ("The rule: holds when trace is the slowest of the three on total time at the top level and "
-                         "its render is slower than march's (disjoint intervals); in part when it is slowest only "
-                         "because of its setup (the BVH), its render being faster or indistinguishable; does not hold "
-                         "when it is not the slowest on total.")
+RAY_TRACING_SLOW_RULE = ("The rule: holds when trace is decided slower than raster and than march on total time at the "
+                         "top level (rank tests, Holm over the report's family) and its render is decided slower than "
+                         "march's; in part when it is slowest on total but its render is decided faster (slow only "
+                         "because of its setup, the BVH); does not hold when it is decided faster than either on "
+                         "total; not decided otherwise.")
 
 
-def ray_tracing_slow_verdict(slowest_total: bool, render_verdict: str) -> str:
-    """:data:`RAY_TRACING_SLOW_RULE` on its figures."""
-    if not slowest_total:
+def ray_tracing_slow_verdict(total_verdicts: list, render_verdict: str) -> str:
+    """:data:`RAY_TRACING_SLOW_RULE` on trace's total-time verdicts against raster and march and its render verdict."""
+    if FASTER in total_verdicts:
         return DOES_NOT_HOLD
-    return HOLDS if render_verdict == "slower" else IN_PART
+    if any(v != SLOWER for v in total_verdicts):
+        return NOT_DECIDED
+    return {SLOWER: HOLDS, FASTER: IN_PART}.get(render_verdict, NOT_DECIDED)
 
 
 def ray_tracing_slow(records) -> Measured:
     """Is ray tracing the slow one? Render and setup apart, at the highest level all three measured."""
-    series = {m: {row["n"]: row for row in costs.series(records, m, "total_s")} for m in TECHNIQUES}
-    renders = {m: {row["n"]: row for row in costs.series(records, m, "render_s")} for m in TECHNIQUES}
-    common = sorted(set.intersection(*(set(v) for v in series.values())))
+    cases = {m: {r["spec"]["n"]: r for r in costs.default_cases(records, m)} for m in TECHNIQUES}
+    common = sorted(set.intersection(*(set(v) for v in cases.values())))
     if not common:
         raise LookupError("no level measured by all three in the cost group")
     n = common[-1]
-    totals = {m: series[m][n] for m in series}
-    slowest = all(compare_intervals(totals["trace"]["ci95"], totals[m]["ci95"]) == "slower" for m in ("raster", "march"))
-    render_verdict = compare_intervals(renders["trace"][n]["ci95"], renders["march"][n]["ci95"])
-    setup_share = 1 - renders["trace"][n]["median"] / totals["trace"]["median"]
-    figure = (f"at n = {n}: trace total {totals['trace']['median'] * 1e3:.4g} ms ({100 * setup_share:.0f}% setup: "
-              f"copy + BVH), render {renders['trace'][n]['median'] * 1e3:.3g} ms against march's "
-              f"{renders['march'][n]['median'] * 1e3:.3g} ms ({render_verdict}) and raster's "
-              f"{renders['raster'][n]['median'] * 1e3:.3g} ms; on total, "
-              + "; ".join(costs.sentence(costs.crossover(records, m, "total_s"), m) for m in costs.OUR_MESH_METHODS))
-    return Measured({"n": n, "trace_slowest_on_total": slowest, "trace_render_vs_march": render_verdict,
-                     "trace_setup_share": setup_share}, figure)
+    decided = verdicts.of(records)
+    at = {m: cases[m][n] for m in TECHNIQUES}
+    totals = {m: decided.get(at["trace"], at[m], "total_s") for m in ("raster", "march")}
+    render = decided.get(at["trace"], at["march"], "render_s")
+    t = {m: {k: at[m]["timing"][k].get("center", at[m]["timing"][k]["median"]) for k in ("render_s", "total_s")}
+         for m in TECHNIQUES}
+    setup_share = 1 - t["trace"]["render_s"] / t["trace"]["total_s"]
+    figure = (f"at n = {n}: trace total {t['trace']['total_s'] * 1e3:.4g} ms ({100 * setup_share:.0f}% setup: "
+              f"copy + BVH), against raster {verdicts.ratio_text(totals['raster'])} ({totals['raster']['verdict']}), "
+              f"against march {verdicts.ratio_text(totals['march'])} ({totals['march']['verdict']}); render "
+              f"{t['trace']['render_s'] * 1e3:.3g} ms against march's {t['march']['render_s'] * 1e3:.3g} ms "
+              f"({render['verdict']})")
+    return Measured({"n": n, "total_verdicts": [totals["raster"]["verdict"], totals["march"]["verdict"]],
+                     "trace_render_vs_march": render["verdict"], "trace_setup_share": setup_share}, figure)
 
 
 RAY_TRACING_SLOW = Claim(
     "ray_tracing_slow", "000", SEED_RT_SLOW, RAY_TRACING_SLOW_RULE, SWEEP,
     measure=lambda inputs: ray_tracing_slow(inputs.records),
-    judge=lambda d: ray_tracing_slow_verdict(d["trace_slowest_on_total"], d["trace_render_vs_march"]))
+    judge=lambda d: ray_tracing_slow_verdict(d["total_verdicts"], d["trace_render_vs_march"]), outcomes=TIMED_OUTCOMES)
 
 
 REAL_TIME_RULE = ("The rule, on the camera path (each technique kept for its level along an orbit, sustained "
@@ -197,15 +211,17 @@ REAL_TIME = Claim(
 
 
 BETTER_ESTIMATE_RULE = ("The rule: holds when the exact tetrahedron distance takes fewer steps per hit than the plane "
-                        "bound and renders faster (disjoint intervals); in part when it takes fewer steps but is not "
-                        "faster (each exact evaluation costs more); does not hold when it does not take fewer steps.")
+                        "bound and is decided faster (rank test, Holm over the report's family); in part when it takes "
+                        "fewer steps but is decided slower (each exact evaluation costs more); not decided when it "
+                        "takes fewer steps and the test decides neither; does not hold when it does not take fewer "
+                        "steps.")
 
 
 def better_estimate_verdict(fewer_steps: bool, time_verdict: str) -> str:
     """:data:`BETTER_ESTIMATE_RULE` on its figures."""
     if not fewer_steps:
         return DOES_NOT_HOLD
-    return HOLDS if time_verdict == "faster" else IN_PART
+    return {FASTER: HOLDS, SLOWER: IN_PART}.get(time_verdict, NOT_DECIDED)
 
 
 def better_estimate(records) -> Measured:
@@ -216,18 +232,17 @@ def better_estimate(records) -> Measured:
     if plain is None or exact is None:
         raise LookupError("no march default and shape=exact pair in the pareto group")
     steps = {k: r["steps"]["mean_per_hit"] for k, r in (("planes", plain), ("exact", exact))}
-    t = {k: r["timing"]["render_s"] for k, r in (("planes", plain), ("exact", exact))}
-    verdict = compare_intervals(t["exact"].get("ci95", [t["exact"]["min"], t["exact"]["max"]]),
-                                t["planes"].get("ci95", [t["planes"]["min"], t["planes"]["max"]]))
-    figure = (f"n = {plain['spec']['n']}: exact distance {steps['exact']:.1f} steps per hit, "
-              f"{t['exact']['median'] * 1e3:.3g} ms; plane bound {steps['planes']:.1f} steps, "
-              f"{t['planes']['median'] * 1e3:.3g} ms ({verdict})")
-    return Measured({"steps_per_hit": steps, "render_s": {k: v["median"] for k, v in t.items()}, "time": verdict},
-                    figure)
+    found = verdicts.of(records).get(exact, plain, "render_s")
+    t = {k: r["timing"]["render_s"].get("center", r["timing"]["render_s"]["median"])
+         for k, r in (("planes", plain), ("exact", exact))}
+    figure = (f"n = {plain['spec']['n']}: exact distance {steps['exact']:.1f} steps per hit, {t['exact'] * 1e3:.3g} ms; "
+              f"plane bound {steps['planes']:.1f} steps, {t['planes'] * 1e3:.3g} ms (exact/planes "
+              f"{verdicts.ratio_text(found)}: {found['verdict']})")
+    return Measured({"steps_per_hit": steps, "render_s": t, "time": found["verdict"]}, figure)
 
 
 BETTER_ESTIMATE = Claim(
     "better_estimate", "000", SEED_BETTER_ESTIMATE, BETTER_ESTIMATE_RULE, SWEEP,
     measure=lambda inputs: better_estimate(inputs.records),
     judge=lambda d: better_estimate_verdict(number(d["steps_per_hit"]["exact"]) < number(d["steps_per_hit"]["planes"]),
-                                            d["time"]))
+                                            d["time"]), outcomes=TIMED_OUTCOMES)

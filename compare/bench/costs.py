@@ -1,10 +1,11 @@
 """Cost against n from pooled sweep records: series with intervals, fits, crossovers.
 
-Every ranking here is decided by intervals: one method is faster than another
-at a level only where their bootstrap 95% intervals (``timing[key]["ci95"]``,
-from :func:`compare.bench.sweep.aggregate`) are disjoint, and
-"indistinguishable" otherwise. Render is compared with render, total with
-total.
+Every ranking here is decided by the report's family of tests
+(:class:`compare.bench.verdicts.Decisions`, passed in as ``decisions``): one
+method is faster than another at a level only where the Holm-corrected rank
+test on their process medians says so, and "not decided" otherwise. Render is
+compared with render, total with total. A series' point is the geometric mean
+of the process medians (``center``) with its t interval.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from renderers.registry import MESH_METHODS, OURS
 
-from ..stats import compare_intervals
+from ..stats import FASTER, NOT_DECIDED, SLOWER
 
 # Our techniques that draw the mesh (the registry's mesh methods are ours and the peers').
 OUR_MESH_METHODS = tuple(m for m in OURS if m in MESH_METHODS)
@@ -35,9 +36,31 @@ def series(records, method: str, key: str = "total_s", group: str = "cost", size
     for r in default_cases(records, method, group, size):
         spec = r["spec"]
         t = r["timing"][key]
-        rows.append({"n": int(spec["n"]), "median": t["median"], "ci95": t.get("ci95") or [t["min"], t["max"]],
+        rows.append({"n": int(spec["n"]), "median": t.get("center", t["median"]),
+                     "ci95": t.get("ci95") or [t["min"], t["max"]],
                      "triangles": r.get("triangles", 0), "error": r.get("error"), "size": list(spec["size"])})
     return rows
+
+
+def resolved_levels(size, eps: float = 0.01) -> int:
+    """The last level whose leaf edge (2 sqrt(2) / 2^n) is still longer than march's hit threshold
+    (eps pixel footprints at the default eye's distance): past it the marcher draws the set
+    thickened by eps, so its error grows with n faster still."""
+    from scenes import default_camera
+
+    cam = default_camera(*size)
+    threshold = eps * cam.pixel_angle * float(np.linalg.norm(cam.eye))
+    return next(n for n in range(60) if 2 * np.sqrt(2) / 2.0 ** (n + 1) < threshold)
+
+
+def resolved_march_ends(records) -> tuple:
+    """March's default cases at the lowest and the top resolved level of the cost group (None, None without two)."""
+    cases = default_cases(records, "march")
+    if len(cases) < 2:
+        return None, None
+    top = min(resolved_levels(cases[0]["spec"]["size"]), cases[-1]["spec"]["n"])
+    matched = [r for r in cases if r["spec"]["n"] <= top]
+    return matched[0], matched[-1]
 
 
 def fit(rows, per: str) -> dict:
@@ -89,46 +112,56 @@ def fits(records) -> dict:
             for m in (*OUR_MESH_METHODS, "march")}
 
 
-def crossover(records, method: str, key: str = "total_s", group: str = "cost", size=None) -> dict:
-    """Where march overtakes ``method`` on ``key``, decided by disjoint intervals.
+MARCH_FASTER, MARCH_SLOWER = "march faster", "march slower"
 
-    Returns ``{"levels", "verdicts"}`` (per common level: "march faster", "march slower" or
-    "indistinguishable") and ``crossover_n``: the smallest level from which march is faster at
-    every larger level measured (None if it never is at the last level).
+
+def crossover(records, method: str, key: str = "total_s", group: str = "cost", size=None, *, decisions) -> dict:
+    """Where march overtakes ``method`` on ``key``, decided by the family's corrected tests (``decisions``).
+
+    Returns ``{"levels", "verdicts", "ratios"}`` (per common level: "march faster", "march slower" or
+    "not decided"; march / method with its interval) and ``crossover_n``: the smallest level from which
+    march is decided faster at every larger level measured (None if it is not at the last level).
     """
-    march = {row["n"]: row for row in series(records, "march", key, group, size)}
-    other = {row["n"]: row for row in series(records, method, key, group, size)}
+    march = {r["spec"]["n"]: r for r in default_cases(records, "march", group, size)}
+    other = {r["spec"]["n"]: r for r in default_cases(records, method, group, size)}
     levels = sorted(set(march) & set(other))
-    words = {"faster": "march faster", "slower": "march slower", "indistinguishable": "indistinguishable"}
-    verdicts = [words[compare_intervals(march[n]["ci95"], other[n]["ci95"])] for n in levels]
-    found = None
+    words = {FASTER: MARCH_FASTER, SLOWER: MARCH_SLOWER, NOT_DECIDED: NOT_DECIDED}
+    found = [decisions.get(march[n], other[n], key) for n in levels]
+    verdicts = [words[f["verdict"]] for f in found]
+    crossing = None
     for n, verdict in reversed(list(zip(levels, verdicts))):
-        if verdict != "march faster":
+        if verdict != MARCH_FASTER:
             break
-        found = n
-    return {"levels": levels, "verdicts": verdicts, "crossover_n": found}
+        crossing = n
+    return {"levels": levels, "verdicts": verdicts, "crossover_n": crossing,
+            "ratios": [[f["ratio"], *f["ratio_ci"]] for f in found]}
+
+
+def levels_with(found: dict, verdict: str) -> list[int]:
+    """The levels of a crossover whose verdict is ``verdict``."""
+    return [n for n, v in zip(found["levels"], found["verdicts"]) if v == verdict]
 
 
 def sentence(found: dict, method: str) -> str:
-    """One crossover in words, saying where the intervals could not tell."""
+    """One crossover in words, read off its verdicts: every level named by what the tests decided there."""
     if not found["levels"]:
         return f"{method}: not measured"
-    tied = [n for n, v in zip(found["levels"], found["verdicts"]) if v == "indistinguishable"]
-    tail = f"; indistinguishable at n = {', '.join(map(str, tied))}" if tied else ""
-    if found["crossover_n"] is None:
-        return f"march is not faster than {method} at the last level measured{tail}"
-    return f"march is faster than {method} from n = {found['crossover_n']} on (intervals disjoint){tail}"
+    parts = [f"{word} at n = {', '.join(map(str, levels))}" for word in (MARCH_FASTER, MARCH_SLOWER, NOT_DECIDED)
+             if (levels := levels_with(found, word))]
+    head = (f"march is not decided faster than {method} at the last level measured" if found["crossover_n"] is None
+            else f"march is faster than {method} from n = {found['crossover_n']} on")
+    return f"{head} ({'; '.join(parts)})"
 
 
-def crossover_by_size(records, key: str = "total_s") -> dict:
+def sizes(records) -> list[tuple[tuple, str]]:
+    """Each image size of the cost and resolution groups by pixel count, with the group that holds its
+    default cases (the cost group at its size, else the resolution group)."""
+    found = {tuple(r["spec"]["size"]) for r in records if r.get("ok") and r["spec"].get("group") in ("cost", "resolution")}
+    cost = {tuple(r["spec"]["size"]) for r in records if r.get("ok") and r["spec"].get("group") == "cost"}
+    return [(size, "cost" if size in cost else "resolution") for size in sorted(found, key=lambda s: s[0] * s[1])]
+
+
+def crossover_by_size(records, key: str = "total_s", *, decisions) -> dict:
     """``{(w, h): {method: crossover}}`` over the cost group (its size) and the resolution group (each size)."""
-    sizes = {tuple(r["spec"]["size"]) for r in records if r.get("ok") and r["spec"].get("group") in ("cost", "resolution")}
-    out = {}
-    for size in sorted(sizes, key=lambda s: s[0] * s[1]):
-        out[size] = {}
-        for method in OUR_MESH_METHODS:
-            found = crossover(records, method, key, "cost", size)
-            if not found["levels"]:
-                found = crossover(records, method, key, "resolution", size)
-            out[size][method] = found
-    return out
+    return {size: {method: crossover(records, method, key, group, size, decisions=decisions)
+                   for method in OUR_MESH_METHODS} for size, group in sizes(records)}

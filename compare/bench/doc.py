@@ -111,7 +111,19 @@ def ms(seconds) -> str:
 
 
 def timing_cell(record, key="total_s") -> str:
-    """Median with its bootstrap 95% interval (the min-max range when the record has none)."""
+    """The typical process's time with its 95% t interval in brackets (the sweep's pooled records); a record
+    without one (a single process, or timings of one process) shows its median and "min-max of k" in
+    parentheses, never in the interval's brackets."""
     t = record["timing"][key]
-    low, high = t.get("ci95") or (t["min"], t["max"])
-    return f"{t['median'] * 1e3:.3g} ms [{low * 1e3:.3g}-{high * 1e3:.3g}]"
+    if t.get("ci95") and "center" in t:
+        return f"{t['center'] * 1e3:.3g} ms [{t['ci95'][0] * 1e3:.3g}-{t['ci95'][1] * 1e3:.3g}]"
+    return f"{t['median'] * 1e3:.3g} ms (min-max {t['min'] * 1e3:.3g}-{t['max'] * 1e3:.3g})"
+
+
+def spread_cell(record, key="render_s") -> str:
+    """The spread between processes and within one, as percentages of the time (log standard deviations)."""
+    t = record["timing"][key]
+    between, within = t.get("between_cv"), t.get("within_cv")
+    if between is None:
+        return "-"
+    return f"{100 * between:.0f}% / {'-' if within is None else f'{100 * within:.0f}%'}"

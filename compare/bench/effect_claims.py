@@ -3,18 +3,24 @@
 Each claim is a :class:`compare.bench.protocol.Claim` measured from the
 record alone (``Inputs.effects``): its figures, the rule (a string beside
 its verdict function, which decides) and the verdict. Times are medians of
-the record's repeats with min/max; a time "within noise" is one whose
-difference is inside the two spreads.
+the record's repeats with min/max (renders of one process); an extra cost is
+bounded by them: at most (its max - the plain min), at least (its min - the
+plain max). A cost inside the repeats' noise is "not decided", never support.
 """
 from __future__ import annotations
 
+from . import rules
 from .protocol import (
+    CLAIMS_SECTION,
     DOES_NOT_HOLD,
     EFFECTS,
     EFFECTS_COMMAND,
+    FACTS_SECTION,
     HOLDS,
     IN_PART,
+    NOT_DECIDED,
     SEED_OUTCOMES,
+    TIMED_OUTCOMES,
     Claim,
     Measured,
     number,
@@ -33,8 +39,8 @@ SEED_SOFT = "Another effect Is soft shadows. And again, it doesn't add much comp
 SEED_MODULO = "Suddenly, we have an infinite number of spheres, and it runs at nearly the same speed."
 SEED_BUDGET_001 = ("Given that about half of the picture is sky, we need to cast an additional 180,000 or so rays [...] "
                    "another 140,000 rays for this scenario bringing our total to 680,000 rays")
-# "Marginal" and "not much": at most this share of the plain frame's render time.
-MARGINAL = 0.10
+# "Marginal" and "not much": at most this share of the plain frame's render time (rules.toml).
+MARGINAL = rules.MARGINAL
 
 
 def _cell(record, effect, method):
@@ -50,43 +56,53 @@ def _overhead(cell, plain) -> float:
     return (cell["render_s"]["median"] - plain["render_s"]["median"]) / plain["render_s"]["median"]
 
 
-def _within_noise(cell, plain) -> bool:
-    return cell["render_s"]["min"] <= plain["render_s"]["max"] and plain["render_s"]["min"] <= cell["render_s"]["max"]
+def _overhead_bounds(cell, plain) -> tuple:
+    """The extra render time's share of the plain frame's at its most and at its least, from the repeats' spreads."""
+    most = (cell["render_s"]["max"] - plain["render_s"]["min"]) / plain["render_s"]["min"]
+    least = (cell["render_s"]["min"] - plain["render_s"]["max"]) / plain["render_s"]["max"]
+    return most, least
 
 
-def _claim(name, seed, words, rule, measure, judge, outcomes=SEED_OUTCOMES) -> Claim:
+def _claim(name, seed, words, rule, measure, judge, outcomes=SEED_OUTCOMES, section=CLAIMS_SECTION) -> Claim:
     """An effect claim: measured from the effects record, by ``python -m compare effects``."""
     return Claim(name, seed, words, rule, EFFECTS, measure=lambda inputs: measure(inputs.effects), judge=judge,
-                 command=EFFECTS_COMMAND, outcomes=outcomes)
+                 command=EFFECTS_COMMAND, outcomes=outcomes, section=section)
 
 
-FREE_RULE = ("Holds when the effect adds no ray, step or DE evaluation and its extra render time is within the "
-             "repeats' spread or at most 10% (MARGINAL) of the plain march; in part when it adds no work but costs "
-             "more time than that; does not hold when it adds work.")
+FREE_RULE = ("Holds when the effect adds no ray, step or DE evaluation and its extra render time is at most "
+             "rules.toml's marginal share of the plain march's even at its most (its slowest repeat against the "
+             "plain march's fastest); in part when it adds no work but costs more than that even at its least; "
+             "does not hold when it adds work; not decided otherwise (a cost inside the noise is no support).")
 
 
-def free_verdict(extra_evaluations: int, overhead: float, noise: bool) -> str:
-    """:data:`FREE_RULE` on the effect's extra work, its time's share over the plain march, and its noise."""
+def free_verdict(extra_evaluations: int, most: float, least: float) -> str:
+    """:data:`FREE_RULE` on the effect's extra work and its time's share over the plain march at most and least."""
     if extra_evaluations:
         return DOES_NOT_HOLD
-    return HOLDS if noise or overhead <= MARGINAL else IN_PART
+    if most <= MARGINAL:
+        return HOLDS
+    return IN_PART if least > MARGINAL else NOT_DECIDED
 
 
 def _free(record, effect) -> Measured:
     cell, plain = _cell(record, effect, "march"), _cell(record, "light", "march")
     extra = sum(sum(v.values()) for v in cell["extra_work"].values())
     overhead = _overhead(cell, plain)
-    return Measured({"extra_evaluations": extra, "overhead": overhead, "within_noise": _within_noise(cell, plain)},
+    most, least = _overhead_bounds(cell, plain)
+    return Measured({"extra_evaluations": extra, "overhead": overhead, "overhead_most": most, "overhead_least": least},
                     f"march {effect}: {_ms(cell['render_s'])} against {_ms(plain['render_s'])} without "
-                    f"({100 * overhead:+.0f}%), {extra:,} extra DE steps")
+                    f"({100 * overhead:+.0f}%, between {100 * least:+.0f}% and {100 * most:+.0f}%), {extra:,} extra DE "
+                    f"steps")
 
 
 def _judge_free(d) -> str:
-    return free_verdict(d["extra_evaluations"], number(d["overhead"]), d["within_noise"])
+    return free_verdict(d["extra_evaluations"], number(d["overhead_most"]), number(d["overhead_least"]))
 
 
-AO_FREE = _claim("ao_free", "000", SEED_AO_FREE, FREE_RULE, lambda record: _free(record, "ao"), _judge_free)
-GLOW_FREE = _claim("glow_free", "000", SEED_GLOW, FREE_RULE, lambda record: _free(record, "glow"), _judge_free)
+AO_FREE = _claim("ao_free", "000", SEED_AO_FREE, FREE_RULE, lambda record: _free(record, "ao"), _judge_free,
+                 outcomes=TIMED_OUTCOMES)
+GLOW_FREE = _claim("glow_free", "000", SEED_GLOW, FREE_RULE, lambda record: _free(record, "glow"), _judge_free,
+                   outcomes=TIMED_OUTCOMES)
 
 
 SOFT_RULE = ("Holds when march's soft shadows take no more steps than its hard shadows (the same shadow march) and at "
@@ -125,7 +141,7 @@ MODULO_RULE = ("Holds when march's render time at the most copies measured is at
 
 def modulo_verdict(ratio: float) -> str:
     """:data:`MODULO_RULE` on march's render ratio, most copies over one."""
-    return HOLDS if ratio <= 1.5 else IN_PART if ratio <= 3.0 else DOES_NOT_HOLD
+    return HOLDS if ratio <= rules.MODULO_HOLDS else IN_PART if ratio <= rules.MODULO_IN_PART else DOES_NOT_HOLD
 
 
 def modulo(record) -> Measured:
@@ -192,7 +208,7 @@ def lights(record) -> Measured:
 
 
 LIGHTS = _claim("lights", "001", SEED_LIGHTS, LIGHTS_RULE, lights, lambda d: lights_verdict(d["proportional"]),
-                outcomes=(HOLDS, DOES_NOT_HOLD))
+                outcomes=(HOLDS, DOES_NOT_HOLD), section=FACTS_SECTION)
 
 
 REFLECTIONS_RULE = ("Holds when neither other technique can draw reflections within reflections; in part when the "
@@ -285,7 +301,8 @@ def ray_budget(record) -> Measured:
 
 
 RAY_BUDGET = _claim("ray_budget", "001", SEED_BUDGET_001, BUDGET_RULE, ray_budget,
-                    lambda d: budget_verdict(d["rules_hold"], d["total"], SEED_TOTAL, number(d["sky"])))
+                    lambda d: budget_verdict(d["rules_hold"], d["total"], SEED_TOTAL, number(d["sky"])),
+                    section=FACTS_SECTION)
 
 # The report's order.
 CLAIMS = (LAMBERT, LIGHTS, RAY_BUDGET, REFLECTIONS, LIKE_TRACING, AO_FREE, GLOW_FREE, SOFT_CHEAP, MODULO)

@@ -23,7 +23,10 @@ import numpy as np
 from ..io import jsonable
 
 HOLDS, IN_PART, DOES_NOT_HOLD = "holds", "holds in part", "does not hold"
+# A timed rule whose corrected test decides neither way says so: the run cannot carry the verdict.
+NOT_DECIDED = "not decided"
 SEED_OUTCOMES = (HOLDS, IN_PART, DOES_NOT_HOLD)
+TIMED_OUTCOMES = (*SEED_OUTCOMES, NOT_DECIDED)
 AS_EXPECTED, NOT_AS_EXPECTED = "as expected", "NOT as expected"
 CASE_OUTCOMES = (AS_EXPECTED, NOT_AS_EXPECTED)
 NOT_MEASURED = "not measured"
@@ -31,6 +34,8 @@ NOT_MEASURED = "not measured"
 # What a claim is measured from (its ``source``), and what the report's sections are called.
 RENDERS, SWEEP, EFFECTS, PATH = "renders", "sweep records", "effects record", "camera-path record"
 CLAIMS_SECTION, HARD_CASES_SECTION = "The seeds' claims, measured", "Hard cases"
+# Claims that hold by how the counters are built (a ray counted per ray cast): their numbers are facts, no verdict.
+FACTS_SECTION = "Counts that hold by construction"
 REPORT, EFFECTS_COMMAND, HARDCASES = "python -m compare report", "python -m compare effects", "python -m compare hardcases"
 
 

@@ -5,7 +5,8 @@ rounds, then writes ``reports/<name>/README.md`` and ``index.html`` with the
 same content: the three techniques side by side, cost against n with fits and
 crossovers (by image size too), speed against error, the peers with what
 differs, memory, the seeds' claims and the machine. Every figure comes from
-this run; every ranking rests on disjoint bootstrap intervals.
+this run; every ranking rests on the family of Holm-corrected rank tests of
+:mod:`compare.bench.verdicts`, every rule on ``rules.toml`` (its hash printed).
 """
 from __future__ import annotations
 
@@ -21,13 +22,13 @@ from renderers import OURS, render_each
 from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
-from ..stats import compare_intervals
-from . import claims, cost_claims, costs, plots, report_path
+from ..stats import FASTER, NOT_DECIDED, SLOWER
+from . import claims, cost_claims, costs, plots, report_path, rules, verdicts
 from . import sweep as sweeps
 from .code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
-from .doc import Doc, link, ms, timing_cell
+from .doc import Doc, link, ms, spread_cell, timing_cell
 from .plots import COLORS, figure
-from .protocol import CLAIMS_SECTION, NOT_MEASURED, Inputs
+from .protocol import CLAIMS_SECTION, FACTS_SECTION, NOT_MEASURED, Inputs
 
 # What a peer does differently from ours, stated beside every ratio.
 PEER_DIFFERENCES = {
@@ -75,11 +76,6 @@ def error_axis(record) -> str:
 def err(record, key):
     """An error figure of a pooled record, None where its error was not measured (its first round failed)."""
     return (record.get("error") or {}).get(key)
-
-
-def ci(record, key="render_s"):
-    t = record["timing"][key]
-    return t.get("ci95") or [t["min"], t["max"]]
 
 
 def showcase(n, size, out_dir):
@@ -138,17 +134,37 @@ def showcase(n, size, out_dir):
 
 # ---------------------------------------------------------------- the sections
 
-def header(doc, records, machine, quick, held) -> None:
-    rounds = max((r.get("rounds", 1) for r in ok(records)), default=1)
+def header(doc, records, machine, quick, held, kind="default") -> None:
+    rounds = sorted({r.get("rounds", 1) for r in ok(records)}) or [1]
     repeats = max((r.get("repeats", 1) for r in ok(records)), default=1)
-    doc.h(f"Sierpinski tetrahedron: raster vs trace vs march ({'quick' if quick else 'full'} sweep)", 1)
-    doc.p(f"Generated {machine.get('date')} by `python -m compare report{' --quick' if quick else ''}` on "
+    decided = verdicts.of(records)
+    runs = sum(r.get("rounds", 1) for r in ok(records))
+    loaded = sum(r.get("under_load", 0) for r in ok(records))
+    between = [r["timing"]["render_s"].get("between_cv") for r in ok(records)]
+    between = [b for b in between if b is not None]
+    command = "python -m compare report" + (" --quick" if quick else f" --grid {kind}" if kind != "default" else "")
+    doc.h(f"Sierpinski tetrahedron: raster vs trace vs march ({'quick' if quick else kind} grid)", 1)
+    doc.p(f"Generated {machine.get('date')} by `{command}` on "
           f"{machine.get('cpu')} ({machine.get('cores')} cores), GL: {machine.get('gl', {}).get('GL_RENDERER')}. "
-          f"Every number below was measured in this run. Each case ran in {rounds} fresh processes, one per "
-          f"round, the rounds in shuffled order, {repeats} timed repeats after a warm-up each; a time is the median "
-          f"of all {rounds * repeats} with its bootstrap 95% interval in brackets (rounds resampled, then repeats). "
-          f"A method is called faster than another only where the two intervals are disjoint, otherwise "
-          f"indistinguishable. Errors are against the exact float64 reference on a pixel sample.")
+          f"Every number below was measured in this run. Each case ran in "
+          f"{'-'.join(map(str, (rounds[0], rounds[-1]))) if len(rounds) > 1 else rounds[0]} fresh processes, one per "
+          f"round, the rounds in shuffled order, {repeats} timed repeats after a warm-up each"
+          + (" (the quick grid: too few processes for any corrected comparison to decide; every comparison below "
+             "says not decided)" if quick else "")
+          + ". A time is the typical process's: the geometric mean of the processes' medians, with its Student t 95% "
+          "interval over the processes in brackets (the process is the unit: a simulation of this scheme in "
+          "tests/compare/test_process_statistics.py covers 94.8-95.0%); the spread between processes and within one "
+          f"is given beside it (median between-process spread here {100 * float(np.median(between)) if between else float('nan'):.0f}%). "
+          f"One is called faster than another only where a Mann-Whitney test on the process medians, Holm-corrected "
+          f"over the report's family of {decided.size} comparisons (family-wise alpha {rules.ALPHA}), says so, with "
+          f"the ratio and its 95% interval; otherwise \"not decided\", which is never support for a rule. Sameness "
+          f"is decided only by an equivalence test (TOST) with a {100 * rules.MARGIN:.0f}% margin. Errors are against "
+          f"the exact float64 reference on a pixel sample.")
+    doc.p(f"The rules (alpha, margins, thresholds, processes) are fixed in `compare/bench/rules.toml`, sha256 "
+          f"`{rules.RULES_SHA256[:16]}`; every sweep record carries the hash it ran under. "
+          f"{loaded} of {runs} case runs ran under load (load average above {rules.LOAD_PER_CORE:g} x the cores "
+          f"before or after; each record holds the load, steal time, frequencies and thread counts around it); "
+          f"llvmpipe ran with LP_NUM_THREADS = {(machine.get('child_env') or {}).get('LP_NUM_THREADS', 'unset')}.")
     doc.p(f"The timed span (`render_s`), the same words for every method and peer: {SPAN}. Setup (mesh build, "
           f"copy into Embree, BVH build, shader compile, upload, llvmpipe's JIT) is timed apart and added for the total.")
     doc.p(code_sentence(held))
@@ -164,7 +180,7 @@ def cost_section(doc, records, out_dir) -> None:
           "beside them, and the camera path's section plots the sustained rate of kept renderers. "
           "Medians with 95% intervals; lines are least-squares fits of a fixed cost plus a cost per triangle "
           "(mesh methods) or per level (march), weighted so each level's relative error counts alike. Look at "
-          "where the mesh methods' render curves bend upward from their fixed floor, and at how flat march stays.")
+          "where the mesh methods' render curves bend upward from their fixed floor, and at march's slope.")
     rows = []
     for method, keys in costs.fits(records).items():
         for key, f in keys.items():
@@ -176,41 +192,53 @@ def cost_section(doc, records, out_dir) -> None:
     doc.table(["method", "time", "fixed", "rate", "R^2", "largest residual"], rows)
     plots.plot_total(records, out_dir / "total.png")
     doc.img("total.png", "total time against n with the crossovers")
+    decided = verdicts.of(records)
     doc.p("Total time from scratch (setup + render) for the three, with the level from which march is faster "
-          "marked. " + " ".join(costs.sentence(costs.crossover(records, m, "total_s"), m).capitalize() + " (total)."
-                                for m in costs.OUR_MESH_METHODS)
-          + " On render alone: " + "; ".join(costs.sentence(costs.crossover(records, m, "render_s"), m)
-                                             for m in costs.OUR_MESH_METHODS) + ".")
-    by_size = costs.crossover_by_size(records)
+          "marked. " + " ".join(costs.sentence(costs.crossover(records, m, "total_s", decisions=decided), m)
+                                .capitalize() + " (total)." for m in costs.OUR_MESH_METHODS)
+          + " On render alone: " + "; ".join(costs.sentence(costs.crossover(records, m, "render_s", decisions=decided),
+                                                            m) for m in costs.OUR_MESH_METHODS) + ".")
+    by_size = costs.crossover_by_size(records, decisions=decided)
     if by_size:
         doc.h("Crossover by image size", 3)
-        doc.table(["size", "pixels", *(f"march faster than {m} (total) from n" for m in costs.OUR_MESH_METHODS),
-                   "indistinguishable at n"],
-                  [[f"{w}x{h}", w * h, *(_crossing(found[m]) for m in costs.OUR_MESH_METHODS),
-                    "; ".join(f"{m}: {', '.join(str(n) for n, v in zip(found[m]['levels'], found[m]['verdicts']) if v == 'indistinguishable') or 'none'}"
-                              for m in costs.OUR_MESH_METHODS)]
+        doc.table(["size", "pixels", *(f"march against {m} (total), by n: verdict, march/{m} [95%]"
+                                       for m in costs.OUR_MESH_METHODS)],
+                  [[f"{w}x{h}", w * h, *(_verdict_cells(found[m]) for m in costs.OUR_MESH_METHODS)]
                    for (w, h), found in by_size.items()])
-        doc.p(_size_sentence(by_size))
+        doc.p(size_sentence(by_size))
     cost_table(doc, records)
 
 
-def _size_sentence(by_size) -> str:
-    """Whether the crossover on total time moves with the image size, read off the table."""
-    parts = "; ".join(f"{w}x{h}: trace {_crossing(f['trace'])}, raster {_crossing(f['raster'])}"
-                      for (w, h), f in by_size.items())
-    moves = any(len({_crossing(f[m]) for f in by_size.values()}) > 1 for m in costs.OUR_MESH_METHODS)
-    measured = [set(f[m]["levels"]) for f in by_size.values() for m in costs.OUR_MESH_METHODS]
-    levels = sorted(set.intersection(*measured)) if measured else []
-    span = f" over the levels measured at every size (n = {levels[0]}..{levels[-1]})" if levels else ""
-    return (("The crossover on total time moves with the image size" if moves else
-             "The crossover on total time does not move with the image size") + span + ": " + parts
-            + " (march faster from that n on).")
+def _verdict_cells(found) -> str:
+    return "; ".join(f"n={n}: {v}, x{r[0]:.3g} [{r[1]:.3g}-{r[2]:.3g}]"
+                     for n, v, r in zip(found["levels"], found["verdicts"], found["ratios"])) or "not measured"
 
 
-def _crossing(found) -> str:
-    if not found["levels"]:
-        return "not measured"
-    return "never (to n = %d)" % found["levels"][-1] if found["crossover_n"] is None else str(found["crossover_n"])
+def size_sentence(by_size) -> str:
+    """Whether the verdicts on total time move with the image size, read off the crossover-by-size table.
+
+    It moves where one level is decided one way at one size and the other way, or decided at one size and
+    not at another; it does not move where every level measured at every size is decided alike at every
+    size; else (a level decided nowhere) whether it moves is not decided.
+    """
+    common = sorted(set.intersection(*(set(found[m]["levels"]) for found in by_size.values() for m in found)))
+    if len(by_size) < 2 or not common:
+        return "The crossover by image size is not measured at two sizes over common levels."
+    moved, undecided = [], []
+    for m in costs.OUR_MESH_METHODS:
+        for n in common:
+            seen = {f"{w}x{h}": found[m]["verdicts"][found[m]["levels"].index(n)] for (w, h), found in by_size.items()}
+            if len(set(seen.values())) > 1:
+                moved.append(f"{m} at n = {n} (" + ", ".join(f"{size}: {v}" for size, v in seen.items()) + ")")
+            elif set(seen.values()) == {NOT_DECIDED}:
+                undecided.append(f"{m} at n = {n}")
+    span = f"over the levels measured at every size (n = {', '.join(map(str, common))})"
+    if moved:
+        return f"The verdicts on total time move with the image size {span}: " + "; ".join(moved) + "."
+    if undecided:
+        return (f"Whether the verdicts on total time move with the image size is not decided {span}: not decided at "
+                f"any size for " + "; ".join(undecided) + "; every other level is decided alike at every size.")
+    return f"The verdicts on total time do not move with the image size {span}: each level is decided alike at every size."
 
 
 def cost_table(doc, records) -> None:
@@ -220,10 +248,11 @@ def cost_table(doc, records) -> None:
             if r["spec"]["settings"]:
                 continue
             table.append([method, r["spec"]["n"], r["triangles"], timing_cell(r, "setup_s"), timing_cell(r, "render_s"),
-                          timing_cell(r, "total_s"), timing_cell(r, "call_s") if "call_s" in r["timing"] else "-",
-                          err(r, "mismatch_pct"), r.get("de_evals")])
-    doc.table(["method", "n", "triangles", "setup [95% CI]", "render (span)", "total (setup + span)",
-               "whole call", "mismatch % vs exact", "DE evals"], table)
+                          spread_cell(r, "render_s"), timing_cell(r, "total_s"),
+                          timing_cell(r, "call_s") if "call_s" in r["timing"] else "-",
+                          err(r, "mismatch_pct"), r.get("de_evals"), r.get("rounds"), r.get("under_load", 0)])
+    doc.table(["method", "n", "triangles", "setup [95% CI]", "render (span)", "render spread between / within processes",
+               "total (setup + span)", "whole call", "mismatch % vs exact", "DE evals", "processes", "under load"], table)
     failed = [r for r in records if not r.get("ok")]
     if failed:
         doc.p("Cases that did not finish: " + "; ".join(
@@ -243,17 +272,28 @@ def speed_error_section(doc, records, out_dir) -> None:
           f"anti-aliased ones (supersampling, hollow markers) on coverage error, the mean |covered fraction - "
           f"exact| over one shared sample of edge pixels (the same pixels for every method: pixels whose centre "
           f"and corners disagree in the exact reference, covered by 8x8 exact rays).")
-    doc.table(["method", "setting", "axis", "render [95% CI]", "mismatch %", "Wilson 95%", "coverage err",
-               "depth rel p99", "steps/hit"],
+    decided = verdicts.of(records)
+
+    def against_default(r):
+        default = next((d for d in points if d["spec"]["method"] == r["spec"]["method"] and not d["spec"]["settings"]),
+                       None)
+        if default is None or default is r:
+            return "-"
+        found = decided.get(r, default, "render_s")
+        return f"{found['verdict']}, x{found['ratio']:.3g} [{found['ratio_ci'][0]:.3g}-{found['ratio_ci'][1]:.3g}]"
+
+    doc.table(["method", "setting", "axis", "render [95% CI]", "against the default", "mismatch %", "Wilson 95%",
+               "coverage err", "depth rel p99", "steps/hit"],
               [[r["spec"]["method"], setting_label(r["spec"]), error_axis(r), timing_cell(r, "render_s"),
+                against_default(r),
                 err(r, "mismatch_pct"), "{:.2g}-{:.2g}".format(*(err(r, "mismatch_pct_ci95") or (float("nan"),) * 2)),
                 err(r, "coverage_mae"), err(r, "depth_rel_p99"), (r.get("steps") or {}).get("mean_per_hit")]
                for r in sorted(points, key=lambda r: (r["spec"]["method"], r["timing"]["render_s"]["median"]))])
-    doc.p(beats_the_default(points))
+    doc.p(beats_the_default(points, decided))
 
 
-def beats_the_default(points) -> str:
-    """Which settings beat their method's default: faster with disjoint intervals, and no worse on the error that fits them."""
+def beats_the_default(points, decided) -> str:
+    """Which settings beat their method's default: decided faster, and no worse on the error that fits them."""
     parts = []
     for method in COLORS:
         mine = [r for r in points if r["spec"]["method"] == method]
@@ -266,13 +306,13 @@ def beats_the_default(points) -> str:
                 continue
             axis = error_axis(r)
             no_worse = err(r, axis) is not None and err(default, axis) is not None and err(r, axis) <= err(default, axis)
-            verdict = compare_intervals(ci(r), ci(default))
-            if no_worse and verdict == "faster":
+            verdict = decided.get(r, default, "render_s")["verdict"]
+            if no_worse and verdict == FASTER:
                 better.append(setting_label(r["spec"]))
-            tied += verdict == "indistinguishable"
+            tied += verdict == NOT_DECIDED
         parts.append(f"{method}: " + (", ".join(better) + " beat the default" if better else "nothing beats the default")
-                     + f" ({tied} of {len(mine) - 1} settings indistinguishable from it in time)")
-    return ("A setting beats its default when it renders faster with disjoint 95% intervals and is no worse on its "
+                     + f" ({tied} of {len(mine) - 1} settings not decided against it in time)")
+    return ("A setting beats its default when the corrected test decides it renders faster and it is no worse on its "
             "error axis. " + "; ".join(parts) + ".")
 
 
@@ -289,21 +329,21 @@ def peers_section(doc, records) -> None:
         default = sorted((o for o in same if not o["spec"]["settings"]), key=lambda o: o["spec"]["group"] != "cost")
         alike = [o for o in same if o["spec"]["group"] == "peers"]
         for ours in default[:1] + alike:
-            rows.append(_peer_row(r, ours))
-    doc.table(["peer", "setting", "ours", "peer render", "our render", "peer/ours", "verdict (intervals)",
+            rows.append(_peer_row(r, ours, verdicts.of(records)))
+    doc.table(["peer", "setting", "ours", "peer render", "our render", "peer/ours [95%]", "verdict (corrected test)",
                "peer mismatch %", "what differs"], rows)
     for r in records:
         if not r.get("ok") and r["spec"]["group"] == "peers":
             doc.p(f"Peer {r['spec']['method']} did not run: {r['error']}")
 
 
-def _peer_row(peer, ours) -> list:
-    verdict = compare_intervals(ci(ours), ci(peer))
+def _peer_row(peer, ours, decided) -> list:
+    found = decided.get(peer, ours, "render_s")
     label = ours["spec"]["method"] + (f" ({setting_label(ours['spec'])})" if ours["spec"]["settings"] else "")
     return [peer["spec"]["method"], setting_label(peer["spec"]), label, timing_cell(peer, "render_s"),
             timing_cell(ours, "render_s"),
-            f"{peer['timing']['render_s']['median'] / ours['timing']['render_s']['median']:.2f}x",
-            {"faster": "ours faster", "slower": "peer faster"}.get(verdict, verdict),
+            f"{found['ratio']:.2f}x [{found['ratio_ci'][0]:.2f}-{found['ratio_ci'][1]:.2f}]",
+            {SLOWER: "ours faster", FASTER: "peer faster"}.get(found["verdict"], found["verdict"]),
             err(peer, "mismatch_pct"), PEER_DIFFERENCES.get(peer["spec"]["method"], "")]
 
 
@@ -334,6 +374,13 @@ def claims_section(doc, records, quick, out_dir, effects_record=None, path=None)
     rows = claims.run_all(claims.REGISTRY.in_section(CLAIMS_SECTION), inputs)
     doc.table(["seed", "claim (the seed's words)", "rule", "verdict", "measured", "command"],
               [[r["seed"], r["claim"], r["rule"], r["verdict"], r["figure"], f"`{r['command']}`"] for r in rows])
+    facts = claims.run_all(claims.REGISTRY.in_section(FACTS_SECTION), inputs)
+    if facts:
+        doc.h(FACTS_SECTION, 3)
+        doc.p("These seeds' words are true by how the counters are built (one ray counted per ray cast, per light, "
+              "per bounce), so no run could refute them: they leave the verdict table, their numbers stay as facts.")
+        doc.table(["seed", "claim (the seed's words)", "measured", "command"],
+                  [[r["seed"], r["claim"], r["figure"], f"`{r['command']}`"] for r in facts])
     _fps_table(doc, records)
     for picture, caption in (("ao.png", "Step count against hemisphere occlusion: look for dark steps where the "
                                         "reference AO is dark (creases), not along silhouettes."),
@@ -398,27 +445,29 @@ def bench_section(doc, benches) -> None:
 
 
 def findings(records) -> list[tuple[str, str]]:
-    """The sentences a reader can quote, each with its figure and the heading of its section, from these records."""
+    """The sentences a reader can quote, each generated from the table of its section, from these records."""
+    decided = verdicts.of(records)
     out = []
     for key, word in (("total_s", "on total time (setup + render)"), ("render_s", "on render time alone")):
-        parts = [costs.sentence(costs.crossover(records, m, key), m) for m in costs.OUR_MESH_METHODS]
+        parts = [costs.sentence(costs.crossover(records, m, key, decisions=decided), m) for m in costs.OUR_MESH_METHODS]
         out.append((f"At the default size, {word}: " + "; ".join(parts) + ".", "Cost against n"))
-    by_size = costs.crossover_by_size(records)
+    by_size = costs.crossover_by_size(records, decisions=decided)
     if len(by_size) > 1:
-        out.append((_size_sentence(by_size), "Crossover by image size"))
+        out.append((size_sentence(by_size), "Crossover by image size"))
     cost = claims.REGISTRY.get("march_cost").run(Inputs(records=records))
     if cost["verdict"] != NOT_MEASURED:
-        out.append((f"Marching cost against n, at matched error (levels <= {cost['numbers']['resolved_levels']}): "
-                    f"{cost['figure']}; verdict: {cost['verdict']}.", CLAIMS_SECTION))
+        out.append((f"Marching cost against n, over the levels the marcher resolves (n <= "
+                    f"{cost['numbers']['resolved_levels']}): {cost['figure']}; verdict: {cost['verdict']}.",
+                    CLAIMS_SECTION))
     peers = []
-    for r in ok(records, "peers"):
-        ours = [o for o in ok(records, "cost") if o["spec"]["method"] == PEER_OF.get(r["spec"]["method"])
-                and o["spec"]["n"] == r["spec"]["n"] and o["spec"]["size"] == r["spec"]["size"]]
-        if ours and r["spec"]["method"] in FINDING_PEERS and not r["spec"]["settings"]:
-            verdict = compare_intervals(ci(ours[0]), ci(r))
-            peers.append(f"{r['spec']['method']} {timing_cell(r, 'render_s')} against ours ({ours[0]['spec']['method']}) "
-                         f"{timing_cell(ours[0], 'render_s')} at n = {r['spec']['n']}: "
-                         f"{ {'faster': 'ours is faster', 'slower': 'theirs is faster'}.get(verdict, 'indistinguishable') }")
+    for ours, r, key in verdicts.peer_pairs(records):
+        if r["spec"]["method"] in FINDING_PEERS and not r["spec"]["settings"] and not ours["spec"]["settings"] \
+                and ours["spec"]["group"] == "cost":
+            found = decided.get(ours, r, key)
+            peers.append(f"{r['spec']['method']} {timing_cell(r, 'render_s')} against ours ({ours['spec']['method']}) "
+                         f"{timing_cell(ours, 'render_s')} at n = {r['spec']['n']}: "
+                         + {FASTER: "ours is faster", SLOWER: "theirs is faster"}.get(found["verdict"], NOT_DECIDED)
+                         + f" (ours/theirs {verdicts.ratio_text(found)})")
     if peers:
         out.append(("Against the peers, on render time: " + "; ".join(peers) + " (what differs is in the table).",
                     "Peers, side by side in the same run"))
@@ -426,7 +475,7 @@ def findings(records) -> list[tuple[str, str]]:
 
 
 def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None,
-          mixed: bool = False, path_records=None) -> None:
+          mixed: bool = False, path_records=None, kind: str = "default") -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs,
     the fold animation (a .gif of ``python -m compare animate``), ``python -m compare bench`` results
     (one per machine) and a ``python -m compare effects`` record (measured now when ``effects_path`` is None).
@@ -443,7 +492,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     records = sweeps.aggregate(raw_records)
     effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
     doc = Doc()
-    header(doc, records, machine, quick, held)
+    header(doc, records, machine, quick, held, kind)
     doc.h("Findings")
     doc.bullets(f"{sentence} ({link('section', heading)})"
                 for sentence, heading in findings(records) + report_effects.findings(effects_record))
@@ -486,7 +535,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
 
 
 def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None,
-          mixed: bool = False, path_dir=None) -> Path:
+          mixed: bool = False, path_dir=None, kind: str | None = None) -> Path:
     """Run or resume the sweep in ``sweep_dir``, then write the report (with ``animation``, the fold .gif)
     into ``target`` whole.
 
@@ -500,7 +549,8 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     """
     path_records = report_path.load(path_dir) if path_dir is not None else None
     check_inputs(sweep_dir, benches, effects_path, mixed, path_records or ())
-    records = sweeps.sweep(sweep_dir, sweeps.selected(quick), progress=progress,
+    kind = "quick" if quick else (kind or "default")
+    records = sweeps.sweep(sweep_dir, sweeps.selected(quick, kind=kind), progress=progress,
                            rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
     target = Path(target)
@@ -510,7 +560,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
         if progress:
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
-        build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records)
+        build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records, kind)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

@@ -22,17 +22,23 @@ import sys
 import time
 from pathlib import Path
 
-from ..io import code_identity, code_version
+from ..io import code_identity, code_version, machine_state, steal_share, under_load
+from . import rules
 
 RESULTS = "results.jsonl"
-# Each case runs this many times, each in its own process, in shuffled rounds
-# (the quick sweep: QUICK_ROUNDS).
-ROUNDS, QUICK_ROUNDS = 3, 2
+# Each case runs this many times, each in its own process, in shuffled rounds (the quick sweep:
+# QUICK_ROUNDS, too few for a corrected comparison to decide anything): compare/bench/rules.toml.
+ROUNDS, QUICK_ROUNDS = rules.PROCESSES, rules.QUICK_PROCESSES
 MACHINE = "machine.json"
 CASE_TIMEOUT_S = 900
 # Mesa's on-disk shader cache would make every compile after the first look free.
 # pyrender (a peer) must pick EGL before PyOpenGL initialises.
-CHILD_ENV = {"MESA_SHADER_CACHE_DISABLE": "true", "PYOPENGL_PLATFORM": "egl"}
+# llvmpipe's threads are set, not left to Mesa's guess, and recorded (a caller's own LP_NUM_THREADS wins).
+CHILD_ENV = {"MESA_SHADER_CACHE_DISABLE": "true", "PYOPENGL_PLATFORM": "egl",
+             "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS") or str(os.cpu_count() or 1)}
+# The grids: the main command's default (sized to finish in about 15 minutes on 2 cores), the full grid of
+# the committed report (`--grid full`), and the quick one (tests, a first look).
+GRIDS = ("default", "full", "quick")
 
 MARCH_SETTINGS = (
     [{"eps": eps} for eps in (0.001, 0.003, 0.03, 0.1, 0.3, 1.0)]
@@ -55,20 +61,27 @@ def case_id(spec: dict, code: dict | None = None) -> str:
     return hashlib.sha1(json.dumps({"spec": spec, "code": version}, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def grid(quick: bool = False) -> list[dict]:
-    """The default grid of case specs (see the module docstring of compare.bench.report).
+def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
+    """A grid of case specs: ``kind`` one of :data:`GRIDS` (``quick=True`` is ``"quick"``; default ``"default"``).
 
-    Groups: ``cost`` (every level of each method at the default size),
+    Groups: ``cost`` (levels of each method at the default size),
     ``pareto`` (settings of each method at one level), ``resolution`` (the levels around the crossovers at other image
-    sizes) and ``peers`` (theirs, and ours configured like them).
+    sizes) and ``peers`` (theirs, and ours configured like them). The full grid measures every level
+    and setting; the default grid (:func:`default_grid`) a subset of them.
     """
+    kind = "quick" if quick else (kind or "default")
+    if kind not in GRIDS:
+        raise ValueError(f"unknown grid {kind!r}: use one of {', '.join(GRIDS)}")
+    if kind == "default":
+        return default_grid()
+    quick = kind == "quick"
     size = [200, 200] if quick else [600, 600]
-    repeats, mesh_max, march_max = (2, 6, 12) if quick else (2, 10, 24)
+    repeats, mesh_max, march_max = (rules.REPEATS, 6, 12) if quick else (rules.REPEATS, 10, 24)
     specs = []
 
     def add(method, n, settings=None, case_size=None, group="cost"):
         specs.append({"group": group, "method": method, "n": n, "size": case_size or size,
-                      "settings": settings or {}, "repeats": repeats, "warmup": 1})
+                      "settings": settings or {}, "repeats": repeats, "warmup": rules.WARMUP})
 
     for n in range(mesh_max + 1):
         add("raster", n)
@@ -101,6 +114,55 @@ def grid(quick: bool = False) -> list[dict]:
     return specs
 
 
+# What the default grid measures, and (DEFAULT_LEAVES_OUT) what it leaves to `--grid full`: a subset of the full grid.
+DEFAULT_LEVELS, DEFAULT_MARCH_EXTRA, DEFAULT_PARETO_N = (0, 3, 6, 8), (12,), 8
+DEFAULT_SIDES, DEFAULT_SIDE_LEVELS = ([1200, 1200],), (6, 8)
+DEFAULT_MARCH_SETTINGS = ({"eps": 0.001}, {"shape": "exact"})
+DEFAULT_PEERS = ("peer-trimesh", "peer-pyrender")
+DEFAULT_LEAVES_OUT = ("the levels other than n = 0, 3, 6, 8 (and march's 12): the mesh methods' n = 9 and 10, where the "
+                      "full grid finds its total-time crossover with trace, and march past 12 (the full grid goes to "
+                      "24); every march setting but eps=0.001 and shape=exact, raster's settings and the raster and "
+                      "trace defaults of the speed-against-error table; the 150x150 and 1920x1080 sizes and the levels "
+                      "9 and 10 at 1200x1200; every peer but trimesh and pyrender")
+
+
+def default_grid() -> list[dict]:
+    """The main command's grid: few cases, each in :data:`ROUNDS` fresh processes (see DEFAULT_LEAVES_OUT)."""
+    specs = []
+
+    def add(method, n, settings=None, size=(600, 600), group="cost"):
+        specs.append({"group": group, "method": method, "n": n, "size": list(size), "settings": settings or {},
+                      "repeats": rules.REPEATS, "warmup": rules.WARMUP})
+
+    for n in DEFAULT_LEVELS:
+        for method in ("raster", "trace", "march"):
+            add(method, n)
+    for n in DEFAULT_MARCH_EXTRA:
+        add("march", n)
+    for settings in ({}, *DEFAULT_MARCH_SETTINGS):
+        add("march", DEFAULT_PARETO_N, settings, group="pareto")
+    for side in DEFAULT_SIDES:
+        for n in DEFAULT_SIDE_LEVELS:
+            for method in ("raster", "trace", "march"):
+                add(method, n, size=side, group="resolution")
+    for method in DEFAULT_PEERS:
+        add(method, DEFAULT_PARETO_N, group="peers")
+    return specs
+
+
+def observed(run) -> dict:
+    """``run()``'s record with the machine's state around it: ``machine_state`` holds the load averages
+    before and after, the share of time stolen by a hypervisor in between, the frequencies and
+    governor, the thread pools' sizes, and ``under_load`` (load average above
+    ``rules.LOAD_PER_CORE`` x cores before or after: the case shared its cores)."""
+    before = machine_state()
+    record = run()
+    after = machine_state()
+    state = {"before": before, "after": after, "steal_share": steal_share(before, after),
+             "under_load": under_load(before, after, rules.LOAD_PER_CORE), "child_env": CHILD_ENV}
+    return {**record, "machine_state": state}
+
+
 def machine() -> dict:
     """What ran the sweep: CPU, cores, the code (at the sweep's start; each run records its own), GL
     renderer, library versions, date."""
@@ -109,7 +171,8 @@ def machine() -> dict:
     from ..io import machine as cpu, versions
 
     info = {**cpu(), "versions": versions(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-            "python": platform.python_version(), "child_env": CHILD_ENV}
+            "python": platform.python_version(), "child_env": CHILD_ENV, "state": machine_state(),
+            "rules": rules.identity()}
     try:
         info["gl"] = gl.renderer_info()
     except gl.GLUnavailable as error:
@@ -225,7 +288,8 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
                          f"{spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
             run = spec if r == 0 else {**spec, "error": False}
             code = code_identity()  # now, not at the start: a change mid-sweep shows in the records it made
-            record = {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code, **run_one(run)}
+            record = {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code,
+                      "rules": rules.identity(), **observed(lambda: run_one(run))}
             append_record(path, record)
             records.append(record)
             bar.advance(record.get("wall_s", 0.0))
@@ -237,12 +301,15 @@ def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
     ``codes`` lists the versions pooled).
 
     ``timing[key]`` becomes the median, min and max over every repeat of every
-    round, with ``ci95``: a bootstrap 95% interval of that median, resampling
-    the rounds and then the repeats within them (so the spread between
-    processes counts, not only within one). The error and counts come from
-    round 0. A case whose every round failed stays a failed record.
+    round, with ``center``: the geometric mean of the rounds' (processes')
+    medians, ``ci95``: its t interval at ``rules.LEVEL`` (None below two
+    processes), ``between_cv`` / ``within_cv``: the spread between processes
+    and within them (:func:`compare.stats.center_interval`) and
+    ``process_medians``, what the report's tests compare. ``under_load``
+    counts the rounds run under load. The error and counts come from round 0.
+    A case whose every round failed stays a failed record.
     """
-    from ..stats import bootstrap_median_ci, spread
+    from ..stats import center_interval, process_medians, spread
 
     by_case = {}
     for r in records:
@@ -258,12 +325,17 @@ def aggregate(records: list[dict], seed: int = 0) -> list[dict]:
         if measured is not None:
             pooled["error"] = measured["error"]
         pooled["rounds"] = len(good)
+        pooled["under_load"] = sum(bool((r.get("machine_state") or {}).get("under_load")) for r in good)
         pooled["codes"] = sorted({code_version(r.get("code")) for r in good})
         pooled["timing"] = {}
         for key in good[0]["timing"]:
             groups = [r.get("samples", {}).get(key) or [r["timing"][key]["median"]] for r in good]
-            pooled["timing"][key] = {**spread([v for g in groups for v in g]),
-                                     "ci95": list(bootstrap_median_ci(groups, seed=seed))}
+            found = center_interval(groups, rules.LEVEL)
+            pooled["timing"][key] = {**spread([v for g in groups for v in g]), "center": found["center"],
+                                     "ci95": found["ci"] if len(good) >= 2 else None,
+                                     "between_cv": found["between_cv"], "within_cv": found["within_cv"],
+                                     "processes": found["processes"],
+                                     "process_medians": process_medians(groups).tolist()}
         pooled["samples"] = {key: [v for r in good for v in r.get("samples", {}).get(key, [])]
                              for key in good[0].get("samples", {})}
         out.append(pooled)
@@ -311,12 +383,13 @@ class _Progress:
         return False
 
 
-def default_dir(quick: bool) -> Path:
-    return Path("out/sweep-quick" if quick else "out/sweep")
+def default_dir(quick: bool, kind: str | None = None) -> Path:
+    kind = "quick" if quick else (kind or "default")
+    return Path({"quick": "out/sweep-quick", "default": "out/sweep", "full": "out/sweep-full"}[kind])
 
 
-def selected(quick: bool, groups=None) -> list[dict]:
-    specs = grid(quick)
+def selected(quick: bool, groups=None, kind: str | None = None) -> list[dict]:
+    specs = grid(quick, kind)
     if groups:
         known = {s["group"] for s in specs}
         unknown = set(groups) - known

@@ -21,12 +21,20 @@ def register(commands) -> dict:
     run.add_argument("--rounds", type=a.whole_number(1, "--rounds", 20),
                      help=f"fresh processes per case, in shuffled rounds (default {sweep.ROUNDS}, quick {sweep.QUICK_ROUNDS})")
     run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, resolution, peers)")
+    run.add_argument("--grid", choices=("default", "full"), default="default",
+                     help="default: the main command's grid (about 15 minutes with the report on 2 cores); full: every "
+                          "level, setting, size and peer of the committed report (default: default)")
     run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
 
     rep = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
     rep.add_argument("--quick", action="store_true", help="the quick sweep (about a minute)")
-    rep.add_argument("--name", type=a.folder_name, help="report folder name under --reports (default: quick or full)")
-    rep.add_argument("--sweep", type=a.out_dir, help="sweep folder to run or reuse (default out/sweep[-quick])")
+    rep.add_argument("--grid", choices=("default", "full"), default="default",
+                     help="default: a grid sized to finish in about 15 minutes on 2 cores (it says what it leaves out); "
+                          "full: the committed report's grid, every level, setting, size and peer (default: default)")
+    rep.add_argument("--name", type=a.folder_name, help="report folder name under --reports (default: quick, default "
+                                                        "or full, after the grid)")
+    rep.add_argument("--sweep", type=a.out_dir, help="sweep folder to run or reuse (default out/sweep, "
+                                                     "out/sweep-full or out/sweep-quick)")
     rep.add_argument("--reports", type=a.out_dir, default=Path("reports"), help="where report folders go (default reports)")
     rep.add_argument("--bench", type=Path, nargs="+", default=[],
                      help="bench.json files of `python -m compare bench`, one per machine, shown side by side")
@@ -171,10 +179,10 @@ def cmd_hardcases(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    out = args.out or sweep.default_dir(args.quick)
+    out = args.out or sweep.default_dir(args.quick, args.grid)
     a.check_writable(out)
     try:
-        specs = sweep.read_specs(args.specs) if args.specs else sweep.selected(args.quick, args.group)
+        specs = sweep.read_specs(args.specs) if args.specs else sweep.selected(args.quick, args.group, args.grid)
     except ValueError as error:
         raise a.UsageError(str(error)) from None
     rounds = args.rounds or (sweep.QUICK_ROUNDS if args.quick else sweep.ROUNDS)
@@ -198,8 +206,9 @@ def cmd_report(args) -> int:
     if args.sweep is not None and not (args.sweep / sweep.RESULTS).is_file():
         raise a.UsageError(f"--sweep {args.sweep} holds no {sweep.RESULTS}: run `python -m compare sweep --out "
                            f"{args.sweep}` first, or leave --sweep out to run the default sweep")
-    sweep_dir = args.sweep or sweep.default_dir(args.quick)
-    target = args.reports / (args.name or ("quick" if args.quick else "full"))
+    kind = "quick" if args.quick else args.grid
+    sweep_dir = args.sweep or sweep.default_dir(args.quick, kind)
+    target = args.reports / (args.name or kind)
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
     benches = [_read_bench(path) for path in args.bench]
@@ -217,8 +226,7 @@ def cmd_report(args) -> int:
         animation = Path(scratch) / "fold.gif"
         make_animation(animation, n=3, progress=None)
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
-                               path_dir=args.path,
-                               mixed=args.mixed)
+                               path_dir=args.path, mixed=args.mixed, kind=kind)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

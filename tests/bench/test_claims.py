@@ -125,8 +125,10 @@ def test_convergence_small(gl_context, tmp_path):
 def _record(method, n, seconds, setup=None, group="cost", settings=None, ok=True, noise=0.05):
     setup = seconds / 2 if setup is None else setup
 
-    def timing(v):
-        return {"median": v, "min": v * (1 - noise), "max": v * (1 + noise), "ci95": [v * (1 - noise), v * (1 + noise)]}
+    def timing(v):  # ten processes spread evenly over +-noise, as the sweep pools them
+        medians = [v * (1 + noise * k / 4.5) for k in np.arange(-4.5, 5)]
+        return {"median": v, "center": v, "min": v * (1 - noise), "max": v * (1 + noise),
+                "ci95": [v * (1 - noise / 3), v * (1 + noise / 3)], "process_medians": medians}
 
     return {"spec": {"method": method, "n": n, "size": [600, 600], "settings": settings or {}, "group": group},
             "ok": ok, "timing": {"render_s": timing(seconds), "setup_s": timing(setup),
@@ -159,44 +161,60 @@ def test_cost_fit_separates_fixed_cost_and_cost_per_triangle():
     assert march["per"] == "level" and march["rate_s"] == pytest.approx(0.004) and march["fixed_s"] == pytest.approx(0.05)
 
 
-def test_crossover_needs_disjoint_intervals():
+def _crossover(recs, method, key="total_s"):
+    from compare.bench import costs, verdicts
+
+    return costs.crossover(recs, method, key, decisions=verdicts.of(recs))
+
+
+def test_crossover_needs_a_corrected_test():
     from compare.bench import costs
 
     recs = _synthetic()
-    c = costs.crossover(recs, "trace")
-    # march total 0.07 + 0.004 n against trace 4.5e-6 * 4^n (5% intervals): disjoint from n = 8 on.
+    c = _crossover(recs, "trace")
+    # march total 0.07 + 0.004 n against trace 4.5e-6 * 4^n (ten processes within 5%): separated from n = 8 on.
     assert c["crossover_n"] == 8 and c["levels"] == list(range(10))
-    assert "march faster" in costs.sentence(c, "trace") or "from n = 8" in costs.sentence(c, "trace")
-    # Widen trace's intervals at n = 8 until they overlap march's: that level is a tie, the crossover moves up.
-    wide = [dict(r, timing={**r["timing"], "total_s": {**r["timing"]["total_s"], "ci95": [0.0, 1.0]}})
+    assert "from n = 8 on" in costs.sentence(c, "trace")
+    # Spread trace's processes at n = 8 over march's: that level is not decided, the crossover moves up.
+    march8 = next(r for r in recs if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)
+    mixed = [0.5 * v for v in march8["timing"]["total_s"]["process_medians"][::2]] + [
+        2 * v for v in march8["timing"]["total_s"]["process_medians"][1::2]]
+    wide = [dict(r, timing={**r["timing"], "total_s": {**r["timing"]["total_s"], "process_medians": mixed}})
             if r["spec"]["method"] == "trace" and r["spec"]["n"] == 8 else r for r in recs]
-    c = costs.crossover(wide, "trace")
-    assert c["verdicts"][8] == "indistinguishable" and c["crossover_n"] == 9
-    assert "indistinguishable at n = 8" in costs.sentence(c, "trace")
+    c = _crossover(wide, "trace")
+    assert c["verdicts"][8] == "not decided" and c["crossover_n"] == 9
+    assert "not decided at n = 8" in costs.sentence(c, "trace")
     # The mesh always faster: no crossover.
     only_small = [r for r in recs if r["spec"]["method"] == "march" or r["spec"]["n"] <= 6]
-    assert costs.crossover(only_small, "trace")["crossover_n"] is None
+    assert _crossover(only_small, "trace")["crossover_n"] is None
+    # Three processes a side: no corrected test can decide, so nothing is called faster.
+    few = [dict(r, timing={k: {**t, "process_medians": t["process_medians"][:3]} for k, t in r["timing"].items()})
+           for r in recs]
+    assert set(_crossover(few, "trace")["verdicts"]) == {"not decided"}
 
 
 def test_march_cost_claim_rule_gives_each_outcome():
-    assert cost_claims.march_cost_verdict(True, 1.5, 4.0) == "holds"
-    assert cost_claims.march_cost_verdict(False, 1.2, 4.0) == "holds in part"
-    assert cost_claims.march_cost_verdict(False, 3.0, 4.0) == "does not hold"
+    assert cost_claims.march_cost_verdict(True, False, 1.5, 4.0) == "holds"
+    assert cost_claims.march_cost_verdict(False, True, 1.2, 4.0) == "holds in part"
+    assert cost_claims.march_cost_verdict(False, True, 3.0, 4.0) == "does not hold"
+    # Neither equivalent nor decided slower: noise is no support either way.
+    assert cost_claims.march_cost_verdict(False, False, 1.0, 4.0) == "not decided"
     r = cost_claims.march_cost_vs_triangles(_synthetic())
-    # 0.05 + 0.004 n grows x1.06 a level (not flat at 5% intervals), far below sqrt(4): in part.
+    # 0.05 + 0.004 n grows x1.06 a level (decided slower over the levels), far below sqrt(4): in part.
     assert _shape(cost_claims.MARCH_COST, r)["verdict"] == "holds in part"
     assert r.numbers["matched_levels"][-1] == cost_claims.resolved_levels([600, 600])
 
 
 def test_speed_claim_rules_give_each_outcome():
-    assert [cost_claims.ray_tracing_slow_verdict(s, v) for s, v in ((True, "slower"), (True, "faster"),
-                                                                    (False, "slower"))] == [
-        "holds", "holds in part", "does not hold"]
+    assert [cost_claims.ray_tracing_slow_verdict(s, v) for s, v in (
+        (["slower", "slower"], "slower"), (["slower", "slower"], "faster"), (["faster", "slower"], "slower"),
+        (["slower", "not decided"], "slower"), (["slower", "slower"], "not decided"))] == [
+        "holds", "holds in part", "does not hold", "not decided", "not decided"]
     assert [cost_claims.real_time_verdict(r, o) for r, o in ((8, [6, None]), (4, [6, 2]), (None, [6, 3]))] == [
         "holds", "holds in part", "does not hold"]
-    assert [cost_claims.better_estimate_verdict(f, t) for f, t in ((True, "faster"), (True, "indistinguishable"),
-                                                                   (False, "faster"))] == [
-        "holds", "holds in part", "does not hold"]
+    assert [cost_claims.better_estimate_verdict(f, t) for f, t in ((True, "faster"), (True, "slower"),
+                                                                   (True, "not decided"), (False, "faster"))] == [
+        "holds", "holds in part", "not decided", "does not hold"]
 
 
 def test_speed_claims_read_the_synthetic_sweep():

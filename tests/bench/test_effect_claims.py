@@ -11,8 +11,9 @@ def judged(claim, record) -> dict:
     return claim.run(Inputs(effects=record))
 
 
-@pytest.mark.parametrize("args, verdict", [((0, 0.02, False), "holds"), ((0, 0.5, True), "holds"),
-                                           ((0, 0.5, False), "holds in part"), ((10, 0.0, True), "does not hold")])
+# (extra work, overhead at its most, at its least): a cost inside the noise is not decided, never "holds".
+@pytest.mark.parametrize("args, verdict", [((0, 0.05, -0.05), "holds"), ((0, 0.5, -0.1), "not decided"),
+                                           ((0, 0.5, 0.3), "holds in part"), ((10, 0.0, -0.1), "does not hold")])
 def test_free_rule(args, verdict):
     assert ec.free_verdict(*args) == verdict
 

@@ -16,9 +16,11 @@ from compare.bench.protocol import (
     CASE_OUTCOMES,
     CLAIMS_SECTION,
     DOES_NOT_HOLD,
+    FACTS_SECTION,
     HARD_CASES_SECTION,
     HOLDS,
     IN_PART,
+    NOT_DECIDED,
     NOT_MEASURED,
     SWEEP,
     Claim,
@@ -41,7 +43,9 @@ def test_every_claim_and_hard_case_is_registered_once():
     made = {id(c): c for module in MODULES for c in defined(module)}
     assert sorted(id(c) for c in claims.REGISTRY) == sorted(made)  # all of them, none twice
     assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 29
-    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 19
+    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 17
+    # Counts true by how the counters are built leave the verdict table (issue 23).
+    assert {c.name for c in claims.REGISTRY.in_section(FACTS_SECTION)} == {"lights", "ray_budget"}
     assert claims.REGISTRY.in_section(HARD_CASES_SECTION) == hardcases.CASES
     assert all(c.outcomes == CASE_OUTCOMES and c.fix for c in hardcases.CASES)
     assert all(c.seed in ("000", "001", "000, 001") and c.words and c.rule for c in claims.REGISTRY.in_section(CLAIMS_SECTION))
@@ -56,9 +60,14 @@ OUTCOMES = {
     "triangles": {HOLDS: {"tetrahedra": 250_000, "triangles": 1_000_000},
                   IN_PART: {"tetrahedra": 1_048_576, "triangles": 4_194_304},
                   DOES_NOT_HOLD: {"tetrahedra": 300_000, "triangles": 1_200_000}},
-    "march_cost": {HOLDS: {"flat": True, "march_growth_per_level": 1.5, "mesh_growth": 4.0},
-                   IN_PART: {"flat": False, "march_growth_per_level": 1.2, "mesh_growth": 4.0},
-                   DOES_NOT_HOLD: {"flat": False, "march_growth_per_level": 1.2, "mesh_growth": math.nan}},
+    "march_cost": {HOLDS: {"equivalent": True, "decided_slower": False, "march_growth_per_level": 1.5,
+                           "mesh_growth": 4.0},
+                   IN_PART: {"equivalent": False, "decided_slower": True, "march_growth_per_level": 1.2,
+                             "mesh_growth": 4.0},
+                   DOES_NOT_HOLD: {"equivalent": False, "decided_slower": True, "march_growth_per_level": 1.2,
+                                   "mesh_growth": math.nan},
+                   NOT_DECIDED: {"equivalent": False, "decided_slower": False, "march_growth_per_level": 1.0,
+                                 "mesh_growth": 4.0}},
     "convergence": {k: dict(zip(("fraction_ratios_in_0_1", "fit_r2", "steps_per_decade",
                                  "steps_per_decade_predicted_from_ratio"), v))
                     for k, v in {HOLDS: (0.95, 0.99, 3.0, 3.1), IN_PART: (0.95, 0.5, 3.0, 3.0),
@@ -67,14 +76,16 @@ OUTCOMES = {
                           IN_PART: {"spearman_steps_vs_occlusion": 0.35, "spearman_depth_vs_occlusion": 0.1},
                           DOES_NOT_HOLD: {"spearman_steps_vs_occlusion": math.nan, "spearman_depth_vs_occlusion": 0.1}},
     "de_bound": {HOLDS: {"over_estimates": 0}, DOES_NOT_HOLD: {"over_estimates": 1}},
-    "ray_tracing_slow": {HOLDS: {"trace_slowest_on_total": True, "trace_render_vs_march": "slower"},
-                         IN_PART: {"trace_slowest_on_total": True, "trace_render_vs_march": "indistinguishable"},
-                         DOES_NOT_HOLD: {"trace_slowest_on_total": False, "trace_render_vs_march": "slower"}},
+    "ray_tracing_slow": {HOLDS: {"total_verdicts": ["slower", "slower"], "trace_render_vs_march": "slower"},
+                         IN_PART: {"total_verdicts": ["slower", "slower"], "trace_render_vs_march": "faster"},
+                         DOES_NOT_HOLD: {"total_verdicts": ["slower", "faster"], "trace_render_vs_march": "slower"},
+                         NOT_DECIDED: {"total_verdicts": ["slower", "not decided"], "trace_render_vs_march": "slower"}},
     "real_time": {HOLDS: {"top_60fps_at_largest": {"raster": 8, "trace": 6, "march": None}},
                   IN_PART: {"top_60fps_at_largest": {"raster": 4, "trace": 6, "march": 2}},
                   DOES_NOT_HOLD: {"top_60fps_at_largest": {"raster": None, "trace": 6, "march": 3}}},
     "better_estimate": {HOLDS: {"steps_per_hit": {"exact": 5.0, "planes": 9.0}, "time": "faster"},
-                        IN_PART: {"steps_per_hit": {"exact": 5.0, "planes": 9.0}, "time": "indistinguishable"},
+                        IN_PART: {"steps_per_hit": {"exact": 5.0, "planes": 9.0}, "time": "slower"},
+                        NOT_DECIDED: {"steps_per_hit": {"exact": 5.0, "planes": 9.0}, "time": "not decided"},
                         DOES_NOT_HOLD: {"steps_per_hit": {"exact": 9.0, "planes": 9.0}, "time": "faster"}},
     "fixed_step": {k: dict(zip(("worse_at_equal_cost", "steps_ratio_at_equal_error", "time_ratio_at_equal_error"), v))
                    for k, v in {HOLDS: (True, 20.0, 20.0), IN_PART: (True, 2.0, 2.0),
@@ -94,9 +105,11 @@ OUTCOMES = {
     "like_tracing": {HOLDS: {"shadows_pass": True, "reflections_match": True},
                      IN_PART: {"shadows_pass": False, "reflections_match": True},
                      DOES_NOT_HOLD: {"shadows_pass": False, "reflections_match": False}},
-    **{name: {HOLDS: {"extra_evaluations": 0, "overhead": 0.02, "within_noise": False},
-              IN_PART: {"extra_evaluations": 0, "overhead": 0.5, "within_noise": False},
-              DOES_NOT_HOLD: {"extra_evaluations": 10, "overhead": 0.0, "within_noise": True}}
+    **{name: {HOLDS: {"extra_evaluations": 0, "overhead_most": 0.05, "overhead_least": -0.05},
+              IN_PART: {"extra_evaluations": 0, "overhead_most": 0.7, "overhead_least": 0.3},
+              DOES_NOT_HOLD: {"extra_evaluations": 10, "overhead_most": 0.0, "overhead_least": 0.0},
+              # inside the noise: no support either way
+              NOT_DECIDED: {"extra_evaluations": 0, "overhead_most": 0.5, "overhead_least": -0.1}}
        for name in ("ao_free", "glow_free")},
     "soft_cheap": {HOLDS: {"extra_steps_over_hard": 0, "overhead_over_hard": 0.05, "trace_factor": 20.0},
                    IN_PART: {"extra_steps_over_hard": 100, "overhead_over_hard": 0.0, "trace_factor": 20.0},
@@ -106,8 +119,9 @@ OUTCOMES = {
 
 
 def test_every_claim_has_figures_for_each_of_its_verdicts():
-    assert set(OUTCOMES) == {c.name for c in claims.REGISTRY.in_section(CLAIMS_SECTION)}
-    for claim in claims.REGISTRY.in_section(CLAIMS_SECTION):
+    judged = claims.REGISTRY.in_section(CLAIMS_SECTION) + claims.REGISTRY.in_section(FACTS_SECTION)
+    assert set(OUTCOMES) == {c.name for c in judged}
+    for claim in judged:
         assert set(OUTCOMES[claim.name]) == set(claim.outcomes), claim.name
 
 

@@ -62,14 +62,16 @@ def test_numbers_come_from_the_records(built):
     text = (out / "README.md").read_text()
     # The tenth-level triangle count, counted, and the crossover sentence.
     assert "4,194,304 triangles" in text
-    assert re.search(r"March is (not )?faster than trace .*\(total\)", text)
+    assert re.search(r"March is (not decided )?faster than trace .*\(total\)", text)
     # Each cost row's median and interval appear as measured, from the pooled rounds.
     pooled = sweep.aggregate(records)
     march_n8 = next(r for r in pooled if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)
     assert doc.timing_cell(march_n8) in text and march_n8["rounds"] == 2
-    # Peers are compared with ours as ratios, with a verdict from intervals and what differs.
-    assert re.search(r"\| peer-numpy-march \| default \| march \| .* \| [0-9.]+x \| "
-                     r"(ours faster|peer faster|indistinguishable) \|.*float64 numpy", text)
+    # Peers are compared with ours as ratios with their interval, a verdict from the corrected test and what differs;
+    # two processes a case decide nothing.
+    assert re.search(r"\| peer-numpy-march \| default \| march \| .* \| [0-9.]+x \[[0-9.]+-[0-9.]+\] \| "
+                     r"not decided \|.*float64 numpy", text)
+    assert "ours faster" not in text and "rules.toml`, sha256 `" in text
     # A claim that could not be measured would say so; these all were.
     assert "not measured" not in text
     assert "beat the default" in text or "nothing beats the default" in text
@@ -77,21 +79,24 @@ def test_numbers_come_from_the_records(built):
     assert "Code: one version, `" in text and "sweep runs, 12 camera-path runs, the effects record, this run's renders" in text
     # The stronger peers sit in the peer table with what differs; the real-time claim is judged on the path.
     if "peer-open3d" in {r["spec"]["method"] for r in records if r.get("ok")}:
-        assert re.search(r"\| peer-open3d \| default \| trace \| .* \| [0-9.]+x \|.*RaycastingScene", text)
+        assert re.search(r"\| peer-open3d \| default \| trace \| .* \| [0-9.]+x .*RaycastingScene", text)
     assert "sustaining 60 fps with colour on the camera path" in text
     assert "path_fps.png" in text and re.search(r"march vs raster at n = 2 \((cold|warm)\): F = 1: ", text)
     assert "which it plots" not in text and "What is plotted: the timed span" in text
 
 
-def test_rounds_are_pooled_with_a_bootstrap_interval():
+def test_rounds_are_pooled_with_a_t_interval_over_processes():
     runs = [{"case_id": "a", "round": r, "ok": True, "spec": {"method": "march"},
              "timing": {"render_s": {"median": m, "min": m, "max": m}}, "samples": {"render_s": [m, m]}}
             for r, m in enumerate((1.0, 2.0, 3.0))]
     (pooled,) = sweep.aggregate(runs)
     t = pooled["timing"]["render_s"]
     assert pooled["rounds"] == 3 and t["median"] == 2.0 and t["min"] == 1.0 and t["max"] == 3.0
-    assert 1.0 <= t["ci95"][0] <= 2.0 <= t["ci95"][1] <= 3.0 and t["ci95"][0] < t["ci95"][1]
-    assert sweep.aggregate(runs[:1])[0]["timing"]["render_s"]["ci95"] == [1.0, 1.0]
+    # The geometric mean of the three process medians, inside its t interval (2 degrees of freedom: wide).
+    assert t["center"] == pytest.approx(6 ** (1 / 3)) and t["ci95"][0] < 1.0 < 3.0 < t["ci95"][1]
+    assert t["process_medians"] == [1.0, 2.0, 3.0] and t["between_cv"] > 0.3 and t["within_cv"] == 0
+    assert sweep.aggregate(runs[:1])[0]["timing"]["render_s"]["ci95"] is None  # one process: no interval
+    assert doc.timing_cell(sweep.aggregate(runs[:1])[0], "render_s") == "1e+03 ms (min-max 1e+03-1e+03)"
 
 
 def test_pareto_front_is_the_non_dominated_set():

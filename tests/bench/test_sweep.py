@@ -102,15 +102,23 @@ def test_bad_specs_file_is_one_line_exit_2(tmp_path):
 
 
 def test_default_grids_cover_what_the_report_needs():
-    full, quick = sweep.grid(), sweep.grid(quick=True)
+    full, default, quick = sweep.grid(kind="full"), sweep.grid(), sweep.grid(quick=True)
     assert max(s["n"] for s in full if s["method"] == "march") == 24
     assert max(s["n"] for s in full if s["method"] in ("raster", "trace")) == 10
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
-    for grid in (full, quick):
+    for grid in (full, default, quick):
         assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers"}
-        # Every peer stands in the peers group, beside ours at the same level.
-        assert set(PEERS) <= {s["method"] for s in grid if s["group"] == "peers"}
         assert len({sweep.case_id(s) for s in grid}) == len(grid)
+    for grid in (full, quick):  # every peer stands in the peers group, beside ours at the same level
+        assert set(PEERS) <= {s["method"] for s in grid if s["group"] == "peers"}
+    # The main command's grid: a subset of the full one (what it leaves out is said), every level measured by all
+    # three (so each crossover level is a comparison), the claims' pairs (march default and shape=exact) present.
+    assert {sweep.spec_id(s) for s in default} - {sweep.spec_id(s) for s in full} == set()
+    levels = {m: {s["n"] for s in default if s["group"] == "cost" and s["method"] == m} for m in ("raster", "trace")}
+    assert levels["raster"] == levels["trace"] <= {s["n"] for s in default if s["method"] == "march"}
+    assert {frozenset(s["settings"].items()) for s in default if s["group"] == "pareto" and s["method"] == "march"} >= {
+        frozenset(), frozenset({("shape", "exact")})}
+    assert sweep.ROUNDS >= 10 and sweep.QUICK_ROUNDS < sweep.ROUNDS
 
 
 def test_failed_cases_make_the_sweep_exit_1_with_their_ids(tmp_path, capsys):
