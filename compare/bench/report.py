@@ -160,6 +160,9 @@ def header(doc, records, machine, quick, held, kind="default") -> None:
           f"the ratio and its 95% interval; otherwise \"not decided\", which is never support for a rule. Sameness "
           f"is decided only by an equivalence test (TOST) with a {100 * rules.MARGIN:.0f}% margin. Errors are against "
           f"the exact float64 reference on a pixel sample.")
+    if kind == "default" and not quick:
+        doc.p(f"This is the default grid, sized for the main command: it leaves out {sweeps.DEFAULT_LEAVES_OUT}. "
+              f"`python -m compare report --grid full` measures them all.")
     doc.p(f"The rules (alpha, margins, thresholds, processes) are fixed in `compare/bench/rules.toml`, sha256 "
           f"`{rules.RULES_SHA256[:16]}`; every sweep record carries the hash it ran under. "
           f"{loaded} of {runs} case runs ran under load (load average above {rules.LOAD_PER_CORE:g} x the cores "

@@ -114,16 +114,19 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
     return specs
 
 
-# What the default grid measures, and (DEFAULT_LEAVES_OUT) what it leaves to `--grid full`: a subset of the full grid.
-DEFAULT_LEVELS, DEFAULT_MARCH_EXTRA, DEFAULT_PARETO_N = (0, 3, 6, 8), (12,), 8
-DEFAULT_SIDES, DEFAULT_SIDE_LEVELS = ([1200, 1200],), (6, 8)
-DEFAULT_MARCH_SETTINGS = ({"eps": 0.001}, {"shape": "exact"})
+# What the default grid measures, and (DEFAULT_LEAVES_OUT) what it leaves to `--grid full`: a subset of the full grid,
+# sized so that the main command (this sweep in ROUNDS rounds, the effects benchmark, the report) takes about 15
+# minutes on 2 cores (the README says how that was estimated). March's cases cost the most: each of its four renders
+# a process compiles its shader (about 0.7 s on llvmpipe).
+DEFAULT_LEVELS, DEFAULT_MARCH_EXTRA, DEFAULT_PARETO_N = (0, 4, 8), (12,), 8
+DEFAULT_SIDES, DEFAULT_SIDE_LEVELS = ([1200, 1200],), (8,)
+DEFAULT_MARCH_SETTINGS = ({"shape": "exact"},)
 DEFAULT_PEERS = ("peer-trimesh", "peer-pyrender")
-DEFAULT_LEAVES_OUT = ("the levels other than n = 0, 3, 6, 8 (and march's 12): the mesh methods' n = 9 and 10, where the "
-                      "full grid finds its total-time crossover with trace, and march past 12 (the full grid goes to "
-                      "24); every march setting but eps=0.001 and shape=exact, raster's settings and the raster and "
-                      "trace defaults of the speed-against-error table; the 150x150 and 1920x1080 sizes and the levels "
-                      "9 and 10 at 1200x1200; every peer but trimesh and pyrender")
+DEFAULT_LEAVES_OUT = ("every level but n = 0, 4, 8 (and march's 12): among them the mesh methods' n = 9 and 10, where "
+                      "the full grid finds its total-time crossover with trace, and march past 12 (the full grid goes "
+                      "to 24); every march setting but shape=exact, raster's settings and the raster and trace "
+                      "defaults of the speed-against-error table; the 150x150 and 1920x1080 sizes and every level "
+                      "but 8 at 1200x1200; every peer but trimesh and pyrender")
 
 
 def default_grid() -> list[dict]:
