@@ -29,6 +29,7 @@ import numpy as np
 from renderers import METHODS, render
 from scenes.status import HIT, UNRESOLVED
 
+from ..io import machine_state
 from ..score import PixelSample, score
 from ..stats import spread
 
@@ -241,8 +242,12 @@ def run_case(spec: dict) -> dict:
         from renderers import gl
 
         record["gl"] = gl.renderer_info()
-    record["threads"] = {"python": stats.get("threads"), "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
-                         "cores": os.cpu_count()}
+    pools = machine_state()
+    # Every pool's size: the method's own threads (trace's C kernel / Embree, a peer's), llvmpipe's
+    # (LP_NUM_THREADS, which the sweep sets), OpenMP's and the BLAS libraries' (env; threadpoolctl's view if installed).
+    record["threads"] = {"method": stats.get("threads"), "python": stats.get("threads"),
+                         "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"), "cores": os.cpu_count(),
+                         "env": pools["thread_env"], "pools": pools["thread_pools"]}
     return record
 
 
