@@ -9,7 +9,10 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-import tomllib
+try:
+    import tomllib
+except ImportError:  # Python 3.10: the same parser, as a package (pyproject.toml asks for it there)
+    import tomli as tomllib
 
 PATH = Path(__file__).with_name("rules.toml")
 _BYTES = PATH.read_bytes()
