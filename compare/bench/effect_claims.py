@@ -48,7 +48,8 @@ def _cell(record, effect, method):
 
 
 def _ms(spread) -> str:
-    return f"{1e3 * spread['median']:.3g} ms [{1e3 * spread['min']:.3g}-{1e3 * spread['max']:.3g}]"
+    """A median of one process's renders with their range, in parentheses: not an interval (the sweep's are in brackets)."""
+    return f"{1e3 * spread['median']:.3g} ms (min-max {1e3 * spread['min']:.3g}-{1e3 * spread['max']:.3g})"
 
 
 def _overhead(cell, plain) -> float:
@@ -106,15 +107,20 @@ GLOW_FREE = _claim("glow_free", "000", SEED_GLOW, FREE_RULE, lambda record: _fre
 
 
 SOFT_RULE = ("Holds when march's soft shadows take no more steps than its hard shadows (the same shadow march) and at "
-             "most 10% more render time; in part when they cost more than that but still less than trace's N-ray area "
-             "light does over its hard shadows; does not hold otherwise.")
+             "most rules.toml's marginal share more render time even at its most (slowest soft repeat against fastest "
+             "hard); in part when they cost more than that but, even at their most, less than trace's N-ray area light "
+             "costs over its hard shadows; does not hold when they cost at least that even at their least; not "
+             "decided otherwise.")
 
 
-def soft_verdict(extra_over_hard: int, overhead_over_hard: float, trace_factor: float) -> str:
-    """:data:`SOFT_RULE` on march's extra steps and time over its hard shadows, and trace's factor."""
-    if extra_over_hard <= 0 and overhead_over_hard <= MARGINAL:
+def soft_verdict(extra_over_hard: int, most: float, least: float, trace_factor: float) -> str:
+    """:data:`SOFT_RULE` on march's extra steps, its time's share over its hard shadows at most and least, and
+    trace's factor."""
+    if extra_over_hard <= 0 and most <= MARGINAL:
         return HOLDS
-    return IN_PART if trace_factor > 1 + overhead_over_hard else DOES_NOT_HOLD
+    if trace_factor > 1 + most:
+        return IN_PART
+    return DOES_NOT_HOLD if trace_factor <= 1 + least else NOT_DECIDED
 
 
 def soft_cheap(record) -> Measured:
@@ -122,17 +128,19 @@ def soft_cheap(record) -> Measured:
     steps = sum((soft["extra_work"].get("steps_by_kind") or {}).values())
     hard_steps = sum((hard["extra_work"].get("steps_by_kind") or {}).values())
     overhead = _overhead(soft, hard)
+    most, least = _overhead_bounds(soft, hard)
     t_soft, t_hard = _cell(record, "soft-shadows", "trace"), _cell(record, "shadows", "trace")
     factor = t_soft["render_s"]["median"] / t_hard["render_s"]["median"]
     return Measured({"extra_steps_over_hard": steps - hard_steps, "overhead_over_hard": overhead,
-                     "trace_factor": factor},
+                     "overhead_most": most, "overhead_least": least, "trace_factor": factor},
                     f"march soft {_ms(soft['render_s'])} vs hard {_ms(hard['render_s'])} ({100 * overhead:+.0f}%, "
                     f"{steps - hard_steps:+,} steps); trace's area light costs x{factor:.1f} its hard shadows")
 
 
 SOFT_CHEAP = _claim("soft_cheap", "000", SEED_SOFT, SOFT_RULE, soft_cheap,
-                    lambda d: soft_verdict(d["extra_steps_over_hard"], number(d["overhead_over_hard"]),
-                                           number(d["trace_factor"])))
+                    lambda d: soft_verdict(d["extra_steps_over_hard"], number(d["overhead_most"]),
+                                           number(d["overhead_least"]), number(d["trace_factor"])),
+                    outcomes=TIMED_OUTCOMES)
 
 
 MODULO_RULE = ("Holds when march's render time at the most copies measured is at most 1.5x its time for one copy "

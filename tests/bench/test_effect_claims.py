@@ -18,8 +18,11 @@ def test_free_rule(args, verdict):
     assert ec.free_verdict(*args) == verdict
 
 
-@pytest.mark.parametrize("args, verdict", [((0, 0.05, 20.0), "holds"), ((0, 0.5, 20.0), "holds in part"),
-                                           ((100, 0.0, 20.0), "holds in part"), ((100, 0.5, 1.2), "does not hold")])
+# (extra steps over hard, overhead at its most, at its least, trace's factor)
+@pytest.mark.parametrize("args, verdict", [((0, 0.05, -0.1, 20.0), "holds"), ((0, 0.5, 0.2, 20.0), "holds in part"),
+                                           ((100, 0.0, -0.1, 20.0), "holds in part"),
+                                           ((100, 0.7, 0.5, 1.2), "does not hold"),
+                                           ((0, 0.7, 0.1, 1.4), "not decided")])
 def test_soft_rule(args, verdict):
     assert ec.soft_verdict(*args) == verdict
 

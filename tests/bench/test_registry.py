@@ -111,9 +111,14 @@ OUTCOMES = {
               # inside the noise: no support either way
               NOT_DECIDED: {"extra_evaluations": 0, "overhead_most": 0.5, "overhead_least": -0.1}}
        for name in ("ao_free", "glow_free")},
-    "soft_cheap": {HOLDS: {"extra_steps_over_hard": 0, "overhead_over_hard": 0.05, "trace_factor": 20.0},
-                   IN_PART: {"extra_steps_over_hard": 100, "overhead_over_hard": 0.0, "trace_factor": 20.0},
-                   DOES_NOT_HOLD: {"extra_steps_over_hard": 100, "overhead_over_hard": 0.5, "trace_factor": 1.2}},
+    "soft_cheap": {HOLDS: {"extra_steps_over_hard": 0, "overhead_most": 0.05, "overhead_least": -0.05,
+                           "trace_factor": 20.0},
+                   IN_PART: {"extra_steps_over_hard": 100, "overhead_most": 0.1, "overhead_least": 0.0,
+                             "trace_factor": 20.0},
+                   DOES_NOT_HOLD: {"extra_steps_over_hard": 100, "overhead_most": 0.7, "overhead_least": 0.5,
+                                   "trace_factor": 1.2},
+                   NOT_DECIDED: {"extra_steps_over_hard": 100, "overhead_most": 0.7, "overhead_least": 0.1,
+                                 "trace_factor": 1.4}},
     "modulo": {HOLDS: {"render_ratio": 1.2}, IN_PART: {"render_ratio": 2.0}, DOES_NOT_HOLD: {"render_ratio": 5.0}},
 }
 
