@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..stats import pareto
-from . import costs
+from . import costs, verdicts
 
 COLORS = {"raster": "tab:blue", "trace": "tab:orange", "march": "tab:green"}
 ERRORS = (("mismatch_pct", "status mismatch vs exact (%): centre-ray settings"),
@@ -64,7 +64,7 @@ def plot_total(records, path) -> None:
             if rows:
                 _errorbars(ax, rows, color, method, fmt="o-")
         for method in costs.OUR_MESH_METHODS:
-            found = costs.crossover(records, method, "total_s")
+            found = costs.crossover(records, method, "total_s", decisions=verdicts.of(records))
             if found["crossover_n"] is not None:
                 ax.axvline(found["crossover_n"] - 0.5, color=COLORS[method], ls="--", alpha=0.6,
                            label=f"march faster than {method} from n = {found['crossover_n']}")
