@@ -226,7 +226,7 @@ def size_sentence(by_size) -> str:
     """
     common = sorted(set.intersection(*(set(found[m]["levels"]) for found in by_size.values() for m in found)))
     if len(by_size) < 2 or not common:
-        return "The crossover by image size is not measured at two sizes over common levels."
+        return "Whether the verdicts move with the image size needs two sizes with common levels; this run has fewer."
     moved, undecided = [], []
     for m in costs.OUR_MESH_METHODS:
         for n in common:
