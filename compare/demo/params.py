@@ -156,6 +156,30 @@ def _march_settings(fields: dict) -> tuple:
     return tuple(sorted(settings.items()))
 
 
+def config() -> dict:
+    """What the page's form reads once (``/api/config``): its defaults and limits, from the declarations they stand for.
+
+    The page types none of them: the level and size are this module's, the
+    camera is ``scenes.default_camera``'s, the march settings' defaults, bounds
+    and choices are ``renderers.march.SETTINGS``'.
+    """
+    from renderers.march import SETTINGS
+    from renderers.settings import find
+    from scenes.sierpinski import MAX_LEVEL
+
+    camera = default_camera()
+    march = {name: find(SETTINGS, name) for name in MARCH_PARAMETERS}
+    return {
+        "defaults": {"n": DEFAULT_LEVEL, "size": "x".join(map(str, DEFAULT_SIZE)), "eye": list(camera.eye),
+                     "target": list(camera.target), "fov": camera.fov,
+                     **{name: setting.default for name, setting in march.items()}},
+        "limits": {"max_level": MAX_LEVEL, "max_side": MAX_SIDE, "fov": [0, 180],
+                   **{name: [setting.low, min(setting.high, MAX_STEPS) if name == "max_steps" else setting.high]
+                      for name, setting in march.items() if setting.kind in (int, float)}},
+        "choices": {name: list(setting.choices) for name, setting in march.items() if setting.choices},
+    }
+
+
 def parse_request(query: str) -> ViewRequest:
     """Parse and bound a ``/api/render`` query string; raises BadParameter naming the field.
 

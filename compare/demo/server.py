@@ -6,6 +6,7 @@ Routes (GET unless said):
 ``/static/<file>``       its scripts and styles, from ``static/`` only
 ``/api/render?...``      render one method for one view (see ``params``): JSON
 ``/api/lit?...``         one method drawing the lit view (see ``live``): JSON
+``/api/config``          the form's defaults and limits (see ``params.config``)
 ``/api/live/config``     the live marcher's defaults and limits
 ``/api/live/shader?...`` the live marcher's WebGL2 shaders (see ``webgl``)
 ``POST /api/check``      judge the browser's frame against the exact reference (see ``live``)
@@ -179,6 +180,8 @@ class DemoHandler(BaseHTTPRequestHandler):
             self.api_render(url.query)
         elif path == "/api/lit":
             self.api_lit(url.query)
+        elif path == "/api/config":
+            self.send_json(HTTPStatus.OK, params.config())
         elif path == "/api/live/config":
             self.send_json(HTTPStatus.OK, live.config())
         elif path == "/api/live/shader":

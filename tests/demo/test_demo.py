@@ -227,6 +227,47 @@ def test_static_files_and_the_page_are_served(server):
     assert get(server, "/api/health")[0] == 200
 
 
+# The inputs whose value, bounds or options the page must read from /api/config (or /api/live/config).
+DERIVED_INPUTS = ("n", "size", "eye-x", "eye-y", "eye-z", "target-x", "target-y", "target-z", "fov", "eps",
+                  "max-steps", "step-factor", "live-n", "live-eps", "live-max-steps")
+
+
+def test_the_form_types_no_default_and_its_config_is_the_declarations(server):
+    from html.parser import HTMLParser
+
+    from renderers.march import SETTINGS
+    from renderers.settings import find
+    from scenes import default_camera
+
+    status, config = get_json(server, "/api/config")
+    camera = default_camera()
+    assert status == 200 and config["defaults"]["n"] == params.DEFAULT_LEVEL
+    assert config["defaults"]["eye"] == list(camera.eye) and config["defaults"]["fov"] == camera.fov
+    for name in params.MARCH_PARAMETERS:
+        setting = find(SETTINGS, name)
+        assert config["defaults"][name] == setting.default
+        if setting.choices:
+            assert config["choices"][name] == list(setting.choices)
+    assert config["limits"]["max_steps"] == [1, params.MAX_STEPS]
+
+    typed = {}
+
+    class Inputs(HTMLParser):
+        def handle_starttag(self, tag, attrs):
+            attrs = dict(attrs)
+            if attrs.get("id") in DERIVED_INPUTS:
+                typed[attrs["id"]] = {k for k in ("value", "max") if k in attrs}
+            if tag == "option" and self.in_precision:
+                typed["precision"] = {"option"}
+            self.in_precision = tag == "select" and attrs.get("id") == "precision" or (
+                self.in_precision and tag == "option")
+
+        in_precision = False
+
+    Inputs().feed(get(server, "/")[1].decode())
+    assert set(typed) >= set(DERIVED_INPUTS) and not any(typed.values()), typed
+
+
 def test_resolve_refuses_a_symlink_out_of_the_folder(tmp_path):
     root, outside = tmp_path / "static", tmp_path / "secret.js"
     root.mkdir()

@@ -7,7 +7,8 @@
 const METHODS = ["raster", "trace", "march"];
 // March first: it is the fastest at every level, so the page answers at once.
 const RENDER_ORDER = ["march", "raster", "trace"];
-const DEFAULT_VIEW = { eye: [4.8, 1.3, 1.6], target: [0, 0, 0], fov: 40 };
+// Defaults and limits come from the server (/api/config: the Python declarations), never typed here.
+let CONFIG = null;
 const ORBIT_RADIANS_PER_PIXEL = 0.01;
 const MAX_PITCH = 1.5; // radians; the camera may not look straight along up (0,1,0)
 const RETRIES_WHEN_BUSY = 4;
@@ -244,13 +245,38 @@ function attachDrag(img) {
 }
 
 function resetView() {
-  writeVector("eye", DEFAULT_VIEW.eye);
-  writeVector("target", DEFAULT_VIEW.target);
-  $("fov").value = DEFAULT_VIEW.fov;
+  const d = CONFIG.defaults;
+  writeVector("eye", d.eye);
+  writeVector("target", d.target);
+  $("fov").value = d.fov;
   scheduleRender(0);
 }
 
-function init() {
+// The form's values, bounds and choices from /api/config.
+function applyConfig(config) {
+  const d = config.defaults;
+  const range = (id, [low, high]) => {
+    if (low !== null) $(id).min = low;
+    if (high !== null) $(id).max = high;
+  };
+  $("n").max = config.limits.max_level;
+  $("n").value = d.n;
+  $("size").value = d.size;
+  writeVector("eye", d.eye);
+  writeVector("target", d.target);
+  $("fov").value = d.fov;
+  range("fov", config.limits.fov);
+  for (const [name, id] of [["eps", "eps"], ["max_steps", "max-steps"], ["step_factor", "step-factor"]]) {
+    $(id).value = d[name];
+    range(id, config.limits[name]);
+  }
+  $("precision").replaceChildren(...config.choices.precision.map((value) => new Option(value, value, false,
+                                                                                       value === d.precision)));
+}
+
+async function init() {
+  CONFIG = await (await fetch("/api/config")).json();
+  applyConfig(CONFIG);
   $("n").addEventListener("input", () => { $("n-value").textContent = $("n").value; scheduleRender(); });
   $("controls").addEventListener("change", (event) => { if (event.target.id !== "n") scheduleRender(); });
   $("controls").addEventListener("submit", (event) => { event.preventDefault(); scheduleRender(0); });
@@ -261,4 +287,4 @@ function init() {
   renderAll();
 }
 
-document.addEventListener("DOMContentLoaded", init);
+document.addEventListener("DOMContentLoaded", () => { init().catch((error) => { console.error(error); }); });
