@@ -143,22 +143,22 @@ def test_a_spec_is_checked_field_by_field():
 
 def test_a_case_clears_every_cache_between_repeats_or_says_it_is_warm(tmp_path, monkeypatch, gl_context):
     from compare.bench import case
-    from renderers.meshes import gpu_mesh
-    from renderers.raster.common import face_groups
+    from renderers import meshes
+    from renderers.trace import kernel
 
-    gpu_mesh(2), face_groups(2)
+    meshes.gpu_mesh(2), kernel.loaded()
     scratch = tmp_path / "kernels"
     scratch.mkdir()
     (scratch / "kernel.bin").write_bytes(b"x")
     monkeypatch.setenv(case.SCRATCH_CACHES, str(scratch))
     cleared = case.clear_caches()
-    assert gpu_mesh.cache_info().currsize == 0 and face_groups.cache_info().currsize == 0
-    assert {"renderers.meshes.gpu_mesh", "renderers.raster.common.face_groups"} <= set(cleared)
+    assert meshes._cached_arrays.cache_info().currsize == 0 and kernel.loaded.cache_info().currsize == 0
+    assert {"renderers.meshes._cached_arrays", "renderers.trace.kernel.loaded"} <= set(cleared)
     assert not any(name in cleared for name in case.PROCESS_HANDLES)  # the process's handles stay
     assert gl_context is not None and list(scratch.iterdir()) == [] and f"on-disk cache {scratch}" in cleared
 
     spec = {"method": "raster", "n": 2, "size": [16, 16], "repeats": 2, "warmup": 1, "error": False}
     cold, warm = case.run_case(spec), case.run_case({**spec, "warm": True})
-    assert cold["warm"] is False and "renderers.raster.common.face_groups" in cold["caches"]["cleared_between_repeats"]
+    assert cold["warm"] is False and "renderers.meshes._cached_arrays" in cold["caches"]["cleared_between_repeats"]
     assert warm["warm"] is True and warm["caches"]["cleared_between_repeats"] == []
     assert "call_s" in cold["timing"] and "whole renderers.render call" in cold["call"]
