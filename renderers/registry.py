@@ -76,9 +76,18 @@ def check_settings(method: str, **settings) -> dict:
 # How each of ours draws each effect of ``scenes.effects`` (the feature
 # matrix's cells): "native" (the technique's own pass does it), "extra rays" /
 # "extra pass" (what it costs), "approximation" (a different quantity, measured
-# against the reference), "mesh copies" (memory per copy), or "not possible"
-# with the reason. Each renderer module declares its own ``EFFECTS``.
-EFFECT_KINDS = ("native", "extra rays", "extra pass", "approximation", "mesh copies", "not possible")
+# against the reference), "mesh copies" (memory per copy), "not built" (a way
+# exists, the cell says which and what it would cost; this project has not
+# built it) or "not possible" with the reason no way exists. Each renderer
+# module declares its own ``EFFECTS``.
+EFFECT_KINDS = ("native", "extra rays", "extra pass", "approximation", "mesh copies", "not built", "not possible")
+# The kinds a technique does not draw (it leaves the effect out, or refuses it).
+UNDRAWN_KINDS = ("not built", "not possible")
+
+
+def draws(kind: str) -> bool:
+    """Whether a cell of this kind is drawn (not "not built" nor "not possible")."""
+    return kind not in UNDRAWN_KINDS
 
 
 def effect_support(method: str) -> dict:
@@ -96,9 +105,9 @@ def drawable_effects(method: str, effects):
     if effects is None:
         return None, {}
     support = effect_support(method)
-    if support["light"][0] == "not possible":
+    if not draws(support["light"][0]):
         check_effects(method, effects)  # raises: the method draws no lit scene at all
-    skipped = {name: support[name][1] for name in effects.names() if support[name][0] == "not possible"}
+    skipped = {name: support[name][1] for name in effects.names() if not draws(support[name][0])}
     return effects.without(skipped), skipped
 
 
@@ -109,9 +118,10 @@ def check_effects(method: str, effects) -> None:
     support = effect_support(method)
     for name in ["light", *effects.names()]:
         kind, why = support[name]
-        if kind == "not possible":
-            able = [m for m in OURS if effect_support(m)[name][0] != "not possible"]
-            raise ValueError(f"{method} cannot draw {name}: {why}; use --method {' or '.join(able)}")
+        if not draws(kind):
+            able = [m for m in OURS if draws(effect_support(m)[name][0])]
+            built = " (not built here)" if kind == "not built" else ""
+            raise ValueError(f"{method} cannot draw {name}{built}: {why}; use --method {' or '.join(able)}")
 
 
 def check_feasible(method: str, scene: Scene, **settings) -> None:

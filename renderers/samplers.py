@@ -54,6 +54,25 @@ def light_disk(centre: np.ndarray, radius: float, points: np.ndarray, count: int
             + (r * np.sin(phi))[..., None] * bitangent[:, None])
 
 
+GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
+
+
+def lens_points(count: int) -> np.ndarray:
+    """(count, 2) float64 points spread evenly over the unit disk: the thin lens's samples (depth of field).
+
+    Vogel's spiral: point i at radius sqrt((i + 1/2) / count), angle i times
+    the golden angle; equal area per point, no randomness (every technique
+    and every pixel sees the same lens points, so raster's accumulation of
+    whole views and the per-pixel lens rays of trace and march meet the same
+    sample set; more points converge on the whole lens).
+    """
+    if isinstance(count, bool) or int(count) != count or count < 1:
+        raise ValueError(f"lens samples must be a whole number >= 1, got {count!r}")
+    i = np.arange(int(count), dtype=np.float64)
+    r, phi = np.sqrt((i + 0.5) / count), i * GOLDEN_ANGLE
+    return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+
+
 def radical_inverse(i: np.ndarray, base: int) -> np.ndarray:
     """Van der Corput radical inverse of each whole number in ``i``, in [0, 1)."""
     i = np.asarray(i, dtype=np.int64).copy()

@@ -120,6 +120,26 @@ class Camera:
         x, y = self._xy()
         return 1.0 / np.sqrt(1.0 + x[None, :] ** 2 + y[:, None] ** 2)
 
+    def lens_rays(self, lens_point, aperture: float, focus: float) -> tuple[np.ndarray, np.ndarray]:
+        """The thin lens's rays through one lens point: the origin (3,) and unit directions (H, W, 3).
+
+        The lens is the disk of radius ``aperture`` about the eye in the
+        image plane's (r, u) directions; ``lens_point`` (2,) is a point of the
+        unit disk. Every ray of pixel (i, j) passes through the pinhole ray's
+        point at distance ``focus`` along the view axis, ``eye + focus (f +
+        x r + y u)``, so its direction is the pinhole's with (x, y) shifted by
+        ``aperture * lens_point / focus``: a sheared frustum (raster's
+        accumulation draws exactly that).
+        """
+        lx, ly = (float(v) for v in np.asarray(lens_point, dtype=np.float64).reshape(2))
+        f, r, u = self.basis()
+        origin = np.asarray(self.eye) + aperture * (lx * r + ly * u)
+        x, y = self._xy()
+        x, y = x - aperture * lx / focus, y - aperture * ly / focus
+        d = f + x[None, :, None] * r + y[:, None, None] * u
+        d /= np.sqrt(1.0 + x[None, :] ** 2 + y[:, None] ** 2)[..., None]
+        return origin, d
+
     def _all_directions(self) -> np.ndarray:
         # Separable: x varies by column, y by row, and |f + x r + y u| = sqrt(1 + x^2 + y^2),
         # so no meshgrid and no per-pixel norm (the full image is on every renderer's clock).

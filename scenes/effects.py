@@ -48,9 +48,21 @@ LIGHT_RADIUS = 0.3
 # Ambient occlusion looks this far from the surface (all techniques alike).
 AO_RADIUS = 0.5
 MAX_REFLECTIONS = 6
+# Refraction: the same depth range as reflections (interfaces a ray passes through), and the tetrahedron's
+# index of refraction within that of air (1) and diamond-like glass (3): past it Fresnel reflects nearly all.
+MAX_REFRACTIONS = 6
+DEFAULT_IOR = 1.5
+MAX_IOR = 3.0
+# Depth of field: a thin lens of radius ``aperture`` focused on the plane ``focus`` along the view axis, seen
+# through ``lens_samples`` points of it (renderers.samplers.lens_points). The aperture at most half the scene's
+# size, the focus in front of the eye, the samples as many as a frame can afford.
+MAX_APERTURE = 1.0
+DEFAULT_LENS_SAMPLES = 16
+MAX_LENS_SAMPLES = 256
 
 # The effects ``--effects`` names, in the order they are described.
-NAMES = ("light", "lights", "shadows", "soft-shadows", "ao", "glow", "orbit-trap", "reflections", "repeat")
+NAMES = ("light", "lights", "shadows", "soft-shadows", "ao", "glow", "orbit-trap", "reflections", "refraction", "dof",
+         "repeat")
 _HELP = {
     "light": "point light + ground (implied by every other effect)",
     "lights": "lights:K, K point lights (1..4)",
@@ -60,6 +72,11 @@ _HELP = {
     "glow": "glow around the object (march only)",
     "orbit-trap": "orbit-trap colouring (march only)",
     "reflections": "reflections:D, mirror rays up to depth D (0..6)",
+    "refraction": f"refraction:D[@IOR], a transparent tetrahedron, rays through up to D interfaces (0..6), index of "
+                  f"refraction IOR (1..{MAX_IOR:g}, {DEFAULT_IOR} if left out)",
+    "dof": f"dof:A@F[xS], depth of field: a thin lens of radius A (0..{MAX_APERTURE:g}) focused at distance F along "
+           f"the view axis, S lens samples a pixel (1..{MAX_LENS_SAMPLES}, {DEFAULT_LENS_SAMPLES} if left out); "
+           f"e.g. dof:0.15@5.7x16",
     "repeat": "repeat:C, C copies on a square grid (1, 4, 9, ... up to 4096)",
 }
 
@@ -84,6 +101,18 @@ class Effects:
     reflections : int
         Mirror-ray depth, 0..6: the tetrahedron reflects ``REFLECTIVITY`` of
         what it mirrors; the ground does not reflect (seed 001's scene).
+    refraction : int
+        Interfaces a ray may pass through, 0..6 (0: opaque): the tetrahedron
+        becomes a dielectric of index ``ior`` (see ``scenes.lighting.fresnel``).
+        Not with reflections (the tetrahedron has one material).
+    ior : float
+        Index of refraction of the tetrahedron, 1..``MAX_IOR``.
+    aperture : float
+        Thin-lens radius, world units; 0 is the pinhole camera (no depth of field).
+    focus : float
+        Distance of the plane in focus along the view axis (with ``aperture`` > 0).
+    lens_samples : int
+        Lens points a pixel (``renderers.samplers.lens_points``), 1..``MAX_LENS_SAMPLES``.
     copies : int
         Tetrahedra on a square grid of ``REPEAT_SPACING`` (1, 4, 9, ...).
     """
@@ -94,6 +123,11 @@ class Effects:
     glow: bool = False
     orbit_trap: bool = False
     reflections: int = 0
+    refraction: int = 0
+    ior: float = DEFAULT_IOR
+    aperture: float = 0.0
+    focus: float = 1.0
+    lens_samples: int = DEFAULT_LENS_SAMPLES
     copies: int = 1
 
     def __post_init__(self):
@@ -109,10 +143,29 @@ class Effects:
                 or not 0 <= self.reflections <= MAX_REFLECTIONS:
             raise ValueError(f"reflection depth must be a whole number from 0 to {MAX_REFLECTIONS}, "
                              f"got {self.reflections!r}")
+        if isinstance(self.refraction, bool) or not isinstance(self.refraction, (int, np.integer)) \
+                or not 0 <= self.refraction <= MAX_REFRACTIONS:
+            raise ValueError(f"refraction depth must be a whole number from 0 to {MAX_REFRACTIONS}, "
+                             f"got {self.refraction!r}")
+        if self.refraction and self.reflections:
+            raise ValueError("pass reflections or refraction, not both: the tetrahedron is a mirror or a dielectric")
+        _check_real("ior", self.ior, 1.0, MAX_IOR, "e.g. 1.5 (glass)")
+        _check_real("aperture", self.aperture, 0.0, MAX_APERTURE, "e.g. 0.15, or 0 for no depth of field")
+        if self.aperture > 0.0:
+            _check_real("focus", self.focus, 0.0, math.inf, "a distance in front of the eye, e.g. 5.7", open_low=True)
+        if isinstance(self.lens_samples, bool) or not isinstance(self.lens_samples, (int, np.integer)) \
+                or not 1 <= self.lens_samples <= MAX_LENS_SAMPLES:
+            raise ValueError(f"lens samples must be a whole number from 1 to {MAX_LENS_SAMPLES}, "
+                             f"got {self.lens_samples!r}")
         side = math.isqrt(self.copies) if isinstance(self.copies, (int, np.integer)) and self.copies > 0 else 0
         if isinstance(self.copies, bool) or side * side != self.copies or self.copies > MAX_COPIES:
             raise ValueError(f"copies must be a square number from 1 to {MAX_COPIES} (1, 4, 9, 16, ...), "
                              f"got {self.copies!r}")
+
+    @property
+    def dof(self) -> bool:
+        """Whether the camera is a thin lens (depth of field) rather than a pinhole."""
+        return self.aperture > 0.0
 
     @property
     def side(self) -> int:
@@ -135,6 +188,10 @@ class Effects:
         on += [name for name, flag in (("ao", self.ao), ("glow", self.glow), ("orbit-trap", self.orbit_trap)) if flag]
         if self.reflections:
             on.append(f"reflections:{self.reflections}")
+        if self.refraction:
+            on.append(f"refraction:{self.refraction}@{self.ior!r}")
+        if self.dof:
+            on.append(f"dof:{self.aperture!r}@{self.focus!r}x{self.lens_samples}")
         if self.copies > 1:
             on.append(f"repeat:{self.copies}")
         return on
@@ -151,7 +208,8 @@ class Effects:
         """These effects with the named ones (``--effects`` spelling, no values) switched off."""
         off = {"lights": {"lights": 1}, "shadows": {"shadows": "off"}, "soft-shadows": {"shadows": "off"},
                "ao": {"ao": False}, "glow": {"glow": False}, "orbit-trap": {"orbit_trap": False},
-               "reflections": {"reflections": 0}, "repeat": {"copies": 1}}
+               "reflections": {"reflections": 0}, "refraction": {"refraction": 0, "ior": DEFAULT_IOR},
+               "dof": {"aperture": 0.0, "focus": 1.0, "lens_samples": DEFAULT_LENS_SAMPLES}, "repeat": {"copies": 1}}
         values = self.as_dict()
         for name in names:
             values.update(off[name])
@@ -159,6 +217,15 @@ class Effects:
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _check_real(name: str, value, low: float, high: float, hint: str, open_low: bool = False) -> None:
+    """Refuse a ``name`` that is not a finite real in [low, high] (low excluded with ``open_low``)."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and math.isfinite(value) and (value > low if open_low else value >= low) and value <= high
+    if not ok:
+        bounds = f"({low:g}, {high:g}]" if open_low else f"[{low:g}, {high:g}]"
+        raise ValueError(f"{name} must be a number in {bounds}, got {value!r}: pass {hint}")
 
 
 def tile_offsets(copies: int) -> np.ndarray:
@@ -211,6 +278,7 @@ def parse(text: str) -> Effects:
     Names: ``light`` (point light + ground, implied by every other name),
     ``lights:K``, ``shadows``, ``soft-shadows``, ``ao``, ``glow``,
     ``orbit-trap``, ``reflections[:D]`` (D 0..6, 1 if left out),
+    ``refraction[:D[@IOR]]`` (D 0..6, 1 if left out), ``dof:A@F[xS]``,
     ``repeat:C``. Raises ValueError naming the bad part and the names.
     """
     if not isinstance(text, str) or not text.strip():
@@ -221,18 +289,21 @@ def parse(text: str) -> Effects:
         if name not in NAMES:
             choices = "; ".join(f"{n} ({_HELP[n]})" for n in NAMES)
             raise ValueError(f"unknown effect {part!r}: use {choices}")
-        needs = name in ("lights", "reflections", "repeat")
+        needs = name in ("lights", "reflections", "repeat", "refraction", "dof")
         if arg and not needs:
             raise ValueError(f"effect {name!r} takes no value, got {part!r}")
-        if needs:
-            if not arg and name != "reflections":
-                raise ValueError(f"effect {name!r} needs a value: {_HELP[name]}")
-            try:
-                number = int(arg) if arg else 1
-            except ValueError:
-                raise ValueError(f"effect {name!r} needs a whole number ({_HELP[name]}), got {arg!r}") from None
-        if name == "lights":
-            values["lights"] = number
+        if needs and not arg and name not in ("reflections", "refraction"):
+            raise ValueError(f"effect {name!r} needs a value: {_HELP[name]}")
+        if name == "dof":
+            values.update(_lens(arg))
+        elif name == "refraction":
+            depth, _, ior = arg.partition("@")
+            values["refraction"] = _whole(name, depth) if depth else 1
+            if ior:
+                values["ior"] = _real(name, ior)
+        elif needs:
+            number = _whole(name, arg) if arg else 1
+            values[{"lights": "lights", "reflections": "reflections", "repeat": "copies"}[name]] = number
         elif name in ("shadows", "soft-shadows"):
             if values.get("shadows", "off") != "off":
                 raise ValueError("pass shadows or soft-shadows, not both")
@@ -241,8 +312,35 @@ def parse(text: str) -> Effects:
             values[name] = True
         elif name == "orbit-trap":
             values["orbit_trap"] = True
-        elif name == "reflections":
-            values["reflections"] = number
-        elif name == "repeat":
-            values["copies"] = number
     return Effects(**values)
+
+
+def _whole(name: str, text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"effect {name!r} needs a whole number ({_HELP[name]}), got {text!r}") from None
+
+
+def _real(name: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"effect {name!r} needs a number ({_HELP[name]}), got {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"effect {name!r} needs a finite number ({_HELP[name]}), got {text!r}")
+    return value
+
+
+def _lens(arg: str) -> dict:
+    """``A@F[xS]`` as the thin lens's aperture, focus and lens samples."""
+    aperture, at, rest = arg.partition("@")
+    focus, x, samples = rest.partition("x")
+    if not at or not aperture or not focus or (x and not samples):
+        raise ValueError(f"effect 'dof' needs A@F[xS]: {_HELP['dof']}; got {arg!r}")
+    out = {"aperture": _real("dof", aperture), "focus": _real("dof", focus)}
+    if out["aperture"] <= 0.0:
+        raise ValueError(f"effect 'dof' needs an aperture above 0 ({_HELP['dof']}), got {aperture!r}")
+    if samples:
+        out["lens_samples"] = _whole("dof", samples)
+    return out

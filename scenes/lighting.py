@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .de import orbit_trap
 from .effects import (
     GROUND_ALBEDO,
     LIGHT_INTENSITY,
@@ -25,6 +26,17 @@ from .effects import (
 from .scene import ALBEDO, AMBIENT, BACKGROUND, REFLECTIVITY
 
 SKY = BACKGROUND / 255.0  # linear radiance of a ray that leaves the scene
+# Orbit-trap albedo: TRAP_BASE + TRAP_SPAN * trap per channel (trap in [0, 1]), in place of ALBEDO.
+TRAP_BASE = 0.25
+TRAP_SPAN = 0.7
+
+
+def trap_albedo(local_points, n: int) -> np.ndarray:
+    """(N, 3) float64 orbit-trap albedo of tetrahedron points (a tile's local coordinates): ``scenes.de.orbit_trap``
+    clamped to [0, 1], as ``TRAP_BASE + TRAP_SPAN * trap``. The same rule as march_lit.comp's ``shadePoint``, so a
+    mesh method that folds its hit point colours it as the marcher does (one fold per hit)."""
+    return TRAP_BASE + TRAP_SPAN * np.clip(orbit_trap(np.asarray(local_points, dtype=np.float64).reshape(-1, 3), n),
+                                           0.0, 1.0)
 
 
 def radiance(points, normals, on_ground, effects: Effects, visibility=None, ao=None) -> np.ndarray:
@@ -65,6 +77,57 @@ def mix_reflection(local, mirrored, on_ground) -> np.ndarray:
     local = np.asarray(local, dtype=np.float64)
     weight = np.where(np.asarray(on_ground, dtype=bool), 0.0, REFLECTIVITY)[..., None]
     return (1.0 - weight) * local + weight * np.asarray(mirrored, dtype=np.float64)
+
+
+def mix_refraction(surface, through, reflectance, on_ground) -> np.ndarray:
+    """The dielectric tetrahedron's colour: ``reflectance`` (Fresnel) of its surface's own shading, the rest
+    what the refracted ray brings through; the ground's unchanged (it is opaque).
+
+    The single-path model of refraction: the Fresnel-reflected share is not traced on (it takes the surface's
+    Lambert shading instead of a mirror ray), so a pixel's path through the glass is one ray per interface.
+    """
+    weight = np.where(np.asarray(on_ground, dtype=bool), 0.0, 1.0 - np.asarray(reflectance, dtype=np.float64))
+    return (1.0 - weight[..., None]) * np.asarray(surface, dtype=np.float64) + \
+        weight[..., None] * np.asarray(through, dtype=np.float64)
+
+
+def dielectric(directions, normals, ior: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact (unpolarised) Fresnel reflectance and the refracted direction at a dielectric interface.
+
+    Parameters
+    ----------
+    directions : (N, 3) array_like
+        Unit ray directions arriving at the interface.
+    normals : (N, 3) array_like
+        Unit outward normals of the solid: a ray with ``d . n < 0`` enters
+        (from air, index 1, into ``ior``), else it leaves.
+    ior : float
+        The solid's index of refraction.
+
+    Returns
+    -------
+    reflectance : (N,) float64, 1 under total internal reflection;
+    refracted : (N, 3) float64 unit directions (the mirror direction under total internal reflection);
+    entering : (N,) bool.
+    The GLSL twin is ``dielectric`` in ``glsl/lighting.glsl``.
+    """
+    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    dn = np.einsum("ij,ij->i", d, n)
+    entering = dn < 0.0
+    facing = np.where(entering[:, None], n, -n)  # the normal on the side the ray comes from
+    eta = np.where(entering, 1.0 / ior, ior)  # index it leaves over index it enters
+    cos_i = np.abs(dn)
+    sin2_t = eta * eta * (1.0 - cos_i * cos_i)
+    total = sin2_t >= 1.0
+    cos_t = np.sqrt(np.maximum(1.0 - sin2_t, 0.0))
+    rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    reflectance = np.where(total, 1.0, 0.5 * (rs * rs + rp * rp))
+    refracted = eta[:, None] * d + (eta * cos_i - cos_t)[:, None] * facing
+    mirrored = d + 2.0 * cos_i[:, None] * facing
+    out = np.where(total[:, None], mirrored, refracted)
+    return reflectance, out / np.linalg.norm(out, axis=1, keepdims=True), entering
 
 
 def glsl_defines(precision: str = "float32") -> dict:

@@ -219,7 +219,7 @@ def reflections(record) -> Measured:
     by_depth = "; ".join(
         f"depth {d}: trace {rows[('trace', d)]['rays_by_kind']['reflection']:,} rays {_ms(rows[('trace', d)]['render_s'])}, "
         f"march {_ms(rows[('march', d)]['render_s'])}" for d in (1, 2, 6) if ("trace", d) in rows and ("march", d) in rows)
-    return Measured({"raster_can": raster["kind"] != "not possible", "march_matches": _march_matches(march.get("error"))},
+    return Measured({"raster_can": raster["kind"] not in ("not built", "not possible"), "march_matches": _march_matches(march.get("error"))},
                     f"raster: {raster['kind']}; march at depth 2 against trace: {_error_text(march.get('error'))}; "
                     f"{by_depth}")
 

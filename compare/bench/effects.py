@@ -26,7 +26,7 @@ import numpy as np
 
 from renderers import OURS, render
 from renderers.meshes import MeshTooLarge
-from renderers.registry import check_feasible, effect_support
+from renderers.registry import check_feasible, draws, effect_support
 from scenes import Camera, Scene, view_camera
 from scenes.effects import parse, scene_radius
 from scenes.status import HIT
@@ -102,7 +102,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
         for method in methods:
             kind, how = effect_support(method)[name]
             cell = {"effect": label, "method": method, "kind": kind, "how": how}
-            if kind != "not possible":
+            if draws(kind):
                 progress(f"effects: {label} by {method} ...")
                 frame, render_s, setup_s = timed(method, Scene(n, camera, effects=effects),
                                                  settings.get(method, {}), repeats)
@@ -115,7 +115,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
                             render_parts=frame.stats["render_parts"], rays_by_kind=frame.stats.get("rays_by_kind"))
             cells.append(cell)
         for cell in cells[-len(methods):]:
-            if cell["kind"] != "not possible":
+            if draws(cell["kind"]):
                 cell["error"] = error_against_trace(frames[(label, cell["method"])], frames.get((label, "trace")))
     return cells, frames
 
@@ -295,7 +295,7 @@ def plot_matrix(cells, frames, path) -> None:
             ax.set_yticks([])
             frame = frames.get((cell["effect"], cell["method"]))
             if frame is None:
-                ax.text(0.5, 0.5, "not possible", ha="center", va="center", fontsize=9, color="0.4")
+                ax.text(0.5, 0.5, cell["kind"], ha="center", va="center", fontsize=9, color="0.4")
                 ax.set_facecolor("0.93")
             else:
                 ax.imshow(frame.color)
@@ -361,8 +361,8 @@ def matrix_rows(record: dict) -> list[dict]:
     for label, _, _ in ROWS:
         row = {"effect": label, **{m: "-" for m in OURS}}
         for cell in (c for c in record["matrix"] if c["effect"] == label):
-            if cell["kind"] == "not possible":
-                row[cell["method"]] = "not possible"
+            if not draws(cell["kind"]):
+                row[cell["method"]] = cell["kind"]
                 continue
             row[cell["method"]] = (f"{cell['kind']}: {1e3 * cell['render_s']['median']:.0f} ms "
                                    f"({cell['extra_ms']:+.0f}); {_work_text(cell['extra_work'])}; "

@@ -5,6 +5,7 @@ import shutil
 from pathlib import Path
 
 from renderers import OURS
+from renderers.registry import draws
 
 from . import effects
 from .doc import ms
@@ -39,13 +40,14 @@ def section(doc, record: dict) -> None:
           f"square) and every effect of both seeds, at {w}x{h}, n = {n}, from the picture view; medians of "
           f"{record['repeats']} renders in one process (`python -m compare effects`, {record['date']}). A cell's "
           f"kind says what the technique pays: native (its own pass does it), extra rays, extra pass, approximation "
-          f"(a different quantity, measured against the reference), mesh copies, or not possible (with the reason). "
+          f"(a different quantity, measured against the reference), mesh copies, not built (a way exists: the cell "
+          f"says which and what it would cost) or not possible (with the reason no way exists). "
           f"Extra time and work are over the same technique's light-only frame; errors are against trace's frame "
           f"of the same effect, on the pixels both see on the same surface.")
     doc.table(["effect", *OURS], [[row["effect"], *(row.get(m, "") for m in OURS)]
                                   for row in effects.matrix_rows(record)])
-    reasons = {(c["effect"], c["method"]): c["how"] for c in record["matrix"] if c["kind"] == "not possible"}
-    doc.bullets([f"{method}, {effect}: {how}" for (effect, method), how in reasons.items()])
+    reasons = {(c["effect"], c["method"]): (c["kind"], c["how"]) for c in record["matrix"] if not draws(c["kind"])}
+    doc.bullets([f"{method}, {effect} ({kind}): {how}" for (effect, method), (kind, how) in reasons.items()])
     doc.img("effects.png", "every effect (rows) by every technique (columns)")
     doc.p("Look across a row: the same effect by each technique that has it, the cell's kind and render time "
           "under each picture; the table gives each one's error against trace's. " + _ao_sentence(record))

@@ -5,7 +5,9 @@
 // hit: shadow marches toward each light (SHADOWS 1 hard, 2 soft for light 0),
 // ambient occlusion (AO_METHOD 1 from the primary steps, 2 five samples along
 // the normal), orbit-trap albedo (ORBIT_TRAP), and mirror marches from
-// tetrahedron hits up to REFLECTIONS deep. One dispatch, no stages: llvmpipe
+// tetrahedron hits up to REFLECTIONS deep, refracted marches through up to
+// REFRACTION interfaces of the dielectric tetrahedron (inside it on -DE), and
+// with DOF the colour from DOF_SAMPLES thin-lens rays. One dispatch, no stages: llvmpipe
 // ends every loop of an invocation once all its loops have run 65535 times in
 // total, so march_lit.check_scene refuses settings whose worst case could
 // reach that, and a march that uses up its steps is UNRESOLVED, never cut short.
@@ -77,7 +79,8 @@ const vec3 TETRA_LO = vec3(-LIT_TILES_HALF, -LIT_BOX_HALF, -LIT_TILES_HALF) - LI
 const vec3 TETRA_HI = vec3(LIT_TILES_HALF, LIT_BOX_HALF, LIT_TILES_HALF) + LIT_MARGIN;
 
 // Counters of one pixel, summed by the host into stats.
-struct Counts { int shadowSteps, aoEvals, mirrorSteps, shadowRays, mirrorRays, extraEvals; bool unresolved; };
+struct Counts { int shadowSteps, aoEvals, mirrorSteps, shadowRays, mirrorRays, extraEvals, refractionSteps,
+                refractionRays, lensSteps, lensRays; bool unresolved; };
 
 // Visibility of each light from the surface point p (normal n, path length base).
 void shadows(vec3 p, vec3 n, float base, inout Counts c, out float vis[MAX_LIGHTS], out bool blocked0) {
@@ -142,6 +145,132 @@ vec3 surfaceNormal(bool ground, vec3 local, inout Counts c) {
     return nSierpinski(local, N_LEVEL);
 }
 
+#if REFRACTION > 0
+// A march inside the solid, on the negated DE: inside a level-n leaf the
+// planes DE is minus the distance to that leaf's faces (exactly, up to
+// rounding: tests/scenes/test_de.py), and leaves touch only at corners, so
+// -DE is the distance to the solid's boundary, a bound the ray may step.
+// Hit: within the hit threshold of the face it leaves through.
+float marchInside(vec3 o, vec3 d, float base, float sEnd, out Hit h) {
+    h.s = 0.0; h.steps = 0; h.glow = INF; h.onGround = false; h.penumbra = 1.0;
+    for (int i = 0; i < u_max_steps; i++) {
+        vec3 local;
+        float dist = -tetraDE(o + h.s * d, local);
+        h.steps++;
+        if (dist < u_eps * (base + h.s)) { h.local = local; return HIT; }
+        h.s += dist * u_step_factor;
+        if (h.s > sEnd) return MISS;
+    }
+    return UNRESOLVED;
+}
+
+// The dielectric tetrahedron seen at p (normal n, reached along d after base): through up to REFRACTION
+// interfaces, each face's own shading weighted by its Fresnel reflectance (mixRefraction), the rest what the
+// refracted ray (the mirror ray under total internal reflection) brings; surface0 is the first face's shading.
+vec3 refracted(vec3 p, vec3 d, vec3 n, float base, vec3 surface0, inout Counts c) {
+    vec3 surfaces[REFRACTION];
+    float weights[REFRACTION];
+    surfaces[0] = surface0;
+    vec3 deepest = surface0;
+    int depth = 0;
+    for (int k = 0; k < REFRACTION; k++) {
+        vec3 onward;
+        bool entering;
+        weights[k] = dielectric(d, n, IOR, onward, entering);
+        bool inward = dot(onward, n) < 0.0;  // the onward ray goes into the solid
+        vec3 o = p + n * ((inward ? -1.0 : 1.0) * SHADOW_OFFSET * u_eps * base);
+        Hit m;
+        float status = inward ? marchInside(o, onward, base, boxExit(o, onward, TETRA_LO, TETRA_HI), m)
+                              : march(o, onward, base, boxExit(o, onward, SCENE_LO, SCENE_HI), true, false, m);
+        c.refractionSteps += m.steps;
+        c.refractionRays++;
+        depth = k + 1;
+        if (status != HIT) {
+            if (status == UNRESOLVED) c.unresolved = true;
+            deepest = SKY;
+            break;
+        }
+        p = o + m.s * onward;
+        base += m.s;
+        d = onward;
+        n = surfaceNormal(m.onGround, m.local, c);
+        bool blocked;
+        float vis;
+        deepest = shadePoint(p, n, m.onGround, m.local, base, 1.0, c, blocked, vis);
+        if (m.onGround) break;  // the ground is opaque
+        if (k + 1 < REFRACTION) surfaces[k + 1] = deepest;
+    }
+    for (int k = depth - 1; k >= 0; k--) deepest = mixRefraction(surfaces[k], deepest, weights[k], false);
+    return deepest;
+}
+#endif
+
+// What the ray from o along unit dir brings, every effect followed: its first march (h, status), that
+// surface's normal, light-0 shadow and visibility and AO. follow false: the first march and normal only.
+vec3 rayRadiance(vec3 o, vec3 dir, float sEnd, bool follow, inout Counts c, out Hit h, out float status,
+                 out vec3 normal, out bool blocked0, out float vis0, out float ao) {
+    status = march(o, dir, 0.0, sEnd, true, false, h);
+    normal = vec3(0.0);
+    blocked0 = false;
+    vis0 = 1.0;
+    ao = 1.0;
+    if (status != HIT) return SKY;
+    vec3 p = o + h.s * dir;
+    normal = surfaceNormal(h.onGround, h.local, c);
+    if (!follow) return SKY;
+#if AO_METHOD == 1
+    ao = clamp(1.0 - float(h.steps) / AO_STEPS_SCALE, 0.0, 1.0);
+#elif AO_METHOD == 2
+    ao = fiveSampleAO(p, normal, c);
+#endif
+    // locals[b]: what bounce b's surface shows by itself; mixed from the deepest back.
+    vec3 locals[REFLECTIONS + 1];
+    bool grounds[REFLECTIONS + 1];
+    locals[0] = shadePoint(p, normal, h.onGround, h.local, h.s, ao, c, blocked0, vis0);
+    grounds[0] = h.onGround;
+    vec3 deepest = locals[0];
+#if REFLECTIONS > 0
+    int depth = 0;
+    vec3 d = dir, n = normal;
+    float base = h.s;
+    bool ground = h.onGround;
+    for (int b = 1; b <= REFLECTIONS && !ground; b++) {  // the ground does not reflect
+        vec3 r = d - 2.0 * dot(d, n) * n;
+        vec3 o = p + n * (SHADOW_OFFSET * u_eps * base);
+        Hit m;
+        float mirrored = march(o, r, base, boxExit(o, r, SCENE_LO, SCENE_HI), true, false, m);
+        c.mirrorSteps += m.steps;
+        c.mirrorRays++;
+        depth = b;
+        if (mirrored != HIT) {
+            if (mirrored == UNRESOLVED) c.unresolved = true;
+            deepest = SKY;
+            break;
+        }
+        p = o + m.s * r;
+        base += m.s;
+        d = r;
+        ground = m.onGround;
+        n = surfaceNormal(ground, m.local, c);
+        bool blocked;
+        float vis;
+        // Mirrored surfaces get no ambient occlusion of their own (ao 1).
+        deepest = shadePoint(p, n, ground, m.local, base, 1.0, c, blocked, vis);
+        if (b < REFLECTIONS) { locals[b] = deepest; grounds[b] = ground; }
+    }
+    // deepest is the last surface (or the sky) seen; fold back with mixReflection.
+    for (int b = depth - 1; b >= 0; b--) deepest = mixReflection(locals[b], deepest, grounds[b]);
+#endif
+#if REFRACTION > 0
+    if (!h.onGround) deepest = refracted(p, dir, normal, h.s, deepest, c);
+#endif
+    return deepest;
+}
+
+#if DOF
+uniform vec2 u_lens[DOF_SAMPLES];  // samplers.lens_points: points of the unit disk
+#endif
+
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
     if (pixel.x >= u_size.x || pixel.y >= u_size.y) return;
@@ -154,60 +283,33 @@ void main() {
     // Every ray takes at least its first step, so a miss always has a glow.
     float sEnd = boxExit(u_eye, dir, SCENE_LO, SCENE_HI);
     if (u_max_dist > 0.0) sEnd = min(sEnd, u_max_dist);
+    Counts c = Counts(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, false);
     Hit h;
-    float status = march(u_eye, dir, 0.0, sEnd, true, false, h);
-    Counts c = Counts(0, 0, 0, 0, 0, 0, false);
-    vec3 normal = vec3(0.0), value = SKY;
-    bool blocked0 = false;
-    float vis0 = 1.0, ao = 1.0;
-    if (status == HIT) {
-        vec3 p = u_eye + h.s * dir;
-        normal = surfaceNormal(h.onGround, h.local, c);
-#if AO_METHOD == 1
-        ao = clamp(1.0 - float(h.steps) / AO_STEPS_SCALE, 0.0, 1.0);
-#elif AO_METHOD == 2
-        ao = fiveSampleAO(p, normal, c);
-#endif
-        // locals[b]: what bounce b's surface shows by itself; mixed from the deepest back.
-        vec3 locals[REFLECTIONS + 1];
-        bool grounds[REFLECTIONS + 1];
-        locals[0] = shadePoint(p, normal, h.onGround, h.local, h.s, ao, c, blocked0, vis0);
-        grounds[0] = h.onGround;
-        vec3 deepest = locals[0];
-        int depth = 0;
-#if REFLECTIONS > 0
-        vec3 d = dir, n = normal;
-        float base = h.s;
-        bool ground = h.onGround;
-        for (int b = 1; b <= REFLECTIONS && !ground; b++) {  // the ground does not reflect
-            vec3 r = d - 2.0 * dot(d, n) * n;
-            vec3 o = p + n * (SHADOW_OFFSET * u_eps * base);
-            Hit m;
-            float mirrored = march(o, r, base, boxExit(o, r, SCENE_LO, SCENE_HI), true, false, m);
-            c.mirrorSteps += m.steps;
-            c.mirrorRays++;
-            depth = b;
-            if (mirrored != HIT) {
-                if (mirrored == UNRESOLVED) c.unresolved = true;
-                deepest = SKY;
-                break;
-            }
-            p = o + m.s * r;
-            base += m.s;
-            d = r;
-            ground = m.onGround;
-            n = surfaceNormal(ground, m.local, c);
-            bool blocked;
-            float vis;
-            // Mirrored surfaces get no ambient occlusion of their own (ao 1).
-            deepest = shadePoint(p, n, ground, m.local, base, 1.0, c, blocked, vis);
-            if (b < REFLECTIONS) { locals[b] = deepest; grounds[b] = ground; }
-        }
-        // deepest is the last surface (or the sky) seen; fold back with mixReflection.
-        for (int b = depth - 1; b >= 0; b--) deepest = mixReflection(locals[b], deepest, grounds[b]);
-#endif
-        value = deepest;
+    float status, vis0, ao;
+    vec3 normal;
+    bool blocked0;
+    // With depth of field the pinhole ray gives the maps (depth, status, normal) and the lens rays the colour.
+    vec3 value = rayRadiance(u_eye, dir, sEnd, DOF == 0, c, h, status, normal, blocked0, vis0, ao);
+#if DOF
+    value = vec3(0.0);
+    for (int k = 0; k < DOF_SAMPLES; k++) {
+        // Camera.lens_rays: from the lens point, through the pinhole ray's point on the plane in focus.
+        vec3 o = u_eye + DOF_APERTURE * (u_lens[k].x * u_right + u_lens[k].y * u_up);
+        float lx = x - DOF_APERTURE * u_lens[k].x / DOF_FOCUS, ly = y - DOF_APERTURE * u_lens[k].y / DOF_FOCUS;
+        vec3 d = normalize(u_forward + lx * u_right + ly * u_up);
+        float end = boxExit(o, d, SCENE_LO, SCENE_HI);
+        if (u_max_dist > 0.0) end = min(end, u_max_dist);
+        Hit lens;
+        float lensStatus, lensVis, lensAo;
+        vec3 lensNormal;
+        bool lensBlocked;
+        value += rayRadiance(o, d, end, true, c, lens, lensStatus, lensNormal, lensBlocked, lensVis, lensAo);
+        c.lensSteps += lens.steps;
+        c.lensRays++;
+        if (lensStatus == UNRESOLVED) c.unresolved = true;
     }
+    value /= float(DOF_SAMPLES);
+#endif
     if (c.unresolved) status = UNRESOLVED;
     store(PLANE_DEPTH, index, status == MISS ? INF : h.s);
     store(PLANE_STATUS, index, status);
@@ -229,4 +331,8 @@ void main() {
     store(PLANE_SHADOW_RAYS, index, float(c.shadowRays));
     store(PLANE_MIRROR_RAYS, index, float(c.mirrorRays));
     store(PLANE_EXTRA_EVALS, index, float(c.extraEvals));
+    store(PLANE_REFRACTION_STEPS, index, float(c.refractionSteps));
+    store(PLANE_REFRACTION_RAYS, index, float(c.refractionRays));
+    store(PLANE_LENS_STEPS, index, float(c.lensSteps));
+    store(PLANE_LENS_RAYS, index, float(c.lensRays));
 }

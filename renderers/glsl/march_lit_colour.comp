@@ -20,6 +20,9 @@ void main() {
     int pixel = int(gl_GlobalInvocationID.x);
     if (pixel >= u_count) return;
     int status = int(plane(PLANE_STATUS, pixel));
+#if DOF
+    if (status == 0) status = 1;  // out of focus a pinhole miss can show the object: the lens rays' mean radiance
+#endif
     dvec3 value = dvec3(plane(PLANE_RADIANCE, pixel), plane(PLANE_RADIANCE + 1, pixel), plane(PLANE_RADIANCE + 2, pixel));
     uvec3 rgb = pixelColour(status, value);
 #if GLOW

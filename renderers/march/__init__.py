@@ -33,6 +33,11 @@ EFFECTS = {
     "glow": ("native", "the smallest DE a missing ray met on its way"),
     "orbit-trap": ("native", "colour from the folded point at the hit"),
     "reflections": ("extra rays", "one mirror march per tetrahedron hit per bounce"),
+    "refraction": ("extra rays", "one refracted march per interface, up to the depth; inside the solid on the negated "
+                                 "DE (inside a level-n leaf it is minus the distance to the leaf's faces, a bound)"),
+    "dof": ("extra rays", "lens_samples thin-lens marches a pixel in the same dispatch, each shaded with every "
+                          "effect (a cone-traced single march was not built: it blurs by the cone's footprint, "
+                          "not by what each lens point sees), plus the pinhole march for the maps"),
     "repeat": ("native", "the DE moves each point into its own tile (a clamped modulo), capped by the gap to "
                          "the neighbouring tiles, whatever the number of copies"),
 }

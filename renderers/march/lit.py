@@ -54,19 +54,21 @@ from scenes.effects import (
     ground_half,
     penumbra_k,
 )
-from scenes.lighting import SKY
+from scenes.lighting import SKY, TRAP_BASE, TRAP_SPAN
 from scenes.lit_de import BOX_HALF
 from scenes.scene import glsl_defines as shade_defines
 
 from .. import gl
 from ..frame import HIT, MISS, UNRESOLVED, Frame, Timer, cost
+from ..samplers import lens_points
 from .budget import LOOP_BUDGET, LOOP_RESERVE
 from .common import AO_METHODS, camera_uniforms, set_uniforms
 
 # The float planes march_lit.comp writes, in order (its PLANE_* defines).
 PLANES = ("depth", "status", "steps", "normal_x", "normal_y", "normal_z", "radiance_r", "radiance_g",
           "radiance_b", "ground", "shadow", "visibility", "ao", "glow", "shadow_steps", "ao_evals",
-          "mirror_steps", "shadow_rays", "mirror_rays", "extra_evals")
+          "mirror_steps", "shadow_rays", "mirror_rays", "extra_evals", "refraction_steps", "refraction_rays",
+          "lens_steps", "lens_rays")
 # Secondary rays start this many hit thresholds off the surface along its
 # normal: a hit lies within one threshold of the face, and the plane DE can
 # under-estimate by up to 3x near edges (tests/test_de.py), so 8 clears the
@@ -83,9 +85,6 @@ AO_STEPS_SCALE = 96.0
 # (world units: a twentieth of the tetrahedron's edge, 2 sqrt 2).
 GLOW_RGB = np.array([0.85, 0.55, 0.25])
 GLOW_WIDTH = 2.0 * np.sqrt(2.0) / 20.0
-# Orbit-trap albedo: TRAP_BASE + TRAP_SPAN * trap per channel (trap in [0, 1]).
-TRAP_BASE = 0.25
-TRAP_SPAN = 0.7
 # Boxes are this much larger than what they hold, so rounding never starts a ray inside.
 BOX_MARGIN = 1e-3
 WORKGROUP = (8, 8)  # march_lit.comp's local size
@@ -108,14 +107,18 @@ def loop_iterations(n: int, s: dict, effects: Effects, max_steps: int | None = N
     fold = n + 1 + (5 if s["shape"] == "exact" else 0)  # sdTetraExact's face loop
     step = fold + 1  # + the march loop's own trip
     lights = effects.lights
-    levels = 1 + effects.reflections  # surfaces shaded per pixel at most
+    # Surfaces shaded per ray at most: the first, each bounce's, each interface's.
+    levels = 1 + effects.reflections + effects.refraction
     per_surface = 2 * (n + 1) + (lights + 1)  # normal, orbit trap, radianceAt's light loop
     if effects.shadows != "off":
         per_surface += (lights + 1) + lights * (m * step + 1)
     if s["ao_method"] == "five-sample" and effects.ao:
         per_surface += 6 + 5 * fold
-    return (m * step + 1 + levels * per_surface + effects.reflections * (m * step + 1)
-            + 2 * (levels + 1) + LOOP_RESERVE)
+    per_ray = (m * step + 1 + levels * per_surface + (effects.reflections + effects.refraction) * (m * step + 1)
+               + 2 * (levels + 1))
+    # With depth of field: the pinhole ray's march and normal, then every lens ray in full (+ the lens loop).
+    rays = per_ray if not effects.dof else m * step + 1 + 2 * (n + 1) + effects.lens_samples * (per_ray + 1) + 1
+    return rays + LOOP_RESERVE
 
 
 def check_scene(scene: Scene, **s) -> None:
@@ -159,12 +162,15 @@ def _defines(n: int, s: dict, effects: Effects) -> dict:
         "AO_METHOD": (1 + AO_METHODS.index(s["ao_method"])) if effects.ao else 0,
         "AO_RADIUS": real(AO_RADIUS), "AO_STEPS_SCALE": real(AO_STEPS_SCALE),
         "ORBIT_TRAP": int(effects.orbit_trap), "TRAP_BASE": real(TRAP_BASE), "TRAP_SPAN": real(TRAP_SPAN),
-        "REFLECTIONS": effects.reflections,
+        "REFLECTIONS": effects.reflections, "REFRACTION": effects.refraction, "IOR": real(effects.ior),
+        "DOF": int(effects.dof), "DOF_SAMPLES": effects.lens_samples, "DOF_APERTURE": real(effects.aperture),
+        "DOF_FOCUS": real(effects.focus),
     }
     # Planes of the result buffer; the normal and radiance take three each.
     index = {name: k for k, name in enumerate(PLANES)}
     for name in ("depth", "status", "steps", "ground", "shadow", "visibility", "ao", "glow", "shadow_steps",
-                 "ao_evals", "mirror_steps", "shadow_rays", "mirror_rays", "extra_evals"):
+                 "ao_evals", "mirror_steps", "shadow_rays", "mirror_rays", "extra_evals", "refraction_steps",
+                 "refraction_rays", "lens_steps", "lens_rays"):
         defines[f"PLANE_{name.upper()}"] = index[name]
     defines["PLANE_NORMAL"], defines["PLANE_RADIANCE"] = index["normal_x"], index["radiance_r"]
     return defines
@@ -182,7 +188,7 @@ def colour_description(n: int, s: dict, effects: Effects) -> gl.ProgramDescripti
     def dvec3(values):
         return "dvec3(" + ", ".join(f"{float(v)!r}LF" for v in values) + ")"
 
-    glow = {"GLOW": int(effects.glow), "GLOW_SKY": dvec3(SKY), "GLOW_RGB": dvec3(GLOW_RGB),
+    glow = {"GLOW": int(effects.glow and not effects.dof), "GLOW_SKY": dvec3(SKY), "GLOW_RGB": dvec3(GLOW_RGB),
             "GLOW_WIDTH": repr(float(GLOW_WIDTH))}
     return gl.ProgramDescription(compute_shader="march_lit_colour.comp",
                                  defines={**_defines(n, s, effects), **shade_defines(), **glow})
@@ -259,13 +265,14 @@ def _arrays(planes: dict, effects: Effects) -> dict:
     hit = status == HIT
     normal = np.stack([planes["normal_x"], planes["normal_y"], planes["normal_z"]], axis=-1)
     maps = {"ground": (planes["ground"] > 0) & hit}
-    if effects.shadows != "off":
+    # With depth of field the pinhole ray is marched for the maps but not shaded: no shadow, visibility nor AO map.
+    if effects.shadows != "off" and not effects.dof:
         maps["shadow"] = (planes["shadow"] > 0) & hit
-    if effects.shadows == "soft":
+    if effects.shadows == "soft" and not effects.dof:
         maps["visibility"] = np.where(hit, planes["visibility"], np.float32(1.0)).astype(np.float32)
-    if effects.ao:
+    if effects.ao and not effects.dof:
         maps["ao"] = np.ascontiguousarray(planes["ao"], dtype=np.float32)
-    if effects.glow:
+    if effects.glow and not effects.dof:
         maps["glow"] = np.ascontiguousarray(planes["glow"], dtype=np.float32)
     return {"status": status, "depth": np.ascontiguousarray(planes["depth"]), "normal": normal,
             "steps": planes["steps"].astype(np.int32), "maps": maps}
@@ -279,8 +286,11 @@ def host_color(planes: dict, effects: Effects) -> np.ndarray:
     """
     parts = _arrays(planes, effects)
     radiance = np.stack([planes["radiance_r"], planes["radiance_g"], planes["radiance_b"]], axis=-1)
-    color = shade(parts["normal"], parts["status"], value=radiance.astype(np.float64))
-    if effects.glow:
+    status = parts["status"]
+    if effects.dof:  # out of focus a pixel whose pinhole ray misses can show the object: the lens rays' mean
+        status = np.where(status == MISS, HIT, status)
+    color = shade(parts["normal"], status, value=radiance.astype(np.float64))
+    if effects.glow and not effects.dof:
         miss = parts["status"] == MISS
         value = SKY + GLOW_RGB * np.exp(-planes["glow"][miss].astype(np.float64) / GLOW_WIDTH)[:, None]
         color[miss] = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
@@ -297,9 +307,11 @@ def _frame(scene, s, setup, span, color, parts, planes) -> Frame:
     # Counted as the ray-budget seed counts rays: one shadow ray per hit per
     # light, one mirror ray per tetrahedron hit per bounce; every pixel's primary.
     rays_by_kind = {"primary": scene.camera.width * scene.camera.height,
-                    "shadow": total("shadow_rays"), "reflection": total("mirror_rays")}
+                    "shadow": total("shadow_rays"), "reflection": total("mirror_rays"),
+                    "refraction": total("refraction_rays"), "lens": total("lens_rays")}
     steps_by_kind = {"primary": int(parts["steps"].sum(dtype=np.int64)), "shadow": total("shadow_steps"),
-                     "ao": total("ao_evals"), "reflection": total("mirror_steps")}
+                     "ao": total("ao_evals"), "reflection": total("mirror_steps"),
+                     "refraction": total("refraction_steps"), "lens": total("lens_steps")}
     stats = cost(
         setup.parts, span.parts, rays=sum(rays_by_kind.values()), rays_by_kind=rays_by_kind,
         steps_by_kind=steps_by_kind,
@@ -324,6 +336,8 @@ class _Programs(gl.Pipeline):
         with setup("compile_s"):
             self.march = self.own(gl.program(description("march_lit.comp", n, s, effects)))
             self.colour = self.own(gl.program(colour_description(n, s, effects)))
+        if effects.dof:  # the lens points are the effect's, not the camera's: set once
+            self.march["u_lens"].write(lens_points(effects.lens_samples).astype("f4").tobytes())
         self.warm = False
 
     def first_run(self) -> float:

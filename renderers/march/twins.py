@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from scenes import lighting
 from scenes.de import SHAPES
 from scenes.effects import Effects
 from scenes.scene import glsl_defines as shade_defines
@@ -56,6 +57,19 @@ def evaluate_scene_de(points, n: int, effects: Effects, shape: str = "planes") -
     s = check_settings(shape=shape)
     values = run_on_points(lit.description("lit_eval.comp", n, s, effects), points, np.float32, 5)
     return values[:, 0], values[:, 1] > 0, values[:, 2:]
+
+
+def evaluate_dielectric(directions, normals, ior: float, precision: str = "float32") -> tuple[np.ndarray, ...]:
+    """The GLSL dielectric interface (``dielectric`` in ``scenes/glsl/lighting.glsl``) on (N, 3) unit directions
+    and outward normals: reflectance (N,), refracted directions (N, 3) and entering (N,) bool, to hold against
+    ``scenes.lighting.dielectric``."""
+    inputs = np.column_stack([np.asarray(directions, dtype=np.float64).reshape(-1, 3),
+                              np.asarray(normals, dtype=np.float64).reshape(-1, 3)])
+    dtype = np.float32 if precision == "float32" else np.float64
+    description = gl.ProgramDescription(compute_shader="dielectric_eval.comp", precision=precision,
+                                        defines=lighting.glsl_defines(precision))
+    values = run_on_points(description, inputs, dtype, 5, {"u_ior": float(ior)}, columns=6)
+    return values[:, 0], values[:, 1:4], values[:, 4] > 0.5
 
 
 def evaluate_colour(normals, status, values=None) -> np.ndarray:

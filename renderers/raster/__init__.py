@@ -35,6 +35,13 @@ EFFECTS = {
     "orbit-trap": ("not possible", NO_FOLD_ORBIT),
     "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
                                     "per bounce (screen-space reflections miss what is off screen)"),
+    "refraction": ("not built", "a rasterizer draws the first surface only; screen-space refraction (offsetting the "
+                                "lookup of the opaque scene behind by the refracted direction) is the usual "
+                                "approximation, one extra pass, blind to what the screen does not show and to the "
+                                "second and later interfaces (the tetrahedron's other leaves)"),
+    "dof": ("not built", "the accumulation of lens_samples views, each a sheared frustum through one lens point with "
+                         "the focus plane fixed (Camera.lens_rays), would cost lens_samples whole frames; a "
+                         "post-process blur from depth one full-screen pass (an approximation)"),
     "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
 }
 

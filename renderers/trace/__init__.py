@@ -15,7 +15,6 @@ from __future__ import annotations
 from scenes import Scene
 
 from ..frame import Frame
-from ..meshes import NO_FOLD_ORBIT
 from .common import MAX_SAMPLE_RAYS, SETTINGS, check_scene, check_settings
 from .held import TraceRenderer
 
@@ -31,8 +30,13 @@ EFFECTS = {
     "ao": ("extra rays", "ao_rays cosine-weighted hemisphere rays per hit, AO_RADIUS long (the reference)"),
     "glow": ("not possible", "Embree answers hit or miss, not how close a missing ray came; an equivalent needs "
                              "the distance to the nearest of 4**n triangles along every ray"),
-    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
+    "orbit-trap": ("native", "the hit point folded once on the host (scenes.de.orbit_trap, march's trap twin): "
+                             "one fold of n steps a tetrahedron hit, no ray"),
     "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),
+    "refraction": ("extra rays", "one refracted ray per tetrahedron interface a path meets, up to the depth "
+                                 "(exact dielectric Fresnel; total internal reflection mirrors), each hit shaded"),
+    "dof": ("extra rays", "lens_samples lens rays a pixel (thin lens, samplers.lens_points), each shaded with every "
+                          "effect: the frame's work times the samples, plus the pinhole ray for the maps"),
     "repeat": ("mesh copies", "embreex has no instancing: the mesh is copied once per tile"),
 }
 

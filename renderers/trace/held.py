@@ -36,6 +36,7 @@ class Level:
     bvh_bytes_rss: int
     first_ground: int | None
     setup_parts: dict
+    n: int = 0
 
 
 def build_level(n: int, effects, cast: str) -> Level:
@@ -56,7 +57,7 @@ def build_level(n: int, effects, cast: str) -> Level:
     setup.parts.update(build_parts)
     caster, route, setup.parts["kernel_load_s"] = _kernel_on(embree_scene, cast)
     return Level(embree_scene, caster, route, len(faces), vertices.nbytes + faces.nbytes, int(bvh_bytes),
-                 first_ground, setup.parts)
+                 first_ground, setup.parts, n)
 
 
 def _kernel_on(embree_scene, cast: str):

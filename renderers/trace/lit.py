@@ -11,7 +11,18 @@ two triangles go into one Embree scene; then, on the primary hits:
   ``AO_RADIUS`` long; the unoccluded fraction scales the ambient term;
 * reflections: one mirror ray per tetrahedron hit per bounce, whose hit is
   shaded the same way (shadows included, AO not) and mixed in by
-  ``scenes.lighting.mix_reflection``.
+  ``scenes.lighting.mix_reflection``;
+* refraction: the tetrahedron is a dielectric; at each interface (entering
+  where the ray meets a face against its outward normal, leaving where with
+  it) one refracted ray (``scenes.lighting.dielectric``: exact Fresnel, the
+  mirror ray under total internal reflection) goes on, up to the depth, and
+  ``mix_refraction`` weighs the face's own shading by the reflectance;
+* orbit trap: the hit point (its tile's local coordinates) folded once by
+  ``scenes.de.orbit_trap``, the march's rule (``scenes.lighting.trap_albedo``);
+* depth of field: the frame's maps, depth and status are the pinhole ray's
+  (one primary ray a pixel); its colour is the mean radiance of
+  ``lens_samples`` lens rays a pixel (``Camera.lens_rays`` through
+  ``samplers.lens_points``), each shaded with every effect above.
 
 Rays are counted by kind the way seed 001 counts them. Sample rays draw
 from one ``numpy.random.Generator`` seeded with the ``seed`` setting, anew
@@ -28,10 +39,12 @@ import numpy as np
 
 from scenes import Scene
 from scenes.effects import AO_RADIUS, LIGHT_RADIUS, ground_triangles, tile_offsets
-from scenes.lighting import SKY, mix_reflection, radiance
+from scenes.lighting import SKY, dielectric, mix_reflection, mix_refraction, radiance, trap_albedo
+from scenes.lit_de import tile_cells
+from scenes.scene import ALBEDO
 
-from ..frame import Frame, Timer, cost
-from ..samplers import cosine_hemisphere, light_disk
+from ..frame import HIT, Frame, Timer, cost
+from ..samplers import cosine_hemisphere, lens_points, light_disk
 from .common import colour, surface_hits
 from .embree import cast, lift, occluded, unblocked_fraction
 
@@ -56,7 +69,8 @@ class _Rays:
     def __init__(self, level, threads):
         self.scene, self.kernel, self.threads, self.first_ground = (level.embree_scene, level.kernel, threads,
                                                                     level.first_ground)
-        self.counts = {"primary": 0, "shadow": 0, "reflection": 0, "ao": 0}
+        self.n = level.n
+        self.counts = {"primary": 0, "shadow": 0, "reflection": 0, "ao": 0, "refraction": 0, "lens": 0}
 
     def blocked(self, origins, targets, kind: str) -> np.ndarray:
         """Whether anything lies between each origin and its target (a point light: stopping just short of it)."""
@@ -122,6 +136,10 @@ def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, r
     ao = occlusion(rays, start, normals, ao_rays, rng) if with_ao else None
     value = np.tile(SKY, (len(origins), 1))
     value[idx] = radiance(points, normals, hits["ground"][idx], effects, seen, ao)
+    if effects.orbit_trap:  # the trap's albedo instead of ALBEDO, on the tetrahedra (one fold a hit)
+        tetra = ~hits["ground"][idx]
+        local = tile_cells(points[tetra], effects.copies)[1]
+        value[idx[tetra]] *= trap_albedo(local, rays.n) / ALBEDO
     mirrored = directions[idx] - 2.0 * np.einsum("ij,ij->i", directions[idx], normals)[:, None] * normals
     return value, idx, start, mirrored, seen, ao
 
@@ -140,9 +158,20 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
     with span("cast_s"):
         primary = rays.closest(origins, directions, "primary")
     with span("secondary_s"):
-        value, idx, start, mirrored, seen, ao = shade_hits(
-            rays, effects, origins, directions, primary, shadow_rays, ao_rays, rng, effects.ao)
-        value = _reflect(rays, effects, value, idx, start, mirrored, primary["ground"][idx], shadow_rays, rng)
+        seen = ao = None
+        if effects.dof:  # the pinhole ray gives the maps; the lens rays the colour
+            value = np.zeros((len(directions), 3))
+            for point in lens_points(effects.lens_samples):
+                origin, lens_directions = cam.lens_rays(point, effects.aperture, effects.focus)
+                lens_directions = lens_directions.reshape(-1, 3)
+                lens_origins = np.broadcast_to(origin, lens_directions.shape)
+                hits = rays.closest(lens_origins, lens_directions, "lens")
+                value += path_radiance(rays, effects, lens_origins, lens_directions, hits, shadow_rays, ao_rays, rng,
+                                       effects.ao)[0]
+            value /= effects.lens_samples
+        else:
+            value, seen, ao = path_radiance(rays, effects, origins, directions, primary, shadow_rays, ao_rays, rng,
+                                            effects.ao)
     with span("convert_s"):
         shape = (cam.height, cam.width)
         hit = primary["hit"]
@@ -150,14 +179,17 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
         depth = primary["t"].astype(np.float32).reshape(shape)
         normal = primary["normal"].astype(np.float32).reshape(shape + (3,))
         maps = {"ground": primary["ground"].reshape(shape)}
-        if effects.shadows == "hard":
+        if effects.shadows == "hard" and seen is not None:
             maps["shadow"] = _on_hits(hit, seen[:, 0] < 0.5, False).reshape(shape)
-        if effects.shadows == "soft":
+        if effects.shadows == "soft" and seen is not None:
             maps["visibility"] = _on_hits(hit, seen[:, 0], 1.0).astype(np.float32).reshape(shape)
-        if effects.ao:
+        if effects.ao and ao is not None:
             maps["ao"] = _on_hits(hit, ao, 1.0).astype(np.float32).reshape(shape)
     with span("shade_s"):
-        color = colour(status, threads, level.kernel is not None, value=value.reshape(shape + (3,)), normal=normal)
+        # Out of focus, a pixel the pinhole ray misses can show the object: its colour is the lens rays' mean.
+        coloured = np.full(shape, HIT, dtype=np.uint8) if effects.dof else status
+        color = colour(coloured, threads, level.kernel is not None, value=value.reshape(shape + (3,)), normal=normal)
+    sampled = effects.ao or effects.shadows == "soft"
     return Frame(
         method="trace", color=color, depth=depth, normal=normal, status=status, maps=maps,
         stats=cost(setup_parts, span.parts, triangles=level.triangles, rays=sum(rays.counts.values()),
@@ -165,8 +197,22 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
                    bvh_bytes_rss=level.bvh_bytes_rss, threads=threads or os.cpu_count(), copies=effects.copies,
                    effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
                    shadow_rays=shadow_rays if effects.shadows == "soft" else 0,
-                   **({"seed": seed} if effects.ao or effects.shadows == "soft" else {})),
+                   lens_samples=effects.lens_samples if effects.dof else 0, **({"seed": seed} if sampled else {})),
     )
+
+
+def path_radiance(rays, effects, origins, directions, hits, shadow_rays, ao_rays, rng, with_ao: bool):
+    """Linear radiance (N, 3) of rays whose first hits are ``hits``, every effect followed; and their first
+    surfaces' light visibility and AO (for the maps)."""
+    value, idx, start, mirrored, seen, ao = shade_hits(
+        rays, effects, origins, directions, hits, shadow_rays, ao_rays, rng, with_ao)
+    on_ground = hits["ground"][idx]
+    value = _reflect(rays, effects, value, idx, start, mirrored, on_ground, shadow_rays, rng)
+    if effects.refraction:
+        points = origins[idx] + directions[idx] * hits["t"][idx][:, None]
+        value = _refract(rays, effects, value, idx, points, directions[idx], hits["normal"][idx], hits["t"][idx],
+                         on_ground, shadow_rays, rng)
+    return value, seen, ao
 
 
 def _on_hits(hit: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
@@ -203,4 +249,46 @@ def _reflect(rays, effects, value, idx, start, mirrored, on_ground, shadow_rays,
             colour[deeper[0]] = mix_reflection(colour[deeper[0]], deeper[1], False)
         deeper = (pixels, colour[pixels])
     out[deeper[0]] = mix_reflection(out[deeper[0]], deeper[1], False)
+    return out
+
+
+def _refract(rays, effects, value, idx, points, directions, normals, t, on_ground, shadow_rays, rng):
+    """Follow refracted rays from tetrahedron hits through up to ``effects.refraction`` interfaces and mix them in.
+
+    At each interface the face shows its own shading (what ``value`` holds for
+    it, as ``shade_hits`` shades every hit), weighted by the Fresnel
+    reflectance; the refracted ray (or the mirror ray, under total internal
+    reflection) brings the rest. It starts off the face on the side it goes to.
+    """
+    keep = ~on_ground
+    pixels, p, d, n, base = idx[keep], points[keep], directions[keep], normals[keep], t[keep]
+    rows = None  # which rays of the level before are this level's (None: the first hits)
+    levels = []  # per interface: (pixels, rows, reflectance, radiance of what the ray through it met)
+    for _ in range(effects.refraction):
+        if not len(pixels):
+            break
+        reflectance, onward, _ = dielectric(d, n, effects.ior)
+        side = np.where(np.einsum("ij,ij->i", onward, n) > 0.0, 1.0, -1.0)[:, None]
+        origin = lift(p, n * side, base)
+        hits = rays.closest(origin, onward, "refraction")
+        seen, sub, _, _, _, _ = shade_hits(rays, effects, origin, onward, hits, shadow_rays, 0, rng, False)
+        levels.append((pixels, rows, reflectance, seen))
+        go = sub[~hits["ground"][sub]]  # rays that met the tetrahedron again pass through that face too
+        pixels, rows, d = pixels[go], go, onward[go]
+        base = base[go] + hits["t"][go]
+        p = origin[go] + d * hits["t"][go][:, None]
+        n = hits["normal"][go]
+    if not levels:
+        return value
+    # Back from the deepest interface: each face mixes its own shading with what came through it.
+    through = levels[-1][3]
+    for k in range(len(levels) - 1, 0, -1):
+        _, here, reflectance, _ = levels[k]
+        met = levels[k - 1][3]  # what the ray through interface k - 1 met: face k's own shading among it
+        mixed = met.copy()
+        mixed[here] = mix_refraction(met[here], through, reflectance, False)
+        through = mixed
+    out = value.copy()
+    first = levels[0][0]
+    out[first] = mix_refraction(value[first], through, levels[0][2], False)
     return out

@@ -263,7 +263,7 @@ def test_lit_view_on_the_server_names_what_each_technique_leaves_out(server):
     for method, (_, record) in answers.items():
         support = effect_support(method)
         expected = {name: support[name][1] for name in ("soft-shadows", "glow", "reflections")
-                    if support[name][0] == "not possible"}
+                    if support[name][0] in ("not built", "not possible")}
         assert record["left_out"] == expected, method
         assert record["support"]["glow"] == list(support["glow"])
         assert request(server, "GET", record["images"]["color"])[1].startswith(b"\x89PNG")

@@ -241,6 +241,6 @@ def test_stats_count_rays_and_steps_by_kind(gl_context):
     # Unresolved pixels (none expected here) would still have cast their rays.
     assert stats["rays_by_kind"]["shadow"] >= 2 * hits
     assert stats["steps_by_kind"]["primary"] == int(frame.steps.sum())
-    assert set(stats["steps_by_kind"]) == {"primary", "shadow", "ao", "reflection"}
+    assert set(stats["steps_by_kind"]) == {"primary", "shadow", "ao", "reflection", "refraction", "lens"}
     assert stats["de_evals"] >= sum(stats["steps_by_kind"].values())
     assert {"compile_s", "buffers_s", "jit_s"} <= set(stats["setup_parts"])

@@ -362,8 +362,9 @@ const liveMarcher = (() => {
       for (const [name, [kind, how]] of Object.entries(record.support)) {
         const item = document.createElement("li");
         item.dataset.effect = name;
-        item.className = kind === "not possible" ? "left-out" : "";
-        item.textContent = `${name}: ${kind === "not possible" ? "left out" : kind} — ${how}`;
+        const undrawn = kind === "not possible" || kind === "not built";
+        item.className = undrawn ? "left-out" : "";
+        item.textContent = `${name}: ${undrawn ? `left out (${kind})` : kind} — ${how}`;
         list.append(item);
       }
     }
