@@ -9,7 +9,7 @@ import numpy as np
 from scipy import ndimage
 from skimage.segmentation import find_boundaries
 
-from scenes.status import HIT
+from scenes.status import HIT, UNRESOLVED
 
 from . import tolerances as tol
 from .stats import correlation
@@ -99,3 +99,19 @@ def image_error(frame, reference) -> dict:
     return {"pixels": int(judged.sum()), "mean_abs": float(diff.mean()) if len(diff) else float("nan"),
             "p99": float(np.percentile(diff, 99)) if len(diff) else float("nan"),
             "above_8_fraction": float((diff > 8).mean()) if len(diff) else float("nan")}
+
+
+def whole_image_error(frame, reference) -> dict:
+    """Colour difference (0..255 per channel) over every pixel neither frame left unresolved: depth of field's
+    measure, whose blur crosses silhouettes (a pixel whose pinhole ray misses may show the object)."""
+    judged = (frame.status != UNRESOLVED) & (reference.status != UNRESOLVED)
+    diff = np.abs(frame.color.astype(np.int16) - reference.color.astype(np.int16)).max(axis=-1)[judged]
+    return {"pixels": int(judged.sum()), "mean_abs": float(diff.mean()) if len(diff) else float("nan"),
+            "p99": float(np.percentile(diff, 99)) if len(diff) else float("nan"),
+            "above_8_fraction": float((diff > 8).mean()) if len(diff) else float("nan")}
+
+
+def image_passes(error: dict, mean_abs: float, above_8: float) -> bool:
+    """An image error (``image_error`` or ``whole_image_error``) within its tolerances: judged pixels exist, the mean
+    at most ``mean_abs`` of 255 and at most ``above_8`` of them off by more than 8."""
+    return error["pixels"] > 0 and error["mean_abs"] <= mean_abs and error["above_8_fraction"] <= above_8

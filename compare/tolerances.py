@@ -122,3 +122,22 @@ STEP_AO_MIN_SPEARMAN = 0.0
 # and 2% of the pixels by more than 8.
 REFLECTION_MEAN_ABS = 2.0
 REFLECTION_ABOVE_8 = 0.02
+# Refraction: march's refracted marches (inside the solid on -DE) against trace's refracted rays, shaded by the
+# same twins. As reflections, they part where a refracted ray grazes an edge (eps-thick against exact) and where
+# float32 and float64 round a ray near the critical angle to opposite sides of total internal reflection:
+# measured 0.4-1.0 of 255 mean and 0.4-1.2% of pixels above 8 (n = 3, 80 px, depth 1-3); allowed 2 and 3%.
+REFRACTION_MEAN_ABS = 2.0
+REFRACTION_ABOVE_8 = 0.03
+# Depth of field at the same lens points (samplers.lens_points): march's lens marches against trace's lens rays,
+# over the whole image (blur crosses silhouettes), so every edge and shadow boundary each lens ray meets counts.
+# Measured 0.2-0.4 of 255 mean and 1.0-1.5% above 8 (n = 3, 80 px, 4 lens points, with and without shadows);
+# allowed 2 and 3%.
+DOF_MEAN_ABS = 2.0
+DOF_ABOVE_8 = 0.03
+# Orbit trap of a mesh method (the hit point folded by scenes.de.orbit_trap) against march's (the trap of its
+# hit point, up to eps off the face): measured 0.2 of 255 mean, 0.04% above 8 (n = 3, 80 px); allowed 1 and 1%.
+ORBIT_TRAP_MEAN_ABS = 1.0
+ORBIT_TRAP_ABOVE_8 = 0.01
+# The dielectric interface's float32 GLSL twin against numpy's: Fresnel's rs and rp divide by sums of cosines,
+# so a few float32 ulp of 1 grow to ~1.5e-6 (measured) away from the critical angle; allowed 64 ulp.
+DIELECTRIC_F32_ATOL = 64 * FLOAT32_EPS

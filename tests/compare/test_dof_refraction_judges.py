@@ -1,0 +1,58 @@
+"""Depth of field, refraction and the mesh methods' orbit trap held against their references with the named
+tolerances, and the same judges failing a wrong image (tiny frames, n = 3)."""
+import pytest
+
+from compare import effects as judge
+from compare import tolerances as tol
+from renderers import render
+from scenes import Scene, view_camera
+from scenes.effects import parse
+
+SIZE = (72, 64)
+N = 3
+TEXTS = ("shadows,refraction:3@1.5", "shadows,refraction:3@2.4", "shadows,dof:0.15@5.75x4", "shadows,dof:0.15@4x4",
+         "orbit-trap", "light")
+
+
+@pytest.fixture(scope="module")
+def frames(gl_context):
+    out = {}
+    for text in TEXTS:
+        scene = Scene(N, view_camera(*SIZE), effects=parse(text))
+        for method in ("trace", "march"):
+            out[(text, method)] = render(method, scene)
+    return out
+
+
+def refraction_passes(frame, reference):
+    return judge.image_passes(judge.image_error(frame, reference), tol.REFRACTION_MEAN_ABS, tol.REFRACTION_ABOVE_8)
+
+
+def dof_passes(frame, reference):
+    return judge.image_passes(judge.whole_image_error(frame, reference), tol.DOF_MEAN_ABS, tol.DOF_ABOVE_8)
+
+
+def trap_passes(frame, reference):
+    return judge.image_passes(judge.image_error(frame, reference), tol.ORBIT_TRAP_MEAN_ABS, tol.ORBIT_TRAP_ABOVE_8)
+
+
+def test_march_refraction_matches_trace(frames):
+    text = "shadows,refraction:3@1.5"
+    assert refraction_passes(frames[(text, "march")], frames[(text, "trace")]), \
+        judge.image_error(frames[(text, "march")], frames[(text, "trace")])
+
+
+def test_march_depth_of_field_matches_trace_at_the_same_lens_points(frames):
+    text = "shadows,dof:0.15@5.75x4"
+    assert dof_passes(frames[(text, "march")], frames[(text, "trace")]), \
+        judge.whole_image_error(frames[(text, "march")], frames[(text, "trace")])
+
+
+def test_trace_orbit_trap_colours_its_hits_as_march_does(frames):
+    assert trap_passes(frames[("orbit-trap", "trace")], frames[("orbit-trap", "march")])
+
+
+def test_the_judges_fail_a_wrong_image(frames):
+    assert not refraction_passes(frames[("shadows,refraction:3@2.4", "march")], frames[("shadows,refraction:3@1.5", "trace")])
+    assert not dof_passes(frames[("shadows,dof:0.15@4x4", "march")], frames[("shadows,dof:0.15@5.75x4", "trace")])
+    assert not trap_passes(frames[("light", "trace")], frames[("orbit-trap", "march")])
