@@ -141,3 +141,9 @@ ORBIT_TRAP_ABOVE_8 = 0.01
 # The dielectric interface's float32 GLSL twin against numpy's: Fresnel's rs and rp divide by sums of cosines,
 # so a few float32 ulp of 1 grow to ~1.5e-6 (measured) away from the critical angle; allowed 64 ulp.
 DIELECTRIC_F32_ATOL = 64 * FLOAT32_EPS
+# Glow of a mesh method (its missed rays sphere-traced with the float64 or double DE) against march's (the
+# smallest float32 DE its primary march met), over the whole image: they part where a ray grazes an edge (one
+# technique's hit is the other's near miss). Measured 0.2-0.9 of 255 mean, 0.3-1.1% above 8 (n = 3, 80 px, one
+# and four copies); allowed 2 and 3%.
+GLOW_MEAN_ABS = 2.0
+GLOW_ABOVE_8 = 0.03

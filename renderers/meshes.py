@@ -10,10 +10,6 @@ import numpy as np
 
 from scenes import sierpinski
 
-# Why a mesh method cannot colour by orbit trap (both mesh methods' EFFECTS tables).
-NO_FOLD_ORBIT = ("a mesh has no fold orbit; baking the trap colour per tetrahedron would cost a colour per vertex "
-                 "(4**n) and still be flat per tetrahedron")
-
 
 class MeshTooLarge(MemoryError):
     """The level's mesh would not fit in this machine's memory."""

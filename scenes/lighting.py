@@ -26,6 +26,24 @@ from .effects import (
 from .scene import ALBEDO, AMBIENT, BACKGROUND, REFLECTIVITY
 
 SKY = BACKGROUND / 255.0  # linear radiance of a ray that leaves the scene
+# Glow added to the sky by a ray that missed: colour at zero distance and e-folding width
+# (world units: a twentieth of the tetrahedron's edge, 2 sqrt 2).
+GLOW_RGB = np.array([0.85, 0.55, 0.25])
+GLOW_WIDTH = 2.0 * np.sqrt(2.0) / 20.0
+# A mesh method's glow (trace on the host, raster in its colour pass) sphere-traces a missed ray with the DE: it
+# stops where the DE falls below this share of the pixel's footprint (the ray grazed the mesh; closer changes
+# exp(-d / GLOW_WIDTH) by under a thousandth here) or after this many steps (misses of the picture view leave the
+# scene's box in under 60).
+GLOW_HIT_PX = 0.5
+GLOW_MAX_STEPS = 256
+
+
+def glow_radiance(closest) -> np.ndarray:
+    """(N, 3) linear radiance of missed rays that came within ``closest`` (N,) of the tetrahedra:
+    ``SKY + GLOW_RGB * exp(-closest / GLOW_WIDTH)`` (march_lit_colour.comp's rule)."""
+    return SKY + GLOW_RGB * np.exp(-np.asarray(closest, dtype=np.float64).reshape(-1) / GLOW_WIDTH)[:, None]
+
+
 # Orbit-trap albedo: TRAP_BASE + TRAP_SPAN * trap per channel (trap in [0, 1]), in place of ALBEDO.
 TRAP_BASE = 0.25
 TRAP_SPAN = 0.7
@@ -148,4 +166,6 @@ def glsl_defines(precision: str = "float32") -> dict:
         "MAX_LIGHTS": MAX_LIGHTS, "LIGHT_INTENSITY": real(LIGHT_INTENSITY), "AMBIENT": real(AMBIENT),
         "REFLECTIVITY": real(REFLECTIVITY), "ALBEDO": vec(ALBEDO), "GROUND_ALBEDO": vec(GROUND_ALBEDO),
         "SKY": vec(SKY), "LIGHT_POSITIONS_LIST": ", ".join(vec(p) for p in LIGHT_POSITIONS),
+        "TRAP_BASE": real(TRAP_BASE), "TRAP_SPAN": real(TRAP_SPAN), "GLOW_RGB": vec(GLOW_RGB),
+        "GLOW_WIDTH": real(GLOW_WIDTH), "GLOW_HIT_PX": real(GLOW_HIT_PX), "GLOW_MAX_STEPS": GLOW_MAX_STEPS,
     }

@@ -26,7 +26,10 @@ SEED_LAMBERT = ("This is super simple to implement and it makes things look way 
 SEED_LIGHTS = "If we add another light source that number doubles to 360,000 and so on."
 SEED_REFLECTIONS = ("you can go to a depth of reflections within reflections that is pretty hard to match with any "
                     "other method.")
-SEED_LIKE_TRACING = ("Reflections, hard shadows [...] are essentially identical to how you do them with ray tracing.")
+SEED_LIKE_TRACING = ("For a lot of effects, like reflections, hard shadows, depth of field. They're essentially identical "
+                     "to how you do them with ray tracing")
+SEED_RECURSIVE = ("This is done recursively to allow for reflections, refractions, reflections of reflections and so on. "
+                  "/ (seed 001) another common feature to include is refraction")
 SEED_AO_FREE = "[ambient occlusion] This works great in practice, and it doesn't have any extra calculations."
 SEED_GLOW = "Glow is another effect you can get for free."
 SEED_SOFT = "Another effect Is soft shadows. And again, it doesn't add much computation at all."
@@ -234,28 +237,82 @@ def _error_text(error) -> str:
                                           f"{100 * image['above_8_fraction']:.2f}% of pixels off by more than 8")
 
 
-LIKE_TRACING_RULE = ("Holds when march's hard-shadow mask passes the shadow check against trace's (every mismatch "
-                     "within march's shadow resolution of trace's boundary, up to SHADOW_UNEXPLAINED_FRACTION) and its "
-                     "reflections match trace's image (as in the reflections rule); in part when one of the two does; "
-                     "else does not hold.")
+LIKE_TRACING_RULE = ("Judged on the three effects the seed names, march against trace: its hard-shadow mask passes "
+                     "the shadow check against trace's (every mismatch within march's shadow resolution of trace's "
+                     "boundary, up to SHADOW_UNEXPLAINED_FRACTION), its reflections match trace's image (as in the "
+                     "reflections rule) and its depth of field matches trace's at the same lens points over the whole "
+                     "image (DOF_MEAN_ABS, DOF_ABOVE_8). Holds when all three do; in part when one or two do; else "
+                     "does not hold.")
 
 
-def like_tracing_verdict(shadows_pass: bool, reflections_match: bool) -> str:
+def like_tracing_verdict(shadows_pass: bool, reflections_match: bool, dof_match: bool) -> str:
     """:data:`LIKE_TRACING_RULE`."""
-    return {2: HOLDS, 1: IN_PART}.get(int(shadows_pass) + int(reflections_match), DOES_NOT_HOLD)
+    passed = int(shadows_pass) + int(reflections_match) + int(dof_match)
+    return HOLDS if passed == 3 else IN_PART if passed else DOES_NOT_HOLD
+
+
+def _dof_matches(error) -> bool:
+    from .. import tolerances as tol
+    from ..effects import image_passes
+
+    whole = (error or {}).get("whole_image")
+    return bool(whole) and image_passes(whole, tol.DOF_MEAN_ABS, tol.DOF_ABOVE_8)
+
+
+def _dof_label(record) -> str:
+    return next(c["effect"] for c in record["matrix"] if c["effect"].startswith("dof"))
 
 
 def like_tracing(record) -> Measured:
     shadow = (_cell(record, "shadows", "march").get("error") or {}).get("shadow") or {}
     march = _cell(record, "reflections:2", "march")
-    return Measured({"shadows_pass": bool(shadow.get("passes")), "reflections_match": _march_matches(march.get("error"))},
+    dof = _cell(record, _dof_label(record), "march")
+    whole = (dof.get("error") or {}).get("whole_image") or {}
+    return Measured({"shadows_pass": bool(shadow.get("passes")), "reflections_match": _march_matches(march.get("error")),
+                     "dof_match": _dof_matches(dof.get("error"))},
                     f"shadow masks: {100 * shadow.get('mismatch_fraction', float('nan')):.2f}% of "
                     f"{shadow.get('judged', 0):,} pixels differ, {100 * shadow.get('unexplained_fraction', float('nan')):.3f}% "
-                    f"unexplained; reflections: {_error_text(march.get('error'))}")
+                    f"unexplained; reflections: {_error_text(march.get('error'))}; depth of field ({dof['effect']}): "
+                    f"whole image mean |error| {whole.get('mean_abs', float('nan')):.2f}/255, "
+                    f"{100 * whole.get('above_8_fraction', float('nan')):.2f}% of pixels off by more than 8")
 
 
 LIKE_TRACING = _claim("like_tracing", "000", SEED_LIKE_TRACING, LIKE_TRACING_RULE, like_tracing,
-                      lambda d: like_tracing_verdict(d["shadows_pass"], d["reflections_match"]))
+                      lambda d: like_tracing_verdict(d["shadows_pass"], d["reflections_match"], d["dof_match"]))
+
+
+RECURSIVE_RULE = ("Holds when trace follows refracted rays recursively (its refraction rays grow with the depth up to "
+                  "at least 2, depth 0 casts none) and the marcher matches trace's refraction image at depth 2 "
+                  "(REFRACTION_MEAN_ABS, REFRACTION_ABOVE_8); in part when trace does and the marcher does not; does "
+                  "not hold when trace does not.")
+
+
+def recursive_verdict(trace_recurses: bool, march_matches: bool) -> str:
+    """:data:`RECURSIVE_RULE`."""
+    if not trace_recurses:
+        return DOES_NOT_HOLD
+    return HOLDS if march_matches else IN_PART
+
+
+def recursive(record) -> Measured:
+    from .. import tolerances as tol
+    from ..effects import image_passes
+
+    rows = {(r["method"], r["depth"]): r for r in record["refraction"]}
+    rays = [(rows[("trace", d)].get("rays_by_kind") or {}).get("refraction", 0) for d in sorted(
+        d for m, d in rows if m == "trace")]
+    recurses = len(rays) >= 3 and rays[0] == 0 and all(b > a for a, b in zip(rays[:3], rays[1:3]))
+    march = _cell(record, "refraction:2", "march")
+    image = (march.get("error") or {}).get("image")
+    matches = bool(image) and image_passes(image, tol.REFRACTION_MEAN_ABS, tol.REFRACTION_ABOVE_8)
+    raster = _cell(record, "refraction:2", "raster")
+    return Measured({"trace_recurses": recurses, "march_matches": matches},
+                    f"trace refraction rays by depth {', '.join(f'{r:,}' for r in rays)}; march at depth 2 against "
+                    f"trace: {_error_text(march.get('error'))}; raster: {raster['kind']}")
+
+
+RECURSIVE = _claim("recursive", "000", SEED_RECURSIVE, RECURSIVE_RULE, recursive,
+                   lambda d: recursive_verdict(d["trace_recurses"], d["march_matches"]))
 
 
 BUDGET_RULE = ("Holds when the seed's counting rules hold (one primary ray a pixel, one shadow ray a hit per light, "
@@ -288,4 +345,4 @@ RAY_BUDGET = _claim("ray_budget", "001", SEED_BUDGET_001, BUDGET_RULE, ray_budge
                     lambda d: budget_verdict(d["rules_hold"], d["total"], SEED_TOTAL, number(d["sky"])))
 
 # The report's order.
-CLAIMS = (LAMBERT, LIGHTS, RAY_BUDGET, REFLECTIONS, LIKE_TRACING, AO_FREE, GLOW_FREE, SOFT_CHEAP, MODULO)
+CLAIMS = (LAMBERT, LIGHTS, RAY_BUDGET, REFLECTIONS, LIKE_TRACING, RECURSIVE, AO_FREE, GLOW_FREE, SOFT_CHEAP, MODULO)

@@ -11,6 +11,10 @@ One process, back to back, on the picture view (``scenes.view_camera``):
   per technique, until a mesh method runs out of memory or of the time budget;
 * lights: rays and time against the number of lights (1, 2, 4), with shadows;
 * reflections: rays and time against the depth 0..6 (trace and march);
+* refraction: rays, steps and time against the depth 0..6 (trace and march);
+* depth of field: image error against trace's many-sample reference and render
+  time, each against the lens samples N (trace and march; raster's cell says
+  how it could and what it would cost);
 * raster's shadow-map resolution against its shadow error;
 * seed 001's ray budget from trace's real counts.
 
@@ -44,6 +48,8 @@ ROWS = (
     ("glow", "glow", {}),
     ("orbit-trap", "orbit-trap", {}),
     ("reflections:2", "reflections:2", {}),
+    ("refraction:2", "refraction:2@1.5", {}),
+    ("dof x8", "dof:0.15@5.75x8", {}),
     ("repeat:16", "repeat:16", {}),
 )
 COPIES = (1, 4, 16, 64, 256, 1024, 4096)
@@ -79,6 +85,9 @@ def error_against_trace(frame, reference) -> dict | None:
     if frame.method == "trace" or reference is None:
         return None
     out = {"image": judge.image_error(frame, reference)}
+    names = parse(frame.stats["effects"]).names() if frame.stats.get("effects") else []
+    if "dof" in names or "glow" in names:  # blur and glow reach past the surfaces both hit
+        out["whole_image"] = judge.whole_image_error(frame, reference)
     if "shadow" in frame.maps and "shadow" in reference.maps:
         agreement = judge.shadow_agreement(frame, reference)
         agreement.pop("masks")
@@ -211,6 +220,55 @@ def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=pr
     return rows
 
 
+def refraction_depths(n: int = 6, size=(600, 600), repeats: int = 3, ior: float = 1.5, progress=print) -> list:
+    """Rays (steps) and time against the refraction depth, for the techniques that refract."""
+    rows = []
+    for depth in DEPTHS:
+        scene = Scene(n, view_camera(*size), effects=parse(f"refraction:{depth}@{ior}"))
+        for method in ("trace", "march"):
+            progress(f"effects: refraction:{depth} by {method} ...")
+            frame, render_s, _ = timed(method, scene, {}, repeats)
+            rows.append({"depth": depth, "method": method, "render_s": render_s,
+                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
+    return rows
+
+
+# Depth of field on the picture view: a lens of radius APERTURE focused on the target (5.75 along the view axis,
+# where the tetrahedron's middle is), the back and the ground blurred; N lens samples against trace's REFERENCE_LENS.
+APERTURE, FOCUS = 0.15, 5.75
+LENS_SAMPLES = (1, 2, 4, 8, 16)
+REFERENCE_LENS = 256
+# March's lens marches share one invocation's loop budget: every N here marches with this many steps at most
+# (unresolved pixels would show in the error; the rows count them).
+DOF_MARCH_STEPS = 192
+
+
+def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference_samples: int = REFERENCE_LENS,
+                    repeats: int = 3, progress=print) -> dict:
+    """Depth of field: each technique's image error against trace's ``reference_samples``-sample frame and its
+    render time, against the lens samples N; and march against trace at the same N (the same lens points)."""
+    def scene(count):
+        return Scene(n, view_camera(*size), effects=parse(f"dof:{APERTURE}@{FOCUS}x{count}"))
+
+    progress(f"effects: dof reference, trace x{reference_samples} ...")
+    reference, reference_s, _ = timed("trace", scene(reference_samples), {}, 1)
+    rows = []
+    for count in samples:
+        frames = {}
+        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS})):
+            progress(f"effects: dof x{count} by {method} ...")
+            frame, render_s, _ = timed(method, scene(count), settings, repeats)
+            frames[method] = frame
+            rows.append({"samples": count, "method": method, "render_s": render_s, "settings": settings,
+                         "error": judge.whole_image_error(frame, reference),
+                         "unresolved": int((frame.status == 2).sum()),
+                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
+        rows[-1]["against_trace"] = judge.whole_image_error(frames["march"], frames["trace"])
+    raster = effect_support("raster")["dof"]
+    return {"aperture": APERTURE, "focus": FOCUS, "reference_samples": reference_samples,
+            "reference_render_s": reference_s, "rows": rows, "raster": {"kind": raster[0], "how": raster[1]}}
+
+
 SHADOW_MAPS = (256, 512, 1024, 2048, 4096)
 
 
@@ -272,6 +330,9 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
+        "refraction": refraction_depths(n, size, repeats, progress=progress),
+        "dof": dof_convergence(n, size, LENS_SAMPLES[:4] if quick else LENS_SAMPLES,
+                               64 if quick else REFERENCE_LENS, repeats, progress),
         "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
         "ray_budget": ray_budget(n, budget_size),
     }
@@ -344,6 +405,9 @@ def _error_text(cell: dict) -> str:
         return f"visibility mean |error| {error['penumbra']['mean_abs_error']:.3f}"
     if "ao" in error:
         return f"AO mean |error| {error['ao']['mean_abs_error']:.3f}, Spearman {error['ao']['spearman']:.2f}"
+    if "whole_image" in error:
+        whole = error["whole_image"]
+        return f"whole image mean |error| {whole['mean_abs']:.1f}/255, {100 * whole['above_8_fraction']:.1f}% > 8"
     return f"image mean |error| {error['image']['mean_abs']:.1f}/255, {100 * error['image']['above_8_fraction']:.1f}% > 8"
 
 

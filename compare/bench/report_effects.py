@@ -55,6 +55,10 @@ def section(doc, record: dict) -> None:
     _shadow_maps(doc, record)
     _lights(doc, record)
     _reflections(doc, record)
+    if "refraction" in record:
+        _refraction(doc, record)
+    if "dof" in record:
+        _dof(doc, record)
     _budget(doc, record)
 
 
@@ -128,6 +132,42 @@ def _reflections(doc, record) -> None:
              f"{(r.get('steps_by_kind') or {}).get('reflection', 0):,}"] for r in record["reflections"]]
     doc.table(["depth", "method", "render", "reflection rays", "reflection DE steps"], rows)
     doc.p("Depth 0 is the light-only frame exactly (tested). Rasterization cannot mirror: it draws what one eye sees.")
+
+
+def _refraction(doc, record) -> None:
+    doc.h("Refraction by depth", 3)
+    rows = [[r["depth"], r["method"], ms(r["render_s"]["median"]),
+             f"{(r.get('rays_by_kind') or {}).get('refraction', 0):,}",
+             f"{(r.get('steps_by_kind') or {}).get('refraction', 0):,}"] for r in record["refraction"]]
+    doc.table(["depth", "method", "render", "refraction rays", "refraction DE steps"], rows)
+    doc.p("The tetrahedron as a dielectric (index 1.5, exact unpolarised Fresnel; total internal reflection "
+          "mirrors): one refracted ray per interface a path meets, the Fresnel-reflected share taking the face's own "
+          "shading (a single path, not a tree). March steps inside the solid on the negated DE, which inside every "
+          "level-n leaf is minus the exact distance to its faces (tested). Depth 0 is the opaque frame exactly "
+          "(tested). Rasterization draws the first surface only: " + _raster_how(record, "refraction"))
+
+
+def _dof(doc, record) -> None:
+    dof = record["dof"]
+    doc.h("Depth of field against the lens samples", 3)
+    rows = []
+    for r in dof["rows"]:
+        same = r.get("against_trace")
+        rows.append([r["samples"], r["method"], ms(r["render_s"]["median"]),
+                     f"{r['error']['mean_abs']:.2f}", f"{100 * r['error']['above_8_fraction']:.1f}%",
+                     f"{same['mean_abs']:.2f}" if same else "-", r.get("unresolved", 0)])
+    doc.table(["N", "method", "render", f"mean |error| vs trace x{dof['reference_samples']}", "> 8 of 255",
+               "march vs trace, same N", "unresolved"], rows)
+    doc.p(f"A thin lens of radius {dof['aperture']} focused {dof['focus']} along the view axis; N lens points "
+          f"(Vogel's spiral, the same for every pixel and technique), each lens ray shaded with every effect; errors "
+          f"over the whole image (blur crosses silhouettes) against trace's {dof['reference_samples']}-sample frame, "
+          f"which took {ms(dof['reference_render_s']['median'])}. Raster ({dof['raster']['kind']}): "
+          f"{dof['raster']['how']}.")
+
+
+def _raster_how(record, effect) -> str:
+    cell = next((c for c in record["matrix"] if c["method"] == "raster" and c["effect"].startswith(effect)), None)
+    return f"{cell['kind']}, {cell['how']}." if cell else "no cell."
 
 
 def _budget(doc, record) -> None:

@@ -57,7 +57,8 @@ def register(commands) -> dict:
                       help=f"frames of the orbit (default {max(camera_path.FRAMES)}; quick 10)")
     path.add_argument("--size", type=a.size, help="WIDTHxHEIGHT (default 600x600; quick 96x96)")
     fx = commands.add_parser("effects", help="every effect of every technique: the feature matrix, repetition, "
-                                             "lights, reflection depth and seed 001's ray budget")
+                                             "lights, reflection and refraction depth, depth of field against its lens "
+                                             "samples and seed 001's ray budget")
     fx.add_argument("--n", type=a.level, default=6, help="level (default 6)")
     fx.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
     fx.add_argument("--repeats", type=a.whole_number(1, "--repeats", 50), default=3,
@@ -78,6 +79,10 @@ def cmd_effects(args) -> int:
     record, frames = effects.run(args.n, args.size, args.repeats, args.quick,
                                  progress=lambda line: print(line, file=sys.stderr, flush=True))
     print_table(effects.matrix_rows(record))
+    dof = record["dof"]
+    for row in dof["rows"]:
+        print(f"depth of field x{row['samples']} by {row['method']}: {1e3 * row['render_s']['median']:.0f} ms, whole "
+              f"image mean |error| {row['error']['mean_abs']:.2f}/255 against trace x{dof['reference_samples']}")
     for row in record["ray_budget"]:
         print(f"seed 001's ray budget, reflection depth {row['depth']}: {row['line']} "
               f"(seed: {row['seed_line']}; {100 * row['covered']:.0f}% of pixels hit)")

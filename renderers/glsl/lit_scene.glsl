@@ -53,3 +53,9 @@ real sceneDE(real3 p, out bool onGround, out real tetra, out real3 local) {
     onGround = ground < tetra;
     return min(tetra, ground);
 }
+
+// Orbit-trap albedo of a tetrahedron point in its own tile (twin of scenes.lighting.trap_albedo), in place of
+// ALBEDO; TRAP_BASE and TRAP_SPAN come with the lighting's constants.
+real3 trapAlbedo(real3 local) {
+    return TRAP_BASE + TRAP_SPAN * clamp(orbitTrapSierpinski(local, N_LEVEL), real3(0), real3(1));
+}

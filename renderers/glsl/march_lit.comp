@@ -17,6 +17,7 @@
 #include "sierpinski.glsl"
 #include "lighting.glsl"
 #include "lit_scene.glsl"
+#include "box.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
@@ -38,14 +39,6 @@ const float INF = 1.0 / 0.0;
 
 void store(int plane, int pixel, float value) { result[plane * u_size.x * u_size.y + pixel] = value; }
 
-// Where a ray leaves the box lo..hi (0 if it misses it or it lies behind).
-float boxExit(vec3 o, vec3 d, vec3 lo, vec3 hi) {
-    vec3 inv = 1.0 / mix(d, vec3(1e-30), equal(d, vec3(0.0)));  // no 0 * inf
-    vec3 a = (lo - o) * inv, b = (hi - o) * inv;
-    vec3 near = min(a, b), far = max(a, b);
-    float enter = max(max(near.x, near.y), near.z), leave = min(min(far.x, far.y), far.z);
-    return (enter > leave || leave < 0.0) ? 0.0 : leave;
-}
 
 // Marches of all kinds share this: from o along unit d, hit when the DE drops
 // below u_eps * (base + s) (the footprint of the whole path so far), done at
@@ -132,7 +125,7 @@ vec3 shadePoint(vec3 p, vec3 n, bool ground, vec3 local, float base, float ao, i
     vec3 value = radianceAt(p, n, ground, LIGHTS, vis, ao);
 #if ORBIT_TRAP
     if (!ground) {  // the trap's albedo instead of ALBEDO
-        value *= (TRAP_BASE + TRAP_SPAN * clamp(orbitTrapSierpinski(local, N_LEVEL), 0.0, 1.0)) / ALBEDO;
+        value *= trapAlbedo(local) / ALBEDO;
         c.extraEvals++;
     }
 #endif

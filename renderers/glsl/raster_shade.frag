@@ -8,10 +8,15 @@
 // the colour with the face code in the alpha.
 //
 // Prepended by renderers/raster/lit.py: the lighting's and the colour rule's
-// constants, LIGHTS, SHADOWS and AO (0 or 1), GROUND_CODE and NORMAL_CODES.
+// constants, LIGHTS, SHADOWS, AO, ORBIT_TRAP and GLOW (0 or 1), GROUND_CODE and NORMAL_CODES, and with ORBIT_TRAP the
+// level and grid of lit_scene.glsl (whose tileCell and trapAlbedo fold the surface point: march's trap).
 #include "lighting.glsl"
 #include "shade.glsl"
 #include "camera.glsl"
+#if ORBIT_TRAP || GLOW
+#include "lit_scene.glsl"
+#include "box.glsl"
+#endif
 
 uniform sampler2D u_code;       // face code / 255 (0: no surface)
 uniform sampler2D u_distance;   // t along the pixel's unit ray
@@ -29,6 +34,25 @@ uniform dvec3 u_up;
 uniform double u_tan_half_fov;
 uniform ivec2 u_size;
 layout(location = 0) out vec4 out_colour;
+
+#if GLOW
+// A missed pixel's closest approach to the tetrahedra: its ray sphere-traced with the DE (the twin of trace's
+// closest_approach) to where it leaves the scene's box, or until it grazes the mesh within GLOW_HIT_PX of a pixel.
+double closestApproach(dvec3 o, dvec3 d) {
+    dvec3 lo = dvec3(-LIT_GROUND_HALF - 1e-3, LIT_GROUND_Y - 2e-3, -LIT_GROUND_HALF - 1e-3);
+    dvec3 hi = dvec3(LIT_GROUND_HALF + 1e-3, LIT_BOX_HALF + 1e-3, LIT_GROUND_HALF + 1e-3);
+    double end = boxExit(o, d, lo, hi), s = 0.0LF, closest = 1.0LF / 0.0LF;
+    double footprint = GLOW_HIT_PX * 2.0LF * u_tan_half_fov / double(u_size.y);
+    for (int i = 0; i < GLOW_MAX_STEPS; i++) {
+        dvec3 local;
+        double dist = tetraDE(o + s * d, local);
+        closest = min(closest, dist);
+        s += dist;
+        if (dist < footprint * (s - dist) || s > end) break;
+    }
+    return closest;
+}
+#endif
 
 void main() {
     ivec2 texel = ivec2(gl_FragCoord.xy);  // rows from the bottom, as GL stores them
@@ -49,6 +73,21 @@ void main() {
         ao = double(clamp(texelFetch(u_ao, texel, 0).r, 0.0, 1.0));
 #endif
         value = radianceAt(p, u_normals[code], code == GROUND_CODE, LIGHTS, visibility, ao);
+#if ORBIT_TRAP
+        // The surface point folded once (its tile's local coordinates), coloured by march's trap.
+        if (code != GROUND_CODE) {
+            dvec3 local;
+            tileCell(p, local);
+            value *= trapAlbedo(local) / ALBEDO;
+        }
+#endif
+#if GLOW
+    } else {  // a miss glows with how close its ray came (colour, not the background)
+        ivec2 pixel = ivec2(texel.x, u_size.y - 1 - texel.y);
+        double closest = closestApproach(u_eye, cameraRay(pixel, u_size, u_tan_half_fov, u_forward, u_right, u_up));
+        value = SKY + GLOW_RGB * double(exp(-float(closest / GLOW_WIDTH)));
+        status = 1;
+#endif
     }
     out_colour = unormRGBA8(pixelColour(status, value), uint(code));
 }

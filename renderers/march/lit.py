@@ -25,8 +25,8 @@ scene's DE ``min(repeated tetrahedra, ground square)``
 5. glow: the smallest tetrahedron DE a missing ray met (``maps["glow"]``,
    world units; 0 where the ray hit or is unresolved), drawn as
    ``GLOW_RGB * exp(-glow / GLOW_WIDTH)`` added to the background;
-6. orbit trap: the albedo ``TRAP_BASE + TRAP_SPAN * trap`` from the folded
-   point's coordinates (``scenes.de.orbit_trap``) replaces ``ALBEDO``;
+6. orbit trap: the albedo ``trapAlbedo`` (``lit_scene.glsl``, the twin of
+   ``scenes.lighting.trap_albedo``) of the folded point replaces ``ALBEDO``;
 7. reflections: from tetrahedron hits a mirror march, shaded like a primary
    hit (shadows on, no AO of its own), mixed back with ``mixReflection``;
 8. repetition: the DE folds space into the own tile with a safe cap (see
@@ -54,7 +54,7 @@ from scenes.effects import (
     ground_half,
     penumbra_k,
 )
-from scenes.lighting import SKY, TRAP_BASE, TRAP_SPAN
+from scenes.lighting import GLOW_RGB, GLOW_WIDTH, SKY, glow_radiance
 from scenes.lit_de import BOX_HALF
 from scenes.scene import glsl_defines as shade_defines
 
@@ -81,10 +81,6 @@ SHADOW_OFFSET = 8.0
 # (measured 19-20 at n = 4..6, 200-600 px, counted from the eye), so an open
 # face keeps ao ~ 0.8 and a crevice taking 5x the usual steps goes black.
 AO_STEPS_SCALE = 96.0
-# Glow added to the background: colour at zero distance and e-folding width
-# (world units: a twentieth of the tetrahedron's edge, 2 sqrt 2).
-GLOW_RGB = np.array([0.85, 0.55, 0.25])
-GLOW_WIDTH = 2.0 * np.sqrt(2.0) / 20.0
 # Boxes are this much larger than what they hold, so rounding never starts a ray inside.
 BOX_MARGIN = 1e-3
 WORKGROUP = (8, 8)  # march_lit.comp's local size
@@ -161,7 +157,7 @@ def _defines(n: int, s: dict, effects: Effects) -> dict:
         "PENUMBRA_K": real(penumbra_k()), "SHADOW_OFFSET": real(SHADOW_OFFSET),
         "AO_METHOD": (1 + AO_METHODS.index(s["ao_method"])) if effects.ao else 0,
         "AO_RADIUS": real(AO_RADIUS), "AO_STEPS_SCALE": real(AO_STEPS_SCALE),
-        "ORBIT_TRAP": int(effects.orbit_trap), "TRAP_BASE": real(TRAP_BASE), "TRAP_SPAN": real(TRAP_SPAN),
+        "ORBIT_TRAP": int(effects.orbit_trap),
         "REFLECTIONS": effects.reflections, "REFRACTION": effects.refraction, "IOR": real(effects.ior),
         "DOF": int(effects.dof), "DOF_SAMPLES": effects.lens_samples, "DOF_APERTURE": real(effects.aperture),
         "DOF_FOCUS": real(effects.focus),
@@ -292,7 +288,7 @@ def host_color(planes: dict, effects: Effects) -> np.ndarray:
     color = shade(parts["normal"], status, value=radiance.astype(np.float64))
     if effects.glow and not effects.dof:
         miss = parts["status"] == MISS
-        value = SKY + GLOW_RGB * np.exp(-planes["glow"][miss].astype(np.float64) / GLOW_WIDTH)[:, None]
+        value = glow_radiance(planes["glow"][miss])
         color[miss] = np.round(np.clip(value, 0.0, 1.0) * 255.0).astype(np.uint8)
     return color
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 from scenes import Scene
 
 from ..frame import Frame
-from ..meshes import NO_FOLD_ORBIT
 from . import bare, lit
 from .common import SETTINGS, check_settings, clip_planes, view_projection
 from .refusals import MAX_DRAWN_TRIANGLES, check_scene
@@ -30,9 +29,10 @@ EFFECTS = {
                                      "light's visibility, which filtered maps (PCF, PCSS) only imitate: not built"),
     "ao": ("approximation", "screen-space AO from the depth buffer: one extra full-screen pass, blind to "
                             "what the screen does not show"),
-    "glow": ("not possible", "a mesh has no distance field: how close a missing ray came needs the distance "
-                             "to the nearest of 4**n triangles per pixel"),
-    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
+    "glow": ("extra pass", "a mesh has no distance field, so the colour pass sphere-traces each missed pixel's ray "
+                           "with the DE (lit_scene.glsl, march's twin) for its closest approach: DE steps per miss"),
+    "orbit-trap": ("native", "the colour pass folds each pixel's surface point once (lit_scene.glsl's trapAlbedo, "
+                             "march's trap): n fold steps a tetrahedron pixel, no extra pass"),
     "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
                                     "per bounce (screen-space reflections miss what is off screen)"),
     "refraction": ("not built", "a rasterizer draws the first surface only; screen-space refraction (offsetting the "

@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import Scene, lighting
-from scenes.effects import MAX_LIGHTS, ground_triangles, tile_offsets
+from scenes.effects import GROUND_Y, MAX_LIGHTS, REPEAT_SPACING, ground_half, ground_triangles, tile_offsets
+from scenes.lit_de import BOX_HALF
 from scenes.scene import glsl_defines as shade_defines
 from scenes.sierpinski import FACE_NORMALS, counts, mesh_bytes
 
@@ -170,7 +171,7 @@ class _Level(gl.Pipeline):
                 self.shadow_program = self.own(gl.program(shadow_maps.PROGRAM))
             if ao:
                 self.ssao_program = self.own(gl.program(ssao.program_description(len(NORMAL_OF_CODE))))
-            self.shade_program = self.own(gl.program(shade_description(effects)))
+            self.shade_program = self.own(gl.program(shade_description(n, effects)))
         with setup("upload_s"):
             self._upload(ctx, n, effects, vertices, grouped)
             self.group = len(grouped) // 4
@@ -252,11 +253,15 @@ class _Targets(gl.Pipeline):
         self.size = size
 
 
-def shade_description(effects) -> gl.ProgramDescription:
+def shade_description(n: int, effects) -> gl.ProgramDescription:
     """The colour pass: ``raster_shade.frag`` with the lighting's constants in double, the colour rule's and the effects'."""
     defines = {**lighting.glsl_defines(precision="float64"), **shade_defines(), "LIGHTS": effects.lights,
                "SHADOWS": int(effects.shadows == "hard"), "AO": int(bool(effects.ao)), "GROUND_CODE": GROUND_CODE,
-               "NORMAL_CODES": len(NORMAL_OF_CODE)}
+               "NORMAL_CODES": len(NORMAL_OF_CODE), "ORBIT_TRAP": int(effects.orbit_trap), "GLOW": int(effects.glow)}
+    if effects.orbit_trap or effects.glow:  # lit_scene.glsl's level and grid: the trap folds the point in its own tile
+        defines.update({"N_LEVEL": n, "SHAPE": 0, "LIT_SIDE": effects.side, "LIT_SPACING": repr(REPEAT_SPACING),
+                        "LIT_BOX_HALF": repr(BOX_HALF), "LIT_GROUND_Y": repr(GROUND_Y),
+                        "LIT_GROUND_HALF": repr(ground_half(effects.copies))})
     return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="raster_shade.frag",
                                  precision="float64", defines=defines)
 

@@ -28,8 +28,9 @@ EFFECTS = {
     "shadows": ("extra rays", "one occlusion ray per hit per light, to the light"),
     "soft-shadows": ("extra rays", "shadow_rays occlusion rays per hit to points on the sphere light (the reference)"),
     "ao": ("extra rays", "ao_rays cosine-weighted hemisphere rays per hit, AO_RADIUS long (the reference)"),
-    "glow": ("not possible", "Embree answers hit or miss, not how close a missing ray came; an equivalent needs "
-                             "the distance to the nearest of 4**n triangles along every ray"),
+    "glow": ("extra pass", "Embree answers hit or miss, so each missed ray is sphere-traced on the host with the "
+                           "float64 DE (march's numpy twin) for its closest approach: DE evaluations per miss "
+                           "(glow_steps), no rays"),
     "orbit-trap": ("native", "the hit point folded once on the host (scenes.de.orbit_trap, march's trap twin): "
                              "one fold of n steps a tetrahedron hit, no ray"),
     "reflections": ("extra rays", "one mirror ray per tetrahedron hit per bounce"),

@@ -19,6 +19,10 @@ two triangles go into one Embree scene; then, on the primary hits:
   ``mix_refraction`` weighs the face's own shading by the reflectance;
 * orbit trap: the hit point (its tile's local coordinates) folded once by
   ``scenes.de.orbit_trap``, the march's rule (``scenes.lighting.trap_albedo``);
+* glow: a missed primary ray's closest approach to the tetrahedra, the
+  float64 DE (``scenes.lit_de.tetra_distance``, march's twin) sphere-traced
+  along it on the host to where it leaves the scene's box, as march keeps its
+  smallest DE (``maps["glow"]``; ``glow_steps`` counts the DE evaluations);
 * depth of field: the frame's maps, depth and status are the pinhole ray's
   (one primary ray a pixel); its colour is the mean radiance of
   ``lens_samples`` lens rays a pixel (``Camera.lens_rays`` through
@@ -38,9 +42,19 @@ import os
 import numpy as np
 
 from scenes import Scene
-from scenes.effects import AO_RADIUS, LIGHT_RADIUS, ground_triangles, tile_offsets
-from scenes.lighting import SKY, dielectric, mix_reflection, mix_refraction, radiance, trap_albedo
-from scenes.lit_de import tile_cells
+from scenes.effects import AO_RADIUS, GROUND_Y, LIGHT_RADIUS, ground_half, ground_triangles, tile_offsets
+from scenes.lighting import (
+    GLOW_HIT_PX,
+    GLOW_MAX_STEPS,
+    SKY,
+    dielectric,
+    glow_radiance,
+    mix_reflection,
+    mix_refraction,
+    radiance,
+    trap_albedo,
+)
+from scenes.lit_de import BOX_HALF, tetra_distance, tile_cells
 from scenes.scene import ALBEDO
 
 from ..frame import HIT, Frame, Timer, cost
@@ -172,6 +186,12 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
         else:
             value, seen, ao = path_radiance(rays, effects, origins, directions, primary, shadow_rays, ao_rays, rng,
                                             effects.ao)
+    glow = None
+    if effects.glow and not effects.dof:
+        with span("glow_s"):
+            glow, glow_steps = closest_approach(origins, directions, ~primary["hit"], scene.n, effects.copies,
+                                                cam.pixel_angle)
+            value[~primary["hit"]] = glow_radiance(glow[~primary["hit"]])
     with span("convert_s"):
         shape = (cam.height, cam.width)
         hit = primary["hit"]
@@ -185,9 +205,12 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
             maps["visibility"] = _on_hits(hit, seen[:, 0], 1.0).astype(np.float32).reshape(shape)
         if effects.ao and ao is not None:
             maps["ao"] = _on_hits(hit, ao, 1.0).astype(np.float32).reshape(shape)
+        if glow is not None:
+            maps["glow"] = glow.astype(np.float32).reshape(shape)
     with span("shade_s"):
         # Out of focus, a pixel the pinhole ray misses can show the object: its colour is the lens rays' mean.
-        coloured = np.full(shape, HIT, dtype=np.uint8) if effects.dof else status
+        # With glow a miss shows the glow's radiance, not the background.
+        coloured = np.full(shape, HIT, dtype=np.uint8) if effects.dof or glow is not None else status
         color = colour(coloured, threads, level.kernel is not None, value=value.reshape(shape + (3,)), normal=normal)
     sampled = effects.ao or effects.shadows == "soft"
     return Frame(
@@ -197,8 +220,38 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
                    bvh_bytes_rss=level.bvh_bytes_rss, threads=threads or os.cpu_count(), copies=effects.copies,
                    effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
                    shadow_rays=shadow_rays if effects.shadows == "soft" else 0,
-                   lens_samples=effects.lens_samples if effects.dof else 0, **({"seed": seed} if sampled else {})),
+                   lens_samples=effects.lens_samples if effects.dof else 0,
+                   **({"glow_steps": glow_steps} if glow is not None else {}), **({"seed": seed} if sampled else {})),
     )
+
+
+# Boxes are this much larger than what they hold, so rounding never starts a ray inside (march's margin).
+BOX_MARGIN = 1e-3
+
+
+def closest_approach(origins, directions, missed, n: int, copies: int, pixel_angle: float) -> tuple[np.ndarray, int]:
+    """(N,) the smallest tetrahedron DE each ``missed`` ray meets, sphere-traced from its origin to where it leaves
+    the scene's box (0 on the others), and the DE evaluations it took."""
+    out = np.zeros(len(directions))
+    rows = np.nonzero(missed)[0]
+    o, d = np.asarray(origins, dtype=np.float64)[rows], np.asarray(directions, dtype=np.float64)[rows]
+    half = ground_half(copies) + BOX_MARGIN
+    lo, hi = np.array([-half, GROUND_Y - 2 * BOX_MARGIN, -half]), np.array([half, BOX_HALF + BOX_MARGIN, half])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (lo - o) / d, (hi - o) / d
+    end = np.nan_to_num(np.minimum.reduce(np.maximum(a, b), axis=1), nan=0.0, posinf=0.0)
+    s, closest = np.zeros(len(rows)), np.full(len(rows), np.inf)
+    live, evaluations = np.arange(len(rows)), 0
+    for _ in range(GLOW_MAX_STEPS):
+        if not len(live):
+            break
+        dist = tetra_distance(o[live] + s[live, None] * d[live], n, copies)
+        evaluations += len(live)
+        closest[live] = np.minimum(closest[live], dist)
+        s[live] += dist
+        live = live[(dist >= GLOW_HIT_PX * pixel_angle * s[live]) & (s[live] <= end[live])]
+    out[rows] = closest
+    return out, evaluations
 
 
 def path_radiance(rays, effects, origins, directions, hits, shadow_rays, ao_rays, rng, with_ao: bool):

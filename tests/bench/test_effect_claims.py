@@ -38,7 +38,10 @@ def test_lights_reflections_like_tracing_and_budget_rules():
     assert ec.reflections_verdict(False, False) == "holds"
     assert ec.reflections_verdict(False, True) == "holds in part"
     assert ec.reflections_verdict(True, True) == "does not hold"
-    assert [ec.like_tracing_verdict(a, b) for a, b in ((True, True), (True, False), (False, False))] == \
+    assert [ec.like_tracing_verdict(*a) for a in ((True, True, True), (True, False, True), (False, True, False),
+                                                  (False, False, False))] == \
+        ["holds", "holds in part", "holds in part", "does not hold"]
+    assert [ec.recursive_verdict(*a) for a in ((True, True), (True, False), (False, True))] == \
         ["holds", "holds in part", "does not hold"]
     assert ec.budget_verdict(True, 690_000, 680_000, 0.5) == "holds"
     assert ec.budget_verdict(True, 900_000, 680_000, 0.5) == "holds in part"

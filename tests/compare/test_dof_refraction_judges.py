@@ -1,4 +1,4 @@
-"""Depth of field, refraction and the mesh methods' orbit trap held against their references with the named
+"""Depth of field, refraction and the mesh methods' orbit trap and glow held against their references with the named
 tolerances, and the same judges failing a wrong image (tiny frames, n = 3)."""
 import pytest
 
@@ -11,7 +11,7 @@ from scenes.effects import parse
 SIZE = (72, 64)
 N = 3
 TEXTS = ("shadows,refraction:3@1.5", "shadows,refraction:3@2.4", "shadows,dof:0.15@5.75x4", "shadows,dof:0.15@4x4",
-         "orbit-trap", "light")
+         "orbit-trap", "light", "glow")
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +19,7 @@ def frames(gl_context):
     out = {}
     for text in TEXTS:
         scene = Scene(N, view_camera(*SIZE), effects=parse(text))
-        for method in ("trace", "march"):
+        for method in ("trace", "march", "raster")[:3 if text in ("orbit-trap", "light", "glow") else 2]:
             out[(text, method)] = render(method, scene)
     return out
 
@@ -48,11 +48,23 @@ def test_march_depth_of_field_matches_trace_at_the_same_lens_points(frames):
         judge.whole_image_error(frames[(text, "march")], frames[(text, "trace")])
 
 
-def test_trace_orbit_trap_colours_its_hits_as_march_does(frames):
-    assert trap_passes(frames[("orbit-trap", "trace")], frames[("orbit-trap", "march")])
+@pytest.mark.parametrize("method", ["trace", "raster"])
+def test_mesh_orbit_trap_colours_its_hits_as_march_does(frames, method):
+    assert trap_passes(frames[("orbit-trap", method)], frames[("orbit-trap", "march")])
+
+
+def glow_passes(frame, reference):
+    return judge.image_passes(judge.whole_image_error(frame, reference), tol.GLOW_MEAN_ABS, tol.GLOW_ABOVE_8)
+
+
+@pytest.mark.parametrize("method", ["trace", "raster"])
+def test_mesh_glow_is_the_closest_approach_march_keeps(frames, method):
+    assert glow_passes(frames[("glow", method)], frames[("glow", "march")])
+    assert not glow_passes(frames[("light", method)], frames[("glow", "march")])  # the checker can fail
 
 
 def test_the_judges_fail_a_wrong_image(frames):
     assert not refraction_passes(frames[("shadows,refraction:3@2.4", "march")], frames[("shadows,refraction:3@1.5", "trace")])
     assert not dof_passes(frames[("shadows,dof:0.15@4x4", "march")], frames[("shadows,dof:0.15@5.75x4", "trace")])
     assert not trap_passes(frames[("light", "trace")], frames[("orbit-trap", "march")])
+    assert not trap_passes(frames[("light", "raster")], frames[("orbit-trap", "march")])

@@ -267,8 +267,8 @@ def test_lit_view_on_the_server_names_what_each_technique_leaves_out(server):
         assert record["left_out"] == expected, method
         assert record["support"]["glow"] == list(support["glow"])
         assert request(server, "GET", record["images"]["color"])[1].startswith(b"\x89PNG")
-    assert set(answers["raster"][1]["left_out"]) == {"soft-shadows", "glow", "reflections"}
-    assert set(answers["trace"][1]["left_out"]) == {"glow"} and answers["march"][1]["left_out"] == {}
+    assert set(answers["raster"][1]["left_out"]) == {"soft-shadows", "reflections"}
+    assert answers["trace"][1]["left_out"] == {} and answers["march"][1]["left_out"] == {}
     rays = answers["march"][1]["stats"]["rays_by_kind"]
     assert rays["primary"] == 48 * 48 and rays["shadow"] > 0 and rays["reflection"] > 0
     status, answer = get_json(server, "/api/lit?method=trace&n=11&size=48x48&effects=repeat:4")

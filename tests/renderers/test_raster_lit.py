@@ -275,8 +275,8 @@ def test_supersampled_effects_are_refused():
         raster.check_scene(scene, supersample=2)
 
 
-@pytest.mark.parametrize("effects, name", [(Effects(reflections=1), "reflections"), (Effects(glow=True), "glow"),
-                                           (Effects(shadows="soft"), "soft-shadows")])
+@pytest.mark.parametrize("effects, name", [(Effects(reflections=1), "reflections"), (Effects(refraction=1), "refraction"),
+                                           (Effects(shadows="soft"), "soft-shadows"), (Effects(aperture=0.1), "dof")])
 def test_effects_raster_cannot_draw_are_refused_in_one_line(effects, name):
     with pytest.raises(ValueError, match=f"raster cannot draw {name}") as error:
         registry.check_effects("raster", effects)

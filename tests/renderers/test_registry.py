@@ -72,10 +72,10 @@ def test_the_effect_tables_name_every_effect_with_a_known_kind(method):
 
 
 def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
-    effects = parse("shadows,glow,reflections:2")
+    effects = parse("soft-shadows,glow,reflections:2")
     kept, skipped = registry.drawable_effects("raster", effects)
-    assert kept == Effects(shadows="hard") and set(skipped) == {"glow", "reflections"}
-    assert skipped["glow"] == registry.effect_support("raster")["glow"][1]
+    assert kept == Effects(glow=True) and set(skipped) == {"soft-shadows", "reflections"}
+    assert skipped["reflections"] == registry.effect_support("raster")["reflections"][1]
     assert registry.drawable_effects("march", effects) == (effects, {})
     assert registry.drawable_effects("raster", None) == (None, {})
     with pytest.raises(ValueError, match="exact cannot draw light: .*use --method raster or trace or march"):
@@ -83,8 +83,10 @@ def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
 
 
 def test_check_effects_names_who_can_draw_it():
-    with pytest.raises(ValueError, match="^trace cannot draw glow: .*; use --method march$"):
-        registry.check_effects("trace", Effects(glow=True))
+    with pytest.raises(ValueError, match="^raster cannot draw reflections: .*; use --method trace or march$"):
+        registry.check_effects("raster", Effects(reflections=1))
+    with pytest.raises(ValueError, match=r"^raster cannot draw dof \(not built here\): .*; use --method trace or march$"):
+        registry.check_effects("raster", parse("dof:0.1@5"))
     registry.check_effects("march", Effects(glow=True))  # march can
 
 
