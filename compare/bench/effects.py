@@ -13,8 +13,8 @@ One process, back to back, on the picture view (``scenes.view_camera``):
 * reflections: rays and time against the depth 0..6 (trace and march);
 * refraction: rays, steps and time against the depth 0..6 (trace and march);
 * depth of field: image error against trace's many-sample reference and render
-  time, each against the lens samples N (trace and march; raster's cell says
-  how it could and what it would cost);
+  time, each against the lens samples N (trace, march, and raster's
+  accumulated lens views);
 * raster's shadow-map resolution against its shadow error;
 * seed 001's ray budget from trace's real counts.
 
@@ -246,7 +246,8 @@ DOF_MARCH_STEPS = 192
 def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference_samples: int = REFERENCE_LENS,
                     repeats: int = 3, progress=print) -> dict:
     """Depth of field: each technique's image error against trace's ``reference_samples``-sample frame and its
-    render time, against the lens samples N; and march against trace at the same N (the same lens points)."""
+    render time, against the lens samples N; and march and raster (its accumulated lens views) against trace at
+    the same N (the same lens points)."""
     def scene(count):
         return Scene(n, view_camera(*size), effects=parse(f"dof:{APERTURE}@{FOCUS}x{count}"))
 
@@ -255,15 +256,17 @@ def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference
     rows = []
     for count in samples:
         frames = {}
-        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS})):
+        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS}), ("raster", {})):
             progress(f"effects: dof x{count} by {method} ...")
             frame, render_s, _ = timed(method, scene(count), settings, repeats)
             frames[method] = frame
             rows.append({"samples": count, "method": method, "render_s": render_s, "settings": settings,
                          "error": judge.whole_image_error(frame, reference),
                          "unresolved": int((frame.status == 2).sum()),
-                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
-        rows[-1]["against_trace"] = judge.whole_image_error(frames["march"], frames["trace"])
+                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind", "passes_by_kind")
+                            if frame.stats.get(k)}})
+            if method != "trace":
+                rows[-1]["against_trace"] = judge.whole_image_error(frame, frames["trace"])
     raster = effect_support("raster")["dof"]
     return {"aperture": APERTURE, "focus": FOCUS, "reference_samples": reference_samples,
             "reference_render_s": reference_s, "rows": rows, "raster": {"kind": raster[0], "how": raster[1]}}

@@ -157,12 +157,13 @@ def _dof(doc, record) -> None:
                      f"{r['error']['mean_abs']:.2f}", f"{100 * r['error']['above_8_fraction']:.1f}%",
                      f"{same['mean_abs']:.2f}" if same else "-", r.get("unresolved", 0)])
     doc.table(["N", "method", "render", f"mean |error| vs trace x{dof['reference_samples']}", "> 8 of 255",
-               "march vs trace, same N", "unresolved"], rows)
+               "vs trace, same N", "unresolved"], rows)
     doc.p(f"A thin lens of radius {dof['aperture']} focused {dof['focus']} along the view axis; N lens points "
           f"(Vogel's spiral, the same for every pixel and technique), each lens ray shaded with every effect; errors "
           f"over the whole image (blur crosses silhouettes) against trace's {dof['reference_samples']}-sample frame, "
           f"which took {ms(dof['reference_render_s']['median'])}. Raster ({dof['raster']['kind']}): "
-          f"{dof['raster']['how']}.")
+          f"{dof['raster']['how']}. Trace, march and raster at the same N see the same lens points, so their "
+          f"difference is the technique's, not the sampling's.")
 
 
 def _raster_how(record, effect) -> str:

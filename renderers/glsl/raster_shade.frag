@@ -33,6 +33,9 @@ uniform dvec3 u_right;
 uniform dvec3 u_up;
 uniform double u_tan_half_fov;
 uniform ivec2 u_size;
+#if DOF
+uniform dvec2 u_lens_shift;  // this lens view's (Camera.lens_rays); u_eye is its lens point
+#endif
 layout(location = 0) out vec4 out_colour;
 
 #if GLOW
@@ -61,7 +64,11 @@ void main() {
     dvec3 value = dvec3(0.0LF);
     if (status == 1) {
         ivec2 pixel = ivec2(texel.x, u_size.y - 1 - texel.y);  // rows from the top, as the camera counts
+#if DOF
+        dvec3 ray = lensRay(pixel, u_size, u_tan_half_fov, u_lens_shift, u_forward, u_right, u_up);
+#else
         dvec3 ray = cameraRay(pixel, u_size, u_tan_half_fov, u_forward, u_right, u_up);
+#endif
         dvec3 p = u_eye + ray * double(texelFetch(u_distance, texel, 0).r);
         double visibility[MAX_LIGHTS] = double[MAX_LIGHTS](1.0LF, 1.0LF, 1.0LF, 1.0LF);
 #if SHADOWS

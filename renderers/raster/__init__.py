@@ -39,9 +39,10 @@ EFFECTS = {
                                 "lookup of the opaque scene behind by the refracted direction) is the usual "
                                 "approximation, one extra pass, blind to what the screen does not show and to the "
                                 "second and later interfaces (the tetrahedron's other leaves)"),
-    "dof": ("not built", "the accumulation of lens_samples views, each a sheared frustum through one lens point with "
-                         "the focus plane fixed (Camera.lens_rays), would cost lens_samples whole frames; a "
-                         "post-process blur from depth one full-screen pass (an approximation)"),
+    "dof": ("extra pass", "the accumulation of lens_samples views, each a sheared frustum through one lens point with "
+                          "the focus plane fixed (Camera.lens_rays): a main and a colour pass per lens point, the "
+                          "mean of their 8-bit colours (not with ao); a post-process blur from depth, one full-screen "
+                          "pass, is the cheaper approximation, not built"),
     "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
 }
 

@@ -87,15 +87,19 @@ def cull_safe(eye, forward, near: float, offsets: np.ndarray) -> bool:
     return near <= hull_near * (1.0 - CULL_SLACK)
 
 
-def view_projection(scene: Scene, near: float, far: float, reversed_z: bool) -> np.ndarray:
+def view_projection(scene: Scene, near: float, far: float, reversed_z: bool, lens=None) -> np.ndarray:
     """OpenGL view-projection matrix (float64, row-major) of the scene's camera.
 
     With ``reversed_z`` window depth is 1 at ``near`` and 0 at ``far``
     (clip control zero-to-one); otherwise GL's usual 0 at near, 1 at far.
+    ``lens``, ``(origin, (sx, sy))``: the thin lens's view through one lens
+    point (``Camera.lens_rays``), from ``origin``, its frustum sheared so the
+    pinhole pixel (x, y) sees along (x - sx, y - sy): the plane in focus
+    lands where the pinhole draws it.
     """
     cam = scene.camera
     f, r, u = cam.basis()
-    eye = np.asarray(cam.eye)
+    eye = np.asarray(cam.eye) if lens is None else np.asarray(lens[0], dtype=np.float64)
     view = np.eye(4)
     view[0, :3], view[1, :3], view[2, :3] = r, u, -f
     view[:3, 3] = -view[:3, :3] @ eye
@@ -104,6 +108,9 @@ def view_projection(scene: Scene, near: float, far: float, reversed_z: bool) -> 
     projection = np.zeros((4, 4))
     projection[0, 0] = 1.0 / (t * aspect)
     projection[1, 1] = 1.0 / t
+    if lens is not None:  # x_ndc = (X / Z + sx) / (t aspect), with Z = -z_view
+        projection[0, 2] = -lens[1][0] / (t * aspect)
+        projection[1, 2] = -lens[1][1] / t
     if reversed_z:
         projection[2, 2] = near / (far - near)
         projection[2, 3] = far * near / (far - near)
@@ -139,13 +146,16 @@ def depth_quantum(near: float, far: float, reversed_z: bool) -> float:
     return float(np.max(np.abs(back - z_view)))
 
 
-def set_ray_uniforms(program, scene: Scene, near: float, far: float, reversed_z: bool) -> None:
-    """What raster.frag and raster_lit.frag need to turn window depth into distance along the pixel's unit ray."""
+def set_ray_uniforms(program, scene: Scene, near: float, far: float, reversed_z: bool, shift=(0.0, 0.0)) -> None:
+    """What raster.frag and raster_lit.frag need to turn window depth into distance along the pixel's unit ray
+    (``shift``: a lens view's, see :func:`view_projection`)."""
     cam = scene.camera
     t = cam.tan_half_fov
     aspect = cam.width / cam.height
-    # x = ((col + 0.5) / W * 2 - 1) * t * aspect with gl_FragCoord.x = col + 0.5; y likewise, rows from the bottom.
-    program["u_pixel"].value = (2.0 * t * aspect / cam.width, t * aspect, 2.0 * t / cam.height, t)
+    # x = ((col + 0.5) / W * 2 - 1) * t * aspect with gl_FragCoord.x = col + 0.5; y likewise, rows from the bottom;
+    # a lens view's ray runs along (x - sx, y - sy).
+    program["u_pixel"].value = (2.0 * t * aspect / cam.width, t * aspect + shift[0], 2.0 * t / cam.height,
+                                t + shift[1])
     program["u_depth"].value = (near * far, far - near, near)
     program["u_reversed"].value = 1.0 if reversed_z else 0.0
 

@@ -37,6 +37,7 @@ from scenes.sierpinski import FACE_NORMALS, counts, mesh_bytes
 from .. import gl
 from ..frame import Frame, Timer, cost
 from ..meshes import build_gpu_mesh
+from ..samplers import lens_points
 from . import common, shadow_maps, ssao
 from .common import (
     clip_distances,
@@ -120,18 +121,21 @@ class Kept(gl.KeptPipelines):
             _shade_pass(scene, level, targets)
         with span("readback_s"):
             read = _read(scene, targets, shadows, ao)
+        if effects.dof:  # the pinhole view gave the maps; the lens views give the colour
+            with span("lens_views_s"):
+                lens_colour = _lens_views(scene, level, targets, reversed_z, (near, far))
         with span("convert_s"):
             code, depth = read["rgba"][..., 3], np.ascontiguousarray(read["t"])
             status = (code != 0).astype(np.uint8)  # HIT is 1, MISS 0
             normal = np.take(NORMAL_OF_CODE, code, axis=0)
-            color = gl.rgb_of(read["rgba"])
+            color = gl.rgb_of(read["rgba"]) if not effects.dof else lens_colour
             maps = {"ground": code == GROUND_CODE}
             if shadows:
                 maps["shadow"] = (status == 1) & (read["visible"][..., 0] <= 127)  # 255 lit, 0 blocked
             if ao:
                 maps["ao"] = np.clip(read["ao"], 0.0, 1.0).astype(np.float32)
 
-        frusta = level.frusta
+        frusta, lens = level.frusta, effects.lens_samples if effects.dof else 0
         return Frame(
             method="raster", color=color, depth=depth, normal=normal, status=status, maps=maps,
             stats=cost(
@@ -141,7 +145,8 @@ class Kept(gl.KeptPipelines):
                 near=near, far=far, depth_format=self.settings["depth_format"],
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull),
                 instances=effects.copies, effects=effects.describe(),
-                passes_by_kind={"main": 1, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1},
+                passes_by_kind={"main": 1 + lens, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1 + lens},
+                lens_samples=lens,
                 shadow_map=self.settings["shadow_map"] if shadows else 0,
                 shadow_frustum_capped=any(f.capped for f in frusta),
                 light_fov_deg=[float(f.camera.fov) for f in frusta],
@@ -257,7 +262,8 @@ def shade_description(n: int, effects) -> gl.ProgramDescription:
     """The colour pass: ``raster_shade.frag`` with the lighting's constants in double, the colour rule's and the effects'."""
     defines = {**lighting.glsl_defines(precision="float64"), **shade_defines(), "LIGHTS": effects.lights,
                "SHADOWS": int(effects.shadows == "hard"), "AO": int(bool(effects.ao)), "GROUND_CODE": GROUND_CODE,
-               "NORMAL_CODES": len(NORMAL_OF_CODE), "ORBIT_TRAP": int(effects.orbit_trap), "GLOW": int(effects.glow)}
+               "NORMAL_CODES": len(NORMAL_OF_CODE), "ORBIT_TRAP": int(effects.orbit_trap), "GLOW": int(effects.glow),
+               "DOF": int(effects.dof)}
     if effects.orbit_trap or effects.glow:  # lit_scene.glsl's level and grid: the trap folds the point in its own tile
         defines.update({"N_LEVEL": n, "SHAPE": 0, "LIT_SIDE": effects.side, "LIT_SPACING": repr(REPEAT_SPACING),
                         "LIT_BOX_HALF": repr(BOX_HALF), "LIT_GROUND_Y": repr(GROUND_Y),
@@ -266,20 +272,50 @@ def shade_description(n: int, effects) -> gl.ProgramDescription:
                                  precision="float64", defines=defines)
 
 
-def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, reversed_z: bool) -> None:
-    """What a camera changes: the main pass's projection and ray uniforms, the SSAO's and the colour pass's camera."""
+def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, reversed_z: bool,
+                         lens=None) -> None:
+    """What a camera changes: the main pass's projection and ray uniforms, the SSAO's and the colour pass's camera
+    (``lens``, ``(origin, shift)``: one lens view's, ``common.view_projection``)."""
     program = level.main_program
-    program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
-    set_ray_uniforms(program, scene, near, far, reversed_z)
+    program["u_view_projection"].write(view_projection(scene, near, far, reversed_z, lens).T.astype("f4").tobytes())
+    shift = (0.0, 0.0) if lens is None else lens[1]
+    set_ray_uniforms(program, scene, near, far, reversed_z, shift)
     if hasattr(level, "ssao_program"):
         ssao.set_camera(level.ssao_program, scene)
     cam = scene.camera
     f, r, u = cam.basis()
     shade = level.shade_program
-    for name, value in (("u_eye", cam.eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
+    eye = cam.eye if lens is None else lens[0]
+    for name, value in (("u_eye", eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
         shade[name].write(np.asarray(value, dtype=np.float64).tobytes())
+    if "u_lens_shift" in shade:
+        shade["u_lens_shift"].write(np.asarray(shift, dtype=np.float64).tobytes())
     shade["u_tan_half_fov"].write(np.float64(cam.tan_half_fov).tobytes())
     shade["u_size"].value = cam.size
+
+
+# A lens view's clip planes: the pinhole's, widened by this factor each way, as its frustum is sheared off the
+# pinhole's by at most the aperture (the planes only bound depth; reversed-Z float32 keeps its precision).
+LENS_CLIP_MARGIN = 1.25
+
+
+def _lens_views(scene: Scene, level: _Level, targets: "_Targets", reversed_z: bool, planes: tuple) -> np.ndarray:
+    """The thin lens's colour: the mean of ``lens_samples`` views, each a sheared frustum from one lens point
+    (``Camera.lens_rays``) with the plane in focus fixed, drawn (main and colour pass) and read back."""
+    effects, cam = scene.effects, scene.camera
+    f, r, u = cam.basis()
+    near, far = planes[0] / LENS_CLIP_MARGIN, planes[1] * LENS_CLIP_MARGIN
+    total = np.zeros((cam.height, cam.width, 3))
+    for point in lens_points(effects.lens_samples):
+        origin = np.asarray(cam.eye) + effects.aperture * (point[0] * r + point[1] * u)
+        shift = (effects.aperture * point[0] / effects.focus, effects.aperture * point[1] / effects.focus)
+        _set_camera_uniforms(level, scene, near, far, reversed_z, lens=(origin, shift))
+        cull = cull_safe(origin, f, near, tile_offsets(effects.copies))
+        _main_pass(scene, level, targets, reversed_z, cull)
+        _shade_pass(scene, level, targets)
+        total += gl.rgb_of(read_plane(targets.colour, cam.size, np.uint8, components=4))
+    # Each view is quantised to 8 bits before the mean: within half a level of the mean radiance's colour.
+    return np.round(total / effects.lens_samples).astype(np.uint8)
 
 
 def _set_light_uniforms(program, frusta: list) -> None:

@@ -40,8 +40,8 @@ def defined(module):
 def test_every_claim_and_hard_case_is_registered_once():
     made = {id(c): c for module in MODULES for c in defined(module)}
     assert sorted(id(c) for c in claims.REGISTRY) == sorted(made)  # all of them, none twice
-    assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 29
-    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 19
+    assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 30
+    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 20
     assert claims.REGISTRY.in_section(HARD_CASES_SECTION) == hardcases.CASES
     assert all(c.outcomes == CASE_OUTCOMES and c.fix for c in hardcases.CASES)
     assert all(c.seed in ("000", "001", "000, 001") and c.words and c.rule for c in claims.REGISTRY.in_section(CLAIMS_SECTION))

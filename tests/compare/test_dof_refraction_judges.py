@@ -19,7 +19,7 @@ def frames(gl_context):
     out = {}
     for text in TEXTS:
         scene = Scene(N, view_camera(*SIZE), effects=parse(text))
-        for method in ("trace", "march", "raster")[:3 if text in ("orbit-trap", "light", "glow") else 2]:
+        for method in ("trace", "march", "raster")[:2 if "refraction" in text else 3]:
             out[(text, method)] = render(method, scene)
     return out
 
@@ -42,10 +42,11 @@ def test_march_refraction_matches_trace(frames):
         judge.image_error(frames[(text, "march")], frames[(text, "trace")])
 
 
-def test_march_depth_of_field_matches_trace_at_the_same_lens_points(frames):
+@pytest.mark.parametrize("method", ["march", "raster"])
+def test_depth_of_field_matches_trace_at_the_same_lens_points(frames, method):
     text = "shadows,dof:0.15@5.75x4"
-    assert dof_passes(frames[(text, "march")], frames[(text, "trace")]), \
-        judge.whole_image_error(frames[(text, "march")], frames[(text, "trace")])
+    assert dof_passes(frames[(text, method)], frames[(text, "trace")]), \
+        judge.whole_image_error(frames[(text, method)], frames[(text, "trace")])
 
 
 @pytest.mark.parametrize("method", ["trace", "raster"])
@@ -66,5 +67,6 @@ def test_mesh_glow_is_the_closest_approach_march_keeps(frames, method):
 def test_the_judges_fail_a_wrong_image(frames):
     assert not refraction_passes(frames[("shadows,refraction:3@2.4", "march")], frames[("shadows,refraction:3@1.5", "trace")])
     assert not dof_passes(frames[("shadows,dof:0.15@4x4", "march")], frames[("shadows,dof:0.15@5.75x4", "trace")])
+    assert not dof_passes(frames[("shadows,dof:0.15@4x4", "raster")], frames[("shadows,dof:0.15@5.75x4", "trace")])
     assert not trap_passes(frames[("light", "trace")], frames[("orbit-trap", "march")])
     assert not trap_passes(frames[("light", "raster")], frames[("orbit-trap", "march")])

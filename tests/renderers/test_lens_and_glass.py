@@ -39,17 +39,28 @@ def test_trace_refraction_paths_go_deeper_until_they_leave():
     assert counts[1] == 2 * counts[0] and counts[2] > counts[1]
 
 
-@pytest.mark.parametrize("method", ["trace", "march"])
+@pytest.mark.parametrize("method", ["trace", "march", "raster"])
 def test_a_point_lens_is_the_pinhole_and_lens_rays_are_counted(method, request):
-    if method == "march":
+    if method != "trace":
         request.getfixturevalue("gl_context")
     pinhole, point = frame(method, "light"), frame(method, "dof:1e-9@5.75x3")
-    assert point.stats["rays_by_kind"]["lens"] == 3 * SIZE * SIZE
-    assert point.stats["rays_by_kind"]["primary"] == SIZE * SIZE
+    if method == "raster":  # a main and a colour pass per lens view, after the pinhole's
+        assert point.stats["passes_by_kind"]["main"] == point.stats["passes_by_kind"]["shade"] == 1 + 3
+    else:
+        assert point.stats["rays_by_kind"]["lens"] == 3 * SIZE * SIZE
+        assert point.stats["rays_by_kind"]["primary"] == SIZE * SIZE
     np.testing.assert_array_equal(point.status, pinhole.status)
     assert np.abs(point.color.astype(int) - pinhole.color).max() <= 1  # the mean of three equal radiances
     blurred = frame(method, "dof:0.4@3x3")
     assert np.abs(blurred.color.astype(int) - pinhole.color).max() > 32
+
+
+def test_raster_refuses_depth_of_field_with_ssao_in_one_line():
+    from renderers import raster
+
+    with pytest.raises(ValueError, match="drop ao") as error:
+        raster.check_scene(Scene(2, view_camera(8, 8), effects=parse("ao,dof:0.1@5")))
+    assert "\n" not in str(error.value)
 
 
 def test_march_refuses_more_lens_marches_than_its_loop_budget():

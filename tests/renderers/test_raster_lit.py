@@ -276,7 +276,7 @@ def test_supersampled_effects_are_refused():
 
 
 @pytest.mark.parametrize("effects, name", [(Effects(reflections=1), "reflections"), (Effects(refraction=1), "refraction"),
-                                           (Effects(shadows="soft"), "soft-shadows"), (Effects(aperture=0.1), "dof")])
+                                           (Effects(shadows="soft"), "soft-shadows")])
 def test_effects_raster_cannot_draw_are_refused_in_one_line(effects, name):
     with pytest.raises(ValueError, match=f"raster cannot draw {name}") as error:
         registry.check_effects("raster", effects)

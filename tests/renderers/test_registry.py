@@ -85,8 +85,9 @@ def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
 def test_check_effects_names_who_can_draw_it():
     with pytest.raises(ValueError, match="^raster cannot draw reflections: .*; use --method trace or march$"):
         registry.check_effects("raster", Effects(reflections=1))
-    with pytest.raises(ValueError, match=r"^raster cannot draw dof \(not built here\): .*; use --method trace or march$"):
-        registry.check_effects("raster", parse("dof:0.1@5"))
+    with pytest.raises(ValueError, match=r"^raster cannot draw refraction \(not built here\): .*; use --method trace or "
+                       r"march$"):
+        registry.check_effects("raster", parse("refraction:2"))
     registry.check_effects("march", Effects(glow=True))  # march can
 
 
