@@ -147,3 +147,9 @@ DIELECTRIC_F32_ATOL = 64 * FLOAT32_EPS
 # and four copies); allowed 2 and 3%.
 GLOW_MEAN_ABS = 2.0
 GLOW_ABOVE_8 = 0.03
+# Raster's screen-space reflections (one bounce of what the screen shows) against trace's mirror rays: an
+# approximation, off where the mirror ray meets what is off screen or hidden (the sky instead) and by the
+# buffer's thickness guess. Measured 1.4-1.5 of 255 mean, 4-5% of pixels above 8 (n = 4, 120 px, with and
+# without shadows; raster without reflections: 5-6.5 and 14-18%); allowed 3 and 8%.
+SSR_MEAN_ABS = 3.0
+SSR_ABOVE_8 = 0.08

@@ -200,7 +200,8 @@ LIGHTS = _claim("lights", "001", SEED_LIGHTS, LIGHTS_RULE, lights, lambda d: lig
 
 REFLECTIONS_RULE = ("Holds when neither other technique can draw reflections within reflections; in part when the "
                     "rasterizer cannot but the marcher matches trace's image (mean error at most 2 of 255, at most 1% "
-                    "of pixels off by more than 8); does not hold when the rasterizer can.")
+                    "of pixels off by more than 8); does not hold when the rasterizer can (its screen-space "
+                    "approximation, one bounce of what the screen shows, does not count).")
 
 
 def reflections_verdict(raster_can: bool, march_matches: bool) -> str:
@@ -222,7 +223,9 @@ def reflections(record) -> Measured:
     by_depth = "; ".join(
         f"depth {d}: trace {rows[('trace', d)]['rays_by_kind']['reflection']:,} rays {_ms(rows[('trace', d)]['render_s'])}, "
         f"march {_ms(rows[('march', d)]['render_s'])}" for d in (1, 2, 6) if ("trace", d) in rows and ("march", d) in rows)
-    return Measured({"raster_can": raster["kind"] not in ("not built", "not possible"), "march_matches": _march_matches(march.get("error"))},
+    # An approximation (screen-space reflections) sees one bounce of the screen: not reflections within reflections.
+    raster_can = raster["kind"] not in ("not built", "not possible", "approximation")
+    return Measured({"raster_can": raster_can, "march_matches": _march_matches(march.get("error"))},
                     f"raster: {raster['kind']}; march at depth 2 against trace: {_error_text(march.get('error'))}; "
                     f"{by_depth}")
 

@@ -33,8 +33,10 @@ EFFECTS = {
                            "with the DE (lit_scene.glsl, march's twin) for its closest approach: DE steps per miss"),
     "orbit-trap": ("native", "the colour pass folds each pixel's surface point once (lit_scene.glsl's trapAlbedo, "
                              "march's trap): n fold steps a tetrahedron pixel, no extra pass"),
-    "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
-                                    "per bounce (screen-space reflections miss what is off screen)"),
+    "reflections": ("approximation", "screen-space reflections: one full-screen pass after the colour pass steps each "
+                                     "tetrahedron pixel's mirror ray across the distance buffer (up to SSR_STEPS), "
+                                     "one bounce whatever the depth (the screen holds first surfaces), blind to what "
+                                     "is off screen or hidden (the sky instead)"),
     "refraction": ("not built", "a rasterizer draws the first surface only; screen-space refraction (offsetting the "
                                 "lookup of the opaque scene behind by the refracted direction) is the usual "
                                 "approximation, one extra pass, blind to what the screen does not show and to the "

@@ -31,6 +31,7 @@ import numpy as np
 from scenes import Scene, lighting
 from scenes.effects import GROUND_Y, MAX_LIGHTS, REPEAT_SPACING, ground_half, ground_triangles, tile_offsets
 from scenes.lit_de import BOX_HALF
+from scenes.scene import BACKGROUND, REFLECTIVITY
 from scenes.scene import glsl_defines as shade_defines
 from scenes.sierpinski import FACE_NORMALS, counts, mesh_bytes
 
@@ -97,7 +98,8 @@ class Kept(gl.KeptPipelines):
         return _Level(self.n, self.effects, self.settings, setup)
 
     def size_pipeline(self, size: tuple, setup: Timer) -> "_Targets":
-        return _Targets(size, self.settings["depth_format"], bool(self.effects.ao), setup)
+        return _Targets(size, self.settings["depth_format"], bool(self.effects.ao), bool(self.effects.reflections),
+                        setup)
 
     def draw(self, scene: Scene, setup: Timer) -> Frame:
         effects, level, targets, reversed_z = scene.effects, self.level, self.sized, self.reversed_z
@@ -119,6 +121,9 @@ class Kept(gl.KeptPipelines):
                 ssao.draw(scene, level.ssao_vao, targets.ao_fbo, targets.t, targets.code)
         with span("shade_s"):
             _shade_pass(scene, level, targets)
+        if effects.reflections:
+            with span("ssr_s"):
+                _ssr_pass(scene, level, targets)
         with span("readback_s"):
             read = _read(scene, targets, shadows, ao)
         if effects.dof:  # the pinhole view gave the maps; the lens views give the colour
@@ -145,7 +150,8 @@ class Kept(gl.KeptPipelines):
                 near=near, far=far, depth_format=self.settings["depth_format"],
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull),
                 instances=effects.copies, effects=effects.describe(),
-                passes_by_kind={"main": 1 + lens, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1 + lens},
+                passes_by_kind={"main": 1 + lens, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1 + lens,
+                                "ssr": int(bool(effects.reflections))},
                 lens_samples=lens,
                 shadow_map=self.settings["shadow_map"] if shadows else 0,
                 shadow_frustum_capped=any(f.capped for f in frusta),
@@ -177,6 +183,8 @@ class _Level(gl.Pipeline):
             if ao:
                 self.ssao_program = self.own(gl.program(ssao.program_description(len(NORMAL_OF_CODE))))
             self.shade_program = self.own(gl.program(shade_description(n, effects)))
+            if effects.reflections:
+                self.ssr_program = self.own(gl.program(ssr_description()))
         with setup("upload_s"):
             self._upload(ctx, n, effects, vertices, grouped)
             self.group = len(grouped) // 4
@@ -190,6 +198,10 @@ class _Level(gl.Pipeline):
                 ssao.set_kernel(self.ssao_program, s["ssao_samples"], NORMAL_OF_CODE)
             self.shade_vao = self.own(ctx.vertex_array(self.shade_program, []))
             _set_shade_constants(self.shade_program)
+            if effects.reflections:
+                self.ssr_vao = self.own(ctx.vertex_array(self.ssr_program, []))
+                self.ssr_program["u_colour"].value, self.ssr_program["u_distance"].value = 0, 1
+                self.ssr_program["u_normals"].write(NORMAL_OF_CODE.tobytes())
             ctx.finish()
         self.copies, self.warm = effects.copies, False
 
@@ -231,6 +243,9 @@ class _Level(gl.Pipeline):
             seconds += gl.first_draw(self.ssao_vao)
         _shade_state(ctx, targets)
         seconds += gl.first_draw(self.shade_vao)
+        if hasattr(self, "ssr_vao"):
+            _ssr_state(ctx, targets)
+            seconds += gl.first_draw(self.ssr_vao)
         self.warm = True
         return seconds
 
@@ -239,7 +254,7 @@ class _Targets(gl.Pipeline):
     """The main pass's attachments (face code, ray distance, per-light visibility, depth), the SSAO's and the
     colour pass's, for one image size; timed into ``setup``."""
 
-    def build(self, size: tuple, depth_format: str, ao: bool, setup: Timer) -> None:
+    def build(self, size: tuple, depth_format: str, ao: bool, reflections: bool, setup: Timer) -> None:
         ctx = gl.context()
         with setup("targets_s"):
             self.code = self.own(ctx.texture(size, 1, dtype="f1"))
@@ -255,6 +270,9 @@ class _Targets(gl.Pipeline):
                 self.ao_fbo = self.own(ctx.framebuffer(color_attachments=[self.ao]))
             self.colour = self.own(ctx.texture(size, 4, dtype="f1"))
             self.colour_fbo = self.own(ctx.framebuffer(color_attachments=[self.colour]))
+            if reflections:  # the screen-space reflections' output, read from the colour pass's
+                self.reflected = self.own(ctx.texture(size, 4, dtype="f1"))
+                self.reflected_fbo = self.own(ctx.framebuffer(color_attachments=[self.reflected]))
         self.size = size
 
 
@@ -282,6 +300,8 @@ def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, r
     set_ray_uniforms(program, scene, near, far, reversed_z, shift)
     if hasattr(level, "ssao_program"):
         ssao.set_camera(level.ssao_program, scene)
+    if hasattr(level, "ssr_program"):  # the same camera uniforms as the SSAO's
+        ssao.set_camera(level.ssr_program, scene)
     cam = scene.camera
     f, r, u = cam.basis()
     shade = level.shade_program
@@ -316,6 +336,36 @@ def _lens_views(scene: Scene, level: _Level, targets: "_Targets", reversed_z: bo
         total += gl.rgb_of(read_plane(targets.colour, cam.size, np.uint8, components=4))
     # Each view is quantised to 8 bits before the mean: within half a level of the mean radiance's colour.
     return np.round(total / effects.lens_samples).astype(np.uint8)
+
+
+# Screen-space reflections: steps a mirror ray may take (each 1.5 pixel footprints at its distance; a ray across
+# a 600-pixel frame takes ~400).
+SSR_STEPS = 512
+
+
+def ssr_description() -> gl.ProgramDescription:
+    """The screen-space reflections: ``ssr.frag`` over a full-screen triangle, with the mirror's constants."""
+    defines = {"NORMAL_CODES": len(NORMAL_OF_CODE), "GROUND_CODE": GROUND_CODE,
+               "REFLECTIVITY": repr(float(REFLECTIVITY)), "SSR_STEPS": SSR_STEPS,
+               "SKY_RGB": "vec3(" + ", ".join(repr(float(v)) for v in BACKGROUND / 255.0) + ")"}
+    return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="ssr.frag", defines=defines)
+
+
+def _ssr_state(ctx, targets: "_Targets") -> None:
+    targets.reflected_fbo.use()
+    ctx.disable(ctx.DEPTH_TEST)
+    ctx.disable(ctx.CULL_FACE)
+    targets.colour.use(location=0)
+    targets.t.use(location=1)
+
+
+def _ssr_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
+    """The screen-space reflections over the colour pass's image, one full-screen triangle; waits for it."""
+    ctx = gl.context()
+    _ssr_state(ctx, targets)
+    ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
+    level.ssr_vao.render(vertices=3)
+    ctx.finish()
 
 
 def _set_light_uniforms(program, frusta: list) -> None:
@@ -401,7 +451,8 @@ def _shade_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
 def _read(scene: Scene, targets: "_Targets", shadows: bool, ao: bool) -> dict:
     """Colour with face code, ray distance, and (where drawn) per-light visibility and ao, each (H, W[, C]) rows from the top."""
     size = scene.camera.size
-    out = {"rgba": read_plane(targets.colour, size, np.uint8, components=4), "t": read_plane(targets.t, size, np.float32)}
+    colour = getattr(targets, "reflected", targets.colour)  # after the screen-space reflections where drawn
+    out = {"rgba": read_plane(colour, size, np.uint8, components=4), "t": read_plane(targets.t, size, np.float32)}
     if shadows:
         out["visible"] = read_plane(targets.visible, size, np.uint8, components=4)
     if ao:

@@ -51,7 +51,7 @@ BAD = [
     (["render", "--effects", "bogus"], "unknown effect 'bogus'"),
     (["render", "--effects", "reflections:7"], "reflection depth must be a whole number from 0 to 6"),
     (["render", "--effects", "reflections:x"], "needs a whole number"),
-    (["render", "--method", "raster", "--effects", "reflections:2"], "raster cannot draw reflections"),
+    (["render", "--method", "raster", "--effects", "soft-shadows"], "raster cannot draw soft-shadows"),
     (["render", "--method", "raster", "--effects", "refraction:2"], "raster cannot draw refraction"),
     (["render", "--effects", "dof:0.1"], "needs A@F"),
     (["render", "--effects", "refraction:2@0.5"], "ior must be a number in"),

@@ -11,7 +11,7 @@ from scenes.effects import parse
 SIZE = (72, 64)
 N = 3
 TEXTS = ("shadows,refraction:3@1.5", "shadows,refraction:3@2.4", "shadows,dof:0.15@5.75x4", "shadows,dof:0.15@4x4",
-         "orbit-trap", "light", "glow")
+         "orbit-trap", "light", "glow", "reflections:1")
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +62,15 @@ def glow_passes(frame, reference):
 def test_mesh_glow_is_the_closest_approach_march_keeps(frames, method):
     assert glow_passes(frames[("glow", method)], frames[("glow", "march")])
     assert not glow_passes(frames[("light", method)], frames[("glow", "march")])  # the checker can fail
+
+
+def test_raster_screen_space_reflections_approach_trace_mirror_rays(frames):
+    def passes(frame):
+        return judge.image_passes(judge.image_error(frame, frames[("reflections:1", "trace")]), tol.SSR_MEAN_ABS,
+                                  tol.SSR_ABOVE_8)
+
+    assert passes(frames[("reflections:1", "raster")])
+    assert not passes(frames[("light", "raster")])  # the unreflected frame fails: the check has teeth
 
 
 def test_the_judges_fail_a_wrong_image(frames):

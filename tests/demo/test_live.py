@@ -267,7 +267,7 @@ def test_lit_view_on_the_server_names_what_each_technique_leaves_out(server):
         assert record["left_out"] == expected, method
         assert record["support"]["glow"] == list(support["glow"])
         assert request(server, "GET", record["images"]["color"])[1].startswith(b"\x89PNG")
-    assert set(answers["raster"][1]["left_out"]) == {"soft-shadows", "reflections"}
+    assert set(answers["raster"][1]["left_out"]) == {"soft-shadows"}
     assert answers["trace"][1]["left_out"] == {} and answers["march"][1]["left_out"] == {}
     rays = answers["march"][1]["stats"]["rays_by_kind"]
     assert rays["primary"] == 48 * 48 and rays["shadow"] > 0 and rays["reflection"] > 0

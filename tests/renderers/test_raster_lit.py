@@ -129,7 +129,7 @@ def test_light_only_frame_hits_the_ground(gl_context):
     expected = (GROUND_Y - scene.camera.eye[1]) / d[:, 1]
     np.testing.assert_allclose(frame.depth[ground], expected, rtol=1e-4)
     assert not np.any(frame.maps["ground"][~frame.hit]) and np.all(np.isinf(frame.depth[~frame.hit]))
-    assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 0, "ssao": 0, "shade": 1}
+    assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 0, "ssao": 0, "shade": 1, "ssr": 0}
 
 
 def test_one_copy_is_the_plain_lit_image(gl_context):
@@ -164,7 +164,7 @@ def test_shadow_mask_matches_the_oracle(gl_context, shadow_case):
     shadow = frame.maps["shadow"]
     assert shadow.dtype == bool and not shadow[~frame.hit].any()
     assert mismatch(shadow, frame, oracle) <= MAX_MISMATCH
-    assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 1, "ssao": 0, "shade": 1}
+    assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 1, "ssao": 0, "shade": 1, "ssr": 0}
     assert frame.stats["shadow_map"] == 2048
 
 
@@ -211,7 +211,7 @@ def test_ssao_range_misses_and_reference(gl_context):
     ao = frame.maps["ao"]
     assert ao.dtype == np.float32 and ao.min() >= 0.0 and ao.max() <= 1.0
     assert np.all(ao[~frame.hit] == 1.0) and ao[frame.hit].min() < 0.9
-    assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 0, "ssao": 1, "shade": 1}
+    assert frame.stats["passes_by_kind"] == {"main": 1, "shadow_map": 0, "ssao": 1, "shade": 1, "ssr": 0}
     assert frame.stats["ssao_samples"] == find(raster.SETTINGS, "ssao_samples").default
     reference = trace.render(scene)
     assert "ao" in reference.maps  # trace is the reference
@@ -275,7 +275,7 @@ def test_supersampled_effects_are_refused():
         raster.check_scene(scene, supersample=2)
 
 
-@pytest.mark.parametrize("effects, name", [(Effects(reflections=1), "reflections"), (Effects(refraction=1), "refraction"),
+@pytest.mark.parametrize("effects, name", [(Effects(refraction=1), "refraction"),
                                            (Effects(shadows="soft"), "soft-shadows")])
 def test_effects_raster_cannot_draw_are_refused_in_one_line(effects, name):
     with pytest.raises(ValueError, match=f"raster cannot draw {name}") as error:
@@ -287,7 +287,7 @@ def test_stats_time_every_pass(gl_context):
     frame = raster.render(Scene(1, default_camera(80, 80), Effects(lights=2, shadows="hard", ao=True)),
                           shadow_map=256, ssao_samples=8)
     stats = frame.stats
-    assert stats["passes_by_kind"] == {"main": 1, "shadow_map": 2, "ssao": 1, "shade": 1}
+    assert stats["passes_by_kind"] == {"main": 1, "shadow_map": 2, "ssao": 1, "shade": 1, "ssr": 0}
     assert {"shadow_map_s", "draw_s", "ssao_s", "readback_s", "convert_s"} <= set(stats["render_parts"])
     assert {"mesh_build_s", "compile_s", "upload_s", "jit_s"} <= set(stats["setup_parts"])
     assert stats["render_s"] == pytest.approx(sum(stats["render_parts"].values()))

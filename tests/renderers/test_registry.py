@@ -74,8 +74,8 @@ def test_the_effect_tables_name_every_effect_with_a_known_kind(method):
 def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
     effects = parse("soft-shadows,glow,reflections:2")
     kept, skipped = registry.drawable_effects("raster", effects)
-    assert kept == Effects(glow=True) and set(skipped) == {"soft-shadows", "reflections"}
-    assert skipped["reflections"] == registry.effect_support("raster")["reflections"][1]
+    assert kept == Effects(glow=True, reflections=2) and set(skipped) == {"soft-shadows"}
+    assert skipped["soft-shadows"] == registry.effect_support("raster")["soft-shadows"][1]
     assert registry.drawable_effects("march", effects) == (effects, {})
     assert registry.drawable_effects("raster", None) == (None, {})
     with pytest.raises(ValueError, match="exact cannot draw light: .*use --method raster or trace or march"):
@@ -83,8 +83,8 @@ def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
 
 
 def test_check_effects_names_who_can_draw_it():
-    with pytest.raises(ValueError, match="^raster cannot draw reflections: .*; use --method trace or march$"):
-        registry.check_effects("raster", Effects(reflections=1))
+    with pytest.raises(ValueError, match="^raster cannot draw soft-shadows: .*; use --method trace or march$"):
+        registry.check_effects("raster", Effects(shadows="soft"))
     with pytest.raises(ValueError, match=r"^raster cannot draw refraction \(not built here\): .*; use --method trace or "
                        r"march$"):
         registry.check_effects("raster", parse("refraction:2"))
@@ -94,8 +94,8 @@ def test_check_effects_names_who_can_draw_it():
 def test_check_feasible_refuses_before_any_work(monkeypatch):
     with pytest.raises(MeshTooLarge, match="use a smaller n"):
         registry.check_feasible("trace", Scene(30, default_camera(8, 8)))
-    with pytest.raises(ValueError, match="raster cannot draw reflections"):
-        registry.check_feasible("raster", small(1, Effects(reflections=1)))
+    with pytest.raises(ValueError, match="raster cannot draw soft-shadows"):
+        registry.check_feasible("raster", small(1, Effects(shadows="soft")))
     with pytest.raises(ValueError, match="supersample is drawn for the bare scene only"):
         registry.check_feasible("raster", small(1, Effects()), supersample=2)
     with pytest.raises(ValueError, match="draws the bare scene only"):
