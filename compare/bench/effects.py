@@ -220,10 +220,11 @@ def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=pr
     return rows
 
 
-def refraction_depths(n: int = 6, size=(600, 600), repeats: int = 3, ior: float = 1.5, progress=print) -> list:
+def refraction_depths(n: int = 6, size=(600, 600), repeats: int = 3, ior: float = 1.5, depths=DEPTHS,
+                      progress=print) -> list:
     """Rays (steps) and time against the refraction depth, for the techniques that refract."""
     rows = []
-    for depth in DEPTHS:
+    for depth in depths:
         scene = Scene(n, view_camera(*size), effects=parse(f"refraction:{depth}@{ior}"))
         for method in ("trace", "march"):
             progress(f"effects: refraction:{depth} by {method} ...")
@@ -315,9 +316,10 @@ def budget_line(kinds: dict) -> str:
 
 
 def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
-        progress=print) -> tuple[dict, dict]:
+        progress=print, depths=DEPTHS, lens=None) -> tuple[dict, dict]:
     """Everything above: ``(record, frames)``. ``quick``: n <= 4 at 200x200, one render a cell, up to 64
-    copies, the ray budget at 200x200; ``copies`` and ``budget_size`` override (tests run tiny ones)."""
+    copies, the ray budget at 200x200, lens samples up to 8 against 64; ``copies``, ``budget_size``,
+    the refraction ``depths`` and ``lens``, ``(lens samples, reference samples)``, override (tests run tiny ones)."""
     from renderers import gl
 
     from ..io import machine, now, versions
@@ -333,9 +335,9 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
-        "refraction": refraction_depths(n, size, repeats, progress=progress),
-        "dof": dof_convergence(n, size, LENS_SAMPLES[:4] if quick else LENS_SAMPLES,
-                               64 if quick else REFERENCE_LENS, repeats, progress),
+        "refraction": refraction_depths(n, size, repeats, depths=depths, progress=progress),
+        "dof": dof_convergence(n, size, *(lens or ((LENS_SAMPLES[:4], 64) if quick else (LENS_SAMPLES, REFERENCE_LENS))),
+                               repeats, progress),
         "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
         "ray_budget": ray_budget(n, budget_size),
     }

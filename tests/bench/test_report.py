@@ -31,7 +31,8 @@ def built(tmp_path_factory):
     machine = json.loads((root / "sweep" / sweep.MACHINE).read_text())
     out = root / "out"
     out.mkdir()
-    record, frames = effects.run(n=2, size=(48, 48), repeats=1, copies=(1, 4), budget_size=(48, 48), progress=print)
+    record, frames = effects.run(n=2, size=(48, 48), repeats=1, copies=(1, 4), budget_size=(48, 48), progress=print,
+                                 depths=(0, 1, 2), lens=((1, 2), 4))
     (root / "effects").mkdir()
     for name, write in effects.files(record, frames).items():
         write(root / "effects" / name)
