@@ -207,31 +207,28 @@ def lights(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> lis
     return rows
 
 
-def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
-    """Rays (steps) and time against the reflection depth, for the techniques that reflect."""
+def _by_depth(text_of, n, size, repeats, depths, progress) -> list:
+    """Rays (steps) and time of trace and march against a depth, the effect ``text_of(depth)``."""
     rows = []
-    for depth in DEPTHS:
-        scene = Scene(n, view_camera(*size), effects=parse(f"reflections:{depth}"))
+    for depth in depths:
+        scene = Scene(n, view_camera(*size), effects=parse(text_of(depth)))
         for method in ("trace", "march"):
-            progress(f"effects: reflections:{depth} by {method} ...")
+            progress(f"effects: {text_of(depth)} by {method} ...")
             frame, render_s, _ = timed(method, scene, {}, repeats)
             rows.append({"depth": depth, "method": method, "render_s": render_s,
                          **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
     return rows
+
+
+def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
+    """Rays (steps) and time against the reflection depth, for the techniques that mirror every bounce."""
+    return _by_depth(lambda depth: f"reflections:{depth}", n, size, repeats, DEPTHS, progress)
 
 
 def refraction_depths(n: int = 6, size=(600, 600), repeats: int = 3, ior: float = 1.5, depths=DEPTHS,
                       progress=print) -> list:
     """Rays (steps) and time against the refraction depth, for the techniques that refract."""
-    rows = []
-    for depth in depths:
-        scene = Scene(n, view_camera(*size), effects=parse(f"refraction:{depth}@{ior}"))
-        for method in ("trace", "march"):
-            progress(f"effects: refraction:{depth} by {method} ...")
-            frame, render_s, _ = timed(method, scene, {}, repeats)
-            rows.append({"depth": depth, "method": method, "render_s": render_s,
-                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
-    return rows
+    return _by_depth(lambda depth: f"refraction:{depth}@{ior}", n, size, repeats, depths, progress)
 
 
 # Depth of field on the picture view: a lens of radius APERTURE focused on the target (5.75 along the view axis,

@@ -125,21 +125,23 @@ def _lights(doc, record) -> None:
     doc.table(["lights", "method", "render", "rays or passes"], rows)
 
 
+def _depth_table(doc, rows, kind: str) -> None:
+    """Render time, ``kind`` rays and DE steps by depth and technique."""
+    doc.table(["depth", "method", "render", f"{kind} rays", f"{kind} DE steps"],
+              [[r["depth"], r["method"], ms(r["render_s"]["median"]), f"{(r.get('rays_by_kind') or {}).get(kind, 0):,}",
+                f"{(r.get('steps_by_kind') or {}).get(kind, 0):,}"] for r in rows])
+
+
 def _reflections(doc, record) -> None:
     doc.h("Reflections by depth", 3)
-    rows = [[r["depth"], r["method"], ms(r["render_s"]["median"]),
-             f"{(r.get('rays_by_kind') or {}).get('reflection', 0):,}",
-             f"{(r.get('steps_by_kind') or {}).get('reflection', 0):,}"] for r in record["reflections"]]
-    doc.table(["depth", "method", "render", "reflection rays", "reflection DE steps"], rows)
-    doc.p("Depth 0 is the light-only frame exactly (tested). Rasterization cannot mirror: it draws what one eye sees.")
+    _depth_table(doc, record["reflections"], "reflection")
+    doc.p("Depth 0 is the light-only frame exactly (tested). Rasterization mirrors only by approximation: its "
+          "screen-space reflections (one pass) see one bounce of what the screen shows: " + _raster_how(record, "reflections"))
 
 
 def _refraction(doc, record) -> None:
     doc.h("Refraction by depth", 3)
-    rows = [[r["depth"], r["method"], ms(r["render_s"]["median"]),
-             f"{(r.get('rays_by_kind') or {}).get('refraction', 0):,}",
-             f"{(r.get('steps_by_kind') or {}).get('refraction', 0):,}"] for r in record["refraction"]]
-    doc.table(["depth", "method", "render", "refraction rays", "refraction DE steps"], rows)
+    _depth_table(doc, record["refraction"], "refraction")
     doc.p("The tetrahedron as a dielectric (index 1.5, exact unpolarised Fresnel; total internal reflection "
           "mirrors): one refracted ray per interface a path meets, the Fresnel-reflected share taking the face's own "
           "shading (a single path, not a tree). March steps inside the solid on the negated DE, which inside every "

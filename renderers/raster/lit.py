@@ -361,11 +361,7 @@ def _ssr_state(ctx, targets: "_Targets") -> None:
 
 def _ssr_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
     """The screen-space reflections over the colour pass's image, one full-screen triangle; waits for it."""
-    ctx = gl.context()
-    _ssr_state(ctx, targets)
-    ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
-    level.ssr_vao.render(vertices=3)
-    ctx.finish()
+    _full_screen(scene, level.ssr_vao, lambda ctx: _ssr_state(ctx, targets))
 
 
 def _set_light_uniforms(program, frusta: list) -> None:
@@ -441,10 +437,15 @@ def _shade_state(ctx, targets: "_Targets") -> None:
 
 def _shade_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
     """The colour of every pixel, one full-screen triangle; waits for it."""
+    _full_screen(scene, level.shade_vao, lambda ctx: _shade_state(ctx, targets))
+
+
+def _full_screen(scene: Scene, vao, use_state) -> None:
+    """One full-screen triangle of ``vao`` in the state ``use_state(ctx)`` sets, over the image; waits for it."""
     ctx = gl.context()
-    _shade_state(ctx, targets)
+    use_state(ctx)
     ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
-    level.shade_vao.render(vertices=3)
+    vao.render(vertices=3)
     ctx.finish()
 
 

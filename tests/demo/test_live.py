@@ -75,7 +75,7 @@ def test_generated_shader_holds_each_function_of_the_project_source_verbatim(sou
     text = webgl._drop_group(text, "#ifdef PACKET")
     generated = webgl.live_sources(5, ALL_EFFECTS)["march"]
     spans = webgl._function_spans(text)
-    assert len(spans) >= 3 if source != "lighting" else len(spans) == 2
+    assert len(spans) >= 3 if source != "lighting" else len(spans) == 4  # radianceAt, mixReflection, mixRefraction, dielectric
     for name, (start, end) in spans.items():
         body = text[start:end]
         if name == "store":
