@@ -154,9 +154,11 @@ def add_effect_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--effects", type=_typed(effects.parse), default=None, metavar="LIST",
                         help="render seed 001's lit scene (point light, ground) with these effects, comma-"
-                             "separated: light; lights:K (1..4); shadows; soft-shadows; ao; glow (march); "
-                             "orbit-trap (march); reflections:D (0..6; trace, march); repeat:C (C copies, "
-                             "a square number). Default: the bare scene the cross-check judges")
+                             "separated: light; lights:K (1..4); shadows; soft-shadows; ao; glow; orbit-trap; "
+                             "reflections:D (0..6; raster by screen-space approximation, one bounce); "
+                             "refraction:D[@IOR] (0..6, IOR 1..3; trace, march); dof:A@F[xS] (thin lens of radius A "
+                             "focused at F, S lens samples); repeat:C (C copies, a square number). Default: the bare "
+                             "scene the cross-check judges")
     _add_setting_flags(parser, effects=True)
 
 

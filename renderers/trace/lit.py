@@ -221,7 +221,8 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
                    effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
                    shadow_rays=shadow_rays if effects.shadows == "soft" else 0,
                    lens_samples=effects.lens_samples if effects.dof else 0,
-                   **({"glow_steps": glow_steps} if glow is not None else {}), **({"seed": seed} if sampled else {})),
+                   **({"glow_steps": glow_steps, "steps_by_kind": {"glow": glow_steps}} if glow is not None else {}),
+                   **({"seed": seed} if sampled else {})),
     )
 
 

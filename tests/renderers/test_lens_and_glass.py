@@ -85,3 +85,33 @@ def test_dielectric_twins_agree(gl_context, precision, atol):
     np.testing.assert_allclose(glsl_r[clear], reflectance[clear], atol=atol)
     np.testing.assert_allclose(glsl_t[clear], refracted[clear], atol=atol)
     assert (reflectance == 1).any() and (reflectance < 1).any()  # both branches are held
+
+
+def test_trace_glow_is_each_missed_ray_closest_approach_with_its_de_steps_counted():
+    from scenes import exact
+
+    glow = frame("trace", "glow")
+    missed = glow.status == 0
+    closest = glow.maps["glow"]
+    assert np.all(closest[~missed] == 0) and np.all(closest[missed] > 0)
+    assert glow.stats["steps_by_kind"]["glow"] >= missed.sum()
+    # Within the scene's box (where march keeps its glow too) the smallest DE met exceeds the exact distance from
+    # no point of the ray by more than the graze that stops the trace (GLOW_HIT_PX of a pixel's footprint, at most
+    # 12 away): checked at 256 points along each of 40 missed rays.
+    from scenes.effects import GROUND_Y, ground_half
+    from scenes.lighting import GLOW_HIT_PX
+    from scenes.lit_de import BOX_HALF
+
+    cam = view_camera(SIZE, SIZE)
+    rows, cols = np.nonzero(missed)
+    pick = np.random.default_rng(3).choice(len(rows), 40, replace=False)
+    d = cam.directions(rows[pick], cols[pick])
+    points = np.asarray(cam.eye) + d[:, None] * np.linspace(0.0, 12.0, 256)[None, :, None]
+    half = ground_half()
+    inside = np.all((points >= [-half, GROUND_Y, -half]) & (points <= [half, BOX_HALF, half]), axis=-1)
+    distance = np.where(inside, exact.distance(points.reshape(-1, 3), N).reshape(inside.shape), np.inf)
+    through = np.isfinite(distance.min(axis=1))  # rays that cross the box (the others glow by their first step)
+    assert through.sum() >= 30
+    graze = GLOW_HIT_PX * cam.pixel_angle * 12.0
+    gap = closest[rows[pick], cols[pick]][through] - distance.min(axis=1)[through]
+    assert np.all(gap <= graze) and np.median(gap) <= 1e-3  # and mostly it meets the exact closest approach
