@@ -153,3 +153,8 @@ GLOW_ABOVE_8 = 0.03
 # without shadows; raster without reflections: 5-6.5 and 14-18%); allowed 3 and 8%.
 SSR_MEAN_ABS = 3.0
 SSR_ABOVE_8 = 0.08
+# Raster's depth blur (dof_method="blur", a post-process approximation) against trace's lens rays: it cannot see
+# around what the pinhole view hides, so it is judged by what it gains over the unblurred pinhole frame: at most
+# this share of the pinhole frame's whole-image error. Measured 0.52-0.57 (n = 3-4, 72-150 px, aperture
+# 0.15-0.3); allowed 0.7.
+DOF_BLUR_GAIN = 0.7

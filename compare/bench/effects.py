@@ -254,11 +254,13 @@ def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference
     rows = []
     for count in samples:
         frames = {}
-        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS}), ("raster", {})):
+        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS}), ("raster", {}),
+                                 ("raster", {"dof_method": "blur"})):
             progress(f"effects: dof x{count} by {method} ...")
             frame, render_s, _ = timed(method, scene(count), settings, repeats)
-            frames[method] = frame
-            rows.append({"samples": count, "method": method, "render_s": render_s, "settings": settings,
+            frames.setdefault(method, frame)
+            label = method + (" (blur)" if settings.get("dof_method") == "blur" else "")
+            rows.append({"samples": count, "method": label, "render_s": render_s, "settings": settings,
                          "error": judge.whole_image_error(frame, reference),
                          "unresolved": int((frame.status == 2).sum()),
                          **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind", "passes_by_kind")

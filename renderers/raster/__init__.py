@@ -43,8 +43,8 @@ EFFECTS = {
                                 "second and later interfaces (the tetrahedron's other leaves)"),
     "dof": ("extra pass", "the accumulation of lens_samples views, each a sheared frustum through one lens point with "
                           "the focus plane fixed (Camera.lens_rays): a main and a colour pass per lens point, the "
-                          "mean of their 8-bit colours (not with ao); a post-process blur from depth, one full-screen "
-                          "pass, is the cheaper approximation, not built"),
+                          "mean of their 8-bit colours (not with ao); dof_method='blur': a post-process blur of the "
+                          "pinhole view by depth, one full-screen pass, an approximation"),
     "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
 }
 
@@ -64,7 +64,7 @@ def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook
     if effects is None:
         return bare.open(n, near=s["near"], far=s["far"], depth_format=s["depth_format"], supersample=s["supersample"])
     return lit.open(n, effects, near=s["near"], far=s["far"], depth_format=s["depth_format"],
-                    shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"])
+                    shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"], dof_method=s["dof_method"])
 
 
 def render(scene: Scene, **settings) -> Frame:

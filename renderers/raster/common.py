@@ -40,6 +40,9 @@ SETTINGS = (
             high=MAX_SHADOW_MAP, effects=("shadows",)),
     Setting("ssao_samples", int, 16, "raster AO: screen-space samples per pixel", low=MIN_SSAO_SAMPLES,
             high=MAX_SSAO_SAMPLES, effects=("ao",)),
+    Setting("dof_method", str, "accumulate", "raster depth of field: accumulate lens views (the thin lens) or blur "
+            "the pinhole view by depth (an approximation, one pass)", choices=("accumulate", "blur"),
+            effects=("dof",)),
 )
 
 

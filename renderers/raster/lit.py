@@ -59,10 +59,10 @@ NORMAL_OF_CODE = np.concatenate([common.NORMAL_OF_CODE, [[0.0, 1.0, 0.0]]]).asty
 
 
 def open(n: int, effects, *, near: float | None, far: float | None, depth_format: str, shadow_map: int,  # noqa: A001
-         ssao_samples: int) -> "Kept":
+         ssao_samples: int, dof_method: str = "accumulate") -> "Kept":
     """The lit scene's rasterizer kept for level ``n`` and ``effects`` (settings checked by ``renderers.raster``)."""
     return Kept(n, effects, {"near": near, "far": far, "depth_format": depth_format, "shadow_map": shadow_map,
-                             "ssao_samples": ssao_samples})
+                             "ssao_samples": ssao_samples, "dof_method": dof_method})
 
 
 class Kept(gl.KeptPipelines):
@@ -99,7 +99,7 @@ class Kept(gl.KeptPipelines):
 
     def size_pipeline(self, size: tuple, setup: Timer) -> "_Targets":
         return _Targets(size, self.settings["depth_format"], bool(self.effects.ao), bool(self.effects.reflections),
-                        setup)
+                        self.effects.dof and self.settings["dof_method"] == "blur", setup)
 
     def draw(self, scene: Scene, setup: Timer) -> Frame:
         effects, level, targets, reversed_z = scene.effects, self.level, self.sized, self.reversed_z
@@ -126,7 +126,12 @@ class Kept(gl.KeptPipelines):
                 _ssr_pass(scene, level, targets)
         with span("readback_s"):
             read = _read(scene, targets, shadows, ao)
-        if effects.dof:  # the pinhole view gave the maps; the lens views give the colour
+        blur = effects.dof and self.settings["dof_method"] == "blur"
+        if effects.dof and blur:  # the pinhole view, blurred by its depth
+            with span("dof_blur_s"):
+                _full_screen(scene, level.blur_vao, lambda ctx: _blur_state(ctx, targets))
+                lens_colour = gl.rgb_of(read_plane(targets.blurred, scene.camera.size, np.uint8, components=4))
+        elif effects.dof:  # the pinhole view gave the maps; the lens views give the colour
             with span("lens_views_s"):
                 lens_colour = _lens_views(scene, level, targets, reversed_z, (near, far))
         with span("convert_s"):
@@ -140,7 +145,7 @@ class Kept(gl.KeptPipelines):
             if ao:
                 maps["ao"] = np.clip(read["ao"], 0.0, 1.0).astype(np.float32)
 
-        frusta, lens = level.frusta, effects.lens_samples if effects.dof else 0
+        frusta, lens = level.frusta, effects.lens_samples if effects.dof and not blur else 0
         return Frame(
             method="raster", color=color, depth=depth, normal=normal, status=status, maps=maps,
             stats=cost(
@@ -151,7 +156,7 @@ class Kept(gl.KeptPipelines):
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull),
                 instances=effects.copies, effects=effects.describe(),
                 passes_by_kind={"main": 1 + lens, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1 + lens,
-                                "ssr": int(bool(effects.reflections))},
+                                "ssr": int(bool(effects.reflections)), **({"dof_blur": 1} if blur else {})},
                 lens_samples=lens,
                 shadow_map=self.settings["shadow_map"] if shadows else 0,
                 shadow_frustum_capped=any(f.capped for f in frusta),
@@ -185,6 +190,8 @@ class _Level(gl.Pipeline):
             self.shade_program = self.own(gl.program(shade_description(n, effects)))
             if effects.reflections:
                 self.ssr_program = self.own(gl.program(ssr_description()))
+            if effects.dof and s["dof_method"] == "blur":
+                self.blur_program = self.own(gl.program(blur_description(effects)))
         with setup("upload_s"):
             self._upload(ctx, n, effects, vertices, grouped)
             self.group = len(grouped) // 4
@@ -198,6 +205,10 @@ class _Level(gl.Pipeline):
                 ssao.set_kernel(self.ssao_program, s["ssao_samples"], NORMAL_OF_CODE)
             self.shade_vao = self.own(ctx.vertex_array(self.shade_program, []))
             _set_shade_constants(self.shade_program)
+            if hasattr(self, "blur_program"):
+                self.blur_vao = self.own(ctx.vertex_array(self.blur_program, []))
+                self.blur_program["u_colour"].value, self.blur_program["u_distance"].value = 0, 1
+                self.blur_program["u_lens"].write(lens_points(effects.lens_samples).astype("f4").tobytes())
             if effects.reflections:
                 self.ssr_vao = self.own(ctx.vertex_array(self.ssr_program, []))
                 self.ssr_program["u_colour"].value, self.ssr_program["u_distance"].value = 0, 1
@@ -246,6 +257,9 @@ class _Level(gl.Pipeline):
         if hasattr(self, "ssr_vao"):
             _ssr_state(ctx, targets)
             seconds += gl.first_draw(self.ssr_vao)
+        if hasattr(self, "blur_vao"):
+            _blur_state(ctx, targets)
+            seconds += gl.first_draw(self.blur_vao)
         self.warm = True
         return seconds
 
@@ -254,7 +268,7 @@ class _Targets(gl.Pipeline):
     """The main pass's attachments (face code, ray distance, per-light visibility, depth), the SSAO's and the
     colour pass's, for one image size; timed into ``setup``."""
 
-    def build(self, size: tuple, depth_format: str, ao: bool, reflections: bool, setup: Timer) -> None:
+    def build(self, size: tuple, depth_format: str, ao: bool, reflections: bool, dof_blur: bool, setup: Timer) -> None:
         ctx = gl.context()
         with setup("targets_s"):
             self.code = self.own(ctx.texture(size, 1, dtype="f1"))
@@ -270,6 +284,9 @@ class _Targets(gl.Pipeline):
                 self.ao_fbo = self.own(ctx.framebuffer(color_attachments=[self.ao]))
             self.colour = self.own(ctx.texture(size, 4, dtype="f1"))
             self.colour_fbo = self.own(ctx.framebuffer(color_attachments=[self.colour]))
+            if dof_blur:  # the depth blur's output
+                self.blurred = self.own(ctx.texture(size, 4, dtype="f1"))
+                self.blurred_fbo = self.own(ctx.framebuffer(color_attachments=[self.blurred]))
             if reflections:  # the screen-space reflections' output, read from the colour pass's
                 self.reflected = self.own(ctx.texture(size, 4, dtype="f1"))
                 self.reflected_fbo = self.own(ctx.framebuffer(color_attachments=[self.reflected]))
@@ -302,6 +319,9 @@ def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, r
         ssao.set_camera(level.ssao_program, scene)
     if hasattr(level, "ssr_program"):  # the same camera uniforms as the SSAO's
         ssao.set_camera(level.ssr_program, scene)
+    if hasattr(level, "blur_program"):
+        cam = scene.camera
+        level.blur_program["u_tan"].value = (cam.tan_half_fov * cam.width / cam.height, cam.tan_half_fov)
     cam = scene.camera
     f, r, u = cam.basis()
     shade = level.shade_program
@@ -349,6 +369,21 @@ def ssr_description() -> gl.ProgramDescription:
                "REFLECTIVITY": repr(float(REFLECTIVITY)), "SSR_STEPS": SSR_STEPS,
                "SKY_RGB": "vec3(" + ", ".join(repr(float(v)) for v in BACKGROUND / 255.0) + ")"}
     return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="ssr.frag", defines=defines)
+
+
+def blur_description(effects) -> gl.ProgramDescription:
+    """The depth blur (``dof_blur.frag``) with the lens's constants."""
+    defines = {"DOF_SAMPLES": effects.lens_samples, "DOF_APERTURE": repr(float(effects.aperture)),
+               "DOF_FOCUS": repr(float(effects.focus))}
+    return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="dof_blur.frag", defines=defines)
+
+
+def _blur_state(ctx, targets: "_Targets") -> None:
+    targets.blurred_fbo.use()
+    ctx.disable(ctx.DEPTH_TEST)
+    ctx.disable(ctx.CULL_FACE)
+    targets.colour.use(location=0)
+    targets.t.use(location=1)
 
 
 def _ssr_state(ctx, targets: "_Targets") -> None:

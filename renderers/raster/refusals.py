@@ -31,10 +31,11 @@ def check_scene(scene: Scene, **settings) -> None:
         raise ValueError(f"{scene.effects.copies:,} instanced copies of level {scene.n} draw {drawn:,} triangles, "
                          f"over {MAX_DRAWN_TRIANGLES:,} (about 20 s a frame on llvmpipe): use fewer copies or a "
                          f"smaller n, or --method march, whose copies cost no triangles")
-    if scene.effects.dof and scene.effects.reflections:
+    accumulated = scene.effects.dof and s["dof_method"] == "accumulate"
+    if accumulated and scene.effects.reflections:
         raise ValueError("raster's depth of field accumulates lens views without screen-space reflections (they read "
-                         "the pinhole camera): drop reflections, or pass --method trace or march")
-    if scene.effects.dof and scene.effects.ao:
+                         "the pinhole camera): drop reflections, pass --dof-method blur, or --method trace or march")
+    if accumulated and scene.effects.ao:
         raise ValueError("raster's depth of field accumulates lens views without SSAO (it reads the pinhole camera): "
-                         "drop ao, or pass --method trace or march")
+                         "drop ao, pass --dof-method blur, or --method trace or march")
     clip_distances(s["near"], s["far"], lit_clip_planes(scene))

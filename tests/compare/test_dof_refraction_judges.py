@@ -73,6 +73,20 @@ def test_raster_screen_space_reflections_approach_trace_mirror_rays(frames):
     assert not passes(frames[("light", "raster")])  # the unreflected frame fails: the check has teeth
 
 
+def test_raster_depth_blur_approaches_the_lens_where_the_pinhole_frame_does_not(gl_context):
+    camera = view_camera(*SIZE)
+    reference = render("trace", Scene(N, camera, effects=parse("dof:0.3@4.5x32")))
+    blurred = render("raster", Scene(N, camera, effects=parse("dof:0.3@4.5x16")), dof_method="blur")
+    pinhole = render("raster", Scene(N, camera, effects=parse("light")))
+    assert blurred.stats["passes_by_kind"]["dof_blur"] == 1 and blurred.stats["passes_by_kind"]["main"] == 1
+    gain = judge.whole_image_error(blurred, reference)["mean_abs"] / judge.whole_image_error(pinhole, reference)["mean_abs"]
+    assert gain <= tol.DOF_BLUR_GAIN, gain
+    # The same judge fails a blur focused elsewhere.
+    elsewhere = render("raster", Scene(N, camera, effects=parse("dof:0.3@9x16")), dof_method="blur")
+    assert judge.whole_image_error(elsewhere, reference)["mean_abs"] > tol.DOF_BLUR_GAIN * \
+        judge.whole_image_error(pinhole, reference)["mean_abs"]
+
+
 def test_the_judges_fail_a_wrong_image(frames):
     assert not refraction_passes(frames[("shadows,refraction:3@2.4", "march")], frames[("shadows,refraction:3@1.5", "trace")])
     assert not dof_passes(frames[("shadows,dof:0.15@4x4", "march")], frames[("shadows,dof:0.15@5.75x4", "trace")])
