@@ -69,8 +69,8 @@ _HELP = {
     "shadows": "hard shadows",
     "soft-shadows": "soft shadows (area light / penumbra)",
     "ao": "ambient occlusion",
-    "glow": "glow around the object (march only)",
-    "orbit-trap": "orbit-trap colouring (march only)",
+    "glow": "glow around the object (a missed ray's closest approach)",
+    "orbit-trap": "orbit-trap colouring (the folded hit point)",
     "reflections": "reflections:D, mirror rays up to depth D (0..6)",
     "refraction": f"refraction:D[@IOR], a transparent tetrahedron, rays through up to D interfaces (0..6), index of "
                   f"refraction IOR (1..{MAX_IOR:g}, {DEFAULT_IOR} if left out)",
@@ -95,9 +95,9 @@ class Effects:
     ao : bool
         Ambient occlusion scales the ambient term.
     glow : bool
-        Rays that miss glow with how close they came (march only).
+        Rays that miss glow with how close they came (the mesh methods sphere-trace the DE along them).
     orbit_trap : bool
-        Colour from the folded point's coordinates (march only).
+        Colour from the folded point's coordinates (the mesh methods fold their hit points).
     reflections : int
         Mirror-ray depth, 0..6: the tetrahedron reflects ``REFLECTIVITY`` of
         what it mirrors; the ground does not reflect (seed 001's scene).

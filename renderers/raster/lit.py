@@ -1,4 +1,5 @@
-"""Rasterization of the lit scene (``scenes.effects``): lights, hard shadows, SSAO and instanced copies.
+"""Rasterization of the lit scene (``scenes.effects``): lights, hard shadows, SSAO, instanced copies, the orbit
+trap and glow (in the colour pass), screen-space reflections and depth of field.
 
 The level-n mesh is drawn instanced, one instance per copy of the grid
 (``scenes.effects.tile_offsets``), plus the ground square once, with the
@@ -18,7 +19,15 @@ Passes, each a draw timed in ``render_parts``:
   light's map (lit or blocked, with a slope-scaled bias);
 * ``ssao_s``: with ``ao``, screen-space ambient occlusion (:mod:`.ssao`);
 * ``shade_s``: the colour, one full-screen pass (``raster_shade.frag``) over
-  the main pass's codes, distances and visibility and the SSAO.
+  the main pass's codes, distances and visibility and the SSAO; with the orbit
+  trap it folds each surface point once, with glow it sphere-traces each
+  missed pixel's ray with the DE (both ``lit_scene.glsl``, march's twins);
+* ``ssr_s``: with reflections, screen-space reflections (``ssr.frag``), an
+  approximation: one bounce of what the screen shows;
+* ``lens_views_s``: with depth of field, ``lens_samples`` more main and colour
+  passes, each a sheared frustum through one lens point, their colours'
+  mean; or ``dof_blur_s`` (``dof_method="blur"``): one pass blurring the
+  pinhole view by its circle of confusion (``dof_blur.frag``), an approximation.
 
 The rasterizer is kept (:class:`Kept`, ``renderers.open``): the mesh, the
 programs, the lights' frusta and shadow maps' targets for the level and
