@@ -387,20 +387,22 @@ def blur_description(effects) -> gl.ProgramDescription:
     return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="dof_blur.frag", defines=defines)
 
 
-def _blur_state(ctx, targets: "_Targets") -> None:
-    targets.blurred_fbo.use()
+def _over_colour_state(ctx, targets: "_Targets", fbo) -> None:
+    """Into ``fbo``, no depth test nor culling, reading the colour pass's image (unit 0) and the distances (1):
+    the state of the passes after the colour pass (the depth blur, the screen-space reflections)."""
+    fbo.use()
     ctx.disable(ctx.DEPTH_TEST)
     ctx.disable(ctx.CULL_FACE)
     targets.colour.use(location=0)
     targets.t.use(location=1)
+
+
+def _blur_state(ctx, targets: "_Targets") -> None:
+    _over_colour_state(ctx, targets, targets.blurred_fbo)
 
 
 def _ssr_state(ctx, targets: "_Targets") -> None:
-    targets.reflected_fbo.use()
-    ctx.disable(ctx.DEPTH_TEST)
-    ctx.disable(ctx.CULL_FACE)
-    targets.colour.use(location=0)
-    targets.t.use(location=1)
+    _over_colour_state(ctx, targets, targets.reflected_fbo)
 
 
 def _ssr_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
