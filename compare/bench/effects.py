@@ -11,6 +11,10 @@ One process, back to back, on the picture view (``scenes.view_camera``):
   per technique, until a mesh method runs out of memory or of the time budget;
 * lights: rays and time against the number of lights (1, 2, 4), with shadows;
 * reflections: rays and time against the depth 0..6 (trace and march);
+* refraction: rays, steps and time against the depth 0..6 (trace and march);
+* depth of field: image error against trace's many-sample reference and render
+  time, each against the lens samples N (trace, march, and raster's
+  accumulated lens views);
 * raster's shadow-map resolution against its shadow error;
 * seed 001's ray budget from trace's real counts.
 
@@ -26,7 +30,7 @@ import numpy as np
 
 from renderers import OURS, render
 from renderers.meshes import MeshTooLarge
-from renderers.registry import check_feasible, effect_support
+from renderers.registry import check_feasible, draws, effect_support
 from scenes import Camera, Scene, view_camera
 from scenes.effects import parse, scene_radius
 from scenes.status import HIT
@@ -44,6 +48,8 @@ ROWS = (
     ("glow", "glow", {}),
     ("orbit-trap", "orbit-trap", {}),
     ("reflections:2", "reflections:2", {}),
+    ("refraction:2", "refraction:2@1.5", {}),
+    ("dof x8", "dof:0.15@5.75x8", {}),
     ("repeat:16", "repeat:16", {}),
 )
 COPIES = (1, 4, 16, 64, 256, 1024, 4096)
@@ -79,6 +85,9 @@ def error_against_trace(frame, reference) -> dict | None:
     if frame.method == "trace" or reference is None:
         return None
     out = {"image": judge.image_error(frame, reference)}
+    names = parse(frame.stats["effects"]).names() if frame.stats.get("effects") else []
+    if "dof" in names or "glow" in names:  # blur and glow reach past the surfaces both hit
+        out["whole_image"] = judge.whole_image_error(frame, reference)
     if "shadow" in frame.maps and "shadow" in reference.maps:
         agreement = judge.shadow_agreement(frame, reference)
         agreement.pop("masks")
@@ -102,7 +111,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
         for method in methods:
             kind, how = effect_support(method)[name]
             cell = {"effect": label, "method": method, "kind": kind, "how": how}
-            if kind != "not possible":
+            if draws(kind):
                 progress(f"effects: {label} by {method} ...")
                 frame, render_s, setup_s = timed(method, Scene(n, camera, effects=effects),
                                                  settings.get(method, {}), repeats)
@@ -115,7 +124,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
                             render_parts=frame.stats["render_parts"], rays_by_kind=frame.stats.get("rays_by_kind"))
             cells.append(cell)
         for cell in cells[-len(methods):]:
-            if cell["kind"] != "not possible":
+            if draws(cell["kind"]):
                 cell["error"] = error_against_trace(frames[(label, cell["method"])], frames.get((label, "trace")))
     return cells, frames
 
@@ -198,17 +207,69 @@ def lights(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> lis
     return rows
 
 
-def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
-    """Rays (steps) and time against the reflection depth, for the techniques that reflect."""
+def _by_depth(text_of, n, size, repeats, depths, progress) -> list:
+    """Rays (steps) and time of trace and march against a depth, the effect ``text_of(depth)``."""
     rows = []
-    for depth in DEPTHS:
-        scene = Scene(n, view_camera(*size), effects=parse(f"reflections:{depth}"))
+    for depth in depths:
+        scene = Scene(n, view_camera(*size), effects=parse(text_of(depth)))
         for method in ("trace", "march"):
-            progress(f"effects: reflections:{depth} by {method} ...")
+            progress(f"effects: {text_of(depth)} by {method} ...")
             frame, render_s, _ = timed(method, scene, {}, repeats)
             rows.append({"depth": depth, "method": method, "render_s": render_s,
                          **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
     return rows
+
+
+def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
+    """Rays (steps) and time against the reflection depth, for the techniques that mirror every bounce."""
+    return _by_depth(lambda depth: f"reflections:{depth}", n, size, repeats, DEPTHS, progress)
+
+
+def refraction_depths(n: int = 6, size=(600, 600), repeats: int = 3, ior: float = 1.5, depths=DEPTHS,
+                      progress=print) -> list:
+    """Rays (steps) and time against the refraction depth, for the techniques that refract."""
+    return _by_depth(lambda depth: f"refraction:{depth}@{ior}", n, size, repeats, depths, progress)
+
+
+# Depth of field on the picture view: a lens of radius APERTURE focused on the target (5.75 along the view axis,
+# where the tetrahedron's middle is), the back and the ground blurred; N lens samples against trace's REFERENCE_LENS.
+APERTURE, FOCUS = 0.15, 5.75
+LENS_SAMPLES = (1, 2, 4, 8, 16)
+REFERENCE_LENS = 256
+# March's lens marches share one invocation's loop budget: every N here marches with this many steps at most
+# (unresolved pixels would show in the error; the rows count them).
+DOF_MARCH_STEPS = 192
+
+
+def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference_samples: int = REFERENCE_LENS,
+                    repeats: int = 3, progress=print) -> dict:
+    """Depth of field: each technique's image error against trace's ``reference_samples``-sample frame and its
+    render time, against the lens samples N; and march and raster (its accumulated lens views) against trace at
+    the same N (the same lens points)."""
+    def scene(count):
+        return Scene(n, view_camera(*size), effects=parse(f"dof:{APERTURE}@{FOCUS}x{count}"))
+
+    progress(f"effects: dof reference, trace x{reference_samples} ...")
+    reference, reference_s, _ = timed("trace", scene(reference_samples), {}, 1)
+    rows = []
+    for count in samples:
+        frames = {}
+        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS}), ("raster", {}),
+                                 ("raster", {"dof_method": "blur"})):
+            progress(f"effects: dof x{count} by {method} ...")
+            frame, render_s, _ = timed(method, scene(count), settings, repeats)
+            frames.setdefault(method, frame)
+            label = method + (" (blur)" if settings.get("dof_method") == "blur" else "")
+            rows.append({"samples": count, "method": label, "render_s": render_s, "settings": settings,
+                         "error": judge.whole_image_error(frame, reference),
+                         "unresolved": int((frame.status == 2).sum()),
+                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind", "passes_by_kind")
+                            if frame.stats.get(k)}})
+            if method != "trace":
+                rows[-1]["against_trace"] = judge.whole_image_error(frame, frames["trace"])
+    raster = effect_support("raster")["dof"]
+    return {"aperture": APERTURE, "focus": FOCUS, "reference_samples": reference_samples,
+            "reference_render_s": reference_s, "rows": rows, "raster": {"kind": raster[0], "how": raster[1]}}
 
 
 SHADOW_MAPS = (256, 512, 1024, 2048, 4096)
@@ -254,9 +315,10 @@ def budget_line(kinds: dict) -> str:
 
 
 def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
-        progress=print) -> tuple[dict, dict]:
+        progress=print, depths=DEPTHS, lens=None) -> tuple[dict, dict]:
     """Everything above: ``(record, frames)``. ``quick``: n <= 4 at 200x200, one render a cell, up to 64
-    copies, the ray budget at 200x200; ``copies`` and ``budget_size`` override (tests run tiny ones)."""
+    copies, the ray budget at 200x200, lens samples up to 8 against 64; ``copies``, ``budget_size``,
+    the refraction ``depths`` and ``lens``, ``(lens samples, reference samples)``, override (tests run tiny ones)."""
     from renderers import gl
 
     from ..io import machine, now, versions
@@ -272,6 +334,9 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
+        "refraction": refraction_depths(n, size, repeats, depths=depths, progress=progress),
+        "dof": dof_convergence(n, size, *(lens or ((LENS_SAMPLES[:4], 64) if quick else (LENS_SAMPLES, REFERENCE_LENS))),
+                               repeats, progress),
         "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
         "ray_budget": ray_budget(n, budget_size),
     }
@@ -295,7 +360,7 @@ def plot_matrix(cells, frames, path) -> None:
             ax.set_yticks([])
             frame = frames.get((cell["effect"], cell["method"]))
             if frame is None:
-                ax.text(0.5, 0.5, "not possible", ha="center", va="center", fontsize=9, color="0.4")
+                ax.text(0.5, 0.5, cell["kind"], ha="center", va="center", fontsize=9, color="0.4")
                 ax.set_facecolor("0.93")
             else:
                 ax.imshow(frame.color)
@@ -344,6 +409,9 @@ def _error_text(cell: dict) -> str:
         return f"visibility mean |error| {error['penumbra']['mean_abs_error']:.3f}"
     if "ao" in error:
         return f"AO mean |error| {error['ao']['mean_abs_error']:.3f}, Spearman {error['ao']['spearman']:.2f}"
+    if "whole_image" in error:
+        whole = error["whole_image"]
+        return f"whole image mean |error| {whole['mean_abs']:.1f}/255, {100 * whole['above_8_fraction']:.1f}% > 8"
     return f"image mean |error| {error['image']['mean_abs']:.1f}/255, {100 * error['image']['above_8_fraction']:.1f}% > 8"
 
 
@@ -361,8 +429,8 @@ def matrix_rows(record: dict) -> list[dict]:
     for label, _, _ in ROWS:
         row = {"effect": label, **{m: "-" for m in OURS}}
         for cell in (c for c in record["matrix"] if c["effect"] == label):
-            if cell["kind"] == "not possible":
-                row[cell["method"]] = "not possible"
+            if not draws(cell["kind"]):
+                row[cell["method"]] = cell["kind"]
                 continue
             row[cell["method"]] = (f"{cell['kind']}: {1e3 * cell['render_s']['median']:.0f} ms "
                                    f"({cell['extra_ms']:+.0f}); {_work_text(cell['extra_work'])}; "

@@ -12,7 +12,6 @@ from __future__ import annotations
 from scenes import Scene
 
 from ..frame import Frame
-from ..meshes import NO_FOLD_ORBIT
 from . import bare, lit
 from .common import SETTINGS, check_settings, clip_planes, view_projection
 from .refusals import MAX_DRAWN_TRIANGLES, check_scene
@@ -30,11 +29,22 @@ EFFECTS = {
                                      "light's visibility, which filtered maps (PCF, PCSS) only imitate: not built"),
     "ao": ("approximation", "screen-space AO from the depth buffer: one extra full-screen pass, blind to "
                             "what the screen does not show"),
-    "glow": ("not possible", "a mesh has no distance field: how close a missing ray came needs the distance "
-                             "to the nearest of 4**n triangles per pixel"),
-    "orbit-trap": ("not possible", NO_FOLD_ORBIT),
-    "reflections": ("not possible", "rasterization draws what one eye sees; mirror rays need a ray per pixel "
-                                    "per bounce (screen-space reflections miss what is off screen)"),
+    "glow": ("extra pass", "a mesh has no distance field, so the colour pass sphere-traces each missed pixel's ray "
+                           "with the DE (lit_scene.glsl, march's twin) for its closest approach: DE steps per miss"),
+    "orbit-trap": ("native", "the colour pass folds each pixel's surface point once (lit_scene.glsl's trapAlbedo, "
+                             "march's trap): n fold steps a tetrahedron pixel, no extra pass"),
+    "reflections": ("approximation", "screen-space reflections: one full-screen pass after the colour pass steps each "
+                                     "tetrahedron pixel's mirror ray across the distance buffer (up to SSR_STEPS), "
+                                     "one bounce whatever the depth (the screen holds first surfaces), blind to what "
+                                     "is off screen or hidden (the sky instead)"),
+    "refraction": ("not built", "a rasterizer draws the first surface only; screen-space refraction (offsetting the "
+                                "lookup of the opaque scene behind by the refracted direction) is the usual "
+                                "approximation, one extra pass, blind to what the screen does not show and to the "
+                                "second and later interfaces (the tetrahedron's other leaves)"),
+    "dof": ("extra pass", "the accumulation of lens_samples views, each a sheared frustum through one lens point with "
+                          "the focus plane fixed (Camera.lens_rays): a main and a colour pass per lens point, the "
+                          "mean of their 8-bit colours (not with ao); dof_method='blur': a post-process blur of the "
+                          "pinhole view by depth, one full-screen pass, an approximation"),
     "repeat": ("native", "instanced draw: one mesh, one offset per copy"),
 }
 
@@ -54,7 +64,7 @@ def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook
     if effects is None:
         return bare.open(n, near=s["near"], far=s["far"], depth_format=s["depth_format"], supersample=s["supersample"])
     return lit.open(n, effects, near=s["near"], far=s["far"], depth_format=s["depth_format"],
-                    shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"])
+                    shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"], dof_method=s["dof_method"])
 
 
 def render(scene: Scene, **settings) -> Frame:

@@ -1,4 +1,5 @@
-"""Rasterization of the lit scene (``scenes.effects``): lights, hard shadows, SSAO and instanced copies.
+"""Rasterization of the lit scene (``scenes.effects``): lights, hard shadows, SSAO, instanced copies, the orbit
+trap and glow (in the colour pass), screen-space reflections and depth of field.
 
 The level-n mesh is drawn instanced, one instance per copy of the grid
 (``scenes.effects.tile_offsets``), plus the ground square once, with the
@@ -18,7 +19,15 @@ Passes, each a draw timed in ``render_parts``:
   light's map (lit or blocked, with a slope-scaled bias);
 * ``ssao_s``: with ``ao``, screen-space ambient occlusion (:mod:`.ssao`);
 * ``shade_s``: the colour, one full-screen pass (``raster_shade.frag``) over
-  the main pass's codes, distances and visibility and the SSAO.
+  the main pass's codes, distances and visibility and the SSAO; with the orbit
+  trap it folds each surface point once, with glow it sphere-traces each
+  missed pixel's ray with the DE (both ``lit_scene.glsl``, march's twins);
+* ``ssr_s``: with reflections, screen-space reflections (``ssr.frag``), an
+  approximation: one bounce of what the screen shows;
+* ``lens_views_s``: with depth of field, ``lens_samples`` more main and colour
+  passes, each a sheared frustum through one lens point, their colours'
+  mean; or ``dof_blur_s`` (``dof_method="blur"``): one pass blurring the
+  pinhole view by its circle of confusion (``dof_blur.frag``), an approximation.
 
 The rasterizer is kept (:class:`Kept`, ``renderers.open``): the mesh, the
 programs, the lights' frusta and shadow maps' targets for the level and
@@ -29,13 +38,16 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import Scene, lighting
-from scenes.effects import MAX_LIGHTS, ground_triangles, tile_offsets
+from scenes.effects import GROUND_Y, MAX_LIGHTS, REPEAT_SPACING, ground_half, ground_triangles, tile_offsets
+from scenes.lit_de import BOX_HALF
+from scenes.scene import BACKGROUND, REFLECTIVITY
 from scenes.scene import glsl_defines as shade_defines
 from scenes.sierpinski import FACE_NORMALS, counts, mesh_bytes
 
 from .. import gl
 from ..frame import Frame, Timer, cost
 from ..meshes import build_gpu_mesh
+from ..samplers import lens_points
 from . import common, shadow_maps, ssao
 from .common import (
     clip_distances,
@@ -56,10 +68,10 @@ NORMAL_OF_CODE = np.concatenate([common.NORMAL_OF_CODE, [[0.0, 1.0, 0.0]]]).asty
 
 
 def open(n: int, effects, *, near: float | None, far: float | None, depth_format: str, shadow_map: int,  # noqa: A001
-         ssao_samples: int) -> "Kept":
+         ssao_samples: int, dof_method: str = "accumulate") -> "Kept":
     """The lit scene's rasterizer kept for level ``n`` and ``effects`` (settings checked by ``renderers.raster``)."""
     return Kept(n, effects, {"near": near, "far": far, "depth_format": depth_format, "shadow_map": shadow_map,
-                             "ssao_samples": ssao_samples})
+                             "ssao_samples": ssao_samples, "dof_method": dof_method})
 
 
 class Kept(gl.KeptPipelines):
@@ -95,7 +107,8 @@ class Kept(gl.KeptPipelines):
         return _Level(self.n, self.effects, self.settings, setup)
 
     def size_pipeline(self, size: tuple, setup: Timer) -> "_Targets":
-        return _Targets(size, self.settings["depth_format"], bool(self.effects.ao), setup)
+        return _Targets(size, self.settings["depth_format"], bool(self.effects.ao), bool(self.effects.reflections),
+                        self.effects.dof and self.settings["dof_method"] == "blur", setup)
 
     def draw(self, scene: Scene, setup: Timer) -> Frame:
         effects, level, targets, reversed_z = scene.effects, self.level, self.sized, self.reversed_z
@@ -117,20 +130,31 @@ class Kept(gl.KeptPipelines):
                 ssao.draw(scene, level.ssao_vao, targets.ao_fbo, targets.t, targets.code)
         with span("shade_s"):
             _shade_pass(scene, level, targets)
+        if effects.reflections:
+            with span("ssr_s"):
+                _ssr_pass(scene, level, targets)
         with span("readback_s"):
             read = _read(scene, targets, shadows, ao)
+        blur = effects.dof and self.settings["dof_method"] == "blur"
+        if effects.dof and blur:  # the pinhole view, blurred by its depth
+            with span("dof_blur_s"):
+                _full_screen(scene, level.blur_vao, lambda ctx: _blur_state(ctx, targets))
+                lens_colour = gl.rgb_of(read_plane(targets.blurred, scene.camera.size, np.uint8, components=4))
+        elif effects.dof:  # the pinhole view gave the maps; the lens views give the colour
+            with span("lens_views_s"):
+                lens_colour = _lens_views(scene, level, targets, reversed_z, (near, far))
         with span("convert_s"):
             code, depth = read["rgba"][..., 3], np.ascontiguousarray(read["t"])
             status = (code != 0).astype(np.uint8)  # HIT is 1, MISS 0
             normal = np.take(NORMAL_OF_CODE, code, axis=0)
-            color = gl.rgb_of(read["rgba"])
+            color = gl.rgb_of(read["rgba"]) if not effects.dof else lens_colour
             maps = {"ground": code == GROUND_CODE}
             if shadows:
                 maps["shadow"] = (status == 1) & (read["visible"][..., 0] <= 127)  # 255 lit, 0 blocked
             if ao:
                 maps["ao"] = np.clip(read["ao"], 0.0, 1.0).astype(np.float32)
 
-        frusta = level.frusta
+        frusta, lens = level.frusta, effects.lens_samples if effects.dof and not blur else 0
         return Frame(
             method="raster", color=color, depth=depth, normal=normal, status=status, maps=maps,
             stats=cost(
@@ -140,7 +164,9 @@ class Kept(gl.KeptPipelines):
                 near=near, far=far, depth_format=self.settings["depth_format"],
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull),
                 instances=effects.copies, effects=effects.describe(),
-                passes_by_kind={"main": 1, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1},
+                passes_by_kind={"main": 1 + lens, "shadow_map": len(frusta), "ssao": int(ao), "shade": 1 + lens,
+                                "ssr": int(bool(effects.reflections)), **({"dof_blur": 1} if blur else {})},
+                lens_samples=lens,
                 shadow_map=self.settings["shadow_map"] if shadows else 0,
                 shadow_frustum_capped=any(f.capped for f in frusta),
                 light_fov_deg=[float(f.camera.fov) for f in frusta],
@@ -170,7 +196,11 @@ class _Level(gl.Pipeline):
                 self.shadow_program = self.own(gl.program(shadow_maps.PROGRAM))
             if ao:
                 self.ssao_program = self.own(gl.program(ssao.program_description(len(NORMAL_OF_CODE))))
-            self.shade_program = self.own(gl.program(shade_description(effects)))
+            self.shade_program = self.own(gl.program(shade_description(n, effects)))
+            if effects.reflections:
+                self.ssr_program = self.own(gl.program(ssr_description()))
+            if effects.dof and s["dof_method"] == "blur":
+                self.blur_program = self.own(gl.program(blur_description(effects)))
         with setup("upload_s"):
             self._upload(ctx, n, effects, vertices, grouped)
             self.group = len(grouped) // 4
@@ -184,6 +214,14 @@ class _Level(gl.Pipeline):
                 ssao.set_kernel(self.ssao_program, s["ssao_samples"], NORMAL_OF_CODE)
             self.shade_vao = self.own(ctx.vertex_array(self.shade_program, []))
             _set_shade_constants(self.shade_program)
+            if hasattr(self, "blur_program"):
+                self.blur_vao = self.own(ctx.vertex_array(self.blur_program, []))
+                self.blur_program["u_colour"].value, self.blur_program["u_distance"].value = 0, 1
+                self.blur_program["u_lens"].write(lens_points(effects.lens_samples).astype("f4").tobytes())
+            if effects.reflections:
+                self.ssr_vao = self.own(ctx.vertex_array(self.ssr_program, []))
+                self.ssr_program["u_colour"].value, self.ssr_program["u_distance"].value = 0, 1
+                self.ssr_program["u_normals"].write(NORMAL_OF_CODE.tobytes())
             ctx.finish()
         self.copies, self.warm = effects.copies, False
 
@@ -225,6 +263,12 @@ class _Level(gl.Pipeline):
             seconds += gl.first_draw(self.ssao_vao)
         _shade_state(ctx, targets)
         seconds += gl.first_draw(self.shade_vao)
+        if hasattr(self, "ssr_vao"):
+            _ssr_state(ctx, targets)
+            seconds += gl.first_draw(self.ssr_vao)
+        if hasattr(self, "blur_vao"):
+            _blur_state(ctx, targets)
+            seconds += gl.first_draw(self.blur_vao)
         self.warm = True
         return seconds
 
@@ -233,7 +277,7 @@ class _Targets(gl.Pipeline):
     """The main pass's attachments (face code, ray distance, per-light visibility, depth), the SSAO's and the
     colour pass's, for one image size; timed into ``setup``."""
 
-    def build(self, size: tuple, depth_format: str, ao: bool, setup: Timer) -> None:
+    def build(self, size: tuple, depth_format: str, ao: bool, reflections: bool, dof_blur: bool, setup: Timer) -> None:
         ctx = gl.context()
         with setup("targets_s"):
             self.code = self.own(ctx.texture(size, 1, dtype="f1"))
@@ -249,32 +293,121 @@ class _Targets(gl.Pipeline):
                 self.ao_fbo = self.own(ctx.framebuffer(color_attachments=[self.ao]))
             self.colour = self.own(ctx.texture(size, 4, dtype="f1"))
             self.colour_fbo = self.own(ctx.framebuffer(color_attachments=[self.colour]))
+            if dof_blur:  # the depth blur's output
+                self.blurred = self.own(ctx.texture(size, 4, dtype="f1"))
+                self.blurred_fbo = self.own(ctx.framebuffer(color_attachments=[self.blurred]))
+            if reflections:  # the screen-space reflections' output, read from the colour pass's
+                self.reflected = self.own(ctx.texture(size, 4, dtype="f1"))
+                self.reflected_fbo = self.own(ctx.framebuffer(color_attachments=[self.reflected]))
         self.size = size
 
 
-def shade_description(effects) -> gl.ProgramDescription:
+def shade_description(n: int, effects) -> gl.ProgramDescription:
     """The colour pass: ``raster_shade.frag`` with the lighting's constants in double, the colour rule's and the effects'."""
     defines = {**lighting.glsl_defines(precision="float64"), **shade_defines(), "LIGHTS": effects.lights,
                "SHADOWS": int(effects.shadows == "hard"), "AO": int(bool(effects.ao)), "GROUND_CODE": GROUND_CODE,
-               "NORMAL_CODES": len(NORMAL_OF_CODE)}
+               "NORMAL_CODES": len(NORMAL_OF_CODE), "ORBIT_TRAP": int(effects.orbit_trap), "GLOW": int(effects.glow),
+               "DOF": int(effects.dof)}
+    if effects.orbit_trap or effects.glow:  # lit_scene.glsl's level and grid: the trap folds the point in its own tile
+        defines.update({"N_LEVEL": n, "SHAPE": 0, "LIT_SIDE": effects.side, "LIT_SPACING": repr(REPEAT_SPACING),
+                        "LIT_BOX_HALF": repr(BOX_HALF), "LIT_GROUND_Y": repr(GROUND_Y),
+                        "LIT_GROUND_HALF": repr(ground_half(effects.copies))})
     return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="raster_shade.frag",
                                  precision="float64", defines=defines)
 
 
-def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, reversed_z: bool) -> None:
-    """What a camera changes: the main pass's projection and ray uniforms, the SSAO's and the colour pass's camera."""
+def _set_camera_uniforms(level: _Level, scene: Scene, near: float, far: float, reversed_z: bool,
+                         lens=None) -> None:
+    """What a camera changes: the main pass's projection and ray uniforms, the SSAO's and the colour pass's camera
+    (``lens``, ``(origin, shift)``: one lens view's, ``common.view_projection``)."""
     program = level.main_program
-    program["u_view_projection"].write(view_projection(scene, near, far, reversed_z).T.astype("f4").tobytes())
-    set_ray_uniforms(program, scene, near, far, reversed_z)
+    program["u_view_projection"].write(view_projection(scene, near, far, reversed_z, lens).T.astype("f4").tobytes())
+    shift = (0.0, 0.0) if lens is None else lens[1]
+    set_ray_uniforms(program, scene, near, far, reversed_z, shift)
     if hasattr(level, "ssao_program"):
         ssao.set_camera(level.ssao_program, scene)
+    if hasattr(level, "ssr_program"):  # the same camera uniforms as the SSAO's
+        ssao.set_camera(level.ssr_program, scene)
+    if hasattr(level, "blur_program"):
+        cam = scene.camera
+        level.blur_program["u_tan"].value = (cam.tan_half_fov * cam.width / cam.height, cam.tan_half_fov)
     cam = scene.camera
     f, r, u = cam.basis()
     shade = level.shade_program
-    for name, value in (("u_eye", cam.eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
+    eye = cam.eye if lens is None else lens[0]
+    for name, value in (("u_eye", eye), ("u_forward", f), ("u_right", r), ("u_up", u)):
         shade[name].write(np.asarray(value, dtype=np.float64).tobytes())
+    if "u_lens_shift" in shade:
+        shade["u_lens_shift"].write(np.asarray(shift, dtype=np.float64).tobytes())
     shade["u_tan_half_fov"].write(np.float64(cam.tan_half_fov).tobytes())
     shade["u_size"].value = cam.size
+
+
+# A lens view's clip planes: the pinhole's, widened by this factor each way, as its frustum is sheared off the
+# pinhole's by at most the aperture (the planes only bound depth; reversed-Z float32 keeps its precision).
+LENS_CLIP_MARGIN = 1.25
+
+
+def _lens_views(scene: Scene, level: _Level, targets: "_Targets", reversed_z: bool, planes: tuple) -> np.ndarray:
+    """The thin lens's colour: the mean of ``lens_samples`` views, each a sheared frustum from one lens point
+    (``Camera.lens_rays``) with the plane in focus fixed, drawn (main and colour pass) and read back."""
+    effects, cam = scene.effects, scene.camera
+    f, r, u = cam.basis()
+    near, far = planes[0] / LENS_CLIP_MARGIN, planes[1] * LENS_CLIP_MARGIN
+    total = np.zeros((cam.height, cam.width, 3))
+    for point in lens_points(effects.lens_samples):
+        origin = np.asarray(cam.eye) + effects.aperture * (point[0] * r + point[1] * u)
+        shift = (effects.aperture * point[0] / effects.focus, effects.aperture * point[1] / effects.focus)
+        _set_camera_uniforms(level, scene, near, far, reversed_z, lens=(origin, shift))
+        cull = cull_safe(origin, f, near, tile_offsets(effects.copies))
+        _main_pass(scene, level, targets, reversed_z, cull)
+        _shade_pass(scene, level, targets)
+        total += gl.rgb_of(read_plane(targets.colour, cam.size, np.uint8, components=4))
+    # Each view is quantised to 8 bits before the mean: within half a level of the mean radiance's colour.
+    return np.round(total / effects.lens_samples).astype(np.uint8)
+
+
+# Screen-space reflections: steps a mirror ray may take (each 1.5 pixel footprints at its distance; a ray across
+# a 600-pixel frame takes ~400).
+SSR_STEPS = 512
+
+
+def ssr_description() -> gl.ProgramDescription:
+    """The screen-space reflections: ``ssr.frag`` over a full-screen triangle, with the mirror's constants."""
+    defines = {"NORMAL_CODES": len(NORMAL_OF_CODE), "GROUND_CODE": GROUND_CODE,
+               "REFLECTIVITY": repr(float(REFLECTIVITY)), "SSR_STEPS": SSR_STEPS,
+               "SKY_RGB": "vec3(" + ", ".join(repr(float(v)) for v in BACKGROUND / 255.0) + ")"}
+    return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="ssr.frag", defines=defines)
+
+
+def blur_description(effects) -> gl.ProgramDescription:
+    """The depth blur (``dof_blur.frag``) with the lens's constants."""
+    defines = {"DOF_SAMPLES": effects.lens_samples, "DOF_APERTURE": repr(float(effects.aperture)),
+               "DOF_FOCUS": repr(float(effects.focus))}
+    return gl.ProgramDescription(vertex_shader="fullscreen.vert", fragment_shader="dof_blur.frag", defines=defines)
+
+
+def _over_colour_state(ctx, targets: "_Targets", fbo) -> None:
+    """Into ``fbo``, no depth test nor culling, reading the colour pass's image (unit 0) and the distances (1):
+    the state of the passes after the colour pass (the depth blur, the screen-space reflections)."""
+    fbo.use()
+    ctx.disable(ctx.DEPTH_TEST)
+    ctx.disable(ctx.CULL_FACE)
+    targets.colour.use(location=0)
+    targets.t.use(location=1)
+
+
+def _blur_state(ctx, targets: "_Targets") -> None:
+    _over_colour_state(ctx, targets, targets.blurred_fbo)
+
+
+def _ssr_state(ctx, targets: "_Targets") -> None:
+    _over_colour_state(ctx, targets, targets.reflected_fbo)
+
+
+def _ssr_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
+    """The screen-space reflections over the colour pass's image, one full-screen triangle; waits for it."""
+    _full_screen(scene, level.ssr_vao, lambda ctx: _ssr_state(ctx, targets))
 
 
 def _set_light_uniforms(program, frusta: list) -> None:
@@ -350,17 +483,23 @@ def _shade_state(ctx, targets: "_Targets") -> None:
 
 def _shade_pass(scene: Scene, level: _Level, targets: "_Targets") -> None:
     """The colour of every pixel, one full-screen triangle; waits for it."""
+    _full_screen(scene, level.shade_vao, lambda ctx: _shade_state(ctx, targets))
+
+
+def _full_screen(scene: Scene, vao, use_state) -> None:
+    """One full-screen triangle of ``vao`` in the state ``use_state(ctx)`` sets, over the image; waits for it."""
     ctx = gl.context()
-    _shade_state(ctx, targets)
+    use_state(ctx)
     ctx.viewport = (0, 0, scene.camera.width, scene.camera.height)
-    level.shade_vao.render(vertices=3)
+    vao.render(vertices=3)
     ctx.finish()
 
 
 def _read(scene: Scene, targets: "_Targets", shadows: bool, ao: bool) -> dict:
     """Colour with face code, ray distance, and (where drawn) per-light visibility and ao, each (H, W[, C]) rows from the top."""
     size = scene.camera.size
-    out = {"rgba": read_plane(targets.colour, size, np.uint8, components=4), "t": read_plane(targets.t, size, np.float32)}
+    colour = getattr(targets, "reflected", targets.colour)  # after the screen-space reflections where drawn
+    out = {"rgba": read_plane(colour, size, np.uint8, components=4), "t": read_plane(targets.t, size, np.float32)}
     if shadows:
         out["visible"] = read_plane(targets.visible, size, np.uint8, components=4)
     if ao:

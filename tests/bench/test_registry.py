@@ -40,8 +40,8 @@ def defined(module):
 def test_every_claim_and_hard_case_is_registered_once():
     made = {id(c): c for module in MODULES for c in defined(module)}
     assert sorted(id(c) for c in claims.REGISTRY) == sorted(made)  # all of them, none twice
-    assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 29
-    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 19
+    assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 30
+    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 20
     assert claims.REGISTRY.in_section(HARD_CASES_SECTION) == hardcases.CASES
     assert all(c.outcomes == CASE_OUTCOMES and c.fix for c in hardcases.CASES)
     assert all(c.seed in ("000", "001", "000, 001") and c.words and c.rule for c in claims.REGISTRY.in_section(CLAIMS_SECTION))
@@ -91,9 +91,12 @@ OUTCOMES = {
     "reflections": {HOLDS: {"raster_can": False, "march_matches": False},
                     IN_PART: {"raster_can": False, "march_matches": True},
                     DOES_NOT_HOLD: {"raster_can": True, "march_matches": True}},
-    "like_tracing": {HOLDS: {"shadows_pass": True, "reflections_match": True},
-                     IN_PART: {"shadows_pass": False, "reflections_match": True},
-                     DOES_NOT_HOLD: {"shadows_pass": False, "reflections_match": False}},
+    "like_tracing": {HOLDS: {"shadows_pass": True, "reflections_match": True, "dof_match": True},
+                     IN_PART: {"shadows_pass": False, "reflections_match": True, "dof_match": True},
+                     DOES_NOT_HOLD: {"shadows_pass": False, "reflections_match": False, "dof_match": False}},
+    "recursive": {HOLDS: {"trace_recurses": True, "march_matches": True},
+                  IN_PART: {"trace_recurses": True, "march_matches": False},
+                  DOES_NOT_HOLD: {"trace_recurses": False, "march_matches": True}},
     **{name: {HOLDS: {"extra_evaluations": 0, "overhead": 0.02, "within_noise": False},
               IN_PART: {"extra_evaluations": 0, "overhead": 0.5, "within_noise": False},
               DOES_NOT_HOLD: {"extra_evaluations": 10, "overhead": 0.0, "within_noise": True}}
