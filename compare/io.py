@@ -134,6 +134,27 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "code": code_identity()}
 
 
+# A machine's name in records, set where a worker starts (`COMPARE_MACHINE_LABEL=lab-gpu dask worker ...`).
+MACHINE_LABEL = "COMPARE_MACHINE_LABEL"
+
+
+def machine_label() -> str:
+    """This machine's name in records: ``$COMPARE_MACHINE_LABEL`` where set, else ``host-`` and the first 12 hex
+    digits of the sha256 of its hostname (so the report can tell machines apart without naming hosts)."""
+    label = os.environ.get(MACHINE_LABEL, "").strip()
+    return label or "host-" + hashlib.sha256(platform.node().encode()).hexdigest()[:12]
+
+
+def gpu_names() -> list[str]:
+    """The NVIDIA GPUs ``nvidia-smi`` lists here (none where it is missing or fails)."""
+    try:
+        done = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                              text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return []
+    return [line.strip() for line in done.stdout.splitlines() if line.strip()] if done.returncode == 0 else []
+
+
 # The code whose results a record holds: what draws (the renderers) and what is drawn (the scenes).
 SOURCE_ROOTS = ("renderers", "scenes")
 SOURCE_SUFFIXES = (".py", ".glsl", ".frag", ".vert", ".comp")

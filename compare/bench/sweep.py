@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 from ..io import code_identity, code_version
 
@@ -194,7 +195,7 @@ def schedule(specs: list[dict], rounds: int, seed: int = 0) -> list[tuple[dict, 
 
 
 def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool = False,
-          rounds: int = ROUNDS, mixed: bool = False) -> list[dict]:
+          rounds: int = ROUNDS, mixed: bool = False, executor=None) -> list[dict]:
     """Run every (spec, round) not already finished in ``out_dir``; return every run's record.
 
     Each case runs ``rounds`` times, each time in a fresh process; only the
@@ -202,7 +203,9 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     later rounds are the same). :func:`aggregate` pools the rounds. A run
     counts as finished when it ran under the code here now; with ``mixed``,
     under any code (and every record in ``out_dir`` is returned, not only
-    those of this code).
+    those of this code). ``executor`` runs the cases (:func:`run_here`, the
+    default, on this machine; :class:`compare.bench.distributed.DaskExecutor`
+    on a Dask cluster); the records land here either way, each once.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -214,22 +217,43 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     def key(spec, r):  # the resume key: the case id (spec and code), or with mixed the spec alone
         return (spec_id(spec) if mixed else case_id(spec, now), r)
 
-    done = {(spec_id(r["spec"]) if mixed else r["case_id"], r.get("round", 0))
-            for r in records if r.get("ok") or not retry_failed}
+    def finished(r):  # the same key, read off a record
+        return (spec_id(r["spec"]) if mixed else r["case_id"], r.get("round", 0))
+
+    done = {finished(r) for r in records if r.get("ok") or not retry_failed}
     plan = schedule(specs, rounds)
     todo = [(spec, r) for spec, r in plan if key(spec, r) not in done]
     path = out_dir / RESULTS
     with _Progress(len(plan), len(plan) - len(todo), enabled=progress) as bar:
-        for spec, r in todo:
+        def announce(spec, r):
             bar.describe(f"round {r + 1}/{rounds}: {spec['method']} n={spec['n']} "
                          f"{spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
-            run = spec if r == 0 else {**spec, "error": False}
-            code = code_identity()  # now, not at the start: a change mid-sweep shows in the records it made
-            record = {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code, **run_one(run)}
+
+        for record in (executor or run_here)(todo, announce):
+            if finished(record) in done:  # an executor that ran a case twice (a lost worker's rerun) writes it once
+                continue
+            done.add(finished(record))
             append_record(path, record)
             records.append(record)
             bar.advance(record.get("wall_s", 0.0))
     return records
+
+
+def run_record(spec: dict, r: int) -> dict:
+    """Round ``r`` of case ``spec``, in a fresh process (:func:`run_one`), as the sweep records it; only round 0
+    measures the error."""
+    run = spec if r == 0 else {**spec, "error": False}
+    code = code_identity()  # now, not at the start: a change mid-sweep shows in the records it made
+    return {"case_id": case_id(spec, code), "round": r, "spec": spec, "code": code, **run_one(run)}
+
+
+def run_here(todo: list[tuple[dict, int]], announce) -> Iterator[dict]:
+    """The local executor: each ``(spec, round)`` of ``todo`` in turn on this machine, ``announce(spec, round)``
+    before it starts. An executor (this, or :class:`compare.bench.distributed.DaskExecutor`) yields one record per
+    run, in any order."""
+    for spec, r in todo:
+        announce(spec, r)
+        yield run_record(spec, r)
 
 
 def aggregate(records: list[dict], seed: int = 0) -> list[dict]:

@@ -1,6 +1,7 @@
 """The benchmark commands: ``hardcases``, ``sweep``, ``report``, ``bench``, ``path`` and ``effects``."""
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -22,6 +23,9 @@ def register(commands) -> dict:
                      help=f"fresh processes per case, in shuffled rounds (default {sweep.ROUNDS}, quick {sweep.QUICK_ROUNDS})")
     run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, resolution, peers)")
     run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
+    run.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                     help="run every case as a task on this Dask scheduler's workers (see the README; records still "
+                          "land in --out here); default: on this machine")
 
     rep = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
     rep.add_argument("--quick", action="store_true", help="the quick sweep (about a minute)")
@@ -32,6 +36,8 @@ def register(commands) -> dict:
                      help="bench.json files of `python -m compare bench`, one per machine, shown side by side")
     rep.add_argument("--effects", type=Path, help="effects.json of `python -m compare effects` (its pictures "
                                                   "beside it); default: measure the effects now")
+    rep.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                     help="run the report's sweep (what --sweep lacks) on this Dask scheduler's workers")
     rep.add_argument("--mixed", action="store_true",
                      help="report records of several versions of the code together (reusing finished sweep runs of "
                           "any version; the report names each); default: refuse them")
@@ -178,7 +184,8 @@ def cmd_sweep(args) -> int:
     except ValueError as error:
         raise a.UsageError(str(error)) from None
     rounds = args.rounds or (sweep.QUICK_ROUNDS if args.quick else sweep.ROUNDS)
-    records = sweep.sweep(out, specs, retry_failed=args.retry_failed, rounds=rounds)
+    with _executor(args.scheduler) as executor:
+        records = sweep.sweep(out, specs, retry_failed=args.retry_failed, rounds=rounds, executor=executor)
     cases = sweep.aggregate(records)
     failed = [r for r in cases if not r.get("ok")]
     print(f"{len(cases)} cases ({len(records)} runs in {rounds} rounds) in {Path(out) / sweep.RESULTS}; "
@@ -187,6 +194,23 @@ def cmd_sweep(args) -> int:
         print(f"  failed {r['case_id']}: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}",
               file=sys.stderr)
     return 1 if failed else 0
+
+
+@contextlib.contextmanager
+def _executor(scheduler):
+    """The sweep's executor: None (this machine) without ``scheduler``, else a Dask one, connected before anything
+    is written (a bad or unreachable address is bad input); a scheduler lost mid-sweep is one line and exit 1."""
+    if scheduler is None:
+        yield None
+        return
+    from ..bench import distributed
+
+    with distributed.DaskExecutor(scheduler) as executor:
+        try:
+            yield executor
+        except distributed.SchedulerLost as error:
+            print(f"error: {error}", file=sys.stderr)
+            raise SystemExit(1) from None
 
 
 def cmd_report(args) -> int:
@@ -212,13 +236,13 @@ def cmd_report(args) -> int:
     code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed, path_records)  # before the animation and the sweep
     a.need_gl()
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as scratch:
+    with tempfile.TemporaryDirectory() as scratch, _executor(args.scheduler) as executor:
         # The report takes the fold animation as a file: the demo makes it, the report only shows it.
         animation = Path(scratch) / "fold.gif"
         make_animation(animation, n=3, progress=None)
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
                                path_dir=args.path,
-                               mixed=args.mixed)
+                               mixed=args.mixed, executor=executor)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

@@ -1,0 +1,170 @@
+"""Sweeps on a Dask distributed cluster: every case a task that runs it in a fresh process on a worker.
+
+The sweep (:func:`compare.bench.sweep.sweep`) is handed a :class:`DaskExecutor`
+instead of running its cases here. Each ``(spec, round)`` becomes one task,
+:func:`run_task`, which runs the case exactly as the local sweep does
+(:func:`compare.bench.sweep.run_record`: a fresh interpreter, the same child
+environment) on whichever worker takes it, and returns the record with the
+worker's machine (:func:`worker_machine`) added. The records come back to the
+client, which appends each once (by case id and round) to the results folder
+it was given; nothing is written on the workers.
+
+Resources: every sweep case is timed, so every task holds the worker resource
+``bench=1`` (:data:`TIMED`). A worker started with ``--nthreads 1 --resources
+bench=1`` on a machine therefore runs one case at a time and nothing else of
+ours beside it. (Nothing timing-free runs through the sweep today; such a task
+would be submitted without the resource and could pack.)
+
+Faults:
+
+- a task's own failure cannot happen twice: the case runs in a child process
+  whose crash, kill or timeout is a failed record, and any exception of the task
+  itself is caught into a failed record naming the worker's machine, so each
+  task runs with ``retries=0`` and a case that fails on a machine is recorded as
+  that machine's failure, never retried by us;
+- a worker that dies mid-case (killed, machine lost) makes the scheduler run the
+  task again on another worker, up to the scheduler's
+  ``distributed.scheduler.allowed-failures`` (3 by default) times; past that
+  the case is recorded as failed (``KilledWorker``). The sweep writes each
+  ``(case id, round)`` once even if a record came back twice;
+- a scheduler that goes away stops the sweep with :class:`SchedulerLost`; every
+  record that came back is already in the folder (fsynced), so the same command
+  resumes it.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import os
+import subprocess
+import sys
+from typing import Iterator
+from urllib.parse import urlsplit
+
+from ..io import code_identity, machine_label
+from . import sweep as sweeps
+
+TIMED = {"bench": 1}
+CONNECT_TIMEOUT_S = 10
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+START_WORKERS = "dask worker {address} --nworkers 1 --nthreads 1 --resources bench=1"
+# Where a case's worker died past the scheduler's allowed failures and nothing says which machine it was.
+UNKNOWN_MACHINE = "unknown (its workers died)"
+
+
+class SchedulerLost(RuntimeError):
+    """The scheduler went away mid-sweep; the results folder holds every record that came back."""
+
+
+def check_address(text: str) -> str:
+    """A Dask scheduler address like ``tcp://HOST:8786`` (``HOST:8786`` means tcp); ValueError naming the fix."""
+    parsed = urlsplit(text if "://" in text else f"tcp://{text}")
+    try:
+        port = parsed.port
+    except ValueError:
+        port = None
+    if parsed.scheme not in SCHEMES or not parsed.hostname or port is None or parsed.path not in ("", "/"):
+        raise ValueError(f"--scheduler {text!r} is not a Dask scheduler address: pass one like tcp://HOST:8786 "
+                         f"(what `dask scheduler` prints as 'Scheduler at')")
+    return f"{parsed.scheme}://{parsed.netloc}"
+
+
+@functools.cache
+def worker_machine() -> dict:
+    """This worker's machine as its records name it: ``label`` (:func:`compare.io.machine_label`), ``gpus``, and
+    what the sweep's ``machine.json`` holds (CPU, cores, platform, GL renderer, versions), measured once per worker
+    process in a child of its own (so the worker never holds a GL context beside the cases it starts)."""
+    done = subprocess.run([sys.executable, "-c", "import json; from compare.bench.sweep import machine; "
+                                                 "print(json.dumps(machine()))"],
+                          capture_output=True, text=True, timeout=300, env={**os.environ, **sweeps.CHILD_ENV})
+    if done.returncode == 0:
+        found = json.loads(done.stdout.strip().splitlines()[-1])
+    else:
+        found = {"error": (done.stderr.strip().splitlines() or ["exit code %d" % done.returncode])[-1]}
+    found = {k: v for k, v in found.items() if k not in ("code", "date")}  # each record carries its own code
+    from ..io import gpu_names
+
+    return {"label": machine_label(), **found, "gpus": gpu_names()}
+
+
+def run_task(spec: dict, r: int) -> dict:
+    """The task a worker runs: round ``r`` of ``spec`` as the local sweep runs it, with this machine added."""
+    try:
+        record = sweeps.run_record(spec, r)
+    except Exception as error:  # the runner itself, not the case (run_one turns a case's failure into a record)
+        record = {"case_id": sweeps.case_id(spec), "round": r, "spec": spec, "code": code_identity(), "ok": False,
+                  "error": f"{type(error).__name__}: {error}"}
+    return {**record, "machine": worker_machine()}
+
+
+class DaskExecutor:
+    """A sweep executor on the Dask scheduler at ``address`` (connected here, or ValueError naming the fix).
+
+    Use it as a with-block (it closes its client) and hand it to
+    :func:`compare.bench.sweep.sweep` as ``executor``.
+    """
+
+    def __init__(self, address: str, timeout: float = CONNECT_TIMEOUT_S):
+        self.address = check_address(address)
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ValueError("--scheduler needs Dask distributed: pip install -e '.[distributed]'") from None
+        try:
+            self.client = Client(self.address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"cannot reach a Dask scheduler at {self.address} ({type(error).__name__}): start one "
+                             f"with `dask scheduler` and pass the address it prints") from None
+        try:
+            self.client.wait_for_workers(1, timeout=timeout)
+        except (OSError, TimeoutError):
+            pass
+        workers = self.client.scheduler_info().get("workers", {})
+        if not any(w.get("resources", {}).get("bench", 0) >= 1 for w in workers.values()):
+            self.close()
+            raise ValueError(f"no worker of the scheduler at {self.address} offers the resource bench=1 (the sweep's "
+                             f"cases wait for it): start them with `{START_WORKERS.format(address=self.address)}`")
+
+    def labels(self) -> dict:
+        """``{worker address: machine label}`` of the workers there now."""
+        return self.client.run(machine_label)
+
+    def __call__(self, todo: list[tuple[dict, int]], announce) -> Iterator[dict]:
+        from concurrent.futures import CancelledError
+
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+
+        known = self.labels()
+        code = code_identity()
+        futures = {}
+        for spec, r in todo:
+            # The same key for the same run: a client that reconnects, or a second one, joins the task in flight.
+            key = f"sweep-case-{sweeps.case_id(spec, code)}-r{r}"
+            future = self.client.submit(run_task, spec, r, key=key, resources=TIMED, retries=0, pure=False)
+            futures[future] = (spec, r)
+        for future in as_completed(futures, loop=self.client.loop):
+            spec, r = futures[future]
+            try:
+                record = future.result()
+            except KilledWorker as error:
+                worker = getattr(getattr(error, "last_worker", None), "address", None)
+                record = {"case_id": sweeps.case_id(spec, code), "round": r, "spec": spec, "code": code, "ok": False,
+                          "error": f"its worker died on every try (KilledWorker: {error})",
+                          "machine": {"label": known.get(worker, UNKNOWN_MACHINE)}}
+            except (CancelledError, OSError) as error:
+                raise SchedulerLost(f"lost the Dask scheduler at {self.address} ({type(error).__name__}): the "
+                                    f"results folder holds every case that finished; run the same command again "
+                                    f"to resume") from None
+            announce(spec, r)
+            yield record
+
+    def close(self) -> None:
+        self.client.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
