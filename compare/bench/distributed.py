@@ -112,8 +112,8 @@ class DaskExecutor:
             raise ValueError("--scheduler needs Dask distributed: pip install -e '.[distributed]'") from None
         try:
             self.client = Client(self.address, timeout=timeout, set_as_default=False)
-        except (OSError, TimeoutError) as error:
-            raise ValueError(f"cannot reach a Dask scheduler at {self.address} ({type(error).__name__}): start one "
+        except (OSError, TimeoutError):
+            raise ValueError(f"cannot reach a Dask scheduler at {self.address} within {timeout:g} s: start one "
                              f"with `dask scheduler` and pass the address it prints") from None
         try:
             self.client.wait_for_workers(1, timeout=timeout)

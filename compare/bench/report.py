@@ -22,7 +22,7 @@ from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
 from ..stats import compare_intervals
-from . import claims, cost_claims, costs, plots, report_path
+from . import claims, cost_claims, costs, machines, plots, report_path
 from . import sweep as sweeps
 from .code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
 from .doc import Doc, link, ms, timing_cell
@@ -440,13 +440,17 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     held = code_versions(raw_records, benches, json.loads(Path(effects_path).read_text()) if effects_path else None,
                          path_records or ())
     refuse_mixed(held, mixed)
-    records = sweeps.aggregate(raw_records)
+    # Split by machine before anything is pooled: every section below compares one machine's records alone.
+    groups = machines.split(raw_records, machine)
+    machine, first_runs = next(iter(groups.values()))["machine"], next(iter(groups.values()))["runs"]
+    records = sweeps.aggregate(first_runs)
     effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
     doc = Doc()
     header(doc, records, machine, quick, held)
     doc.h("Findings")
     doc.bullets(f"{sentence} ({link('section', heading)})"
-                for sentence, heading in findings(records) + report_effects.findings(effects_record))
+                for sentence, heading in findings(records) + machines.findings(groups)
+                + report_effects.findings(effects_record))
     doc.h("The three techniques side by side")
     show_n, show_size = (4, (300, 300)) if quick else (6, (600, 600))
     summaries = showcase(show_n, show_size, out_dir)
@@ -479,6 +483,8 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     doc.p("Seed 000's construction, rendered by the marcher with a partially applied fold "
           "(`python -m compare animate --out fold.gif`): watch each mirror plane sweep in and fold its half of "
           "space onto the other, then the scale about (1,1,1) shrink the copy to a corner; three levels.")
+    if len(groups) > 1:
+        machines.section(doc, groups, out_dir)
     doc.h("Machine")
     doc.table(["what", "value"], [[k, json.dumps(v) if isinstance(v, dict) else v] for k, v in machine.items()])
     (out_dir / "README.md").write_text(doc.markdown())
