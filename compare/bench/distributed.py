@@ -35,9 +35,11 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 import os
 import subprocess
 import sys
+from concurrent.futures import CancelledError
 from typing import Iterator
 from urllib.parse import urlsplit
 
@@ -110,6 +112,8 @@ class DaskExecutor:
             from distributed import Client
         except ImportError:
             raise ValueError("--scheduler needs Dask distributed: pip install -e '.[distributed]'") from None
+        # The client's own log of reconnecting (tracebacks on stderr) would bury the one line a lost scheduler gets.
+        logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
         try:
             self.client = Client(self.address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError):
@@ -130,8 +134,6 @@ class DaskExecutor:
         return self.client.run(machine_label)
 
     def __call__(self, todo: list[tuple[dict, int]], announce) -> Iterator[dict]:
-        from concurrent.futures import CancelledError
-
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
@@ -160,7 +162,10 @@ class DaskExecutor:
             yield record
 
     def close(self) -> None:
-        self.client.close()
+        try:
+            self.client.close(timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, CancelledError):  # the scheduler is gone already
+            pass
 
     def __enter__(self):
         return self

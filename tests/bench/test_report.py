@@ -117,3 +117,68 @@ def test_bench_results_of_several_machines_sit_side_by_side():
     assert ("| trace vs peer-open3d at n = 8 | >= 2.0x | 1.20x [1.10-1.30]: missed | 2.40x [2.30-2.50]: met |"
             in text)
     assert "| trace vs Embree's native floor at n = 8 | >= 0.7 of the floor | floor: not measured" in text
+
+
+def other_machine(runs, label="box-b", march_times=1000.0):
+    """The runs as a worker started with ``COMPARE_MACHINE_LABEL=box-b`` would return them from a machine where
+    march is ``march_times`` slower: every timing of march scaled, its machine named."""
+    import copy
+
+    out = []
+    for run in copy.deepcopy(runs):
+        if run.get("ok") and run["spec"]["method"] == "march":
+            for key, t in run["timing"].items():
+                run["timing"][key] = {k: v * march_times for k, v in t.items()}
+            run["samples"] = {k: [v * march_times for v in vs] for k, vs in run.get("samples", {}).items()}
+        run["machine"] = {"label": label, "cpu": "Other CPU", "cores": 64, "gl": {"GL_RENDERER": "Other GL"},
+                          "gpus": ["Other GPU"]}
+        out.append(run)
+    return out
+
+
+def test_a_single_machine_report_is_as_before(built):
+    """One machine: the runs and the folder's machine pass the split unchanged, and no machines section appears."""
+    from compare.bench import machines
+
+    out, records = built
+    machine = {"cpu": "x"}
+    (group,) = machines.split(records, machine).values()
+    assert group["machine"] is machine and group["runs"] == records
+    assert machines.SECTION not in (out / "README.md").read_text() and not (out / "machines.png").exists()
+
+
+def test_two_machines_are_reported_side_by_side_and_never_mixed(built, tmp_path):
+    from compare.bench import costs, machines
+
+    _, records = built
+    theirs = other_machine(records)
+    groups = machines.split(records + theirs, {"cpu": "here", "date": "today"})
+    assert list(groups) == [machines.LOCAL, "box-b"] and groups["box-b"]["machine"]["date"] == "today"
+    ours_pooled, theirs_pooled = sweep.aggregate(records), sweep.aggregate(theirs)
+    mixed = sweep.aggregate(records + theirs)  # what pooling before the split would give
+    document = doc.Doc()
+    machines.section(document, groups, tmp_path)
+    text = document.markdown()
+    assert (tmp_path / "machines.png").stat().st_size > 1000
+    # Each machine's figures are its own pooled runs; the mixed pool's appear nowhere.
+    for pooled in (ours_pooled, theirs_pooled):
+        march = next(r for r in pooled if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)
+        assert doc.timing_cell(march, "render_s") in text and march["rounds"] == 2
+    mixed_march = next(r for r in mixed if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)
+    assert mixed_march["rounds"] == 4 and doc.timing_cell(mixed_march, "render_s") not in text
+    # Crossovers inside each machine: box-b's march, 1000x slower, is faster than nothing there.
+    rows = machines.crossover_rows(machines.pooled(groups))
+    for (name, key, *sentences), pooled in zip(rows, [ours_pooled, ours_pooled, theirs_pooled, theirs_pooled]):
+        assert sentences == [costs.sentence(costs.crossover(pooled, m, key), m) for m in costs.OUR_MESH_METHODS]
+    assert all(s.startswith("march is not faster") for row in rows[2:] for s in row[2:])
+    assert "| machine 2 (box-b) | Other CPU | 64 | Other GL | Other GPU |" in text
+    # The peers' ratios sit with the machine they ran on.
+    for name, pooled in (("machine 1", ours_pooled), ("machine 2", theirs_pooled)):
+        numpy_peer = next(r for r in pooled if r["spec"]["method"] == "peer-numpy-march")
+        march = next(r for r in pooled if r["spec"]["method"] == "march" and r["spec"]["n"] == 3
+                     and r["spec"]["group"] == "cost")
+        ratio = numpy_peer["timing"]["render_s"]["median"] / march["timing"]["render_s"]["median"]
+        assert re.search(rf"\| {name} \([^)]*\) \| peer-numpy-march \| default \| march \| .* \| {ratio:.2f}x \|", text)
+    # The findings name box-b's crossovers from box-b's runs alone.
+    (sentence, heading), = machines.findings(groups)
+    assert heading == machines.SECTION and sentence.startswith("On machine 2 (box-b), on total time: march is not")
