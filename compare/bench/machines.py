@@ -74,8 +74,12 @@ def _peer_rows(records) -> list[tuple[dict, dict]]:
 
 
 def pooled(groups: dict[str, dict]) -> dict[str, list[dict]]:
-    """Each machine's runs pooled on their own (:func:`compare.bench.sweep.aggregate`)."""
-    return {label: sweeps.aggregate(group["runs"]) for label, group in groups.items()}
+    """Each machine's runs pooled on their own (:func:`compare.bench.sweep.aggregate`), once per group (kept in it
+    as ``pooled``: the bootstrap is the slow part of a report)."""
+    for group in groups.values():
+        if "pooled" not in group:
+            group["pooled"] = sweeps.aggregate(group["runs"])
+    return {label: group["pooled"] for label, group in groups.items()}
 
 
 def crossover_rows(by_machine: dict[str, list[dict]]) -> list[list]:

@@ -442,8 +442,8 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     refuse_mixed(held, mixed)
     # Split by machine before anything is pooled: every section below compares one machine's records alone.
     groups = machines.split(raw_records, machine)
-    machine, first_runs = next(iter(groups.values()))["machine"], next(iter(groups.values()))["runs"]
-    records = sweeps.aggregate(first_runs)
+    machine = next(iter(groups.values()))["machine"]
+    records = next(iter(machines.pooled(groups).values()))
     effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
     doc = Doc()
     header(doc, records, machine, quick, held)
