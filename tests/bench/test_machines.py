@@ -9,6 +9,7 @@ import re
 
 import pytest
 
+from compare import stats
 from compare.bench import costs, doc, machines, report, report_effects, sweep
 
 ROUNDS = 2
@@ -40,6 +41,17 @@ def runs(march_times: float = 1.0, label=None) -> list[dict]:
                                   "gpus": [f"{label} GPU"]}
             out.append(run)
     return out
+
+
+@pytest.fixture(autouse=True)
+def quick_intervals(monkeypatch):
+    """Every interval the range of its samples: the bootstrap's thousand resamples per figure would make each
+    pooling take seconds here, and what is tested is which runs are pooled, not how an interval is drawn."""
+    def sample_range(groups, resamples=1000, seed=0, level=0.95):
+        values = [v for g in groups for v in g]
+        return min(values), max(values)
+
+    monkeypatch.setattr(stats, "bootstrap_median_ci", sample_range)
 
 
 @pytest.fixture
