@@ -45,6 +45,18 @@ def split(runs: list[dict], folder_machine: dict) -> dict[str, dict]:
     return groups
 
 
+def load_folder(folder) -> list[dict]:
+    """The runs of another machine's finished sweep folder (``report --machines DIR``), each naming its machine: its
+    own where a worker made it, else the folder's ``machine.json`` labelled with the folder's path."""
+    import json
+    from pathlib import Path
+
+    folder = Path(folder)
+    mine = {**json.loads((folder / sweeps.MACHINE).read_text()), "label": str(folder)}
+    mine = {k: v for k, v in mine.items() if k not in ("code", "date")}
+    return [run if run.get("machine") else {**run, "machine": mine} for run in sweeps.load(folder)]
+
+
 def _name(k: int, label: str) -> str:
     return f"machine {k} ({label})"
 

@@ -492,13 +492,15 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
 
 
 def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None,
-          mixed: bool = False, path_dir=None, executor=None) -> Path:
+          mixed: bool = False, path_dir=None, executor=None, machine_dirs=()) -> Path:
     """Run or resume the sweep in ``sweep_dir``, then write the report (with ``animation``, the fold .gif)
     into ``target`` whole.
 
     ``path_dir``: a ``python -m compare path`` results folder, for the
     camera-path section and the real-time claim (None: both say not measured).
     ``executor``: where the sweep's cases run (:func:`compare.bench.sweep.sweep`).
+    ``machine_dirs``: finished sweep folders of other machines, read as they are (never run), their runs beside
+    these machine by machine.
 
     Unless ``mixed``, every input must come from the code here now: runs of
     another version in ``sweep_dir`` or ``path_dir``, or a bench or effects record of one,
@@ -509,6 +511,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     check_inputs(sweep_dir, benches, effects_path, mixed, path_records or ())
     records = sweeps.sweep(sweep_dir, sweeps.selected(quick), progress=progress,
                            rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed, executor=executor)
+    records = records + [run for folder in machine_dirs for run in machines.load_folder(folder)]
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -38,6 +38,9 @@ def register(commands) -> dict:
                                                   "beside it); default: measure the effects now")
     rep.add_argument("--scheduler", metavar="tcp://HOST:8786",
                      help="run the report's sweep (what --sweep lacks) on this Dask scheduler's workers")
+    rep.add_argument("--machines", type=a.out_dir, nargs="+", default=[], metavar="DIR",
+                     help="finished sweep folders of other machines (each one's `sweep --out`), reported beside "
+                          "--sweep machine by machine; read, never run")
     rep.add_argument("--mixed", action="store_true",
                      help="report records of several versions of the code together (reusing finished sweep runs of "
                           "any version; the report names each); default: refuse them")
@@ -222,6 +225,10 @@ def cmd_report(args) -> int:
     if args.sweep is not None and not (args.sweep / sweep.RESULTS).is_file():
         raise a.UsageError(f"--sweep {args.sweep} holds no {sweep.RESULTS}: run `python -m compare sweep --out "
                            f"{args.sweep}` first, or leave --sweep out to run the default sweep")
+    for folder in args.machines:
+        if not ((folder / sweep.RESULTS).is_file() and (folder / sweep.MACHINE).is_file()):
+            raise a.UsageError(f"--machines {folder} holds no finished sweep ({sweep.RESULTS} and {sweep.MACHINE}): "
+                               f"pass the --out folder of `python -m compare sweep` run on that machine")
     sweep_dir = args.sweep or sweep.default_dir(args.quick)
     target = args.reports / (args.name or ("quick" if args.quick else "full"))
     a.check_writable(target)
@@ -242,7 +249,7 @@ def cmd_report(args) -> int:
         make_animation(animation, n=3, progress=None)
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
                                path_dir=args.path,
-                               mixed=args.mixed, executor=executor)
+                               mixed=args.mixed, executor=executor, machine_dirs=args.machines)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

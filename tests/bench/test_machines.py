@@ -136,3 +136,20 @@ def test_a_worker_only_sweep_is_reported_as_that_worker_s_machine(quick_build):
     assert groups["box-b"]["machine"]["date"] == "today"
     _, text = quick_build(copy.deepcopy(theirs))
     assert machines.SECTION not in text and "box-b CPU (64 cores)" in text
+
+
+def test_another_machine_s_sweep_folder_joins_under_its_own_name(tmp_path):
+    import json
+
+    folder = tmp_path / "lab-box"
+    folder.mkdir()
+    (folder / sweep.MACHINE).write_text(json.dumps({"cpu": "lab CPU", "cores": 8, "date": "then", "code": {}}))
+    local, worker = runs()[:2], runs(label="box-b")[:1]
+    for run in local + worker:
+        sweep.append_record(folder / sweep.RESULTS, run)
+    loaded = machines.load_folder(folder)
+    assert [machines.label_of(r) for r in loaded] == [str(folder), str(folder), "box-b"]
+    assert loaded[0]["machine"] == {"cpu": "lab CPU", "cores": 8, "label": str(folder)}
+    groups = machines.split(runs() + loaded, {"cpu": "here"})
+    assert list(groups) == [machines.LOCAL, str(folder), "box-b"]
+    assert groups[str(folder)]["runs"] == loaded[:2] and groups[machines.LOCAL]["machine"] == {"cpu": "here"}
