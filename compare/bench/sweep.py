@@ -107,7 +107,8 @@ def machine() -> dict:
     renderer, library versions, date."""
     from renderers import gl
 
-    from ..io import machine as cpu, versions
+    from ..io import machine as cpu
+    from ..io import versions
 
     info = {**cpu(), "versions": versions(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "python": platform.python_version(), "child_env": CHILD_ENV}
