@@ -5,6 +5,7 @@ import shutil
 from pathlib import Path
 
 from renderers import OURS
+from renderers.registry import draws
 
 from . import effects
 from .doc import ms
@@ -39,13 +40,14 @@ def section(doc, record: dict) -> None:
           f"square) and every effect of both seeds, at {w}x{h}, n = {n}, from the picture view; medians of "
           f"{record['repeats']} renders in one process (`python -m compare effects`, {record['date']}). A cell's "
           f"kind says what the technique pays: native (its own pass does it), extra rays, extra pass, approximation "
-          f"(a different quantity, measured against the reference), mesh copies, or not possible (with the reason). "
+          f"(a different quantity, measured against the reference), mesh copies, not built (a way exists: the cell "
+          f"says which and what it would cost) or not possible (with the reason no way exists). "
           f"Extra time and work are over the same technique's light-only frame; errors are against trace's frame "
           f"of the same effect, on the pixels both see on the same surface.")
     doc.table(["effect", *OURS], [[row["effect"], *(row.get(m, "") for m in OURS)]
                                   for row in effects.matrix_rows(record)])
-    reasons = {(c["effect"], c["method"]): c["how"] for c in record["matrix"] if c["kind"] == "not possible"}
-    doc.bullets([f"{method}, {effect}: {how}" for (effect, method), how in reasons.items()])
+    reasons = {(c["effect"], c["method"]): (c["kind"], c["how"]) for c in record["matrix"] if not draws(c["kind"])}
+    doc.bullets([f"{method}, {effect} ({kind}): {how}" for (effect, method), (kind, how) in reasons.items()])
     doc.img("effects.png", "every effect (rows) by every technique (columns)")
     doc.p("Look across a row: the same effect by each technique that has it, the cell's kind and render time "
           "under each picture; the table gives each one's error against trace's. " + _ao_sentence(record))
@@ -53,6 +55,10 @@ def section(doc, record: dict) -> None:
     _shadow_maps(doc, record)
     _lights(doc, record)
     _reflections(doc, record)
+    if "refraction" in record:
+        _refraction(doc, record)
+    if "dof" in record:
+        _dof(doc, record)
     _budget(doc, record)
 
 
@@ -119,13 +125,52 @@ def _lights(doc, record) -> None:
     doc.table(["lights", "method", "render", "rays or passes"], rows)
 
 
+def _depth_table(doc, rows, kind: str) -> None:
+    """Render time, ``kind`` rays and DE steps by depth and technique."""
+    doc.table(["depth", "method", "render", f"{kind} rays", f"{kind} DE steps"],
+              [[r["depth"], r["method"], ms(r["render_s"]["median"]), f"{(r.get('rays_by_kind') or {}).get(kind, 0):,}",
+                f"{(r.get('steps_by_kind') or {}).get(kind, 0):,}"] for r in rows])
+
+
 def _reflections(doc, record) -> None:
     doc.h("Reflections by depth", 3)
-    rows = [[r["depth"], r["method"], ms(r["render_s"]["median"]),
-             f"{(r.get('rays_by_kind') or {}).get('reflection', 0):,}",
-             f"{(r.get('steps_by_kind') or {}).get('reflection', 0):,}"] for r in record["reflections"]]
-    doc.table(["depth", "method", "render", "reflection rays", "reflection DE steps"], rows)
-    doc.p("Depth 0 is the light-only frame exactly (tested). Rasterization cannot mirror: it draws what one eye sees.")
+    _depth_table(doc, record["reflections"], "reflection")
+    doc.p("Depth 0 is the light-only frame exactly (tested). Rasterization mirrors only by approximation: its "
+          "screen-space reflections (one pass) see one bounce of what the screen shows: " + _raster_how(record, "reflections"))
+
+
+def _refraction(doc, record) -> None:
+    doc.h("Refraction by depth", 3)
+    _depth_table(doc, record["refraction"], "refraction")
+    doc.p("The tetrahedron as a dielectric (index 1.5, exact unpolarised Fresnel; total internal reflection "
+          "mirrors): one refracted ray per interface a path meets, the Fresnel-reflected share taking the face's own "
+          "shading (a single path, not a tree). March steps inside the solid on the negated DE, which inside every "
+          "level-n leaf is minus the exact distance to its faces (tested). Depth 0 is the opaque frame exactly "
+          "(tested). Rasterization draws the first surface only: " + _raster_how(record, "refraction"))
+
+
+def _dof(doc, record) -> None:
+    dof = record["dof"]
+    doc.h("Depth of field against the lens samples", 3)
+    rows = []
+    for r in dof["rows"]:
+        same = r.get("against_trace")
+        rows.append([r["samples"], r["method"], ms(r["render_s"]["median"]),
+                     f"{r['error']['mean_abs']:.2f}", f"{100 * r['error']['above_8_fraction']:.1f}%",
+                     f"{same['mean_abs']:.2f}" if same else "-", r.get("unresolved", 0)])
+    doc.table(["N", "method", "render", f"mean |error| vs trace x{dof['reference_samples']}", "> 8 of 255",
+               "vs trace, same N", "unresolved"], rows)
+    doc.p(f"A thin lens of radius {dof['aperture']} focused {dof['focus']} along the view axis; N lens points "
+          f"(Vogel's spiral, the same for every pixel and technique), each lens ray shaded with every effect; errors "
+          f"over the whole image (blur crosses silhouettes) against trace's {dof['reference_samples']}-sample frame, "
+          f"which took {ms(dof['reference_render_s']['median'])}. Raster ({dof['raster']['kind']}): "
+          f"{dof['raster']['how']}. Trace, march and raster at the same N see the same lens points, so their "
+          f"difference is the technique's, not the sampling's.")
+
+
+def _raster_how(record, effect) -> str:
+    cell = next((c for c in record["matrix"] if c["method"] == "raster" and c["effect"].startswith(effect)), None)
+    return f"{cell['kind']}, {cell['how']}." if cell else "no cell."
 
 
 def _budget(doc, record) -> None:

@@ -1,6 +1,7 @@
 """The benchmark commands: ``hardcases``, ``sweep``, ``report``, ``bench``, ``path`` and ``effects``."""
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -25,6 +26,9 @@ def register(commands) -> dict:
                      help="default: the main command's grid (about 15 minutes with the report on 2 cores); full: every "
                           "level, setting, size and peer of the committed report (default: default)")
     run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
+    run.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                     help="run every case as a task on this Dask scheduler's workers (see the README; records still "
+                          "land in --out here); default: on this machine")
 
     rep = commands.add_parser("report", help="run or reuse a sweep and write reports/<name>/")
     rep.add_argument("--quick", action="store_true", help="the quick sweep (about a minute)")
@@ -40,6 +44,11 @@ def register(commands) -> dict:
                      help="bench.json files of `python -m compare bench`, one per machine, shown side by side")
     rep.add_argument("--effects", type=Path, help="effects.json of `python -m compare effects` (its pictures "
                                                   "beside it); default: measure the effects now")
+    rep.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                     help="run the report's sweep (what --sweep lacks) on this Dask scheduler's workers")
+    rep.add_argument("--machines", type=a.out_dir, nargs="+", default=[], metavar="DIR",
+                     help="finished sweep folders of other machines (each one's `sweep --out`), reported beside "
+                          "--sweep machine by machine; read, never run")
     rep.add_argument("--mixed", action="store_true",
                      help="report records of several versions of the code together (reusing finished sweep runs of "
                           "any version; the report names each); default: refuse them")
@@ -65,7 +74,8 @@ def register(commands) -> dict:
                       help=f"frames of the orbit (default {max(camera_path.FRAMES)}; quick 10)")
     path.add_argument("--size", type=a.size, help="WIDTHxHEIGHT (default 600x600; quick 96x96)")
     fx = commands.add_parser("effects", help="every effect of every technique: the feature matrix, repetition, "
-                                             "lights, reflection depth and seed 001's ray budget")
+                                             "lights, reflection and refraction depth, depth of field against its lens "
+                                             "samples and seed 001's ray budget")
     fx.add_argument("--n", type=a.level, default=6, help="level (default 6)")
     fx.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
     fx.add_argument("--repeats", type=a.whole_number(1, "--repeats", 50), default=3,
@@ -86,6 +96,10 @@ def cmd_effects(args) -> int:
     record, frames = effects.run(args.n, args.size, args.repeats, args.quick,
                                  progress=lambda line: print(line, file=sys.stderr, flush=True))
     print_table(effects.matrix_rows(record))
+    dof = record["dof"]
+    for row in dof["rows"]:
+        print(f"depth of field x{row['samples']} by {row['method']}: {1e3 * row['render_s']['median']:.0f} ms, whole "
+              f"image mean |error| {row['error']['mean_abs']:.2f}/255 against trace x{dof['reference_samples']}")
     for row in record["ray_budget"]:
         print(f"seed 001's ray budget, reflection depth {row['depth']}: {row['line']} "
               f"(seed: {row['seed_line']}; {100 * row['covered']:.0f}% of pixels hit)")
@@ -186,7 +200,8 @@ def cmd_sweep(args) -> int:
     except ValueError as error:
         raise a.UsageError(str(error)) from None
     rounds = args.rounds or (sweep.QUICK_ROUNDS if args.quick else sweep.ROUNDS)
-    records = sweep.sweep(out, specs, retry_failed=args.retry_failed, rounds=rounds)
+    with _executor(args.scheduler) as executor:
+        records = sweep.sweep(out, specs, retry_failed=args.retry_failed, rounds=rounds, executor=executor)
     cases = sweep.aggregate(records)
     failed = [r for r in cases if not r.get("ok")]
     print(f"{len(cases)} cases ({len(records)} runs in {rounds} rounds) in {Path(out) / sweep.RESULTS}; "
@@ -195,6 +210,23 @@ def cmd_sweep(args) -> int:
         print(f"  failed {r['case_id']}: {r['spec']['method']} n={r['spec']['n']} {r['spec']['settings']}: {r['error']}",
               file=sys.stderr)
     return 1 if failed else 0
+
+
+@contextlib.contextmanager
+def _executor(scheduler):
+    """The sweep's executor: None (this machine) without ``scheduler``, else a Dask one, connected before anything
+    is written (a bad or unreachable address is bad input); a scheduler lost mid-sweep is one line and exit 1."""
+    if scheduler is None:
+        yield None
+        return
+    from ..bench import distributed
+
+    with distributed.DaskExecutor(scheduler) as executor:
+        try:
+            yield executor
+        except distributed.SchedulerLost as error:
+            print(f"error: {error}", file=sys.stderr)
+            raise SystemExit(1) from None
 
 
 def cmd_report(args) -> int:
@@ -206,6 +238,10 @@ def cmd_report(args) -> int:
     if args.sweep is not None and not (args.sweep / sweep.RESULTS).is_file():
         raise a.UsageError(f"--sweep {args.sweep} holds no {sweep.RESULTS}: run `python -m compare sweep --out "
                            f"{args.sweep}` first, or leave --sweep out to run the default sweep")
+    for folder in args.machines:
+        if not ((folder / sweep.RESULTS).is_file() and (folder / sweep.MACHINE).is_file()):
+            raise a.UsageError(f"--machines {folder} holds no finished sweep ({sweep.RESULTS} and {sweep.MACHINE}): "
+                               f"pass the --out folder of `python -m compare sweep` run on that machine")
     kind = "quick" if args.quick else args.grid
     sweep_dir = args.sweep or sweep.default_dir(args.quick, kind)
     target = args.reports / (args.name or kind)
@@ -221,12 +257,13 @@ def cmd_report(args) -> int:
     code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed, path_records)  # before the animation and the sweep
     a.need_gl()
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as scratch:
+    with tempfile.TemporaryDirectory() as scratch, _executor(args.scheduler) as executor:
         # The report takes the fold animation as a file: the demo makes it, the report only shows it.
         animation = Path(scratch) / "fold.gif"
         make_animation(animation, n=3, progress=None)
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
-                               path_dir=args.path, mixed=args.mixed, kind=kind)
+                               path_dir=args.path,
+                               mixed=args.mixed, executor=executor, machine_dirs=args.machines, kind=kind)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

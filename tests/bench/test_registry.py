@@ -42,8 +42,8 @@ def defined(module):
 def test_every_claim_and_hard_case_is_registered_once():
     made = {id(c): c for module in MODULES for c in defined(module)}
     assert sorted(id(c) for c in claims.REGISTRY) == sorted(made)  # all of them, none twice
-    assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 29
-    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 17
+    assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 30
+    assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 18
     # Counts true by how the counters are built leave the verdict table (issue 23).
     assert {c.name for c in claims.REGISTRY.in_section(FACTS_SECTION)} == {"lights", "ray_budget"}
     assert claims.REGISTRY.in_section(HARD_CASES_SECTION) == hardcases.CASES
@@ -102,9 +102,12 @@ OUTCOMES = {
     "reflections": {HOLDS: {"raster_can": False, "march_matches": False},
                     IN_PART: {"raster_can": False, "march_matches": True},
                     DOES_NOT_HOLD: {"raster_can": True, "march_matches": True}},
-    "like_tracing": {HOLDS: {"shadows_pass": True, "reflections_match": True},
-                     IN_PART: {"shadows_pass": False, "reflections_match": True},
-                     DOES_NOT_HOLD: {"shadows_pass": False, "reflections_match": False}},
+    "like_tracing": {HOLDS: {"shadows_pass": True, "reflections_match": True, "dof_match": True},
+                     IN_PART: {"shadows_pass": False, "reflections_match": True, "dof_match": True},
+                     DOES_NOT_HOLD: {"shadows_pass": False, "reflections_match": False, "dof_match": False}},
+    "recursive": {HOLDS: {"trace_recurses": True, "march_matches": True},
+                  IN_PART: {"trace_recurses": True, "march_matches": False},
+                  DOES_NOT_HOLD: {"trace_recurses": False, "march_matches": True}},
     **{name: {HOLDS: {"extra_evaluations": 0, "overhead_most": 0.05, "overhead_least": -0.05},
               IN_PART: {"extra_evaluations": 0, "overhead_most": 0.7, "overhead_least": 0.3},
               DOES_NOT_HOLD: {"extra_evaluations": 10, "overhead_most": 0.0, "overhead_least": 0.0},

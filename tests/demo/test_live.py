@@ -75,7 +75,7 @@ def test_generated_shader_holds_each_function_of_the_project_source_verbatim(sou
     text = webgl._drop_group(text, "#ifdef PACKET")
     generated = webgl.live_sources(5, ALL_EFFECTS)["march"]
     spans = webgl._function_spans(text)
-    assert len(spans) >= 3 if source != "lighting" else len(spans) == 2
+    assert len(spans) >= 3 if source != "lighting" else len(spans) == 4  # radianceAt, mixReflection, mixRefraction, dielectric
     for name, (start, end) in spans.items():
         body = text[start:end]
         if name == "store":
@@ -263,12 +263,12 @@ def test_lit_view_on_the_server_names_what_each_technique_leaves_out(server):
     for method, (_, record) in answers.items():
         support = effect_support(method)
         expected = {name: support[name][1] for name in ("soft-shadows", "glow", "reflections")
-                    if support[name][0] == "not possible"}
+                    if support[name][0] in ("not built", "not possible")}
         assert record["left_out"] == expected, method
         assert record["support"]["glow"] == list(support["glow"])
         assert request(server, "GET", record["images"]["color"])[1].startswith(b"\x89PNG")
-    assert set(answers["raster"][1]["left_out"]) == {"soft-shadows", "glow", "reflections"}
-    assert set(answers["trace"][1]["left_out"]) == {"glow"} and answers["march"][1]["left_out"] == {}
+    assert set(answers["raster"][1]["left_out"]) == {"soft-shadows"}
+    assert answers["trace"][1]["left_out"] == {} and answers["march"][1]["left_out"] == {}
     rays = answers["march"][1]["stats"]["rays_by_kind"]
     assert rays["primary"] == 48 * 48 and rays["shadow"] > 0 and rays["reflection"] > 0
     status, answer = get_json(server, "/api/lit?method=trace&n=11&size=48x48&effects=repeat:4")
