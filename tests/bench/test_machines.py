@@ -10,13 +10,13 @@ import re
 import pytest
 
 from compare import stats
-from compare.bench import costs, doc, machines, report, report_effects, sweep
+from compare.bench import costs, doc, machines, report, report_effects, sweep, verdicts
 
-ROUNDS = 2
+ROUNDS = 10  # the sweep's default processes: fewer decide nothing (issue 23)
 
 
 def runs(march_times: float = 1.0, label=None) -> list[dict]:
-    """Two rounds of raster, trace and march at n = 0..3 and a numpy-march peer at n = 3, timed like a machine where
+    """ROUNDS rounds of raster, trace and march at n = 0..3 and a numpy-march peer at n = 3, timed like a machine where
     march's times are ``march_times`` ours; named as a worker labelled ``label`` names its runs (None: local)."""
     out = []
     base = {"raster": lambda n: 2e-3 * 4.0 ** n / 8, "trace": lambda n: 3e-3 * 4.0 ** n / 8,
@@ -116,11 +116,12 @@ def test_two_machines_never_mix_and_sit_side_by_side(quick_build):
     # Crossovers inside each machine: here march overtakes the mesh; on box-b, 1000x slower, it never does.
     rows = machines.crossover_rows({"here": mine, "box-b": yours})
     for (name, key, *sentences), pooled in zip(rows, (mine, mine, yours, yours)):
-        assert sentences == [costs.sentence(costs.crossover(pooled, m, key), m) for m in costs.OUR_MESH_METHODS]
+        assert sentences == [costs.sentence(costs.crossover(pooled, m, key, decisions=verdicts.of(pooled)), m)
+                             for m in costs.OUR_MESH_METHODS]
     assert all("from n =" in s for row in rows[:2] for s in row[2:])
-    assert all(s.startswith("march is not faster") for row in rows[2:] for s in row[2:])
-    assert "- On machine 2 (box-b), on total time: march is not faster than raster" in text
-    assert "| machine 2 (box-b) | box-b CPU | 64 | box-b GL | box-b GPU | 26 / 0 |" in section
+    assert all(s.startswith("march is not decided faster") for row in rows[2:] for s in row[2:])
+    assert "- On machine 2 (box-b), on total time: march is not decided faster than raster" in text
+    assert f"| machine 2 (box-b) | box-b CPU | 64 | box-b GL | box-b GPU | {13 * ROUNDS} / 0 |" in section
     # The peer's ratio sits with the machine it ran on, against that machine's march.
     for name, pooled in (("machine 1", mine), ("machine 2", yours)):
         peer = next(r for r in pooled if r["spec"]["method"] == "peer-numpy-march")
