@@ -18,7 +18,7 @@ DaskExecutor = pytest.importorskip("compare.bench.distributed").DaskExecutor
 pytestmark = pytest.mark.gl  # the cases render raster and march in the workers' children
 
 # Results that depend on the clock or the process, not on what was rendered: these and every *_s and *_bytes.
-TIMED_KEYS = {"timing", "samples", "machine"}
+TIMED_KEYS = {"timing", "samples", "machine", "machine_state"}  # machine_state: the load etc. around the run
 
 
 def tiny_specs():
