@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import html
 
+
 class Doc:
     """Blocks rendered twice: Markdown (README.md) and HTML (index.html)."""
 
