@@ -16,8 +16,8 @@ from __future__ import annotations
 from renderers import OURS
 from renderers.registry import PEER_OF
 
-from ..stats import compare_intervals
-from . import costs, plots
+from ..stats import FASTER, SLOWER
+from . import costs, plots, verdicts
 from . import sweep as sweeps
 from .doc import timing_cell
 
@@ -96,7 +96,7 @@ def pooled(groups: dict[str, dict]) -> dict[str, list[dict]]:
 
 def crossover_rows(by_machine: dict[str, list[dict]]) -> list[list]:
     """Per machine, march against each mesh method on total and on render time, from that machine's records."""
-    return [[_name(k, label), key, *(costs.sentence(costs.crossover(records, m, key), m)
+    return [[_name(k, label), key, *(costs.sentence(costs.crossover(records, m, key, decisions=verdicts.of(records)), m)
                                          for m in costs.OUR_MESH_METHODS)]
             for k, (label, records) in enumerate(by_machine.items(), 1) for key in ("total_s", "render_s")]
 
@@ -109,7 +109,7 @@ def findings(groups: dict[str, dict]) -> list[tuple[str, str]]:
     for k, (label, records) in enumerate(pooled(groups).items(), 1):
         if k == 1:
             continue
-        parts = [costs.sentence(costs.crossover(records, m, "total_s"), m) for m in costs.OUR_MESH_METHODS]
+        parts = [costs.sentence(costs.crossover(records, m, "total_s", decisions=verdicts.of(records)), m) for m in costs.OUR_MESH_METHODS]
         out.append((f"On {_name(k, label)}, on total time: " + "; ".join(parts) + ".", SECTION))
     return out
 
@@ -148,20 +148,15 @@ def section(doc, groups: dict[str, dict], out_dir) -> None:
     peers = []
     for name, records in zip(names, by_machine.values()):
         for peer, ours in _peer_rows(records):
-            verdict = compare_intervals(_ci(ours), _ci(peer))
+            verdict = verdicts.of(records).get(ours, peer, "render_s")["verdict"]  # the machine's own family
             peers.append([name, peer["spec"]["method"], ", ".join(f"{k}={v}" for k, v in peer["spec"]["settings"].items())
                           or "default", ours["spec"]["method"], timing_cell(peer, "render_s"),
                           timing_cell(ours, "render_s"),
                           f"{peer['timing']['render_s']['median'] / ours['timing']['render_s']['median']:.2f}x",
-                          {"faster": "ours faster", "slower": "peer faster"}.get(verdict, verdict)])
+                          {FASTER: "ours faster", SLOWER: "peer faster"}.get(verdict, verdict)])
     if peers:
         doc.table(["machine", "peer", "setting", "ours", "peer render", "ours render", "peer / ours", "verdict"],
                   peers)
-
-
-def _ci(record, key="render_s"):
-    t = record["timing"][key]
-    return t.get("ci95") or [t["min"], t["max"]]
 
 
 def plot_machines(by_machine: dict[str, list[dict]], names: list[str], path) -> None:
