@@ -16,6 +16,11 @@ UP = np.array([0.0, 1.0, 0.0])
 # Cosine above which the view direction counts as "straight along up": the
 # cross product f x up then loses more than half of float64's digits.
 _PARALLEL_COS = 1.0 - 1e-9
+# The finest turn of a float32 unit vector: its components near 1 are spaced
+# 2**-23 apart. Trace and march cast float32 rays and raster projects with a
+# float32 matrix, so a pixel narrower than this angle cannot be told from its
+# neighbour by any of them (fov 1e-300 rendered float32 noise; 5e-324 divided by zero).
+MIN_PIXEL_ANGLE = 2.0**-23
 
 
 @dataclass(frozen=True)
@@ -28,7 +33,8 @@ class Camera:
         World-space positions. They must differ, and the view direction must
         not be parallel to the up axis (0, 1, 0).
     fov : float
-        Vertical field of view in degrees, in the open interval (0, 180).
+        Vertical field of view in degrees, in the open interval (0, 180), wide
+        enough that a pixel spans at least ``MIN_PIXEL_ANGLE`` radians.
     width, height : int
         Image size in pixels, each at least 1.
     """
@@ -44,13 +50,24 @@ class Camera:
         target = _vec3(self.target, "target")
         object.__setattr__(self, "eye", tuple(float(v) for v in eye))
         object.__setattr__(self, "target", tuple(float(v) for v in target))
-        if not (0.0 < float(self.fov) < 180.0) or not np.isfinite(self.fov):
-            raise ValueError(f"fov must be in (0, 180) degrees, got {self.fov}: pass e.g. fov=40")
+        fov = self.fov
+        if isinstance(fov, bool) or not isinstance(fov, (int, float, np.integer, np.floating)):
+            raise ValueError(f"fov must be a number of degrees in (0, 180), got {fov!r} "
+                             f"({type(fov).__name__}): pass e.g. fov=40")
+        if not (0.0 < float(fov) < 180.0) or not np.isfinite(fov):
+            raise ValueError(f"fov must be in (0, 180) degrees, got {fov}: pass e.g. fov=40")
+        object.__setattr__(self, "fov", float(fov))
         for name in ("width", "height"):
             value = getattr(self, name)
-            if int(value) != value or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or int(value) != value or value < 1:
+                raise ValueError(f"{name} must be a positive whole number of pixels, got {value!r}")
             object.__setattr__(self, name, int(value))
+        if not self.pixel_angle >= MIN_PIXEL_ANGLE:
+            lowest = float(np.degrees(2.0 * np.arctan(MIN_PIXEL_ANGLE * self.height / 2.0)))
+            raise ValueError(f"fov {fov:g} degrees makes a pixel of a {self.height} px high image "
+                             f"{self.pixel_angle:.3g} rad, below float32's finest turn of a ray "
+                             f"({MIN_PIXEL_ANGLE:.3g} rad): pass a fov of at least {lowest:.2g} degrees")
         view = target - eye
         length = np.linalg.norm(view)
         if length == 0.0:
