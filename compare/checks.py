@@ -20,25 +20,78 @@ from . import tolerances as tol
 
 @dataclass(frozen=True)
 class Tolerance:
-    """What ``method`` resolves: depth along the ray (relative) and edges across it (pixels)."""
+    """What ``method`` resolves: depth along the ray (relative) and where it places edges.
+
+    ``edge_px`` is how far off float64 the method may place an edge: on the
+    image plane in pixels when ``screen`` (raster's sub-pixel grid), else as
+    an angle about the centre ray in pixel angles (a float32 ray, march's eps
+    cone). ``source`` says where the figure comes from.
+    """
 
     method: str
     depth_rel: float
     edge_px: float
+    screen: bool = False
+    source: str = ""
 
-    def surface_slack(self, t, cos, pixel_angle: float):
-        """How far a hit point at distance ``t`` may lie off the true surface.
+    @property
+    def coverage(self) -> bool:
+        """Whether the method decides coverage per triangle (a mesh method: see ``compare.coverage``)."""
+        return self.method != "march"
+
+    def surface_slack(self, t, pixel_angle: float):
+        """How far a march hit point at distance ``t`` may lie off the true surface.
 
         A marcher's hit is a point whose DE fell below eps footprints, so its
         true distance is within ``edge_px`` (MARCH_HIT_SLACK eps) footprints.
-        A mesh method's hit lies on a face plane: off it along the ray by the
-        depth tolerance, and across it by ``edge_px`` footprints divided by
-        the cosine between ray and face (a sub-pixel shift on screen slides a
-        grazing face a long way; floored at GRAZING_COS_FLOOR).
         """
-        if self.method == "march":
-            return t * self.edge_px * pixel_angle
-        return t * (self.depth_rel + self.edge_px * pixel_angle / np.maximum(cos, tol.GRAZING_COS_FLOOR))
+        return t * self.edge_px * pixel_angle
+
+
+def subpixel_bits() -> tuple[int, str]:
+    """GL's sub-pixel grid, ``(bits, where the number comes from)``: asked of GL, else the spec's minimum."""
+    from renderers import gl
+
+    try:
+        return gl.subpixel_bits(), f"GL_SUBPIXEL_BITS of {gl.renderer_info()['GL_RENDERER']}"
+    except gl.GLUnavailable:
+        return tol.SPEC_MIN_SUBPIXEL_BITS, "no GL here: the OpenGL spec's minimum GL_SUBPIXEL_BITS"
+
+
+def raster_transform_px(scene) -> float:
+    """A bound, in pixels per axis, on the float32 rounding of a vertex's window position in GL.
+
+    The clip coordinates ``M (v, 1)`` round by ``RASTER_CLIP_ROUNDINGS u`` of
+    ``sum |M_ij| |v_j|`` (every vertex lies in [-1, 1]^3); dividing by w and
+    the viewport transform ``ndc W/2 + W/2`` add ``u (4 |ndc| + 1) W/2``. w and
+    |ndc| are bounded by the level-0 corners (the hull's extremes); corners
+    behind the eye leave the bound to the near plane.
+    """
+    from renderers.raster import clip_planes, view_projection
+    from scenes.sierpinski import VERTICES
+
+    u = 2.0**-24
+    near, far = clip_planes(scene)
+    matrix = view_projection(scene, near, far, reversed_z=True)
+    clip = np.c_[VERTICES, np.ones(4)] @ matrix.T
+    w = np.maximum(clip[:, 3], near)
+    sums = np.abs(matrix).sum(axis=1)
+    worst = 0.0
+    for axis, side in ((0, scene.camera.width), (1, scene.camera.height)):
+        ndc = np.abs(clip[:, axis] / w).max()
+        worst = max(worst, u * side / 2 * (tol.RASTER_CLIP_ROUNDINGS * (sums[axis] + ndc * sums[3]) / w.min()
+                                           + 4 * ndc + 1))
+    return worst
+
+
+def trace_turn_px(scene) -> float:
+    """A bound on the turn of a float32 ray, in pixel angles: TRACE_RAY_ROUNDINGS u (1 + |eye| / t_near)."""
+    from scenes import exact as exact_distance
+
+    eye = np.asarray(scene.camera.eye)
+    nearest = float(exact_distance.distance(eye[None], 0)[0])  # to the level-0 tetrahedron, the hull of every level
+    nearest = max(nearest, 1e-3 * float(np.linalg.norm(eye)))
+    return tol.TRACE_RAY_ROUNDINGS * 2.0**-24 * (1.0 + float(np.linalg.norm(eye)) / nearest) / scene.camera.pixel_angle
 
 
 def tolerance(method: str, scene) -> Tolerance:
@@ -49,14 +102,19 @@ def tolerance(method: str, scene) -> Tolerance:
     """
     if method == "march":
         footprint = tol.MARCH_EPS_PX * scene.camera.pixel_angle
-        return Tolerance("march", tol.MARCH_DEPTH_FOOTPRINTS * footprint, tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX)
+        return Tolerance("march", tol.MARCH_DEPTH_FOOTPRINTS * footprint, tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX,
+                         source=f"{tol.MARCH_HIT_SLACK:g} x the default eps ({tol.MARCH_EPS_PX:g} pixel footprints)")
     if method == "raster":
-        return Tolerance("raster", tol.RASTER_DEPTH_REL, tol.EDGE_JITTER_PX["raster"])
-    return Tolerance(method, tol.TRACE_DEPTH_REL, tol.EDGE_JITTER_PX["trace"])
+        bits, source = subpixel_bits()
+        edge = np.sqrt(2.0) * (2.0 ** -(bits + 1) + raster_transform_px(scene))
+        return Tolerance("raster", tol.RASTER_DEPTH_REL, float(edge), screen=True,
+                         source=f"{source} = {bits}: snapped to 1/{2**bits} px, plus float32 transform rounding")
+    return Tolerance(method, tol.TRACE_DEPTH_REL, trace_turn_px(scene),
+                     source=f"float32 rays: {tol.TRACE_RAY_ROUNDINGS} roundings of u (1 + |eye| / t)")
 
 
 def _exact_rays(scene, rows, cols):
-    """Exact float64 hits of the rays through (fractional) pixel positions: t, normal, status, directions."""
+    """Exact float64 hits of the centre rays of pixels (rows, cols): t, normal, status, directions."""
     from renderers import exact
 
     d = scene.camera.directions(rows, cols)
@@ -65,10 +123,21 @@ def _exact_rays(scene, rows, cols):
 
 
 def _jittered(scene, rows, cols, edge_px: float):
-    """Exact hits of tol.JITTER_DIRECTIONS rays ``edge_px`` pixels off each centre: (t, normal, status) stacked on axis 0."""
+    """Exact hits of tol.JITTER_DIRECTIONS rays turned by ``edge_px`` pixel angles off each centre ray,
+    in a ring about it: (t, normal, status) stacked on axis 0."""
+    from renderers import exact
+
+    d = scene.camera.directions(rows, cols)
+    helper = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(d, e1)
+    turn = np.tan(edge_px * scene.camera.pixel_angle)
+    eye = np.broadcast_to(np.asarray(scene.camera.eye), d.shape)
     found = []
     for angle in np.arange(tol.JITTER_DIRECTIONS) * 2 * np.pi / tol.JITTER_DIRECTIONS:
-        t, normal, status, _ = _exact_rays(scene, rows + edge_px * np.sin(angle), cols + edge_px * np.cos(angle))
+        ray = d + turn * (np.cos(angle) * e1 + np.sin(angle) * e2)
+        t, normal, status, _ = exact.intersect(eye, ray / np.linalg.norm(ray, axis=1, keepdims=True), scene.n)
         found.append((t, normal, status))
     return tuple(np.stack(parts) for parts in zip(*found))
 
@@ -84,10 +153,8 @@ def on_surface(frame, scene, rows, cols, tolerance: Tolerance) -> np.ndarray:
     cam = scene.camera
     d = cam.directions(rows, cols)
     t = frame.depth[rows, cols].astype(np.float64)
-    normal = frame.normal[rows, cols].astype(np.float64)
-    cos = np.abs(np.einsum("ij,ij->i", d, normal)) if normal.any() else np.ones(len(t))
     off = np.abs(exact_distance.distance(np.asarray(cam.eye) + t[:, None] * d, scene.n, signed=True))
-    return off <= tolerance.surface_slack(t, cos, cam.pixel_angle)
+    return off <= tolerance.surface_slack(t, cam.pixel_angle)
 
 
 def explain_status(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
@@ -100,7 +167,11 @@ def explain_status(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -
     * the frame hit, its hit point is on the true surface (:func:`on_surface`)
       and no exact surface lies in front of it, or
     * the frame saw nothing (miss or unresolved) and one of the exact rays
-      ``edge_px`` pixels off the centre misses too: an edge passes that close.
+      turned ``edge_px`` pixel angles off the centre misses too: an edge
+      passes that close, or
+    * the frame ran out of steps (unresolved, its steps the default budget)
+      where the exact ray meets its face so nearly edge-on that the march
+      may need more (:func:`may_run_out_of_steps`).
     """
     explained = np.zeros_like(candidates)
     rows, cols = np.nonzero(candidates)
@@ -119,8 +190,37 @@ def explain_status(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -
     if blank.any():
         _, _, jittered = _jittered(scene, rows[blank], cols[blank], tolerance.edge_px)
         ok[np.flatnonzero(blank)] = (jittered != HIT).any(axis=0)
+    spent = (got == UNRESOLVED) & ~ok & (status == HIT)
+    if frame.steps is not None:
+        spent &= frame.steps[rows, cols] >= tol.MARCH_MAX_STEPS
+    if spent.any():
+        ok[spent] = may_run_out_of_steps(scene, rows[spent], cols[spent])
     explained[rows, cols] = ok
     return explained
+
+
+def may_run_out_of_steps(scene, rows, cols) -> np.ndarray:
+    """Whether the march at its defaults may spend its step budget before the exact first face of each ray.
+
+    See ``tolerances.MARCH_MAX_STEPS``: a face met this close to edge-on is
+    approached by steps that shrink the distance to it by as little as
+    ``relax sin(a) / MARCH_HIT_SLACK`` each.
+    """
+    from renderers import exact
+
+    from scenes.sierpinski import CIRCUMRADIUS
+
+    cam = scene.camera
+    t, normal, _, d = _exact_rays(scene, rows, cols)
+    eye = np.broadcast_to(np.asarray(cam.eye), d.shape)
+    hull_t, _, _, _ = exact.intersect(eye, d, 0)  # where the ray enters the level-0 hull
+    sin = np.maximum(np.abs(np.einsum("ij,ij->i", d, normal)), 1e-300)
+    threshold = tol.MARCH_EPS_PX * cam.pixel_angle * t
+    # The march's bound is that hull pushed out by twice the hit threshold at the far side of the object.
+    margin = 2.0 * tol.MARCH_EPS_PX * cam.pixel_angle * (np.linalg.norm(cam.eye) + CIRCUMRADIUS)
+    start = np.maximum((t - hull_t) * sin + margin, threshold)
+    steps = tol.MARCH_HIT_SLACK * np.log(start / threshold) / (tol.MARCH_RELAX * sin)
+    return steps >= tol.MARCH_MAX_STEPS
 
 
 def explain_depth(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
@@ -151,16 +251,18 @@ def explain_depth(frame, scene, candidates: np.ndarray, tolerance: Tolerance) ->
 
 
 def explain_normals(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
-    """Which same-depth pixels with another normal than the reference's show a face that is really there.
+    """Which same-depth march pixels with another normal than the reference's show a face that is really there.
 
-    At a crease, or where two faces lie closer in depth than the tolerance,
-    the frame may see a different face than the exact centre ray. It is
-    explained when the face it reports is really there: an exact ray
-    ``edge_px`` pixels off the centre sees a face with the frame's normal, or
-    an exact probe ray cast back along the frame's normal from just outside
-    the hit point meets, within twice the surface tolerance, a face with it.
+    A march reports the normal of the face its DE finds nearest its hit
+    point, which lies within the hit slack (``surface_slack``) of it: at a
+    crease, or where leaves are smaller than the slack (n = 12 on small
+    images), that can be another face than the exact centre ray's. It is
+    explained when a face with the frame's normal lies within the slack of
+    the frame's hit point (:func:`compare.surface.faces_near`).
     """
-    from renderers import exact
+    from scenes.sierpinski import FACE_NORMALS
+
+    from .surface import faces_near
 
     explained = np.zeros_like(candidates)
     rows, cols = np.nonzero(candidates)
@@ -171,26 +273,10 @@ def explain_normals(frame, scene, candidates: np.ndarray, tolerance: Tolerance) 
     t = frame.depth[rows, cols].astype(np.float64)
     mine = frame.normal[rows, cols].astype(np.float64)
     mine /= np.linalg.norm(mine, axis=1, keepdims=True)  # float32 normals are unit to ~1e-7 only
-    cos = np.abs(np.einsum("ij,ij->i", d, mine))
-    slack = tolerance.surface_slack(t, cos, cam.pixel_angle)[:, None]
-    point = np.asarray(cam.eye) + t[:, None] * d
-    # Probes start just outside the reported face, at its foot and up to the
-    # slack across it (the face may end within the slack of the hit point).
-    helper = np.where(np.abs(mine[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    u = np.cross(mine, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(mine, u)
-    agree = np.cos(np.radians(tol.NORMAL_DEG))
-    probed = np.zeros(len(rows), dtype=bool)
-    for angle in [None, *(np.arange(8) * np.pi / 4)]:
-        across = 0.0 if angle is None else slack * (np.cos(angle) * u + np.sin(angle) * v)
-        start = point + 2.0 * slack * mine + across
-        probe_t, probe_normal, probe_status, _ = exact.intersect(start, -mine, scene.n)
-        probed |= ((probe_status == HIT) & (probe_t <= 4.0 * slack[:, 0])
-                   & (np.einsum("ij,ij->i", probe_normal, mine) >= agree))
-    _, jnormal, jstatus = _jittered(scene, rows, cols, tolerance.edge_px)
-    seen_nearby = ((jstatus == HIT) & (np.einsum("kij,ij->ki", jnormal, mine) >= agree)).any(axis=0)
-    explained[rows, cols] = probed | seen_nearby
+    slack = tolerance.surface_slack(t, cam.pixel_angle)
+    near = faces_near(np.asarray(cam.eye) + t[:, None] * d, scene.n, slack)  # (P, 4)
+    agree = (mine @ FACE_NORMALS.T) >= np.cos(np.radians(tol.NORMAL_DEG))
+    explained[rows, cols] = (near & agree).any(axis=1)
     return explained
 
 
@@ -284,13 +370,46 @@ def frame_from_arrays(arrays, method: str = "yours", content: bool = False):
 
 
 
-def as_frame(frame):
+def as_frame(frame, name: str = "frame", size=None):
     """A Frame, or a dict of your own arrays (``depth``, ``status``, optional ``normal``,
     ``color``, ``method``) turned into one by :func:`frame_from_arrays`; methods
-    other than raster/march are held to trace's tolerances."""
-    if not isinstance(frame, dict):
-        return frame
-    return frame_from_arrays(frame, method=frame.get("method", "yours"))
+    other than raster/march are held to trace's tolerances.
+
+    ValueError (naming ``name``) for anything else, and for a frame whose
+    (H, W) is not ``size`` (width, height) when given.
+    """
+    from renderers.frame import Frame
+
+    if isinstance(frame, dict):
+        frame = frame_from_arrays(frame, method=frame.get("method", "yours"))
+    elif not isinstance(frame, Frame):
+        raise ValueError(f"{name} must be a renderers.Frame (from renderers.render) or a dict of arrays "
+                         f"(depth and status (H, W), optional normal (H, W, 3)), got {type(frame).__name__}")
+    if size is not None and frame.status.shape != (size[1], size[0]):
+        raise ValueError(f"{name} is {frame.status.shape[1]}x{frame.status.shape[0]} but the scene's camera is "
+                         f"{size[0]}x{size[1]}: render it with that scene, or pass the scene it was rendered with")
+    return frame
+
+
+def _explain(kind: str, frame, scene, candidates: np.ndarray, rule: Tolerance) -> np.ndarray:
+    """Which ``candidates`` (an (H, W) mask) the method's resolution explains; ``kind`` is status, depth or normal.
+
+    Mesh methods: what the frame shows must be something the method may show
+    there (:func:`compare.coverage.explained`); march: the eps-cone tests of
+    :func:`explain_status`, :func:`explain_depth` and :func:`explain_normals`.
+    """
+    if not rule.coverage:
+        return {"status": explain_status, "depth": explain_depth, "normal": explain_normals}[kind](
+            frame, scene, candidates, rule)
+    from . import coverage
+
+    explained = np.zeros_like(candidates)
+    rows, cols = np.nonzero(candidates)
+    if len(rows):
+        back_faces = not frame.stats.get("culled", False)  # raster culls them wherever that changes nothing
+        explained[rows, cols] = coverage.explained(frame, scene, rows, cols, rule.edge_px, rule.depth_rel,
+                                                   rule.screen, back_faces)
+    return explained
 
 
 def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None) -> dict:
@@ -318,19 +437,26 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
         ``unexplained`` pixels where both hit with the depth error on the
         first, ``normal_judged`` likewise) and ``maps``.
     """
-    frame, reference = as_frame(frame), as_frame(reference)
+    from scenes import Scene
+
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a scenes.Scene (the level and camera both frames show), "
+                         f"got {type(scene).__name__}")
+    frame = as_frame(frame, "frame", scene.camera.size)
+    reference = as_frame(reference, "reference", scene.camera.size)
     rule = tolerance(tolerances or frame.method, scene)
     failures, unusable = content_failures(frame)
     if not np.isin(frame.status, (MISS, HIT, UNRESOLVED)).all():
         return {"passed": False, "failures": failures, "summary": {"method": frame.method, "vs": reference.method},
                 "maps": {}}
     summary, maps = metrics.compare_frames(frame, reference, edge_px=edge_px, flip=False)
-    summary["tolerance"] = {"method": rule.method, "depth_rel": rule.depth_rel, "edge_px": rule.edge_px}
+    summary["tolerance"] = {"method": rule.method, "depth_rel": rule.depth_rel, "edge_px": rule.edge_px,
+                            "edge_on": "image plane" if rule.screen else "angle about the ray", "source": rule.source}
 
     # Every status mismatch must be explained by an edge closer to the pixel
     # centre than this method resolves; visible or not, none may be left over.
     mismatch = maps["status"]
-    explained = explain_status(frame, scene, mismatch, rule)
+    explained = _explain("status", frame, scene, mismatch, rule)
     unexplained = mismatch & ~explained
     maps["status_unexplained"] = unexplained
     status = summary["status"]
@@ -348,9 +474,10 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     rel = np.full(both.shape, np.nan)
     rel[both] = np.abs(frame.depth[both].astype(np.float64) - t_ref[both]) / t_ref[both]
     same = both & (rel <= rule.depth_rel)
-    edge = explain_depth(frame, scene, both & ~same, rule)
+    edge = _explain("depth", frame, scene, both & ~same, rule)
     bad_depth = both & ~same & ~edge
     maps["depth_unexplained"] = bad_depth
+    maps["depth_rel"] = rel
     same_rel = rel[same]
     summary["depth_judged"] = {
         "count": int(both.sum()), "same_surface": int(same.sum()), "subpixel_edge": int(edge.sum()),
@@ -368,7 +495,7 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     if summary["normal"] is not None and np.asarray(frame.normal).any():
         angle = np.nan_to_num(maps["normal_deg"], nan=180.0)
         off = same & (angle > tol.NORMAL_DEG)
-        crease = explain_normals(frame, scene, off, rule)
+        crease = _explain("normal", frame, scene, off, rule)
         bad_normal = off & ~crease
         maps["normal_unexplained"] = bad_normal
         judged = same & ~crease

@@ -20,7 +20,7 @@ DE_BOUND_ATOL = 1e-12
 
 # Status masks: a pixel whose centre ray passes within a hair of an edge can go
 # either way between techniques. Every mismatch must be explained that way
-# (see EDGE_JITTER_PX below); none may be left over.
+# (see the edge resolution of each method below); none may be left over.
 UNEXPLAINED_MISMATCH = 0
 # Width of the band around visible status, crease and occlusion edges that is
 # left out of the face-interior depth and normal statistics.
@@ -46,18 +46,42 @@ MARCH_DEPTH_FOOTPRINTS = 50
 NORMAL_DEG = 0.01
 # A normal counts as unit length within this (float32 normals are within ~1e-7).
 UNIT_NORMAL_ATOL = 1e-3
-# A disagreement off any visible edge is still an edge when the geometry edge
-# lies closer to the pixel centre than a pixel can resolve: the reference ray,
-# moved by this many pixels in one of JITTER_DIRECTIONS directions, then sees
-# what the frame saw. Per method, by what it resolves:
-# - raster: GL snaps vertices to a subpixel grid (llvmpipe: 8 bits, 1/256 px);
-#   two grid steps;
-# - trace: float32 ray directions round by ~1e-7 rad, ~1e-4 of a pixel here;
-# - march: a hit is any ray passing within eps footprints of the surface, and
-#   the DE under-estimates by up to 3x (measured, tests/test_de.py): 3 eps.
-EDGE_JITTER_PX = {"raster": 2.0 / 256, "trace": 1.0 / 1024}
+# Where a method may place an edge, off float64's: a pixel whose centre lies
+# that close to a tetrahedron's silhouette may go either way (see
+# compare.coverage for the mesh methods, compare.checks for march). Per method,
+# by what it resolves:
+# - raster: GL snaps each projected vertex to its sub-pixel grid, 2**-bits of a
+#   pixel with bits = GL_SUBPIXEL_BITS (asked of GL: llvmpipe says 8), rounding
+#   to the nearest grid point, so by up to half a step per axis; before that the
+#   float32 vertex transform rounds the position (RASTER_CLIP_ROUNDINGS,
+#   bounded per scene by compare.checks.raster_transform_px). A silhouette
+#   moves by at most its corners' displacement, sqrt(2) times the per-axis
+#   bound. A centre exactly on a snapped edge is given to one side by GL's
+#   fill rule (measured: top-left, rows from the top): it then lies within
+#   the snap of the true edge, so the model covers it without the rule.
+#   Where no GL context can be made the grid is the coarsest the OpenGL spec
+#   allows (GL_SUBPIXEL_BITS >= 4).
+SPEC_MIN_SUBPIXEL_BITS = 4
+# The float32 roundings of a clip coordinate (u = 2**-24 of its terms' sum):
+# the matrix entries (1) and a 4-term dot product (4); the divide by w and the
+# viewport scale and offset add u-sized roundings of the result (see
+# compare.checks.raster_transform_px). Measured against a float32 emulation of
+# the transform on 60 random cameras up to 8192 px: at most 0.8 of the bound.
+RASTER_CLIP_ROUNDINGS = 5
+# - trace: Embree casts float32 rays: the eye rounds by u |eye| per axis (an
+#   angle u |eye| / t), the direction by u per component, and the ray/triangle
+#   edge tests, computed from the corners relative to the origin, round a few
+#   times at the scale of t: each a turn of the ray by ~u. 16 of them, each
+#   u (1 + |eye| / t) at the nearest t, bound the turn (measured in
+#   compare/CHECK_DIAGNOSIS.md).
+TRACE_RAY_ROUNDINGS = 16
+# - march: a hit is any point whose DE fell below eps pixel footprints, and the
+#   DE under-estimates the distance by up to 3x near edges (measured,
+#   tests/scenes/test_de.py), so a ray passing within 3 eps footprints of the
+#   solid may hit it: a cone of that half-angle about the centre ray, probed
+#   by JITTER_DIRECTIONS rays on its rim.
 # A face seen within ~0.6 degrees of edge-on is treated as seen at 0.6 degrees
-# when a sub-pixel screen shift is turned into a distance along the face.
+# when a sub-pixel shift is turned into a distance along the face.
 GRAZING_COS_FLOOR = 0.01
 MARCH_HIT_SLACK = 3.0
 JITTER_DIRECTIONS = 16
@@ -65,6 +89,19 @@ JITTER_DIRECTIONS = 16
 # check judges against this, not against the frame's own eps, so a coarse eps
 # fails instead of excusing itself.
 MARCH_EPS_PX = _MARCH_DEFAULTS["eps"]
+# The march's step budget, held likewise to its defaults. Sphere tracing
+# toward a face met at angle a (sin a = |n.d|) moves the ray by at most relax
+# x DE a step, and the DE may under-estimate by MARCH_HIT_SLACK, so the
+# distance to the face can shrink by as little as relax sin a / MARCH_HIT_SLACK
+# a step: from D sin a + m (D: from the ray's entry into the level-0 hull to
+# the hit; m: march's bound lies that hull pushed out by twice the threshold at
+# the object's far side) to the hit threshold (eps footprints) may take up to
+# MARCH_HIT_SLACK ln(D sin a / threshold) / (relax sin a) steps. Where that
+# passes max_steps the march may run out of steps (UNRESOLVED) before the
+# face: measured at the 512 default, faces met 0.05-0.14 degrees from edge-on
+# (compare/CHECK_DIAGNOSIS.md).
+MARCH_MAX_STEPS = _MARCH_DEFAULTS["max_steps"]
+MARCH_RELAX = _MARCH_DEFAULTS["relax"]
 
 # Effects (issue 10), judged against trace, the reference:
 # - shadow masks are compared where both frames hit the same surface (the same

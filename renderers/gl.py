@@ -37,6 +37,11 @@ def renderer_info() -> dict:
     return {key: info[key] for key in ("GL_RENDERER", "GL_VENDOR", "GL_VERSION")}
 
 
+def subpixel_bits() -> int:
+    """GL_SUBPIXEL_BITS of :func:`context`: GL snaps projected vertices to a grid of 2**-bits pixel."""
+    return int(context().info["GL_SUBPIXEL_BITS"])
+
+
 def glsl(name: str, precision: str = "float32", with_de: bool = False) -> str:
     """Source of ``renderers/glsl/<name>``, with the version line and ``real`` types.
 

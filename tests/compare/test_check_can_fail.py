@@ -5,10 +5,11 @@ Each real frame passes first, so every failure below is the perturbation's.
 import numpy as np
 import pytest
 
-from compare.checks import check, tolerance
+from compare.checks import check
 from renderers import exact, render
 from scenes import HIT, MISS, Camera, Scene
-from scenes.sierpinski import FACE_NORMALS
+
+from .spoils import WRONG, _arrays, nan_depth
 
 SIZE = (96, 96)
 LEVELS = (2, 6, 10)
@@ -29,53 +30,6 @@ def references(scenes):
 @pytest.fixture(scope="module")
 def frames(scenes, gl_context):
     return {(m, n): render(m, scene) for m in METHODS for n, scene in scenes.items()}
-
-
-def _arrays(frame):
-    return {"depth": frame.depth.copy(), "status": frame.status.copy(), "normal": frame.normal.copy(),
-            "method": frame.method}
-
-
-def scaled_depth(frame, scene):
-    out = _arrays(frame)
-    out["depth"] = out["depth"] * np.float32(1 + 10 * tolerance(frame.method, scene).depth_rel)
-    return out
-
-
-def nan_depth(frame, scene):
-    out = _arrays(frame)
-    out["depth"][out["status"] == HIT] = np.nan
-    return out
-
-
-def flipped_normal(frame, scene):
-    out = _arrays(frame)
-    out["normal"] = -out["normal"]
-    return out
-
-
-def every_pixel_hit(frame, scene):
-    out = _arrays(frame)
-    out["status"][:] = HIT
-    return out
-
-
-def shifted_one_pixel(frame, scene):
-    out = _arrays(frame)
-    for key in ("depth", "status", "normal"):
-        out[key] = np.roll(out[key], 1, axis=1)
-    return out
-
-
-def wrong_face_normal(frame, scene):
-    out = _arrays(frame)
-    hit = out["status"] == HIT
-    face = np.argmax(out["normal"][hit] @ FACE_NORMALS.T, axis=1)
-    out["normal"][hit] = FACE_NORMALS[(face + 1) % 4]
-    return out
-
-
-WRONG = [scaled_depth, nan_depth, flipped_normal, every_pixel_hit, shifted_one_pixel, wrong_face_normal]
 
 
 @pytest.mark.parametrize("n", LEVELS)

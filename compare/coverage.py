@@ -1,0 +1,300 @@
+"""What a mesh method may show at a pixel centre, given how finely it places edges on screen.
+
+A mesh method (raster, trace) decides coverage per triangle. Its
+triangles' edges land on screen a little off where float64 puts them:
+raster snaps every projected vertex to GL's sub-pixel grid (and rounds the
+float32 vertex transform before that), trace intersects float32 rays with
+float32 arithmetic. Each tetrahedron's faces share their vertices, so its
+silhouette moves as a whole and no ray slips between two of its faces; but
+two different tetrahedra move apart, each by up to the method's ``edge_px``.
+
+So for each pixel centre and each level-n tetrahedron near it, float64 says
+whether the centre lies inside the tetrahedron's projected silhouette by more
+than ``edge_px`` (*sure*: the method covers it too), within ``edge_px`` of it
+(*maybe*) or outside by more (*none*). The method may show:
+
+* nothing, when no tetrahedron is sure;
+* face F of tetrahedron A, when A is sure or maybe, the centre lies within
+  ``edge_px`` of F's projected triangle, and no sure tetrahedron lies wholly in
+  front of F at the centre (depths compared with each face's slack: the depth
+  tolerance plus how far a shift of ``edge_px`` moves the face along the ray).
+
+A frame's pixel is explained when what it shows is one of these. Every
+tetrahedron is found by descending the hierarchy (a child lies inside its
+parent, so a parent whose projection passes farther than the radius from the
+centre has no child nearer), in float64, sharing no code with the renderers.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scenes.sierpinski import FACE_CORNERS, FACE_NORMALS, VERTICES
+
+from . import tolerances as tol
+
+# Points nearer the eye plane than this (world units, along the view axis)
+# cannot be projected; a tetrahedron with such a corner is judged by its exact
+# ray test alone (sure when the centre ray enters it, else none).
+_MIN_VIEW_DEPTH = 1e-9
+# The six corner pairs of a tetrahedron, and for each the other two corners.
+_PAIRS = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
+_OTHERS = np.array([(2, 3), (1, 3), (1, 2), (0, 3), (0, 2), (0, 1)])
+_TRIPLES = np.array([(1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)])
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Faces a method may show at the pixels asked about, one row per (pixel, face).
+
+    ``pixel`` indexes the pixels asked about; ``t`` is the face plane's
+    distance along the centre ray, ``normal`` its outward normal, ``slack``
+    how far the shown depth may lie from ``t``. ``nothing`` (one per pixel)
+    says whether the method may show nothing there.
+    """
+
+    pixel: np.ndarray
+    t: np.ndarray
+    normal: np.ndarray
+    slack: np.ndarray
+    nothing: np.ndarray
+
+
+class _ScreenView:
+    """Positions on the image plane, in pixels: pixel (i, j)'s centre at (j, i). Raster's view (GL snaps here)."""
+
+    def __init__(self, camera, rows, cols):
+        self.camera = camera
+        self.centres = np.stack([cols, rows], axis=-1).astype(np.float64)
+        f, r, u = camera.basis()
+        self.axes = (f, r, u)
+        self.angle_per_px = camera.pixel_angle * camera.axis_cosines()[rows, cols]  # the larger of the two directions
+
+    def project(self, owner, points):
+        f, r, u = self.axes
+        camera = self.camera
+        v = points - np.asarray(camera.eye)
+        z = v @ f
+        safe = np.where(z > _MIN_VIEW_DEPTH, z, 1.0)
+        scale = 1.0 / camera.pixel_angle  # pixels per unit of the image plane, along both axes
+        col = (v @ r) / safe * scale + (camera.width - 1) / 2.0
+        row = -(v @ u) / safe * scale + (camera.height - 1) / 2.0
+        return np.stack([col, row], axis=-1), z
+
+
+class _RayView:
+    """Angles about each pixel's centre ray, in units of the camera's pixel angle: a float32 ray's view.
+
+    Rounding a ray turns it by an angle, the same in every direction; these
+    coordinates measure that angle, wherever the pixel lies in the image.
+    """
+
+    def __init__(self, camera, rows, cols):
+        self.camera = camera
+        d = camera.directions(rows, cols)
+        helper = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        e1 = np.cross(d, helper)
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        self.frames = np.stack([d, e1, np.cross(d, e1)], axis=1)  # (P, 3, 3)
+        self.centres = np.zeros((len(d), 2))
+        self.angle_per_px = np.full(len(d), camera.pixel_angle)
+
+    def project(self, owner, points):
+        frame = self.frames[owner]  # (M, 3, 3)
+        v = points - np.asarray(self.camera.eye)  # (M, k, 3)
+        local = np.einsum("mkj,mij->mki", v, frame)
+        z = local[..., 0]
+        safe = np.where(z > _MIN_VIEW_DEPTH, z, 1.0)
+        return local[..., 1:] / safe[..., None] / self.camera.pixel_angle, z
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _segment_distance(p, a, b):
+    ab, ap = b - a, p - a
+    length2 = np.einsum("...i,...i->...", ab, ab)
+    s = np.clip(np.einsum("...i,...i->...", ap, ab) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(ap - s[..., None] * ab, axis=-1)
+
+
+def triangle_signed_distance(p, a, b, c):
+    """Signed distance (pixels) from points ``p`` to triangles ``abc`` (..., 2): positive inside, either winding."""
+    d1, d2, d3 = _cross(b - a, p - a), _cross(c - b, p - b), _cross(a - c, p - c)
+    inside = ((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0))
+    edge = np.minimum(np.minimum(_segment_distance(p, a, b), _segment_distance(p, b, c)), _segment_distance(p, c, a))
+    return np.where(inside, edge, -edge)
+
+
+def hull_signed_distance(p, corners):
+    """Signed distance from ``p`` (M, 2) to the convex hull of four points ``corners`` (M, 4, 2): positive inside.
+
+    The hull is the union of the four triangles of three corners (so a point is
+    inside when one holds it); its edges are the corner pairs with the other
+    two corners on one side.
+    """
+    tri = np.stack([triangle_signed_distance(p, *(corners[:, i] for i in triple)) for triple in _TRIPLES])
+    inside = (tri >= 0).any(axis=0)
+    outside_distance = -tri.max(axis=0)  # distance to the nearest triangle when inside none
+    a, b = corners[:, _PAIRS[:, 0]], corners[:, _PAIRS[:, 1]]  # (M, 6, 2)
+    side = [_cross(b - a, corners[:, _OTHERS[:, k]] - a) for k in (0, 1)]
+    on_hull = (side[0] * side[1]) >= 0
+    along = np.where(on_hull, _segment_distance(p[:, None, :], a, b), np.inf).min(axis=1)
+    return np.where(inside, along, -outside_distance)
+
+
+def near_tetrahedra(scene, view, radius):
+    """Level-n tetrahedra whose projection passes within ``radius`` pixels of each centre.
+
+    Parameters
+    ----------
+    view : _ScreenView or _RayView
+        The pixels' centres and how points are projected about them.
+    radius : (P,) float
+        Search radius per centre, in the view's pixels.
+
+    Returns
+    -------
+    owner : (M,) int
+        Which centre each tetrahedron was found for.
+    corners : (M, 4, 3) float64
+        Its corners, corner k playing the role of ``VERTICES[k]`` (exact dyadic values).
+    """
+    owner = np.arange(len(view.centres))
+    offset = np.zeros((len(owner), 3))
+    for level in range(scene.n + 1):
+        corners = offset[:, None, :] + np.ldexp(VERTICES, -level)[None]
+        flat, z = view.project(owner, corners)
+        unprojectable = (z <= _MIN_VIEW_DEPTH).any(axis=1)
+        keep = unprojectable | (hull_signed_distance(view.centres[owner], flat) >= -radius[owner])
+        owner, offset = owner[keep], offset[keep]
+        if level == scene.n:
+            return owner, offset[:, None, :] + np.ldexp(VERTICES, -level)[None]
+        # Child i is its parent halved about corner i: offset + 2**-level * VERTICES[i] / 2.
+        owner = np.repeat(owner, 4)
+        offset = (offset[:, None, :] + np.ldexp(VERTICES, -level - 1)[None]).reshape(-1, 3)
+    raise AssertionError("unreachable")
+
+
+def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool,
+               back_faces: bool = True) -> Candidates:
+    """The faces a method placing edges within ``edge_px`` pixels may show at pixels (rows, cols).
+
+    ``screen``: ``edge_px`` is a distance on the image plane (raster's
+    sub-pixel grid); otherwise an angle about the centre ray, in pixel angles
+    (a float32 ray's rounding). ``back_faces``: whether the method draws back
+    faces at all (raster culls them; at a silhouette a float32 ray may meet
+    the back face that shares the silhouette edge).
+    """
+    camera = scene.camera
+    rows, cols = np.asarray(rows), np.asarray(cols)
+    count = len(rows)
+    view = (_ScreenView if screen else _RayView)(camera, rows, cols)
+    edge_px = np.full(count, float(edge_px))
+    owner, corners = near_tetrahedra(scene, view, edge_px)
+    eye = np.asarray(camera.eye)
+    d = camera.directions(rows, cols)[owner]  # (M, 3) centre rays
+    centres = view.centres
+    flat, z = view.project(owner, corners)
+    exact_only = (z <= _MIN_VIEW_DEPTH).any(axis=1)
+    margin = edge_px[owner]
+
+    # Face k's plane: normal FACE_NORMALS[k], through any corner but k (corner k+1 mod 4).
+    face_point = corners[:, (np.arange(4) + 1) % 4]  # (M, 4, 3)
+    along = d @ FACE_NORMALS.T  # (M, 4): n_k . d
+    ahead = np.einsum("mkj,kj->mk", face_point - eye, FACE_NORMALS)  # n_k . (a_k - eye)
+    t_face = np.divide(ahead, along, out=np.full_like(ahead, np.inf), where=along != 0)
+    front = ahead < 0  # the eye sees face k's outer side
+    enter = np.where(along < 0, t_face, -np.inf).max(axis=1)  # the centre ray's slab entry and exit
+    leave = np.where(along > 0, t_face, np.inf).min(axis=1)
+    entered = (enter <= leave) & (leave > 0)
+
+    silhouette = np.where(exact_only, np.where(entered, np.inf, -np.inf),
+                          hull_signed_distance(centres[owner], np.where(exact_only[:, None, None], 0.0, flat)))
+    sure = silhouette > margin
+    maybe = ~sure & (silhouette >= -margin)
+    cos = np.abs(along)
+    # Moving an edge by ``margin`` turns the ray by up to this angle, which slides a face's hit along it by t / cos.
+    turn = (margin * view.angle_per_px[owner])[:, None]
+    slack = np.abs(t_face) * (depth_rel + turn / np.maximum(cos, tol.GRAZING_COS_FLOOR))
+
+    # A sure tetrahedron blocks every face behind its entry (beyond both slacks).
+    entry_face = np.argmax(np.where(along < 0, t_face, -np.inf), axis=1)
+    front_of = np.where(sure, enter + slack[np.arange(len(owner)), entry_face], np.inf)
+    first, second = _two_smallest(owner, front_of, count)
+    blocker = np.where(front_of == first[owner], second[owner], first[owner])  # another tetrahedron's
+
+    face_distance = np.stack([triangle_signed_distance(centres[owner], *(flat[:, c] for c in FACE_CORNERS[k]))
+                              for k in range(4)], axis=1)  # (M, 4)
+    face_distance = np.where(exact_only[:, None], np.where(front, np.inf, -np.inf), face_distance)
+    shown = (sure | maybe)[:, None] & (face_distance >= -margin[:, None]) & (t_face > 0) & np.isfinite(t_face)
+    if back_faces:
+        shown &= front | (np.abs(silhouette) <= margin)[:, None]
+    else:
+        shown &= front
+    shown &= blocker[:, None] >= t_face - slack
+    m, k = np.nonzero(shown)
+    nothing = np.ones(count, dtype=bool)
+    nothing[owner[sure]] = False
+    return Candidates(pixel=owner[m], t=t_face[m, k], normal=FACE_NORMALS[k], slack=slack[m, k], nothing=nothing)
+
+
+def _two_smallest(group, value, groups):
+    """Per group, the smallest value and the second smallest (inf where a group has fewer)."""
+    order = np.lexsort((value, group))
+    g, v = group[order], value[order]
+    start = np.searchsorted(g, np.arange(groups))
+    stop = np.searchsorted(g, np.arange(groups), side="right")
+    first = np.where(stop > start, v[np.minimum(start, len(v) - 1)] if len(v) else np.inf, np.inf)
+    second = np.where(stop > start + 1, v[np.minimum(start + 1, len(v) - 1)] if len(v) else np.inf, np.inf)
+    return first, second
+
+
+def explained(frame, scene, rows, cols, edge_px: float, depth_rel: float, screen: bool,
+              back_faces: bool = True) -> np.ndarray:
+    """Whether what ``frame`` shows at each pixel (rows, cols) is something the method may show there.
+
+    A pixel that shows nothing (miss or unresolved) needs no sure tetrahedron;
+    a hit needs a candidate face whose depth lies within its slack of the
+    frame's and, when the frame has normals, whose normal is the frame's
+    within ``tolerances.NORMAL_DEG``. A hit without a finite, non-negative
+    depth is explained by nothing.
+    """
+    from scenes.status import HIT
+
+    rows, cols = np.asarray(rows), np.asarray(cols)
+    if len(rows) == 0:
+        return np.zeros(0, dtype=bool)
+    found = candidates(scene, rows, cols, edge_px, depth_rel, screen, back_faces)
+    status = frame.status[rows, cols]
+    depth = frame.depth[rows, cols].astype(np.float64)
+    normal = frame.normal[rows, cols].astype(np.float64)
+    has_normal = np.linalg.norm(normal, axis=1) > 0
+    unit = normal / np.where(has_normal, np.linalg.norm(normal, axis=1), 1.0)[:, None]
+    p = found.pixel
+    match = np.abs(depth[p] - found.t) <= found.slack
+    agree = np.cos(np.radians(tol.NORMAL_DEG))
+    match &= ~has_normal[p] | (np.einsum("ij,ij->i", unit[p], found.normal) >= agree)
+    hit_ok = np.zeros(len(rows), dtype=bool)
+    np.logical_or.at(hit_ok, p, match)
+    usable = np.isfinite(depth) & (depth >= 0)
+    return np.where(status == HIT, hit_ok & usable, found.nothing)
+
+
+def silhouette_distance(scene, rows, cols, search_px: float = 2.0) -> np.ndarray:
+    """Distance (image-plane pixels) from each pixel centre to the nearest level-n tetrahedron's silhouette.
+
+    Only silhouettes within ``search_px`` are found: farther ones give inf.
+    The figure a failure is reported with: how far the pixel lies from any
+    edge a method could have placed wrong.
+    """
+    rows, cols = np.asarray(rows), np.asarray(cols)
+    view = _ScreenView(scene.camera, rows, cols)
+    owner, corners = near_tetrahedra(scene, view, np.full(len(rows), float(search_px)))
+    flat, z = view.project(owner, corners)
+    seen = ~(z <= _MIN_VIEW_DEPTH).any(axis=1)
+    distance = np.full(len(rows), np.inf)
+    np.minimum.at(distance, owner[seen], np.abs(hull_signed_distance(view.centres[owner[seen]], flat[seen])))
+    return np.where(distance <= search_px, distance, np.inf)
