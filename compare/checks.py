@@ -207,7 +207,6 @@ def may_run_out_of_steps(scene, rows, cols) -> np.ndarray:
     ``relax sin(a) / MARCH_HIT_SLACK`` each.
     """
     from renderers import exact
-
     from scenes.sierpinski import CIRCUMRADIUS
 
     cam = scene.camera

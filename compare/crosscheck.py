@@ -166,6 +166,48 @@ def check_frames(frames: dict, reference, scene, sample=None, settings=None, tol
             "record": record, "pictures": pictures}
 
 
+def worst_pixels(verdict, scene) -> list[dict]:
+    """The worst pixel of each kind of failure in ``verdict`` (from :func:`compare.checks.check`).
+
+    One dict per kind, ``{"kind", "pixel": [row, col], "figure", "text"}``:
+    an unexplained status mismatch farthest from any silhouette (``figure``:
+    that distance in pixels, inf beyond ``EDGE_SEARCH_PX``), the depth off by
+    most (relative), the normal off by most (degrees). Failures with no map
+    (a frame that could not be compared) give ``pixel`` None.
+    """
+    from . import coverage
+
+    maps, worst = verdict["maps"], []
+    status = maps.get("status_unexplained")
+    if status is not None and status.any():
+        rows, cols = np.nonzero(status)
+        far = coverage.silhouette_distance(scene, rows, cols, EDGE_SEARCH_PX)
+        at = int(np.argmax(far))
+        where = (f"no silhouette within {EDGE_SEARCH_PX:g} px" if not np.isfinite(far[at])
+                 else f"the nearest silhouette {far[at]:.3g} px away")
+        rule = verdict["summary"]["tolerance"]
+        unit = "px" if rule["edge_on"] == "image plane" else "pixel angles"
+        worst.append({"kind": "status", "pixel": [int(rows[at]), int(cols[at])], "figure": float(far[at]),
+                      "text": f"status differs with {where} (the method places edges within "
+                              f"{rule['edge_px']:.2g} {unit})"})
+    for kind, key, figure, text in (("depth", "depth_unexplained", "depth_rel", "depth off by {:.3g} relative"),
+                                    ("normal", "normal_unexplained", "normal_deg", "normal off by {:.3g} deg")):
+        bad = maps.get(key)
+        if bad is None or not bad.any():
+            continue
+        values = np.where(bad, np.nan_to_num(maps[figure], nan=np.inf), -np.inf)
+        at = np.unravel_index(int(np.argmax(values)), bad.shape)
+        worst.append({"kind": kind, "pixel": [int(at[0]), int(at[1])], "figure": float(values[at]),
+                      "text": text.format(float(values[at]))})
+    if not verdict["passed"] and not worst:
+        worst = [{"kind": "frame", "pixel": None, "figure": None, "text": line} for line in verdict["failures"]]
+    return worst
+
+
+# How far from a pixel a failure report looks for the nearest silhouette.
+EDGE_SEARCH_PX = 2.0
+
+
 def load_frame(path) -> Frame:
     """Your renderer's ``.npz`` (``depth``, ``status``, optional ``normal``, ``color``) as a Frame.
 

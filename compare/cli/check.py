@@ -15,7 +15,9 @@ from . import args as a
 def register(commands) -> dict:
     check = commands.add_parser("check", help="judge raster, trace and march (or --frame yours.npz) against a reference")
     a.add_scene_arguments(check)
-    check.set_defaults(size=None)  # 600x600, or the shape of --frame
+    # None marks a flag left out: the size defaults to 600x600 or the shape of
+    # --frame, and --cameras draws n, eye, target and fov unless they are given.
+    check.set_defaults(size=None, n=None, eye=None, target=None, fov=None)
     check.add_argument("--frame", type=Path, help="judge this npz of yours (depth, status, optional normal, color) "
                                                   "instead of our renderers; --size defaults to its shape")
     check.add_argument("--tolerances", choices=OURS, default="trace",
@@ -24,6 +26,12 @@ def register(commands) -> dict:
                        help="reference: exact float64 intersector (default) or trace")
     check.add_argument("--sample", type=a.whole_number(1, "--sample", 10_000_000), default=crosscheck.DEFAULT_SAMPLE,
                        help=f"exact pixels to sample when W*H > {crosscheck.SAMPLE_ABOVE} (default {crosscheck.DEFAULT_SAMPLE})")
+    check.add_argument("--cameras", type=a.whole_number(1, "--cameras", 100_000),
+                       help="check every method on this many random cameras (eye at radius 2.2-8 in any direction, "
+                            "target within 0.2 of the origin, fov 15-80, sides 32-256 px, n 0..12; --n and --size "
+                            "fix those) and print the pass rate per method and n and the worst pixel of each failure")
+    check.add_argument("--seed", type=a.whole_number(0, "--seed", 2**32 - 1),
+                       help="with --cameras: the random seed that draws them (default 0)")
     check.add_argument("--out", type=a.out_dir, default=Path("out/check"), help="output folder (default out/check)")
 
     bound = commands.add_parser("de-bound", help="measure DE / true distance (must never exceed 1)")
@@ -44,7 +52,22 @@ def _png_writer(rgb):
     return lambda path: imsave(path, rgb, check_contrast=False)
 
 
+def _fill_scene_defaults(args) -> None:
+    """The scene flags left out (None) take the cross-check camera's values and n = 6."""
+    from scenes import default_camera
+
+    cam = default_camera()
+    for name, value in (("n", 6), ("eye", cam.eye), ("target", cam.target), ("fov", cam.fov)):
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+
+
 def cmd_check(args) -> int:
+    if args.cameras is not None:
+        return cmd_check_cameras(args)
+    if args.seed is not None:
+        raise a.UsageError("--seed draws the cameras of --cameras K: pass --cameras too, or leave --seed out")
+    _fill_scene_defaults(args)
     if args.frame is not None:
         if args.against == "trace":
             raise a.UsageError("--frame is judged against the exact reference: leave out --against trace")
@@ -94,6 +117,94 @@ def cmd_check(args) -> int:
     write_outputs(args.out, files)
     print(f"wrote check.json and {len(files) - 1} maps to {args.out}", file=sys.stderr)
     return 0 if result["passed"] else 1
+
+
+def cmd_check_cameras(args) -> int:
+    """``check --cameras K [--seed S]``: every method on K random cameras; exit 1 when any fails."""
+    from ..bench import camera_sweep
+
+    given = [f"--{name}" for name in ("eye", "target", "fov") if getattr(args, name) is not None]
+    if given:
+        raise a.UsageError(f"--cameras draws each camera's eye, target and fov: leave out {' and '.join(given)} "
+                           "(--n and --size fix the level and the image)")
+    if args.frame is not None or args.against != "exact":
+        raise a.UsageError("--cameras judges our renderers against the exact reference: leave out "
+                           + ("--frame" if args.frame is not None else "--against trace"))
+    seed = 0 if args.seed is None else args.seed
+    a.check_writable(args.out)
+    probe = a.scene_from_args(_with_scene_defaults(args))  # the size and the settings, refused before any work
+    settings = a.settings_from_args(args)
+    if args.n is not None:
+        a.check_feasible(probe, OURS, settings)
+
+    def progress(index, record, seconds):
+        s = record["scene"]
+        verdicts = ", ".join(f"{m} {_word(r)}" for m, r in record["methods"].items())
+        print(f" camera {index + 1}/{args.cameras}: n={s['n']} {s['size'][0]}x{s['size'][1]}: "
+              f"{verdicts if record['judged'] else 'nothing on screen, not judged'} ({seconds:.1f} s)",
+              file=sys.stderr, flush=True)
+
+    record = camera_sweep.sweep(args.cameras, seed, OURS, settings, n=args.n, size=args.size,
+                                sample=args.sample, progress=progress)
+    _print_sweep(record, _settings_flags(args))
+    write_outputs(args.out, {"cameras.json": lambda p: p.write_text(json_text(record))})
+    print(f"wrote cameras.json to {args.out}", file=sys.stderr)
+    return 0 if record["passed"] else 1
+
+
+def _with_scene_defaults(args):
+    """A copy of ``args`` with the scene flags a sweep draws filled in, to validate the others with."""
+    import argparse
+
+    probe = argparse.Namespace(**vars(args))
+    _fill_scene_defaults(probe)
+    return probe
+
+
+# The settings flags of add_scene_arguments, repeated in a failing camera's rerun command.
+_SETTINGS_FLAGS = ("eps", "max_steps", "step_factor", "precision", "shape", "stepping", "fixed_step", "de", "near",
+                   "depth_format")
+
+
+def _settings_flags(args) -> str:
+    return "".join(f" --{name.replace('_', '-')} {getattr(args, name)}" for name in _SETTINGS_FLAGS
+                   if getattr(args, name, None) is not None)
+
+
+def _word(result: dict) -> str:
+    return "not run" if "not_run" in result else ("PASS" if result["passed"] else "FAIL")
+
+
+def _print_sweep(record: dict, flags: str = "") -> None:
+    print(f"{record['count']} random cameras, seed {record['seed']}: {record['distribution']}"
+          + (f" ({record['redrawn_degenerate']} degenerate draws drawn again)" if record["redrawn_degenerate"] else ""))
+    rates = record["rates"]
+    rows = [{"method": m, "passed": r["passed"], "cameras": r["cameras"],
+             "rate_%": 100.0 * r["passed"] / r["cameras"] if r["cameras"] else float("nan")} for m, r in rates.items()]
+    print_table(rows)
+    levels = sorted({n for r in rates.values() for n in r["by_n"]})
+    print_table([{"n": n, **{m: f"{r['by_n'][n]['passed']}/{r['by_n'][n]['cameras']}" if n in r["by_n"] else "-"
+                             for m, r in rates.items()}} for n in levels])
+    for camera in record["cameras"]:
+        s = camera["scene"]
+        where = (f"camera {camera['camera']} (n={s['n']}, {s['size'][0]}x{s['size'][1]}, "
+                 f"eye {','.join(f'{v:.6g}' for v in s['eye'])}, target {','.join(f'{v:.6g}' for v in s['target'])}, "
+                 f"fov {s['fov']:.6g})")
+        if not camera["judged"]:
+            print(f"NOT JUDGED {where}: the exact reference sees nothing")
+        for method, result in camera["methods"].items():
+            if "not_run" in result:
+                print(f"NOT RUN {where} {method}: {result['not_run']}")
+            for worst in result.get("worst", []):
+                pixel = "" if worst["pixel"] is None else f" pixel (row {worst['pixel'][0]}, col {worst['pixel'][1]})"
+                print(f"FAIL {where} {method}{pixel} {worst['kind']}: {worst['text']}")
+        if any(r.get("passed") is False for r in camera["methods"].values()):
+            print(f"  rerun it: python -m compare check --n {s['n']} --size {s['size'][0]}x{s['size'][1]} "
+                  f"--eye={','.join(repr(v) for v in s['eye'])} --target={','.join(repr(v) for v in s['target'])} "
+                  f"--fov {s['fov']!r}{flags}")
+    failed = sum(1 for c in record["cameras"] if c["judged"]
+                 for r in c["methods"].values() if r.get("passed") is False)
+    print("all cameras within tolerance" if record["passed"] else f"FAILED: {failed} frames")
 
 
 def cmd_de_bound(args) -> int:

@@ -9,7 +9,9 @@ import json
 import numpy as np
 import pytest
 
+from compare.checks import check
 from compare.cli import main
+from scenes import Camera, Scene
 
 BAD = [
     # the level, bounded before any arithmetic on it
@@ -30,6 +32,12 @@ BAD = [
     (["render", "--fov", "nan"], "--fov must be"),
     (["render", "--eye", "0,0,0", "--target", "0,0,0"], "eye equals target"),
     (["render", "--eye", "0,5,0"], "parallel to the up axis"),
+    (["render", "--fov", "1e-300"], "below float32's finest turn of a ray"),
+    (["render", "--fov", "5e-324"], "below float32's finest turn of a ray"),
+    (["render", "--method", "trace", "--size", "32x8000", "--fov", "0.05"], "pass a fov of at least"),
+    (["check", "--fov", "1e-300"], "below float32's finest turn of a ray"),
+    (["check", "--eye", "1,2,3", "--target", "1,2,3"], "eye equals target"),
+    (["check", "--eye", "1e-12,5,0"], "parallel to the up axis"),
     (["render", "--eye", "1,2"], "three numbers"),
     (["render", "--eye", "a,b,c"], "three numbers"),
     (["render", "--eye", "nan,1,1"], "three numbers"),
@@ -87,6 +95,17 @@ BAD = [
     (["check", "--frame", "{tmp}/bad_status.npz"], "status holds [5]"),
     (["check", "--frame", "{tmp}/ok.npz", "--size", "32x32"], "is 16x12 but --size is 32x32"),
     (["check", "--frame", "{tmp}/ok.npz", "--against", "trace"], "leave out --against trace"),
+    # check --cameras: random cameras of our renderers against exact
+    (["check", "--cameras", "0"], "--cameras must be from 1"),
+    (["check", "--cameras", "x"], "--cameras must be a whole number"),
+    (["check", "--cameras", "2", "--seed", "-1"], "--seed must be from 0"),
+    (["check", "--seed", "3"], "pass --cameras too"),
+    (["check", "--cameras", "2", "--eye", "1,2,3"], "leave out --eye"),
+    (["check", "--cameras", "2", "--fov", "30", "--target", "0,0,0"], "leave out --target and --fov"),
+    (["check", "--cameras", "2", "--frame", "{tmp}/ok.npz"], "leave out --frame"),
+    (["check", "--cameras", "2", "--against", "trace"], "leave out --against trace"),
+    (["check", "--cameras", "2", "--eps", "-1"], "--eps must be"),
+    (["check", "--cameras", "2", "--n", "30"], "GiB"),
     # de-bound
     (["de-bound", "--seed", "-1"], "--seed must be from 0"),
     (["de-bound", "--samples", "x"], "whole number"),
@@ -132,6 +151,37 @@ def _fixtures(tmp):
 
 def test_the_table_holds_at_least_forty_kinds():
     assert len(BAD) >= 40
+
+
+# The library's doors: each a ValueError that names what to pass.
+LIBRARY_BAD = [
+    ("camera fov as text", lambda: Camera(eye=(4, 1, 1), target=(0, 0, 0), fov="40"), "fov must be a number"),
+    ("camera fov 1e-300", lambda: Camera(eye=(4, 1, 1), target=(0, 0, 0), fov=1e-300), "finest turn of a ray"),
+    ("camera fov 5e-324", lambda: Camera(eye=(4, 1, 1), target=(0, 0, 0), fov=5e-324), "finest turn of a ray"),
+    ("camera eye on target", lambda: Camera(eye=(1, 2, 3), target=(1, 2, 3)), "eye equals target"),
+    ("camera along up", lambda: Camera(eye=(0, 4, 0), target=(0, -1, 0)), "parallel to the up axis"),
+    ("camera width as text", lambda: Camera(eye=(4, 1, 1), target=(0, 0, 0), width="600"), "width must be"),
+    ("check(None)", lambda: check(None, _frame(16, 12), _scene(16, 12)), "frame must be a renderers.Frame"),
+    ("check a None reference", lambda: check(_frame(16, 12), None, _scene(16, 12)), "reference must be"),
+    ("check another size", lambda: check(_frame(16, 12), _frame(16, 12), _scene(32, 32)),
+     "is 16x12 but the scene's camera is 32x32"),
+    ("check without a scene", lambda: check(_frame(16, 12), _frame(16, 12), None), "scene must be a scenes.Scene"),
+]
+
+
+def _scene(width, height):
+    return Scene(1, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), width=width, height=height))
+
+
+def _frame(width, height):
+    status = np.zeros((height, width), np.uint8)
+    return {"depth": np.full((height, width), np.inf, np.float32), "status": status}
+
+
+@pytest.mark.parametrize("call, words", [row[1:] for row in LIBRARY_BAD], ids=[row[0] for row in LIBRARY_BAD])
+def test_library_refuses_with_a_value_error_naming_the_fix(call, words):
+    with pytest.raises(ValueError, match=words):
+        call()
 
 
 @pytest.mark.parametrize("argv, words", BAD, ids=[" ".join(a) for a, _ in BAD])

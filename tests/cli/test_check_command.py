@@ -93,6 +93,40 @@ def test_large_image_is_sampled_with_wilson_interval(tmp_path, gl_context, capsy
     assert "ci95_hi_%" in printed and "sampled_px" in printed
 
 
+def test_cameras_sweep_prints_rates_and_writes_every_camera(tmp_path, gl_context, capsys):
+    out = tmp_path / "sweep"
+    code = main(["check", "--cameras", "3", "--seed", "5", "--n", "3", "--size", "40x32", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    record = json.loads((out / "cameras.json").read_text())
+    assert record["seed"] == 5 and record["count"] == 3 and len(record["cameras"]) == 3 and record["passed"] is True
+    eyes = {tuple(c["scene"]["eye"]) for c in record["cameras"]}
+    assert len(eyes) == 3  # three different cameras, each at the level and size given
+    assert all(c["scene"]["n"] == 3 and c["scene"]["size"] == [40, 32] for c in record["cameras"])
+    for method in ("raster", "trace", "march"):
+        assert record["rates"][method] == {"passed": 3, "cameras": 3, "by_n": {"3": {"passed": 3, "cameras": 3}}}
+    assert "rate_%" in printed and "all cameras within tolerance" in printed
+    again = tmp_path / "again"
+    assert main(["check", "--cameras", "3", "--seed", "5", "--n", "3", "--size", "40x32", "--out", str(again)]) == 0
+    assert json.loads((again / "cameras.json").read_text())["cameras"] == record["cameras"]  # the seed draws the same
+
+
+def test_cameras_sweep_fails_with_exit_1_and_the_worst_pixels(tmp_path, gl_context, capsys):
+    out = tmp_path / "sweep"
+    code = main(["check", "--cameras", "2", "--n", "4", "--size", "48x40", "--eps", "20", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 1
+    record = json.loads((out / "cameras.json").read_text())
+    assert record["passed"] is False and record["rates"]["march"]["passed"] == 0
+    assert record["rates"]["raster"]["passed"] == record["rates"]["trace"]["passed"] == 2
+    worst = record["cameras"][0]["methods"]["march"]["worst"]
+    assert worst and {w["kind"] for w in worst} <= {"status", "depth", "normal"}
+    status = [w for w in worst if w["kind"] == "status"]
+    assert status and float(status[0]["figure"]) > 0.03  # farther from any silhouette (inf: none within 2 px) than march resolves
+    assert "FAIL camera 0" in printed and "march pixel (row" in printed and "rerun it: python -m compare check" in printed
+    assert "FAILED: 2 frames" in printed
+
+
 def test_wilson_interval():
     assert wilson(0, 100)[0] == 0.0
     low, high = wilson(50, 100)
