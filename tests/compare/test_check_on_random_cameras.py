@@ -1,0 +1,119 @@
+"""On any camera of ``compare.cameras``' distribution, every method at its defaults passes ``check``,
+and each of the six spoiled frames (tests/compare/spoils.py) fails.
+
+Hypothesis draws the distribution's ten uniform numbers (and shrinks them
+when a camera fails). Two sets:
+
+* the fast set, in the default run: FAST_EXAMPLES cameras of the whole
+  distribution but small images (sides 32..FAST_SIDE[1]) and n 0..FAST_LEVELS[1];
+* the slow set, ``pytest -m slow tests/compare/test_check_on_random_cameras.py``:
+  SLOW_EXAMPLES cameras of the whole distribution (sides 32..256, n 0..12).
+
+Both draw the same examples on every run (derandomized), so a failure seen
+once is seen again. Cameras are handled deliberately where the property does
+not apply: a degenerate draw (the view along the up axis) is refused by
+``scenes.Camera`` and rejected (a test below holds that refusal); a camera
+whose exact reference sees nothing must make the check say that nothing was
+judged, never pass; a spoil that changes the frame by no more than the
+method's own tolerance anywhere (every pixel a hit already, when the object
+fills the image; a one-pixel shift along a face whose depth does not change
+that way, with no edge crossing it) is no spoil there and is skipped, noted; a method that cannot run the camera on this machine (a
+mesh past its memory) is skipped with ``check_feasible``'s reason noted.
+"""
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, note, reject, settings
+from hypothesis import strategies as st
+
+from compare.cameras import DRAWS, LEVELS, SIDE, scene_from_draws
+from compare.checks import check, tolerance
+from compare.tolerances import NORMAL_DEG
+from renderers import OURS, check_feasible, exact, render
+from renderers.meshes import MeshTooLarge
+from scenes import HIT, Camera
+
+from .spoils import WRONG
+
+FAST_EXAMPLES, FAST_SIDE, FAST_LEVELS = 20, (32, 64), (0, 7)
+SLOW_EXAMPLES = 300
+
+draws = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=DRAWS, max_size=DRAWS)
+_COMMON = dict(deadline=None, derandomize=True, database=None,
+               suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+
+
+def holds(numbers, levels, side) -> None:
+    """Every method passes on this camera and every spoiled frame of it fails."""
+    scene = scene_from_draws(numbers, levels=levels, side=side)
+    if scene is None:
+        reject()  # the view lies along the up axis: Camera refused it (test_a_degenerate_draw_is_refused)
+    cam = scene.camera
+    note(f"n={scene.n} {cam.width}x{cam.height} eye={cam.eye} target={cam.target} fov={cam.fov}")
+    reference = exact.render(scene)
+    for method in OURS:
+        try:
+            check_feasible(method, scene)
+        except MeshTooLarge as error:
+            note(f"{method} not run: {error}")
+            continue
+        frame = render(method, scene)
+        verdict = check(frame, reference, scene)
+        if not (reference.status == HIT).any():
+            assert not verdict["passed"] and any("not judged" in line for line in verdict["failures"])
+            continue
+        assert verdict["passed"], (method, verdict["failures"])
+        rule = tolerance(method, scene)
+        for wrong in WRONG:
+            arrays = wrong(frame, scene)
+            if not _tells_apart(arrays, frame, rule):
+                note(f"{wrong.__name__} leaves {method}'s frame within its own tolerance: no spoil here")
+                continue
+            spoiled = check(arrays, reference, scene, tolerances=method)
+            assert not spoiled["passed"], f"{wrong.__name__} of {method} passed"
+
+
+def _tells_apart(arrays, frame, rule) -> bool:
+    """Whether a spoil changed the frame by more than the method's own tolerance anywhere.
+
+    Where it did not (every pixel a hit already; a one-pixel shift along a
+    face whose depth does not change that way, with no edge crossing it) no
+    check can tell the spoiled frame from the real one, so there is nothing to fail.
+    """
+    status, depth, normal = arrays["status"], arrays["depth"].astype(np.float64), arrays["normal"].astype(np.float64)
+    if (status != frame.status).any():
+        return True
+    hit = frame.status == HIT
+    real = frame.depth.astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        if not (np.abs(depth - real) <= rule.depth_rel * real)[hit].all():
+            return True
+    unit = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
+    real_unit = frame.normal / np.maximum(np.linalg.norm(frame.normal, axis=-1, keepdims=True), 1e-30)
+    return bool((np.einsum("ijk,ijk->ij", unit, real_unit)[hit] < np.cos(np.radians(NORMAL_DEG))).any())
+
+
+@settings(max_examples=FAST_EXAMPLES, **_COMMON)
+@given(numbers=draws)
+def test_fast_cameras_pass_and_spoiled_frames_fail(gl_context, numbers):
+    holds(numbers, FAST_LEVELS, FAST_SIDE)
+
+
+@pytest.mark.slow
+@settings(max_examples=SLOW_EXAMPLES, **_COMMON)
+@given(numbers=draws)
+def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, numbers):
+    holds(numbers, LEVELS, SIDE)
+
+
+def test_a_degenerate_draw_is_refused():
+    # z = 1 puts the eye on the +y axis; targets jittered by 0 sit at the origin: the view is along up.
+    numbers = [1.0, 0.0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
+    assert scene_from_draws(numbers) is None
+    with pytest.raises(ValueError, match="parallel to the up axis"):
+        Camera(eye=(0.0, 5.1, 0.0), target=(0.0, 0.0, 0.0))
+
+
+def test_the_distribution_spans_its_ranges():
+    low, high = scene_from_draws([0.0] * DRAWS), scene_from_draws([1.0 - 1e-12] * DRAWS)
+    assert (low.n, low.camera.size, low.camera.fov) == (LEVELS[0], (SIDE[0], SIDE[0]), 15.0)
+    assert (high.n, high.camera.size) == (LEVELS[1], (SIDE[1], SIDE[1])) and high.camera.fov == pytest.approx(80.0)
