@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenes.sierpinski import FACE_CORNERS, FACE_NORMALS, VERTICES
+from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS, VERTICES
 
 from . import tolerances as tol
 
@@ -42,6 +42,8 @@ _MIN_VIEW_DEPTH = 1e-9
 _PAIRS = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
 _OTHERS = np.array([(2, 3), (1, 3), (1, 2), (0, 3), (0, 2), (0, 1)])
 _TRIPLES = np.array([(1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)])
+# Face k's edges: the pairs without corner k.
+_FACE_PAIRS = np.array([[i for i, pair in enumerate(_PAIRS) if k not in pair] for k in range(4)])
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,7 @@ class _ScreenView:
         f, r, u = camera.basis()
         self.axes = (f, r, u)
         self.angle_per_px = camera.pixel_angle * camera.axis_cosines()[rows, cols]  # the larger of the two directions
+        self.principal = np.array([(camera.width - 1) / 2.0, (camera.height - 1) / 2.0])  # where the view axis lands
 
     def project(self, owner, points):
         f, r, u = self.axes
@@ -99,6 +102,7 @@ class _RayView:
         self.frames = np.stack([d, e1, np.cross(d, e1)], axis=1)  # (P, 3, 3)
         self.centres = np.zeros((len(d), 2))
         self.angle_per_px = np.full(len(d), camera.pixel_angle)
+        self.principal = np.zeros(2)
 
     def project(self, owner, points):
         frame = self.frames[owner]  # (M, 3, 3)
@@ -115,38 +119,51 @@ def _cross(a, b):
 
 def _segment_distance(p, a, b):
     ab, ap = b - a, p - a
-    length2 = np.einsum("...i,...i->...", ab, ab)
-    s = np.clip(np.einsum("...i,...i->...", ap, ab) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    length2 = (ab * ab).sum(axis=-1)
+    s = np.clip((ap * ab).sum(axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
     return np.linalg.norm(ap - s[..., None] * ab, axis=-1)
 
 
-def triangle_signed_distance(p, a, b, c):
-    """Signed distance (pixels) from points ``p`` to triangles ``abc`` (..., 2): positive inside, either winding."""
-    d1, d2, d3 = _cross(b - a, p - a), _cross(c - b, p - b), _cross(a - c, p - c)
-    inside = ((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0))
-    edge = np.minimum(np.minimum(_segment_distance(p, a, b), _segment_distance(p, b, c)), _segment_distance(p, c, a))
-    return np.where(inside, edge, -edge)
+class _Outline:
+    """A projected tetrahedron about a point: its six corner-pair segments and which triangles hold the point.
+
+    Face k's triangle (corners other than k) is triple k; the hull is the
+    union of the four (so the point is inside when one holds it) and its edges
+    are the pairs with the other two corners on one side. Every edge of a face
+    or of the hull is one of the six segments, whose distances are computed once.
+    """
+
+    def __init__(self, p, corners):
+        a, b = corners[:, _PAIRS[:, 0]], corners[:, _PAIRS[:, 1]]  # (M, 6, 2)
+        self.segment = _segment_distance(p[:, None, :], a, b)  # (M, 6)
+        side = [_cross(b - a, corners[:, _OTHERS[:, k]] - a) for k in (0, 1)]
+        self.on_hull = (side[0] * side[1]) >= 0
+        inside = []
+        for triple in _TRIPLES:
+            u, v, w = (corners[:, i] for i in triple)
+            d1, d2, d3 = _cross(v - u, p - u), _cross(w - v, p - v), _cross(u - w, p - w)
+            inside.append(((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0)))
+        self.in_face = np.stack(inside, axis=1)  # (M, 4)
+
+    def hull(self):
+        """Signed distance to the hull's boundary: positive inside."""
+        inside = self.in_face.any(axis=1)
+        along = np.where(self.on_hull, self.segment, np.inf).min(axis=1)
+        return np.where(inside, along, -self.segment.min(axis=1))  # outside, the nearest segment is a hull edge
+
+    def face(self, k: int):
+        """Signed distance to face k's triangle: positive inside."""
+        edge = self.segment[:, _FACE_PAIRS[k]].min(axis=1)
+        return np.where(self.in_face[:, k], edge, -edge)
 
 
 def hull_signed_distance(p, corners):
-    """Signed distance from ``p`` (M, 2) to the convex hull of four points ``corners`` (M, 4, 2): positive inside.
-
-    The hull is the union of the four triangles of three corners (so a point is
-    inside when one holds it); its edges are the corner pairs with the other
-    two corners on one side.
-    """
-    tri = np.stack([triangle_signed_distance(p, *(corners[:, i] for i in triple)) for triple in _TRIPLES])
-    inside = (tri >= 0).any(axis=0)
-    outside_distance = -tri.max(axis=0)  # distance to the nearest triangle when inside none
-    a, b = corners[:, _PAIRS[:, 0]], corners[:, _PAIRS[:, 1]]  # (M, 6, 2)
-    side = [_cross(b - a, corners[:, _OTHERS[:, k]] - a) for k in (0, 1)]
-    on_hull = (side[0] * side[1]) >= 0
-    along = np.where(on_hull, _segment_distance(p[:, None, :], a, b), np.inf).min(axis=1)
-    return np.where(inside, along, -outside_distance)
+    """Signed distance from ``p`` (M, 2) to the convex hull of four points ``corners`` (M, 4, 2): positive inside."""
+    return _Outline(p, corners).hull()
 
 
 def near_tetrahedra(scene, view, radius):
-    """Level-n tetrahedra whose projection passes within ``radius`` pixels of each centre.
+    """Level-n tetrahedra whose projection may pass within ``radius`` pixels of each centre (a superset).
 
     Parameters
     ----------
@@ -163,18 +180,26 @@ def near_tetrahedra(scene, view, radius):
         Its corners, corner k playing the role of ``VERTICES[k]`` (exact dyadic values).
     """
     owner = np.arange(len(view.centres))
-    offset = np.zeros((len(owner), 3))
+    centre = np.zeros((len(owner), 3))
+    pixel_angle = view.camera.pixel_angle
     for level in range(scene.n + 1):
-        corners = offset[:, None, :] + np.ldexp(VERTICES, -level)[None]
-        flat, z = view.project(owner, corners)
-        unprojectable = (z <= _MIN_VIEW_DEPTH).any(axis=1)
-        keep = unprojectable | (hull_signed_distance(view.centres[owner], flat) >= -radius[owner])
-        owner, offset = owner[keep], offset[keep]
+        # A node lies in its circumsphere (radius rho about its centre), whose
+        # image lies within rho sqrt(2 + x^2 + y^2) / (z - rho) of the centre's
+        # image (x, y on the image plane, z its depth): a cheap superset of its
+        # projection, enough to prune by. The leaves' exact outlines are the caller's.
+        rho = CIRCUMRADIUS * np.ldexp(1.0, -level)
+        flat, z = view.project(owner, centre[:, None, :])
+        flat, z = flat[:, 0], z[:, 0]
+        image = (flat - view.principal) * pixel_angle
+        reach = rho * np.sqrt(2.0 + (image * image).sum(axis=1)) / np.maximum(z - rho, _MIN_VIEW_DEPTH) / pixel_angle
+        near = np.linalg.norm(flat - view.centres[owner], axis=1) <= reach + radius[owner]
+        keep = (z - rho <= _MIN_VIEW_DEPTH) | near
+        owner, centre = owner[keep], centre[keep]
         if level == scene.n:
-            return owner, offset[:, None, :] + np.ldexp(VERTICES, -level)[None]
-        # Child i is its parent halved about corner i: offset + 2**-level * VERTICES[i] / 2.
+            return owner, centre[:, None, :] + np.ldexp(VERTICES, -level)[None]
+        # Child i is its parent halved about corner i: centre + 2**-level * VERTICES[i] / 2.
         owner = np.repeat(owner, 4)
-        offset = (offset[:, None, :] + np.ldexp(VERTICES, -level - 1)[None]).reshape(-1, 3)
+        centre = (centre[:, None, :] + np.ldexp(VERTICES, -level - 1)[None]).reshape(-1, 3)
     raise AssertionError("unreachable")
 
 
@@ -211,8 +236,8 @@ def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool
     leave = np.where(along > 0, t_face, np.inf).min(axis=1)
     entered = (enter <= leave) & (leave > 0)
 
-    silhouette = np.where(exact_only, np.where(entered, np.inf, -np.inf),
-                          hull_signed_distance(centres[owner], np.where(exact_only[:, None, None], 0.0, flat)))
+    outline = _Outline(centres[owner], np.where(exact_only[:, None, None], 0.0, flat))
+    silhouette = np.where(exact_only, np.where(entered, np.inf, -np.inf), outline.hull())
     sure = silhouette > margin
     maybe = ~sure & (silhouette >= -margin)
     cos = np.abs(along)
@@ -226,8 +251,7 @@ def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool
     first, second = _two_smallest(owner, front_of, count)
     blocker = np.where(front_of == first[owner], second[owner], first[owner])  # another tetrahedron's
 
-    face_distance = np.stack([triangle_signed_distance(centres[owner], *(flat[:, c] for c in FACE_CORNERS[k]))
-                              for k in range(4)], axis=1)  # (M, 4)
+    face_distance = np.stack([outline.face(k) for k in range(4)], axis=1)  # (M, 4)
     face_distance = np.where(exact_only[:, None], np.where(front, np.inf, -np.inf), face_distance)
     shown = (sure | maybe)[:, None] & (face_distance >= -margin[:, None]) & (t_face > 0) & np.isfinite(t_face)
     if back_faces:
