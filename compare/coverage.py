@@ -15,9 +15,11 @@ than ``edge_px`` (*sure*: the method covers it too), within ``edge_px`` of it
 
 * nothing, when no tetrahedron is sure;
 * face F of tetrahedron A, when A is sure or maybe, the centre lies within
-  ``edge_px`` of F's projected triangle, and no sure tetrahedron lies wholly in
-  front of F at the centre (depths compared with each face's slack: the depth
-  tolerance plus how far a shift of ``edge_px`` moves the face along the ray).
+  ``edge_px`` of F's projected triangle, F faces the eye (or is seen so nearly
+  edge-on that moving its corners by ``edge_px`` can turn its winding), and no
+  sure tetrahedron lies wholly in front of F at the centre (depths compared
+  with each face's slack: the depth tolerance plus how far a shift of
+  ``edge_px`` moves the face along the ray).
 
 A frame's pixel is explained when what it shows is one of these. Every
 tetrahedron is found by descending the hierarchy (a child lies inside its
@@ -144,6 +146,14 @@ class _Outline:
             d1, d2, d3 = _cross(v - u, p - u), _cross(w - v, p - v), _cross(u - w, p - w)
             inside.append(((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0)))
         self.in_face = np.stack(inside, axis=1)  # (M, 4)
+        # Face k's smallest height: twice its area over its longest edge.
+        heights = []
+        for triple in _TRIPLES:
+            u, v, w = (corners[:, i] for i in triple)
+            longest = np.max([np.linalg.norm(v - u, axis=-1), np.linalg.norm(w - v, axis=-1),
+                              np.linalg.norm(u - w, axis=-1)], axis=0)
+            heights.append(np.abs(_cross(v - u, w - u)) / np.where(longest > 0, longest, 1.0))
+        self.height = np.stack(heights, axis=1)  # (M, 4)
 
     def hull(self):
         """Signed distance to the hull's boundary: positive inside."""
@@ -254,10 +264,13 @@ def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool
     face_distance = np.stack([outline.face(k) for k in range(4)], axis=1)  # (M, 4)
     face_distance = np.where(exact_only[:, None], np.where(front, np.inf, -np.inf), face_distance)
     shown = (sure | maybe)[:, None] & (face_distance >= -margin[:, None]) & (t_face > 0) & np.isfinite(t_face)
+    # A face seen so nearly edge-on that moving its corners by ``margin`` can
+    # turn its winding may be drawn as a front face (measured: raster drew a
+    # back face 0.16 degrees from edge-on, snapped to front).
+    facing = front | (outline.height <= 2.0 * margin[:, None])
     if back_faces:
-        shown &= front | (np.abs(silhouette) <= margin)[:, None]
-    else:
-        shown &= front
+        facing |= (np.abs(silhouette) <= margin)[:, None]
+    shown &= facing
     shown &= blocker[:, None] >= t_face - slack
     m, k = np.nonzero(shown)
     nothing = np.ones(count, dtype=bool)
