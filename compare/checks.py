@@ -4,7 +4,10 @@ Used by the tests and by ``python -m compare check``: one verdict, with the
 numbers behind it and the maps that show where. Nothing is judged by a blanket
 threshold: every pixel either agrees within the method's stated tolerance or
 is explained, pixel by pixel, by an edge closer to its centre than the method
-resolves, checked with exact float64 rays and the exact distance to the solid.
+resolves, checked with exact float64 rays and the exact distance to the solid:
+for the mesh methods by what each tetrahedron may cover (``compare.coverage``),
+for march by its eps cone, its hit slack and its step budget. Why each model
+is what it is: ``compare/CHECK_DIAGNOSIS.md``.
 """
 from __future__ import annotations
 
@@ -127,11 +130,10 @@ def _jittered(scene, rows, cols, edge_px: float):
     in a ring about it: (t, normal, status) stacked on axis 0."""
     from renderers import exact
 
+    from .coverage import across
+
     d = scene.camera.directions(rows, cols)
-    helper = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    e1 = np.cross(d, helper)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(d, e1)
+    e1, e2 = across(d)
     turn = np.tan(edge_px * scene.camera.pixel_angle)
     eye = np.broadcast_to(np.asarray(scene.camera.eye), d.shape)
     found = []

@@ -65,6 +65,14 @@ class Candidates:
     nothing: np.ndarray
 
 
+def across(d):
+    """Two unit vectors perpendicular to each unit direction ``d`` (N, 3) and to each other."""
+    helper = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return e1, np.cross(d, e1)
+
+
 class _ScreenView:
     """Positions on the image plane, in pixels: pixel (i, j)'s centre at (j, i). Raster's view (GL snaps here)."""
 
@@ -98,10 +106,7 @@ class _RayView:
     def __init__(self, camera, rows, cols):
         self.camera = camera
         d = camera.directions(rows, cols)
-        helper = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        e1 = np.cross(d, helper)
-        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-        self.frames = np.stack([d, e1, np.cross(d, e1)], axis=1)  # (P, 3, 3)
+        self.frames = np.stack([d, *across(d)], axis=1)  # (P, 3, 3)
         self.centres = np.zeros((len(d), 2))
         self.angle_per_px = np.full(len(d), camera.pixel_angle)
         self.principal = np.zeros(2)
@@ -119,7 +124,8 @@ def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _segment_distance(p, a, b):
+def segment_distance(p, a, b):
+    """Distance from points ``p`` to segments ``ab`` (..., D), any dimension D."""
     ab, ap = b - a, p - a
     length2 = (ab * ab).sum(axis=-1)
     s = np.clip((ap * ab).sum(axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
@@ -137,7 +143,7 @@ class _Outline:
 
     def __init__(self, p, corners):
         a, b = corners[:, _PAIRS[:, 0]], corners[:, _PAIRS[:, 1]]  # (M, 6, 2)
-        self.segment = _segment_distance(p[:, None, :], a, b)  # (M, 6)
+        self.segment = segment_distance(p[:, None, :], a, b)  # (M, 6)
         side = [_cross(b - a, corners[:, _OTHERS[:, k]] - a) for k in (0, 1)]
         self.on_hull = (side[0] * side[1]) >= 0
         inside = []

@@ -13,11 +13,7 @@ import numpy as np
 from scenes.de import sd_tetra_exact
 from scenes.sierpinski import FACE_CORNERS, VERTICES, check_level
 
-
-def _segment_distance(p, a, b):
-    ab, ap = b - a, p - a
-    s = np.clip(np.einsum("...i,...i->...", ap, ab) / np.einsum("...i,...i->...", ab, ab), 0.0, 1.0)
-    return np.linalg.norm(ap - s[..., None] * ab, axis=-1)
+from .coverage import segment_distance
 
 
 def triangle_distance(p, a, b, c):
@@ -29,7 +25,7 @@ def triangle_distance(p, a, b, c):
     inside = np.ones(height.shape, dtype=bool)
     for u, v in ((a, b), (b, c), (c, a)):
         inside &= np.einsum("...i,...i->...", np.cross(v - u, foot - u), normal) >= 0
-    edges = np.minimum(np.minimum(_segment_distance(p, a, b), _segment_distance(p, b, c)), _segment_distance(p, c, a))
+    edges = np.minimum(np.minimum(segment_distance(p, a, b), segment_distance(p, b, c)), segment_distance(p, c, a))
     return np.where(inside, np.abs(height), edges)
 
 
