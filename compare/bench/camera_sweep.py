@@ -82,17 +82,18 @@ def sweep(count: int, seed: int, methods=OURS, settings=None, n=None, size=None,
           progress=None) -> dict:
     """Check ``methods`` on ``count`` random cameras drawn with ``seed``; ``n`` and ``size`` fix those instead.
 
-    ``progress(index, record, seconds)`` is called after each camera. Returns
-    the JSON-ready record: the distribution, every camera's results, the rates.
+    ``progress(number, record, seconds)`` is called after each camera (numbered
+    from 1, as in the record). Returns the JSON-ready record: the distribution,
+    every camera's results, the rates.
     """
     levels = cameras.LEVELS if n is None else (n, n)
     scenes, redrawn = draw(count, seed, levels=levels, size=size)
     records = []
-    for index, scene in enumerate(scenes):
+    for number, scene in enumerate(scenes, start=1):
         start = time.perf_counter()
-        records.append({"camera": index, **check_camera(scene, methods, settings, sample)})
+        records.append({"camera": number, **check_camera(scene, methods, settings, sample)})
         if progress:
-            progress(index, records[-1], time.perf_counter() - start)
+            progress(number, records[-1], time.perf_counter() - start)
     return {"seed": seed, "count": count, "redrawn_degenerate": redrawn,
             "distribution": cameras.describe(levels=levels) + ("" if size is None else f"; size fixed at {size[0]}x{size[1]}"),
             "settings": settings or {}, "cameras": records, "rates": rates(records, methods),

@@ -137,10 +137,10 @@ def cmd_check_cameras(args) -> int:
     if args.n is not None:
         a.check_feasible(probe, OURS, settings)
 
-    def progress(index, record, seconds):
+    def progress(number, record, seconds):
         s = record["scene"]
         verdicts = ", ".join(f"{m} {_word(r)}" for m, r in record["methods"].items())
-        print(f" camera {index + 1}/{args.cameras}: n={s['n']} {s['size'][0]}x{s['size'][1]}: "
+        print(f" camera {number}/{args.cameras}: n={s['n']} {s['size'][0]}x{s['size'][1]}: "
               f"{verdicts if record['judged'] else 'nothing on screen, not judged'} ({seconds:.1f} s)",
               file=sys.stderr, flush=True)
 

@@ -119,11 +119,12 @@ def test_cameras_sweep_fails_with_exit_1_and_the_worst_pixels(tmp_path, gl_conte
     record = json.loads((out / "cameras.json").read_text())
     assert record["passed"] is False and record["rates"]["march"]["passed"] == 0
     assert record["rates"]["raster"]["passed"] == record["rates"]["trace"]["passed"] == 2
+    assert [c["camera"] for c in record["cameras"]] == [1, 2]
     worst = record["cameras"][0]["methods"]["march"]["worst"]
     assert worst and {w["kind"] for w in worst} <= {"status", "depth", "normal"}
     status = [w for w in worst if w["kind"] == "status"]
     assert status and float(status[0]["figure"]) > 0.03  # farther from any silhouette (inf: none within 2 px) than march resolves
-    assert "FAIL camera 0" in printed and "march pixel (row" in printed and "rerun it: python -m compare check" in printed
+    assert "FAIL camera 1 " in printed and "march pixel (row" in printed and "rerun it: python -m compare check" in printed
     assert "FAILED: 2 frames" in printed
 
 
