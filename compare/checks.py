@@ -436,7 +436,16 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
         ``status`` gains ``explained_subpixel`` and ``unexplained``,
         ``depth_judged`` counts ``same_surface``, ``subpixel_edge`` and
         ``unexplained`` pixels where both hit with the depth error on the
-        first, ``normal_judged`` likewise) and ``maps``.
+        first, ``normal_judged`` likewise; ``tolerance`` the resolution held
+        to and where it comes from) and ``maps`` (``status_unexplained``,
+        ``depth_unexplained``, ``depth_rel``, ``normal_unexplained``, ...).
+
+    Raises
+    ------
+    ValueError
+        When ``frame`` or ``reference`` is neither a Frame nor a dict of
+        arrays, when either's size is not the scene camera's, or when
+        ``scene`` is not a ``scenes.Scene``.
     """
     from scenes import Scene
 
