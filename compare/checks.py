@@ -28,7 +28,9 @@ class Tolerance:
     ``edge_px`` is how far off float64 the method may place an edge: on the
     image plane in pixels when ``screen`` (raster's sub-pixel grid), else as
     an angle about the centre ray in pixel angles (a float32 ray, march's eps
-    cone). ``source`` says where the figure comes from.
+    cone). ``source`` says where the figure comes from. ``vertex_px``:
+    raster's float32 corner positions, before snapping, from which its depth
+    is set up.
     """
 
     method: str
@@ -36,6 +38,7 @@ class Tolerance:
     edge_px: float
     screen: bool = False
     source: str = ""
+    vertex_px: float = 0.0
 
     @property
     def coverage(self) -> bool:
@@ -109,9 +112,11 @@ def tolerance(method: str, scene) -> Tolerance:
                          source=f"{tol.MARCH_HIT_SLACK:g} x the default eps ({tol.MARCH_EPS_PX:g} pixel footprints)")
     if method == "raster":
         bits, source = subpixel_bits()
-        edge = np.sqrt(2.0) * (2.0 ** -(bits + 1) + raster_transform_px(scene))
+        transform = raster_transform_px(scene)
+        edge = np.sqrt(2.0) * (2.0 ** -(bits + 1) + transform)
         return Tolerance("raster", tol.RASTER_DEPTH_REL, float(edge), screen=True,
-                         source=f"{source} = {bits}: snapped to 1/{2**bits} px, plus float32 transform rounding")
+                         source=f"{source} = {bits}: snapped to 1/{2**bits} px, plus float32 transform rounding",
+                         vertex_px=float(np.sqrt(2.0) * transform))
     return Tolerance(method, tol.TRACE_DEPTH_REL, trace_turn_px(scene),
                      source=f"float32 rays: {tol.TRACE_RAY_ROUNDINGS} roundings of u (1 + |eye| / t)")
 
@@ -172,8 +177,9 @@ def explain_status(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -
       turned ``edge_px`` pixel angles off the centre misses too: an edge
       passes that close, or
     * the frame ran out of steps (unresolved, its steps the default budget)
-      where the exact ray meets its face so nearly edge-on that the march
-      may need more (:func:`may_run_out_of_steps`).
+      where the ray runs so long so near a surface (grazing a face, or
+      passing just outside eps of one) that the march may need more
+      (:func:`may_run_out_of_steps`).
     """
     explained = np.zeros_like(candidates)
     rows, cols = np.nonzero(candidates)
@@ -202,26 +208,45 @@ def explain_status(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -
 
 
 def may_run_out_of_steps(scene, rows, cols) -> np.ndarray:
-    """Whether the march at its defaults may spend its step budget before the exact first face of each ray.
+    """Whether the march at its defaults may spend its step budget before it reaches a surface, for each ray.
 
-    See ``tolerances.MARCH_MAX_STEPS``: a face met this close to edge-on is
-    approached by steps that shrink the distance to it by as little as
-    ``relax sin(a) / MARCH_HIT_SLACK`` each.
+    See ``tolerances.MARCH_MAX_STEPS``. The march moves at most relax x DE a
+    step and its DE may under-estimate the distance MARCH_HIT_SLACK-fold, so
+    it may take MARCH_HIT_SLACK / relax times the steps of a sphere trace with
+    the exact distance (``scenes.exact.distance``), from where its bound
+    starts the ray (the level-0 hull pushed out by twice the hit threshold at
+    the sphere's far side, as march.frag does) to where the exact distance
+    falls below the hit threshold (there the march hits, whatever its DE). A
+    ray still short of that after MARCH_MAX_STEPS x relax / MARCH_HIT_SLACK
+    exact steps is one the march may not finish.
     """
-    from renderers import exact
-    from scenes.sierpinski import CIRCUMRADIUS
+    from renderers.march import SPHERE_MARGIN
+    from scenes import exact as exact_distance
+    from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS
 
     cam = scene.camera
-    t, normal, _, d = _exact_rays(scene, rows, cols)
-    eye = np.broadcast_to(np.asarray(cam.eye), d.shape)
-    hull_t, _, _, _ = exact.intersect(eye, d, 0)  # where the ray enters the level-0 hull
-    sin = np.maximum(np.abs(np.einsum("ij,ij->i", d, normal)), 1e-300)
-    threshold = tol.MARCH_EPS_PX * cam.pixel_angle * t
-    # The march's bound is that hull pushed out by twice the hit threshold at the far side of the object.
-    margin = 2.0 * tol.MARCH_EPS_PX * cam.pixel_angle * (np.linalg.norm(cam.eye) + CIRCUMRADIUS)
-    start = np.maximum((t - hull_t) * sin + margin, threshold)
-    steps = tol.MARCH_HIT_SLACK * np.log(start / threshold) / (tol.MARCH_RELAX * sin)
-    return steps >= tol.MARCH_MAX_STEPS
+    d = cam.directions(rows, cols)
+    eye = np.asarray(cam.eye)
+    threshold = tol.MARCH_EPS_PX * cam.pixel_angle  # per unit of t
+    radius = CIRCUMRADIUS * SPHERE_MARGIN
+    b = d @ eye
+    root = np.sqrt(np.maximum(b * b - (eye @ eye - radius * radius), 0.0))
+    t_exit = -b + root
+    push = 2.0 * threshold * t_exit + 1e-6 * (np.linalg.norm(eye) + radius)
+    along = d @ FACE_NORMALS.T
+    room = 1.0 / np.sqrt(3.0) + push[:, None] - eye @ FACE_NORMALS.T  # face k of the pushed-out hull: n_k . p <= 1/sqrt(3) + push
+    entry = np.where(along < 0, room / np.where(along < 0, along, -1.0), -np.inf).max(axis=1)
+    t = np.maximum(np.maximum(entry, -b - root), 0.0)
+    going = np.ones(len(t), dtype=bool)
+    for _ in range(int(np.ceil(tol.MARCH_MAX_STEPS * tol.MARCH_RELAX / tol.MARCH_HIT_SLACK))):
+        at = np.flatnonzero(going)
+        if not len(at):
+            break
+        dist = exact_distance.distance(eye + t[at, None] * d[at], scene.n)
+        done = (dist < threshold * t[at]) | (t[at] > t_exit[at])
+        going[at[done]] = False
+        t[at[~done]] += dist[~done]
+    return going
 
 
 def explain_depth(frame, scene, candidates: np.ndarray, tolerance: Tolerance) -> np.ndarray:
@@ -409,7 +434,7 @@ def _explain(kind: str, frame, scene, candidates: np.ndarray, rule: Tolerance) -
     if len(rows):
         back_faces = not frame.stats.get("culled", False)  # raster culls them wherever that changes nothing
         explained[rows, cols] = coverage.explained(frame, scene, rows, cols, rule.edge_px, rule.depth_rel,
-                                                   rule.screen, back_faces)
+                                                   rule.screen, back_faces, rule.vertex_px)
     return explained
 
 

@@ -18,8 +18,7 @@ than ``edge_px`` (*sure*: the method covers it too), within ``edge_px`` of it
   ``edge_px`` of F's projected triangle, F faces the eye (or is seen so nearly
   edge-on that moving its corners by ``edge_px`` can turn its winding), and no
   sure tetrahedron lies wholly in front of F at the centre (depths compared
-  with each face's slack: the depth tolerance plus how far a shift of
-  ``edge_px`` moves the face along the ray).
+  over the range each face may show: see :func:`_depth_range`).
 
 A frame's pixel is explained when what it shows is one of these. Every
 tetrahedron is found by descending the hierarchy (a child lies inside its
@@ -53,15 +52,16 @@ class Candidates:
     """Faces a method may show at the pixels asked about, one row per (pixel, face).
 
     ``pixel`` indexes the pixels asked about; ``t`` is the face plane's
-    distance along the centre ray, ``normal`` its outward normal, ``slack``
-    how far the shown depth may lie from ``t``. ``nothing`` (one per pixel)
-    says whether the method may show nothing there.
+    distance along the centre ray, ``normal`` its outward normal, ``low`` and
+    ``high`` the depths the method may show for it. ``nothing`` (one per
+    pixel) says whether the method may show nothing there.
     """
 
     pixel: np.ndarray
     t: np.ndarray
     normal: np.ndarray
-    slack: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
     nothing: np.ndarray
 
 
@@ -220,14 +220,16 @@ def near_tetrahedra(scene, view, radius):
 
 
 def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool,
-               back_faces: bool = True) -> Candidates:
+               back_faces: bool = True, vertex_px: float = 0.0) -> Candidates:
     """The faces a method placing edges within ``edge_px`` pixels may show at pixels (rows, cols).
 
     ``screen``: ``edge_px`` is a distance on the image plane (raster's
     sub-pixel grid); otherwise an angle about the centre ray, in pixel angles
     (a float32 ray's rounding). ``back_faces``: whether the method draws back
     faces at all (raster culls them; at a silhouette a float32 ray may meet
-    the back face that shares the silhouette edge).
+    the back face that shares the silhouette edge). ``vertex_px``: how far
+    raster's float32 corners may lie off before snapping (its depth is set up
+    from them).
     """
     camera = scene.camera
     rows, cols = np.asarray(rows), np.asarray(cols)
@@ -256,20 +258,18 @@ def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool
     silhouette = np.where(exact_only, np.where(entered, np.inf, -np.inf), outline.hull())
     sure = silhouette > margin
     maybe = ~sure & (silhouette >= -margin)
-    cos = np.abs(along)
-    # Moving an edge by ``margin`` turns the ray by up to this angle, which slides a face's hit along it by t / cos.
-    turn = (margin * view.angle_per_px[owner])[:, None]
-    slack = np.abs(t_face) * (depth_rel + turn / np.maximum(cos, tol.GRAZING_COS_FLOOR))
+    low, high = _depth_range(camera, screen, corners, flat, centres[owner], d, along, ahead, vertex_px, margin,
+                             depth_rel)
 
-    # A sure tetrahedron blocks every face behind its entry (beyond both slacks).
+    # A sure tetrahedron blocks every face behind its entry (beyond both ranges).
     entry_face = np.argmax(np.where(along < 0, t_face, -np.inf), axis=1)
-    front_of = np.where(sure, enter + slack[np.arange(len(owner)), entry_face], np.inf)
+    front_of = np.where(sure, high[np.arange(len(owner)), entry_face], np.inf)
     first, second = _two_smallest(owner, front_of, count)
     blocker = np.where(front_of == first[owner], second[owner], first[owner])  # another tetrahedron's
 
     face_distance = np.stack([outline.face(k) for k in range(4)], axis=1)  # (M, 4)
     face_distance = np.where(exact_only[:, None], np.where(front, np.inf, -np.inf), face_distance)
-    shown = (sure | maybe)[:, None] & (face_distance >= -margin[:, None]) & (t_face > 0) & np.isfinite(t_face)
+    shown = (sure | maybe)[:, None] & (face_distance >= -margin[:, None]) & np.isfinite(low)
     # A face seen so nearly edge-on that moving its corners by ``margin`` can
     # turn its winding may be drawn as a front face (measured: raster drew a
     # back face 0.16 degrees from edge-on, snapped to front).
@@ -277,11 +277,59 @@ def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool
     if back_faces:
         facing |= (np.abs(silhouette) <= margin)[:, None]
     shown &= facing
-    shown &= blocker[:, None] >= t_face - slack
+    shown &= blocker[:, None] >= low
     m, k = np.nonzero(shown)
     nothing = np.ones(count, dtype=bool)
     nothing[owner[sure]] = False
-    return Candidates(pixel=owner[m], t=t_face[m, k], normal=FACE_NORMALS[k], slack=slack[m, k], nothing=nothing)
+    return Candidates(pixel=owner[m], t=t_face[m, k], normal=FACE_NORMALS[k], low=low[m, k], high=high[m, k],
+                      nothing=nothing)
+
+
+def _depth_range(camera, screen, corners, flat, centres, d, along, ahead, vertex_px, edge_px, depth_rel):
+    """The depths (along each centre ray) each face may show there, (M, 4) each: low and high (inf: any).
+
+    * raster (``screen``): GL decides coverage with snapped corners but sets
+      up the depth plane from their float32 positions (measured: the depth a
+      raster pixel shows is its face's plane at the centre, not the snapped
+      one's), interpolating window depth, an affine function of 1 / z (view
+      depth), and extrapolating it where the centre lies outside the
+      triangle. Corners off by up to ``vertex_px`` pixels change 1 / z at the
+      centre by at most sum |barycentric| x (its gradient on the image x
+      ``vertex_px`` + its own rounding, ``depth_rel``): a face seen nearly
+      edge-on (its plane passing near the eye) may show nearly any depth;
+    * float32 rays: a ray turned by up to ``edge_px`` pixel angles meets the
+      face's plane at D / (cos +- angle sin) (D the eye's distance to it), on
+      the face, so no farther than its farthest corner.
+    """
+    eye = np.asarray(camera.eye)
+    distance = np.abs(ahead)  # the eye's distance to each face's plane
+    others = ~np.eye(4, dtype=bool)  # face k's corners: all but k
+    if screen:
+        f, r, u = camera.basis()
+        axial = (d @ f)[:, None]  # view depth per unit of t
+        inverse = along / np.where(ahead != 0, ahead, -1e-300) / axial  # 1 / z of the face's plane at the centre
+        slope = camera.pixel_angle * np.hypot(FACE_NORMALS @ r, FACE_NORMALS @ u)[None, :] / np.maximum(distance, 1e-300)
+        largest = 1.0 / np.maximum((corners - eye) @ f, 1e-300)  # 1 / z of each corner, (M, 4)
+        spread = np.empty_like(inverse)
+        for k, (a, b, c) in enumerate(_TRIPLES):
+            pa_, pb, pc = flat[:, a], flat[:, b], flat[:, c]
+            area = _cross(pb - pa_, pc - pa_)
+            weights = [_cross(pb - centres, pc - centres), _cross(pc - centres, pa_ - centres),
+                       _cross(pa_ - centres, pb - centres)]
+            lebesgue = np.divide(np.abs(weights[0]) + np.abs(weights[1]) + np.abs(weights[2]), np.abs(area),
+                                 out=np.full_like(area, np.inf), where=area != 0)
+            spread[:, k] = lebesgue * (slope[:, k] * vertex_px + depth_rel * largest[:, others[k]].max(axis=1))
+        low = np.divide(1.0, (inverse + spread) * axial, out=np.full_like(inverse, np.inf), where=inverse + spread > 0)
+        high = np.divide(1.0, (inverse - spread) * axial, out=np.full_like(inverse, np.inf), where=inverse - spread > 0)
+        return low, high
+    angle = edge_px[:, None] * camera.pixel_angle
+    cos = np.abs(along)
+    sin = np.sqrt(np.maximum(0.0, 1.0 - cos * cos))
+    low = distance / (cos + angle * sin)
+    far = np.divide(distance, cos - angle * sin, out=np.full_like(cos, np.inf), where=cos > angle * sin)
+    reach = np.linalg.norm(corners - eye, axis=-1)  # (M, 4)
+    high = np.minimum(far, np.stack([reach[:, others[k]].max(axis=1) for k in range(4)], axis=1))
+    return low * (1.0 - depth_rel), high * (1.0 + depth_rel)
 
 
 def _two_smallest(group, value, groups):
@@ -296,12 +344,12 @@ def _two_smallest(group, value, groups):
 
 
 def explained(frame, scene, rows, cols, edge_px: float, depth_rel: float, screen: bool,
-              back_faces: bool = True) -> np.ndarray:
+              back_faces: bool = True, vertex_px: float = 0.0) -> np.ndarray:
     """Whether what ``frame`` shows at each pixel (rows, cols) is something the method may show there.
 
     A pixel that shows nothing (miss or unresolved) needs no sure tetrahedron;
-    a hit needs a candidate face whose depth lies within its slack of the
-    frame's and, when the frame has normals, whose normal is the frame's
+    a hit needs a candidate face whose depth range holds the frame's and,
+    when the frame has normals, whose normal is the frame's
     within ``tolerances.NORMAL_DEG``. A hit without a finite, non-negative
     depth is explained by nothing.
     """
@@ -310,14 +358,14 @@ def explained(frame, scene, rows, cols, edge_px: float, depth_rel: float, screen
     rows, cols = np.asarray(rows), np.asarray(cols)
     if len(rows) == 0:
         return np.zeros(0, dtype=bool)
-    found = candidates(scene, rows, cols, edge_px, depth_rel, screen, back_faces)
+    found = candidates(scene, rows, cols, edge_px, depth_rel, screen, back_faces, vertex_px)
     status = frame.status[rows, cols]
     depth = frame.depth[rows, cols].astype(np.float64)
     normal = frame.normal[rows, cols].astype(np.float64)
     has_normal = np.linalg.norm(normal, axis=1) > 0
     unit = normal / np.where(has_normal, np.linalg.norm(normal, axis=1), 1.0)[:, None]
     p = found.pixel
-    match = np.abs(depth[p] - found.t) <= found.slack
+    match = (found.low <= depth[p]) & (depth[p] <= found.high)
     agree = np.cos(np.radians(tol.NORMAL_DEG))
     match &= ~has_normal[p] | (np.einsum("ij,ij->i", unit[p], found.normal) >= agree)
     hit_ok = np.zeros(len(rows), dtype=bool)

@@ -80,26 +80,20 @@ TRACE_RAY_ROUNDINGS = 16
 #   tests/scenes/test_de.py), so a ray passing within 3 eps footprints of the
 #   solid may hit it: a cone of that half-angle about the centre ray, probed
 #   by JITTER_DIRECTIONS rays on its rim.
-# A face seen within ~0.6 degrees of edge-on is treated as seen at 0.6 degrees
-# when a sub-pixel shift is turned into a distance along the face.
-GRAZING_COS_FLOOR = 0.01
 MARCH_HIT_SLACK = 3.0
 JITTER_DIRECTIONS = 16
 # The hit threshold march is held to, in pixel footprints: its default. The
 # check judges against this, not against the frame's own eps, so a coarse eps
 # fails instead of excusing itself.
 MARCH_EPS_PX = _MARCH_DEFAULTS["eps"]
-# The march's step budget, held likewise to its defaults. Sphere tracing
-# toward a face met at angle a (sin a = |n.d|) moves the ray by at most relax
-# x DE a step, and the DE may under-estimate by MARCH_HIT_SLACK, so the
-# distance to the face can shrink by as little as relax sin a / MARCH_HIT_SLACK
-# a step: from D sin a + m (D: from the ray's entry into the level-0 hull to
-# the hit; m: march's bound lies that hull pushed out by twice the threshold at
-# the object's far side) to the hit threshold (eps footprints) may take up to
-# MARCH_HIT_SLACK ln(D sin a / threshold) / (relax sin a) steps. Where that
-# passes max_steps the march may run out of steps (UNRESOLVED) before the
-# face: measured at the 512 default, faces met 0.05-0.14 degrees from edge-on
-# (compare/CHECK_DIAGNOSIS.md).
+# The march's step budget, held likewise to its defaults. The march moves at
+# most relax x DE a step and the DE may under-estimate by MARCH_HIT_SLACK, so
+# it may take MARCH_HIT_SLACK / relax times the steps of a sphere trace with
+# the exact distance; where that passes max_steps before the exact distance
+# falls below the hit threshold, the march may run out of steps (UNRESOLVED):
+# measured at the 512 default on rays grazing a face 0.05-0.14 degrees from
+# edge-on, and on one running for 0.13 units 1-3 eps footprints outside a
+# surface (compare/CHECK_DIAGNOSIS.md).
 MARCH_MAX_STEPS = _MARCH_DEFAULTS["max_steps"]
 MARCH_RELAX = _MARCH_DEFAULTS["relax"]
 
