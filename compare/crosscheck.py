@@ -209,15 +209,11 @@ EDGE_SEARCH_PX = 2.0
 def load_frame(path) -> Frame:
     """Your renderer's ``.npz`` (``depth``, ``status``, optional ``normal``, ``color``) as a Frame.
 
-    ValueError naming what is wrong when it cannot be read, misses a key, has a
-    wrong shape or dtype, or holds a hit without a finite, non-negative depth
-    (see :func:`compare.checks.frame_from_arrays`).
+    ValueError naming what is wrong when it is not a regular file, not an npz
+    of plain arrays within the size cap, misses a key, has a wrong shape or
+    dtype, or holds a hit without a finite, non-negative depth
+    (:func:`compare.npz.read_frame`, which also returns the scene it carries).
     """
-    import zipfile
+    from .npz import read_frame
 
-    try:
-        with np.load(path, allow_pickle=False) as arrays:
-            loaded = {k: arrays[k] for k in arrays.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
-        raise ValueError(f"cannot read {path} as an .npz of arrays ({type(error).__name__}: {error})") from None
-    return checks.frame_from_arrays(loaded, content=True)
+    return read_frame(path)[0]

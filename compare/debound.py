@@ -70,10 +70,12 @@ def sample_groups(n: int, count: int, seed: int = 0) -> dict:
     return groups
 
 
-def de_ratios(n: int, groups: dict) -> dict:
-    """Per group and shape: DE / exact distance over points with distance > 0."""
+def de_ratios(n: int, groups: dict, progress=None) -> dict:
+    """Per group and shape: DE / exact distance over points with distance > 0 (``progress(text)`` before each group)."""
     out = {}
-    for name, points in groups.items():
+    for number, (name, points) in enumerate(groups.items(), 1):
+        if progress:
+            progress(f"group {number}/{len(groups)} ({name}): exact distance and DE at {len(points):,} points")
         true = exact_distance.distance(points, n)
         keep = true > 0
         out[name] = {"points": len(points), "skipped_zero": int((~keep).sum()), "ratios": {}, "excess": {}}
@@ -110,15 +112,33 @@ def ratio_stats(r: np.ndarray, excess: np.ndarray, true: np.ndarray) -> dict:
 
 
 
-def measure(n: int, samples: int, seed: int = 0) -> dict:
+def check_fits(n: int) -> None:
+    """Refuse, before any work, a level whose tetrahedra (every one is sampled) would not fit in memory.
+
+    Bounded as the mesh methods are (``renderers.meshes.check_fits``): the
+    sampling holds every level-n tetrahedron and the exact distance walks
+    them, so its peak grows with 4**n like the mesh's (n = 48 was killed by
+    the kernel at 24 GB). Raises ``renderers.meshes.MeshTooLarge``.
+    """
+    from renderers.meshes import check_fits as fits
+
+    fits(n, instead=None, what=f"de-bound at n = {n} (sampling all {4**n:,} tetrahedra)")
+
+
+def measure(n: int, samples: int, seed: int = 0, progress=None) -> dict:
     """DE / true distance per group and shape, overall, and the number of over-estimates.
+
+    ``progress(text)``, when given, is called before each stage (sampling,
+    then each group's exact distances) with what it does.
 
     Returns ``{"n", "samples", "seed", "groups", "overall", "over_estimates", "passed", "rows", "ratios"}``
     where ``rows`` is one table row per group and shape (and ``ALL``) and
     ``ratios`` every ratio per shape (for a histogram).
     """
+    tell = progress or (lambda text: None)
+    tell(f"sampling {samples:,} points a group about level {n}'s {4**n:,} tetrahedra")
     groups = sample_groups(n, samples, seed)
-    measured = de_ratios(n, groups)
+    measured = de_ratios(n, groups, tell)
     report = {"n": n, "samples": samples, "seed": seed, "groups": {}, "overall": {}, "rows": [], "ratios": {}}
 
     def row(group, shape, st, skipped):

@@ -9,7 +9,10 @@ from __future__ import annotations
 import math
 import re
 
-MAX_PIXELS = 8192 * 8192
+from renderers.settings import shown
+
+MAX_SIDE = 8192
+MAX_PIXELS = MAX_SIDE * MAX_SIDE
 # The tetrahedron is 2 units wide; an eye farther than this sees it below a
 # float32 ulp of a pixel, and float32 GL matrices overflow long before 1e300.
 MAX_COORDINATE = 1e6
@@ -22,21 +25,21 @@ def vector(text: str) -> tuple:
     except ValueError:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"expected three numbers like 3,2.2,3.8, got {text!r}")
+        raise ValueError(f"expected three numbers like 3,2.2,3.8, got {shown(text)}")
     if max(abs(v) for v in values) > MAX_COORDINATE:
         raise ValueError(f"coordinates must be within +-{MAX_COORDINATE:g} "
-                                         f"(the object is 2 units wide), got {text!r}")
+                                         f"(the object is 2 units wide), got {shown(text)}")
     return values
 
 
 def size(text: str) -> tuple:
-    """WIDTHxHEIGHT, each positive, at most 8192x8192 pixels in all."""
+    """WIDTHxHEIGHT, each side from 1 to MAX_SIDE (8192) pixels."""
     try:
         width, height = (int(p) for p in text.lower().split("x"))
     except ValueError:
-        raise ValueError(f"expected WIDTHxHEIGHT like 600x600, got {text!r}") from None
-    if width < 1 or height < 1 or width * height > MAX_PIXELS:
-        raise ValueError(f"size must be positive and at most 8192x8192, got {text!r}")
+        raise ValueError(f"expected WIDTHxHEIGHT like 600x600, got {shown(text)}") from None
+    if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
+        raise ValueError(f"size must be positive and at most {MAX_SIDE}x{MAX_SIDE} (each side), got {shown(text)}")
     return width, height
 
 
@@ -46,7 +49,7 @@ def whole_number(minimum: int, name: str, maximum: int | None = None):
         if not re.fullmatch(r"[+-]?\d{1,12}", text.strip()):
             raise ValueError(f"{name} must be a whole number"
                                              + (f" from {minimum} to {maximum}" if maximum is not None else "")
-                                             + f", got {text!r}")
+                                             + f", got {shown(text)}")
         value = int(text)
         if value < minimum or (maximum is not None and value > maximum):
             bound = f"from {minimum} to {maximum}" if maximum is not None else f">= {minimum}"
@@ -62,11 +65,11 @@ def number(name: str, low: float, high: float, low_open: bool = True):
         try:
             value = float(text)
         except ValueError:
-            raise ValueError(f"{name} must be a number, got {text!r}") from None
+            raise ValueError(f"{name} must be a number, got {shown(text)}") from None
         above = value > low if low_open else value >= low
         if not math.isfinite(value) or not above or value > high:
             raise ValueError(
-                f"{name} must be {'>' if low_open else '>='} {low:g} and <= {high:g}, got {text!r}")
+                f"{name} must be {'>' if low_open else '>='} {low:g} and <= {high:g}, got {shown(text)}")
         return value
 
     return parse
@@ -81,5 +84,5 @@ def level(text: str) -> int:
 def folder_name(text: str) -> str:
     """A plain folder name: no separators, not '.' or '..', so it cannot escape its parent."""
     if not text or text in (".", "..") or "/" in text or "\\" in text or "\0" in text or text.startswith("."):
-        raise ValueError(f"a plain folder name like latest is needed (no '/', '..' or leading '.'), got {text!r}")
+        raise ValueError(f"a plain folder name like latest is needed (no '/', '..' or leading '.'), got {shown(text)}")
     return text

@@ -38,19 +38,28 @@ def available_bytes() -> int:
 TILED_BYTES_PER_TRIANGLE = 150
 
 
-def check_fits(n: int, extra_bytes_per_triangle: int = 0, copies: int = 1) -> None:
-    """Refuse, before allocating, a level whose mesh (copied onto ``copies`` tiles) would not fit in memory."""
+NO_MESH_METHOD = "--method march, which needs no mesh"
+
+
+def check_fits(n: int, extra_bytes_per_triangle: int = 0, copies: int = 1, instead: str | None = NO_MESH_METHOD,
+               what: str | None = None) -> None:
+    """Refuse, before allocating, a level whose mesh (copied onto ``copies`` tiles) would not fit in memory.
+
+    The refusal suggests a smaller n, then ``instead`` where there is another way
+    (None where the caller has none: ``mesh`` writes the mesh itself); ``what``
+    names the work (default: the level-n mesh).
+    """
     triangles = sierpinski.counts(n)["triangles"]
     need = sierpinski.build_peak_bytes(n) + extra_bytes_per_triangle * triangles
     if copies > 1:
         need += TILED_BYTES_PER_TRIANGLE * copies * triangles
     have = available_bytes()
     if need > have:
-        what = f"the level-{n} mesh ({triangles:,} triangles)" if copies == 1 else \
-            f"{copies:,} copies of the level-{n} mesh ({copies * triangles:,} triangles)"
+        what = what or (f"the level-{n} mesh ({triangles:,} triangles)" if copies == 1 else
+                        f"{copies:,} copies of the level-{n} mesh ({copies * triangles:,} triangles)")
         raise MeshTooLarge(
             f"{what} needs about {need / 2**30:,.0f} GiB but {have / 2**30:,.1f} GiB is available: use a smaller n"
-            f"{' or fewer copies' if copies > 1 else ''}, or --method march, which needs no mesh"
+            f"{' or fewer copies' if copies > 1 else ''}{f', or {instead}' if instead else ''}"
         )
 
 

@@ -107,7 +107,12 @@ def check_effects(method: str, effects) -> None:
     if effects is None:
         return
     support = effect_support(method)
-    for name in ["light", *effects.names()]:
+    kind, why = support["light"]
+    if kind == "not possible":
+        able = [m for m in OURS if effect_support(m)["light"][0] != "not possible"]
+        raise ValueError(f"{method} cannot draw --effects {effects.describe()} ({why}: no light, ground or effects): "
+                         f"leave out --effects, or use --method {' or '.join(able)}")
+    for name in effects.names():
         kind, why = support[name]
         if kind == "not possible":
             able = [m for m in OURS if effect_support(m)[name][0] != "not possible"]

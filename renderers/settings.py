@@ -110,7 +110,7 @@ class Setting:
 
     def refusal(self, value, label: str | None = None) -> str:
         """The one-line refusal of ``value``: what it must be, the default, and what was given."""
-        return f"{label or self.name} must be {self.describe()}, got {value!r}"
+        return f"{label or self.name} must be {self.describe()}, got {shown(value)}"
 
     def check(self, value, label: str | None = None):
         """``value`` validated and converted to :attr:`kind` (None to the default where allowed)."""
@@ -156,6 +156,12 @@ class Setting:
         except ValueError:
             raise ValueError(self.refusal(text, label)) from None
         return self.check(value, label)
+
+
+def shown(value, limit: int = 60) -> str:
+    """``repr(value)`` as a message echoes what was typed: cropped past ``limit`` characters, saying how long."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text):,} characters)"
 
 
 def _show(value) -> str:

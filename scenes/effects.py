@@ -110,7 +110,7 @@ class Effects:
             raise ValueError(f"reflection depth must be a whole number from 0 to {MAX_REFLECTIONS}, "
                              f"got {self.reflections!r}")
         side = math.isqrt(self.copies) if isinstance(self.copies, (int, np.integer)) and self.copies > 0 else 0
-        if isinstance(self.copies, bool) or side * side != self.copies or self.copies > MAX_COPIES:
+        if isinstance(self.copies, bool) or side < 1 or side * side != self.copies or self.copies > MAX_COPIES:
             raise ValueError(f"copies must be a square number from 1 to {MAX_COPIES} (1, 4, 9, 16, ...), "
                              f"got {self.copies!r}")
 
@@ -216,11 +216,15 @@ def parse(text: str) -> Effects:
     if not isinstance(text, str) or not text.strip():
         raise ValueError(f"effects must be a comma-separated list of {', '.join(NAMES)}")
     values: dict = {}
+    seen = set()
     for part in (p.strip() for p in text.split(",")):
         name, _, arg = part.partition(":")
         if name not in NAMES:
             choices = "; ".join(f"{n} ({_HELP[n]})" for n in NAMES)
             raise ValueError(f"unknown effect {part!r}: use {choices}")
+        if name in seen:
+            raise ValueError(f"effect {name!r} is named twice in {text!r}: name each effect once")
+        seen.add(name)
         needs = name in ("lights", "reflections", "repeat")
         if arg and not needs:
             raise ValueError(f"effect {name!r} takes no value, got {part!r}")

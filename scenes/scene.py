@@ -74,6 +74,53 @@ class Scene:
         if self.effects is not None and not isinstance(self.effects, Effects):
             raise ValueError("effects must be a scenes.effects.Effects or None")
 
+    def as_record(self) -> dict:
+        """The scene as JSON-able data (``n``, ``size``, ``eye``, ``target``, ``fov``, ``effects`` as
+        ``--effects`` spells them or None): what a frame file carries; :func:`scene_from_record` reads it back."""
+        cam = self.camera
+        return {"n": self.n, "size": [cam.width, cam.height], "eye": list(cam.eye), "target": list(cam.target),
+                "fov": cam.fov, "effects": None if self.effects is None else self.effects.describe()}
+
+
+SCENE_FIELDS = ("n", "size", "eye", "target", "fov", "effects")
+# Closer than this (relative to the eye's distance from the origin, at least 1)
+# the eye cannot be told from a point on the surface: float32 ray origins hold
+# positions to about 2**-23 of their size.
+EYE_CLEARANCE_REL = 2.0**-23
+
+
+def eye_on_or_in_solid(scene: Scene) -> str | None:
+    """Where the eye lies when it is inside the level-n solid ("inside") or on its surface ("on"), else None.
+
+    Rays then start on or in the object, so each method sees something else
+    (trace depth -0.0, raster misses, march unresolved): a camera worth a warning.
+    """
+    from .exact import distance
+
+    eye = np.asarray(scene.camera.eye)
+    signed = float(distance(eye, scene.n, signed=True))
+    if signed < 0:
+        return "inside"
+    return "on" if signed <= EYE_CLEARANCE_REL * max(1.0, float(np.linalg.norm(eye))) else None
+
+
+def scene_from_record(record) -> Scene:
+    """The Scene of :meth:`Scene.as_record`'s data; ValueError naming a missing or bad field."""
+    from . import effects as effect_names
+
+    if not isinstance(record, dict):
+        raise ValueError(f"a scene record must be a dict of {', '.join(SCENE_FIELDS)}, got {type(record).__name__}")
+    missing = [name for name in SCENE_FIELDS if name not in record]
+    if missing:
+        raise ValueError(f"the scene record lacks {', '.join(missing)}: it needs {', '.join(SCENE_FIELDS)}")
+    size = record["size"]
+    if not isinstance(size, (list, tuple)) or len(size) != 2:
+        raise ValueError(f"the scene record's size must be [width, height], got {size!r}")
+    camera = Camera(eye=record["eye"], target=record["target"], fov=record["fov"],
+                    width=size[0], height=size[1])
+    effects = record["effects"]
+    return Scene(n=record["n"], camera=camera, effects=None if effects is None else effect_names.parse(effects))
+
 
 def radiance(normal: np.ndarray, lit=None) -> np.ndarray:
     """Linear Lambert radiance (float64, ..., 3) from ``LIGHT``; ambient only where not ``lit``."""

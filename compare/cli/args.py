@@ -15,6 +15,7 @@ import tempfile
 from pathlib import Path
 
 from .. import values
+from ..values import shown  # noqa: F401  (the commands echo what was typed through it)
 
 NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
 
@@ -84,6 +85,7 @@ def out_dir(text: str) -> Path:
 def check_writable(path: Path, what: str = "--out") -> None:
     """Refuse an output folder that is a file, lies under /proc, /sys or /dev, or cannot be written."""
     resolved = Path(os.path.abspath(path))
+    check_name_lengths(resolved, what)
     if any(resolved.is_relative_to(p) for p in ("/proc", "/sys", "/dev")):
         raise UsageError(f"{what} {path} is under /proc, /sys or /dev: pick a folder on disk")
     if resolved.exists() and not resolved.is_dir():
@@ -97,6 +99,27 @@ def check_writable(path: Path, what: str = "--out") -> None:
         tempfile.TemporaryFile(dir=existing).close()
     except OSError as error:
         raise UsageError(f"{what} {path} cannot be written ({error.strerror}): pick a folder you can write to") from None
+
+
+def check_name_lengths(path: Path, what: str = "--out") -> None:
+    """Refuse a path with a name past the file system's limit (NAME_MAX, PATH_MAX), before any work
+    (``Path.exists`` of such a path is an OSError)."""
+    def limit(name: str, fallback: int) -> int:
+        for folder in Path(os.path.abspath(path)).parents:  # the limit of the deepest folder that exists
+            try:
+                return os.pathconf(folder, name)
+            except (OSError, ValueError):
+                continue
+        return fallback
+
+    longest, whole = limit("PC_NAME_MAX", 255), limit("PC_PATH_MAX", 4096)
+    too_long = [part for part in Path(os.path.abspath(path)).parts if len(os.fsencode(part)) > longest]
+    if too_long:
+        raise UsageError(f"{what} has a name of {len(os.fsencode(too_long[0])):,} bytes, past this file system's "
+                         f"{longest}: pick a shorter name")
+    if len(os.fsencode(os.path.abspath(path))) >= whole:
+        raise UsageError(f"{what} is {len(os.fsencode(os.path.abspath(path))):,} bytes long, past this file "
+                         f"system's {whole}: pick a shorter path")
 
 
 def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
@@ -172,6 +195,28 @@ def scene_from_args(args):
         raise UsageError(str(error)) from None
 
 
+def check_settings_apply(args, methods, effects, what: str | None = None) -> None:
+    """Refuse a settings flag that nothing chosen uses, from the declarations: one of a technique not in
+    ``methods`` (``what`` names the choice; default ``--method ...``), or one of an effect that ``effects``
+    (a ``scenes.effects.Effects`` or None) does not switch on."""
+    from renderers import OURS
+    from renderers.registry import declaration
+
+    on = set(effects.names()) if effects is not None else set()
+    chosen = what or f"--method {', '.join(methods)}"
+    for method in OURS:
+        for setting in declaration(method):
+            if not setting.cli or getattr(args, setting.name, None) is None:
+                continue
+            if method not in methods:
+                fix = "" if what else f", or pass --method {method}"
+                raise UsageError(f"{setting.flag} is a setting of {method} and does not apply to {chosen}: "
+                                 f"leave it out{fix}")
+            if setting.effects and not on & set(setting.effects):
+                raise UsageError(f"{setting.flag} applies only with --effects {' or '.join(setting.effects)}: "
+                                 f"add that to --effects, or leave {setting.flag} out")
+
+
 def settings_from_args(args) -> dict:
     """Per-method settings from the flags, each validated by its method: ``{method: settings}``."""
     from renderers import OURS, check_settings
@@ -198,6 +243,20 @@ def need_gl() -> None:
         raise UsageError(str(error)) from None
 
 
+def warn_eye(scene) -> None:
+    """One line on stderr when the eye lies on or in the solid (the frame is still rendered)."""
+    import sys
+
+    from scenes.scene import eye_on_or_in_solid
+
+    where = eye_on_or_in_solid(scene)
+    if where:
+        eye = ",".join(f"{v:g}" for v in scene.camera.eye)
+        place = "inside the" if where == "inside" else "on the surface of the"
+        print(f"warning: the eye {eye} lies {place} level-{scene.n} solid: rays start {where} it, so the methods "
+              "disagree (depth 0, misses or unresolved pixels); move the eye outside the object", file=sys.stderr)
+
+
 def check_feasible(scene, methods, settings=None) -> None:
     """Refuse, before any work, what cannot run here: too big a mesh, no GL, settings the scene rules out."""
     from renderers import check_feasible as feasible
@@ -209,6 +268,17 @@ def check_feasible(scene, methods, settings=None) -> None:
             feasible(method, scene, **(settings or {}).get(method, {}))
         except (MeshTooLarge, GLUnavailable, ValueError) as error:
             raise UsageError(str(error)) from None
+
+
+def stage_printer(start: float):
+    """A ``progress(text)`` callback: each stage on stderr with the seconds since ``start`` (``time.perf_counter``)."""
+    import sys
+    import time
+
+    def show(text: str) -> None:
+        print(f" [{time.perf_counter() - start:6.1f} s] {text} ...", file=sys.stderr, flush=True)
+
+    return show
 
 
 def progress_printer(scene):

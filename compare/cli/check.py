@@ -5,7 +5,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from renderers import OURS, render_each
+from scenes import scene_from_record
 
 from .. import crosscheck, debound
 from ..io import json_text, machine, now, print_table, versions, write_outputs
@@ -20,8 +23,9 @@ def register(commands) -> dict:
     check.set_defaults(size=None, n=None, eye=None, target=None, fov=None)
     check.add_argument("--frame", type=Path, help="judge this npz of yours (depth, status, optional normal, color) "
                                                   "instead of our renderers; --size defaults to its shape")
-    check.add_argument("--tolerances", choices=OURS, default="trace",
-                       help="with --frame: hold it to this method's tolerances (default trace: float32 ray casting)")
+    check.add_argument("--tolerances", choices=OURS, default=None,
+                       help="with --frame: hold it to this method's tolerances (default: the method the file says "
+                            "rendered it, else trace: float32 ray casting)")
     check.add_argument("--against", choices=("exact", "trace"), default="exact",
                        help="reference: exact float64 intersector (default) or trace")
     check.add_argument("--sample", type=a.whole_number(1, "--sample", 10_000_000), default=crosscheck.DEFAULT_SAMPLE,
@@ -63,20 +67,18 @@ def _fill_scene_defaults(args) -> None:
 
 
 def cmd_check(args) -> int:
+    if args.frame is None and args.tolerances is not None:
+        raise a.UsageError("--tolerances holds --frame yours.npz to a method's tolerances; our renderers are each "
+                           "held to their own: pass --frame too, or leave --tolerances out")
     if args.cameras is not None:
         return cmd_check_cameras(args)
     if args.seed is not None:
         raise a.UsageError("--seed draws the cameras of --cameras K: pass --cameras too, or leave --seed out")
-    _fill_scene_defaults(args)
     if args.frame is not None:
-        if args.against == "trace":
-            raise a.UsageError("--frame is judged against the exact reference: leave out --against trace")
-        try:
-            yours = crosscheck.load_frame(args.frame)
-        except ValueError as error:
-            raise a.UsageError(f"--frame {args.frame}: {error}") from None
-        if args.size is None:
-            args.size = (yours.status.shape[1], yours.status.shape[0])
+        yours = _read_your_frame(args)
+    else:
+        a.check_settings_apply(args, OURS, None)
+    _fill_scene_defaults(args)
     scene = a.scene_from_args(args)
     a.check_writable(args.out)
     if args.frame is not None:
@@ -88,6 +90,7 @@ def cmd_check(args) -> int:
     else:
         settings = a.settings_from_args(args)
         a.check_feasible(scene, OURS, settings)
+        a.warn_eye(scene)
         frames = render_each(OURS, scene, settings, progress=a.progress_printer(scene))
 
     start = time.perf_counter()
@@ -119,6 +122,51 @@ def cmd_check(args) -> int:
     return 0 if result["passed"] else 1
 
 
+def _read_your_frame(args):
+    """``--frame``'s Frame; the scene it carries fills the scene flags left out, and one given otherwise is refused."""
+    from ..npz import read_frame
+
+    if args.against == "trace":
+        raise a.UsageError("--frame is judged against the exact reference: leave out --against trace")
+    a.check_settings_apply(args, (), None, "--frame (check renders nothing then)")
+    try:
+        yours, record, method = read_frame(args.frame)
+    except ValueError as error:
+        raise a.UsageError(f"--frame: {error}") from None
+    if record is not None:
+        _take_scene(args, record)
+    if args.tolerances is None:
+        args.tolerances = method if method in OURS else "trace"
+    if args.size is None:
+        args.size = (yours.status.shape[1], yours.status.shape[0])
+    return yours
+
+
+def _take_scene(args, record: dict) -> None:
+    """The scene flags left out take the file's values; a flag given with another value is refused."""
+    if record.get("effects") is not None:
+        raise a.UsageError(f"--frame {args.frame} was rendered with --effects {record['effects']}, but check judges "
+                           "the bare scene: render it again without --effects")
+    try:
+        scene = scene_from_record(record)
+    except (ValueError, TypeError) as error:
+        raise a.UsageError(f"--frame {args.frame} carries a scene check cannot read ({error}): "
+                           "render it again, or remove its 'scene' array") from None
+    cam = scene.camera
+    for name, value, text in (("n", scene.n, str), ("size", cam.size, "{0[0]}x{0[1]}".format),
+                              ("eye", cam.eye, _xyz), ("target", cam.target, _xyz), ("fov", cam.fov, repr)):
+        given = getattr(args, name)
+        if given is None:
+            setattr(args, name, value)
+        elif tuple(np.atleast_1d(given)) != tuple(np.atleast_1d(value)):
+            raise a.UsageError(f"--frame {args.frame} was rendered with --{name} {text(value)} but --{name} "
+                               f"{text(given)} was given: leave --{name} out (the file's is used) or pass the same")
+
+
+def _xyz(vector) -> str:
+    return ",".join(repr(float(v)) for v in vector)
+
+
 def cmd_check_cameras(args) -> int:
     """``check --cameras K [--seed S]``: every method on K random cameras; exit 1 when any fails."""
     from ..bench import camera_sweep
@@ -131,6 +179,7 @@ def cmd_check_cameras(args) -> int:
         raise a.UsageError("--cameras judges our renderers against the exact reference: leave out "
                            + ("--frame" if args.frame is not None else "--against trace"))
     seed = 0 if args.seed is None else args.seed
+    a.check_settings_apply(args, OURS, None)
     a.check_writable(args.out)
     probe = a.scene_from_args(_with_scene_defaults(args))  # the size and the settings, refused before any work
     settings = a.settings_from_args(args)
@@ -209,14 +258,16 @@ def _print_sweep(record: dict, flags: str = "") -> None:
 
 def cmd_de_bound(args) -> int:
     a.check_writable(args.out)
+    debound.check_fits(args.n)
     if not args.no_march:
         a.need_gl()
     start = time.perf_counter()
-    report = debound.measure(args.n, args.samples, args.seed)
+    report = debound.measure(args.n, args.samples, args.seed, progress=a.stage_printer(start))
     report["sample_s"] = time.perf_counter() - start
     print_table(report.pop("rows"))
     ratios = report.pop("ratios")
     if not args.no_march:
+        a.stage_printer(start)(f"marching level {args.n} at {args.march_size[0]}x{args.march_size[1]} with each DE shape")
         steps = debound.march_steps(args.n, args.march_size)
         report["march"] = {"size": list(args.march_size), **steps}
         print_table([{"shape": s, **v} for s, v in steps.items() if isinstance(v, dict)])

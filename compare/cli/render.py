@@ -5,8 +5,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from renderers import METHODS, OURS, render_each
 
 from ..io import json_text, machine, now, versions, write_outputs
@@ -59,13 +57,19 @@ def frame_record(frame, scene, settings: dict) -> dict:
     return record
 
 
-def frame_files(frame, record) -> dict:
-    """``{name: writer}`` of one frame's PNG, NPZ and JSON."""
+def frame_files(frame, scene, record) -> dict:
+    """``{name: writer}`` of one frame's PNG, NPZ (with its scene: ``check --frame`` reads it) and JSON."""
     from skimage.io import imsave
+
+    from ..npz import save_frame
+
+    def write_npz(path):
+        with open(path, "wb") as file:
+            save_frame(file, frame, scene)
 
     return {
         f"{frame.method}.png": lambda p: imsave(p, frame.color, check_contrast=False),
-        f"{frame.method}.npz": lambda p: np.savez_compressed(open(p, "wb"), **frame.arrays()),
+        f"{frame.method}.npz": write_npz,
         f"{frame.method}.json": lambda p: p.write_text(json_text(record)),
     }
 
@@ -100,9 +104,11 @@ def scenes_by_method(scene, methods, every: bool) -> tuple[dict, dict]:
 def cmd_render(args) -> int:
     scene = a.scene_from_args(args)
     methods = OURS if args.method == "all" else (args.method,)
+    a.check_settings_apply(args, methods, scene.effects)
     settings = a.settings_from_args(args)
     a.check_writable(args.out)
     scenes, skipped = scenes_by_method(scene, methods, args.method == "all")
+    a.warn_eye(scene)
     for method in methods:
         a.check_feasible(scenes[method], (method,), settings)
     frames = {}
@@ -114,7 +120,7 @@ def cmd_render(args) -> int:
     for method, frame in frames.items():
         record = frame_record(frame, scenes[method], settings.get(method, {}))
         record["effects_left_out"] = skipped[method]
-        files.update(frame_files(frame, record))
+        files.update(frame_files(frame, scenes[method], record))
     write_outputs(args.out, files)
     for stale in stale_frame_files(args.out, files):
         stale.unlink()  # another method's frame from an earlier run: the folder holds one run only
@@ -128,12 +134,13 @@ def cmd_mesh(args) -> int:
 
     suffix = args.out.suffix.lower()
     if suffix not in MESH_FORMATS:
-        raise a.UsageError(f"--out must end in one of {', '.join(MESH_FORMATS)}, got {str(args.out)!r}")
+        raise a.UsageError(f"--out must end in one of {', '.join(MESH_FORMATS)}, got {a.shown(str(args.out))}")
+    a.check_name_lengths(args.out)
     a.check_writable(args.out.parent if str(args.out.parent) else Path("."), "the folder of --out")
     if args.out.is_dir():
         raise a.UsageError(f"--out {args.out} is a folder: name a file like level.ply")
     try:
-        check_fits(args.n)
+        check_fits(args.n, instead=None)  # the file is the mesh: there is no other way to write it
     except MeshTooLarge as error:
         raise a.UsageError(str(error)) from None
     start = time.perf_counter()

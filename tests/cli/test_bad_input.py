@@ -4,7 +4,10 @@ One table, one row per kind of bad input; ``{tmp}`` in an argument is the
 test's own temporary folder, which holds a plain file ``afile`` and the npz and
 spec files the rows name.
 """
+import io
 import json
+import os
+import zipfile
 
 import numpy as np
 import pytest
@@ -88,13 +91,51 @@ BAD = [
     (["check", "--sample", "0"], "--sample must be from 1"),
     (["check", "--against", "raster"], "invalid choice"),
     (["check", "--frame", "{tmp}/missing.npz"], "cannot read"),
-    (["check", "--frame", "{tmp}/afile"], "cannot read"),
+    (["check", "--frame", "{tmp}/afile"], "is not an .npz"),
     (["check", "--frame", "{tmp}/no_status.npz"], "no 'status' array"),
     (["check", "--frame", "{tmp}/nan_depth.npz"], "NaN at 1 hit pixels"),
     (["check", "--frame", "{tmp}/wrong_dtype.npz"], "status must be integers"),
     (["check", "--frame", "{tmp}/bad_status.npz"], "status holds [5]"),
     (["check", "--frame", "{tmp}/ok.npz", "--size", "32x32"], "is 16x12 but --size is 32x32"),
     (["check", "--frame", "{tmp}/ok.npz", "--against", "trace"], "leave out --against trace"),
+    # hostile frames: refused from the file's kind, its zip directory and each array's header, before any load
+    (["check", "--frame", "{tmp}/x.npy"], "is a single .npy array, not an .npz"),
+    (["check", "--frame", "{tmp}/declares_1e12.npz"], "is 1000000x1000000 (1,000,000,000,000 values)"),
+    (["check", "--frame", "{tmp}/side_10000.npz"], "is 10000x10000"),
+    (["check", "--frame", "{tmp}/pipe"], "is a named pipe, not a file"),
+    (["check", "--frame", "{tmp}"], "is a folder, not a file"),
+    (["check", "--frame", "{tmp}/random_bytes.npz"], "is not an .npz (a zip of .npy arrays)"),
+    (["check", "--frame", "{tmp}/objects.npz"], "holds Python objects, which are never loaded"),
+    # a frame that carries its scene: flags left out take the file's, a flag given otherwise is refused
+    (["check", "--frame", "{tmp}/with_scene.npz", "--n", "3"], "was rendered with --n 2 but --n 3 was given"),
+    (["check", "--frame", "{tmp}/with_scene.npz", "--fov", "30"], "was rendered with --fov 40.0 but --fov 30.0"),
+    (["check", "--frame", "{tmp}/with_scene.npz", "--eye", "4,1,1"], "was rendered with --eye 4.8,1.3,1.6 but"),
+    (["check", "--frame", "{tmp}/with_scene.npz", "--size", "12x16"], "was rendered with --size 16x12 but"),
+    (["check", "--frame", "{tmp}/lit.npz"], "rendered with --effects light,shadows, but check judges the bare"),
+    # flags that do not apply to what was chosen (from each Setting's owner and effects)
+    (["check", "--tolerances", "raster"], "pass --frame too, or leave --tolerances out"),
+    (["check", "--frame", "{tmp}/ok.npz", "--eps", "0.1"], "--eps is a setting of march and does not apply to --frame"),
+    (["render", "--method", "raster", "--eps", "0.1"], "--eps is a setting of march and does not apply to --method raster"),
+    (["render", "--method", "march", "--near", "0.5"], "--near is a setting of raster and does not apply to --method march"),
+    (["render", "--method", "trace", "--ao-rays", "8"], "--ao-rays applies only with --effects ao"),
+    (["render", "--method", "trace", "--effects", "shadows", "--shadow-map", "128"], "--shadow-map is a setting of raster"),
+    (["render", "--method", "raster", "--effects", "ao", "--ao-method", "steps"], "--ao-method is a setting of march"),
+    (["render", "--method", "peer-trimesh", "--precision", "float64"], "does not apply to --method peer-trimesh"),
+    (["render", "--method", "exact", "--effects", "shadows"], "exact cannot draw --effects light,shadows (exact draws"),
+    # effects named twice, and no copies
+    (["render", "--effects", "shadows,shadows"], "effect 'shadows' is named twice"),
+    (["render", "--effects", "ao,ao"], "effect 'ao' is named twice"),
+    (["render", "--effects", "repeat:0"], "copies must be a square number from 1"),
+    # sizes, names and levels past what the machine holds
+    (["render", "--method", "trace", "--size", "100000x1"], "at most 8192x8192 (each side)"),
+    (["render", "--method", "march", "--size", "1x100000"], "at most 8192x8192 (each side)"),
+    (["render", "--method", "raster", "--size", "100000x1", "--depth-format", "unorm24"], "at most 8192x8192"),
+    (["render", "--out", "{tmp}/" + "a" * 300], "has a name of 300 bytes, past this file system's"),
+    (["check", "--out", "{tmp}/" + "a" * 300 + "/x"], "has a name of 300 bytes"),
+    (["mesh", "--n", "1", "--out", "{tmp}/" + "a" * 300 + ".ply"], "has a name of 304 bytes"),
+    (["mesh", "--n", "48", "--out", "{tmp}/level.ply"], "GiB is available: use a smaller n"),
+    (["de-bound", "--n", "48"], "de-bound at n = 48"),
+    (["render", "--eye", ",".join(["1"] * 40_000)], "... (80,001 characters)"),
     # check --cameras: random cameras of our renderers against exact
     (["check", "--cameras", "0"], "--cameras must be from 1"),
     (["check", "--cameras", "x"], "--cameras must be a whole number"),
@@ -153,7 +194,25 @@ def _fixtures(tmp):
              "bad_method": [{**good, "method": "rasterize"}], "empty": []}
     for name, spec in specs.items():
         (tmp / f"{name}.json").write_text(json.dumps(spec))
+    _hostile_frames(tmp, depth, status)
     return sorted(p.name for p in tmp.iterdir())
+
+
+def _hostile_frames(tmp, depth, status):
+    np.save(tmp / "x.npy", depth)
+    for name, shape in (("declares_1e12", (10**6, 10**6)), ("side_10000", (10_000, 10_000))):
+        header = io.BytesIO()  # a header alone: refused before numpy would allocate (or inflate) the array
+        np.lib.format.write_array_header_1_0(header, {"descr": "<f4", "fortran_order": False, "shape": shape})
+        with zipfile.ZipFile(tmp / f"{name}.npz", "w") as archive:
+            archive.writestr("depth.npy", header.getvalue())
+            archive.writestr("status.npy", header.getvalue())
+    os.mkfifo(tmp / "pipe")
+    (tmp / "random_bytes.npz").write_bytes(np.random.default_rng(0).bytes(4096))
+    np.savez(tmp / "objects.npz", depth=np.array([None, 1], dtype=object), status=status)
+    record = {"n": 2, "size": [16, 12], "eye": [4.8, 1.3, 1.6], "target": [0.0, 0.0, 0.0], "fov": 40.0, "effects": None}
+    np.savez(tmp / "with_scene.npz", depth=depth, status=status, scene=np.array(json.dumps(record)))
+    lit = {**record, "effects": "light,shadows"}
+    np.savez(tmp / "lit.npz", depth=depth, status=status, scene=np.array(json.dumps(lit)))
 
 
 def test_the_table_holds_at_least_forty_kinds():
@@ -204,6 +263,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2, err
     assert len(err) == 1 and err[0].startswith("error: ") and words in err[0], err
-    assert "Traceback" not in err[0]
+    assert "Traceback" not in err[0] and "allow_pickle" not in err[0]
+    assert len(err[0]) < 600, "an error echoes what was typed cropped"
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before + ["cwd"])  # nothing new beside the inputs
     assert list(work.iterdir()) == []

@@ -56,10 +56,10 @@ def holds(numbers, levels, side, tally=None) -> None:
     for method in OURS:
         try:
             check_feasible(method, scene)
+            frame = render(method, scene)  # may still refuse: the memory free here moved since the check
         except MeshTooLarge as error:
             note(f"{method} not run: {error}")
             continue
-        frame = render(method, scene)
         verdict = check(frame, reference, scene)
         if not (reference.status == HIT).any():
             assert not verdict["passed"] and any("not judged" in line for line in verdict["failures"])

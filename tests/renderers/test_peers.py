@@ -284,7 +284,7 @@ def test_a_missing_package_says_what_to_install(method, monkeypatch):
 def test_kept_peers_refuse_effects_and_unknown_settings():
     from scenes.effects import Effects
 
-    with pytest.raises(ValueError, match="cannot draw light"):
+    with pytest.raises(ValueError, match="cannot draw --effects"):
         renderers.open("peer-open3d", 2, Effects())
     with pytest.raises(ValueError, match="no such setting"):
         renderers.open("peer-vtk", 2, threads=2)

@@ -78,7 +78,7 @@ def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
     assert skipped["glow"] == registry.effect_support("raster")["glow"][1]
     assert registry.drawable_effects("march", effects) == (effects, {})
     assert registry.drawable_effects("raster", None) == (None, {})
-    with pytest.raises(ValueError, match="exact cannot draw light: .*use --method raster or trace or march"):
+    with pytest.raises(ValueError, match="exact cannot draw --effects .*use --method raster or trace or march"):
         registry.drawable_effects("exact", effects)
 
 
