@@ -173,6 +173,25 @@ def render(method: str, scene: Scene, **settings):
         return kept.render(scene.camera)
 
 
+def work_estimate(method: str, scene: Scene, **settings) -> str:
+    """What a frame of ``scene`` will take, in words, where it can be said before the work: the mesh a mesh method
+    builds (triangles, memory) and trace's per-hit sample rays (with the time at their measured rate); "" otherwise."""
+    from scenes.sierpinski import build_peak_bytes, counts
+
+    parts = []
+    if method in MESH_METHODS:
+        parts.append(f"a {counts(scene.n)['triangles']:,}-triangle mesh (about "
+                     f"{build_peak_bytes(scene.n) / 2**30:.2g} GiB)")
+    if method == "trace" and scene.effects is not None:
+        from .trace.common import SAMPLE_RAYS_PER_S, sample_rays
+
+        rays = sample_rays(scene, **settings)
+        if rays:
+            parts.append(f"up to {rays:,} sample rays (about {rays / SAMPLE_RAYS_PER_S:.0f} s at "
+                         f"{SAMPLE_RAYS_PER_S / 1e6:.0f} M rays a second on two cores)")
+    return ", ".join(parts)
+
+
 def render_each(methods, scene: Scene, settings: dict | None = None, progress=None) -> dict:
     """Render ``scene`` with each method in turn: ``{method: Frame}``.
 

@@ -153,10 +153,13 @@ def _declared_flags(effects: bool):
 def _add_setting_flags(parser: argparse.ArgumentParser, effects: bool) -> None:
     """One flag per declared setting: a group per technique, or one "effect settings" group."""
     group = parser.add_argument_group("effect settings") if effects else None
+    offered = list(parser.get_default("setting_flags") or ())
     for method, chosen in _declared_flags(effects):
         target = group or parser.add_argument_group(f"{method} settings")
         for setting in chosen:
             target.add_argument(setting.flag, dest=setting.name, help=setting_help(setting), **_flag_kind(setting))
+            offered.append(setting.name)
+    parser.set_defaults(setting_flags=tuple(offered))  # what check_settings_apply judges (not a command's own --seed)
 
 
 def setting_help(setting) -> str:
@@ -206,7 +209,7 @@ def check_settings_apply(args, methods, effects, what: str | None = None) -> Non
     chosen = what or f"--method {', '.join(methods)}"
     for method in OURS:
         for setting in declaration(method):
-            if not setting.cli or getattr(args, setting.name, None) is None:
+            if setting.name not in getattr(args, "setting_flags", ()) or getattr(args, setting.name, None) is None:
                 continue
             if method not in methods:
                 fix = "" if what else f", or pass --method {method}"
@@ -281,17 +284,63 @@ def stage_printer(start: float):
     return show
 
 
-def progress_printer(scene):
-    """A ``renderers.render_each`` progress callback: one line per frame on stderr."""
-    import sys
+class Ticker:
+    """While a block runs: after the first ``first_s`` seconds, a line on stderr saying how long ``what`` has taken
+    so far, then again after twice as long each time up to every ``every_s`` (a thread; the work is not touched)."""
 
-    cam = scene.camera
+    def __init__(self, what: str, first_s: float = 1.0, every_s: float = 30.0):
+        import threading
 
-    def show(method, frame):
+        self.what, self.first_s, self.every_s = what, first_s, every_s
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        import sys
+        import time
+
+        start, wait = time.perf_counter(), self.first_s
+        while not self._done.wait(wait):
+            print(f"        ... {self.what}: {time.perf_counter() - start:.0f} s so far", file=sys.stderr, flush=True)
+            wait = min(2 * wait, self.every_s)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._done.set()
+        self._thread.join()
+
+
+class progress_printer:  # noqa: N801  (used as a function: progress=a.progress_printer(scene))
+    """A ``renderers.render_each`` progress callback: what each frame will take before it starts (where that can
+    be said), its progress past a second, and its times after, on stderr. Use it in a with-block, so a render
+    that raises stops its ticker."""
+
+    def __init__(self, scene, settings: dict | None = None):
+        self.scene, self.settings, self.ticker = scene, settings or {}, None
+
+    def __call__(self, method, frame) -> None:
+        import sys
+
+        from renderers.registry import work_estimate
+
+        cam = self.scene.camera
         if frame is None:
-            print(f"{method:>6}: rendering n={scene.n} at {cam.width}x{cam.height} ...", file=sys.stderr, end="", flush=True)
+            estimate = work_estimate(method, self.scene, **self.settings.get(method, {}))
+            print(f"{method:>6}: rendering n={self.scene.n} at {cam.width}x{cam.height}"
+                  f"{f': {estimate}' if estimate else ''} ...", file=sys.stderr, flush=True)
+            self.ticker = Ticker(f"{method} rendering").__enter__()
         else:
+            self.__exit__()
             s = frame.stats
-            print(f" setup {s['setup_s']:.3f} s, render {s['render_s']:.3f} s", file=sys.stderr)
+            print(f"{method:>6}: setup {s['setup_s']:.3f} s, render {s['render_s']:.3f} s", file=sys.stderr)
 
-    return show
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.ticker is not None:
+            self.ticker.__exit__()
+            self.ticker = None

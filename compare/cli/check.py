@@ -91,7 +91,8 @@ def cmd_check(args) -> int:
         settings = a.settings_from_args(args)
         a.check_feasible(scene, OURS, settings)
         a.warn_eye(scene)
-        frames = render_each(OURS, scene, settings, progress=a.progress_printer(scene))
+        with a.progress_printer(scene, settings) as progress:
+            frames = render_each(OURS, scene, settings, progress=progress)
 
     start = time.perf_counter()
     sample = None

@@ -115,7 +115,8 @@ def cmd_render(args) -> int:
     for method in methods:
         for name, why in skipped[method].items():
             print(f"{method:>6}: without {name} ({why})", file=sys.stderr)
-        frames.update(render_each((method,), scenes[method], settings, progress=a.progress_printer(scene)))
+        with a.progress_printer(scenes[method], settings) as progress:
+            frames.update(render_each((method,), scenes[method], settings, progress=progress))
     files = {}
     for method, frame in frames.items():
         record = frame_record(frame, scenes[method], settings.get(method, {}))
@@ -143,10 +144,14 @@ def cmd_mesh(args) -> int:
         check_fits(args.n, instead=None)  # the file is the mesh: there is no other way to write it
     except MeshTooLarge as error:
         raise a.UsageError(str(error)) from None
+    counts = sierpinski.counts(args.n)
+    print(f"mesh: level {args.n}, {counts['triangles']:,} triangles, {counts['vertices']:,} vertices (about "
+          f"{sierpinski.build_peak_bytes(args.n) / 2**30:.2g} GiB to build) ...", file=sys.stderr, flush=True)
     start = time.perf_counter()
-    mesh = sierpinski.mesh(args.n)
-    name = args.out.name
-    write_outputs(args.out.parent, {name: lambda p: mesh.export(p, file_type=suffix[1:])})
+    with a.Ticker("mesh building and writing"):
+        mesh = sierpinski.mesh(args.n)
+        name = args.out.name
+        write_outputs(args.out.parent, {name: lambda p: mesh.export(p, file_type=suffix[1:])})
     print(f"wrote {args.out}: level {args.n}, {len(mesh.faces):,} triangles, {len(mesh.vertices):,} vertices "
           f"({time.perf_counter() - start:.1f} s)", file=sys.stderr)
     return 0

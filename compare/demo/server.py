@@ -168,6 +168,25 @@ class DemoHandler(BaseHTTPRequestHandler):
 
     do_PUT = do_DELETE = do_PATCH = do_HEAD = do_OPTIONS = refuse_method
 
+    # http.server's own refusals, sent before any route runs, with what to do instead.
+    _FIXES = {HTTPStatus.REQUEST_URI_TOO_LONG: "shorten the query string",
+              HTTPStatus.REQUEST_HEADER_FIELDS_TOO_LARGE: "send fewer or shorter headers",
+              HTTPStatus.NOT_IMPLEMENTED: "use GET (POST only to /api/check)",
+              HTTPStatus.BAD_REQUEST: "send an HTTP/1.0 or 1.1 request line: METHOD /path HTTP/1.1",
+              HTTPStatus.HTTP_VERSION_NOT_SUPPORTED: "send HTTP/1.0 or HTTP/1.1"}
+
+    def send_error(self, code, message=None, explain=None):
+        """http.server's refusals (414 URI too long, 431 headers too large, 501 unknown method, 400 bad request
+        line) as JSON like every other answer, not its HTML page; the connection is closed after."""
+        status = HTTPStatus(code)
+        self.close_connection = True
+        fix = self._FIXES.get(status)
+        text = f"{message or status.phrase}: {fix}" if fix else (message or status.phrase)
+        if getattr(self, "command", None) == "HEAD" or code < 200 or code in (204, 304):
+            self.send_response(code)
+            return self.end_headers()
+        self.send_json(status, {"error": text.splitlines()[0]}, {"Connection": "close"})
+
     def route(self, url) -> None:
         """Answer ``url`` (a urlsplit result) by its path."""
         path = url.path

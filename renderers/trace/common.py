@@ -36,6 +36,17 @@ SETTINGS = (
 # Per-hit sample rays (soft shadows, AO) a frame may ask for: 2**31 is about five
 # minutes of casting on two cores (~7 M rays a second); past it a frame is a hang.
 MAX_SAMPLE_RAYS = 1 << 31
+SAMPLE_RAYS_PER_S = 7e6  # that rate, for the estimate said before a frame starts
+
+
+def sample_rays(scene: Scene, **settings) -> int:
+    """The most per-hit sample rays (AO, soft shadows) ``scene`` casts: every pixel counted as a hit."""
+    s = check_settings(**settings)
+    effects = scene.effects
+    if effects is None:
+        return 0
+    per_hit = (s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
+    return scene.camera.width * scene.camera.height * per_hit
 
 
 def check_settings(**settings) -> dict:
@@ -56,11 +67,11 @@ def check_scene(scene: Scene, **settings) -> None:
         return
     if effects.copies > 1:
         check_fits(scene.n, copies=effects.copies)
-    per_hit = (s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
-    pixels = scene.camera.width * scene.camera.height
-    if pixels * per_hit > MAX_SAMPLE_RAYS:
-        raise ValueError(f"{pixels:,} pixels x {per_hit:,} sample rays a hit (AO, soft shadows) could cast "
-                         f"{pixels * per_hit:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
+    rays = sample_rays(scene, **s)
+    if rays > MAX_SAMPLE_RAYS:
+        pixels = scene.camera.width * scene.camera.height
+        raise ValueError(f"{pixels:,} pixels x {rays // pixels:,} sample rays a hit (AO, soft shadows) could cast "
+                         f"{rays:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
                          f"--ao-rays / --shadow-rays or the image size")
 
 

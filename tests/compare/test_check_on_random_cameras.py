@@ -31,8 +31,9 @@ from compare.tolerances import NORMAL_DEG
 from renderers import OURS, check_feasible, exact, render
 from renderers.meshes import MeshTooLarge
 from scenes import HIT, Camera
+from scenes.sierpinski import FACE_NORMALS
 
-from .spoils import WRONG
+from .spoils import WRONG, wrong_face_normal
 
 FAST_EXAMPLES, FAST_SIDE, FAST_LEVELS = 20, (32, 64), (0, 7)
 SLOW_EXAMPLES = 300
@@ -71,11 +72,25 @@ def holds(numbers, levels, side, tally=None) -> None:
         rule = tolerance(method, scene)
         for wrong in WRONG:
             arrays = wrong(frame, scene)
+            if wrong is wrong_face_normal and _no_face_interior(reference):
+                note("no reference pixel shows one face with its neighbours: every normal is on a crease")
+                continue
             if not _tells_apart(arrays, frame, rule):
                 note(f"{wrong.__name__} leaves {method}'s frame within its own tolerance: no spoil here")
                 continue
             spoiled = check(arrays, reference, scene, tolerances=method)
             assert not spoiled["passed"], f"{wrong.__name__} of {method} passed"
+
+
+def _no_face_interior(reference) -> bool:
+    """Whether no reference pixel shows one face with all 8 neighbours: then every hit is on a crease or a
+    silhouette, where a pixel may show either face and the check excuses the normal, so a wrong face's normal
+    is no spoil (found by the slow set: n = 7 at 32x32, fov 70, eye 7.9 away, 25 hit pixels, none interior)."""
+    from scipy.ndimage import maximum_filter, minimum_filter
+
+    face = np.where(reference.status == HIT, np.argmax(reference.normal @ FACE_NORMALS.T, axis=-1), -1)
+    same = (minimum_filter(face, 3, mode="constant", cval=-1) == face) & (maximum_filter(face, 3, mode="constant", cval=-1) == face)
+    return not (same & (face >= 0)).any()
 
 
 def _tells_apart(arrays, frame, rule) -> bool:

@@ -20,7 +20,7 @@ from compare.demo.cache import LRUCache
 from compare.demo.screenshot import image_sources, served, wait_for_images
 from compare.demo.worker import QueueFull, RenderFailed, RenderProcess, RenderWorker
 
-from .helpers import get, get_json
+from .helpers import get, get_json, request
 
 SMALL = "size=64x64"
 
@@ -225,6 +225,18 @@ def test_static_files_and_the_page_are_served(server):
         assert element in page, element
     assert get(server, "/api/render")[0] == 400
     assert get(server, "/api/health")[0] == 200
+
+
+@pytest.mark.parametrize("method, path, headers, status, words", [
+    ("GET", "/" + "a" * 70_000, {}, 414, "shorten the query string"),
+    ("GET", "/api/health", {f"X-Many-{i}": "1" for i in range(120)}, 431, "send fewer or shorter headers"),
+    ("FROBNICATE", "/api/health", {}, 501, "use GET (POST only to /api/check)"),
+])
+def test_http_servers_own_refusals_are_json(server, method, path, headers, status, words):
+    code, body, answer_headers = request(server, method, path, headers=headers)
+    assert code == status
+    assert answer_headers["Content-Type"] == "application/json"
+    assert words in json.loads(body)["error"]
 
 
 def test_resolve_refuses_a_symlink_out_of_the_folder(tmp_path):
