@@ -121,18 +121,22 @@ def test_fast_cameras_pass_and_spoiled_frames_fail(gl_context, numbers):
 
 @pytest.mark.slow
 def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
-    tally = {}
+    # Every camera runs (a failure is kept, not raised, so Hypothesis does not stop to shrink it): the pass
+    # rate per method and n is printed with -s, and the test fails at the end naming each failing camera.
+    tally, failures = {}, []
 
     @settings(max_examples=SLOW_EXAMPLES, **_COMMON)
     @given(numbers=draws)
     def cameras(numbers):
-        holds(numbers, LEVELS, SIDE, tally)
+        try:
+            holds(numbers, LEVELS, SIDE, tally)
+        except AssertionError as error:
+            failures.append(f"{numbers}: {str(error).splitlines()[0]}")
 
-    try:
-        cameras()
-    finally:  # the pass rate per method and n, printed with -s (also when a camera failed)
-        with capsys.disabled():
-            print("\n" + pass_rates(tally))
+    cameras()
+    with capsys.disabled():
+        print("\n" + pass_rates(tally) + "".join(f"\nFAIL {line}" for line in failures))
+    assert not failures, failures
 
 
 def pass_rates(tally: dict) -> str:
