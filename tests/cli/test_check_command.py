@@ -191,3 +191,71 @@ def test_de_bound_catches_an_over_estimating_de(tmp_path, capsys, monkeypatch):
     report = json.loads((out / "de_bound.json").read_text())
     assert report["passed"] is False and report["overall"]["exact"]["over_estimates"] > 0
     assert "not a lower bound" in capsys.readouterr().out
+
+
+def test_a_rendered_frame_carries_its_scene_and_passes_check_with_no_flags(tmp_path, gl_context, capsys):
+    # The README's trial: render's picture camera, not check's, and no --n: the npz says both.
+    frames = tmp_path / "r"
+    assert main(["render", "--method", "trace", "--n", "3", "--size", "64x48", "--out", str(frames)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "c"
+    code = main(["check", "--frame", str(frames / "trace.npz"), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    record = json.loads((out / "check.json").read_text())
+    assert record["settings"]["n"] == 3 and record["settings"]["size"] == [64, 48]
+    assert record["settings"]["eye"] == [2.7, 3.1, 3.9]  # scenes.view_camera's, from the file
+    # The same frame held to the cross-check camera (flags given that agree pass; a frame without a scene
+    # would be judged on the flags): a flag that disagrees is refused, not judged.
+    assert main(["check", "--frame", str(frames / "trace.npz"), "--n", "3", "--size", "64x48", "--out", str(out)]) == 0
+    assert main(["check", "--frame", str(frames / "trace.npz"), "--eye", "4.8,1.3,1.6", "--out", str(out)]) == 2
+
+
+def test_a_frame_without_its_scene_is_judged_on_the_flags(tmp_path, gl_context, capsys):
+    frames = tmp_path / "r"
+    assert main(["render", "--method", "trace", "--n", "3", "--size", "64x48", "--out", str(frames)]) == 0
+    bare = {k: v for k, v in np.load(frames / "trace.npz").items() if k not in ("scene", "method")}
+    np.savez(tmp_path / "bare.npz", **bare)
+    capsys.readouterr()
+    flags = ["--n", "3", "--eye", "2.7,3.1,3.9", "--target", "0,-0.15,0", "--out", str(tmp_path / "c")]
+    assert main(["check", "--frame", str(tmp_path / "bare.npz"), *flags]) == 0
+    assert main(["check", "--frame", str(tmp_path / "bare.npz"), "--out", str(tmp_path / "c")]) == 1  # check's camera
+
+
+def test_an_eye_on_a_vertex_renders_with_a_one_line_warning(tmp_path, capsys):
+    assert main(["render", "--method", "trace", "--n", "1", "--size", "8x8", "--eye", "1,-1,-1",
+                 "--out", str(tmp_path / "r")]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "on the surface of the level-1 solid" in warnings[0]
+    assert main(["render", "--method", "trace", "--n", "2", "--size", "8x8", "--eye", "0.85,0.85,0.85",
+                 "--out", str(tmp_path / "r")]) == 0
+    assert "lies inside the level-2 solid" in capsys.readouterr().err
+    assert main(["render", "--method", "trace", "--n", "1", "--size", "8x8", "--out", str(tmp_path / "r")]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_slow_work_says_its_size_first_and_ticks_past_a_second(capsys):
+    import time
+
+    from compare.cli.args import Ticker
+    from renderers.registry import work_estimate
+    from scenes import Scene, view_camera
+    from scenes.effects import parse
+
+    scene = Scene(6, view_camera(300, 300), parse("ao"))
+    said = work_estimate("trace", scene, ao_rays=4096)
+    assert "16,384-triangle mesh" in said and "up to 368,640,000 sample rays (about 53 s" in said
+    assert work_estimate("march", scene) == ""
+    with Ticker("the work", first_s=0.05, every_s=0.05):
+        time.sleep(0.3)
+    ticks = capsys.readouterr().err.splitlines()
+    assert len(ticks) >= 2 and all("the work:" in t and "so far" in t for t in ticks)
+    with Ticker("quick work"):
+        pass
+    assert capsys.readouterr().err == ""  # nothing for work under a second
+
+
+def test_de_bound_says_each_stage(tmp_path, capsys):
+    assert main(["de-bound", "--n", "2", "--samples", "300", "--no-march", "--out", str(tmp_path / "d")]) == 0
+    err = capsys.readouterr().err
+    assert "sampling 300 points a group about level 2's 16 tetrahedra" in err and "group 6/6 (far)" in err
