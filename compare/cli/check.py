@@ -211,13 +211,9 @@ def _with_scene_defaults(args):
     return probe
 
 
-# The settings flags of add_scene_arguments, repeated in a failing camera's rerun command.
-_SETTINGS_FLAGS = ("eps", "max_steps", "step_factor", "precision", "shape", "stepping", "fixed_step", "de", "near",
-                   "depth_format")
-
-
 def _settings_flags(args) -> str:
-    return "".join(f" --{name.replace('_', '-')} {getattr(args, name)}" for name in _SETTINGS_FLAGS
+    """The settings flags given (those the command offers, from the declarations), for a rerun command."""
+    return "".join(f" --{name.replace('_', '-')} {getattr(args, name)}" for name in args.setting_flags
                    if getattr(args, name, None) is not None)
 
 
