@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes import HIT, de, exact as exact_distance
+from scenes import HIT, de
+from scenes import exact as exact_distance
 
 from . import tolerances as tol
 

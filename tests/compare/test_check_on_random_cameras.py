@@ -132,6 +132,10 @@ def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
             holds(numbers, LEVELS, SIDE, tally)
         except AssertionError as error:
             failures.append(f"{numbers}: {str(error).splitlines()[0]}")
+        with capsys.disabled():  # a running total, so a run cut short still says how far it got
+            judged = sum(v[1] for v in tally.values())
+            print(f"\r{judged} frames judged, {sum(v[0] for v in tally.values())} passed, "
+                  f"{len(failures)} failures", end="", flush=True)
 
     cameras()
     with capsys.disabled():
