@@ -60,6 +60,11 @@ _INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
+def subpixel_bits() -> int:
+    """GL_SUBPIXEL_BITS of :func:`context`: GL snaps projected vertices to a grid of 2**-bits pixel."""
+    return int(context().info["GL_SUBPIXEL_BITS"])
+
+
 class ShaderSourceError(ValueError):
     """A shader file, or a file it includes, cannot be found or assembled."""
 

@@ -15,6 +15,7 @@ import tempfile
 from pathlib import Path
 
 from .. import values
+from ..values import shown  # noqa: F401  (the commands echo what was typed through it)
 
 NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
 
@@ -84,6 +85,7 @@ def out_dir(text: str) -> Path:
 def check_writable(path: Path, what: str = "--out") -> None:
     """Refuse an output folder that is a file, lies under /proc, /sys or /dev, or cannot be written."""
     resolved = Path(os.path.abspath(path))
+    check_name_lengths(resolved, what)
     if any(resolved.is_relative_to(p) for p in ("/proc", "/sys", "/dev")):
         raise UsageError(f"{what} {path} is under /proc, /sys or /dev: pick a folder on disk")
     if resolved.exists() and not resolved.is_dir():
@@ -97,6 +99,27 @@ def check_writable(path: Path, what: str = "--out") -> None:
         tempfile.TemporaryFile(dir=existing).close()
     except OSError as error:
         raise UsageError(f"{what} {path} cannot be written ({error.strerror}): pick a folder you can write to") from None
+
+
+def check_name_lengths(path: Path, what: str = "--out") -> None:
+    """Refuse a path with a name past the file system's limit (NAME_MAX, PATH_MAX), before any work
+    (``Path.exists`` of such a path is an OSError)."""
+    def limit(name: str, fallback: int) -> int:
+        for folder in Path(os.path.abspath(path)).parents:  # the limit of the deepest folder that exists
+            try:
+                return os.pathconf(folder, name)
+            except (OSError, ValueError):
+                continue
+        return fallback
+
+    longest, whole = limit("PC_NAME_MAX", 255), limit("PC_PATH_MAX", 4096)
+    too_long = [part for part in Path(os.path.abspath(path)).parts if len(os.fsencode(part)) > longest]
+    if too_long:
+        raise UsageError(f"{what} has a name of {len(os.fsencode(too_long[0])):,} bytes, past this file system's "
+                         f"{longest}: pick a shorter name")
+    if len(os.fsencode(os.path.abspath(path))) >= whole:
+        raise UsageError(f"{what} is {len(os.fsencode(os.path.abspath(path))):,} bytes long, past this file "
+                         f"system's {whole}: pick a shorter path")
 
 
 def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
@@ -130,10 +153,13 @@ def _declared_flags(effects: bool):
 def _add_setting_flags(parser: argparse.ArgumentParser, effects: bool) -> None:
     """One flag per declared setting: a group per technique, or one "effect settings" group."""
     group = parser.add_argument_group("effect settings") if effects else None
+    offered = list(parser.get_default("setting_flags") or ())
     for method, chosen in _declared_flags(effects):
         target = group or parser.add_argument_group(f"{method} settings")
         for setting in chosen:
             target.add_argument(setting.flag, dest=setting.name, help=setting_help(setting), **_flag_kind(setting))
+            offered.append(setting.name)
+    parser.set_defaults(setting_flags=tuple(offered))  # what check_settings_apply judges (not a command's own --seed)
 
 
 def setting_help(setting) -> str:
@@ -174,6 +200,28 @@ def scene_from_args(args):
         raise UsageError(str(error)) from None
 
 
+def check_settings_apply(args, methods, effects, what: str | None = None) -> None:
+    """Refuse a settings flag that nothing chosen uses, from the declarations: one of a technique not in
+    ``methods`` (``what`` names the choice; default ``--method ...``), or one of an effect that ``effects``
+    (a ``scenes.effects.Effects`` or None) does not switch on."""
+    from renderers import OURS
+    from renderers.registry import declaration
+
+    on = set(effects.names()) if effects is not None else set()
+    chosen = what or f"--method {', '.join(methods)}"
+    for method in OURS:
+        for setting in declaration(method):
+            if setting.name not in getattr(args, "setting_flags", ()) or getattr(args, setting.name, None) is None:
+                continue
+            if method not in methods:
+                fix = "" if what else f", or pass --method {method}"
+                raise UsageError(f"{setting.flag} is a setting of {method} and does not apply to {chosen}: "
+                                 f"leave it out{fix}")
+            if setting.effects and not on & set(setting.effects):
+                raise UsageError(f"{setting.flag} applies only with --effects {' or '.join(setting.effects)}: "
+                                 f"add that to --effects, or leave {setting.flag} out")
+
+
 def settings_from_args(args) -> dict:
     """Per-method settings from the flags, each validated by its method: ``{method: settings}``."""
     from renderers import OURS, check_settings
@@ -200,6 +248,20 @@ def need_gl() -> None:
         raise UsageError(str(error)) from None
 
 
+def warn_eye(scene) -> None:
+    """One line on stderr when the eye lies on or in the solid (the frame is still rendered)."""
+    import sys
+
+    from scenes.scene import eye_on_or_in_solid
+
+    where = eye_on_or_in_solid(scene)
+    if where:
+        eye = ",".join(f"{v:g}" for v in scene.camera.eye)
+        place = "inside the" if where == "inside" else "on the surface of the"
+        print(f"warning: the eye {eye} lies {place} level-{scene.n} solid: rays start {where} it, so the methods "
+              "disagree (depth 0, misses or unresolved pixels); move the eye outside the object", file=sys.stderr)
+
+
 def check_feasible(scene, methods, settings=None) -> None:
     """Refuse, before any work, what cannot run here: too big a mesh, no GL, settings the scene rules out."""
     from renderers import check_feasible as feasible
@@ -213,17 +275,74 @@ def check_feasible(scene, methods, settings=None) -> None:
             raise UsageError(str(error)) from None
 
 
-def progress_printer(scene):
-    """A ``renderers.render_each`` progress callback: one line per frame on stderr."""
+def stage_printer(start: float):
+    """A ``progress(text)`` callback: each stage on stderr with the seconds since ``start`` (``time.perf_counter``)."""
     import sys
+    import time
 
-    cam = scene.camera
-
-    def show(method, frame):
-        if frame is None:
-            print(f"{method:>6}: rendering n={scene.n} at {cam.width}x{cam.height} ...", file=sys.stderr, end="", flush=True)
-        else:
-            s = frame.stats
-            print(f" setup {s['setup_s']:.3f} s, render {s['render_s']:.3f} s", file=sys.stderr)
+    def show(text: str) -> None:
+        print(f" [{time.perf_counter() - start:6.1f} s] {text} ...", file=sys.stderr, flush=True)
 
     return show
+
+
+class Ticker:
+    """While a block runs: after the first ``first_s`` seconds, a line on stderr saying how long ``what`` has taken
+    so far, then again after twice as long each time up to every ``every_s`` (a thread; the work is not touched)."""
+
+    def __init__(self, what: str, first_s: float = 1.0, every_s: float = 30.0):
+        import threading
+
+        self.what, self.first_s, self.every_s = what, first_s, every_s
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        import sys
+        import time
+
+        start, wait = time.perf_counter(), self.first_s
+        while not self._done.wait(wait):
+            print(f"        ... {self.what}: {time.perf_counter() - start:.0f} s so far", file=sys.stderr, flush=True)
+            wait = min(2 * wait, self.every_s)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._done.set()
+        self._thread.join()
+
+
+class progress_printer:  # noqa: N801  (used as a function: progress=a.progress_printer(scene))
+    """A ``renderers.render_each`` progress callback: what each frame will take before it starts (where that can
+    be said), its progress past a second, and its times after, on stderr. Use it in a with-block, so a render
+    that raises stops its ticker."""
+
+    def __init__(self, scene, settings: dict | None = None):
+        self.scene, self.settings, self.ticker = scene, settings or {}, None
+
+    def __call__(self, method, frame) -> None:
+        import sys
+
+        from renderers.registry import work_estimate
+
+        cam = self.scene.camera
+        if frame is None:
+            estimate = work_estimate(method, self.scene, **self.settings.get(method, {}))
+            print(f"{method:>6}: rendering n={self.scene.n} at {cam.width}x{cam.height}"
+                  f"{f': {estimate}' if estimate else ''} ...", file=sys.stderr, flush=True)
+            self.ticker = Ticker(f"{method} rendering").__enter__()
+        else:
+            self.__exit__()
+            s = frame.stats
+            print(f"{method:>6}: setup {s['setup_s']:.3f} s, render {s['render_s']:.3f} s", file=sys.stderr)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.ticker is not None:
+            self.ticker.__exit__()
+            self.ticker = None

@@ -93,6 +93,41 @@ def test_large_image_is_sampled_with_wilson_interval(tmp_path, gl_context, capsy
     assert "ci95_hi_%" in printed and "sampled_px" in printed
 
 
+def test_cameras_sweep_prints_rates_and_writes_every_camera(tmp_path, gl_context, capsys):
+    out = tmp_path / "sweep"
+    code = main(["check", "--cameras", "3", "--seed", "5", "--n", "3", "--size", "40x32", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    record = json.loads((out / "cameras.json").read_text())
+    assert record["seed"] == 5 and record["count"] == 3 and len(record["cameras"]) == 3 and record["passed"] is True
+    eyes = {tuple(c["scene"]["eye"]) for c in record["cameras"]}
+    assert len(eyes) == 3  # three different cameras, each at the level and size given
+    assert all(c["scene"]["n"] == 3 and c["scene"]["size"] == [40, 32] for c in record["cameras"])
+    for method in ("raster", "trace", "march"):
+        assert record["rates"][method] == {"passed": 3, "cameras": 3, "by_n": {"3": {"passed": 3, "cameras": 3}}}
+    assert "rate_%" in printed and "all cameras within tolerance" in printed
+    again = tmp_path / "again"
+    assert main(["check", "--cameras", "3", "--seed", "5", "--n", "3", "--size", "40x32", "--out", str(again)]) == 0
+    assert json.loads((again / "cameras.json").read_text())["cameras"] == record["cameras"]  # the seed draws the same
+
+
+def test_cameras_sweep_fails_with_exit_1_and_the_worst_pixels(tmp_path, gl_context, capsys):
+    out = tmp_path / "sweep"
+    code = main(["check", "--cameras", "2", "--n", "4", "--size", "48x40", "--eps", "20", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 1
+    record = json.loads((out / "cameras.json").read_text())
+    assert record["passed"] is False and record["rates"]["march"]["passed"] == 0
+    assert record["rates"]["raster"]["passed"] == record["rates"]["trace"]["passed"] == 2
+    assert [c["camera"] for c in record["cameras"]] == [1, 2]
+    worst = record["cameras"][0]["methods"]["march"]["worst"]
+    assert worst and {w["kind"] for w in worst} <= {"status", "depth", "normal"}
+    status = [w for w in worst if w["kind"] == "status"]
+    assert status and float(status[0]["figure"]) > 0.03  # farther from any silhouette (inf: none within 2 px) than march resolves
+    assert "FAIL camera 1 " in printed and "march pixel (row" in printed and "rerun it: python -m compare check" in printed
+    assert "FAILED: 2 frames" in printed
+
+
 def test_wilson_interval():
     assert wilson(0, 100)[0] == 0.0
     low, high = wilson(50, 100)
@@ -156,3 +191,71 @@ def test_de_bound_catches_an_over_estimating_de(tmp_path, capsys, monkeypatch):
     report = json.loads((out / "de_bound.json").read_text())
     assert report["passed"] is False and report["overall"]["exact"]["over_estimates"] > 0
     assert "not a lower bound" in capsys.readouterr().out
+
+
+def test_a_rendered_frame_carries_its_scene_and_passes_check_with_no_flags(tmp_path, gl_context, capsys):
+    # The README's trial: render's picture camera, not check's, and no --n: the npz says both.
+    frames = tmp_path / "r"
+    assert main(["render", "--method", "trace", "--n", "3", "--size", "64x48", "--out", str(frames)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "c"
+    code = main(["check", "--frame", str(frames / "trace.npz"), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    record = json.loads((out / "check.json").read_text())
+    assert record["settings"]["n"] == 3 and record["settings"]["size"] == [64, 48]
+    assert record["settings"]["eye"] == [2.7, 3.1, 3.9]  # scenes.view_camera's, from the file
+    # The same frame held to the cross-check camera (flags given that agree pass; a frame without a scene
+    # would be judged on the flags): a flag that disagrees is refused, not judged.
+    assert main(["check", "--frame", str(frames / "trace.npz"), "--n", "3", "--size", "64x48", "--out", str(out)]) == 0
+    assert main(["check", "--frame", str(frames / "trace.npz"), "--eye", "4.8,1.3,1.6", "--out", str(out)]) == 2
+
+
+def test_a_frame_without_its_scene_is_judged_on_the_flags(tmp_path, gl_context, capsys):
+    frames = tmp_path / "r"
+    assert main(["render", "--method", "trace", "--n", "3", "--size", "64x48", "--out", str(frames)]) == 0
+    bare = {k: v for k, v in np.load(frames / "trace.npz").items() if k not in ("scene", "method")}
+    np.savez(tmp_path / "bare.npz", **bare)
+    capsys.readouterr()
+    flags = ["--n", "3", "--eye", "2.7,3.1,3.9", "--target", "0,-0.15,0", "--out", str(tmp_path / "c")]
+    assert main(["check", "--frame", str(tmp_path / "bare.npz"), *flags]) == 0
+    assert main(["check", "--frame", str(tmp_path / "bare.npz"), "--out", str(tmp_path / "c")]) == 1  # check's camera
+
+
+def test_an_eye_on_a_vertex_renders_with_a_one_line_warning(tmp_path, capsys):
+    assert main(["render", "--method", "trace", "--n", "1", "--size", "8x8", "--eye", "1,-1,-1",
+                 "--out", str(tmp_path / "r")]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "on the surface of the level-1 solid" in warnings[0]
+    assert main(["render", "--method", "trace", "--n", "2", "--size", "8x8", "--eye", "0.85,0.85,0.85",
+                 "--out", str(tmp_path / "r")]) == 0
+    assert "lies inside the level-2 solid" in capsys.readouterr().err
+    assert main(["render", "--method", "trace", "--n", "1", "--size", "8x8", "--out", str(tmp_path / "r")]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_slow_work_says_its_size_first_and_ticks_past_a_second(capsys):
+    import time
+
+    from compare.cli.args import Ticker
+    from renderers.registry import work_estimate
+    from scenes import Scene, view_camera
+    from scenes.effects import parse
+
+    scene = Scene(6, view_camera(300, 300), parse("ao"))
+    said = work_estimate("trace", scene, ao_rays=4096)
+    assert "16,384-triangle mesh" in said and "up to 368,640,000 sample rays (about 53 s" in said
+    assert work_estimate("march", scene) == ""
+    with Ticker("the work", first_s=0.05, every_s=0.05):
+        time.sleep(0.3)
+    ticks = capsys.readouterr().err.splitlines()
+    assert len(ticks) >= 2 and all("the work:" in t and "so far" in t for t in ticks)
+    with Ticker("quick work"):
+        pass
+    assert capsys.readouterr().err == ""  # nothing for work under a second
+
+
+def test_de_bound_says_each_stage(tmp_path, capsys):
+    assert main(["de-bound", "--n", "2", "--samples", "300", "--no-march", "--out", str(tmp_path / "d")]) == 0
+    err = capsys.readouterr().err
+    assert "sampling 300 points a group about level 2's 16 tetrahedra" in err and "group 6/6 (far)" in err

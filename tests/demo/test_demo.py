@@ -20,7 +20,7 @@ from compare.demo.cache import LRUCache
 from compare.demo.screenshot import image_sources, served, wait_for_images
 from compare.demo.worker import QueueFull, RenderFailed, RenderProcess, RenderWorker
 
-from .helpers import get, get_json
+from .helpers import get, get_json, request
 
 SMALL = "size=64x64"
 
@@ -266,6 +266,18 @@ def test_the_form_types_no_default_and_its_config_is_the_declarations(server):
 
     Inputs().feed(get(server, "/")[1].decode())
     assert set(typed) >= set(DERIVED_INPUTS) and not any(typed.values()), typed
+
+
+@pytest.mark.parametrize("method, path, headers, status, words", [
+    ("GET", "/" + "a" * 70_000, {}, 414, "shorten the query string"),
+    ("GET", "/api/health", {f"X-Many-{i}": "1" for i in range(120)}, 431, "send fewer or shorter headers"),
+    ("FROBNICATE", "/api/health", {}, 501, "use GET (POST only to /api/check)"),
+])
+def test_http_servers_own_refusals_are_json(server, method, path, headers, status, words):
+    code, body, answer_headers = request(server, method, path, headers=headers)
+    assert code == status
+    assert answer_headers["Content-Type"] == "application/json"
+    assert words in json.loads(body)["error"]
 
 
 def test_resolve_refuses_a_symlink_out_of_the_folder(tmp_path):
