@@ -288,8 +288,8 @@ def parse(text: str) -> Effects:
     for part in (p.strip() for p in text.split(",")):
         name, _, arg = part.partition(":")
         if name not in NAMES:
-            choices = "; ".join(f"{n} ({_HELP[n]})" for n in NAMES)
-            raise ValueError(f"unknown effect {part!r}: use {choices}")
+            # Names only: with every effect's syntax the line grew past 800 characters (--help gives each one's).
+            raise ValueError(f"unknown effect {part[:40]!r}: use {', '.join(NAMES)} (--help says each one's value)")
         if name in seen:
             raise ValueError(f"effect {name!r} is named twice in {text!r}: name each effect once")
         seen.add(name)
