@@ -19,8 +19,8 @@ def spec(group, method, n, settings=None, size=(48, 48)):
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
-    specs = [spec("cost", m, n) for m in ("raster", "trace") for n in range(0, 7)]
-    specs += [spec("cost", "march", n) for n in range(0, 9)]
+    specs = [spec("cost", m, n) for m in ("raster", "trace") for n in (0, 2, 4, 6)]  # fits need a few levels
+    specs += [spec("cost", "march", n) for n in (0, 2, 4, 6, 8)]
     specs += [spec("pareto", m, 3) for m in ("raster", "trace", "march")]
     specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "march", 3, {"shape": "exact"}),
               spec("pareto", "raster", 3, {"supersample": 2})]
