@@ -74,6 +74,18 @@ def test_a_worker_killed_mid_case_costs_a_rerun_not_a_record(tmp_path, two_worke
     specs = tiny_specs()
     killed = {}
 
+    def case_specs(processes):
+        """The spec of each case child still alive; a process may end between listing and reading it."""
+        found = {}
+        for process in processes:
+            try:
+                argv = process.cmdline()
+            except (psutil.NoSuchProcess, psutil.ZombieProcess):
+                continue
+            if "compare.bench.case" in " ".join(argv):
+                found[process] = argv[-1]
+        return found
+
     def kill_a_worker_mid_case(client):
         pids = client.run(os.getpid)
         deadline = time.monotonic() + 120
@@ -83,12 +95,15 @@ def test_a_worker_killed_mid_case_costs_a_rerun_not_a_record(tmp_path, two_worke
                     children = psutil.Process(pid).children(recursive=True)
                 except psutil.NoSuchProcess:
                     continue
-                cases = [c for c in children if "compare.bench.case" in " ".join(c.cmdline())]
+                cases = case_specs(children)
                 if cases:
                     os.kill(pid, signal.SIGKILL)  # the worker, while its case runs
-                    killed["spec"] = json.loads(cases[0].cmdline()[-1])
+                    killed["spec"] = json.loads(next(iter(cases.values())))
                     for case in cases:  # the orphaned case is ours to end too
-                        case.kill()
+                        try:
+                            case.kill()
+                        except psutil.NoSuchProcess:
+                            pass
                     return
             time.sleep(0.05)
 
