@@ -37,6 +37,10 @@ from .spoils import WRONG, wrong_face_normal
 
 FAST_EXAMPLES, FAST_SIDE, FAST_LEVELS = 20, (32, 64), (0, 7)
 SLOW_EXAMPLES = 300
+# From this level on a method's caches (its level's mesh, buffers, BVH: gigabytes at n = 12) are cleared after it
+# draws: check_feasible asks for one method's mesh at a time, and the slow set's process held several (killed for
+# memory at 24 GiB after 148 cameras).
+CLEAR_FROM_LEVEL = 10
 
 draws = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=DRAWS, max_size=DRAWS)
 _COMMON = dict(deadline=None, derandomize=True, database=None,
@@ -61,6 +65,10 @@ def holds(numbers, levels, side, tally=None) -> None:
         except MeshTooLarge as error:
             note(f"{method} not run: {error}")
             continue
+        if scene.n >= CLEAR_FROM_LEVEL:
+            from compare.bench.case import clear_caches
+
+            clear_caches()
         verdict = check(frame, reference, scene)
         if not (reference.status == HIT).any():
             assert not verdict["passed"] and any("not judged" in line for line in verdict["failures"])
@@ -132,6 +140,8 @@ def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
             holds(numbers, LEVELS, SIDE, tally)
         except AssertionError as error:
             failures.append(f"{numbers}: {str(error).splitlines()[0]}")
+            with capsys.disabled():  # at once: a run cut short still names what failed
+                print(f"\nFAIL {failures[-1][:2000]}", flush=True)
         with capsys.disabled():  # a running total, so a run cut short still says how far it got
             judged = sum(v[1] for v in tally.values())
             print(f"\r{judged} frames judged, {sum(v[0] for v in tally.values())} passed, "
