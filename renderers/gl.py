@@ -193,6 +193,26 @@ class Pipeline:
         self._owned.append(obj)
         return obj
 
+    def memory(self, names: dict | None = None) -> dict:
+        """Bytes of every buffer, texture and renderbuffer this pipeline owns (:func:`object_bytes`), by name.
+
+        An object held in an attribute is named by ``names[attribute]`` (the
+        attribute's own name where ``names`` has none); the rest (held in lists,
+        or by nothing but the pipeline) are summed by kind, ``"other buffers"``
+        / ``"other textures"``. Programs, vertex arrays and framebuffers hold
+        no bytes of their own and are left out, so the parts add up to all the
+        storage the pipeline holds.
+        """
+        names = names or {}
+        named = {id(v): names.get(k, k) for k, v in vars(self).items() if object_bytes(v)}
+        out: dict = {}
+        for obj in self._owned:
+            size = object_bytes(obj)
+            if size:
+                label = named.get(id(obj), "other buffers" if _is_buffer(obj) else "other textures")
+                out[label] = out.get(label, 0) + size
+        return out
+
     def release(self) -> None:
         """Release every owned object, the last made first."""
         while self._owned:
@@ -203,6 +223,26 @@ class Pipeline:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def _is_buffer(obj) -> bool:
+    import moderngl
+
+    return isinstance(obj, moderngl.Buffer)
+
+
+def object_bytes(obj) -> int:
+    """The storage a GL object holds, in bytes: a buffer's size; a texture's or renderbuffer's
+    width x height x components x bytes per component (x samples where multisampled), as GL was asked
+    for it (a 24-bit depth counts as the 4-byte word it is stored in); 0 for anything else."""
+    import moderngl
+
+    if isinstance(obj, moderngl.Buffer):
+        return int(obj.size)
+    if isinstance(obj, (moderngl.Texture, moderngl.Renderbuffer)):
+        # moderngl's dtypes ("f1", "f4", "u2", "nu1", ...) end in their bytes per component
+        return int(obj.width * obj.height * obj.components * int(obj.dtype[-1]) * max(1, obj.samples))
+    return 0
 
 
 class KeptPipelines(Renderer):

@@ -119,6 +119,7 @@ class Kept(gl.KeptPipelines):
                 near=near, far=far, depth_format=self.settings["depth_format"],
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull), color_part="draw_shade_s",
                 drawn_triangles=sum(count for group in draws for _, _, count in group),
+                scene_memory=level.scene_memory(), image_memory=targets.memory(TARGET_PARTS),
             ),
         )
 
@@ -139,15 +140,19 @@ class _Level(gl.Pipeline):
         with setup("compile_s"):
             self.program = self.own(gl.program(PROGRAM))
         with setup("upload_s"):
-            vbo = self.own(ctx.buffer(vertices))
-            ibo = self.own(ctx.buffer(grouped))
-            self.vao = self.own(ctx.vertex_array(self.program, [(vbo, "3f", "in_position")], index_buffer=ibo,
+            self.vbo = self.own(ctx.buffer(vertices))
+            self.ibo = self.own(ctx.buffer(grouped))
+            self.vao = self.own(ctx.vertex_array(self.program, [(self.vbo, "3f", "in_position")], index_buffer=self.ibo,
                                                  index_element_size=4))
             self.kept_ibo = self.own(ctx.buffer(reserve=grouped.nbytes))
-            self.kept_vao = self.own(ctx.vertex_array(self.program, [(vbo, "3f", "in_position")],
+            self.kept_vao = self.own(ctx.vertex_array(self.program, [(self.vbo, "3f", "in_position")],
                                                       index_buffer=self.kept_ibo, index_element_size=4))
             ctx.finish()
         self.group, self.warm = len(grouped) // 4, False
+
+    def scene_memory(self) -> dict:
+        """The bytes the level holds, by part: its GL buffers (:meth:`gl.Pipeline.memory`) and the culling's host arrays."""
+        return {**self.memory(LEVEL_PARTS), "culling host arrays": self.culler.host_bytes()}
 
     def draws(self, plan) -> list:
         """Each group's draws, (vertex array, first face, faces), from a :meth:`Culler.plan` (copied faces uploaded)."""
@@ -186,11 +191,14 @@ class _Targets(gl.Pipeline):
         with setup("targets_s"):
             self.colour = self.own(ctx.texture(size, 4, dtype="f1"))
             self.t = self.own(ctx.texture(size, 1, dtype="f4"))
-            depth = self.own(gl.depth_texture(size, depth_format))
-            self.fbo = self.own(ctx.framebuffer(color_attachments=[self.colour, self.t], depth_attachment=depth))
+            self.depth = self.own(gl.depth_texture(size, depth_format))
+            self.fbo = self.own(ctx.framebuffer(color_attachments=[self.colour, self.t], depth_attachment=self.depth))
         self.size = size
 
 
+# What each of a level's and an image size's GL objects is, as the frame's scene_memory / image_memory name it.
+LEVEL_PARTS = {"vbo": "vertex buffer", "ibo": "index buffer", "kept_ibo": "culled index buffer"}
+TARGET_PARTS = {"colour": "colour texture", "t": "distance texture", "depth": "depth texture"}
 # Bytes a triangle costs a kept level beyond the mesh: the host's grouped copy the culling copies from
 # (12), its share of the tetrahedra's float32 centres (3) and the index buffer of the faces left (12).
 HELD_BYTES_PER_TRIANGLE = 27

@@ -89,6 +89,10 @@ class Culler:
         self.lowest_offset = (chunk_vertices[chunk_corners] @ FACE_NORMALS.T).min(axis=1)
         self.per_chunk = 4 ** (n - self.chunk_level)
 
+    def host_bytes(self) -> int:
+        """The bytes of the host arrays it keeps (the grouped faces, the centres, the chunks' offsets)."""
+        return int(self.grouped.nbytes + self.centres.nbytes + self.lowest_offset.nbytes)
+
     def covering(self, scene: Scene, view_projection: np.ndarray) -> np.ndarray:
         """(T,) bool: the tetrahedra whose screen box holds a pixel centre (or that come too near the eye to tell)."""
         cam = scene.camera

@@ -171,6 +171,7 @@ class Kept(gl.KeptPipelines):
                 shadow_frustum_capped=any(f.capped for f in frusta),
                 light_fov_deg=[float(f.camera.fov) for f in frusta],
                 ssao_samples=self.settings["ssao_samples"] if ao else 0, color_part="shade_s",
+                scene_memory=level.scene_memory(), image_memory=self.sized.memory(TARGET_PARTS),
             ),
         )
 
@@ -235,6 +236,12 @@ class _Level(gl.Pipeline):
         self.zero = self.own(ctx.buffer(np.zeros(3, dtype=np.float32)))
         self.bytes = int(mesh_bytes(n) + ground_vertices.nbytes + ground_faces.nbytes + offsets.nbytes)
 
+    def scene_memory(self) -> dict:
+        """The bytes of the level's GL buffers and shadow maps, by part (:meth:`gl.Pipeline.memory`)."""
+        parts = self.memory(LEVEL_PARTS)
+        shadow_maps_bytes = parts.pop("other textures", 0)  # the shadow targets: the level's only unnamed textures
+        return {**parts, **({"shadow maps": shadow_maps_bytes} if shadow_maps_bytes else {})}
+
     def _vertex_arrays(self, ctx, program) -> tuple:
         """(tetrahedra, ground) vertex arrays of ``program``: the offset is an instance attribute."""
         tetra = ctx.vertex_array(program, [(self.vbo, "3f", "in_position"), (self.offsets, "3f/i", "in_offset")],
@@ -285,9 +292,9 @@ class _Targets(gl.Pipeline):
             self.t = self.own(shadow_maps.float_target(ctx, size))
             self.visible = self.own(ctx.texture(size, 4, dtype="f1"))
             self.visible.filter = (ctx.NEAREST, ctx.NEAREST)
-            depth = self.own(gl.depth_texture(size, depth_format))
+            self.depth = self.own(gl.depth_texture(size, depth_format))
             self.fbo = self.own(ctx.framebuffer(color_attachments=[self.code, self.t, self.visible],
-                                                depth_attachment=depth))
+                                                depth_attachment=self.depth))
             if ao:
                 self.ao = self.own(shadow_maps.float_target(ctx, size))
                 self.ao_fbo = self.own(ctx.framebuffer(color_attachments=[self.ao]))
@@ -300,6 +307,14 @@ class _Targets(gl.Pipeline):
                 self.reflected = self.own(ctx.texture(size, 4, dtype="f1"))
                 self.reflected_fbo = self.own(ctx.framebuffer(color_attachments=[self.reflected]))
         self.size = size
+
+
+# What each GL object of a level and of an image size is, as the frame's scene_memory / image_memory name it.
+LEVEL_PARTS = {"vbo": "vertex buffer", "ibo": "index buffer", "offsets": "copies' offsets buffer",
+               "ground_vbo": "ground vertex buffer", "ground_ibo": "ground index buffer", "zero": "zero offset buffer"}
+TARGET_PARTS = {"code": "face code texture", "t": "distance texture", "visible": "visibility texture",
+                "depth": "depth texture", "ao": "AO texture", "colour": "colour texture",
+                "blurred": "blurred colour texture", "reflected": "reflected colour texture"}
 
 
 def shade_description(n: int, effects) -> gl.ProgramDescription:
