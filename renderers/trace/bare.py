@@ -65,10 +65,12 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, **_) ->
             # The camera rays handed to Embree: the kernel answers those that miss the hull without it.
             rays_cast=int(cast_rays),
             cast_route=level.route,
-            # The arrays handed to Embree, counted as raster counts its upload.
-            # Embree reports no size of its own; the RSS growth across its build
-            # is kept apart (allocator reuse makes it 0 at some n, MBs at others).
+            # The arrays handed to Embree, counted as raster counts its upload;
+            # scene_memory has them by part with what Embree holds (its memory
+            # monitor's figures, memory_source says); the RSS growth across its
+            # build is kept apart (allocator reuse makes it 0 at some n, MBs at others).
             scene_bytes=level.scene_bytes,
+            scene_memory=level.scene_memory, memory_source=level.memory_source,
             bvh_bytes_rss=level.bvh_bytes_rss,
             threads=used,
             # Rays per second of casting, per casting thread.

@@ -40,6 +40,7 @@ def embree_lib():
         "rtcAttachGeometry": (ctypes.c_uint, [p, p]),
         "rtcReleaseGeometry": (None, [p]),
         "rtcGetDeviceError": (ctypes.c_int, [p]),
+        "rtcSetDeviceMemoryMonitorFunction": (None, [p, p, p]),
     }
     for name, (restype, argtypes) in signatures.items():
         fn = getattr(lib, name)

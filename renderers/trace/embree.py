@@ -73,16 +73,23 @@ def add_mesh_direct(scene, device, vertices: np.ndarray, faces: np.ndarray) -> b
 COPY_PATHS = ("direct", "embreex")
 
 
-def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct"):
+def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct", monitor: int | None = None):
     """An Embree scene of the indexed mesh, BVH built.
 
-    Returns ``(scene, parts, rss_bytes)``: ``parts`` holds ``embree_copy_s``
+    Returns ``(scene, parts, memory)``: ``parts`` holds ``embree_copy_s``
     (handing the arrays to Embree: by default, ``copy_path="direct"``, one
     memcpy each into buffers Embree allocates, through its C API; with
     ``"embreex"``, or where the direct path is unavailable, embreex's
     ``TriangleMesh`` constructor, which copies element by element through Python) and ``bvh_build_s`` (Embree's own build, which it runs
-    lazily at the first query: forced here by a one-ray query); ``rss_bytes``
-    is the resident memory the two added.
+    lazily at the first query: forced here by a one-ray query). ``memory``
+    holds ``rss_bytes``, the resident memory the two added, and, given
+    ``monitor`` (the address of an RTCMemoryMonitorFunction counting into a
+    ``kernel.Memory``: ``kernel.memory_monitor``), what Embree itself told
+    the monitor on this scene's device: ``geometry_bytes`` (what it held once
+    the mesh was handed over: its vertex and index buffers), ``bvh_bytes``
+    (what the build added and kept), ``build_peak_bytes`` (the most it held
+    during the build, temporaries included) and ``monitor_calls``. The monitor
+    is attached once the device exists and detached before this returns.
     """
     from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
@@ -94,13 +101,43 @@ def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct"):
     with timer("embree_copy_s"):
         device = rtcore.EmbreeDevice()
         scene = rtcore_scene.EmbreeScene(device)
+        watch = _Watch(scene, device, monitor)
         if copy_path != "direct" or not add_mesh_direct(scene, device, vertices, faces):
             scene = rtcore_scene.EmbreeScene(device)  # a fresh one, whatever the direct path left
             TriangleMesh(scene, vertices, faces)
+    geometry = watch.held()
     with timer("bvh_build_s"):
         probe = np.zeros((1, 3), dtype=np.float32)
         scene.run(probe, probe + np.float32(1.0), output=1)
-    return scene, timer.parts, max(0, _rss_bytes() - rss_before)
+    memory = {"rss_bytes": max(0, _rss_bytes() - rss_before), **watch.finish(geometry)}
+    return scene, timer.parts, memory
+
+
+class _Watch:
+    """Embree's memory monitor on one device while a scene is built (see :func:`build`); does nothing without one."""
+
+    def __init__(self, scene, device, monitor: int | None):
+        import ctypes
+
+        from .kernel import Memory
+
+        self.counter, self.device = None, None
+        handles = _c_handles(scene, device) if monitor else None
+        if handles is not None:
+            self.counter, self.device = Memory(), handles[1]
+            capi.embree_lib().rtcSetDeviceMemoryMonitorFunction(self.device, monitor, ctypes.byref(self.counter))
+
+    def held(self) -> int | None:
+        return None if self.counter is None else int(self.counter.held)
+
+    def finish(self, geometry: int | None) -> dict:
+        """The figures, the monitor detached (so the counter may go): empty where none was attached."""
+        if self.counter is None:
+            return {}
+        capi.embree_lib().rtcSetDeviceMemoryMonitorFunction(self.device, None, None)
+        held = int(self.counter.held)
+        return {"geometry_bytes": geometry, "bvh_bytes": held - geometry, "build_peak_bytes": int(self.counter.peak),
+                "monitor_calls": int(self.counter.calls)}
 
 
 def cast(embree_scene, origins: np.ndarray, directions: np.ndarray, threads: int | None = None,

@@ -26,6 +26,8 @@ class Level:
     ``kernel`` is the compiled kernel on ``embree_scene``, or None where it
     cannot run (``route`` then says why, and embreex casts instead).
     ``first_ground`` is the first face of the ground (the lit scene), else None.
+    ``scene_memory``: the bytes the scene holds by part (see :func:`scene_memory`),
+    ``memory_source`` where the Embree figures come from.
     """
 
     embree_scene: object
@@ -37,6 +39,8 @@ class Level:
     first_ground: int | None
     setup_parts: dict
     n: int = 0
+    scene_memory: dict | None = None
+    memory_source: str = ""
 
 
 def build_level(n: int, effects, cast: str) -> Level:
@@ -45,7 +49,9 @@ def build_level(n: int, effects, cast: str) -> Level:
     ``setup_parts``: ``mesh_build_s`` (0.0 where this process already held the
     level's arrays, ``meshes.gpu_mesh``), ``tile_copy_s`` (lit), Embree's
     ``embree_copy_s`` and ``bvh_build_s``, and ``kernel_load_s`` (compiling or
-    loading and checking the kernel; 0.0 once the process holds it).
+    loading and checking the kernel; 0.0 once the process holds it). The
+    kernel is loaded whatever ``cast`` says: its memory monitor counts what
+    Embree allocates for the scene.
     """
     setup = Timer()
     vertices, faces, setup.parts["mesh_build_s"] = gpu_mesh(n)
@@ -53,24 +59,45 @@ def build_level(n: int, effects, cast: str) -> Level:
     if effects is not None:
         with setup("tile_copy_s"):
             vertices, faces, first_ground = lit.lit_mesh(vertices, faces, effects.copies)
-    embree_scene, build_parts, bvh_bytes = embree.build(vertices, faces)
+    _, _, setup.parts["kernel_load_s"] = kernel.load()
+    monitor, why_not = kernel.memory_monitor()
+    embree_scene, build_parts, memory = embree.build(vertices, faces, monitor=monitor)
     setup.parts.update(build_parts)
-    caster, route, setup.parts["kernel_load_s"] = _kernel_on(embree_scene, cast)
-    return Level(embree_scene, caster, route, len(faces), vertices.nbytes + faces.nbytes, int(bvh_bytes),
-                 first_ground, setup.parts, n)
+    caster, route = _kernel_on(embree_scene, cast)
+    parts, source = scene_memory(vertices, faces, memory, why_not)
+    return Level(embree_scene, caster, route, len(faces), vertices.nbytes + faces.nbytes, int(memory["rss_bytes"]),
+                 first_ground, setup.parts, n, parts, source)
+
+
+def scene_memory(vertices, faces, memory: dict, why_not: str | None) -> tuple[dict, str]:
+    """The bytes a trace scene holds by part, and where its Embree figures come from.
+
+    The host arrays handed to Embree (numpy's ``nbytes``), then what Embree
+    told the kernel's memory monitor on the scene's device (``embree.build``):
+    its geometry buffers and its BVH. Where no monitor could be attached, the
+    resident memory the build added stands for both, named as such.
+    """
+    parts = {"vertex array (host, handed to Embree)": int(vertices.nbytes),
+             "index array (host, handed to Embree)": int(faces.nbytes)}
+    if "bvh_bytes" in memory:
+        parts.update({"Embree geometry buffers": memory["geometry_bytes"], "Embree BVH": memory["bvh_bytes"]})
+        return parts, ("Embree's memory monitor (csrc/kernel.c sk_memory_monitor, attached with "
+                       "rtcSetDeviceMemoryMonitorFunction to the device embreex made for the scene)")
+    parts["Embree geometry and BVH (resident memory the build added)"] = int(memory["rss_bytes"])
+    return parts, f"resident memory the build added: no memory monitor ({why_not or 'embreex layout unreadable'})"
 
 
 def _kernel_on(embree_scene, cast: str):
-    """(kernel or None, the route in words, seconds this call spent loading the kernel)."""
+    """(kernel or None, the route in words); the kernel is already loaded (or refused) by :func:`build_level`."""
     if cast == "embreex":
-        return None, "embreex (asked for)", 0.0
-    _, problem, seconds = kernel.load()
+        return None, "embreex (asked for)"
+    _, problem, _ = kernel.loaded()
     if problem is None:
         try:
-            return kernel.Kernel(embree_scene), "compiled", seconds
+            return kernel.Kernel(embree_scene), "compiled"
         except native.Unavailable as error:
             problem = str(error)
-    return None, f"embreex (fallback: {problem})", seconds
+    return None, f"embreex (fallback: {problem})"
 
 
 class TraceRenderer(Renderer):

@@ -41,6 +41,20 @@ class Pinhole(ctypes.Structure):
         return cls(tuple(camera.eye), tuple(f), tuple(r), tuple(u), camera.tan_half_fov, camera.width, camera.height)
 
 
+class Memory(ctypes.Structure):
+    """``struct sk_memory``: the bytes an Embree device holds, their peak, and the monitor's calls."""
+
+    _fields_ = [("held", ctypes.c_int64), ("peak", ctypes.c_int64), ("calls", ctypes.c_int64)]
+
+
+def memory_monitor():
+    """``(address of sk_memory_monitor, None)``, the kernel's RTCMemoryMonitorFunction, or ``(None, why not)``."""
+    lib, problem, _ = loaded()
+    if lib is None:
+        return None, problem
+    return ctypes.cast(lib.sk_memory_monitor, ctypes.c_void_p).value, None
+
+
 class Tracer(ctypes.Structure):
     """``struct sk_tracer``: Embree's two single-ray queries and the scene they query."""
 

@@ -217,6 +217,7 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays
         method="trace", color=color, depth=depth, normal=normal, status=status, maps=maps,
         stats=cost(setup_parts, span.parts, triangles=level.triangles, rays=sum(rays.counts.values()),
                    rays_by_kind=dict(rays.counts), cast_route=level.route, scene_bytes=level.scene_bytes,
+                   scene_memory=level.scene_memory, memory_source=level.memory_source,
                    bvh_bytes_rss=level.bvh_bytes_rss, threads=threads or os.cpu_count(), copies=effects.copies,
                    effects=effects.describe(), ao_rays=ao_rays if effects.ao else 0,
                    shadow_rays=shadow_rays if effects.shadows == "soft" else 0,

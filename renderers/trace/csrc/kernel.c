@@ -10,6 +10,8 @@
  * sk_occluded - any-hit queries of given float32 rays (shadow, AO rays).
  * sk_shade    - the colour: scenes.shade's quantisation of linear radiance.
  * sk_probe    - one ray's raw RTCRayHit, for the layout check in kernel.py.
+ * sk_memory_monitor - an RTCMemoryMonitorFunction (rtcSetDeviceMemoryMonitorFunction)
+ *               counting the bytes an Embree device holds, and its peak.
  *
  * Work is shared by `threads` POSIX threads (the caller's one of them) taking
  * blocks from one atomic counter; no thread outlives a call, so nothing is
@@ -19,9 +21,11 @@
  */
 #include <math.h>
 #include <pthread.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/types.h>
 
 #include "embree4.h"
 
@@ -383,4 +387,24 @@ void sk_probe(const struct sk_tracer *tracer, const float org[3], const float di
   rtc_init_rayhit(&probe.rh, org, dir, 1e37f);
   tracer->intersect1(tracer->scene, &probe.rh, NULL);
   memcpy(out, probe.bytes, out_size < (long)sizeof probe.bytes ? out_size : (long)sizeof probe.bytes);
+}
+
+/* ---- memory monitor ----------------------------------------------------- */
+
+/* What an Embree device holds: Embree calls the monitor with +bytes before it
+ * allocates (post false), -bytes after it frees or after an allocation that
+ * failed; the build's threads call it at once, hence the atomics. */
+struct sk_memory {
+  int64_t held, peak, calls;
+};
+
+bool sk_memory_monitor(void *user, ssize_t bytes, bool post) {
+  (void)post;
+  struct sk_memory *m = user;
+  int64_t held = __atomic_add_fetch(&m->held, (int64_t)bytes, __ATOMIC_RELAXED);
+  __atomic_add_fetch(&m->calls, 1, __ATOMIC_RELAXED);
+  int64_t peak = __atomic_load_n(&m->peak, __ATOMIC_RELAXED);
+  while (held > peak && !__atomic_compare_exchange_n(&m->peak, &peak, held, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
+  }
+  return true; /* never refuse an allocation: this only counts */
 }
