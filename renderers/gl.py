@@ -245,6 +245,14 @@ def object_bytes(obj) -> int:
     return 0
 
 
+def uniform_bytes(program) -> int:
+    """The bytes of a program's uniforms (their values as GL reads them back; storage blocks excluded)."""
+    import moderngl
+
+    return sum(len(member.read()) for member in (program[name] for name in program)
+               if isinstance(member, moderngl.Uniform))
+
+
 class KeptPipelines(Renderer):
     """A kept GL renderer (:class:`renderers.kept.Renderer`): what its level costs, built once, and what its image size costs.
 

@@ -134,7 +134,12 @@ class Kept(gl.KeptPipelines):
             status = code & STATUS_BITS
             normal = np.take(NORMAL_OF_CODE, code, axis=0)
             color = gl.rgb_of(rgba)
-        return _frame(scene, self.settings, setup, span, color, depth, normal, status, steps, self.caps, listed)
+        frame = _frame(scene, self.settings, setup, span, color, depth, normal, status, steps, self.caps, listed)
+        frame.stats["scene_memory"] = programs.scene_memory()
+        image = buffers.memory(BUFFER_PARTS)
+        image["ray lists (two)"] = image.pop("other buffers", 0)  # the size's only unnamed buffers
+        frame.stats["image_memory"] = {**image, "misses (host)": int(buffers.misses.nbytes)}
+        return frame
 
 
 # The result planes march.frag writes, in order (its PLANE_* constants): float
@@ -207,6 +212,16 @@ class _Programs(gl.Pipeline):
                 set_uniforms(program, fixed)
             self.centres = self.own(centres_buffer(gl.context(), n)) if s["de"] == "min-of-n" else None
         self.packet, self.warm = s["packet"], False
+
+    def scene_memory(self) -> dict:
+        """The bytes the scene holds: the programs' uniforms (the level n is compiled in), min-of-N's centres."""
+        uniforms = sum(gl.uniform_bytes(program) for program in self.programs.values())
+        return {"uniforms (camera and march constants, every program)": uniforms,
+                **self.memory({"centres": "centres buffer (min-of-n)"})}
+
+
+# What each buffer of an image size is, as the frame's image_memory names it.
+BUFFER_PARTS = {"result": "result planes", "count": "ray list counter"}
 
 
 class _Buffers(gl.Pipeline):

@@ -252,7 +252,10 @@ class Kept(gl.KeptPipelines):
                        for k, name in enumerate(PLANES)}
             frame_parts = _arrays(maps_in, effects)
             color = gl.rgb_of(rgba)
-        return _frame(scene, self.settings, setup, span, color, frame_parts, maps_in)
+        frame = _frame(scene, self.settings, setup, span, color, frame_parts, maps_in)
+        frame.stats["scene_memory"] = programs.scene_memory()
+        frame.stats["image_memory"] = buffers.memory({"result": "result planes", "colour": "colour plane"})
+        return frame
 
 
 def _arrays(planes: dict, effects: Effects) -> dict:
@@ -335,6 +338,11 @@ class _Programs(gl.Pipeline):
         if effects.dof:  # the lens points are the effect's, not the camera's: set once
             self.march["u_lens"].write(lens_points(effects.lens_samples).astype("f4").tobytes())
         self.warm = False
+
+    def scene_memory(self) -> dict:
+        """The bytes the scene holds: the programs' uniforms (the level n and the effects are compiled in)."""
+        return {"uniforms (camera, effects and march constants, every program)":
+                gl.uniform_bytes(self.march) + gl.uniform_bytes(self.colour)}
 
     def first_run(self) -> float:
         """Run each program on one work group and wait (llvmpipe compiles at first use); the real run overwrites it."""
