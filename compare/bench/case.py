@@ -58,7 +58,10 @@ def _baseline_rss(method: str, settings: dict) -> int:
 
     That pulls in everything the method needs before its scene does: its
     libraries (Embree's device, the GL driver), its GL context and llvmpipe's
-    compiled shaders. What the case's peak holds above it is the scene's.
+    compiled shaders. What the case's peak holds above it is the process's
+    peak above its floor: the scene, and every transient of building and
+    drawing it (mesh builds, driver copies, JIT, image buffers, readbacks).
+    The scene's own bytes are the frame's ``scene_memory`` (:func:`scene_memory`).
     """
     from scenes import Scene, default_camera
 
@@ -66,6 +69,22 @@ def _baseline_rss(method: str, settings: dict) -> int:
     clear_caches()
     with open("/proc/self/statm") as statm:
         return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def scene_memory(stats: dict) -> dict:
+    """The scene's bytes as the frame measured them, apart from the process's transients.
+
+    ``scene_memory`` (by part), ``scene_memory_bytes`` (their sum), and
+    ``image_memory`` / ``image_memory_bytes`` (what scales with the image, not
+    the scene); each None where the method reports none (the peers).
+    ``memory_source`` says where the figures come from.
+    """
+    parts, image = stats.get("scene_memory"), stats.get("image_memory")
+    source = stats.get("memory_source") or ("the GL objects' sizes (moderngl) and host arrays' nbytes"
+                                            if parts is not None else "not reported by this method")
+    return {"scene_memory": parts, "scene_memory_bytes": None if parts is None else int(sum(parts.values())),
+            "image_memory": image, "image_memory_bytes": None if image is None else int(sum(image.values())),
+            "memory_source": source}
 
 
 def clear_caches() -> list[str]:
@@ -214,10 +233,12 @@ def run_case(spec: dict) -> dict:
                   {"cleared_between_repeats": [], "kept": "every cache: the spec asked for a warm case"},
         "repeats": len(runs),
         "peak_rss_bytes": _peak_rss(),
-        # The scene's own memory: peak resident memory while rendering, above the
-        # process's floor (before the error against exact adds its own).
+        # The scene's own bytes, as the frame measured them (GL object sizes, Embree's memory monitor) ...
+        **scene_memory(stats),
+        # ... apart from the process's: peak resident memory while rendering above its floor
+        # (before the error against exact adds its own), the scene and every transient included.
         "baseline_rss_bytes": baseline,
-        "scene_peak_bytes": max(0, _peak_rss() - baseline),
+        "process_peak_above_floor_bytes": max(0, _peak_rss() - baseline),
         "triangles": stats["triangles"],
         "rays": stats["rays"],
         "rays_by_kind": stats.get("rays_by_kind", {"primary": stats["rays"]}),

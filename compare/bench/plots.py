@@ -76,7 +76,7 @@ def plot_total(records, path) -> None:
 
 
 def plot_memory(records, path) -> None:
-    """Scene bytes (arrays the method holds) and the scene's peak memory above the process's floor."""
+    """The scene's memory (the frame's ``scene_memory``, by what holds it) and the process's peak RSS above its floor."""
     def draw(fig):
         ax = fig.add_subplot(1, 1, 1)
         for method, color in COLORS.items():
@@ -84,9 +84,13 @@ def plot_memory(records, path) -> None:
             if not rows:
                 continue
             ns = [r["spec"]["n"] for r in rows]
-            ax.semilogy(ns, [max(r["scene_bytes"], 1) for r in rows], "o-", color=color, label=f"{method} scene bytes")
-            ax.semilogy(ns, [max(r.get("scene_peak_bytes", 0), 1) for r in rows], "x--", color=color, alpha=0.6,
-                        label=f"{method} peak RSS above its floor")
+            measured = [r for r in rows if r.get("scene_memory_bytes") is not None]  # records before it: none
+            ax.semilogy([r["spec"]["n"] for r in measured], [max(r["scene_memory_bytes"], 1) for r in measured], "o-",
+                        color=color, label=f"{method} scene memory")
+            # records made before the figure was renamed call it scene_peak_bytes
+            above = [max(r.get("process_peak_above_floor_bytes", r.get("scene_peak_bytes")) or 0, 1) for r in rows]
+            ax.semilogy(ns, above, "x--", color=color, alpha=0.6,
+                        label=f"{method} process peak RSS above its floor (transients included)")
         ax.set_xlabel("level n")
         ax.set_ylabel("bytes")
         ax.legend(fontsize=7)

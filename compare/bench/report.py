@@ -353,18 +353,38 @@ def _peer_row(peer, ours, decided) -> list:
 def memory_section(doc, records, out_dir) -> None:
     doc.h("Memory")
     plots.plot_memory(records, out_dir / "memory.png")
-    doc.img("memory.png", "scene bytes and peak memory against n")
-    doc.p("Scene bytes are the arrays a method holds for the scene (the mesh's vertex and index buffers, as "
-          "uploaded to GL and copied into Embree; march: the level n). Peak above floor is the process's peak "
-          "resident memory while rendering minus what it held after drawing the smallest scene (level 0, 8x8: "
-          "its libraries, Embree's device, the GL context and compiled shaders), in a fresh process per case: "
-          "the mesh build, the driver's copy, Embree's BVH (Embree reports no size of its own), the image "
-          "buffers and readback arrays.")
-    rows = [[r["spec"]["method"], r["spec"]["n"], r["scene_bytes"], r.get("scene_peak_bytes"),
-             r.get("baseline_rss_bytes")]
+    doc.img("memory.png", "the scene's bytes and the process's peak above its floor against n")
+    doc.p("The scene's memory is what the scene holds, measured by what holds it (`scene_memory` of the frame): "
+          "raster's GL buffers as GL sizes them (vertex, index and culled-index buffers) and its culling's host "
+          "arrays; trace's host arrays handed to Embree and what Embree itself reports holding for the scene "
+          "(its geometry buffers and BVH, counted by a memory monitor on its device: "
+          "rtcSetDeviceMemoryMonitorFunction); march's uniforms (the level is compiled into its shaders). The "
+          "image's own targets (framebuffers, result planes), which scale with the image and not the scene, are "
+          "the next column. The process's peak above its floor is resident memory at its peak while rendering "
+          "minus what the process held after drawing the smallest scene (level 0, 8x8: its libraries, Embree's "
+          "device, the GL context and compiled shaders), in a fresh process per case: the scene plus every "
+          "transient of building and drawing it (mesh builds, driver copies, JIT, readbacks); it is not the "
+          "scene's size. A peer that measures nothing of its own shows a dash.")
+    rows = [[r["spec"]["method"], r["spec"]["n"], _bytes_cell(r.get("scene_memory_bytes")),
+             _bytes_cell(r.get("image_memory_bytes")), _parts_cell(r.get("scene_memory")),
+             process_peak_above_floor(r), r.get("baseline_rss_bytes")]
             for r in sorted(ok(records, "cost"), key=lambda r: (r["spec"]["method"], r["spec"]["n"]))
             if not r["spec"]["settings"] and r["spec"]["n"] in (0, 4, 8, 10, 16, 24)]
-    doc.table(["method", "n", "scene bytes", "peak above floor", "floor (after the smallest scene)"], rows)
+    doc.table(["method", "n", "scene memory (bytes)", "image targets (bytes)", "scene memory by part",
+               "process peak above its floor (transients included)", "floor (after the smallest scene)"], rows)
+
+
+def process_peak_above_floor(record):
+    """The process's peak RSS above its floor; records made before it was named so call it ``scene_peak_bytes``."""
+    return record.get("process_peak_above_floor_bytes", record.get("scene_peak_bytes"))
+
+
+def _bytes_cell(value) -> str:
+    return "-" if value is None else str(int(value))
+
+
+def _parts_cell(parts) -> str:
+    return "-" if not parts else "; ".join(f"{name} {int(size)}" for name, size in parts.items())
 
 
 def claims_section(doc, records, quick, out_dir, effects_record=None, path=None) -> None:
