@@ -379,12 +379,12 @@ def process_peak_above_floor(record):
     return record.get("process_peak_above_floor_bytes", record.get("scene_peak_bytes"))
 
 
-def _bytes_cell(value) -> str:
-    return "-" if value is None else str(int(value))
+def _bytes_cell(value):
+    return "-" if value is None else int(value)
 
 
 def _parts_cell(parts) -> str:
-    return "-" if not parts else "; ".join(f"{name} {int(size)}" for name, size in parts.items())
+    return "-" if not parts else "; ".join(f"{name} {int(size):,}" for name, size in parts.items())
 
 
 def claims_section(doc, records, quick, out_dir, effects_record=None, path=None) -> None:
