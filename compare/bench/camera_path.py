@@ -37,6 +37,7 @@ from pathlib import Path
 
 from scenes import Camera, Scene, default_camera
 
+from . import rules
 from . import sweep as sweeps
 
 FRAMES = (1, 10, 100)
@@ -45,7 +46,8 @@ OURS = ("raster", "trace", "march")
 # The peers that keep state between frames (renderers.open gives each a kept renderer).
 KEPT_PEERS = ("peer-open3d", "peer-mitsuba", "peer-numba-march", "peer-vtk")
 LABELS = ("cold", "warm")
-ROUNDS, QUICK_ROUNDS = 3, 2
+# Fresh processes per run, as the sweep's (compare/bench/rules.toml); --quick's are too few for a rank test to decide.
+ROUNDS, QUICK_ROUNDS = rules.PROCESSES, rules.QUICK_PROCESSES
 # A run stops after the frame that passes this (its setup counted): a technique rebuilding on every frame at
 # n = 12 would otherwise take hours. The paths it did not reach are reported as not measured.
 BUDGET_S = 120.0

@@ -173,7 +173,7 @@ def sixty_fps_levels(path) -> dict:
             continue
         found = out.setdefault(tuple(s["size"]), {}).setdefault(s["method"], {"levels": [], "fps": {}, "top_60fps": None})
         found["levels"].append(s["n"])
-        found["fps"][s["n"]] = s["fps_call"]["median"]
+        found["fps"][s["n"]] = s["fps_call"]["center"]
         if s["fps_call"]["ci95"][0] >= 1 / FRAME_BUDGET_S:
             found["top_60fps"] = max(s["n"], found["top_60fps"] if found["top_60fps"] is not None else s["n"])
     return out

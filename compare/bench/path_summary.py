@@ -17,12 +17,16 @@ pooled, as the sweep pools its rounds), per technique, level, size and label:
 * ``later_setups``: how many frames after the first ran setup (0 for a kept
   renderer; every one for a method still served one-shot).
 
-Intervals are bootstrap 95% over the rounds (fresh processes) and, for the
-rates, the frames within them, like the sweep's. The crossover of a still
-frame against an animation, for two techniques A and B at one level: the
-path length F from which the one behind on the still frame (F = 1) has the
-lower total, from the medians (total(F) = still + (F - 1) x the median later
-frame's call), with the verdicts at the measured F decided by disjoint intervals.
+Processes are the unit, as in the sweep (:mod:`compare.stats`): each round is
+a fresh process, so a figure is the geometric mean of the rounds' values with
+a Student t 95% interval over them (``center``, ``ci95``, ``values``; fps per
+round: its later frames over their summed seconds). The crossover of a still
+frame against an animation, for two techniques A and B at one level: the path
+length F from which the one behind on the still frame (F = 1) has the lower
+total, from the centres (total(F) = still + (F - 1) x the later frame's call);
+at each measured F a two-sided rank test on the rounds' totals, Holm-corrected
+over every comparison of the path's family (:func:`crossovers`), decides
+"faster" or "slower", else "not decided".
 """
 from __future__ import annotations
 
@@ -30,9 +34,11 @@ import math
 
 import numpy as np
 
-from ..stats import bootstrap_ci, bootstrap_median_ci, compare_intervals
+from ..stats import FASTER, NOT_DECIDED, SLOWER, center_interval, holm, two_cases
+from . import rules
 from .camera_path import FRAMES
 from .doc import ms
+from .verdicts import ratio_text
 
 PAIRS = (("march", "raster"), ("march", "trace"), ("raster", "trace"))
 
@@ -42,15 +48,15 @@ def _rate(values) -> float:
 
 
 def _interval(per_round) -> dict:
-    """Median of per-round values with a bootstrap 95% interval over the rounds."""
-    return {"median": float(np.median(per_round)), "ci95": list(bootstrap_median_ci([[v] for v in per_round])),
-            "rounds": len(per_round)}
+    """The rounds' values (one a fresh process): their geometric mean and its t 95% interval over the rounds."""
+    found = center_interval([[v] for v in per_round], rules.LEVEL)
+    return {"center": found["center"], "ci95": found["ci"], "rounds": len(per_round),
+            "between_cv": found["between_cv"], "values": [float(v) for v in per_round]}
 
 
 def _fps(groups) -> dict:
-    """Frames over the sum of their seconds, pooled, with a bootstrap 95% interval (rounds, then frames)."""
-    pooled = [v for g in groups for v in g]
-    return {"median": _rate(pooled), "ci95": list(bootstrap_ci(groups, _rate)), "frames": len(pooled)}
+    """Each round's frames over the sum of their seconds, pooled as :func:`_interval` (frames counted)."""
+    return {**_interval([_rate(g) for g in groups if len(g)]), "frames": sum(len(g) for g in groups)}
 
 
 def summarise(records) -> list[dict]:
@@ -90,56 +96,65 @@ def find(summaries, method: str, n: int, label: str = "cold", size=None) -> dict
                  and (size is None or s["size"] == list(size))), None)
 
 
-def crossover(a: dict, b: dict) -> dict:
-    """Still frame against animation for techniques ``a`` and ``b`` (two summaries of one level and label).
+def _test(a: dict, b: dict) -> dict:
+    """Two figures' rounds compared: :func:`compare.stats.two_cases` on them (each round one process)."""
+    return two_cases([[v] for v in a["values"]], [[v] for v in b["values"]], rules.MARGIN, rules.LEVEL)
 
-    ``still``: who is ahead on the still frame (F = 1) by intervals;
-    ``flips_at``: the path length from which the other has the lower total
-    (from the medians; None when the lead never changes); ``verdicts``: at
-    each measured F, ``a``'s total against ``b``'s by disjoint intervals.
-    """
-    verdicts = {F: compare_intervals(a["total"][F]["ci95"], b["total"][F]["ci95"])
-                for F in sorted(set(a["total"]) & set(b["total"]))}
+
+def crossover(a: dict, b: dict) -> dict:
+    """Still frame against animation for techniques ``a`` and ``b`` (two summaries of one level and label),
+    uncorrected: ``tests`` at each measured F (F = 1 is the still frame) and ``flips_at``, the path length
+    from which the other has the lower total (from the centres; None when the lead never changes).
+    :func:`crossovers` adds the verdicts, corrected over the family."""
     flips = None
     if a["later_call"] and b["later_call"]:
-        s_a, s_b = a["still"]["median"], b["still"]["median"]
-        f_a, f_b = a["later_call"]["median"], b["later_call"]["median"]
+        s_a, s_b = a["still"]["center"], b["still"]["center"]
+        f_a, f_b = a["later_call"]["center"], b["later_call"]["center"]
         if (s_a - s_b) * (f_a - f_b) < 0:  # one is ahead on the still frame, the other on each later frame
             flips = 1 + math.ceil((s_a - s_b) / (f_b - f_a))
-    return {"a": a["method"], "b": b["method"], "n": a["n"], "label": a["label"],
-            "still": compare_intervals(a["still"]["ci95"], b["still"]["ci95"]),
-            "flips_at": flips, "verdicts": verdicts}
+    return {"a": a["method"], "b": b["method"], "n": a["n"], "label": a["label"], "flips_at": flips,
+            "tests": {F: _test(a["total"][F], b["total"][F]) for F in sorted(set(a["total"]) & set(b["total"]))}}
 
 
 def crossovers(summaries, pairs=PAIRS) -> list[dict]:
-    """:func:`crossover` for each pair at each level and label where both were measured."""
+    """:func:`crossover` for each pair at each level and label where both were measured, the verdicts
+    decided as one family: every test's p-value Holm-adjusted over all of them, "faster" (a's total
+    lower) or "slower" where the adjusted p is at most ``rules.ALPHA``, else "not decided"."""
     out = []
     for a_name, b_name in pairs:
         for a in (s for s in summaries if s["method"] == a_name):
             b = find(summaries, b_name, a["n"], a["label"], a["size"])
             if b is not None:
                 out.append(crossover(a, b))
+    tests = [t for c in out for t in c["tests"].values()]
+    adjusted = iter(holm([t["p_difference"] for t in tests]) if tests else [])
+    for c in out:
+        for t in c["tests"].values():
+            t["p_holm"] = float(next(adjusted))
+            t["verdict"] = NOT_DECIDED if t["p_holm"] > rules.ALPHA else (FASTER if t["ratio"] < 1 else SLOWER)
+        c["verdicts"] = {F: t["verdict"] for F, t in c["tests"].items()}
+        c["still"] = c["verdicts"].get(1, NOT_DECIDED)
     return out
 
 
 def crossover_sentence(c: dict) -> str:
-    """One crossover in words."""
-    words = {"faster": f"{c['a']} ahead", "slower": f"{c['b']} ahead", "indistinguishable": "indistinguishable"}
-    at = "; ".join(f"F = {F}: {words[v]}" for F, v in c["verdicts"].items())
+    """One crossover in words, each F's verdict with its ratio of totals (a / b), interval and Holm p."""
+    words = {FASTER: f"{c['a']} ahead", SLOWER: f"{c['b']} ahead", NOT_DECIDED: "not decided"}
+    at = "; ".join(f"F = {F}: {words[t['verdict']]} ({ratio_text(t)})" for F, t in c["tests"].items())
     if c["flips_at"] is None:
         lead = "the lead never changes (one is ahead on setup and on every frame, or they tie)"
     else:
-        lead = f"the lead changes from F = {c['flips_at']} on"
+        lead = f"the lead changes from F = {c['flips_at']} on (from the centres)"
     return f"{c['a']} vs {c['b']} at n = {c['n']} ({c['label']}): {at}; {lead}"
 
 
 def rows(summaries) -> list[dict]:
     """One row per case for :func:`compare.io.print_table`."""
     def cell(v):
-        return "-" if v is None else f"{ms(v['median'])} [{ms(v['ci95'][0])}-{ms(v['ci95'][1])}]"
+        return "-" if v is None else f"{ms(v['center'])} [{ms(v['ci95'][0])}-{ms(v['ci95'][1])}]"
 
     def rate(v):
-        return "-" if v is None else f"{v['median']:.3g} [{v['ci95'][0]:.3g}-{v['ci95'][1]:.3g}]"
+        return "-" if v is None else f"{v['center']:.3g} [{v['ci95'][0]:.3g}-{v['ci95'][1]:.3g}]"
 
     return [{"method": s["method"], "n": s["n"], "label": s["label"], "renderer": s["renderer"],
              "setup": cell(s["setup"]), "still (F=1)": cell(s["still"]),

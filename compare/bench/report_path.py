@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import path_summary
+from . import path_summary, rules
 from .camera_path import FRAMES, RESULTS
 from .plots import figure
 
@@ -34,7 +34,7 @@ def plot_fps(summaries, out) -> None:
             if not rows:
                 continue
             ns = [s["n"] for s in rows]
-            med = np.array([s["fps_call"]["median"] for s in rows])
+            med = np.array([s["fps_call"]["center"] for s in rows])
             low = med - np.array([s["fps_call"]["ci95"][0] for s in rows])
             high = np.array([s["fps_call"]["ci95"][1] for s in rows]) - med
             ax.errorbar(ns, med, yerr=[np.maximum(low, 0), np.maximum(high, 0)], color=color, linestyle=line,
@@ -65,17 +65,20 @@ def section(doc, records, out_dir: Path) -> list[dict]:
           f"off and Dr.Jit's kernel cache empty, **warm** with both caches filled by a one-frame priming run "
           f"(numba compiles in every process either way). Sustained fps with colour = the frames after the first "
           f"over the sum of their whole calls (`call_s`, the colour image included), the figure the real-time "
-          f"claim is judged on; fps by span = the same frames over their spans (`render_s`). Medians with bootstrap "
-          f"95% intervals over the rounds (and the frames within them). A renderer named OneShot keeps nothing yet "
+          f"claim is judged on; fps by span = the same frames over their spans (`render_s`). Each round is a fresh "
+          f"process: geometric means of the rounds' values with Student t 95% intervals over the rounds"
+          f"{' (fewer than ' + str(rules.PROCESSES) + ' rounds: wide intervals, and no rank test can decide)' if rounds < rules.PROCESSES else ''}. A renderer named OneShot keeps nothing yet "
           f"and builds on every frame (its later setups count them).")
     plot_fps(summaries, out_dir / "path_fps.png")
     doc.img("path_fps.png", "sustained frames per second with colour against n on the camera path")
     doc.table(list(path_summary.rows(summaries)[0]), [list(r.values()) for r in path_summary.rows(summaries)])
     found = path_summary.crossovers(summaries)
     if found:
-        doc.p("Still frame against animation: at each measured F, whose path total is lower (disjoint intervals), "
-              "and the path length from which the lead changes (from the medians: total(F) = the still frame + "
-              "(F - 1) x the median later frame).")
+        doc.p("Still frame against animation: at each measured F, whose path total is lower (a two-sided rank test "
+              f"on the rounds' totals, Holm-corrected over the {sum(len(c['tests']) for c in found)} comparisons of "
+              f"this section; 'not decided' where the corrected p-value is above {rules.ALPHA}), the ratio of totals "
+              "with its interval, and the path length from which the lead changes (from the centres: total(F) = the "
+              "still frame + (F - 1) x the later frame).")
         doc.bullets(path_summary.crossover_sentence(c) for c in found)
     failed = [r for r in records if not r.get("ok")]
     if failed:

@@ -162,7 +162,7 @@ def cmd_path(args) -> int:
     records = camera_path.run(out, specs, rounds, progress=lambda line: print(line, file=sys.stderr, flush=True))
     summaries = path_summary.summarise(records)
     print(f"camera path: an orbit of {specs[0]['frames']} frames at {specs[0]['size'][0]}x{specs[0]['size'][1]}, "
-          f"{rounds} rounds of fresh processes; medians [bootstrap 95% over rounds]; fps = frames after the first "
+          f"{rounds} rounds of fresh processes; geometric means [t 95% over rounds]; fps = frames after the first "
           f"over their summed whole calls (colour included) or spans")
     print_table(path_summary.rows(summaries))
     for c in path_summary.crossovers(summaries):

@@ -64,40 +64,57 @@ def test_runs_go_in_fresh_processes_cold_and_warm_and_resume(tmp_path):
 
 
 def synthetic(method, n, still, frame, rounds=3, frames=10, label="cold", renderer="Kept", span=0.5):
-    """Runs whose first frame costs ``still`` (setup ``still - frame``) and each later one ``frame``."""
+    """Runs whose first frame costs ``still`` (setup ``still - frame``) and each later one ``frame``, round r
+    slower by r %."""
     return [{"ok": True, "round": r, "spec": {"method": method, "n": n, "size": [64, 64], "label": label,
                                                "frames": frames},
              "open_s": 0.0, "frames_done": frames, "renderer": renderer, "cut_short": False,
-             "frames": {"call_s": [still] + [frame * (1 + 0.01 * r)] * (frames - 1),
-                        "render_s": [still * span] + [frame * span] * (frames - 1),
-                        "setup_s": [still - frame] + [0.0] * (frames - 1),
+             "frames": {"call_s": [still * (1 + 0.01 * r)] + [frame * (1 + 0.01 * r)] * (frames - 1),
+                        "render_s": [still * span] + [frame * span * (1 + 0.01 * r)] * (frames - 1),
+                        "setup_s": [(still - frame) * (1 + 0.01 * r)] + [0.0] * (frames - 1),
                         "setup_ran": [True] + [False] * (frames - 1)}} for r in range(rounds)]
 
 
-def test_the_summary_pools_totals_rates_and_setups():
+def test_the_summary_pools_rounds_as_processes():
+    from scipy.stats import gmean
+
     (s,) = path_summary.summarise(synthetic("march", 5, still=1.0, frame=0.01))
+    slower = 1 + 0.01 * np.arange(3)  # round r's factor
     assert s["rounds"] == 3 and s["later_setups"] == 0 and s["later_frames"] == 27
-    assert s["total"][1]["median"] == pytest.approx(1.0) and s["total"][10]["median"] == pytest.approx(1.0 + 9 * 0.0101)
+    assert s["total"][1]["center"] == pytest.approx(gmean(slower))
+    assert s["total"][10]["center"] == pytest.approx(gmean(slower * (1 + 9 * 0.01)))
     assert 100 not in s["total"]  # ten frames run: the 100-frame path is not measured
-    assert s["fps_call"]["median"] == pytest.approx(27 / (9 * 0.01 * (1 + 1.01 + 1.02)))
-    assert s["fps_span"]["median"] == pytest.approx(1 / 0.005)
+    assert s["fps_call"]["center"] == pytest.approx(gmean(1 / (0.01 * slower))) and s["fps_call"]["frames"] == 27
+    assert s["fps_span"]["center"] == pytest.approx(gmean(1 / (0.005 * slower)))
     low, high = s["fps_call"]["ci95"]
-    assert low <= s["fps_call"]["median"] <= high and s["setup"]["median"] == pytest.approx(0.99)
+    assert low < s["fps_call"]["center"] < high and s["setup"]["center"] == pytest.approx(gmean(0.99 * slower))
     row = path_summary.rows([s])[0]
     assert row["later setups"] == "0/27" and row["F=100"] == "-" and "[" in row["fps with colour (calls)"]
 
 
-def test_the_crossover_is_where_the_lead_changes():
-    summaries = path_summary.summarise(synthetic("march", 5, still=1.0, frame=0.01)
-                                       + synthetic("raster", 5, still=0.1, frame=0.1))
+def test_the_crossover_is_where_the_lead_changes_decided_as_one_family():
+    summaries = path_summary.summarise(synthetic("march", 5, still=1.0, frame=0.01, rounds=10)
+                                       + synthetic("raster", 5, still=0.1, frame=0.1, rounds=10))
     (c,) = path_summary.crossovers(summaries)
-    # march: 1.0 + 0.0101 (F - 1); raster: 0.1 + 0.101 (F - 1): equal at F - 1 = 0.9 / 0.0909, so from F = 11
+    # march: 1.0 + 0.01 (F - 1); raster: 0.1 + 0.1 (F - 1) (each x the round's factor): equal at F - 1 = 10
     assert c["a"] == "march" and c["b"] == "raster" and c["still"] == "slower" and c["flips_at"] == 11
     assert c["verdicts"] == {1: "slower", 10: "slower"}
+    # Two tests in the family: Holm doubles the smaller p-value.
+    smaller = min(c["tests"].values(), key=lambda t: t["p_difference"])
+    assert smaller["p_holm"] == pytest.approx(2 * smaller["p_difference"])
     assert "the lead changes from F = 11 on" in path_summary.crossover_sentence(c)
-    ahead = path_summary.crossover(*path_summary.summarise(synthetic("march", 5, 0.1, 0.01)
-                                                           + synthetic("raster", 5, 1.0, 0.1)))
+    assert "p(Holm)" in path_summary.crossover_sentence(c)
+    (ahead,) = path_summary.crossovers(path_summary.summarise(synthetic("march", 5, 0.1, 0.01, rounds=10)
+                                                              + synthetic("raster", 5, 1.0, 0.1, rounds=10)))
     assert ahead["flips_at"] is None and ahead["still"] == "faster"
+
+
+def test_three_rounds_decide_nothing():
+    # A rank test on 3 against 3 rounds cannot reach p <= 0.05 (its smallest two-sided p is 0.1), however far apart.
+    (c,) = path_summary.crossovers(path_summary.summarise(synthetic("march", 5, 1.0, 0.01)
+                                                          + synthetic("raster", 5, 0.1, 0.1)))
+    assert set(c["verdicts"].values()) == {"not decided"} and c["still"] == "not decided"
+    assert "F = 1: not decided" in path_summary.crossover_sentence(c)
 
 
 def test_the_real_time_claim_reads_sustained_path_fps_or_says_not_measured():
