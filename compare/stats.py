@@ -174,6 +174,22 @@ def two_cases(a_groups, b_groups, margin: float, level: float = 0.95) -> dict:
             "ratio": float(found["ratio"]), "ratio_ci": [float(v) for v in found["ratio_ci"]]}
 
 
+def against_goal(ratios, goal: float, level: float = 0.95) -> dict:
+    """Positive ratios (one per repeat) against a goal for their typical value: the geometric mean, its
+    two-sided ``level`` Student t interval (on the logs) and the two-sided one-sample t-test's p-value that
+    the log mean equals log(goal) (scipy). Fewer than two ratios: p = 1 and the interval nan."""
+    from scipy import stats
+
+    logs = np.log(np.asarray(ratios, dtype=np.float64))
+    out = {"ratio": float(np.exp(logs.mean())) if len(logs) else math.nan, "ratio_ci": [math.nan, math.nan],
+           "p": 1.0, "values": int(len(logs)), "goal": goal}
+    if len(logs) < 2 or not np.all(np.isfinite(logs)):
+        return out
+    found = stats.ttest_1samp(logs, math.log(goal))
+    interval = found.confidence_interval(level)
+    return {**out, "ratio_ci": [float(np.exp(interval.low)), float(np.exp(interval.high))], "p": float(found.pvalue)}
+
+
 def holm(pvalues) -> np.ndarray:
     """Holm's step-down adjusted p-values (family-wise error control; scipy has only BH's FDR)."""
     p = np.asarray(pvalues, dtype=np.float64)

@@ -422,10 +422,13 @@ def bench_section(doc, benches) -> None:
     doc.h("Ours against the peers, target by target (`python -m compare bench`)")
     names = [f"{b['gl'].get('GL_RENDERER')} / {b['machine'].get('cpu')}" for b in benches]
     doc.p("Each pair rendered alternately in one process, each side kept for its level; ratio = theirs / ours on "
-          "the span, the median of the paired repeats with [min-max] of them; a target is met when the ratio reaches "
-          "it (and, for march, our error is no worse). The floor: Embree called natively over our span. Held frames: "
-          "a kept renderer's frames after the first must run no setup and their whole call stay within 1.2x their "
-          "span. Machines: "
+          "the span, the geometric mean of the paired repeats with its Student t 95% interval over them; a target is "
+          "met or missed only where a t-test of the ratios against the goal, Holm-corrected over the targets, decides "
+          "on that side (and, at equal error, our error is no worse), else not decided. The repeats are one "
+          "process's, so the interval speaks of that process's noise. The floor: Embree called natively over our "
+          "span. Held frames: a kept renderer's frames after the first must run no setup and their whole call stay "
+          "within 1.2x their span. Records from before these tests kept only a median and [min-max]: they print "
+          "that, not decided. Machines: "
           + "; ".join(f"{k + 1}: {name} ({b['date']}, {b['size'][0]}x{b['size'][1]}, {b['repeats']} repeats)"
                       for k, (name, b) in enumerate(zip(names, benches))) + ".")
     by_machine = [{r["target"]: r for r in targets.table(b)} for b in benches]

@@ -1,23 +1,29 @@
 """``python -m compare bench``: ours against the strongest peers, back to back on one scene, against the targets.
 
 Three kinds of target, each printed with its measured figure, its interval and
-met / missed (never asserted):
+its verdict (never asserted):
 
 * **pairs** (:data:`TARGETS`): ours and a peer, each kept (``renderers.open``)
   for the level, render alternately in one process (ours, theirs, ours, ...),
   after one warm-up frame each that pays the setup, so a slow minute of a
   shared machine lands on both. Each repeat gives a paired ratio, theirs /
-  ours on the timed span (``render_s``); the figure is the median of the
-  paired ratios, the interval their min and max. A pair without a goal is
-  reported alike ("no target").
+  ours on the timed span (``render_s``). A pair without a goal is reported
+  alike ("no target").
 * **the floor** (:data:`FLOOR_TARGETS`): trace's span against Embree called
   natively on the same rays (``compare.bench.trace_floor``: a frame of each
-  per round, alternating), as the floor's median over ours, [min-max] of the
-  rounds' ratios.
+  per round, alternating), one ratio (floor / ours) a round.
 * **held frames** (:data:`HELD_TARGETS`): each of ours kept for a level draws
   a moving camera; every frame after the first must run no setup and its
-  whole call (``call_s``) stay within 1.2x its span (figure: the median of
-  call_s / render_s over those frames, interval min-max).
+  whole call (``call_s``) stay within 1.2x its span, one ratio (call / span)
+  a later frame.
+
+Every target with a goal is decided like the sweep's comparisons, as one
+family (:func:`decide`): the figure is the geometric mean of its ratios with a
+Student t 95% interval, a two-sided t-test of the log ratios against the goal
+gives a p-value, Holm-adjusted over the record's targets; "met" or "missed"
+only where the adjusted p-value is at most ``rules.ALPHA`` (and on the side
+the goal asks for), else "not decided". The repeats are one process's: the
+interval speaks of this process's noise, not of process-to-process spread.
 """
 from __future__ import annotations
 
@@ -28,13 +34,14 @@ import numpy as np
 import renderers
 from scenes import Scene, default_camera
 
-from ..stats import spread
-from . import trace_floor
+from ..stats import against_goal, holm, spread
+from . import rules, trace_floor
 from .camera_path import orbit
 
-INTERVALS = ("median of the paired repeats (ours k, then theirs k, in one process) with [min-max] of those "
-             "repeats; each side kept for its level, its warm-up frame (setup) not counted")
-NOT_MEASURED = "not measured"
+INTERVALS = ("geometric mean of the paired ratios (ours and theirs alternating in one process, each kept for its "
+             "level, its warm-up frame (setup) not counted) with a Student t 95% interval over the repeats; met / "
+             "missed by a t-test against the goal, Holm-corrected over the targets, else not decided")
+NOT_MEASURED, NOT_DECIDED = "not measured", "not decided"
 
 
 @dataclass(frozen=True)
@@ -147,11 +154,10 @@ def run_pair(target: Target, size, repeats: int) -> dict:
     ratio = spread(paired)
     errors = {side: error_of(frame, scene) for side, frame in frames.items()}
     held = no_worse(errors["ours"], errors["peer"]) if target.note else True
-    met = None if target.ratio is None else bool(ratio["median"] >= target.ratio and held)
     return {"target": target.label, "ours": spread(runs["ours"]), "peer": spread(runs["peer"]),
             "ours_call": spread(calls["ours"]), "peer_call": spread(calls["peer"]),
             "ratio": ratio["median"], "ratio_interval": [ratio["min"], ratio["max"]], "paired_ratios": paired.tolist(),
-            "goal": target.ratio, "met": met, "errors": errors, "equal_error_held": bool(held), "note": target.note,
+            "goal": target.ratio, "errors": errors, "equal_error_held": bool(held), "note": target.note,
             "threads": {side: threads_of(method, frames[side]) for side, method, _ in sides},
             "size": list(size), "repeats": repeats}
 
@@ -180,7 +186,7 @@ def run_floor(target: FloorTarget, size, repeats: int) -> dict:
     return {"target": target.label, "goal": target.fraction, "n": target.n, "floor_s": floor_s, "ours": ours,
             "fraction": fraction, "fraction_interval": [measured["round_fractions"]["min"],
                                                         measured["round_fractions"]["max"]],
-            "met": bool(fraction >= target.fraction), "beyond_floor_s": ours["median"] - floor_s,
+            "beyond_floor_s": ours["median"] - floor_s,
             "measured": measured}
 
 
@@ -190,14 +196,14 @@ def run_held(target: HeldTarget, size, repeats: int) -> dict:
     with renderers.open(target.method, target.n) as kept:
         frames = [kept.render(camera).stats for camera in cameras]
     later = frames[1:]
-    overhead = spread([f["call_s"] / f["render_s"] for f in later])
+    ratios = [f["call_s"] / f["render_s"] for f in later]
+    overhead = spread(ratios)
     setups = sum(bool(f["setup_ran"]) for f in later)
-    met = setups == 0 and overhead["median"] <= target.ratio
     return {"target": target.label, "goal": target.ratio, "n": target.n, "method": target.method,
             "first_setup_ran": bool(frames[0]["setup_ran"]), "later_setups": setups, "later_frames": len(later),
             "call_over_span": overhead["median"], "call_over_span_interval": [overhead["min"], overhead["max"]],
-            "call": spread([f["call_s"] for f in later]), "span": spread([f["render_s"] for f in later]),
-            "met": bool(met)}
+            "call_over_span_values": ratios,
+            "call": spread([f["call_s"] for f in later]), "span": spread([f["render_s"] for f in later])}
 
 
 def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor_targets=FLOOR_TARGETS,
@@ -216,14 +222,15 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
                 results.append({"kind": kind, **measure(target, size, repeats)})
             except Exception as error:  # noqa: BLE001  e.g. a peer not installed: its row says why, the rest run
                 goal = target.fraction if kind == "floor" else target.ratio
-                results.append({"kind": kind, "target": target.label, "goal": goal, "met": None,
+                results.append({"kind": kind, "target": target.label, "goal": goal,
                                 "why": f"{NOT_MEASURED}: {type(error).__name__}: {str(error).splitlines()[0]}"})
-            if progress:
-                progress(f"    {row(results[-1])['measured']}: {row(results[-1])['verdict']}")
+            if progress:  # the verdict waits for the whole family (decide)
+                progress(f"    {row(results[-1])['measured']}")
         return results
 
     record = {"pairs": each("pair", targets, run_pair), "floor_targets": each("floor", floor_targets, run_floor),
               "held": each("held", held_targets, run_held)}
+    decide([r for key in ("pairs", "floor_targets", "held") for r in record[key]])
     trace_levels = [r["measured"] for r in record["floor_targets"] if "measured" in r]
     if progress:
         progress("floors ...")
@@ -235,13 +242,50 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
             "mesa_shader_cache": cache}
 
 
+def ratios_of(result) -> list | None:
+    """The per-repeat ratios a target is decided on (None where the record kept none: records before issue 23)."""
+    kind = result.get("kind", "pair")
+    if kind == "pair":
+        return result.get("paired_ratios")
+    if kind == "floor":
+        return result.get("measured", {}).get("round_fraction_values")
+    return result.get("call_over_span_values")
+
+
+def decide(results) -> list[dict]:
+    """Every result with a goal tested against it (:func:`compare.stats.against_goal`), the p-values
+    Holm-adjusted over them all; each result gets ``decision`` (the test, ``p_holm`` and ``verdict``).
+
+    A pair or the floor is met when its ratio is decided above its goal, missed when decided below (a pair at
+    equal error is also missed when our error is worse); held frames are met when call / span is decided
+    below 1.2x with no later setup, missed when decided above or with any; else "not decided"."""
+    tested = [r for r in results if "why" not in r and r.get("goal") is not None and ratios_of(r)]
+    found = [against_goal(ratios_of(r), r["goal"], rules.LEVEL) for r in tested]
+    for result, test, p in zip(tested, found, holm([f["p"] for f in found]) if found else []):
+        decided = p <= rules.ALPHA
+        above, below = decided and test["ratio"] > result["goal"], decided and test["ratio"] < result["goal"]
+        if result.get("kind") == "held":
+            good, bad = below and not result["later_setups"], above or bool(result["later_setups"])
+        else:
+            good, bad = above and result.get("equal_error_held", True), below or not result.get("equal_error_held", True)
+        result["decision"] = {**test, "p_holm": float(p),
+                              "verdict": "met" if good else "missed" if bad else NOT_DECIDED}
+    for result in (r for r in results if "why" not in r and r.get("goal") is None and ratios_of(r)):
+        result["decision"] = {**against_goal(ratios_of(result), 1.0, rules.LEVEL), "p_holm": None, "verdict": "no target"}
+    return results
+
+
 def verdict(result) -> str:
-    """met / missed / no target / not measured."""
+    """met / missed / not decided / no target / not measured (the record :func:`decide` ran on)."""
     if "why" in result:
         return NOT_MEASURED
-    if result["met"] is None:
+    if result.get("goal") is None:
         return "no target"
-    return "met" if result["met"] else "missed"
+    if "decision" not in result:
+        if result.get("kind") == "held" and result.get("later_setups"):
+            return "missed"
+        return f"{NOT_DECIDED} (no per-repeat ratios in this record)"
+    return result["decision"]["verdict"]
 
 
 def row(result) -> dict:
@@ -256,19 +300,30 @@ def row(result) -> dict:
                   f"threads {result['threads']['ours']} / {result['threads']['peer']}")
         if result["note"]:
             detail += f"; equal error {'held' if result['equal_error_held'] else 'NOT held'}"
-        measured = f"{result['ratio']:.2f}x [{low:.2f}-{high:.2f}]"
+        measured = _figure(result, result["ratio"], low, high, "x")
     elif kind == "floor":
         low, high = result["fraction_interval"]
-        measured = f"{result['fraction']:.2f} of the floor [{low:.2f}-{high:.2f}]"
+        measured = _figure(result, result["fraction"], low, high, " of the floor")
         detail = (f"floor {1e3 * result['floor_s']:.3g} ms, ours {1e3 * result['ours']['median']:.3g} ms "
                   f"({1e3 * result['beyond_floor_s']:.3g} ms beyond it)")
     else:
         low, high = result["call_over_span_interval"]
-        measured = (f"call {result['call_over_span']:.2f}x the span [{low:.2f}-{high:.2f}], setup on "
-                    f"{result['later_setups']} of {result['later_frames']} later frames")
+        measured = (f"call {_figure(result, result['call_over_span'], low, high, 'x the span')}, setup on {result['later_setups']} of "
+                    f"{result['later_frames']} later frames")
         detail = f"call {1e3 * result['call']['median']:.3g} ms, span {1e3 * result['span']['median']:.3g} ms"
     return {"target": result["target"], "measured": measured, "goal": _goal(result), "verdict": verdict(result),
             "detail": detail}
+
+
+def _figure(result, median: float, low: float, high: float, unit: str) -> str:
+    """A target's figure: the geometric mean of its ratios with its t interval (and Holm p where it has a goal);
+    a record without per-repeat ratios: its median with [min-max], said so."""
+    test = result.get("decision")
+    if test is None:
+        return f"{median:.2f}{unit} [{low:.2f}-{high:.2f}] (median [min-max])"
+    low, high = test["ratio_ci"]
+    p = f", p(Holm) {test['p_holm']:.2g}" if test.get("p_holm") is not None else ""
+    return f"{test['ratio']:.2f}{unit} [{low:.2f}-{high:.2f}]{p}"
 
 
 def _goal(result) -> str:
@@ -285,7 +340,7 @@ def _goal(result) -> str:
 
 def table(record) -> list[dict]:
     """Every target's row (:func:`row`), pairs, floor and held frames, for :func:`compare.io.print_table`."""
-    return [row(r) for key in ("pairs", "floor_targets", "held") for r in record.get(key, [])]
+    return [row(r) for r in decide([dict(r) for key in ("pairs", "floor_targets", "held") for r in record.get(key, [])])]
 
 
 def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict:

@@ -45,6 +45,7 @@ def measure(n: int, size=(600, 600), repeats: int = 7, threads: int | None = Non
             **{f"{name}_ms": value for name, value in ms.items()},
             "fraction_of_floor": fraction,
             "round_fractions": spread([f / r for f, r in zip(rounds["floor"], rounds["render"])]),
+            "round_fraction_values": [f / r for f, r in zip(rounds["floor"], rounds["render"])],
             "goal": GOAL, "met": bool(fraction >= GOAL), "cast_route": frame.stats["cast_route"],
             "omp_wait_policy": floor.omp_wait_policy,
             "render_parts": frame.stats["render_parts"], "rays_cast": frame.stats["rays_cast"]}

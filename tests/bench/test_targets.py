@@ -1,5 +1,6 @@
 """``python -m compare bench``: pairs of kept renderers alternating, the floor, held frames; every target a row
-saying met / missed / no target / not measured with its figure and interval. No speed is asserted."""
+saying met / missed / not decided / no target / not measured with its figure and interval, decided by a
+t-test against the goal Holm-corrected over the targets. No speed is asserted."""
 import re
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from compare.bench import floors, targets
 
-VERDICTS = ("met", "missed", "no target", "not measured")
+VERDICTS = ("met", "missed", "not decided", "no target", "not measured")
 
 
 def test_no_worse_uses_the_peers_interval_and_depth():
@@ -23,14 +24,37 @@ def test_a_pair_alternates_kept_renderers_and_reports_its_paired_ratio(gl_contex
     assert r["repeats"] == 3 and len(r["paired_ratios"]) == 3
     assert r["ratio"] == pytest.approx(np.median(r["paired_ratios"]))
     assert r["ratio_interval"] == [min(r["paired_ratios"]), max(r["paired_ratios"])]
-    assert r["met"] == (r["ratio"] >= 1.5 and r["equal_error_held"])
     assert set(r["errors"]) == {"ours", "peer"} and "mismatch_pct" in r["errors"]["ours"]
-    row = targets.row(r)
-    assert row["goal"] == ">= 1.5x" and row["verdict"] == ("met" if r["met"] else "missed")
-    assert re.fullmatch(r"[0-9.]+x \[[0-9.]+-[0-9.]+\]", row["measured"]) and "equal error" in row["detail"]
+    (decided,) = targets.decide([r])
+    assert decided["decision"]["ratio"] == pytest.approx(np.exp(np.log(r["paired_ratios"]).mean()))
+    row = targets.row(decided)
+    assert row["goal"] == ">= 1.5x" and row["verdict"] in ("met", "missed", "not decided")
+    assert re.fullmatch(r"[0-9.]+x \[[0-9.]+-[0-9.]+\], p\(Holm\) \S+", row["measured"]) and "equal error" in row["detail"]
     # The same pair with no goal is reported alike, as "no target".
     free = {"kind": "pair", **targets.run_pair(targets.Target("march", "peer-numpy-march", 1, None), (8, 8), 1)}
-    assert free["met"] is None and targets.row(free)["verdict"] == "no target" and targets.row(free)["goal"] == "-"
+    assert targets.row(free)["verdict"] == "no target" and targets.row(free)["goal"] == "-"
+
+
+def _pair(ratios, goal=2.0, held=True):
+    return {"kind": "pair", "target": f"t{ratios[0]}", "goal": goal, "paired_ratios": ratios, "equal_error_held": held}
+
+
+def test_a_target_is_met_or_missed_only_where_the_corrected_test_decides():
+    met, missed, unclear, worse = targets.decide([
+        _pair([2.5, 2.6, 2.4, 2.55, 2.5]), _pair([1.5, 1.6, 1.55, 1.52, 1.5]), _pair([1.6, 2.5, 1.8, 2.4, 2.1]),
+        _pair([2.5, 2.6, 2.4, 2.55, 2.5], held=False)])
+    assert [d["decision"]["verdict"] for d in (met, missed, unclear, worse)] == ["met", "missed", "not decided", "missed"]
+    # Holm over the four: the smallest p-value is multiplied by 4.
+    smallest = min((met, missed, unclear, worse), key=lambda d: d["decision"]["p"])
+    assert smallest["decision"]["p_holm"] == pytest.approx(min(1.0, 4 * smallest["decision"]["p"]))
+    # Alone, a pair a corrected family leaves undecided can be decided: the family is what changes it.
+    alone = targets.decide([_pair([2.2, 2.3, 2.25, 2.2, 2.3])])[0]["decision"]
+    with_others = targets.decide([_pair([2.2, 2.3, 2.25, 2.2, 2.3])] + [_pair([1.9, 2.1, 2.0, 1.95, 2.05]) for _ in range(30)])
+    assert alone["verdict"] == "met" and with_others[0]["decision"]["p_holm"] > alone["p_holm"]
+    # Held frames: met below 1.2x with no later setup, missed with any.
+    held = {"kind": "held", "target": "h", "goal": 1.2, "call_over_span_values": [1.0, 1.01, 1.0, 1.02], "later_setups": 0}
+    assert targets.decide([held])[0]["decision"]["verdict"] == "met"
+    assert targets.decide([{**held, "later_setups": 1}])[0]["decision"]["verdict"] == "missed"
 
 
 def _measured(floor_ms, render_ms):
@@ -38,7 +62,8 @@ def _measured(floor_ms, render_ms):
 
     return {"n": 2, "floor_ms": spread(floor_ms), "render_ms": spread(render_ms),
             "fraction_of_floor": spread(floor_ms)["median"] / spread(render_ms)["median"],
-            "round_fractions": spread([f / r for f, r in zip(floor_ms, render_ms)])}
+            "round_fractions": spread([f / r for f, r in zip(floor_ms, render_ms)]),
+            "round_fraction_values": [f / r for f, r in zip(floor_ms, render_ms)]}
 
 
 def test_the_floor_target_is_the_floors_median_over_ours(monkeypatch):
@@ -47,26 +72,29 @@ def test_the_floor_target_is_the_floors_median_over_ours(monkeypatch):
     monkeypatch.setattr(trace_floor, "measure", lambda n, size, repeats: _measured([1.0, 1.0, 2.0], [2.0, 2.0, 2.0]))
     r = {"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (16, 16), 3)}
     assert r["floor_s"] == pytest.approx(1e-3) and r["fraction"] == pytest.approx(0.5)
-    assert r["fraction_interval"] == [0.5, 1.0] and r["met"] is False  # 0.5 < the goal, 0.7
-    row = targets.row(r)
-    assert row["verdict"] == "missed" and row["goal"] == ">= 0.7 of the floor" and "beyond it" in row["detail"]
-    monkeypatch.setattr(trace_floor, "measure", lambda n, size, repeats: _measured([1.6], [2.0]))
-    assert targets.run_floor(targets.FloorTarget(2), (16, 16), 1)["met"] is True
+    assert r["fraction_interval"] == [0.5, 1.0]
+    row = targets.row(targets.decide([r])[0])  # 0.5, 0.5, 1.0 against 0.7: three rounds this far apart decide nothing
+    assert row["verdict"] == "not decided" and row["goal"] == ">= 0.7 of the floor" and "beyond it" in row["detail"]
+    assert row["measured"].startswith(f"{np.exp(np.log([0.5, 0.5, 1.0]).mean()):.2f} of the floor [")
+    monkeypatch.setattr(trace_floor, "measure", lambda n, size, repeats: _measured([1.0] * 5, [1.6, 1.62, 1.58, 1.61, 1.6]))
+    r = targets.decide([{"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (16, 16), 5)}])[0]
+    assert r["decision"]["verdict"] == "missed"  # 0.62 a round, every round
 
 
 def test_the_floor_target_measures_trace_against_the_native_floor():
     r = {"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (24, 16), 2)}
     assert r["fraction"] == pytest.approx(r["measured"]["fraction_of_floor"]) and r["fraction"] > 0
-    assert r["measured"]["cast_route"] == "compiled" and targets.row(r)["verdict"] in ("met", "missed")
+    assert r["measured"]["cast_route"] == "compiled" and len(r["measured"]["round_fraction_values"]) == 2
+    assert targets.row(targets.decide([r])[0])["verdict"] in VERDICTS
 
 
 def test_held_frames_count_setups_and_the_call_over_the_span():
     one_shot = {"kind": "held", **targets.run_held(targets.HeldTarget("trace", 2), (16, 16), 3)}
     # The verdict is read off the counts: no setup after the first frame and the call within 1.2x the span.
     assert one_shot["later_frames"] == 3 and one_shot["first_setup_ran"]
-    assert one_shot["met"] == (one_shot["later_setups"] == 0 and one_shot["call_over_span"] <= 1.2)
-    row = targets.row(one_shot)
-    assert row["verdict"] in ("met", "missed") and f"setup on {one_shot['later_setups']} of 3 later frames" in row["measured"]
+    assert len(one_shot["call_over_span_values"]) == 3
+    row = targets.row(targets.decide([one_shot])[0])
+    assert row["verdict"] in ("met", "missed", "not decided") and f"setup on {one_shot['later_setups']} of 3 later frames" in row["measured"]
     pytest.importorskip("open3d")
     kept = targets.run_held(targets.HeldTarget("peer-open3d", 2), (16, 16), 3)
     assert kept["later_setups"] == 0 and kept["first_setup_ran"]
@@ -87,7 +115,7 @@ def test_every_kind_of_target_is_a_row_and_a_failure_says_why(monkeypatch):
     assert rows[0]["verdict"] == "not measured" and "RuntimeError: peer not here" in rows[0]["measured"]
     assert rows[1]["verdict"] == "not measured" and "RuntimeError: no C compiler" in rows[1]["measured"]
     assert all(r["verdict"] in VERDICTS and r["measured"] for r in rows)
-    assert "paired repeats" in record["intervals"]
+    assert "paired ratios" in record["intervals"] and "Holm" in record["intervals"]
 
 
 def test_every_target_names_a_registered_pair_and_the_issues_targets_are_there():
