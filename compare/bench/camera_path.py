@@ -162,8 +162,8 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None) -> list
             primed.add(record["case_id"])
         if progress:
             progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
-        record = {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec, "code": code_identity(),
-                  **run_one(spec, cache_dir)}
+        record = sweeps.observed(lambda: {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec,
+                                          "code": code_identity(), **run_one(spec, cache_dir)})
         sweeps.append_record(out_dir / RESULTS, record)
         records.append(record)
     return [r for r in records if not r.get("priming")]

@@ -84,6 +84,9 @@ def summarise(records) -> list[dict]:
             "later_setups": int(sum(sum(r["frames"]["setup_ran"][1:]) for r in runs)),
             "later_frames": int(sum(len(g) for g in later_call)),
             "frames_reached": reached, "cut_short": any(r.get("cut_short") for r in runs),
+            # Rounds whose machine was busier than rules.toml allows (None: records before the state was kept).
+            "under_load": (sum(bool(r["machine_state"]["under_load"]) for r in runs)
+                           if all("machine_state" in r for r in runs) else None),
             "first_setup_parts": runs[0].get("first_setup_parts", {}),
         }
         out.append(summary)
@@ -148,6 +151,11 @@ def crossover_sentence(c: dict) -> str:
     return f"{c['a']} vs {c['b']} at n = {c['n']} ({c['label']}): {at}; {lead}"
 
 
+def loaded(summary: dict) -> str:
+    """How many of a case's rounds ran under load, or "not recorded" (records before the state was kept)."""
+    return "not recorded" if summary.get("under_load") is None else f"{summary['under_load']}/{summary['rounds']}"
+
+
 def rows(summaries) -> list[dict]:
     """One row per case for :func:`compare.io.print_table`."""
     def cell(v):
@@ -160,5 +168,6 @@ def rows(summaries) -> list[dict]:
              "setup": cell(s["setup"]), "still (F=1)": cell(s["still"]),
              **{f"F={F}": cell(s["total"].get(F)) for F in FRAMES if F > 1},
              "fps with colour (calls)": rate(s["fps_call"]), "fps (spans)": rate(s["fps_span"]),
-             "later setups": f"{s['later_setups']}/{s['later_frames']}" + (" (cut short)" if s["cut_short"] else "")}
+             "later setups": f"{s['later_setups']}/{s['later_frames']}" + (" (cut short)" if s["cut_short"] else ""),
+             "rounds under load": loaded(s)}
             for s in summaries]

@@ -23,7 +23,17 @@ from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
 from ..stats import FASTER, NOT_DECIDED, SLOWER
-from . import claims, cost_claims, costs, machines, plots, report_path, rules, verdicts
+from . import (
+    claims,
+    cost_claims,
+    costs,
+    machines,
+    plots,
+    reconcile,
+    report_path,
+    rules,
+    verdicts,
+)
 from . import sweep as sweeps
 from .code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
 from .doc import Doc, link, ms, spread_cell, timing_cell
@@ -549,6 +559,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     if benches:
         bench_section(doc, benches)
     path = report_path.section(doc, path_records, out_dir) if path_records else None
+    reconcile.section(doc, records, benches, path)
     memory_section(doc, records, out_dir)
     report_effects.section(doc, effects_record)
     claims_section(doc, records, quick, out_dir, effects_record, path)

@@ -37,6 +37,7 @@ from scenes import Scene, default_camera
 from ..stats import against_goal, holm, spread
 from . import rules, trace_floor
 from .camera_path import orbit
+from .sweep import observed
 
 INTERVALS = ("geometric mean of the paired ratios (ours and theirs alternating in one process, each kept for its "
              "level, its warm-up frame (setup) not counted) with a Student t 95% interval over the repeats; met / "
@@ -218,8 +219,8 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
         for k, target in enumerate(chosen, 1):
             if progress:
                 progress(f"[{kind} {k}/{len(chosen)}] {target.label} ...")
-            try:
-                results.append({"kind": kind, **measure(target, size, repeats)})
+            try:  # the machine's state before and after, as the sweep records it
+                results.append({"kind": kind, **observed(lambda: measure(target, size, repeats))})
             except Exception as error:  # noqa: BLE001  e.g. a peer not installed: its row says why, the rest run
                 goal = target.fraction if kind == "floor" else target.ratio
                 results.append({"kind": kind, "target": target.label, "goal": goal,
@@ -298,6 +299,8 @@ def row(result) -> dict:
         low, high = result["ratio_interval"]
         detail = (f"ours {1e3 * result['ours']['median']:.3g} ms, theirs {1e3 * result['peer']['median']:.3g} ms; "
                   f"threads {result['threads']['ours']} / {result['threads']['peer']}")
+        if (result.get("machine_state") or {}).get("under_load"):
+            detail += "; UNDER LOAD"
         if result["note"]:
             detail += f"; equal error {'held' if result['equal_error_held'] else 'NOT held'}"
         measured = _figure(result, result["ratio"], low, high, "x")
