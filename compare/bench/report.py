@@ -454,7 +454,9 @@ def bench_section(doc, benches) -> None:
     doc.p("Each pair rendered alternately in one process, each side kept for its level; ratio = theirs / ours on "
           "the span, the geometric mean of the paired repeats with its Student t 95% interval over them; a target is "
           "met or missed only where a t-test of the ratios against the goal, Holm-corrected over the targets, decides "
-          "on that side (and, at equal error, our error is no worse), else not decided. The repeats are one "
+          "on that side, else not decided. At equal error, our eps is first tuned to the largest whose status "
+          "mismatches and depth error p99 on the exact reference's pixel sample are no worse than the peer's at its "
+          "settings (what it was tuned to is listed below the table). The repeats are one "
           "process's, so the interval speaks of that process's noise. The floor: Embree called natively over our "
           "span. Held frames: a kept renderer's frames after the first must run no setup and their whole call stay "
           "within 1.2x their span. Records from before these tests kept only a median and [min-max]: they print "
@@ -470,6 +472,10 @@ def bench_section(doc, benches) -> None:
                  for found in by_machine]
         rows.append([label, goal, *cells])
     doc.table(["target", "goal", *(f"machine {k + 1}" for k in range(len(benches)))], rows)
+    tuned = [f"machine {k + 1}, {pair['target']}: {pair['matched']['sentence']}"
+             for k, b in enumerate(benches) for pair in b.get("pairs", []) if pair.get("matched")]
+    if tuned:
+        doc.bullets(tuned)
     doc.table(["technique", *(f"fraction of floor, machine {k + 1}" for k in range(len(benches)))],
               [[t, *(f"{b['floors'][t]['fraction_of_floor']:.2f} (n = {b['floors'][t]['n']})" for b in benches)]
                for t in ("march", "raster", "trace")])

@@ -8,7 +8,9 @@ its verdict (never asserted):
   after one warm-up frame each that pays the setup, so a slow minute of a
   shared machine lands on both. Each repeat gives a paired ratio, theirs /
   ours on the timed span (``render_s``). A pair without a goal is reported
-  alike ("no target").
+  alike ("no target"). A pair "at equal error" first tunes our eps to the
+  largest whose error on the exact reference's pixel sample is no worse than
+  the peer's at its settings (:mod:`compare.bench.matching`), and times that.
 * **the floor** (:data:`FLOOR_TARGETS`): trace's span against Embree called
   natively on the same rays (``compare.bench.trace_floor``: a frame of each
   per round, alternating), one ratio (floor / ours) a round.
@@ -114,7 +116,10 @@ QUICK_FLOOR_TARGETS = FLOOR_TARGETS[:1]
 QUICK_HELD_TARGETS = tuple(HeldTarget(m, 8) for m in renderers.OURS)
 
 
-def error_of(frame, scene, samples: int = 4000) -> dict:
+ERROR_SAMPLES = 4000
+
+
+def error_of(frame, scene, samples: int = ERROR_SAMPLES) -> dict:
     """Status mismatch % and depth error p99 against the exact reference on a pixel sample."""
     from .case import error_against_exact
 
@@ -131,10 +136,27 @@ def no_worse(ours: dict, peer: dict) -> bool:
                                              and ours["depth_rel_p99"] <= peer["depth_rel_p99"])
 
 
+def matched_settings(target: Target, scene) -> tuple[dict, dict | None]:
+    """Our settings for the pair and how they were found: at equal error, our eps tuned until our error on the
+    exact reference's pixel sample is no worse than the peer's at its settings (:mod:`compare.bench.matching`);
+    otherwise ours as the target says, and None."""
+    if not target.note:
+        return dict(target.ours_settings), None
+    from ..score import PixelSample
+    from . import matching
+
+    sample = PixelSample.exact(scene, ERROR_SAMPLES)
+    theirs = matching.mismatches(target.peer, scene, target.peer_settings, sample)
+    tuned = matching.tune_eps(target.ours, scene, target.ours_settings, sample, theirs)
+    return {**target.ours_settings, "eps": tuned["value"]}, {**tuned, "sentence": matching.sentence(tuned)}
+
+
 def run_pair(target: Target, size, repeats: int) -> dict:
-    """Ours and the peer, each kept, alternately ``repeats`` times after a warm-up frame each; ratio and errors."""
+    """Ours and the peer, each kept, alternately ``repeats`` times after a warm-up frame each; ratio and errors.
+    At equal error (``note``), our eps is first tuned to the peer's error (:func:`matched_settings`)."""
     scene = Scene(target.n, default_camera(*size))
-    sides = (("ours", target.ours, target.ours_settings), ("peer", target.peer, target.peer_settings))
+    ours_settings, matched = matched_settings(target, scene)
+    sides = (("ours", target.ours, ours_settings), ("peer", target.peer, target.peer_settings))
     runs = {"ours": [], "peer": []}
     calls = {"ours": [], "peer": []}
     frames = {}
@@ -158,7 +180,7 @@ def run_pair(target: Target, size, repeats: int) -> dict:
     return {"target": target.label, "ours": spread(runs["ours"]), "peer": spread(runs["peer"]),
             "ours_call": spread(calls["ours"]), "peer_call": spread(calls["peer"]),
             "ratio": ratio["median"], "ratio_interval": [ratio["min"], ratio["max"]], "paired_ratios": paired.tolist(),
-            "goal": target.ratio, "errors": errors, "equal_error_held": bool(held), "note": target.note,
+            "goal": target.ratio, "errors": errors, "matched": matched, "ours_settings": ours_settings, "equal_error_held": bool(held), "note": target.note,
             "threads": {side: threads_of(method, frames[side]) for side, method, _ in sides},
             "size": list(size), "repeats": repeats}
 
@@ -303,6 +325,8 @@ def row(result) -> dict:
             detail += "; UNDER LOAD"
         if result["note"]:
             detail += f"; equal error {'held' if result['equal_error_held'] else 'NOT held'}"
+            if result.get("matched"):
+                detail += f" ({result['matched']['sentence']})"
         measured = _figure(result, result["ratio"], low, high, "x")
     elif kind == "floor":
         low, high = result["fraction_interval"]

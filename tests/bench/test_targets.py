@@ -25,11 +25,13 @@ def test_a_pair_alternates_kept_renderers_and_reports_its_paired_ratio(gl_contex
     assert r["ratio"] == pytest.approx(np.median(r["paired_ratios"]))
     assert r["ratio_interval"] == [min(r["paired_ratios"]), max(r["paired_ratios"])]
     assert set(r["errors"]) == {"ours", "peer"} and "mismatch_pct" in r["errors"]["ours"]
+    # At equal error our eps was tuned to the peer's error first, and the timed frames used it.
+    assert r["matched"]["parameter"] == "eps" and r["ours_settings"]["eps"] == r["matched"]["value"]
     (decided,) = targets.decide([r])
     assert decided["decision"]["ratio"] == pytest.approx(np.exp(np.log(r["paired_ratios"]).mean()))
     row = targets.row(decided)
     assert row["goal"] == ">= 1.5x" and row["verdict"] in ("met", "missed", "not decided")
-    assert re.fullmatch(r"[0-9.]+x \[[0-9.]+-[0-9.]+\], p\(Holm\) \S+", row["measured"]) and "equal error" in row["detail"]
+    assert re.fullmatch(r"[0-9.]+x \[[0-9.]+-[0-9.]+\], p\(Holm\) \S+", row["measured"]) and "ours' eps tuned from" in row["detail"]
     # The same pair with no goal is reported alike, as "no target".
     free = {"kind": "pair", **targets.run_pair(targets.Target("march", "peer-numpy-march", 1, None), (8, 8), 1)}
     assert targets.row(free)["verdict"] == "no target" and targets.row(free)["goal"] == "-"
