@@ -138,6 +138,31 @@ def center_interval(groups, level: float = 0.95) -> dict:
             "between_cv": between, "within_cv": float(np.median(within)) if within else math.nan}
 
 
+def paired_ratio(a, b, level: float = 0.95) -> dict:
+    """Positive ``a`` against ``b`` measured in pairs (one of each per process, the same process): the ratio of
+    their geometric means, which is the geometric mean of the pairs' ratios, with its two-sided ``level``
+    Student t interval over the pairs' log ratios (:func:`log_t_interval`). Pairing cancels what moves a whole
+    process (its layout, its frequency, its neighbours), so the interval holds the spread of the ratio alone.
+
+    Returns ``ratio``, ``ci`` (nan below two pairs), ``processes``, ``log_sd`` (the standard deviation of the
+    log ratios) and ``covers_one``: whether the interval holds 1, i.e. no difference is shown (None where there
+    is no interval).
+    """
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(f"pass one value of each per process, paired: got shapes {a.shape} and {b.shape}")
+    out = {"ratio": math.nan, "ci": [math.nan, math.nan], "processes": int(len(a)), "log_sd": math.nan,
+           "covers_one": None}
+    if not len(a) or np.any(a <= 0) or np.any(b <= 0):
+        return out
+    ratios = a / b
+    if len(a) < 2:
+        return {**out, "ratio": float(ratios[0])}
+    center, low, high = log_t_interval(ratios, level)
+    return {**out, "ratio": float(center), "ci": [float(low), float(high)],
+            "log_sd": float(np.std(np.log(ratios), ddof=1)), "covers_one": bool(low <= 1.0 <= high)}
+
+
 def two_samples(a, b, margin: float, level: float = 0.95) -> dict:
     """Positive process medians ``a`` against ``b`` (the last axis; leading axes are many comparisons at
     once): the raw p-values of the difference (two-sided Mann-Whitney U, exact for small samples) and of

@@ -95,3 +95,21 @@ def test_equivalence_needs_evidence_not_noise():
 def test_holm_against_a_worked_example():
     # sorted p 0.005, 0.01, 0.03, 0.04 over m = 4: 4 x 0.005, 3 x 0.01, max(2 x 0.03, 0.03), max(0.04, 0.06)
     np.testing.assert_allclose(stats.holm([0.01, 0.04, 0.03, 0.005]), [0.03, 0.06, 0.06, 0.02])
+
+
+def test_a_paired_ratio_says_when_its_interval_covers_one():
+    """Made-up pairs: a process-wide swing that pairing cancels, a ratio that is only noise, and a clear one."""
+    swing = np.array([1.0, 1.3, 0.8, 1.1, 0.9])  # each process's own speed, shared by both of its cells
+    light = 0.070 * swing
+    noise = np.array([1.02, 0.97, 1.01, 0.99, 1.01])
+    same = stats.paired_ratio(light * noise, light)
+    assert same["covers_one"] is True and same["ci"][0] < 1 < same["ci"][1] and same["processes"] == 5
+    dearer = stats.paired_ratio(1.25 * light * noise, light)
+    assert dearer["covers_one"] is False and 1.2 < dearer["ci"][0] < 1.25 < dearer["ci"][1] < 1.3
+    # Unpaired, the swing would swamp the same 25%: the interval of the two cases apart straddles it widely.
+    apart = stats.two_cases([[v] for v in 1.25 * light * noise], [[v] for v in light], margin=0.10)
+    assert apart["ratio_ci"][1] - apart["ratio_ci"][0] > 4 * (dearer["ci"][1] - dearer["ci"][0])
+    one = stats.paired_ratio([0.08], [0.07])
+    assert one["covers_one"] is None and np.isnan(one["ci"]).all() and one["ratio"] == pytest.approx(8 / 7)
+    with pytest.raises(ValueError, match="paired"):
+        stats.paired_ratio([1.0, 2.0], [1.0])
