@@ -1,12 +1,17 @@
 """``python -m compare effects``: every effect of every technique, what it costs and how far it is from trace.
 
-One process, back to back, on the picture view (``scenes.view_camera``):
+On the picture view (``scenes.view_camera``), back to back in this one process
+except the extra costs:
 
 * the feature matrix: each effect x technique at 600x600, n = 6, with the
-  cell's kind (``renderers.registry.effect_support``), the median render time
-  of ``repeats`` renders (min/max beside it), the extra work over the same
-  technique's light-only frame (rays, DE steps or passes) and the error
-  against trace's frame of the same effect (``compare.effects``);
+  cell's kind (``renderers.registry.effect_support``), its render time in this
+  one process (``MATRIX_REPEATS`` renders: a descriptive figure), the extra work
+  over the same technique's light-only frame (rays, DE steps or passes) and the
+  error against trace's frame of the same effect (``compare.effects``);
+* the extra costs the effect claims judge (``costs``,
+  :mod:`compare.bench.effect_costs`): the timed cells in fresh processes, each
+  with a warm-up and shuffled rounds, every extra cost paired inside each
+  process and given with its interval over the processes;
 * repetition: setup and render against the number of copies (1, 4, 16, ...),
   per technique, until a mesh method runs out of memory or of the time budget;
 * lights: rays and time against the number of lights (1, 2, 4), with shadows;
@@ -55,6 +60,9 @@ ROWS = (
 COPIES = (1, 4, 16, 64, 256, 1024, 4096)
 LIGHTS = (1, 2, 4)
 DEPTHS = tuple(range(7))
+# The matrix's renders of each cell, in one process: descriptive figures (the claims read the fresh-process
+# extra costs, compare.bench.effect_costs), so one render keeps the main command's time.
+MATRIX_REPEATS = 1
 # A repetition case whose setup + render passes this is the technique's last.
 BUDGET_S = 60.0
 
@@ -315,22 +323,30 @@ def budget_line(kinds: dict) -> str:
 
 
 def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
-        progress=print, depths=DEPTHS, lens=None) -> tuple[dict, dict]:
-    """Everything above: ``(record, frames)``. ``quick``: n <= 4 at 200x200, one render a cell, up to 64
-    copies, the ray budget at 200x200, lens samples up to 8 against 64; ``copies``, ``budget_size``,
-    the refraction ``depths`` and ``lens``, ``(lens samples, reference samples)``, override (tests run tiny ones)."""
+        progress=print, depths=DEPTHS, lens=None, matrix_repeats: int = MATRIX_REPEATS,
+        costs: dict | None = None) -> tuple[dict, dict]:
+    """Everything above: ``(record, frames)``, with ``costs``: the effects' extra costs timed in fresh
+    processes (:func:`compare.bench.effect_costs.run`, rules.toml's processes; ``costs`` overrides its
+    keywords: processes, repeats, warmup). The matrix draws each cell ``matrix_repeats`` times in this one
+    process (descriptive figures: no claim rests on them), the other tables ``repeats`` times. ``quick``:
+    n <= 4 at 200x200, one render a cell, rules.toml's quick processes (labelled), up to 64 copies, the ray
+    budget at 200x200, lens samples up to 8 against 64; ``copies``, ``budget_size``, the refraction ``depths``
+    and ``lens``, ``(lens samples, reference samples)``, override (tests run tiny ones)."""
     from renderers import gl
 
     from ..io import machine, now, versions
+    from . import effect_costs, rules
 
     if quick:
-        n, size, repeats, budget_size = min(n, 4), (200, 200), 1, (200, 200)
+        n, size, repeats, matrix_repeats, budget_size = min(n, 4), (200, 200), 1, 1, (200, 200)
     copies = copies or (COPIES[:4] if quick else COPIES)
-    cells, frames = matrix(n, size, repeats, progress)
+    cells, frames = matrix(n, size, matrix_repeats, progress)
+    timed_costs = effect_costs.run(n, size, **{"processes": rules.QUICK_PROCESSES if quick else rules.PROCESSES,
+                                              "quick": quick, "progress": progress, **(costs or {})})
     record = {
-        "n": n, "size": list(size), "repeats": repeats, "machine": machine(), "gl": gl.renderer_info(),
-        "versions": versions(), "date": now(), "camera": "scenes.view_camera",
-        "matrix": cells,
+        "n": n, "size": list(size), "repeats": repeats, "matrix_repeats": matrix_repeats, "machine": machine(),
+        "gl": gl.renderer_info(), "versions": versions(), "date": now(), "camera": "scenes.view_camera",
+        "matrix": cells, "costs": timed_costs,
         "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
@@ -365,7 +381,7 @@ def plot_matrix(cells, frames, path) -> None:
             else:
                 ax.imshow(frame.color)
                 ms = 1e3 * cell["render_s"]["median"]
-                ax.set_xlabel(f"{cell['kind']}, {ms:.0f} ms", fontsize=7)
+                ax.set_xlabel(f"{cell['kind']}, {ms:.0f} ms (one process)", fontsize=7)
             if cell is next(c for c in cells if c["effect"] == cell["effect"]):  # the row's first cell
                 ax.set_ylabel(cell["effect"], fontsize=8)
             if cell["effect"] == labels[0]:
@@ -424,7 +440,8 @@ def _work_text(extra: dict) -> str:
 
 
 def matrix_rows(record: dict) -> list[dict]:
-    """The feature matrix as table rows: effect, then one cell per technique (kind, ms, extra work, error)."""
+    """The feature matrix as table rows: effect, then one cell per technique (kind, its one-process ms and
+    extra ms, extra work, error)."""
     rows = []
     for label, _, _ in ROWS:
         row = {"effect": label, **{m: "-" for m in OURS}}
@@ -432,8 +449,8 @@ def matrix_rows(record: dict) -> list[dict]:
             if not draws(cell["kind"]):
                 row[cell["method"]] = cell["kind"]
                 continue
-            row[cell["method"]] = (f"{cell['kind']}: {1e3 * cell['render_s']['median']:.0f} ms "
-                                   f"({cell['extra_ms']:+.0f}); {_work_text(cell['extra_work'])}; "
+            row[cell["method"]] = (f"{cell['kind']}: {1e3 * cell['render_s']['median']:.0f} ms, one process "
+                                   f"({cell['extra_ms']:+.0f} ms); {_work_text(cell['extra_work'])}; "
                                    f"{_error_text(cell)}")
         rows.append(row)
     return rows

@@ -210,8 +210,9 @@ def append_record(path: Path, record: dict) -> None:
         os.fsync(file.fileno())
 
 
-def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
-    """Run one case in a fresh interpreter; a crash or timeout becomes a failed record.
+def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S, module: str = "compare.bench.case") -> dict:
+    """Run one case in a fresh interpreter (``python -m module``: a case, or another child that prints one JSON
+    line, such as :mod:`compare.bench.effect_costs`); a crash or timeout becomes a failed record.
 
     Dr.Jit's on-disk kernel cache goes to a fresh folder of the case's own
     (which the case empties between repeats: ``case.SCRATCH_CACHES``), so no
@@ -226,7 +227,7 @@ def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S) -> dict:
         drjit = Path(scratch) / "drjit"
         drjit.mkdir()
         env = {**os.environ, **CHILD_ENV, "DRJIT_CACHE_DIR": str(drjit), SCRATCH_CACHES: str(drjit)}
-        return run_child("compare.bench.case", child, env, timeout)
+        return run_child(module, child, env, timeout)
 
 
 def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:

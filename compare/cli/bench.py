@@ -5,7 +5,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from ..bench import camera_path, code_versions, hardcases, report, report_path, sweep
+from ..bench import camera_path, code_versions, hardcases, report, report_path, rules, sweep
 from ..io import print_table, write_outputs
 from . import args as a
 
@@ -79,8 +79,14 @@ def register(commands) -> dict:
     fx.add_argument("--n", type=a.level, default=6, help="level (default 6)")
     fx.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
     fx.add_argument("--repeats", type=a.whole_number(1, "--repeats", 50), default=3,
-                    help="renders of each cell, median reported (default 3)")
-    fx.add_argument("--quick", action="store_true", help="n <= 4 at 200x200, one render a cell, up to 64 copies")
+                    help="renders of each figure of the lights, depth and lens tables, in one process, median "
+                         "reported (default 3; the matrix draws each cell once: the extra costs the claims judge "
+                         "are timed in fresh processes)")
+    fx.add_argument("--processes", type=a.whole_number(2, "--processes", 100),
+                    help=f"fresh processes timing the effects' extra costs (default {rules.PROCESSES}, rules.toml; "
+                         f"--quick {rules.QUICK_PROCESSES})")
+    fx.add_argument("--quick", action="store_true", help="n <= 4 at 200x200, one render a cell, "
+                                                         f"{rules.QUICK_PROCESSES} fresh processes, up to 64 copies")
     fx.add_argument("--out", type=a.out_dir, default=Path("out/effects"), help="output folder (default out/effects)")
     rep.add_argument("--path", type=a.out_dir, help="a camera-path results folder of `python -m compare path` "
                                                     "(its section and the real-time claims on sustained path fps)")
@@ -89,13 +95,17 @@ def register(commands) -> dict:
 
 
 def cmd_effects(args) -> int:
-    from ..bench import effects
+    from ..bench import effect_costs, effects
 
     a.check_writable(args.out)
     a.need_gl()
     record, frames = effects.run(args.n, args.size, args.repeats, args.quick,
-                                 progress=lambda line: print(line, file=sys.stderr, flush=True))
+                                 progress=lambda line: print(line, file=sys.stderr, flush=True),
+                                 costs={"processes": args.processes} if args.processes else None)
     print_table(effects.matrix_rows(record))
+    for found in record["costs"]["extras"]:
+        print(f"extra cost of {found['method']} {found['effect']} over {found['base']}, fresh processes: "
+              f"{effect_costs.share_text(found['render_s'])}")
     dof = record["dof"]
     for row in dof["rows"]:
         print(f"depth of field x{row['samples']} by {row['method']}: {1e3 * row['render_s']['median']:.0f} ms, whole "
