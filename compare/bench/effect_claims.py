@@ -2,14 +2,24 @@
 
 Each claim is a :class:`compare.bench.protocol.Claim` measured from the
 record alone (``Inputs.effects``): its figures, the rule (a string beside
-its verdict function, which decides) and the verdict. Times are medians of
-the record's repeats with min/max (renders of one process); an extra cost is
-bounded by them: at most (its max - the plain min), at least (its min - the
-plain max). A cost inside the repeats' noise is "not decided", never support.
+its verdict function, which decides) and the verdict. An extra cost comes from
+the record's ``costs`` (:mod:`compare.bench.effect_costs`): the effect against
+its base timed in the same fresh processes, paired in each, as a ratio of
+geometric means with its Student t interval over the processes. A timed rule
+judges the interval's ends: "holds" (free, marginal) only when the whole
+interval of the extra share is at most rules.toml's marginal share (an
+equivalence-style bound: its upper end), and an interval that straddles the
+bound is "not decided", never support. The matrix's one-process times are
+printed as figures ("one process", min-max in parentheses) and decide nothing.
 """
 from __future__ import annotations
 
+import math
+
 from . import rules
+from .effect_costs import cell as timed_cell
+from .effect_costs import extra as timed_extra
+from .effect_costs import share_text, time_text
 from .protocol import (
     CLAIMS_SECTION,
     DOES_NOT_HOLD,
@@ -51,20 +61,23 @@ def _cell(record, effect, method):
 
 
 def _ms(spread) -> str:
-    """A median of one process's renders with their range, in parentheses: not an interval (the sweep's are in brackets)."""
-    return f"{1e3 * spread['median']:.3g} ms (min-max {1e3 * spread['min']:.3g}-{1e3 * spread['max']:.3g})"
+    """A median of one process's renders with their range, in parentheses: not an interval (the sweep's and the
+    fresh-process costs' are in brackets)."""
+    return (f"{1e3 * spread['median']:.3g} ms (one process, min-max {1e3 * spread['min']:.3g}-"
+            f"{1e3 * spread['max']:.3g})")
 
 
-def _overhead(cell, plain) -> float:
-    """Extra render time over the plain frame, as a share of the plain frame's."""
-    return (cell["render_s"]["median"] - plain["render_s"]["median"]) / plain["render_s"]["median"]
+def _share(record, method, effect, base="light") -> dict:
+    """The extra render time of ``effect`` over ``base`` as a share of the base's (ratio - 1), its interval's
+    ends and the processes, from the fresh-process costs; nan ends (one process) decide nothing."""
+    found = timed_extra(record["costs"], method, effect, base)["render_s"]
+    low, high = (math.nan if v is None else v for v in found["ci"])
+    return {"share": found["ratio"] - 1, "share_low": low - 1, "share_high": high - 1,
+            "processes": found["processes"], "covers_zero": found["covers_one"]}
 
 
-def _overhead_bounds(cell, plain) -> tuple:
-    """The extra render time's share of the plain frame's at its most and at its least, from the repeats' spreads."""
-    most = (cell["render_s"]["max"] - plain["render_s"]["min"]) / plain["render_s"]["min"]
-    least = (cell["render_s"]["min"] - plain["render_s"]["max"]) / plain["render_s"]["max"]
-    return most, least
+def _timed(record, method, effect) -> str:
+    return time_text(timed_cell(record["costs"], method, effect)["render_s"])
 
 
 def _claim(name, seed, words, rule, measure, judge, outcomes=SEED_OUTCOMES, section=CLAIMS_SECTION) -> Claim:
@@ -73,34 +86,36 @@ def _claim(name, seed, words, rule, measure, judge, outcomes=SEED_OUTCOMES, sect
                  command=EFFECTS_COMMAND, outcomes=outcomes, section=section)
 
 
-FREE_RULE = ("Holds when the effect adds no ray, step or DE evaluation and its extra render time is at most "
-             "rules.toml's marginal share of the plain march's even at its most (its slowest repeat against the "
-             "plain march's fastest); in part when it adds no work but costs more than that even at its least; "
-             "does not hold when it adds work; not decided otherwise (a cost inside the noise is no support).")
+FREE_RULE = ("Judged on the effect's extra render time as a share of the light-only march's, timed in the same "
+             "fresh processes (rules.toml's processes, each with a warm-up and shuffled rounds) and paired in each: "
+             "the ratio of geometric means with its Student t interval (rules.toml's level) over the processes. "
+             "Holds when the effect adds no ray, step or DE evaluation and the whole interval is at most rules.toml's "
+             "marginal share (its upper end); in part when it adds no work but the whole interval lies above that "
+             "share (its lower end); does not hold when it adds work; not decided otherwise (an interval across the "
+             "margin, or a single process: a cost inside the noise is no support).")
 
 
-def free_verdict(extra_evaluations: int, most: float, least: float) -> str:
-    """:data:`FREE_RULE` on the effect's extra work and its time's share over the plain march at most and least."""
+def free_verdict(extra_evaluations: int, share_high: float, share_low: float) -> str:
+    """:data:`FREE_RULE` on the effect's extra work and its extra share's interval, upper and lower end."""
     if extra_evaluations:
         return DOES_NOT_HOLD
-    if most <= MARGINAL:
+    if share_high <= MARGINAL:
         return HOLDS
-    return IN_PART if least > MARGINAL else NOT_DECIDED
+    return IN_PART if share_low > MARGINAL else NOT_DECIDED
 
 
 def _free(record, effect) -> Measured:
-    cell, plain = _cell(record, effect, "march"), _cell(record, "light", "march")
+    cell = _cell(record, effect, "march")
     extra = sum(sum(v.values()) for v in cell["extra_work"].values())
-    overhead = _overhead(cell, plain)
-    most, least = _overhead_bounds(cell, plain)
-    return Measured({"extra_evaluations": extra, "overhead": overhead, "overhead_most": most, "overhead_least": least},
-                    f"march {effect}: {_ms(cell['render_s'])} against {_ms(plain['render_s'])} without "
-                    f"({100 * overhead:+.0f}%, between {100 * least:+.0f}% and {100 * most:+.0f}%), {extra:,} extra DE "
-                    f"steps")
+    share = _share(record, "march", effect)
+    return Measured({"extra_evaluations": extra, **share},
+                    f"march {effect}: {_timed(record, 'march', effect)} against {_timed(record, 'march', 'light')} "
+                    f"light-only; extra {share_text(timed_extra(record['costs'], 'march', effect)['render_s'])}; "
+                    f"{extra:,} extra DE steps")
 
 
 def _judge_free(d) -> str:
-    return free_verdict(d["extra_evaluations"], number(d["overhead_most"]), number(d["overhead_least"]))
+    return free_verdict(d["extra_evaluations"], number(d["share_high"]), number(d["share_low"]))
 
 
 AO_FREE = _claim("ao_free", "000", SEED_AO_FREE, FREE_RULE, lambda record: _free(record, "ao"), _judge_free,
@@ -109,40 +124,45 @@ GLOW_FREE = _claim("glow_free", "000", SEED_GLOW, FREE_RULE, lambda record: _fre
                    outcomes=TIMED_OUTCOMES)
 
 
-SOFT_RULE = ("Holds when march's soft shadows take no more steps than its hard shadows (the same shadow march) and at "
-             "most rules.toml's marginal share more render time even at its most (slowest soft repeat against fastest "
-             "hard); in part when they cost more than that but, even at their most, less than trace's N-ray area light "
-             "costs over its hard shadows; does not hold when they cost at least that even at their least; not "
-             "decided otherwise.")
+SOFT_RULE = ("Judged on render times paired in the same fresh processes (ratios of geometric means with their "
+             "Student t intervals over the processes, as in the free rule): holds when march's soft shadows take no "
+             "more steps than its hard shadows (the same shadow march) and the whole interval of their extra share "
+             "over the hard shadows is at most rules.toml's marginal share; in part when they cost more than that but "
+             "the whole interval lies below trace's N-ray area light over its hard shadows (the lower end of trace's "
+             "ratio above the upper end of march's); does not hold when trace's upper end is at most march's lower "
+             "end; not decided otherwise.")
 
 
-def soft_verdict(extra_over_hard: int, most: float, least: float, trace_factor: float) -> str:
-    """:data:`SOFT_RULE` on march's extra steps, its time's share over its hard shadows at most and least, and
-    trace's factor."""
-    if extra_over_hard <= 0 and most <= MARGINAL:
+def soft_verdict(extra_over_hard: int, share_high: float, share_low: float, trace_low: float,
+                 trace_high: float) -> str:
+    """:data:`SOFT_RULE` on march's extra steps, the interval of its extra share over its hard shadows (upper,
+    lower end) and the interval of trace's soft-over-hard ratio (lower, upper end)."""
+    if extra_over_hard <= 0 and share_high <= MARGINAL:
         return HOLDS
-    if trace_factor > 1 + most:
+    if trace_low > 1 + share_high:
         return IN_PART
-    return DOES_NOT_HOLD if trace_factor <= 1 + least else NOT_DECIDED
+    return DOES_NOT_HOLD if trace_high <= 1 + share_low else NOT_DECIDED
 
 
 def soft_cheap(record) -> Measured:
     soft, hard = _cell(record, "soft-shadows", "march"), _cell(record, "shadows", "march")
     steps = sum((soft["extra_work"].get("steps_by_kind") or {}).values())
     hard_steps = sum((hard["extra_work"].get("steps_by_kind") or {}).values())
-    overhead = _overhead(soft, hard)
-    most, least = _overhead_bounds(soft, hard)
-    t_soft, t_hard = _cell(record, "soft-shadows", "trace"), _cell(record, "shadows", "trace")
-    factor = t_soft["render_s"]["median"] / t_hard["render_s"]["median"]
-    return Measured({"extra_steps_over_hard": steps - hard_steps, "overhead_over_hard": overhead,
-                     "overhead_most": most, "overhead_least": least, "trace_factor": factor},
-                    f"march soft {_ms(soft['render_s'])} vs hard {_ms(hard['render_s'])} ({100 * overhead:+.0f}%, "
-                    f"{steps - hard_steps:+,} steps); trace's area light costs x{factor:.1f} its hard shadows")
+    share = _share(record, "march", "soft-shadows", "shadows")
+    trace = timed_extra(record["costs"], "trace", "soft-shadows", "shadows")["render_s"]
+    trace_low, trace_high = (math.nan if v is None else v for v in trace["ci"])
+    return Measured({"extra_steps_over_hard": steps - hard_steps, **share, "trace_factor": trace["ratio"],
+                     "trace_low": trace_low, "trace_high": trace_high},
+                    f"march soft {_timed(record, 'march', 'soft-shadows')} vs hard {_timed(record, 'march', 'shadows')}: "
+                    f"extra {share_text(timed_extra(record['costs'], 'march', 'soft-shadows', 'shadows')['render_s'])}, "
+                    f"{steps - hard_steps:+,} steps; trace's area light {_timed(record, 'trace', 'soft-shadows')} costs "
+                    f"x{trace['ratio']:.1f} [{trace_low:.1f}-{trace_high:.1f}] its hard shadows "
+                    f"({_timed(record, 'trace', 'shadows')})")
 
 
 SOFT_CHEAP = _claim("soft_cheap", "000", SEED_SOFT, SOFT_RULE, soft_cheap,
-                    lambda d: soft_verdict(d["extra_steps_over_hard"], number(d["overhead_most"]),
-                                           number(d["overhead_least"]), number(d["trace_factor"])),
+                    lambda d: soft_verdict(d["extra_steps_over_hard"], number(d["share_high"]), number(d["share_low"]),
+                                           number(d["trace_low"]), number(d["trace_high"])),
                     outcomes=TIMED_OUTCOMES)
 
 
@@ -170,7 +190,8 @@ MODULO = _claim("modulo", "000", SEED_MODULO, MODULO_RULE, modulo, lambda d: mod
 
 
 LAMBERT_RULE = ("Holds when trace's lit frame casts no ray beyond one per pixel and shading (Lambert and inverse "
-                "square, and the colour made from it) is at most 10% of its render time; in part when no rays are "
+                "square, and the colour made from it) is at most rules.toml's marginal share of its render time (the "
+                "parts of one frame: a share inside one render, not a difference of two); in part when no rays are "
                 "added but shading takes more; does not hold when shading adds rays.")
 
 

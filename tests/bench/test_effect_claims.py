@@ -1,8 +1,11 @@
 """The effect claims' rules: each outcome reachable, and the figures read from the record they are given."""
+import math
+
+import numpy as np
 import pytest
 
 from compare.bench import effect_claims as ec
-from compare.bench import effects
+from compare.bench import effect_costs, effects
 from compare.bench.protocol import Inputs
 
 
@@ -11,18 +14,23 @@ def judged(claim, record) -> dict:
     return claim.run(Inputs(effects=record))
 
 
-# (extra work, overhead at its most, at its least): a cost inside the noise is not decided, never "holds".
+# (extra work, the extra share's interval: upper end, lower end): a cost inside the noise is not decided, never
+# "holds"; an interval that reaches past the margin is not decided even when its centre is inside it.
 @pytest.mark.parametrize("args, verdict", [((0, 0.05, -0.05), "holds"), ((0, 0.5, -0.1), "not decided"),
-                                           ((0, 0.5, 0.3), "holds in part"), ((10, 0.0, -0.1), "does not hold")])
+                                           ((0, 0.12, 0.02), "not decided"), ((0, 0.5, 0.3), "holds in part"),
+                                           ((10, 0.0, -0.1), "does not hold"),
+                                           ((0, math.nan, math.nan), "not decided")])
 def test_free_rule(args, verdict):
     assert ec.free_verdict(*args) == verdict
 
 
-# (extra steps over hard, overhead at its most, at its least, trace's factor)
-@pytest.mark.parametrize("args, verdict", [((0, 0.05, -0.1, 20.0), "holds"), ((0, 0.5, 0.2, 20.0), "holds in part"),
-                                           ((100, 0.0, -0.1, 20.0), "holds in part"),
-                                           ((100, 0.7, 0.5, 1.2), "does not hold"),
-                                           ((0, 0.7, 0.1, 1.4), "not decided")])
+# (extra steps over hard, march's extra share's interval: upper, lower end; trace's soft/hard ratio: lower, upper)
+@pytest.mark.parametrize("args, verdict", [((0, 0.05, -0.1, 18.0, 22.0), "holds"),
+                                           ((0, 0.5, 0.2, 18.0, 22.0), "holds in part"),
+                                           ((100, 0.0, -0.1, 18.0, 22.0), "holds in part"),
+                                           ((100, 0.7, 0.5, 1.1, 1.3), "does not hold"),
+                                           ((0, 0.7, 0.1, 1.3, 1.5), "not decided"),
+                                           ((0, math.nan, math.nan, math.nan, math.nan), "not decided")])
 def test_soft_rule(args, verdict):
     assert ec.soft_verdict(*args) == verdict
 
@@ -62,20 +70,80 @@ def cell(effect, method, ms, kind="native", extra=None, error=None, **more):
             "setup_s": spread(1.0), "extra_ms": 0.0, "extra_work": extra or {}, "error": error, **more}
 
 
-def test_claims_read_their_figures_from_the_record():
-    record = {
-        "matrix": [cell("light", "march", 20.0), cell("ao", "march", 20.5), cell("glow", "march", 40.0),
+# Each made-up process runs at its own speed (a swing its cells share, which pairing cancels), each cell with a
+# little noise of its own; a cell's ratio to the light-only frame is what the claims judge.
+SWING = np.array([1.0, 1.25, 0.85, 1.1, 0.95])
+NOISE = np.array([1.01, 0.99, 1.0, 1.02, 0.98])
+NOISY = np.array([1.0, 1.45, 0.95, 1.35, 1.05])  # a ratio that wanders from process to process
+
+
+def costs_of(ms: dict) -> dict:
+    """The fresh-process costs of made-up runs, from ``{(method, effect): ms}``: a number (times the process's
+    NOISE, rolled by the cell's place so no two cells share it) or an array over the processes (no noise added)."""
+    runs = []
+    for k, swing in enumerate(SWING):
+        cells = []
+        for position, ((method, effect), value) in enumerate(ms.items()):
+            noise = np.roll(NOISE, position) if np.ndim(value) == 0 else 1
+            t = 1e-3 * swing * (np.asarray(value) * noise)[()]
+            t = float(t if np.ndim(t) == 0 else t[k])
+            cells.append({"method": method, "effect": effect, "repeats": 2, "warmup": 1, "render_s": [t, t * 1.01],
+                          "call_s": [t, t]})
+        runs.append({"ok": True, "cells": cells})
+    return effect_costs.summarise(runs)
+
+
+def made_up(glow=40.0 / 20.0, ao=1.01, glow_work=None, soft=31.0 / 20.0) -> dict:
+    costs = costs_of({("march", "light"): 20.0, ("march", "ao"): 20.0 * np.asarray(ao), ("march", "glow"): 20.0 * glow,
+                      ("march", "shadows"): 30.0, ("march", "soft-shadows"): 20.0 * soft,
+                      ("trace", "light"): 50.0, ("trace", "shadows"): 30.0, ("trace", "soft-shadows"): 600.0})
+    return {
+        "matrix": [cell("light", "march", 20.0), cell("ao", "march", 20.5), cell("glow", "march", 40.0, extra=glow_work),
                    cell("shadows", "march", 30.0, extra={"steps_by_kind": {"shadow": 1000}}),
                    cell("soft-shadows", "march", 31.0, extra={"steps_by_kind": {"shadow": 1000}}),
                    cell("shadows", "trace", 30.0), cell("soft-shadows", "trace", 600.0),
                    cell("light", "trace", 50.0, render_parts={"cast_s": 0.045, "secondary_s": 0.005},
                         rays_by_kind={"primary": 100, "shadow": 0})],
+        "costs": costs,
         "repetition": [{"method": "march", "copies": 1, "render_s": spread(10.0), "setup_s": spread(0.5)},
                        {"method": "march", "copies": 64, "render_s": spread(12.0), "setup_s": spread(0.5)}],
     }
+
+
+def test_timed_claims_judge_the_fresh_process_intervals():
+    record = made_up()
+    ao = judged(ec.AO_FREE, record)  # +1% with a tight interval: holds, and its interval covering zero is said
+    assert ao["verdict"] == "holds" and ao["numbers"]["share_high"] <= ec.MARGINAL
+    assert "5 processes" in ao["figure"] and "covers zero" in ao["figure"] and "[" in ao["figure"]
+    glow = judged(ec.GLOW_FREE, record)  # +100%: costs, but adds no work
+    assert glow["verdict"] == "holds in part" and "+100" in glow["figure"] and "covers zero" not in glow["figure"]
+    assert judged(ec.GLOW_FREE, made_up(glow_work={"steps_by_kind": {"glow": 5}}))["verdict"] == "does not hold"
+    # A +4% centre whose interval reaches past the 10% margin decides nothing; the same centre, tight, holds.
+    wandering = judged(ec.AO_FREE, made_up(ao=1.04 * NOISY / np.exp(np.log(NOISY).mean())))
+    assert wandering["verdict"] == "not decided" and wandering["numbers"]["share_high"] > ec.MARGINAL
+    assert abs(wandering["numbers"]["share"] - 0.04) < 1e-3  # the centre as made (light's NOISE averages 1 within 1e-4)
+    assert judged(ec.AO_FREE, made_up(ao=1.04))["verdict"] == "holds"
+    # Soft shadows: +3% over hard (the same steps) holds; +60% is still far under trace's x20 area light.
+    soft = judged(ec.SOFT_CHEAP, record)
+    assert soft["verdict"] == "holds" and "x20.0 [" in soft["figure"]
+    assert judged(ec.SOFT_CHEAP, made_up(soft=1.6 * 30.0 / 20.0))["verdict"] == "holds in part"
+    # One process gives no interval: nothing timed is decided.
+    one = dict(record, costs=effect_costs.summarise([{"ok": True, "cells": _cells_of_one(record)}]))
+    assert judged(ec.AO_FREE, one)["verdict"] == "not decided" and judged(ec.GLOW_FREE, one)["verdict"] == "not decided"
+
+
+def _cells_of_one(record) -> list:
+    """The made-up record's first process as one run's cells."""
+    return [{"method": c["method"], "effect": c["effect"], "repeats": 2, "warmup": 1,
+             "render_s": [c["render_s"]["process_medians"][0]] * 2, "call_s": [c["call_s"]["process_medians"][0]] * 2}
+            for c in record["costs"]["cells"]]
+
+
+def test_claims_read_their_figures_from_the_record():
+    record = made_up()
     assert judged(ec.AO_FREE, record)["verdict"] == "holds"
     glow = judged(ec.GLOW_FREE, record)
-    assert glow["verdict"] == "holds in part" and "+100%" in glow["figure"]
+    assert glow["verdict"] == "holds in part" and "+100" in glow["figure"]
     soft = judged(ec.SOFT_CHEAP, record)
     assert soft["verdict"] == "holds" and "x20.0" in soft["figure"]
     modulo = judged(ec.MODULO, record)
@@ -86,6 +154,10 @@ def test_claims_read_their_figures_from_the_record():
     assert any(r["verdict"] == "not measured" and "lacks what it needs" in r["figure"] for r in rows)
     assert all(r["rule"] and r["command"] == "python -m compare effects" for r in rows)
     assert judged(ec.LAMBERT, None)["figure"] == "no effects record"
+    # A record of the old shape (no fresh-process costs) leaves the timed claims unmeasured, saying what to rerun.
+    old = {k: v for k, v in record.items() if k != "costs"}
+    assert judged(ec.AO_FREE, old)["verdict"] == "not measured"
+    assert "rerun" in judged(ec.AO_FREE, dict(old, costs={"cells": [], "extras": []}))["figure"]
 
 
 def test_budget_line_is_written_the_seed_way():
