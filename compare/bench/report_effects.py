@@ -7,7 +7,7 @@ from pathlib import Path
 from renderers import OURS
 from renderers.registry import draws
 
-from . import effects
+from . import effect_costs, effects
 from .doc import ms
 
 SECTION = "Effects, technique by technique"
@@ -37,8 +37,10 @@ def section(doc, record: dict) -> None:
     n, (w, h) = record["n"], record["size"]
     doc.h(SECTION)
     doc.p(f"Seed 001's lit scene (a point light with Lambert's cosine law and inverse-square falloff, a ground "
-          f"square) and every effect of both seeds, at {w}x{h}, n = {n}, from the picture view; medians of "
-          f"{record['repeats']} renders in one process (`python -m compare effects`, {record['date']}). A cell's "
+          f"square) and every effect of both seeds, at {w}x{h}, n = {n}, from the picture view (`python -m compare "
+          f"effects`, {record['date']}). The matrix's times are one process's ({_matrix_renders(record)}): figures "
+          f"to read, not to compare; the extra costs the claims judge are timed in fresh processes (the table "
+          f"after the pictures). A cell's "
           f"kind says what the technique pays: native (its own pass does it), extra rays, extra pass, approximation "
           f"(a different quantity, measured against the reference), mesh copies, not built (a way exists: the cell "
           f"says which and what it would cost) or not possible (with the reason no way exists). "
@@ -51,6 +53,7 @@ def section(doc, record: dict) -> None:
     doc.img("effects.png", "every effect (rows) by every technique (columns)")
     doc.p("Look across a row: the same effect by each technique that has it, the cell's kind and render time "
           "under each picture; the table gives each one's error against trace's. " + _ao_sentence(record))
+    _costs(doc, record)
     _repetition(doc, record)
     _shadow_maps(doc, record)
     _lights(doc, record)
@@ -60,6 +63,53 @@ def section(doc, record: dict) -> None:
     if "dof" in record:
         _dof(doc, record)
     _budget(doc, record)
+
+
+def _matrix_renders(record) -> str:
+    count = record.get("matrix_repeats", record["repeats"])
+    return f"the median of {count} renders a cell" if count > 1 else "one render a cell"
+
+
+COSTS_HEADING = "Extra costs, timed in fresh processes"
+
+
+def _costs(doc, record) -> None:
+    """The extra costs the claims judge: each pair's effect and base with their intervals, the paired extra share
+    with its interval, and whether that interval covers zero."""
+    costs = record.get("costs")
+    doc.h(COSTS_HEADING, 3)
+    if not costs:
+        doc.p("This effects record has no fresh-process timings (it predates them): its timed claims are not "
+              "measured. Rerun `python -m compare effects`.")
+        return
+    cells = {(c["method"], c["effect"]): c for c in costs["cells"]}
+    rows = []
+    for x in costs["extras"]:
+        ratio = x["render_s"]
+        low, high = ratio["ci"]
+        share = (f"{100 * (ratio['ratio'] - 1):+.1f}%" + ("" if ratio["covers_one"] is None else
+                                                         f" [{100 * (low - 1):+.1f}% to {100 * (high - 1):+.1f}%]"))
+        rows.append([x["method"], x["effect"], x["base"],
+                     effect_costs.time_text(cells[(x["method"], x["effect"])]["render_s"]),
+                     effect_costs.time_text(cells[(x["method"], x["base"])]["render_s"]), share, ratio["processes"],
+                     {True: "covers zero: no extra cost shown", False: "above zero" if ratio["ratio"] > 1 else
+                      "below zero", None: "no interval (one process)"}[ratio["covers_one"]]])
+    doc.table(["technique", "effect", "over", "effect render", "base render", "extra share [interval]", "processes",
+               "interval"], rows)
+    once = "; ".join(f"{o['method']} {o['effect']} is timed once a process ({o['why']})" for o in costs["one_repeat"])
+    label = " (`--quick`: too few processes for the rules, labelled so)" if costs.get("quick") else ""
+    warm = {0: "no warm-up", 1: "a warm-up render of every cell above"}.get(
+        costs["warmup"], f"{costs['warmup']} warm-up renders of every cell above")
+    doc.p(f"{costs['processes']} fresh processes{label}, one after another ({costs['wall_s']:.0f} s), each drawing "
+          f"{warm}, then {costs['repeats']} round{'s' if costs['repeats'] != 1 else ''}, each round every cell once in its own shuffled order; every render "
+          f"one-shot, with every cache cleared after it, as in the sweep's cases. " + (once + ". " if once else "")
+          + f"A cell's render is the geometric mean of its process medians with its {100 * costs['level']:.0f}% t "
+          f"interval; an extra share is paired: each process's effect median over its own base median (what moves a "
+          f"whole process cancels), pooled as a ratio of geometric means with its t interval over the processes' log "
+          f"ratios. An interval that covers zero says no extra cost was shown, not that there is none. "
+          f"{costs['under_load']} of the processes ran under load (rules.toml's load per core)"
+          + (f"; {len(costs['failed'])} failed and are left out ({'; '.join(costs['failed'])})" if costs["failed"]
+             else "") + ".")
 
 
 def _ao_sentence(record) -> str:
@@ -187,12 +237,17 @@ def findings(record: dict) -> list[tuple[str, str]]:
     """Quotable sentences from the effects record, each with its figure and its section's heading."""
     out = []
     cells = {(c["effect"], c["method"]): c for c in record["matrix"]}
+    try:  # an effects record older than the fresh-process costs has no such sentence
+        err = (cells[("soft-shadows", "march")].get("error") or {}).get("penumbra", {})
+        costs = record["costs"]
+        out.append((f"Soft shadows: march's one shadow march renders in "
+                    f"{effect_costs.time_text(effect_costs.cell(costs, 'march', 'soft-shadows')['render_s'])} against "
+                    f"trace's {effect_costs.time_text(effect_costs.cell(costs, 'trace', 'soft-shadows')['render_s'])} "
+                    f"for its area light ({costs['processes']} fresh processes); the penumbra's mean error against "
+                    f"trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.", COSTS_HEADING))
+    except KeyError:
+        pass
     try:
-        soft_t, soft_m = cells[("soft-shadows", "trace")], cells[("soft-shadows", "march")]
-        err = (soft_m.get("error") or {}).get("penumbra", {})
-        out.append((f"Soft shadows: march's one shadow march renders in {ms(soft_m['render_s']['median'])} against "
-                   f"trace's {ms(soft_t['render_s']['median'])} for its area light; the penumbra's mean error "
-                   f"against trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.", SECTION))
         shadow = (cells[("shadows", "march")].get("error") or {}).get("shadow", {})
         raster = (cells[("shadows", "raster")].get("error") or {}).get("shadow", {})
         out.append((f"Hard shadows agree with trace's on {100 * (1 - shadow.get('mismatch_fraction', 1)):.2f}% of "

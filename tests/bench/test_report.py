@@ -32,7 +32,7 @@ def built(tmp_path_factory):
     out = root / "out"
     out.mkdir()
     record, frames = effects.run(n=2, size=(48, 48), repeats=1, copies=(1, 4), budget_size=(48, 48), progress=print,
-                                 depths=(0, 1, 2), lens=((1, 2), 4))
+                                 depths=(0, 1, 2), lens=((1, 2), 4), costs={"processes": 2, "repeats": 1, "warmup": 0})
     (root / "effects").mkdir()
     for name, write in effects.files(record, frames).items():
         write(root / "effects" / name)
@@ -78,6 +78,12 @@ def test_numbers_come_from_the_records(built):
     assert "beat the default" in text or "nothing beats the default" in text
     assert "The timed span (`render_s`), the same words for every method and peer" in text
     assert "Code: one version, `" in text and "sweep runs, 12 camera-path runs, the effects record, this run's renders" in text
+    # The effects' extra costs come from their fresh processes, each with its interval and its processes; the
+    # matrix's times say they are one process's.
+    assert "### Extra costs, timed in fresh processes" in text and ", one process (" in text
+    assert re.search(r"\| march \| ao \| light \| [0-9.]+ ms \[[0-9.]+-[0-9.]+\] \| [0-9.]+ ms \[[0-9.]+-[0-9.]+\] \| "
+                     r"[-+][0-9.]+% \[[-+][0-9.]+% to [-+][0-9.]+%\] \| 2 \|", text)
+    assert re.search(r"march ao: .* light-only; extra [-+][0-9.]+% \[.*\], 2 processes", text)
     # The stronger peers sit in the peer table with what differs; the real-time claim is judged on the path.
     if "peer-open3d" in {r["spec"]["method"] for r in records if r.get("ok")}:
         assert re.search(r"\| peer-open3d \| default \| trace \| .* \| [0-9.]+x .*RaycastingScene", text)
