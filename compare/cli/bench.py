@@ -5,7 +5,8 @@ import contextlib
 import sys
 from pathlib import Path
 
-from ..bench import camera_path, code_versions, hardcases, report, report_path, rules, sweep
+from ..bench import camera_path, code_versions, hardcases, report, report_path, sweep
+from ..bench.rules import PROCESSES, QUICK_PROCESSES
 from ..io import print_table, write_outputs
 from . import args as a
 
@@ -83,10 +84,10 @@ def register(commands) -> dict:
                          "reported (default 3; the matrix draws each cell once: the extra costs the claims judge "
                          "are timed in fresh processes)")
     fx.add_argument("--processes", type=a.whole_number(2, "--processes", 100),
-                    help=f"fresh processes timing the effects' extra costs (default {rules.PROCESSES}, rules.toml; "
-                         f"--quick {rules.QUICK_PROCESSES})")
+                    help=f"fresh processes timing the effects' extra costs (default {PROCESSES}, rules.toml; "
+                         f"--quick {QUICK_PROCESSES})")
     fx.add_argument("--quick", action="store_true", help="n <= 4 at 200x200, one render a cell, "
-                                                         f"{rules.QUICK_PROCESSES} fresh processes, up to 64 copies")
+                                                         f"{QUICK_PROCESSES} fresh processes, up to 64 copies")
     fx.add_argument("--out", type=a.out_dir, default=Path("out/effects"), help="output folder (default out/effects)")
     rep.add_argument("--path", type=a.out_dir, help="a camera-path results folder of `python -m compare path` "
                                                     "(its section and the real-time claims on sustained path fps)")

@@ -108,20 +108,20 @@ OUTCOMES = {
     "recursive": {HOLDS: {"trace_recurses": True, "march_matches": True},
                   IN_PART: {"trace_recurses": True, "march_matches": False},
                   DOES_NOT_HOLD: {"trace_recurses": False, "march_matches": True}},
-    **{name: {HOLDS: {"extra_evaluations": 0, "overhead_most": 0.05, "overhead_least": -0.05},
-              IN_PART: {"extra_evaluations": 0, "overhead_most": 0.7, "overhead_least": 0.3},
-              DOES_NOT_HOLD: {"extra_evaluations": 10, "overhead_most": 0.0, "overhead_least": 0.0},
-              # inside the noise: no support either way
-              NOT_DECIDED: {"extra_evaluations": 0, "overhead_most": 0.5, "overhead_least": -0.1}}
+    **{name: {HOLDS: {"extra_evaluations": 0, "share_high": 0.05, "share_low": -0.05},
+              IN_PART: {"extra_evaluations": 0, "share_high": 0.7, "share_low": 0.3},
+              DOES_NOT_HOLD: {"extra_evaluations": 10, "share_high": 0.0, "share_low": 0.0},
+              # an interval across the margin: no support either way
+              NOT_DECIDED: {"extra_evaluations": 0, "share_high": 0.5, "share_low": -0.1}}
        for name in ("ao_free", "glow_free")},
-    "soft_cheap": {HOLDS: {"extra_steps_over_hard": 0, "overhead_most": 0.05, "overhead_least": -0.05,
-                           "trace_factor": 20.0},
-                   IN_PART: {"extra_steps_over_hard": 100, "overhead_most": 0.1, "overhead_least": 0.0,
-                             "trace_factor": 20.0},
-                   DOES_NOT_HOLD: {"extra_steps_over_hard": 100, "overhead_most": 0.7, "overhead_least": 0.5,
-                                   "trace_factor": 1.2},
-                   NOT_DECIDED: {"extra_steps_over_hard": 100, "overhead_most": 0.7, "overhead_least": 0.1,
-                                 "trace_factor": 1.4}},
+    "soft_cheap": {HOLDS: {"extra_steps_over_hard": 0, "share_high": 0.05, "share_low": -0.05,
+                           "trace_low": 19.0, "trace_high": 21.0},
+                   IN_PART: {"extra_steps_over_hard": 100, "share_high": 0.1, "share_low": 0.0,
+                             "trace_low": 19.0, "trace_high": 21.0},
+                   DOES_NOT_HOLD: {"extra_steps_over_hard": 100, "share_high": 0.7, "share_low": 0.5,
+                                   "trace_low": 1.1, "trace_high": 1.3},
+                   NOT_DECIDED: {"extra_steps_over_hard": 100, "share_high": 0.7, "share_low": 0.1,
+                                 "trace_low": 1.3, "trace_high": 1.5}},
     "modulo": {HOLDS: {"render_ratio": 1.2}, IN_PART: {"render_ratio": 2.0}, DOES_NOT_HOLD: {"render_ratio": 5.0}},
 }
 
