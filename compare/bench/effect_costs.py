@@ -34,8 +34,9 @@ PAIRS = (("march", "shadows", "light"), ("march", "soft-shadows", "light"), ("ma
          ("march", "glow", "light"), ("march", "soft-shadows", "shadows"),
          ("trace", "shadows", "light"), ("trace", "soft-shadows", "light"), ("trace", "soft-shadows", "shadows"))
 # Cells timed once a process (after their warm-up), and why: the record says so.
-ONE_REPEAT = {("trace", "soft-shadows"): "its 64-ray area light takes about 2.8 s a render at n = 6, 600x600; one "
-                                         "timed render a process keeps this step near two minutes"}
+ONE_REPEAT = {("trace", "soft-shadows"): "its 64-ray area light makes it the slowest cell by far (seconds a render at "
+                                         "n = 6, 600x600): its warm-up and one timed render are already about half of "
+                                         "a process's time"}
 TIMED = ("render_s", "call_s")
 
 

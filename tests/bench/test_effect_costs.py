@@ -53,4 +53,4 @@ def test_the_slow_cell_is_timed_once_a_process_and_says_why():
     specs = {(s["method"], s["effect"]): s for s in effect_costs.cell_specs(repeats=2, warmup=1)}
     assert specs[("trace", "soft-shadows")]["repeats"] == 1 and specs[("march", "soft-shadows")]["repeats"] == 2
     assert all(s["warmup"] == 1 for s in specs.values())
-    assert "one timed render a process" in effect_costs.ONE_REPEAT[("trace", "soft-shadows")]
+    assert "one timed render" in effect_costs.ONE_REPEAT[("trace", "soft-shadows")]
