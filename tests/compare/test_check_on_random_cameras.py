@@ -83,6 +83,9 @@ def holds(numbers, levels, side, tally=None) -> None:
             if wrong is wrong_face_normal and _no_face_interior(reference):
                 note("no reference pixel shows one face with its neighbours: every normal is on a crease")
                 continue
+            if wrong is wrong_face_normal and _every_face_within_slack(arrays, frame, scene, rule):
+                note(f"every {method} hit point lies within its hit slack of a face with the wrong normal: no spoil")
+                continue
             if not _tells_apart(arrays, frame, rule):
                 note(f"{wrong.__name__} leaves {method}'s frame within its own tolerance: no spoil here")
                 continue
@@ -99,6 +102,25 @@ def _no_face_interior(reference) -> bool:
     face = np.where(reference.status == HIT, np.argmax(reference.normal @ FACE_NORMALS.T, axis=-1), -1)
     same = (minimum_filter(face, 3, mode="constant", cval=-1) == face) & (maximum_filter(face, 3, mode="constant", cval=-1) == face)
     return not (same & (face >= 0)).any()
+
+
+def _every_face_within_slack(arrays, frame, scene, rule) -> bool:
+    """Whether, at every hit pixel, a leaf face with the spoiled normal lies within the method's hit slack of the
+    frame's hit point (compare.surface.faces_near): then the wrong face is one the method may honestly report
+    (found by the slow set: march at n = 12 on 32-pixel-wide images, leaves far smaller than the slack).
+    Only a method with a hit slack (march) can have this: a mesh method decides coverage per triangle."""
+    from compare.surface import faces_near
+
+    if rule.coverage:
+        return False
+    hit = frame.status == HIT
+    rows, cols = np.nonzero(hit)
+    cam = scene.camera
+    t = frame.depth[rows, cols].astype(np.float64)
+    points = np.asarray(cam.eye) + t[:, None] * cam.directions(rows, cols)
+    near = faces_near(points, scene.n, rule.surface_slack(t, cam.pixel_angle))  # (P, 4)
+    spoiled = np.argmax(arrays["normal"][rows, cols].astype(np.float64) @ FACE_NORMALS.T, axis=1)
+    return bool(near[np.arange(len(rows)), spoiled].all())
 
 
 def _tells_apart(arrays, frame, rule) -> bool:
