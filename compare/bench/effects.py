@@ -324,18 +324,19 @@ def budget_line(kinds: dict) -> str:
 
 def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
         progress=print, depths=DEPTHS, lens=None, matrix_repeats: int = MATRIX_REPEATS,
-        costs: dict | None = None) -> tuple[dict, dict]:
+        costs: dict | None = None, matching: dict | None = None) -> tuple[dict, dict]:
     """Everything above: ``(record, frames)``, with ``costs``: the effects' extra costs timed in fresh
     processes (:func:`compare.bench.effect_costs.run`, rules.toml's processes; ``costs`` overrides its
     keywords: processes, repeats, warmup). The matrix draws each cell ``matrix_repeats`` times in this one
     process (descriptive figures: no claim rests on them), the other tables ``repeats`` times. ``quick``:
     n <= 4 at 200x200, one render a cell, rules.toml's quick processes (labelled), up to 64 copies, the ray
     budget at 200x200, lens samples up to 8 against 64; ``copies``, ``budget_size``, the refraction ``depths``
-    and ``lens``, ``(lens samples, reference samples)``, override (tests run tiny ones)."""
+    and ``lens``, ``(lens samples, reference samples)``, override (tests run tiny ones), and ``matching`` the
+    keywords of :func:`compare.bench.effect_matching.match` (soft shadows and AO at matched error)."""
     from renderers import gl
 
     from ..io import machine, now, versions
-    from . import effect_costs, rules
+    from . import effect_costs, effect_matching, rules
 
     if quick:
         n, size, repeats, matrix_repeats, budget_size = min(n, 4), (200, 200), 1, 1, (200, 200)
@@ -355,6 +356,9 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
                                repeats, progress),
         "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
         "ray_budget": ray_budget(n, budget_size),
+        "matched": [effect_matching.match(effect, n, progress=progress,
+                                          **({"size": (100, 100), "reference_rays": 128} if quick else {}),
+                                          **(matching or {})) for effect in effect_matching.EFFECTS],
     }
     return record, frames
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from renderers import OURS
 from renderers.registry import draws
 
-from . import effect_costs, effects
+from . import effect_costs, effect_matching, effects
 from .doc import ms
 
 SECTION = "Effects, technique by technique"
@@ -54,6 +54,7 @@ def section(doc, record: dict) -> None:
     doc.p("Look across a row: the same effect by each technique that has it, the cell's kind and render time "
           "under each picture; the table gives each one's error against trace's. " + _ao_sentence(record))
     _costs(doc, record)
+    _matched(doc, record)
     _repetition(doc, record)
     _shadow_maps(doc, record)
     _lights(doc, record)
@@ -110,6 +111,31 @@ def _costs(doc, record) -> None:
           f"{costs['under_load']} of the processes ran under load (rules.toml's load per core)"
           + (f"; {len(costs['failed'])} failed and are left out ({'; '.join(costs['failed'])})" if costs["failed"]
              else "") + ".")
+
+
+MATCHED_HEADING = "Soft shadows and AO at matched error"
+
+
+def _matched(doc, record) -> None:
+    """Trace's sample rays tuned to march's error against a many-ray trace (compare.bench.effect_matching)."""
+    matched = record.get("matched")
+    if not matched:
+        return
+    doc.h(MATCHED_HEADING, 3)
+    doc.p("The extra costs above set march's one-march soft shadows and step-count AO against trace's 64 rays a hit, "
+          "whatever their errors. Here both are measured against trace with many rays (its estimate converges on "
+          "the area light's visibility and the hemisphere's occlusion): march's mean error against it is the target, "
+          "and trace's ray count is the fewest (1, 2, 4, ...) whose error is no worse; then both are timed, medians "
+          "of a few renders in one process (labelled: not the fresh processes above).")
+    doc.table(["effect", "size, n", "reference", "march's error", "trace's error by rays", "matched at",
+               "trace / march render"],
+              [[m["effect"], f"{m['size'][0]}x{m['size'][1]}, n = {m['n']}", f"trace x{m['reference_rays']}",
+                f"{m['march_error']:.3g} ({m['judged']})",
+                ", ".join(f"{t['rays']}: {t['mean_abs_error']:.3g}" for t in m["tried"]),
+                "never (up to the last count)" if m["matched_rays"] is None else f"{m['parameter']} = {m['matched_rays']}",
+                "-" if m["matched_rays"] is None else
+                f"{1e3 * m['trace_s']['median']:.3g} / {1e3 * m['march_s']['median']:.3g} ms = "
+                f"x{m['trace_s']['median'] / m['march_s']['median']:.3g}"] for m in matched])
 
 
 def _ao_sentence(record) -> str:
@@ -247,6 +273,8 @@ def findings(record: dict) -> list[tuple[str, str]]:
                     f"trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.", COSTS_HEADING))
     except KeyError:
         pass
+    for matched in (m for m in record.get("matched") or () if m["effect"] == "soft-shadows"):
+        out.append((effect_matching.sentence(matched) + ".", MATCHED_HEADING))
     try:
         shadow = (cells[("shadows", "march")].get("error") or {}).get("shadow", {})
         raster = (cells[("shadows", "raster")].get("error") or {}).get("shadow", {})

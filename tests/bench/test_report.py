@@ -32,7 +32,8 @@ def built(tmp_path_factory):
     out = root / "out"
     out.mkdir()
     record, frames = effects.run(n=2, size=(48, 48), repeats=1, copies=(1, 4), budget_size=(48, 48), progress=print,
-                                 depths=(0, 1, 2), lens=((1, 2), 4), costs={"processes": 2, "repeats": 1, "warmup": 0})
+                                 depths=(0, 1, 2), lens=((1, 2), 4), costs={"processes": 2, "repeats": 1, "warmup": 0},
+                                 matching={"size": (32, 32), "reference_rays": 16, "counts": (1, 2), "repeats": 1})
     (root / "effects").mkdir()
     for name, write in effects.files(record, frames).items():
         write(root / "effects" / name)
@@ -84,6 +85,11 @@ def test_numbers_come_from_the_records(built):
     assert re.search(r"\| march \| ao \| light \| [0-9.]+ ms \[[0-9.]+-[0-9.]+\] \| [0-9.]+ ms \[[0-9.]+-[0-9.]+\] \| "
                      r"[-+][0-9.]+% \[[-+][0-9.]+% to [-+][0-9.]+%\] \| 2 \|", text)
     assert re.search(r"march ao: .* light-only; extra [-+][0-9.]+% \[.*\], 2 processes", text)
+    # Soft shadows and AO at matched error: trace's rays tuned to march's error, in a table and a finding.
+    assert "### Soft shadows and AO at matched error" in text
+    assert re.search(r"\| soft-shadows \| 32x32, n = 2 \| trace x16 \| ", text)
+    assert re.search(r"soft-shadows at n = 2, 32x32, against trace with 16 rays, .*(matches it with shadow_rays = |never)",
+                     text)
     # The stronger peers sit in the peer table with what differs; the real-time claim is judged on the path.
     if "peer-open3d" in {r["spec"]["method"] for r in records if r.get("ok")}:
         assert re.search(r"\| peer-open3d \| default \| trace \| .* \| [0-9.]+x .*RaycastingScene", text)
@@ -114,7 +120,8 @@ def test_pareto_front_is_the_non_dominated_set():
 def test_bench_results_of_several_machines_sit_side_by_side():
     def bench(card, ratio):
         pair = {"kind": "pair", "target": "trace vs peer-open3d at n = 8", "goal": 2.0, "ratio": ratio,
-                "ratio_interval": [ratio - 0.1, ratio + 0.1], "met": ratio >= 2.0, "note": "", "equal_error_held": True,
+                "ratio_interval": [ratio - 0.1, ratio + 0.1], "note": "", "equal_error_held": True,
+                "paired_ratios": [ratio * f for f in (0.95, 1.0, 1.05, 1.0, 0.98, 1.02, 1.0)],
                 "ours": {"median": 0.01}, "peer": {"median": 0.01 * ratio}, "threads": {"ours": 2, "peer": 2}}
         floor = {"kind": "floor", "target": "trace vs Embree's native floor at n = 8", "goal": 0.7, "met": None,
                  "why": "floor: not measured (needs the native floor, floors.embree_native)"}
@@ -126,6 +133,7 @@ def test_bench_results_of_several_machines_sit_side_by_side():
     report.bench_section(document, [bench("llvmpipe", 1.2), bench("NVIDIA H100", 2.4)])
     text = document.markdown()
     assert "1: llvmpipe / x" in text and "2: NVIDIA H100 / x" in text
-    assert ("| trace vs peer-open3d at n = 8 | >= 2.0x | 1.20x [1.10-1.30]: missed | 2.40x [2.30-2.50]: met |"
-            in text)
+    # Each machine's targets decided on its own ratios: a t-test against the goal, Holm over its targets.
+    assert re.search(r"\| trace vs peer-open3d at n = 8 \| >= 2.0x \| 1.20x \[1.1[0-9]-1.2[0-9]\], p\(Holm\) \S+: missed "
+                     r"\| 2.40x \[2.3[0-9]-2.4[0-9]\], p\(Holm\) \S+: met \|", text)
     assert "| trace vs Embree's native floor at n = 8 | >= 0.7 of the floor | floor: not measured" in text
