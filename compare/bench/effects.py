@@ -247,6 +247,9 @@ REFERENCE_LENS = 256
 # March's lens marches share one invocation's loop budget: every N here marches with this many steps at most
 # (unresolved pixels would show in the error; the rows count them).
 DOF_MARCH_STEPS = 192
+# Depth of field's own size: its reference (256 lens rays a pixel) took 79 s of the main command at 600x600; at a
+# quarter of the pixels it takes a quarter of that (its errors are means over this size's image).
+DOF_SIZE = (300, 300)
 
 
 def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference_samples: int = REFERENCE_LENS,
@@ -277,7 +280,8 @@ def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference
                 rows[-1]["against_trace"] = judge.whole_image_error(frame, frames["trace"])
     raster = effect_support("raster")["dof"]
     return {"aperture": APERTURE, "focus": FOCUS, "reference_samples": reference_samples,
-            "reference_render_s": reference_s, "rows": rows, "raster": {"kind": raster[0], "how": raster[1]}}
+            "reference_render_s": reference_s, "rows": rows, "raster": {"kind": raster[0], "how": raster[1]},
+            "size": list(size)}
 
 
 SHADOW_MAPS = (256, 512, 1024, 2048, 4096)
@@ -352,7 +356,8 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
         "refraction": refraction_depths(n, size, repeats, depths=depths, progress=progress),
-        "dof": dof_convergence(n, size, *(lens or ((LENS_SAMPLES[:4], 64) if quick else (LENS_SAMPLES, REFERENCE_LENS))),
+        "dof": dof_convergence(n, min(size, DOF_SIZE, key=lambda s: s[0] * s[1]),
+                               *(lens or ((LENS_SAMPLES[:4], 64) if quick else (LENS_SAMPLES, REFERENCE_LENS))),
                                repeats, progress),
         "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
         "ray_budget": ray_budget(n, budget_size),

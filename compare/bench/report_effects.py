@@ -236,7 +236,8 @@ def _dof(doc, record) -> None:
                      f"{same['mean_abs']:.2f}" if same else "-", r.get("unresolved", 0)])
     doc.table(["N", "method", "render", f"mean |error| vs trace x{dof['reference_samples']}", "> 8 of 255",
                "vs trace, same N", "unresolved"], rows)
-    doc.p(f"A thin lens of radius {dof['aperture']} focused {dof['focus']} along the view axis; N lens points "
+    at = f" at {dof['size'][0]}x{dof['size'][1]}" if "size" in dof else ""
+    doc.p(f"A thin lens of radius {dof['aperture']} focused {dof['focus']} along the view axis{at}; N lens points "
           f"(Vogel's spiral, the same for every pixel and technique), each lens ray shaded with every effect; errors "
           f"over the whole image (blur crosses silhouettes) against trace's {dof['reference_samples']}-sample frame, "
           f"which took {ms(dof['reference_render_s']['median'])}. Raster ({dof['raster']['kind']}): "
