@@ -20,10 +20,13 @@ fills the image; a one-pixel shift along a face whose depth does not change
 that way, with no edge crossing it) is no spoil there and is skipped, noted; a method that cannot run the camera on this machine (a
 mesh past its memory) is skipped with ``check_feasible``'s reason noted.
 """
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, note, reject, settings
 from hypothesis import strategies as st
+from hypothesis.errors import UnsatisfiedAssumption
 
 from compare.cameras import DRAWS, LEVELS, SIDE, scene_from_draws
 from compare.checks import check, tolerance
@@ -37,6 +40,8 @@ from .spoils import WRONG, wrong_face_normal
 
 FAST_EXAMPLES, FAST_SIDE, FAST_LEVELS = 20, (32, 64), (0, 7)
 SLOW_EXAMPLES = 300
+# The slow set's address space, as a share of the machine's memory (see the test).
+SLOW_MEMORY_SHARE = 0.75
 # From this level on a method's caches (its level's mesh, buffers, BVH: gigabytes at n = 12) are cleared after it
 # draws: check_feasible asks for one method's mesh at a time, and the slow set's process held several (killed for
 # memory at 24 GiB after 148 cameras).
@@ -153,6 +158,14 @@ def test_fast_cameras_pass_and_spoiled_frames_fail(gl_context, numbers):
 def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
     # Every camera runs (a failure is kept, not raised, so Hypothesis does not stop to shrink it): the pass
     # rate per method and n is printed with -s, and the test fails at the end naming each failing camera.
+    # The process's address space capped below the machine's memory: a camera whose renders outgrow it (one grew
+    # the set's process to 24 GiB and was OOM-killed after 97 cameras, none of which needs 10 GiB alone) is then a
+    # MemoryError kept as a failure naming its camera, not a kill that loses the run.
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    cap = int(SLOW_MEMORY_SHARE * os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    resource.setrlimit(resource.RLIMIT_AS, (cap if hard == resource.RLIM_INFINITY else min(cap, hard), hard))
     tally, failures = {}, []
 
     @settings(max_examples=SLOW_EXAMPLES, **_COMMON)
@@ -160,8 +173,10 @@ def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
     def cameras(numbers):
         try:
             holds(numbers, LEVELS, SIDE, tally)
-        except AssertionError as error:
-            failures.append(f"{numbers}: {str(error).splitlines()[0]}")
+        except UnsatisfiedAssumption:
+            raise  # reject(): Hypothesis draws another camera
+        except Exception as error:  # noqa: BLE001  an assertion, or running out of the capped memory (MemoryError, GL's or Embree's)
+            failures.append(f"{numbers}: {type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}")
             with capsys.disabled():  # at once: a run cut short still names what failed
                 print(f"\nFAIL {failures[-1][:2000]}", flush=True)
         with capsys.disabled():  # a running total, so a run cut short still says how far it got
@@ -169,7 +184,10 @@ def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
             print(f"\r{judged} frames judged, {sum(v[0] for v in tally.values())} passed, "
                   f"{len(failures)} failures", end="", flush=True)
 
-    cameras()
+    try:
+        cameras()
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
     with capsys.disabled():
         print("\n" + pass_rates(tally) + "".join(f"\nFAIL {line}" for line in failures))
     assert not failures, failures
