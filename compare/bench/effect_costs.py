@@ -152,9 +152,10 @@ def extra(costs: dict, method: str, effect: str, base: str = "light") -> dict:
 def time_text(timing: dict) -> str:
     """A cell's typical time with its interval in brackets, as the sweep prints it."""
     low, high = timing["ci95"]
+    scale, unit = (1.0, "s") if timing["center"] >= 0.9995 else (1e3, "ms")  # 3.91 s, not 3.91e+03 ms
     if low is None or low != low:  # one process: no interval
-        return f"{1e3 * timing['center']:.3g} ms (one process, no interval)"
-    return f"{1e3 * timing['center']:.3g} ms [{1e3 * low:.3g}-{1e3 * high:.3g}]"
+        return f"{scale * timing['center']:.3g} {unit} (one process, no interval)"
+    return f"{scale * timing['center']:.3g} {unit} [{scale * low:.3g}-{scale * high:.3g}]"
 
 
 def share_text(ratio: dict) -> str:

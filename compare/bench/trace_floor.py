@@ -24,7 +24,8 @@ LEVELS = (8, 10)
 
 
 def measure(n: int, size=(600, 600), repeats: int = 7, threads: int | None = None) -> dict:
-    """Floor and ours at level ``n``: ms (median, min, max) of each, the fraction of the floor, met or not."""
+    """Floor and ours at level ``n``: ms (median, min, max) of each, the fraction of the floor and its
+    per-round values (the verdict is :func:`compare.bench.targets.decide`'s)."""
     import renderers
 
     threads = threads or os.cpu_count()
@@ -46,7 +47,7 @@ def measure(n: int, size=(600, 600), repeats: int = 7, threads: int | None = Non
             "fraction_of_floor": fraction,
             "round_fractions": spread([f / r for f, r in zip(rounds["floor"], rounds["render"])]),
             "round_fraction_values": [f / r for f, r in zip(rounds["floor"], rounds["render"])],
-            "goal": GOAL, "met": bool(fraction >= GOAL), "cast_route": frame.stats["cast_route"],
+            "goal": GOAL, "cast_route": frame.stats["cast_route"],
             "omp_wait_policy": floor.omp_wait_policy,
             "render_parts": frame.stats["render_parts"], "rays_cast": frame.stats["rays_cast"]}
 
@@ -55,12 +56,3 @@ def run(size=(600, 600), repeats: int = 7, levels=LEVELS) -> dict:
     """:func:`measure` at each level; the record's ``n`` and ``fraction_of_floor`` are the first level's."""
     by_level = [measure(n, size, repeats) for n in levels]
     return {"n": by_level[0]["n"], "fraction_of_floor": by_level[0]["fraction_of_floor"], "levels": by_level}
-
-
-def rows(record: dict) -> list[dict]:
-    """A row per level for ``compare.io.print_table``."""
-    return [{"target": f"trace >= {r['goal']} of Embree's floor at n = {r['n']}",
-             "floor_ms": r["floor_ms"]["median"], "ours_ms": r["render_ms"]["median"],
-             "fraction": r["fraction_of_floor"],
-             "interval": f"{r['round_fractions']['min']:.2f}-{r['round_fractions']['max']:.2f}",
-             "met": "met" if r["met"] else "NOT met", "cast": r["cast_route"]} for r in record["levels"]]

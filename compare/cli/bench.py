@@ -142,7 +142,7 @@ def _is_effects_record(path: Path) -> bool:
 
 
 def cmd_bench(args) -> int:
-    from ..bench import targets, trace_floor
+    from ..bench import targets
     from ..io import json_text
 
     a.check_writable(args.out)
@@ -156,7 +156,6 @@ def cmd_bench(args) -> int:
           f"figures: {record['intervals']}")
     print_table(targets.table(record))
     print_table(targets.floor_rows(record))
-    print_table(trace_floor.rows(record["floors"]["trace"]))
     write_outputs(args.out, {"bench.json": lambda p: p.write_text(json_text(record))})
     print(f"wrote {args.out / 'bench.json'}", file=sys.stderr)
     return 0

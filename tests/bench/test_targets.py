@@ -170,6 +170,5 @@ def test_trace_against_its_floor_reports_the_fraction_and_the_goal():
 
     r = trace_floor.measure(2, size=(24, 16), repeats=2)
     assert r["fraction_of_floor"] == pytest.approx(r["floor_ms"]["median"] / r["render_ms"]["median"])
-    assert r["met"] == (r["fraction_of_floor"] >= trace_floor.GOAL) and r["cast_route"] == "compiled"
-    row = trace_floor.rows({"levels": [r]})[0]
-    assert row["met"] in ("met", "NOT met") and "n = 2" in row["target"]
+    assert r["goal"] == trace_floor.GOAL and r["cast_route"] == "compiled" and "met" not in r  # decided by targets
+    assert len(r["round_fraction_values"]) == 2
