@@ -220,7 +220,7 @@ def may_run_out_of_steps(scene, rows, cols) -> np.ndarray:
     ray still short of that after MARCH_MAX_STEPS x relax / MARCH_HIT_SLACK
     exact steps is one the march may not finish.
     """
-    from renderers.march import SPHERE_MARGIN
+    from renderers.march.common import SPHERE_MARGIN
     from scenes import exact as exact_distance
     from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS
 
