@@ -343,9 +343,25 @@ def _two_smallest(group, value, groups):
     return first, second
 
 
+# Pixels whose candidate tetrahedra are found at once. Each pixel's answer depends on its own candidates alone,
+# so chunks give the same answer; without them a level-12 frame seen close up held 180 million (pixel,
+# tetrahedron) pairs, a 12 GiB array, found by the slow random-camera set.
+PIXELS_PER_CHUNK = 1024
+
+
+def _by_chunks(each, rows, cols) -> np.ndarray:
+    """``each(rows, cols)`` over chunks of PIXELS_PER_CHUNK pixels, concatenated."""
+    rows, cols = np.asarray(rows), np.asarray(cols)
+    if len(rows) <= PIXELS_PER_CHUNK:
+        return each(rows, cols)
+    return np.concatenate([each(rows[k:k + PIXELS_PER_CHUNK], cols[k:k + PIXELS_PER_CHUNK])
+                           for k in range(0, len(rows), PIXELS_PER_CHUNK)])
+
+
 def explained(frame, scene, rows, cols, edge_px: float, depth_rel: float, screen: bool,
               back_faces: bool = True, vertex_px: float = 0.0) -> np.ndarray:
-    """Whether what ``frame`` shows at each pixel (rows, cols) is something the method may show there.
+    """Whether what ``frame`` shows at each pixel (rows, cols) is something the method may show there
+    (in chunks of :data:`PIXELS_PER_CHUNK` pixels).
 
     A pixel that shows nothing (miss or unresolved) needs no sure tetrahedron;
     a hit needs a candidate face whose depth range holds the frame's and,
@@ -353,11 +369,16 @@ def explained(frame, scene, rows, cols, edge_px: float, depth_rel: float, screen
     within ``tolerances.NORMAL_DEG``. A hit without a finite, non-negative
     depth is explained by nothing.
     """
-    from scenes.status import HIT
-
     rows, cols = np.asarray(rows), np.asarray(cols)
     if len(rows) == 0:
         return np.zeros(0, dtype=bool)
+    return _by_chunks(lambda r, c: _explained(frame, scene, r, c, edge_px, depth_rel, screen, back_faces, vertex_px),
+                      rows, cols)
+
+
+def _explained(frame, scene, rows, cols, edge_px, depth_rel, screen, back_faces, vertex_px) -> np.ndarray:
+    from scenes.status import HIT
+
     found = candidates(scene, rows, cols, edge_px, depth_rel, screen, back_faces, vertex_px)
     status = frame.status[rows, cols]
     depth = frame.depth[rows, cols].astype(np.float64)
@@ -381,7 +402,10 @@ def silhouette_distance(scene, rows, cols, search_px: float = 2.0) -> np.ndarray
     The figure a failure is reported with: how far the pixel lies from any
     edge a method could have placed wrong.
     """
-    rows, cols = np.asarray(rows), np.asarray(cols)
+    return _by_chunks(lambda r, c: _silhouette_distance(scene, r, c, search_px), rows, cols)
+
+
+def _silhouette_distance(scene, rows, cols, search_px) -> np.ndarray:
     view = _ScreenView(scene.camera, rows, cols)
     owner, corners = near_tetrahedra(scene, view, np.full(len(rows), float(search_px)))
     flat, z = view.project(owner, corners)

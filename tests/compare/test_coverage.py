@@ -130,3 +130,23 @@ def test_raster_transform_bound_holds_a_float32_emulation():
             np.zeros(len(points), int), points[:, None, :])
         exact_window = np.stack([exact_window[:, 0, 0] + 0.5, cam.height - exact_window[:, 0, 1] - 0.5], axis=1)
         assert np.abs(window - exact_window).max() <= raster_transform_px(scene)
+
+
+def test_chunks_of_pixels_give_the_same_answers(monkeypatch):
+    # Each pixel's answer rests on its own candidates, so cutting the pixels into chunks (bounding the memory
+    # a level-12 frame needs) changes nothing.
+    from renderers import exact
+
+    scene = Scene(3, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), fov=40, width=24, height=20))
+    frame = exact.render(scene)
+    shifted = exact.render(scene)
+    shifted.depth[:] = np.roll(frame.depth, 2, axis=1)
+    shifted.status[:] = np.roll(frame.status, 2, axis=1)
+    shifted.normal[:] = np.roll(frame.normal, 2, axis=1)
+    rows, cols = np.nonzero(np.ones(frame.status.shape, dtype=bool))
+    whole = coverage.explained(shifted, scene, rows, cols, 0.003, 3e-5, True)
+    far = coverage.silhouette_distance(scene, rows, cols)
+    monkeypatch.setattr(coverage, "PIXELS_PER_CHUNK", 7)  # 480 pixels in 69 chunks, the last of 4
+    assert np.array_equal(coverage.explained(shifted, scene, rows, cols, 0.003, 3e-5, True), whole)
+    assert np.array_equal(coverage.silhouette_distance(scene, rows, cols), far)
+    assert not whole.all() and whole.any()  # both answers occur, so the comparison can tell them apart
