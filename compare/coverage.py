@@ -344,9 +344,10 @@ def _two_smallest(group, value, groups):
 
 
 # Pixels whose candidate tetrahedra are found at once. Each pixel's answer depends on its own candidates alone,
-# so chunks give the same answer; without them a level-12 frame seen close up held 180 million (pixel,
-# tetrahedron) pairs, a 12 GiB array, found by the slow random-camera set.
-PIXELS_PER_CHUNK = 1024
+# so chunks give the same answer with less memory. Not enough for every camera: the slow random-camera set
+# met a level-12 march frame whose rays graze the set, 180 million (pixel, tetrahedron) pairs in all (a 12 GiB
+# array), and even 64 of its pixels hold 14 million; bounding a pixel's own candidates is still to do.
+PIXELS_PER_CHUNK = 64
 
 
 def _by_chunks(each, rows, cols) -> np.ndarray:
