@@ -24,16 +24,14 @@ interval of one-shot spans. No verdict is drawn: they measure different things.
 """
 from __future__ import annotations
 
-from . import path_summary
+from . import costs, path_summary
 from .doc import ms
 
 SECTION = "One frame, three benchmarks"
 
 
 def _sweep_case(records, method: str, n: int, size) -> dict | None:
-    return next((r for r in records if r.get("ok") and r["spec"]["method"] == method and r["spec"]["n"] == n
-                 and r["spec"].get("group", "cost") == "cost" and not r["spec"].get("settings")
-                 and list(r["spec"]["size"]) == list(size)), None)
+    return next((r for r in costs.default_cases(records, method, "cost", size) if r["spec"]["n"] == n), None)
 
 
 def _bench_ours(benches, method: str, n: int, size) -> dict | None:

@@ -42,11 +42,11 @@ def measure(n: int, size=(600, 600), repeats: int = 7, threads: int | None = Non
             rounds["call"].append(frame.stats["call_s"])
     ms = {name: spread([1e3 * s for s in seconds]) for name, seconds in rounds.items()}
     fraction = ms["floor"]["median"] / ms["render"]["median"]
+    per_round = [f / r for f, r in zip(rounds["floor"], rounds["render"])]
     return {"n": n, "threads": threads, "size": list(size), "repeats": repeats,
             **{f"{name}_ms": value for name, value in ms.items()},
             "fraction_of_floor": fraction,
-            "round_fractions": spread([f / r for f, r in zip(rounds["floor"], rounds["render"])]),
-            "round_fraction_values": [f / r for f, r in zip(rounds["floor"], rounds["render"])],
+            "round_fractions": spread(per_round), "round_fraction_values": per_round,
             "goal": GOAL, "cast_route": frame.stats["cast_route"],
             "omp_wait_policy": floor.omp_wait_policy,
             "render_parts": frame.stats["render_parts"], "rays_cast": frame.stats["rays_cast"]}
