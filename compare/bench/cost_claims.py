@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..stats import FASTER, SLOWER
-from . import costs, rules, verdicts
+from . import costs, error_budget, rules, verdicts
 from .protocol import (
     DOES_NOT_HOLD,
     HOLDS,
@@ -40,19 +40,25 @@ TECHNIQUES = ("raster", "trace", "march")
 
 
 # --------------------------------------------------------------------------
-# march's cost against n, at matched error (seed 000)
+# march's cost against n, at one error budget (seed 000)
 # --------------------------------------------------------------------------
 
-MARCH_COST_RULE = ("The rule: holds when march's render time at the top resolved level is equivalent to the lowest "
-                   "level's (TOST on the log ratio of process medians, margin rules.toml's equivalence_margin, Holm "
-                   "over the equivalence family); in part when it is decided slower (rank test, Holm over the report's "
-                   "family) but grows per level by less than the square root of the mesh's fitted per-level growth (a "
-                   "cost in the fold count n grows by a constant per level, one in the triangle count 4x per level); "
-                   "does not hold when decided slower and growing faster; not decided otherwise.")
+MARCH_COST_RULE = ("The rule, on the sweep's matched group (march at its lowest and highest level, each drawn with the "
+                   "loosest eps whose error against the exact reference is within the error budget of rules.toml, "
+                   "tuned before the run): not decided when either level's recorded error misses the budget; else "
+                   "holds when the highest level's render time is equivalent to the lowest's (TOST on the log ratio "
+                   "of process medians, margin rules.toml's equivalence_margin, Holm over the equivalence family); in "
+                   "part when it is decided slower (rank test, Holm over the report's family) but grows per level by "
+                   "less than the square root of the mesh's fitted per-level growth (a cost in the fold count n grows "
+                   "by a constant per level, one in the triangle count 4x per level); does not hold when decided "
+                   "slower and growing faster; not decided otherwise.")
 
 
-def march_cost_verdict(equivalent: bool, decided_slower: bool, march_growth: float, mesh_growth: float) -> str:
+def march_cost_verdict(within_budget: bool, equivalent: bool, decided_slower: bool, march_growth: float,
+                       mesh_growth: float) -> str:
     """:data:`MARCH_COST_RULE` on its figures."""
+    if not within_budget:
+        return NOT_DECIDED
     if equivalent:
         return HOLDS
     if not decided_slower:
@@ -62,50 +68,60 @@ def march_cost_verdict(equivalent: bool, decided_slower: bool, march_growth: flo
     return DOES_NOT_HOLD
 
 
-def resolved_levels(size, eps: float = 0.01) -> int:
-    """:func:`compare.bench.costs.resolved_levels` (kept here for the claim's readers)."""
-    return costs.resolved_levels(size, eps)
+def budget_words(limits: dict) -> str:
+    """The error budget in words: "mismatch <= 0.25% of the sampled pixels, depth p99 <= 0.01"."""
+    return (f"mismatch <= {limits['mismatch_pct']:g}% of the sampled pixels, depth p99 <= "
+            f"{limits['depth_rel_p99']:g} against exact")
 
 
 def march_cost_vs_triangles(records) -> Measured:
-    """Does march's cost grow with the mesh's triangle count? Render against render, over the resolved levels."""
-    rows = costs.series(records, "march", "render_s")
-    low_case, high_case = costs.resolved_march_ends(records)
-    if low_case is None:
-        raise LookupError("fewer than two march levels in the cost group")
-    top = high_case["spec"]["n"]
-    matched = [row for row in rows if row["n"] <= top]
-    low, high = matched[0], matched[-1]
-    found = verdicts.of(records).get(high_case, low_case, "render_s")
+    """Does march's cost grow with the mesh's triangle count? Render against render, at one error budget."""
+    low, high = costs.matched_march_ends(records)
+    if low is None:
+        raise LookupError("fewer than two march levels in the matched group (the sweep's grids hold it)")
+    found = verdicts.of(records).get(high, low, "render_s")
     [equivalence] = verdicts.equivalent([found])
-    span = max(1, high["n"] - low["n"])
+    span = max(1, high["spec"]["n"] - low["spec"]["n"])
     march_growth = found["ratio"] ** (1 / span)
     mesh = {}
     for method in costs.OUR_MESH_METHODS:
         mrows = costs.series(records, method, "render_s")
         if len(mrows) >= 2:  # the fitted fixed + per-triangle cost's factor at its last level
             mesh[method] = costs.growth_at(costs.fit(mrows, "triangle"), mrows[-1]["n"])
-    totals = {row["n"]: row["median"] for row in costs.series(records, "march", "total_s")}
-    errors = [(row["error"] or {}).get("mismatch_pct") for row in (low, high)]
-    error_words = ("mismatch vs exact " + " -> ".join("-" if e is None else f"{e:.3g}%" for e in errors)
-                   + (" (not matched)" if None not in errors and errors[0] != errors[1] else ""))
-    figure = (f"march render {verdicts.ratio_text(found)} from n = {low['n']} to {high['n']} "
-              f"(x{march_growth:.3f} per level; {found['verdict']}, {equivalence} within "
-              f"{100 * rules.MARGIN:.0f}%; {error_words}); mesh render x"
-              + "/".join(f"{g:.2f}" for g in mesh.values()) + " a level at its last level (fitted)")
-    return Measured({"matched_levels": [row["n"] for row in matched], "resolved_levels": top,
-                     "march_render": {row["n"]: row["median"] for row in rows}, "march_total": totals,
-                     "march_growth_per_level": march_growth, "mesh_render_growth_last_level": mesh,
-                     "mesh_growth": min(mesh.values()) if mesh else float("nan"), "comparison": found,
-                     "equivalent": equivalence == verdicts.EQUIVALENT, "decided_slower": found["verdict"] == SLOWER,
-                     "mismatch_pct_ends": errors}, figure)
+    limits = {k: high["spec"].get("match", {}).get(k) for k in ("mismatch_pct", "depth_rel_p99")}
+    ends = []
+    for case in (low, high):
+        error = case.get("error") or {}
+        ends.append({"n": case["spec"]["n"], "eps": case["spec"]["settings"].get("eps"),
+                     "mismatch_pct": error.get("mismatch_pct"), "depth_rel_p99": error.get("depth_rel_p99"),
+                     "samples": error.get("samples"), "reached": case["spec"].get("match", {}).get("reached"),
+                     "within_budget": None not in limits.values() and error_budget.within(error, limits)})
+    within_budget = all(e["within_budget"] for e in ends)
+
+    def end_words(e):
+        mismatch = "-" if e["mismatch_pct"] is None else f"{e['mismatch_pct']:.3g}%"
+        return (f"n = {e['n']} at eps {e['eps']:.3g} (mismatch {mismatch}"
+                + ("" if e["within_budget"] else ", NOT within the budget") + ")")
+
+    budget = budget_words(limits) if None not in limits.values() else "no budget recorded"
+    figure = (f"march render {verdicts.ratio_text(found)} from n = {low['spec']['n']} to {high['spec']['n']} at one "
+              f"error budget ({budget}; " + ", ".join(end_words(e) for e in ends)
+              + f"; x{march_growth:.3f} per level; {found['verdict']}, {equivalence} within "
+              f"{100 * rules.MARGIN:.0f}%); mesh render x" + "/".join(f"{g:.2f}" for g in mesh.values())
+              + " a level at its last level (fitted)")
+    return Measured({"levels": [e["n"] for e in ends], "ends": ends, "budget": limits,
+                     "within_budget": within_budget, "march_growth_per_level": march_growth,
+                     "mesh_render_growth_last_level": mesh, "mesh_growth": min(mesh.values()) if mesh else float("nan"),
+                     "comparison": found, "equivalent": equivalence == verdicts.EQUIVALENT,
+                     "decided_slower": found["verdict"] == SLOWER}, figure)
 
 
 MARCH_COST = Claim(
     "march_cost", "000", SEED_MARCH_COST, MARCH_COST_RULE, SWEEP,
     measure=lambda inputs: march_cost_vs_triangles(inputs.records),
-    judge=lambda d: march_cost_verdict(d["equivalent"], d["decided_slower"], number(d["march_growth_per_level"]),
-                                       number(d["mesh_growth"])), outcomes=TIMED_OUTCOMES)
+    judge=lambda d: march_cost_verdict(d["within_budget"], d["equivalent"], d["decided_slower"],
+                                       number(d["march_growth_per_level"]), number(d["mesh_growth"])),
+    outcomes=TIMED_OUTCOMES)
 
 
 # --------------------------------------------------------------------------

@@ -42,25 +42,17 @@ def series(records, method: str, key: str = "total_s", group: str = "cost", size
     return rows
 
 
-def resolved_levels(size, eps: float = 0.01) -> int:
-    """The last level whose leaf edge (2 sqrt(2) / 2^n) is still longer than march's hit threshold
-    (eps pixel footprints at the default eye's distance): past it the marcher draws the set
-    thickened by eps, so its error grows with n faster still."""
-    from scenes import default_camera
-
-    cam = default_camera(*size)
-    threshold = eps * cam.pixel_angle * float(np.linalg.norm(cam.eye))
-    return next(n for n in range(60) if 2 * np.sqrt(2) / 2.0 ** (n + 1) < threshold)
+def matched_cases(records) -> list[dict]:
+    """March's finished cases of the ``matched`` group (each level at the eps of the error budget), by n."""
+    found = [r for r in records if r.get("ok") and r["spec"].get("method") == "march"
+             and r["spec"].get("group") == "matched"]
+    return sorted(found, key=lambda r: r["spec"]["n"])
 
 
-def resolved_march_ends(records) -> tuple:
-    """March's default cases at the lowest and the top resolved level of the cost group (None, None without two)."""
-    cases = default_cases(records, "march")
-    if len(cases) < 2:
-        return None, None
-    top = min(resolved_levels(cases[0]["spec"]["size"]), cases[-1]["spec"]["n"])
-    matched = [r for r in cases if r["spec"]["n"] <= top]
-    return matched[0], matched[-1]
+def matched_march_ends(records) -> tuple:
+    """March's matched cases at the lowest and the highest level (None, None without two)."""
+    cases = matched_cases(records)
+    return (cases[0], cases[-1]) if len(cases) >= 2 else (None, None)
 
 
 def fit(rows, per: str) -> dict:

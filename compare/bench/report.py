@@ -27,6 +27,7 @@ from . import (
     claims,
     cost_claims,
     costs,
+    error_budget,
     machines,
     plots,
     reconcile,
@@ -220,6 +221,33 @@ def cost_section(doc, records, out_dir) -> None:
                    for (w, h), found in by_size.items()])
         doc.p(size_sentence(by_size))
     cost_table(doc, records)
+    matched_table(doc, records)
+
+
+def _mismatch_cell(record) -> str:
+    pct, ci = err(record, "mismatch_pct"), err(record, "mismatch_pct_ci95")
+    return "-" if pct is None else f"{pct:.3g}" + (f" [{ci[0]:.3g}-{ci[1]:.3g}]" if ci else "")
+
+
+def matched_table(doc, records) -> None:
+    """March at one error budget: each matched level's tuned eps, its recorded error and its times."""
+    cases = costs.matched_cases(records)
+    if not cases:
+        return
+    limits = {k: cases[0]["spec"].get("match", {}).get(k) for k in ("mismatch_pct", "depth_rel_p99")}
+    doc.h("March at one error budget", 3)
+    doc.p("The march-cost claim compares levels at one error, not one eps (a fixed eps thickens the dust more "
+          "as n grows): before the sweep, each level's eps was tuned (bisection in log eps, "
+          "compare/bench/error_budget.py) to the loosest whose error against the exact reference, on the pixels "
+          f"the case's error is measured on, is within the budget of rules.toml ({cost_claims.budget_words(limits)}). "
+          "The error columns are the case's own, measured after its timed renders.")
+    doc.table(["n", "eps (tuned from)", "mismatch % vs exact [95%]", "depth p99", "within the budget",
+               "steps per hit", "render (span)", "total (setup + span)", "processes", "under load"],
+              [[r["spec"]["n"], f"{r['spec']['settings']['eps']:.3g} ({r['spec']['match'].get('tuned_from', '-')})",
+                _mismatch_cell(r), err(r, "depth_rel_p99"),
+                "yes" if error_budget.within(r.get("error"), limits) else "NO",
+                f"{r['steps']['mean_per_hit']:.1f}" if r.get("steps") else "-", timing_cell(r, "render_s"),
+                timing_cell(r, "total_s"), r.get("rounds"), r.get("under_load", 0)] for r in cases])
 
 
 def _verdict_cells(found) -> str:
@@ -498,8 +526,7 @@ def findings(records) -> list[tuple[str, str]]:
         out.append((size_sentence(by_size), "Crossover by image size"))
     cost = claims.REGISTRY.get("march_cost").run(Inputs(records=records))
     if cost["verdict"] != NOT_MEASURED:
-        out.append((f"Marching cost against n, over the levels the marcher resolves (n <= "
-                    f"{cost['numbers']['resolved_levels']}): {cost['figure']}; verdict: {cost['verdict']}.",
+        out.append((f"Marching cost against n at one error: {cost['figure']}; verdict: {cost['verdict']}.",
                     CLAIMS_SECTION))
     peers = []
     for ours, r, key in verdicts.peer_pairs(records):

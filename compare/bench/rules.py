@@ -30,6 +30,8 @@ LOAD_PER_CORE = RULES["machine"]["load_per_core"]
 MARGINAL = RULES["claims"]["marginal"]
 MODULO_HOLDS = RULES["claims"]["modulo_holds"]
 MODULO_IN_PART = RULES["claims"]["modulo_in_part"]
+BUDGET_MISMATCH_PCT = RULES["error_budget"]["mismatch_pct"]
+BUDGET_DEPTH_REL_P99 = RULES["error_budget"]["depth_rel_p99"]
 
 
 def identity() -> dict:

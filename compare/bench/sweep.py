@@ -48,6 +48,9 @@ MARCH_SETTINGS = (
     + [{"precision": "float64"}, {"precision": "float64", "eps": 0.001}, {"shape": "exact"}]
 )
 RASTER_SETTINGS = [{"depth_format": "unorm24"}, {"supersample": 2}, {"supersample": 4}]
+# The `matched` group: march at these levels, each with its eps tuned to rules.toml's error budget before the sweep
+# (compare/bench/error_budget.py), for the march-cost claim (its lowest and highest level).
+MATCHED_LEVELS = {"default": (0, 12), "full": (0, 4, 8, 12), "quick": (0, 4)}
 
 
 def spec_id(spec: dict) -> str:
@@ -66,7 +69,8 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
     """A grid of case specs: ``kind`` one of :data:`GRIDS` (``quick=True`` is ``"quick"``; default ``"default"``).
 
     Groups: ``cost`` (levels of each method at the default size),
-    ``pareto`` (settings of each method at one level), ``resolution`` (the levels around the crossovers at other image
+    ``pareto`` (settings of each method at one level), ``matched`` (march at a few levels, each at the eps of one error
+    budget: :mod:`compare.bench.error_budget`), ``resolution`` (the levels around the crossovers at other image
     sizes) and ``peers`` (theirs, and ours configured like them). The full grid measures every level
     and setting; the default grid (:func:`default_grid`) a subset of them.
     """
@@ -80,9 +84,9 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
     repeats, mesh_max, march_max = (rules.REPEATS, 6, 12) if quick else (rules.REPEATS, 10, 24)
     specs = []
 
-    def add(method, n, settings=None, case_size=None, group="cost"):
+    def add(method, n, settings=None, case_size=None, group="cost", **extra):
         specs.append({"group": group, "method": method, "n": n, "size": case_size or size,
-                      "settings": settings or {}, "repeats": repeats, "warmup": rules.WARMUP})
+                      "settings": settings or {}, "repeats": repeats, "warmup": rules.WARMUP, **extra})
 
     for n in range(mesh_max + 1):
         add("raster", n)
@@ -107,6 +111,8 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
     # a user gets it (4x multisampling) and single-sampled like ours; our trace
     # on one thread beside trimesh's one call; the stronger peers (Open3D,
     # Mitsuba, numba, VTK) and the plain GLSL marcher at the same level.
+    for n in MATCHED_LEVELS[kind]:
+        add("march", n, group="matched", match=True)
     for method, settings in (("peer-trimesh", {}), ("peer-pyrender", {}), ("peer-pyrender", {"multisample": False}),
                              ("peer-numpy-march", {}), ("trace", {"threads": 1}), ("peer-open3d", {}),
                              ("peer-mitsuba", {}), ("peer-numba-march", {}), ("peer-vtk", {}),
@@ -119,11 +125,11 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
 # sized so that the main command (this sweep in ROUNDS rounds, the effects benchmark, the report) takes about 15
 # minutes on 2 cores (the README says how that was estimated). March's cases cost the most: each of its four renders
 # a process compiles its shader (about 0.7 s on llvmpipe).
-DEFAULT_LEVELS, DEFAULT_MARCH_EXTRA, DEFAULT_PARETO_N = (0, 4, 8), (12,), 8
+DEFAULT_LEVELS, DEFAULT_PARETO_N = (0, 4, 8), 8
 DEFAULT_SIDES, DEFAULT_SIDE_LEVELS = ([1200, 1200],), (8,)
 DEFAULT_MARCH_SETTINGS = ({"shape": "exact"},)
 DEFAULT_PEERS = ("peer-trimesh", "peer-pyrender")
-DEFAULT_LEAVES_OUT = ("every level but n = 0, 4, 8 (and march's 12): among them the mesh methods' n = 9 and 10, where "
+DEFAULT_LEAVES_OUT = ("every level but n = 0, 4, 8 (and march's 12 at the error budget): among them the mesh methods' n = 9 and 10, where "
                       "the full grid finds its total-time crossover with trace, and march past 12 (the full grid goes "
                       "to 24); every march setting but shape=exact, raster's settings and the raster and trace "
                       "defaults of the speed-against-error table; the 150x150 and 1920x1080 sizes and every level "
@@ -134,15 +140,15 @@ def default_grid() -> list[dict]:
     """The main command's grid: few cases, each in :data:`ROUNDS` fresh processes (see DEFAULT_LEAVES_OUT)."""
     specs = []
 
-    def add(method, n, settings=None, size=(600, 600), group="cost"):
+    def add(method, n, settings=None, size=(600, 600), group="cost", **extra):
         specs.append({"group": group, "method": method, "n": n, "size": list(size), "settings": settings or {},
-                      "repeats": rules.REPEATS, "warmup": rules.WARMUP})
+                      "repeats": rules.REPEATS, "warmup": rules.WARMUP, **extra})
 
     for n in DEFAULT_LEVELS:
         for method in ("raster", "trace", "march"):
             add(method, n)
-    for n in DEFAULT_MARCH_EXTRA:
-        add("march", n)
+    for n in MATCHED_LEVELS["default"]:
+        add("march", n, group="matched", match=True)
     for settings in ({}, *DEFAULT_MARCH_SETTINGS):
         add("march", DEFAULT_PARETO_N, settings, group="pareto")
     for side in DEFAULT_SIDES:
@@ -273,12 +279,17 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     under any code (and every record in ``out_dir`` is returned, not only
     those of this code). ``executor`` runs the cases (:func:`run_here`, the
     default, on this machine; :class:`compare.bench.distributed.DaskExecutor`
-    on a Dask cluster); the records land here either way, each once.
+    on a Dask cluster); the records land here either way, each once. A spec with ``"match": true`` has its eps
+    tuned first (:func:`compare.bench.error_budget.resolve`).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if not (out_dir / MACHINE).exists():
         (out_dir / MACHINE).write_text(json.dumps(machine(), indent=2) + "\n")
+    # error_budget renders (it tunes eps), so it is imported only when a sweep runs
+    from . import error_budget
+
+    specs = error_budget.resolve(specs, out_dir, progress=print if progress else None)
     now = code_identity()
     records = [r for r in load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
 
@@ -382,7 +393,13 @@ class _Progress:
 
     def __enter__(self):
         if self.enabled and sys.stderr.isatty():
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeRemainingColumn,
+            )
 
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                 TimeRemainingColumn(), transient=False)
@@ -430,7 +447,7 @@ def selected(quick: bool, groups=None, kind: str | None = None) -> list[dict]:
 
 # Every key a case spec may hold, with its default ("method" and "n" have none).
 SPEC_DEFAULTS = {"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1,
-                 "camera": {}, "error": True, "error_samples": None, "warm": False}
+                 "camera": {}, "error": True, "error_samples": None, "warm": False, "match": None}
 SPEC_EXAMPLE = ('[{"method": "march", "n": 12, "size": [600, 600], "settings": {"eps": 0.003}, '
                 '"camera": {"eye": [3, 2.2, 3.8]}, "repeats": 3}]')
 
@@ -456,8 +473,9 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
     if missing:
         raise ValueError(f"{where} needs {' and '.join(missing)}, e.g. {SPEC_EXAMPLE[1:-1]}")
     out = {**SPEC_DEFAULTS, **spec}
-    if out["error_samples"] is None:
-        del out["error_samples"]
+    for key in ("error_samples", "match"):  # absent unless given: a spec's id is the hash of what it holds
+        if out[key] is None:
+            del out[key]
     if out["method"] not in METHODS:
         raise ValueError(f"{where}: unknown method {out['method']!r}: use one of {', '.join(METHODS)}")
     size = out["size"]
@@ -468,12 +486,15 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
     _whole(out["warmup"], f"{where}: warmup", 0, 100)
     if "error_samples" in out:
         _whole(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
-    for key in ("error", "warm"):
-        if not isinstance(out[key], bool):
+    for key in ("error", "warm", "match"):
+        if key in out and not isinstance(out[key], bool):
             raise ValueError(f"{where}: {key} must be true or false, got {out[key]!r}")
     for key in ("settings", "camera"):
         if not isinstance(out[key], dict):
             raise ValueError(f"{where}: {key} must be an object, got {out[key]!r}")
+    if out.get("match") and (out["method"] != "march" or "eps" in out["settings"] or not out["error"]):
+        raise ValueError(f"{where}: match tunes march's eps to the error budget: use method march, no eps in "
+                         f"settings, and error true")
     bad_view = sorted(set(out["camera"]) - {"eye", "target", "fov"})
     if bad_view:
         raise ValueError(f"{where}: camera has unknown keys {bad_view}: use eye, target, fov")

@@ -73,8 +73,8 @@ def top_level_pairs(records):
 
 
 def march_cost_pairs(records):
-    """March's render at its top resolved level against its lowest (the march-cost claim)."""
-    low, high = costs.resolved_march_ends(records)
+    """March's render at its highest matched level against its lowest, at one error budget (the march-cost claim)."""
+    low, high = costs.matched_march_ends(records)
     if low is not None and low is not high:
         yield high, low, "render_s"
 

@@ -22,7 +22,7 @@ def register(commands) -> dict:
     run.add_argument("--retry-failed", action="store_true", help="run failed cases again")
     run.add_argument("--rounds", type=a.whole_number(1, "--rounds", 20),
                      help=f"fresh processes per case, in shuffled rounds (default {sweep.ROUNDS}, quick {sweep.QUICK_ROUNDS})")
-    run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, resolution, peers)")
+    run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, resolution, peers, matched)")
     run.add_argument("--grid", choices=("default", "full"), default="default",
                      help="default: the main command's grid (about 15 minutes with the report on 2 cores); full: every "
                           "level, setting, size and peer of the committed report (default: default)")

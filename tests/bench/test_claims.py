@@ -146,6 +146,11 @@ def _synthetic():
     # Noise the fits must ignore: failed cases and other groups.
     recs.append(_record("trace", 9, 1e3, ok=False))
     recs.append(_record("march", 8, 1e3, group="pareto", settings={"eps": 1.0}))
+    for n, eps in ((0, 0.4), (12, 0.001)):  # march at one error budget, each level at its own eps
+        r = _record("march", n, 0.05 + 0.004 * n, setup=0.02, group="matched", settings={"eps": eps})
+        r["spec"]["match"] = {"mismatch_pct": 0.25, "depth_rel_p99": 0.01, "tuned_from": 0.01, "reached": True}
+        r["error"] = {"mismatch_pct": 0.225, "depth_rel_p99": 0.005, "samples": 4000}
+        recs.append(r)
     return recs
 
 
@@ -194,15 +199,18 @@ def test_crossover_needs_a_corrected_test():
 
 
 def test_march_cost_claim_rule_gives_each_outcome():
-    assert cost_claims.march_cost_verdict(True, False, 1.5, 4.0) == "holds"
-    assert cost_claims.march_cost_verdict(False, True, 1.2, 4.0) == "holds in part"
-    assert cost_claims.march_cost_verdict(False, True, 3.0, 4.0) == "does not hold"
+    assert cost_claims.march_cost_verdict(True, True, False, 1.5, 4.0) == "holds"
+    assert cost_claims.march_cost_verdict(True, False, True, 1.2, 4.0) == "holds in part"
+    assert cost_claims.march_cost_verdict(True, False, True, 3.0, 4.0) == "does not hold"
     # Neither equivalent nor decided slower: noise is no support either way.
-    assert cost_claims.march_cost_verdict(False, False, 1.0, 4.0) == "not decided"
+    assert cost_claims.march_cost_verdict(True, False, False, 1.0, 4.0) == "not decided"
+    # A level whose error misses the budget: the levels are not compared at one error, nothing is decided.
+    assert cost_claims.march_cost_verdict(False, True, False, 1.5, 4.0) == "not decided"
     r = cost_claims.march_cost_vs_triangles(_synthetic())
-    # 0.05 + 0.004 n grows x1.06 a level (decided slower over the levels), far below sqrt(4): in part.
+    # 0.05 + 0.004 n at the matched levels 0 and 12 grows x1.06 a level (decided slower), far below sqrt(4): in part.
     assert _shape(cost_claims.MARCH_COST, r)["verdict"] == "holds in part"
-    assert r.numbers["matched_levels"][-1] == cost_claims.resolved_levels([600, 600])
+    assert r.numbers["levels"] == [0, 12] and r.numbers["within_budget"]
+    assert [e["eps"] for e in r.numbers["ends"]] == [0.4, 0.001]
 
 
 def test_speed_claim_rules_give_each_outcome():

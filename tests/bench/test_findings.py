@@ -1,6 +1,6 @@
 """Every finding sentence read off its table: the report's findings regenerated from small synthetic pooled
 records, each sentence checked against the verdicts it cites. The contradictions of issue 23 are cases here:
-"does not move with the image size" while one size differs, "at matched error" while errors differ,
+"does not move with the image size" while one size differs, "at matched error" while errors differ (now: one error budget, tuned eps),
 "faster" without a test that decides it."""
 from __future__ import annotations
 
@@ -10,8 +10,11 @@ import numpy as np
 
 from compare.bench import costs, report, verdicts
 
+BUDGET = {"mismatch_pct": 0.25, "depth_rel_p99": 0.01}
 
-def case(method, n, seconds, group="cost", size=(600, 600), settings=None, processes=10, spread=0.04, error=0.0):
+
+def case(method, n, seconds, group="cost", size=(600, 600), settings=None, processes=10, spread=0.04, error=0.0,
+         match=None):
     """A pooled record as sweep.aggregate makes it: ``processes`` process medians spread evenly within +-spread."""
     def timing(v):
         medians = list(v * (1 + spread * np.linspace(-1, 1, processes)))
@@ -19,13 +22,13 @@ def case(method, n, seconds, group="cost", size=(600, 600), settings=None, proce
                 "process_medians": medians, "between_cv": spread / 2, "within_cv": 0.01}
 
     return {"ok": True, "spec": {"method": method, "n": n, "size": list(size), "settings": settings or {},
-                                 "group": group},
+                                 "group": group, **({"match": match} if match else {})},
             "timing": {"render_s": timing(seconds), "setup_s": timing(seconds / 2), "total_s": timing(1.5 * seconds)},
             "rounds": processes, "triangles": 0 if method == "march" else 4 * 4**n, "error": {"mismatch_pct": error},
             "steps": {"mean_per_hit": 12.0}}
 
 
-def sweep_records(processes=10, raster_at_1200=None):
+def sweep_records(processes=10, raster_at_1200=None, matched=((0, 0.5, 0.2), (8, 0.002, 0.25))):
     """Levels 0..8 at 600x600 and 6, 8 at 1200x1200; march ~flat, raster and trace growing with n."""
     recs = []
     for size, levels, group in (((600, 600), range(9), "cost"), ((1200, 1200), (6, 8), "resolution")):
@@ -39,6 +42,9 @@ def sweep_records(processes=10, raster_at_1200=None):
             recs.append(case("raster", n, raster, group, size, processes=processes))
             recs.append(case("trace", n, 0.05 * scale, group, size, processes=processes))
     recs.append(case("peer-trimesh", 8, 0.1, "peers", processes=processes))
+    for n, eps, error in matched:  # march at one error budget: its own eps at each level
+        recs.append(case("march", n, 0.02 * (1 + 0.1 * n), "matched", settings={"eps": eps}, processes=processes,
+                         error=error, match={**BUDGET, "tuned_from": 0.01, "reached": True}))
     return recs
 
 
@@ -93,12 +99,23 @@ def test_faster_needs_the_corrected_test():
     assert "peer-trimesh" in peers and "ours is faster" in peers and "p(Holm)" in peers
 
 
-def test_matched_error_is_never_claimed_where_the_errors_differ():
-    recs = sweep_records()
-    sentence = next(s for s, _ in report.findings(recs) if s.startswith("Marching cost"))
-    assert "matched error" not in sentence
-    # march's mismatch grows with n in these records: the sentence says so, with both ends.
-    assert "mismatch vs exact 0.025% -> 0.225% (not matched)" in sentence
+def _march_cost_sentence(recs):
+    return next((s for s, _ in report.findings(recs) if s.startswith("Marching cost")), None)
+
+
+def test_march_cost_is_read_at_one_error_budget_never_across_differing_errors():
+    # Both levels within the budget: the sentence names each level's eps and error, and no miss.
+    sentence = _march_cost_sentence(sweep_records())
+    assert "at one error budget (mismatch <= 0.25% of the sampled pixels, depth p99 <= 0.01 against exact" in sentence
+    assert "n = 0 at eps 0.5 (mismatch 0.2%)" in sentence and "n = 8 at eps 0.002 (mismatch 0.25%)" in sentence
+    assert "NOT within" not in sentence and "verdict: not decided" not in sentence  # ten processes: decided
+    # The top level's error over the budget (its eps was not small enough): said, and nothing is decided.
+    missed = _march_cost_sentence(sweep_records(matched=((0, 0.5, 0.2), (8, 0.002, 0.5))))
+    assert "n = 8 at eps 0.002 (mismatch 0.5%, NOT within the budget)" in missed
+    assert missed.endswith("verdict: not decided.")
+    # The default-eps cases (errors 0.025% -> 0.225% here) are never read as the claim's: without the matched
+    # group there is no march-cost finding at all.
+    assert _march_cost_sentence(sweep_records(matched=())) is None
 
 
 def test_every_comparison_the_report_reads_is_in_the_family():

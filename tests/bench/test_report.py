@@ -25,6 +25,7 @@ def built(tmp_path_factory):
     specs += [spec("pareto", "march", 3, {"eps": 0.1}), spec("pareto", "march", 3, {"shape": "exact"}),
               spec("pareto", "raster", 3, {"supersample": 2})]
     specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3), spec("peers", "peer-open3d", 3)]
+    specs += [{**spec("matched", "march", n), "match": True} for n in (0, 6)]  # eps tuned to the error budget first
     records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2)
     path = camera_path.run(root / "path", camera_path.grid(methods=camera_path.OURS, levels=(2,), frames=3,
                                                            size=(24, 24)), rounds=2)
@@ -76,6 +77,12 @@ def test_numbers_come_from_the_records(built):
     assert "ours faster" not in text and "rules.toml`, sha256 `" in text
     # A claim that could not be measured would say so; these all were.
     assert "not measured" not in text
+    # March's cost against n at one error: each matched level's tuned eps and its own recorded error, in a table.
+    assert "### March at one error budget" in text and "Marching cost against n at one error: " in text
+    matched = sorted((r for r in pooled if r["spec"]["group"] == "matched"), key=lambda r: r["spec"]["n"])
+    assert [r["spec"]["n"] for r in matched] == [0, 6] and all(r["spec"]["settings"]["eps"] > 0 for r in matched)
+    for r in matched:
+        assert re.search(rf"\| {r['spec']['n']} \| {r['spec']['settings']['eps']:.3g} \(0.01\) \| ", text)
     assert "beat the default" in text or "nothing beats the default" in text
     assert "The timed span (`render_s`), the same words for every method and peer" in text
     assert "Code: one version, `" in text and "sweep runs, 12 camera-path runs, the effects record, this run's renders" in text

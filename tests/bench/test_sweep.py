@@ -107,7 +107,11 @@ def test_default_grids_cover_what_the_report_needs():
     assert max(s["n"] for s in full if s["method"] in ("raster", "trace")) == 10
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
     for grid in (full, default, quick):
-        assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers"}
+        assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers", "matched"}
+        # the march-cost claim's levels, each to be tuned to the error budget: march only, no eps of their own
+        matched = [s for s in grid if s["group"] == "matched"]
+        assert len(matched) >= 2 and all(s["match"] is True and s["method"] == "march" and not s["settings"]
+                                         for s in matched)
         assert len({sweep.case_id(s) for s in grid}) == len(grid)
     for grid in (full, quick):  # every peer stands in the peers group, beside ours at the same level
         assert set(PEERS) <= {s["method"] for s in grid if s["group"] == "peers"}
@@ -141,10 +145,14 @@ def test_failed_cases_make_the_sweep_exit_1_with_their_ids(tmp_path, capsys):
 def test_a_spec_is_checked_field_by_field():
     good = sweep.check_spec({"method": "trace", "n": 3})
     assert good["size"] == [600, 600] and good["settings"] == {} and good["repeats"] == 3
+    assert "match" not in good and sweep.check_spec({"method": "march", "n": 3, "match": True})["match"] is True
     for bad, words in (({"method": "trace"}, "needs n"), ({"method": "trace", "n": 3, "eye": [1, 2, 3]}, "unknown keys"),
                        ({"method": "trace", "n": 3, "warmup": -1}, "warmup"),
                        ({"method": "trace", "n": 3, "camera": {"eye": [0, 5, 0]}}, "parallel to the up axis"),
-                       ({"method": "trace", "n": 3, "settings": {"ao_rays": 0}}, "ao_rays")):
+                       ({"method": "trace", "n": 3, "settings": {"ao_rays": 0}}, "ao_rays"),
+                       ({"method": "trace", "n": 3, "match": True}, "use method march"),
+                       ({"method": "march", "n": 3, "match": True, "settings": {"eps": 0.1}}, "no eps in settings"),
+                       ({"method": "march", "n": 3, "match": "yes"}, "match must be true or false")):
         with pytest.raises(ValueError, match=words):
             sweep.check_spec(bad)
 
