@@ -6,12 +6,12 @@ where their geometry does: trace calls it, raster and march run its GLSL twin
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .camera import Camera
-from .effects import Effects
+from .effects import Effects, scene_radius
 from .sierpinski import check_level
 from .status import MISS, UNRESOLVED
 
@@ -45,6 +45,14 @@ def view_camera(width: int = 600, height: int = 600) -> Camera:
     eye lies outside the range of every face plane, so no face is edge-on.
     """
     return Camera(eye=(2.7, 3.1, 3.9), target=(0.0, -0.15, 0.0), fov=40.0, width=width, height=height)
+
+
+def repetition_camera(copies: int, width: int = 600, height: int = 600) -> Camera:
+    """The picture view pulled back along its line of sight until every copy of ``repeat:copies`` is in frame."""
+    base = view_camera(width, height)
+    eye, target = np.asarray(base.eye), np.asarray(base.target)
+    reach = scene_radius(copies) / scene_radius(1)
+    return replace(base, eye=tuple(target + (eye - target) * reach), target=tuple(target))
 
 
 @dataclass(frozen=True)

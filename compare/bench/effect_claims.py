@@ -19,7 +19,7 @@ import math
 from . import rules
 from .effect_costs import cell as timed_cell
 from .effect_costs import extra as timed_extra
-from .effect_costs import share_text, time_text
+from .effect_costs import part_share, share_text, time_text
 from .protocol import (
     CLAIMS_SECTION,
     DOES_NOT_HOLD,
@@ -166,55 +166,82 @@ SOFT_CHEAP = _claim("soft_cheap", "000", SEED_SOFT, SOFT_RULE, soft_cheap,
                     outcomes=TIMED_OUTCOMES)
 
 
-MODULO_RULE = ("Holds when march's render time at the most copies measured is at most 1.5x its time for one copy "
-               "(\"nearly the same speed\"); in part up to 3x; does not hold beyond.")
+MODULO_RULE = ("Judged on march's render at the most copies against one copy (each from the repetition's camera, every "
+               "copy in frame), timed in the effects' fresh processes and paired inside each: the ratio of geometric "
+               "means with its Student t interval over the processes. Holds when the whole interval is at most "
+               "rules.toml's modulo_holds (\"nearly the same speed\", its upper end); in part when the whole interval "
+               "lies above modulo_holds and at most modulo_in_part; does not hold when the whole interval lies above "
+               "modulo_in_part; not decided otherwise (an interval across a threshold).")
 
 
-def modulo_verdict(ratio: float) -> str:
-    """:data:`MODULO_RULE` on march's render ratio, most copies over one."""
-    return HOLDS if ratio <= rules.MODULO_HOLDS else IN_PART if ratio <= rules.MODULO_IN_PART else DOES_NOT_HOLD
+def modulo_verdict(ratio_low: float, ratio_high: float) -> str:
+    """:data:`MODULO_RULE` on the interval ends of march's render ratio, most copies over one."""
+    if ratio_high <= rules.MODULO_HOLDS:
+        return HOLDS
+    if ratio_low > rules.MODULO_IN_PART:
+        return DOES_NOT_HOLD
+    if ratio_low > rules.MODULO_HOLDS and ratio_high <= rules.MODULO_IN_PART:
+        return IN_PART
+    return NOT_DECIDED
 
 
 def modulo(record) -> Measured:
-    from .effects import mesh_repetition_text, repetition_growth
+    from .effects import mesh_repetition_text
 
-    march = repetition_growth(record["repetition"], "march")
-    one, most = march["first"], march["last"]
-    return Measured({"render_ratio": march["render_ratio"], "copies": most["copies"]},
-                    f"march: {most['copies']} copies render in {_ms(most['render_s'])} against {_ms(one['render_s'])} "
-                    f"for {one['copies']} cop{'y' if one['copies'] == 1 else 'ies'} (x{march['render_ratio']:.2f}); "
-                    + mesh_repetition_text(record["repetition"]))
-
-
-MODULO = _claim("modulo", "000", SEED_MODULO, MODULO_RULE, modulo, lambda d: modulo_verdict(number(d["render_ratio"])))
-
-
-LAMBERT_RULE = ("Holds when trace's lit frame casts no ray beyond one per pixel and shading (Lambert and inverse "
-                "square, and the colour made from it) is at most rules.toml's marginal share of its render time (the "
-                "parts of one frame: a share inside one render, not a difference of two); in part when no rays are "
-                "added but shading takes more; does not hold when shading adds rays.")
+    pair = next((x for x in record["costs"]["extras"] if x["method"] == "march" and x["base"] == "repeat:1"
+                 and x["effect"].startswith("repeat:")), None)
+    if pair is None:
+        raise KeyError("no fresh-process timing of march's repetition: rerun `python -m compare effects`")
+    ratio, copies = pair["render_s"], int(pair["effect"].split(":")[1])
+    low, high = ratio["ci"]
+    most, one = (timed_cell(record["costs"], "march", e)["render_s"] for e in (pair["effect"], "repeat:1"))
+    return Measured({"render_ratio": ratio["ratio"], "ratio_low": low, "ratio_high": high, "copies": copies,
+                     "processes": ratio["processes"]},
+                    f"march: {copies} copies render in {time_text(most)} against {time_text(one)} for 1 copy "
+                    f"(x{ratio['ratio']:.2f} [{low:.2f}-{high:.2f}], {ratio['processes']} fresh processes, paired); "
+                    "in one process, " + mesh_repetition_text(record["repetition"]))
 
 
-def lambert_verdict(extra_rays: int, shading_share: float) -> str:
-    """:data:`LAMBERT_RULE` on trace's rays beyond the primary ones and its shading's share of the render."""
+MODULO = _claim("modulo", "000", SEED_MODULO, MODULO_RULE, modulo,
+                lambda d: modulo_verdict(number(d["ratio_low"]), number(d["ratio_high"])), outcomes=TIMED_OUTCOMES)
+
+
+LAMBERT_RULE = ("Judged on trace's lit frame (one point light), timed in the effects' fresh processes: holds when it "
+                "casts no ray beyond one per pixel and shading (Lambert and inverse square, and the colour made from "
+                "it: the span's secondary and shade parts) takes at most rules.toml's marginal share of its span, the "
+                "whole interval (the ratio of geometric means over the processes, paired inside each, its upper end); "
+                "in part when no rays are added but the whole interval lies above that share; does not hold when "
+                "shading adds rays; not decided otherwise (an interval across the margin).")
+# The parts of trace's span that shade (renderers/trace: its kernel's secondary pass, then the colour).
+SHADING_PARTS = ("secondary_s", "shade_s")
+
+
+def lambert_verdict(extra_rays: int, share_high: float, share_low: float) -> str:
+    """:data:`LAMBERT_RULE` on trace's rays beyond the primary ones and its shading share's interval ends."""
     if extra_rays:
         return DOES_NOT_HOLD
-    return HOLDS if shading_share <= MARGINAL else IN_PART
+    if share_high <= MARGINAL:
+        return HOLDS
+    return IN_PART if share_low > MARGINAL else NOT_DECIDED
 
 
 def lambert(record) -> Measured:
     cell = _cell(record, "light", "trace")
-    parts = cell.get("render_parts") or {}
-    share = (parts.get("secondary_s", 0.0) + parts.get("shade_s", 0.0)) / max(sum(parts.values()), 1e-12)
     rays = cell.get("rays_by_kind") or {}
     extra = sum(v for k, v in rays.items() if k != "primary")
-    return Measured({"extra_rays": extra, "shading_share": share},
+    timed = timed_cell(record["costs"], "trace", "light")
+    share = part_share(timed, SHADING_PARTS)
+    low, high = share["ci"]
+    return Measured({"extra_rays": extra, "share": share["ratio"], "share_low": low, "share_high": high,
+                     "processes": share["processes"]},
                     f"trace, lit by one point light: {rays.get('primary', 0):,} primary rays and {extra:,} others; "
-                    f"shading is {100 * share:.0f}% of its {_ms(cell['render_s'])} render")
+                    f"shading is {100 * share['ratio']:.0f}% [{100 * low:.0f}-{100 * high:.0f}%] of its "
+                    f"{time_text(timed['render_s'])} span ({share['processes']} fresh processes)")
 
 
 LAMBERT = _claim("lambert", "001", SEED_LAMBERT, LAMBERT_RULE, lambert,
-                 lambda d: lambert_verdict(d["extra_rays"], number(d["shading_share"])))
+                 lambda d: lambert_verdict(d["extra_rays"], number(d["share_high"]), number(d["share_low"])),
+                 outcomes=TIMED_OUTCOMES)
 
 
 LIGHTS_RULE = ("Holds when trace's shadow rays at 2 and 4 lights are exactly 2x and 4x those at 1 light; does not "

@@ -5,7 +5,7 @@ One process (``python -m compare.bench.effect_costs '<json spec>'``, run by
 warm-up, then ``repeats`` rounds, each round every cell once in its own shuffled
 order. Every render is a one-shot ``renderers.render`` with every cache cleared
 after it (:func:`compare.bench.case.clear_caches`), as the sweep's cases are. It
-prints one JSON line: each cell's ``render_s`` and ``call_s`` per render.
+prints one JSON line: each cell's ``render_s``, ``call_s`` and the span's parts (``render_parts``) per render.
 
 :func:`run` runs ``processes`` such processes one after another and
 :func:`summarise` pools them: each cell's per-process medians with the geometric
@@ -23,40 +23,53 @@ import random
 import sys
 import time
 
+import numpy as np
+
 from . import rules
 
 MODULE = "compare.bench.effect_costs"
+# The modulo claim's copies (compare.bench.effects.COPIES' last): march's render at this many against one copy, each
+# drawn from the repetition's camera (scenes.repetition_camera, every copy in frame).
+MOST_COPIES = 4096
 # (technique, effect): the cells the effect claims time (compare/bench/effect_claims.py).
 CELLS = (("march", "light"), ("march", "shadows"), ("march", "soft-shadows"), ("march", "ao"), ("march", "glow"),
-         ("trace", "light"), ("trace", "shadows"), ("trace", "soft-shadows"))
+         ("trace", "light"), ("trace", "shadows"), ("trace", "soft-shadows"), ("march", "repeat:1"),
+         ("march", f"repeat:{MOST_COPIES}"))
 # (technique, effect, base): each extra cost, the effect's render over the base's in the same process.
 PAIRS = (("march", "shadows", "light"), ("march", "soft-shadows", "light"), ("march", "ao", "light"),
          ("march", "glow", "light"), ("march", "soft-shadows", "shadows"),
-         ("trace", "shadows", "light"), ("trace", "soft-shadows", "light"), ("trace", "soft-shadows", "shadows"))
-# Cells timed once a process (after their warm-up), and why: the record says so.
+         ("trace", "shadows", "light"), ("trace", "soft-shadows", "light"), ("trace", "soft-shadows", "shadows"),
+         ("march", f"repeat:{MOST_COPIES}", "repeat:1"))
+# Cells timed once a process with no warm-up render of their own, and why: the record says so. Every warm-up runs
+# before any timed render, so such a cell's technique (its library, device, compiled kernel) is warm by then.
 ONE_REPEAT = {("trace", "soft-shadows"): "its 64-ray area light makes it the slowest cell by far (seconds a render at "
-                                         "n = 6, 600x600): its warm-up and one timed render are already about half of "
-                                         "a process's time"}
+                                         "n = 6, 600x600): one timed render and no warm-up of its own (trace's other "
+                                         "cells warm its kernel first) keep it under a third of a process's time"}
 TIMED = ("render_s", "call_s")
 
 
 def cell_specs(cells=CELLS, repeats: int = rules.REPEATS, warmup: int = rules.WARMUP) -> list[dict]:
     """What a process draws: each cell's technique, effect, warm-up renders and timed repeats."""
-    return [{"method": method, "effect": effect, "warmup": warmup,
+    def warmed_by_another(method, effect):  # another cell of its technique warms up in the same process
+        return any(other == method and other_effect != effect for other, other_effect in cells)
+
+    return [{"method": method, "effect": effect,
+             "warmup": 0 if (method, effect) in ONE_REPEAT and warmed_by_another(method, effect) else warmup,
              "repeats": 1 if (method, effect) in ONE_REPEAT else repeats} for method, effect in cells]
 
 
 def run_process(spec: dict) -> dict:
     """One process's renders (see the module docstring): each cell's timings in the order drawn."""
     from renderers import render
-    from scenes import Scene, view_camera
+    from scenes import Scene, repetition_camera, view_camera
     from scenes.effects import parse
 
     from .case import clear_caches
 
     cells = spec["cells"]
-    camera = view_camera(*spec["size"])
-    scenes = [Scene(spec["n"], camera, effects=parse(cell["effect"])) for cell in cells]
+    effects = [parse(cell["effect"]) for cell in cells]
+    scenes = [Scene(spec["n"], repetition_camera(e.copies, *spec["size"]) if e.copies > 1 else view_camera(*spec["size"]),
+                    effects=e) for e in effects]
     timings = [{key: [] for key in TIMED} for _ in cells]
     shuffle = random.Random(spec["seed"]).shuffle
     cleared = []
@@ -66,7 +79,7 @@ def run_process(spec: dict) -> dict:
         frame = render(cells[k]["method"], scenes[k])
         call_s = time.perf_counter() - start
         cleared[:] = clear_caches()
-        return frame.stats["render_s"], call_s
+        return frame.stats["render_s"], call_s, frame.stats.get("render_parts") or {}
 
     warm = [k for k, cell in enumerate(cells) for _ in range(cell["warmup"])]
     shuffle(warm)
@@ -77,9 +90,10 @@ def run_process(spec: dict) -> dict:
         due = [k for k, cell in enumerate(cells) if cell["repeats"] > r]
         shuffle(due)
         for k in due:
-            render_s, call_s = draw(k)
+            render_s, call_s, parts = draw(k)
             timings[k]["render_s"].append(render_s)
             timings[k]["call_s"].append(call_s)
+            timings[k].setdefault("render_parts", []).append(parts)
             order.append(k)
     return {"cells": [{**cell, **timings[k]} for k, cell in enumerate(cells)], "order": order,
             "caches": {"cleared_after_every_render": cleared}}
@@ -120,6 +134,10 @@ def summarise(runs: list[dict], level: float = rules.LEVEL) -> dict:
             found = center_interval(groups, level)
             out[key] = {"center": found["center"], "ci95": found["ci"], "processes": found["processes"],
                         "between_cv": found["between_cv"], "process_medians": process_medians(groups).tolist()}
+        parts = [c.get("render_parts") for c in seen]
+        names = sorted(set.intersection(*(set(p) for c in parts if c for p in c))) if all(parts) else []
+        if names:  # each part of the span: its median over a process's renders, one value per process
+            out["parts_s"] = {name: process_medians([[p[name] for p in c] for c in parts]).tolist() for name in names}
         summary.append(out)
     by = {(c["method"], c["effect"]): c for c in summary}
     extras = []
@@ -147,6 +165,20 @@ def extra(costs: dict, method: str, effect: str, base: str = "light") -> dict:
     if found is None:
         raise KeyError(f"no fresh-process extra cost of {method} {effect} over {base}: rerun `python -m compare effects`")
     return found
+
+
+def part_share(found: dict, parts, level: float = rules.LEVEL) -> dict:
+    """The share of a cell's span spent in ``parts`` (names of its ``parts_s``), paired inside each process: the
+    ratio of geometric means of those parts' time over the whole span's parts (:func:`compare.stats.paired_ratio`)
+    with its interval; KeyError saying what to rerun where the record has no parts."""
+    from ..stats import paired_ratio
+
+    by_part = {name: np.asarray(v) for name, v in found.get("parts_s", {}).items()}
+    if not set(parts) & set(by_part):
+        raise KeyError(f"no fresh-process parts {', '.join(parts)} of {found['method']} {found['effect']}: rerun "
+                       f"`python -m compare effects`")
+    chosen = sum(by_part[name] for name in parts if name in by_part)
+    return paired_ratio(chosen, sum(by_part.values()), level)
 
 
 def time_text(timing: dict) -> str:

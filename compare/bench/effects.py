@@ -29,19 +29,17 @@ comparison is made inside one run.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
-
-import numpy as np
 
 from renderers import OURS, render
 from renderers.meshes import MeshTooLarge
 from renderers.registry import check_feasible, draws, effect_support
-from scenes import Camera, Scene, view_camera
-from scenes.effects import parse, scene_radius
+from scenes import Scene, repetition_camera, view_camera
+from scenes.effects import parse
 from scenes.status import HIT
 
 from .. import effects as judge
 from ..stats import spread
+from .effect_costs import MOST_COPIES
 
 # The matrix's rows: (label, --effects text, per-method settings).
 ROWS = (
@@ -57,11 +55,12 @@ ROWS = (
     ("dof x8", "dof:0.15@5.75x8", {}),
     ("repeat:16", "repeat:16", {}),
 )
-COPIES = (1, 4, 16, 64, 256, 1024, 4096)
+COPIES = (1, 4, 16, 64, 256, 1024, MOST_COPIES)
 LIGHTS = (1, 2, 4)
 DEPTHS = tuple(range(7))
-# The matrix's renders of each cell, in one process: descriptive figures (the claims read the fresh-process
-# extra costs, compare.bench.effect_costs), so one render keeps the main command's time.
+# The matrix's renders of each cell, in one process after one light-only warm-up frame per technique: descriptive
+# figures (the claims read the fresh-process extra costs, compare.bench.effect_costs), so one render keeps the main
+# command's time.
 MATRIX_REPEATS = 1
 # A repetition case whose setup + render passes this is the technique's last.
 BUDGET_S = 60.0
@@ -111,6 +110,9 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
     """The feature matrix's cells and the frames drawn (``{(label, method): Frame}``)."""
     camera = view_camera(*size)
     cells, frames, plains = [], {}, {}
+    for method in OURS:  # first use (driver, JIT, Embree's device) paid outside every cell, not by the first row's
+        progress(f"effects: warm-up light frame by {method} ...")
+        render(method, Scene(n, camera, effects=parse("light")))
     for label, text, settings in ROWS:
         effects = parse(text)
         name = (effects.names() or ["light"])[0]
@@ -137,20 +139,12 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
     return cells, frames
 
 
-def grid_camera(copies: int, size) -> Camera:
-    """The picture view pulled back until every copy of the grid is in frame."""
-    base = view_camera(*size)
-    eye, target = np.asarray(base.eye), np.asarray(base.target)
-    reach = scene_radius(copies) / scene_radius(1)
-    return replace(base, eye=tuple(target + (eye - target) * reach), target=tuple(target))
-
-
 def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, budget_s: float = BUDGET_S,
                progress=print) -> list:
     """Setup and render against copies, per technique; a mesh method stops at its memory or time limit."""
     rows, stopped = [], {}
     for count in copies:
-        scene = Scene(n, grid_camera(count, size), effects=parse(f"repeat:{count}"))
+        scene = Scene(n, repetition_camera(count, *size), effects=parse(f"repeat:{count}"))
         for method in OURS:
             if method in stopped:
                 continue
@@ -352,7 +346,7 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "n": n, "size": list(size), "repeats": repeats, "matrix_repeats": matrix_repeats, "machine": machine(),
         "gl": gl.renderer_info(), "versions": versions(), "date": now(), "camera": "scenes.view_camera",
         "matrix": cells, "costs": timed_costs,
-        "repetition": repetition(n, size, copies, 1 if quick else 2, progress=progress),
+        "repetition": repetition(n, size, copies, 1, progress=progress),  # descriptive: the claim's are timed above
         "lights": lights(n, size, repeats, progress),
         "reflections": reflection_depths(n, size, repeats, progress),
         "refraction": refraction_depths(n, size, repeats, depths=depths, progress=progress),

@@ -171,7 +171,9 @@ def _repetition(doc, record) -> None:
           + " Setup here is measured in one process with Mesa's shader cache on, so shader compiles after the "
             "first are served from it; the sweep's fresh processes (cache off) give the cold compile times.")
     doc.img("repetition.png", "setup and render time against copies")
-    doc.p("Look at the slopes: a technique whose line rises with the copies pays per copy; a flat line pays per pixel.")
+    doc.p("Look at the slopes: a technique whose line rises with the copies pays per copy; a flat line pays per pixel."
+          " The table's times are one process's (a descriptive figure); the modulo claim reads march's in the "
+          "effects' fresh processes: " + _timed_modulo(record) + ".")
 
 
 def _shadow_maps(doc, record) -> None:
@@ -284,12 +286,27 @@ def findings(record: dict) -> list[tuple[str, str]]:
                    f"map, {100 * shadow.get('unexplained_fraction', 1):.3f}% and "
                    f"{100 * raster.get('unexplained_fraction', 1):.3f}% farther from its edge than each one's "
                    f"resolution.", SECTION))
-        march = effects.repetition_growth(record["repetition"], "march")
-        if march and march["last"]["copies"] > march["first"]["copies"]:
-            out.append((f"{march['last']['copies']} copies cost march x{march['render_ratio']:.2f} its render for "
-                        f"{march['first']['copies']} cop{'y' if march['first']['copies'] == 1 else 'ies'}; "
-                        + effects.mesh_repetition_text(record["repetition"]) + ".",
-                        "Repetition: copies against cost"))
+    except KeyError:
+        pass
+    try:  # march's repetition from the fresh processes; the mesh methods' from the one-process table
+        out.append((_modulo_words(record) + "; in one process, " + effects.mesh_repetition_text(record["repetition"])
+                    + ".", "Repetition: copies against cost"))
     except KeyError:
         pass
     return out
+
+
+def _timed_modulo(record) -> str:
+    try:
+        return _modulo_words(record)
+    except KeyError as error:
+        return str(error).strip("'\"")
+
+
+def _modulo_words(record) -> str:
+    """March's render at the most copies against one, from the fresh processes (KeyError where not timed)."""
+    copies = effect_costs.MOST_COPIES
+    ratio = effect_costs.extra(record["costs"], "march", f"repeat:{copies}", "repeat:1")["render_s"]
+    low, high = ratio["ci"]
+    return (f"{copies} copies cost march x{ratio['ratio']:.2f} [{low:.2f}-{high:.2f}] its render for 1 copy "
+            f"({ratio['processes']} fresh processes, paired)")

@@ -35,12 +35,15 @@ def test_soft_rule(args, verdict):
     assert ec.soft_verdict(*args) == verdict
 
 
-@pytest.mark.parametrize("ratio, verdict", [(1.2, "holds"), (2.0, "holds in part"), (5.0, "does not hold")])
-def test_modulo_rule(ratio, verdict):
-    assert ec.modulo_verdict(ratio) == verdict
+@pytest.mark.parametrize("ends, verdict", [((1.1, 1.3), "holds"), ((1.8, 2.2), "holds in part"),
+                                          ((4.0, 5.0), "does not hold"), ((1.3, 1.7), "not decided"),
+                                          ((2.5, 3.5), "not decided")])
+def test_modulo_rule(ends, verdict):
+    assert ec.modulo_verdict(*ends) == verdict
 
 
-@pytest.mark.parametrize("args, verdict", [((0, 0.05), "holds"), ((0, 0.4), "holds in part"), ((5, 0.0), "does not hold")])
+@pytest.mark.parametrize("args, verdict", [((0, 0.08, 0.05), "holds"), ((0, 0.5, 0.4), "holds in part"),
+                                           ((0, 0.12, 0.08), "not decided"), ((5, 0.0, 0.0), "does not hold")])
 def test_lambert_rule(args, verdict):
     assert ec.lambert_verdict(*args) == verdict
 
@@ -87,16 +90,19 @@ def costs_of(ms: dict) -> dict:
             noise = np.roll(NOISE, position) if np.ndim(value) == 0 else 1
             t = 1e-3 * swing * (np.asarray(value) * noise)[()]
             t = float(t if np.ndim(t) == 0 else t[k])
+            shading = 0.06 * t * (1 + 0.01 * (k - 2))  # about 6% of the span, a little apart in each process
+            parts = [{"cast_s": t - shading, "secondary_s": 0.8 * shading, "shade_s": 0.2 * shading}] * 2
             cells.append({"method": method, "effect": effect, "repeats": 2, "warmup": 1, "render_s": [t, t * 1.01],
-                          "call_s": [t, t]})
+                          "call_s": [t, t], "render_parts": parts})
         runs.append({"ok": True, "cells": cells})
     return effect_costs.summarise(runs)
 
 
-def made_up(glow=40.0 / 20.0, ao=1.01, glow_work=None, soft=31.0 / 20.0) -> dict:
+def made_up(glow=40.0 / 20.0, ao=1.01, glow_work=None, soft=31.0 / 20.0, modulo=1.2) -> dict:
     costs = costs_of({("march", "light"): 20.0, ("march", "ao"): 20.0 * np.asarray(ao), ("march", "glow"): 20.0 * glow,
                       ("march", "shadows"): 30.0, ("march", "soft-shadows"): 20.0 * soft,
-                      ("trace", "light"): 50.0, ("trace", "shadows"): 30.0, ("trace", "soft-shadows"): 600.0})
+                      ("trace", "light"): 50.0, ("trace", "shadows"): 30.0, ("trace", "soft-shadows"): 600.0,
+                      ("march", "repeat:1"): 10.0, ("march", "repeat:4096"): 10.0 * modulo})
     return {
         "matrix": [cell("light", "march", 20.0), cell("ao", "march", 20.5), cell("glow", "march", 40.0, extra=glow_work),
                    cell("shadows", "march", 30.0, extra={"steps_by_kind": {"shadow": 1000}}),
@@ -146,10 +152,16 @@ def test_claims_read_their_figures_from_the_record():
     assert glow["verdict"] == "holds in part" and "+100" in glow["figure"]
     soft = judged(ec.SOFT_CHEAP, record)
     assert soft["verdict"] == "holds" and "x20.0" in soft["figure"]
-    modulo = judged(ec.MODULO, record)
-    assert modulo["verdict"] == "holds" and "x1.20" in modulo["figure"]
+    modulo = judged(ec.MODULO, record)  # x1.2 in fresh processes, paired: holds (the one-process table says x1.2 too)
+    assert modulo["verdict"] == "holds" and "x1.20 [" in modulo["figure"] and "5 fresh processes" in modulo["figure"]
+    assert judged(ec.MODULO, made_up(modulo=2.0))["verdict"] == "holds in part"
+    assert judged(ec.MODULO, made_up(modulo=1.5 * NOISY / np.exp(np.log(NOISY).mean())))["verdict"] == "not decided"
     lam = judged(ec.LAMBERT, record)
-    assert lam["verdict"] == "holds" and "10%" in lam["figure"]
+    assert lam["verdict"] == "holds" and "shading is 6% [6-6%]" in lam["figure"] and "5 fresh processes" in lam["figure"]
+    # Shading parts from the fresh processes, not the matrix's one frame: a record without them says what to rerun.
+    bare = dict(record, costs={**record["costs"], "cells": [{k: v for k, v in c.items() if k != "parts_s"}
+                                                            for c in record["costs"]["cells"]]})
+    assert judged(ec.LAMBERT, bare)["verdict"] == "not measured"
     rows = [judged(claim, record) for claim in ec.CLAIMS]  # what the record lacks is said, not hidden
     assert any(r["verdict"] == "not measured" and "lacks what it needs" in r["figure"] for r in rows)
     assert all(r["rule"] and r["command"] == "python -m compare effects" for r in rows)

@@ -52,5 +52,30 @@ def test_a_failed_process_is_named_and_left_out():
 def test_the_slow_cell_is_timed_once_a_process_and_says_why():
     specs = {(s["method"], s["effect"]): s for s in effect_costs.cell_specs(repeats=2, warmup=1)}
     assert specs[("trace", "soft-shadows")]["repeats"] == 1 and specs[("march", "soft-shadows")]["repeats"] == 2
-    assert all(s["warmup"] == 1 for s in specs.values())
+    # Its technique is warmed by trace's other cells (every warm-up runs before any timed render): none of its own.
+    assert specs[("trace", "soft-shadows")]["warmup"] == 0
+    assert all(s["warmup"] == 1 for key, s in specs.items() if key != ("trace", "soft-shadows"))
     assert "one timed render" in effect_costs.ONE_REPEAT[("trace", "soft-shadows")]
+    # Alone in a process, nothing else warms its technique: it gets its own warm-up.
+    [alone] = effect_costs.cell_specs(cells=(("trace", "soft-shadows"),), repeats=2, warmup=1)
+    assert alone["warmup"] == 1 and alone["repeats"] == 1
+
+
+@pytest.mark.gl
+def test_span_parts_and_the_repetition_cells_come_from_the_fresh_processes():
+    cells = (("trace", "light"), ("march", "repeat:1"), ("march", f"repeat:{effect_costs.MOST_COPIES}"))
+    costs = effect_costs.run(n=0, size=(16, 16), processes=2, cells=cells, repeats=1, warmup=0,
+                             progress=lambda line: None)
+    trace = effect_costs.cell(costs, "trace", "light")
+    assert {"secondary_s", "shade_s"} <= set(trace["parts_s"])
+    # The share of chosen parts: the geometric mean of each process's own share (an oracle from the raw runs).
+    shares = []
+    for run in costs["runs"]:
+        [parts] = next(c for c in run["cells"] if c["method"] == "trace")["render_parts"]
+        shares.append((parts["secondary_s"] + parts["shade_s"]) / sum(parts.values()))
+    share = effect_costs.part_share(trace, ("secondary_s", "shade_s"))
+    assert share["processes"] == 2 and share["ratio"] == pytest.approx(np.exp(np.log(shares).mean()))
+    with pytest.raises(KeyError, match="rerun"):
+        effect_costs.part_share(trace, ("no_such_part",))
+    modulo = effect_costs.extra(costs, "march", f"repeat:{effect_costs.MOST_COPIES}", "repeat:1")["render_s"]
+    assert modulo["processes"] == 2 and modulo["ratio"] > 0

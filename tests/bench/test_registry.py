@@ -93,8 +93,10 @@ OUTCOMES = {
     "min_of_n": {HOLDS: {"growth_per_level": 3.0, "slower_than_trace_at_top": True},
                  IN_PART: {"growth_per_level": 3.0, "slower_than_trace_at_top": False},
                  DOES_NOT_HOLD: {"growth_per_level": math.nan, "slower_than_trace_at_top": False}},
-    "lambert": {HOLDS: {"extra_rays": 0, "shading_share": 0.05}, IN_PART: {"extra_rays": 0, "shading_share": 0.4},
-                DOES_NOT_HOLD: {"extra_rays": 5, "shading_share": 0.0}},
+    "lambert": {HOLDS: {"extra_rays": 0, "share_high": 0.08, "share_low": 0.05},
+                IN_PART: {"extra_rays": 0, "share_high": 0.5, "share_low": 0.4},
+                NOT_DECIDED: {"extra_rays": 0, "share_high": 0.12, "share_low": 0.08},
+                DOES_NOT_HOLD: {"extra_rays": 5, "share_high": 0.0, "share_low": 0.0}},
     "lights": {HOLDS: {"proportional": True}, DOES_NOT_HOLD: {"proportional": False}},
     "ray_budget": {HOLDS: {"rules_hold": True, "total": 690_000, "sky": 0.5},
                    IN_PART: {"rules_hold": True, "total": 900_000, "sky": 0.5},
@@ -122,7 +124,8 @@ OUTCOMES = {
                                    "trace_low": 1.1, "trace_high": 1.3},
                    NOT_DECIDED: {"extra_steps_over_hard": 100, "share_high": 0.7, "share_low": 0.1,
                                  "trace_low": 1.3, "trace_high": 1.5}},
-    "modulo": {HOLDS: {"render_ratio": 1.2}, IN_PART: {"render_ratio": 2.0}, DOES_NOT_HOLD: {"render_ratio": 5.0}},
+    "modulo": {HOLDS: {"ratio_low": 1.1, "ratio_high": 1.3}, IN_PART: {"ratio_low": 1.8, "ratio_high": 2.2},
+               DOES_NOT_HOLD: {"ratio_low": 4.0, "ratio_high": 5.0}, NOT_DECIDED: {"ratio_low": 1.3, "ratio_high": 1.7}},
 }
 
 

@@ -89,3 +89,19 @@ def test_camera_rejects_bad_input(kwargs, message):
 def test_scene_rejects_negative_level():
     with pytest.raises(ValueError, match="non-negative"):
         Scene(n=-1, camera=default_camera(8, 8))
+
+
+def test_the_repetition_camera_pulls_the_view_back_until_every_copy_is_in_frame():
+    from scenes import repetition_camera, view_camera
+    from scenes.effects import REPEAT_SPACING, scene_radius
+
+    assert repetition_camera(1, 64, 48) == view_camera(64, 48)
+    base, far = view_camera(), repetition_camera(4096)
+    back, away = np.subtract(base.eye, base.target), np.subtract(far.eye, far.target)
+    assert far.target == base.target and far.fov == base.fov
+    assert np.allclose(np.cross(back, away), 0) and np.dot(back, away) > 0  # the same line of sight, farther
+    # The grid's farthest copy centre (a corner of the 64 x 64 grid) lies inside the field of view.
+    corner = np.array([31.5 * REPEAT_SPACING, 0.0, 31.5 * REPEAT_SPACING])
+    to_corner = corner - np.asarray(far.eye)
+    cos = np.dot(to_corner, -away) / (np.linalg.norm(to_corner) * np.linalg.norm(away))
+    assert np.degrees(np.arccos(cos)) < far.fov / 2 and scene_radius(4096) > 30 * REPEAT_SPACING
