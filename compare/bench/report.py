@@ -166,10 +166,12 @@ def header(doc, records, machine, quick, held, kind="default") -> None:
           "interval over the processes in brackets (the process is the unit: a simulation of this scheme in "
           "tests/compare/test_process_statistics.py covers 94.8-95.0%); the spread between processes and within one "
           f"is given beside it (median between-process spread here {100 * float(np.median(between)) if between else float('nan'):.0f}%). "
-          f"One is called faster than another only where a Mann-Whitney test on the process medians, Holm-corrected "
-          f"over the report's family of {decided.size} comparisons (family-wise alpha {rules.ALPHA}), says so, with "
-          f"the ratio and its 95% interval; otherwise \"not decided\", which is never support for a rule. Sameness "
-          f"is decided only by an equivalence test (TOST) with a {100 * rules.MARGIN:.0f}% margin. Errors are against "
+          f"One is called faster than another only where Mann-Whitney tests on the process medians, Holm-corrected "
+          f"over the report's family of {decided.size} comparisons (family-wise alpha {rules.ALPHA}), say it is "
+          f"faster by more than rules.toml's {100 * rules.MARGIN:.0f}% margin (a smaller lead is one a machine's state "
+          f"can reverse between runs), with the ratio and its 95% interval; otherwise \"not decided\", which is "
+          f"never support for a rule. Sameness is decided only by an equivalence test (TOST) within the same margin. "
+          f"Errors are against "
           f"the exact float64 reference on a pixel sample.")
     if kind == "default" and not quick:
         doc.p(f"This is the default grid, sized for the main command: it leaves out {sweeps.DEFAULT_LEAVES_OUT}. "
@@ -529,7 +531,9 @@ def findings(records) -> list[tuple[str, str]]:
         out.append((f"Marching cost against n at one error: {cost['figure']}; verdict: {cost['verdict']}.",
                     CLAIMS_SECTION))
     peers = []
-    for ours, r, key in verdicts.peer_pairs(records):
+    # In the peers' order (the records' order is the sweep's shuffle): two runs word it alike.
+    in_order = sorted(verdicts.peer_pairs(records), key=lambda p: (p[1]["spec"]["method"], p[0]["spec"]["method"]))
+    for ours, r, key in in_order:
         if r["spec"]["method"] in FINDING_PEERS and not r["spec"]["settings"] and not ours["spec"]["settings"] \
                 and ours["spec"]["group"] == "cost":
             found = decided.get(ours, r, key)

@@ -42,6 +42,7 @@ def sweep_records(processes=10, raster_at_1200=None, matched=((0, 0.5, 0.2), (8,
             recs.append(case("raster", n, raster, group, size, processes=processes))
             recs.append(case("trace", n, 0.05 * scale, group, size, processes=processes))
     recs.append(case("peer-trimesh", 8, 0.1, "peers", processes=processes))
+    recs.append(case("peer-pyrender", 8, 0.2, "peers", processes=processes))
     for n, eps, error in matched:  # march at one error budget: its own eps at each level
         recs.append(case("march", n, 0.02 * (1 + 0.1 * n), "matched", settings={"eps": eps}, processes=processes,
                          error=error, match={**BUDGET, "tuned_from": 0.01, "reached": True}))
@@ -136,3 +137,11 @@ def test_every_comparison_the_report_reads_is_in_the_family():
         pass
     else:
         raise AssertionError("a comparison outside the family must not get a verdict")
+
+
+def test_the_records_order_never_changes_a_sentence():
+    """The sweep runs its cases in a shuffled order: findings from the same records in another order read alike."""
+    recs = sweep_records()
+    assert [s for s, _ in report.findings(recs)] == [s for s, _ in report.findings(recs[::-1])]
+    peers = next(s for s, _ in report.findings(recs) if s.startswith("Against the peers"))
+    assert peers.index("peer-pyrender") < peers.index("peer-trimesh")
