@@ -165,10 +165,15 @@ def paired_ratio(a, b, level: float = 0.95) -> dict:
 
 def two_samples(a, b, margin: float, level: float = 0.95) -> dict:
     """Positive process medians ``a`` against ``b`` (the last axis; leading axes are many comparisons at
-    once): the raw p-values of the difference (two-sided Mann-Whitney U, exact for small samples) and of
-    equivalence (TOST: two one-sided Welch t-tests on the logs that a / b lies inside
-    ``[1 / (1 + margin), 1 + margin]``, the larger p), the ratio of geometric means and its Welch
-    ``level`` interval. All from scipy.stats."""
+    once): the raw p-values of a difference beyond the margin and of equivalence within it, the ratio of
+    geometric means and its Welch ``level`` interval. All from scipy.stats.
+
+    The difference is one a reader can rely on in a second run: a / b outside
+    ``[1 / (1 + margin), 1 + margin]``, not merely away from 1 (a 5% lead that a machine's state can
+    reverse is no finding). Its p-value is two one-sided Mann-Whitney U tests (exact for small samples)
+    on the margin-shifted medians, a (1 + margin) < b (faster) and a > b (1 + margin) (slower): twice the
+    smaller p, at most 1. Equivalence is TOST: two one-sided Welch t-tests on the logs that a / b lies
+    inside that band, the larger p."""
     from scipy import stats
 
     la, lb = np.log(np.asarray(a, dtype=np.float64)), np.log(np.asarray(b, dtype=np.float64))
@@ -176,7 +181,9 @@ def two_samples(a, b, margin: float, level: float = 0.95) -> dict:
     found = stats.ttest_ind(la, lb, equal_var=False, axis=-1).confidence_interval(level)
     lower = stats.ttest_ind(la, lb - delta, equal_var=False, alternative="greater", axis=-1).pvalue
     upper = stats.ttest_ind(la, lb + delta, equal_var=False, alternative="less", axis=-1).pvalue
-    return {"p_difference": stats.mannwhitneyu(a, b, alternative="two-sided", axis=-1).pvalue,
+    faster = stats.mannwhitneyu(la + delta, lb, alternative="less", axis=-1).pvalue
+    slower = stats.mannwhitneyu(la, lb + delta, alternative="greater", axis=-1).pvalue
+    return {"p_difference": np.minimum(1.0, 2 * np.minimum(faster, slower)),
             "p_equivalence": np.maximum(lower, upper), "ratio": np.exp(la.mean(axis=-1) - lb.mean(axis=-1)),
             "ratio_ci": (np.exp(found.low), np.exp(found.high))}
 

@@ -24,9 +24,10 @@ round: its later frames over their summed seconds). The crossover of a still
 frame against an animation, for two techniques A and B at one level: the path
 length F from which the one behind on the still frame (F = 1) has the lower
 total, from the centres (total(F) = still + (F - 1) x the later frame's call);
-at each measured F a two-sided rank test on the rounds' totals, Holm-corrected
-over every comparison of the path's family (:func:`crossovers`), decides
-"faster" or "slower", else "not decided".
+at each measured F rank tests on the rounds' totals of a difference beyond
+rules.toml's margin (:func:`compare.stats.two_samples`), Holm-corrected over
+every comparison of the path's family (:func:`crossovers`), decide "faster" or
+"slower", else "not decided".
 """
 from __future__ import annotations
 
@@ -122,7 +123,8 @@ def crossover(a: dict, b: dict) -> dict:
 def crossovers(summaries, pairs=PAIRS) -> list[dict]:
     """:func:`crossover` for each pair at each level and label where both were measured, the verdicts
     decided as one family: every test's p-value Holm-adjusted over all of them, "faster" (a's total
-    lower) or "slower" where the adjusted p is at most ``rules.ALPHA``, else "not decided"."""
+    lower by more than the margin) or "slower" where the adjusted p is at most ``rules.ALPHA``, else
+    "not decided"."""
     out = []
     for a_name, b_name in pairs:
         for a in (s for s in summaries if s["method"] == a_name):

@@ -74,8 +74,9 @@ def section(doc, records, out_dir: Path) -> list[dict]:
     doc.table(list(path_summary.rows(summaries)[0]), [list(r.values()) for r in path_summary.rows(summaries)])
     found = path_summary.crossovers(summaries)
     if found:
-        doc.p("Still frame against animation: at each measured F, whose path total is lower (a two-sided rank test "
-              f"on the rounds' totals, Holm-corrected over the {sum(len(c['tests']) for c in found)} comparisons of "
+        doc.p("Still frame against animation: at each measured F, whose path total is lower by more than "
+              f"rules.toml's {100 * rules.MARGIN:.0f}% margin (rank tests on the rounds' totals, Holm-corrected over "
+              f"the {sum(len(c['tests']) for c in found)} comparisons of "
               f"this section; 'not decided' where the corrected p-value is above {rules.ALPHA}), the ratio of totals "
               "with its interval, and the path length from which the lead changes (from the centres: total(F) = the "
               "still frame + (F - 1) x the later frame).")

@@ -1,10 +1,10 @@
 """The report's comparisons as one family: each a test on process medians, Holm-corrected over them all.
 
 Two timed cases are compared on their processes' medians (``timing[key]["process_medians"]``,
-:func:`compare.bench.sweep.aggregate`): a two-sided Mann-Whitney U test, its p-value adjusted by
-Holm's step-down over :func:`pairs`, every comparison the report makes from these records. One is
-"faster" than the other only where the adjusted p-value is at most ``rules.ALPHA``; else "not
-decided" (never "the same": sameness is a separate claim, decided only by an equivalence test with a
+:func:`compare.bench.sweep.aggregate`): Mann-Whitney U tests of a difference beyond rules.toml's margin
+(:func:`compare.stats.two_samples`), the p-value adjusted by Holm's step-down over :func:`pairs`, every
+comparison the report makes from these records. One is "faster" than the other (by more than the
+margin) only where the adjusted p-value is at most ``rules.ALPHA``; else "not decided" (never "the same": sameness is a separate claim, decided only by an equivalence test with a
 margin, :func:`equivalent`, Holm-corrected over its own family). The effect size is beside every
 verdict: the ratio of the geometric means of the process medians with its Welch interval.
 

@@ -98,7 +98,8 @@ def test_the_crossover_is_where_the_lead_changes_decided_as_one_family():
     (c,) = path_summary.crossovers(summaries)
     # march: 1.0 + 0.01 (F - 1); raster: 0.1 + 0.1 (F - 1) (each x the round's factor): equal at F - 1 = 10
     assert c["a"] == "march" and c["b"] == "raster" and c["still"] == "slower" and c["flips_at"] == 11
-    assert c["verdicts"] == {1: "slower", 10: "slower"}
+    # At F = 10 march's total is 1.09 against raster's 1.0: 9% apart, inside the 10% margin, so not decided.
+    assert c["verdicts"] == {1: "slower", 10: "not decided"}
     # Two tests in the family: Holm doubles the smaller p-value.
     smaller = min(c["tests"].values(), key=lambda t: t["p_difference"])
     assert smaller["p_holm"] == pytest.approx(2 * smaller["p_difference"])

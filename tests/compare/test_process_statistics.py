@@ -75,7 +75,7 @@ def test_a_real_difference_is_found_with_its_effect_size():
     rng = np.random.default_rng(3)
     fast, slow = simulate(rng, 1, 10, 2, 0.10)[0], 1.3 * simulate(rng, 1, 10, 2, 0.10)[0]
     found = stats.two_cases(list(fast), list(slow), margin=0.10)
-    assert found["p_difference"] < 0.01
+    assert found["p_difference"] < 0.05  # 30% apart: beyond the 10% margin, decided
     assert found["ratio_ci"][0] < 1 / 1.3 < found["ratio_ci"][1] < 1
     assert stats.decide(found["p_difference"], found["p_equivalence"], found["ratio"], 0.05) == stats.FASTER
 
@@ -113,3 +113,15 @@ def test_a_paired_ratio_says_when_its_interval_covers_one():
     assert one["covers_one"] is None and np.isnan(one["ci"]).all() and one["ratio"] == pytest.approx(8 / 7)
     with pytest.raises(ValueError, match="paired"):
         stats.paired_ratio([1.0, 2.0], [1.0])
+
+
+def test_a_lead_inside_the_margin_is_never_called_faster_one_beyond_it_is():
+    """The difference test is against the margin band, not against 1: a real 5% lead that a machine's state can
+    reverse is not decided; the same tight processes 25% apart are."""
+    rng = np.random.default_rng(13)
+    base = medians(simulate(rng, TRIALS, 10, 2, 0.03, within=0.02, spike_rate=0))
+    other = medians(simulate(rng, TRIALS, 10, 2, 0.03, within=0.02, spike_rate=0))
+    inside = stats.two_samples(0.95 * base, other, margin=0.10)["p_difference"]
+    assert np.mean(inside <= 0.05) <= 0.05 + SLACK  # 5% faster, tightly measured: still not a finding
+    beyond = stats.two_samples(0.75 * base, other, margin=0.10)
+    assert np.mean(beyond["p_difference"] <= 0.05) > 0.95 and np.all(beyond["ratio"] < 1)
