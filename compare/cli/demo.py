@@ -71,6 +71,9 @@ def cmd_serve(args) -> int:
         print(f"warning: {server.worker.init_error}; only trace will render", file=sys.stderr, flush=True)
     print(f"serving the demo on {server.url} (Ctrl-C stops)", flush=True)
     signal.signal(signal.SIGTERM, _stop)  # a service manager's stop is as clean as Ctrl-C
+    # Ctrl-C (SIGINT) stops it even when started from a script in the background: a non-interactive shell starts
+    # background jobs with SIGINT ignored, and Python then keeps it ignored instead of raising KeyboardInterrupt.
+    signal.signal(signal.SIGINT, _stop)
     try:
         server.serve_forever(poll_interval=0.2)
     except KeyboardInterrupt:

@@ -389,11 +389,18 @@ def test_request_key_depends_on_what_the_method_uses():
 # ---------------------------------------------------------------- serve on the command line
 
 
-def test_serve_stops_cleanly_on_ctrl_c(tmp_path):
-    log = tmp_path / "server.log"
-    with served(log=log) as (_url, process):
-        process.send_signal(signal.SIGINT)
-        process.wait(20)
+@pytest.mark.parametrize("sigint", ["default", "ignored"])
+def test_serve_stops_cleanly_on_ctrl_c(tmp_path, sigint):
+    # "ignored": as a script's background job starts it (a non-interactive shell ignores SIGINT there, and the
+    # server inherits that from this process): Ctrl-C must stop it all the same.
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN if sigint == "ignored" else signal.getsignal(signal.SIGINT))
+    try:
+        log = tmp_path / "server.log"
+        with served(log=log) as (_url, process):
+            process.send_signal(signal.SIGINT)
+            process.wait(20)
+    finally:
+        signal.signal(signal.SIGINT, before)
     stderr = log.read_text()
     assert process.returncode in (0, 130)
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1, stderr
