@@ -17,9 +17,9 @@ from __future__ import annotations
 import math
 
 from . import rules
+from .effect_costs import MOST_COPIES, part_share, share_text, time_text
 from .effect_costs import cell as timed_cell
 from .effect_costs import extra as timed_extra
-from .effect_costs import part_share, share_text, time_text
 from .protocol import (
     CLAIMS_SECTION,
     DOES_NOT_HOLD,
@@ -188,13 +188,10 @@ def modulo_verdict(ratio_low: float, ratio_high: float) -> str:
 def modulo(record) -> Measured:
     from .effects import mesh_repetition_text
 
-    pair = next((x for x in record["costs"]["extras"] if x["method"] == "march" and x["base"] == "repeat:1"
-                 and x["effect"].startswith("repeat:")), None)
-    if pair is None:
-        raise KeyError("no fresh-process timing of march's repetition: rerun `python -m compare effects`")
-    ratio, copies = pair["render_s"], int(pair["effect"].split(":")[1])
+    copies = MOST_COPIES
+    ratio = timed_extra(record["costs"], "march", f"repeat:{copies}", "repeat:1")["render_s"]
     low, high = ratio["ci"]
-    most, one = (timed_cell(record["costs"], "march", e)["render_s"] for e in (pair["effect"], "repeat:1"))
+    most, one = (timed_cell(record["costs"], "march", e)["render_s"] for e in (f"repeat:{copies}", "repeat:1"))
     return Measured({"render_ratio": ratio["ratio"], "ratio_low": low, "ratio_high": high, "copies": copies,
                      "processes": ratio["processes"]},
                     f"march: {copies} copies render in {time_text(most)} against {time_text(one)} for 1 copy "
