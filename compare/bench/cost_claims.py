@@ -88,7 +88,7 @@ def march_cost_vs_triangles(records) -> Measured:
         mrows = costs.series(records, method, "render_s")
         if len(mrows) >= 2:  # the fitted fixed + per-triangle cost's factor at its last level
             mesh[method] = costs.growth_at(costs.fit(mrows, "triangle"), mrows[-1]["n"])
-    limits = {k: high["spec"].get("match", {}).get(k) for k in ("mismatch_pct", "depth_rel_p99")}
+    limits = error_budget.recorded(high)
     ends = []
     for case in (low, high):
         error = case.get("error") or {}

@@ -56,6 +56,12 @@ def tune(n: int, size, samples: int = ERROR_SAMPLES) -> dict:
     return matching.tune_eps(METHOD, scene, {}, sample, target(samples))
 
 
+def recorded(case: dict) -> dict:
+    """The budget a matched case was tuned to, as its spec carries it (None for a part it lacks)."""
+    match = case["spec"].get("match") or {}
+    return {k: match.get(k) for k in ("mismatch_pct", "depth_rel_p99")}
+
+
 def within(error: dict | None, limits: dict | None = None) -> bool:
     """Whether a case's recorded error (compare.bench.case.error_against_exact) is within the budget."""
     limits = limits or budget()

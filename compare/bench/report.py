@@ -236,7 +236,7 @@ def matched_table(doc, records) -> None:
     cases = costs.matched_cases(records)
     if not cases:
         return
-    limits = {k: cases[0]["spec"].get("match", {}).get(k) for k in ("mismatch_pct", "depth_rel_p99")}
+    limits = error_budget.recorded(cases[0])
     doc.h("March at one error budget", 3)
     doc.p("The march-cost claim compares levels at one error, not one eps (a fixed eps thickens the dust more "
           "as n grows): before the sweep, each level's eps was tuned (bisection in log eps, "
