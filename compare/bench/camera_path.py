@@ -79,16 +79,17 @@ def grid(quick: bool = False, methods=None, levels=None, frames: int | None = No
 
 
 def run_path(spec: dict) -> dict:
-    """One run (in this process): open, then the orbit's frames; see the module docstring."""
+    """One run (in this process): open (with the spec's ``settings``, if any), then the orbit's frames; see the
+    module docstring."""
     import renderers
 
-    method, n = spec["method"], spec["n"]
+    method, n, settings = spec["method"], spec["n"], spec.get("settings", {})
     cameras = orbit(spec["frames"], *spec["size"])
     started = time.perf_counter()
-    renderers.check_feasible(method, Scene(n, cameras[0]))
+    renderers.check_feasible(method, Scene(n, cameras[0]), **settings)
     feasible_s = time.perf_counter() - started
     start = time.perf_counter()
-    kept = renderers.open(method, n)
+    kept = renderers.open(method, n, **settings)
     open_s = time.perf_counter() - start
     frames = {"call_s": [], "render_s": [], "setup_s": [], "setup_ran": []}
     cut_short = False
@@ -163,7 +164,8 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None) -> list
         if progress:
             progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
         record = sweeps.observed(lambda: {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec,
-                                          "code": code_identity(), **run_one(spec, cache_dir)})
+                                          "code": code_identity(), "rules": rules.identity(),
+                                          **run_one(spec, cache_dir)})
         sweeps.append_record(out_dir / RESULTS, record)
         records.append(record)
     return [r for r in records if not r.get("priming")]

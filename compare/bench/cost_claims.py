@@ -83,11 +83,12 @@ def march_cost_vs_triangles(records) -> Measured:
     [equivalence] = verdicts.equivalent([found])
     span = max(1, high["spec"]["n"] - low["spec"]["n"])
     march_growth = found["ratio"] ** (1 / span)
-    mesh = {}
+    mesh, mesh_levels = {}, None
     for method in costs.OUR_MESH_METHODS:
         mrows = costs.series(records, method, "render_s")
-        if len(mrows) >= 2:  # the fitted fixed + per-triangle cost's factor at its last level
-            mesh[method] = costs.growth_at(costs.fit(mrows, "triangle"), mrows[-1]["n"])
+        if len(mrows) >= 2:  # measured between its last two levels, no fit
+            mesh[method] = costs.measured_growth(mrows)
+            mesh_levels = (mrows[-2]["n"], mrows[-1]["n"])
     limits = error_budget.recorded(high)
     ends = []
     for case in (low, high):
@@ -108,7 +109,7 @@ def march_cost_vs_triangles(records) -> Measured:
               f"error budget ({budget}; " + ", ".join(end_words(e) for e in ends)
               + f"; x{march_growth:.3f} per level; {found['verdict']}, {equivalence} within "
               f"{100 * rules.MARGIN:.0f}%); mesh render x" + "/".join(f"{g:.2f}" for g in mesh.values())
-              + " a level at its last level (fitted)")
+              + (f" a level, measured from n = {mesh_levels[0]} to {mesh_levels[1]}" if mesh else " not measured"))
     return Measured({"levels": [e["n"] for e in ends], "ends": ends, "budget": limits,
                      "within_budget": within_budget, "march_growth_per_level": march_growth,
                      "mesh_render_growth_last_level": mesh, "mesh_growth": min(mesh.values()) if mesh else float("nan"),

@@ -16,6 +16,7 @@ import numpy as np
 from renderers.registry import MESH_METHODS, OURS
 
 from ..stats import FASTER, NOT_DECIDED, SLOWER
+from . import rules
 
 # Our techniques that draw the mesh (the registry's mesh methods are ours and the peers').
 OUR_MESH_METHODS = tuple(m for m in OURS if m in MESH_METHODS)
@@ -57,16 +58,22 @@ def matched_march_ends(records) -> tuple:
 
 def fit(rows, per: str) -> dict:
     """Least squares ``seconds = fixed + rate * x`` with x the triangle count (``per="triangle"``) or n
-    (``per="level"``), over every level; residuals per level, relative to the measurement.
+    (``per="level"``) over every level but the highest, which is held out: ``held_out`` is its measured time, the
+    fit's prediction and their relative difference. Residuals per fitted level, relative to the measurement.
+    Fewer than rules.toml's ``[fits] min_levels`` levels to fit (plus the one held out): no fit (nan figures, no
+    residuals, ``reason`` saying why).
 
     A fixed cost (process, context, a pass over the image) sits under every
     level, so a pure power law fitted to log(time) would bend across it; the
     linear model separates the two and its residuals show where it fails.
     """
-    if len(rows) < 2:
-        return {"fixed_s": math.nan, "rate_s": math.nan, "per": per, "r2": math.nan, "residuals": []}
-    x = np.array([row["triangles"] if per == "triangle" else row["n"] for row in rows], dtype=np.float64)
-    y = np.array([row["median"] for row in rows])
+    if len(rows) < rules.FIT_MIN_LEVELS + 1:
+        return {"fixed_s": math.nan, "rate_s": math.nan, "per": per, "r2": math.nan, "residuals": [],
+                "held_out": None, "reason": f"{len(rows)} level{'s' if len(rows) != 1 else ''} measured: a fit needs "
+                                            f"{rules.FIT_MIN_LEVELS} and one more held out to check it"}
+    carried, held = rows[:-1], rows[-1]
+    x = np.array([row["triangles"] if per == "triangle" else row["n"] for row in carried], dtype=np.float64)
+    y = np.array([row["median"] for row in carried])
     # Weighted by 1/y: each level's relative error counts alike (small levels would vanish otherwise);
     # non-negative, as neither a fixed cost nor a cost per unit can be below zero.
     from scipy.optimize import nnls
@@ -77,11 +84,23 @@ def fit(rows, per: str) -> dict:
     fitted = fixed + rate * x
     resid = (y - fitted) / y
     ss = np.sum((y - y.mean()) ** 2)
+    predicted = fixed + rate * (held["triangles"] if per == "triangle" else held["n"])
     return {"fixed_s": float(fixed), "rate_s": float(rate), "per": per,
             "r2": float(1 - np.sum((y - fitted) ** 2) / ss) if ss > 0 else 1.0,
             "max_abs_residual": float(np.max(np.abs(resid))),
             "residuals": [{"n": row["n"], "measured_s": float(m), "fitted_s": float(f), "rel": float(e)}
-                          for row, m, f, e in zip(rows, y, fitted, resid)]}
+                          for row, m, f, e in zip(carried, y, fitted, resid)],
+            "held_out": {"n": held["n"], "measured_s": float(held["median"]), "predicted_s": float(predicted),
+                         "rel": float((held["median"] - predicted) / held["median"])}}
+
+
+def measured_growth(rows) -> float:
+    """The measured time's factor per level between the last two levels measured (no fit):
+    (t(n_hi) / t(n_lo)) ** (1 / (n_hi - n_lo)); nan with fewer than two levels."""
+    if len(rows) < 2:
+        return math.nan
+    lo, hi = rows[-2], rows[-1]
+    return float((hi["median"] / lo["median"]) ** (1 / max(1, hi["n"] - lo["n"])))
 
 
 def rate_text(f: dict) -> str:
@@ -89,13 +108,6 @@ def rate_text(f: dict) -> str:
     if f["per"] == "triangle":
         return f"{f['rate_s'] * 1e9:.3g} ns per triangle"
     return f"{f['rate_s'] * 1e3:.3g} ms per level"
-
-
-def growth_at(f: dict, n: int) -> float:
-    """The fitted time's factor from level n - 1 to n (4x the triangles for a mesh, one more fold for march)."""
-    def at(k):
-        return f["fixed_s"] + f["rate_s"] * (4 * 4**k if f["per"] == "triangle" else k)
-    return at(n) / at(n - 1)
 
 
 def fits(records) -> dict:
@@ -140,9 +152,9 @@ def sentence(found: dict, method: str) -> str:
         return f"{method}: not measured"
     parts = [f"{word} at n = {', '.join(map(str, levels))}" for word in (MARCH_FASTER, MARCH_SLOWER, NOT_DECIDED)
              if (levels := levels_with(found, word))]
-    head = (f"march is not decided faster than {method} at the last level measured" if found["crossover_n"] is None
-            else f"march is faster than {method} from n = {found['crossover_n']} on")
-    return f"{head} ({'; '.join(parts)})"
+    head = f"march against {method}" + ("" if found["crossover_n"] is None
+                                         else f", faster from n = {found['crossover_n']} on")
+    return f"{head}: {'; '.join(parts)}"
 
 
 def sizes(records) -> list[tuple[tuple, str]]:

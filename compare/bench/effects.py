@@ -343,7 +343,7 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
     timed_costs = effect_costs.run(n, size, **{"processes": rules.QUICK_PROCESSES if quick else rules.PROCESSES,
                                               "quick": quick, "progress": progress, **(costs or {})})
     record = {
-        "n": n, "size": list(size), "repeats": repeats, "matrix_repeats": matrix_repeats, "machine": machine(),
+        "n": n, "size": list(size), "repeats": repeats, "matrix_repeats": matrix_repeats, "machine": machine(), "rules": rules.identity(),
         "gl": gl.renderer_info(), "versions": versions(), "date": now(), "camera": "scenes.view_camera",
         "matrix": cells, "costs": timed_costs,
         "repetition": repetition(n, size, copies, 1, progress=progress),  # descriptive: the claim's are timed above

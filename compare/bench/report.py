@@ -27,10 +27,12 @@ from . import (
     claims,
     cost_claims,
     costs,
+    crossover,
     error_budget,
     machines,
     plots,
     reconcile,
+    report_crossover,
     report_path,
     rules,
     verdicts,
@@ -43,16 +45,19 @@ from .protocol import CLAIMS_SECTION, FACTS_SECTION, NOT_MEASURED, Inputs
 
 # What a peer does differently from ours, stated beside every ratio.
 PEER_DIFFERENCES = {
-    "peer-trimesh": "one intersects_first call on one thread (ours: a thread per core); float64 rays, t from a "
-                    "float64 ray/plane (ours: float32 Embree rays); the same Embree underneath",
+    "peer-trimesh": "one intersects_first call on one thread (ours: a thread per core); every pixel's ray (ours: "
+                    "only the rays that meet the set's bounding sphere); float64 rays, t from a float64 ray/plane "
+                    "(ours: float32 Embree rays); the same Embree underneath",
     "peer-pyrender": "depth only: no normal buffer (ours writes face normals); 24-bit depth (ours float32 "
-                     "reversed-Z); draw and readback in one call",
+                     "reversed-Z); draw and readback in one call; 4x MSAA unless multisample=False (ours: one "
+                     "sample a pixel)",
     "peer-numpy-march": "float64 numpy on one thread (ours: float32 GLSL on llvmpipe's threads); same DE and rules",
     "peer-glsl-march": "the same DE in a plain full-screen GLSL sphere tracer with six-sample normals",
     "peer-open3d": "Open3D's RaycastingScene (Embree inside) on its own threads; normals from the hit triangle's "
-                   "winding; the same float32 rays",
+                   "winding; the same float32 rays, every pixel's (ours: only those that meet the bounding sphere)",
     "peer-mitsuba": "Mitsuba 3's ray_intersect, Dr.Jit's LLVM JIT on its threads (the kernel compiled in setup); "
-                    "the geometric normal; the same float32 rays",
+                    "the geometric normal; the same float32 rays, every pixel's (ours: only those that meet the "
+                    "bounding sphere)",
     "peer-numba-march": "the numpy marcher's rules compiled by numba, float64, a prange over pixels (ours: float32 "
                         "GLSL, a tighter bound, relaxed steps, packets); the same DE and hit rule",
     "peer-vtk": "VTK's offscreen EGL window in a child process (ours: moderngl in this one); 24-bit depth (ours float32 "
@@ -145,6 +150,13 @@ def showcase(n, size, out_dir):
 
 # ---------------------------------------------------------------- the sections
 
+HOW_MEASURED = "How this report was measured"
+
+
+def title(quick: bool, kind: str) -> str:
+    return f"Sierpinski tetrahedron: raster vs trace vs march ({'quick' if quick else kind} grid)"
+
+
 def header(doc, records, machine, quick, held, kind="default") -> None:
     rounds = sorted({r.get("rounds", 1) for r in ok(records)}) or [1]
     repeats = max((r.get("repeats", 1) for r in ok(records)), default=1)
@@ -154,7 +166,7 @@ def header(doc, records, machine, quick, held, kind="default") -> None:
     between = [r["timing"]["render_s"].get("between_cv") for r in ok(records)]
     between = [b for b in between if b is not None]
     command = "python -m compare report" + (" --quick" if quick else f" --grid {kind}" if kind != "default" else "")
-    doc.h(f"Sierpinski tetrahedron: raster vs trace vs march ({'quick' if quick else kind} grid)", 1)
+    doc.h(HOW_MEASURED)
     doc.p(f"Generated {machine.get('date')} by `{command}` on "
           f"{machine.get('cpu')} ({machine.get('cores')} cores), GL: {machine.get('gl', {}).get('GL_RENDERER')}. "
           f"Every number below was measured in this run. Each case ran in "
@@ -195,17 +207,22 @@ def cost_section(doc, records, out_dir) -> None:
           "setup, span, the host-side colour image and the conversion outside the span) is in the table below "
           "beside them, and the camera path's section plots the sustained rate of kept renderers. "
           "Medians with 95% intervals; lines are least-squares fits of a fixed cost plus a cost per triangle "
-          "(mesh methods) or per level (march), weighted so each level's relative error counts alike. Look at "
+          "(mesh methods) or per level (march), weighted so each level's relative error counts alike, drawn only "
+          f"where {rules.FIT_MIN_LEVELS} levels carry them and the highest is held out to check them. Look at "
           "where the mesh methods' render curves bend upward from their fixed floor, and at march's slope.")
     rows = []
     for method, keys in costs.fits(records).items():
         for key, f in keys.items():
             if not f["residuals"]:
+                rows.append([method, key, "-", f"not fitted: {f['reason']}", "-", "-", "-"])
                 continue
             worst = max(f["residuals"], key=lambda r: abs(r["rel"]))
+            held = f["held_out"]
             rows.append([method, key, ms(f["fixed_s"]), costs.rate_text(f), f"{f['r2']:.3f}",
-                         f"{100 * worst['rel']:+.0f}% at n = {worst['n']}"])
-    doc.table(["method", "time", "fixed", "rate", "R^2", "largest residual"], rows)
+                         f"{100 * worst['rel']:+.0f}% at n = {worst['n']}",
+                         f"n = {held['n']}: measured {ms(held['measured_s'])}, predicted {ms(held['predicted_s'])} "
+                         f"({100 * held['rel']:+.0f}%)"])
+    doc.table(["method", "time", "fixed", "rate", "R^2", "largest residual", "held-out level"], rows)
     plots.plot_total(records, out_dir / "total.png")
     doc.img("total.png", "total time against n with the crossovers")
     decided = verdicts.of(records)
@@ -516,15 +533,30 @@ def bench_section(doc, benches) -> None:
           "threads).")
 
 
-def findings(records) -> list[tuple[str, str]]:
-    """The sentences a reader can quote, each generated from the table of its section, from these records."""
+def agreement(summaries, n, size) -> str:
+    """Whether the three draw the same thing: each one's pixels whose hit or miss differs from the exact
+    float64 reference's, and its depth error, on the showcase frame (:func:`showcase`)."""
+    pixels = size[0] * size[1]
+    parts = [f"{m} {s['status']['count']:,} ({100 * s['status']['count'] / pixels:.2g}%, depth p99 "
+             f"{s['depth']['rel_p99']:.2g})" for m, s in summaries.items()]
+    return (f"Do they draw the same? At n = {n}, {size[0]}x{size[1]}, the pixels whose hit or miss differs from "
+            f"the exact float64 reference's, of {pixels:,}: " + ", ".join(parts)
+            + "; march draws every level of the map at its error budget's eps.")
+
+
+def findings(records, one_shot_costs: bool = True) -> list[tuple[str, str]]:
+    """The sentences a reader can quote, each generated from the table of its section, from these records;
+    ``one_shot_costs``: the one-shot cost group's level-by-level verdicts too (left out where the crossover grid's
+    findings say who is faster at each level)."""
     decided = verdicts.of(records)
     out = []
     for key, word in (("total_s", "on total time (setup + render)"), ("render_s", "on render time alone")):
+        if not one_shot_costs:
+            break
         parts = [costs.sentence(costs.crossover(records, m, key, decisions=decided), m) for m in costs.OUR_MESH_METHODS]
         out.append((f"At the default size, {word}: " + "; ".join(parts) + ".", "Cost against n"))
     by_size = costs.crossover_by_size(records, decisions=decided)
-    if len(by_size) > 1:
+    if len(by_size) > 1 and one_shot_costs:
         out.append((size_sentence(by_size), "Crossover by image size"))
     cost = claims.REGISTRY.get("march_cost").run(Inputs(records=records))
     if cost["verdict"] != NOT_MEASURED:
@@ -534,10 +566,11 @@ def findings(records) -> list[tuple[str, str]]:
     # In the peers' order (the records' order is the sweep's shuffle): two runs word it alike.
     in_order = sorted(verdicts.peer_pairs(records), key=lambda p: (p[1]["spec"]["method"], p[0]["spec"]["method"]))
     for ours, r, key in in_order:
-        if r["spec"]["method"] in FINDING_PEERS and not r["spec"]["settings"] and not ours["spec"]["settings"] \
-                and ours["spec"]["group"] == "cost":
+        if r["spec"]["method"] in FINDING_PEERS and r["spec"]["settings"] in ({}, {"multisample": False}) \
+                and not ours["spec"]["settings"] and ours["spec"]["group"] == "cost":
             found = decided.get(ours, r, key)
-            peers.append(f"{r['spec']['method']} {timing_cell(r, 'render_s')} against ours ({ours['spec']['method']}) "
+            peers.append(f"{r['spec']['method']}{' single-sampled' if r['spec']['settings'] else ''} "
+                         f"{timing_cell(r, 'render_s')} against ours ({ours['spec']['method']}) "
                          f"{timing_cell(ours, 'render_s')} at n = {r['spec']['n']}: "
                          + {FASTER: "ours is faster", SLOWER: "theirs is faster"}.get(found["verdict"], NOT_DECIDED)
                          + f" (ours/theirs {verdicts.ratio_text(found)})")
@@ -548,10 +581,12 @@ def findings(records) -> list[tuple[str, str]]:
 
 
 def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None,
-          mixed: bool = False, path_records=None, kind: str = "default") -> None:
+          mixed: bool = False, path_records=None, kind: str = "default", crossover_records=None,
+          progress=None) -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs,
     the fold animation (a .gif of ``python -m compare animate``), ``python -m compare bench`` results
-    (one per machine) and a ``python -m compare effects`` record (measured now when ``effects_path`` is None).
+    (one per machine), a ``python -m compare effects`` record (measured now when ``effects_path`` is None)
+    and the crossover grid's runs (:mod:`compare.bench.crossover`: the answer that opens the report).
 
     Records of two code versions are refused (ValueError, nothing written) unless ``mixed``.
     """
@@ -566,16 +601,26 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     groups = machines.split(raw_records, machine)
     machine = next(iter(groups.values()))["machine"]
     records = next(iter(machines.pooled(groups).values()))
-    effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=lambda line: None)
+    say = progress or (lambda line: None)
+    say("the effects benchmark ..." if effects_path is None else f"the effects record {effects_path}")
+    effects_record = report_effects.obtain(effects_path, out_dir, quick, progress=say)
     doc = Doc()
-    header(doc, records, machine, quick, held, kind)
-    doc.h("Findings")
-    doc.bullets(f"{sentence} ({link('section', heading)})"
-                for sentence, heading in findings(records) + machines.findings(groups)
-                + report_effects.findings(effects_record))
-    doc.h("The three techniques side by side")
+    doc.h(title(quick, kind), 1)
     show_n, show_size = (4, (300, 300)) if quick else (6, (600, 600))
+    say(f"the three techniques and the exact reference side by side at n = {show_n} ...")
     summaries = showcase(show_n, show_size, out_dir)
+    decisions = (report_crossover.section(doc, crossover_records, out_dir, agreement(summaries, show_n, show_size))
+                 if crossover_records else [])
+    doc.h("Findings")
+    answer = [(sentence, report_crossover.DETAIL) for sentence in crossover.findings(
+        [d for d in decisions if d["size"] == decisions[0]["size"]])] if decisions else []
+    doc.bullets(f"{sentence} ({link('section', heading)})"
+                for sentence, heading in answer + findings(records, one_shot_costs=not decisions)
+                + machines.findings(groups) + report_effects.findings(effects_record))
+    header(doc, records, machine, quick, held, kind)
+    if decisions:
+        report_crossover.detail_section(doc, crossover_records, decisions)
+    doc.h("The three techniques side by side")
     doc.img("images.png", "raster, trace, march and exact; status differences; march step heatmap")
     doc.p(f"Level {show_n} at {show_size[0]}x{show_size[1]}, from the picture view (`scenes.view_camera`, "
           f"`render`'s default since the lit scene: above the corner nearest the eye, so three faces in three "
@@ -599,6 +644,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     reconcile.section(doc, records, benches, path)
     memory_section(doc, records, out_dir)
     report_effects.section(doc, effects_record)
+    say("the seeds' claims and hard cases ...")
     claims_section(doc, records, quick, out_dir, effects_record, path)
     doc.h("The construction in motion")
     shutil.copy(animation, out_dir / "fold.gif")
@@ -615,9 +661,11 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
 
 
 def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None,
-          mixed: bool = False, path_dir=None, executor=None, machine_dirs=(), kind: str | None = None) -> Path:
-    """Run or resume the sweep in ``sweep_dir``, then write the report (with ``animation``, the fold .gif)
-    into ``target`` whole.
+          mixed: bool = False, path_dir=None, executor=None, machine_dirs=(), kind: str | None = None,
+          crossover_dir=None) -> Path:
+    """Run or resume the sweep in ``sweep_dir`` and the crossover grid in ``crossover_dir`` (None: none, and the
+    report opens without the answer), then write the report (with ``animation``, the fold .gif) into ``target``
+    whole.
 
     ``path_dir``: a ``python -m compare path`` results folder, for the
     camera-path section and the real-time claim (None: both say not measured).
@@ -636,6 +684,13 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     records = sweeps.sweep(sweep_dir, sweeps.selected(quick, kind=kind), progress=progress,
                            rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed, executor=executor)
     records = records + [run for folder in machine_dirs for run in machines.load_folder(folder)]
+    crossover_records = None
+    if crossover_dir is not None:
+        if progress:
+            print(f"the crossover grid: every technique through the levels where the leads change, cold and warm "
+                  f"({crossover.design(quick)['processes']} processes a run) ...", file=sys.stderr)
+        crossover_records = crossover.run(crossover_dir, quick, progress=(
+            lambda line: print(line, file=sys.stderr, flush=True)) if progress else None)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -644,7 +699,8 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
         if progress:
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
-        build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records, kind)
+        build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records, kind,
+              crossover_records, progress=(lambda line: print(line, file=sys.stderr, flush=True)) if progress else None)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

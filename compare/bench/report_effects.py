@@ -272,8 +272,12 @@ def findings(record: dict) -> list[tuple[str, str]]:
         out.append((f"Soft shadows: march's one shadow march renders in "
                     f"{effect_costs.time_text(effect_costs.cell(costs, 'march', 'soft-shadows')['render_s'])} against "
                     f"trace's {effect_costs.time_text(effect_costs.cell(costs, 'trace', 'soft-shadows')['render_s'])} "
-                    f"for its area light ({costs['processes']} fresh processes); the penumbra's mean error against "
-                    f"trace is {err.get('mean_abs_error', float('nan')):.3f} of full light.", COSTS_HEADING))
+                    f"for its area light ({costs['processes']} fresh processes); its light visibility's mean error "
+                    f"against trace's area light in the matrix's frame ({record['size'][0]}x{record['size'][1]}) is "
+                    f"{(err.get('in_penumbra') or {}).get('mean_abs_error', float('nan')):.3f} of full light over the "
+                    f"{(err.get('in_penumbra') or {}).get('pixels', 0):,} pixels where that light is partly hidden "
+                    f"(the penumbra), {err.get('mean_abs_error', float('nan')):.3f} over all "
+                    f"{err.get('pixels', 0):,} pixels both see.", COSTS_HEADING))
     except KeyError:
         pass
     for matched in (m for m in record.get("matched") or () if m["effect"] == "soft-shadows"):

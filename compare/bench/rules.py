@@ -37,3 +37,5 @@ BUDGET_DEPTH_REL_P99 = RULES["error_budget"]["depth_rel_p99"]
 def identity() -> dict:
     """What a record carries: the rules file's name and sha256."""
     return {"file": "compare/bench/rules.toml", "sha256": RULES_SHA256}
+CROSSOVER = RULES["crossover"]
+FIT_MIN_LEVELS = RULES["fits"]["min_levels"]

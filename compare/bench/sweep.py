@@ -79,7 +79,9 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
         raise ValueError(f"unknown grid {kind!r}: use one of {', '.join(GRIDS)}")
     if kind == "default":
         return default_grid()
-    quick = kind == "quick"
+    if kind == "quick":
+        return quick_grid()
+    quick = False
     size = [200, 200] if quick else [600, 600]
     repeats, mesh_max, march_max = (rules.REPEATS, 6, 12) if quick else (rules.REPEATS, 10, 24)
     specs = []
@@ -122,18 +124,19 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
 
 
 # What the default grid measures, and (DEFAULT_LEAVES_OUT) what it leaves to `--grid full`: a subset of the full grid,
-# sized so that the main command (this sweep in ROUNDS rounds, the effects benchmark, the report) takes about 15
-# minutes on 2 cores (the README says how that was estimated). March's cases cost the most: each of its four renders
-# a process compiles its shader (about 0.7 s on llvmpipe).
-DEFAULT_LEVELS, DEFAULT_PARETO_N = (0, 4, 8), 8
-DEFAULT_SIDES, DEFAULT_SIDE_LEVELS = ([1200, 1200],), (8,)
+# sized so that the main command (this sweep in ROUNDS rounds, the crossover grid of compare/bench/crossover.py, the
+# effects benchmark, the report) takes about 15 minutes on 2 cores. The crossover grid measures every technique
+# through the levels where the leads change, cold and warm; this sweep keeps the one-shot cases the claims, the
+# peers and the memory table read. March's cases cost the most: each of its renders a process compiles its shader.
+DEFAULT_LEVELS, DEFAULT_PARETO_N = (0, 8), 8
 DEFAULT_MARCH_SETTINGS = ({"shape": "exact"},)
-DEFAULT_PEERS = ("peer-trimesh", "peer-pyrender")
-DEFAULT_LEAVES_OUT = ("every level but n = 0, 4, 8 (and march's 12 at the error budget): among them the mesh methods' n = 9 and 10, where "
-                      "the full grid finds its total-time crossover with trace, and march past 12 (the full grid goes "
-                      "to 24); every march setting but shape=exact, raster's settings and the raster and trace "
-                      "defaults of the speed-against-error table; the 150x150 and 1920x1080 sizes and every level "
-                      "but 8 at 1200x1200; every peer but trimesh and pyrender")
+# pyrender single-sampled, as ours draws (its default 4x MSAA is the full grid's row of its own).
+DEFAULT_PEERS = (("peer-trimesh", {}), ("peer-pyrender", {"multisample": False}))
+DEFAULT_LEAVES_OUT = ("the one-shot cost group's levels but n = 0 and 8 (the crossover grid measures n = 0-10 and "
+                      "march to 20, kept renderers cold and warm), march past 12 at the default eps (the full grid "
+                      "goes to 24), every march setting but shape=exact, raster's settings, the other image sizes "
+                      "(the crossover grid draws 1200x1200 at n = 6-10), and every peer but trimesh and pyrender "
+                      "single-sampled")
 
 
 def default_grid() -> list[dict]:
@@ -149,14 +152,32 @@ def default_grid() -> list[dict]:
             add(method, n)
     for n in MATCHED_LEVELS["default"]:
         add("march", n, group="matched", match=True)
-    for settings in ({}, *DEFAULT_MARCH_SETTINGS):
+    for settings in DEFAULT_MARCH_SETTINGS:
         add("march", DEFAULT_PARETO_N, settings, group="pareto")
-    for side in DEFAULT_SIDES:
-        for n in DEFAULT_SIDE_LEVELS:
-            for method in ("raster", "trace", "march"):
-                add(method, n, size=side, group="resolution")
-    for method in DEFAULT_PEERS:
-        add(method, DEFAULT_PARETO_N, group="peers")
+    for method, settings in DEFAULT_PEERS:
+        add(method, DEFAULT_PARETO_N, settings, group="peers")
+    return specs
+
+
+def quick_grid() -> list[dict]:
+    """`--quick`'s grid, a first look in about two minutes: every group, a case or three each, at 200x200 (100x100 for
+    the resolution group), in :data:`QUICK_ROUNDS` processes (too few for any corrected comparison to decide)."""
+    specs = []
+
+    def add(method, n, settings=None, size=(200, 200), group="cost", **extra):
+        specs.append({"group": group, "method": method, "n": n, "size": list(size), "settings": settings or {},
+                      "repeats": rules.REPEATS, "warmup": rules.WARMUP, **extra})
+
+    for n in (0, 4):
+        for method in ("raster", "trace", "march"):
+            add(method, n)
+    add("march", 4, {"shape": "exact"}, group="pareto")
+    for method in ("raster", "trace", "march"):
+        add(method, 4, size=(100, 100), group="resolution")
+    for n in MATCHED_LEVELS["quick"]:
+        add("march", n, group="matched", match=True)
+    for method, settings in DEFAULT_PEERS:
+        add(method, 4, settings, group="peers")
     return specs
 
 

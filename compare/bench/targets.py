@@ -260,7 +260,7 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
     import os
 
     cache = "off" if os.environ.get("MESA_SHADER_CACHE_DISABLE", "").lower() in ("1", "true", "yes") else "on"
-    return {**record, "floors": floors_of(size, trace_levels=trace_levels), "machine": machine(), "gl": gl.renderer_info(),
+    return {**record, "floors": floors_of(size, trace_levels=trace_levels), "machine": machine(), "rules": rules.identity(), "gl": gl.renderer_info(),
             "versions": versions(), "date": now(), "size": list(size), "repeats": repeats, "intervals": INTERVALS,
             "mesa_shader_cache": cache}
 

@@ -89,6 +89,8 @@ def register(commands) -> dict:
     fx.add_argument("--quick", action="store_true", help="n <= 4 at 200x200, one render a cell, "
                                                          f"{QUICK_PROCESSES} fresh processes, up to 64 copies")
     fx.add_argument("--out", type=a.out_dir, default=Path("out/effects"), help="output folder (default out/effects)")
+    rep.add_argument("--crossover", type=a.out_dir, help="the crossover grid's results folder, run or resumed "
+                                                         "(default: crossover beside the sweep's folder)")
     rep.add_argument("--path", type=a.out_dir, help="a camera-path results folder of `python -m compare path` "
                                                     "(its section and the real-time claims on sustained path fps)")
     return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report, "bench": cmd_bench,
@@ -257,6 +259,8 @@ def cmd_report(args) -> int:
     target = args.reports / (args.name or kind)
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
+    if args.crossover is not None:
+        a.check_writable(args.crossover, "--crossover")
     benches = [_read_bench(path) for path in args.bench]
     if args.effects is not None and not _is_effects_record(args.effects):
         raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
@@ -273,7 +277,9 @@ def cmd_report(args) -> int:
         make_animation(animation, n=3, progress=None)
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
                                path_dir=args.path,
-                               mixed=args.mixed, executor=executor, machine_dirs=args.machines, kind=kind)
+                               mixed=args.mixed, executor=executor, machine_dirs=args.machines, kind=kind,
+                               crossover_dir=args.crossover or sweep_dir.parent / ("crossover-quick" if args.quick
+                                                                                   else "crossover"))
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

@@ -161,9 +161,23 @@ def test_cost_fit_separates_fixed_cost_and_cost_per_triangle():
     raster = f["raster"]["render_s"]
     assert raster["per"] == "triangle"
     assert raster["fixed_s"] == pytest.approx(1e-3, rel=1e-6) and raster["rate_s"] == pytest.approx(2e-6 / 4, rel=1e-6)
-    assert raster["max_abs_residual"] < 1e-9 and [r["n"] for r in raster["residuals"]] == list(range(10))
+    # every level but the highest carries the fit; the highest is held out, and the exact model predicts it
+    assert raster["max_abs_residual"] < 1e-9 and [r["n"] for r in raster["residuals"]] == list(range(9))
+    assert raster["held_out"]["n"] == 9 and abs(raster["held_out"]["rel"]) < 1e-9
     march = f["march"]["render_s"]
     assert march["per"] == "level" and march["rate_s"] == pytest.approx(0.004) and march["fixed_s"] == pytest.approx(0.05)
+
+
+def test_no_fit_is_drawn_through_fewer_levels_than_the_rules_ask_for():
+    from compare.bench import costs, rules
+
+    rows = [{"n": n, "median": 1e-3 + 5e-7 * 4 * 4**n, "triangles": 4 * 4**n} for n in range(rules.FIT_MIN_LEVELS)]
+    found = costs.fit(rows, "triangle")
+    assert not found["residuals"] and found["held_out"] is None and "held out" in found["reason"]
+    assert costs.fit(rows + [{"n": 9, "median": 1e-3 + 5e-7 * 4 * 4**9, "triangles": 4 * 4**9}], "triangle")["residuals"]
+    # A wrong model is caught by the held-out level: a mesh whose cost jumps at its last level misses the prediction.
+    jumped = rows + [{"n": 9, "median": 10 * (1e-3 + 5e-7 * 4 * 4**9), "triangles": 4 * 4**9}]
+    assert costs.fit(jumped, "triangle")["held_out"]["rel"] > 0.8
 
 
 def _crossover(recs, method, key="total_s"):

@@ -60,7 +60,7 @@ def test_each_crossover_sentence_states_the_verdicts_of_its_table():
     decided = verdicts.of(recs)
     found = report.findings(recs)
     for (sentence, _), key in zip(found[:2], ("total_s", "render_s")):
-        for method, part in zip(costs.OUR_MESH_METHODS, sentence.split(": ", 1)[1].split("; march is")):
+        for method, part in zip(costs.OUR_MESH_METHODS, sentence.split(": ", 1)[1].split("; march against ")):
             table = costs.crossover(recs, method, key, decisions=decided)
             expected = {w: costs.levels_with(table, w) for w in set(table["verdicts"])}
             assert cited(part) == expected, (method, key, part)

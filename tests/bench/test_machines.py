@@ -119,8 +119,8 @@ def test_two_machines_never_mix_and_sit_side_by_side(quick_build):
         assert sentences == [costs.sentence(costs.crossover(pooled, m, key, decisions=verdicts.of(pooled)), m)
                              for m in costs.OUR_MESH_METHODS]
     assert all("from n =" in s for row in rows[:2] for s in row[2:])
-    assert all(s.startswith("march is not decided faster") for row in rows[2:] for s in row[2:])
-    assert "- On machine 2 (box-b), on total time: march is not decided faster than raster" in text
+    assert all(s.startswith("march against ") and "faster from" not in s for row in rows[2:] for s in row[2:])
+    assert "- On machine 2 (box-b), on total time: march against raster: " in text
     assert f"| machine 2 (box-b) | box-b CPU | 64 | box-b GL | box-b GPU | {13 * ROUNDS} / 0 |" in section
     # The peer's ratio sits with the machine it ran on, against that machine's march.
     for name, pooled in (("machine 1", mine), ("machine 2", yours)):

@@ -65,7 +65,7 @@ def test_numbers_come_from_the_records(built):
     text = (out / "README.md").read_text()
     # The tenth-level triangle count, counted, and the crossover sentence.
     assert "4,194,304 triangles" in text
-    assert re.search(r"March is (not decided )?faster than trace .*\(total\)", text)
+    assert re.search(r"March against trace(, faster from n = \d+ on)?: .*\(total\)", text)
     # Each cost row's median and interval appear as measured, from the pooled rounds.
     pooled = sweep.aggregate(records)
     march_n8 = next(r for r in pooled if r["spec"]["method"] == "march" and r["spec"]["n"] == 8)

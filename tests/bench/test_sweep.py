@@ -106,22 +106,31 @@ def test_default_grids_cover_what_the_report_needs():
     assert max(s["n"] for s in full if s["method"] == "march") == 24
     assert max(s["n"] for s in full if s["method"] in ("raster", "trace")) == 10
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
-    for grid in (full, default, quick):
+    for grid in (full, quick):
         assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers", "matched"}
+    # the main command's: the other sizes are the crossover grid's (compare/bench/crossover.py)
+    assert {s["group"] for s in default} == {"cost", "pareto", "peers", "matched"}
+    for grid in (full, default, quick):
         # the march-cost claim's levels, each to be tuned to the error budget: march only, no eps of their own
         matched = [s for s in grid if s["group"] == "matched"]
         assert len(matched) >= 2 and all(s["match"] is True and s["method"] == "march" and not s["settings"]
                                          for s in matched)
         assert len({sweep.case_id(s) for s in grid}) == len(grid)
-    for grid in (full, quick):  # every peer stands in the peers group, beside ours at the same level
-        assert set(PEERS) <= {s["method"] for s in grid if s["group"] == "peers"}
+    # every peer stands in the full grid's peers group, beside ours at the same level
+    assert set(PEERS) <= {s["method"] for s in full if s["group"] == "peers"}
     # The main command's grid: a subset of the full one (what it leaves out is said), every level measured by all
     # three (so each crossover level is a comparison), the claims' pairs (march default and shape=exact) present.
     assert {sweep.spec_id(s) for s in default} - {sweep.spec_id(s) for s in full} == set()
     levels = {m: {s["n"] for s in default if s["group"] == "cost" and s["method"] == m} for m in ("raster", "trace")}
     assert levels["raster"] == levels["trace"] <= {s["n"] for s in default if s["method"] == "march"}
-    assert {frozenset(s["settings"].items()) for s in default if s["group"] == "pareto" and s["method"] == "march"} >= {
-        frozenset(), frozenset({("shape", "exact")})}
+    # march's default at the pareto level is the cost group's case, beside shape=exact
+    assert any(s["method"] == "march" and s["n"] == sweep.DEFAULT_PARETO_N and not s["settings"]
+               for s in default if s["group"] == "cost")
+    assert {frozenset(s["settings"].items()) for s in default if s["group"] == "pareto"} == {
+        frozenset({("shape", "exact")})}
+    # pyrender single-sampled, as ours draws
+    assert {(s["method"], frozenset(s["settings"].items())) for s in default if s["group"] == "peers"} == {
+        ("peer-trimesh", frozenset()), ("peer-pyrender", frozenset({("multisample", False)}))}
     assert sweep.ROUNDS >= 10 and sweep.QUICK_ROUNDS < sweep.ROUNDS
 
 

@@ -97,7 +97,7 @@ def test_held_frames_count_setups_and_the_call_over_the_span():
     assert len(one_shot["call_over_span_values"]) == 3
     row = targets.row(targets.decide([one_shot])[0])
     assert row["verdict"] in ("met", "missed", "not decided") and f"setup on {one_shot['later_setups']} of 3 later frames" in row["measured"]
-    pytest.importorskip("open3d")
+    pytest.importorskip("open3d", exc_type=ImportError)
     kept = targets.run_held(targets.HeldTarget("peer-open3d", 2), (16, 16), 3)
     assert kept["later_setups"] == 0 and kept["first_setup_ran"]
 

@@ -72,7 +72,7 @@ def test_the_demo_draws_through_the_renderer_it_holds(monkeypatch):
 
 
 def test_a_kept_peer_moves_without_building_through_the_demos_keeper():
-    pytest.importorskip("open3d")
+    pytest.importorskip("open3d", exc_type=ImportError)
     kept = KeptRenderers()
     frames = [kept.render("peer-open3d", Scene(6, Camera(eye=(4.8 - 0.3 * k, 1.3, 1.6), target=(0, 0, 0), fov=40,
                                                           width=24, height=24)), {}) for k in range(3)]

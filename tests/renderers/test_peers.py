@@ -180,7 +180,7 @@ def test_missing_package_raises_peer_unavailable(monkeypatch):
 
 @pytest.mark.parametrize("method, p50_max", [("peer-open3d", 1e-6), ("peer-mitsuba", 1e-6), ("peer-vtk", 1e-5)])
 def test_stronger_mesh_peers_match_trace_and_exact_normals_included(scene, refs, method, p50_max):
-    pytest.importorskip(KEPT_PEERS[method])
+    pytest.importorskip(KEPT_PEERS[method], exc_type=ImportError)
     frame = renderers.render(method, scene)
     _conventions(frame, method)
     assert frame.stats["threads"] >= 1 and frame.stats["triangles"] == 4 * 4**3
@@ -222,7 +222,7 @@ def test_numba_march_unresolved_when_steps_run_out(scene):
 
 @pytest.mark.parametrize("method", sorted(KEPT_PEERS))
 def test_a_kept_peer_builds_once_and_draws_what_a_one_shot_render_draws(method, gl_context):
-    pytest.importorskip(KEPT_PEERS[method])
+    pytest.importorskip(KEPT_PEERS[method], exc_type=ImportError)
     cameras = [default_camera(40, 32), Camera(eye=(3.0, 2.0, 4.2), target=(0, 0, 0), fov=40, width=40, height=32)]
     with renderers.open(method, 3) as kept:
         frames = [kept.render(camera) for camera in (*cameras, cameras[0])]

@@ -5,7 +5,8 @@
 "use strict";
 
 const METHODS = ["raster", "trace", "march"];
-// March first: it is the fastest at every level, so the page answers at once.
+// March first: it builds no mesh, so its picture never waits on the level's 4 x 4^n triangles
+// (which technique is fastest where is the report's decision map, not a fixed order).
 const RENDER_ORDER = ["march", "raster", "trace"];
 // Defaults and limits come from the server (/api/config: the Python declarations), never typed here.
 let CONFIG = null;
