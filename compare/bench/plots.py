@@ -20,6 +20,25 @@ def figure(path, draw, size=(7.0, 4.2)) -> None:
     fig.savefig(path)
 
 
+def level_axis(ax) -> None:
+    """The x axis of a plot against n: whole levels only, labelled in words."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("level n (iterations)")
+
+
+def time_axis(ax, label: str) -> None:
+    """A log y axis of seconds, its ticks written as people read them (0.5 ms, 20 ms, 1.2 s)."""
+    from matplotlib.ticker import FuncFormatter
+
+    from .doc import ms
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: ms(v) if v > 0 else "0"))
+    ax.set_ylabel(label)
+
+
 def _errorbars(ax, rows, color, label, fmt="o"):
     ns = [row["n"] for row in rows]
     med = np.array([row["median"] for row in rows])
@@ -34,7 +53,8 @@ def plot_cost(records, path) -> None:
     fitted = costs.fits(records)
 
     def draw(fig):
-        for col, key, title in ((1, "setup_s", "setup (mesh, copy, BVH, compile, upload, JIT)"), (2, "render_s", "render (the one span)")):
+        for col, key, title in ((1, "setup_s", "setup (mesh, copy, BVH, compile, upload, JIT)"),
+                                (2, "render_s", "render (the one span)")):
             ax = fig.add_subplot(1, 2, col)
             for method, color in COLORS.items():
                 rows = costs.series(records, method, key)
@@ -47,12 +67,13 @@ def plot_cost(records, path) -> None:
                     ax.plot([r["n"] for r in f["residuals"]], [max(r["fitted_s"], 1e-6) for r in f["residuals"]], "-",
                             color=color, alpha=0.5,
                             label=f"{method}: {f['fixed_s'] * 1e3:.3g} ms + {f['rate_s'] * 1e9:.3g} ns/{unit}")
-            ax.set_yscale("log")
-            ax.set_xlabel("level n")
-            ax.set_ylabel(f"{key} (median, 95% CI; s)")
+            time_axis(ax, f"{title.split(' (')[0]} time (95% interval)")
+            level_axis(ax)
             ax.set_title(title, fontsize=9)
             ax.legend(fontsize=6)
-    figure(path, draw, (11, 4.4))
+        fig.suptitle("One-shot cost against n: the mesh's setup and render grow with its triangles, march's with "
+                     "its folds", fontsize=10)
+    figure(path, draw, (11, 4.6))
 
 
 def plot_total(records, path) -> None:
@@ -68,9 +89,9 @@ def plot_total(records, path) -> None:
             if found["crossover_n"] is not None:
                 ax.axvline(found["crossover_n"] - 0.5, color=COLORS[method], ls="--", alpha=0.6,
                            label=f"march faster than {method} from n = {found['crossover_n']}")
-        ax.set_yscale("log")
-        ax.set_xlabel("level n")
-        ax.set_ylabel("total time per frame from scratch (s)")
+        time_axis(ax, "total time of one frame from scratch")
+        level_axis(ax)
+        ax.set_title("A still frame from scratch (setup + render), one-shot: who is ahead at each level", fontsize=9)
         ax.legend(fontsize=7)
     figure(path, draw, (8, 4.6))
 
@@ -91,8 +112,9 @@ def plot_memory(records, path) -> None:
             above = [max(r.get("process_peak_above_floor_bytes", r.get("scene_peak_bytes")) or 0, 1) for r in rows]
             ax.semilogy(ns, above, "x--", color=color, alpha=0.6,
                         label=f"{method} process peak RSS above its floor (transients included)")
-        ax.set_xlabel("level n")
+        level_axis(ax)
         ax.set_ylabel("bytes")
+        ax.set_title("Memory against n: the mesh's grows 4x a level, march's not at all", fontsize=9)
         ax.legend(fontsize=7)
     figure(path, draw)
 

@@ -325,6 +325,11 @@ def speed_error_section(doc, records, out_dir) -> None:
     if not points:
         return
     n, size = points[0]["spec"]["n"], points[0]["spec"]["size"]
+    # Each technique's default at that level and size (the cost group's case where the pareto group has none):
+    # all three on the plot, each setting beside its own default.
+    for method in COLORS:
+        if not any(r["spec"]["method"] == method and not r["spec"]["settings"] for r in points):
+            points += [r for r in costs.default_cases(records, method, "cost", size) if r["spec"]["n"] == n][:1]
     plots.plot_pareto(points, out_dir / "pareto.png", error_axis)
     doc.img("pareto.png", "render time against error with Pareto fronts")
     doc.p(f"Level {n} at {size[0]}x{size[1]}; each point one setting at its render time (setup is paid once per "

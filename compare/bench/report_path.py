@@ -7,7 +7,7 @@ import numpy as np
 
 from . import path_summary, rules
 from .camera_path import FRAMES, RESULTS
-from .plots import figure
+from .plots import figure, level_axis
 
 SECTION = "The camera path: a renderer kept along an orbit"
 STYLE = {"raster": ("tab:blue", "-"), "trace": ("tab:orange", "-"), "march": ("tab:green", "-"),
@@ -41,8 +41,9 @@ def plot_fps(summaries, out) -> None:
                         marker="o", ms=3, capsize=2, label=f"{method} ({rows[0]['renderer']})")
         ax.axhline(60, color="grey", lw=0.8, linestyle="--", label="60 fps")
         ax.set_yscale("log")
-        ax.set_xlabel("level n")
-        ax.set_ylabel("sustained frames per second with colour")
+        level_axis(ax)
+        ax.set_ylabel("frames per second, colour included")
+        ax.set_title("A kept renderer along an orbit, caches cold: who stays above 60 fps, and to which n", fontsize=9)
         ax.legend(fontsize=6)
     figure(out, draw, (7.0, 4.2))
 
