@@ -188,29 +188,28 @@ def two_samples(a, b, margin: float, level: float = 0.95) -> dict:
             "ratio_ci": (np.exp(found.low), np.exp(found.high))}
 
 
-def two_samples_t(a, b, margin: float, level: float = 0.95) -> dict:
-    """:func:`two_samples` of positive 1-d ``a`` and ``b`` as plain numbers, the difference tested by Welch's t on
-    the logs instead of the rank tests: a (1 + margin) < b (faster) and a > b (1 + margin) (slower), twice the
-    smaller one-sided p, at most 1. For few processes a side, where an exact rank test's smallest p (0.008 for
-    five against five) cannot pass a Holm-corrected alpha. Fewer than two a side, or no spread on either side:
-    every p-value 1 (nothing decided)."""
+def paired_difference(a, b, margin: float, level: float = 0.95) -> dict:
+    """Positive ``a`` against ``b`` in pairs (one of each per round: the same stretch of the machine's time), as
+    :func:`two_cases` reports two samples: the ratio (the geometric mean of the pairs' ratios) with its Student t
+    ``level`` interval, ``p_difference`` and ``p_equivalence``. The difference is one beyond the margin: one-sided
+    t-tests on the pairs' log ratios, a (1 + margin) < b (faster) and a > b (1 + margin) (slower), twice the
+    smaller p, at most 1; equivalence is TOST on the same logs, the larger p. Pairing by round cancels what moves
+    a whole round (the machine's state drifting over minutes), which unpaired tests would count as noise.
+    Fewer than two pairs, or pairs whose ratios do not vary: every p-value 1 (nothing decided)."""
     from scipy import stats
 
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    out = {"processes": [int(len(a)), int(len(b))], "p_difference": 1.0, "p_equivalence": 1.0,
-           "ratio": math.nan, "ratio_ci": [math.nan, math.nan], "margin": margin, "test": "welch-log"}
-    if not (len(a) and len(b)) or np.any(a <= 0) or np.any(b <= 0):
+    found = paired_ratio(a, b, level)
+    out = {"processes": [found["processes"]] * 2, "p_difference": 1.0, "p_equivalence": 1.0,
+           "ratio": found["ratio"], "ratio_ci": found["ci"], "margin": margin, "test": "paired t on log ratios"}
+    if found["processes"] < 2 or not np.isfinite(found["log_sd"]) or found["log_sd"] == 0:
         return out
-    la, lb = np.log(a), np.log(b)
-    out["ratio"] = float(np.exp(la.mean() - lb.mean()))
-    if len(a) < 2 or len(b) < 2 or (np.ptp(la) == 0 and np.ptp(lb) == 0):
-        return out
-    found = two_samples(a, b, margin, level)
+    logs = np.log(np.asarray(a, dtype=np.float64) / np.asarray(b, dtype=np.float64))
     delta = math.log1p(margin)
-    faster = stats.ttest_ind(la + delta, lb, equal_var=False, alternative="less").pvalue
-    slower = stats.ttest_ind(la, lb + delta, equal_var=False, alternative="greater").pvalue
-    return {**out, "p_difference": float(min(1.0, 2 * min(faster, slower))),
-            "p_equivalence": float(found["p_equivalence"]), "ratio_ci": [float(v) for v in found["ratio_ci"]]}
+    faster = stats.ttest_1samp(logs + delta, 0.0, alternative="less").pvalue
+    slower = stats.ttest_1samp(logs - delta, 0.0, alternative="greater").pvalue
+    inside = max(stats.ttest_1samp(logs + delta, 0.0, alternative="greater").pvalue,
+                 stats.ttest_1samp(logs - delta, 0.0, alternative="less").pvalue)
+    return {**out, "p_difference": float(min(1.0, 2 * min(faster, slower))), "p_equivalence": float(inside)}
 
 
 def two_cases(a_groups, b_groups, margin: float, level: float = 0.95) -> dict:

@@ -138,11 +138,12 @@ def run_one(spec: dict, cache_dir: Path, timeout: float = RUN_TIMEOUT_S) -> dict
         return sweeps.run_child("compare.bench.camera_path", spec, env, timeout)
 
 
-def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None) -> list[dict]:
+def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None, mixed: bool = False) -> list[dict]:
     """Every (spec, round) not yet finished in ``out_dir`` (warm ones after a priming run); every record of this code.
 
     A case's record key is the sweep's (:func:`compare.bench.sweep.case_id`:
-    the spec and the code's version), so a change of code runs it again.
+    the spec and the code's version), so a change of code runs it again; with ``mixed``, a finished run of any
+    version counts (keyed by its spec alone, the newest run of each spec and round kept).
     """
     from ..io import code_identity, code_version
 
@@ -150,17 +151,24 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None) -> list
     out_dir.mkdir(parents=True, exist_ok=True)
     cache_dir = out_dir / "caches"
     now = code_identity()
-    records = [r for r in sweeps.load(out_dir) if code_version(r.get("code")) == code_version(now)]
-    done = {(r["case_id"], r.get("round", 0)) for r in records if not r.get("priming")}
-    primed = {r["case_id"] for r in records if r.get("priming")}
-    todo = [(spec, r) for spec, r in sweeps.schedule(specs, rounds) if (sweeps.case_id(spec, now), r) not in done]
+
+    def key(spec):  # the resume key of a spec: its case id under this code, or with mixed the spec alone
+        return sweeps.spec_id(spec) if mixed else sweeps.case_id(spec, now)
+
+    records = [r for r in sweeps.load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
+    primed = {sweeps.spec_id(r["spec"]) if mixed else r["case_id"] for r in records if r.get("priming")}
+    newest = {}
+    for r in (r for r in records if not r.get("priming")):
+        newest[(sweeps.spec_id(r["spec"]) if mixed else r["case_id"], r.get("round", 0))] = r
+    records = list(newest.values())
+    todo = [(spec, r) for spec, r in sweeps.schedule(specs, rounds) if (key(spec), r) not in newest]
     for k, (spec, r) in enumerate(todo, 1):
-        if spec["label"] == "warm" and sweeps.case_id(spec, now) not in primed:
-            prime = {**spec, "frames": 1}
+        prime = {**spec, "frames": 1}
+        if spec["label"] == "warm" and (sweeps.spec_id(prime) if mixed else key(spec)) not in primed:
             result = run_one(prime, cache_dir)
             record = {"case_id": sweeps.case_id(spec, now), "priming": True, "spec": prime, "code": now, **result}
             sweeps.append_record(out_dir / RESULTS, record)
-            primed.add(record["case_id"])
+            primed.add(sweeps.spec_id(prime) if mixed else record["case_id"])
         if progress:
             progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
         record = sweeps.observed(lambda: {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec,

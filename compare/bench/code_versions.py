@@ -15,14 +15,17 @@ from ..io import code_identity, code_of, code_version
 from . import sweep as sweeps
 
 
-def code_versions(runs, benches=(), effects_record=None, path_runs=()) -> dict:
+def code_versions(runs, benches=(), effects_record=None, path_runs=(), crossover_runs=()) -> dict:
     """``{code version: [what holds it]}`` over a report's inputs (sweep runs, bench.json records, the
-    effects record, camera-path runs) and the renders the report makes itself, with the code here now."""
+    effects record, camera-path runs, the crossover grid's runs) and the renders the report makes itself, with the
+    code here now."""
     held = {}
     for version, count in Counter(code_version(run.get("code")) for run in runs).items():
         held[version] = [f"{count} sweep runs"]
     for version, count in Counter(code_version(run.get("code")) for run in path_runs).items():
         held.setdefault(version, []).append(f"{count} camera-path runs")
+    for version, count in Counter(code_version(run.get("code")) for run in crossover_runs).items():
+        held.setdefault(version, []).append(f"{count} crossover runs")
     for k, record in enumerate(benches, 1):
         held.setdefault(code_version(code_of(record)), []).append(f"bench.json {k}")
     if effects_record is not None:
@@ -31,11 +34,13 @@ def code_versions(runs, benches=(), effects_record=None, path_runs=()) -> dict:
     return held
 
 
-def check_inputs(sweep_dir, benches=(), effects_path=None, mixed: bool = False, path_runs=()) -> None:
-    """Refuse (:func:`refuse_mixed`) a report whose sweep folder, bench, effects or camera-path records hold
-    another version of the code than this one, before anything runs."""
+def check_inputs(sweep_dir, benches=(), effects_path=None, mixed: bool = False, path_runs=(),
+                 crossover_dir=None) -> None:
+    """Refuse (:func:`refuse_mixed`) a report whose sweep folder, bench, effects, camera-path records or crossover
+    folder hold another version of the code than this one, before anything runs."""
     effects_record = json.loads(Path(effects_path).read_text()) if effects_path else None
-    refuse_mixed(code_versions(sweeps.load(sweep_dir), benches, effects_record, path_runs), mixed)
+    crossover_runs = [r for r in sweeps.load(crossover_dir) if not r.get("priming")] if crossover_dir else ()
+    refuse_mixed(code_versions(sweeps.load(sweep_dir), benches, effects_record, path_runs, crossover_runs), mixed)
 
 
 def refuse_mixed(held: dict, mixed: bool) -> None:

@@ -242,12 +242,13 @@ def better_estimate_verdict(fewer_steps: bool, time_verdict: str) -> str:
 
 
 def better_estimate(records) -> Measured:
-    """The plane bound against the exact tetrahedron distance: steps per hit and render time (pareto group)."""
-    marches = [r for r in records if r.get("ok") and r["spec"]["method"] == "march" and r["spec"]["group"] == "pareto"]
-    plain = next((r for r in marches if not r["spec"]["settings"]), None)
-    exact = next((r for r in marches if r["spec"]["settings"] == {"shape": "exact"}), None)
-    if plain is None or exact is None:
+    """The plane bound against the exact tetrahedron distance: steps per hit and render time (the pareto group's
+    shape=exact against march's default beside it, :func:`compare.bench.verdicts.setting_pairs`)."""
+    pairs = [(r, d) for r, d, _ in verdicts.setting_pairs(records)
+             if r["spec"]["method"] == "march" and r["spec"]["settings"] == {"shape": "exact"}]
+    if not pairs:
         raise LookupError("no march default and shape=exact pair in the pareto group")
+    exact, plain = pairs[0]
     steps = {k: r["steps"]["mean_per_hit"] for k, r in (("planes", plain), ("exact", exact))}
     found = verdicts.of(records).get(exact, plain, "render_s")
     t = {k: r["timing"]["render_s"].get("center", r["timing"]["render_s"]["median"])

@@ -13,9 +13,11 @@ F - 1 later calls at that process's median later call
 (:func:`path_total`): measured parts, no fitted curve.
 
 At each size and cache state the map (:func:`decide`) compares every pair of
-techniques at every level both drew and every F of ``frames``: Welch's t on
-the processes' log totals beyond the margin (:func:`compare.stats.two_samples_t`),
-Holm-corrected over that map's tests. A technique is the cell's *fastest* when it
+techniques at every level both drew and every F of ``frames``: each round runs
+every case once, in a shuffled order, so the two are paired by round and the
+test is a t-test on the rounds' log ratios of totals beyond the margin
+(:func:`compare.stats.paired_difference`: pairing cancels the machine's drift
+between rounds), Holm-corrected over that map's tests. A technique is the cell's *fastest* when it
 is decided faster than each other one; otherwise the cell is *not decided*, and
 says why: within the margin (the equivalence test passes) or too noisy; a map
 whose cases ran in fewer processes than the design's (the quick grid) decides
@@ -28,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..stats import FASTER, NOT_DECIDED, SLOWER, center_interval, holm, two_samples_t
+from ..stats import FASTER, NOT_DECIDED, SLOWER, center_interval, holm, paired_difference
 from . import camera_path, error_budget, rules
 
 TECHNIQUES = ("raster", "trace", "march")
@@ -69,12 +71,15 @@ def grid(quick: bool = False) -> list[dict]:
     return specs
 
 
-def run(out_dir, quick: bool = False, progress=None) -> list[dict]:
-    """Tune march's eps per level and size (kept in ``out_dir``), then run every run not yet finished there."""
+def run(out_dir, quick: bool = False, progress=None, mixed: bool = False) -> list[dict]:
+    """Tune march's eps per level and size (kept in ``out_dir``), then run every run not yet finished there (with
+    ``mixed``, finished under any version of the code: :func:`compare.bench.camera_path.run`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = error_budget.resolve(grid(quick), out_dir, progress=progress)
-    return camera_path.run(out_dir, specs, design(quick)["processes"], progress=progress)
+    records = camera_path.run(out_dir, specs, design(quick)["processes"], progress=progress, mixed=mixed)
+    wanted = {camera_path.sweeps.spec_id(spec) for spec in specs}  # a folder may hold runs of an older grid
+    return [r for r in records if camera_path.sweeps.spec_id(r["spec"]) in wanted]
 
 
 def path_total(record: dict, frames: int) -> float:
@@ -98,8 +103,10 @@ def summarise(records) -> list[dict]:
             cases.setdefault((s["method"], s["n"], tuple(s["size"]), s["label"]), []).append(r)
     out = []
     for (method, n, size, label), runs in sorted(cases.items()):
+        runs = sorted(runs, key=lambda r: r.get("round", 0))
         out.append({
             "method": method, "n": n, "size": list(size), "label": label, "rounds": len(runs),
+            "round_ids": [r.get("round", 0) for r in runs],
             "renderer": runs[0]["renderer"], "eps": runs[0]["spec"]["settings"].get("eps"),
             "match": runs[0]["spec"].get("match"),
             "setup": _interval([r["open_s"] + r["frames"]["setup_s"][0] for r in runs]),
@@ -134,7 +141,9 @@ def decide(summaries, size, label) -> dict:
             for a, b in PAIRS:
                 sa, sb = find(here, a, n, size, label), find(here, b, n, size, label)
                 if sa and sb:
-                    found = two_samples_t(sa["total"][F]["values"], sb["total"][F]["values"], rules.MARGIN, rules.LEVEL)
+                    both = sorted(set(sa["round_ids"]) & set(sb["round_ids"]))
+                    pick = [[s["total"][F]["values"][s["round_ids"].index(k)] for k in both] for s in (sa, sb)]
+                    found = paired_difference(*pick, rules.MARGIN, rules.LEVEL)
                     tests.append({"a": a, "b": b, "n": n, "F": F, **found})
     rounds = min((s["rounds"] for s in here), default=0)
     enough = rounds >= RULES["processes"]
@@ -152,12 +161,15 @@ def decide(summaries, size, label) -> dict:
             leader = min(drawn, key=lambda m: centre[m])
             beats = [_verdict_of(mine, leader, other) for other in drawn if other != leader]
             fastest = leader if all(v == FASTER for v in beats) else None
+            # The leader and every technique it is not decided faster than: the cell's open question.
+            # (in TECHNIQUES' order, so neighbouring levels with the same question read as one run).
+            contenders = [m for m in drawn if m == leader or _verdict_of(mine, leader, m) != FASTER]
             open_pairs = [t for t in mine if leader in (t["a"], t["b"]) and t["verdict"] != FASTER
                           and t["verdict"] != SLOWER]
             why = None if fastest else TOO_FEW if not enough else (
                 WITHIN_MARGIN if all(t["verdict"] == SAME for t in open_pairs) else TOO_NOISY)
-            cells[(n, F)] = {"fastest": fastest, "leader": leader, "why": why, "tests": mine,
-                             "centre": centre}
+            cells[(n, F)] = {"fastest": fastest, "leader": leader, "contenders": contenders, "why": why,
+                             "tests": mine, "centre": centre, "drawn": drawn}
     return {"size": list(size), "label": label, "levels": levels, "frames": FRAMES, "cells": cells, "tests": tests,
             "rounds": rounds, "march_only": sorted({s["n"] for s in here} - set(levels))}
 
@@ -184,21 +196,31 @@ def _runs(cells, levels, key):
     return out
 
 
+def cell_words(cell: dict) -> str:
+    """One cell in words: 'trace fastest', 'raster or trace (not decided between them: too noisy)' (the third decided
+    slower than both), or 'not decided (too noisy)'."""
+    if cell["fastest"]:
+        return f"{cell['fastest']} fastest"
+    if len(cell["contenders"]) < len(cell["drawn"]):
+        return f"{' or '.join(cell['contenders'])} (not decided between them: {cell['why']})"
+    return f"{NOT_DECIDED} ({cell['why']})"
+
+
 def fastest_words(decision: dict, F: int) -> str:
-    """Who is fastest at each level for paths of F frames, as runs of levels: 'trace at n = 0-10' or
-    'raster at n = 0-4; not decided at n = 6 (within the margin); trace at n = 8-10'."""
+    """Who is fastest at each level for paths of F frames, as runs of levels (:func:`cell_words`): 'trace fastest
+    at every level measured, n = 0-10' or 'raster fastest at n = 0-4; raster or trace (not decided between them:
+    within the margin) at n = 6; trace fastest at n = 8-10'."""
     levels = decision["levels"]
 
     def word(n):
-        cell = decision["cells"][(n, F)]
-        return f"{cell['fastest']} fastest" if cell["fastest"] else f"not decided ({cell['why']})"
+        return cell_words(decision["cells"][(n, F)])
 
     parts = []
     for value, lo, hi in _runs(decision["cells"], levels, word):
         span = f"n = {lo}" if lo == hi else f"n = {lo}-{hi}"
         parts.append(f"{value} at {span}")
-    whole = len(parts) == 1 and not parts[0].startswith("not decided")
-    return (parts[0].replace(" at n = ", " at every level measured, n = ") if whole else "; ".join(parts))
+    whole = len(parts) == 1 and " fastest at " in parts[0]
+    return parts[0].replace(" at n = ", " at every level measured, n = ") if whole else "; ".join(parts)
 
 
 def pair_sentence(decision: dict, a: str, b: str) -> str:

@@ -600,7 +600,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     from . import report_effects
 
     held = code_versions(raw_records, benches, json.loads(Path(effects_path).read_text()) if effects_path else None,
-                         path_records or ())
+                         path_records or (), crossover_records or ())
     refuse_mixed(held, mixed)
     # Split by machine before anything is pooled: every section below compares one machine's records alone.
     groups = machines.split(raw_records, machine)
@@ -684,7 +684,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     scratch folder beside ``target`` and moved into place only when it is complete.
     """
     path_records = report_path.load(path_dir) if path_dir is not None else None
-    check_inputs(sweep_dir, benches, effects_path, mixed, path_records or ())
+    check_inputs(sweep_dir, benches, effects_path, mixed, path_records or (), crossover_dir)
     kind = "quick" if quick else (kind or "default")
     records = sweeps.sweep(sweep_dir, sweeps.selected(quick, kind=kind), progress=progress,
                            rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed, executor=executor)
@@ -695,7 +695,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
             print(f"the crossover grid: every technique through the levels where the leads change, cold and warm "
                   f"({crossover.design(quick)['processes']} processes a run) ...", file=sys.stderr)
         crossover_records = crossover.run(crossover_dir, quick, progress=(
-            lambda line: print(line, file=sys.stderr, flush=True)) if progress else None)
+            lambda line: print(line, file=sys.stderr, flush=True)) if progress else None, mixed=mixed)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)

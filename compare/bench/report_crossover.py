@@ -24,8 +24,8 @@ def plot_map(decisions, out) -> None:
                     cell = d["cells"][(n, F)]
                     colour = COLORS[cell["fastest"] or cell["leader"]]
                     ax.add_patch(_patch(i, j, colour, decided=cell["fastest"] is not None))
-                    ax.text(i + 0.5, j + 0.5, cell["fastest"] or f"{cell['leader']}?", ha="center", va="center",
-                            fontsize=7, color="white" if cell["fastest"] else "black")
+                    ax.text(i + 0.5, j + 0.5, cell["fastest"] or "\nor ".join(cell["contenders"]) + "?",
+                            ha="center", va="center", fontsize=6.5, color="white" if cell["fastest"] else "black")
             ax.set_xlim(0, len(d["levels"]))
             ax.set_ylim(0, len(d["frames"]))
             ax.set_xticks([i + 0.5 for i in range(len(d["levels"]))], [str(n) for n in d["levels"]])
@@ -35,8 +35,9 @@ def plot_map(decisions, out) -> None:
             ax.set_title(f"{d['size'][0]}x{d['size'][1]}, {d['label']} caches", fontsize=9)
         from matplotlib.patches import Patch
 
-        fig.suptitle("Which technique draws F frames of level n in the least time, setup included "
-                     "(hatched '?': not decided; its colour the one ahead on the median)", fontsize=10)
+        fig.suptitle("Which technique draws F frames of level n in the least time, setup included\n"
+                     "hatched '?': not decided among those named (coloured as the one ahead on the median)",
+                     fontsize=10)
         fig.legend(handles=[Patch(facecolor=c, label=m) for m, c in COLORS.items()], loc="lower center", ncol=3,
                    fontsize=8, frameon=False)
     rows = 2 if len(decisions) > 1 else 1
@@ -81,8 +82,10 @@ def section(doc, records, out_dir, agreement: str | None = None) -> list[dict]:
           f"and F - 1 later calls at that process's median later call: measured parts, nothing fitted or "
           f"extrapolated. March draws each level at the error budget's eps (status mismatch <= "
           f"{rules.BUDGET_MISMATCH_PCT}% of sampled pixels, depth p99 <= {rules.BUDGET_DEPTH_REL_P99} against the "
-          f"exact reference). A cell's technique is **faster** than another when Welch's t on the processes' log "
-          f"totals puts it ahead by more than the {100 * rules.MARGIN:.0f}% margin, Holm-corrected over the "
+          f"exact reference). A cell's technique is **faster** than another when a t-test on the rounds' log ratios "
+          f"of totals (every round runs every case once, so the two are paired by round, which cancels the "
+          f"machine's drift between rounds) puts it ahead by more than the {100 * rules.MARGIN:.0f}% margin, "
+          f"Holm-corrected over the "
           f"{len(decisions[0]['tests'])} tests of its map; **not decided** otherwise: *within the margin* where "
           f"the equivalence test (TOST) passes, *too noisy* where neither does.")
     return decisions

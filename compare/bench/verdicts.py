@@ -43,11 +43,16 @@ def crossover_pairs(records):
 
 
 def setting_pairs(records):
-    """Each setting against its method's default in the pareto group, on render time."""
-    pareto = [r for r in records if r.get("ok") and r["spec"]["group"] == "pareto"]
+    """Each setting against its method's default in the pareto group (or, where that group has none, the cost
+    group's default case at the same level and size), on render time."""
+    good = [r for r in records if r.get("ok")]
+    pareto = [r for r in good if r["spec"]["group"] == "pareto"]
     for method in sorted({r["spec"]["method"] for r in pareto}):
         mine = [r for r in pareto if r["spec"]["method"] == method]
-        default = next((r for r in mine if not r["spec"]["settings"]), None)
+        default = next((r for r in mine if not r["spec"]["settings"]), None) or next(
+            (r for r in good if r["spec"]["group"] == "cost" and r["spec"]["method"] == method
+             and not r["spec"]["settings"] and r["spec"]["n"] == mine[0]["spec"]["n"]
+             and r["spec"]["size"] == mine[0]["spec"]["size"]), None)
         for r in mine:
             if default is not None and r is not default:
                 yield r, default, "render_s"

@@ -259,8 +259,6 @@ def cmd_report(args) -> int:
     target = args.reports / (args.name or kind)
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
-    if args.crossover is not None:
-        a.check_writable(args.crossover, "--crossover")
     benches = [_read_bench(path) for path in args.bench]
     if args.effects is not None and not _is_effects_record(args.effects):
         raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
@@ -268,7 +266,10 @@ def cmd_report(args) -> int:
         path_records = report_path.load(args.path) if args.path is not None else ()
     except ValueError as error:
         raise a.UsageError(str(error)) from None
-    code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed, path_records)  # before the animation and the sweep
+    crossover_dir = args.crossover or sweep_dir.parent / ("crossover-quick" if args.quick else "crossover")
+    a.check_writable(crossover_dir, "--crossover")
+    # before the animation and the sweep
+    code_versions.check_inputs(sweep_dir, benches, args.effects, args.mixed, path_records, crossover_dir)
     a.need_gl()
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch, _executor(args.scheduler) as executor:
@@ -278,8 +279,7 @@ def cmd_report(args) -> int:
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
                                path_dir=args.path,
                                mixed=args.mixed, executor=executor, machine_dirs=args.machines, kind=kind,
-                               crossover_dir=args.crossover or sweep_dir.parent / ("crossover-quick" if args.quick
-                                                                                   else "crossover"))
+                               crossover_dir=crossover_dir)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

@@ -7,14 +7,17 @@ import numpy as np
 import pytest
 
 from compare.bench import crossover, rules
+from compare.bench.crossover import TECHNIQUES
 from compare.stats import FASTER, SLOWER
 
 SIZE = [600, 600]
 
 
 def run_record(method, n, first, later, label="cold", size=SIZE, process=0, spread=0.02, eps=None):
-    """A camera-path run as camera_path.run_path records it: an open of 0, then a first call and later calls."""
-    wobble = 1 + spread * np.linspace(-1, 1, 5)[process % 5]
+    """A camera-path run as camera_path.run_path records it (round ``process``): an open of 0, then a first call and
+    later calls, all scaled by one log-normal factor of sd ``spread``, drawn for this run alone."""
+    seed = [TECHNIQUES.index(method), n, process, label == "warm"]
+    wobble = float(np.exp(spread * np.random.default_rng(seed).standard_normal()))
     calls = [first * wobble] + [later * wobble] * 5
     return {"ok": True, "round": process, "renderer": f"{method}-kept", "open_s": 0.0,
             "spec": {"group": crossover.GROUP, "method": method, "n": n, "size": list(size), "label": label,
@@ -22,7 +25,7 @@ def run_record(method, n, first, later, label="cold", size=SIZE, process=0, spre
             "frames": {"call_s": calls, "setup_s": [first * 0.9 * wobble] + [0.0] * 5}}
 
 
-def scenario(raster=None, processes=5, spread=0.02):
+def scenario(raster=None, processes=rules.CROSSOVER["processes"], spread=0.02):
     """Levels 0-10: march 0.5 s to set up, 20 ms a frame; trace 50 ms and 10 ms; raster 10 ms and 10 ms x 2^(n - 6)."""
     raster = raster or {}
     records = []
@@ -73,8 +76,10 @@ def test_the_map_names_the_technique_decided_fastest_in_each_cell():
     tie = decision["cells"][(6, 1000)]
     assert tie["fastest"] is None and tie["why"] == crossover.WITHIN_MARGIN
     assert crossover.fastest_words(decision, 1) == "raster fastest at every level measured, n = 0-10"
-    assert crossover.fastest_words(decision, 1000) == ("raster fastest at n = 0-4; not decided (within the margin) "
-                                                      "at n = 6; trace fastest at n = 8-10")
+    assert tie["contenders"] == ["raster", "trace"]
+    assert crossover.fastest_words(decision, 1000) == (
+        f"raster fastest at n = 0-4; {' or '.join(tie['contenders'])} (not decided between them: within the margin) "
+        f"at n = 6; trace fastest at n = 8-10")
 
 
 def test_noise_is_said_as_too_noisy_never_as_a_lead():
@@ -141,11 +146,14 @@ def test_the_sentence_check_fails_when_a_sentence_and_its_map_disagree():
 def test_the_answer_box_says_who_is_fastest_cold_still_and_warm_animated():
     cold = scenario()
     warm = [{**r, "spec": {**r["spec"], "label": "warm"}} for r in scenario()]
-    lines = crossover.answer(crossover.maps(crossover.summarise(cold + warm)))
+    maps = crossover.maps(crossover.summarise(cold + warm))
+    lines = crossover.answer(maps)
+    tie = next(d for d in maps if d["label"] == "warm")["cells"][(6, 100)]["contenders"]
     assert lines == ["A still frame, caches cold (a first run), 600x600: raster fastest at every level measured, "
                      "n = 0-10.",
                      "An animation of 100 frames, caches warm (any later run), 600x600: raster fastest at n = 0-4; "
-                     "not decided (within the margin) at n = 6; trace fastest at n = 8-10."]
+                     f"{' or '.join(tie)} (not decided between them: within the margin) at n = 6; trace fastest at "
+                     "n = 8-10."]
 
 
 @pytest.mark.gl

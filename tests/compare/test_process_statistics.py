@@ -125,3 +125,37 @@ def test_a_lead_inside_the_margin_is_never_called_faster_one_beyond_it_is():
     assert np.mean(inside <= 0.05) <= 0.05 + SLACK  # 5% faster, tightly measured: still not a finding
     beyond = stats.two_samples(0.75 * base, other, margin=0.10)
     assert np.mean(beyond["p_difference"] <= 0.05) > 0.95 and np.all(beyond["ratio"] < 1)
+
+
+def test_pairing_by_round_cancels_a_drift_both_cases_share():
+    """Two cases measured once per round, the machine 40% slower in one round for both: the paired test on the
+    rounds' ratios sees the 1.5x lead through the drift; a lead inside the margin stays undecided; and a 1.5x lead
+    that is pure noise (independent 30% scatter) is rarely called at all."""
+    rng = np.random.default_rng(7)
+    drift = np.ones(10)
+    drift[4] = 1.4
+    faster, slower, inside, noise = [], [], [], []
+    for _ in range(400):
+        b = 0.1 * drift * np.exp(0.03 * rng.standard_normal(10))
+        a = b / 1.5 * np.exp(0.03 * rng.standard_normal(10))
+        found = stats.paired_difference(a, b, margin=0.10)
+        faster.append(found["p_difference"] <= 0.05 and found["ratio"] < 1)
+        slower.append(stats.paired_difference(b, a, margin=0.10)["ratio"] > 1)
+        inside.append(stats.paired_difference(0.95 * b * np.exp(0.01 * rng.standard_normal(10)), b,
+                                              margin=0.10)["p_difference"] <= 0.05)
+        noise.append(stats.paired_difference(np.exp(0.3 * rng.standard_normal(10)),
+                                             np.exp(0.3 * rng.standard_normal(10)), margin=0.10)["p_difference"] <= 0.05)
+    assert np.mean(faster) > 0.99 and all(slower)
+    assert np.mean(inside) <= 0.05 + SLACK
+    assert np.mean(noise) <= 0.05 + SLACK
+    # Unpaired, the same drift widens the interval: the paired one is the tighter.
+    b = 0.1 * drift * np.exp(0.03 * rng.standard_normal(10))
+    a = b / 1.5 * np.exp(0.03 * rng.standard_normal(10))
+    paired = stats.paired_difference(a, b, margin=0.10)["ratio_ci"]
+    unpaired = stats.two_samples(a, b, margin=0.10)["ratio_ci"]
+    assert paired[1] / paired[0] < unpaired[1] / unpaired[0]
+
+
+def test_pairs_that_do_not_vary_or_are_too_few_decide_nothing():
+    assert stats.paired_difference([1.0, 2.0], [2.0, 4.0], margin=0.1)["p_difference"] == 1.0  # ratios all 0.5
+    assert stats.paired_difference([1.0], [2.0], margin=0.1)["p_difference"] == 1.0
