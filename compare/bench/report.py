@@ -210,11 +210,11 @@ def cost_section(doc, records, out_dir) -> None:
           "(mesh methods) or per level (march), weighted so each level's relative error counts alike, drawn only "
           f"where {rules.FIT_MIN_LEVELS} levels carry them and the highest is held out to check them. Look at "
           "where the mesh methods' render curves bend upward from their fixed floor, and at march's slope.")
-    rows = []
+    rows, unfitted = [], []
     for method, keys in costs.fits(records).items():
         for key, f in keys.items():
             if not f["residuals"]:
-                rows.append([method, key, "-", f"not fitted: {f['reason']}", "-", "-", "-"])
+                unfitted.append(f"{method} {key}: {f['reason']}")
                 continue
             worst = max(f["residuals"], key=lambda r: abs(r["rel"]))
             held = f["held_out"]
@@ -222,7 +222,11 @@ def cost_section(doc, records, out_dir) -> None:
                          f"{100 * worst['rel']:+.0f}% at n = {worst['n']}",
                          f"n = {held['n']}: measured {ms(held['measured_s'])}, predicted {ms(held['predicted_s'])} "
                          f"({100 * held['rel']:+.0f}%)"])
-    doc.table(["method", "time", "fixed", "rate", "R^2", "largest residual", "held-out level"], rows)
+    if rows:
+        doc.table(["method", "time", "fixed", "rate", "R^2", "largest residual", "held-out level"], rows)
+    if unfitted:
+        doc.p("Not fitted (the crossover grid above measures the levels; `--grid full` fits them): "
+              + "; ".join(unfitted) + ".")
     plots.plot_total(records, out_dir / "total.png")
     doc.img("total.png", "total time against n with the crossovers")
     decided = verdicts.of(records)
@@ -232,7 +236,7 @@ def cost_section(doc, records, out_dir) -> None:
           + " On render alone: " + "; ".join(costs.sentence(costs.crossover(records, m, "render_s", decisions=decided),
                                                             m) for m in costs.OUR_MESH_METHODS) + ".")
     by_size = costs.crossover_by_size(records, decisions=decided)
-    if by_size:
+    if len(by_size) > 1:
         doc.h("Crossover by image size", 3)
         doc.table(["size", "pixels", *(f"march against {m} (total), by n: verdict, march/{m} [95%]"
                                        for m in costs.OUR_MESH_METHODS)],

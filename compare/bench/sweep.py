@@ -128,11 +128,12 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
 # effects benchmark, the report) takes about 15 minutes on 2 cores. The crossover grid measures every technique
 # through the levels where the leads change, cold and warm; this sweep keeps the one-shot cases the claims, the
 # peers and the memory table read. March's cases cost the most: each of its renders a process compiles its shader.
-DEFAULT_LEVELS, DEFAULT_PARETO_N = (0, 8), 8
+# n = 8 and 10: the mesh's cost per level measured between its last two levels (the march-cost claim's yardstick).
+DEFAULT_LEVELS, DEFAULT_PARETO_N = (0, 8, 10), 8
 DEFAULT_MARCH_SETTINGS = ({"shape": "exact"},)
 # pyrender single-sampled, as ours draws (its default 4x MSAA is the full grid's row of its own).
 DEFAULT_PEERS = (("peer-trimesh", {}), ("peer-pyrender", {"multisample": False}))
-DEFAULT_LEAVES_OUT = ("the one-shot cost group's levels but n = 0 and 8 (the crossover grid measures n = 0-10 and "
+DEFAULT_LEAVES_OUT = ("the one-shot cost group's levels but n = 0, 8 and 10 (the crossover grid measures n = 0-10 and "
                       "march to 20, kept renderers cold and warm), march past 12 at the default eps (the full grid "
                       "goes to 24), every march setting but shape=exact, raster's settings, the other image sizes "
                       "(the crossover grid draws 1200x1200 at n = 6-10), and every peer but trimesh and pyrender "
