@@ -217,9 +217,14 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 
 
 def _git(root: Path, *command) -> str | None:
-    """``git -C root command``'s output, or None where there is no git or no repository."""
+    """``git -C root command``'s output, or None where there is no git or no repository.
+
+    GIT_OPTIONAL_LOCKS=0: ``git status`` would otherwise take the index lock to refresh the index, and a case
+    killed meanwhile (a sweep's SIGKILL, a timeout) would leave ``.git/index.lock`` behind in the user's checkout,
+    refusing every later commit there."""
     try:
-        done = subprocess.run(["git", "-C", str(root), *command], capture_output=True, text=True, timeout=60)
+        done = subprocess.run(["git", "-C", str(root), *command], capture_output=True, text=True, timeout=60,
+                              env={**os.environ, "GIT_OPTIONAL_LOCKS": "0"})
     except (OSError, subprocess.TimeoutExpired):
         return None
     return done.stdout if done.returncode == 0 else None

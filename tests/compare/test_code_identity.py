@@ -56,3 +56,20 @@ def test_without_git_the_sources_still_say_which_code(tmp_path):
 def test_records_carry_the_code_through_machine():
     assert io.code_of({"machine": io.machine()}) == io.code_identity()
     assert io.code_of({"code": {"sources_sha256": "ab"}, "machine": {}}) == {"sources_sha256": "ab"}
+
+
+def test_git_is_asked_to_take_no_optional_lock(repository, monkeypatch):
+    """A case killed while `git status` refreshed the index left .git/index.lock behind in the checkout; git is
+    run with GIT_OPTIONAL_LOCKS=0, so status never takes it."""
+    seen = []
+    run = subprocess.run
+
+    def spy(command, **kwargs):
+        seen.append(kwargs.get("env") or {})
+        return run(command, **kwargs)
+
+    monkeypatch.setattr(io.subprocess, "run", spy)
+    (repository / "renderers" / "draw.py").touch()  # a stat change: the index would be refreshed
+    assert io.code_identity(repository)["dirty"] is False
+    assert seen and all(env.get("GIT_OPTIONAL_LOCKS") == "0" for env in seen)
+    assert not (repository / ".git" / "index.lock").exists()
