@@ -80,7 +80,8 @@ def section(doc, records, out_dir, agreement: str | None = None) -> list[dict]:
           f"every compile paid (a first run); **warm**: the caches a one-frame priming run filled (any later run). "
           f"A path of F frames costs, in each process, the open, the first frame's whole call (colour included) "
           f"and F - 1 later calls at that process's median later call: measured parts, nothing fitted or "
-          f"extrapolated. March draws each level at the error budget's eps (status mismatch <= "
+          f"extrapolated. March draws each level at the error budget's eps where its tuning reached it "
+          f"({_reached_words(summaries, decisions)}; status mismatch <= "
           f"{rules.BUDGET_MISMATCH_PCT}% of sampled pixels, depth p99 <= {rules.BUDGET_DEPTH_REL_P99} against the "
           f"exact reference). A cell's technique is **faster** than another when a t-test on the rounds' log ratios "
           f"of totals (every round runs every case once, so the two are paired by round, which cancels the "
@@ -102,11 +103,31 @@ def detail_section(doc, records, decisions) -> None:
     doc.table(["technique", "n", "size", "caches", "eps", "setup", "first frame (open + call)", "later frame",
                *[f"F = {F}" for F in crossover.FRAMES], "processes (under load)"],
               [_row(s) for s in sorted(summaries, key=lambda s: (s["size"][0], s["label"], s["method"], s["n"]))])
+    short = [s for s in summaries if s["method"] == "march" and s["label"] == "cold"
+             and (s["match"] or {}).get("reached") is False]
+    if short:
+        doc.p("Not within the error budget: march at " + ", ".join(
+            f"n = {s['n']} ({s['size'][0]}x{s['size'][1]}, eps {s['eps']:.3g})" for s in short)
+            + ": the eps tuning's bracket (64x below the default eps) ended before the budget was met, so these "
+              "levels are drawn coarser than the others; their eps cells say so.")
     only = sorted({n for d in decisions for n in d["march_only"]})
     if only:
         doc.p(f"March alone at n = {', '.join(map(str, only))}: the mesh methods' 4 x 4^n triangles (at n = 12, "
               f"67 million) outgrow the main command's time and memory, so no pair is compared there; the table "
               f"gives march's cost, which grows with the folds, not the triangles.")
+
+
+def _reached_words(summaries, decisions) -> str:
+    """Where march's eps tuning met the error budget: 'every level of the maps; not at n = 16 (600x600), ...'."""
+    missed = sorted({(s["n"], tuple(s["size"])) for s in summaries
+                     if s["method"] == "march" and (s["match"] or {}).get("reached") is False})
+    in_maps = [(n, size) for n, size in missed
+               if any(n in d["levels"] and tuple(d["size"]) == size for d in decisions)]
+    said = "every level of the maps" if not in_maps else "not at " + ", ".join(
+        f"n = {n} ({w}x{h}) of the maps" for n, (w, h) in in_maps)
+    rest = [(n, size) for n, size in missed if (n, size) not in in_maps]
+    return said + ("" if not rest else "; not at " + ", ".join(f"n = {n} ({w}x{h})" for n, (w, h) in rest)
+                   + ", march-only levels")
 
 
 def _cell(v) -> str:
@@ -120,5 +141,6 @@ def _cell(v) -> str:
 
 def _row(s) -> list:
     return [s["method"], s["n"], f"{s['size'][0]}x{s['size'][1]}", s["label"],
-            "-" if s["eps"] is None else f"{s['eps']:.3g}", _cell(s["setup"]), _cell(s["first"]), _cell(s["later"]),
+            "-" if s["eps"] is None else f"{s['eps']:.3g}" + (
+                " (budget not reached)" if (s["match"] or {}).get("reached") is False else ""), _cell(s["setup"]), _cell(s["first"]), _cell(s["later"]),
             *[_cell(s["total"][F]) for F in crossover.FRAMES], f"{s['rounds']} ({s['under_load']})"]

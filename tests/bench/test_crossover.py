@@ -168,3 +168,23 @@ def test_a_run_draws_with_its_settings_and_records_them(tmp_path, gl_context):
     assert summary["eps"] == 0.05 and summary["rounds"] == 2 and set(summary["total"]) == set(crossover.FRAMES)
     bad = camera_path.run(tmp_path / "bad", [{**spec, "settings": {"eps": -1.0}}], rounds=1)
     assert not bad[0]["ok"] and "eps" in bad[0]["error"]
+
+
+def test_a_march_level_whose_tuning_missed_the_budget_is_said_so(tmp_path):
+    from compare.bench import report_crossover
+    from compare.bench.doc import Doc
+
+    records = scenario()
+    for r in records:
+        if r["spec"]["method"] == "march":
+            r["spec"]["match"] = {"reached": r["spec"]["n"] != 10}
+    records += [run_record("march", 16, 0.5, 0.03, process=k, eps=1e-4) for k in range(rules.CROSSOVER["processes"])]
+    for r in records[-rules.CROSSOVER["processes"]:]:
+        r["spec"]["match"] = {"reached": False}
+    doc = Doc()
+    decisions = report_crossover.section(doc, records, tmp_path)
+    report_crossover.detail_section(doc, records, decisions)
+    text = doc.markdown()
+    assert "not at n = 10 (600x600) of the maps; not at n = 16 (600x600), march-only levels" in text
+    assert text.count("(budget not reached)") == 2  # n = 10 and 16 (this scenario is cold only)
+    assert "Not within the error budget: march at n = 10" in text
