@@ -549,8 +549,7 @@ def agreement(summaries, n, size) -> str:
     parts = [f"{m} {s['status']['count']:,} ({100 * s['status']['count'] / pixels:.2g}%, depth p99 "
              f"{s['depth']['rel_p99']:.2g})" for m, s in summaries.items()]
     return (f"Do they draw the same? At n = {n}, {size[0]}x{size[1]}, the pixels whose hit or miss differs from "
-            f"the exact float64 reference's, of {pixels:,}: " + ", ".join(parts)
-            + "; march draws every level of the map at its error budget's eps.")
+            f"the exact float64 reference's, of {pixels:,}: " + ", ".join(parts))
 
 
 def findings(records, one_shot_costs: bool = True) -> list[tuple[str, str]]:

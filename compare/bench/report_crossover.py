@@ -52,9 +52,22 @@ def _patch(i, j, colour, decided):
     return Rectangle((i, j), 1, 1, facecolor="white", edgecolor=colour, hatch="///", alpha=0.6)
 
 
-def box(decisions, agreement: str | None) -> list[str]:
-    """The answer box: the cost lines (:func:`compare.bench.crossover.answer`) and whether they draw the same."""
-    return crossover.answer(decisions) + ([agreement] if agreement else [])
+def box(decisions, summaries, agreement: str | None) -> list[str]:
+    """The answer box: the cost lines (:func:`compare.bench.crossover.answer`) and whether they draw the same, with
+    where march's eps met the error budget in the maps (from the tuning's own reached flags)."""
+    if not agreement:
+        return crossover.answer(decisions)
+    missed = [(n, size) for n, size in unreached(summaries)
+              if any(n in d["levels"] and tuple(d["size"]) == size for d in decisions)]
+    budget = ("march draws every level of the map at its error budget's eps" if not missed else
+              "march's eps missed its error budget at " + ", ".join(f"n = {n} ({w}x{h})" for n, (w, h) in missed))
+    return crossover.answer(decisions) + [f"{agreement}; {budget}."]
+
+
+def unreached(summaries) -> list[tuple]:
+    """``(n, size)`` of each march level whose eps tuning ended before the error budget was met."""
+    return sorted({(s["n"], tuple(s["size"])) for s in summaries
+                   if s["method"] == "march" and (s["match"] or {}).get("reached") is False})
 
 
 def section(doc, records, out_dir, agreement: str | None = None) -> list[dict]:
@@ -68,7 +81,7 @@ def section(doc, records, out_dir, agreement: str | None = None) -> list[dict]:
             f"{r['spec']['method']} n={r['spec']['n']}: {r.get('error')}" for r in records[:5] if not r.get("ok")))
         return decisions
     doc.p("**The answer** (generated from the tables below):")
-    doc.bullets(box(decisions, agreement))
+    doc.bullets(box(decisions, summaries, agreement))
     plot_map(decisions, out_dir / MAP)
     doc.img(MAP, "decision map: the technique decided fastest for F frames at level n, by image size and cache state")
     rounds, orbit = decisions[0]["rounds"], next(r["spec"]["frames"] for r in records if r.get("ok"))
@@ -119,8 +132,7 @@ def detail_section(doc, records, decisions) -> None:
 
 def _reached_words(summaries, decisions) -> str:
     """Where march's eps tuning met the error budget: 'every level of the maps; not at n = 16 (600x600), ...'."""
-    missed = sorted({(s["n"], tuple(s["size"])) for s in summaries
-                     if s["method"] == "march" and (s["match"] or {}).get("reached") is False})
+    missed = unreached(summaries)
     in_maps = [(n, size) for n, size in missed
                if any(n in d["levels"] and tuple(d["size"]) == size for d in decisions)]
     said = "every level of the maps" if not in_maps else "not at " + ", ".join(

@@ -182,9 +182,10 @@ def test_a_march_level_whose_tuning_missed_the_budget_is_said_so(tmp_path):
     for r in records[-rules.CROSSOVER["processes"]:]:
         r["spec"]["match"] = {"reached": False}
     doc = Doc()
-    decisions = report_crossover.section(doc, records, tmp_path)
+    decisions = report_crossover.section(doc, records, tmp_path, agreement="Do they draw the same? ...")
     report_crossover.detail_section(doc, records, decisions)
     text = doc.markdown()
     assert "not at n = 10 (600x600) of the maps; not at n = 16 (600x600), march-only levels" in text
     assert text.count("(budget not reached)") == 2  # n = 10 and 16 (this scenario is cold only)
     assert "Not within the error budget: march at n = 10" in text
+    assert "- Do they draw the same? ...; march's eps missed its error budget at n = 10 (600x600)." in text
