@@ -155,20 +155,22 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None, mixed: 
     def key(spec):  # the resume key of a spec: its case id under this code, or with mixed the spec alone
         return sweeps.spec_id(spec) if mixed else sweeps.case_id(spec, now)
 
+    def held(record):  # the same key, read off a record (a priming record's spec is its one-frame prime)
+        return sweeps.spec_id(record["spec"]) if mixed else record["case_id"]
+
     records = [r for r in sweeps.load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
-    primed = {sweeps.spec_id(r["spec"]) if mixed else r["case_id"] for r in records if r.get("priming")}
-    newest = {}
-    for r in (r for r in records if not r.get("priming")):
-        newest[(sweeps.spec_id(r["spec"]) if mixed else r["case_id"], r.get("round", 0))] = r
+    primed = {held(r) for r in records if r.get("priming")}
+    newest = {(held(r), r.get("round", 0)): r for r in records if not r.get("priming")}
     records = list(newest.values())
     todo = [(spec, r) for spec, r in sweeps.schedule(specs, rounds) if (key(spec), r) not in newest]
     for k, (spec, r) in enumerate(todo, 1):
         prime = {**spec, "frames": 1}
-        if spec["label"] == "warm" and (sweeps.spec_id(prime) if mixed else key(spec)) not in primed:
+        prime_key = sweeps.spec_id(prime) if mixed else key(spec)
+        if spec["label"] == "warm" and prime_key not in primed:
             result = run_one(prime, cache_dir)
             record = {"case_id": sweeps.case_id(spec, now), "priming": True, "spec": prime, "code": now, **result}
             sweeps.append_record(out_dir / RESULTS, record)
-            primed.add(sweeps.spec_id(prime) if mixed else record["case_id"])
+            primed.add(prime_key)
         if progress:
             progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
         record = sweeps.observed(lambda: {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec,

@@ -30,8 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..stats import FASTER, NOT_DECIDED, SLOWER, center_interval, holm, paired_difference
+from ..stats import FASTER, NOT_DECIDED, SLOWER, holm, paired_difference
 from . import camera_path, error_budget, rules
+from . import sweep as sweeps
+from .path_summary import interval
 
 TECHNIQUES = ("raster", "trace", "march")
 PAIRS = (("march", "raster"), ("march", "trace"), ("raster", "trace"))
@@ -78,8 +80,8 @@ def run(out_dir, quick: bool = False, progress=None, mixed: bool = False) -> lis
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = error_budget.resolve(grid(quick), out_dir, progress=progress)
     records = camera_path.run(out_dir, specs, design(quick)["processes"], progress=progress, mixed=mixed)
-    wanted = {camera_path.sweeps.spec_id(spec) for spec in specs}  # a folder may hold runs of an older grid
-    return [r for r in records if camera_path.sweeps.spec_id(r["spec"]) in wanted]
+    wanted = {sweeps.spec_id(spec) for spec in specs}  # a folder may hold runs of an older grid
+    return [r for r in records if sweeps.spec_id(r["spec"]) in wanted]
 
 
 def path_total(record: dict, frames: int) -> float:
@@ -87,11 +89,6 @@ def path_total(record: dict, frames: int) -> float:
     calls = record["frames"]["call_s"]
     later = float(np.median(calls[1:])) if len(calls) > 1 else math.nan
     return record["open_s"] + calls[0] + (frames - 1) * later if frames > 1 else record["open_s"] + calls[0]
-
-
-def _interval(values) -> dict:
-    found = center_interval([[v] for v in values], rules.LEVEL)
-    return {"center": found["center"], "ci95": found["ci"], "values": [float(v) for v in values]}
 
 
 def summarise(records) -> list[dict]:
@@ -109,10 +106,10 @@ def summarise(records) -> list[dict]:
             "round_ids": [r.get("round", 0) for r in runs],
             "renderer": runs[0]["renderer"], "eps": runs[0]["spec"]["settings"].get("eps"),
             "match": runs[0]["spec"].get("match"),
-            "setup": _interval([r["open_s"] + r["frames"]["setup_s"][0] for r in runs]),
-            "first": _interval([path_total(r, 1) for r in runs]),
-            "later": _interval([float(np.median(r["frames"]["call_s"][1:])) for r in runs]),
-            "total": {F: _interval([path_total(r, F) for r in runs]) for F in FRAMES},
+            "setup": interval([r["open_s"] + r["frames"]["setup_s"][0] for r in runs]),
+            "first": interval([path_total(r, 1) for r in runs]),
+            "later": interval([float(np.median(r["frames"]["call_s"][1:])) for r in runs]),
+            "total": {F: interval([path_total(r, F) for r in runs]) for F in FRAMES},
             "under_load": sum(bool((r.get("machine_state") or {}).get("under_load")) for r in runs),
         })
     return out
@@ -132,7 +129,8 @@ def maps(summaries) -> list[dict]:
 def decide(summaries, size, label) -> dict:
     """The decision map of one size and cache state (see the module docstring): ``levels`` (those at least two
     techniques drew), ``cells[(n, F)]`` with ``fastest`` (or None), ``leader`` (lowest centre), ``why`` and the
-    pair ``tests``, each with its ratio a / b, interval, Holm p and ``verdict``."""
+    pair ``tests``, each with its ratio a / b, interval, Holm p and ``verdict``; ``cases``, the summaries it was
+    read from, and ``enough``, whether they ran in the design's processes."""
     here = [s for s in summaries if s["size"] == list(size) and s["label"] == label]
     levels = sorted({s["n"] for s in here if sum(1 for t in here if t["n"] == s["n"]) >= 2})
     tests = []
@@ -171,6 +169,7 @@ def decide(summaries, size, label) -> dict:
             cells[(n, F)] = {"fastest": fastest, "leader": leader, "contenders": contenders, "why": why,
                              "tests": mine, "centre": centre, "drawn": drawn}
     return {"size": list(size), "label": label, "levels": levels, "frames": FRAMES, "cells": cells, "tests": tests,
+            "cases": here, "enough": enough,
             "rounds": rounds, "march_only": sorted({s["n"] for s in here} - set(levels))}
 
 
@@ -184,7 +183,7 @@ def _verdict_of(tests, x, y) -> str:
     return NOT_DECIDED
 
 
-def _runs(cells, levels, key):
+def _runs(levels, key):
     """Consecutive columns of ``levels`` with the same ``key(cell)``: [(value, first n, last n), ...]."""
     out = []
     for n in levels:
@@ -216,7 +215,7 @@ def fastest_words(decision: dict, F: int) -> str:
         return cell_words(decision["cells"][(n, F)])
 
     parts = []
-    for value, lo, hi in _runs(decision["cells"], levels, word):
+    for value, lo, hi in _runs(levels, word):
         span = f"n = {lo}" if lo == hi else f"n = {lo}-{hi}"
         parts.append(f"{value} at {span}")
     whole = len(parts) == 1 and " fastest at " in parts[0]
@@ -233,7 +232,7 @@ def pair_sentence(decision: dict, a: str, b: str) -> str:
         groups.setdefault(verdicts, []).append(F)
     parts = []
     for verdicts, frames in groups.items():
-        runs = _runs(None, list(range(len(levels))), lambda k: verdicts[k])
+        runs = _runs(list(range(len(levels))), lambda k: verdicts[k])
         said = []
         for value, lo, hi in runs:
             span = levels[lo] if lo == hi else f"{levels[lo]}-{levels[hi]}"
@@ -263,7 +262,7 @@ def _test(decision, a, b, n, F) -> dict:
 def _pair_verdict(decision, a, b, n, F) -> str:
     t = _test(decision, a, b, n, F)
     if t["verdict"] == NOT_DECIDED:
-        return f"{NOT_DECIDED} ({TOO_NOISY if decision['rounds'] >= RULES['processes'] else TOO_FEW})"
+        return f"{NOT_DECIDED} ({TOO_NOISY if decision['enough'] else TOO_FEW})"
     if t["verdict"] == SAME:
         return f"{NOT_DECIDED} ({WITHIN_MARGIN})"
     return t["verdict"]

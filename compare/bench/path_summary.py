@@ -48,7 +48,7 @@ def _rate(values) -> float:
     return len(values) / float(np.sum(values)) if len(values) and np.sum(values) > 0 else math.nan
 
 
-def _interval(per_round) -> dict:
+def interval(per_round) -> dict:
     """The rounds' values (one a fresh process): their geometric mean and its t 95% interval over the rounds."""
     found = center_interval([[v] for v in per_round], rules.LEVEL)
     return {"center": found["center"], "ci95": found["ci"], "rounds": len(per_round),
@@ -56,8 +56,8 @@ def _interval(per_round) -> dict:
 
 
 def _fps(groups) -> dict:
-    """Each round's frames over the sum of their seconds, pooled as :func:`_interval` (frames counted)."""
-    return {**_interval([_rate(g) for g in groups if len(g)]), "frames": sum(len(g) for g in groups)}
+    """Each round's frames over the sum of their seconds, pooled as :func:`interval` (frames counted)."""
+    return {**interval([_rate(g) for g in groups if len(g)]), "frames": sum(len(g) for g in groups)}
 
 
 def summarise(records) -> list[dict]:
@@ -75,11 +75,11 @@ def summarise(records) -> list[dict]:
         summary = {
             "method": method, "n": n, "size": list(size), "label": label, "rounds": len(runs),
             "renderer": runs[0]["renderer"], "threads": runs[0].get("threads"),
-            "setup": _interval([r["open_s"] + r["frames"]["setup_s"][0] for r in runs]),
-            "still": _interval([r["open_s"] + r["frames"]["call_s"][0] for r in runs]),
-            "total": {F: _interval([r["open_s"] + sum(r["frames"]["call_s"][:F]) for r in runs])
+            "setup": interval([r["open_s"] + r["frames"]["setup_s"][0] for r in runs]),
+            "still": interval([r["open_s"] + r["frames"]["call_s"][0] for r in runs]),
+            "total": {F: interval([r["open_s"] + sum(r["frames"]["call_s"][:F]) for r in runs])
                       for F in FRAMES if F <= reached},
-            "later_call": _interval([float(np.median(g)) for g in later_call if g]) if reached > 1 else None,
+            "later_call": interval([float(np.median(g)) for g in later_call if g]) if reached > 1 else None,
             "fps_call": _fps(later_call) if reached > 1 else None,
             "fps_span": _fps(later_span) if reached > 1 else None,
             "later_setups": int(sum(sum(r["frames"]["setup_ran"][1:]) for r in runs)),

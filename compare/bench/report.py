@@ -627,7 +627,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
                 + machines.findings(groups) + report_effects.findings(effects_record))
     header(doc, records, machine, quick, held, kind)
     if decisions:
-        report_crossover.detail_section(doc, crossover_records, decisions)
+        report_crossover.detail_section(doc, decisions)
     doc.h("The three techniques side by side")
     doc.img("images.png", "raster, trace, march and exact; status differences; march step heatmap")
     doc.p(f"Level {show_n} at {show_size[0]}x{show_size[1]}, from the picture view (`scenes.view_camera`, "
@@ -692,13 +692,13 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     records = sweeps.sweep(sweep_dir, sweeps.selected(quick, kind=kind), progress=progress,
                            rounds=sweeps.QUICK_ROUNDS if quick else sweeps.ROUNDS, mixed=mixed, executor=executor)
     records = records + [run for folder in machine_dirs for run in machines.load_folder(folder)]
+    say = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
     crossover_records = None
     if crossover_dir is not None:
-        if progress:
-            print(f"the crossover grid: every technique through the levels where the leads change, cold and warm "
-                  f"({crossover.design(quick)['processes']} processes a run) ...", file=sys.stderr)
-        crossover_records = crossover.run(crossover_dir, quick, progress=(
-            lambda line: print(line, file=sys.stderr, flush=True)) if progress else None, mixed=mixed)
+        if say:
+            say(f"the crossover grid: every technique through the levels where the leads change, cold and warm "
+                f"({crossover.design(quick)['processes']} processes a run) ...")
+        crossover_records = crossover.run(crossover_dir, quick, progress=say, mixed=mixed)
     machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -708,7 +708,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
         build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records, kind,
-              crossover_records, progress=(lambda line: print(line, file=sys.stderr, flush=True)) if progress else None)
+              crossover_records, progress=say)
         if target.exists():
             shutil.rmtree(target)
         scratch.rename(target)

@@ -105,9 +105,9 @@ def section(doc, records, out_dir, agreement: str | None = None) -> list[dict]:
     return decisions
 
 
-def detail_section(doc, records, decisions) -> None:
-    """The crossovers pair by pair and every case's parts: what the answer and its map were read from."""
-    summaries = crossover.summarise(records)
+def detail_section(doc, decisions) -> None:
+    """The crossovers pair by pair and every case's parts: what the answer and its maps were read from."""
+    summaries = [s for d in decisions for s in d["cases"]]
     doc.h(DETAIL)
     doc.p("Each pair of techniques at every level both drew, F by F (values of F with the same verdicts said once); "
           "the ratio of path totals a / b at each level for the first F named.")
@@ -116,11 +116,11 @@ def detail_section(doc, records, decisions) -> None:
     doc.table(["technique", "n", "size", "caches", "eps", "setup", "first frame (open + call)", "later frame",
                *[f"F = {F}" for F in crossover.FRAMES], "processes (under load)"],
               [_row(s) for s in sorted(summaries, key=lambda s: (s["size"][0], s["label"], s["method"], s["n"]))])
-    short = [s for s in summaries if s["method"] == "march" and s["label"] == "cold"
-             and (s["match"] or {}).get("reached") is False]
+    short = unreached(summaries)
     if short:
+        eps = {(s["n"], tuple(s["size"])): s["eps"] for s in summaries if s["method"] == "march"}
         doc.p("Not within the error budget: march at " + ", ".join(
-            f"n = {s['n']} ({s['size'][0]}x{s['size'][1]}, eps {s['eps']:.3g})" for s in short)
+            f"n = {n} ({w}x{h}, eps {eps[(n, (w, h))]:.3g})" for n, (w, h) in short)
             + ": the eps tuning's bracket (64x below the default eps) ended before the budget was met, so these "
               "levels are drawn coarser than the others; their eps cells say so.")
     only = sorted({n for d in decisions for n in d["march_only"]})
@@ -152,7 +152,8 @@ def _cell(v) -> str:
 
 
 def _row(s) -> list:
-    return [s["method"], s["n"], f"{s['size'][0]}x{s['size'][1]}", s["label"],
-            "-" if s["eps"] is None else f"{s['eps']:.3g}" + (
-                " (budget not reached)" if (s["match"] or {}).get("reached") is False else ""), _cell(s["setup"]), _cell(s["first"]), _cell(s["later"]),
-            *[_cell(s["total"][F]) for F in crossover.FRAMES], f"{s['rounds']} ({s['under_load']})"]
+    eps = "-" if s["eps"] is None else f"{s['eps']:.3g}" + (
+        " (budget not reached)" if (s["match"] or {}).get("reached") is False else "")
+    return [s["method"], s["n"], f"{s['size'][0]}x{s['size'][1]}", s["label"], eps, _cell(s["setup"]),
+            _cell(s["first"]), _cell(s["later"]), *[_cell(s["total"][F]) for F in crossover.FRAMES],
+            f"{s['rounds']} ({s['under_load']})"]

@@ -183,7 +183,7 @@ def test_a_march_level_whose_tuning_missed_the_budget_is_said_so(tmp_path):
         r["spec"]["match"] = {"reached": False}
     doc = Doc()
     decisions = report_crossover.section(doc, records, tmp_path, agreement="Do they draw the same? ...")
-    report_crossover.detail_section(doc, records, decisions)
+    report_crossover.detail_section(doc, decisions)
     text = doc.markdown()
     assert "not at n = 10 (600x600) of the maps; not at n = 16 (600x600), march-only levels" in text
     assert text.count("(budget not reached)") == 2  # n = 10 and 16 (this scenario is cold only)
