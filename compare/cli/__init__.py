@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 
+from ..inputs import crop
 from . import args as a
 from . import bench, check, demo, render
 
@@ -36,7 +37,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
         return handlers[args.command](args)
     except (a.UsageError, ValueError, MeshTooLarge, GLUnavailable, PeerUnavailable) as error:
-        print(f"error: {str(error).splitlines()[0] if str(error) else type(error).__name__}", file=sys.stderr)
+        print(f"error: {crop(error) or type(error).__name__}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted; nothing was written", file=sys.stderr)

@@ -1,0 +1,194 @@
+"""The one guarded door for every file and request body the toolkit reads.
+
+A file is read only when it is a regular file (a named pipe would block, a
+device never ends, a folder cannot be read) within a size cap read from the
+file system first; JSON is parsed only within a nesting bound (scanned before
+the parser recurses), with no duplicate keys, no NaN or Infinity, integers of
+at most :data:`MAX_INT_DIGITS` digits and floats that stay finite. Every
+refusal is an :class:`InputError` (a ValueError) of one line naming the file,
+the line or key, and what to pass instead.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import stat
+from pathlib import Path
+
+import numpy as np
+
+MAX_JSON_BYTES = 64 << 20       # a bench, effects, path or spec file is kilobytes; a browser sweep a few MB
+MAX_JSONL_BYTES = 512 << 20     # a sweep's results: a few kB a record, tens of thousands of records
+MAX_BODY_BYTES = 1 << 20        # a request body to the demo server
+MAX_DEPTH = 64                  # our records nest at most 8 deep
+MAX_INT_DIGITS = 40             # the widest integer a record holds is a byte count or a seed
+_OPEN = np.zeros(256, np.int8)
+_OPEN[[ord("["), ord("{")]] = 1
+_OPEN[[ord("]"), ord("}")]] = -1
+
+
+class InputError(ValueError):
+    """A file or body that is not what it should be: one line naming it and the fix."""
+
+
+def crop(text: str, limit: int = 300) -> str:
+    """The first line of ``text``, cut to ``limit`` characters (an error line fits a screen)."""
+    line = str(text).splitlines()[0] if str(text) else ""
+    return line if len(line) <= limit else line[: limit - 20] + f"... ({len(line):,} characters)"
+
+
+def _kind(mode: int) -> str:
+    return ("a folder" if stat.S_ISDIR(mode) else "a named pipe" if stat.S_ISFIFO(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "not a regular file")
+
+
+def regular_file(path, what: str, limit: int, fix: str) -> int:
+    """The size of ``path`` in bytes; InputError unless it is a regular file of at most ``limit`` bytes.
+
+    ``what`` names the input (``"--specs"``), ``fix`` says what to pass instead.
+    """
+    try:
+        info = os.stat(path)
+    except OSError as error:
+        raise InputError(f"{what} {path}: cannot read it ({error.strerror}): {fix}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(f"{what} {path} is {_kind(info.st_mode)}, not a file: {fix}")
+    if info.st_size > limit:
+        raise InputError(f"{what} {path} is {info.st_size:,} bytes, past the {limit:,} such a file can be: {fix}")
+    return info.st_size
+
+
+def read_bytes(path, what: str, limit: int, fix: str) -> bytes:
+    """The bytes of a regular file within ``limit`` (see :func:`regular_file`); read at most ``limit + 1``
+    bytes, so a file that grows while read is refused too."""
+    regular_file(path, what, limit, fix)
+    try:
+        with open(path, "rb") as file:
+            data = file.read(limit + 1)
+    except OSError as error:
+        raise InputError(f"{what} {path}: cannot read it ({error.strerror}): {fix}") from None
+    if len(data) > limit:
+        raise InputError(f"{what} {path} grew past {limit:,} bytes while read: {fix}")
+    return data
+
+
+def depth(data: bytes) -> int:
+    """How deep the arrays and objects of the JSON text ``data`` nest (brackets inside strings not counted)."""
+    codes = np.frombuffer(data, np.uint8)
+    quotes = np.flatnonzero(codes == ord('"'))
+    if b"\\" in data:  # a quote opens or closes a string unless an odd run of backslashes stands before it
+        quotes = np.array([q for q in quotes.tolist() if _backslashes_before(data, q) % 2 == 0], np.int64)
+    brackets = np.flatnonzero(_OPEN[codes])
+    outside = brackets[np.searchsorted(quotes, brackets) % 2 == 0]
+    steps = _OPEN[codes[outside]].astype(np.int64)
+    return int(np.cumsum(steps, dtype=np.int64).max(initial=0))
+
+
+def _backslashes_before(data: bytes, at: int) -> int:
+    start = at
+    while start > 0 and data[start - 1] == 0x5C:
+        start -= 1
+    return at - start
+
+
+def _no_duplicates(pairs):
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise InputError(f"the key {crop(key, 60)!r} appears twice in one object: keep one")
+        out[key] = value
+    return out
+
+
+def _integer(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_INT_DIGITS:
+        raise InputError(f"an integer of {len(text.lstrip('-')):,} digits: records hold at most {MAX_INT_DIGITS}")
+    return int(text)
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise InputError(f"the number {crop(text, 40)} is past a float's range: write a finite number")
+    return value
+
+
+def _constant(name: str):
+    raise InputError(f"{name} is not a JSON number: write a finite number, or the string \"inf\"")
+
+
+def parse_json(data: bytes | str, where: str, max_depth: int = MAX_DEPTH):
+    """The value of the JSON text ``data``, or InputError naming ``where`` (a file, a file's line, a body)."""
+    raw = data.encode() if isinstance(data, str) else data
+    deepest = depth(raw)
+    if deepest > max_depth:
+        raise InputError(f"{where} nests {deepest:,} deep, past the {max_depth} a record can: pass the file "
+                         "the toolkit wrote")
+    try:
+        text = raw.decode("utf-8")
+        return json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_integer, parse_float=_finite,
+                          parse_constant=_constant)
+    except InputError as error:
+        raise InputError(f"{where}: {error}") from None
+    except UnicodeDecodeError as error:
+        raise InputError(f"{where} is not UTF-8 text (byte {error.start}): pass a JSON file") from None
+    except (ValueError, RecursionError) as error:
+        raise InputError(f"{where} is not JSON ({crop(error, 120)}): pass the file the toolkit wrote") from None
+
+
+def read_json(path, what: str, fix: str, kind: type | None = None, limit: int = MAX_JSON_BYTES):
+    """The JSON value of the file ``path`` through the guarded door; of type ``kind`` when given."""
+    value = parse_json(read_bytes(path, what, limit, fix), f"{what} {path}")
+    if kind is not None and not isinstance(value, kind):
+        raise InputError(f"{what} {path} holds a JSON {_json_type(value)}, not a JSON {_json_type(kind())}: {fix}")
+    return value
+
+
+def read_json_lines(path, what: str, fix: str, limit: int = MAX_JSONL_BYTES) -> list[tuple[int, dict]]:
+    """``[(line number, object)]`` of a JSON-lines file, every line an object; blank lines skipped.
+
+    A line that is not JSON, or not an object, is refused with its number.
+    """
+    data = read_bytes(path, what, limit, fix)
+    out = []
+    for number, line in enumerate(data.split(b"\n"), start=1):
+        if not line.strip():
+            continue
+        value = parse_json(line, f"{what} {path} line {number}")
+        if not isinstance(value, dict):
+            raise InputError(f"{what} {path} line {number} is a JSON {_json_type(value)}, not an object: {fix}")
+        out.append((number, value))
+    return out
+
+
+def _json_type(value) -> str:
+    return {dict: "object", list: "list", str: "string", bool: "true/false", int: "number",
+            float: "number", type(None): "null"}.get(type(value), type(value).__name__)
+
+
+def require(record: dict, fields: dict, where: str, fix: str) -> dict:
+    """``record`` when it holds every key of ``fields`` (``{key: type or tuple of types}``) of its type.
+
+    InputError naming the first key missing or of the wrong type.
+    """
+    if not isinstance(record, dict):
+        raise InputError(f"{where} is a JSON {_json_type(record)}, not an object: {fix}")
+    for key, kind in fields.items():
+        if key not in record:
+            raise InputError(f"{where} has no {key!r}: {fix}")
+        value = record[key]
+        if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _types(kind)):
+            names = " or ".join(_json_type(t()) for t in _types(kind))
+            raise InputError(f"{where}'s {key!r} is a JSON {_json_type(value)}, not a {names}: {fix}")
+    return record
+
+
+def _types(kind) -> tuple:
+    return kind if isinstance(kind, tuple) else (kind,)
+
+
+def path_text(path) -> str:
+    """``path`` as shown in an error line: cropped, so a 100,000-character name does not fill the screen."""
+    return crop(str(Path(path)), 160)
