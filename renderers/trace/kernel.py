@@ -5,14 +5,16 @@ ray cast by the kernel into a one-triangle scene must come back with the
 hit embreex reports for it (distance, primitive, geometry, barycentrics and
 normal at this module's field offsets, the bytes after the struct untouched),
 and its occlusion queries must agree with embreex's. Where the compiler is
-missing, the compile fails or that check fails, :func:`loaded` says why and
-trace casts through embreex instead (the frame's ``cast_route`` says which).
+missing, the compile fails or that check fails, :func:`loaded` says why (in
+the frame's ``cast_route`` and once per process on stderr) and trace casts
+through embreex instead.
 """
 from __future__ import annotations
 
 import ctypes
 import functools
 import os
+import sys
 import time
 
 import numpy as np
@@ -65,17 +67,21 @@ def _pointer(array: np.ndarray):
     return ctypes.c_void_p(array.ctypes.data)
 
 
+_p, _long, _i32, _f32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_float
+SIGNATURES = {
+    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p],
+    "sk_directions": [_p, _p],
+    "sk_cast": [_p, _long, _p, _long, _p, _f32, _i32, _p, _p],
+    "sk_occluded": [_p, _long, _p, _long, _p, _f32, _i32, _p],
+    "sk_shade": [_p, _long, _p, _p, _long, _p, _i32, _p],
+    "sk_probe": [_p, _p, _p, _p, _long],
+}
+# Every function of csrc/kernel.c looked up here: the library is checked for each before this process loads it.
+SYMBOLS = (*SIGNATURES, "sk_memory_monitor")
+
+
 def _declare(lib) -> None:
-    p, long, i32, f32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_float
-    signatures = {
-        "sk_primary": [p, p, p, p, i32, p, p, p, p],
-        "sk_directions": [p, p],
-        "sk_cast": [p, long, p, long, p, f32, i32, p, p],
-        "sk_occluded": [p, long, p, long, p, f32, i32, p],
-        "sk_shade": [p, long, p, p, long, p, i32, p],
-        "sk_probe": [p, p, p, p, long],
-    }
-    for name, argtypes in signatures.items():
+    for name, argtypes in SIGNATURES.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = RETURNS.get(name), argtypes
 
@@ -85,11 +91,14 @@ def loaded():
     """``(library, None, seconds)`` once compiled, loaded and checked, else ``(None, why, seconds)``."""
     start = time.perf_counter()
     try:
-        lib = native.library("trace_kernel", native.SOURCES / "kernel.c")
+        lib = native.library("trace_kernel", native.SOURCES / "kernel.c", symbols=SYMBOLS)
         _declare(lib)
         problem = layout_problem(lib)
     except native.Unavailable as error:
         lib, problem = None, str(error)
+    if problem:  # once per process: the frames still come, slower, and their cast_route says the same
+        print(f"warning: trace's compiled kernel is unavailable, so it casts through embreex: {problem}",
+              file=sys.stderr)
     return (None if problem else lib), problem, time.perf_counter() - start
 
 
