@@ -5,7 +5,10 @@ once all the work they hold is done.
 """
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 
 from ..inputs import crop
 from . import args as a
@@ -26,19 +29,50 @@ def build_parser():
 
 
 def main(argv=None) -> int:
-    """Run one command; returns its exit code (2 for bad input, 130 when interrupted)."""
+    """Run one command; returns its exit code: 2 for bad input; when stopped, 128 + the signal's number, as a
+    shell reports a process the signal ended (130 for Ctrl-C's SIGINT, 143 for SIGTERM, 129 for SIGHUP)."""
     from renderers.gl import GLUnavailable
     from renderers.meshes import MeshTooLarge
     from renderers.peers import PeerUnavailable
 
     argv = a.join_negative_values(list(sys.argv[1:] if argv is None else argv))
     parser, handlers = build_parser()
+    with _stops_as_interrupt() as stops:
+        try:
+            args = parser.parse_args(argv)
+            return handlers[args.command](args)
+        except (a.UsageError, ValueError, MeshTooLarge, GLUnavailable, PeerUnavailable) as error:
+            print(f"error: {crop(error) or type(error).__name__}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as stop:
+            # A command that kept part of its work says what in the exception (compare.bench.sweep.Interrupted:
+            # a sweep's records); one that writes its files whole at the end (compare.io.write_outputs) left none.
+            print(f"error: {crop(stop) or 'interrupted; nothing was written'}", file=sys.stderr)
+            return 128 + (stops[0] if stops else signal.SIGINT)
+
+
+# The stops a command cleans up after as after Ctrl-C (SIGINT, Python's KeyboardInterrupt already): `kill` or a
+# service manager (SIGTERM), and a closed terminal (SIGHUP: a sweep's cases run in process groups of their own,
+# which the terminal's hangup does not reach, so the sweep must live to kill them).
+STOPS = (signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def _stops_as_interrupt():
+    """Within the block, :data:`STOPS` raise KeyboardInterrupt, so every ``finally`` and ``with`` runs (scratch
+    removed, child processes killed and reaped); yields the list of the signals caught. A signal ignored when the
+    command started (``nohup``) stays ignored; off the main thread (which alone handles signals) nothing changes."""
+    caught = []
+
+    def stop(signum, frame):
+        caught.append(signum)
+        raise KeyboardInterrupt
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        previous = {s: signal.signal(s, stop) for s in STOPS if signal.getsignal(s) is signal.SIG_DFL}
     try:
-        args = parser.parse_args(argv)
-        return handlers[args.command](args)
-    except (a.UsageError, ValueError, MeshTooLarge, GLUnavailable, PeerUnavailable) as error:
-        print(f"error: {crop(error) or type(error).__name__}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("error: interrupted; nothing was written", file=sys.stderr)
-        return 130
+        yield caught
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
