@@ -142,7 +142,7 @@ def read_json(path, what: str, fix: str, kind: type | None = None, limit: int = 
     """The JSON value of the file ``path`` through the guarded door; of type ``kind`` when given."""
     value = parse_json(read_bytes(path, what, limit, fix), f"{what} {path}")
     if kind is not None and not isinstance(value, kind):
-        raise InputError(f"{what} {path} holds a JSON {_json_type(value)}, not a JSON {_json_type(kind())}: {fix}")
+        raise InputError(f"{what} {path} holds {_a(_json_type(value))} where {_a(_json_type(kind()))} goes: {fix}")
     return value
 
 
@@ -158,14 +158,18 @@ def read_json_lines(path, what: str, fix: str, limit: int = MAX_JSONL_BYTES) -> 
             continue
         value = parse_json(line, f"{what} {path} line {number}")
         if not isinstance(value, dict):
-            raise InputError(f"{what} {path} line {number} is a JSON {_json_type(value)}, not an object: {fix}")
+            raise InputError(f"{what} {path} line {number} holds {_a(_json_type(value))} where an object goes: {fix}")
         out.append((number, value))
     return out
 
 
 def _json_type(value) -> str:
-    return {dict: "object", list: "list", str: "string", bool: "true/false", int: "number",
+    return {dict: "object", list: "list", str: "string", bool: "true or false", int: "number",
             float: "number", type(None): "null"}.get(type(value), type(value).__name__)
+
+
+def _a(kind: str) -> str:
+    return kind if kind in ("null", "true or false") else ("an " if kind[0] in "aeiou" else "a ") + kind
 
 
 def require(record: dict, fields: dict, where: str, fix: str) -> dict:
@@ -174,14 +178,14 @@ def require(record: dict, fields: dict, where: str, fix: str) -> dict:
     InputError naming the first key missing or of the wrong type.
     """
     if not isinstance(record, dict):
-        raise InputError(f"{where} is a JSON {_json_type(record)}, not an object: {fix}")
+        raise InputError(f"{where} holds {_a(_json_type(record))} where an object goes: {fix}")
     for key, kind in fields.items():
         if key not in record:
             raise InputError(f"{where} has no {key!r}: {fix}")
         value = record[key]
         if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _types(kind)):
-            names = " or ".join(_json_type(t()) for t in _types(kind))
-            raise InputError(f"{where}'s {key!r} is a JSON {_json_type(value)}, not a {names}: {fix}")
+            names = " or ".join(dict.fromkeys(_a(_json_type(t())) for t in _types(kind)))
+            raise InputError(f"{where}'s {key!r} must be {names}, got {_a(_json_type(value))}: {fix}")
     return record
 
 

@@ -7,9 +7,7 @@ unless told ``--mixed``; either way it names what it holds.
 """
 from __future__ import annotations
 
-import json
 from collections import Counter
-from pathlib import Path
 
 from ..io import code_identity, code_of, code_version
 from . import sweep as sweeps
@@ -38,7 +36,9 @@ def check_inputs(sweep_dir, benches=(), effects_path=None, mixed: bool = False, 
                  crossover_dir=None) -> None:
     """Refuse (:func:`refuse_mixed`) a report whose sweep folder, bench, effects, camera-path records or crossover
     folder hold another version of the code than this one, before anything runs."""
-    effects_record = json.loads(Path(effects_path).read_text()) if effects_path else None
+    from . import record_files
+
+    effects_record = record_files.read_effects(effects_path) if effects_path else None
     crossover_runs = [r for r in sweeps.load(crossover_dir) if not r.get("priming")] if crossover_dir else ()
     refuse_mixed(code_versions(sweeps.load(sweep_dir), benches, effects_record, path_runs, crossover_runs), mixed)
 

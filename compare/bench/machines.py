@@ -48,11 +48,12 @@ def split(runs: list[dict], folder_machine: dict) -> dict[str, dict]:
 def load_folder(folder) -> list[dict]:
     """The runs of another machine's finished sweep folder (``report --machines DIR``), each naming its machine: its
     own where a worker made it, else the folder's ``machine.json`` labelled with the folder's path."""
-    import json
     from pathlib import Path
 
+    from . import record_files
+
     folder = Path(folder)
-    mine = {**json.loads((folder / sweeps.MACHINE).read_text()), "label": str(folder)}
+    mine = {**record_files.read_machine(folder, sweeps.MACHINE), "label": str(folder)}
     mine = {k: v for k, v in mine.items() if k not in ("code", "date")}
     return [run if run.get("machine") else {**run, "machine": mine} for run in sweeps.load(folder)]
 

@@ -37,6 +37,7 @@ from . import (
     rules,
     verdicts,
 )
+from . import record_files
 from . import sweep as sweeps
 from .code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
 from .doc import Doc, link, ms, spread_cell, timing_cell
@@ -602,7 +603,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
         raise ValueError(f"no animation at {animation}: make one with `python -m compare animate --out fold.gif`")
     from . import report_effects
 
-    held = code_versions(raw_records, benches, json.loads(Path(effects_path).read_text()) if effects_path else None,
+    held = code_versions(raw_records, benches, record_files.read_effects(effects_path) if effects_path else None,
                          path_records or (), crossover_records or ())
     refuse_mixed(held, mixed)
     # Split by machine before anything is pooled: every section below compares one machine's records alone.
@@ -699,7 +700,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
             say(f"the crossover grid: every technique through the levels where the leads change, cold and warm "
                 f"({crossover.design(quick)['processes']} processes a run) ...")
         crossover_records = crossover.run(crossover_dir, quick, progress=say, mixed=mixed)
-    machine = json.loads((Path(sweep_dir) / sweeps.MACHINE).read_text())
+    machine = record_files.read_machine(sweep_dir, sweeps.MACHINE)
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))

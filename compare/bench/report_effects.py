@@ -15,10 +15,10 @@ SECTION = "Effects, technique by technique"
 
 def obtain(record_path: Path | None, out_dir: Path, quick: bool, progress=print) -> dict:
     """The effects record with its pictures in ``out_dir``: read from ``record_path``'s folder, or measured now."""
-    import json
+    from . import record_files
 
     if record_path is not None:
-        record = json.loads(Path(record_path).read_text())
+        record = record_files.read_effects(record_path)
         for picture in Path(record_path).parent.glob("*.png"):
             shutil.copy(picture, out_dir / picture.name)
         return record

@@ -5,7 +5,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from ..bench import camera_path, code_versions, hardcases, report, report_path, sweep
+from ..bench import camera_path, code_versions, hardcases, record_files, report, sweep
 from ..bench.rules import PROCESSES, QUICK_PROCESSES
 from ..io import print_table, write_outputs
 from . import args as a
@@ -119,28 +119,6 @@ def cmd_effects(args) -> int:
     write_outputs(args.out, effects.files(record, frames))
     print(f"wrote {args.out / 'effects.json'} and {len(frames) + 2} pictures", file=sys.stderr)
     return 0
-
-
-def _read_bench(path: Path) -> dict:
-    import json
-
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise a.UsageError(f"--bench {path}: cannot read it as JSON ({error})") from None
-    if not isinstance(record, dict) or not {"pairs", "floors", "machine", "gl"} <= set(record):
-        raise a.UsageError(f"--bench {path} is not a bench.json from `python -m compare bench`")
-    return record
-
-
-def _is_effects_record(path: Path) -> bool:
-    import json
-
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(record, dict) and {"matrix", "repetition", "lights", "reflections", "ray_budget"} <= set(record)
 
 
 def cmd_bench(args) -> int:
@@ -259,13 +237,10 @@ def cmd_report(args) -> int:
     target = args.reports / (args.name or kind)
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
-    benches = [_read_bench(path) for path in args.bench]
-    if args.effects is not None and not _is_effects_record(args.effects):
-        raise a.UsageError(f"--effects {args.effects} is not an effects.json of `python -m compare effects`")
-    try:
-        path_records = report_path.load(args.path) if args.path is not None else ()
-    except ValueError as error:
-        raise a.UsageError(str(error)) from None
+    benches = [record_files.read_bench(path) for path in args.bench]
+    if args.effects is not None:
+        record_files.read_effects(args.effects)
+    path_records = record_files.read_path_runs(args.path) if args.path is not None else ()
     crossover_dir = args.crossover or sweep_dir.parent / ("crossover-quick" if args.quick else "crossover")
     a.check_writable(crossover_dir, "--crossover")
     # before the animation and the sweep
