@@ -38,8 +38,8 @@ from scenes import effects as scene_effects
 from scenes.effects import Effects
 from scenes.sierpinski import counts
 
-from .. import checks, values
-from . import params, webgl
+from .. import checks, inputs, values
+from . import limits, params, webgl
 from .params import BadParameter, ViewRequest
 
 SHADER_FIELDS = ("n", "scene", "effects", "shape", "ao_method")
@@ -53,6 +53,7 @@ MAX_POST_SIDE = 512
 # Bytes a plane may take per pixel, as posted (base64 of float32 x 3, the normals).
 _POST_PLANES = {"depth": 1, "status": 1, "normal": 3, "shadow_rays": 1, "mirror_rays": 1}
 MAX_POST_BYTES = 4 * sum(_POST_PLANES.values()) * MAX_POST_SIDE**2 * 4 // 3 + 65536
+_FILE_FIX, _BODY_FIX = "pass the file the toolkit wrote", "post the frame as the page does (see the README)"
 POST_FIELDS = ("n", "size", "eye", "target", "fov", "eps", "max_steps", "shape", "effects", "ao_method", "planes")
 
 
@@ -168,7 +169,8 @@ def parse_lit_request(query: str) -> LitRequest:
 
 
 def check_lit_within_limits(request: LitRequest) -> Scene:
-    """The server's caps (``params.check_within_limits``) on the lit view, copies counted as triangles."""
+    """The server's caps (``params.check_within_limits``) on the lit view, copies counted as triangles, and its
+    cost estimate held to the server's bound (``limits.check_job``)."""
     params.check_within_limits(request.view)
     method, n = request.view.method, request.view.n
     drawn, _ = request.drawn()
@@ -183,6 +185,10 @@ def check_lit_within_limits(request: LitRequest) -> Scene:
         raise BadParameter("n", str(error)) from None
     except ValueError as error:
         raise BadParameter("effects", str(error)) from None
+    try:
+        limits.check_job(method, scene)
+    except limits.JobTooLarge as error:
+        raise BadParameter(error.parameter, str(error)) from None
     return scene
 
 
@@ -265,9 +271,10 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
     ``python -m compare check --frame`` would refuse.
     """
     try:
-        data = json.loads(body)
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise BadParameter("body", f"body is not JSON ({type(error).__name__} at byte {getattr(error, 'pos', 0)})") from None
+        data = inputs.parse_json(body, "body")
+    except inputs.InputError as error:
+        # The door's fix is worded for files; a body is fixed by posting what the page posts.
+        raise BadParameter("body", inputs.crop(str(error).replace(_FILE_FIX, _BODY_FIX))) from None
     if not isinstance(data, dict):
         raise BadParameter("body", "body must be a JSON object with " + ", ".join(POST_FIELDS))
     unknown = sorted(set(data) - set(POST_FIELDS))
@@ -297,8 +304,9 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
         raise BadParameter("max_steps", f"max_steps x pixels must be at most {params.MAX_MARCH_WORK:,} on the demo server")
     effects = None
     if data.get("effects") is not None:
-        if not isinstance(data["effects"], str):
-            raise BadParameter("effects", "effects must be a string like 'light,shadows' or null (the bare view)")
+        if not isinstance(data["effects"], str) or len(data["effects"]) > 4 * params.MAX_VALUE_CHARS:
+            raise BadParameter("effects", f"effects must be a string like 'light,shadows' of at most "
+                                          f"{4 * params.MAX_VALUE_CHARS} characters, or null (the bare view)")
         effects = _effects(data["effects"])
     planes = data.get("planes")
     if not isinstance(planes, dict):

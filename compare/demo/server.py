@@ -14,21 +14,29 @@ Routes (GET unless said):
 ``/api/progress``        what the render worker is doing now
 ``/img/<key>/<name>.png`` an image of a recent render, from the in-memory cache
 
-Requests are handled on one thread each (ThreadingHTTPServer). Every render
-goes through the single :class:`~compare.demo.worker.RenderWorker` queue to
-the :class:`~compare.demo.worker.RenderProcess`, a child process that owns
-the GL context: what renders hold (Embree's BVH build holds the GIL for
-seconds) never stalls the HTTP threads, so ``/api/health`` answers at once.
-Every answer is JSON or a file; no handler error reaches the client as a
-traceback.
+Requests are handled by a fixed pool of ``limits.HANDLER_THREADS`` threads,
+at most ``limits.MAX_WAITING`` of them waiting on renders (one more is
+answered 503 at once); ``/api/health`` is answered by the accept loop itself,
+ahead of the pool's queue, and takes no lock but the cache's own. Every
+render goes through the single :class:`~compare.demo.worker.RenderWorker`
+queue to the
+:class:`~compare.demo.worker.RenderProcess`, a child process that owns the
+GL context: what renders hold (Embree's BVH build holds the GIL for seconds)
+never stalls the HTTP threads. A job is estimated before it is queued
+(``limits.check_job``) and ended past its time limit (the child killed and
+started again). Every answer is JSON or a file; no handler error reaches the
+client as a traceback, and every error line is cropped to a screen.
 """
 from __future__ import annotations
 
 import concurrent.futures
 import json
+import queue
 import re
 import socket
 import sys
+import threading
+import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import urlsplit
@@ -36,13 +44,16 @@ from urllib.parse import urlsplit
 from renderers.gl import GLUnavailable
 from renderers.registry import GL_METHODS
 
-from . import jobs, live, params, static_files, webgl
+from .. import inputs
+from . import jobs, limits, live, params, static_files, webgl
 from .cache import LRUCache
-from .worker import QueueFull, RenderProcess, RenderWorker, create_gl_context
+from .worker import JobTimedOut, QueueFull, RenderProcess, RenderWorker, create_gl_context
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
-# A render the client waits for at most this long; it goes on and is cached.
-RENDER_WAIT_S = 300.0
+# A health probe's request line, which the accept loop answers itself.
+HEALTH_REQUEST = re.compile(rb"GET /api/health[ ?]")
+# ASCII digits only (str.isdigit also takes '²', which int() refuses), at most 12 of them (a terabyte).
+CONTENT_LENGTH = re.compile(r"[0-9]{1,12}")
 IMAGE_PATH = re.compile(r"/img/([0-9a-f]{16})/(color|diff|steps|status|depth|normal|status_unexplained)\.png")
 SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
@@ -67,20 +78,37 @@ class DemoServer(ThreadingHTTPServer):
     initialize : callable
         Run first in the render process (default: make the GL context there);
         a module-level function.
+    job_time_limit : float
+        Seconds a job may run before the render process is killed and
+        started again (``limits.JOB_TIME_LIMIT_S``).
+    handler_threads, max_waiting : int
+        Threads handling requests, and how many of them may wait on renders
+        at once (one more is answered 503).
     """
 
     daemon_threads = True  # a stalled client never keeps the process alive
+    block_on_close = False  # nor does close() wait for handlers still waiting on a render
     allow_reuse_address = True
-    request_queue_size = 64
+    request_queue_size = limits.LISTEN_BACKLOG
 
     def __init__(self, address, max_queued: int = 8, cache_entries: int = 64,
-                 cache_bytes: int = 256 * 2**20, verbose: bool = False, initialize=create_gl_context):
+                 cache_bytes: int = 256 * 2**20, verbose: bool = False, initialize=create_gl_context,
+                 job_time_limit: float = limits.JOB_TIME_LIMIT_S, handler_threads: int = limits.HANDLER_THREADS,
+                 max_waiting: int = limits.MAX_WAITING):
         self.address_family = socket.AF_INET6 if ":" in address[0] else socket.AF_INET
         super().__init__(address, DemoHandler)
         self.verbose = verbose
+        self.job_time_limit = job_time_limit
+        self.max_waiting = max_waiting
+        self.waiting = threading.BoundedSemaphore(max_waiting)
+        self.pending: queue.Queue = queue.Queue(limits.MAX_PENDING)
+        # Daemon threads, not a ThreadPoolExecutor: its threads are joined at exit, and one waiting on a
+        # render (or a stalled client) would hold the process for minutes after Ctrl-C.
+        for number in range(handler_threads):
+            threading.Thread(target=self._handle_pending, name=f"http-handler-{number}", daemon=True).start()
         self.results = LRUCache(cache_entries, cache_bytes)
         self.renders = RenderProcess(initialize)
-        self.worker = RenderWorker(max_queued, self._start_renders)
+        self.worker = RenderWorker(max_queued, self._start_renders, after_job=self.renders.ensure_running)
 
     def _start_renders(self) -> dict:
         """The worker thread's first job: start the render process (its GL context), then make this
@@ -95,7 +123,7 @@ class DemoServer(ThreadingHTTPServer):
         Runs on the worker thread; the result is cached whether or not the
         client is still waiting, for the next identical request.
         """
-        result = self.renders.call(function, request)
+        result = self.renders.call(function, request, timeout=self.job_time_limit)
         self.results.put(request.key(), result, size=result.size)
         return result
 
@@ -110,23 +138,49 @@ class DemoServer(ThreadingHTTPServer):
         self.worker.start()
 
     def close(self) -> None:
-        """Stop listening, let the worker finish and end the render process."""
+        """Stop listening, end the render process (killed if a job still runs) and reap it, stop the worker.
+
+        The render process goes first: the worker thread may be waiting on a
+        job that would otherwise run on for minutes.
+        """
         self.server_close()
+        self.renders.close()
         self.worker.stop()
-        self.renders.stop()
+
+    def process_request(self, request, client_address):
+        """``/api/health`` answered here and now (its whole request already arrived); any other connection
+        queued for the handler threads, or answered 503 when :data:`limits.MAX_PENDING` wait already."""
+        try:
+            head = request.recv(4096, socket.MSG_PEEK | socket.MSG_DONTWAIT)
+        except OSError:  # nothing arrived yet (BlockingIOError), or the client is gone
+            head = b""
+        if HEALTH_REQUEST.match(head) and b"\r\n\r\n" in head:
+            return self.process_request_thread(request, client_address)  # on this thread, despite its name
+        try:
+            self.pending.put_nowait((request, client_address))
+        except queue.Full:
+            _refuse_at_the_door(request, head)
+
+    def _handle_pending(self) -> None:
+        while True:
+            self.process_request_thread(*self.pending.get())
 
     def handle_error(self, request, client_address):
         """One line for an unexpected handler error; nothing for a client that hung up."""
         error = sys.exc_info()[1]
         if not isinstance(error, (ConnectionError, TimeoutError)):
-            print(f"demo server: {type(error).__name__}: {error}", file=sys.stderr)
+            print(inputs.crop(f"demo server: {type(error).__name__}: {error}"), file=sys.stderr)
 
     def health(self) -> dict:
-        """What ``/api/health`` answers."""
+        """What ``/api/health`` answers: read without taking the worker's lock (only the cache's, briefly)."""
         return {"ok": True, "gl_renderer": self.worker.info.get("GL_RENDERER"), "gl_error": self.worker.init_error,
                 "worker": self.worker.progress(), "cache": self.results.stats(),
+                "render_process": {"pid": self.renders.pid, "started": self.renders.started},
                 "limits": {"max_side": params.MAX_SIDE, "max_mesh_level": params.MAX_MESH_LEVEL,
-                           "max_level": _max_level(), "max_march_work": params.MAX_MARCH_WORK}}
+                           "max_level": _max_level(), "max_march_work": params.MAX_MARCH_WORK,
+                           "max_job_s": limits.MAX_JOB_S, "job_time_limit_s": self.job_time_limit,
+                           "max_body_bytes": live.MAX_POST_BYTES, "max_waiting": self.max_waiting},
+                "pending": self.pending.qsize()}
 
 
 def _max_level() -> int:
@@ -140,14 +194,13 @@ class DemoHandler(BaseHTTPRequestHandler):
 
     server_version = "sierpinski-demo/0.1"
     protocol_version = "HTTP/1.0"  # one request per connection: no idle keep-alive threads
-    timeout = 30  # seconds a client may take to send its request
+    timeout = limits.HEADER_TIMEOUT_S  # seconds each read of the request line and headers may wait
 
     def do_GET(self):
         self.answer(lambda: self.route(urlsplit(self.path)))
 
     def do_POST(self):
-        path = urlsplit(self.path).path
-        if path != "/api/check":
+        if urlsplit(self.path).path != "/api/check":
             return self.refuse_method()
         self.answer(self.api_check)
 
@@ -156,16 +209,18 @@ class DemoHandler(BaseHTTPRequestHandler):
         try:
             handle()
         except (ConnectionError, TimeoutError):
-            pass  # the client hung up; nobody to answer
+            pass  # the client hung up or stalled; nobody to answer
         except Exception as error:  # noqa: BLE001
             self.server.handle_error(self.request, self.client_address)
             self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"internal error: {type(error).__name__}"})
 
     def refuse_method(self):
-        """Anything but GET (and POST to /api/check): 405 naming what is served."""
-        self.send_json(HTTPStatus.METHOD_NOT_ALLOWED,
-                       {"error": f"{self.command} is not supported here: use GET (POST only to /api/check)"},
-                       {"Allow": "GET, POST" if urlsplit(self.path).path == "/api/check" else "GET"})
+        """Anything but GET (and POST to /api/check): 405 naming the method that is served there."""
+        if urlsplit(self.path).path == "/api/check":
+            text, allow = f"{self.command} is not supported on /api/check: POST the frame as JSON", "POST"
+        else:
+            text, allow = f"{self.command} is not supported here: use GET (POST only to /api/check)", "GET"
+        self.send_json(HTTPStatus.METHOD_NOT_ALLOWED, {"error": inputs.crop(text)}, {"Allow": allow})
 
     do_PUT = do_DELETE = do_PATCH = do_HEAD = do_OPTIONS = refuse_method
 
@@ -186,7 +241,26 @@ class DemoHandler(BaseHTTPRequestHandler):
         if getattr(self, "command", None) == "HEAD" or code < 200 or code in (204, 304):
             self.send_response(code)
             return self.end_headers()
-        self.send_json(status, {"error": text.splitlines()[0]}, {"Connection": "close"})
+        self.send_json(status, {"error": inputs.crop(text)}, {"Connection": "close"})
+
+    def parse_request(self) -> bool:
+        """http.server's parse of the request line and headers; a client that stalls in its headers is answered
+        408 (http.server itself would close without a word)."""
+        try:
+            return super().parse_request()
+        except TimeoutError:
+            self.send_timeout(f"the request's headers (each read within {limits.HEADER_TIMEOUT_S:g} s)",
+                              "send the request line and headers at once, ending in a blank line")
+            return False
+
+    def send_timeout(self, what: str, fix: str) -> None:
+        """408 for a client that stopped sending ``what``; the connection is closed after."""
+        self.close_connection = True
+        try:
+            self.send_json(HTTPStatus.REQUEST_TIMEOUT, {
+                "error": f"{what} did not arrive: {fix}"}, {"Connection": "close"})
+        except OSError:
+            pass  # it stopped reading too
 
     def route(self, url) -> None:
         """Answer ``url`` (a urlsplit result) by its path."""
@@ -246,7 +320,7 @@ class DemoHandler(BaseHTTPRequestHandler):
         except params.BadParameter as error:
             return self.send_bad(error)
         except GLUnavailable as error:
-            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": f"{method_of(request)}: {error}"})
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": inputs.crop(f"{method_of(request)}: {error}")})
         self.run_and_answer(job, request)
 
     def api_live_shader(self, query: str) -> None:
@@ -259,51 +333,112 @@ class DemoHandler(BaseHTTPRequestHandler):
 
     def api_check(self) -> None:
         """``POST /api/check``: the browser's frame, judged against the exact reference in the render process."""
-        length = self.headers.get("Content-Length")
         if self.headers.get_content_type() != "application/json":
             return self.send_json(HTTPStatus.UNSUPPORTED_MEDIA_TYPE,
                                   {"error": "post the frame as Content-Type: application/json", "parameter": "body"})
-        if length is None or not length.isdigit():
-            return self.send_json(HTTPStatus.LENGTH_REQUIRED,
-                                  {"error": "a Content-Length header is required", "parameter": "body"})
-        if int(length) > live.MAX_POST_BYTES:
-            return self.send_json(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, {
-                "error": f"the frame is {int(length):,} bytes; at most {live.MAX_POST_BYTES:,} are read "
-                         f"(up to {live.MAX_POST_SIDE}x{live.MAX_POST_SIDE} pixels)", "parameter": "body"})
-        body = self.rfile.read(int(length))
+        length = self.body_length()
+        if length is None:
+            return
         try:
-            if len(body) != int(length):
-                raise params.BadParameter("body", f"the body ended after {len(body):,} of {int(length):,} bytes")
+            body = self.read_body(length)
+        except TimeoutError:
+            return self.send_timeout(f"the body's {length:,} bytes (all within {limits.BODY_TIMEOUT_S:g} s)",
+                                     "send the whole body at once, with a Content-Length of the bytes sent")
+        try:
+            if len(body) != length:
+                raise params.BadParameter("body", f"the body ended after {len(body):,} of the {length:,} bytes its "
+                                                  "Content-Length said: send them all")
             posted = live.parse_posted_frame(body)
         except params.BadParameter as error:
             return self.send_bad(error)
         self.run_and_answer(jobs.judge_frame, posted)
 
+    def body_length(self) -> int | None:
+        """The body's Content-Length, held to ``live.MAX_POST_BYTES``; None once refused (400, 411 or 413)."""
+        given = self.headers.get_all("Content-Length") or []
+        refusal = None
+        if self.headers.get("Transfer-Encoding") or not given:
+            refusal = (HTTPStatus.LENGTH_REQUIRED, "a Content-Length header is required (no chunked bodies): "
+                                                   "send the body's size in bytes")
+        elif len(given) > 1 or not CONTENT_LENGTH.fullmatch(given[0].strip()):
+            refusal = (HTTPStatus.BAD_REQUEST, f"Content-Length must be one whole number of bytes in ASCII digits, "
+                                               f"got {', '.join(repr(inputs.crop(v, 40)) for v in given)}")
+        elif int(given[0]) > live.MAX_POST_BYTES:
+            refusal = (HTTPStatus.REQUEST_ENTITY_TOO_LARGE,
+                       f"the frame is {int(given[0]):,} bytes; at most {live.MAX_POST_BYTES:,} are read "
+                       f"(up to {live.MAX_POST_SIDE}x{live.MAX_POST_SIDE} pixels): post a smaller frame")
+        if refusal is not None:
+            self.close_connection = True  # what was sent of the body is never read
+            self.send_json(refusal[0], {"error": inputs.crop(refusal[1]), "parameter": "body"},
+                           {"Connection": "close"})
+            return None
+        return int(given[0])
+
+    def read_body(self, length: int) -> bytes:
+        """The body's bytes as they arrive within ``limits.BODY_TIMEOUT_S`` in all (TimeoutError past it), fewer
+        where the client closes first: a deadline for the whole body, since a per-read timeout alone lets a
+        client hold the thread with a byte every few seconds."""
+        deadline = time.monotonic() + limits.BODY_TIMEOUT_S
+        chunks, got = [], 0
+        try:
+            while got < length:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                self.connection.settimeout(left)
+                chunk = self.rfile.read1(min(length - got, 1 << 16))
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                got += len(chunk)
+        finally:
+            self.connection.settimeout(self.timeout)
+        return b"".join(chunks)
+
     def run_and_answer(self, function, request) -> None:
-        """Answer from the cache, else run ``function(request)`` in the render process and wait."""
+        """Answer from the cache, else run ``function(request)`` in the render process and wait (503 at once
+        when :data:`limits.MAX_WAITING` handlers wait already, so the rest of the pool stays free)."""
         server = self.server
         cached = server.results.get(request.key())
         if cached is not None:
             return self.send_json(HTTPStatus.OK, {**cached.record, "cached": True})
+        if not server.waiting.acquire(blocking=False):
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {
+                "error": f"{server.max_waiting} requests are waiting for renders already: try again in a moment"},
+                {"Retry-After": "1"})
         try:
             future = server.worker.submit(request.key(), request.describe(),
                                           lambda: server.run_job(function, request))
-            result = future.result(timeout=RENDER_WAIT_S)
-        except QueueFull as error:
-            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": str(error)}, {"Retry-After": "1"})
-        except concurrent.futures.TimeoutError:
-            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {
-                "error": f"{request.describe()} is still rendering after {RENDER_WAIT_S:.0f} s: ask again "
-                         "later, the result will be cached"})
-        except Exception as error:  # noqa: BLE001  the renderer's own failure, reported as its first line
-            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-            detail = " | ".join(line.strip() for line in str(error).splitlines()[:12] if line.strip())
-            print(f"demo server: {request.describe()} failed: {type(error).__name__}: {detail}", file=sys.stderr)
-            return self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"{request.describe()} failed: {reason}"})
+            result = future.result(timeout=limits.RENDER_WAIT_S)
+        except Exception as error:  # noqa: BLE001  each kind answered by send_failure
+            return self.send_failure(request, error)
+        finally:
+            server.waiting.release()
         self.send_json(HTTPStatus.OK, {**result.record, "cached": False})
 
+    def send_failure(self, request, error: Exception) -> None:
+        """The answer to a job that did not give a result: a full queue or a long wait (503), a job past its
+        time limit (504), the renderer's own failure (500, its first line)."""
+        if isinstance(error, QueueFull):
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": str(error)}, {"Retry-After": "1"})
+        if isinstance(error, concurrent.futures.TimeoutError):
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": inputs.crop(
+                f"{request.describe()} is still rendering after {limits.RENDER_WAIT_S:.0f} s: ask again later, "
+                "the result will be cached")})
+        if isinstance(error, JobTimedOut):
+            print(inputs.crop(f"demo server: {request.describe()}: {error}"), file=sys.stderr)
+            return self.send_json(HTTPStatus.GATEWAY_TIMEOUT, {"error": inputs.crop(
+                f"{request.describe()} ran past the demo server's {self.server.job_time_limit:g} s a job and was "
+                "stopped: ask for less (a smaller size, fewer lens samples or effects)")})
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        detail = " | ".join(line.strip() for line in str(error).splitlines()[:12] if line.strip())
+        print(inputs.crop(f"demo server: {request.describe()} failed: {type(error).__name__}: {detail}", 1000),
+              file=sys.stderr)
+        self.send_json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": inputs.crop(f"{request.describe()} failed: {reason}")})
+
     def send_bad(self, error: params.BadParameter) -> None:
-        self.send_json(HTTPStatus.BAD_REQUEST, {"error": str(error).splitlines()[0], "parameter": error.parameter})
+        """400 naming the parameter, its line cropped to a screen (a value may be long)."""
+        self.send_json(HTTPStatus.BAD_REQUEST, {"error": inputs.crop(error), "parameter": inputs.crop(error.parameter, 80)})
 
     def send_image(self, path: str) -> None:
         """``/img/<key>/<name>.png`` from the cache of recent renders, or 404."""
@@ -341,6 +476,26 @@ class DemoHandler(BaseHTTPRequestHandler):
         """Request log lines on stderr, only with ``--verbose``."""
         if getattr(self.server, "verbose", False):
             sys.stderr.write(f"{self.address_string()} - {format % args}\n")
+
+
+def _refuse_at_the_door(connection, head: bytes) -> None:
+    """503 for a connection past :data:`limits.MAX_PENDING`, written by the accept loop without waiting on it.
+
+    What the client sent is read first (as much as has arrived), since
+    closing a socket with unread bytes resets the connection instead of
+    delivering the answer.
+    """
+    body = json.dumps({"error": f"the server has {limits.MAX_PENDING} connections waiting already: try again "
+                                "in a moment"}).encode()
+    try:
+        connection.recv(max(len(head), 1), socket.MSG_DONTWAIT)
+        connection.setblocking(False)
+        connection.send(b"HTTP/1.0 503 Service Unavailable\r\nContent-Type: application/json\r\nRetry-After: 1\r\n"
+                        b"Connection: close\r\nContent-Length: %d\r\n\r\n%s" % (len(body), body))
+        connection.shutdown(socket.SHUT_WR)
+    except OSError:
+        pass  # it is gone, or its buffer is full: nothing more to do without waiting
+    connection.close()
 
 
 def make_server(host: str = "127.0.0.1", port: int = 8000, **options) -> DemoServer:

@@ -12,6 +12,7 @@ stalls the server's own threads.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue
 import signal
 import threading
@@ -54,9 +55,14 @@ class RenderWorker:
         return value is kept as :attr:`info`; an exception it raises is kept
         as :attr:`init_error` and every later job still runs (and fails with
         its own reason).
+    after_job : callable, optional
+        Run on the worker thread after each job's answer is handed over (the
+        server's: start the render process again where a job ended it), so
+        that neither its client nor the next job waits for it first.
     """
 
-    def __init__(self, max_queued: int = 8, initialize=create_gl_context):
+    def __init__(self, max_queued: int = 8, initialize=create_gl_context, after_job=None):
+        self._after_job = after_job
         self._jobs: queue.Queue = queue.Queue(maxsize=max_queued)
         self._waiting: dict[str, _Job] = {}  # key -> job, queued or running
         self._lock = threading.Lock()
@@ -135,21 +141,50 @@ class RenderWorker:
                 self._current = None
                 with self._lock:
                     self._waiting.pop(job.key, None)
+            if self._after_job is not None:
+                try:
+                    self._after_job()
+                except Exception:  # noqa: BLE001  the next job reports what is still wrong
+                    pass
 
 
 class RenderFailed(RuntimeError):
     """A job failed in the render process in a way that could not be handed back as its own exception."""
 
 
-def _serve_jobs(connection, initialize) -> None:
+class JobTimedOut(RenderFailed):
+    """A job ran past its time limit: the render process was killed (answered 504)."""
+
+
+def _die_with_parent(parent: int) -> None:
+    """Have Linux end this process when its parent ends, however it ends (SIGKILL included).
+
+    Without it a render runs on, orphaned, until it finishes and finds the
+    pipe closed. Linux sends the signal when the parent's thread that started
+    this process ends: the render worker's, which ends only when the server
+    stops. Elsewhere (no prctl) the pipe's end is all there is.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent ended before prctl took hold
+        os._exit(0)
+
+
+def _serve_jobs(connection, initialize, parent: int) -> None:
     """The render process: make what ``initialize`` makes (the GL context), then run jobs until told to stop.
 
     Each message is ``(function, args)`` (module-level functions, sent by
     reference) or None; each answer ``("ok", value)`` or ``("failed", error)``.
     Ctrl-C is the parent's to handle: this process ends when it is told to,
-    or when the parent's end of the pipe closes.
+    when the parent's end of the pipe closes, or when the parent ends.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
     try:
         connection.send(("ok", initialize() or {}))
     except Exception as error:  # noqa: BLE001  e.g. GLUnavailable: the parent reports it per request
@@ -178,8 +213,10 @@ class RenderProcess:
     Embree's BVH build holds the GIL of the process it runs in for seconds (a
     level-10 trace: measured 2.5 s here), and numpy holds it through each of
     its calls: in the server's own process either would stall every HTTP
-    thread. Here they stall only this child. :meth:`call` is meant for one
-    thread (the :class:`RenderWorker`'s): jobs go one at a time, in order.
+    thread. Here they stall only this child, and a job that runs past its
+    time limit is ended by killing it (a render cannot be interrupted from
+    outside any other way). :meth:`call` is meant for one thread (the
+    :class:`RenderWorker`'s): jobs go one at a time, in order.
 
     Parameters
     ----------
@@ -194,6 +231,14 @@ class RenderProcess:
         self._connection = None
         self.info: dict = {}
         self.init_error: str | None = None
+        self.started = 0  # children started so far: a replaced one counts again
+        self._closed = False
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id, or None while there is none."""
+        process = self._process
+        return process.pid if process is not None else None
 
     def start(self) -> dict:
         """Start the child and wait for ``initialize``; returns its answer (the GL renderer strings).
@@ -202,43 +247,64 @@ class RenderProcess:
         """
         context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads or GL state
         parent_end, child_end = context.Pipe()
-        self._process = context.Process(target=_serve_jobs, args=(child_end, self._initialize),
+        self._process = context.Process(target=_serve_jobs, args=(child_end, self._initialize, os.getpid()),
                                         name="render-process", daemon=True)
         self._process.start()
+        self.started += 1
         child_end.close()
         self._connection = parent_end
-        status, value = self._receive("starting")
+        status, value = self._receive(parent_end, "starting")
         if status == "failed":
             self.init_error = str(value)
             raise value
         self.info = value
         return value
 
-    def call(self, function, *args):
+    def call(self, function, *args, timeout: float | None = None):
         """``function(*args)`` in the child; its value, or the exception it raised, raised here.
 
         A child that died is started again for the next call, and this call
-        raises RenderFailed saying so.
+        raises RenderFailed saying so. Past ``timeout`` seconds the child is
+        killed and JobTimedOut raised; :meth:`ensure_running` (or the next
+        call) starts another.
         """
-        if self._process is None or not self._process.is_alive():
-            self._restart()
+        self.ensure_running()
         try:
             self._connection.send((function, args))
         except (BrokenPipeError, OSError):
             self._restart()
             self._connection.send((function, args))
-        status, value = self._receive(getattr(function, "__name__", "a job"))
+        connection, doing = self._connection, getattr(function, "__name__", "a job")
+        try:
+            answered = timeout is None or connection.poll(timeout)
+        except (EOFError, OSError):  # it died, or stop() closed the pipe: _receive says which
+            answered = True
+        if not answered:
+            self.stop(timeout=0)
+            raise JobTimedOut(f"{doing} ran past the {timeout:g} s a job may take: the render process "
+                              "was ended and starts again")
+        status, value = self._receive(connection, doing)
         if status == "failed":
             raise value
         return value
 
-    def _receive(self, doing: str):
+    def ensure_running(self) -> None:
+        """Start the child again where it is not running (it died, or a job past its time ended it);
+        RenderFailed once :meth:`close` was called."""
+        if self._closed:
+            raise RenderFailed("the server is stopping: no more renders")
+        if self._process is None or not self._process.is_alive():
+            self._restart()
+
+    def _receive(self, connection, doing: str):
         try:
-            return self._connection.recv()
+            return connection.recv()
         except (EOFError, OSError):
-            self._process.join(5)
-            code = self._process.exitcode
-            self._process = None
+            process, self._process = self._process, None
+            code = None
+            if process is not None:
+                process.join(5)
+                code = process.exitcode
             raise RenderFailed(f"the render process died (exit code {code}) while {doing}; "
                                "it starts again with the next render") from None
 
@@ -249,18 +315,27 @@ class RenderProcess:
         except Exception:  # noqa: BLE001  init_error says why; the job then fails with its own reason
             pass
 
+    def close(self, timeout: float = 1.0) -> None:
+        """End the child for good (see :meth:`stop`): no later call or job starts another."""
+        self._closed = True
+        self.stop(timeout)
+
     def stop(self, timeout: float = 5.0) -> None:
-        """Tell the child to finish and wait for it (then end it)."""
-        if self._connection is not None:
+        """Tell the child to finish and wait ``timeout`` seconds for it; then end it (SIGTERM, then SIGKILL)
+        and reap it, so no child outlives this."""
+        connection, self._connection = self._connection, None
+        process, self._process = self._process, None
+        if connection is not None:
             try:
-                self._connection.send(None)
+                connection.send(None)
             except (BrokenPipeError, OSError):
                 pass
-            self._connection.close()
-            self._connection = None
-        if self._process is not None:
-            self._process.join(timeout)
-            if self._process.is_alive():
-                self._process.terminate()
-                self._process.join(timeout)
-            self._process = None
+            connection.close()
+        if process is None:
+            return
+        process.join(timeout)
+        for end in (process.terminate, process.kill):
+            if process.exitcode is not None:
+                break
+            end()
+            process.join(2.0)

@@ -1,0 +1,147 @@
+"""The demo server's own limits, in one place: how long a client may take, what a job may cost, how long it may run.
+
+What a request may name is held to its caps where it is parsed
+(``params``: MAX_SIDE, MAX_MESH_LEVEL, MAX_STEPS, MAX_MARCH_WORK; ``live``:
+MAX_POST_SIDE, MAX_POST_BYTES, MAX_MESH_TRIANGLES). What is here bounds the
+server itself: a slow or stalled client, a job whose parameters are each
+within their caps but whose product is not (:func:`check_job`), a job that
+runs past its time all the same, and a flood of clients.
+"""
+from __future__ import annotations
+
+import math
+
+from renderers.raster.refusals import MAX_DRAWN_TRIANGLES
+from renderers.trace.common import SAMPLE_RAYS_PER_S
+from scenes.sierpinski import counts
+
+# A client sends its request line and headers within this (each read), and its
+# whole body within BODY_TIMEOUT_S (answered 408, then the connection is closed):
+# on loopback or a LAN a frame of MAX_POST_BYTES takes well under a second.
+HEADER_TIMEOUT_S = 10.0
+BODY_TIMEOUT_S = 5.0
+# A job is refused before it starts (400 naming its estimate and the smallest change that fits)
+# when its estimate is past this; a page waits for it.
+MAX_JOB_S = 60.0
+# A job still running after this is ended: the render process is killed and started again, the
+# client answered 504. Estimates are rough (a trace's sample rays counted as if every pixel hit), so
+# the limit leaves twice their margin.
+JOB_TIME_LIMIT_S = 2 * MAX_JOB_S
+# A client waits at most this for its answer (queued jobs included); the job goes on and is cached.
+RENDER_WAIT_S = 300.0
+# Connections the kernel holds for the accept loop: past it a client's SYN is dropped and retried
+# a second later (the listen backlog; Linux caps it at net.core.somaxconn, 4096 here).
+LISTEN_BACKLOG = 1024
+# Threads handling requests: a fixed pool, since a thread started per connection makes the accept
+# loop wait for each new thread to get the GIL. Connections wait for one in a queue of at most
+# MAX_PENDING (past it they are answered 503 at once); /api/health is answered by the accept loop
+# itself, ahead of that queue. Fewer threads contend less for the GIL the accept loop needs: under 200
+# clients on 2 cores, health's p99 measured 0.15 s with 8 threads, 0.3 s with 12 to 16.
+HANDLER_THREADS = 12
+MAX_PENDING = 1024
+# Handlers that may wait on a render at once (the rest of the pool stays free for quick answers; a
+# page waits on four at most); one more is answered 503 with Retry-After.
+MAX_WAITING = 8
+# Raster's own figure for its triangle cap: 2**28 triangles drawn in about 20 s on llvmpipe.
+RASTER_TRIANGLES_PER_S = MAX_DRAWN_TRIANGLES / 20.0
+
+
+class JobTooLarge(ValueError):
+    """A job whose estimate is past :data:`MAX_JOB_S`: ``parameter`` is the one whose change fits best."""
+
+    def __init__(self, parameter: str, message: str):
+        self.parameter = parameter
+        super().__init__(message)
+
+
+def _lens(effects) -> int:
+    return effects.lens_samples if effects is not None and effects.dof else 1
+
+
+def trace_rays(scene) -> int:
+    """The rays a lit trace of ``scene`` casts at most (every pixel a hit), at trace's default sample rays.
+
+    Each pixel's lens ray (one without depth of field) and each surface it
+    meets (the first, each bounce's, each interface's) casts its AO and
+    soft-shadow sample rays and one ray a light for hard shadows.
+    """
+    from renderers.trace.common import check_settings
+
+    effects, cam = scene.effects, scene.camera
+    s = check_settings()
+    per_hit = ((s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
+               + (effects.lights if effects.shadows == "hard" else 0))
+    surfaces = 1 + effects.reflections + effects.refraction
+    pinhole = 1 if effects.dof else 0
+    return cam.width * cam.height * (pinhole + _lens(effects) * surfaces * (1 + per_hit))
+
+
+def raster_triangles(scene, dof_method: str = "accumulate") -> int:
+    """The triangles a lit raster of ``scene`` draws: a main and a colour pass per lens view, a shadow map a light."""
+    effects = scene.effects
+    views = 2 * _lens(effects) if effects.dof and dof_method == "accumulate" else 1
+    shadow_maps = effects.lights if effects.shadows != "off" else 0
+    return counts(scene.n)["triangles"] * effects.copies * (views + shadow_maps)
+
+
+def _most(fits, high: int) -> int:
+    """The largest k in 1..high with ``fits(k)``, or 0 (``fits`` holds for every k below one that it holds for)."""
+    low = 0
+    while low < high:
+        middle = (low + high + 1) // 2
+        low, high = (middle, high) if fits(middle) else (low, middle - 1)
+    return low
+
+
+def _fixes(scene, cost, fits, what: str) -> list[tuple[str, str]]:
+    """``[(parameter, change)]`` that each alone bring ``cost(scene)`` within :data:`MAX_JOB_S`, least first."""
+    from dataclasses import replace
+
+    from scenes import Scene
+
+    effects, cam = scene.effects, scene.camera
+    changes = []
+    if effects.dof and effects.lens_samples > 1:
+        most = _most(lambda k: fits(cost(Scene(scene.n, cam, replace(effects, lens_samples=k)))),
+                     effects.lens_samples - 1)
+        if most:
+            changes.append(("effects", f"dof:{effects.aperture:g}@{effects.focus:g}x{most} ({most} lens samples)"))
+    if what == "pixels":
+        scale = math.sqrt(MAX_JOB_S / max(cost(scene), 1e-9))
+        width, height = max(1, int(cam.width * scale)), max(1, int(cam.height * scale))
+        changes.append(("size", f"size={width}x{height}"))
+    elif scene.n > 0:
+        most = _most(lambda k: fits(cost(Scene(k - 1, cam, effects))), scene.n)
+        if most:
+            changes.append(("n", f"n={most - 1}"))
+    return changes
+
+
+def check_job(method: str, scene, dof_method: str = "accumulate") -> float | None:
+    """The estimated seconds of ``method`` drawing the lit ``scene``; JobTooLarge past :data:`MAX_JOB_S`.
+
+    trace counts its rays (:func:`trace_rays`) at trace's measured rate of
+    sample rays, raster its triangles (:func:`raster_triangles`) at raster's
+    figure for its cap. march has no estimate (None): its lit march runs in
+    one dispatch whose loops llvmpipe's budget caps per pixel (``check_feasible``
+    refuses past it), so a frame of MAX_SIDE x MAX_SIDE is seconds.
+    """
+    if scene.effects is None or method not in ("trace", "raster"):
+        return None
+    if method == "trace":
+        def seconds(s):
+            return trace_rays(s) / SAMPLE_RAYS_PER_S
+        figure = f"{trace_rays(scene):,} rays at {SAMPLE_RAYS_PER_S / 1e6:g} M a second"
+    else:
+        def seconds(s):
+            return raster_triangles(s, dof_method) / RASTER_TRIANGLES_PER_S
+        figure = f"{raster_triangles(scene, dof_method):,} triangles at {RASTER_TRIANGLES_PER_S / 1e6:.0f} M a second"
+    estimate = seconds(scene)
+    if estimate <= MAX_JOB_S:
+        return estimate
+    changes = _fixes(scene, seconds, lambda s: s <= MAX_JOB_S, "pixels" if method == "trace" else "triangles")
+    fix = ", or ".join(change for _, change in changes) if changes else "fewer effects"
+    cam = scene.camera
+    raise JobTooLarge(changes[0][0] if changes else "effects",
+                      f"{method} of {scene.effects.describe()} at n = {scene.n}, {cam.width}x{cam.height} is about "
+                      f"{estimate:,.0f} s ({figure}), past the demo server's {MAX_JOB_S:.0f} s a job: use {fix}")
