@@ -17,6 +17,11 @@ would be submitted without the resource and could pack.)
 
 Faults:
 
+- an address is ``tcp://HOST:PORT`` (:func:`check_address`), and what answers
+  there must answer Dask's ``identity`` call as a scheduler within
+  :data:`CONNECT_TIMEOUT_S` (:func:`probe`), or the sweep stops before it
+  starts with one line saying what to pass: a port that accepts and says
+  nothing, or an HTTP server, would otherwise hold the client for ever;
 - a task's own failure cannot happen twice: the case runs in a child process
   whose crash, kill or timeout is a failed record, and any exception of the task
   itself is caught into a failed record naming the worker's machine, so each
@@ -33,12 +38,14 @@ Faults:
 """
 from __future__ import annotations
 
+import asyncio
 import functools
 import json
 import logging
 import os
 import subprocess
 import sys
+import threading
 from concurrent.futures import CancelledError
 from typing import Iterator
 from urllib.parse import urlsplit
@@ -47,9 +54,13 @@ from ..io import code_identity, machine_label
 from . import sweep as sweeps
 
 TIMED = {"bench": 1}
-CONNECT_TIMEOUT_S = 10
-SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+# Reaching the scheduler and its first answer: on a LAN that takes milliseconds, and a peer that accepts and then
+# says nothing (a silent port, an HTTP server waiting for a request) would otherwise hold the command for ever.
+CONNECT_TIMEOUT_S = 5
+# Workers started beside the scheduler join it within seconds; past this the sweep says how to start one.
+WORKERS_TIMEOUT_S = 10
 START_WORKERS = "dask worker {address} --nworkers 1 --nthreads 1 --resources bench=1"
+ADDRESS_HINT = "pass tcp://HOST:PORT, the address `dask scheduler` prints as 'Scheduler at'"
 # Where a case's worker died past the scheduler's allowed failures and nothing says which machine it was.
 UNKNOWN_MACHINE = "unknown (its workers died)"
 
@@ -59,16 +70,81 @@ class SchedulerLost(RuntimeError):
 
 
 def check_address(text: str) -> str:
-    """A Dask scheduler address like ``tcp://HOST:8786`` (``HOST:8786`` means tcp); ValueError naming the fix."""
+    """``tcp://HOST:PORT`` from a Dask scheduler address (``HOST:PORT`` means tcp); ValueError naming the fix.
+
+    Only tcp: the workers are started as the README says, without the TLS certificates or the UCX build the
+    other schemes of Dask need, and an address with a user, a path or a query is none Dask can reach.
+    """
     parsed = urlsplit(text if "://" in text else f"tcp://{text}")
+    if parsed.scheme != "tcp":
+        raise ValueError(f"--scheduler {text!r}: only tcp:// addresses are supported here, not {parsed.scheme}://; "
+                         f"{ADDRESS_HINT}")
     try:
         port = parsed.port
     except ValueError:
         port = None
-    if parsed.scheme not in SCHEMES or not parsed.hostname or port is None or parsed.path not in ("", "/"):
-        raise ValueError(f"--scheduler {text!r} is not a Dask scheduler address: pass one like tcp://HOST:8786 "
-                         f"(what `dask scheduler` prints as 'Scheduler at')")
-    return f"{parsed.scheme}://{parsed.netloc}"
+    if parsed.username is not None or parsed.password is not None:
+        raise ValueError(f"--scheduler {text!r}: a Dask address has no user name; {ADDRESS_HINT}")
+    if not parsed.hostname or not port or parsed.path not in ("", "/") or parsed.query or parsed.fragment:
+        raise ValueError(f"--scheduler {text!r} is not a Dask scheduler address: {ADDRESS_HINT}")
+    host = f"[{parsed.hostname}]" if ":" in parsed.hostname else parsed.hostname
+    return f"tcp://{host}:{port}"
+
+
+def probe(address: str, timeout: float) -> None:
+    """ValueError unless a Dask scheduler answers at ``address`` (:func:`check_address`'s) within ``timeout`` s.
+
+    It runs in a thread of its own that is left behind past the deadline (a name lookup cannot be interrupted),
+    so the time is bounded whatever the peer does."""
+    answer = {}
+
+    def ask():
+        try:
+            answer["identity"] = asyncio.run(asyncio.wait_for(_identity(address, timeout, answer), timeout))
+        except BaseException as error:  # noqa: BLE001  whatever the peer made Dask raise is read below
+            answer["error"] = error
+
+    thread = threading.Thread(target=ask, name=f"probe {address}", daemon=True)
+    thread.start()
+    thread.join(timeout + 1)
+    error, identity = answer.get("error"), answer.get("identity")
+    silent = thread.is_alive() or isinstance(error, (TimeoutError, asyncio.TimeoutError))
+    if not answer.get("reached"):
+        why = "no answer" if silent else _reason(error)
+        raise ValueError(f"cannot reach a Dask scheduler at {address} within {timeout:g} s ({why}): start one with "
+                         f"`dask scheduler` and pass the address it prints")
+    if silent:
+        raise ValueError(f"{address} accepted a connection but said nothing in Dask's protocol within {timeout:g} s "
+                         f"(an HTTP server or another service?): {ADDRESS_HINT}")
+    if error is not None or not isinstance(identity, dict):
+        raise ValueError(f"{address} answered in something other than Dask's protocol (an HTTP server or another "
+                         f"service? Dask read it as {type(error or identity).__name__}): {ADDRESS_HINT}")
+    if identity.get("type") != "Scheduler":
+        raise ValueError(f"{address} is a Dask {identity.get('type')!s:.40}, not a scheduler: {ADDRESS_HINT}")
+
+
+def _reason(error: BaseException) -> str:
+    """An OSError's words without its errno, e.g. "Connection refused"."""
+    if isinstance(error, OSError) and error.errno and error.errno > 0:
+        return os.strerror(error.errno)
+    return getattr(error, "strerror", None) or str(error) or type(error).__name__
+
+
+async def _identity(address: str, timeout: float, progress: dict):
+    """The scheduler's answer to Dask's ``identity`` call; ``progress['reached']`` once a plain socket connected."""
+    from distributed.comm import connect
+
+    host, port = urlsplit(address).hostname, urlsplit(address).port
+    # A plain connection first, so "nothing listens there" is told apart from "something that is not Dask".
+    _, writer = await asyncio.open_connection(host, port)
+    writer.close()
+    progress["reached"] = True
+    comm = await connect(address, timeout=timeout)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
 
 
 @functools.cache
@@ -102,11 +178,12 @@ def run_task(spec: dict, r: int) -> dict:
 class DaskExecutor:
     """A sweep executor on the Dask scheduler at ``address`` (connected here, or ValueError naming the fix).
 
-    Use it as a with-block (it closes its client) and hand it to
-    :func:`compare.bench.sweep.sweep` as ``executor``.
+    ``timeout``: the seconds to reach it and get its first answer (None: :data:`CONNECT_TIMEOUT_S`). Use it as a
+    with-block (it closes its client) and hand it to :func:`compare.bench.sweep.sweep` as ``executor``.
     """
 
-    def __init__(self, address: str, timeout: float = CONNECT_TIMEOUT_S):
+    def __init__(self, address: str, timeout: float | None = None):
+        timeout = CONNECT_TIMEOUT_S if timeout is None else timeout
         self.address = check_address(address)
         try:
             from distributed import Client
@@ -114,13 +191,14 @@ class DaskExecutor:
             raise ValueError("--scheduler needs Dask distributed: pip install -e '.[distributed]'") from None
         # The client's own log of reconnecting (tracebacks on stderr) would bury the one line a lost scheduler gets.
         logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
+        probe(self.address, timeout)
         try:
             self.client = Client(self.address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError):
             raise ValueError(f"cannot reach a Dask scheduler at {self.address} within {timeout:g} s: start one "
                              f"with `dask scheduler` and pass the address it prints") from None
         try:
-            self.client.wait_for_workers(1, timeout=timeout)
+            self.client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
         except (OSError, TimeoutError):
             pass
         workers = self.client.scheduler_info().get("workers", {})
