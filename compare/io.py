@@ -1,15 +1,19 @@
 """Output: JSON-safe records, text tables, what ran (machine, versions, code), and folders written whole."""
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import os
 import platform
+import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -230,24 +234,40 @@ def _git(root: Path, *command) -> str | None:
     return done.stdout if done.returncode == 0 else None
 
 
-def sources_sha256(root: Path = REPOSITORY) -> str:
-    """sha256 over the renderer and scene sources under ``root``: each file's path and bytes, in path order."""
+def _tracked(root: Path) -> set[str] | None:
+    """The paths under ``root`` git tracks (committed or staged), relative to it; None without git."""
+    listed = _git(root, "ls-files", "-z", "--", *SOURCE_ROOTS)
+    return None if listed is None else set(listed.split("\0")) - {""}
+
+
+def sources_sha256(root: Path = REPOSITORY, tracked: set[str] | None = None) -> str:
+    """sha256 over the renderer and scene sources under ``root``: each file's path and bytes, in path order.
+
+    ``tracked``: the paths to hash (:func:`_tracked`), so a file git does not track changes nothing; None, every
+    source file under ``root`` (no git)."""
     digest = hashlib.sha256()
     for top in SOURCE_ROOTS:
         for path in sorted((root / top).rglob("*")):
             if path.suffix in SOURCE_SUFFIXES and path.is_file() and "__pycache__" not in path.parts:
-                digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+                name = path.relative_to(root).as_posix()
+                if tracked is None or name in tracked:
+                    digest.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 
 def code_identity(root: Path = REPOSITORY) -> dict:
-    """Which code this is: ``commit`` (git HEAD, None without git), ``dirty`` (the tree differs from it:
-    changed, staged or untracked files git does not ignore; None without git) and ``sources_sha256``
-    (:func:`sources_sha256`, which tells two dirty trees apart)."""
+    """Which code this is: ``commit`` (git HEAD, None without git), ``dirty`` (a tracked file differs from it,
+    changed or staged; None without git) and ``sources_sha256`` (:func:`sources_sha256` of the tracked sources,
+    which tells two dirty trees apart).
+
+    From tracked content only, as ``git describe --dirty`` counts it: a scratch file, a results folder or notes
+    left untracked in the checkout change no case id, so a resumed sweep finds its cases and a sweep on Dask
+    workers (whose checkouts may hold other untracked files) names them as the local one does."""
     commit = _git(root, "rev-parse", "HEAD")
-    status = _git(root, "status", "--porcelain") if commit else None
+    status = _git(root, "status", "--porcelain", "--untracked-files=no") if commit else None
+    tracked = _tracked(root) if commit else None
     return {"commit": commit.strip() if commit else None, "dirty": None if status is None else bool(status.strip()),
-            "sources_sha256": sources_sha256(root)}
+            "sources_sha256": sources_sha256(root, tracked)}
 
 
 def code_version(code: dict | None) -> str:
@@ -277,16 +297,119 @@ def json_text(obj) -> str:
 def write_outputs(out_dir, files: dict) -> None:
     """Write ``{name: writer(path)}`` into a scratch folder beside ``out_dir``, then move them all in.
 
-    Nothing appears in ``out_dir`` unless every writer succeeded.
+    Nothing appears in ``out_dir`` unless every writer succeeded, and no scratch stays: a failure or an interrupt
+    (KeyboardInterrupt; the command line turns SIGTERM and SIGHUP into one) removes it, and what a killed process
+    left (SIGKILL runs no cleanup) the next write into the same parent removes (:func:`remove_stale_scratch`). The
+    scratch sits beside ``out_dir``, on its file system, so each move is an atomic rename; a SIGINT, SIGTERM or
+    SIGHUP that arrives during the moves waits until they are done (only SIGKILL or a failing rename can leave
+    ``out_dir`` part new, part old).
     """
     out_dir = Path(out_dir).resolve()
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
+    with scratch_beside(out_dir) as scratch:
         for name, write in files.items():
             write(scratch / name)
         out_dir.mkdir(exist_ok=True)
-        for name in files:
-            os.replace(scratch / name, out_dir / name)
+        with _stops_held():
+            for name in files:
+                os.replace(scratch / name, out_dir / name)
+
+
+@contextlib.contextmanager
+def scratch_beside(target):
+    """A fresh scratch folder beside ``target`` (its parent made if missing), removed however the block ends; the
+    scratch that ended processes left in that parent is removed first (:func:`remove_stale_scratch`). Its name
+    starts with a dot and ``target``'s name and ends in its owner's mark, so a SIGKILL's leftover is known."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_scratch(target.parent)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=_scratch_mark(), dir=target.parent))
+    try:
+        yield scratch
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def write_text_whole(path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all: into a scratch file beside it, fsynced, then renamed over it
+    (a full disk or a kill leaves the old file or none, never a cut or empty one)."""
+    path = Path(path)
+    remove_stale_scratch(path.parent)
+    scratch = path.parent / f".{path.name}.{os.urandom(4).hex()}{_scratch_mark()}"
+    # os.open, not mkstemp: the file gets the mode the umask gives any new file, not mkstemp's owner-only 0600
+    handle = os.open(scratch, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(handle, "w") as file:
+            file.write(text)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(scratch, path)
+    finally:
+        if os.path.lexists(scratch):
+            os.unlink(scratch)
+
+
+# A scratch name ends in SCRATCH_MARK, a hash of its host's name and its owner's process id, so a later write into
+# the same folder tells what a killed process left from what a live one is writing; another host's scratch (a
+# shared folder) is left alone, its process ids meaning nothing here.
+SCRATCH_MARK = ".scratch-"
+
+
+def _host_hash() -> str:
+    return hashlib.sha256(platform.node().encode()).hexdigest()[:8]
+
+
+def _scratch_mark(pid: int | None = None) -> str:
+    return f"{SCRATCH_MARK}{_host_hash()}-{os.getpid() if pid is None else pid}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_scratch(folder) -> list[Path]:
+    """Remove the scratch folders and files in ``folder`` (:func:`write_outputs`, :func:`write_text_whole`) whose
+    owner, a process of this host, has ended; returns them. An unreadable folder is left as it is."""
+    own = re.compile(rf"^\..*{re.escape(SCRATCH_MARK)}{_host_hash()}-([1-9][0-9]{{0,9}})$")
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return []
+    removed = []
+    for entry in entries:
+        found = own.match(entry.name)
+        if found is None or int(found.group(1)) > 2**31 - 1 or _alive(int(found.group(1))):
+            continue
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
+        removed.append(Path(entry.path))
+    return removed
+
+
+@contextlib.contextmanager
+def _stops_held(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+    """Hold ``signals`` until the block ends, then handle them as they would have been (a handler's
+    KeyboardInterrupt, or the default's end). Off the main thread, which alone handles signals, nothing is held;
+    an ignored signal stays ignored, and one handled outside Python is left to that handler."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held, previous = [], {}
+    for number in signals:
+        if signal.getsignal(number) not in (signal.SIG_IGN, None):
+            previous[number] = signal.signal(number, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        for number in held:
+            signal.raise_signal(number)

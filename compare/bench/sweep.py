@@ -17,20 +17,27 @@ import json
 import os
 import platform
 import random
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Iterator
 
-from ..io import code_identity, code_version, machine_state, steal_share, under_load
+from .. import inputs
+from ..io import code_identity, code_version, machine_state, steal_share, under_load, write_text_whole
+from ..values import MAX_SIDE
 from . import rules
 
 RESULTS = "results.jsonl"
+# What every line of RESULTS holds, whoever wrote it (a sweep case, a camera path's run or its priming).
+RECORD_FIELDS = {"case_id": str, "spec": dict}
 # Each case runs this many times, each in its own process, in shuffled rounds (the quick sweep:
 # QUICK_ROUNDS, too few for a corrected comparison to decide anything): compare/bench/rules.toml.
 ROUNDS, QUICK_ROUNDS = rules.PROCESSES, rules.QUICK_PROCESSES
 MACHINE = "machine.json"
+# A spec file's cases: each runs ROUNDS fresh processes of a second or more, so 2,000 cases is a day here.
+MAX_SPECS = 2000
 CASE_TIMEOUT_S = 900
 # Mesa's on-disk shader cache would make every compile after the first look free.
 # pyrender (a peer) must pick EGL before PyOpenGL initialises.
@@ -214,19 +221,24 @@ def machine() -> dict:
 
 
 def load(out_dir: Path) -> list[dict]:
-    """Finished records; cuts off a half-written trailing line left by a kill."""
+    """Finished records, read through the guarded door (:mod:`compare.inputs`); cuts off a half-written
+    trailing line left by a kill. A line that is not a record this toolkit writes is refused with its number."""
     path = Path(out_dir) / RESULTS
-    if not path.exists():
+    if not os.path.lexists(path):
         return []
-    data = path.read_bytes()
+    fix = f"delete {path} (or that line) and run again, or pass another --out"
+    data = inputs.read_bytes(path, "results", inputs.MAX_JSONL_BYTES, fix)
     keep = data[: data.rfind(b"\n") + 1]
     if len(keep) != len(data):
         with open(path, "r+b") as file:
             file.truncate(len(keep))
     records = []
-    for line in keep.decode().splitlines():
+    for number, line in enumerate(keep.split(b"\n"), start=1):
         if line.strip():
-            records.append(json.loads(line))
+            where = f"results {path} line {number}"
+            record = inputs.require(inputs.parse_json(line, where), RECORD_FIELDS, where, fix)
+            inputs.require(record["spec"], {"method": str, "n": int}, f"{where}'s spec", fix)
+            records.append(record)
     return records
 
 
@@ -260,19 +272,39 @@ def run_one(spec: dict, timeout: float = CASE_TIMEOUT_S, module: str = "compare.
 
 def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:
     """``python -m module '<spec as JSON>'`` in a fresh interpreter: its last stdout line (a JSON record) with
-    ``ok`` and ``wall_s``, or a failed record (a crash, a kill, a timeout) saying why."""
+    ``ok`` and ``wall_s``, or a failed record (a crash, a kill, a timeout) saying why.
+
+    The child runs in a process group of its own, so a timeout or an interrupt here (Ctrl-C, or the command
+    line's SIGTERM and SIGHUP) kills it with whatever it started (VTK's server, pyrender's renderer) and reaps
+    it before this returns or raises: a stopped sweep leaves no process behind."""
     start = time.perf_counter()
-    try:
-        done = subprocess.run([sys.executable, "-m", module, json.dumps(spec)],
-                              capture_output=True, text=True, timeout=timeout, env=env)
-    except subprocess.TimeoutExpired:
-        return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
+    with subprocess.Popen([sys.executable, "-m", module, json.dumps(spec)], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, env=env, start_new_session=True) as child:
+        try:
+            stdout, stderr = child.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            _kill_group(child)
+            return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
+        except BaseException:
+            _kill_group(child)
+            raise
     wall = time.perf_counter() - start
-    if done.returncode != 0:
-        lines = (done.stderr or "").strip().splitlines() or [f"exit code {done.returncode}"]
-        reason = "killed (out of memory?)" if done.returncode < 0 else lines[-1]
-        return {"ok": False, "error": reason, "returncode": done.returncode, "wall_s": wall}
-    return {"ok": True, "wall_s": wall, **json.loads(done.stdout.strip().splitlines()[-1])}
+    if child.returncode != 0:
+        lines = (stderr or "").strip().splitlines() or [f"exit code {child.returncode}"]
+        reason = "killed (out of memory?)" if child.returncode < 0 else lines[-1]
+        return {"ok": False, "error": reason, "returncode": child.returncode, "wall_s": wall}
+    return {"ok": True, "wall_s": wall, **json.loads(stdout.strip().splitlines()[-1])}
+
+
+def _kill_group(child: subprocess.Popen) -> None:
+    """SIGKILL ``child``'s process group (it leads one: :func:`run_child`) and reap the child. SIGKILL, not SIGTERM
+    first: the children hold nothing a kill can spoil (the sweep writes the records), and a second Ctrl-C during a
+    grace period could otherwise leave one running."""
+    try:
+        os.killpg(child.pid, signal.SIGKILL)
+    except ProcessLookupError:  # the group is gone already
+        pass
+    child.wait()
 
 
 def schedule(specs: list[dict], rounds: int, seed: int = 0) -> list[tuple[dict, int]]:
@@ -307,13 +339,17 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if not (out_dir / MACHINE).exists():
-        (out_dir / MACHINE).write_text(json.dumps(machine(), indent=2) + "\n")
+        write_text_whole(out_dir / MACHINE, json.dumps(machine(), indent=2) + "\n")
     # error_budget renders (it tunes eps), so it is imported only when a sweep runs
     from . import error_budget
 
-    specs = error_budget.resolve(specs, out_dir, progress=print if progress else None)
-    now = code_identity()
-    records = [r for r in load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
+    try:
+        specs = error_budget.resolve(specs, out_dir, progress=print if progress else None)
+        now = code_identity()
+        records = [r for r in load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
+    except KeyboardInterrupt:
+        raise Interrupted(f"interrupted before any run: {out_dir} keeps {MACHINE} (and any eps tuned for matched "
+                          f"cases); run the same command again to go on") from None
 
     def key(spec, r):  # the resume key: the case id (spec and code), or with mixed the spec alone
         return (spec_id(spec) if mixed else case_id(spec, now), r)
@@ -325,19 +361,41 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     plan = schedule(specs, rounds)
     todo = [(spec, r) for spec, r in plan if key(spec, r) not in done]
     path = out_dir / RESULTS
-    with _Progress(len(plan), len(plan) - len(todo), enabled=progress) as bar:
-        def announce(spec, r):
-            bar.describe(f"round {r + 1}/{rounds}: {spec['method']} n={spec['n']} "
-                         f"{spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
+    try:
+        with _Progress(len(plan), len(plan) - len(todo), enabled=progress) as bar:
+            def announce(spec, r):
+                bar.describe(f"round {r + 1}/{rounds}: {spec['method']} n={spec['n']} "
+                             f"{spec['size'][0]}x{spec['size'][1]} {spec['settings'] or ''}")
 
-        for record in (executor or run_here)(todo, announce):
-            if finished(record) in done:  # an executor that ran a case twice (a lost worker's rerun) writes it once
-                continue
-            done.add(finished(record))
-            append_record(path, record)
-            records.append(record)
-            bar.advance(record.get("wall_s", 0.0))
+            for record in (executor or run_here)(todo, announce):
+                if finished(record) in done:  # an executor that ran a case twice (a lost worker's rerun) writes it once
+                    continue
+                done.add(finished(record))
+                append_record(path, record)
+                records.append(record)
+                bar.advance(record.get("wall_s", 0.0))
+    except KeyboardInterrupt:  # the case it ran is killed and reaped already (run_child)
+        raise interrupted(path, {key(spec, r) for spec, r in plan}, finished, done) from None
     return records
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop after part of the work was kept: its message, one line, says what was kept and how to go on (the
+    command line prints it in place of its "nothing was written")."""
+
+
+def interrupted(path: Path, planned: set, finished, done: set) -> Interrupted:
+    """What a sweep stopped mid-plan kept: how many of the ``planned`` runs' keys (``finished(record)``) ``path``
+    holds, read back from the file (``done``, the keys seen here, where it cannot be read)."""
+    try:
+        kept = {finished(r) for r in load(path.parent)} & planned
+    except (OSError, ValueError):
+        kept = done & planned
+    if not kept:
+        return Interrupted(f"interrupted before any of {len(planned)} runs finished: {path} holds none of them; "
+                           f"run the same command again to start them")
+    return Interrupted(f"interrupted after {len(kept)} of {len(planned)} runs; their records are kept in {path}: "
+                       f"run the same command again to resume")
 
 
 def run_record(spec: dict, r: int) -> dict:
@@ -482,7 +540,9 @@ def _whole(value, name: str, low: int, high: int) -> int:
 
 def check_spec(spec: dict, where: str = "spec") -> dict:
     """One case spec with its defaults filled in, every field validated; ValueError naming the fix."""
-    from renderers import METHODS, check_settings
+    from renderers import METHODS, check_feasible
+    from renderers.gl import GLUnavailable
+    from renderers.meshes import MeshTooLarge
     from scenes import Camera, Scene, default_camera
 
     if not isinstance(spec, dict):
@@ -502,8 +562,9 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
         raise ValueError(f"{where}: unknown method {out['method']!r}: use one of {', '.join(METHODS)}")
     size = out["size"]
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
-            and min(size) >= 1 and size[0] * size[1] <= 8192 * 8192):
-        raise ValueError(f"{where}: size must be [width, height] in pixels like [600, 600], got {size!r}")
+            and min(size) >= 1 and max(size) <= MAX_SIDE):
+        raise ValueError(f"{where}: size must be [width, height], each side from 1 to {MAX_SIDE} pixels, like "
+                         f"[600, 600], got {size!r}")
     _whole(out["repeats"], f"{where}: repeats", 1, 1000)
     _whole(out["warmup"], f"{where}: warmup", 0, 100)
     if "error_samples" in out:
@@ -522,20 +583,25 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
         raise ValueError(f"{where}: camera has unknown keys {bad_view}: use eye, target, fov")
     cam = default_camera(*size)
     try:
-        Scene(out["n"], Camera(eye=out["camera"].get("eye", cam.eye), target=out["camera"].get("target", cam.target),
-                               fov=out["camera"].get("fov", cam.fov), width=size[0], height=size[1]))
-        check_settings(out["method"], **out["settings"])
-    except (ValueError, TypeError) as error:
+        scene = Scene(out["n"], Camera(eye=out["camera"].get("eye", cam.eye),
+                                       target=out["camera"].get("target", cam.target),
+                                       fov=out["camera"].get("fov", cam.fov), width=size[0], height=size[1]))
+        check_feasible(out["method"], scene, **out["settings"])  # the door `render` refuses at
+    except GLUnavailable:
+        pass  # the sweep command asks for GL itself, once, with its own message
+    except (ValueError, TypeError, MeshTooLarge) as error:
         raise ValueError(f"{where}: {error}") from None
     return out
 
 
 def read_specs(path: Path) -> list[dict]:
-    """Case specs from a JSON file (a list like SPEC_EXAMPLE), each checked by :func:`check_spec`."""
-    try:
-        specs = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"cannot read specs from {path}: {error}") from None
-    if not isinstance(specs, list) or not specs:
-        raise ValueError(f"{path} must hold a non-empty JSON list of case specs like {SPEC_EXAMPLE}")
-    return [check_spec(s, f"{path} case {k}") for k, s in enumerate(specs)]
+    """Case specs from a JSON file (a list like SPEC_EXAMPLE) read through the guarded door, each checked by
+    :func:`check_spec`, at most :data:`MAX_SPECS`."""
+    fix = 'pass a JSON list of case specs like [{"method": "march", "n": 4, "size": [200, 200]}]'
+    specs = inputs.read_json(path, "--specs", fix, kind=list)
+    if not specs:
+        raise inputs.InputError(f"--specs {path} holds an empty list: {fix}")
+    if len(specs) > MAX_SPECS:
+        raise inputs.InputError(f"--specs {path} holds {len(specs):,} cases, past the {MAX_SPECS:,} one sweep runs "
+                                "(each is a fresh process per round, a second or more each): split the file")
+    return [check_spec(s, f"--specs {path} case {k}") for k, s in enumerate(specs)]

@@ -65,7 +65,8 @@ def test_a_crashing_case_is_recorded_as_failed_and_not_retried(tmp_path):
 
 def test_a_half_written_last_line_is_cut_off(tmp_path):
     path = tmp_path / sweep.RESULTS
-    path.write_text(json.dumps({"case_id": "a", "ok": True}) + "\n" + '{"case_id": "b", "ok": tr')
+    spec = {"method": "march", "n": 1}
+    path.write_text(json.dumps({"case_id": "a", "spec": spec, "ok": True}) + "\n" + '{"case_id": "b", "ok": tr')
     assert [r["case_id"] for r in sweep.load(tmp_path)] == ["a"]
     assert path.read_text().endswith("\n")
 
@@ -134,20 +135,24 @@ def test_default_grids_cover_what_the_report_needs():
     assert sweep.ROUNDS >= 10 and sweep.QUICK_ROUNDS < sweep.ROUNDS
 
 
-def test_failed_cases_make_the_sweep_exit_1_with_their_ids(tmp_path, capsys):
+def test_failed_cases_make_the_sweep_exit_1_with_their_ids(tmp_path, capsys, monkeypatch):
     from compare.cli import main
 
     specs = tmp_path / "specs.json"
     specs.write_text(json.dumps([{"method": "march", "n": 1, "size": [8, 8], "repeats": 1, "warmup": 0,
                                   "error_samples": 10},
-                                 # valid, but its mesh cannot fit in memory: the case itself fails
-                                 {"method": "trace", "n": 14, "size": [8, 8], "repeats": 1, "warmup": 0}]))
+                                 {"method": "trace", "n": 2, "size": [8, 8], "repeats": 1, "warmup": 0}]))
+    # valid at the door, but Embree breaks in the case's own process: that case fails, the other runs
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "embreex.py").write_text('raise ImportError("embreex broken for this test")\n')
+    monkeypatch.setenv("PYTHONPATH", str(broken))
     code = main(["sweep", "--specs", str(specs), "--out", str(tmp_path / "out"), "--rounds", "2"])
     records = sweep.aggregate(sweep.load(tmp_path / "out"))
     failed = [r for r in records if not r["ok"]]
     err = capsys.readouterr().err
     assert code == 1
-    assert [r["spec"]["n"] for r in failed] == [14] and "GiB" in failed[0]["error"]
+    assert [r["spec"]["method"] for r in failed] == ["trace"] and "embreex broken" in failed[0]["error"]
     assert failed[0]["case_id"] in err
 
 
