@@ -40,8 +40,9 @@ CACHE_ENV = "SIERPINSKI_NATIVE_CACHE"
 SOURCES = Path(__file__).parent / "csrc"
 # No fused multiply-adds and no fast math: every operation rounds as numpy's does.
 FLAGS = ("-O2", "-std=gnu11", "-fPIC", "-shared", "-pthread", "-ffp-contract=off", "-fno-fast-math")
-# csrc/kernel.c compiles in about 0.2 s on 2 cores: a compiler still busy after this is stuck, not slow.
-COMPILE_TIMEOUT_S = 30
+# csrc/kernel.c compiles in about 0.3 s on 2 cores, 50 times that is slow load; a compiler still busy after it is
+# stuck (a distcc waiting for its hosts, a wrapper waiting for input) and trace casts through embreex instead.
+COMPILE_TIMEOUT_S = 15
 # `$CC --version` and loading a library in a child take milliseconds; a CC that is no compiler may never answer.
 PROBE_TIMEOUT_S = 5
 RECORD_SUFFIX = ".sha256"
