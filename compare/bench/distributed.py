@@ -138,6 +138,7 @@ async def _identity(address: str, timeout: float, progress: dict):
     # A plain connection first, so "nothing listens there" is told apart from "something that is not Dask".
     _, writer = await asyncio.open_connection(host, port)
     writer.close()
+    await writer.wait_closed()
     progress["reached"] = True
     comm = await connect(address, timeout=timeout)
     try:
