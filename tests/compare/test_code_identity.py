@@ -73,3 +73,30 @@ def test_git_is_asked_to_take_no_optional_lock(repository, monkeypatch):
     assert io.code_identity(repository)["dirty"] is False
     assert seen and all(env.get("GIT_OPTIONAL_LOCKS") == "0" for env in seen)
     assert not (repository / ".git" / "index.lock").exists()
+
+
+def test_an_untracked_file_changes_no_case_id_and_a_modified_tracked_one_does(repository):
+    """As `git describe --dirty` counts it: a resumed sweep, or one on Dask workers whose checkouts hold other
+    scratch files, must find the same case ids."""
+    from compare.bench import sweep
+
+    spec = {"method": "raster", "n": 1, "size": [8, 8]}
+    before = io.code_identity(repository)
+    (repository / "notes.txt").write_text("scratch\n")
+    (repository / "renderers" / "scratch.py").write_text("Y = 2\n")  # a source file, but not one git tracks
+    (repository / "scenes" / "glsl" / "try.glsl").write_text("float try();\n")
+    untracked = io.code_identity(repository)
+    assert untracked == before and untracked["dirty"] is False
+    assert sweep.case_id(spec, untracked) == sweep.case_id(spec, before)
+    (repository / "renderers" / "draw.py").write_text("X = 2\n")
+    modified = io.code_identity(repository)
+    assert modified["dirty"] is True and modified["sources_sha256"] != before["sources_sha256"]
+    assert sweep.case_id(spec, modified) != sweep.case_id(spec, before)
+    git(repository, "add", "renderers/scratch.py")  # staged: tracked from now on
+    staged = io.code_identity(repository)
+    assert staged["dirty"] is True and staged["sources_sha256"] != modified["sources_sha256"]
+
+
+def test_the_source_hash_of_a_clean_checkout_is_the_hash_of_every_source_file(repository):
+    """Tracked or not, a clean checkout's sources hash as they did without git, so its case ids stay as they were."""
+    assert io.code_identity(repository)["sources_sha256"] == io.sources_sha256(repository)
