@@ -117,7 +117,7 @@ def test_a_cc_that_hangs_is_given_up_on_within_its_time_and_killed(cache, tmp_pa
 
 
 def render_in_child(cache: Path, **env) -> tuple[dict, list[str]]:
-    done = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=300,
+    done = subprocess.run([sys.executable, "-c", CHILD], check=False, capture_output=True, text=True, timeout=300,
                           env={**os.environ, native.CACHE_ENV: str(cache), **env})
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout.strip().splitlines()[-1]), done.stderr.strip().splitlines()
