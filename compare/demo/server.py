@@ -161,6 +161,19 @@ class DemoServer(ThreadingHTTPServer):
         except queue.Full:
             _refuse_at_the_door(request, head)
 
+    def shutdown_request(self, request):
+        """End the connection, reading first what the client sent and was never read (a refused body):
+        closing with unread bytes sends a reset, which can discard the answer before the client reads it."""
+        try:
+            request.shutdown(socket.SHUT_WR)
+            request.setblocking(False)
+            for _ in range(16):  # at most 1 MiB of what has arrived; none is waited for
+                if not request.recv(1 << 16):
+                    break
+        except OSError:
+            pass
+        self.close_request(request)
+
     def _handle_pending(self) -> None:
         while True:
             self.process_request_thread(*self.pending.get())
@@ -217,7 +230,7 @@ class DemoHandler(BaseHTTPRequestHandler):
     def refuse_method(self):
         """Anything but GET (and POST to /api/check): 405 naming the method that is served there."""
         if urlsplit(self.path).path == "/api/check":
-            text, allow = f"{self.command} is not supported on /api/check: POST the frame as JSON", "POST"
+            text, allow = f"{self.command} is not supported on /api/check: use POST, with the frame as JSON", "POST"
         else:
             text, allow = f"{self.command} is not supported here: use GET (POST only to /api/check)", "GET"
         self.send_json(HTTPStatus.METHOD_NOT_ALLOWED, {"error": inputs.crop(text)}, {"Allow": allow})
