@@ -4,10 +4,14 @@ Modules, one concept each:
 
 ``params``
     One ``/api/render`` query string -> a validated, bounded :class:`~compare.demo.params.ViewRequest`.
+``limits``
+    The server's own limits in one place (client timeouts, the job bound and its estimate, the time limit,
+    the handler pool), and ``check_job``, a lit job's cost estimate held to them.
 ``cache``
     A thread-safe LRU, bounded by entries and bytes (renders, reference frames).
 ``worker``
-    The one thread that runs renders from a bounded queue, and the child process that owns the GL context.
+    The one thread that runs renders from a bounded queue, and the child process that owns the GL context
+    (killed and started again past a job's time limit).
 ``jobs``
     What that process runs: a view against the exact reference, the lit view, the browser's frame judged.
 ``comparison``

@@ -7,7 +7,9 @@ already waiting share one render. The demo server's jobs hand the work on to
 :class:`RenderProcess`, a child process that owns the OpenGL context (an EGL
 context is current on one thread only and moderngl is not thread safe) and
 runs every render there, so what a render holds, the GIL included, never
-stalls the server's own threads.
+stalls the server's own threads; a job past its time limit is ended by
+killing that process, which is then started again, and the process ends
+with its parent however the parent ends.
 """
 from __future__ import annotations
 
