@@ -310,8 +310,8 @@ def content_failures(frame) -> tuple[list[str], np.ndarray]:
     """Failures a frame shows on its own, each naming itself, and the hit pixels that are unusable.
 
     A status outside 0..2; a hit with NaN, infinite or negative depth; when
-    the frame has normals at all, a hit without one or with one that is not
-    unit length.
+    the frame has normals at all, a hit without one, with a NaN or infinite one,
+    or with one that is not unit length.
     """
     failures = []
     status = np.asarray(frame.status)
@@ -328,16 +328,19 @@ def content_failures(frame) -> tuple[list[str], np.ndarray]:
             failures.append(f"{int(where.sum())} hit pixels have {problem} depth")
             unusable |= where
     normal = np.asarray(frame.normal, dtype=np.float64)
-    if normal.any():
+    if normal.any():  # NaN counts as any: a frame of NaN normals has normals, all of them broken
         length = np.linalg.norm(normal, axis=-1)
+        broken = hit & ~np.isfinite(normal).all(axis=-1)
+        if broken.any():
+            failures.append(f"{int(broken.sum())} hit pixels have a NaN or infinite normal")
         missing = hit & (length == 0)
         if missing.any():
             failures.append(f"{int(missing.sum())} hit pixels have no normal")
-        skewed = hit & (length > 0) & ~(np.abs(length - 1.0) <= tol.UNIT_NORMAL_ATOL)
+        skewed = hit & np.isfinite(length) & (length > 0) & ~(np.abs(length - 1.0) <= tol.UNIT_NORMAL_ATOL)
         if skewed.any():
             failures.append(f"{int(skewed.sum())} hit pixels have a normal that is not unit length "
                             f"(|n| from {np.nanmin(length[skewed]):.3g} to {np.nanmax(length[skewed]):.3g})")
-        unusable |= missing | skewed
+        unusable |= broken | missing | skewed
     return failures, unusable
 
 

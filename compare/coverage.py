@@ -213,6 +213,8 @@ def near_tetrahedra(scene, view, radius):
         owner, centre = owner[keep], centre[keep]
         if level == scene.n:
             return owner, centre[:, None, :] + np.ldexp(VERTICES, -level)[None]
+        if 4 * len(owner) > MAX_CANDIDATES:
+            raise _PastBound(level + 1, 4 * len(owner))
         # Child i is its parent halved about corner i: centre + 2**-level * VERTICES[i] / 2.
         owner = np.repeat(owner, 4)
         centre = (centre[:, None, :] + np.ldexp(VERTICES, -level - 1)[None]).reshape(-1, 3)
@@ -344,19 +346,47 @@ def _two_smallest(group, value, groups):
 
 
 # Pixels whose candidate tetrahedra are found at once. Each pixel's answer depends on its own candidates alone,
-# so chunks give the same answer with less memory. Not enough for every camera: the slow random-camera set
-# met a level-12 march frame whose rays graze the set, 180 million (pixel, tetrahedron) pairs in all (a 12 GiB
-# array), and even 64 of its pixels hold 14 million; bounding a pixel's own candidates is still to do.
+# so chunks give the same answer with less memory.
 PIXELS_PER_CHUNK = 64
+# (pixel, tetrahedron) pairs walked at once, about 1 kB each at the leaves: a chunk past it is halved, and one
+# pixel past it alone is refused. Rays grazing a high level meet millions of tetrahedra a pixel (their number
+# grows 4x a level once they are smaller than the pixel).
+MAX_CANDIDATES = 1_000_000
+
+
+class _PastBound(Exception):
+    """A walk that would hold more than MAX_CANDIDATES pairs at ``level``."""
+
+    def __init__(self, level: int, pairs: int):
+        super().__init__(level, pairs)
+        self.level, self.pairs = level, pairs
+
+
+class TooManyCandidates(ValueError):
+    """One pixel meets more of the level's tetrahedra than can be walked in bounded memory."""
 
 
 def _by_chunks(each, rows, cols) -> np.ndarray:
-    """``each(rows, cols)`` over chunks of PIXELS_PER_CHUNK pixels, concatenated."""
+    """``each(rows, cols)`` over chunks of at most PIXELS_PER_CHUNK pixels, concatenated; a chunk whose walk
+    passes MAX_CANDIDATES is halved until it fits (TooManyCandidates where one pixel alone does not)."""
     rows, cols = np.asarray(rows), np.asarray(cols)
-    if len(rows) <= PIXELS_PER_CHUNK:
+    if len(rows) == 0:
         return each(rows, cols)
-    return np.concatenate([each(rows[k:k + PIXELS_PER_CHUNK], cols[k:k + PIXELS_PER_CHUNK])
+    return np.concatenate([_fitted(each, rows[k:k + PIXELS_PER_CHUNK], cols[k:k + PIXELS_PER_CHUNK])
                            for k in range(0, len(rows), PIXELS_PER_CHUNK)])
+
+
+def _fitted(each, rows, cols) -> np.ndarray:
+    try:
+        return each(rows, cols)
+    except _PastBound as past:
+        if len(rows) == 1:
+            raise TooManyCandidates(
+                f"judging pixel (row {int(rows[0])}, col {int(cols[0])}) means walking more than "
+                f"{MAX_CANDIDATES:,} of the level-{past.level} tetrahedra near it, smaller than its pixel: check "
+                f"at n = {past.level - 1} or below, or from closer") from None
+        half = len(rows) // 2
+        return np.concatenate([_fitted(each, rows[:half], cols[:half]), _fitted(each, rows[half:], cols[half:])])
 
 
 def explained(frame, scene, rows, cols, edge_px: float, depth_rel: float, screen: bool,

@@ -29,6 +29,24 @@ from .score import score
 
 SAMPLE_ABOVE = 250_000  # pixels: above this the exact reference is sampled
 DEFAULT_SAMPLE = 20_000
+# What a check costs, for the estimate before it starts (measured on a 2-core EPYC: the peak memory of
+# `check --frame` on 1024x1024 and 2048x2048 frames was 320 and 942 MB, an 8192x8192 one took 12.6 GB and 175 s;
+# the exact reference cast 9-25 us a ray at n = 6-14). Judging a frame holds about this much a pixel; each frame
+# to judge adds its own arrays.
+JUDGE_BYTES_PER_PIXEL = 200
+FRAME_BYTES_PER_PIXEL = 40
+JUDGE_PIXEL_S = 2.6e-6
+EXACT_RAY_S = 25e-6
+
+
+def estimate(camera, sample: int = DEFAULT_SAMPLE, frames: int = 1) -> dict:
+    """``{"bytes", "seconds", "traced"}``: the peak memory of judging ``frames`` frames of ``camera``'s size, the
+    seconds the exact reference and the judging take, and the pixels the reference traces (all, or the sample and
+    its 3x3 neighbours)."""
+    pixels = camera.width * camera.height
+    traced = pixels if pixels <= SAMPLE_ABOVE else min(9 * sample, pixels)
+    return {"bytes": pixels * (JUDGE_BYTES_PER_PIXEL + FRAME_BYTES_PER_PIXEL * frames),
+            "seconds": traced * EXACT_RAY_S + frames * pixels * JUDGE_PIXEL_S, "traced": traced}
 
 
 def sampled_reference(scene, count: int):

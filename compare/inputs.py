@@ -35,7 +35,10 @@ class InputError(ValueError):
 def crop(text: str, limit: int = 300) -> str:
     """The first line of ``text``, cut to ``limit`` characters (an error line fits a screen)."""
     line = str(text).splitlines()[0] if str(text) else ""
-    return line if len(line) <= limit else line[: limit - 20] + f"... ({len(line):,} characters)"
+    if len(line) <= limit:
+        return line
+    tail = f"... ({len(line):,} characters)"
+    return line[: max(limit - len(tail), 0)] + tail
 
 
 def _kind(mode: int) -> str:
@@ -170,6 +173,11 @@ def _json_type(value) -> str:
 
 def _a(kind: str) -> str:
     return kind if kind in ("null", "true or false") else ("an " if kind[0] in "aeiou" else "a ") + kind
+
+
+def a_kind(value) -> str:
+    """What JSON ``value`` is, with its article: "a list", "an object", "a string", "null"."""
+    return _a(_json_type(value))
 
 
 def require(record: dict, fields: dict, where: str, fix: str) -> dict:

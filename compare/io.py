@@ -307,7 +307,12 @@ def write_outputs(out_dir, files: dict) -> None:
     out_dir = Path(out_dir).resolve()
     with scratch_beside(out_dir) as scratch:
         for name, write in files.items():
-            write(scratch / name)
+            try:
+                write(scratch / name)
+            except OSError as error:  # a writer's error names no file (an image library's): name the one it wrote
+                if error.filename is None and error.errno is not None:
+                    raise OSError(error.errno, error.strerror, str(out_dir / name)) from None
+                raise
         out_dir.mkdir(exist_ok=True)
         with _stops_held():
             for name in files:
@@ -327,6 +332,20 @@ def scratch_beside(target):
         yield scratch
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def replace_folder(built, target) -> None:
+    """Put the finished folder ``built`` (a :func:`scratch_beside` ``target``) in ``target``'s place.
+
+    The old ``target`` is moved aside and removed after; stops wait during the two renames, so ``target`` is
+    always one whole folder, the old or the new.
+    """
+    built, target = Path(built), Path(target)
+    with scratch_beside(target) as aside:
+        with _stops_held():
+            if os.path.lexists(target):
+                target.rename(aside / target.name)
+            built.rename(target)
 
 
 def write_text_whole(path, text: str) -> None:

@@ -9,26 +9,39 @@ so a frame is judged on the camera and level it was rendered with.
 before it loads a byte of array data: what is not a regular file (a named pipe
 would block, a folder cannot be read), what is not an ``.npz`` (a single
 ``.npy``, random bytes), arrays of Python objects (pickles are never loaded),
-and arrays past the image size cap whatever the file's own size (a header may
-declare 10^12 floats; 10000x10000 zeros compress to half a megabyte).
+members a frame file does not hold (a misspelt ``normals`` would be ignored),
+a member twice, arrays of anything but plain numbers (void, text, complex,
+Python objects: pickles are never loaded), and arrays past the image size cap
+or, summed over the members, past :data:`MAX_ARRAY_BYTES`, whatever the file's
+own size (a header may declare 10^12 floats; 10000x10000 zeros compress to
+half a megabyte). Its scene text is read as bounded JSON
+(:func:`compare.inputs.parse_json`).
 """
 from __future__ import annotations
 
 import json
 import math
-import os
-import stat
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
+from renderers.frame import MAP_NAMES
+
+from . import inputs
 from .values import MAX_SIDE
 
 SCENE_KEY, METHOD_KEY = "scene", "method"
-# Arrays a frame file may hold: depth, status, normal, color, steps and the effect maps, plus the two texts.
-MAX_MEMBERS = 32
+# The arrays a frame file may hold (what a Frame writes, and color), and its two texts.
+ARRAY_KEYS = ("depth", "status", "normal", "color", "steps", *MAP_NAMES)
+MEMBERS = (*ARRAY_KEYS, SCENE_KEY, METHOD_KEY)
 MAX_TEXT_BYTES = 1 << 20
+# A full-size frame of every array above: 8192 x 8192 x (4 depth + 1 status + 12 normal + 3 color + 4 steps
+# + 4 x 5 maps) bytes at float32 is 2.8 GiB; float64 arrays are let in too, so twice that, and no more.
+MAX_ARRAY_BYTES = 2 * MAX_SIDE * MAX_SIDE * (4 + 1 + 12 + 3 + 4 + 4 * len(MAP_NAMES))
+# Plain numbers only: bool, integers, floats (no void, text, complex, object or datetime arrays).
+NUMERIC_KINDS = "biuf"
 _NPY_MAGIC = b"\x93NUMPY"
 
 
@@ -54,35 +67,22 @@ def read_frame(path):
     from .checks import frame_from_arrays
 
     path = Path(path)
-    _check_regular_file(path)
+    inputs.regular_file(path, "the frame file", 4 * MAX_ARRAY_BYTES, "pass an .npz file (np.savez, or render's <method>.npz)")
     _check_headers(path)
     try:
         with np.load(path, allow_pickle=False) as arrays:
             loaded = {k: arrays[k] for k in arrays.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
-        raise ValueError(f"cannot read {path} as an .npz of arrays ({type(error).__name__}: {error}): "
-                         "save it again with np.savez") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as error:
+        raise ValueError(f"cannot read {path} as an .npz of arrays ({type(error).__name__}: "
+                         f"{inputs.crop(error, 100)}): save it again with np.savez") from None
     record, method = _text(loaded, SCENE_KEY, path), _text(loaded, METHOD_KEY, path)
     if record is not None:
-        try:
-            record = json.loads(record)
-        except ValueError:
-            raise ValueError(f"{path}'s {SCENE_KEY!r} is not the JSON of a scene: remove it, "
-                             "or render the frame again") from None
+        record = inputs.parse_json(record, f"{path}'s {SCENE_KEY!r}")
+        if not isinstance(record, dict):
+            raise ValueError(f"{path}'s {SCENE_KEY!r} holds {inputs.a_kind(record)} where the scene's object goes: "
+                             "remove it, or render the frame again")
     frame = frame_from_arrays(loaded, method=method or "yours", content=True)
     return frame, record, method
-
-
-def _check_regular_file(path: Path) -> None:
-    try:
-        mode = os.stat(path).st_mode
-    except OSError as error:
-        raise ValueError(f"cannot read {path} ({error.strerror}): pass the path of an .npz file") from None
-    if not stat.S_ISREG(mode):
-        kind = ("a folder" if stat.S_ISDIR(mode) else "a named pipe" if stat.S_ISFIFO(mode)
-                else "a socket" if stat.S_ISSOCK(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
-                else "not a regular file")
-        raise ValueError(f"{path} is {kind}, not a file: pass an .npz file (np.savez, or render's <method>.npz)")
 
 
 def _check_headers(path: Path) -> None:
@@ -98,19 +98,27 @@ def _check_headers(path: Path) -> None:
         raise ValueError(f"{path} is not an .npz (a zip of .npy arrays): save your arrays with "
                          "np.savez('mine.npz', depth=depth, status=status, normal=normal)") from None
     with archive:
-        members = archive.infolist()
-        if len(members) > MAX_MEMBERS:
-            raise ValueError(f"{path} holds {len(members)} arrays, more than a frame's {MAX_MEMBERS}: "
-                             "save depth, status and optionally normal and color")
-        for member in members:
-            name = member.filename.removesuffix(".npy")
+        names = [member.filename.removesuffix(".npy") for member in archive.infolist()]
+        unknown = sorted(set(names) - set(MEMBERS), key=str)
+        if unknown:
+            raise ValueError(f"{path} holds {inputs.crop(repr(unknown[0]), 60)}, which a frame file does not: "
+                             f"name your arrays {', '.join(ARRAY_KEYS[:4])} (or {', '.join(ARRAY_KEYS[4:])})")
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f"{path} holds {twice[0]!r} twice: save each array once")
+        total = 0
+        for member, name in zip(archive.infolist(), names):
             try:
                 with archive.open(member) as f:
                     shape, dtype = _header(f)
-            except (ValueError, zipfile.BadZipFile, EOFError, OSError, RuntimeError, NotImplementedError):
+            except (ValueError, zipfile.BadZipFile, EOFError, OSError, RuntimeError, NotImplementedError, zlib.error):
                 raise ValueError(f"{path}'s member {member.filename!r} is not a readable .npy array: "
                                  "save your arrays with np.savez") from None
             _check_array(path, name, shape, dtype)
+            total += math.prod(shape) * dtype.itemsize
+        if total > MAX_ARRAY_BYTES:
+            raise ValueError(f"{path}'s arrays would take {total / 2**30:,.1f} GiB, past a frame's "
+                             f"{MAX_ARRAY_BYTES / 2**30:.1f} GiB: save float32 arrays, or render a smaller image")
 
 
 def _header(f) -> tuple:
@@ -128,10 +136,14 @@ def _check_array(path: Path, name: str, shape: tuple, dtype) -> None:
     if dtype.hasobject:
         raise ValueError(f"{path}'s {name!r} holds Python objects, which are never loaded (no pickles): "
                          "save plain numeric arrays")
-    if len(shape) == 0:
-        if dtype.itemsize > MAX_TEXT_BYTES:
-            raise ValueError(f"{path}'s {name!r} is a {dtype.itemsize:,}-byte value: a frame's texts are short")
+    if name in (SCENE_KEY, METHOD_KEY):
+        if len(shape) != 0 or dtype.kind != "U" or dtype.itemsize > MAX_TEXT_BYTES:
+            raise ValueError(f"{path}'s {name!r} must be one short text (np.array('...')), got {dtype} {shape}: "
+                             "remove it, or render the frame again")
         return
+    if dtype.kind not in NUMERIC_KINDS or dtype.itemsize > 8:
+        raise ValueError(f"{path}'s {name!r} is of dtype {dtype}: save plain numbers (float32 depth and normal, "
+                         "integer status, uint8 color)")
     if len(shape) > 3 or any(side > MAX_SIDE for side in shape[:2]) or (len(shape) == 3 and shape[2] > 4):
         size = "x".join(str(v) for v in shape)
         raise ValueError(f"{path}'s {name!r} is {size} ({math.prod(shape):,} values): frames are at most "

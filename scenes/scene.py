@@ -121,6 +121,10 @@ def scene_from_record(record) -> Scene:
     missing = [name for name in SCENE_FIELDS if name not in record]
     if missing:
         raise ValueError(f"the scene record lacks {', '.join(missing)}: it needs {', '.join(SCENE_FIELDS)}")
+    unknown = sorted(str(name) for name in record if name not in SCENE_FIELDS)
+    if unknown:
+        raise ValueError(f"the scene record holds {unknown[0][:40]!r}, which a scene does not: it holds "
+                         f"{', '.join(SCENE_FIELDS)} only")
     size = record["size"]
     if not isinstance(size, (list, tuple)) or len(size) != 2:
         raise ValueError(f"the scene record's size must be [width, height], got {size!r}")

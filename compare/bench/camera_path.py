@@ -163,21 +163,29 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None, mixed: 
     newest = {(held(r), r.get("round", 0)): r for r in records if not r.get("priming")}
     records = list(newest.values())
     todo = [(spec, r) for spec, r in sweeps.schedule(specs, rounds) if (key(spec), r) not in newest]
-    for k, (spec, r) in enumerate(todo, 1):
-        prime = {**spec, "frames": 1}
-        prime_key = sweeps.spec_id(prime) if mixed else key(spec)
-        if spec["label"] == "warm" and prime_key not in primed:
-            result = run_one(prime, cache_dir)
-            record = {"case_id": sweeps.case_id(spec, now), "priming": True, "spec": prime, "code": now, **result}
+    plan = {(key(spec), r) for spec, r in sweeps.schedule(specs, rounds)}
+
+    def finished(record):  # a run's key for the stop's count (a priming run counts for none)
+        return None if record.get("priming") else (held(record), record.get("round", 0))
+
+    try:
+        for k, (spec, r) in enumerate(todo, 1):
+            prime = {**spec, "frames": 1}
+            prime_key = sweeps.spec_id(prime) if mixed else key(spec)
+            if spec["label"] == "warm" and prime_key not in primed:
+                result = run_one(prime, cache_dir)
+                record = {"case_id": sweeps.case_id(spec, now), "priming": True, "spec": prime, "code": now, **result}
+                sweeps.append_record(out_dir / RESULTS, record)
+                primed.add(prime_key)
+            if progress:
+                progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
+            record = sweeps.observed(lambda: {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec,
+                                              "code": code_identity(), "rules": rules.identity(),
+                                              **run_one(spec, cache_dir)})
             sweeps.append_record(out_dir / RESULTS, record)
-            primed.add(prime_key)
-        if progress:
-            progress(f"[{k}/{len(todo)}] round {r + 1}/{rounds}: {spec['method']} n={spec['n']} {spec['label']} ...")
-        record = sweeps.observed(lambda: {"case_id": sweeps.case_id(spec, now), "round": r, "spec": spec,
-                                          "code": code_identity(), "rules": rules.identity(),
-                                          **run_one(spec, cache_dir)})
-        sweeps.append_record(out_dir / RESULTS, record)
-        records.append(record)
+            records.append(record)
+    except KeyboardInterrupt:
+        raise sweeps.interrupted(out_dir / RESULTS, plan, finished, set(newest)) from None
     return [r for r in records if not r.get("priming")]
 
 

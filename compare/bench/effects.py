@@ -106,6 +106,16 @@ def error_against_trace(frame, reference) -> dict | None:
     return out
 
 
+# A Frame's arrays a pixel: depth 4, status 1, normal 12, colour 3, steps 4 and five effect maps of 4.
+FRAME_BYTES_PER_PIXEL = 44
+
+
+def peak_bytes(size) -> int:
+    """The memory the matrix's frames hold at ``size`` (every row drawn by every technique, all kept for the
+    pictures and the errors against trace), twice over for the renders' own working arrays."""
+    return 2 * len(ROWS) * len(OURS) * size[0] * size[1] * FRAME_BYTES_PER_PIXEL
+
+
 def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tuple[list, dict]:
     """The feature matrix's cells and the frames drawn (``{(label, method): Frame}``)."""
     camera = view_camera(*size)

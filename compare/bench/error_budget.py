@@ -24,10 +24,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 from scenes import Scene, default_camera
 
+from .. import inputs
 from ..io import code_identity, code_version
 from ..score import PixelSample
 from . import matching, rules
@@ -91,11 +93,11 @@ def resolve(specs: list[dict], out_dir, progress=print) -> list[dict]:
                              f"{spec.get('settings')} cannot be matched (use method march without eps)")
     path = Path(out_dir) / TUNED
     kept = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            if line.strip():
-                entry = json.loads(line)
-                kept[entry["key"]] = entry["tuned"]
+    if os.path.lexists(path):
+        fix = f"delete {path} (the sweep tunes eps again)"
+        for number, entry in inputs.read_json_lines(path, "the eps tuning", fix):
+            inputs.require(entry, {"key": str, "tuned": dict}, f"the eps tuning {path} line {number}", fix)
+            kept[entry["key"]] = entry["tuned"]
     out = []
     for spec in specs:
         if spec.get("match") is not True:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from renderers import OURS, render_each
 from renderers.frame import SPAN
 from renderers.registry import PEER_OF
 
+from ..io import replace_folder, scratch_beside
 from ..stats import FASTER, NOT_DECIDED, SLOWER
 from . import (
     claims,
@@ -702,17 +702,11 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
         crossover_records = crossover.run(crossover_dir, quick, progress=say, mixed=mixed)
     machine = record_files.read_machine(sweep_dir, sweeps.MACHINE)
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
+    with scratch_beside(target) as scratch:
         if progress:
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
         build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records, kind,
               crossover_records, progress=say)
-        if target.exists():
-            shutil.rmtree(target)
-        scratch.rename(target)
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+        replace_folder(scratch, target)
     return target

@@ -337,6 +337,7 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     tuned first (:func:`compare.bench.error_budget.resolve`).
     """
     out_dir = Path(out_dir)
+    held = load(out_dir)  # a results file that is not one is refused before anything is written beside it
     out_dir.mkdir(parents=True, exist_ok=True)
     if not (out_dir / MACHINE).exists():
         write_text_whole(out_dir / MACHINE, json.dumps(machine(), indent=2) + "\n")
@@ -346,7 +347,7 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     try:
         specs = error_budget.resolve(specs, out_dir, progress=print if progress else None)
         now = code_identity()
-        records = [r for r in load(out_dir) if mixed or code_version(r.get("code")) == code_version(now)]
+        records = [r for r in held if mixed or code_version(r.get("code")) == code_version(now)]
     except KeyboardInterrupt:
         raise Interrupted(f"interrupted before any run: {out_dir} keeps {MACHINE} (and any eps tuned for matched "
                           f"cases); run the same command again to go on") from None

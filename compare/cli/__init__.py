@@ -6,6 +6,8 @@ once all the work they hold is done.
 from __future__ import annotations
 
 import contextlib
+import errno
+import os
 import signal
 import sys
 import threading
@@ -44,11 +46,43 @@ def main(argv=None) -> int:
         except (a.UsageError, ValueError, MeshTooLarge, GLUnavailable, PeerUnavailable) as error:
             print(f"error: {crop(error) or type(error).__name__}", file=sys.stderr)
             return 2
+        except OSError as error:  # the file system's answer (full, read-only, a name too long): not a bug here
+            print(f"error: {os_error_line(error)}", file=sys.stderr)
+            return 2
         except KeyboardInterrupt as stop:
             # A command that kept part of its work says what in the exception (compare.bench.sweep.Interrupted:
             # a sweep's records); one that writes its files whole at the end (compare.io.write_outputs) left none.
             print(f"error: {crop(stop) or 'interrupted; nothing was written'}", file=sys.stderr)
             return 128 + (stops[0] if stops else signal.SIGINT)
+
+
+# What to do about the file system errors a user can meet, by errno.
+OS_ERROR_FIXES = {errno.ENOSPC: "free some space, or pass an --out on another disk",
+                  errno.EDQUOT: "free some space, or pass an --out on another disk",
+                  errno.EROFS: "pass an --out on a writable disk",
+                  errno.EACCES: "pass a path you can read and write",
+                  errno.EPERM: "pass a path you can read and write",
+                  errno.EXDEV: "pass an --out whose folder is on one disk (not a mount point)",
+                  errno.ENAMETOOLONG: "pick a shorter name",
+                  errno.ENOENT: "pass a path that exists (or run from a folder that exists)",
+                  errno.EIO: "check the disk, or pass an --out on another one"}
+
+
+def os_error_line(error: OSError) -> str:
+    """One line for a file system error: what happened, on which path, and what to do."""
+    where = " -> ".join(crop(str(f), 120) for f in (error.filename, error.filename2) if f is not None)
+    fix = OS_ERROR_FIXES.get(error.errno, "check the path and the disk")
+    if not where and not _cwd_exists():
+        where, fix = "the current folder was deleted", "cd to a folder that exists and run it again"
+    return f"{error.strerror or type(error).__name__}{f': {where}' if where else ''}: {fix}"
+
+
+def _cwd_exists() -> bool:
+    try:
+        os.getcwd()
+    except OSError:
+        return False
+    return True
 
 
 # The stops a command cleans up after as after Ctrl-C (SIGINT, Python's KeyboardInterrupt already): `kill` or a

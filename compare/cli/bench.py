@@ -23,7 +23,7 @@ def register(commands) -> dict:
     run.add_argument("--rounds", type=a.whole_number(1, "--rounds", 20),
                      help=f"fresh processes per case, in shuffled rounds (default {sweep.ROUNDS}, quick {sweep.QUICK_ROUNDS})")
     run.add_argument("--group", action="append", help="only cases of this group (cost, pareto, resolution, peers, matched)")
-    run.add_argument("--grid", choices=("default", "full"), default="default",
+    run.add_argument("--grid", choices=("default", "full"),
                      help="default: the main command's grid (about 15 minutes with the report on 2 cores); full: every "
                           "level, setting, size and peer of the committed report (default: default)")
     run.add_argument("--specs", type=Path, help="a JSON list of your own case specs instead of the default grid")
@@ -77,8 +77,8 @@ def register(commands) -> dict:
     fx = commands.add_parser("effects", help="every effect of every technique: the feature matrix, repetition, "
                                              "lights, reflection and refraction depth, depth of field against its lens "
                                              "samples and seed 001's ray budget")
-    fx.add_argument("--n", type=a.level, default=6, help="level (default 6)")
-    fx.add_argument("--size", type=a.size, default=(600, 600), help="WIDTHxHEIGHT (default 600x600)")
+    fx.add_argument("--n", type=a.level, help="level (default 6)")
+    fx.add_argument("--size", type=a.size, help="WIDTHxHEIGHT (default 600x600)")
     fx.add_argument("--repeats", type=a.whole_number(1, "--repeats", 50), default=3,
                     help="renders of each figure of the lights, depth and lens tables, in one process, median "
                          "reported (default 3; the matrix draws each cell once: the extra costs the claims judge "
@@ -100,6 +100,10 @@ def register(commands) -> dict:
 def cmd_effects(args) -> int:
     from ..bench import effect_costs, effects
 
+    if args.quick and ((args.n or 0) > 4 or args.size is not None):
+        raise a.UsageError("--quick runs n <= 4 at 200x200: pass --n 4 or less and no --size, or leave out --quick")
+    args.n, args.size = 6 if args.n is None else args.n, (600, 600) if args.size is None else args.size
+    _check_effects_fit(args.size)
     a.check_writable(args.out)
     a.need_gl()
     record, frames = effects.run(args.n, args.size, args.repeats, args.quick,
@@ -119,6 +123,20 @@ def cmd_effects(args) -> int:
     write_outputs(args.out, effects.files(record, frames))
     print(f"wrote {args.out / 'effects.json'} and {len(frames) + 2} pictures", file=sys.stderr)
     return 0
+
+
+def _check_effects_fit(size) -> None:
+    """Refuse an effects benchmark whose frames would not fit in memory, naming the largest size that does."""
+    from renderers.meshes import available_bytes
+
+    from ..bench.effects import peak_bytes
+
+    need, have = peak_bytes(size), available_bytes()
+    if need > have:
+        side = int((have / peak_bytes((1, 1))) ** 0.5)
+        raise a.UsageError(f"the effects benchmark keeps every cell's frame: at {size[0]}x{size[1]} about "
+                           f"{need / 2**30:.0f} GiB, but {have / 2**30:.1f} GiB is available: pass a --size of at "
+                           f"most {side}x{side}")
 
 
 def cmd_bench(args) -> int:
@@ -148,6 +166,7 @@ def cmd_path(args) -> int:
     a.check_writable(out)
     a.need_gl()
     specs = camera_path.grid(args.quick, args.method, args.n, args.frames, args.size)
+    _check_path_feasible(specs)
     rounds = args.rounds or (camera_path.QUICK_ROUNDS if args.quick else camera_path.ROUNDS)
     records = camera_path.run(out, specs, rounds, progress=lambda line: print(line, file=sys.stderr, flush=True))
     summaries = path_summary.summarise(records)
@@ -162,6 +181,15 @@ def cmd_path(args) -> int:
         print(f"  failed: {r['spec']['method']} n={r['spec']['n']} {r['spec']['label']}: {r['error']}", file=sys.stderr)
     print(f"{len(records)} runs in {out / camera_path.RESULTS}; {len(failed)} failed", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _check_path_feasible(specs) -> None:
+    """Refuse, at render's own door, a camera-path case that cannot run here (too big a mesh, settings)."""
+    from scenes import Scene, default_camera
+
+    for spec in {(s["method"], s["n"], tuple(s["size"])): s for s in specs}.values():
+        scene = Scene(spec["n"], default_camera(*spec["size"]))
+        a.check_feasible(scene, (spec["method"],), {spec["method"]: spec.get("settings", {})})
 
 
 def cmd_hardcases(args) -> int:
@@ -183,6 +211,11 @@ def cmd_hardcases(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    if args.specs is not None:
+        chosen = [flag for flag, given in (("--group", args.group), ("--grid", args.grid)) if given]
+        if chosen:
+            raise a.UsageError(f"--specs runs your cases instead of the grid: leave out {' and '.join(chosen)}")
+    args.grid = args.grid or "default"
     out = args.out or sweep.default_dir(args.quick, args.grid)
     a.check_writable(out)
     try:

@@ -81,6 +81,7 @@ def cmd_check(args) -> int:
     _fill_scene_defaults(args)
     scene = a.scene_from_args(args)
     a.check_writable(args.out)
+    _check_cost(scene.camera, args.sample, 1 if args.frame is not None else len(OURS))
     if args.frame is not None:
         cam = scene.camera
         if yours.status.shape != (cam.height, cam.width):
@@ -104,7 +105,8 @@ def cmd_check(args) -> int:
         how = (f"sampling {min(args.sample, pixels)} of {pixels} pixels (+ 3x3 neighbours)"
                if pixels > crosscheck.SAMPLE_ABOVE else f"rendering all {pixels} pixels")
         print(f" exact: {how} ...", file=sys.stderr, flush=True)
-        reference, sample = crosscheck.reference_for(scene, args.sample)
+        with a.Ticker("the exact reference"):
+            reference, sample = crosscheck.reference_for(scene, args.sample)
     reference_s = time.perf_counter() - start
 
     result = crosscheck.check_frames(frames, reference, scene, sample, settings,
@@ -121,6 +123,23 @@ def cmd_check(args) -> int:
     write_outputs(args.out, files)
     print(f"wrote check.json and {len(files) - 1} maps to {args.out}", file=sys.stderr)
     return 0 if result["passed"] else 1
+
+
+def _check_cost(camera, sample: int, frames: int) -> None:
+    """Refuse a check that would not fit in memory, naming the largest size that does; say how long a long one
+    takes before it starts."""
+    from renderers.meshes import available_bytes
+
+    cost, have = crosscheck.estimate(camera, sample, frames), available_bytes()
+    if cost["bytes"] > have:
+        per_pixel = cost["bytes"] / (camera.width * camera.height)
+        side = int((have / per_pixel) ** 0.5)
+        raise a.UsageError(f"judging {frames} {camera.width}x{camera.height} frame{'s' if frames > 1 else ''} needs "
+                           f"about {cost['bytes'] / 2**30:.1f} GiB but {have / 2**30:.1f} GiB is available: pass a "
+                           f"--size of at most {side}x{side} (same pixel count)")
+    if cost["seconds"] > 30:
+        print(f" estimate: about {cost['seconds'] / 60:.0f} min here (the exact reference casts {cost['traced']:,} "
+              f"rays) and {cost['bytes'] / 2**30:.1f} GiB", file=sys.stderr, flush=True)
 
 
 def _read_your_frame(args):

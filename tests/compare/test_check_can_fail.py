@@ -2,6 +2,8 @@
 
 Each real frame passes first, so every failure below is the perturbation's.
 """
+import itertools
+
 import numpy as np
 import pytest
 
@@ -62,9 +64,10 @@ def test_content_failures_name_themselves(frames, scenes, references):
         "no normal": {**_arrays(frame), "normal": np.where(np.arange(SIZE[0])[None, :, None] < 48, frame.normal, 0)},
         "negative depth": {**_arrays(frame), "depth": np.where(frame.status == HIT, -frame.depth, frame.depth)},
         "status holds [7]": {**_arrays(frame), "status": np.where(frame.status == HIT, 7, frame.status).astype(np.uint8)},
+        "NaN or infinite normal": {**_arrays(frame), "normal": np.full_like(frame.normal, np.nan)},
     }
-    for words, arrays in cases.items():
-        verdict = check(arrays, references[2], scenes[2])
+    for (words, arrays), method in itertools.product(cases.items(), ("trace", "raster")):
+        verdict = check(arrays, references[2], scenes[2], tolerances=method)
         assert not verdict["passed"]
         assert any(words in line for line in verdict["failures"]), (words, verdict["failures"])
 
