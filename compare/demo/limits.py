@@ -39,6 +39,9 @@ LISTEN_BACKLOG = 1024
 # clients on 2 cores, health's p99 measured 0.15 s with 8 threads, 0.3 s with 12 to 16.
 HANDLER_THREADS = 12
 MAX_PENDING = 1024
+# Connections whose request has not all arrived when accepted (a POST's body, slow or stalled
+# headers) get a thread each, at most this many; one more is answered 503 at once.
+MAX_SLOW_LANE = 256
 # Handlers that may wait on a render at once (the rest of the pool stays free for quick answers; a
 # page waits on four at most); one more is answered 503 with Retry-After.
 MAX_WAITING = 8

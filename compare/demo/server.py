@@ -14,12 +14,13 @@ Routes (GET unless said):
 ``/api/progress``        what the render worker is doing now
 ``/img/<key>/<name>.png`` an image of a recent render, from the in-memory cache
 
-Requests are handled by a fixed pool of ``limits.HANDLER_THREADS`` threads,
-at most ``limits.MAX_WAITING`` of them waiting on renders (one more is
-answered 503 at once); ``/api/health`` is answered by the accept loop itself,
-ahead of the pool's queue, and takes no lock but the cache's own. Every
-render goes through the single :class:`~compare.demo.worker.RenderWorker`
-queue to the
+GETs that have arrived whole are handled by a fixed pool of
+``limits.HANDLER_THREADS`` threads, the rest (POSTs, slow clients) by a
+thread each (see :meth:`DemoServer.process_request`); at most
+``limits.MAX_WAITING`` handlers wait on renders (one more is answered 503 at
+once). ``/api/health`` is answered by the accept loop itself, ahead of the
+pool's queue, and takes no lock but the cache's own. Every render goes
+through the single :class:`~compare.demo.worker.RenderWorker` queue to the
 :class:`~compare.demo.worker.RenderProcess`, a child process that owns the
 GL context: what renders hold (Embree's BVH build holds the GIL for seconds)
 never stalls the HTTP threads. A job is estimated before it is queued
@@ -102,13 +103,14 @@ class DemoServer(ThreadingHTTPServer):
         self.max_waiting = max_waiting
         self.waiting = threading.BoundedSemaphore(max_waiting)
         self.pending: queue.Queue = queue.Queue(limits.MAX_PENDING)
-        # Daemon threads, not a ThreadPoolExecutor: its threads are joined at exit, and one waiting on a
-        # render (or a stalled client) would hold the process for minutes after Ctrl-C.
-        for number in range(handler_threads):
-            threading.Thread(target=self._handle_pending, name=f"http-handler-{number}", daemon=True).start()
+        self.slow_lane = threading.BoundedSemaphore(limits.MAX_SLOW_LANE)
         self.results = LRUCache(cache_entries, cache_bytes)
         self.renders = RenderProcess(initialize)
         self.worker = RenderWorker(max_queued, self._start_renders, after_job=self.renders.ensure_running)
+        # Daemon threads, not a ThreadPoolExecutor: its threads are joined at exit, and one waiting on a
+        # render would hold the process for minutes after Ctrl-C.
+        for number in range(handler_threads):
+            threading.Thread(target=self._handle_pending, name=f"http-handler-{number}", daemon=True).start()
 
     def _start_renders(self) -> dict:
         """The worker thread's first job: start the render process (its GL context), then make this
@@ -148,18 +150,36 @@ class DemoServer(ThreadingHTTPServer):
         self.worker.stop()
 
     def process_request(self, request, client_address):
-        """``/api/health`` answered here and now (its whole request already arrived); any other connection
-        queued for the handler threads, or answered 503 when :data:`limits.MAX_PENDING` wait already."""
+        """Hand a new connection on by what of it has arrived, without waiting for more.
+
+        ``/api/health``, whole: answered here and now. Any other GET whose
+        headers are all in: queued for the handler pool, whose threads so
+        never wait on a client. The rest (a POST's body to come, headers
+        still arriving or never sent): a thread of its own, at most
+        :data:`limits.MAX_SLOW_LANE` of them, so slow or stalled clients hold
+        no pool thread. Past either bound: 503 at once.
+        """
         try:
             head = request.recv(4096, socket.MSG_PEEK | socket.MSG_DONTWAIT)
         except OSError:  # nothing arrived yet (BlockingIOError), or the client is gone
             head = b""
-        if HEALTH_REQUEST.match(head) and b"\r\n\r\n" in head:
+        whole = head.startswith(b"GET ") and b"\r\n\r\n" in head
+        if whole and HEALTH_REQUEST.match(head):
             return self.process_request_thread(request, client_address)  # on this thread, despite its name
+        if whole:
+            try:
+                return self.pending.put_nowait((request, client_address))
+            except queue.Full:
+                return _refuse_at_the_door(request, head)
+        if not self.slow_lane.acquire(blocking=False):
+            return _refuse_at_the_door(request, head)
+        threading.Thread(target=self._slow_lane, args=(request, client_address), daemon=True).start()
+
+    def _slow_lane(self, request, client_address) -> None:
         try:
-            self.pending.put_nowait((request, client_address))
-        except queue.Full:
-            _refuse_at_the_door(request, head)
+            self.process_request_thread(request, client_address)
+        finally:
+            self.slow_lane.release()
 
     def shutdown_request(self, request):
         """End the connection, reading first what the client sent and was never read (a refused body):
@@ -434,6 +454,8 @@ class DemoHandler(BaseHTTPRequestHandler):
         time limit (504), the renderer's own failure (500, its first line)."""
         if isinstance(error, QueueFull):
             return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": str(error)}, {"Retry-After": "1"})
+        if self.server.renders.closed:  # the job was ended by the server's own stop: nothing to report
+            return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": "the server is stopping: start it again"})
         if isinstance(error, concurrent.futures.TimeoutError):
             return self.send_json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": inputs.crop(
                 f"{request.describe()} is still rendering after {limits.RENDER_WAIT_S:.0f} s: ask again later, "

@@ -237,6 +237,11 @@ class RenderProcess:
         self._closed = False
 
     @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called: the server is stopping."""
+        return self._closed
+
+    @property
     def pid(self) -> int | None:
         """The child's process id, or None while there is none."""
         process = self._process

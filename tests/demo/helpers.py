@@ -32,46 +32,61 @@ def get_json(server, path: str):
 def raw(server, data: bytes, timeout: float = 30.0, close_write: bool = False) -> tuple[int | None, dict | None]:
     """Send ``data`` as it is on a fresh connection and read to the end: ``(status, JSON body)``.
 
-    ``(None, None)`` when the connection ended without an answer (a reset, or
-    a close with nothing sent). ``close_write`` ends the sending side after
-    ``data``, as a client that gives up sending does.
+    ``close_write`` ends the sending side after ``data``, as a client that
+    gives up sending does. See :func:`read_answer`.
     """
     with socket.create_connection(server, timeout=timeout) as connection:
         connection.sendall(data)
         if close_write:
             connection.shutdown(socket.SHUT_WR)
-        answer = b""
-        try:
-            while chunk := connection.recv(65536):
-                answer += chunk
-        except ConnectionResetError:
-            pass
+        return read_answer(connection)
+
+
+def read_answer(connection) -> tuple[int | None, dict | None]:
+    """Read ``connection`` to its end: ``(status, JSON body)``, or ``(None, None)`` when it ended without an
+    answer (a reset, or a close with nothing sent)."""
+    answer = b""
+    try:
+        while chunk := connection.recv(65536):
+            answer += chunk
+    except ConnectionResetError:
+        pass
     if not answer.startswith(b"HTTP/"):
         return None, None
     head, _, body = answer.partition(b"\r\n\r\n")
     return int(head.split()[1]), json.loads(body) if body else None
 
 
-def descendants(pid: int) -> set[int]:
-    """The processes below ``pid`` (children, theirs, ...), read from /proc."""
-    parents = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            text = stat.read_text()
-        except OSError:  # it ended while listed
-            continue
-        parents[int(stat.parent.name)] = int(text.rpartition(")")[2].split()[1])
-    found, frontier = set(), {pid}
+def stat_fields(pid) -> list[str] | None:
+    """The fields of ``/proc/<pid>/stat`` after the command's name (state first), or None once it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    except OSError:
+        return None
+
+
+def descendants(pid: int) -> dict[int, str]:
+    """The processes below ``pid`` (children, theirs, ...), read from /proc: ``{pid: start time}`` (a pid is
+    used again once its process ends; the start time tells the two apart)."""
+    fields = {int(stat.parent.name): stat_fields(stat.parent.name) for stat in Path("/proc").glob("[0-9]*/stat")}
+    fields = {child: values for child, values in fields.items() if values}
+    found, frontier = {}, {pid}
     while frontier:
-        frontier = {child for child, parent in parents.items() if parent in frontier} - found
-        found |= frontier
+        frontier = {child for child, values in fields.items() if int(values[1]) in frontier} - set(found)
+        found.update({child: fields[child][19] for child in frontier})
     return found
 
 
-def alive(pid: int) -> bool:
-    """Whether ``pid`` runs (a zombie, ended but not yet reaped, does not count)."""
+def alive(pid: int, started: str | None = None) -> bool:
+    """Whether ``pid`` runs (a zombie, ended but not yet reaped, does not count), and is the process that
+    began at ``started`` (from :func:`descendants`) where given."""
+    values = stat_fields(pid)
+    return values is not None and values[0] != "Z" and (started is None or values[19] == started)
+
+
+def command_of(pid: int) -> str:
+    """The command line of ``pid`` (for a failure's message), or "" once it is gone."""
     try:
-        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:200]
     except OSError:
-        return False
-    return state != "Z"
+        return ""

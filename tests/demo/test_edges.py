@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import contextlib
+import http.client
 import json
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -19,7 +21,7 @@ from scenes import Scene, default_camera
 from scenes import effects as scene_effects
 
 from . import load
-from .helpers import alive, descendants, get, get_json, raw
+from .helpers import alive, command_of, descendants, get, get_json, raw, read_answer, stat_fields
 from .test_live import SMALL_SCENE, frame_body, small_frame
 
 POST = b"POST /api/check HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
@@ -71,6 +73,21 @@ def test_a_short_body_is_answered_408_once_its_time_is_up(server):
 def test_get_on_the_post_endpoint_names_post_and_allows_it(server):
     status, body, headers = get(server, "/api/check")
     assert status == 405 and headers["Allow"] == "POST" and "use POST" in json.loads(body)["error"]
+
+
+def test_stalled_clients_hold_no_handler_thread(server):
+    # More clients than the pool has threads send half a request and stall; a whole request is still
+    # answered, well before their header timeout would free a thread (the client's timeout is shorter).
+    stalled = [socket.create_connection(server, timeout=30) for _ in range(2 * limits.HANDLER_THREADS)]
+    try:
+        for connection in stalled:
+            connection.sendall(b"GET /api/config HTTP/1.1\r\nHost: x\r\n")
+        status, _, _ = get(server, "/api/config", timeout=limits.HEADER_TIMEOUT_S / 2)
+        assert status == 200
+        assert read_answer(stalled[0])[0] == 408  # and each is answered once its time is up
+    finally:
+        for connection in stalled:
+            connection.close()
 
 
 # ---------------------------------------------------------------- jobs past their bounds
@@ -176,7 +193,7 @@ def test_a_job_past_the_time_limit_is_answered_504_and_the_render_process_replac
             assert time.monotonic() < deadline, "the render process was not started again"
             time.sleep(0.1)
         assert now["pid"] != first["pid"] and alive(now["pid"])
-        assert descendants(process.pid) >= {now["pid"]}
+        assert now["pid"] in descendants(process.pid)
         assert get_json(server, "/api/render?method=march&n=1&size=16x16")[0] == 200  # the new one renders
     assert "Traceback" not in (tmp_path / "server.log").read_text()
 
@@ -187,7 +204,7 @@ def test_a_job_past_the_time_limit_is_answered_504_and_the_render_process_replac
 def _busy_with_a_long_render(server) -> threading.Thread:
     """Ask for a long render on a thread (its answer never comes: the server is stopped) and wait until it runs."""
     def ask():
-        with contextlib.suppress(OSError):
+        with contextlib.suppress(OSError, http.client.HTTPException):  # the server stops under it
             get(server, LONG_TRACE.replace("n=4", "n=5"), timeout=120)
 
     thread = threading.Thread(target=ask, daemon=True)
@@ -210,8 +227,16 @@ def test_a_signal_stops_the_server_and_reaps_the_render_process(tmp_path, signum
         _busy_with_a_long_render((host, int(port)))
         process.send_signal(signum)
         process.wait(30)
-    assert process.returncode in (0, 130)
-    assert not [pid for pid in children if alive(pid)], "processes left after the server stopped"
+    # Reaped by the server itself before it exited (a zombie would still have its /proc entry).
+    assert stat_fields(render_pid) is None or stat_fields(render_pid)[19] != children[render_pid]
+    # multiprocessing's resource tracker (spawn starts one for the server) ends by itself once the
+    # server's process has: it reads its pipe's end, a moment later.
+    deadline = time.monotonic() + 10
+    while left := {pid: command_of(pid) for pid, started in children.items() if alive(pid, started)}:
+        assert time.monotonic() < deadline, f"processes left after the server stopped: {left}; its log: " \
+                                            f"{log.read_text()[-2000:]}"
+        time.sleep(0.05)
+    assert process.returncode in (0, 130), log.read_text()[-2000:]
     assert "Traceback" not in log.read_text()
 
 
@@ -222,7 +247,7 @@ def test_the_render_process_ends_with_a_killed_server():
         process.kill()
         process.wait(10)
         deadline = time.monotonic() + 10
-        while [pid for pid in children if alive(pid)]:
+        while [pid for pid, started in children.items() if alive(pid, started)]:
             assert time.monotonic() < deadline, "the render process outlived its killed server"
             time.sleep(0.05)
 
