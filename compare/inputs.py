@@ -180,16 +180,19 @@ def a_kind(value) -> str:
     return _a(_json_type(value))
 
 
-def require(record: dict, fields: dict, where: str, fix: str) -> dict:
-    """``record`` when it holds every key of ``fields`` (``{key: type or tuple of types}``) of its type.
+def require(record: dict, fields: dict, where: str, fix: str, optional: dict | None = None) -> dict:
+    """``record`` when it holds every key of ``fields`` (``{key: type or tuple of types}``) of its type, and each
+    key of ``optional`` it holds of that key's type.
 
     InputError naming the first key missing or of the wrong type.
     """
     if not isinstance(record, dict):
         raise InputError(f"{where} holds {_a(_json_type(record))} where an object goes: {fix}")
-    for key, kind in fields.items():
+    for key, kind in {**fields, **(optional or {})}.items():
         if key not in record:
-            raise InputError(f"{where} has no {key!r}: {fix}")
+            if key in fields:
+                raise InputError(f"{where} has no {key!r}: {fix}")
+            continue
         value = record[key]
         if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _types(kind)):
             names = " or ".join(dict.fromkeys(_a(_json_type(t())) for t in _types(kind)))

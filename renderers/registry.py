@@ -185,13 +185,20 @@ def render(method: str, scene: Scene, **settings):
 
 def work_estimate(method: str, scene: Scene, **settings) -> str:
     """What a frame of ``scene`` will take, in words, where it can be said before the work: the mesh a mesh method
-    builds (triangles, memory) and trace's per-hit sample rays (with the time at their measured rate); "" otherwise."""
+    builds (triangles, memory), depth of field's lens samples (camera rays, or raster's draws) and trace's per-hit
+    sample rays (with the time at their measured rate); "" otherwise."""
     from scenes.sierpinski import build_peak_bytes, counts
 
     parts = []
     if method in MESH_METHODS:
         parts.append(f"a {counts(scene.n)['triangles']:,}-triangle mesh (about "
                      f"{build_peak_bytes(scene.n) / 2**30:.2g} GiB)")
+    effects = getattr(scene, "effects", None)
+    if effects is not None and effects.dof and method in OURS and settings.get("dof_method") != "blur":
+        cam = scene.camera
+        rays = cam.width * cam.height * effects.lens_samples
+        work = f"{effects.lens_samples + 1} draws of the scene" if method == "raster" else f"{rays:,} camera rays"
+        parts.append(f"{effects.lens_samples} lens samples a pixel ({work})")
     if method == "trace" and scene.effects is not None:
         from .trace.common import SAMPLE_RAYS_PER_S, sample_rays
 

@@ -31,7 +31,7 @@ from . import rules
 
 RESULTS = "results.jsonl"
 # What every line of RESULTS holds, whoever wrote it (a sweep case, a camera path's run or its priming).
-RECORD_FIELDS = {"case_id": str, "spec": dict}
+RECORD_FIELDS, RECORD_OPTIONAL = {"case_id": str, "spec": dict}, {"round": int, "ok": bool, "priming": bool}
 # Each case runs this many times, each in its own process, in shuffled rounds (the quick sweep:
 # QUICK_ROUNDS, too few for a corrected comparison to decide anything): compare/bench/rules.toml.
 ROUNDS, QUICK_ROUNDS = rules.PROCESSES, rules.QUICK_PROCESSES
@@ -236,7 +236,7 @@ def load(out_dir: Path) -> list[dict]:
     for number, line in enumerate(keep.split(b"\n"), start=1):
         if line.strip():
             where = f"results {path} line {number}"
-            record = inputs.require(inputs.parse_json(line, where), RECORD_FIELDS, where, fix)
+            record = inputs.require(inputs.parse_json(line, where), RECORD_FIELDS, where, fix, RECORD_OPTIONAL)
             inputs.require(record["spec"], {"method": str, "n": int}, f"{where}'s spec", fix)
             records.append(record)
     return records

@@ -246,6 +246,10 @@ def test_slow_work_says_its_size_first_and_ticks_past_a_second(capsys):
     said = work_estimate("trace", scene, ao_rays=4096)
     assert "16,384-triangle mesh" in said and "up to 368,640,000 sample rays (about 53 s" in said
     assert work_estimate("march", scene) == ""
+    lens = Scene(2, view_camera(8192, 8192), parse("dof:0.1@5x256"))
+    assert "256 lens samples a pixel (17,179,869,184 camera rays)" in work_estimate("march", lens)
+    assert "(257 draws of the scene)" in work_estimate("raster", lens)
+    assert "lens" not in work_estimate("raster", lens, dof_method="blur")
     with Ticker("the work", first_s=0.05, every_s=0.05):
         time.sleep(0.3)
     ticks = capsys.readouterr().err.splitlines()

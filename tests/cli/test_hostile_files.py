@@ -117,6 +117,7 @@ SPEC_BAD = [
 
 RESULT_LINES = {"a_number": "5", "a_list": "[1, 2]", "no_case_id": json.dumps({"spec": GOOD_SPEC}),
                 "spec_a_string": json.dumps({"case_id": "x", "spec": "march"}),
+                "round_a_string": json.dumps({"case_id": "x", "spec": GOOD_SPEC, "round": "1"}),
                 "nested": "[" * 5000 + "]" * 5000, "cut_in_the_middle": '{"case_id": "x", "spec": {"met'}
 
 
@@ -134,6 +135,7 @@ RESULTS_BAD = [
     *((["sweep", "--specs", "{tmp}/good_spec.json", "--out", f"{{tmp}}/results_{name}"], words) for name, words in (
         ("a_number", "line 2 holds a number where an object goes"), ("a_list", "line 2 holds a list where an object"),
         ("no_case_id", "line 2 has no 'case_id'"), ("spec_a_string", "line 2's 'spec' must be an object"),
+        ("round_a_string", "line 2's 'round' must be a number, got a string"),
         ("nested", "line 2 nests 5,000 deep"), ("cut_in_the_middle", "line 2 is not JSON"))),
     (["sweep", "--specs", "{tmp}/good_spec.json", "--out", "{tmp}/results_a_folder"], "is a folder, not a file"),
     (["report", "--path", "{tmp}/results_a_list"], "line 2 holds a list where an object goes"),
