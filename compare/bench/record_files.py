@@ -1,19 +1,17 @@
-"""The records a report takes from files (``--bench``, ``--effects``, ``--path``, a sweep's ``machine.json``), read
-through the guarded door and tried before any work.
+"""The records a report takes from files (``--bench``, ``--effects``, a sweep's ``machine.json``), read through the
+guarded door.
 
 Each is read by :mod:`compare.inputs` (a regular file within the size cap,
-bounded JSON), held to the keys of its kind, and then its report section is
-built once into a throwaway document: a file whose deeper contents are not
-what the report reads is refused here, naming the file and what went wrong,
-instead of failing minutes later inside the report.
+bounded JSON) and held to the keys of its kind; :func:`tried` then builds its
+report section once into a throwaway document (``compare.bench.report.
+check_readable``), so a file whose deeper contents are not what the report
+reads is refused before any work, naming the file and what went wrong.
 """
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 from .. import inputs
-from .doc import Doc
 
 BENCH_FIX = "pass the bench.json `python -m compare bench` wrote"
 EFFECTS_FIX = "pass the effects.json `python -m compare effects` wrote"
@@ -26,7 +24,7 @@ MACHINE_FIELDS = {"cpu": str, "cores": int}
 _UNREADABLE = (KeyError, TypeError, ValueError, IndexError, AttributeError, ZeroDivisionError)
 
 
-def _tried(build, what: str, path, fix: str) -> None:
+def tried(build, what: str, path, fix: str) -> None:
     """Run ``build()`` (a report section of the record, into a throwaway document); InputError naming the file
     when the record's contents are not what it reads."""
     try:
@@ -40,34 +38,16 @@ def _tried(build, what: str, path, fix: str) -> None:
 
 
 def read_bench(path) -> dict:
-    """A ``bench.json`` of ``python -m compare bench``; InputError naming the file and the fix."""
-    from .report import bench_section
-
+    """A ``bench.json`` of ``python -m compare bench``, held to its keys; InputError naming the file and the fix."""
     record = inputs.read_json(path, "--bench", BENCH_FIX, kind=dict)
-    inputs.require(record, BENCH_FIELDS, f"--bench {inputs.path_text(path)}", BENCH_FIX)
-    _tried(lambda: bench_section(Doc(), [record]), "--bench", path, BENCH_FIX)
-    return record
+    return inputs.require(record, BENCH_FIELDS, f"--bench {inputs.path_text(path)}", BENCH_FIX)
 
 
 def read_effects(path) -> dict:
-    """An ``effects.json`` of ``python -m compare effects``; InputError naming the file and the fix."""
-    from . import report_effects
-
+    """An ``effects.json`` of ``python -m compare effects``, held to its keys; InputError naming the file and the
+    fix."""
     record = inputs.read_json(path, "--effects", EFFECTS_FIX, kind=dict)
-    inputs.require(record, EFFECTS_FIELDS, f"--effects {inputs.path_text(path)}", EFFECTS_FIX)
-    _tried(lambda: (report_effects.section(Doc(), record), report_effects.findings(record)), "--effects", path,
-           EFFECTS_FIX)
-    return record
-
-
-def read_path_runs(path_dir) -> list[dict]:
-    """The finished runs of a camera-path results folder, its section tried; InputError naming the folder."""
-    from . import report_path
-
-    runs = report_path.load(path_dir)
-    with tempfile.TemporaryDirectory() as scratch:
-        _tried(lambda: report_path.section(Doc(), runs, Path(scratch)), "--path", path_dir, PATH_FIX)
-    return runs
+    return inputs.require(record, EFFECTS_FIELDS, f"--effects {inputs.path_text(path)}", EFFECTS_FIX)
 
 
 def read_machine(folder, name: str) -> dict:

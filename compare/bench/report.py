@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -500,6 +501,25 @@ def _fps_table(doc, records) -> None:
           "real-time claim is judged on the camera path's sustained frames per second with colour instead "
           f"({link('its section', report_path.SECTION)}, where a `python -m compare path` record is given).")
     doc.table(["size", "method", "1 / median span by level"], rows)
+
+
+def check_readable(bench_paths=(), effects_path=None, path_dir=None) -> None:
+    """Build the sections of the report's file inputs once into throwaway documents, before any work: InputError
+    naming the file whose contents are not what its section reads (:func:`record_files.tried`)."""
+    from . import report_effects
+
+    for path in bench_paths:
+        record = record_files.read_bench(path)
+        record_files.tried(lambda: bench_section(Doc(), [record]), "--bench", path, record_files.BENCH_FIX)
+    if effects_path is not None:
+        record = record_files.read_effects(effects_path)
+        record_files.tried(lambda: (report_effects.section(Doc(), record), report_effects.findings(record)),
+                           "--effects", effects_path, record_files.EFFECTS_FIX)
+    if path_dir is not None:
+        runs = report_path.load(path_dir)
+        with tempfile.TemporaryDirectory() as scratch:
+            record_files.tried(lambda: report_path.section(Doc(), runs, Path(scratch)), "--path", path_dir,
+                               record_files.PATH_FIX)
 
 
 def bench_section(doc, benches) -> None:
