@@ -40,8 +40,9 @@ LISTEN_BACKLOG = 1024
 HANDLER_THREADS = 12
 MAX_PENDING = 1024
 # Connections whose request has not all arrived when accepted (a POST's body, slow or stalled
-# headers) get a thread each, at most this many; one more is answered 503 at once.
-MAX_SLOW_LANE = 256
+# headers) are handled by threads of their own, this many: stalled clients can hold them all (each
+# for HEADER_TIMEOUT_S or BODY_TIMEOUT_S) and never the pool's.
+SLOW_LANE_THREADS = 64
 # Handlers that may wait on a render at once (the rest of the pool stays free for quick answers; a
 # page waits on four at most); one more is answered 503 with Retry-After.
 MAX_WAITING = 8

@@ -15,8 +15,8 @@ Routes (GET unless said):
 ``/img/<key>/<name>.png`` an image of a recent render, from the in-memory cache
 
 GETs that have arrived whole are handled by a fixed pool of
-``limits.HANDLER_THREADS`` threads, the rest (POSTs, slow clients) by a
-thread each (see :meth:`DemoServer.process_request`); at most
+``limits.HANDLER_THREADS`` threads, the rest (POSTs, slow clients) by the
+slow lane's (see :meth:`DemoServer.process_request`); at most
 ``limits.MAX_WAITING`` handlers wait on renders (one more is answered 503 at
 once). ``/api/health`` is answered by the accept loop itself, ahead of the
 pool's queue, and takes no lock but the cache's own. Every render goes
@@ -102,15 +102,17 @@ class DemoServer(ThreadingHTTPServer):
         self.job_time_limit = job_time_limit
         self.max_waiting = max_waiting
         self.waiting = threading.BoundedSemaphore(max_waiting)
-        self.pending: queue.Queue = queue.Queue(limits.MAX_PENDING)
-        self.slow_lane = threading.BoundedSemaphore(limits.MAX_SLOW_LANE)
+        self.pending: queue.Queue = queue.Queue(limits.MAX_PENDING)  # whole GETs, for the handler pool
+        self.slow: queue.Queue = queue.Queue(limits.MAX_PENDING)  # the rest, for the slow lane's threads
         self.results = LRUCache(cache_entries, cache_bytes)
         self.renders = RenderProcess(initialize)
         self.worker = RenderWorker(max_queued, self._start_renders, after_job=self.renders.ensure_running)
         # Daemon threads, not a ThreadPoolExecutor: its threads are joined at exit, and one waiting on a
-        # render would hold the process for minutes after Ctrl-C.
-        for number in range(handler_threads):
-            threading.Thread(target=self._handle_pending, name=f"http-handler-{number}", daemon=True).start()
+        # render would hold the process for minutes after Ctrl-C. All started here: a thread started per
+        # connection makes the accept loop wait for it to get the GIL.
+        for lane, count in ((self.pending, handler_threads), (self.slow, limits.SLOW_LANE_THREADS)):
+            for _ in range(count):
+                threading.Thread(target=self._handle_from, args=(lane,), daemon=True).start()
 
     def _start_renders(self) -> dict:
         """The worker thread's first job: start the render process (its GL context), then make this
@@ -155,9 +157,9 @@ class DemoServer(ThreadingHTTPServer):
         ``/api/health``, whole: answered here and now. Any other GET whose
         headers are all in: queued for the handler pool, whose threads so
         never wait on a client. The rest (a POST's body to come, headers
-        still arriving or never sent): a thread of its own, at most
-        :data:`limits.MAX_SLOW_LANE` of them, so slow or stalled clients hold
-        no pool thread. Past either bound: 503 at once.
+        still arriving or never sent): queued for the slow lane's
+        :data:`limits.SLOW_LANE_THREADS`, so slow or stalled clients hold no
+        pool thread. Past :data:`limits.MAX_PENDING` in either queue: 503 at once.
         """
         try:
             head = request.recv(4096, socket.MSG_PEEK | socket.MSG_DONTWAIT)
@@ -166,20 +168,10 @@ class DemoServer(ThreadingHTTPServer):
         whole = head.startswith(b"GET ") and b"\r\n\r\n" in head
         if whole and HEALTH_REQUEST.match(head):
             return self.process_request_thread(request, client_address)  # on this thread, despite its name
-        if whole:
-            try:
-                return self.pending.put_nowait((request, client_address))
-            except queue.Full:
-                return _refuse_at_the_door(request, head)
-        if not self.slow_lane.acquire(blocking=False):
-            return _refuse_at_the_door(request, head)
-        threading.Thread(target=self._slow_lane, args=(request, client_address), daemon=True).start()
-
-    def _slow_lane(self, request, client_address) -> None:
         try:
-            self.process_request_thread(request, client_address)
-        finally:
-            self.slow_lane.release()
+            (self.pending if whole else self.slow).put_nowait((request, client_address))
+        except queue.Full:
+            _refuse_at_the_door(request, head)
 
     def shutdown_request(self, request):
         """End the connection, reading first what the client sent and was never read (a refused body):
@@ -194,9 +186,9 @@ class DemoServer(ThreadingHTTPServer):
             pass
         self.close_request(request)
 
-    def _handle_pending(self) -> None:
+    def _handle_from(self, lane: queue.Queue) -> None:
         while True:
-            self.process_request_thread(*self.pending.get())
+            self.process_request_thread(*lane.get())
 
     def handle_error(self, request, client_address):
         """One line for an unexpected handler error; nothing for a client that hung up."""
