@@ -122,13 +122,16 @@ def _constant(name: str):
     raise InputError(f"{name} is not a JSON number: write a finite number, or the string \"inf\"")
 
 
-def parse_json(data: bytes | str, where: str, max_depth: int = MAX_DEPTH):
-    """The value of the JSON text ``data``, or InputError naming ``where`` (a file, a file's line, a body)."""
+FILE_FIX = "pass the file the toolkit wrote"
+
+
+def parse_json(data: bytes | str, where: str, max_depth: int = MAX_DEPTH, fix: str = FILE_FIX):
+    """The value of the JSON text ``data``, or InputError naming ``where`` (a file, a file's line, a body) and
+    ``fix``, what to send instead."""
     raw = data.encode() if isinstance(data, str) else data
     deepest = depth(raw)
     if deepest > max_depth:
-        raise InputError(f"{where} nests {deepest:,} deep, past the {max_depth} a record can: pass the file "
-                         "the toolkit wrote")
+        raise InputError(f"{where} nests {deepest:,} deep, past the {max_depth} a record can: {fix}")
     try:
         text = raw.decode("utf-8")
         return json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_integer, parse_float=_finite,
@@ -136,14 +139,14 @@ def parse_json(data: bytes | str, where: str, max_depth: int = MAX_DEPTH):
     except InputError as error:
         raise InputError(f"{where}: {error}") from None
     except UnicodeDecodeError as error:
-        raise InputError(f"{where} is not UTF-8 text (byte {error.start}): pass a JSON file") from None
+        raise InputError(f"{where} is not UTF-8 text (byte {error.start}): {fix}") from None
     except (ValueError, RecursionError) as error:
-        raise InputError(f"{where} is not JSON ({crop(error, 120)}): pass the file the toolkit wrote") from None
+        raise InputError(f"{where} is not JSON ({crop(error, 120)}): {fix}") from None
 
 
 def read_json(path, what: str, fix: str, kind: type | None = None, limit: int = MAX_JSON_BYTES):
     """The JSON value of the file ``path`` through the guarded door; of type ``kind`` when given."""
-    value = parse_json(read_bytes(path, what, limit, fix), f"{what} {path}")
+    value = parse_json(read_bytes(path, what, limit, fix), f"{what} {path}", fix=fix)
     if kind is not None and not isinstance(value, kind):
         raise InputError(f"{what} {path} holds {_a(_json_type(value))} where {_a(_json_type(kind()))} goes: {fix}")
     return value
@@ -159,7 +162,7 @@ def read_json_lines(path, what: str, fix: str, limit: int = MAX_JSONL_BYTES) -> 
     for number, line in enumerate(data.split(b"\n"), start=1):
         if not line.strip():
             continue
-        value = parse_json(line, f"{what} {path} line {number}")
+        value = parse_json(line, f"{what} {path} line {number}", fix=fix)
         if not isinstance(value, dict):
             raise InputError(f"{what} {path} line {number} holds {_a(_json_type(value))} where an object goes: {fix}")
         out.append((number, value))

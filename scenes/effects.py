@@ -56,10 +56,10 @@ MAX_IOR = 3.0
 # Depth of field: a thin lens of radius ``aperture`` focused on the plane ``focus`` along the view axis, seen
 # through ``lens_samples`` points of it (renderers.samplers.lens_points). The aperture at most half the scene's
 # size, the focus in front of the eye, the samples as many as a frame can afford. An aperture below
-# MIN_APERTURE blurs less than a hundredth of a pixel of any image here (a 600 px view at distance 5 has pixels
-# of 0.01 units), and one of float32's denormals rounds to 0 when compiled in, which drops the lens from the
-# program; a focus past MAX_FOCUS is past any eye's reach (--eye is within 1e6).
-MIN_APERTURE = 1e-4
+# MIN_APERTURE, float32's smallest normal number, rounds to 0 when compiled into a shader, which drops the lens
+# from the program (a lens of 1e-9 is kept: a point lens, the pinhole); a focus past MAX_FOCUS is past any eye's
+# reach (--eye is within 1e6).
+MIN_APERTURE = float(np.finfo(np.float32).tiny)
 MAX_APERTURE = 1.0
 MAX_FOCUS = 1e6
 DEFAULT_LENS_SAMPLES = 16
@@ -79,7 +79,7 @@ _HELP = {
     "reflections": "reflections:D, mirror rays up to depth D (0..6)",
     "refraction": f"refraction:D[@IOR], a transparent tetrahedron, rays through up to D interfaces (0..6), index of "
                   f"refraction IOR (1..{MAX_IOR:g}, {DEFAULT_IOR} if left out)",
-    "dof": f"dof:A@F[xS], depth of field: a thin lens of radius A ({MIN_APERTURE:g}..{MAX_APERTURE:g}) focused at "
+    "dof": f"dof:A@F[xS], depth of field: a thin lens of radius A ({MIN_APERTURE:.3g}..{MAX_APERTURE:g}) focused at "
            f"distance F along the view axis, S lens samples a pixel (1..{MAX_LENS_SAMPLES}, {DEFAULT_LENS_SAMPLES} if left out); "
            f"e.g. dof:0.15@5.7x16",
     "repeat": "repeat:C, C copies on a square grid (1, 4, 9, ... up to 4096)",
@@ -157,8 +157,8 @@ class Effects:
         _check_real("ior", self.ior, 1.0, MAX_IOR, "e.g. 1.5 (glass)")
         _check_real("aperture", self.aperture, 0.0, MAX_APERTURE, "e.g. 0.15, or 0 for no depth of field")
         if 0.0 < self.aperture < MIN_APERTURE:
-            raise ValueError(f"aperture {self.aperture!r} is below {MIN_APERTURE:g}, where a lens blurs nothing "
-                             "visible: pass e.g. 0.15, or 0 for no depth of field")
+            raise ValueError(f"aperture {self.aperture!r} is below {MIN_APERTURE:.3g}, float32's smallest normal "
+                             "number (a shader would draw it as 0): pass e.g. 0.15, or 0 for no depth of field")
         if self.aperture > 0.0:
             _check_real("focus", self.focus, 0.0, MAX_FOCUS, "a distance in front of the eye, e.g. 5.7", open_low=True)
         if isinstance(self.lens_samples, bool) or not isinstance(self.lens_samples, (int, np.integer)) \

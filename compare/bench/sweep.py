@@ -236,7 +236,7 @@ def load(out_dir: Path) -> list[dict]:
     for number, line in enumerate(keep.split(b"\n"), start=1):
         if line.strip():
             where = f"results {path} line {number}"
-            record = inputs.require(inputs.parse_json(line, where), RECORD_FIELDS, where, fix, RECORD_OPTIONAL)
+            record = inputs.require(inputs.parse_json(line, where, fix=fix), RECORD_FIELDS, where, fix, RECORD_OPTIONAL)
             inputs.require(record["spec"], {"method": str, "n": int}, f"{where}'s spec", fix)
             records.append(record)
     return records

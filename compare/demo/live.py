@@ -53,7 +53,7 @@ MAX_POST_SIDE = 512
 # Bytes a plane may take per pixel, as posted (base64 of float32 x 3, the normals).
 _POST_PLANES = {"depth": 1, "status": 1, "normal": 3, "shadow_rays": 1, "mirror_rays": 1}
 MAX_POST_BYTES = 4 * sum(_POST_PLANES.values()) * MAX_POST_SIDE**2 * 4 // 3 + 65536
-_FILE_FIX, _BODY_FIX = "pass the file the toolkit wrote", "post the frame as the page does (see the README)"
+BODY_FIX = "post the frame as the page does (see the README)"
 POST_FIELDS = ("n", "size", "eye", "target", "fov", "eps", "max_steps", "shape", "effects", "ao_method", "planes")
 
 
@@ -271,10 +271,9 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
     ``python -m compare check --frame`` would refuse.
     """
     try:
-        data = inputs.parse_json(body, "body")
+        data = inputs.parse_json(body, "body", fix=BODY_FIX)
     except inputs.InputError as error:
-        # The door's fix is worded for files; a body is fixed by posting what the page posts.
-        raise BadParameter("body", inputs.crop(str(error).replace(_FILE_FIX, _BODY_FIX))) from None
+        raise BadParameter("body", inputs.crop(str(error))) from None
     if not isinstance(data, dict):
         raise BadParameter("body", "body must be a JSON object with " + ", ".join(POST_FIELDS))
     unknown = sorted(set(data) - set(POST_FIELDS))

@@ -169,7 +169,7 @@ OPTIONS_BAD = [
     (["effects", "--quick", "--n", "6"], "--quick runs n <= 4 at 200x200"),
     (["effects", "--size", "8192x8192"], "the effects benchmark keeps every cell's frame"),
     (["path", "--method", "trace", "--n", "14"], "GiB"),
-    (["render", "--method", "march", "--effects", "dof:1e-300@5"], "where a lens blurs nothing visible"),
+    (["render", "--method", "march", "--effects", "dof:1e-300@5"], "below 1.18e-38, float32's smallest normal"),
     (["render", "--method", "march", "--effects", "dof:0.1@1e300"], "focus must be a number in"),
 ]
 
