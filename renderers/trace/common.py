@@ -40,13 +40,16 @@ SAMPLE_RAYS_PER_S = 7e6  # that rate, for the estimate said before a frame start
 
 
 def sample_rays(scene: Scene, **settings) -> int:
-    """The most per-hit sample rays (AO, soft shadows) ``scene`` casts: every pixel counted as a hit."""
+    """The most per-hit sample rays (AO, soft shadows) ``scene`` casts: every pixel counted as a hit, at every
+    surface its rays meet (the first, each reflection's and interface's), through each lens point."""
     s = check_settings(**settings)
     effects = scene.effects
     if effects is None:
         return 0
     per_hit = (s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
-    return scene.camera.width * scene.camera.height * per_hit
+    surfaces = 1 + effects.reflections + effects.refraction
+    lens = effects.lens_samples if effects.dof else 1
+    return scene.camera.width * scene.camera.height * per_hit * surfaces * lens
 
 
 def check_settings(**settings) -> dict:
@@ -70,9 +73,9 @@ def check_scene(scene: Scene, **settings) -> None:
     rays = sample_rays(scene, **s)
     if rays > MAX_SAMPLE_RAYS:
         pixels = scene.camera.width * scene.camera.height
-        raise ValueError(f"{pixels:,} pixels x {rays // pixels:,} sample rays a hit (AO, soft shadows) could cast "
-                         f"{rays:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a frame): lower "
-                         f"--ao-rays / --shadow-rays or the image size")
+        raise ValueError(f"{pixels:,} pixels x {rays // pixels:,} sample rays a pixel (AO, soft shadows, at each "
+                         f"surface and lens point) could cast {rays:,} rays, over {MAX_SAMPLE_RAYS:,} (minutes a "
+                         f"frame): lower --ao-rays / --shadow-rays, the lens samples, the depths or the image size")
 
 
 # The colour's fixed entries (scenes.shade): a miss, then an unresolved pixel.
