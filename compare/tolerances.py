@@ -106,7 +106,7 @@ MARCH_RELAX = _MARCH_DEFAULTS["relax"]
 # against float64 on the host can round to the other side of a half level.
 GPU_COLOUR_LEVELS = 1
 
-# Effects (issue 10), judged against trace, the reference:
+# Effects, judged against trace, the reference:
 # - shadow masks are compared where both frames hit the same surface (the same
 #   ground flag, depths within SAME_SURFACE_REL); a mismatch is explained when
 #   trace's shadow boundary lies within the method's shadow resolution of the

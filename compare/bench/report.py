@@ -559,8 +559,8 @@ def bench_section(doc, benches) -> None:
     doc.p("The floors: march's DE evaluations times the operations each costs, over the GLSL kernel of fused "
           "multiply-adds' throughput; raster's triangles through a trivial pipeline; trace's: Embree called "
           "natively on the same camera rays (compare/bench/floor/embree_floor.c, a frame of it alternating with "
-          "a frame of our kept renderer; records before issue 18: embreex's loop at its one-thread rate times our "
-          "threads).")
+          "a frame of our kept renderer; a record without that native floor: embreex's loop at its one-thread rate "
+          "times our threads).")
 
 
 def agreement(summaries, n, size) -> str:

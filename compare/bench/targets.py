@@ -266,7 +266,7 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
 
 
 def ratios_of(result) -> list | None:
-    """The per-repeat ratios a target is decided on (None where the record kept none: records before issue 23)."""
+    """The per-repeat ratios a target is decided on (None where the record kept none)."""
     kind = result.get("kind", "pair")
     if kind == "pair":
         return result.get("paired_ratios")

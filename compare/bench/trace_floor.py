@@ -18,7 +18,7 @@ from scenes import default_camera
 from ..stats import spread
 from . import floors
 
-# trace's target (issue 18): its frame at least this fraction of the floor's speed.
+# trace's target: its frame at least this fraction of the floor's speed.
 GOAL = 0.7
 LEVELS = (8, 10)
 

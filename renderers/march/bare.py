@@ -8,7 +8,7 @@ miss when it leaves the bound (or passes ``max_dist``), and UNRESOLVED when it
 runs out of steps or its steps vanish in the rounding of ``t``. Rays that miss
 the bound take no step at all.
 
-What makes it fast on llvmpipe (issue 9; measured against the plain GLSL
+What makes it fast on llvmpipe (measured against the plain GLSL
 tracer ``peer-glsl-march`` by ``compare.bench.march_speed_probe``):
 
 * the tetrahedron bound: most rays that enter the circumsphere miss the

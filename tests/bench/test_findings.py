@@ -1,5 +1,5 @@
 """Every finding sentence read off its table: the report's findings regenerated from small synthetic pooled
-records, each sentence checked against the verdicts it cites. The contradictions of issue 23 are cases here:
+records, each sentence checked against the verdicts it cites. Each contradiction a finding could make is a case here:
 "does not move with the image size" while one size differs, "at matched error" while errors differ (now: one error budget, tuned eps),
 "faster" without a test that decides it."""
 from __future__ import annotations

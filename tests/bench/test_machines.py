@@ -12,7 +12,7 @@ import pytest
 from compare import stats
 from compare.bench import costs, doc, machines, report, report_effects, sweep, verdicts
 
-ROUNDS = 10  # the sweep's default processes: fewer decide nothing (issue 23)
+ROUNDS = 10  # the sweep's default processes: fewer decide nothing
 
 
 def runs(march_times: float = 1.0, label=None) -> list[dict]:

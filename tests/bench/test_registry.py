@@ -44,7 +44,7 @@ def test_every_claim_and_hard_case_is_registered_once():
     assert sorted(id(c) for c in claims.REGISTRY) == sorted(made)  # all of them, none twice
     assert len({c.name for c in claims.REGISTRY}) == len(claims.REGISTRY) == 30
     assert len(claims.REGISTRY.in_section(CLAIMS_SECTION)) == 18
-    # Counts true by how the counters are built leave the verdict table (issue 23).
+    # Counts true by how the counters are built leave the verdict table.
     assert {c.name for c in claims.REGISTRY.in_section(FACTS_SECTION)} == {"lights", "ray_budget"}
     assert claims.REGISTRY.in_section(HARD_CASES_SECTION) == hardcases.CASES
     assert all(c.outcomes == CASE_OUTCOMES and c.fix for c in hardcases.CASES)

@@ -1,4 +1,4 @@
-"""The march's speed techniques (issue 9) keep its answers, and the plain peer is a fair yardstick.
+"""The march's speed techniques keep its answers, and the plain peer is a fair yardstick.
 
 Nothing here times anything: speed is measured, and reported, by
 ``compare.bench.march_speed_probe``. These tests hold each technique to

@@ -1,4 +1,4 @@
-"""Correctness of the raster/trace speed work (issue 9). No test here asserts a speed or a timing."""
+"""Correctness of the raster/trace speed work. No test here asserts a speed or a timing."""
 from dataclasses import replace
 
 import numpy as np
