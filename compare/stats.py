@@ -1,6 +1,7 @@
 """Statistics the checks and the benchmark share: intervals, spreads, fits, correlations, fronts."""
 from __future__ import annotations
 
+import enum
 import math
 
 import numpy as np
@@ -82,15 +83,6 @@ def bootstrap_ci(groups, statistic, resamples: int = 1000, seed: int = 0, level:
         values[k] = statistic(np.concatenate([g[rng.integers(0, len(g), len(g))] for g in picked]))
     tail = 100 * (1 - level) / 2
     return (float(np.percentile(values, tail)), float(np.percentile(values, 100 - tail)))
-
-
-def compare_intervals(a, b) -> str:
-    """"faster" if interval ``a`` lies wholly below ``b``, "slower" if wholly above, else "indistinguishable"."""
-    if a[1] < b[0]:
-        return "faster"
-    if a[0] > b[1]:
-        return "slower"
-    return "indistinguishable"
 
 
 # ---------------------------------------------------------------- processes as the unit of replication
@@ -256,7 +248,18 @@ def holm(pvalues) -> np.ndarray:
     return out
 
 
-FASTER, SLOWER, EQUIVALENT, NOT_DECIDED = "faster", "slower", "equivalent", "not decided"
+class Verdict(enum.StrEnum):
+    """The one set of verdict words every comparison speaks (stats, targets, claims, findings, the report): each
+    member is its own text, so records and sentences hold plain strings."""
+
+    FASTER = "faster"
+    SLOWER = "slower"
+    EQUIVALENT = "equivalent"
+    NOT_SHOWN_EQUIVALENT = "not shown equivalent"
+    NOT_DECIDED = "not decided"
+
+
+FASTER, SLOWER, EQUIVALENT, NOT_SHOWN_EQUIVALENT, NOT_DECIDED = Verdict
 
 
 def decide(p_difference: float, p_equivalence: float, ratio: float, alpha: float) -> str:

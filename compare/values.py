@@ -50,29 +50,45 @@ def whole_number(minimum: int, name: str, maximum: int | None = None):
             raise ValueError(f"{name} must be a whole number"
                                              + (f" from {minimum} to {maximum}" if maximum is not None else "")
                                              + f", got {shown(text)}")
-        value = int(text)
-        if value < minimum or (maximum is not None and value > maximum):
-            bound = f"from {minimum} to {maximum}" if maximum is not None else f">= {minimum}"
-            raise ValueError(f"{name} must be {bound}, got {value}")
-        return value
+        return whole_value(int(text), name, minimum, maximum)
 
     return parse
 
 
-def number(name: str, low: float, high: float, low_open: bool = True):
-    """An argparse type: a finite number in (low, high] (or [low, high] with ``low_open=False``)."""
+def whole_value(value, name: str, minimum: int, maximum: int | None = None) -> int:
+    """``value`` (a number read from JSON, or parsed) when it is a whole number in [minimum, maximum]; ValueError
+    naming ``name`` otherwise (true and false are not numbers here)."""
+    bound = f"from {minimum} to {maximum}" if maximum is not None else f">= {minimum}"
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{name} must be a whole number {bound}, got {shown(repr(value))}")
+    if value < minimum or (maximum is not None and value > maximum):
+        raise ValueError(f"{name} must be {bound}, got {value}")
+    return value
+
+
+def number(name: str, low: float, high: float, low_open: bool = True, high_open: bool = False):
+    """An argparse type: a finite number in (low, high] (each end closed or open as ``low_open`` and
+    ``high_open`` say)."""
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise ValueError(f"{name} must be a number, got {shown(text)}") from None
         above = value > low if low_open else value >= low
-        if not math.isfinite(value) or not above or value > high:
-            raise ValueError(
-                f"{name} must be {'>' if low_open else '>='} {low:g} and <= {high:g}, got {shown(text)}")
+        below = value < high if high_open else value <= high
+        if not math.isfinite(value) or not above or not below:
+            raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g} and {'<' if high_open else '<='} "
+                             f"{high:g}, got {shown(text)}")
         return value
 
     return parse
+
+
+def fov(name: str):
+    """The vertical field of view in degrees, within the camera's own bound (``scenes.camera.MAX_FOV``)."""
+    from scenes.camera import MAX_FOV
+
+    return number(name, 0.0, MAX_FOV, high_open=True)
 
 
 def level(text: str) -> int:

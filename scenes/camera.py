@@ -21,6 +21,9 @@ _PARALLEL_COS = 1.0 - 1e-9
 # float32 matrix, so a pixel narrower than this angle cannot be told from its
 # neighbour by any of them (fov 1e-300 rendered float32 noise; 5e-324 divided by zero).
 MIN_PIXEL_ANGLE = 2.0**-23
+# The vertical field of view lies in the open interval (0, MAX_FOV) degrees: a pinhole's image plane sees less
+# than a half space.
+MAX_FOV = 180.0
 
 
 @dataclass(frozen=True)
@@ -52,10 +55,10 @@ class Camera:
         object.__setattr__(self, "target", tuple(float(v) for v in target))
         fov = self.fov
         if isinstance(fov, bool) or not isinstance(fov, (int, float, np.integer, np.floating)):
-            raise ValueError(f"fov must be a number of degrees in (0, 180), got {fov!r} "
+            raise ValueError(f"fov must be a number of degrees in (0, {MAX_FOV:g}), got {fov!r} "
                              f"({type(fov).__name__}): pass e.g. fov=40")
-        if not (0.0 < float(fov) < 180.0) or not np.isfinite(fov):
-            raise ValueError(f"fov must be in (0, 180) degrees, got {fov}: pass e.g. fov=40")
+        if not (0.0 < float(fov) < MAX_FOV) or not np.isfinite(fov):
+            raise ValueError(f"fov must be in (0, {MAX_FOV:g}) degrees, got {fov}: pass e.g. fov=40")
         object.__setattr__(self, "fov", float(fov))
         for name in ("width", "height"):
             value = getattr(self, name)

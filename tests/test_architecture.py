@@ -154,3 +154,22 @@ def test_function_level_imports_are_seen(tmp_path):
     source.write_text("def f():\n    from . import other\n    import scenes.de\n")
     found = imports_of("renderers.mod", source, {"renderers.mod", "renderers.other", "scenes.de", "scenes"})
     assert found == {"renderers.other", "scenes.de"}
+
+
+def test_each_verdict_word_and_the_fov_bound_are_defined_once():
+    """A verdict word is spelt only in ``compare.stats.Verdict``; the field of view's bound only in
+    ``scenes.camera.MAX_FOV`` (the parsers read it there)."""
+    import re
+
+    from compare.stats import Verdict
+
+    words = "|".join(re.escape(v.value) for v in Verdict)
+    spelt = re.compile(rf'=\s*"({words})"')
+    bound = re.compile(r"\b179\.9\b|[(\[ ,]180(\.0)?[)\], ]")
+    seen_words, seen_bounds = [], []
+    for path in sorted(p for package in PACKAGES for p in (ROOT / package).rglob("*.py")):
+        code = "\n".join(line.split("#")[0] for line in path.read_text().splitlines())
+        seen_words += [(path.name, m.group(1)) for m in spelt.finditer(code)]
+        seen_bounds += [path.name for m in bound.finditer(code) if "fov" in code[max(m.start() - 200, 0):m.end()]]
+    assert seen_words == [("stats.py", v.value) for v in Verdict]
+    assert set(seen_bounds) <= {"camera.py"}, seen_bounds

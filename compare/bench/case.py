@@ -185,19 +185,24 @@ def coverage_error(frame, scene, rows, cols) -> dict:
     return {"coverage_mae": float(err.mean()), "coverage_pixels": int(len(er))}
 
 
-def run_case(spec: dict) -> dict:
-    """Run the case ``spec`` and return its record (see module docstring)."""
+def spec_scene(spec: dict):
+    """The Scene of a case spec: its level, and its ``camera`` (eye, target, fov, each defaulting to the
+    cross-check camera's) at its ``size``. The one place a spec's camera is built."""
     from scenes import Camera, Scene, default_camera
 
-    method = spec["method"]
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
     width, height = spec.get("size", (600, 600))
     cam = default_camera(width, height)
     view = spec.get("camera", {})
-    camera = Camera(eye=view.get("eye", cam.eye), target=view.get("target", cam.target),
-                    fov=view.get("fov", cam.fov), width=width, height=height)
-    scene = Scene(spec["n"], camera)
+    return Scene(spec["n"], Camera(eye=view.get("eye", cam.eye), target=view.get("target", cam.target),
+                                   fov=view.get("fov", cam.fov), width=width, height=height))
+
+
+def run_case(spec: dict) -> dict:
+    """Run the case ``spec`` and return its record (see module docstring)."""
+    method = spec["method"]
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
+    scene = spec_scene(spec)
     settings = dict(spec.get("settings", {}))
 
     warm = bool(spec.get("warm", False))

@@ -144,7 +144,7 @@ def crossovers(summaries, pairs=PAIRS) -> list[dict]:
 
 def crossover_sentence(c: dict) -> str:
     """One crossover in words, each F's verdict with its ratio of totals (a / b), interval and Holm p."""
-    words = {FASTER: f"{c['a']} ahead", SLOWER: f"{c['b']} ahead", NOT_DECIDED: "not decided"}
+    words = {FASTER: f"{c['a']} ahead", SLOWER: f"{c['b']} ahead", NOT_DECIDED: NOT_DECIDED}
     at = "; ".join(f"F = {F}: {words[t['verdict']]} ({ratio_text(t)})" for F, t in c["tests"].items())
     if c["flips_at"] is None:
         lead = "the lead never changes (one is ahead on setup and on every frame, or they tie)"

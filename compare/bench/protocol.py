@@ -21,10 +21,10 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from ..io import jsonable
+from ..stats import NOT_DECIDED
 
 HOLDS, IN_PART, DOES_NOT_HOLD = "holds", "holds in part", "does not hold"
-# A timed rule whose corrected test decides neither way says so: the run cannot carry the verdict.
-NOT_DECIDED = "not decided"
+# A timed rule whose corrected test decides neither way says so (stats' NOT_DECIDED): the run cannot carry it.
 SEED_OUTCOMES = (HOLDS, IN_PART, DOES_NOT_HOLD)
 TIMED_OUTCOMES = (*SEED_OUTCOMES, NOT_DECIDED)
 AS_EXPECTED, NOT_AS_EXPECTED = "as expected", "NOT as expected"

@@ -26,7 +26,7 @@ from typing import Iterator
 
 from .. import inputs
 from ..io import code_identity, code_version, machine_state, steal_share, under_load, write_text_whole
-from ..values import MAX_SIDE
+from ..values import MAX_SIDE, whole_value
 from . import rules
 
 RESULTS = "results.jsonl"
@@ -533,18 +533,12 @@ SPEC_EXAMPLE = ('[{"method": "march", "n": 12, "size": [600, 600], "settings": {
                 '"camera": {"eye": [3, 2.2, 3.8]}, "repeats": 3}]')
 
 
-def _whole(value, name: str, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{name} must be a whole number from {low} to {high}, got {value!r}")
-    return value
-
-
 def check_spec(spec: dict, where: str = "spec") -> dict:
     """One case spec with its defaults filled in, every field validated; ValueError naming the fix."""
     from renderers import METHODS, check_feasible
     from renderers.gl import GLUnavailable
     from renderers.meshes import MeshTooLarge
-    from scenes import Camera, Scene, default_camera
+    from .case import spec_scene
 
     if not isinstance(spec, dict):
         raise ValueError(f"{where} must be an object like {SPEC_EXAMPLE[1:-1]}")
@@ -566,10 +560,10 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
             and min(size) >= 1 and max(size) <= MAX_SIDE):
         raise ValueError(f"{where}: size must be [width, height], each side from 1 to {MAX_SIDE} pixels, like "
                          f"[600, 600], got {size!r}")
-    _whole(out["repeats"], f"{where}: repeats", 1, 1000)
-    _whole(out["warmup"], f"{where}: warmup", 0, 100)
+    whole_value(out["repeats"], f"{where}: repeats", 1, 1000)
+    whole_value(out["warmup"], f"{where}: warmup", 0, 100)
     if "error_samples" in out:
-        _whole(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
+        whole_value(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
     for key in ("error", "warm", "match"):
         if key in out and not isinstance(out[key], bool):
             raise ValueError(f"{where}: {key} must be true or false, got {out[key]!r}")
@@ -582,11 +576,8 @@ def check_spec(spec: dict, where: str = "spec") -> dict:
     bad_view = sorted(set(out["camera"]) - {"eye", "target", "fov"})
     if bad_view:
         raise ValueError(f"{where}: camera has unknown keys {bad_view}: use eye, target, fov")
-    cam = default_camera(*size)
     try:
-        scene = Scene(out["n"], Camera(eye=out["camera"].get("eye", cam.eye),
-                                       target=out["camera"].get("target", cam.target),
-                                       fov=out["camera"].get("fov", cam.fov), width=size[0], height=size[1]))
+        scene = spec_scene(out)
         check_feasible(out["method"], scene, **out["settings"])  # the door `render` refuses at
     except GLUnavailable:
         pass  # the sweep command asks for GL itself, once, with its own message

@@ -36,15 +36,15 @@ import numpy as np
 import renderers
 from scenes import Scene, default_camera
 
-from ..stats import against_goal, holm, spread
+from ..stats import NOT_DECIDED, against_goal, holm, spread
 from . import rules, trace_floor
+from .protocol import NOT_MEASURED
 from .camera_path import orbit
 from .sweep import observed
 
 INTERVALS = ("geometric mean of the paired ratios (ours and theirs alternating in one process, each kept for its "
              "level, its warm-up frame (setup) not counted) with a Student t 95% interval over the repeats; met / "
              "missed by a t-test against the goal, Holm-corrected over the targets, else not decided")
-NOT_MEASURED, NOT_DECIDED = "not measured", "not decided"
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,11 @@ from __future__ import annotations
 
 from renderers.registry import PEER_OF
 
-from ..stats import FASTER, NOT_DECIDED, SLOWER, holm, two_cases
+from ..stats import EQUIVALENT, FASTER, NOT_DECIDED, NOT_SHOWN_EQUIVALENT, SLOWER, holm, two_cases
 from . import costs, rules
 from .sweep import spec_id
 
 KEYS = ("total_s", "render_s")
-EQUIVALENT, NOT_SHOWN_EQUIVALENT = "equivalent", "not shown equivalent"
 
 
 def _groups(record, key):

@@ -126,6 +126,7 @@ def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
     """The scene flags shared by every subcommand that renders (camera defaults from ``camera``,
     else the cross-check's ``scenes.default_camera``)."""
     from scenes import default_camera
+    from scenes.camera import MAX_FOV
 
     cam = camera or default_camera()
     parser.add_argument("--n", type=level, default=6, help="recursion level, 0..48 (default 6)")
@@ -133,8 +134,8 @@ def add_scene_arguments(parser: argparse.ArgumentParser, camera=None) -> None:
     parser.add_argument("--eye", type=vector, default=cam.eye, help=f"X,Y,Z (default {','.join(f'{v:g}' for v in cam.eye)})")
     parser.add_argument("--target", type=vector, default=cam.target,
                         help=f"X,Y,Z (default {','.join(f'{v:g}' for v in cam.target)})")
-    parser.add_argument("--fov", type=number("--fov", 0, 179.9), default=cam.fov,
-                        help="vertical field of view, degrees, in (0, 180) (default 40)")
+    parser.add_argument("--fov", type=_typed(values.fov("--fov")), default=cam.fov,
+                        help=f"vertical field of view, degrees, in (0, {MAX_FOV:g}) (default {cam.fov:g})")
     _add_setting_flags(parser, effects=False)
 
 

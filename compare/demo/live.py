@@ -287,7 +287,7 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
                                    f"got {json.dumps(size)[:40]}")
     width, height = size
     eye, target = _vector(data, "eye"), _vector(data, "target")
-    fov = _number(data, "fov", values.number("fov", 0, 179.9))
+    fov = _number(data, "fov", values.fov("fov"))
     try:
         camera = Camera(eye=eye, target=target, fov=fov, width=width, height=height)
     except ValueError as error:

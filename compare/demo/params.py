@@ -19,6 +19,7 @@ from renderers import OURS, check_feasible
 from renderers.meshes import MeshTooLarge
 from renderers.registry import MESH_METHODS
 from scenes import Camera, Scene, default_camera
+from scenes.camera import MAX_FOV
 from scenes.sierpinski import counts
 
 from .. import values
@@ -173,7 +174,7 @@ def config() -> dict:
         "defaults": {"n": DEFAULT_LEVEL, "size": "x".join(map(str, DEFAULT_SIZE)), "eye": list(camera.eye),
                      "target": list(camera.target), "fov": camera.fov,
                      **{name: setting.default for name, setting in march.items()}},
-        "limits": {"max_level": MAX_LEVEL, "max_side": MAX_SIDE, "fov": [0, 180],
+        "limits": {"max_level": MAX_LEVEL, "max_side": MAX_SIDE, "fov": [0, MAX_FOV],
                    **{name: [setting.low, min(setting.high, MAX_STEPS) if name == "max_steps" else setting.high]
                       for name, setting in march.items() if setting.kind in (int, float)}},
         "choices": {name: list(setting.choices) for name, setting in march.items() if setting.choices},
@@ -201,7 +202,7 @@ def parse_request(query: str) -> ViewRequest:
         height=height,
         eye=_parse(fields, "eye", values.vector, camera.eye),
         target=_parse(fields, "target", values.vector, camera.target),
-        fov=_parse(fields, "fov", values.number("fov", 0, 179.9), camera.fov),
+        fov=_parse(fields, "fov", values.fov("fov"), camera.fov),
         march=_march_settings(fields),
     )
     if method != "march":

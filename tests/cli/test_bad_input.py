@@ -161,7 +161,7 @@ BAD = [
     (["report", "--sweep", "{tmp}/no_sweep_here"], "holds no results.jsonl"),
     (["sweep", "--specs", "{tmp}/missing.json"], "missing.json: cannot read it (No such file"),
     (["sweep", "--specs", "{tmp}/unknown_key.json"], "unknown keys ['eps']"),
-    (["sweep", "--specs", "{tmp}/zero_repeats.json"], "repeats must be a whole number from 1"),
+    (["sweep", "--specs", "{tmp}/zero_repeats.json"], "repeats must be from 1 to 1000, got 0"),
     (["sweep", "--specs", "{tmp}/bad_size.json"], "size must be [width, height]"),
     (["sweep", "--specs", "{tmp}/bad_setting.json"], "eps must be a positive number"),
     (["sweep", "--specs", "{tmp}/bad_method.json"], "unknown method 'rasterize'"),
