@@ -7,18 +7,15 @@ import math
 import numpy as np
 
 
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple:
-    """95% Wilson score interval for a proportion k/n, in percent."""
+def wilson(k: int, n: int) -> tuple:
+    """95% Wilson score interval for a proportion k/n, in percent (scipy's ``binomtest(...).proportion_ci``);
+    (nan, nan) for n = 0."""
+    from scipy.stats import binomtest
+
     if n == 0:
         return (math.nan, math.nan)
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    low = 0.0 if k == 0 else max(0.0, centre - half)
-    high = 1.0 if k == n else min(1.0, centre + half)
-    return (100 * low, 100 * high)
-
+    interval = binomtest(int(k), int(n)).proportion_ci(0.95, method="wilson")
+    return (100 * float(interval.low), 100 * float(interval.high))
 
 
 def spread(values) -> dict:

@@ -1,4 +1,5 @@
-"""One table of every renderer, and the one call that dispatches to them.
+"""One table of every renderer (:data:`TECHNIQUES`, a :class:`Technique` record each), and the one call that
+dispatches to them.
 
 Each method is a module (ours are packages) with ``SETTINGS`` (its settings
 declared as data, ``renderers.settings.Setting``), ``check_settings(**settings)
@@ -10,32 +11,100 @@ report measure ours and theirs alike.
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 from scenes import Scene
 from scenes.sierpinski import MAX_LEVEL, check_level
 
-OURS = ("raster", "trace", "march")
-REFERENCE = "exact"
-PEERS = ("peer-trimesh", "peer-pyrender", "peer-numpy-march", "peer-glsl-march", "peer-open3d", "peer-mitsuba",
-         "peer-numba-march", "peer-vtk")
-METHODS = OURS + (REFERENCE,) + PEERS
-# Which of ours each peer stands beside.
-PEER_OF = {"peer-trimesh": "trace", "peer-pyrender": "raster", "peer-numpy-march": "march",
-           "peer-glsl-march": "march", "peer-open3d": "trace", "peer-mitsuba": "trace",
-           "peer-numba-march": "march", "peer-vtk": "raster"}
-# Methods that build the level-n mesh (4 * 4**n triangles) and so are bounded by memory.
-MESH_METHODS = ("raster", "trace", "peer-trimesh", "peer-pyrender", "peer-open3d", "peer-mitsuba", "peer-vtk")
-# Methods that need an OpenGL context (peer-vtk makes its own, in a child process, but needs EGL all the same).
-GL_METHODS = ("raster", "march", "peer-pyrender", "peer-glsl-march", "peer-vtk")
+@runtime_checkable
+class TechniqueModule(Protocol):
+    """The face every technique's module shows (ours, the reference and each peer alike)."""
 
-_MODULES = {
-    "raster": "renderers.raster", "trace": "renderers.trace", "march": "renderers.march",
-    "exact": "renderers.exact", "peer-trimesh": "renderers.peers.trimesh_ray",
-    "peer-pyrender": "renderers.peers.pyrender_raster", "peer-numpy-march": "renderers.peers.numpy_march",
-    "peer-glsl-march": "renderers.peers.glsl_march", "peer-open3d": "renderers.peers.open3d_ray",
-    "peer-mitsuba": "renderers.peers.mitsuba_ray", "peer-numba-march": "renderers.peers.numba_march",
-    "peer-vtk": "renderers.peers.vtk_raster",
-}
+    SETTINGS: tuple
+
+    def check_settings(self, **settings) -> dict:
+        """The settings with their defaults filled in; ValueError naming what to pass."""
+
+    def render(self, scene: Scene, **settings):
+        """One frame of ``scene``: a ``renderers.frame.Frame``."""
+
+
+@runtime_checkable
+class KeptRenderer(Protocol):
+    """What :func:`open` returns: a renderer kept for one level and set of effects (``renderers.kept``)."""
+
+    method: str
+    n: int
+
+    def render(self, camera):
+        """The Frame of ``camera``, drawn with what is held."""
+
+    def close(self) -> None:
+        """Free what it holds; a closed renderer refuses to draw."""
+
+
+@dataclass(frozen=True)
+class Technique:
+    """One renderer's record: everything the registry's lists, the command line, the sweep and the report know
+    of it, said once.
+
+    ``kind``: ``"ours"``, ``"reference"`` (the exact intersector) or ``"peer"`` (what a user would pick
+    instead, standing beside ``peer_of``); ``mesh``: it builds the level-n mesh (4 * 4**n triangles), so memory
+    bounds it; ``gl``: it needs an OpenGL context; ``differs``: for a peer, what it does differently from ours,
+    said beside every ratio; ``module``: where its ``SETTINGS``, ``check_settings`` and ``render`` live.
+    """
+
+    name: str
+    module: str
+    kind: str
+    peer_of: str | None = None
+    mesh: bool = False
+    gl: bool = False
+    differs: str = ""
+
+
+TECHNIQUES = (
+    Technique("raster", "renderers.raster", "ours", mesh=True, gl=True),
+    Technique("trace", "renderers.trace", "ours", mesh=True),
+    Technique("march", "renderers.march", "ours", gl=True),
+    Technique("exact", "renderers.exact", "reference"),
+    Technique("peer-trimesh", "renderers.peers.trimesh_ray", "peer", "trace", mesh=True, differs=(
+        "one intersects_first call on one thread (ours: a thread per core); every pixel's ray (ours: only the rays "
+        "that meet the set's bounding sphere); float64 rays, t from a float64 ray/plane (ours: float32 Embree "
+        "rays); the same Embree underneath")),
+    Technique("peer-pyrender", "renderers.peers.pyrender_raster", "peer", "raster", mesh=True, gl=True, differs=(
+        "depth only: no normal buffer (ours writes face normals); 24-bit depth (ours float32 reversed-Z); draw and "
+        "readback in one call; 4x MSAA unless multisample=False (ours: one sample a pixel)")),
+    Technique("peer-numpy-march", "renderers.peers.numpy_march", "peer", "march", differs=(
+        "float64 numpy on one thread (ours: float32 GLSL on llvmpipe's threads); same DE and rules")),
+    Technique("peer-glsl-march", "renderers.peers.glsl_march", "peer", "march", gl=True, differs=(
+        "the same DE in a plain full-screen GLSL sphere tracer with six-sample normals")),
+    Technique("peer-open3d", "renderers.peers.open3d_ray", "peer", "trace", mesh=True, differs=(
+        "Open3D's RaycastingScene (Embree inside) on its own threads; normals from the hit triangle's winding; the "
+        "same float32 rays, every pixel's (ours: only those that meet the bounding sphere)")),
+    Technique("peer-mitsuba", "renderers.peers.mitsuba_ray", "peer", "trace", mesh=True, differs=(
+        "Mitsuba 3's ray_intersect, Dr.Jit's LLVM JIT on its threads (the kernel compiled in setup); the geometric "
+        "normal; the same float32 rays, every pixel's (ours: only those that meet the bounding sphere)")),
+    Technique("peer-numba-march", "renderers.peers.numba_march", "peer", "march", differs=(
+        "the numpy marcher's rules compiled by numba, float64, a prange over pixels (ours: float32 GLSL, a tighter "
+        "bound, relaxed steps, packets); the same DE and hit rule")),
+    # VTK makes its own GL context, in a child process, but needs EGL all the same.
+    Technique("peer-vtk", "renderers.peers.vtk_raster", "peer", "raster", mesh=True, gl=True, differs=(
+        "VTK's offscreen EGL window in a child process (ours: moderngl in this one); 24-bit depth (ours float32 "
+        "reversed-Z); normals from per-triangle colour codes; arrays pickled back outside the span")),
+)
+BY_NAME = {t.name: t for t in TECHNIQUES}
+# The lists every caller reads, each derived from the records above.
+OURS = tuple(t.name for t in TECHNIQUES if t.kind == "ours")
+REFERENCE = next(t.name for t in TECHNIQUES if t.kind == "reference")
+PEERS = tuple(t.name for t in TECHNIQUES if t.kind == "peer")
+METHODS = OURS + (REFERENCE,) + PEERS
+PEER_OF = {t.name: t.peer_of for t in TECHNIQUES if t.kind == "peer"}
+MESH_METHODS = tuple(t.name for t in TECHNIQUES if t.mesh)
+GL_METHODS = tuple(t.name for t in TECHNIQUES if t.gl)
+PEER_DIFFERENCES = {t.name: t.differs for t in TECHNIQUES if t.kind == "peer"}
+_MODULES = {t.name: t.module for t in TECHNIQUES}
 
 
 def module(method: str):

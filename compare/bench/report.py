@@ -20,7 +20,7 @@ import numpy as np
 
 from renderers import OURS, render_each
 from renderers.frame import SPAN
-from renderers.registry import PEER_OF
+from renderers.registry import PEER_DIFFERENCES, PEER_OF
 
 from ..io import replace_folder, scratch_beside
 from ..stats import FASTER, NOT_DECIDED, SLOWER
@@ -44,28 +44,6 @@ from .code_versions import check_inputs, code_sentence, code_versions, refuse_mi
 from .doc import Doc, link, ms, spread_cell, timing_cell
 from .plots import COLORS, figure
 from .protocol import CLAIMS_SECTION, FACTS_SECTION, NOT_MEASURED, Inputs
-
-# What a peer does differently from ours, stated beside every ratio.
-PEER_DIFFERENCES = {
-    "peer-trimesh": "one intersects_first call on one thread (ours: a thread per core); every pixel's ray (ours: "
-                    "only the rays that meet the set's bounding sphere); float64 rays, t from a float64 ray/plane "
-                    "(ours: float32 Embree rays); the same Embree underneath",
-    "peer-pyrender": "depth only: no normal buffer (ours writes face normals); 24-bit depth (ours float32 "
-                     "reversed-Z); draw and readback in one call; 4x MSAA unless multisample=False (ours: one "
-                     "sample a pixel)",
-    "peer-numpy-march": "float64 numpy on one thread (ours: float32 GLSL on llvmpipe's threads); same DE and rules",
-    "peer-glsl-march": "the same DE in a plain full-screen GLSL sphere tracer with six-sample normals",
-    "peer-open3d": "Open3D's RaycastingScene (Embree inside) on its own threads; normals from the hit triangle's "
-                   "winding; the same float32 rays, every pixel's (ours: only those that meet the bounding sphere)",
-    "peer-mitsuba": "Mitsuba 3's ray_intersect, Dr.Jit's LLVM JIT on its threads (the kernel compiled in setup); "
-                    "the geometric normal; the same float32 rays, every pixel's (ours: only those that meet the "
-                    "bounding sphere)",
-    "peer-numba-march": "the numpy marcher's rules compiled by numba, float64, a prange over pixels (ours: float32 "
-                        "GLSL, a tighter bound, relaxed steps, packets); the same DE and hit rule",
-    "peer-vtk": "VTK's offscreen EGL window in a child process (ours: moderngl in this one); 24-bit depth (ours float32 "
-                "reversed-Z); normals from per-triangle colour codes; arrays pickled back outside the span",
-}
-
 
 # The peers the findings name (each against ours at its defaults); the table holds them all.
 FINDING_PEERS = ("peer-trimesh", "peer-pyrender", "peer-glsl-march", "peer-open3d", "peer-mitsuba", "peer-numba-march",

@@ -179,16 +179,16 @@ def check_lit_within_limits(request: LitRequest) -> Scene:
                                       f"{counts(n)['triangles'] * drawn.copies:,} triangles for {method}; the demo "
                                       f"server draws at most {MAX_MESH_TRIANGLES:,}: fewer copies or a lower n")
     scene = request.scene()
+    try:  # the server's bound first: it names the smallest change that fits, the technique's own door does not
+        limits.check_job(method, scene)
+    except limits.JobTooLarge as error:
+        raise BadParameter(error.parameter, str(error)) from None
     try:
         check_feasible(method, scene, **request.settings())
     except MeshTooLarge as error:
         raise BadParameter("n", str(error)) from None
     except ValueError as error:
         raise BadParameter("effects", str(error)) from None
-    try:
-        limits.check_job(method, scene)
-    except limits.JobTooLarge as error:
-        raise BadParameter(error.parameter, str(error)) from None
     return scene
 
 

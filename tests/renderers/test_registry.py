@@ -22,6 +22,24 @@ def test_every_method_has_a_module_and_ours_are_packages():
         assert hasattr(registry.module(method), "__path__")  # a package: bare, lit, common
 
 
+def test_each_technique_is_one_record_and_shows_the_face_it_declares():
+    names = [t.name for t in registry.TECHNIQUES]
+    assert len(set(names)) == len(names) and tuple(names) == METHODS
+    for technique in registry.TECHNIQUES:
+        assert isinstance(registry.module(technique.name), registry.TechniqueModule), technique.name
+        assert (technique.kind == "peer") == (technique.peer_of is not None) == bool(technique.differs)
+        assert technique.peer_of in (None, *OURS)
+        assert (technique.name in registry.MESH_METHODS) == technique.mesh
+        assert (technique.name in registry.GL_METHODS) == technique.gl
+
+
+@pytest.mark.parametrize("method", ["trace", "exact", "peer-numpy-march"])
+def test_what_open_returns_is_a_kept_renderer(method):
+    with registry.open(method, n=1) as kept:
+        assert isinstance(kept, registry.KeptRenderer)
+        assert kept.render(default_camera(12, 10)).status.shape == (10, 12)
+
+
 def test_render_dispatches_to_the_method_and_checks_the_scene():
     frame = render("exact", small())
     assert isinstance(frame, Frame) and frame.method == "exact" and frame.status.shape == (10, 12)
