@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+from .. import tolerances as tol
 from . import rules
 from .effect_costs import MOST_COPIES, part_share, share_text, time_text
 from .effect_costs import cell as timed_cell
@@ -268,9 +269,11 @@ LIGHTS = _claim("lights", "001", SEED_LIGHTS, LIGHTS_RULE, lights, lambda d: lig
 
 
 REFLECTIONS_RULE = ("Holds when neither other technique can draw reflections within reflections; in part when the "
-                    "rasterizer cannot but the marcher matches trace's image (mean error at most 2 of 255, at most 1% "
-                    "of pixels off by more than 8); does not hold when the rasterizer can (its screen-space "
-                    "approximation, one bounce of what the screen shows, does not count).")
+                    "rasterizer cannot but the marcher matches trace's image within the reflections judge's "
+                    f"tolerance (mean error at most {tol.REFLECTION_MEAN_ABS:g} of 255, at most "
+                    f"{100 * tol.REFLECTION_ABOVE_8:g}% of pixels off by more than 8); does not hold when the "
+                    "rasterizer can (its screen-space approximation, one bounce of what the screen shows, does not "
+                    "count).")
 
 
 def reflections_verdict(raster_can: bool, march_matches: bool) -> str:
@@ -281,8 +284,10 @@ def reflections_verdict(raster_can: bool, march_matches: bool) -> str:
 
 
 def _march_matches(error) -> bool:
+    from ..effects import image_passes
+
     image = (error or {}).get("image") or {}
-    return bool(image) and image["mean_abs"] <= 2.0 and image["above_8_fraction"] <= 0.01
+    return bool(image) and image_passes(image, tol.REFLECTION_MEAN_ABS, tol.REFLECTION_ABOVE_8)
 
 
 def reflections(record) -> Measured:
@@ -324,7 +329,6 @@ def like_tracing_verdict(shadows_pass: bool, reflections_match: bool, dof_match:
 
 
 def _dof_matches(error) -> bool:
-    from .. import tolerances as tol
     from ..effects import image_passes
 
     whole = (error or {}).get("whole_image")
@@ -367,7 +371,6 @@ def recursive_verdict(trace_recurses: bool, march_matches: bool) -> str:
 
 
 def recursive(record) -> Measured:
-    from .. import tolerances as tol
     from ..effects import image_passes
 
     rows = {(r["method"], r["depth"]): r for r in record["refraction"]}
