@@ -25,8 +25,9 @@ EFFECTS = {
     "lights": ("extra pass", "one more shadow map per light (with shadows)"),
     "shadows": ("extra pass", "a shadow map per light: the tetrahedra drawn once more from the light "
                               "(the ground, under every light and surface, occludes nothing)"),
-    "soft-shadows": ("not possible", "a shadow map answers lit or not per texel; a penumbra needs the sphere "
-                                     "light's visibility, which filtered maps (PCF, PCSS) only imitate: not built"),
+    "soft-shadows": ("not built", "a shadow map answers lit or not per texel; filtered maps (PCF, PCSS: a few "
+                                  "more taps of the map per pixel, no extra pass) are the rasterizer's way, an "
+                                  "approximation of the sphere light's visibility"),
     "ao": ("approximation", "screen-space AO from the depth buffer: one extra full-screen pass, blind to "
                             "what the screen does not show"),
     "glow": ("extra pass", "a mesh has no distance field, so the colour pass sphere-traces each missed pixel's ray "

@@ -89,6 +89,14 @@ def test_the_effect_tables_name_every_effect_with_a_known_kind(method):
         assert {kind for kind, _ in table.values()} == {"not possible"}
 
 
+@pytest.mark.parametrize("method", OURS)
+def test_each_cell_of_ours_is_labelled_as_its_reason_says(method):
+    for name, (kind, how) in registry.effect_support(method).items():
+        # a reason that names a way (an approximation that exists, a pass that is not built) is not "not possible"
+        if kind == "not possible":
+            assert not any(word in how for word in ("not built", "approximation", "PCF", "the usual")), (name, how)
+
+
 def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
     effects = parse("soft-shadows,glow,reflections:2")
     kept, skipped = registry.drawable_effects("raster", effects)
@@ -101,7 +109,8 @@ def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
 
 
 def test_check_effects_names_who_can_draw_it():
-    with pytest.raises(ValueError, match="^raster cannot draw soft-shadows: .*; use --method trace or march$"):
+    with pytest.raises(ValueError, match=r"^raster cannot draw soft-shadows \(not built here\): .*PCF.*; use --method "
+                       r"trace or march$"):
         registry.check_effects("raster", Effects(shadows="soft"))
     with pytest.raises(ValueError, match=r"^raster cannot draw refraction \(not built here\): .*; use --method trace or "
                        r"march$"):
