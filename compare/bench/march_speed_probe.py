@@ -16,11 +16,10 @@ status mismatch % (of all pixels, or of the sampled ones), depth error (p99
 and max, relative, where both hit the same surface) and the verdict of
 ``compare.checks.check``. Timings are reported, never asserted.
 
-The probe once also loaded the marcher of an old commit from git (variant
-``before``) by running its source against today's GL module; that baseline
-is recorded in ``renderers/MARCH_SPEED.md`` and was dropped: it reached into
-private GL internals of another commit, broke in clones without that commit,
-and the peer measured in the same run is the yardstick every ratio uses.
+Every ratio is against the peer measured in the same run (``peer-glsl-march``),
+not against an older commit's marcher: loading another commit's code would
+reach into GL internals that commit did not share, and fail in clones that
+lack it.
 """
 from __future__ import annotations
 
