@@ -51,8 +51,10 @@ class Technique:
 
     ``kind``: ``"ours"``, ``"reference"`` (the exact intersector) or ``"peer"`` (what a user would pick
     instead, standing beside ``peer_of``); ``mesh``: it builds the level-n mesh (4 * 4**n triangles), so memory
-    bounds it; ``gl``: it needs an OpenGL context; ``differs``: for a peer, what it does differently from ours,
-    said beside every ratio; ``module``: where its ``SETTINGS``, ``check_settings`` and ``render`` live.
+    bounds it; ``gl``: it needs an OpenGL context; ``kept``: its module has an ``open`` that keeps a level's
+    setup between frames (the camera path measures those; the rest are served one-shot); ``differs``: for a peer,
+    what it does differently from ours, said beside every ratio; ``module``: where its ``SETTINGS``,
+    ``check_settings`` and ``render`` live.
     """
 
     name: str
@@ -61,13 +63,14 @@ class Technique:
     peer_of: str | None = None
     mesh: bool = False
     gl: bool = False
+    kept: bool = False
     differs: str = ""
 
 
 TECHNIQUES = (
-    Technique("raster", "renderers.raster", "ours", mesh=True, gl=True),
-    Technique("trace", "renderers.trace", "ours", mesh=True),
-    Technique("march", "renderers.march", "ours", gl=True),
+    Technique("raster", "renderers.raster", "ours", mesh=True, gl=True, kept=True),
+    Technique("trace", "renderers.trace", "ours", mesh=True, kept=True),
+    Technique("march", "renderers.march", "ours", gl=True, kept=True),
     Technique("exact", "renderers.exact", "reference"),
     Technique("peer-trimesh", "renderers.peers.trimesh_ray", "peer", "trace", mesh=True, differs=(
         "one intersects_first call on one thread (ours: a thread per core); every pixel's ray (ours: only the rays "
@@ -80,17 +83,17 @@ TECHNIQUES = (
         "float64 numpy on one thread (ours: float32 GLSL on llvmpipe's threads); same DE and rules")),
     Technique("peer-glsl-march", "renderers.peers.glsl_march", "peer", "march", gl=True, differs=(
         "the same DE in a plain full-screen GLSL sphere tracer with six-sample normals")),
-    Technique("peer-open3d", "renderers.peers.open3d_ray", "peer", "trace", mesh=True, differs=(
+    Technique("peer-open3d", "renderers.peers.open3d_ray", "peer", "trace", mesh=True, kept=True, differs=(
         "Open3D's RaycastingScene (Embree inside) on its own threads; normals from the hit triangle's winding; the "
         "same float32 rays, every pixel's (ours: only those that meet the bounding sphere)")),
-    Technique("peer-mitsuba", "renderers.peers.mitsuba_ray", "peer", "trace", mesh=True, differs=(
+    Technique("peer-mitsuba", "renderers.peers.mitsuba_ray", "peer", "trace", mesh=True, kept=True, differs=(
         "Mitsuba 3's ray_intersect, Dr.Jit's LLVM JIT on its threads (the kernel compiled in setup); the geometric "
         "normal; the same float32 rays, every pixel's (ours: only those that meet the bounding sphere)")),
-    Technique("peer-numba-march", "renderers.peers.numba_march", "peer", "march", differs=(
+    Technique("peer-numba-march", "renderers.peers.numba_march", "peer", "march", kept=True, differs=(
         "the numpy marcher's rules compiled by numba, float64, a prange over pixels (ours: float32 GLSL, a tighter "
         "bound, relaxed steps, packets); the same DE and hit rule")),
     # VTK makes its own GL context, in a child process, but needs EGL all the same.
-    Technique("peer-vtk", "renderers.peers.vtk_raster", "peer", "raster", mesh=True, gl=True, differs=(
+    Technique("peer-vtk", "renderers.peers.vtk_raster", "peer", "raster", mesh=True, gl=True, kept=True, differs=(
         "VTK's offscreen EGL window in a child process (ours: moderngl in this one); 24-bit depth (ours float32 "
         "reversed-Z); normals from per-triangle colour codes; arrays pickled back outside the span")),
 )
@@ -103,6 +106,7 @@ METHODS = OURS + (REFERENCE,) + PEERS
 PEER_OF = {t.name: t.peer_of for t in TECHNIQUES if t.kind == "peer"}
 MESH_METHODS = tuple(t.name for t in TECHNIQUES if t.mesh)
 GL_METHODS = tuple(t.name for t in TECHNIQUES if t.gl)
+KEPT_PEERS = tuple(t.name for t in TECHNIQUES if t.kind == "peer" and t.kept)
 PEER_DIFFERENCES = {t.name: t.differs for t in TECHNIQUES if t.kind == "peer"}
 _MODULES = {t.name: t.module for t in TECHNIQUES}
 

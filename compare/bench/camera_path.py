@@ -35,6 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from renderers.registry import KEPT_PEERS, OURS
 from scenes import Camera, Scene, default_camera
 
 from . import rules
@@ -42,9 +43,6 @@ from . import sweep as sweeps
 
 FRAMES = (1, 10, 100)
 LEVELS = tuple(range(6, 13))
-OURS = ("raster", "trace", "march")
-# The peers that keep state between frames (renderers.open gives each a kept renderer).
-KEPT_PEERS = ("peer-open3d", "peer-mitsuba", "peer-numba-march", "peer-vtk")
 LABELS = ("cold", "warm")
 # Fresh processes per run, as the sweep's (compare/bench/rules.toml); --quick's are too few for a rank test to decide.
 ROUNDS, QUICK_ROUNDS = rules.PROCESSES, rules.QUICK_PROCESSES

@@ -31,6 +31,7 @@ def test_each_technique_is_one_record_and_shows_the_face_it_declares():
         assert technique.peer_of in (None, *OURS)
         assert (technique.name in registry.MESH_METHODS) == technique.mesh
         assert (technique.name in registry.GL_METHODS) == technique.gl
+        assert hasattr(registry.module(technique.name), "open") == technique.kept, technique.name
 
 
 @pytest.mark.parametrize("method", ["trace", "exact", "peer-numpy-march"])
