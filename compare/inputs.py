@@ -20,7 +20,6 @@ import numpy as np
 
 MAX_JSON_BYTES = 64 << 20       # a bench, effects, path or spec file is kilobytes; a browser sweep a few MB
 MAX_JSONL_BYTES = 512 << 20     # a sweep's results: a few kB a record, tens of thousands of records
-MAX_BODY_BYTES = 1 << 20        # a request body to the demo server
 MAX_DEPTH = 64                  # our records nest at most 8 deep
 MAX_INT_DIGITS = 40             # the widest integer a record holds is a byte count or a seed
 _OPEN = np.zeros(256, np.int8)
@@ -148,23 +147,27 @@ def read_json(path, what: str, fix: str, kind: type | None = None, limit: int = 
     """The JSON value of the file ``path`` through the guarded door; of type ``kind`` when given."""
     value = parse_json(read_bytes(path, what, limit, fix), f"{what} {path}", fix=fix)
     if kind is not None and not isinstance(value, kind):
-        raise InputError(f"{what} {path} holds {_a(_json_type(value))} where {_a(_json_type(kind()))} goes: {fix}")
+        raise InputError(f"{what} {path} holds {a_kind(value)} where {a_kind(kind())} goes: {fix}")
     return value
 
 
 def read_json_lines(path, what: str, fix: str, limit: int = MAX_JSONL_BYTES) -> list[tuple[int, dict]]:
-    """``[(line number, object)]`` of a JSON-lines file, every line an object; blank lines skipped.
+    """``[(line number, object)]`` of a JSON-lines file through the guarded door (:func:`parse_json_lines`)."""
+    return parse_json_lines(read_bytes(path, what, limit, fix), f"{what} {path}", fix)
 
-    A line that is not JSON, or not an object, is refused with its number.
+
+def parse_json_lines(data: bytes, where: str, fix: str) -> list[tuple[int, dict]]:
+    """``[(line number, object)]`` of JSON-lines text, every line an object; blank lines skipped.
+
+    A line that is not JSON, or not an object, is refused naming ``where`` and its number.
     """
-    data = read_bytes(path, what, limit, fix)
     out = []
     for number, line in enumerate(data.split(b"\n"), start=1):
         if not line.strip():
             continue
-        value = parse_json(line, f"{what} {path} line {number}", fix=fix)
+        value = parse_json(line, f"{where} line {number}", fix=fix)
         if not isinstance(value, dict):
-            raise InputError(f"{what} {path} line {number} holds {_a(_json_type(value))} where an object goes: {fix}")
+            raise InputError(f"{where} line {number} holds {a_kind(value)} where an object goes: {fix}")
         out.append((number, value))
     return out
 
@@ -190,7 +193,7 @@ def require(record: dict, fields: dict, where: str, fix: str, optional: dict | N
     InputError naming the first key missing or of the wrong type.
     """
     if not isinstance(record, dict):
-        raise InputError(f"{where} holds {_a(_json_type(record))} where an object goes: {fix}")
+        raise InputError(f"{where} holds {a_kind(record)} where an object goes: {fix}")
     for key, kind in {**fields, **(optional or {})}.items():
         if key not in record:
             if key in fields:
@@ -198,8 +201,8 @@ def require(record: dict, fields: dict, where: str, fix: str, optional: dict | N
             continue
         value = record[key]
         if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _types(kind)):
-            names = " or ".join(dict.fromkeys(_a(_json_type(t())) for t in _types(kind)))
-            raise InputError(f"{where}'s {key!r} must be {names}, got {_a(_json_type(value))}: {fix}")
+            names = " or ".join(dict.fromkeys(a_kind(t()) for t in _types(kind)))
+            raise InputError(f"{where}'s {key!r} must be {names}, got {a_kind(value)}: {fix}")
     return record
 
 

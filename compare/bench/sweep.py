@@ -233,12 +233,11 @@ def load(out_dir: Path) -> list[dict]:
         with open(path, "r+b") as file:
             file.truncate(len(keep))
     records = []
-    for number, line in enumerate(keep.split(b"\n"), start=1):
-        if line.strip():
-            where = f"results {path} line {number}"
-            record = inputs.require(inputs.parse_json(line, where, fix=fix), RECORD_FIELDS, where, fix, RECORD_OPTIONAL)
-            inputs.require(record["spec"], {"method": str, "n": int}, f"{where}'s spec", fix)
-            records.append(record)
+    for number, record in inputs.parse_json_lines(keep, f"results {path}", fix):
+        where = f"results {path} line {number}"
+        inputs.require(record, RECORD_FIELDS, where, fix, RECORD_OPTIONAL)
+        inputs.require(record["spec"], {"method": str, "n": int}, f"{where}'s spec", fix)
+        records.append(record)
     return records
 
 
