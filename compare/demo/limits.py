@@ -69,15 +69,16 @@ def trace_rays(scene) -> int:
     meets (the first, each bounce's, each interface's) casts its AO and
     soft-shadow sample rays and one ray a light for hard shadows.
     """
-    from renderers.trace.common import check_settings
+    from renderers.trace.common import sample_rays
 
     effects, cam = scene.effects, scene.camera
-    s = check_settings()
-    per_hit = ((s["ao_rays"] if effects.ao else 0) + (s["shadow_rays"] if effects.shadows == "soft" else 0)
-               + (effects.lights if effects.shadows == "hard" else 0))
+    hard_shadow_rays = effects.lights if effects.shadows == "hard" else 0
     surfaces = 1 + effects.reflections + effects.refraction
     pinhole = 1 if effects.dof else 0
-    return cam.width * cam.height * (pinhole + _lens(effects) * surfaces * (1 + per_hit))
+    # each surface a lens ray meets casts its own ray and its hard-shadow rays here, and its AO and soft-shadow
+    # sample rays as trace counts them (sample_rays: every pixel, surface and lens point)
+    return (cam.width * cam.height * (pinhole + _lens(effects) * surfaces * (1 + hard_shadow_rays))
+            + sample_rays(scene))
 
 
 def raster_triangles(scene, dof_method: str = "accumulate") -> int:
