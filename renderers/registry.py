@@ -97,7 +97,6 @@ TECHNIQUES = (
         "VTK's offscreen EGL window in a child process (ours: moderngl in this one); 24-bit depth (ours float32 "
         "reversed-Z); normals from per-triangle colour codes; arrays pickled back outside the span")),
 )
-BY_NAME = {t.name: t for t in TECHNIQUES}
 # The lists every caller reads, each derived from the records above.
 OURS = tuple(t.name for t in TECHNIQUES if t.kind == "ours")
 REFERENCE = next(t.name for t in TECHNIQUES if t.kind == "reference")

@@ -160,8 +160,9 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None, mixed: 
     primed = {held(r) for r in records if r.get("priming")}
     newest = {(held(r), r.get("round", 0)): r for r in records if not r.get("priming")}
     records = list(newest.values())
-    todo = [(spec, r) for spec, r in sweeps.schedule(specs, rounds) if (key(spec), r) not in newest]
-    plan = {(key(spec), r) for spec, r in sweeps.schedule(specs, rounds)}
+    scheduled = sweeps.schedule(specs, rounds)
+    todo = [(spec, r) for spec, r in scheduled if (key(spec), r) not in newest]
+    plan = {(key(spec), r) for spec, r in scheduled}
 
     def finished(record):  # a run's key for the stop's count (a priming run counts for none)
         return None if record.get("priming") else (held(record), record.get("round", 0))
