@@ -4,7 +4,7 @@ guarded door.
 Each is read by :mod:`compare.inputs` (a regular file within the size cap,
 bounded JSON) and held to the keys of its kind; :func:`tried` then builds its
 report section once into a throwaway document (``compare.bench.report.
-check_readable``), so a file whose deeper contents are not what the report
+read_file_inputs``), so a file whose deeper contents are not what the report
 reads is refused before any work, naming the file and what went wrong.
 """
 from __future__ import annotations

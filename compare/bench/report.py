@@ -481,14 +481,17 @@ def _fps_table(doc, records) -> None:
     doc.table(["size", "method", "1 / median span by level"], rows)
 
 
-def check_readable(bench_paths=(), effects_path=None, path_dir=None) -> None:
-    """Build the sections of the report's file inputs once into throwaway documents, before any work: InputError
-    naming the file whose contents are not what its section reads (:func:`record_files.tried`)."""
+def read_file_inputs(bench_paths=(), effects_path=None, path_dir=None) -> tuple[list, list]:
+    """``(benches, path runs)``: the report's file inputs read, each section built once into a throwaway
+    document before any work (the effects record's too): InputError naming the file whose contents are not what
+    its section reads (:func:`record_files.tried`)."""
     from . import report_effects
 
+    benches, runs = [], []
     for path in bench_paths:
         record = record_files.read_bench(path)
         record_files.tried(lambda: bench_section(Doc(), [record]), "--bench", path, record_files.BENCH_FIX)
+        benches.append(record)
     if effects_path is not None:
         record = record_files.read_effects(effects_path)
         record_files.tried(lambda: (report_effects.section(Doc(), record), report_effects.findings(record)),
@@ -498,6 +501,7 @@ def check_readable(bench_paths=(), effects_path=None, path_dir=None) -> None:
         with tempfile.TemporaryDirectory() as scratch:
             record_files.tried(lambda: report_path.section(Doc(), runs, Path(scratch)), "--path", path_dir,
                                record_files.PATH_FIX)
+    return benches, runs
 
 
 def bench_section(doc, benches) -> None:

@@ -5,7 +5,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from ..bench import camera_path, code_versions, hardcases, record_files, report, report_path, sweep
+from ..bench import camera_path, code_versions, hardcases, report, sweep
 from ..bench.rules import PROCESSES, QUICK_PROCESSES
 from ..io import print_table, write_outputs
 from . import args as a
@@ -270,9 +270,7 @@ def cmd_report(args) -> int:
     target = args.reports / (args.name or kind)
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
-    report.check_readable(args.bench, args.effects, args.path)
-    benches = [record_files.read_bench(path) for path in args.bench]
-    path_records = report_path.load(args.path) if args.path is not None else ()
+    benches, path_records = report.read_file_inputs(args.bench, args.effects, args.path)
     crossover_dir = args.crossover or sweep_dir.parent / ("crossover-quick" if args.quick else "crossover")
     a.check_writable(crossover_dir, "--crossover")
     # before the animation and the sweep
