@@ -75,7 +75,7 @@ def read_frame(path):
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as error:
         raise ValueError(f"cannot read {path} as an .npz of arrays ({type(error).__name__}: "
                          f"{inputs.crop(error, 100)}): save it again with np.savez") from None
-    record, method = _text(loaded, SCENE_KEY, path), _text(loaded, METHOD_KEY, path)
+    record, method = _text(loaded, SCENE_KEY), _text(loaded, METHOD_KEY)
     if record is not None:
         record = inputs.parse_json(record, f"{path}'s {SCENE_KEY!r}")
         if not isinstance(record, dict):
@@ -150,12 +150,7 @@ def _check_array(path: Path, name: str, shape: tuple, dtype) -> None:
                          f"{MAX_SIDE}x{MAX_SIDE} (H, W) or (H, W, 3); render a smaller image")
 
 
-def _text(loaded: dict, key: str, path: Path) -> str | None:
-    """The 0-d text array ``key``, taken out of ``loaded``; None when the file has none."""
-    if key not in loaded:
-        return None
-    value = loaded.pop(key)
-    if value.ndim != 0 or value.dtype.kind != "U":
-        raise ValueError(f"{path}'s {key!r} must be one text (np.array('...')), got {value.dtype} {value.shape}: "
-                         "remove it, or render the frame again")
-    return str(value)
+def _text(loaded: dict, key: str) -> str | None:
+    """The 0-d text array ``key`` (its header held to one short text by :func:`_check_array`), taken out of
+    ``loaded``; None when the file has none."""
+    return str(loaded.pop(key)) if key in loaded else None
