@@ -1,16 +1,17 @@
-"""The one Embree layer (embreex): build a scene from arrays, cast rays, ask for occlusion.
+"""The one Embree layer: build a scene from arrays, cast rays, ask for occlusion.
 
 trace, the lit trace, the claims' reference AO and the hard cases all cast
-through here. Embree takes float32 only. It builds its BVH lazily on the
-first query, so a one-ray query right after adding the mesh forces the build
-into ``setup`` (``bvh_build_s``) instead of the first chunk of camera rays.
-Queries release the GIL, so chunks of rays run on a thread per core; where
-trace's compiled kernel (:mod:`.kernel`) is on the scene, it casts instead
-(Embree's C API from C threads, the same answers).
+through here. Embree takes float32 only. :func:`build` makes the scene
+through Embree's C API (:mod:`.capi`) where it can, so that trace's compiled
+kernel (:mod:`.kernel`) can cast into it (Embree's C API from C threads,
+the same answers); without a kernel, rays go through embreex's loop
+(:meth:`Scene.run`), whose queries release the GIL, so chunks of rays run
+on a thread per core.
 """
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -29,113 +30,143 @@ def _rss_bytes() -> int:
         return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-# Embree's C API (capi): the mesh handed to Embree with one memcpy per array
-# instead of embreex's TriangleMesh, which copies element by element through
-# Python (~1-2 us a triangle).
-_c_handles = capi.c_handles
-
-
-def add_mesh_direct(scene, device, vertices: np.ndarray, faces: np.ndarray) -> bool:
-    """Add the indexed mesh to an uncommitted embreex scene through Embree's C API; False if that is not possible.
-
-    Embree allocates its own (padded) vertex and index buffers
-    (``rtcSetNewGeometryBuffer``) and each array is copied in with one
-    memcpy: what Embree itself needs. The geometry is the one embreex's
-    ``TriangleMesh`` makes (a static triangle mesh), so hits are identical.
-    """
-    import ctypes
-
-    handles = _c_handles(scene, device)
-    if handles is None:
-        return False
-    lib = capi.embree_lib()
-    scene_ptr, device_ptr = handles
-    vertices = np.ascontiguousarray(vertices, dtype=np.float32)
-    faces = np.ascontiguousarray(faces, dtype=np.uint32) if faces.dtype != np.int32 else np.ascontiguousarray(faces)
-    geometry = lib.rtcNewGeometry(device_ptr, capi.RTC_GEOMETRY_TYPE_TRIANGLE)
-    if not geometry:
-        return False
-    try:
-        vbuf = lib.rtcSetNewGeometryBuffer(geometry, capi.RTC_BUFFER_TYPE_VERTEX, 0, capi.RTC_FORMAT_FLOAT3, 12, len(vertices))
-        ibuf = lib.rtcSetNewGeometryBuffer(geometry, capi.RTC_BUFFER_TYPE_INDEX, 0, capi.RTC_FORMAT_UINT3, 12, len(faces))
-        if not vbuf or not ibuf:
-            return False
-        ctypes.memmove(vbuf, vertices.ctypes.data, vertices.nbytes)
-        ctypes.memmove(ibuf, faces.ctypes.data, faces.nbytes)
-        lib.rtcCommitGeometry(geometry)
-        lib.rtcAttachGeometry(scene_ptr, geometry)
-    finally:
-        lib.rtcReleaseGeometry(geometry)  # the scene holds its own reference
-    return lib.rtcGetDeviceError(device_ptr) == 0
-
-
-# "direct": Embree's C API (one memcpy per array); "embreex": TriangleMesh.
+# "direct": Embree's C API (our own scene, one memmove per array, the kernel can cast into it);
+# "embreex": embreex's EmbreeScene and TriangleMesh, which copies element by element through Python
+# (~1-2 us a triangle) and gives no handle for the kernel.
 COPY_PATHS = ("direct", "embreex")
 
 
-def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct", monitor: int | None = None):
-    """An Embree scene of the indexed mesh, BVH built.
+class Scene:
+    """An Embree scene of one indexed mesh, BVH built (:func:`build`); it lives as long as this object.
 
-    Returns ``(scene, parts, memory)``: ``parts`` holds ``embree_copy_s``
-    (handing the arrays to Embree: by default, ``copy_path="direct"``, one
-    memcpy each into buffers Embree allocates, through its C API; with
-    ``"embreex"``, or where the direct path is unavailable, embreex's
-    ``TriangleMesh`` constructor, which copies element by element through Python) and ``bvh_build_s`` (Embree's own build, which it runs
-    lazily at the first query: forced here by a one-ray query). ``memory``
-    holds ``rss_bytes``, the resident memory the two added, and, given
-    ``monitor`` (the address of an RTCMemoryMonitorFunction counting into a
-    ``kernel.Memory``: ``kernel.memory_monitor``), what Embree itself told
-    the monitor on this scene's device: ``geometry_bytes`` (what it held once
-    the mesh was handed over: its vertex and index buffers), ``bvh_bytes``
-    (what the build added and kept), ``build_peak_bytes`` (the most it held
-    during the build, temporaries included) and ``monitor_calls``. The monitor
-    is attached once the device exists and detached before this returns.
+    ``pointer`` is its RTCScene where Embree's C API made it (``capi.Scene``),
+    which the compiled kernel casts into; None where embreex made it.
+    :meth:`run` is embreex's ``EmbreeScene.run``, the loop a Python caller
+    of embreex gets: on embreex's scene where it made the scene, else on an
+    embreex twin made at the first call (:meth:`embreex_scene`).
     """
+
+    def __init__(self, own=None, embreex=None):
+        self.own, self._embreex = own, embreex
+        self._twin_lock = threading.Lock()
+
+    @property
+    def pointer(self) -> int | None:
+        return None if self.own is None else self.own.scene
+
+    def embreex_scene(self):
+        """embreex's ``EmbreeScene`` of this mesh, committed: where the scene is ours, a twin made from Embree's
+        own copy of the arrays at the first call (the same geometry and flags, so the same hits; its copy is
+        embreex's, element by element)."""
+        with self._twin_lock:
+            if self._embreex is None:
+                twin = _embreex_mesh(*self.own.arrays())
+                _embreex_commit(twin)
+                self._embreex = twin
+            return self._embreex
+
+    def run(self, *args, **kwargs):
+        """embreex's ``EmbreeScene.run(origins, directions, dists=None, query="INTERSECT", output=None)``."""
+        return self.embreex_scene().run(*args, **kwargs)
+
+    def close(self) -> None:
+        """Release Embree's objects now (else they go with this object)."""
+        self._embreex = None
+        if self.own is not None:
+            self.own.close()
+
+
+def _embreex_mesh(vertices: np.ndarray, faces: np.ndarray):
+    """embreex's (robust) scene of the mesh through ``TriangleMesh``, uncommitted."""
     from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
+    scene = rtcore_scene.EmbreeScene(rtcore.EmbreeDevice())
+    TriangleMesh(scene, vertices, faces)
+    return scene
+
+
+def _embreex_commit(scene) -> None:
+    """Build an embreex scene's BVH now: embreex commits at the first query, so one ray is cast."""
+    probe = np.zeros((1, 3), dtype=np.float32)
+    scene.run(probe, probe + np.float32(1.0), output=1)
+
+
+def build(vertices: np.ndarray, faces: np.ndarray, copy_path: str = "direct", monitor: int | None = None):
+    """An Embree scene of the indexed mesh, BVH built: a :class:`Scene`.
+
+    Returns ``(scene, parts, memory)``: ``parts`` holds ``embree_copy_s``
+    (the device, the scene and handing the arrays to Embree: by default,
+    ``copy_path="direct"``, our own scene through Embree's C API
+    (``capi.Scene``), one memmove per array into buffers Embree allocates;
+    with ``"embreex"``, or where Embree's library cannot be had through
+    ctypes, embreex's scene and its ``TriangleMesh`` constructor, which copies
+    element by element through Python) and ``bvh_build_s`` (Embree's own
+    build: ``rtcCommitScene``, which embreex runs at the first query, forced
+    there by a one-ray query). ``memory`` holds ``rss_bytes``, the resident
+    memory the two added, and, given ``monitor`` (the address of an
+    RTCMemoryMonitorFunction counting into a ``kernel.Memory``:
+    ``kernel.memory_monitor``) on the direct path, what Embree itself told the
+    monitor on this scene's device: ``geometry_bytes`` (what it held once the
+    mesh was handed over: its vertex and index buffers), ``bvh_bytes`` (what
+    the build added and kept), ``build_peak_bytes`` (the most it held during
+    the build, temporaries included) and ``monitor_calls``. The monitor is
+    attached once the device exists and detached before this returns.
+    """
     if copy_path not in COPY_PATHS:
         raise ValueError(f"copy_path must be one of {COPY_PATHS}, got {copy_path!r}")
     rss_before = _rss_bytes()
     timer = Timer()
-    with timer("embree_copy_s"):
-        device = rtcore.EmbreeDevice()
-        scene = rtcore_scene.EmbreeScene(device)
-        watch = _Watch(scene, device, monitor)
-        if copy_path != "direct" or not add_mesh_direct(scene, device, vertices, faces):
-            scene = rtcore_scene.EmbreeScene(device)  # a fresh one, whatever the direct path left
-            TriangleMesh(scene, vertices, faces)
-    geometry = watch.held()
-    with timer("bvh_build_s"):
-        probe = np.zeros((1, 3), dtype=np.float32)
-        scene.run(probe, probe + np.float32(1.0), output=1)
+    own, watch = None, _Watch(None, None)
+    if copy_path == "direct":
+        with timer("embree_copy_s"):
+            own = capi.Scene.new()
+            watch = _Watch(own, monitor)
+            if own is not None and not own.add_mesh(vertices, faces):
+                watch.finish(None)
+                own.close()
+                own, watch = None, _Watch(None, None)
+    if own is not None:
+        geometry = watch.held()
+        with timer("bvh_build_s"):
+            built = own.commit()
+        if not built:
+            raise MemoryError("Embree could not build the BVH (rtcCommitScene reported an error)")
+        scene = Scene(own=own)
+    else:
+        geometry = None
+        with timer("embree_copy_s"):
+            embreex = _embreex_mesh(vertices, faces)
+        with timer("bvh_build_s"):
+            _embreex_commit(embreex)
+        scene = Scene(embreex=embreex)
     memory = {"rss_bytes": max(0, _rss_bytes() - rss_before), **watch.finish(geometry)}
     return scene, timer.parts, memory
 
 
 class _Watch:
-    """Embree's memory monitor on one device while a scene is built (see :func:`build`); does nothing without one."""
+    """Embree's memory monitor on our scene's device while it is built (see :func:`build`); does nothing without
+    one (or without our scene)."""
 
-    def __init__(self, scene, device, monitor: int | None):
-        import ctypes
-
+    def __init__(self, own, monitor: int | None):
         from .kernel import Memory
 
-        self.counter, self.device = None, None
-        handles = _c_handles(scene, device) if monitor else None
-        if handles is not None:
-            self.counter, self.device = Memory(), handles[1]
-            capi.embree_lib().rtcSetDeviceMemoryMonitorFunction(self.device, monitor, ctypes.byref(self.counter))
+        self.own, self.counter = (own, Memory()) if own is not None and monitor else (None, None)
+        if self.own is not None:
+            self.own.watch(monitor, self.counter)
 
     def held(self) -> int | None:
         return None if self.counter is None else int(self.counter.held)
 
     def finish(self, geometry: int | None) -> dict:
-        """The figures, the monitor detached (so the counter may go): empty where none was attached."""
+        """The figures, the monitor detached (so the counter may go): empty where none was attached or where
+        ``geometry`` (the bytes held once the mesh was in) is None."""
         if self.counter is None:
             return {}
-        capi.embree_lib().rtcSetDeviceMemoryMonitorFunction(self.device, None, None)
-        held = int(self.counter.held)
+        self.own.watch(None, None)
+        self.own, held = None, int(self.counter.held)
+        if geometry is None:
+            return {}
         return {"geometry_bytes": geometry, "bvh_bytes": held - geometry, "build_peak_bytes": int(self.counter.peak),
                 "monitor_calls": int(self.counter.calls)}
 

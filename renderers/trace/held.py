@@ -6,7 +6,7 @@ the level's mesh (the lit scene: copied onto its tiles, plus the ground) in
 one Embree scene with its BVH, and the compiled kernel on it. That frame
 reports the build in ``setup_parts`` (``setup_ran`` True); every later frame
 casts into what is held (``setup_ran`` False, ``setup_s`` 0). ``close()``
-drops the Embree scene (embreex releases it with its last reference).
+drops the Embree scene (released with its last reference).
 """
 from __future__ import annotations
 
@@ -23,8 +23,9 @@ from .common import check_scene
 class Level:
     """What a trace renderer builds once for its level and effects.
 
-    ``kernel`` is the compiled kernel on ``embree_scene``, or None where it
-    cannot run (``route`` then says why, and embreex casts instead).
+    ``kernel`` is the compiled kernel on ``embree_scene`` (an ``embree.Scene``),
+    or None where it cannot run (``route`` then says why, and embreex casts
+    instead, on a scene embreex built).
     ``first_ground`` is the first face of the ground (the lit scene), else None.
     ``scene_memory``: the bytes the scene holds by part (see :func:`scene_memory`),
     ``memory_source`` where the Embree figures come from.
@@ -50,8 +51,10 @@ def build_level(n: int, effects, cast: str) -> Level:
     level's arrays, ``meshes.gpu_mesh``), ``tile_copy_s`` (lit), Embree's
     ``embree_copy_s`` and ``bvh_build_s``, and ``kernel_load_s`` (compiling or
     loading and checking the kernel; 0.0 once the process holds it). The
-    kernel is loaded whatever ``cast`` says: its memory monitor counts what
-    Embree allocates for the scene.
+    kernel is loaded first: where it casts, the scene is built through
+    Embree's C API (``embree.build``'s direct path), its memory monitor
+    counting what Embree allocates; where embreex casts (asked for, or no
+    kernel), embreex builds the scene it casts into, uncounted.
     """
     setup = Timer()
     vertices, faces, setup.parts["mesh_build_s"] = gpu_mesh(n)
@@ -59,9 +62,13 @@ def build_level(n: int, effects, cast: str) -> Level:
     if effects is not None:
         with setup("tile_copy_s"):
             vertices, faces, first_ground = lit.lit_mesh(vertices, faces, effects.copies)
-    _, _, setup.parts["kernel_load_s"] = kernel.load()
-    monitor, why_not = kernel.memory_monitor()
-    embree_scene, build_parts, memory = embree.build(vertices, faces, monitor=monitor)
+    _, problem, setup.parts["kernel_load_s"] = kernel.load()
+    if cast != "embreex" and problem is None:
+        (monitor, why_not), copy_path = kernel.memory_monitor(), "direct"
+    else:  # embreex casts, so embreex builds: our own scene would need a twin (embree.Scene.run)
+        monitor, copy_path = None, "embreex"
+        why_not = problem or "embreex built the scene it casts into (cast=embreex): it gives no handle on its device"
+    embree_scene, build_parts, memory = embree.build(vertices, faces, copy_path=copy_path, monitor=monitor)
     setup.parts.update(build_parts)
     caster, route = _kernel_on(embree_scene, cast)
     parts, source = scene_memory(vertices, faces, memory, why_not)
@@ -82,9 +89,10 @@ def scene_memory(vertices, faces, memory: dict, why_not: str | None) -> tuple[di
     if "bvh_bytes" in memory:
         parts.update({"Embree geometry buffers": memory["geometry_bytes"], "Embree BVH": memory["bvh_bytes"]})
         return parts, ("Embree's memory monitor (csrc/kernel.c sk_memory_monitor, attached with "
-                       "rtcSetDeviceMemoryMonitorFunction to the device embreex made for the scene)")
+                       "rtcSetDeviceMemoryMonitorFunction to the device made for the scene through Embree's C API)")
     parts["Embree geometry and BVH (resident memory the build added)"] = int(memory["rss_bytes"])
-    return parts, f"resident memory the build added: no memory monitor ({why_not or 'embreex layout unreadable'})"
+    why_not = why_not or "no scene of our own through Embree's C API here"
+    return parts, f"resident memory the build added: no memory monitor ({why_not})"
 
 
 def _kernel_on(embree_scene, cast: str):

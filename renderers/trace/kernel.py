@@ -1,11 +1,13 @@
 """trace's compiled kernel (``csrc/kernel.c``): Embree's C API called directly, rays made where they are cast.
 
 Compiled at first use (:mod:`.native`) and checked before it is trusted: a
-ray cast by the kernel into a one-triangle scene must come back with the
-hit embreex reports for it (distance, primitive, geometry, barycentrics and
-normal at this module's field offsets, the bytes after the struct untouched),
-and its occlusion queries must agree with embreex's. Where the compiler is
-missing, the compile fails or that check fails, :func:`loaded` says why (in
+ray cast by the kernel into a small scene made through Embree's C API
+(``capi.Scene``, the kind it casts into) must come back with the hit embreex
+reports for it in embreex's own scene of the same triangles (distance,
+primitive, geometry, barycentrics and normal at this module's field offsets,
+the bytes after the struct untouched), and its occlusion queries must agree
+with embreex's. Where the compiler is missing, the compile fails, Embree's
+C API cannot make a scene or that check fails, :func:`loaded` says why (in
 the frame's ``cast_route`` and once per process on stderr) and trace casts
 through embreex instead.
 """
@@ -117,10 +119,11 @@ def _functions():
 
 
 def tracer_of(embree_scene) -> Tracer:
-    """The kernel's handle on an embreex scene (which the caller keeps alive); Unavailable if it has none."""
-    pointer = capi.scene_pointer(embree_scene)
+    """The kernel's handle on an ``embree.Scene`` (which the caller keeps alive); Unavailable if it has none."""
+    pointer = getattr(embree_scene, "pointer", None)
     if not pointer:
-        raise native.Unavailable("the RTCScene inside embreex's EmbreeScene cannot be read (its layout changed)")
+        raise native.Unavailable("the scene was built by embreex, whose objects give no handle on their RTCScene "
+                                 "(embree.build's direct path, Embree's C API, gives one)")
     return Tracer(*_functions(), pointer)
 
 
@@ -132,16 +135,20 @@ def layout_problem(lib) -> str | None:
     from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
-    device = rtcore.EmbreeDevice()
-    scene = rtcore_scene.EmbreeScene(device)
     # Three triangles, the ray meeting the last (primID 2, geomID 0, u != v, a normal with three different parts).
     corners = np.array([[0, 0, 0], [1, 0, 0.1], [0, 1, 0.3]], np.float32)
     vertices = np.concatenate([corners + (10, 0, 0), corners + (20, 0, 0), corners])
-    TriangleMesh(scene, vertices, np.arange(9, dtype=np.int32).reshape(3, 3))
+    faces = np.arange(9, dtype=np.int32).reshape(3, 3)
+    # Ours through Embree's C API (what the kernel casts into), the answers from embreex's own scene of them.
+    ours = capi.Scene.new()
+    if ours is None or not ours.add_mesh(vertices, faces) or not ours.commit():
+        return "Embree's C API (embreex's libembree4 through ctypes) cannot make a scene here"
+    reference = rtcore_scene.EmbreeScene(rtcore.EmbreeDevice())
+    TriangleMesh(reference, vertices, faces)
     origin = np.array([[0.2, 0.3, 1.0]], np.float32)
     direction = np.array([[0.01, -0.02, -1.0]], np.float32)
-    expected = scene.run(origin, direction, output=1)  # commits the scene too
-    tracer = tracer_of(scene)
+    expected = reference.run(origin, direction, output=1)  # commits embreex's scene too
+    tracer = Tracer(*_functions(), ours.scene)
     raw = np.zeros(RAYHIT_BYTES + GUARD_BYTES, np.uint8)
     lib.sk_probe(ctypes.byref(tracer), _pointer(origin), _pointer(direction), _pointer(raw), raw.size)
 
@@ -156,7 +163,7 @@ def layout_problem(lib) -> str | None:
     if field("instID", np.uint32)[0] != INVALID_ID or np.any(raw[RAYHIT_BYTES:] != 0xA5):
         return "Embree wrote outside the RTCRayHit declared in csrc/embree4.h"
     rays = np.concatenate([origin, origin]), np.concatenate([direction, -direction])
-    theirs = scene.run(*rays, query="OCCLUDED") >= 0
+    theirs = reference.run(*rays, query="OCCLUDED") >= 0
     blocked = np.empty(2, np.uint8)
     lib.sk_occluded(ctypes.byref(tracer), 2, _pointer(rays[0]), 3, _pointer(rays[1]), _tfar(None), 1,
                     _pointer(blocked))
@@ -170,7 +177,7 @@ def _threads(threads: int | None) -> int:
 
 
 class Kernel:
-    """The compiled kernel on one embreex scene, which it keeps alive; Unavailable where it cannot run."""
+    """The compiled kernel on one ``embree.Scene``, which it keeps alive; Unavailable where it cannot run."""
 
     def __init__(self, embree_scene):
         lib, problem, _ = loaded()

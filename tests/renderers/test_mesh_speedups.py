@@ -82,34 +82,45 @@ def test_raster_passes_check_and_normals_are_the_face_table(outside, depth_forma
 
 
 def test_direct_embree_copy_gives_identical_hits():
-    from renderers.trace import embree
+    from renderers.trace import embree, kernel
 
+    if kernel.loaded()[0] is None:
+        pytest.skip(f"no compiled kernel here: {kernel.loaded()[1]}")
     v, f, _ = gpu_mesh(4)
     cam = default_camera(64, 64)
     d = cam.directions().reshape(-1, 3).astype(np.float32)
     o = np.ascontiguousarray(np.broadcast_to(np.asarray(cam.eye, np.float32), d.shape))
     direct = embree.build(v, f, copy_path="direct")[0]
     embreex = embree.build(v, f, copy_path="embreex")[0]
-    a, b = direct.run(o, d, output=1), embreex.run(o, d, output=1)
-    for key in ("primID", "tfar", "u", "v", "geomID"):
-        assert np.array_equal(a[key], b[key]), key
-    assert (a["primID"] >= 0).any()
+    assert direct.pointer and embreex.pointer is None
+    held_v, held_f = direct.own.arrays()  # Embree's own buffers hold the arrays exactly
+    assert np.array_equal(held_v, v) and np.array_equal(held_f, f)
+    ours, theirs = kernel.Kernel(direct).cast(o, d, threads=2), embreex.run(o, d, output=1)
+    assert np.array_equal(ours["prim"], theirs["primID"])
+    assert np.array_equal(ours["tfar"].view(np.uint32), theirs["tfar"].view(np.uint32))
+    assert (ours["prim"] >= 0).any()
+    # embreex's loop on our scene runs on a twin made from Embree's buffers: the same hits again.
+    twin = direct.run(o, d, output=1)
+    for key in ("primID", "tfar", "u", "v", "geomID", "Ng"):
+        assert np.array_equal(twin[key], theirs[key]), key
 
 
 def test_direct_path_is_taken_and_falls_back(monkeypatch):
-    from embreex import rtcore, rtcore_scene
-
-    from renderers.trace import embree
+    from renderers.trace import capi, embree, kernel, native
 
     v, f, _ = gpu_mesh(2)
-    device = rtcore.EmbreeDevice()
-    assert embree.add_mesh_direct(rtcore_scene.EmbreeScene(device), device, v, f)
-    # A scene whose device is not the one passed: the layout check refuses it.
-    assert not embree.add_mesh_direct(rtcore_scene.EmbreeScene(), device, v, f)
-    monkeypatch.setattr(embree, "_c_handles", lambda scene, device: None)
-    scene = embree.build(v, f)[0]  # falls back to TriangleMesh
+    scene = embree.build(v, f)[0]
+    assert scene.pointer and scene.own.device and scene._embreex is None  # no twin until embreex's loop is asked for
+    scene.close()
+    scene.close()  # releasing twice releases once
+    assert scene.pointer is None
+    monkeypatch.setattr(capi.Scene, "new", classmethod(lambda cls: None))  # as if Embree's library were not found
+    scene = embree.build(v, f)[0]  # falls back to embreex's TriangleMesh
+    assert scene.pointer is None
     hit = scene.run(np.zeros((1, 3), np.float32) + 3, -np.ones((1, 3), np.float32), output=1)
     assert hit["primID"][0] >= 0
+    with pytest.raises(native.Unavailable, match="no handle"):
+        kernel.tracer_of(scene)
 
 
 def test_trace_reports_rays_per_second_per_core():
