@@ -5,7 +5,7 @@ mismatch counts, percentages with their 95% Wilson interval, the edge
 allowance and depth statistics. Everything that reports such figures calls it
 and picks the keys it needs: :func:`compare.metrics.compare_frames` (and
 through it :func:`compare.checks.check`), :func:`compare.crosscheck.judge`,
-the sweep's cases and the bench targets (``compare.bench.case``), the claims,
+the sweep's cases and the bench targets (``compare.bench.runs.case``), the claims,
 the hard cases and the demo.
 
 Three shapes of reference

@@ -142,9 +142,9 @@ def test_the_circle_finder_finds_circles(edges, expect):
 
 def test_the_arrow_rule_catches_upward_and_sideways_arrows():
     edges = {"scenes.de": {"renderers.gl"}, "renderers.march": {"compare.checks"},
-             "compare.bench.report": {"compare.demo.animation"}, "compare.checks": {"compare.cli.args"},
-             "compare.bench.sweep": {"compare.io", "renderers.frame", "scenes.camera"}}
-    assert upward_arrows(edges) == ["compare.bench.report -> compare.demo.animation",
+             "compare.bench.report.writer": {"compare.demo.animation"}, "compare.checks": {"compare.cli.args"},
+             "compare.bench.runs.sweep": {"compare.io", "renderers.frame", "scenes.camera"}}
+    assert upward_arrows(edges) == ["compare.bench.report.writer -> compare.demo.animation",
                                     "compare.checks -> compare.cli.args",
                                     "renderers.march -> compare.checks", "scenes.de -> renderers.gl"]
 

@@ -20,7 +20,7 @@ def readme_box(text: str) -> list[str]:
 
 
 def report_box(text: str) -> list[str]:
-    """The bullet lines under the report's '**The answer**' paragraph (compare/bench/report_crossover.py)."""
+    """The bullet lines under the report's '**The answer**' paragraph (compare/bench/report/crossover.py)."""
     lines = text.splitlines()
     start = next(k for k, line in enumerate(lines) if line.startswith("**The answer**"))
     out = []

@@ -1,4 +1,5 @@
-"""The benchmark harness: one case per process (case), resumable grids (sweep), costs against n
-(costs), the one registry of the seeds' claims and the hard cases (claims, of protocol.Claim), the
-bench targets (targets, floors), the effects benchmark (effects), the report (report) and the march
-speed probe (march_speed_probe). It uses the library, never the command line or the demo."""
+"""What the toolkit measures, in rooms: ``runs`` (cases in fresh processes and their records), ``path`` (kept
+renderers over a camera path and the crossover), ``targets`` (the bench against peers and floors), ``effects``
+(the effects benchmark), ``claims`` (every claim and hard case the report judges) and ``report`` (sections,
+plots and findings read from records). ``rules`` holds every threshold a verdict uses. It uses the library,
+never the command line or the demo."""

@@ -50,7 +50,7 @@ def main(argv=None) -> int:
             print(f"error: {os_error_line(error)}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as stop:
-            # A command that kept part of its work says what in the exception (compare.bench.sweep.Interrupted:
+            # A command that kept part of its work says what in the exception (compare.bench.runs.sweep.Interrupted:
             # a sweep's records); one that writes its files whole at the end (compare.io.write_outputs) left none.
             print(f"error: {crop(stop) or 'interrupted; nothing was written'}", file=sys.stderr)
             return 128 + (stops[0] if stops else signal.SIGINT)

@@ -5,7 +5,10 @@ import contextlib
 import sys
 from pathlib import Path
 
-from ..bench import camera_path, code_versions, hardcases, report, sweep
+from ..bench.path import camera_path
+from ..bench.runs import code_versions, sweep
+from ..bench.claims import hardcases
+from ..bench.report import writer as report
 from ..bench.rules import PROCESSES, QUICK_PROCESSES
 from ..io import print_table, write_outputs
 from . import args as a
@@ -98,7 +101,7 @@ def register(commands) -> dict:
 
 
 def cmd_effects(args) -> int:
-    from ..bench import effect_costs, effects
+    from ..bench.effects import costs as effect_costs, matrix as effects
 
     if args.quick and ((args.n or 0) > 4 or args.size is not None):
         raise a.UsageError("--quick runs n <= 4 at 200x200: pass --n 4 or less and no --size, or leave out --quick")
@@ -129,7 +132,7 @@ def _check_effects_fit(size) -> None:
     """Refuse an effects benchmark whose frames would not fit in memory, naming the largest size that does."""
     from renderers.meshes import available_bytes
 
-    from ..bench.effects import peak_bytes
+    from ..bench.effects.matrix import peak_bytes
 
     need, have = peak_bytes(size), available_bytes()
     if need > have:
@@ -140,7 +143,7 @@ def _check_effects_fit(size) -> None:
 
 
 def cmd_bench(args) -> int:
-    from ..bench import targets
+    from ..bench.targets import bench as targets
     from ..io import json_text
 
     a.check_writable(args.out)
@@ -160,7 +163,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_path(args) -> int:
-    from ..bench import path_summary
+    from ..bench.path import summary as path_summary
 
     out = args.out or Path("out/path-quick" if args.quick else "out/path")
     a.check_writable(out)
@@ -193,8 +196,8 @@ def _check_path_feasible(specs) -> None:
 
 
 def cmd_hardcases(args) -> int:
-    from ..bench import claims
-    from ..bench.protocol import HARD_CASES_SECTION, NOT_MEASURED, Inputs
+    from ..bench.claims import registry as claims
+    from ..bench.claims.protocol import HARD_CASES_SECTION, NOT_MEASURED, Inputs
 
     a.check_writable(args.out)
     a.need_gl()
@@ -242,7 +245,7 @@ def _executor(scheduler):
     if scheduler is None:
         yield None
         return
-    from ..bench import distributed
+    from ..bench.runs import distributed
 
     with distributed.DaskExecutor(scheduler) as executor:
         try:

@@ -189,7 +189,7 @@ def _xyz(vector) -> str:
 
 def cmd_check_cameras(args) -> int:
     """``check --cameras K [--seed S]``: every method on K random cameras; exit 1 when any fails."""
-    from ..bench import camera_sweep
+    from ..bench.runs import camera_sweep
 
     given = [f"--{name}" for name in ("eye", "target", "fov") if getattr(args, name) is not None]
     if given:

@@ -9,7 +9,7 @@ runs out of steps or its steps vanish in the rounding of ``t``. Rays that miss
 the bound take no step at all.
 
 What makes it fast on llvmpipe (measured against the plain GLSL
-tracer ``peer-glsl-march`` by ``compare.bench.march_speed_probe``):
+tracer ``peer-glsl-march`` by ``compare.bench.targets.march_speed_probe``):
 
 * the tetrahedron bound: most rays that enter the circumsphere miss the
   tetrahedron, and the rest start at its face, where the object begins;

@@ -6,8 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from compare.bench import camera_path, cost_claims, path_summary
-from compare.bench.protocol import NOT_MEASURED, Inputs
+from compare.bench.path import camera_path, summary as path_summary
+from compare.bench.claims import costs as cost_claims
+from compare.bench.claims.protocol import NOT_MEASURED, Inputs
 from scenes import default_camera
 
 

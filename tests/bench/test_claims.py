@@ -1,12 +1,12 @@
-"""The seeds' claims (compare.bench.seed_claims, march_claims, cost_claims): the measurements at small
+"""The seeds' claims (compare.bench.claims.seeds, march_claims, cost_claims): the measurements at small
 sizes, each judged by its claim's rule, and the sweep fits on synthetic records."""
 import math
 
 import numpy as np
 import pytest
 
-from compare.bench import cost_claims, march_claims, reference_ao, seed_claims
-from compare.bench.protocol import SEED_OUTCOMES, Measured
+from compare.bench.claims import costs as cost_claims, march as march_claims, reference_ao, seeds as seed_claims
+from compare.bench.claims.protocol import SEED_OUTCOMES, Measured
 from scenes import Scene, default_camera
 
 
@@ -155,7 +155,7 @@ def _synthetic():
 
 
 def test_cost_fit_separates_fixed_cost_and_cost_per_triangle():
-    from compare.bench import costs
+    from compare.bench.report import costs
 
     f = costs.fits(_synthetic())
     raster = f["raster"]["render_s"]
@@ -169,7 +169,8 @@ def test_cost_fit_separates_fixed_cost_and_cost_per_triangle():
 
 
 def test_no_fit_is_drawn_through_fewer_levels_than_the_rules_ask_for():
-    from compare.bench import costs, rules
+    from compare.bench.report import costs
+    from compare.bench import rules
 
     rows = [{"n": n, "median": 1e-3 + 5e-7 * 4 * 4**n, "triangles": 4 * 4**n} for n in range(rules.FIT_MIN_LEVELS)]
     found = costs.fit(rows, "triangle")
@@ -181,13 +182,13 @@ def test_no_fit_is_drawn_through_fewer_levels_than_the_rules_ask_for():
 
 
 def _crossover(recs, method, key="total_s"):
-    from compare.bench import costs, verdicts
+    from compare.bench.report import costs, verdicts
 
     return costs.crossover(recs, method, key, decisions=verdicts.of(recs))
 
 
 def test_crossover_needs_a_corrected_test():
-    from compare.bench import costs
+    from compare.bench.report import costs
 
     recs = _synthetic()
     c = _crossover(recs, "trace")

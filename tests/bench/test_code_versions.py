@@ -5,8 +5,9 @@ import json
 import pytest
 
 from compare import cli
-from compare.bench import code_versions as versions
-from compare.bench import report, sweep
+from compare.bench.runs import code_versions as versions
+from compare.bench.report import writer as report
+from compare.bench.runs import sweep
 from compare.io import code_identity, code_version
 
 

@@ -6,8 +6,9 @@ import re
 import numpy as np
 import pytest
 
-from compare.bench import crossover, rules
-from compare.bench.crossover import TECHNIQUES
+from compare.bench.path import crossover
+from compare.bench import rules
+from compare.bench.path.crossover import TECHNIQUES
 from compare.stats import FASTER, SLOWER
 
 SIZE = [600, 600]
@@ -158,7 +159,7 @@ def test_the_answer_box_says_who_is_fastest_cold_still_and_warm_animated():
 
 @pytest.mark.gl
 def test_a_run_draws_with_its_settings_and_records_them(tmp_path, gl_context):
-    from compare.bench import camera_path
+    from compare.bench.path import camera_path
 
     spec = {"group": crossover.GROUP, "method": "march", "n": 1, "size": [24, 24], "frames": 3, "label": "cold",
             "budget_s": 30.0, "settings": {"eps": 0.05}}
@@ -171,8 +172,8 @@ def test_a_run_draws_with_its_settings_and_records_them(tmp_path, gl_context):
 
 
 def test_a_march_level_whose_tuning_missed_the_budget_is_said_so(tmp_path):
-    from compare.bench import report_crossover
-    from compare.bench.doc import Doc
+    from compare.bench.report import crossover as report_crossover
+    from compare.bench.report.doc import Doc
 
     records = scenario()
     for r in records:

@@ -11,11 +11,11 @@ import time
 
 import pytest
 
-from compare.bench import machines, sweep
+from compare.bench.runs import machines, sweep
 from compare.io import MACHINE_LABEL
 
 distributed = pytest.importorskip("distributed")
-ours = pytest.importorskip("compare.bench.distributed")
+ours = pytest.importorskip("compare.bench.runs.distributed")
 DaskExecutor = ours.DaskExecutor
 
 renders = pytest.mark.gl  # the cases render raster and march in the workers' children
@@ -87,7 +87,7 @@ def test_a_worker_killed_mid_case_costs_a_rerun_not_a_record(tmp_path, two_worke
                 argv = process.cmdline()
             except (psutil.NoSuchProcess, psutil.ZombieProcess):
                 continue
-            if "compare.bench.case" in " ".join(argv):
+            if "compare.bench.runs.case" in " ".join(argv):
                 found[process] = argv[-1]
         return found
 

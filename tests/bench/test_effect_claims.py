@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from compare.bench import effect_claims as ec
-from compare.bench import effect_costs, effects
-from compare.bench.protocol import Inputs
+from compare.bench.claims import effects as ec
+from compare.bench.effects import costs as effect_costs, matrix as effects
+from compare.bench.claims.protocol import Inputs
 
 
 def judged(claim, record) -> dict:

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from compare.bench import effect_costs
+from compare.bench.effects import costs as effect_costs
 
 CELLS = (("march", "light"), ("march", "ao"), ("trace", "light"), ("trace", "shadows"))
 

@@ -2,7 +2,7 @@
 march's, then both timed."""
 import pytest
 
-from compare.bench import effect_matching
+from compare.bench.effects import matching as effect_matching
 
 
 @pytest.mark.parametrize("effect", ["soft-shadows", "ao"])

@@ -3,7 +3,8 @@ import json
 
 import pytest
 
-from compare.bench import case, error_budget, rules, sweep
+from compare.bench.runs import case, error_budget, sweep
+from compare.bench import rules
 
 pytestmark = pytest.mark.gl  # march renders here
 
@@ -21,7 +22,7 @@ def test_the_budget_is_the_rules_file_and_counts_whole_pixels():
 
 
 def _error_at(n, size, eps, samples):
-    """The case's own error (compare.bench.case), a render at ``eps``: no code shared with the tuning's loop."""
+    """The case's own error (compare.bench.runs.case), a render at ``eps``: no code shared with the tuning's loop."""
     from renderers import render
     from scenes import Scene, default_camera
 

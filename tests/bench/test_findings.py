@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 
-from compare.bench import costs, report, verdicts
+from compare.bench.report import costs, writer as report, verdicts
 
 BUDGET = {"mismatch_pct": 0.25, "depth_rel_p99": 0.01}
 

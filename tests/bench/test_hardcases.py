@@ -1,4 +1,4 @@
-"""The hard cases of compare/bench/hardcases.py: each test holds one case's measured behaviour.
+"""The hard cases of compare/bench/claims/hardcases.py: each test holds one case's measured behaviour.
 
 All cases run once, through the CLI (``hardcases --quick``), into a pytest
 temporary folder; the tests read the numbers back from ``hardcases.json``.
@@ -17,8 +17,8 @@ import pytest
 
 from compare import cli
 from compare import tolerances as tol
-from compare.bench import claims, hardcases
-from compare.bench.protocol import (
+from compare.bench.claims import registry as claims, hardcases
+from compare.bench.claims.protocol import (
     AS_EXPECTED,
     HARD_CASES_SECTION,
     NOT_AS_EXPECTED,

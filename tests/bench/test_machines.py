@@ -10,7 +10,8 @@ import re
 import pytest
 
 from compare import stats
-from compare.bench import costs, doc, machines, report, report_effects, sweep, verdicts
+from compare.bench.report import costs, doc, writer as report, effects as report_effects, verdicts
+from compare.bench.runs import machines, sweep
 
 ROUNDS = 10  # the sweep's default processes: fewer decide nothing
 

@@ -1,10 +1,10 @@
-"""compare.bench.march_speed_probe: the march variants against the plain GLSL peer, measured back to back."""
+"""compare.bench.targets.march_speed_probe: the march variants against the plain GLSL peer, measured back to back."""
 import subprocess
 import sys
 
 import pytest
 
-from compare.bench import march_speed_probe as probe
+from compare.bench.targets import march_speed_probe as probe
 
 pytestmark = pytest.mark.gl
 
@@ -20,6 +20,6 @@ def test_every_variant_is_timed_in_cpu_and_wall_and_judged_against_exact():
 
 
 def test_a_malformed_variant_is_one_line_exit_2():
-    done = subprocess.run([sys.executable, "-m", "compare.bench.march_speed_probe", "--variant", "x={bad"],
+    done = subprocess.run([sys.executable, "-m", "compare.bench.targets.march_speed_probe", "--variant", "x={bad"],
                           capture_output=True, text=True)
     assert done.returncode == 2 and "write name=JSON settings" in done.stderr.strip().splitlines()[-1]

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from compare.bench import matching
+from compare.bench.runs import matching
 from compare.score import PixelSample
 from scenes import Scene, default_camera
 

@@ -1,6 +1,6 @@
 """One frame, three benchmarks: the sweep's, bench's and the camera path's figures for a level in one row."""
-from compare.bench import reconcile
-from compare.bench.doc import Doc
+from compare.bench.path import reconcile
+from compare.bench.report.doc import Doc
 
 
 def sweep_case(method, n, center, low, high, loaded=0):

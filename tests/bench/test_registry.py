@@ -4,15 +4,8 @@ import math
 
 import pytest
 
-from compare.bench import (
-    claims,
-    cost_claims,
-    effect_claims,
-    hardcases,
-    march_claims,
-    seed_claims,
-)
-from compare.bench.protocol import (
+from compare.bench.claims import (registry as claims, costs as cost_claims, effects as effect_claims, hardcases, march as march_claims, seeds as seed_claims)
+from compare.bench.claims.protocol import (
     CASE_OUTCOMES,
     CLAIMS_SECTION,
     DOES_NOT_HOLD,

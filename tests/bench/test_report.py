@@ -4,7 +4,10 @@ import re
 
 import pytest
 
-from compare.bench import camera_path, doc, effects, report, report_path, sweep
+from compare.bench.path import camera_path
+from compare.bench.report import doc, writer as report, path as report_path
+from compare.bench.effects import matrix as effects
+from compare.bench.runs import sweep
 from compare.demo.animation import make_animation
 from compare.stats import pareto
 

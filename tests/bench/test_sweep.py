@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from compare.bench import sweep
+from compare.bench.runs import sweep
 from renderers import PEERS
 
 pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
@@ -109,7 +109,7 @@ def test_default_grids_cover_what_the_report_needs():
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
     for grid in (full, quick):
         assert {s["group"] for s in grid} == {"cost", "pareto", "resolution", "peers", "matched"}
-    # the main command's: the other sizes are the crossover grid's (compare/bench/crossover.py)
+    # the main command's: the other sizes are the crossover grid's (compare/bench/path/crossover.py)
     assert {s["group"] for s in default} == {"cost", "pareto", "peers", "matched"}
     for grid in (full, default, quick):
         # the march-cost claim's levels, each to be tuned to the error budget: march only, no eps of their own
@@ -172,7 +172,7 @@ def test_a_spec_is_checked_field_by_field():
 
 
 def test_a_case_clears_every_cache_between_repeats_or_says_it_is_warm(tmp_path, monkeypatch, gl_context):
-    from compare.bench import case
+    from compare.bench.runs import case
     from renderers import meshes
     from renderers.trace import kernel
 

@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from compare.bench import floors, targets
+from compare.bench.targets import floors, bench as targets
 
 VERDICTS = ("met", "missed", "not decided", "no target", "not measured")
 
@@ -69,7 +69,7 @@ def _measured(floor_ms, render_ms):
 
 
 def test_the_floor_target_is_the_floors_median_over_ours(monkeypatch):
-    from compare.bench import trace_floor
+    from compare.bench.targets import trace_floor
 
     monkeypatch.setattr(trace_floor, "measure", lambda n, size, repeats: _measured([1.0, 1.0, 2.0], [2.0, 2.0, 2.0]))
     r = {"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (16, 16), 3)}
@@ -103,7 +103,7 @@ def test_held_frames_count_setups_and_the_call_over_the_span():
 
 
 def test_every_kind_of_target_is_a_row_and_a_failure_says_why(monkeypatch):
-    from compare.bench import trace_floor
+    from compare.bench.targets import trace_floor
 
     monkeypatch.setattr(targets, "floors_of", lambda size, trace_levels=(): {})
     monkeypatch.setattr(trace_floor, "measure", lambda *a: (_ for _ in ()).throw(RuntimeError("no C compiler")))
@@ -166,7 +166,7 @@ def test_the_embree_floor_casts_the_cameras_rays():
 
 
 def test_trace_against_its_floor_reports_the_fraction_and_the_goal():
-    from compare.bench import trace_floor
+    from compare.bench.targets import trace_floor
 
     r = trace_floor.measure(2, size=(24, 16), repeats=2)
     assert r["fraction_of_floor"] == pytest.approx(r["floor_ms"]["median"] / r["render_ms"]["median"])

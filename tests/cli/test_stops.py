@@ -18,7 +18,7 @@ import pytest
 
 from compare import io
 from compare.io import code_version
-from compare.bench import sweep
+from compare.bench.runs import sweep
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="finds processes through /proc")
 
@@ -98,7 +98,7 @@ def test_a_stopped_sweep_says_what_it_kept_leaves_no_process_and_resumes(tmp_pat
     child = start(command, token, tmp_path)
     try:
         def mid_sweep():  # a record kept and the next case's process running (or the sweep over: said below)
-            return child.poll() is not None or bool(lines(results) and holding(token, "compare.bench.case"))
+            return child.poll() is not None or bool(lines(results) and holding(token, "compare.bench.runs.case"))
 
         wait_until(mid_sweep, 60, "a first record and a running case")
         assert child.poll() is None, "the sweep ended before the stop: give it more cases"

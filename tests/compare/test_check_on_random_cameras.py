@@ -71,7 +71,7 @@ def holds(numbers, levels, side, tally=None) -> None:
             note(f"{method} not run: {error}")
             continue
         if scene.n >= CLEAR_FROM_LEVEL:
-            from compare.bench.case import clear_caches
+            from compare.bench.runs.case import clear_caches
 
             clear_caches()
         verdict = check(frame, reference, scene)

@@ -78,7 +78,7 @@ def test_git_is_asked_to_take_no_optional_lock(repository, monkeypatch):
 def test_an_untracked_file_changes_no_case_id_and_a_modified_tracked_one_does(repository):
     """As `git describe --dirty` counts it: a resumed sweep, or one on Dask workers whose checkouts hold other
     scratch files, must find the same case ids."""
-    from compare.bench import sweep
+    from compare.bench.runs import sweep
 
     spec = {"method": "raster", "n": 1, "size": [8, 8]}
     before = io.code_identity(repository)

@@ -27,7 +27,8 @@ def test_a_case_is_under_load_when_the_load_passes_the_cores_before_or_after():
 
 
 def test_every_sweep_run_carries_the_state_around_it_and_the_rules():
-    from compare.bench import rules, sweep
+    from compare.bench import rules
+    from compare.bench.runs import sweep
 
     record = sweep.observed(lambda: {"ok": True})
     state = record["machine_state"]

@@ -1,7 +1,7 @@
 """The march's speed techniques keep its answers, and the plain peer is a fair yardstick.
 
 Nothing here times anything: speed is measured, and reported, by
-``compare.bench.march_speed_probe``. These tests hold each technique to
+``compare.bench.targets.march_speed_probe``. These tests hold each technique to
 what it must not change:
 
 * the tetrahedron bound: a ray it turns away (no step) misses the exact

@@ -1,0 +1,2 @@
+"""Kept renderers over a camera path: F frames cold and warm, the crossover through the levels, reconciliation.
+"""

@@ -1,0 +1,4 @@
+"""The report: its sections, plots and findings, read from records (never running a case itself).
+
+``writer`` assembles the document; ``costs`` and ``verdicts`` turn sweep records into decided rankings.
+"""

@@ -1,0 +1,58 @@
+"""The records a report takes from files (``--bench``, ``--effects``, a sweep's ``machine.json``), read through the
+guarded door.
+
+Each is read by :mod:`compare.inputs` (a regular file within the size cap,
+bounded JSON) and held to the keys of its kind; :func:`tried` then builds its
+report section once into a throwaway document (``compare.bench.report.writer.
+read_file_inputs``), so a file whose deeper contents are not what the report
+reads is refused before any work, naming the file and what went wrong.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ... import inputs
+
+BENCH_FIX = "pass the bench.json `python -m compare bench` wrote"
+EFFECTS_FIX = "pass the effects.json `python -m compare effects` wrote"
+PATH_FIX = "pass the --out folder of `python -m compare path`"
+BENCH_FIELDS = {"pairs": list, "floors": dict, "machine": dict, "gl": dict}
+EFFECTS_FIELDS = {"matrix": list, "repetition": list, "lights": list, "reflections": list, "ray_budget": list,
+                  "dof": dict, "costs": dict, "n": int, "size": list, "date": str}
+MACHINE_FIELDS = {"cpu": str, "cores": int}
+# What a section may raise on a record whose values are of the wrong kind deeper down.
+_UNREADABLE = (KeyError, TypeError, ValueError, IndexError, AttributeError, ZeroDivisionError)
+
+
+def tried(build, what: str, path, fix: str) -> None:
+    """Run ``build()`` (a report section of the record, into a throwaway document); InputError naming the file
+    when the record's contents are not what it reads."""
+    try:
+        build()
+    except inputs.InputError:
+        raise
+    except _UNREADABLE as error:
+        detail = inputs.crop(f"{type(error).__name__}: {error}", 100)
+        raise inputs.InputError(f"{what} {inputs.path_text(path)} is not a record this code reads ({detail}): "
+                                f"{fix}") from None
+
+
+def read_bench(path) -> dict:
+    """A ``bench.json`` of ``python -m compare bench``, held to its keys; InputError naming the file and the fix."""
+    record = inputs.read_json(path, "--bench", BENCH_FIX, kind=dict)
+    return inputs.require(record, BENCH_FIELDS, f"--bench {inputs.path_text(path)}", BENCH_FIX)
+
+
+def read_effects(path) -> dict:
+    """An ``effects.json`` of ``python -m compare effects``, held to its keys; InputError naming the file and the
+    fix."""
+    record = inputs.read_json(path, "--effects", EFFECTS_FIX, kind=dict)
+    return inputs.require(record, EFFECTS_FIELDS, f"--effects {inputs.path_text(path)}", EFFECTS_FIX)
+
+
+def read_machine(folder, name: str) -> dict:
+    """A sweep folder's ``machine.json`` (``name``); InputError naming the file and the fix."""
+    path = Path(folder) / name
+    fix = f"delete {inputs.path_text(path)} (the sweep writes it again), or pass the folder a sweep wrote"
+    return inputs.require(inputs.read_json(path, "the sweep's", fix, kind=dict), MACHINE_FIELDS,
+                          f"the sweep's {inputs.path_text(path)}", fix)
