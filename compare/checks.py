@@ -30,10 +30,11 @@ class Tolerance:
     an angle about the centre ray in pixel angles (a float32 ray, march's eps
     cone). ``source`` says where the figure comes from. ``vertex_px``:
     raster's float32 corner positions, before snapping, from which its depth
-    is set up.
+    is set up. ``kind``: the technique record's ``tolerance`` (``renderers.registry.TOLERANCE_KINDS``).
     """
 
     method: str
+    kind: str
     depth_rel: float
     edge_px: float
     screen: bool = False
@@ -42,8 +43,9 @@ class Tolerance:
 
     @property
     def coverage(self) -> bool:
-        """Whether the method decides coverage per triangle (a mesh method: see ``compare.coverage``)."""
-        return self.method != "march"
+        """Whether a mismatch is explained by what each triangle may cover (``compare.coverage``); a marcher's by
+        its eps cone instead."""
+        return self.kind != "march eps"
 
     def surface_slack(self, t, pixel_angle: float):
         """How far a march hit point at distance ``t`` may lie off the true surface.
@@ -100,25 +102,38 @@ def trace_turn_px(scene) -> float:
     return tol.TRACE_RAY_ROUNDINGS * 2.0**-24 * (1.0 + float(np.linalg.norm(eye)) / nearest) / scene.camera.pixel_angle
 
 
+def _march_tolerance(method: str, scene) -> Tolerance:
+    footprint = tol.MARCH_EPS_PX * scene.camera.pixel_angle
+    return Tolerance(method, "march eps", tol.MARCH_DEPTH_FOOTPRINTS * footprint, tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX,
+                     source=f"{tol.MARCH_HIT_SLACK:g} x the default eps ({tol.MARCH_EPS_PX:g} pixel footprints)")
+
+
+def _raster_tolerance(method: str, scene) -> Tolerance:
+    bits, source = subpixel_bits()
+    transform = raster_transform_px(scene)
+    edge = np.sqrt(2.0) * (2.0 ** -(bits + 1) + transform)
+    return Tolerance(method, "snapped raster", tol.RASTER_DEPTH_REL, float(edge), screen=True,
+                     source=f"{source} = {bits}: snapped to 1/{2**bits} px, plus float32 transform rounding",
+                     vertex_px=float(np.sqrt(2.0) * transform))
+
+
+def _ray_tolerance(method: str, scene) -> Tolerance:
+    return Tolerance(method, "float32 rays", tol.TRACE_DEPTH_REL, trace_turn_px(scene),
+                     source=f"float32 rays: {tol.TRACE_RAY_ROUNDINGS} roundings of u (1 + |eye| / t)")
+
+
+_TOLERANCES = {"march eps": _march_tolerance, "snapped raster": _raster_tolerance, "float32 rays": _ray_tolerance}
+
+
 def tolerance(method: str, scene) -> Tolerance:
-    """The tolerance ``method`` is held to; methods other than raster and march get trace's.
+    """The tolerance ``method`` is held to: the one its technique record names (``Technique.tolerance``).
 
     March is held to its default eps, not its own setting, so a coarse eps
     fails instead of excusing itself.
     """
-    if method == "march":
-        footprint = tol.MARCH_EPS_PX * scene.camera.pixel_angle
-        return Tolerance("march", tol.MARCH_DEPTH_FOOTPRINTS * footprint, tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX,
-                         source=f"{tol.MARCH_HIT_SLACK:g} x the default eps ({tol.MARCH_EPS_PX:g} pixel footprints)")
-    if method == "raster":
-        bits, source = subpixel_bits()
-        transform = raster_transform_px(scene)
-        edge = np.sqrt(2.0) * (2.0 ** -(bits + 1) + transform)
-        return Tolerance("raster", tol.RASTER_DEPTH_REL, float(edge), screen=True,
-                         source=f"{source} = {bits}: snapped to 1/{2**bits} px, plus float32 transform rounding",
-                         vertex_px=float(np.sqrt(2.0) * transform))
-    return Tolerance(method, tol.TRACE_DEPTH_REL, trace_turn_px(scene),
-                     source=f"float32 rays: {tol.TRACE_RAY_ROUNDINGS} roundings of u (1 + |eye| / t)")
+    from renderers import registry
+
+    return _TOLERANCES[registry.technique(method).tolerance](method, scene)
 
 
 def _exact_rays(scene, rows, cols):

@@ -54,7 +54,11 @@ class Technique:
     bounds it; ``gl``: it needs an OpenGL context; ``kept``: its module has an ``open`` that keeps a level's
     setup between frames (the camera path measures those; the rest are served one-shot); ``differs``: for a peer,
     what it does differently from ours, said beside every ratio; ``module``: where its ``SETTINGS``,
-    ``check_settings`` and ``render`` live.
+    ``check_settings`` and ``render`` live; ``tolerance``: what ``compare.checks`` holds its frames to (one of
+    :data:`TOLERANCE_KINDS`); ``budget_setting``: the setting tuned to the error budget before a run that asks for
+    it (``"match": true``); ``multisample``: the setting that turns multisampling on (on by default), so its
+    error is judged on coverage; ``ours_beside``: the settings ours runs at beside this peer in the sweep's peers
+    group (trace on one thread beside trimesh's one call).
     """
 
     name: str
@@ -65,18 +69,33 @@ class Technique:
     gl: bool = False
     kept: bool = False
     differs: str = ""
+    tolerance: str = "float32 rays"
+    budget_setting: str | None = None
+    multisample: str | None = None
+    ours_beside: dict | None = None
+
+    @property
+    def cost_per(self) -> str:
+        """What its cost grows with: ``"triangle"`` for a mesh technique (4 * 4**n of them), else ``"level"``."""
+        return "triangle" if self.mesh else "level"
+
+
+# Raster snaps edges to its sub-pixel grid, march stops within eps footprints, everything else casts float32 rays.
+TOLERANCE_KINDS = ("float32 rays", "snapped raster", "march eps")
 
 
 TECHNIQUES = (
-    Technique("raster", "renderers.raster", "ours", mesh=True, gl=True, kept=True),
+    Technique("raster", "renderers.raster", "ours", mesh=True, gl=True, kept=True, tolerance="snapped raster"),
     Technique("trace", "renderers.trace", "ours", mesh=True, kept=True),
-    Technique("march", "renderers.march", "ours", gl=True, kept=True),
+    Technique("march", "renderers.march", "ours", gl=True, kept=True, tolerance="march eps", budget_setting="eps"),
     Technique("exact", "renderers.exact", "reference"),
-    Technique("peer-trimesh", "renderers.peers.trimesh_ray", "peer", "trace", mesh=True, differs=(
+    Technique("peer-trimesh", "renderers.peers.trimesh_ray", "peer", "trace", mesh=True, ours_beside={"threads": 1},
+              differs=(
         "one intersects_first call on one thread (ours: a thread per core); every pixel's ray (ours: only the rays "
         "that meet the set's bounding sphere); float64 rays, t from a float64 ray/plane (ours: float32 Embree "
         "rays); the same Embree underneath")),
-    Technique("peer-pyrender", "renderers.peers.pyrender_raster", "peer", "raster", mesh=True, gl=True, differs=(
+    Technique("peer-pyrender", "renderers.peers.pyrender_raster", "peer", "raster", mesh=True, gl=True,
+              multisample="multisample", differs=(
         "depth only: no normal buffer (ours writes face normals); 24-bit depth (ours float32 reversed-Z); draw and "
         "readback in one call; 4x MSAA unless multisample=False (ours: one sample a pixel)")),
     Technique("peer-numpy-march", "renderers.peers.numpy_march", "peer", "march", differs=(
@@ -108,13 +127,19 @@ GL_METHODS = tuple(t.name for t in TECHNIQUES if t.gl)
 KEPT_PEERS = tuple(t.name for t in TECHNIQUES if t.kind == "peer" and t.kept)
 PEER_DIFFERENCES = {t.name: t.differs for t in TECHNIQUES if t.kind == "peer"}
 _MODULES = {t.name: t.module for t in TECHNIQUES}
+_RECORDS = {t.name: t for t in TECHNIQUES}
+
+
+def technique(method: str) -> Technique:
+    """``method``'s record; ValueError naming the choices otherwise."""
+    if method not in _RECORDS:
+        raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
+    return _RECORDS[method]
 
 
 def module(method: str):
     """The module that implements ``method``; ValueError naming the choices otherwise."""
-    if method not in _MODULES:
-        raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
-    return importlib.import_module(_MODULES[method])
+    return importlib.import_module(technique(method).module)
 
 
 def clear_method_caches() -> list[str]:

@@ -79,3 +79,16 @@ def test_nothing_judged_is_not_a_pass(gl_context):
     verdict = check(render("trace", away), reference, away)
     assert not verdict["passed"]
     assert any("depth was not judged" in line for line in verdict["failures"])
+
+
+def test_each_technique_is_held_to_the_tolerance_its_record_names():
+    from compare import checks
+    from renderers import registry
+
+    assert set(checks._TOLERANCES) == set(registry.TOLERANCE_KINDS)
+    scene = Scene(2, Camera(eye=(0.0, 0.4, 3.2), target=(0.0, 0.0, 0.0), width=32, height=24))
+    for technique in registry.TECHNIQUES:
+        rule = checks.tolerance(technique.name, scene)
+        assert rule.kind == technique.tolerance and rule.method == technique.name
+        assert rule.coverage == (technique.tolerance != "march eps")  # a marcher's mismatch: its eps cone
+    assert checks.tolerance("raster", scene).screen and not checks.tolerance("trace", scene).screen

@@ -34,6 +34,23 @@ def test_each_technique_is_one_record_and_shows_the_face_it_declares():
         assert hasattr(registry.module(technique.name), "open") == technique.kept, technique.name
 
 
+def test_the_settings_a_record_names_are_its_own_and_what_it_says_of_them():
+    for technique in registry.TECHNIQUES:
+        declared = {s.name: s for s in registry.declaration(technique.name)}
+        assert technique.tolerance in registry.TOLERANCE_KINDS, technique.name
+        assert technique.cost_per == ("triangle" if technique.mesh else "level")
+        if technique.budget_setting:
+            assert technique.budget_setting in declared, technique.name
+        if technique.multisample:  # on by default, and off is a setting the peer takes
+            assert declared[technique.multisample].default is True, technique.name
+            registry.check_settings(technique.name, **{technique.multisample: False})
+        if technique.ours_beside:
+            registry.check_settings(technique.peer_of, **technique.ours_beside)
+    assert registry.technique("march").budget_setting == "eps"
+    with pytest.raises(ValueError, match="unknown method 'marcher': use one of raster"):
+        registry.technique("marcher")
+
+
 @pytest.mark.parametrize("method", ["trace", "exact", "peer-numpy-march"])
 def test_what_open_returns_is_a_kept_renderer(method):
     with registry.open(method, n=1) as kept:

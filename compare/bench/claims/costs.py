@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from renderers.registry import OURS
+
 from ...stats import FASTER, SLOWER
 from ..report import costs, verdicts
 from ..runs import error_budget
@@ -27,7 +29,7 @@ SEED_REAL_TIME = ("GPUs are heavily optimized for this which is why you'll gener
                   "every second.")
 SEED_BETTER_ESTIMATE = "obviously the better the estimate, the less marches it'll take. And the faster it can render."
 FRAME_BUDGET_S = 1 / 60
-TECHNIQUES = ("raster", "trace", "march")
+TECHNIQUES = OURS
 
 
 # --------------------------------------------------------------------------

@@ -25,10 +25,13 @@ nothing (too few processes).
 """
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
 import numpy as np
+
+from renderers.registry import OURS, technique
 
 from ...stats import FASTER, NOT_DECIDED, SLOWER, holm, paired_difference
 from . import camera_path
@@ -37,8 +40,10 @@ from .. import rules
 from ..runs import sweep as sweeps
 from .summary import interval
 
-TECHNIQUES = ("raster", "trace", "march")
-PAIRS = (("march", "raster"), ("march", "trace"), ("raster", "trace"))
+TECHNIQUES = OURS
+# Past the mesh levels only what draws no mesh runs (the mesh would not fit).
+WITHOUT_MESH = tuple(m for m in OURS if not technique(m).mesh)
+PAIRS = tuple(itertools.combinations(sorted(OURS), 2))  # march-raster, march-trace, raster-trace
 LABELS = camera_path.LABELS
 RULES = rules.CROSSOVER
 FRAMES = tuple(RULES["frames"])
@@ -67,11 +72,11 @@ def grid(quick: bool = False) -> list[dict]:
     specs = []
     for size, levels, march_only in found["sizes"]:
         for n in (*levels, *march_only):
-            for method in TECHNIQUES if n in levels else ("march",):
+            for method in TECHNIQUES if n in levels else WITHOUT_MESH:
                 for label in LABELS:
                     spec = {"group": GROUP, "method": method, "n": int(n), "size": list(size),
                             "frames": found["orbit"], "label": label, "budget_s": camera_path.BUDGET_S, "settings": {}}
-                    specs.append({**spec, "match": True} if method == "march" else spec)
+                    specs.append({**spec, "match": True} if technique(method).budget_setting else spec)
     return specs
 
 

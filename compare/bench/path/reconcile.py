@@ -24,6 +24,8 @@ interval of one-shot spans. No verdict is drawn: they measure different things.
 """
 from __future__ import annotations
 
+from renderers.registry import OURS
+
 from ..report import costs
 from . import summary as path_summary
 from ..report.doc import ms
@@ -71,7 +73,7 @@ def rows(records, benches=(), path=None, size=(600, 600)) -> list[dict]:
     levels |= {(s["method"], s["n"]) for s in path or ()}
     out = []
     for method, n in sorted(levels, key=lambda k: (k[0], k[1])):
-        if method not in ("raster", "trace", "march"):
+        if method not in OURS:
             continue
         sweep, bench, kept = _sweep_case(records, method, n, size), _bench_ours(benches, method, n, size), \
             _path_case(path, method, n, size)

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from renderers.registry import MESH_METHODS, OURS
+from renderers.registry import MESH_METHODS, OURS, technique
 
 from ...stats import FASTER, NOT_DECIDED, SLOWER
 from .. import rules
@@ -44,9 +44,8 @@ def series(records, method: str, key: str = "total_s", group: str = "cost", size
 
 
 def matched_cases(records) -> list[dict]:
-    """March's finished cases of the ``matched`` group (each level at the eps of the error budget), by n."""
-    found = [r for r in records if r.get("ok") and r["spec"].get("method") == "march"
-             and r["spec"].get("group") == "matched"]
+    """The finished cases of the ``matched`` group (march at each level at the eps of the error budget), by n."""
+    found = [r for r in records if r.get("ok") and r["spec"].get("group") == "matched"]
     return sorted(found, key=lambda r: r["spec"]["n"])
 
 
@@ -112,8 +111,7 @@ def rate_text(f: dict) -> str:
 
 def fits(records) -> dict:
     """:func:`fit` for every method and timing key of the cost group."""
-    return {m: {key: fit(series(records, m, key), "level" if m == "march" else "triangle") for key in KEYS}
-            for m in (*OUR_MESH_METHODS, "march")}
+    return {m: {key: fit(series(records, m, key), technique(m).cost_per) for key in KEYS} for m in OURS}
 
 
 MARCH_FASTER, MARCH_SLOWER = "march faster", "march slower"

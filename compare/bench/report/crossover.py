@@ -68,7 +68,7 @@ def box(decisions, summaries, agreement: str | None) -> list[str]:
 def unreached(summaries) -> list[tuple]:
     """``(n, size)`` of each march level whose eps tuning ended before the error budget was met."""
     return sorted({(s["n"], tuple(s["size"])) for s in summaries
-                   if s["method"] == "march" and (s["match"] or {}).get("reached") is False})
+                   if (s["match"] or {}).get("reached") is False})
 
 
 def section(doc, records, out_dir, agreement: str | None = None) -> list[dict]:
@@ -119,7 +119,7 @@ def detail_section(doc, decisions) -> None:
               [_row(s) for s in sorted(summaries, key=lambda s: (s["size"][0], s["label"], s["method"], s["n"]))])
     short = unreached(summaries)
     if short:
-        eps = {(s["n"], tuple(s["size"])): s["eps"] for s in summaries if s["method"] == "march"}
+        eps = {(s["n"], tuple(s["size"])): s["eps"] for s in summaries if s["match"]}
         doc.p("Not within the error budget: march at " + ", ".join(
             f"n = {n} ({w}x{h}, eps {eps[(n, (w, h))]:.3g})" for n, (w, h) in short)
             + ": the eps tuning's bracket (64x below the default eps) ended before the budget was met, so these "

@@ -13,7 +13,7 @@ comparison reads the same verdict.
 """
 from __future__ import annotations
 
-from renderers.registry import PEER_OF
+from renderers.registry import OURS, PEER_OF
 
 from ...stats import EQUIVALENT, FASTER, NOT_DECIDED, NOT_SHOWN_EQUIVALENT, SLOWER, holm, two_cases
 from . import costs
@@ -71,7 +71,7 @@ def peer_pairs(records):
 
 def top_level_pairs(records):
     """Trace against raster on total time at the highest level all three measured (the ray-tracing claim)."""
-    cases = {m: {r["spec"]["n"]: r for r in costs.default_cases(records, m)} for m in ("raster", "trace", "march")}
+    cases = {m: {r["spec"]["n"]: r for r in costs.default_cases(records, m)} for m in OURS}
     common = sorted(set.intersection(*(set(v) for v in cases.values())))
     if common:
         yield cases["trace"][common[-1]], cases["raster"][common[-1]], "total_s"

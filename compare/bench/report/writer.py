@@ -20,7 +20,7 @@ import numpy as np
 
 from renderers import OURS, render_each
 from renderers.frame import SPAN
-from renderers.registry import PEER_DIFFERENCES, PEER_OF
+from renderers.registry import PEER_DIFFERENCES, PEER_OF, technique
 
 from ...io import replace_folder, scratch_beside
 from ...stats import FASTER, NOT_DECIDED, SLOWER
@@ -52,7 +52,8 @@ def setting_label(spec) -> str:
 
 def antialiased(record) -> bool:
     s = record["spec"]["settings"]
-    return s.get("supersample", 1) > 1 or (record["spec"]["method"] == "peer-pyrender" and s.get("multisample", True))
+    multisample = technique(record["spec"]["method"]).multisample
+    return s.get("supersample", 1) > 1 or (multisample is not None and s.get(multisample, True))
 
 
 def error_axis(record) -> str:
@@ -278,7 +279,7 @@ def size_sentence(by_size) -> str:
 
 def cost_table(doc, records) -> None:
     table = []
-    for method in ("raster", "trace", "march"):
+    for method in OURS:
         for r in sorted(ok(records, "cost", method), key=lambda r: r["spec"]["n"]):
             if r["spec"]["settings"]:
                 continue

@@ -24,6 +24,8 @@ import time
 from pathlib import Path
 from typing import Iterator
 
+from renderers.registry import OURS, PEERS, technique
+
 from ... import inputs
 from ...io import code_identity, code_version, machine_state, steal_share, under_load, write_text_whole
 from ...values import MAX_SIDE, whole_value
@@ -108,26 +110,33 @@ def grid(quick: bool = False, kind: str | None = None) -> list[dict]:
         add("march", pareto_n, settings, group="pareto")
     for settings in RASTER_SETTINGS[:: 2 if quick else 1]:
         add("raster", pareto_n, settings, group="pareto")
-    for method in ("raster", "trace", "march"):  # the defaults, beside their variants
+    for method in OURS:  # the defaults, beside their variants
         add(method, pareto_n, group="pareto")
     sides = ([100, 100], [400, 400]) if quick else ([150, 150], [1200, 1200], [1920, 1080])
     levels = range(3, 7) if quick else range(6, 11)
     for side in sides:
         for n in levels:
-            for method in ("raster", "trace", "march"):
+            for method in OURS:
                 add(method, n, case_size=list(side), group="resolution")
-    # Each peer against ours on the same scene, rays and mesh; pyrender both as
-    # a user gets it (4x multisampling) and single-sampled like ours; our trace
-    # on one thread beside trimesh's one call; the stronger peers (Open3D,
-    # Mitsuba, numba, VTK) and the plain GLSL marcher at the same level.
     for n in MATCHED_LEVELS[kind]:
         add("march", n, group="matched", match=True)
-    for method, settings in (("peer-trimesh", {}), ("peer-pyrender", {}), ("peer-pyrender", {"multisample": False}),
-                             ("peer-numpy-march", {}), ("trace", {"threads": 1}), ("peer-open3d", {}),
-                             ("peer-mitsuba", {}), ("peer-numba-march", {}), ("peer-vtk", {}),
-                             ("peer-glsl-march", {})):
+    for method, settings in peer_cases():
         add(method, pareto_n, settings, group="peers")
     return specs
+
+
+def peer_cases() -> list[tuple[str, dict]]:
+    """Each peer against ours on the same scene, rays and mesh, as its record says: a multisampling peer both as a
+    user gets it and single-sampled like ours, and ours at the settings a peer asks beside it."""
+    cases = []
+    for method in PEERS:
+        record = technique(method)
+        cases.append((method, {}))
+        if record.multisample:
+            cases.append((method, {record.multisample: False}))
+        if record.ours_beside:
+            cases.append((record.peer_of, dict(record.ours_beside)))
+    return cases
 
 
 # What the default grid measures, and (DEFAULT_LEAVES_OUT) what it leaves to `--grid full`: a subset of the full grid,
@@ -156,7 +165,7 @@ def default_grid() -> list[dict]:
                       "repeats": rules.REPEATS, "warmup": rules.WARMUP, **extra})
 
     for n in DEFAULT_LEVELS:
-        for method in ("raster", "trace", "march"):
+        for method in OURS:
             add(method, n)
     for n in MATCHED_LEVELS["default"]:
         add("march", n, group="matched", match=True)
@@ -177,10 +186,10 @@ def quick_grid() -> list[dict]:
                       "repeats": rules.REPEATS, "warmup": rules.WARMUP, **extra})
 
     for n in (0, 4):
-        for method in ("raster", "trace", "march"):
+        for method in OURS:
             add(method, n)
     add("march", 4, {"shape": "exact"}, group="pareto")
-    for method in ("raster", "trace", "march"):
+    for method in OURS:
         add(method, 4, size=(100, 100), group="resolution")
     for n in MATCHED_LEVELS["quick"]:
         add("march", n, group="matched", match=True)
