@@ -37,7 +37,6 @@ TIMINGS = ("setup_s", "render_s", "readback_s", "total_s", "call_s")
 # What clear_caches keeps, and why: the process's, not the scene's (a case's first render made them).
 PROCESS_HANDLES = {"renderers.gl.context": "the process's EGL context (the device, as a GPU's driver would be)",
                    "renderers.gl._libgl": "the OpenGL library's handle",
-                   "renderers.trace.embree._embree_lib": "Embree's library handle",
                    "renderers.trace.capi.embree_lib": "Embree's C library handle (embreex's own libembree4)"}
 # Folders (os.pathsep-separated) of on-disk caches made for this case alone, emptied between repeats.
 SCRATCH_CACHES = "COMPARE_CASE_SCRATCH_CACHES"
