@@ -1,10 +1,5 @@
-"""Pinhole camera: the one ray convention every renderer follows.
-
-Pixel (row ``i`` from the top, column ``j``) looks along
-``normalize(f + x*r + y*u)`` with
-``x = ((j + 0.5) / W * 2 - 1) * tan(fov/2) * W / H`` and
-``y = (1 - (i + 0.5) / H * 2) * tan(fov/2)``, where
-``f = normalize(target - eye)``, ``r = normalize(f x up)``, ``u = r x f``.
+"""Pinhole camera: the one ray convention every renderer follows (:meth:`Camera.directions`), with the thin
+lens's rays beside it.
 """
 from __future__ import annotations
 
@@ -107,6 +102,10 @@ class Camera:
 
     def directions(self, rows=None, cols=None) -> np.ndarray:
         """Unit float64 ray directions.
+
+        Pixel (row ``i`` from the top, column ``j``) looks along ``normalize(f + x*r + y*u)`` with ``x = ((j +
+        0.5) / W * 2 - 1) * tan(fov/2) * W / H`` and ``y = (1 - (i + 0.5) / H * 2) * tan(fov/2)``, where ``f =
+        normalize(target - eye)``, ``r = normalize(f x up)``, ``u = r x f``.
 
         Parameters
         ----------

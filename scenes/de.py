@@ -1,21 +1,7 @@
-"""Folding distance estimator (DE) of the Sierpinski tetrahedron: the numpy twin.
-
-Same operations, in the same order, as ``scenes/glsl/sierpinski.glsl`` (the GLSL
-twin the marcher runs), here in float64 as the reference:
-
-1. n times: reflect across x+y=0, x+z=0, y+z=0 to the side where the sum is
-   >= 0, then scale by 2 about (1, 1, 1);
-2. take the distance to the level-0 tetrahedron (``shape="planes"``: the
-   largest face-plane distance, exact inside and a lower bound outside;
-   ``shape="exact"``: the exact distance);
-3. divide by 2**n.
-
-:func:`distance_min_of_n` is the same distance built the other way, as the
-minimum of 4**n distance estimators: each level-n tetrahedron's own plane
-bound (``scenes/glsl/min_of_n.glsl`` is its GLSL twin). Measured here, the two
-are equal to float64 rounding everywhere (the folds land every point on the
-tetrahedron whose plane bound is smallest): the fold computes that minimum in
-n steps instead of 4**n.
+"""Folding distance estimator (DE) of the Sierpinski tetrahedron: the numpy twin, in float64 as the reference, of
+``scenes/glsl/sierpinski.glsl`` (the GLSL twin the marcher runs), same operations in the same order. Also
+here: the same distance built as the minimum of 4**n plane bounds (:func:`distance_min_of_n`), normals, the
+nearest tetrahedron and the orbit trap.
 """
 from __future__ import annotations
 
@@ -93,6 +79,13 @@ def fold(points, n: int) -> tuple[np.ndarray, np.ndarray, float]:
 
 def distance(points, n: int, shape: str = "planes") -> np.ndarray:
     """Distance estimate from points to level ``n`` (negative inside).
+
+    1. n times: reflect across x+y=0, x+z=0, y+z=0 to the side where the sum is
+       >= 0, then scale by 2 about (1, 1, 1);
+    2. take the distance to the level-0 tetrahedron (``shape="planes"``: the
+       largest face-plane distance, exact inside and a lower bound outside;
+       ``shape="exact"``: the exact distance);
+    3. divide by 2**n.
 
     Parameters
     ----------
@@ -184,6 +177,10 @@ def nearest_tetrahedron(points, n: int) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 def distance_min_of_n(points, n: int) -> np.ndarray:
     """Distance estimate of level ``n`` as the minimum of its 4**n tetrahedra's plane bounds.
+
+    Each level-n tetrahedron's own plane bound; ``scenes/glsl/min_of_n.glsl`` is its GLSL twin. The two
+    distances are equal to float64 rounding everywhere (the folds land every point on the tetrahedron whose
+    plane bound is smallest): the fold computes that minimum in n steps instead of 4**n.
 
     Parameters
     ----------

@@ -1,16 +1,7 @@
-"""The seeds' lighting and space effects: what the lit scene holds, never how it is drawn.
-
-A bare :class:`~scenes.Scene` (``effects=None``) is the tetrahedron under the
-fixed directional ``LIGHT``, the scene every cross-check judges. An
-:class:`Effects` makes it the seeds' scene: point lights with Lambert's cosine
-law and inverse-square falloff (seed 001), a ground square under the
-tetrahedron, and whichever effects are switched on. Each renderer says which
-it can draw and at what kind of cost (its ``EFFECTS`` table, read through
-``renderers.registry.effect_support``).
-
-Only what the scene needs: up to four point lights, one ground square, a
-``copies``-tile grid of the tetrahedron, no materials beyond two albedos and
-one reflectivity.
+"""The seeds' lighting and space effects: what the lit scene holds, never how it is drawn. A bare
+:class:`~scenes.Scene` (``effects=None``) is the tetrahedron under the fixed directional ``LIGHT``, the scene
+every cross-check judges; an :class:`Effects` makes it the seeds' scene. Each renderer says which effects it
+can draw and at what kind of cost (its ``EFFECTS`` table, read through ``renderers.registry.effect_support``).
 """
 from __future__ import annotations
 
@@ -89,6 +80,11 @@ _HELP = {
 @dataclass(frozen=True)
 class Effects:
     """The lit scene: point lights, ground, and the effects switched on.
+
+    Point lights with Lambert's cosine law and inverse-square falloff (seed 001), a ground square under the
+    tetrahedron, and whichever effects are switched on. Only what the scene needs: up to four point lights,
+    one ground square, a ``copies``-tile grid of the tetrahedron, no materials beyond two albedos and one
+    reflectivity.
 
     Parameters
     ----------

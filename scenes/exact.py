@@ -1,17 +1,5 @@
-"""Exact Euclidean distance to the level-n Sierpinski solid, by branch and bound.
-
-The distance to a tetrahedron is a lower bound for the distance to anything
-inside it, so to all of its descendants. Each point walks the tree depth
-first, nearest child first: the first leaf it reaches gives an upper bound,
-and every node whose lower bound is no better is pruned unopened. Near the
-surface that leaves a handful of nodes per level, and an inside point stops at
-the first leaf (distance 0). All points of a batch walk in lockstep, each with
-its own stack, so the Python loop runs per tree step, never per point.
-
-A node is its centre and level: the level-``L`` tetrahedron with centre ``c``
-is the level-0 one scaled by ``s = 2**-L`` about the origin and moved to ``c``,
-and child ``i`` (the parent halved about its corner ``c + s * VERTICES[i]``)
-has centre ``c + s/2 * VERTICES[i]``: dyadic, so exact.
+"""Exact Euclidean distance to the level-n Sierpinski solid, by branch and bound (:func:`distance`): the float64
+reference the estimators and renderers are judged against.
 """
 from __future__ import annotations
 
@@ -26,6 +14,13 @@ _BATCH = 8192
 
 def distance(points, n: int, signed: bool = False) -> np.ndarray:
     """Exact distance from points to the level-``n`` solid (0 inside, or negative with ``signed``).
+
+    The distance to a tetrahedron is a lower bound for the distance to anything inside it, so to all of its
+    descendants. Each point walks the tree depth first, nearest child first: the first leaf it reaches gives
+    an upper bound, and every node whose lower bound is no better is pruned unopened. Near the surface that
+    leaves a handful of nodes per level, and an inside point stops at the first leaf (distance 0). All points
+    of a batch walk in lockstep, each with its own stack, so the Python loop runs per tree step, never per
+    point.
 
     Parameters
     ----------
@@ -65,6 +60,12 @@ def _tetra_distance(points, centres, scale, signed=False):
 
 
 def _distance_batch(p, n, signed=False):
+    """One batch of points walking the tree in lockstep.
+
+    A node is its centre and level: the level-``L`` tetrahedron with centre ``c`` is the level-0 one scaled by
+    ``s = 2**-L`` about the origin and moved to ``c``, and child ``i`` (the parent halved about its corner ``c
+    + s * VERTICES[i]``) has centre ``c + s/2 * VERTICES[i]``: dyadic, so exact.
+    """
     count = len(p)
     root = sd_tetra_exact(p)
     if n == 0:

@@ -1,15 +1,6 @@
-"""Shading of the lit scene (``scenes.effects``): the numpy twin of ``glsl/lighting.glsl``.
-
-Seed 001's model, nothing more: an ambient term (scaled by ambient occlusion
-where it is on) plus, per point light, Lambert's cosine law times
-inverse-square falloff, times how much of the light the point sees (0 in a
-hard shadow, a fraction in a penumbra). The tetrahedron has ``ALBEDO``, the
-ground ``GROUND_ALBEDO``; reflections mix ``REFLECTIVITY`` of what the mirror
-ray sees into the tetrahedron's colour (``mix_reflection``).
-
-Trace shades on the host with these functions; march and raster shade in
-their shaders with the GLSL twin, whose constants come from here
-(:func:`glsl_defines`), and tests hold the two against each other.
+"""Shading of the lit scene (``scenes.effects``): the numpy twin of ``glsl/lighting.glsl``. Trace shades on the
+host with these functions; march and raster shade in their shaders with the GLSL twin, whose constants come
+from here (:func:`glsl_defines`), and tests hold the two against each other.
 """
 from __future__ import annotations
 
@@ -59,6 +50,12 @@ def trap_albedo(local_points, n: int) -> np.ndarray:
 
 def radiance(points, normals, on_ground, effects: Effects, visibility=None, ao=None) -> np.ndarray:
     """Linear radiance (N, 3) float64 of surface points under ``effects``' lights.
+
+    Seed 001's model, nothing more: an ambient term (scaled by ambient occlusion where it is on) plus, per
+    point light, Lambert's cosine law times inverse-square falloff, times how much of the light the point sees
+    (0 in a hard shadow, a fraction in a penumbra). The tetrahedron has ``ALBEDO``, the ground
+    ``GROUND_ALBEDO``; reflections mix ``REFLECTIVITY`` of what the mirror ray sees into the tetrahedron's
+    colour (:func:`mix_reflection`).
 
     Parameters
     ----------

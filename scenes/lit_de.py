@@ -1,19 +1,6 @@
 """Distance estimator of the lit scene (``scenes.effects``): the numpy twin of ``renderers/glsl/lit_scene.glsl``.
-
-The lit scene is the ``copies``-tile grid of tetrahedra (``tile_offsets``)
-and the ground square, so its DE is ``min(tetra_distance, ground_distance)``.
-
-Limited domain repetition: a point is moved into the tile of its grid cell
-(the cell index clamped to the grid, so only ``copies`` tiles exist) and the
-level-n DE is taken there. That alone can over-estimate: a point near its
-cell's side may be nearer a neighbour's tetrahedron than its own. So the
-own-tile DE is capped by a lower bound of the distance to every other tile:
-each other tetrahedron lies in a box of half-width ``BOX_HALF`` about its
-tile's offset, and differs from the own tile by at least one cell along x or
-z, so its distance is at least the gap along that axis to the adjacent
-neighbour's box, ``REPEAT_SPACING - BOX_HALF - |q|`` on that side (q the
-local coordinate), taken only on sides where a neighbour exists. Both terms
-are lower bounds, so their minimum is one too.
+The lit scene is the ``copies``-tile grid of tetrahedra (``tile_offsets``) and the ground square, so its DE is
+``min(tetra_distance, ground_distance)``.
 """
 from __future__ import annotations
 
@@ -50,7 +37,13 @@ def tile_cells(points, copies: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def neighbour_gap(cells, local, copies: int) -> np.ndarray:
-    """Lower bound of the distance to every tile's tetrahedron but the own one (+inf with no neighbour)."""
+    """Lower bound of the distance to every tile's tetrahedron but the own one (+inf with no neighbour).
+
+    Each other tetrahedron lies in a box of half-width ``BOX_HALF`` about its tile's offset, and differs from
+    the own tile by at least one cell along x or z, so its distance is at least the gap along that axis to the
+    adjacent neighbour's box, ``REPEAT_SPACING - BOX_HALF - |q|`` on that side (q the local coordinate), taken
+    only on sides where a neighbour exists.
+    """
     side = math.isqrt(copies)
     gap = np.full(len(local), np.inf)
     reach = REPEAT_SPACING - BOX_HALF  # how far the neighbour's box starts from the own tile's offset
@@ -61,7 +54,13 @@ def neighbour_gap(cells, local, copies: int) -> np.ndarray:
 
 
 def tetra_distance(points, n: int, copies: int = 1, shape: str = "planes") -> np.ndarray:
-    """DE of the repeated tetrahedra: the own tile's level-n DE, capped by :func:`neighbour_gap`."""
+    """DE of the repeated tetrahedra: the own tile's level-n DE, capped by :func:`neighbour_gap`.
+
+    Limited domain repetition: a point is moved into the tile of its grid cell (the cell index clamped to the
+    grid, so only ``copies`` tiles exist) and the level-n DE is taken there. That alone can over-estimate: a
+    point near its cell's side may be nearer a neighbour's tetrahedron than its own, hence the cap. Both terms
+    are lower bounds, so their minimum is one too.
+    """
     shape_in = np.shape(points)[:-1]
     cells, local = tile_cells(points, copies)
     d = de.distance(local, n, shape)

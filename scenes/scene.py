@@ -1,8 +1,6 @@
-"""The scene description every renderer takes, and the one shading rule.
-
-Every renderer's colour follows :func:`shade`, so their images differ only
-where their geometry does: trace calls it, raster and march run its GLSL twin
-(``glsl/shade.glsl``, constants from :func:`glsl_defines`) on the GPU.
+"""The scene description every renderer takes, and the one shading rule: every renderer's colour follows
+:func:`shade`, so their images differ only where their geometry does (trace calls it, raster and march run its
+GLSL twin ``glsl/shade.glsl``, constants from :func:`glsl_defines`, on the GPU).
 """
 from __future__ import annotations
 

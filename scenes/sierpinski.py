@@ -1,13 +1,6 @@
-"""The Sierpinski tetrahedron as an explicit solid: tetrahedra and a triangle mesh.
-
-Level 0 is the tetrahedron with vertices ``VERTICES``. Child ``i`` of a
-tetrahedron with vertices v0..v3 has vertices ``(v_i + v_j) / 2``, j = 0..3,
-and level n is the union of its 4**n solid tetrahedra.
-
-Children of one parent share the midpoints of the parent's six edges, and
-tetrahedra of one level touch only at corners, so level n+1 has the vertices of
-level n plus one new vertex per parent edge: 2 * 4**n + 2 in all. The mesh is
-built that way, structurally, with no search for duplicate vertices.
+"""The Sierpinski tetrahedron as an explicit solid: its 4**n tetrahedra and a triangle mesh. Level 0 is the
+tetrahedron with vertices ``VERTICES``; child ``i`` of a tetrahedron with vertices v0..v3 has vertices ``(v_i
++ v_j) / 2``, j = 0..3, and level n is the union of its 4**n solid tetrahedra.
 """
 from __future__ import annotations
 
@@ -83,6 +76,10 @@ def check_level(n) -> int:
 
 def tetrahedra(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Shared vertices and corner indices of the 4**n tetrahedra of level ``n``.
+
+    Children of one parent share the midpoints of the parent's six edges, and tetrahedra of one level touch
+    only at corners, so level n+1 has the vertices of level n plus one new vertex per parent edge: 2 * 4**n +
+    2 in all. The vertices are built that way, structurally, with no search for duplicate vertices.
 
     Returns
     -------
