@@ -1,21 +1,5 @@
-"""Exact float64 reference: rays against the Sierpinski tetrahedron's own hierarchy.
-
-Every tetrahedron of every level is ``{p : a_k . p <= Q_k, k = 0..3}`` with
-the integer normals ``a_k = -VERTICES[k]`` (face k's outward normal times
-sqrt(3)) and four offsets ``Q``. Child ``i`` is its parent cut by one new plane
-parallel to face i, ``a_i . p <= Q_i - 2 * 2**-level``; its other three faces
-lie on the parent's. So a node is just ``(Q, level)``:
-
-* its offsets are exact dyadic fractions, so descending never rounds;
-* a plane shared by parent and child gives the ray the same ``t``, bit for
-  bit, and the new plane only tightens, so a child's interval never pokes out
-  of its parent's, even in floating point.
-
-Children of a parent are interior-disjoint, so their intervals along a ray are
-disjoint too: visiting them in order of entry and stopping at the first leaf
-hit finds the nearest hit. All rays of a batch descend in lockstep, each with
-its own stack of pending nodes, so the Python loop runs per tree step, never
-per ray.
+"""Exact float64 reference: rays against the Sierpinski tetrahedron's own hierarchy (:func:`intersect`), the
+frames every technique is judged against.
 """
 from __future__ import annotations
 
@@ -40,6 +24,19 @@ _FROM_PARENT = ~np.eye(4, dtype=bool)
 
 def intersect(origins, directions, n: int):
     """First surface hit of rays with the level-``n`` Sierpinski solid.
+
+    Every tetrahedron of every level is ``{p : a_k . p <= Q_k, k = 0..3}`` with the integer normals ``a_k =
+    -VERTICES[k]`` (face k's outward normal times sqrt(3)) and four offsets ``Q``. Child ``i`` is its parent
+    cut by one new plane parallel to face i, ``a_i . p <= Q_i - 2 * 2**-level``; its other three faces lie on
+    the parent's. So a node is just ``(Q, level)``:
+
+    * its offsets are exact dyadic fractions, so descending never rounds;
+    * a plane shared by parent and child gives the ray the same ``t``, bit for
+      bit, and the new plane only tightens, so a child's interval never pokes out
+      of its parent's, even in floating point.
+
+    Children of a parent are interior-disjoint, so their intervals along a ray are disjoint too: visiting them
+    in order of entry and stopping at the first leaf hit finds the nearest hit.
 
     Parameters
     ----------
@@ -99,7 +96,11 @@ def _intersect(origins, directions, n):
 
 
 def _trace_batch(ao, ad, n):
-    """Trace one batch given ``a_k . origin`` and ``a_k . direction`` (rays, 4)."""
+    """Trace one batch given ``a_k . origin`` and ``a_k . direction`` (rays, 4).
+
+    All rays of a batch descend in lockstep, each with its own stack of pending nodes, so the Python loop runs
+    per tree step, never per ray.
+    """
     rays = len(ao)
     t = np.full(rays, np.inf)
     face = np.full(rays, -1, dtype=np.int8)

@@ -1,12 +1,9 @@
-"""The headless OpenGL context and the GL plumbing every GL renderer shares.
-
-One shader loader (:func:`glsl`, :class:`ProgramDescription`, :func:`program`:
-the version line, the ``real`` precision types, ``#define``s and ``#include``
-lines resolved from ``renderers/glsl`` and ``scenes/glsl``), pipelines that
-release their GL objects also when a render raises (:class:`Pipeline`), the
-kept GL renderer that holds one pipeline for its level and one for its image
-size (:class:`KeptPipelines`), and the GL entry points moderngl does not
-expose (a float32 depth buffer, clip control, clearing one attachment to +inf).
+"""The headless OpenGL context and the GL plumbing every GL renderer shares: one shader loader (:func:`glsl`,
+:class:`ProgramDescription`, :func:`program`: ``#define``s and ``#include`` lines resolved from
+``renderers/glsl`` and ``scenes/glsl``), pipelines that release their GL objects also when a render raises
+(:class:`Pipeline`), the kept GL renderer's level and image-size pipelines (:class:`KeptPipelines`), and the
+GL entry points moderngl does not expose (a float32 depth buffer, clip control, clearing one attachment to
++inf).
 """
 from __future__ import annotations
 

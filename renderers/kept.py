@@ -1,22 +1,6 @@
-"""A renderer you keep: a level's setup is paid once, then each frame pays for its own work only.
-
-Like Open3D's ``RaycastingScene`` or pyrender's ``OffscreenRenderer``, a
-:class:`Renderer` holds what it built for one level and one set of effects
-(a mesh, an Embree scene, GL buffers and compiled programs) and draws any
-camera with it::
-
-    with renderers.open("trace", n=10) as kept:
-        for camera in path:
-            frame = kept.render(camera)
-
-Every frame's stats say what that call cost: ``setup_ran`` (whether the call
-built anything), ``setup_s`` and ``setup_parts`` (what it built, 0 when the
-level was held), ``render_s`` (the one timed span, ``renderers.frame.SPAN``)
-and ``call_s``, the whole call as a user times it, which the span sits inside.
-
-A method that keeps nothing yet is served by :class:`OneShot`, which builds
-everything on every frame and says so (``setup_ran`` True each time), so the
-camera path measures it alike.
+"""A renderer you keep (:class:`Renderer`): a level's setup is paid once, then each frame pays for its own work
+only; every frame's stats say what that call cost. A method that keeps nothing yet is served by
+:class:`OneShot`.
 """
 from __future__ import annotations
 
@@ -30,6 +14,18 @@ class Renderer:
 
     Subclasses implement :meth:`_render` (draw one camera with what is held,
     building it first if it is not) and, where they hold anything, :meth:`_release`.
+
+    Like Open3D's ``RaycastingScene`` or pyrender's ``OffscreenRenderer``, it holds what it built for
+    one level and one set of effects (a mesh, an Embree scene, GL buffers and compiled programs) and draws any
+    camera with it::
+
+        with renderers.open("trace", n=10) as kept:
+            for camera in path:
+                frame = kept.render(camera)
+
+    Every frame's stats say what that call cost: ``setup_ran`` (whether the call built anything), ``setup_s``
+    and ``setup_parts`` (what it built, 0 when the level was held), ``render_s`` (the one timed span,
+    ``renderers.frame.SPAN``) and ``call_s``, the whole call as a user times it, which the span sits inside.
 
     Parameters
     ----------
@@ -83,7 +79,11 @@ class Renderer:
 
 
 class OneShot(Renderer):
-    """A method with nothing kept: each frame is its module's one-shot ``render``, setup included."""
+    """A method with nothing kept: each frame is its module's one-shot ``render``, setup included.
+
+    It builds everything on every frame and says so (``setup_ran`` True each time), so the camera path
+    measures it alike.
+    """
 
     def __init__(self, method: str, n: int, effects, settings: dict, module):
         super().__init__(method, n, effects, settings)

@@ -1,12 +1,8 @@
 """One table of every renderer (:data:`TECHNIQUES`, a :class:`Technique` record each), and the one call that
-dispatches to them.
-
-Each method is a module (ours are packages) with ``SETTINGS`` (its settings
-declared as data, ``renderers.settings.Setting``), ``check_settings(**settings)
--> dict`` (validated against that declaration, raising ``ValueError`` that
-says what to pass) and ``render(scene, **settings) -> Frame``. Ours, the exact
-reference and the peers sit in the same table, so the sweep, ``check`` and the
-report measure ours and theirs alike.
+dispatches to them. Each method is a module (ours are packages) with ``SETTINGS`` (declared as data,
+``renderers.settings.Setting``), ``check_settings(**settings) -> dict`` (raising ``ValueError`` that says what
+to pass) and ``render(scene, **settings) -> Frame``; ours, the exact reference and the peers sit in the same
+table, so the sweep, ``check`` and the report measure ours and theirs alike.
 """
 from __future__ import annotations
 

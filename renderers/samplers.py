@@ -1,10 +1,7 @@
-"""Sample directions and points, one copy for every technique and tool that draws them.
-
-Cosine-weighted hemisphere directions (trace's ambient-occlusion rays, the
-claims' reference AO, raster's SSAO kernel), points on a sphere light's disk
-(trace's soft-shadow rays) and the radical inverse of low-discrepancy sets.
-Random ones draw from the ``numpy.random.Generator`` they are given, in a
-fixed order, so a seed fixes the samples.
+"""Sample directions and points, one copy for every technique and tool that draws them: cosine-weighted
+hemisphere directions (trace's ambient-occlusion rays, the claims' reference AO, raster's SSAO kernel), points
+on a sphere light's disk (trace's soft-shadow rays) and the radical inverse of low-discrepancy sets. Random
+ones draw from the ``numpy.random.Generator`` they are given, in a fixed order, so a seed fixes the samples.
 """
 from __future__ import annotations
 

@@ -1,13 +1,9 @@
-"""Settings declared once, as data: each renderer's ``SETTINGS`` is a tuple of :class:`Setting`.
-
-A declaration says a setting's name, type, default, range or choices, what
-it does and which effects use it. :func:`validate` turns a declaration into
-the checks of a renderer's ``check_settings``; the command line
-(``compare.cli.args``) and the demo's query parser (``compare.demo.params``)
-build their options and refusals from the same objects, so a range or a
-default is written in one place and every refusal quotes the same words
-(:meth:`Setting.describe`). Rules that tie two settings together (near below
-far, a fixed step only with fixed stepping) stay code in the renderer.
+"""Settings declared once, as data: each renderer's ``SETTINGS`` is a tuple of :class:`Setting`, and
+:func:`validate` turns a declaration into the checks of its ``check_settings``. The command line
+(``compare.cli.args``) and the demo's query parser (``compare.demo.params``) build their options and refusals
+from the same objects, so a range or a default is written in one place and every refusal quotes the same words
+(:meth:`Setting.describe`). Rules that tie two settings together (near below far, a fixed step only with fixed
+stepping) stay code in the renderer.
 """
 from __future__ import annotations
 

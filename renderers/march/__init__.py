@@ -1,11 +1,7 @@
-"""Ray marching: the folding distance estimator sphere-traced in GLSL compute shaders.
-
-:func:`render` marches the bare scene with :mod:`.bare` (staged, packeted,
-bounded: the fast marcher) and a scene with effects with :mod:`.lit` (lights,
-shadows, AO, glow, orbit trap, mirrors, copies in one dispatch). Both share
-:mod:`.common` (the settings, :data:`SETTINGS`, among it) and
-:mod:`.budget` (llvmpipe's loop budget); :mod:`.twins` runs the DE's GLSL
-twins on points.
+"""Ray marching: the folding distance estimator sphere-traced in GLSL compute shaders. :func:`render` marches the
+bare scene with :mod:`.bare` (staged, packeted, bounded: the fast marcher) and a scene with effects with
+:mod:`.lit` (every effect in one dispatch); both share :mod:`.common` (the settings, :data:`SETTINGS`, among
+it) and :mod:`.budget` (llvmpipe's loop budget); :mod:`.twins` runs the DE's GLSL twins on points.
 """
 from __future__ import annotations
 

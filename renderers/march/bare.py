@@ -1,40 +1,7 @@
-"""Ray marching of the bare scene: the folding distance estimator sphere-traced in a GLSL compute shader.
-
-Each pixel marches from where its ray enters the level-0 tetrahedron (its
-faces pushed out by twice the largest hit threshold; ``bound="sphere"``: the
-circumsphere); it is a hit when the DE drops below ``eps * t`` (``eps`` in
-pixel footprints, so the test scales with distance like the pixel does), a
-miss when it leaves the bound (or passes ``max_dist``), and UNRESOLVED when it
-runs out of steps or its steps vanish in the rounding of ``t``. Rays that miss
-the bound take no step at all.
-
-What makes it fast on llvmpipe (measured against the plain GLSL
-tracer ``peer-glsl-march`` by ``compare.bench.targets.march_speed_probe``):
-
-* the tetrahedron bound: most rays that enter the circumsphere miss the
-  tetrahedron, and the rest start at its face, where the object begins;
-* the level, shape and packet size are compiled in (the fold loop has a fixed
-  trip count, which the compiler unrolls);
-* packets: an invocation marches ``packet`` neighbouring rays at once. llvmpipe
-  runs one SIMD vector of invocations at a time and each fold waits for the
-  one before, so independent rays keep the CPU busy; ray setup and normals
-  are computed for the whole packet at once too;
-* over-relaxed steps (``relax``, Keinert et al. 2014) with the fallback that
-  keeps them safe;
-* results written as three planes of one buffer (depth, steps, and the
-  colour as RGBA8 with the pixel's status and face code in its alpha), which
-  become the Frame's arrays with a table lookup for the normal.
-
-Normals are exact face normals, by undoing the folds at the hit point
-(``nSierpinski``): one more DE-sized evaluation per hit, where central
-differences would cost six and blur across edges once the tetrahedra are
-smaller than the difference step. The shader writes which face (a code), the
-host takes the normal from the face table. The colour is made in the march
-shader too, by ``scenes/glsl/shade.glsl`` (the twin of ``scenes.shade``), so
-the picture is inside the span (``march_shade_s``).
-
-The marcher is kept (:class:`Kept`, ``renderers.open``): its programs for the
-level, its buffers for the image size; a new camera only sets uniforms.
+"""Ray marching of the bare scene: the folding distance estimator sphere-traced in a GLSL compute shader
+(``renderers/glsl/march.frag``), staged, packeted and bounded, and kept (:class:`Kept`, ``renderers.open``):
+its programs for the level, its buffers for the image size; a new camera only sets uniforms. What makes it
+fast, each technique with what removing it costs: ``renderers/MARCH_SPEED.md``.
 """
 from __future__ import annotations
 
@@ -96,6 +63,18 @@ class Kept(gl.KeptPipelines):
     times the work a call; up to ``budget.min_of_n_max_level()``, where one
     step still fits llvmpipe's loop budget), normals from the nearest
     tetrahedron.
+
+    Each pixel marches from where its ray enters the level-0 tetrahedron (its faces pushed out by twice the
+    largest hit threshold; ``bound="sphere"``: the circumsphere); it is a hit when the DE drops below ``eps *
+    t`` (``eps`` in pixel footprints, so the test scales with distance like the pixel does), a miss when it
+    leaves the bound (or passes ``max_dist``), and UNRESOLVED when it runs out of steps or its steps vanish in
+    the rounding of ``t``. Rays that miss the bound take no step at all.
+
+    Normals are exact face normals, by undoing the folds at the hit point (``nSierpinski``): one more DE-sized
+    evaluation per hit, where central differences would cost six and blur across edges once the tetrahedra are
+    smaller than the difference step. The shader writes which face (a code), the host takes the normal from
+    the face table. The colour is made in the march shader too, by ``scenes/glsl/shade.glsl`` (the twin of
+    ``scenes.shade``), so the picture is inside the span (``march_shade_s``).
     """
 
     def __init__(self, n: int, s: dict):

@@ -1,16 +1,14 @@
-"""llvmpipe's loop budget, and how many march steps fit in it.
-
-llvmpipe ends every loop of a shader invocation once all its loops together
-have run ``LOOP_BUDGET`` times (gallivm's loop limiter; measured: max_steps
-above 65535 / (n + 2) came back cut short, as false misses). A loop counts
-its trips plus one (the test that ends it), unless the compiler unrolled it.
-The bare marcher splits a long march into stages that each fit; the lit
-marcher and the plain GLSL peer march in one pass and refuse what would not.
+"""llvmpipe's loop budget (:data:`LOOP_BUDGET`), and how many march steps fit in it. The bare marcher splits a
+long march into stages that each fit; the lit marcher and the plain GLSL peer march in one pass and refuse
+what would not.
 """
 from __future__ import annotations
 
 from scenes.sierpinski import check_level
 
+# llvmpipe ends every loop of a shader invocation once all its loops together have run LOOP_BUDGET times
+# (gallivm's loop limiter: max_steps above 65535 / (n + 2) came back cut short, as false misses). A loop
+# counts its trips plus one (the test that ends it), unless the compiler unrolled it.
 LOOP_BUDGET = 65535
 # Iterations each stage keeps back: loading and storing a packet's rays (a few
 # small loops per ray) and slack.

@@ -1,40 +1,8 @@
-"""March of the lit scene (``scenes.effects``): point lights, ground, shadows, AO, glow, orbit trap, mirrors, copies.
-
-``renderers.march.render`` hands a scene with effects here (the bare scene
-goes to :mod:`.bare`). One compute-shader invocation
-traces one pixel (``renderers/glsl/march_lit.comp``, float32), with the
-scene's DE ``min(repeated tetrahedra, ground square)``
-(``renderers/glsl/lit_scene.glsl``, twin of ``scenes.lit_de``):
-
-1. the primary ray marches from the eye (every ray takes at least one step,
-   so a miss always has a glow) until DE < eps * pixel_angle * t (march's
-   hit rule) or it leaves the scene's box; the normal is the exact face normal
-   (``nSierpinski``) on a tetrahedron and (0, 1, 0) on the ground;
-2. shading is ``radianceAt`` of ``scenes/glsl/lighting.glsl``; a colour pass
-   of its own (``march_lit_colour.comp``, ``shade_s``) turns the radiance into
-   colour with ``scenes/glsl/shade.glsl``, the twin of ``scenes.shade``, on the
-   GPU (apart from the marcher, which stays float32 for the browser's copy);
-3. shadows: one march per hit per light, from the hit pushed off along the
-   normal toward the light, blocked where the DE falls below the hit
-   threshold. It tests the tetrahedra only: every light lies above the
-   tetrahedra and the ground is the lowest thing there is, so the ground
-   never stands between a point and a light. Soft shadows keep, for light 0,
-   Quilez's penumbra ``min clamp(k h / s)`` with ``k = penumbra_k()``;
-4. ambient occlusion: ``ao_method="steps"`` from the primary ray's step
-   count, free; ``"five-sample"``: five DE samples along the normal;
-5. glow: the smallest tetrahedron DE a missing ray met (``maps["glow"]``,
-   world units; 0 where the ray hit or is unresolved), drawn as
-   ``GLOW_RGB * exp(-glow / GLOW_WIDTH)`` added to the background;
-6. orbit trap: the albedo ``trapAlbedo`` (``lit_scene.glsl``, the twin of
-   ``scenes.lighting.trap_albedo``) of the folded point replaces ``ALBEDO``;
-7. reflections: from tetrahedron hits a mirror march, shaded like a primary
-   hit (shadows on, no AO of its own), mixed back with ``mixReflection``;
-8. repetition: the DE folds space into the own tile with a safe cap (see
-   ``scenes.lit_de``).
-
-All of it in one dispatch, without stages: :func:`check_scene` refuses
-settings whose worst case reaches llvmpipe's loop budget, naming what to
-lower; a pixel any of whose marches used up its steps is UNRESOLVED.
+"""March of the lit scene (``scenes.effects``): point lights, ground, shadows, AO, glow, orbit trap, mirrors,
+copies, all in one dispatch. One compute-shader invocation traces one pixel
+(``renderers/glsl/march_lit.comp``, float32) with the scene's DE ``min(repeated tetrahedra, ground square)``
+(``renderers/glsl/lit_scene.glsl``, twin of ``scenes.lit_de``); ``renderers.march.render`` hands a scene with
+effects here (the bare scene goes to :mod:`.bare`).
 """
 from __future__ import annotations
 
@@ -118,7 +86,11 @@ def loop_iterations(n: int, s: dict, effects: Effects, max_steps: int | None = N
 
 
 def check_scene(scene: Scene, **s) -> None:
-    """Refuse march's checked settings ``s`` that this lit scene's one-dispatch march cannot honour (:func:`check_level`)."""
+    """Refuse march's checked settings ``s`` that this lit scene's one-dispatch march cannot honour (:func:`check_level`).
+
+    All of it runs in one dispatch, without stages: settings whose worst case reaches llvmpipe's loop budget
+    are refused, naming what to lower; a pixel any of whose marches used up its steps is UNRESOLVED.
+    """
     check_level(scene.n, scene.effects, s)
 
 
@@ -213,7 +185,33 @@ class Kept(gl.KeptPipelines):
 
     ``packet``, ``relax`` and ``bound`` are the bare marcher's speed-ups and do
     not apply: every ray here takes plain steps (times ``step_factor``) and
-    starts at the eye. ``ao_method`` picks the ambient occlusion (see the module).
+    starts at the eye. ``ao_method`` picks the ambient occlusion (step 4 below).
+
+    1. the primary ray marches from the eye (every ray takes at least one step,
+       so a miss always has a glow) until DE < eps * pixel_angle * t (march's
+       hit rule) or it leaves the scene's box; the normal is the exact face normal
+       (``nSierpinski``) on a tetrahedron and (0, 1, 0) on the ground;
+    2. shading is ``radianceAt`` of ``scenes/glsl/lighting.glsl``; a colour pass
+       of its own (``march_lit_colour.comp``, ``shade_s``) turns the radiance into
+       colour with ``scenes/glsl/shade.glsl``, the twin of ``scenes.shade``, on the
+       GPU (apart from the marcher, which stays float32 for the browser's copy);
+    3. shadows: one march per hit per light, from the hit pushed off along the
+       normal toward the light, blocked where the DE falls below the hit
+       threshold. It tests the tetrahedra only: every light lies above the
+       tetrahedra and the ground is the lowest thing there is, so the ground
+       never stands between a point and a light. Soft shadows keep, for light 0,
+       Quilez's penumbra ``min clamp(k h / s)`` with ``k = penumbra_k()``;
+    4. ambient occlusion: ``ao_method="steps"`` from the primary ray's step
+       count, free; ``"five-sample"``: five DE samples along the normal;
+    5. glow: the smallest tetrahedron DE a missing ray met (``maps["glow"]``,
+       world units; 0 where the ray hit or is unresolved), drawn as
+       ``GLOW_RGB * exp(-glow / GLOW_WIDTH)`` added to the background;
+    6. orbit trap: the albedo ``trapAlbedo`` (``lit_scene.glsl``, the twin of
+       ``scenes.lighting.trap_albedo``) of the folded point replaces ``ALBEDO``;
+    7. reflections: from tetrahedron hits a mirror march, shaded like a primary
+       hit (shadows on, no AO of its own), mixed back with ``mixReflection``;
+    8. repetition: the DE folds space into the own tile with a safe cap (see
+       ``scenes.lit_de``).
     """
 
     def __init__(self, n: int, effects: Effects, s: dict):

@@ -1,10 +1,8 @@
-"""The GLSL twins of the scene's distance estimators and of its colour rule, run on points in a compute shader.
-
-Tests, the hard cases and users checking their own DE hold these against the
-numpy twins in ``scenes.de`` and ``scenes.lit_de`` (and the colour rule,
-``scenes/glsl/shade.glsl``, which the marchers and the rasterizer include,
-against ``scenes.shade``): each returns float64 copies of what the shader
-computed, with the same shader code the renderers include.
+"""The GLSL twins of the scene's distance estimators and of its colour rule, run on points in a compute shader,
+with the same shader code the renderers include. Tests, the hard cases and users checking their own DE hold
+them against the numpy twins in ``scenes.de`` and ``scenes.lit_de`` (and the colour rule,
+``scenes/glsl/shade.glsl``, against ``scenes.shade``); each returns float64 copies of what the shader
+computed.
 """
 from __future__ import annotations
 

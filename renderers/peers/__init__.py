@@ -1,38 +1,9 @@
-"""Peers: what a user would pick instead of our renderers, on the same scene.
-
-Each peer is a renderer like ours: a module with ``check_settings`` and
-``render(scene, **settings) -> Frame``, reachable through
-``renderers.render("peer-...", scene)``, with the usual conventions (depth =
-distance along the unit camera ray, +inf on a miss; status 0/1/2) and stats
-from :func:`renderers.frame.cost`, so the sweep, ``check`` and the report
-treat ours and theirs alike.
-
-``peer-trimesh`` (:mod:`.trimesh_ray`)
-    ``trimesh.ray`` on ``scenes.sierpinski.mesh(n)``.
-``peer-pyrender`` (:mod:`.pyrender_raster`)
-    pyrender's ``OffscreenRenderer`` (PyOpenGL on EGL), depth only.
-``peer-numpy-march`` (:mod:`.numpy_march`)
-    A plain vectorised float64 numpy sphere tracer of ``scenes.de.distance``.
-``peer-glsl-march`` (:mod:`.glsl_march`)
-    The textbook GLSL sphere tracer of the same DE: one full-screen pass from
-    the eye, no bound, no stages.
-``peer-open3d`` (:mod:`.open3d_ray`)
-    Open3D's ``RaycastingScene`` (Embree inside), kept: built once, cast per frame.
-``peer-mitsuba`` (:mod:`.mitsuba_ray`)
-    Mitsuba 3's ``scene.ray_intersect`` on the ``llvm_ad_rgb`` variant (Dr.Jit's LLVM JIT), kept.
-``peer-numba-march`` (:mod:`.numba_march`)
-    The numpy marcher's rules compiled by numba, parallel over pixels, kept (compiled once a process).
-``peer-vtk`` (:mod:`.vtk_raster`)
-    VTK's offscreen ``vtkRenderWindow`` (EGL), kept, in a child process of its own.
-
-The kept ones (:class:`KeptPeer`) build what their library keeps once per
-level and draw each camera with it, like ours through ``renderers.open``;
-each states its threads in its stats.
-
-Each declares its settings (``SETTINGS``); those it shares with ours (the
-marchers' ``eps`` and ``max_steps``) are ours, with the peer's own range.
-
-:func:`available` says which peers can run here and, for those that cannot, why.
+"""Peers: what a user would pick instead of our renderers, on the same scene. Each is a module like ours
+(``SETTINGS``, ``check_settings``, ``render(scene, **settings) -> Frame``; settings shared with ours, the
+marchers' ``eps`` and ``max_steps``, are ours with the peer's own range), reachable through
+``renderers.render("peer-...", scene)``, with our conventions (depth = distance along the unit camera ray,
++inf on a miss; status 0/1/2) and stats from :func:`renderers.frame.cost`, so the sweep, ``check`` and the
+report treat ours and theirs alike; :func:`available` says which can run here and, for the rest, why.
 """
 from __future__ import annotations
 
@@ -116,6 +87,9 @@ class KeptPeer(Renderer):
     True); later frames build nothing. Subclasses set :attr:`NAME` and
     implement :meth:`build` and :meth:`draw`, and :meth:`_release` where
     they hold something to free.
+
+    Like ours through ``renderers.open``, a kept peer builds what its library keeps once per level and draws
+    each camera with it; each states its threads in its stats.
     """
 
     def __init__(self, n: int, effects, settings: dict):

@@ -1,17 +1,6 @@
-"""peer-glsl-march: the plain, textbook GLSL sphere tracer of the same DE.
-
-What a user would write first, and what ``renderers.march`` is measured
-against: a full-screen fragment shader (``renderers/glsl/plain_march.frag``)
-marching ``sdSierpinski`` (shape "planes") from the eye at t = 0, in one fixed
-loop of ``max_steps``, with the same hit rule (DE < ``eps * pixel_angle * t``)
-and the same ``eps`` default as ours. A ray is a miss once ``t`` passes
-``|eye| + sqrt(3)`` (no surface lies farther), UNRESOLVED when its steps run
-out. Normals are central differences of six DE samples, ``NORMAL_STEP`` hit
-thresholds apart. The level is a uniform, as a user would pass it (ours
-compiles it in, one of the techniques measured against this peer).
-
-It runs in one pass, so ``max_steps`` must keep a ray's loops under llvmpipe's
-budget (``renderers.march.LOOP_BUDGET``); :func:`check_scene` refuses more.
+"""peer-glsl-march: the plain, textbook GLSL sphere tracer of the same DE, what a user would write first and what
+``renderers.march`` is measured against. It runs in one pass, so ``max_steps`` must keep a ray's loops under
+llvmpipe's budget (``renderers.march.LOOP_BUDGET``); :func:`check_scene` refuses more.
 """
 from __future__ import annotations
 
@@ -64,6 +53,13 @@ def render(scene: Scene, **settings) -> Frame:
 
     ``render_s`` spans what ``renderers.march``'s does: the draw (rays are
     made in the shader), the readback and the conversion to host arrays.
+
+    A full-screen fragment shader (``renderers/glsl/plain_march.frag``) marches ``sdSierpinski`` (shape
+    "planes") from the eye at t = 0, in one fixed loop of ``max_steps``, with the same hit rule (DE < ``eps *
+    pixel_angle * t``) and the same ``eps`` default as ours. A ray is a miss once ``t`` passes ``|eye| +
+    sqrt(3)`` (no surface lies farther), UNRESOLVED when its steps run out. Normals are central differences of
+    six DE samples, ``NORMAL_STEP`` hit thresholds apart. The level is a uniform, as a user would pass it
+    (ours compiles it in, one of the techniques measured against this peer).
     """
     require_scene(scene)
     s = check_settings(**settings)

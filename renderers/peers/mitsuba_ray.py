@@ -1,24 +1,5 @@
-"""peer-mitsuba: Mitsuba 3's ``scene.ray_intersect`` on the ``llvm_ad_rgb`` variant, kept for a level.
-
-The level's mesh becomes a ``mitsuba.Mesh`` in a scene built once (Mitsuba
-builds its BVH there, its own or Embree's); each frame hands the camera rays
-over as Dr.Jit arrays and evaluates one ``ray_intersect``: ``si.t`` (ray
-distance for unit directions, inf on a miss), ``si.n`` (the geometric
-normal, from the winding: outward) and ``si.is_valid()``.
-
-Dr.Jit traces the Python calls into kernels and compiles them with LLVM at
-their first evaluation: the cast's, and the copies that hand its arrays to
-numpy. The first frame therefore draws once whole in its setup (``jit_s``:
-tracing, compiling or loading the kernels from Dr.Jit's on-disk cache, and
-one frame's work) before its timed frame; every timed frame reuses the
-compiled kernels from memory. Each frame's ``stats["jit"]`` counts the
-kernels it launched and how many had to be compiled (Dr.Jit's kernel
-history, kept on from the start since the JIT's flags are part of a
-kernel's key), so "no timed frame compiles" is measured, not assumed
-(measured: a warm-up of the cast alone left the numpy copies to compile in
-the first timed frame, 0.2 s). The eye goes in as a full array, not a
-Python float: a float is baked into the kernel as a literal and new
-cameras compiled again (measured: a compile on every other frame).
+"""peer-mitsuba: Mitsuba 3's ``scene.ray_intersect`` on the ``llvm_ad_rgb`` variant, kept for a level
+(:class:`MitsubaRenderer`).
 """
 from __future__ import annotations
 
@@ -59,7 +40,23 @@ def clear_caches() -> None:
 
 
 class MitsubaRenderer(KeptPeer):
-    """The level's Mitsuba scene, built at the first frame; one ``ray_intersect`` per camera."""
+    """The level's Mitsuba scene, built at the first frame; one ``ray_intersect`` per camera.
+
+    The level's mesh becomes a ``mitsuba.Mesh`` in a scene built once (Mitsuba builds its BVH there, its own
+    or Embree's); each frame hands the camera rays over as Dr.Jit arrays and evaluates one ``ray_intersect``:
+    ``si.t`` (ray distance for unit directions, inf on a miss), ``si.n`` (the geometric normal, from the
+    winding: outward) and ``si.is_valid()``.
+
+    Dr.Jit traces the Python calls into kernels and compiles them with LLVM at their first evaluation: the
+    cast's, and the copies that hand its arrays to numpy. The first frame therefore draws once whole in its
+    setup (``jit_s``: tracing, compiling or loading the kernels from Dr.Jit's on-disk cache, and one frame's
+    work) before its timed frame; every timed frame reuses the compiled kernels from memory (a warm-up of the
+    cast alone would leave the numpy copies, 0.2 s, to compile in the first timed frame). Each frame's
+    ``stats["jit"]`` counts the kernels it launched and how many had to be compiled (Dr.Jit's kernel history,
+    kept on from the start since the JIT's flags are part of a kernel's key), so "no timed frame compiles" is
+    measured, not assumed. The eye goes in as a full array, not a Python float: a float is baked into the
+    kernel as a literal and new cameras would compile again (a compile on every other frame).
+    """
 
     NAME = "peer-mitsuba"
 

@@ -1,18 +1,5 @@
-"""peer-numba-march: the numpy marcher's rules compiled by numba, parallel over pixels (float64).
-
-What a Python user writes when the numpy marcher is too slow: the same
-sphere tracer (:func:`renderers.peers.numpy_march.sphere_trace`'s start, stop
-and hit rules: enter at the circumsphere, hit when DE < ``eps *
-pixel_angle * t``, miss past the sphere's exit, UNRESOLVED when the steps
-run out or a step vanishes in t's rounding) and the same DE
-(``scenes.de.distance``, shape "planes": n folds, then the largest
-face-plane distance), one ray per ``numba.prange`` iteration, in float64.
-Normals undo the folds at the hit point, as ``scenes.de.normal`` does.
-
-The kernel is compiled once per process (no on-disk cache: every process
-pays the compile), at the first frame of the first renderer opened: its
-``setup_parts["jit_s"]``. A kept renderer (:func:`open`) holds nothing else:
-the level is an argument of the kernel.
+"""peer-numba-march: the numpy marcher's rules compiled by numba, parallel over pixels (float64): what a Python
+user writes when the numpy marcher is too slow.
 """
 from __future__ import annotations
 
@@ -50,7 +37,15 @@ def clear_caches() -> None:
 
 
 def _compile():
-    """The numba kernel: ``march(eye, directions, n, threshold, max_steps, radius, t, status, steps, normal)``."""
+    """The numba kernel: ``march(eye, directions, n, threshold, max_steps, radius, t, status, steps, normal)``.
+
+    The same sphere tracer as :func:`renderers.peers.numpy_march.sphere_trace` (its start, stop and hit rules:
+    enter at the circumsphere, hit when DE < ``eps * pixel_angle * t``, miss past the sphere's exit,
+    UNRESOLVED when the steps run out or a step vanishes in t's rounding) and the same DE
+    (``scenes.de.distance``, shape "planes": n folds, then the largest face-plane distance), one ray per
+    ``numba.prange`` iteration, in float64. Normals undo the folds at the hit point, as ``scenes.de.normal``
+    does.
+    """
     numba = require_package("peer-numba-march")
     inv_sqrt3 = 1.0 / math.sqrt(3.0)
     pairs = ((0, 1), (0, 2), (1, 2))
@@ -165,7 +160,12 @@ def _run(kernel, eye, directions, n, threshold, max_steps) -> dict:
 
 
 class NumbaMarchRenderer(KeptPeer):
-    """The compiled marcher (compiled at the first frame of a process), drawing any camera of level n."""
+    """The compiled marcher (compiled at the first frame of a process), drawing any camera of level n.
+
+    The kernel is compiled once per process (no on-disk cache: every process pays the compile), at the first
+    frame of the first renderer opened: its ``setup_parts["jit_s"]``. A kept renderer holds nothing else: the
+    level is an argument of the kernel.
+    """
 
     NAME = "peer-numba-march"
 

@@ -1,8 +1,6 @@
-"""peer-numpy-march: a plain vectorised float64 numpy sphere tracer.
-
-It traces ``scenes.de.distance`` (shape "planes") with the start, stop and hit
-rules of ``renderers.march``; :func:`sphere_trace` is also the float64 tracer
-the convergence claim records every DE value with.
+"""peer-numpy-march: a plain vectorised float64 numpy sphere tracer of ``scenes.de.distance`` (shape "planes")
+with the start, stop and hit rules of ``renderers.march``; :func:`sphere_trace` is also the float64 tracer the
+convergence claim records every DE value with.
 """
 from __future__ import annotations
 

@@ -1,13 +1,5 @@
-"""peer-open3d: Open3D's ``RaycastingScene`` (open3d-cpu; Embree inside), kept for a level.
-
-What a Python user picks to ray cast a mesh: the level's triangles are added
-once (``add_triangles``) and the scene builds its BVH at the first cast, so a
-kept renderer (:func:`open`) pays both in its first frame's setup and each
-later frame only casts. ``cast_rays`` takes (N, 6) float32 rays (origin,
-direction) and returns ``t_hit`` (the distance in units of the direction's
-length: ours are unit, so it is the ray distance), ``primitive_ids`` and
-``primitive_normals`` (the hit triangle's normal from its winding: the mesh
-is outward-wound, so these are our outward normals).
+"""peer-open3d: Open3D's ``RaycastingScene`` (open3d-cpu; Embree inside), kept for a level
+(:class:`Open3DRenderer`): what a Python user picks to ray cast a mesh.
 """
 from __future__ import annotations
 
@@ -32,7 +24,14 @@ def check_settings(**settings) -> dict:
 
 
 class Open3DRenderer(KeptPeer):
-    """The level's ``RaycastingScene``, built at the first frame and cast for every camera."""
+    """The level's ``RaycastingScene``, built at the first frame and cast for every camera.
+
+    The level's triangles are added once (``add_triangles``) and the scene builds its BVH at the first cast,
+    so a kept renderer pays both in its first frame's setup and each later frame only casts. ``cast_rays``
+    takes (N, 6) float32 rays (origin, direction) and returns ``t_hit`` (the distance in units of the
+    direction's length: ours are unit, so it is the ray distance), ``primitive_ids`` and ``primitive_normals``
+    (the hit triangle's normal from its winding: the mesh is outward-wound, so these are our outward normals).
+    """
 
     NAME = "peer-open3d"
 

@@ -1,26 +1,6 @@
-"""peer-pyrender: pyrender's ``OffscreenRenderer`` (PyOpenGL on EGL), depth only.
-
-pyrender hands back view-axis z (0 where empty), turned into ray distance here.
-pyrender does not return normals: ``normal`` is all zeros (so ``color`` is
-ambient-only) and ``stats["normal"]`` says so.
-
-pyrender and our moderngl context
----------------------------------
-PyOpenGL picks its platform once, when ``OpenGL`` is first imported: set
-``PYOPENGL_PLATFORM=egl`` before that (:func:`render` does
-``os.environ.setdefault`` before importing pyrender; if PyOpenGL is already
-loaded with another platform it raises :class:`PeerUnavailable` and you should
-pass ``subprocess=True``). Beware that ``import pyrender`` anywhere, even
-``pytest.importorskip("pyrender")``, loads PyOpenGL: set the variable before
-that (tests/test_peers.py does; without it PyOpenGL chose GLX, measured).
-pyrender's EGL context and ours do coexist in one process, with one catch,
-measured: pyrender leaves its own context current (or none), and moderngl does
-not re-bind its context per call, so a following ``renderers.march.render``
-silently read back garbage (NaN status). In-process, :func:`render` therefore
-makes our moderngl context current again when it is done. ``subprocess=True``
-runs pyrender in a fresh spawned interpreter instead (nothing shared; its
-start-up is reported apart as ``stats["subprocess_s"]``, not in setup or
-render).
+"""peer-pyrender: pyrender's ``OffscreenRenderer`` (PyOpenGL on EGL), depth only. pyrender hands back view-axis z
+(0 where empty), turned into ray distance here; it does not return normals, so ``normal`` is all zeros
+(``color`` is ambient-only) and ``stats["normal"]`` says so.
 """
 from __future__ import annotations
 
@@ -146,6 +126,18 @@ def _restore_moderngl() -> None:
 
 def render(scene: Scene, **settings) -> Frame:
     """Rasterise ``scene`` with pyrender (depth only) and return its Frame ("peer-pyrender").
+
+    pyrender and our moderngl context: PyOpenGL picks its platform once, when ``OpenGL`` is first imported, so
+    ``PYOPENGL_PLATFORM=egl`` must be set before that (this does ``os.environ.setdefault`` before importing
+    pyrender; if PyOpenGL is already loaded with another platform it raises :class:`PeerUnavailable` and you
+    should pass ``subprocess=True``). ``import pyrender`` anywhere, even ``pytest.importorskip("pyrender")``,
+    loads PyOpenGL: set the variable before that (tests/test_peers.py does; without it PyOpenGL chooses GLX).
+    pyrender's EGL context and ours coexist in one process, with one catch: pyrender leaves its own context
+    current (or none), and moderngl does not re-bind its context per call, so a following
+    ``renderers.march.render`` would silently read back garbage (NaN status). In-process, this therefore makes
+    our moderngl context current again when it is done. ``subprocess=True`` runs pyrender in a fresh spawned
+    interpreter instead (nothing shared; its start-up is reported apart as ``stats["subprocess_s"]``, not in
+    setup or render).
 
     Parameters
     ----------

@@ -1,10 +1,7 @@
-"""peer-trimesh: ``trimesh.ray`` on ``scenes.sierpinski.mesh(n)``.
-
-The Embree-backed ``ray_pyembree.RayMeshIntersector`` when it imports, else the
-pure-numpy ``ray_triangle`` one (``stats["engine"]`` says which).
-``intersects_first`` gives the triangle index only; ``t`` comes from
-intersecting each ray with its hit triangle's plane in float64 (counted in
-``readback_s``).
+"""peer-trimesh: ``trimesh.ray`` on ``scenes.sierpinski.mesh(n)``, with the Embree-backed
+``ray_pyembree.RayMeshIntersector`` when it imports, else the pure-numpy ``ray_triangle`` one
+(``stats["engine"]`` says which). ``intersects_first`` gives the triangle index only; ``t`` comes from
+intersecting each ray with its hit triangle's plane in float64 (counted in ``readback_s``).
 """
 from __future__ import annotations
 

@@ -1,24 +1,5 @@
-"""peer-vtk: VTK's offscreen ``vtkRenderWindow`` (EGL), kept for a level, in a child process of its own.
-
-The level's mesh becomes a ``vtkPolyData`` once; each frame sets VTK's camera
-(position, focal point, up, vertical view angle and raster's near/far
-clipping range), renders, and reads back the depth buffer and the colour
-buffer. Single-sampled (``SetMultiSamples(0)``: samples at pixel centres,
-as ours), lighting off, each triangle coloured by the code of its face
-normal (face k of every tetrahedron shares ``FACE_NORMALS[k]``), so one
-colour readback gives the normal buffer, as our raster's face groups do.
-Depth: VTK's window depth through its clipping range back to view-axis z,
-then to ray distance (24-bit depth, as the window asks for it).
-
-Why a child process: constructing a ``vtkRenderWindow`` (the EGL one)
-terminates and re-initialises the process's EGL display, which destroys
-every other EGL context on it (measured: our moderngl context's
-``eglMakeCurrent`` then fails with EGL_BAD_CONTEXT and raster draws
-nothing). So VTK runs in a child that this renderer starts at its first
-frame (``setup_parts["child_start_s"]``: the interpreter and ``import vtk``)
-and keeps; the span (``render_s``) is measured in the child, camera to host
-arrays, and the pickling of the arrays back is ``stats["ipc_s"]``, outside
-the span, inside the call.
+"""peer-vtk: VTK's offscreen ``vtkRenderWindow`` (EGL), kept for a level (:class:`VtkRenderer`), in a child
+process of its own (:func:`serve`).
 """
 from __future__ import annotations
 
@@ -48,7 +29,16 @@ def check_settings(**settings) -> dict:
 
 
 class _Pipeline:
-    """The child's side: VTK's mesh, mapper, renderer and window for level n."""
+    """The child's side: VTK's mesh, mapper, renderer and window for level n.
+
+    The level's mesh becomes a ``vtkPolyData`` once; each frame sets VTK's camera (position, focal point, up,
+    vertical view angle and raster's near/far clipping range), renders, and reads back the depth buffer and
+    the colour buffer. Single-sampled (``SetMultiSamples(0)``: samples at pixel centres, as ours), lighting
+    off, each triangle coloured by the code of its face normal (face k of every tetrahedron shares
+    ``FACE_NORMALS[k]``), so one colour readback gives the normal buffer, as our raster's face groups do.
+    Depth: VTK's window depth through its clipping range back to view-axis z, then to ray distance (24-bit
+    depth, as the window asks for it).
+    """
 
     def __init__(self, n: int):
         from vtkmodules.util import numpy_support
@@ -169,7 +159,15 @@ def serve() -> None:
 
 
 class VtkRenderer(KeptPeer):
-    """A child process holding the level's VTK pipeline; each frame sends the scene and reads the arrays back."""
+    """A child process holding the level's VTK pipeline; each frame sends the scene and reads the arrays back.
+
+    Why a child process: constructing a ``vtkRenderWindow`` (the EGL one) terminates and re-initialises the
+    process's EGL display, which destroys every other EGL context on it (our moderngl context's
+    ``eglMakeCurrent`` then fails with EGL_BAD_CONTEXT and raster draws nothing). So VTK runs in a child that
+    this renderer starts at its first frame (``setup_parts["child_start_s"]``: the interpreter and ``import
+    vtk``) and keeps; the span (``render_s``) is measured in the child, camera to host arrays, and the
+    pickling of the arrays back is ``stats["ipc_s"]``, outside the span, inside the call.
+    """
 
     NAME = "peer-vtk"
 

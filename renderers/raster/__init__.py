@@ -1,11 +1,8 @@
-"""Rasterization: the level-n mesh drawn with moderngl on a headless EGL context.
-
-Visibility comes from a depth buffer, then the depth value of each pixel is
-turned back into the distance ``t`` along its ray. :func:`render` draws the
-bare scene with :mod:`.bare` and a scene with effects with :mod:`.lit`
-(lights, hard shadows through :mod:`.shadow_maps`, SSAO through :mod:`.ssao`,
-instanced copies); what both share is in :mod:`.common`, the settings
-(:data:`SETTINGS`) among it.
+"""Rasterization: the level-n mesh drawn with moderngl on a headless EGL context, visibility from a depth buffer
+whose value at each pixel is turned back into the distance ``t`` along its ray. :func:`render` draws the bare
+scene with :mod:`.bare` and a scene with effects with :mod:`.lit` (lights, hard shadows through
+:mod:`.shadow_maps`, SSAO through :mod:`.ssao`, instanced copies); what both share is in :mod:`.common`, the
+settings (:data:`SETTINGS`) among it.
 """
 from __future__ import annotations
 

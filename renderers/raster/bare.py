@@ -1,16 +1,6 @@
-"""Rasterization of the bare scene: the level-n mesh drawn once, visibility from a depth buffer.
-
-The depth value of each pixel is turned back into the distance ``t`` along
-its ray. Near and far hug the circumsphere of the object (radius sqrt(3)
-about the origin) so the buffer's resolution is spent where the object is;
-the resulting error is reported in ``stats["depth_quantum"]``. The fragment
-shader writes the pixel's colour too (``scenes/glsl/shade.glsl``, the twin of
-``scenes.shade``), with the face code in its alpha, so the picture is inside
-the span (``draw_shade_s``).
-
-The rasterizer is kept (:class:`Kept`, ``renderers.open``): the mesh, its
-buffers and the program for the level, the attachments for the image size;
-a new camera only sets uniforms.
+"""Rasterization of the bare scene: the level-n mesh drawn once, visibility from a depth buffer, kept
+(:class:`Kept`, ``renderers.open``): the mesh, its buffers and the program for the level, the attachments for
+the image size; a new camera only sets uniforms.
 """
 from __future__ import annotations
 
@@ -64,6 +54,12 @@ class Kept(gl.KeptPipelines):
     resolves them: colour is their mean, ``coverage`` their hit fraction,
     status HIT where at least half hit, depth and normal those of the hit
     sample nearest the pixel centre.
+
+    The depth value of each pixel is turned back into the distance ``t`` along its ray. Near and far hug the
+    circumsphere of the object (radius sqrt(3) about the origin) so the buffer's resolution is spent where the
+    object is; the resulting error is reported in ``stats["depth_quantum"]``. The fragment shader writes the
+    pixel's colour too (``scenes/glsl/shade.glsl``, the twin of ``scenes.shade``), with the face code in its
+    alpha, so the picture is inside the span (``draw_shade_s``).
     """
 
     def __init__(self, n: int, settings: dict):

@@ -1,28 +1,6 @@
-"""The bare scene's faces that cannot make a fragment, left out on the host before the draw: the frame is the full draw's.
-
-llvmpipe sets up every triangle on the calling thread, culled or not, and at
-n = 10 most of the mesh's 4.2 M triangles are smaller than a pixel: the
-front end is the frame's cost (measured: 520 ms of a 530 ms draw at
-600x600). Two tests leave out faces that cannot change a pixel, so the draw
-makes the same fragments in the same order and the frame is the full draw's
-bit for bit (tests/renderers/test_raster_culling.py):
-
-* coverage, per tetrahedron: its circumsphere's projection bounds its four
-  faces' screen boxes; a tetrahedron whose box (widened past llvmpipe's
-  1/256-pixel vertex snapping) holds no pixel centre makes no fragment
-  (small-primitive culling);
-* facing, per chunk of tetrahedra (a level-``CHUNK_LEVEL`` subtree, a
-  contiguous run of the mesh) and face direction: where the eye lies behind
-  every face plane of that direction in the chunk by more than
-  :func:`safe_distance`, each of those faces is turned away from the eye by
-  more than vertex snapping can turn it back, so GL's own back-face culling
-  drops each of them (only where the frame culls at all).
-
-Where the coverage test leaves most tetrahedra (faces of a pixel or more:
-n <= 9 at 600x600) the faces are drawn from the mesh's own index buffer, the
-chunks the facing test keeps as runs of it; else the faces left are copied,
-in the mesh's order, into an index buffer of their own (``cull_s`` on the
-clock either way).
+"""The bare scene's faces that cannot make a fragment, left out on the host before the draw (:class:`Culler`):
+the draw makes the same fragments in the same order, so the frame is the full draw's bit for bit
+(tests/renderers/test_raster_culling.py). Why it pays and what it gains: ``renderers/RASTER_TRACE_SPEED.md``.
 """
 from __future__ import annotations
 
@@ -62,6 +40,19 @@ def safe_distance(n: int, near: float, far: float, focal_px: float) -> float:
 
 class Culler:
     """What the two tests need of one level, kept with it: the tetrahedra's centres and the chunks' face offsets.
+
+    Two tests leave out faces that cannot change a pixel:
+
+    * coverage, per tetrahedron: its circumsphere's projection bounds its four
+      faces' screen boxes; a tetrahedron whose box (widened past llvmpipe's
+      1/256-pixel vertex snapping) holds no pixel centre makes no fragment
+      (small-primitive culling);
+    * facing, per chunk of tetrahedra (a level-``CHUNK_LEVEL`` subtree, a
+      contiguous run of the mesh) and face direction: where the eye lies behind
+      every face plane of that direction in the chunk by more than
+      :func:`safe_distance`, each of those faces is turned away from the eye by
+      more than vertex snapping can turn it back, so GL's own back-face culling
+      drops each of them (only where the frame culls at all).
 
     Parameters
     ----------
@@ -133,6 +124,11 @@ class Culler:
 
         ``culled``: the frame culls back faces (``common.cull_safe``); the
         facing test applies only then.
+
+        Where the coverage test leaves most tetrahedra (faces of a pixel or more: n <= 9 at 600x600) the faces
+        are drawn from the mesh's own index buffer, the chunks the facing test keeps as runs of it; else the
+        faces left are copied, in the mesh's order, into an index buffer of their own (``cull_s`` on the clock
+        either way).
         """
         facing = self.facing(scene, near, far) if culled else np.ones((4 ** self.chunk_level, 4), dtype=bool)
         cam = scene.camera

@@ -1,9 +1,6 @@
-"""Geometry of the lit scene's passes: what the view frustum holds, its clip planes, the lights' frusta.
-
-Pure numpy on the scene (no GL): the main pass's near and far bracket every
-copy the camera can see and the visible part of the ground; each light's
-shadow-map frustum looks at every copy and at the ground their shadow can
-fall on.
+"""Geometry of the lit scene's passes, pure numpy on the scene (no GL): the main pass's near and far bracket
+every copy the camera can see and the visible part of the ground (:func:`lit_clip_planes`); each light's
+shadow-map frustum looks at every copy and at the ground their shadow can fall on (:func:`light_frustum`).
 """
 from __future__ import annotations
 

@@ -1,37 +1,7 @@
 """Rasterization of the lit scene (``scenes.effects``): lights, hard shadows, SSAO, instanced copies, the orbit
-trap and glow (in the colour pass), screen-space reflections and depth of field.
-
-The level-n mesh is drawn instanced, one instance per copy of the grid
-(``scenes.effects.tile_offsets``), plus the ground square once, with the
-scene camera; near and far bracket every copy the camera can see and the
-visible part of the ground (``geometry.lit_clip_planes``). Colour is shaded on
-the GPU by the GLSL twins of ``scenes.lighting.radiance`` and ``scenes.shade``
-(``scenes/glsl/lighting.glsl``, ``shade.glsl``), in double as the host's
-rule, at the point along each pixel's ray (``camera.glsl``, the twin of
-``Camera.directions``), as trace shades, so only the visibility and occlusion
-inputs differ between the techniques.
-
-Passes, each a draw timed in ``render_parts``:
-
-* ``shadow_map_s``: with hard shadows, one shadow map per light
-  (:mod:`.shadow_maps`);
-* ``draw_s``: the main pass, which also looks each fragment up in every
-  light's map (lit or blocked, with a slope-scaled bias);
-* ``ssao_s``: with ``ao``, screen-space ambient occlusion (:mod:`.ssao`);
-* ``shade_s``: the colour, one full-screen pass (``raster_shade.frag``) over
-  the main pass's codes, distances and visibility and the SSAO; with the orbit
-  trap it folds each surface point once, with glow it sphere-traces each
-  missed pixel's ray with the DE (both ``lit_scene.glsl``, march's twins);
-* ``ssr_s``: with reflections, screen-space reflections (``ssr.frag``), an
-  approximation: one bounce of what the screen shows;
-* ``lens_views_s``: with depth of field, ``lens_samples`` more main and colour
-  passes, each a sheared frustum through one lens point, their colours'
-  mean; or ``dof_blur_s`` (``dof_method="blur"``): one pass blurring the
-  pinhole view by its circle of confusion (``dof_blur.frag``), an approximation.
-
-The rasterizer is kept (:class:`Kept`, ``renderers.open``): the mesh, the
-programs, the lights' frusta and shadow maps' targets for the level and
-effects, the attachments for the image size; a camera sets uniforms.
+trap and glow (in the colour pass), screen-space reflections and depth of field, kept (:class:`Kept`). Colour
+is shaded on the GPU by the GLSL twins of ``scenes.lighting.radiance`` and ``scenes.shade`` at the point along
+each pixel's ray, as trace shades, so only the visibility and occlusion inputs differ between the techniques.
 """
 from __future__ import annotations
 
@@ -93,6 +63,30 @@ class Kept(gl.KeptPipelines):
     (hard shadows: a hit that does not see light 0) and ``maps["ao"]`` (ao:
     float32 in [0, 1], 1 on misses); the colour shaded as
     ``scenes.lighting.radiance`` then ``scenes.shade`` shade.
+
+    The level-n mesh is drawn instanced, one instance per copy of the grid (``scenes.effects.tile_offsets``),
+    plus the ground square once, with the scene camera; near and far bracket every copy the camera can see and
+    the visible part of the ground (``geometry.lit_clip_planes``). Colour is shaded by
+    ``scenes/glsl/lighting.glsl`` and ``shade.glsl``, in double as the host's rule, at the point along each
+    pixel's ray (``camera.glsl``, the twin of ``Camera.directions``).
+
+    Passes, each a draw timed in ``render_parts``:
+
+    * ``shadow_map_s``: with hard shadows, one shadow map per light
+      (:mod:`.shadow_maps`);
+    * ``draw_s``: the main pass, which also looks each fragment up in every
+      light's map (lit or blocked, with a slope-scaled bias);
+    * ``ssao_s``: with ``ao``, screen-space ambient occlusion (:mod:`.ssao`);
+    * ``shade_s``: the colour, one full-screen pass (``raster_shade.frag``) over
+      the main pass's codes, distances and visibility and the SSAO; with the orbit
+      trap it folds each surface point once, with glow it sphere-traces each
+      missed pixel's ray with the DE (both ``lit_scene.glsl``, march's twins);
+    * ``ssr_s``: with reflections, screen-space reflections (``ssr.frag``), an
+      approximation: one bounce of what the screen shows;
+    * ``lens_views_s``: with depth of field, ``lens_samples`` more main and colour
+      passes, each a sheared frustum through one lens point, their colours'
+      mean; or ``dof_blur_s`` (``dof_method="blur"``): one pass blurring the
+      pinhole view by its circle of confusion (``dof_blur.frag``), an approximation.
     """
 
     def __init__(self, n: int, effects, settings: dict):

@@ -1,7 +1,6 @@
-"""The lit scene's shadow maps: per light, the distance from the light to the nearest tetrahedron per texel.
-
-The main pass (``raster_lit.frag``) looks each fragment up in every light's
-map: lit or blocked, with the slope-scaled bias below.
+"""The lit scene's shadow maps: per light, the distance from the light to the nearest tetrahedron per texel. The
+main pass (``raster_lit.frag``) looks each fragment up in every light's map: lit or blocked, with the
+slope-scaled bias below.
 """
 from __future__ import annotations
 

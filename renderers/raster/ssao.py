@@ -1,8 +1,6 @@
 """The lit scene's screen-space ambient occlusion: one full-screen pass over the main pass's distance and codes.
-
-An approximation of the ray-traced AO (trace's ``ao``): it sees only what the
-screen shows, so an occluder off screen or hidden behind a nearer surface
-does not occlude, and what lies behind a surface counts as solid.
+An approximation of the ray-traced AO (trace's ``ao``): it sees only what the screen shows, so an occluder off
+screen or hidden behind a nearer surface does not occlude, and what lies behind a surface counts as solid.
 """
 from __future__ import annotations
 

@@ -1,14 +1,9 @@
-"""Ray tracing: the level-n mesh intersected by Intel Embree.
-
-:func:`open` gives a renderer you keep (:mod:`.held`): the level's Embree
-scene is built at its first frame and cast by every camera after it.
-:func:`render` is the one-shot call on top of it. The bare scene is drawn by
-:mod:`.bare` (a camera ray per pixel), a scene with effects by :mod:`.lit`
-(every effect paid for in rays: the reference the other techniques' effects
-are measured against). Rays are cast by the compiled kernel (:mod:`.kernel`,
-Embree's C API from C, built at first use by :mod:`.native`), or by embreex
-where it cannot be built, through :mod:`.embree`, the one Embree layer; both
-share :mod:`.common` (the settings, :data:`SETTINGS`, and the colour rule).
+"""Ray tracing: the level-n mesh intersected by Intel Embree. :func:`open` gives a renderer you keep
+(:mod:`.held`), :func:`render` the one-shot call on top of it; the bare scene is drawn by :mod:`.bare`, a
+scene with effects by :mod:`.lit` (every effect paid for in rays: the effects' reference). Rays are cast by
+the compiled kernel (:mod:`.kernel`, Embree's C API from C, built at first use by :mod:`.native`), or by
+embreex where it cannot be built, through :mod:`.embree`, the one Embree layer; both share :mod:`.common` (the
+settings, :data:`SETTINGS`, and the colour rule).
 """
 from __future__ import annotations
 

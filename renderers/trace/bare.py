@@ -1,14 +1,4 @@
-"""Ray tracing of the bare scene: one camera ray per pixel against the level-n mesh in Embree.
-
-With the compiled kernel (``level.kernel``) the rays are made where they are
-cast and the kernel writes depth, normal, status and each pixel's face code
-(``cast_s``); camera rays that miss the level-0 hull (``common.HULL``) are
-misses without a cast. Without it (embreex, the fallback) the rays are made
-in numpy (``rays_s``), cast in chunks (``cast_s``) and converted
-(``convert_s``). Either way the colour is made inside the span (``shade_s``,
-``common.colour``): in the bare scene a pixel's radiance depends on its face
-alone, so the rule runs on ``common.RADIANCE_OF_CODE``, five rows.
-"""
+"""Ray tracing of the bare scene: one camera ray per pixel against the level-n mesh in Embree (:func:`draw`)."""
 from __future__ import annotations
 
 import os
@@ -23,7 +13,15 @@ from .embree import cast
 
 
 def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, **_) -> Frame:
-    """The bare ``scene`` cast into ``level`` (``held.Level``) on ``threads`` threads (default: all cores)."""
+    """The bare ``scene`` cast into ``level`` (``held.Level``) on ``threads`` threads (default: all cores).
+
+    With the compiled kernel (``level.kernel``) the rays are made where they are cast and the kernel writes
+    depth, normal, status and each pixel's face code (``cast_s``); camera rays that miss the level-0 hull
+    (``common.HULL``) are misses without a cast. Without it (embreex, the fallback) the rays are made in numpy
+    (``rays_s``), cast in chunks (``cast_s``) and converted (``convert_s``). Either way the colour is made
+    inside the span (``shade_s``, ``common.colour``): in the bare scene a pixel's radiance depends on its face
+    alone, so the rule runs on ``common.RADIANCE_OF_CODE``, five rows.
+    """
     cam = scene.camera
     shape = (cam.height, cam.width)
     span = Timer()

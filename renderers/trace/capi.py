@@ -1,14 +1,6 @@
-"""Embree 4's C API from Python, on the library embreex itself loads: an Embree scene of our own.
-
-embreex's objects give no handle on the RTCScene and RTCDevice inside them
-(no attribute, capsule or C-API export), so the scene our compiled code
-casts into (:mod:`.kernel`) and Embree's memory monitor counts is made here,
-through Embree's own calls, as embreex makes its own: a device of the default
-configuration (``rtcNewDevice(NULL)``), a scene with the robust flag (what
-``EmbreeScene`` sets), one static triangle mesh. Same geometry, flags and
-build, so the same BVH and the same hits as embreex's scene of the arrays.
-:mod:`.embree` builds it (:class:`Scene`), :mod:`.kernel` takes Embree's
-query functions from the same library (:func:`function_pointer`).
+"""Embree 4's C API from Python, on the library embreex itself loads: an Embree scene of our own
+(:class:`Scene`), which :mod:`.embree` builds, and Embree's query functions for :mod:`.kernel`
+(:func:`function_pointer`).
 """
 from __future__ import annotations
 
@@ -67,11 +59,17 @@ def function_pointer(name: str):
 
 
 class Scene:
-    """An Embree device and scene made through Embree's C API (see the module), released with :meth:`close`.
+    """An Embree device and scene made through Embree's C API, released with :meth:`close`.
 
     ``device`` and ``scene`` are the RTCDevice and RTCScene. :meth:`add_mesh`
     hands one indexed mesh over, :meth:`commit` builds the BVH, after which
     the scene is queried (and never changed). Use :meth:`new`.
+
+    embreex's objects give no handle on the RTCScene and RTCDevice inside them (no attribute, capsule or C-API
+    export), so the scene our compiled code casts into (:mod:`.kernel`) and Embree's memory monitor counts is
+    made here, through Embree's own calls, as embreex makes its own: a device of the default configuration
+    (``rtcNewDevice(NULL)``), a scene with the robust flag (what ``EmbreeScene`` sets), one static triangle
+    mesh. Same geometry, flags and build, so the same BVH and the same hits as embreex's scene of the arrays.
     """
 
     def __init__(self, lib, device: int, scene: int):

@@ -1,12 +1,7 @@
-"""The one Embree layer: build a scene from arrays, cast rays, ask for occlusion.
-
-trace, the lit trace, the claims' reference AO and the hard cases all cast
-through here. Embree takes float32 only. :func:`build` makes the scene
-through Embree's C API (:mod:`.capi`) where it can, so that trace's compiled
-kernel (:mod:`.kernel`) can cast into it (Embree's C API from C threads,
-the same answers); without a kernel, rays go through embreex's loop
-(:meth:`Scene.run`), whose queries release the GIL, so chunks of rays run
-on a thread per core.
+"""The one Embree layer: build a scene from arrays, cast rays, ask for occlusion; trace, the lit trace, the
+claims' reference AO and the hard cases all cast through here. Embree takes float32 only. :func:`build` makes
+the scene through Embree's C API (:mod:`.capi`) where it can, so that trace's compiled kernel (:mod:`.kernel`)
+can cast into it (Embree's C API from C threads, the same answers).
 """
 from __future__ import annotations
 
@@ -66,7 +61,10 @@ class Scene:
             return self._embreex
 
     def run(self, *args, **kwargs):
-        """embreex's ``EmbreeScene.run(origins, directions, dists=None, query="INTERSECT", output=None)``."""
+        """embreex's ``EmbreeScene.run(origins, directions, dists=None, query="INTERSECT", output=None)``.
+
+        The route without a kernel: its queries release the GIL, so chunks of rays run on a thread per core.
+        """
         return self.embreex_scene().run(*args, **kwargs)
 
     def close(self) -> None:

@@ -1,12 +1,5 @@
-"""A trace renderer you keep: the level's Embree scene built once, at its first frame, then cast by every camera.
-
-:class:`TraceRenderer` (``renderers.open("trace", n, effects)``) builds, at
-the first :meth:`~renderers.kept.Renderer.render`, what :class:`Level` holds:
-the level's mesh (the lit scene: copied onto its tiles, plus the ground) in
-one Embree scene with its BVH, and the compiled kernel on it. That frame
-reports the build in ``setup_parts`` (``setup_ran`` True); every later frame
-casts into what is held (``setup_ran`` False, ``setup_s`` 0). ``close()``
-drops the Embree scene (released with its last reference).
+"""A trace renderer you keep (:class:`TraceRenderer`): the level's Embree scene built once, at its first frame,
+then cast by every camera.
 """
 from __future__ import annotations
 
@@ -109,7 +102,14 @@ def _kernel_on(embree_scene, cast: str):
 
 
 class TraceRenderer(Renderer):
-    """trace kept for one level and set of effects: see the module."""
+    """trace kept for one level and set of effects (``renderers.open("trace", n, effects)``).
+
+    At the first :meth:`~renderers.kept.Renderer.render` it builds what :class:`Level` holds: the level's mesh
+    (the lit scene: copied onto its tiles, plus the ground) in one Embree scene with its BVH, and the compiled
+    kernel on it. That frame reports the build in ``setup_parts`` (``setup_ran`` True); every later frame
+    casts into what is held (``setup_ran`` False, ``setup_s`` 0). ``close()`` drops the Embree scene (released
+    with its last reference).
+    """
 
     def __init__(self, n: int, effects, settings: dict):
         super().__init__("trace", n, effects, settings)

@@ -1,15 +1,8 @@
-"""trace's compiled kernel (``csrc/kernel.c``): Embree's C API called directly, rays made where they are cast.
-
-Compiled at first use (:mod:`.native`) and checked before it is trusted: a
-ray cast by the kernel into a small scene made through Embree's C API
-(``capi.Scene``, the kind it casts into) must come back with the hit embreex
-reports for it in embreex's own scene of the same triangles (distance,
-primitive, geometry, barycentrics and normal at this module's field offsets,
-the bytes after the struct untouched), and its occlusion queries must agree
-with embreex's. Where the compiler is missing, the compile fails, Embree's
-C API cannot make a scene or that check fails, :func:`loaded` says why (in
-the frame's ``cast_route`` and once per process on stderr) and trace casts
-through embreex instead.
+"""trace's compiled kernel (``csrc/kernel.c``): Embree's C API called directly, rays made where they are cast;
+compiled at first use (:mod:`.native`) and checked before it is trusted (:func:`layout_problem`). Where the
+compiler is missing, the compile fails, Embree's C API cannot make a scene or that check fails, :func:`loaded`
+says why (in the frame's ``cast_route`` and once per process on stderr) and trace casts through embreex
+instead.
 """
 from __future__ import annotations
 
@@ -128,9 +121,14 @@ def tracer_of(embree_scene) -> Tracer:
 
 
 def layout_problem(lib) -> str | None:
-    """What is wrong with ``csrc/embree4.h``'s declarations against this Embree (see the module), or None.
+    """What is wrong with ``csrc/embree4.h``'s declarations against this Embree, or None.
 
     Every field compared holds a different value, so a field read at another's offset is caught.
+
+    A ray cast by the kernel into a small scene made through Embree's C API (``capi.Scene``, the kind it casts
+    into) must come back with the hit embreex reports for it in embreex's own scene of the same triangles
+    (distance, primitive, geometry, barycentrics and normal at this module's field offsets, the bytes after
+    the struct untouched), and its occlusion queries must agree with embreex's.
     """
     from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh

@@ -1,39 +1,8 @@
-"""Ray tracing of the lit scene (``scenes.effects``): every effect paid for in rays.
-
-The reference the other techniques' effects are measured against. The level-n
-mesh (copied once per tile: embreex has no instancing) and the ground square's
-two triangles go into one Embree scene; then, on the primary hits:
-
-* shadows: one occlusion ray per hit per light, stopping at the light
-  (hard), or ``shadow_rays`` rays to points on the first light's sphere
-  (soft: the fraction that get through is the visibility);
-* ambient occlusion: ``ao_rays`` cosine-weighted hemisphere rays per hit,
-  ``AO_RADIUS`` long; the unoccluded fraction scales the ambient term;
-* reflections: one mirror ray per tetrahedron hit per bounce, whose hit is
-  shaded the same way (shadows included, AO not) and mixed in by
-  ``scenes.lighting.mix_reflection``;
-* refraction: the tetrahedron is a dielectric; at each interface (entering
-  where the ray meets a face against its outward normal, leaving where with
-  it) one refracted ray (``scenes.lighting.dielectric``: exact Fresnel, the
-  mirror ray under total internal reflection) goes on, up to the depth, and
-  ``mix_refraction`` weighs the face's own shading by the reflectance;
-* orbit trap: the hit point (its tile's local coordinates) folded once by
-  ``scenes.de.orbit_trap``, the march's rule (``scenes.lighting.trap_albedo``);
-* glow: a missed primary ray's closest approach to the tetrahedra, the
-  float64 DE (``scenes.lit_de.tetra_distance``, march's twin) sphere-traced
-  along it on the host to where it leaves the scene's box, as march keeps its
-  smallest DE (``maps["glow"]``; ``glow_steps`` counts the DE evaluations);
-* depth of field: the frame's maps, depth and status are the pinhole ray's
-  (one primary ray a pixel); its colour is the mean radiance of
-  ``lens_samples`` lens rays a pixel (``Camera.lens_rays`` through
-  ``samplers.lens_points``), each shaded with every effect above.
-
-Rays are counted by kind the way seed 001 counts them. Sample rays draw
-from one ``numpy.random.Generator`` seeded with the ``seed`` setting, anew
-each frame. Every ray is cast by the level's compiled kernel where it has one
-(``held.Level``), else by embreex: the same rays, the same answers. The
-colour is made inside the span (``shade_s``) by the bare scene's rule
-(``common.colour``) from the per-pixel radiance.
+"""Ray tracing of the lit scene (``scenes.effects``): every effect paid for in rays, the reference the other
+techniques' effects are measured against (:func:`draw`). The level-n mesh (copied once per tile: embreex has
+no instancing) and the ground square's two triangles go into one Embree scene (:func:`lit_mesh`); every ray is
+cast by the level's compiled kernel where it has one (``held.Level``), else by embreex: the same rays, the
+same answers.
 """
 from __future__ import annotations
 
@@ -160,7 +129,38 @@ def shade_hits(rays, effects, origins, directions, hits, shadow_rays, ao_rays, r
 
 def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, ao_rays: int, shadow_rays: int, seed: int,
          **_) -> Frame:
-    """The lit ``scene`` (``scene.effects`` set) cast into ``level`` (``held.Level``); see the module."""
+    """The lit ``scene`` (``scene.effects`` set) cast into ``level`` (``held.Level``).
+
+    On the primary hits:
+
+    * shadows: one occlusion ray per hit per light, stopping at the light
+      (hard), or ``shadow_rays`` rays to points on the first light's sphere
+      (soft: the fraction that get through is the visibility);
+    * ambient occlusion: ``ao_rays`` cosine-weighted hemisphere rays per hit,
+      ``AO_RADIUS`` long; the unoccluded fraction scales the ambient term;
+    * reflections: one mirror ray per tetrahedron hit per bounce, whose hit is
+      shaded the same way (shadows included, AO not) and mixed in by
+      ``scenes.lighting.mix_reflection``;
+    * refraction: the tetrahedron is a dielectric; at each interface (entering
+      where the ray meets a face against its outward normal, leaving where with
+      it) one refracted ray (``scenes.lighting.dielectric``: exact Fresnel, the
+      mirror ray under total internal reflection) goes on, up to the depth, and
+      ``mix_refraction`` weighs the face's own shading by the reflectance;
+    * orbit trap: the hit point (its tile's local coordinates) folded once by
+      ``scenes.de.orbit_trap``, the march's rule (``scenes.lighting.trap_albedo``);
+    * glow: a missed primary ray's closest approach to the tetrahedra, the
+      float64 DE (``scenes.lit_de.tetra_distance``, march's twin) sphere-traced
+      along it on the host to where it leaves the scene's box, as march keeps its
+      smallest DE (``maps["glow"]``; ``glow_steps`` counts the DE evaluations);
+    * depth of field: the frame's maps, depth and status are the pinhole ray's
+      (one primary ray a pixel); its colour is the mean radiance of
+      ``lens_samples`` lens rays a pixel (``Camera.lens_rays`` through
+      ``samplers.lens_points``), each shaded with every effect above.
+
+    Rays are counted by kind the way seed 001 counts them. Sample rays draw from one
+    ``numpy.random.Generator`` seeded with the ``seed`` setting, anew each frame. The colour is made inside
+    the span (``shade_s``) by the bare scene's rule (``common.colour``) from the per-pixel radiance.
+    """
     effects, cam = scene.effects, scene.camera
     rng = np.random.default_rng(seed)
     rays = _Rays(level, threads)

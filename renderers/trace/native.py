@@ -1,26 +1,7 @@
-"""C compiled at first use with the system compiler into a cache, loaded with ctypes.
-
-The route for trace's kernel (:mod:`.kernel`) and the bench's Embree floor.
-Why this one: it needs nothing at install time (``pip install -e .`` stays a
-pure-Python install, no build step that could fail on a fresh clone), no
-Embree headers (``csrc/embree4.h`` declares the little that is used) and no
-link against embreex's private library (Embree's functions are handed in as
-pointers from the library embreex loaded). Where no compiler is found, ``$CC``
-is no compiler, the compile fails or the result does not load, :func:`library`
-raises :class:`Unavailable` with the reason and what to do, and the callers
-fall back to embreex, saying so.
-
-The cache (``$SIERPINSKI_NATIVE_CACHE``, else ``$XDG_CACHE_HOME`` or
-``~/.cache`` / ``sierpinski-compare/native``) holds one shared object per
-source text, compiler and flags (their sha256 in its name). A library is
-compiled to a temporary name, loaded in a short-lived child process (a
-truncated or corrupt shared object can kill the process that maps it with
-SIGBUS, and so it kills the child), then renamed into place with its own
-sha256 recorded beside it (``NAME.so.sha256``), so processes racing to build
-it are safe. A cached library whose bytes no longer match that record (cut
-short by a full disk, overwritten, or without a record) is loaded in a
-child again first; one that fails is removed and compiled again, with a
-warning on stderr. Every compiler call and child is bounded in time.
+"""C compiled at first use with the system compiler into a cache, loaded with ctypes (:func:`library`): the route
+for trace's kernel (:mod:`.kernel`) and the bench's Embree floor. Where no compiler is found, ``$CC`` is no
+compiler, the compile fails or the result does not load, :func:`library` raises :class:`Unavailable` with the
+reason and what to do, and the callers fall back to embreex, saying so.
 """
 from __future__ import annotations
 
@@ -60,7 +41,17 @@ class Unavailable(RuntimeError):
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries are kept (see the module)."""
+    """Where compiled libraries are kept.
+
+    ``$SIERPINSKI_NATIVE_CACHE``, else ``$XDG_CACHE_HOME`` or ``~/.cache`` / ``sierpinski-compare/native``: one
+    shared object per source text, compiler and flags (their sha256 in its name). A library is compiled to a
+    temporary name, loaded in a short-lived child process (a truncated or corrupt shared object can kill the
+    process that maps it with SIGBUS, and so it kills the child), then renamed into place with its own sha256
+    recorded beside it (``NAME.so.sha256``), so processes racing to build it are safe. A cached library whose
+    bytes do not match that record (cut short by a full disk, overwritten, or without a record) is loaded in a
+    child again first; one that fails is removed and compiled again, with a warning on stderr. Every compiler
+    call and child is bounded in time.
+    """
     if os.environ.get(CACHE_ENV):
         return Path(os.environ[CACHE_ENV])
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -127,6 +118,11 @@ def library(name: str, source: Path, include: tuple[Path, ...] = (SOURCES,), fla
     ``symbols``: the functions the caller will look up, each checked for in the
     child that first loads the library. Raises :class:`Unavailable` saying why
     where no compiler is found, the compile fails or the result does not load.
+
+    Why this route: it needs nothing at install time (``pip install -e .`` stays a pure-Python install, no
+    build step that could fail on a fresh clone), no Embree headers (``csrc/embree4.h`` declares the little
+    that is used) and no link against embreex's private library (Embree's functions are handed in as pointers
+    from the library embreex loaded).
     """
     with _LOCK:
         return _library(name, Path(source), tuple(Path(p) for p in include), tuple(flags), tuple(symbols))
