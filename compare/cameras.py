@@ -1,24 +1,7 @@
-"""Random cameras for the cross-check: one distribution, drawn from uniform numbers.
-
-A scene (camera and level) is made from ``DRAWS`` numbers in [0, 1), so the command line
-(``python -m compare check --cameras K --seed S``, numpy's generator) and the
-property tests (Hypothesis, which shrinks the numbers) draw the same
-distribution from one definition:
-
-* the eye on a sphere about the origin, radius ``EYE_RADIUS``, in a uniformly
-  random direction (the object's circumsphere has radius sqrt(3), so the eye is
-  always outside it);
-* the target jittered from the origin by up to ``TARGET_JITTER`` per axis;
-* a vertical field of view in ``FOV`` degrees;
-* width and height each in ``SIDE`` pixels, drawn apart (aspect ratios from 1:8
-  to 8:1);
-* the level n in ``LEVELS``.
-
-A draw whose view direction lies along the up axis is degenerate
-(``scenes.Camera`` refuses it): :func:`scene_from_draws` returns None for it
-and the caller draws again. Nothing is ever judged off screen: the target lies
-within 0.35 of the centre and the eye at least 2.2 away, so the object always
-crosses the image centre's neighbourhood.
+"""Random cameras for the cross-check: one distribution, drawn from uniform numbers (:func:`scene_from_draws`). A
+scene (camera and level) is made from ``DRAWS`` numbers in [0, 1), so the command line (``python -m compare
+check --cameras K --seed S``, numpy's generator) and the property tests (Hypothesis, which shrinks the
+numbers) draw the same distribution from one definition.
 """
 from __future__ import annotations
 
@@ -49,6 +32,19 @@ def scene_from_draws(draws, levels=LEVELS, side=SIDE, size=None) -> Scene | None
     ``levels`` and ``side`` narrow the level and the image sides (inclusive
     ranges), e.g. for a quick set of small images; ``size`` (width, height)
     fixes the image instead.
+
+    * the eye on a sphere about the origin, radius ``EYE_RADIUS``, in a uniformly
+      random direction (the object's circumsphere has radius sqrt(3), so the eye is
+      always outside it);
+    * the target jittered from the origin by up to ``TARGET_JITTER`` per axis;
+    * a vertical field of view in ``FOV`` degrees;
+    * width and height each in ``SIDE`` pixels, drawn apart (aspect ratios from 1:8
+      to 8:1);
+    * the level n in ``LEVELS``.
+
+    A draw whose view direction lies along the up axis is degenerate (``scenes.Camera`` refuses it): None, and
+    the caller draws again. Nothing is ever judged off screen: the target lies within 0.35 of the centre and
+    the eye at least 2.2 away, so the object always crosses the image centre's neighbourhood.
     """
     if len(draws) != DRAWS or not all(0.0 <= float(u) <= 1.0 for u in draws):
         raise ValueError(f"pass {DRAWS} numbers in [0, 1], got {draws!r}")

@@ -1,13 +1,8 @@
-"""Hold a frame against a reference frame with the tolerances of ``compare.tolerances``.
-
-Used by the tests and by ``python -m compare check``: one verdict, with the
-numbers behind it and the maps that show where. Nothing is judged by a blanket
-threshold: every pixel either agrees within the method's stated tolerance or
-is explained, pixel by pixel, by an edge closer to its centre than the method
-resolves, checked with exact float64 rays and the exact distance to the solid:
-for the mesh methods by what each tetrahedron may cover (``compare.coverage``),
-for march by its eps cone, its hit slack and its step budget. Why each model
-is what it is: ``compare/CHECK_DIAGNOSIS.md``.
+"""Hold a frame against a reference frame with the tolerances of ``compare.tolerances`` (:func:`check`): one
+verdict, with the numbers behind it and the maps that show where, for the tests and ``python -m compare
+check``. Nothing is judged by a blanket threshold: every pixel either agrees within the method's stated
+tolerance or is explained, pixel by pixel, by an edge closer to its centre than the method resolves. Why each
+model is what it is: ``compare/CHECK_DIAGNOSIS.md``.
 """
 from __future__ import annotations
 
@@ -459,6 +454,10 @@ def _explain(kind: str, frame, scene, candidates: np.ndarray, rule: Tolerance) -
 def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None, traced=None) -> dict:
     """Compare ``frame`` (a Frame, or a dict of your arrays: see :func:`as_frame`)
     with ``reference`` and judge it.
+
+    A pixel that does not agree is explained with exact float64 rays and the exact distance to the solid: for
+    the mesh methods by what each tetrahedron may cover (``compare.coverage``), for march by its eps cone, its
+    hit slack and its step budget.
 
     Parameters
     ----------

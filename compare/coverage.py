@@ -1,29 +1,6 @@
-"""What a mesh method may show at a pixel centre, given how finely it places edges on screen.
-
-A mesh method (raster, trace) decides coverage per triangle. Its
-triangles' edges land on screen a little off where float64 puts them:
-raster snaps every projected vertex to GL's sub-pixel grid (and rounds the
-float32 vertex transform before that), trace intersects float32 rays with
-float32 arithmetic. Each tetrahedron's faces share their vertices, so its
-silhouette moves as a whole and no ray slips between two of its faces; but
-two different tetrahedra move apart, each by up to the method's ``edge_px``.
-
-So for each pixel centre and each level-n tetrahedron near it, float64 says
-whether the centre lies inside the tetrahedron's projected silhouette by more
-than ``edge_px`` (*sure*: the method covers it too), within ``edge_px`` of it
-(*maybe*) or outside by more (*none*). The method may show:
-
-* nothing, when no tetrahedron is sure;
-* face F of tetrahedron A, when A is sure or maybe, the centre lies within
-  ``edge_px`` of F's projected triangle, F faces the eye (or is seen so nearly
-  edge-on that moving its corners by ``edge_px`` can turn its winding), and no
-  sure tetrahedron lies wholly in front of F at the centre (depths compared
-  over the range each face may show: see :func:`_depth_range`).
-
-A frame's pixel is explained when what it shows is one of these. Every
-tetrahedron is found by descending the hierarchy (a child lies inside its
-parent, so a parent whose projection passes farther than the radius from the
-centre has no child nearer), in float64, sharing no code with the renderers.
+"""What a mesh method (raster, trace) may show at a pixel centre, given how finely it places edges on screen: the
+faces it may show (:func:`candidates`) and whether a frame's pixel is one of them (:func:`explained`), in
+float64, sharing no code with the renderers.
 """
 from __future__ import annotations
 
@@ -181,6 +158,9 @@ def hull_signed_distance(p, corners):
 def near_tetrahedra(scene, view, radius):
     """Level-n tetrahedra whose projection may pass within ``radius`` pixels of each centre (a superset).
 
+    Every tetrahedron is found by descending the hierarchy: a child lies inside its parent, so a parent whose
+    projection passes farther than the radius from the centre has no child nearer.
+
     Parameters
     ----------
     view : _ScreenView or _RayView
@@ -232,6 +212,23 @@ def candidates(scene, rows, cols, edge_px: float, depth_rel: float, screen: bool
     the back face that shares the silhouette edge). ``vertex_px``: how far
     raster's float32 corners may lie off before snapping (its depth is set up
     from them).
+
+    A mesh method decides coverage per triangle. Its triangles' edges land on screen a little off where
+    float64 puts them: raster snaps every projected vertex to GL's sub-pixel grid (and rounds the float32
+    vertex transform before that), trace intersects float32 rays with float32 arithmetic. Each tetrahedron's
+    faces share their vertices, so its silhouette moves as a whole and no ray slips between two of its faces;
+    but two different tetrahedra move apart, each by up to the method's ``edge_px``.
+
+    So for each pixel centre and each level-n tetrahedron near it, float64 says whether the centre lies inside
+    the tetrahedron's projected silhouette by more than ``edge_px`` (*sure*: the method covers it too), within
+    ``edge_px`` of it (*maybe*) or outside by more (*none*). The method may show:
+
+    * nothing, when no tetrahedron is sure;
+    * face F of tetrahedron A, when A is sure or maybe, the centre lies within
+      ``edge_px`` of F's projected triangle, F faces the eye (or is seen so nearly
+      edge-on that moving its corners by ``edge_px`` can turn its winding), and no
+      sure tetrahedron lies wholly in front of F at the centre (depths compared
+      over the range each face may show: see :func:`_depth_range`).
     """
     camera = scene.camera
     rows, cols = np.asarray(rows), np.asarray(cols)

@@ -1,19 +1,7 @@
-"""Judge frames against the exact reference: the library behind ``python -m compare check``.
-
-:func:`judge` holds one frame against a reference with
-:func:`compare.checks.check`; :func:`check_frames` judges several and gathers
-the table rows, the JSON record and the pictures a caller writes.
-
-Sampled reference (images over ``SAMPLE_ABOVE`` pixels against the exact
-reference): the exact reference is traced at ``sample`` uniformly drawn
-pixels *and their 3x3 neighbourhoods* (so the edge and interior tests of
-``check`` see real reference pixels around each sample). Outside that union
-the test frame is overwritten with the reference's (untraced, UNRESOLVED)
-pixels, so nothing there counts as agreement or disagreement: every judged
-pixel was really traced. Mismatch percentages and their 95% Wilson interval
-are over the sampled centre pixels only (they are independent and uniform;
-the neighbours are not). Image metrics (SSIM/PSNR/FLIP) are left out (None)
-in that mode: they would mostly compare the filled-in pixels.
+"""Judge frames against the exact reference: the library behind ``python -m compare check``. :func:`judge` holds
+one frame against a reference with :func:`compare.checks.check`; :func:`check_frames` judges several and
+gathers the table rows, the JSON record and the pictures a caller writes; images over ``SAMPLE_ABOVE`` pixels
+are judged against a sampled reference (:func:`sampled_reference`).
 """
 from __future__ import annotations
 
@@ -53,6 +41,14 @@ def sampled_reference(scene, count: int):
     """Exact reference at ``count`` sampled pixels plus their 3x3 neighbourhoods.
 
     Returns ``(reference, centre, traced)``: the Frame and two (H, W) bool masks.
+
+    The exact reference is traced at ``count`` uniformly drawn pixels *and their 3x3 neighbourhoods* (so the
+    edge and interior tests of ``check`` see real reference pixels around each sample). Outside that union the
+    test frame is overwritten with the reference's (untraced, UNRESOLVED) pixels, so nothing there counts as
+    agreement or disagreement: every judged pixel was really traced. Mismatch percentages and their 95% Wilson
+    interval are over the sampled centre pixels only (they are independent and uniform; the neighbours are
+    not). Image metrics (SSIM/PSNR/FLIP) are left out (None) in that mode: they would mostly compare the
+    filled-in pixels.
     """
     cam = scene.camera
     count = min(count, cam.width * cam.height)

@@ -1,9 +1,7 @@
-"""How far below the true distance the DE stays: the library behind ``python -m compare de-bound``.
-
-A DE may under-estimate but never over-estimate the distance to the set.
-:func:`sample_groups` draws points where a DE is most likely to go wrong,
-:func:`de_ratios` holds both DE shapes against ``scenes.exact.distance``
-there, :func:`measure` turns that into one table and verdict.
+"""How far below the true distance the DE stays: the library behind ``python -m compare de-bound``. A DE may
+under-estimate but never over-estimate the distance to the set: :func:`sample_groups` draws points where a DE
+is most likely to go wrong, :func:`de_ratios` holds both DE shapes against ``scenes.exact.distance`` there,
+:func:`measure` turns that into one table and verdict.
 """
 from __future__ import annotations
 

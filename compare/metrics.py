@@ -1,20 +1,8 @@
-"""Numbers that say whether two renders draw the same thing.
-
-The array functions (:func:`status_mismatch`, :func:`depth_error`,
-:func:`normal_error`, :func:`image_similarity`) take plain numpy arrays and
-return a dict of Python scalars plus, under keys ending in ``map``, per-pixel
-arrays. Frames against a reference are scored by :mod:`compare.score`, which
-builds on them (:func:`compare.score.compare_frames` runs them all). Pictures
-of the maps are in :mod:`compare.maps`, JSON and tables in :mod:`compare.io`.
-
-Conventions
------------
-* The second image is the *reference*: relative errors divide by it, FLIP
-  treats it as the ground truth, "test-only" / "reference-only" name the two.
-* A statistic over zero pixels is ``nan`` (there is nothing to report), never 0
-  (which would read as "perfect").
-* ``inf`` is a real answer (PSNR of identical images); :func:`compare.io.jsonable`
-  writes it for JSON.
+"""Numbers that say whether two renders draw the same thing. The array functions (:func:`status_mismatch`,
+:func:`depth_error`, :func:`normal_error`, :func:`image_similarity`) take plain numpy arrays and return a dict
+of Python scalars plus, under keys ending in ``map``, per-pixel arrays. Frames against a reference are scored
+by :mod:`compare.score`, which builds on them; pictures of the maps are in :mod:`compare.maps`, JSON and
+tables in :mod:`compare.io`.
 """
 from __future__ import annotations
 
@@ -26,6 +14,11 @@ from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 from scenes.status import HIT, MISS, UNRESOLVED
 
 from .arrays import image_array, mask_array, same_shape, status_array, summary_stats
+
+# Conventions of every function here: the second image is the *reference* (relative errors divide by it,
+# FLIP treats it as the ground truth, "test-only" / "reference-only" name the two); a statistic over zero
+# pixels is nan (there is nothing to report), never 0 (which would read as "perfect"); inf is a real answer
+# (PSNR of identical images), which compare.io.jsonable writes for JSON.
 
 __all__ = ["status_counts", "status_mismatch", "feature_edges", "depth_statistics", "depth_error", "normal_error",
            "image_similarity"]

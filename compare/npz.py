@@ -1,21 +1,8 @@
-"""Frame files: a Frame written with its scene, and any ``.npz`` read back held to the size cap first.
-
-What ``render`` writes (``<method>.npz``) carries, beside the arrays, the
-scene it drew (``scene``: :meth:`scenes.Scene.as_record` as JSON, a 0-d text
-array that loads without pickle) and the method; ``check --frame`` reads them
-so a frame is judged on the camera and level it was rendered with.
-
-:func:`read_frame` takes any path a user may pass and refuses, naming the fix,
-before it loads a byte of array data: what is not a regular file (a named pipe
-would block, a folder cannot be read), what is not an ``.npz`` (a single
-``.npy``, random bytes), arrays of Python objects (pickles are never loaded),
-members a frame file does not hold (a misspelt ``normals`` would be ignored),
-a member twice, arrays of anything but plain numbers (void, text, complex,
-Python objects: pickles are never loaded), and arrays past the image size cap
-or, summed over the members, past :data:`MAX_ARRAY_BYTES`, whatever the file's
-own size (a header may declare 10^12 floats; 10000x10000 zeros compress to
-half a megabyte). Its scene text is read as bounded JSON
-(:func:`compare.inputs.parse_json`).
+"""Frame files: a Frame written with its scene (:func:`save_frame`), and any ``.npz`` read back held to the size
+cap first (:func:`read_frame`). What ``render`` writes (``<method>.npz``) carries, beside the arrays, the
+scene it drew (``scene``: :meth:`scenes.Scene.as_record` as JSON, a 0-d text array that loads without pickle)
+and the method; ``check --frame`` reads them so a frame is judged on the camera and level it was rendered
+with.
 """
 from __future__ import annotations
 
@@ -63,6 +50,15 @@ def read_frame(path):
     any array is loaded when the file is not an ``.npz`` of plain arrays
     within the size cap, or after (:func:`compare.checks.frame_from_arrays`)
     when a key, shape, dtype or value is wrong.
+
+    It takes any path a user may pass and refuses, naming the fix, before it loads a byte of array data: what
+    is not a regular file (a named pipe would block, a folder cannot be read), what is not an ``.npz`` (a
+    single ``.npy``, random bytes), members a frame file does not hold (a misspelt ``normals`` would be
+    ignored), a member twice, arrays of anything but plain numbers (void, text, complex, Python objects:
+    pickles are never loaded), and arrays past the image size cap or, summed over the members, past
+    :data:`MAX_ARRAY_BYTES`, whatever the file's own size (a header may declare 10^12 floats; 10000x10000
+    zeros compress to half a megabyte). Its scene text is read as bounded JSON
+    (:func:`compare.inputs.parse_json`).
     """
     from .checks import frame_from_arrays
 

@@ -1,25 +1,8 @@
-"""The one scorer: how far a frame is from a reference, in status and depth.
-
-:func:`score` is the only place that turns a frame and a reference into
-mismatch counts, percentages with their 95% Wilson interval, the edge
-allowance and depth statistics. Everything that reports such figures calls it
-and picks the keys it needs: :func:`compare.metrics.compare_frames` (and
-through it :func:`compare.checks.check`), :func:`compare.crosscheck.judge`,
-the sweep's cases and the bench targets (``compare.bench.runs.case``), the claims,
-the hard cases and the demo.
-
-Three shapes of reference
--------------------------
-* A whole frame, (H, W) like the frame: every pixel is judged.
-* A frame traced at some pixels only (``traced``), judged at ``judged`` of
-  them: ``compare.crosscheck``'s sampled reference, its sampled centres and
-  their 3x3 neighbourhoods. Outside ``traced`` the frame takes the
-  reference's status, so nothing there agrees or disagrees, and the edge
-  allowance of a centre sees real reference pixels around it.
-* A :class:`PixelSample`: the exact reference at scattered pixels only
-  (``renderers.exact.render64`` at ``exact.sample_pixels``, as the sweep
-  scores). A lone pixel has no neighbours, so there is no edge allowance and
-  no interior: those figures are None.
+"""The one scorer (:func:`score`): the only place that turns a frame and a reference into mismatch counts,
+percentages with their 95% Wilson interval, the edge allowance and depth statistics. Everything that reports
+such figures calls it and picks the keys it needs: :func:`compare_frames` (and through it
+:func:`compare.checks.check`), :func:`compare.crosscheck.judge`, the sweep's cases and the bench targets
+(``compare.bench.runs.case``), the claims, the hard cases and the demo.
 """
 from __future__ import annotations
 
@@ -106,6 +89,19 @@ def _sample_score(frame, sample: PixelSample) -> Score:
 
 def score(frame, reference, *, edge_px: int = tol.EDGE_PX, judged=None, traced=None) -> Score:
     """Score ``frame`` against ``reference``: status mismatch and depth error.
+
+    Three shapes of reference:
+
+    * A whole frame, (H, W) like the frame: every pixel is judged.
+    * A frame traced at some pixels only (``traced``), judged at ``judged`` of
+      them: ``compare.crosscheck``'s sampled reference, its sampled centres and
+      their 3x3 neighbourhoods. Outside ``traced`` the frame takes the
+      reference's status, so nothing there agrees or disagrees, and the edge
+      allowance of a centre sees real reference pixels around it.
+    * A :class:`PixelSample`: the exact reference at scattered pixels only
+      (``renderers.exact.render64`` at ``exact.sample_pixels``, as the sweep
+      scores). A lone pixel has no neighbours, so there is no edge allowance and
+      no interior: those figures are None.
 
     Parameters
     ----------

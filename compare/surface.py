@@ -1,10 +1,7 @@
-"""Which faces of the level-n solid lie near a point: exact float64, by the tetrahedron hierarchy.
-
-A march reports, at its hit point, the normal of the face its DE found
-nearest; that face lies within the march's hit slack of the point. So a
-march normal is explained when a face with that normal lies that close.
-Every leaf tetrahedron is found by descending from level 0 (a child lies
-inside its parent, so a parent farther than the radius has no child nearer).
+"""Which faces of the level-n solid lie near a point (:func:`faces_near`): exact float64, by the tetrahedron
+hierarchy. A march reports, at its hit point, the normal of the face its DE found nearest; that face lies
+within the march's hit slack of the point, so a march normal is explained when a face with that normal lies
+that close.
 """
 from __future__ import annotations
 
@@ -30,7 +27,11 @@ def triangle_distance(p, a, b, c):
 
 
 def faces_near(points, n: int, radius) -> np.ndarray:
-    """(P, 4) bool: whether some leaf's face k (normal ``FACE_NORMALS[k]``) lies within ``radius`` of each point."""
+    """(P, 4) bool: whether some leaf's face k (normal ``FACE_NORMALS[k]``) lies within ``radius`` of each point.
+
+    Every leaf tetrahedron is found by descending from level 0 (a child lies inside its parent, so a parent
+    farther than the radius has no child nearer).
+    """
     n = check_level(n)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (len(points),))

@@ -1,8 +1,6 @@
-"""Values a user types (a level, a size, a vector, a bounded number), parsed and bounded once.
-
-The command line and the demo server both take these; each raises ValueError
-naming the value and what to pass instead (the command line turns it into an
-argparse error, the server into a 400 naming the parameter).
+"""Values a user types (a level, a size, a vector, a bounded number), parsed and bounded once. The command line
+and the demo server both take these; each raises ValueError naming the value and what to pass instead (the
+command line turns it into an argparse error, the server into a 400 naming the parameter).
 """
 from __future__ import annotations
 
