@@ -1,29 +1,7 @@
-"""The camera-path benchmark (``python -m compare path``): a renderer kept along an orbit of frames.
-
-Each run is one technique at one level in a fresh process
-(``python -m compare.bench.path.camera_path '<json spec>'``): ``renderers.open``
-once, then ``render(camera)`` for each camera of an orbit of ``frames``
-cameras about the y axis (the default camera's height and distance, a full
-turn). Per frame it records the whole call (``call_s``, colour included:
-the Frame's colour image is made inside the call), the span (``render_s``),
-the setup the frame ran and whether it ran any (``setup_ran``). A path of F
-frames is the run's first F frames: its total is ``open_s`` plus their calls.
-A run that passes ``budget_s`` stops after the frame that passed it and says
-so (``cut_short``); longer paths are then not measured.
-
-Runs are scheduled like the sweep's cases (every run once per round, each
-round in its own shuffled order; resumable, one JSON line each in
-``results.jsonl``) under two labels:
-
-* ``cold``: Mesa's shader cache off (``MESA_SHADER_CACHE_DISABLE=true``, as the
-  sweep) and Dr.Jit's kernel cache in a fresh empty folder: every compile is paid;
-* ``warm``: Mesa's shader cache on and Dr.Jit's kept, both in folders of this
-  benchmark that a one-frame priming run of the same case filled first.
-
-numba's kernel has no disk cache here (its compile is paid in every process,
-cold and warm alike); Open3D and VTK keep nothing on disk.
-:mod:`compare.bench.path.summary` pools the rounds into intervals, sustained
-frames per second and the crossovers.
+"""The camera-path benchmark (``python -m compare path``): a renderer kept along an orbit of frames, one
+technique at one level a run, each in a fresh process (``python -m compare.bench.path.camera_path '<json
+spec>'``), scheduled like the sweep's cases, cold and warm. :mod:`compare.bench.path.summary` pools the rounds
+into intervals, sustained frames per second and the crossovers.
 """
 from __future__ import annotations
 
@@ -77,8 +55,15 @@ def grid(quick: bool = False, methods=None, levels=None, frames: int | None = No
 
 
 def run_path(spec: dict) -> dict:
-    """One run (in this process): open (with the spec's ``settings``, if any), then the orbit's frames; see the
-    module docstring."""
+    """One run (in this process): open (with the spec's ``settings``, if any), then the orbit's frames.
+
+    ``renderers.open`` once, then ``render(camera)`` for each camera of an orbit of ``frames`` cameras about
+    the y axis (the default camera's height and distance, a full turn). Per frame it records the whole call
+    (``call_s``, colour included: the Frame's colour image is made inside the call), the span (``render_s``),
+    the setup the frame ran and whether it ran any (``setup_ran``). A path of F frames is the run's first F
+    frames: its total is ``open_s`` plus their calls. A run that passes ``budget_s`` stops after the frame
+    that passed it and says so (``cut_short``); longer paths are then not measured.
+    """
     import renderers
 
     method, n, settings = spec["method"], spec["n"], spec.get("settings", {})
@@ -142,6 +127,17 @@ def run(out_dir, specs: list[dict], rounds: int = ROUNDS, progress=None, mixed: 
     A case's record key is the sweep's (:func:`compare.bench.runs.sweep.case_id`:
     the spec and the code's version), so a change of code runs it again; with ``mixed``, a finished run of any
     version counts (keyed by its spec alone, the newest run of each spec and round kept).
+
+    Runs are scheduled like the sweep's cases (every run once per round, each round in its own shuffled order;
+    resumable, one JSON line each in ``results.jsonl``) under two labels:
+
+    * ``cold``: Mesa's shader cache off (``MESA_SHADER_CACHE_DISABLE=true``, as the
+      sweep) and Dr.Jit's kernel cache in a fresh empty folder: every compile is paid;
+    * ``warm``: Mesa's shader cache on and Dr.Jit's kept, both in folders of this
+      benchmark that a one-frame priming run of the same case filled first.
+
+    numba's kernel has no disk cache here (its compile is paid in every process, cold and warm alike); Open3D
+    and VTK keep nothing on disk.
     """
     from ...io import code_identity, code_version
 

@@ -1,27 +1,7 @@
 """The answer: which technique costs least at which level, for a still frame or a path of F frames, cold or warm.
-
-The grid (``rules.toml`` ``[crossover]``, fixed before the run): raster and
-trace at the levels where the leads change, march at the same levels and
-beyond, each at the error budget's eps for its level
-(:mod:`compare.bench.runs.error_budget`), at one image size and at a larger one.
-Each run is one technique at one level in a fresh process, as a user meets it
-(:mod:`compare.bench.path.camera_path`): ``renderers.open``, then a short orbit of
-cameras, **cold** (Mesa's shader cache off, every compile paid) or **warm**
-(the caches a one-frame priming run filled, as on any second run). A path of F
-frames costs, in each process, the open, the first frame's whole call and
-F - 1 later calls at that process's median later call
-(:func:`path_total`): measured parts, no fitted curve.
-
-At each size and cache state the map (:func:`decide`) compares every pair of
-techniques at every level both drew and every F of ``frames``: each round runs
-every case once, in a shuffled order, so the two are paired by round and the
-test is a t-test on the rounds' log ratios of totals beyond the margin
-(:func:`compare.stats.paired_difference`: pairing cancels the machine's drift
-between rounds), Holm-corrected over that map's tests. A technique is the cell's *fastest* when it
-is decided faster than each other one; otherwise the cell is *not decided*, and
-says why: within the margin (the equivalence test passes) or too noisy; a map
-whose cases ran in fewer processes than the design's (the quick grid) decides
-nothing (too few processes).
+The grid (:func:`grid`, ``rules.toml`` ``[crossover]``, fixed before the run) is run as camera paths
+(:mod:`compare.bench.path.camera_path`), each path's cost is measured parts with no fitted curve
+(:func:`path_total`), and each map is decided pair by pair (:func:`decide`).
 """
 from __future__ import annotations
 
@@ -67,7 +47,14 @@ def design(quick: bool = False) -> dict:
 
 
 def grid(quick: bool = False) -> list[dict]:
-    """The runs' specs (one technique, level, size and cache state each); march's ask for the budget's eps."""
+    """The runs' specs (one technique, level, size and cache state each); march's ask for the budget's eps.
+
+    Raster and trace at the levels where the leads change, march at the same levels and beyond, each at the
+    error budget's eps for its level (:mod:`compare.bench.runs.error_budget`), at one image size and at a
+    larger one. Each run is one technique at one level in a fresh process, as a user meets it:
+    ``renderers.open``, then a short orbit of cameras, **cold** (Mesa's shader cache off, every compile paid)
+    or **warm** (the caches a one-frame priming run filled, as on any second run).
+    """
     found = design(quick)
     specs = []
     for size, levels, march_only in found["sizes"]:
@@ -134,10 +121,19 @@ def maps(summaries) -> list[dict]:
 
 
 def decide(summaries, size, label) -> dict:
-    """The decision map of one size and cache state (see the module docstring): ``levels`` (those at least two
+    """The decision map of one size and cache state: ``levels`` (those at least two
     techniques drew), ``cells[(n, F)]`` with ``fastest`` (or None), ``leader`` (lowest centre), ``why`` and the
     pair ``tests``, each with its ratio a / b, interval, Holm p and ``verdict``; ``cases``, the summaries it was
-    read from, and ``enough``, whether they ran in the design's processes."""
+    read from, and ``enough``, whether they ran in the design's processes.
+
+    It compares every pair of techniques at every level both drew and every F of ``frames``: each round runs
+    every case once, in a shuffled order, so the two are paired by round and the test is a t-test on the
+    rounds' log ratios of totals beyond the margin (:func:`compare.stats.paired_difference`: pairing cancels
+    the machine's drift between rounds), Holm-corrected over that map's tests. A technique is the cell's
+    *fastest* when it is decided faster than each other one; otherwise the cell is *not decided*, and says
+    why: within the margin (the equivalence test passes) or too noisy; a map whose cases ran in fewer
+    processes than the design's (the quick grid) decides nothing (too few processes).
+    """
     here = [s for s in summaries if s["size"] == list(size) and s["label"] == label]
     levels = sorted({s["n"] for s in here if sum(1 for t in here if t["n"] == s["n"]) >= 2})
     tests = []

@@ -1,26 +1,7 @@
 """One frame, three benchmarks: the sweep's one-shot case, bench's kept pair and the camera path, side by side.
-
-The report times the same technique at the same level three ways, and their
-figures differ; this table puts them in one row so a reader sees by how much
-and why, instead of meeting a bench time outside the sweep's interval for the
-"same" case two sections apart:
-
-* **sweep** (one-shot, :mod:`compare.bench.runs.case`): a fresh process per round,
-  every cache cleared before each repeat, so each frame builds its level
-  again; the span (``render_s``) leaves setup out, the call (``call_s``) is
-  the whole ``renderers.render``; the default camera, still;
-* **bench** (kept, :mod:`compare.bench.targets.bench`): one process, the renderer
-  kept for its level after a warm-up frame, its frames alternating with a
-  peer's (whose work shares the cores' caches and llvmpipe's threads); the
-  default camera, still;
-* **path** (kept, :mod:`compare.bench.path.camera_path`): a fresh process per
-  round, the renderer kept, the frames after the first along an orbit (a
-  different view each frame: a different amount of work than the default
-  camera's).
-
-Each cell is that benchmark's own figure with its own interval; the last
-column says whether bench's and the path's kept spans fall inside the sweep's
-interval of one-shot spans. No verdict is drawn: they measure different things.
+The report times the same technique at the same level three ways, and their figures differ; this table puts
+them in one row (:func:`rows`) so a reader sees by how much and why. No verdict is drawn: they measure
+different things.
 """
 from __future__ import annotations
 
@@ -68,7 +49,24 @@ def _cell(center, low=None, high=None) -> str:
 
 
 def rows(records, benches=(), path=None, size=(600, 600)) -> list[dict]:
-    """One row per technique and level that at least two of the three benchmarks measured at ``size``."""
+    """One row per technique and level that at least two of the three benchmarks measured at ``size``.
+
+    * **sweep** (one-shot, :mod:`compare.bench.runs.case`): a fresh process per round,
+      every cache cleared before each repeat, so each frame builds its level
+      again; the span (``render_s``) leaves setup out, the call (``call_s``) is
+      the whole ``renderers.render``; the default camera, still;
+    * **bench** (kept, :mod:`compare.bench.targets.bench`): one process, the renderer
+      kept for its level after a warm-up frame, its frames alternating with a
+      peer's (whose work shares the cores' caches and llvmpipe's threads); the
+      default camera, still;
+    * **path** (kept, :mod:`compare.bench.path.camera_path`): a fresh process per
+      round, the renderer kept, the frames after the first along an orbit (a
+      different view each frame: a different amount of work than the default
+      camera's).
+
+    Each cell is that benchmark's own figure with its own interval; the last column says whether bench's and
+    the path's kept spans fall inside the sweep's interval of one-shot spans.
+    """
     levels = {(r["spec"]["method"], r["spec"]["n"]) for r in records if r.get("ok")}
     levels |= {(s["method"], s["n"]) for s in path or ()}
     out = []

@@ -1,33 +1,7 @@
-"""The camera path's records pooled: setup cold and warm, path totals, sustained frames per second, crossovers.
-
-From the runs of :mod:`compare.bench.path.camera_path` (every round of one case
-pooled, as the sweep pools its rounds), per technique, level, size and label:
-
-* ``setup``: what the first frame paid to build (``open_s`` plus its
-  ``setup_s``), and ``still``: the still frame's whole cost, ``open_s`` plus
-  the first frame's call;
-* ``total[F]``: the path of F frames, ``open_s`` plus its F calls, for each
-  F of :data:`~compare.bench.path.camera_path.FRAMES` every round reached;
-* ``fps_call``: **sustained frames per second with colour**, the frames after
-  the first over the sum of their whole calls (the Frame's colour image is
-  made inside the call), the figure the real-time claims use; ``fps_span``:
-  the same frames over the sum of their spans (``render_s``: the timed span,
-  which leaves out host-side colour for raster and trace until it moves into
-  their passes);
-* ``later_setups``: how many frames after the first ran setup (0 for a kept
-  renderer; every one for a method still served one-shot).
-
-Processes are the unit, as in the sweep (:mod:`compare.stats`): each round is
-a fresh process, so a figure is the geometric mean of the rounds' values with
-a Student t 95% interval over them (``center``, ``ci95``, ``values``; fps per
-round: its later frames over their summed seconds). The crossover of a still
-frame against an animation, for two techniques A and B at one level: the path
-length F from which the one behind on the still frame (F = 1) has the lower
-total, from the centres (total(F) = still + (F - 1) x the later frame's call);
-at each measured F rank tests on the rounds' totals of a difference beyond
-rules.toml's margin (:func:`compare.stats.two_samples`), Holm-corrected over
-every comparison of the path's family (:func:`crossovers`), decide "faster" or
-"slower", else "not decided".
+"""The camera path's records pooled (:func:`summarise`): setup cold and warm, path totals, sustained frames per
+second, and the crossovers of a still frame against an animation (:func:`crossovers`). Processes are the unit,
+as in the sweep (:mod:`compare.stats`): each round is a fresh process, so a figure is the geometric mean of
+the rounds' values with a Student t 95% interval over them (:func:`interval`).
 """
 from __future__ import annotations
 
@@ -61,7 +35,26 @@ def _fps(groups) -> dict:
 
 
 def summarise(records) -> list[dict]:
-    """One summary per (method, n, size, label) from the finished runs (see the module docstring)."""
+    """One summary per (method, n, size, label) from the finished runs.
+
+    From the runs of :mod:`compare.bench.path.camera_path` (every round of one case pooled, as the sweep pools
+    its rounds), per technique, level, size and label:
+
+    * ``setup``: what the first frame paid to build (``open_s`` plus its
+      ``setup_s``), and ``still``: the still frame's whole cost, ``open_s`` plus
+      the first frame's call;
+    * ``total[F]``: the path of F frames, ``open_s`` plus its F calls, for each
+      F of :data:`~compare.bench.path.camera_path.FRAMES` every round reached;
+    * ``fps_call``: **sustained frames per second with colour**, the frames after
+      the first over the sum of their whole calls (the Frame's colour image is
+      made inside the call), the figure the real-time claims use; ``fps_span``:
+      the same frames over the sum of their spans (``render_s``, the timed span);
+    * ``later_setups``: how many frames after the first ran setup (0 for a kept
+      renderer; every one for a method still served one-shot).
+
+    Each figure is ``center``, ``ci95``, ``values``; fps per round: its later frames over their summed
+    seconds.
+    """
     cases = {}
     for r in records:
         if r.get("ok") and not r.get("priming"):
@@ -109,7 +102,14 @@ def crossover(a: dict, b: dict) -> dict:
     """Still frame against animation for techniques ``a`` and ``b`` (two summaries of one level and label),
     uncorrected: ``tests`` at each measured F (F = 1 is the still frame) and ``flips_at``, the path length
     from which the other has the lower total (from the centres; None when the lead never changes).
-    :func:`crossovers` adds the verdicts, corrected over the family."""
+    :func:`crossovers` adds the verdicts, corrected over the family.
+
+    For two techniques A and B at one level: the path length F from which the one behind on the still frame (F
+    = 1) has the lower total, from the centres (total(F) = still + (F - 1) x the later frame's call); at each
+    measured F rank tests on the rounds' totals of a difference beyond rules.toml's margin
+    (:func:`compare.stats.two_samples`), Holm-corrected over every comparison of the path's family
+    (:func:`crossovers`), decide "faster" or "slower", else "not decided".
+    """
     flips = None
     if a["later_call"] and b["later_call"]:
         s_a, s_b = a["still"]["center"], b["still"]["center"]
