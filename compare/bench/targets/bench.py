@@ -1,31 +1,8 @@
 """``python -m compare bench``: ours against the strongest peers, back to back on one scene, against the targets.
-
-Three kinds of target, each printed with its measured figure, its interval and
-its verdict (never asserted):
-
-* **pairs** (:data:`TARGETS`): ours and a peer, each kept (``renderers.open``)
-  for the level, render alternately in one process (ours, theirs, ours, ...),
-  after one warm-up frame each that pays the setup, so a slow minute of a
-  shared machine lands on both. Each repeat gives a paired ratio, theirs /
-  ours on the timed span (``render_s``). A pair without a goal is reported
-  alike ("no target"). A pair "at equal error" first tunes our eps to the
-  largest whose error on the exact reference's pixel sample is no worse than
-  the peer's at its settings (:mod:`compare.bench.runs.matching`), and times that.
-* **the floor** (:data:`FLOOR_TARGETS`): trace's span against Embree called
-  natively on the same rays (``compare.bench.targets.trace_floor``: a frame of each
-  per round, alternating), one ratio (floor / ours) a round.
-* **held frames** (:data:`HELD_TARGETS`): each of ours kept for a level draws
-  a moving camera; every frame after the first must run no setup and its
-  whole call (``call_s``) stay within 1.2x its span, one ratio (call / span)
-  a later frame.
-
-Every target with a goal is decided like the sweep's comparisons, as one
-family (:func:`decide`): the figure is the geometric mean of its ratios with a
-Student t 95% interval, a two-sided t-test of the log ratios against the goal
-gives a p-value, Holm-adjusted over the record's targets; "met" or "missed"
-only where the adjusted p-value is at most ``rules.ALPHA`` (and on the side
-the goal asks for), else "not decided". The repeats are one process's: the
-interval speaks of this process's noise, not of process-to-process spread.
+Three kinds of target, each printed with its measured figure, its interval and its verdict (never asserted):
+pairs of ours and a peer (:data:`TARGETS`, :func:`run_pair`), trace against Embree's native floor
+(:data:`FLOOR_TARGETS`, :func:`run_floor`) and held frames (:data:`HELD_TARGETS`, :func:`run_held`); every
+target with a goal is decided as one family (:func:`decide`).
 """
 from __future__ import annotations
 
@@ -154,7 +131,15 @@ def matched_settings(target: Target, scene) -> tuple[dict, dict | None]:
 
 def run_pair(target: Target, size, repeats: int) -> dict:
     """Ours and the peer, each kept, alternately ``repeats`` times after a warm-up frame each; ratio and errors.
-    At equal error (``note``), our eps is first tuned to the peer's error (:func:`matched_settings`)."""
+    At equal error (``note``), our eps is first tuned to the peer's error (:func:`matched_settings`).
+
+    Ours and a peer, each kept (``renderers.open``) for the level, render alternately in one process (ours,
+    theirs, ours, ...), after one warm-up frame each that pays the setup, so a slow minute of a shared machine
+    lands on both. Each repeat gives a paired ratio, theirs / ours on the timed span (``render_s``). A pair
+    without a goal is reported alike ("no target"). A pair "at equal error" first tunes our eps to the largest
+    whose error on the exact reference's pixel sample is no worse than the peer's at its settings
+    (:mod:`compare.bench.runs.matching`), and times that.
+    """
     scene = Scene(target.n, default_camera(*size))
     ours_settings, matched = matched_settings(target, scene)
     sides = (("ours", target.ours, ours_settings), ("peer", target.peer, target.peer_settings))
@@ -202,7 +187,10 @@ def threads_of(method: str, frame):
 
 
 def run_floor(target: FloorTarget, size, repeats: int) -> dict:
-    """Embree's native floor over trace's span at level n, alternating (``compare.bench.targets.trace_floor.measure``)."""
+    """Embree's native floor over trace's span at level n, alternating (``compare.bench.targets.trace_floor.measure``).
+
+    A frame of each per round, alternating, one ratio (floor / ours) a round.
+    """
     measured = trace_floor.measure(target.n, size, repeats)
     ours = {k: v / 1e3 for k, v in measured["render_ms"].items()}
     fraction = measured["fraction_of_floor"]
@@ -215,7 +203,11 @@ def run_floor(target: FloorTarget, size, repeats: int) -> dict:
 
 
 def run_held(target: HeldTarget, size, repeats: int) -> dict:
-    """``method`` kept for level n along an orbit: setup on later frames, and their call over their span."""
+    """``method`` kept for level n along an orbit: setup on later frames, and their call over their span.
+
+    Each of ours kept for a level draws a moving camera; every frame after the first must run no setup and its
+    whole call (``call_s``) stay within 1.2x its span, one ratio (call / span) a later frame.
+    """
     cameras = orbit(repeats + 1, *size)
     with renderers.open(target.method, target.n) as kept:
         frames = [kept.render(camera).stats for camera in cameras]
@@ -282,7 +274,13 @@ def decide(results) -> list[dict]:
 
     A pair or the floor is met when its ratio is decided above its goal, missed when decided below (a pair at
     equal error is also missed when our error is worse); held frames are met when call / span is decided
-    below 1.2x with no later setup, missed when decided above or with any; else "not decided"."""
+    below 1.2x with no later setup, missed when decided above or with any; else "not decided".
+
+    The figure is the geometric mean of its ratios with a Student t 95% interval, a two-sided t-test of the
+    log ratios against the goal gives a p-value, Holm-adjusted over the record's targets; "met" or "missed"
+    only where the adjusted p-value is at most ``rules.ALPHA`` (and on the side the goal asks for). The
+    repeats are one process's: the interval speaks of this process's noise, not of process-to-process spread.
+    """
     tested = [r for r in results if "why" not in r and r.get("goal") is not None and ratios_of(r)]
     found = [against_goal(ratios_of(r), r["goal"], rules.LEVEL) for r in tested]
     for result, test, p in zip(tested, found, holm([f["p"] for f in found]) if found else []):

@@ -1,15 +1,8 @@
-"""Each technique's floor on this machine, measured, so a renderer can be reported as a fraction of it.
-
-* :func:`gl_flops` - the fragment shaders' arithmetic peak (a GLSL kernel of
-  fused multiply-adds on the same GL implementation), the ceiling of a marcher:
-  its floor is its DE evaluations times the operations each costs over this.
-* :func:`numpy_flops` - numpy's matrix multiply, the ceiling of numpy code.
-* :func:`raster_ceiling` - the same triangles drawn with a trivial pipeline.
-* :func:`embree_native` - Embree called natively (``floor/embree_floor.c``):
-  the camera's rays made where they are cast, one ``rtcIntersect1`` each on
-  OpenMP threads, distance and primitive out; trace's floor.
-* :func:`embree_rays` - embreex's own loop on the same rays, one large chunk
-  on one thread, without our conversion (what a Python caller of embreex gets).
+"""Each technique's floor on this machine, measured, so a renderer can be reported as a fraction of it: the
+fragment shaders' arithmetic peak for a marcher (:func:`gl_flops`, :func:`march_floor`), numpy's matrix
+multiply for numpy code (:func:`numpy_flops`), the same triangles drawn with a trivial pipeline for raster
+(:func:`raster_ceiling`), Embree called natively for trace (:func:`embree_native`), and embreex's own loop on
+the same rays (:func:`embree_rays`, what a Python caller of embreex gets).
 """
 from __future__ import annotations
 
@@ -47,7 +40,11 @@ def _best(run, repeats: int) -> float:
 
 
 def gl_flops(size=(512, 512), iterations: int = 4096, repeats: int = 5) -> dict:
-    """Fragment-shader float32 throughput, flops per second (FMA counted as 2)."""
+    """Fragment-shader float32 throughput, flops per second (FMA counted as 2).
+
+    A GLSL kernel of fused multiply-adds on the same GL implementation: the ceiling of a marcher, whose floor
+    is its DE evaluations times the operations each costs over this.
+    """
     ctx = gl.context()
     program = ctx.program(vertex_shader=gl.glsl("fullscreen.vert"), fragment_shader=_source("fma_peak.frag"))
     program["u_iterations"].value = iterations
@@ -182,7 +179,11 @@ class EmbreeFloor:
 
 
 def embree_native(scene, threads: int = 2, repeats: int = 7) -> dict:
-    """The Embree floor (:class:`EmbreeFloor`) on ``scene``'s camera: median, min and max ms of ``repeats`` frames."""
+    """The Embree floor (:class:`EmbreeFloor`) on ``scene``'s camera: median, min and max ms of ``repeats`` frames.
+
+    ``floor/embree_floor.c``: the camera's rays made where they are cast, one ``rtcIntersect1`` each on OpenMP
+    threads, distance and primitive out; trace's floor.
+    """
     from ...stats import spread
 
     floor = EmbreeFloor(scene.n)

@@ -1,25 +1,7 @@
 """Speed and error of ``march`` variants against ``peer-glsl-march``, measured back to back.
-
-Run from the repository root::
-
-    .venv/bin/python -m compare.bench.targets.march_speed_probe --n 10 20 --size 600x600 --repeats 9 \\
-        --variant 'ours={}' --variant 'sphere={"bound": "sphere"}'
-
-Every variant is ``march`` with the given settings (JSON); ``peer`` (the plain
-GLSL sphere tracer) is always measured first. Renders are interleaved (peer,
-v1, v2, ..., peer, v1, ...) so that load from others on the machine hits all
-alike; the speed of a variant is the median over rounds of ``peer render_s /
-variant render_s`` in the same round (the span of ``renderers.frame.SPAN``).
-Errors are against the exact reference (every pixel, or ``--sample``
-pixels), held to march's tolerances by :func:`compare.crosscheck.judge`:
-status mismatch % (of all pixels, or of the sampled ones), depth error (p99
-and max, relative, where both hit the same surface) and the verdict of
-``compare.checks.check``. Timings are reported, never asserted.
-
-Every ratio is against the peer measured in the same run (``peer-glsl-march``),
-not against an older commit's marcher: loading another commit's code would
-reach into GL internals that commit did not share, and fail in clones that
-lack it.
+Every ratio is against the peer measured in the same run, not against another commit's marcher: loading
+another commit's code would reach into GL internals that commit did not share, and fail in clones that lack
+it. Timings are reported, never asserted.
 """
 from __future__ import annotations
 
@@ -116,6 +98,14 @@ def measure(n: int, size: tuple[int, int], variants: dict, repeats: int = 9, sam
     ``sample`` 0 traces the exact reference at every pixel (the mismatch is
     then a count over the whole image, not an estimate); otherwise
     ``compare.crosscheck.reference_for`` samples that many pixels.
+
+    Every variant is ``march`` with the given settings; ``peer`` (the plain GLSL sphere tracer) is always
+    measured first. Renders are interleaved (peer, v1, v2, ..., peer, v1, ...) so that load from others on the
+    machine hits all alike; the speed of a variant is the median over rounds of ``peer render_s / variant
+    render_s`` in the same round (the span of ``renderers.frame.SPAN``). Errors are against the exact
+    reference (every pixel, or ``sample`` pixels), held to march's tolerances by
+    :func:`compare.crosscheck.judge`: status mismatch % (of all pixels, or of the sampled ones), depth error
+    (p99 and max, relative, where both hit the same surface) and the verdict of ``compare.checks.check``.
     """
     scene = Scene(n, default_camera(*size))
     runs = {"peer": ("peer-glsl-march", {})} | {name: ("march", s) for name, s in variants.items()}
@@ -148,6 +138,11 @@ def _variants(texts, parser) -> dict:
 
 
 def main(argv=None) -> None:
+    """The command line. Run from the repository root::
+
+        .venv/bin/python -m compare.bench.targets.march_speed_probe --n 10 20 --size 600x600 --repeats 9 \\
+            --variant 'ours={}' --variant 'sphere={"bound": "sphere"}'
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--size", default="600x600")

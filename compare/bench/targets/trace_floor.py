@@ -1,13 +1,5 @@
-"""trace against Embree's floor: our kept renderer's frame and the floor's C loop, alternating on one scene.
-
-The floor (:class:`compare.bench.targets.floors.EmbreeFloor`) is Embree called
-natively on the same camera rays, made where they are cast, with distance and
-primitive out; ours is a kept trace renderer's frame (a held level: no setup)
-with everything the Frame carries, colour included. Both run on the same
-threads, a frame of each per round after one warm-up frame each, so a slow
-moment of a shared machine lands on both; the fraction of the floor is the
-floor's median over ours, with the spread of the per-round ratios. Reported by
-``python -m compare bench``, never asserted.
+"""trace against Embree's floor: our kept renderer's frame and the floor's C loop, alternating on one scene
+(:func:`measure`). Reported by ``python -m compare bench``, never asserted.
 """
 from __future__ import annotations
 
@@ -25,7 +17,14 @@ LEVELS = (8, 10)
 
 def measure(n: int, size=(600, 600), repeats: int = 7, threads: int | None = None) -> dict:
     """Floor and ours at level ``n``: ms (median, min, max) of each, the fraction of the floor and its
-    per-round values (the verdict is :func:`compare.bench.targets.bench.decide`'s)."""
+    per-round values (the verdict is :func:`compare.bench.targets.bench.decide`'s).
+
+    The floor (:class:`compare.bench.targets.floors.EmbreeFloor`) is Embree called natively on the same camera
+    rays, made where they are cast, with distance and primitive out; ours is a kept trace renderer's frame (a
+    held level: no setup) with everything the Frame carries, colour included. Both run on the same threads, a
+    frame of each per round after one warm-up frame each, so a slow moment of a shared machine lands on both;
+    the fraction of the floor is the floor's median over ours, with the spread of the per-round ratios.
+    """
     import renderers
 
     threads = threads or os.cpu_count()
