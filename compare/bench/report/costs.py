@@ -1,11 +1,8 @@
-"""Cost against n from pooled sweep records: series with intervals, fits, crossovers.
-
-Every ranking here is decided by the report's family of tests
-(:class:`compare.bench.report.verdicts.Decisions`, passed in as ``decisions``): one
-method is faster than another at a level only where the Holm-corrected rank
-test on their process medians says so, and "not decided" otherwise. Render is
-compared with render, total with total. A series' point is the geometric mean
-of the process medians (``center``) with its t interval.
+"""Cost against n from pooled sweep records: series with intervals, fits, crossovers. Every ranking here is
+decided by the report's family of tests (:class:`compare.bench.report.verdicts.Decisions`, passed in as
+``decisions``): one method is faster than another at a level only where the Holm-corrected rank test on their
+process medians says so, and "not decided" otherwise. Render is compared with render, total with total. A
+series' point is the geometric mean of the process medians (``center``) with its t interval.
 """
 from __future__ import annotations
 

@@ -1,14 +1,5 @@
-"""The report's comparisons as one family: each a test on process medians, Holm-corrected over them all.
-
-Two timed cases are compared on their processes' medians (``timing[key]["process_medians"]``,
-:func:`compare.bench.runs.sweep.aggregate`): Mann-Whitney U tests of a difference beyond rules.toml's margin
-(:func:`compare.stats.two_samples`), the p-value adjusted by Holm's step-down over :func:`pairs`, every
-comparison the report makes from these records. One is "faster" than the other (by more than the
-margin) only where the adjusted p-value is at most ``rules.ALPHA``; else "not decided" (never "the same": sameness is a separate claim, decided only by an equivalence test with a
-margin, :func:`equivalent`, Holm-corrected over its own family). The effect size is beside every
-verdict: the ratio of the geometric means of the process medians with its Welch interval.
-
-The family depends on the records alone, so every section, finding and claim that reads one
+"""The report's comparisons as one family (:class:`Decisions`): each a test on process medians, Holm-corrected
+over them all. The family depends on the records alone, so every section, finding and claim that reads one
 comparison reads the same verdict.
 """
 from __future__ import annotations
@@ -97,7 +88,17 @@ def pairs(records) -> list:
 
 
 class Decisions:
-    """The family's tests on ``records``: :meth:`get` one comparison, Holm-adjusted over all of them."""
+    """The family's tests on ``records``: :meth:`get` one comparison, Holm-adjusted over all of them.
+
+    Two timed cases are compared on their processes' medians (``timing[key]["process_medians"]``,
+    :func:`compare.bench.runs.sweep.aggregate`): Mann-Whitney U tests of a difference beyond rules.toml's
+    margin (:func:`compare.stats.two_samples`), the p-value adjusted by Holm's step-down over :func:`pairs`,
+    every comparison the report makes from these records. One is "faster" than the other (by more than the
+    margin) only where the adjusted p-value is at most ``rules.ALPHA``; else "not decided" (never "the same":
+    sameness is a separate claim, decided only by an equivalence test with a margin, :func:`equivalent`,
+    Holm-corrected over its own family). The effect size is beside every verdict: the ratio of the geometric
+    means of the process medians with its Welch interval.
+    """
 
     def __init__(self, records, family=None):
         family = pairs(records) if family is None else family

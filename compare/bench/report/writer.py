@@ -1,12 +1,7 @@
-"""The benchmark report: what ``python -m compare report [--quick]`` writes.
-
-:func:`write` runs (or resumes, reusing every finished run) a sweep, pools its
-rounds, then writes ``reports/<name>/README.md`` and ``index.html`` with the
-same content: the three techniques side by side, cost against n with fits and
-crossovers (by image size too), speed against error, the peers with what
-differs, memory, the seeds' claims and the machine. Every figure comes from
-this run; every ranking rests on the family of Holm-corrected rank tests of
-:mod:`compare.bench.report.verdicts`, every rule on ``rules.toml`` (its hash printed).
+"""The benchmark report: what ``python -m compare report [--quick]`` writes (:func:`write`):
+``reports/<name>/README.md`` and ``index.html`` with the same content. Every figure comes from this run; every
+ranking rests on the family of Holm-corrected rank tests of :mod:`compare.bench.report.verdicts`, every rule
+on ``rules.toml`` (its hash printed).
 """
 from __future__ import annotations
 
@@ -680,6 +675,10 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     another version in ``sweep_dir`` or ``path_dir``, or a bench or effects record of one,
     are refused (ValueError) before anything runs. The report is built in a
     scratch folder beside ``target`` and moved into place only when it is complete.
+
+    It runs (or resumes, reusing every finished run) a sweep, pools its rounds, then writes the three
+    techniques side by side, cost against n with fits and crossovers (by image size too), speed against error,
+    the peers with what differs, memory, the seeds' claims and the machine.
     """
     path_records = report_path.load(path_dir) if path_dir is not None else None
     check_inputs(sweep_dir, benches, effects_path, mixed, path_records or (), crossover_dir)
