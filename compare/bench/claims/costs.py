@@ -1,11 +1,8 @@
-"""The seeds' claims read from pooled sweep records (and the camera path): what march's cost does with n, and who is fast.
-
-Each claim is a :class:`compare.bench.claims.protocol.Claim` measured from the
-records alone (``Inputs.records``, :func:`compare.bench.runs.sweep.aggregate`'s
-pooled cases; the real-time claim from the camera path's summaries,
-``Inputs.path``), so it costs nothing to judge and a stored record gives the
-same verdict; every ranking rests on the report's Holm-corrected family of
-rank tests (:mod:`compare.bench.report.verdicts`), sameness on an equivalence test
+"""The seeds' claims read from pooled sweep records (``Inputs.records``,
+:func:`compare.bench.runs.sweep.aggregate`'s pooled cases) and the camera path's summaries (``Inputs.path``,
+the real-time claim): what march's cost does with n, and who is fast. Measured from records alone, each costs
+nothing to judge and a stored record gives the same verdict; every ranking rests on the report's
+Holm-corrected family of rank tests (:mod:`compare.bench.report.verdicts`), sameness on an equivalence test
 with the margin of ``rules.toml``; "not decided" is an outcome, never support.
 """
 from __future__ import annotations

@@ -1,19 +1,9 @@
-"""Hard cases: scenes where a technique is pushed past what it resolves.
-
-Each case is a :class:`compare.bench.claims.protocol.Claim` like every seed claim,
-made by :func:`hard_case` from a measuring function that renders a scene
-built to hurt one technique and measures it against the exact float64
-reference (``renderers.exact``): the words say what to expect, ``fix`` which
-setting fixes it, and the *rule* is a test over the case's own numbers that
-says whether the case behaved as the words expect (failed where a failure is
-expected, held up where it should): "as expected" or "NOT as expected".
-
-:data:`CASES` lists them in order; ``python -m compare hardcases [--quick]
-[--out DIR]`` runs them from the registry (:mod:`compare.bench.claims.registry`) and
-writes :func:`files`: ``hardcases.json``, one PNG per case and ``index.md``
-(with a verdict column). Nothing here is asserted: a verdict reports,
-``tests/bench/test_hardcases.py`` holds the measured behaviour and checks
-that every verdict in the quick run is "as expected".
+"""Hard cases: scenes where a technique is pushed past what it resolves, each a
+:class:`compare.bench.claims.protocol.Claim` made by :func:`hard_case` and listed in order in :data:`CASES`.
+``python -m compare hardcases [--quick] [--out DIR]`` runs them from the registry
+(:mod:`compare.bench.claims.registry`) and writes :func:`files`. Nothing here is asserted: a verdict reports,
+``tests/bench/test_hardcases.py`` holds the measured behaviour and checks that every verdict in the quick run
+is "as expected".
 """
 from __future__ import annotations
 
@@ -35,6 +25,11 @@ _SEP = 2  # pixels of white between the panels of a case image
 
 def hard_case(*, expect: str, fix: str, rule: str, holds: Callable[[dict], bool]):
     """Decorator: turn ``measure(quick) -> Measured`` into a hard case of the same name.
+
+    The measuring function renders a scene built to hurt one technique and measures it against the exact
+    float64 reference (``renderers.exact``): the words say what to expect, ``fix`` which setting fixes it, and
+    the *rule* is a test over the case's own numbers that says whether the case behaved as the words expect
+    (failed where a failure is expected, held up where it should): "as expected" or "NOT as expected".
 
     Parameters
     ----------
@@ -707,6 +702,8 @@ def files(rows, quick: bool) -> dict:
     """``{name: writer(path)}`` of the hard-case outputs, for :func:`compare.io.write_outputs`.
 
     ``rows`` are the cases' rows (:meth:`compare.bench.claims.protocol.Claim.run`), each with its ``seconds``.
+
+    They are ``hardcases.json``, one PNG per case and ``index.md`` (with a verdict column).
     """
     from skimage.io import imsave
 

@@ -1,9 +1,7 @@
-"""The marches the seeds warn about, measured: fixed steps against sphere tracing, and the minimum of
-4**n distance estimators against the fold and against trace.
-
-Both render (``Inputs.quick`` picks the smaller size) and are judged against
-the exact reference or against trace in the same run; times are reported in
-their figures and enter a verdict only as ratios measured side by side.
+"""The marches the seeds warn about, measured: fixed steps against sphere tracing, and the minimum of 4**n
+distance estimators against the fold and against trace. Both render (``Inputs.quick`` picks the smaller size)
+and are judged against the exact reference or against trace in the same run; times are reported in their
+figures and enter a verdict only as ratios measured side by side.
 """
 from __future__ import annotations
 

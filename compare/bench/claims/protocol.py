@@ -1,15 +1,7 @@
-"""The claim protocol: every seed claim and every hard case is one :class:`Claim`.
-
-A claim carries what is said (the seed's words, or what a hard case
-expects), the *rule* in words, how it is measured (a function of the
-:class:`Inputs` that returns :class:`Measured` figures), the verdict the rule
-gives on those figures, the command that measures it and the section that
-shows it. The one registry of them all is :data:`compare.bench.claims.registry.REGISTRY`;
-the report and ``python -m compare hardcases`` iterate it.
-
-A verdict is a function of the figures' JSON form (``nan`` -> None,
-``inf`` -> ``"inf"``), so a stored record gets the very verdict the live run
-printed; :func:`number` reads a figure back.
+"""The claim protocol: every seed claim and every hard case is one :class:`Claim`, gathered in the one registry,
+:data:`compare.bench.claims.registry.REGISTRY`, which the report and ``python -m compare hardcases`` iterate.
+A verdict is a function of the figures' JSON form (``nan`` -> None, ``inf`` -> ``"inf"``), so a stored record
+gets the very verdict the live run printed; :func:`number` reads a figure back.
 """
 from __future__ import annotations
 
@@ -76,6 +68,10 @@ class Inputs:
 @dataclass(frozen=True)
 class Claim:
     """One claim or hard case: what is said, the rule, how it is measured and judged, where it shows.
+
+    A claim carries what is said (the seed's words, or what a hard case expects), the *rule* in words, how it
+    is measured (a function of the :class:`Inputs` that returns :class:`Measured` figures), the verdict the
+    rule gives on those figures, the command that measures it and the section that shows it.
 
     Attributes
     ----------

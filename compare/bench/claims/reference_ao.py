@@ -1,10 +1,7 @@
-"""The reference ambient occlusion the AO claim measures steps against: Embree hemisphere rays.
-
-A tool of the claims, not a claim: :func:`ao_map` shades every hit of a
-trace frame with the fraction of ``rays_per_pixel`` cosine-weighted rays
-that leave within :data:`CREASE_AO_RADIUS` unoccluded, cast through trace's
-one Embree layer (``renderers.trace.embree``) with its one sampler
-(``renderers.samplers``).
+"""The reference ambient occlusion the AO claim measures steps against: Embree hemisphere rays. A tool of the
+claims, not a claim: :func:`ao_map` shades every hit of a trace frame with the fraction of ``rays_per_pixel``
+cosine-weighted rays that leave within :data:`CREASE_AO_RADIUS` unoccluded, cast through trace's one Embree
+layer (``renderers.trace.embree``) with its one sampler (``renderers.samplers``).
 """
 from __future__ import annotations
 

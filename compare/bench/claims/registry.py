@@ -1,19 +1,9 @@
-"""The one registry of every claim and every hard case, and the runner the report and ``hardcases`` use.
-
-Every entry is a :class:`compare.bench.claims.protocol.Claim`, registered once:
-
-* :mod:`compare.bench.claims.seeds`: claims that render or compute (the
-  triangle count, the DE bound, AO from step counts, exponential convergence);
-* :mod:`compare.bench.claims.march`: the marches the seeds warn about (fixed
-  steps, the minimum of 4**n DEs);
-* :mod:`compare.bench.claims.costs`: claims read from sweep records (march's
-  cost against n, ray tracing slow, real time, a better estimate);
-* :mod:`compare.bench.claims.effects`: the effects' claims, from an effects record;
-* :mod:`compare.bench.claims.hardcases`: the hard cases.
-
-The report's claims section is :meth:`Registry.in_section` of
-``CLAIMS_SECTION``, in the order below; ``python -m compare hardcases`` runs
-``HARD_CASES_SECTION``.
+"""The one registry of every claim and every hard case (:data:`REGISTRY`, each entry a
+:class:`compare.bench.claims.protocol.Claim` registered once), and the runner the report and ``hardcases``
+use. The entries come from one module per family: ``seeds`` (claims that render or compute), ``march`` (the
+marches the seeds warn about), ``costs`` (claims read from sweep records), ``effects`` (from an effects
+record) and ``hardcases``. The report's claims section is :meth:`Registry.in_section` of ``CLAIMS_SECTION``,
+in the order below; ``python -m compare hardcases`` runs ``HARD_CASES_SECTION``.
 """
 from __future__ import annotations
 

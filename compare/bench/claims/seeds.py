@@ -1,14 +1,8 @@
-"""The seeds' claims that render or compute: the triangle count, the DE bound, AO from step counts,
-exponential convergence.
-
-Each is a :class:`compare.bench.claims.protocol.Claim`; its measuring function
-takes its sizes as parameters (the claim picks them from ``Inputs.quick``)
-and returns :class:`compare.bench.claims.protocol.Measured` figures; the claim's
-rule judges them. Functions that take ``plot_path`` write a PNG there when
-it is given. The marches the seeds warn about (fixed steps, the minimum of
-4**n DEs) are in :mod:`compare.bench.claims.march`, the claims read from
-sweep records in :mod:`compare.bench.claims.costs`, the effects' claims
-(seed 001's ray budget among them) in :mod:`compare.bench.claims.effects`.
+"""The seeds' claims that render or compute: the triangle count, the DE bound, AO from step counts, exponential
+convergence. Each measuring function takes its sizes as parameters (the claim picks them from
+``Inputs.quick``) and returns :class:`compare.bench.claims.protocol.Measured` figures for the claim's rule;
+functions that take ``plot_path`` write a PNG there when it is given. The other families of claims are in the
+sibling modules (:mod:`compare.bench.claims.registry` lists them).
 """
 from __future__ import annotations
 
