@@ -1,7 +1,6 @@
 """The command line, ``python -m compare <command>``: argparse on top of the library, imported by nothing else.
-
-Bad input gets one line on stderr and exit code 2; output files appear only
-once all the work they hold is done.
+Bad input gets one line on stderr and exit code 2; output files appear only once all the work they hold is
+done.
 """
 from __future__ import annotations
 

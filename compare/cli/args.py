@@ -1,10 +1,7 @@
-"""argparse pieces every subcommand shares: one-line refusals, value types, scene and settings flags.
-
-Every value is bounded and finite at the door, so no command does work before
-refusing it. The renderers' settings flags are made from their declarations
-(``renderers.registry.declaration``): flag, type, range, choices and help come
-from the one ``Setting`` each, so the command line cannot drift from what the
-renderer accepts.
+"""argparse pieces every subcommand shares: one-line refusals, value types, scene and settings flags. Every value
+is bounded and finite at the door, so no command does work before refusing it. The renderers' settings flags
+are made from their declarations (``renderers.registry.declaration``): flag, type, range, choices and help
+come from the one ``Setting`` each, so the command line cannot drift from what the renderer accepts.
 """
 from __future__ import annotations
 
