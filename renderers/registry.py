@@ -54,7 +54,8 @@ class Technique:
     :data:`TOLERANCE_KINDS`); ``budget_setting``: the setting tuned to the error budget before a run that asks for
     it (``"match": true``); ``multisample``: the setting that turns multisampling on (on by default), so its
     error is judged on coverage; ``ours_beside``: the settings ours runs at beside this peer in the sweep's peers
-    group (trace on one thread beside trimesh's one call).
+    group (trace on one thread beside trimesh's one call); ``effects_reference``: every other technique's effects
+    are judged against its frames (one of ours: :data:`EFFECTS_REFERENCE`).
     """
 
     name: str
@@ -69,6 +70,7 @@ class Technique:
     budget_setting: str | None = None
     multisample: str | None = None
     ours_beside: dict | None = None
+    effects_reference: bool = False
 
     @property
     def cost_per(self) -> str:
@@ -82,7 +84,7 @@ TOLERANCE_KINDS = ("float32 rays", "snapped raster", "march eps")
 
 TECHNIQUES = (
     Technique("raster", "renderers.raster", "ours", mesh=True, gl=True, kept=True, tolerance="snapped raster"),
-    Technique("trace", "renderers.trace", "ours", mesh=True, kept=True),
+    Technique("trace", "renderers.trace", "ours", mesh=True, kept=True, effects_reference=True),
     Technique("march", "renderers.march", "ours", gl=True, kept=True, tolerance="march eps", budget_setting="eps"),
     Technique("exact", "renderers.exact", "reference"),
     Technique("peer-trimesh", "renderers.peers.trimesh_ray", "peer", "trace", mesh=True, ours_beside={"threads": 1},
@@ -116,6 +118,7 @@ TECHNIQUES = (
 OURS = tuple(t.name for t in TECHNIQUES if t.kind == "ours")
 REFERENCE = next(t.name for t in TECHNIQUES if t.kind == "reference")
 PEERS = tuple(t.name for t in TECHNIQUES if t.kind == "peer")
+EFFECTS_REFERENCE = next(t.name for t in TECHNIQUES if t.effects_reference)
 METHODS = OURS + (REFERENCE,) + PEERS
 PEER_OF = {t.name: t.peer_of for t in TECHNIQUES if t.kind == "peer"}
 MESH_METHODS = tuple(t.name for t in TECHNIQUES if t.mesh)

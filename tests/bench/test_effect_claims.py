@@ -4,8 +4,10 @@ import math
 import numpy as np
 import pytest
 
+from compare.bench import rules
 from compare.bench.claims import effects as ec
-from compare.bench.effects import costs as effect_costs, matrix as effects
+from compare.bench.effects import (ao as ao_unit, costs as effect_costs, glow as glow_unit, light, lights,
+                                   matrix as effects, reflections, refraction, repeat, soft_shadows, unit)
 from compare.bench.claims.protocol import Inputs
 
 
@@ -21,7 +23,7 @@ def judged(claim, record) -> dict:
                                            ((10, 0.0, -0.1), "does not hold"),
                                            ((0, math.nan, math.nan), "not decided")])
 def test_free_rule(args, verdict):
-    assert ec.free_verdict(*args) == verdict
+    assert unit.free_verdict(*args) == verdict
 
 
 # (extra steps over hard, march's extra share's interval: upper, lower end; trace's soft/hard ratio: lower, upper)
@@ -32,36 +34,36 @@ def test_free_rule(args, verdict):
                                            ((0, 0.7, 0.1, 1.3, 1.5), "not decided"),
                                            ((0, math.nan, math.nan, math.nan, math.nan), "not decided")])
 def test_soft_rule(args, verdict):
-    assert ec.soft_verdict(*args) == verdict
+    assert soft_shadows.soft_verdict(*args) == verdict
 
 
 @pytest.mark.parametrize("ends, verdict", [((1.1, 1.3), "holds"), ((1.8, 2.2), "holds in part"),
                                           ((4.0, 5.0), "does not hold"), ((1.3, 1.7), "not decided"),
                                           ((2.5, 3.5), "not decided")])
 def test_modulo_rule(ends, verdict):
-    assert ec.modulo_verdict(*ends) == verdict
+    assert repeat.modulo_verdict(*ends) == verdict
 
 
 @pytest.mark.parametrize("args, verdict", [((0, 0.08, 0.05), "holds"), ((0, 0.5, 0.4), "holds in part"),
                                            ((0, 0.12, 0.08), "not decided"), ((5, 0.0, 0.0), "does not hold")])
 def test_lambert_rule(args, verdict):
-    assert ec.lambert_verdict(*args) == verdict
+    assert light.lambert_verdict(*args) == verdict
 
 
 def test_lights_reflections_like_tracing_and_budget_rules():
-    assert ec.lights_verdict(True) == "holds" and ec.lights_verdict(False) == "does not hold"
-    assert ec.reflections_verdict(False, False) == "holds"
-    assert ec.reflections_verdict(False, True) == "holds in part"
-    assert ec.reflections_verdict(True, True) == "does not hold"
-    assert [ec.like_tracing_verdict(*a) for a in ((True, True, True), (True, False, True), (False, True, False),
+    assert lights.lights_verdict(True) == "holds" and lights.lights_verdict(False) == "does not hold"
+    assert reflections.reflections_verdict(False, False) == "holds"
+    assert reflections.reflections_verdict(False, True) == "holds in part"
+    assert reflections.reflections_verdict(True, True) == "does not hold"
+    assert [reflections.like_tracing_verdict(*a) for a in ((True, True, True), (True, False, True), (False, True, False),
                                                   (False, False, False))] == \
         ["holds", "holds in part", "holds in part", "does not hold"]
-    assert [ec.recursive_verdict(*a) for a in ((True, True), (True, False), (False, True))] == \
+    assert [refraction.recursive_verdict(*a) for a in ((True, True), (True, False), (False, True))] == \
         ["holds", "holds in part", "does not hold"]
-    assert ec.budget_verdict(True, 690_000, 680_000, 0.5) == "holds"
-    assert ec.budget_verdict(True, 900_000, 680_000, 0.5) == "holds in part"
-    assert ec.budget_verdict(True, 680_000, 680_000, 0.2) == "holds in part"
-    assert ec.budget_verdict(False, 680_000, 680_000, 0.5) == "does not hold"
+    assert reflections.budget_verdict(True, 690_000, 680_000, 0.5) == "holds"
+    assert reflections.budget_verdict(True, 900_000, 680_000, 0.5) == "holds in part"
+    assert reflections.budget_verdict(True, 680_000, 680_000, 0.2) == "holds in part"
+    assert reflections.budget_verdict(False, 680_000, 680_000, 0.5) == "does not hold"
 
 
 def spread(ms):
@@ -118,24 +120,24 @@ def made_up(glow=40.0 / 20.0, ao=1.01, glow_work=None, soft=31.0 / 20.0, modulo=
 
 def test_timed_claims_judge_the_fresh_process_intervals():
     record = made_up()
-    ao = judged(ec.AO_FREE, record)  # +1% with a tight interval: holds, and its interval covering zero is said
-    assert ao["verdict"] == "holds" and ao["numbers"]["share_high"] <= ec.MARGINAL
+    ao = judged(ao_unit.AO_FREE, record)  # +1% with a tight interval: holds, and its interval covering zero is said
+    assert ao["verdict"] == "holds" and ao["numbers"]["share_high"] <= rules.MARGINAL
     assert "5 processes" in ao["figure"] and "covers zero" in ao["figure"] and "[" in ao["figure"]
-    glow = judged(ec.GLOW_FREE, record)  # +100%: costs, but adds no work
+    glow = judged(glow_unit.GLOW_FREE, record)  # +100%: costs, but adds no work
     assert glow["verdict"] == "holds in part" and "+100" in glow["figure"] and "covers zero" not in glow["figure"]
-    assert judged(ec.GLOW_FREE, made_up(glow_work={"steps_by_kind": {"glow": 5}}))["verdict"] == "does not hold"
+    assert judged(glow_unit.GLOW_FREE, made_up(glow_work={"steps_by_kind": {"glow": 5}}))["verdict"] == "does not hold"
     # A +4% centre whose interval reaches past the 10% margin decides nothing; the same centre, tight, holds.
-    wandering = judged(ec.AO_FREE, made_up(ao=1.04 * NOISY / np.exp(np.log(NOISY).mean())))
-    assert wandering["verdict"] == "not decided" and wandering["numbers"]["share_high"] > ec.MARGINAL
+    wandering = judged(ao_unit.AO_FREE, made_up(ao=1.04 * NOISY / np.exp(np.log(NOISY).mean())))
+    assert wandering["verdict"] == "not decided" and wandering["numbers"]["share_high"] > rules.MARGINAL
     assert abs(wandering["numbers"]["share"] - 0.04) < 1e-3  # the centre as made (light's NOISE averages 1 within 1e-4)
-    assert judged(ec.AO_FREE, made_up(ao=1.04))["verdict"] == "holds"
+    assert judged(ao_unit.AO_FREE, made_up(ao=1.04))["verdict"] == "holds"
     # Soft shadows: +3% over hard (the same steps) holds; +60% is still far under trace's x20 area light.
-    soft = judged(ec.SOFT_CHEAP, record)
+    soft = judged(soft_shadows.SOFT_CHEAP, record)
     assert soft["verdict"] == "holds" and "x20.0 [" in soft["figure"]
-    assert judged(ec.SOFT_CHEAP, made_up(soft=1.6 * 30.0 / 20.0))["verdict"] == "holds in part"
+    assert judged(soft_shadows.SOFT_CHEAP, made_up(soft=1.6 * 30.0 / 20.0))["verdict"] == "holds in part"
     # One process gives no interval: nothing timed is decided.
     one = dict(record, costs=effect_costs.summarise([{"ok": True, "cells": _cells_of_one(record)}]))
-    assert judged(ec.AO_FREE, one)["verdict"] == "not decided" and judged(ec.GLOW_FREE, one)["verdict"] == "not decided"
+    assert judged(ao_unit.AO_FREE, one)["verdict"] == "not decided" and judged(glow_unit.GLOW_FREE, one)["verdict"] == "not decided"
 
 
 def _cells_of_one(record) -> list:
@@ -147,33 +149,33 @@ def _cells_of_one(record) -> list:
 
 def test_claims_read_their_figures_from_the_record():
     record = made_up()
-    assert judged(ec.AO_FREE, record)["verdict"] == "holds"
-    glow = judged(ec.GLOW_FREE, record)
+    assert judged(ao_unit.AO_FREE, record)["verdict"] == "holds"
+    glow = judged(glow_unit.GLOW_FREE, record)
     assert glow["verdict"] == "holds in part" and "+100" in glow["figure"]
-    soft = judged(ec.SOFT_CHEAP, record)
+    soft = judged(soft_shadows.SOFT_CHEAP, record)
     assert soft["verdict"] == "holds" and "x20.0" in soft["figure"]
-    modulo = judged(ec.MODULO, record)  # x1.2 in fresh processes, paired: holds (the one-process table says x1.2 too)
+    modulo = judged(repeat.MODULO, record)  # x1.2 in fresh processes, paired: holds (the one-process table says x1.2 too)
     assert modulo["verdict"] == "holds" and "x1.20 [" in modulo["figure"] and "5 fresh processes" in modulo["figure"]
-    assert judged(ec.MODULO, made_up(modulo=2.0))["verdict"] == "holds in part"
-    assert judged(ec.MODULO, made_up(modulo=1.5 * NOISY / np.exp(np.log(NOISY).mean())))["verdict"] == "not decided"
-    lam = judged(ec.LAMBERT, record)
+    assert judged(repeat.MODULO, made_up(modulo=2.0))["verdict"] == "holds in part"
+    assert judged(repeat.MODULO, made_up(modulo=1.5 * NOISY / np.exp(np.log(NOISY).mean())))["verdict"] == "not decided"
+    lam = judged(light.LAMBERT, record)
     assert lam["verdict"] == "holds" and "shading is 6% [6-6%]" in lam["figure"] and "5 fresh processes" in lam["figure"]
     # Shading parts from the fresh processes, not the matrix's one frame: a record without them says what to rerun.
     bare = dict(record, costs={**record["costs"], "cells": [{k: v for k, v in c.items() if k != "parts_s"}
                                                             for c in record["costs"]["cells"]]})
-    assert judged(ec.LAMBERT, bare)["verdict"] == "not measured"
+    assert judged(light.LAMBERT, bare)["verdict"] == "not measured"
     rows = [judged(claim, record) for claim in ec.CLAIMS]  # what the record lacks is said, not hidden
     assert any(r["verdict"] == "not measured" and "lacks what it needs" in r["figure"] for r in rows)
     assert all(r["rule"] and r["command"] == "python -m compare effects" for r in rows)
-    assert judged(ec.LAMBERT, None)["figure"] == "no effects record"
+    assert judged(light.LAMBERT, None)["figure"] == "no effects record"
     # A record of the old shape (no fresh-process costs) leaves the timed claims unmeasured, saying what to rerun.
     old = {k: v for k, v in record.items() if k != "costs"}
-    assert judged(ec.AO_FREE, old)["verdict"] == "not measured"
-    assert "rerun" in judged(ec.AO_FREE, dict(old, costs={"cells": [], "extras": []}))["figure"]
+    assert judged(ao_unit.AO_FREE, old)["verdict"] == "not measured"
+    assert "rerun" in judged(ao_unit.AO_FREE, dict(old, costs={"cells": [], "extras": []}))["figure"]
 
 
 def test_budget_line_is_written_the_seed_way():
-    assert effects.budget_line(effects.SEED_BUDGET) == "360,000 + 180,000 + 140,000 = 680,000"
+    assert reflections.budget_line(reflections.SEED_BUDGET) == "360,000 + 180,000 + 140,000 = 680,000"
     assert effects.picture_name("ao (five-sample)") == "ao-five-sample"
 
 
@@ -181,12 +183,22 @@ def test_repetition_says_where_each_technique_stops(gl_context, monkeypatch):
     from renderers import meshes
 
     monkeypatch.setattr(meshes, "available_bytes", lambda: 2**30)  # the same verdict on any machine
-    rows = effects.repetition(n=8, size=(32, 32), copies=(1, 4096), repeats=1, progress=lambda line: None)
+    rows = repeat.repetition(n=8, size=(32, 32), copies=(1, 4096), repeats=1, progress=lambda line: None)
     by = {(r["method"], r["copies"]): r for r in rows}
     assert by[("trace", 4096)]["stopped"].startswith("out of memory")  # 4096 copies of 262,144 triangles
     assert by[("raster", 4096)]["stopped"].startswith("too many triangles")
     assert "render_s" in by[("march", 4096)] and "stopped" not in by[("march", 4096)]
-    assert effects.repetition_growth(rows, "trace")["stopped"].startswith("out of memory")
+    assert repeat.repetition_growth(rows, "trace")["stopped"].startswith("out of memory")
     # A measured case past the time budget is kept, says so, and is the technique's last.
-    timed = effects.repetition(n=1, size=(16, 16), copies=(1, 4), repeats=1, budget_s=0.0, progress=lambda line: None)
+    timed = repeat.repetition(n=1, size=(16, 16), copies=(1, 4), repeats=1, budget_s=0.0, progress=lambda line: None)
     assert all(r["copies"] == 1 and r["stopped"].startswith("past the") for r in timed)
+
+
+def test_every_effect_is_one_unit_in_the_registry():
+    from compare.bench.effects import units
+    from scenes.effects import NAMES
+
+    assert tuple(u.name for u in units.UNITS) == NAMES
+    assert [r.label for r in units.ROWS] == [r.label for u in units.UNITS for r in u.rows]
+    # every unit's claim is in the claims the report shows, once
+    assert sorted(c.name for c in ec.CLAIMS) == sorted(c.name for c in units.CLAIMS)

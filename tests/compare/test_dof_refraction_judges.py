@@ -1,9 +1,10 @@
-"""Depth of field, refraction and the mesh methods' orbit trap and glow held against their references with the named
-tolerances, and the same judges failing a wrong image (tiny frames, n = 3)."""
+"""Depth of field, refraction and the mesh methods' orbit trap and glow held against their references by each effect
+unit's pass or fail (its tolerances named in compare.tolerances), and the same judges failing a wrong image (tiny
+frames, n = 3)."""
 import pytest
 
 from compare import effects as judge
-from compare import tolerances as tol
+from compare.bench.effects import dof, glow, orbit_trap, reflections, refraction
 from renderers import render
 from scenes import Scene, view_camera
 from scenes.effects import parse
@@ -25,15 +26,15 @@ def frames(gl_context):
 
 
 def refraction_passes(frame, reference):
-    return judge.image_passes(judge.image_error(frame, reference), tol.REFRACTION_MEAN_ABS, tol.REFRACTION_ABOVE_8)
+    return refraction.passes(judge.image_error(frame, reference))
 
 
 def dof_passes(frame, reference):
-    return judge.image_passes(judge.whole_image_error(frame, reference), tol.DOF_MEAN_ABS, tol.DOF_ABOVE_8)
+    return dof.passes(judge.whole_image_error(frame, reference))
 
 
 def trap_passes(frame, reference):
-    return judge.image_passes(judge.image_error(frame, reference), tol.ORBIT_TRAP_MEAN_ABS, tol.ORBIT_TRAP_ABOVE_8)
+    return orbit_trap.passes(judge.image_error(frame, reference))
 
 
 def test_march_refraction_matches_trace(frames):
@@ -55,7 +56,7 @@ def test_mesh_orbit_trap_colours_its_hits_as_march_does(frames, method):
 
 
 def glow_passes(frame, reference):
-    return judge.image_passes(judge.whole_image_error(frame, reference), tol.GLOW_MEAN_ABS, tol.GLOW_ABOVE_8)
+    return glow.passes(judge.whole_image_error(frame, reference))
 
 
 @pytest.mark.parametrize("method", ["trace", "raster"])
@@ -66,8 +67,7 @@ def test_mesh_glow_is_the_closest_approach_march_keeps(frames, method):
 
 def test_raster_screen_space_reflections_approach_trace_mirror_rays(frames):
     def passes(frame):
-        return judge.image_passes(judge.image_error(frame, frames[("reflections:1", "trace")]), tol.SSR_MEAN_ABS,
-                                  tol.SSR_ABOVE_8)
+        return reflections.passes(judge.image_error(frame, frames[("reflections:1", "trace")]), approximation=True)
 
     assert passes(frames[("reflections:1", "raster")])
     assert not passes(frames[("light", "raster")])  # the unreflected frame fails: the check has teeth
@@ -79,12 +79,11 @@ def test_raster_depth_blur_approaches_the_lens_where_the_pinhole_frame_does_not(
     blurred = render("raster", Scene(N, camera, effects=parse("dof:0.3@4.5x16")), dof_method="blur")
     pinhole = render("raster", Scene(N, camera, effects=parse("light")))
     assert blurred.stats["passes_by_kind"]["dof_blur"] == 1 and blurred.stats["passes_by_kind"]["main"] == 1
-    gain = judge.whole_image_error(blurred, reference)["mean_abs"] / judge.whole_image_error(pinhole, reference)["mean_abs"]
-    assert gain <= tol.DOF_BLUR_GAIN, gain
+    pinhole_error = judge.whole_image_error(pinhole, reference)
+    assert dof.blur_passes(judge.whole_image_error(blurred, reference), pinhole_error)
     # The same judge fails a blur focused elsewhere.
     elsewhere = render("raster", Scene(N, camera, effects=parse("dof:0.3@9x16")), dof_method="blur")
-    assert judge.whole_image_error(elsewhere, reference)["mean_abs"] > tol.DOF_BLUR_GAIN * \
-        judge.whole_image_error(pinhole, reference)["mean_abs"]
+    assert not dof.blur_passes(judge.whole_image_error(elsewhere, reference), pinhole_error)
 
 
 def test_the_judges_fail_a_wrong_image(frames):

@@ -1,9 +1,11 @@
-"""The techniques' effects held against trace's, the reference, with compare.effects' judges and named tolerances."""
+"""The techniques' effects held against trace's, the reference, with compare.effects' judges and each effect unit's
+pass or fail (its tolerances named in compare.tolerances)."""
 import numpy as np
 import pytest
 
 from compare import effects as judge
 from compare import tolerances as tol
+from compare.bench.effects import ao, reflections, shadows, soft_shadows
 from renderers import render
 from scenes import Scene, view_camera
 from scenes.effects import parse
@@ -31,24 +33,23 @@ def test_hard_shadow_masks_agree_with_trace(frames, method):
     agreement = judge.shadow_agreement(frames[("shadows", method)], frames[("shadows", "trace")])
     assert agreement["judged"] > 0.5 * SIZE[0] * SIZE[1]
     assert agreement["unexplained_fraction"] <= tol.SHADOW_UNEXPLAINED_FRACTION, agreement
-    assert judge.shadow_passes(agreement)
+    assert shadows.passes(agreement)
 
 
 def test_one_shadow_march_gives_a_penumbra_close_to_the_area_light(frames):
     error = judge.penumbra_error(frames[("soft-shadows", "march")], frames[("soft-shadows", "trace")])
-    assert error["mean_abs_error"] <= tol.PENUMBRA_MEAN_ABS, error
-    assert error["pearson"] >= tol.PENUMBRA_MIN_PEARSON, error
+    assert soft_shadows.passes(error), error
 
 
-@pytest.mark.parametrize("key, minimum", [(("ao5", "march"), "AO_MIN_SPEARMAN"), (("ao", "raster"), "AO_MIN_SPEARMAN"),
-                                          (("ao", "march"), "STEP_AO_MIN_SPEARMAN")])
-def test_ambient_occlusion_tracks_the_hemisphere_rays(frames, key, minimum):
+@pytest.mark.parametrize("key, step_count", [(("ao5", "march"), False), (("ao", "raster"), False),
+                                             (("ao", "march"), True)])
+def test_ambient_occlusion_tracks_the_hemisphere_rays(frames, key, step_count):
     error = judge.ao_error(frames[key], frames[("ao", "trace")])
     assert np.isfinite(error["mean_abs_error"]) and 0 <= error["mean_abs_error"] <= 1
-    assert error["spearman"] >= getattr(tol, minimum), error
+    assert ao.passes(error, step_count=step_count), error
 
 
 def test_march_reflections_match_trace(frames):
     error = judge.image_error(frames[("reflections:2", "march")], frames[("reflections:2", "trace")])
     assert error["pixels"] > 0.5 * SIZE[0] * SIZE[1]
-    assert error["mean_abs"] <= tol.REFLECTION_MEAN_ABS and error["above_8_fraction"] <= tol.REFLECTION_ABOVE_8, error
+    assert reflections.passes(error), error

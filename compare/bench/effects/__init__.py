@@ -1,2 +1,3 @@
-"""The effects benchmark: every technique through every effect, each effect's extra cost and matched sample rays.
+"""The effects benchmark: one module per effect (its ``UNIT``: judge, pass or fail, matrix rows, tables, claims),
+listed in ``units.UNITS``; every technique through every unit's rows, each effect's extra cost and matched sample rays.
 """

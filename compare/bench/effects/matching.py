@@ -18,13 +18,13 @@ from renderers import render
 from scenes import Scene, view_camera
 from scenes.effects import parse
 
-from ... import effects as judge
-from ...stats import spread
+from renderers.registry import EFFECTS_REFERENCE
 
-# effect: (trace's ray-count setting, the error measure, the pixels it is read on). Soft shadows are judged in
-# the reference's penumbra (strictly between lit and dark), where the effect is: everywhere else one shadow ray
-# is exact and would hide the difference in lit and dark pixels.
-EFFECTS = {"soft-shadows": ("shadow_rays", judge.penumbra_error, "penumbra"), "ao": ("ao_rays", judge.ao_error, "all")}
+from ...stats import spread
+from .units import UNITS
+
+# effect: (the reference's ray-count setting, the error measure, the pixels it is read on), each unit's ``match``.
+EFFECTS = {unit.name: unit.match for unit in UNITS if unit.match}
 COUNTS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
 REFERENCE_RAYS = 1024
 
@@ -47,12 +47,12 @@ def match(effect: str, n: int = 6, size=(300, 300), counts=COUNTS, reference_ray
         return (found["in_penumbra"] if where == "penumbra" else found)["mean_abs_error"]
 
     scene = Scene(n, view_camera(*size), effects=parse(effect))
-    progress(f"effects: {effect} matched error, trace x{reference_rays} reference ...")
-    reference = render("trace", scene, **{setting: reference_rays})
+    progress(f"effects: {effect} matched error, {EFFECTS_REFERENCE} x{reference_rays} reference ...")
+    reference = render(EFFECTS_REFERENCE, scene, **{setting: reference_rays})
     target = error_of(render("march", scene), reference)
     tried, matched = [], None
     for count in counts:
-        error = error_of(render("trace", scene, **{setting: count}, seed=1), reference)
+        error = error_of(render(EFFECTS_REFERENCE, scene, **{setting: count}, seed=1), reference)
         tried.append({"rays": count, "mean_abs_error": error})
         if error <= target:
             matched = count
@@ -63,7 +63,7 @@ def match(effect: str, n: int = 6, size=(300, 300), counts=COUNTS, reference_ray
            "timing": "median of the repeats' spans in one process (not the sweep's fresh processes)"}
     if matched is not None:
         progress(f"effects: {effect} timed at the match ({setting}={matched}) ...")
-        out["trace_s"] = timed_median("trace", scene, {setting: matched, "seed": 1}, repeats)
+        out["trace_s"] = timed_median(EFFECTS_REFERENCE, scene, {setting: matched, "seed": 1}, repeats)
         out["march_s"] = timed_median("march", scene, {}, repeats)
     return out
 

@@ -1,79 +1,42 @@
-"""``python -m compare effects``: every effect of every technique, what it costs and how far it is from trace.
+"""``python -m compare effects``: every effect of every technique, what it costs and how far it is from the reference.
 
 On the picture view (``scenes.view_camera``), back to back in this one process
 except the extra costs:
 
-* the feature matrix: each effect x technique at 600x600, n = 6, with the
+* the feature matrix: each row of each effect's unit (``units.ROWS``) x technique at 600x600, n = 6, with the
   cell's kind (``renderers.registry.effect_support``), its render time in this
   one process (``MATRIX_REPEATS`` renders: a descriptive figure), the extra work
-  over the same technique's light-only frame (rays, DE steps or passes) and the
-  error against trace's frame of the same effect (``compare.effects``);
+  over the same technique's light-only frame (rays, DE steps or passes) and each
+  unit's part of its error against the reference's frame of the same effect
+  (``renderers.registry.EFFECTS_REFERENCE``: trace);
 * the extra costs the effect claims judge (``costs``,
   :mod:`compare.bench.effects.costs`): the timed cells in fresh processes, each
   with a warm-up and shuffled rounds, every extra cost paired inside each
   process and given with its interval over the processes;
-* repetition: setup and render against the number of copies (1, 4, 16, ...),
-  per technique, until a mesh method runs out of memory or of the time budget;
-* lights: rays and time against the number of lights (1, 2, 4), with shadows;
-* reflections: rays and time against the depth 0..6 (trace and march);
-* refraction: rays, steps and time against the depth 0..6 (trace and march);
-* depth of field: image error against trace's many-sample reference and render
-  time, each against the lens samples N (trace, march, and raster's
-  accumulated lens views);
-* raster's shadow-map resolution against its shadow error;
-* seed 001's ray budget from trace's real counts.
+* the effects' own tables, each in its unit: repetition against the copies (``repeat``), lights (``lights``),
+  reflections and refraction by depth (``reflections``, ``refraction``), depth of field against the lens samples
+  (``dof``), the shadow map's resolution (``shadows``) and seed 001's ray budget (``reflections``); soft shadows
+  and AO at matched error (``matching``).
 
 Timings are reported, never asserted; they drift between runs, so each
 comparison is made inside one run.
 """
 from __future__ import annotations
 
-import time
-
 from renderers import OURS, render
-from renderers.meshes import MeshTooLarge
-from renderers.registry import check_feasible, draws, effect_support
-from scenes import Scene, repetition_camera, view_camera
+from renderers.registry import EFFECTS_REFERENCE, draws, effect_support
+from scenes import Scene, view_camera
 from scenes.effects import parse
 from scenes.status import HIT
 
-from ... import effects as judge
-from ...stats import spread
-from .costs import MOST_COPIES
+from . import dof, lights, reflections, refraction, repeat, shadows
+from .unit import image_text, timed
+from .units import ROWS, UNITS
 
-# The matrix's rows: (label, --effects text, per-method settings).
-ROWS = (
-    ("light", "light", {}),
-    ("shadows", "shadows", {}),
-    ("soft-shadows", "soft-shadows", {}),
-    ("ao", "ao", {}),
-    ("ao (five-sample)", "ao", {"march": {"ao_method": "five-sample"}}),
-    ("glow", "glow", {}),
-    ("orbit-trap", "orbit-trap", {}),
-    ("reflections:2", "reflections:2", {}),
-    ("refraction:2", "refraction:2@1.5", {}),
-    ("dof x8", "dof:0.15@5.75x8", {}),
-    ("repeat:16", "repeat:16", {}),
-)
-COPIES = (1, 4, 16, 64, 256, 1024, MOST_COPIES)
-LIGHTS = (1, 2, 4)
-DEPTHS = tuple(range(7))
 # The matrix's renders of each cell, in one process after one light-only warm-up frame per technique: descriptive
 # figures (the claims read the fresh-process extra costs, compare.bench.effects.costs), so one render keeps the main
 # command's time.
 MATRIX_REPEATS = 1
-# A repetition case whose setup + render passes this is the technique's last.
-BUDGET_S = 60.0
-
-
-def timed(method: str, scene: Scene, settings: dict, repeats: int) -> tuple:
-    """The last of ``repeats`` frames and the spread of their render and setup seconds."""
-    renders, setups, frame = [], [], None
-    for _ in range(repeats):
-        frame = render(method, scene, **settings)
-        renders.append(frame.stats["render_s"])
-        setups.append(frame.stats["setup_s"])
-    return frame, spread(renders), spread(setups)
 
 
 def extra_work(frame, plain) -> dict:
@@ -88,21 +51,14 @@ def extra_work(frame, plain) -> dict:
 
 
 def error_against_trace(frame, reference) -> dict | None:
-    """The effect's own error measure against trace's frame of the same scene (None for trace itself)."""
-    if frame.method == "trace" or reference is None:
+    """Each effect's part of the error against the reference's frame of the same scene (None for the reference
+    itself): every unit's judge, in the registry's order."""
+    if frame.method == EFFECTS_REFERENCE or reference is None:
         return None
-    out = {"image": judge.image_error(frame, reference)}
-    names = parse(frame.stats["effects"]).names() if frame.stats.get("effects") else []
-    if "dof" in names or "glow" in names:  # blur and glow reach past the surfaces both hit
-        out["whole_image"] = judge.whole_image_error(frame, reference)
-    if "shadow" in frame.maps and "shadow" in reference.maps:
-        agreement = judge.shadow_agreement(frame, reference)
-        agreement.pop("masks")
-        out["shadow"] = agreement | {"passes": judge.shadow_passes(agreement)}
-    if "visibility" in frame.maps and "visibility" in reference.maps:
-        out["penumbra"] = judge.penumbra_error(frame, reference)
-    if "ao" in frame.maps and "ao" in reference.maps:
-        out["ao"] = judge.ao_error(frame, reference)
+    out = {}
+    for unit in UNITS:
+        if unit.judge is not None:
+            out.update(unit.judge(frame, reference))
     return out
 
 
@@ -126,8 +82,8 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
     for label, text, settings in ROWS:
         effects = parse(text)
         name = (effects.names() or ["light"])[0]
-        # A variant row (its own settings) is drawn by the techniques it is a variant of, and by trace.
-        methods = [m for m in OURS if not settings or m in settings or m == "trace"]
+        # A variant row (its own settings) is drawn by the techniques it is a variant of, and by the reference.
+        methods = [m for m in OURS if not settings or m in settings or m == EFFECTS_REFERENCE]
         for method in methods:
             kind, how = effect_support(method)[name]
             cell = {"effect": label, "method": method, "kind": kind, "how": how}
@@ -136,7 +92,7 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
                 frame, render_s, setup_s = timed(method, Scene(n, camera, effects=effects),
                                                  settings.get(method, {}), repeats)
                 frames[(label, method)] = frame
-                if label == "light":  # the first row: every later cell is measured against it
+                if label == ROWS[0].label:  # the light-only row: every later cell is measured against it
                     plains[method] = (frame, render_s)
                 plain, plain_s = plains[method]
                 cell.update(render_s=render_s, setup_s=setup_s, extra_ms=1e3 * (render_s["median"] - plain_s["median"]),
@@ -145,193 +101,12 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
             cells.append(cell)
         for cell in cells[-len(methods):]:
             if draws(cell["kind"]):
-                cell["error"] = error_against_trace(frames[(label, cell["method"])], frames.get((label, "trace")))
+                cell["error"] = error_against_trace(frames[(label, cell["method"])], frames.get((label, EFFECTS_REFERENCE)))
     return cells, frames
 
 
-def repetition(n: int = 6, size=(600, 600), copies=COPIES, repeats: int = 2, budget_s: float = BUDGET_S,
-               progress=print) -> list:
-    """Setup and render against copies, per technique; a mesh method stops at its memory or time limit."""
-    rows, stopped = [], {}
-    for count in copies:
-        scene = Scene(n, repetition_camera(count, *size), effects=parse(f"repeat:{count}"))
-        for method in OURS:
-            if method in stopped:
-                continue
-            row = {"copies": count, "method": method}
-            if method != "march":
-                try:
-                    check_feasible(method, scene)  # trace's copies must fit in memory, raster's draws in time
-                except (MeshTooLarge, ValueError) as error:
-                    reason = "out of memory" if isinstance(error, MeshTooLarge) else "too many triangles"
-                    stopped[method] = row["stopped"] = f"{reason}: {error}"
-                    rows.append(row)
-                    continue
-            progress(f"effects: repeat:{count} by {method} ...")
-            started = time.perf_counter()
-            frame, render_s, setup_s = timed(method, scene, {}, repeats)
-            row.update(render_s=render_s, setup_s=setup_s, triangles=frame.stats.get("triangles", 0),
-                       scene_bytes=frame.stats.get("scene_bytes", 0), hits=int((frame.status == HIT).sum()))
-            if (time.perf_counter() - started) / repeats > budget_s:
-                # Measured, and the last: the row says why nothing larger follows.
-                stopped[method] = row["stopped"] = f"past the {budget_s:.0f} s budget per frame at {count} copies"
-            rows.append(row)
-    return rows
-
-
-def repetition_growth(rows: list, method: str) -> dict | None:
-    """One technique's repetition rows from its fewest copies to its most: the two rows, the render ratio
-    between them and where (and why) it stopped, if it did; None if it measured none."""
-    measured = sorted((r for r in rows if r["method"] == method and "render_s" in r), key=lambda r: r["copies"])
-    if not measured:
-        return None
-    stopped = next((r["stopped"] for r in rows if r["method"] == method and r.get("stopped")), None)
-    return {"first": measured[0], "last": measured[-1], "stopped": stopped,
-            "render_ratio": measured[-1]["render_s"]["median"] / measured[0]["render_s"]["median"]}
-
-
-def mesh_repetition_text(rows: list) -> str:
-    """The mesh methods' repetition in words: render growth and setup at their most copies, and any stop."""
-    from ..report.doc import ms
-
-    parts = []
-    for method in ("raster", "trace"):
-        growth = repetition_growth(rows, method)
-        if growth:
-            last = growth["last"]
-            parts.append(f"{method} x{growth['render_ratio']:.1f} render and {ms(last['setup_s']['median'])} setup "
-                         f"at {last['copies']} copies"
-                         + (f", then {growth['stopped'].split(':')[0]}" if growth["stopped"] else ""))
-    return "; ".join(parts)
-
-
-def lights(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
-    """Rays (or steps, passes) and time against the number of lights, each with hard shadows."""
-    rows = []
-    for count in LIGHTS:
-        scene = Scene(n, view_camera(*size), effects=parse(f"lights:{count},shadows"))
-        for method in OURS:
-            progress(f"effects: lights:{count} by {method} ...")
-            frame, render_s, _ = timed(method, scene, {}, repeats)
-            rows.append({"lights": count, "method": method, "render_s": render_s,
-                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind", "passes_by_kind")
-                            if frame.stats.get(k)}})
-    return rows
-
-
-def _by_depth(text_of, n, size, repeats, depths, progress) -> list:
-    """Rays (steps) and time of trace and march against a depth, the effect ``text_of(depth)``."""
-    rows = []
-    for depth in depths:
-        scene = Scene(n, view_camera(*size), effects=parse(text_of(depth)))
-        for method in ("trace", "march"):
-            progress(f"effects: {text_of(depth)} by {method} ...")
-            frame, render_s, _ = timed(method, scene, {}, repeats)
-            rows.append({"depth": depth, "method": method, "render_s": render_s,
-                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind") if frame.stats.get(k)}})
-    return rows
-
-
-def reflection_depths(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> list:
-    """Rays (steps) and time against the reflection depth, for the techniques that mirror every bounce."""
-    return _by_depth(lambda depth: f"reflections:{depth}", n, size, repeats, DEPTHS, progress)
-
-
-def refraction_depths(n: int = 6, size=(600, 600), repeats: int = 3, ior: float = 1.5, depths=DEPTHS,
-                      progress=print) -> list:
-    """Rays (steps) and time against the refraction depth, for the techniques that refract."""
-    return _by_depth(lambda depth: f"refraction:{depth}@{ior}", n, size, repeats, depths, progress)
-
-
-# Depth of field on the picture view: a lens of radius APERTURE focused on the target (5.75 along the view axis,
-# where the tetrahedron's middle is), the back and the ground blurred; N lens samples against trace's REFERENCE_LENS.
-APERTURE, FOCUS = 0.15, 5.75
-LENS_SAMPLES = (1, 2, 4, 8, 16)
-REFERENCE_LENS = 256
-# March's lens marches share one invocation's loop budget: every N here marches with this many steps at most
-# (unresolved pixels would show in the error; the rows count them).
-DOF_MARCH_STEPS = 192
-# Depth of field's own size: its reference (256 lens rays a pixel) took 79 s of the main command at 600x600; at a
-# quarter of the pixels it takes a quarter of that (its errors are means over this size's image).
-DOF_SIZE = (300, 300)
-
-
-def dof_convergence(n: int = 6, size=(600, 600), samples=LENS_SAMPLES, reference_samples: int = REFERENCE_LENS,
-                    repeats: int = 3, progress=print) -> dict:
-    """Depth of field: each technique's image error against trace's ``reference_samples``-sample frame and its
-    render time, against the lens samples N; and march and raster (its accumulated lens views) against trace at
-    the same N (the same lens points)."""
-    def scene(count):
-        return Scene(n, view_camera(*size), effects=parse(f"dof:{APERTURE}@{FOCUS}x{count}"))
-
-    progress(f"effects: dof reference, trace x{reference_samples} ...")
-    reference, reference_s, _ = timed("trace", scene(reference_samples), {}, 1)
-    rows = []
-    for count in samples:
-        frames = {}
-        for method, settings in (("trace", {}), ("march", {"max_steps": DOF_MARCH_STEPS}), ("raster", {}),
-                                 ("raster", {"dof_method": "blur"})):
-            progress(f"effects: dof x{count} by {method} ...")
-            frame, render_s, _ = timed(method, scene(count), settings, repeats)
-            frames.setdefault(method, frame)
-            label = method + (" (blur)" if settings.get("dof_method") == "blur" else "")
-            rows.append({"samples": count, "method": label, "render_s": render_s, "settings": settings,
-                         "error": judge.whole_image_error(frame, reference),
-                         "unresolved": int((frame.status == 2).sum()),
-                         **{k: frame.stats.get(k) for k in ("rays_by_kind", "steps_by_kind", "passes_by_kind")
-                            if frame.stats.get(k)}})
-            if method != "trace":
-                rows[-1]["against_trace"] = judge.whole_image_error(frame, frames["trace"])
-    raster = effect_support("raster")["dof"]
-    return {"aperture": APERTURE, "focus": FOCUS, "reference_samples": reference_samples,
-            "reference_render_s": reference_s, "rows": rows, "raster": {"kind": raster[0], "how": raster[1]},
-            "size": list(size)}
-
-
-SHADOW_MAPS = (256, 512, 1024, 2048, 4096)
-
-
-def shadow_map_error(n: int = 6, size=(600, 600), texels=SHADOW_MAPS, progress=print) -> list:
-    """Raster's hard-shadow mask against trace's as its shadow map grows: mismatch, unexplained, render time."""
-    scene = Scene(n, view_camera(*size), effects=parse("shadows"))
-    reference = render("trace", scene)
-    rows = []
-    for count in texels:
-        progress(f"effects: raster shadow map {count} ...")
-        frame = render("raster", scene, shadow_map=count)
-        agreement = judge.shadow_agreement(frame, reference)
-        rows.append({"shadow_map": count, "render_s": frame.stats["render_s"],
-                     **{k: agreement[k] for k in ("judged", "mismatch", "mismatch_fraction", "unexplained",
-                                                  "unexplained_fraction", "edge_px")}})
-    return rows
-
-
-SEED_BUDGET = {"primary": 360_000, "shadow": 180_000, "reflection": 140_000}
-
-
-def ray_budget(n: int = 6, size=(600, 600), depths=(1, 6)) -> list:
-    """Seed 001's scene (object, ground, one light, reflective object) counted by trace, per reflection depth."""
-    rows = []
-    for depth in depths:
-        frame = render("trace", Scene(n, view_camera(*size), effects=parse(f"shadows,reflections:{depth}")))
-        kinds = {k: frame.stats["rays_by_kind"][k] for k in ("primary", "shadow", "reflection")}
-        hits = int((frame.status == HIT).sum())
-        tetra = int(((frame.status == HIT) & ~frame.maps["ground"]).sum())
-        rows.append({"depth": depth, "size": list(size), "rays": kinds, "total": sum(kinds.values()),
-                     "hits": hits, "tetrahedron_hits": tetra, "covered": hits / (size[0] * size[1]),
-                     "tetrahedron_covered": tetra / (size[0] * size[1]),
-                     "line": budget_line(kinds), "seed_line": budget_line(SEED_BUDGET)})
-    return rows
-
-
-def budget_line(kinds: dict) -> str:
-    """Rays by kind the way seed 001 writes them: '360,000 + 180,000 + 140,000 = 680,000'."""
-    parts = [kinds["primary"], kinds["shadow"], kinds["reflection"]]
-    return " + ".join(f"{v:,}" for v in parts) + f" = {sum(parts):,}"
-
-
 def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
-        progress=print, depths=DEPTHS, lens=None, matrix_repeats: int = MATRIX_REPEATS,
+        progress=print, depths=refraction.DEPTHS, lens=None, matrix_repeats: int = MATRIX_REPEATS,
         costs: dict | None = None, matching: dict | None = None) -> tuple[dict, dict]:
     """Everything above: ``(record, frames)``, with ``costs``: the effects' extra costs timed in fresh
     processes (:func:`compare.bench.effects.costs.run`, rules.toml's processes; ``costs`` overrides its
@@ -349,7 +124,7 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
 
     if quick:
         n, size, repeats, matrix_repeats, budget_size = min(n, 4), (200, 200), 1, 1, (200, 200)
-    copies = copies or (COPIES[:4] if quick else COPIES)
+    copies = copies or (repeat.COPIES[:4] if quick else repeat.COPIES)
     cells, frames = matrix(n, size, matrix_repeats, progress)
     timed_costs = effect_costs.run(n, size, **{"processes": rules.QUICK_PROCESSES if quick else rules.PROCESSES,
                                               "quick": quick, "progress": progress, **(costs or {})})
@@ -357,15 +132,17 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
         "n": n, "size": list(size), "repeats": repeats, "matrix_repeats": matrix_repeats, "machine": machine(), "rules": rules.identity(),
         "gl": gl.renderer_info(), "versions": versions(), "date": now(), "camera": "scenes.view_camera",
         "matrix": cells, "costs": timed_costs,
-        "repetition": repetition(n, size, copies, 1, progress=progress),  # descriptive: the claim's are timed above
-        "lights": lights(n, size, repeats, progress),
-        "reflections": reflection_depths(n, size, repeats, progress),
-        "refraction": refraction_depths(n, size, repeats, depths=depths, progress=progress),
-        "dof": dof_convergence(n, min(size, DOF_SIZE, key=lambda s: s[0] * s[1]),
-                               *(lens or ((LENS_SAMPLES[:4], 64) if quick else (LENS_SAMPLES, REFERENCE_LENS))),
+        "repetition": repeat.repetition(n, size, copies, 1, progress=progress),  # descriptive: the claim's are timed
+        "lights": lights.table(n, size, repeats, progress),
+        "reflections": reflections.depths(n, size, repeats, progress),
+        "refraction": refraction.depths(n, size, repeats, depths=depths, progress=progress),
+        "dof": dof.convergence(n, min(size, dof.DOF_SIZE, key=lambda s: s[0] * s[1]),
+                               *(lens or ((dof.LENS_SAMPLES[:4], 64) if quick else (dof.LENS_SAMPLES,
+                                                                                     dof.REFERENCE_LENS))),
                                repeats, progress),
-        "shadow_maps": shadow_map_error(n, size, SHADOW_MAPS[:3] if quick else SHADOW_MAPS, progress),
-        "ray_budget": ray_budget(n, budget_size),
+        "shadow_maps": shadows.shadow_map_error(n, size, shadows.SHADOW_MAPS[:3] if quick else shadows.SHADOW_MAPS,
+                                                    progress),
+        "ray_budget": reflections.ray_budget(n, budget_size),
         "matched": [effect_matching.match(effect, n, progress=progress,
                                           **({"size": (100, 100), "reference_rays": 128} if quick else {}),
                                           **(matching or {})) for effect in effect_matching.EFFECTS],
@@ -404,45 +181,14 @@ def plot_matrix(cells, frames, path) -> None:
     figure(path, draw, size=(6.0, 2.0 * len(labels)))
 
 
-def plot_repetition(rows, path) -> None:
-    """Setup and render time against the number of copies (log-log), each technique until it stops."""
-    from ..report.plots import COLORS, figure
-
-    def draw(fig):
-        setup_ax, render_ax = fig.subplots(1, 2)
-        for method in OURS:
-            mine = [r for r in rows if r["method"] == method and "render_s" in r]
-            if not mine:
-                continue
-            copies = [r["copies"] for r in mine]
-            for ax, key in ((setup_ax, "setup_s"), (render_ax, "render_s")):
-                ax.loglog(copies, [max(r[key]["median"], 1e-4) for r in mine], "o-", color=COLORS[method], label=method)
-        for ax, title in ((setup_ax, "setup (s)"), (render_ax, "render (s)")):
-            ax.set_xlabel("copies of the tetrahedron")
-            ax.set_title(title)
-            ax.legend(fontsize=8)
-
-    figure(path, draw, size=(8.0, 3.4))
-
-
 def _error_text(cell: dict) -> str:
+    """A drawn cell's error in words: the first effect's own words, in the registry's order, else its image error."""
     error = cell.get("error")
-    if cell["method"] == "trace":
+    if cell["method"] == EFFECTS_REFERENCE:
         return "the reference"
     if not error:
-        return "no reference (trace cannot draw it)"
-    if "shadow" in error:
-        s = error["shadow"]
-        return (f"shadow mask {100 * s['mismatch_fraction']:.2f}% differ, {100 * s['unexplained_fraction']:.3f}% "
-                f"unexplained ({'passes' if s['passes'] else 'FAILS'})")
-    if "penumbra" in error:
-        return f"visibility mean |error| {error['penumbra']['mean_abs_error']:.3f}"
-    if "ao" in error:
-        return f"AO mean |error| {error['ao']['mean_abs_error']:.3f}, Spearman {error['ao']['spearman']:.2f}"
-    if "whole_image" in error:
-        whole = error["whole_image"]
-        return f"whole image mean |error| {whole['mean_abs']:.1f}/255, {100 * whole['above_8_fraction']:.1f}% > 8"
-    return f"image mean |error| {error['image']['mean_abs']:.1f}/255, {100 * error['image']['above_8_fraction']:.1f}% > 8"
+        return f"no reference ({EFFECTS_REFERENCE} cannot draw it)"
+    return next((text for unit in UNITS if unit.text and (text := unit.text(error))), None) or image_text(error)
 
 
 def _work_text(extra: dict) -> str:
@@ -483,7 +229,7 @@ def files(record: dict, frames: dict) -> dict:
 
     out = {"effects.json": lambda p: p.write_text(json_text(record)),
            "effects.png": lambda p: plot_matrix(record["matrix"], frames, p),
-           "repetition.png": lambda p: plot_repetition(record["repetition"], p)}
+           "repetition.png": lambda p: repeat.plot(record["repetition"], p)}
     for (label, method), frame in frames.items():
         out[f"{picture_name(label)}_{method}.png"] = lambda p, f=frame: imsave(p, f.color, check_contrast=False)
     return out

@@ -7,7 +7,8 @@ from pathlib import Path
 from renderers import OURS
 from renderers.registry import draws
 
-from ..effects import costs as effect_costs, matching as effect_matching, matrix as effects
+from ..effects import ao, costs as effect_costs, matching as effect_matching, matrix as effects, repeat
+from ..effects.unit import inexact_cell
 from .doc import ms
 
 SECTION = "Effects, technique by technique"
@@ -142,12 +143,10 @@ def _ao_sentence(record) -> str:
     """How well each AO tracks trace's hemisphere rays, from the record (Spearman over same-surface pixels)."""
     parts = []
     for cell in record["matrix"]:
-        ao = ((cell.get("error") or {}).get("ao") or {})
-        if cell["effect"].startswith("ao") and ao:
-            variant = cell["effect"].partition(" ")[2].strip("()") or {"march": "step count", "raster": "screen-space"}.get(
-                cell["method"], "")
-            parts.append(f"{cell['method']} ({variant}) rank-correlates {ao['spearman']:.2f} with it "
-                         f"(mean |error| {ao['mean_abs_error']:.3f})")
+        found = ((cell.get("error") or {}).get("ao") or {})
+        if cell["effect"].startswith(ao.NAME) and found:
+            parts.append(f"{cell['method']} ({ao.variant(cell)}) rank-correlates {found['spearman']:.2f} with it "
+                         f"(mean |error| {found['mean_abs_error']:.3f})")
     return ("Ambient occlusion against trace's hemisphere rays: " + "; ".join(parts) + ".") if parts else ""
 
 
@@ -165,7 +164,7 @@ def _repetition(doc, record) -> None:
     doc.p("The camera pulls back until every copy is in frame. March folds space into one tile (a modulo), so "
           "its cost follows the pixels the copies cover, not their number; raster draws one mesh instanced; "
           "trace copies the mesh per tile (embreex has no instancing) and builds a BVH over all of it. "
-          + ("; ".join(stops) + "." if stops else f"No technique ran out of memory or of the {effects.BUDGET_S:.0f} s "
+          + ("; ".join(stops) + "." if stops else f"No technique ran out of memory or of the {repeat.BUDGET_S:.0f} s "
              f"budget per frame up to the largest grid ({record['repetition'][-1]['copies']} copies, the most "
              f"`repeat` takes).")
           + " Setup here is measured in one process with Mesa's shader cache on, so shader compiles after the "
@@ -248,7 +247,8 @@ def _dof(doc, record) -> None:
 
 
 def _raster_how(record, effect) -> str:
-    cell = next((c for c in record["matrix"] if c["method"] == "raster" and c["effect"].startswith(effect)), None)
+    """How the rasterizer (the technique that does not draw ``effect`` itself) stands in for it."""
+    cell = inexact_cell(record, effect)
     return f"{cell['kind']}, {cell['how']}." if cell else "no cell."
 
 
@@ -293,7 +293,7 @@ def findings(record: dict) -> list[tuple[str, str]]:
     except KeyError:
         pass
     try:  # march's repetition from the fresh processes; the mesh methods' from the one-process table
-        out.append((_modulo_words(record) + "; in one process, " + effects.mesh_repetition_text(record["repetition"])
+        out.append((_modulo_words(record) + "; in one process, " + repeat.mesh_repetition_text(record["repetition"])
                     + ".", "Repetition: copies against cost"))
     except KeyError:
         pass
