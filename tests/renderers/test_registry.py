@@ -113,6 +113,10 @@ def test_each_cell_of_ours_is_labelled_as_its_reason_says(method):
         # a reason that names a way (an approximation that exists, a pass that is not built) is not "not possible"
         if kind == "not possible":
             assert not any(word in how for word in ("not built", "approximation", "PCF", "the usual")), (name, how)
+        # "not built" names the way that exists ("the usual ...", "... is the rasterizer's way") and what it costs
+        if kind == "not built":
+            assert any(word in how for word in ("the usual", "'s way")), (name, how)
+            assert any(word in how for word in ("pass", "taps", "per pixel", "rays")), (name, how)
 
 
 def test_drawable_effects_drop_what_a_method_cannot_draw_and_say_why():
