@@ -1,12 +1,8 @@
 """What every room's tests share: the ``gl`` and ``slow`` markers, the GL context, the ``method`` fixture.
-
-* ``gl``: the test needs an OpenGL 4.5 context through EGL. Where none can be
-  made the test is skipped with the reason (and how to install Mesa). A test
-  that asks for the ``gl_context`` fixture is marked ``gl`` by that alone.
-* ``slow``: left out of the default run (``pytest -m slow`` runs them).
-
-Compiled code (trace's kernel, the bench's floor) is cached in a folder made
-for the session and removed after it: tests write only to temp folders.
+``gl``: the test needs an OpenGL 4.5 context through EGL (where none can be made it is skipped with the reason
+and how to install Mesa; asking for the ``gl_context`` fixture marks a test ``gl``); ``slow``: left out of the
+default run (``pytest -m slow`` runs them). Compiled code (trace's kernel, the bench's floor) is cached in a
+folder made for the session and removed after it: tests write only to temp folders.
 """
 import atexit
 import functools

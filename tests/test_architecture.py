@@ -1,10 +1,8 @@
-"""The rooms and their one-way arrows, read off the source: every import, function-level ones included.
-
-Layers, lowest first: ``scenes`` (what is drawn) <- ``renderers`` (how) <-
-the ``compare`` library (reads Frames) <- ``compare.bench`` and ``compare.demo``
-(which never import each other) <- ``compare.cli`` (imported by nothing but
-``compare/__main__.py``). A module may import its own layer and those below,
-and no chain of imports may come back to where it started.
+"""The rooms and their one-way arrows, read off the source: every import, function-level ones included. Layers,
+lowest first: ``scenes`` (what is drawn) <- ``renderers`` (how) <- the ``compare`` library (reads Frames) <-
+``compare.bench`` and ``compare.demo`` (which never import each other) <- ``compare.cli`` (imported by nothing
+but ``compare/__main__.py``). A module may import its own layer and those below, and no chain of imports may
+come back to where it started.
 """
 from __future__ import annotations
 

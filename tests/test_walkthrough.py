@@ -1,10 +1,8 @@
-"""ARCHITECTURE.md's "where a new thing goes", followed to the letter in a copy of the tree.
-
-A newcomer adds a peer (a technique beside trace) by its steps alone: one module under ``renderers/peers/`` and one
-``registry.Technique`` record. The copy's git status then shows those two paths and nothing else, and everything the
-records feed picks the new technique up: the method list, the command line's ``--method``, the
-sweep's peers group, the report's "what differs", the shared registry and settings tests, and ``render`` + ``check``
-from the command line.
+"""ARCHITECTURE.md's "where a new thing goes", followed to the letter in a copy of the tree: a newcomer adds a
+peer by its steps alone (one module under ``renderers/peers/`` and one ``registry.Technique`` record), the
+copy's git status shows those two paths and nothing else, and everything the records feed picks the new
+technique up: the method list, ``--method``, the sweep's peers group, the report's "what differs", the shared
+registry and settings tests, and ``render`` + ``check`` from the command line.
 """
 from __future__ import annotations
 

@@ -1,10 +1,8 @@
-"""The hard cases of compare/bench/claims/hardcases.py: each test holds one case's measured behaviour.
-
-All cases run once, through the CLI (``hardcases --quick``), into a pytest
-temporary folder; the tests read the numbers back from ``hardcases.json``.
-Each case also carries a verdict (its own rule over its numbers): the quick
-run must judge every case "as expected", and every rule must be able to say
-"NOT as expected" when fed numbers that break its expectation.
+"""The hard cases of compare/bench/claims/hardcases.py: each test holds one case's measured behaviour. All cases
+run once, through the CLI (``hardcases --quick``), into a pytest temporary folder; the tests read the numbers
+back from ``hardcases.json``. Each case also carries a verdict (its own rule over its numbers): the quick run
+must judge every case "as expected", and every rule must be able to say "NOT as expected" when fed numbers
+that break its expectation.
 """
 import contextlib
 import copy

@@ -1,8 +1,6 @@
-"""A report of several machines: runs split by machine before pooling, nothing compared across machines.
-
-The runs here are made up (no renders: the split, the pooling and the
-sections are what is tested); the report's renders, claims and effects are
-stubbed so that each build takes a second.
+"""A report of several machines: runs split by machine before pooling, nothing compared across machines. The runs
+here are made up (no renders: the split, the pooling and the sections are what is tested); the report's
+renders, claims and effects are stubbed so that each build takes a second.
 """
 import copy
 import re

@@ -1,8 +1,6 @@
-"""Every bad input is refused at the door: one line on stderr, exit code 2, no traceback, nothing written.
-
-One table, one row per kind of bad input; ``{tmp}`` in an argument is the
-test's own temporary folder, which holds a plain file ``afile`` and the npz and
-spec files the rows name.
+"""Every bad input is refused at the door: one line on stderr, exit code 2, no traceback, nothing written. One
+table, one row per kind of bad input; ``{tmp}`` in an argument is the test's own temporary folder, which holds
+a plain file ``afile`` and the npz and spec files the rows name.
 """
 import io
 import json
@@ -160,9 +158,9 @@ BAD = [
     (["report", "--name", ".hidden"], "plain folder name"),
     (["report", "--sweep", "{tmp}/no_sweep_here"], "holds no results.jsonl"),
     (["sweep", "--specs", "{tmp}/missing.json"], "missing.json: cannot read it (No such file"),
-    (["sweep", "--specs", "{tmp}/unknown_key.json"], "unknown keys ['eps']"),
-    (["sweep", "--specs", "{tmp}/zero_repeats.json"], "repeats must be from 1 to 1000, got 0"),
-    (["sweep", "--specs", "{tmp}/bad_size.json"], "size must be [width, height]"),
+    (["sweep", "--specs", "{tmp}/unknown_key.json"], "has an unknown key 'eps'"),
+    (["sweep", "--specs", "{tmp}/zero_repeats.json"], "'repeats' must be a whole number from 1 to 1000, got 0"),
+    (["sweep", "--specs", "{tmp}/bad_size.json"], "'size' must be [width, height]"),
     (["sweep", "--specs", "{tmp}/bad_setting.json"], "eps must be a positive number"),
     (["sweep", "--specs", "{tmp}/bad_method.json"], "unknown method 'rasterize'"),
     (["sweep", "--specs", "{tmp}/empty.json"], "holds an empty list"),

@@ -1,8 +1,7 @@
-"""Each setting's range and default is written once, in its renderer's declaration, and quoted the same everywhere.
-
-The command line's ``--help`` and refusals, the demo's 400 messages and the
-renderer's own ``check_settings`` all say :meth:`Setting.describe` of the one
-``Setting``; and that text holds the declaration's numbers.
+"""Each setting's range and default is written once, in its renderer's declaration, and quoted the same
+everywhere: the command line's ``--help`` and refusals, the demo's 400 messages and the renderer's own
+``check_settings`` all say :meth:`Setting.describe` of the one ``Setting``, and that text holds the
+declaration's numbers.
 """
 import re
 

@@ -1,8 +1,7 @@
-"""Stops: a command ended by SIGTERM, SIGINT or SIGKILL leaves no process, no scratch and no false word behind.
-
-A sweep stopped mid-case says how many runs it kept (the file holds exactly those), kills and reaps its case and
-resumes without a duplicate; a command stopped while writing its outputs removes its scratch, and the scratch a
-SIGKILL left is removed by the next write into the same folder. Every wait is bounded.
+"""Stops: a command ended by SIGTERM, SIGINT or SIGKILL leaves no process, no scratch and no false word behind. A
+sweep stopped mid-case says how many runs it kept (the file holds exactly those), kills and reaps its case and
+resumes without a duplicate; a command stopped while writing its outputs removes its scratch, and the scratch
+a SIGKILL left is removed by the next write into the same folder. Every wait is bounded.
 """
 import json
 import os

@@ -1,9 +1,7 @@
-"""Six ways to spoil a real frame, each of which ``compare.checks.check`` must fail.
-
-Each takes a Frame and its Scene and returns a dict of arrays (``as_frame``'s
-input): depth scaled by 1 + 10x the method's depth tolerance, NaN depth on
-every hit, flipped normals, every pixel a hit, the image shifted one pixel,
-normals of the wrong face.
+"""Six ways to spoil a real frame, each of which ``compare.checks.check`` must fail. Each takes a Frame and its
+Scene and returns a dict of arrays (``as_frame``'s input): depth scaled by 1 + 10x the method's depth
+tolerance, NaN depth on every hit, flipped normals, every pixel a hit, the image shifted one pixel, normals of
+the wrong face.
 """
 import numpy as np
 

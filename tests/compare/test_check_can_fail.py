@@ -1,6 +1,5 @@
-"""The check can fail: frames made wrong on purpose fail for each method's tolerances, at n = 2, 6 and 10.
-
-Each real frame passes first, so every failure below is the perturbation's.
+"""The check can fail: frames made wrong on purpose fail for each method's tolerances, at n = 2, 6 and 10. Each
+real frame passes first, so every failure below is the perturbation's.
 """
 import itertools
 

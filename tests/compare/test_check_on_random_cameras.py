@@ -1,24 +1,7 @@
-"""On any camera of ``compare.cameras``' distribution, every method at its defaults passes ``check``,
-and each of the six spoiled frames (tests/compare/spoils.py) fails.
-
-Hypothesis draws the distribution's ten uniform numbers (and shrinks them
-when a camera fails). Two sets:
-
-* the fast set, in the default run: FAST_EXAMPLES cameras of the whole
-  distribution but small images (sides 32..FAST_SIDE[1]) and n 0..FAST_LEVELS[1];
-* the slow set, ``pytest -m slow tests/compare/test_check_on_random_cameras.py``:
-  SLOW_EXAMPLES cameras of the whole distribution (sides 32..256, n 0..12).
-
-Both draw the same examples on every run (derandomized), so a failure seen
-once is seen again. Cameras are handled deliberately where the property does
-not apply: a degenerate draw (the view along the up axis) is refused by
-``scenes.Camera`` and rejected (a test below holds that refusal); a camera
-whose exact reference sees nothing must make the check say that nothing was
-judged, never pass; a spoil that changes the frame by no more than the
-method's own tolerance anywhere (every pixel a hit already, when the object
-fills the image; a one-pixel shift along a face whose depth does not change
-that way, with no edge crossing it) is no spoil there and is skipped, noted; a method that cannot run the camera on this machine (a
-mesh past its memory) is skipped with ``check_feasible``'s reason noted.
+"""On any camera of ``compare.cameras``' distribution, every method at its defaults passes ``check``, and each of
+the six spoiled frames (tests/compare/spoils.py) fails. Hypothesis draws the distribution's ten uniform
+numbers (and shrinks them when a camera fails), in a fast set and a slow one (``pytest -m slow``); both draw
+the same examples on every run (derandomized), so a failure seen once is seen again.
 """
 import os
 
@@ -38,6 +21,10 @@ from scenes.sierpinski import FACE_NORMALS
 
 from .spoils import WRONG, wrong_face_normal
 
+# The fast set, in the default run: FAST_EXAMPLES cameras of the whole distribution but small images
+# (sides 32..FAST_SIDE[1]) and n 0..FAST_LEVELS[1]; the slow set
+# (pytest -m slow tests/compare/test_check_on_random_cameras.py): SLOW_EXAMPLES cameras of the whole
+# distribution (sides 32..256, n 0..12).
 FAST_EXAMPLES, FAST_SIDE, FAST_LEVELS = 20, (32, 64), (0, 7)
 SLOW_EXAMPLES = 300
 # The slow set's address space, as a share of the machine's memory (see the test).
@@ -56,6 +43,14 @@ def holds(numbers, levels, side, tally=None) -> None:
     """Every method passes on this camera and every spoiled frame of it fails.
 
     ``tally`` (optional) counts ``{(method, n): [passed, judged]}`` as the cameras go.
+
+    Cameras are handled deliberately where the property does not apply: a degenerate draw (the view along the
+    up axis) is refused by ``scenes.Camera`` and rejected (a test below holds that refusal); a camera whose
+    exact reference sees nothing must make the check say that nothing was judged, never pass; a spoil that
+    changes the frame by no more than the method's own tolerance anywhere (every pixel a hit already, when the
+    object fills the image; a one-pixel shift along a face whose depth does not change that way, with no edge
+    crossing it) is no spoil there and is skipped, noted; a method that cannot run the camera on this machine
+    (a mesh past its memory) is skipped with ``check_feasible``'s reason noted.
     """
     scene = scene_from_draws(numbers, levels=levels, side=side)
     if scene is None:
@@ -101,7 +96,7 @@ def holds(numbers, levels, side, tally=None) -> None:
 def _no_face_interior(reference) -> bool:
     """Whether no reference pixel shows one face with all 8 neighbours: then every hit is on a crease or a
     silhouette, where a pixel may show either face and the check excuses the normal, so a wrong face's normal
-    is no spoil (found by the slow set: n = 7 at 32x32, fov 70, eye 7.9 away, 25 hit pixels, none interior)."""
+    is no spoil (as at n = 7, 32x32, fov 70, eye 7.9 away: 25 hit pixels, none interior)."""
     from scipy.ndimage import maximum_filter, minimum_filter
 
     face = np.where(reference.status == HIT, np.argmax(reference.normal @ FACE_NORMALS.T, axis=-1), -1)
@@ -112,7 +107,7 @@ def _no_face_interior(reference) -> bool:
 def _every_face_within_slack(arrays, frame, scene, rule) -> bool:
     """Whether, at every hit pixel, a leaf face with the spoiled normal lies within the method's hit slack of the
     frame's hit point (compare.surface.faces_near): then the wrong face is one the method may honestly report
-    (found by the slow set: march at n = 12 on 32-pixel-wide images, leaves far smaller than the slack).
+    (as for march at n = 12 on 32-pixel-wide images, leaves far smaller than the slack).
     Only a method with a hit slack (march) can have this: a mesh method decides coverage per triangle."""
     from compare.surface import faces_near
 

@@ -1,10 +1,8 @@
-"""The geometry behind the mesh methods' and march's explanations, against brute-force oracles.
-
-``compare.coverage`` (projected silhouettes, the tetrahedra near a pixel, the
-faces a method may show) and ``compare.surface`` (faces near a point) are held
-against scipy's convex hulls and trimesh's closest points over every leaf of
-a small level; ``compare.checks.raster_transform_px`` against a float32
-emulation of GL's vertex transform.
+"""The geometry behind the mesh methods' and march's explanations, against brute-force oracles:
+``compare.coverage`` (projected silhouettes, the tetrahedra near a pixel, the faces a method may show) and
+``compare.surface`` (faces near a point) against scipy's convex hulls and trimesh's closest points over every
+leaf of a small level; ``compare.checks.raster_transform_px`` against a float32 emulation of GL's vertex
+transform.
 """
 import numpy as np
 import pytest

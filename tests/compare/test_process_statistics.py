@@ -1,11 +1,8 @@
-"""The sampling scheme simulated: processes x repeats with 10-15% spread between processes.
-
-The intervals and tests of compare.stats are judged on data whose truth is known: each
-simulated case is a true time, each process draws its own level around it (lognormal,
-10-15% between processes), each repeat its own noise inside the process (with occasional
-slow spikes). The stated 95% must cover the truth about 95% of the time, and identical
-cases must be called different at most alpha of the time; the old scheme (3 processes, a
-nested bootstrap) is shown to fall short, so the check can fail. The simulations run many
+"""The sampling scheme simulated: processes x repeats with 10-15% spread between processes, so the intervals and
+tests of compare.stats are judged on data whose truth is known (each process draws its own level around a true
+time, lognormal, each repeat its own noise with occasional slow spikes). The stated 95% must cover the truth
+about 95% of the time, identical cases must be called different at most alpha of the time, and a weaker scheme
+(3 processes, a nested bootstrap) is shown to fall short, so the check can fail. The simulations run many
 cases at once through the same functions the report calls (their ``axis`` form).
 """
 from __future__ import annotations

@@ -1,8 +1,7 @@
-"""``compare.checks.may_run_out_of_steps``: a ray the march at its defaults may not finish within its step budget.
-
-Only the slow random-camera set reached it before (an import of its had broken unseen); here a ray straight at
-the object, and rays grazing a face of the hull at a clearance c, which a sphere trace crosses in about 1 / c
-steps: past the budget (MARCH_MAX_STEPS x relax / MARCH_HIT_SLACK, about 200) at c = 1e-4, not at 1e-2.
+"""``compare.checks.may_run_out_of_steps``: a ray the march at its defaults may not finish within its step
+budget. Here a ray straight at the object, and rays grazing a face of the hull at a clearance c, which a
+sphere trace crosses in about 1 / c steps: past the budget (MARCH_MAX_STEPS x relax / MARCH_HIT_SLACK, about
+200) at c = 1e-4, not at 1e-2.
 """
 import numpy as np
 import pytest

@@ -1,7 +1,6 @@
-"""The exact references (renderers/exact.py, scenes/exact.py) against brute force.
-
-Brute force visits every leaf tetrahedron of ``scenes.sierpinski.tetrahedra``,
-so it shares no hierarchy, no node offsets and no pruning with the code tested.
+"""The exact references (renderers/exact.py, scenes/exact.py) against brute force, which visits every leaf
+tetrahedron of ``scenes.sierpinski.tetrahedra``, so it shares no hierarchy, no node offsets and no pruning
+with the code tested.
 """
 from __future__ import annotations
 

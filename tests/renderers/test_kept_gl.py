@@ -1,8 +1,6 @@
-"""Raster and march kept (renderers.open): what a level costs is built once, a camera only sets uniforms,
-every frame equals a one-shot frame of its camera bit for bit, close() frees every GL object, and the
-colour the GPU makes inside the span is the host's rule.
-
-Small frames and low levels: each open compiles shaders on llvmpipe.
+"""Raster and march kept (renderers.open): what a level costs is built once, a camera only sets uniforms, every
+frame equals a one-shot frame of its camera bit for bit, close() frees every GL object, and the colour the GPU
+makes inside the span is the host's rule. Small frames and low levels: each open compiles shaders on llvmpipe.
 """
 import numpy as np
 import pytest

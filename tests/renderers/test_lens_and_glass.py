@@ -1,6 +1,5 @@
-"""Depth of field and refraction in trace and march, and the GLSL twin of the dielectric interface.
-
-Tiny frames (<= 48 x 48, n <= 3): each march render compiles a shader on llvmpipe.
+"""Depth of field and refraction in trace and march, and the GLSL twin of the dielectric interface. Tiny frames
+(<= 48 x 48, n <= 3): each march render compiles a shader on llvmpipe.
 """
 import numpy as np
 import pytest

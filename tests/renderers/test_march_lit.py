@@ -1,6 +1,5 @@
-"""The lit scene's march (renderers.march.lit): its twins agree, its DE stays a bound, its maps mean what they say.
-
-Small frames (<= 96 x 96, n <= 4): each render compiles a shader on llvmpipe.
+"""The lit scene's march (renderers.march.lit): its twins agree, its DE stays a bound, its maps mean what they
+say. Small frames (<= 96 x 96, n <= 4): each render compiles a shader on llvmpipe.
 """
 import numpy as np
 import pytest

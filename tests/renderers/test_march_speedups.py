@@ -1,17 +1,7 @@
-"""The march's speed techniques keep its answers, and the plain peer is a fair yardstick.
-
-Nothing here times anything: speed is measured, and reported, by
-``compare.bench.targets.march_speed_probe``. These tests hold each technique to
-what it must not change:
-
-* the tetrahedron bound: a ray it turns away (no step) misses the exact
-  solid too, because the DE never falls below the level-0 plane bound;
-* over-relaxation: it never steps past a surface the plain march finds;
-* packets and stages: the same frame, bit for bit, whatever the packet size
-  and however many stages the loop budget splits a march into;
-* ``stats["de_evals"]`` counts real (full) DE evaluations;
-* ``peer-glsl-march``: reachable through the registry, and within march's
-  tolerances of the exact reference for status and depth.
+"""The march's speed techniques keep its answers, and the plain peer is a fair yardstick: the tetrahedron bound,
+over-relaxation, packets and stages, the DE-evaluation count and ``peer-glsl-march``, each held to what it
+must not change. Nothing here times anything: speed is measured, and reported, by
+``compare.bench.targets.march_speed_probe``.
 """
 import numpy as np
 import pytest
@@ -55,6 +45,9 @@ def test_the_de_never_falls_below_the_level0_plane_bound(n):
 @pytest.mark.parametrize("camera", CAMERAS)
 @pytest.mark.parametrize("n", [0, 2, 5])
 def test_rays_the_tetrahedron_turns_away_miss_the_exact_solid(gl_context, n, camera):
+    """A ray the tetrahedron bound turns away (no step) misses the exact solid too, because the DE never falls
+    below the level-0 plane bound.
+    """
     scene = scene_for(n, camera)
     frame = march.render(scene)
     reference = exact.render(scene)
@@ -91,6 +84,7 @@ def test_a_step_factor_is_taken_as_given_never_relaxed(gl_context):
 
 @pytest.mark.parametrize("settings", [{}, {"precision": "float64"}, {"shape": "exact"}, {"max_steps": 5}])
 def test_every_packet_size_gives_the_same_frame(gl_context, settings):
+    """Packets change nothing: the same frame, bit for bit, whatever the packet size."""
     scene = scene_for(5, "close")
     frames = [march.render(scene, packet=p, **settings) for p in common.PACKETS]
     for frame in frames[1:]:

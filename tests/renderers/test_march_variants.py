@@ -1,13 +1,7 @@
-"""March's two variants the seeds set against its default: fixed steps and the min-of-N DE.
-
-* ``stepping="fixed"``: steps of ``fixed_step`` world units, the DE only
-  testing each sample. Tiny steps draw what sphere tracing draws; large ones
-  step over the thin parts (seed 001's "step right over the edge").
-* ``de="min-of-n"``: the minimum of the 4**n tetrahedra's plane bounds, with
-  a numpy twin (``scenes.de.distance_min_of_n``) and a GLSL one; it equals
-  the fold's value, so it draws the fold's frame, at 4**n work a DE call.
-
-Small scenes only: nothing here times anything (the claims measure).
+"""March's two variants the seeds set against its default: fixed steps (``stepping="fixed"``: tiny steps draw
+what sphere tracing draws, large ones step over the thin parts, seed 001's "step right over the edge") and the
+min-of-N DE (``de="min-of-n"``: it equals the fold's value, so it draws the fold's frame, at 4**n work a DE
+call). Small scenes only: nothing here times anything (the claims measure).
 """
 import numpy as np
 import pytest

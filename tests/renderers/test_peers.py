@@ -1,16 +1,5 @@
-"""Peers (renderers/peers/) draw the same scene as ours, held to measured bounds.
-
-Measured at n = 3, 96x96 (default view): trimesh and the numpy marcher match
-trace/exact status exactly off edges; pyrender (MSAA default) differs on ~195
-edge pixels, 1 off edge, depth p50 4e-3 relative; pyrender without MSAA matches
-status exactly and depth to 1e-7; numpy march depth p50 1e-4 (eps footprints,
-like the GLSL marcher) and its steps equal the GLSL float32 march's on every pixel.
-The stronger peers, same scene: Open3D and Mitsuba match trace/exact status
-exactly (0 mismatched pixels), depth max 6.3e-6 relative to exact (float32,
-as trace), normals equal trace's on every pixel; VTK (single-sampled, 24-bit
-depth) matches status exactly, depth max 2.4e-6 against exact, normals equal;
-the numba marcher equals the numpy marcher bit for bit (status, steps, depth,
-normal).
+"""Peers (renderers/peers/) draw the same scene as ours, held to measured bounds (the figures are in the comment
+below the imports).
 """
 import os
 
@@ -33,6 +22,15 @@ from renderers import (  # noqa: E402
 from renderers.frame import Frame  # noqa: E402
 from renderers.peers import numpy_march, pyrender_raster, trimesh_ray  # noqa: E402
 from scenes import Camera, Scene, default_camera  # noqa: E402
+
+# The bounds, measured at n = 3, 96x96 (default view): trimesh and the numpy marcher match trace/exact status
+# exactly off edges; pyrender (MSAA default) differs on ~195 edge pixels, 1 off edge, depth p50 4e-3
+# relative; pyrender without MSAA matches status exactly and depth to 1e-7; numpy march depth p50 1e-4 (eps
+# footprints, like the GLSL marcher) and its steps equal the GLSL float32 march's on every pixel. Open3D and
+# Mitsuba match trace/exact status exactly (0 mismatched pixels), depth max 6.3e-6 relative to exact
+# (float32, as trace), normals equal trace's on every pixel; VTK (single-sampled, 24-bit depth) matches
+# status exactly, depth max 2.4e-6 against exact, normals equal; the numba marcher equals the numpy marcher
+# bit for bit (status, steps, depth, normal).
 
 # The stronger peers and the package each needs (importorskip'd by name).
 KEPT_PEERS = {"peer-open3d": "open3d", "peer-mitsuba": "mitsuba", "peer-numba-march": "numba", "peer-vtk": "vtkmodules"}

@@ -1,8 +1,6 @@
-"""Raster draws the lit scene: ground, lights, hard shadows (shadow maps), SSAO, instanced copies.
-
-The shadow mask is held against a brute-force oracle written here from the
-scene's definition alone (its own subdivision, its own Moller-Trumbore, its
-own primary hits): it shares no code with the renderer. AO is held against
+"""Raster draws the lit scene: ground, lights, hard shadows (shadow maps), SSAO, instanced copies. The shadow
+mask is held against a brute-force oracle written here from the scene's definition alone (its own subdivision,
+its own Moller-Trumbore, its own primary hits): it shares no code with the renderer. AO is held against
 trace's ray-traced AO, the reference.
 """
 from __future__ import annotations

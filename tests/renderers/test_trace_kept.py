@@ -1,6 +1,5 @@
-"""trace kept (renderers.open): setup once, every frame the one-shot frame, the colour by scenes.shade's rule.
-
-No test here asserts a speed or a timing.
+"""trace kept (renderers.open): setup once, every frame the one-shot frame, the colour by scenes.shade's rule. No
+test here asserts a speed or a timing.
 """
 import gc
 import sys

@@ -1,8 +1,7 @@
 """trace's compiled kernel against a hostile environment: a CC that is no compiler or hangs, a damaged cache.
-
 Each ends in a frame: the compiled one, or embreex's with one warning line on stderr and a cast_route saying
-why. Every compiler and cache here lives in the test's temp folder; a library that could crash the process that
-loads it is only ever loaded by a child process.
+why. Every compiler and cache here lives in the test's temp folder; a library that could crash the process
+that loads it is only ever loaded by a child process.
 """
 import json
 import os
