@@ -75,11 +75,12 @@ def cmd_serve(args) -> int:
     # background jobs with SIGINT ignored, and Python then keeps it ignored instead of raising KeyboardInterrupt.
     signal.signal(signal.SIGINT, _stop)
     try:
-        server.serve_forever(poll_interval=0.2)
+        server.serve_forever()  # returns, or raises KeyboardInterrupt from _stop, once a signal has stopped it
     except KeyboardInterrupt:
-        print("stopped", file=sys.stderr, flush=True)
+        pass
     finally:
         server.close()
+    print("stopped", file=sys.stderr, flush=True)
     return 0
 
 

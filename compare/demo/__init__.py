@@ -3,10 +3,11 @@
 Modules, one concept each:
 
 ``params``
-    One ``/api/render`` query string -> a validated, bounded :class:`~compare.demo.params.ViewRequest`.
+    Every query parameter declared once (a technique's settings from its ``SETTINGS``) and the one parser of
+    the server's queries: ``/api/render``, ``/api/lit``, ``/api/live/shader``.
 ``limits``
-    The server's own limits in one place (client timeouts, the job bound and its estimate, the time limit,
-    the handler pool), and ``check_job``, a lit job's cost estimate held to them.
+    Every bound in one place, with its reason (what a request may name, its head, client timeouts, the job
+    bound and its estimate, the time limit), and ``check_job``, a lit job's cost estimate held to them.
 ``cache``
     A thread-safe LRU, bounded by entries and bytes (renders, reference frames).
 ``worker``
@@ -19,13 +20,16 @@ Modules, one concept each:
 ``images``
     PNG encoding and the march step-count heatmap.
 ``static_files``
-    Serving ``static/`` without ever leaving it.
+    Serving ``static/`` without ever leaving it (Starlette's StaticFiles, stricter).
 ``webgl``
     The live marcher's WebGL2 shaders, translated from the project's GLSL.
 ``live``
-    The live view's requests: its shaders, the lit view, the posted frame, validated at the door.
+    The live view's server side: its config, the lit view's bounds, the posted frame validated at the door.
+``door``
+    What every connection passes before a route: the acceptor (health probes answered on its thread),
+    uvicorn's protocol with the head deadline, and the refusals no route makes, all in JSON.
 ``server``
-    The HTTP routes (``python -m compare serve``).
+    The Starlette routes served by uvicorn (``python -m compare serve``).
 ``timeline`` and ``animation``
     The fold animation (``python -m compare animate``): its steps and captions, and its frames.
 ``screenshot``

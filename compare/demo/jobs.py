@@ -18,7 +18,8 @@ from ..io import jsonable
 from . import images
 from .cache import LRUCache
 from .comparison import Comparison, RenderResult
-from .live import LitRequest, PostedFrame, rays_of_counters
+from .live import PostedFrame, rays_of_counters
+from .params import LitRequest
 
 LIT_STAT_KEYS = ("setup_s", "render_s", "total_s", "call_s", "setup_ran", "rays", "rays_by_kind", "hits", "triangles",
                  "de_evals")

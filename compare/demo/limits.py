@@ -1,11 +1,9 @@
-"""The demo server's own limits, in one place: how long a client may take, what a job may cost, how long it may run.
+"""The demo server's own limits, in one place: what a request may name, how long a client may take, what a job may
+cost, how long it may run.
 
-What a request may name is held to its caps where it is parsed
-(``params``: MAX_SIDE, MAX_MESH_LEVEL, MAX_STEPS, MAX_MARCH_WORK; ``live``:
-MAX_POST_SIDE, MAX_POST_BYTES, MAX_MESH_TRIANGLES). What is here bounds the
-server itself: a slow or stalled client, a job whose parameters are each
-within their caps but whose product is not (:func:`check_job`), a job that
-runs past its time all the same, and a flood of clients.
+The caps on what a request names are read where it is parsed (``params``, ``live``); the rest bound the server
+itself: a request's head, a slow or stalled client, a job whose parameters are each within their caps but whose
+product is not (:func:`check_job`), a job that runs past its time all the same, and a flood of clients.
 """
 from __future__ import annotations
 
@@ -15,11 +13,43 @@ from renderers.raster.refusals import MAX_DRAWN_TRIANGLES
 from renderers.trace.common import SAMPLE_RAYS_PER_S
 from scenes.sierpinski import counts
 
-# A client sends its request line and headers within this (each read), and its
-# whole body within BODY_TIMEOUT_S (answered 408, then the connection is closed):
-# on loopback or a LAN a frame of MAX_POST_BYTES takes well under a second.
+# What a request may name. Server time caps (the CLI's bounds are memory bounds): measured on 2 cores with
+# llvmpipe, n = 11 costs raster ~13 s and trace ~20 s of mesh and BVH building; n = 12 would be four times that,
+# too long to wait for on a page.
+MAX_SIDE = 1024
+MAX_MESH_LEVEL = 11
+# march's worst case is every ray running out of steps: max_steps x pixels DE evaluations, ~2**30 of which
+# llvmpipe runs in tens of seconds here.
+MAX_MARCH_WORK = 2**30
+MAX_STEPS = 100_000  # of march's 10,000,000: a page answers in seconds
+# Longer values are never meaningful ("1e-3" .. "1024x1024") and only cost parsing; an effects list is longer.
+MAX_VALUE_CHARS = 64
+MAX_EFFECTS_CHARS = 4 * MAX_VALUE_CHARS
+# The mesh methods' cap, in triangles: copies of the tetrahedron count like levels do.
+MAX_MESH_TRIANGLES = counts(MAX_MESH_LEVEL)["triangles"]
+# A posted frame: at most this many pixels a side (the exact reference of 512x512 is sampled, as check's is
+# above 250,000 pixels), its body at most the base64 of its float32 planes (values a pixel: depth, status,
+# the normal's three, the two ray counters) and 64 KiB of the rest.
+MAX_POST_SIDE = 512
+POSTED_VALUES_PER_PIXEL = {"depth": 1, "status": 1, "normal": 3, "shadow_rays": 1, "mirror_rays": 1}
+MAX_POST_BYTES = 4 * sum(POSTED_VALUES_PER_PIXEL.values()) * MAX_POST_SIDE**2 * 4 // 3 + 65536
+
+# A request's head: its target (path and query) at most MAX_TARGET_BYTES (past it 414), at most MAX_HEADERS
+# header lines and MAX_HEAD_BYTES in all (past either 431), the bounds http.server kept (a request line of 64 KiB,
+# 100 headers); no page request comes near them.
+MAX_TARGET_BYTES = 65536
+MAX_HEADERS = 100
+MAX_HEAD_BYTES = 2 * MAX_TARGET_BYTES
+# A client sends its request line and headers within HEADER_TIMEOUT_S of connecting (or of its last answer), and
+# its whole body within BODY_TIMEOUT_S (answered 408, then the connection is closed): on loopback or a LAN a frame
+# of MAX_POST_BYTES takes well under a second.
 HEADER_TIMEOUT_S = 10.0
 BODY_TIMEOUT_S = 5.0
+# A new connection's first bytes are waited for this long off the event loop (a whole health probe is answered
+# there, ahead of the loop's queue); one that has sent nothing by then is handed to the loop all the same.
+FIRST_BYTES_S = 1.0
+# An idle connection is closed this long after its last answer.
+KEEP_ALIVE_S = 5.0
 # A job is refused before it starts (400 naming its estimate and the smallest change that fits)
 # when its estimate is past this; a page waits for it.
 MAX_JOB_S = 60.0
@@ -29,22 +59,21 @@ MAX_JOB_S = 60.0
 JOB_TIME_LIMIT_S = 2 * MAX_JOB_S
 # A client waits at most this for its answer (queued jobs included); the job goes on and is cached.
 RENDER_WAIT_S = 300.0
+# On Ctrl-C or SIGTERM the render process is ended first (a client waiting on it is answered 503 at once); the
+# requests still running after this are cancelled.
+STOP_S = 3.0
 # Connections the kernel holds for the accept loop: past it a client's SYN is dropped and retried
 # a second later (the listen backlog; Linux caps it at net.core.somaxconn, 4096 here).
 LISTEN_BACKLOG = 1024
-# Threads handling requests: a fixed pool, since a thread started per connection makes the accept
-# loop wait for each new thread to get the GIL. Connections wait for one in a queue of at most
-# MAX_PENDING (past it they are answered 503 at once); /api/health is answered by the accept loop
-# itself, ahead of that queue. Fewer threads contend less for the GIL the accept loop needs: under 200
-# clients on 2 cores, health's p99 measured 0.15 s with 8 threads, 0.3 s with 12 to 16.
-HANDLER_THREADS = 12
+# Requests are answered on one event loop; what takes longer than a millisecond or two without rendering (a
+# posted frame of megabytes parsed, the live marcher's shaders written) runs on at most HANDLER_THREADS threads
+# beside it, so the loop keeps the GIL most of the time. Under 200 clients on 2 shared cores, health's p99
+# measured 0.19 s (the threaded server before it: 0.31 s in the same minute).
+HANDLER_THREADS = 4
+# Requests being handled at once, past which one more is answered 503 at once (/api/health never is).
 MAX_PENDING = 1024
-# Connections whose request has not all arrived when accepted (a POST's body, slow or stalled
-# headers) are handled by threads of their own, this many: stalled clients can hold them all (each
-# for HEADER_TIMEOUT_S or BODY_TIMEOUT_S) and never the pool's.
-SLOW_LANE_THREADS = 64
-# Handlers that may wait on a render at once (the rest of the pool stays free for quick answers; a
-# page waits on four at most); one more is answered 503 with Retry-After.
+# Handlers that may wait on a render at once (a page waits on four at most); one more is answered 503 with
+# Retry-After.
 MAX_WAITING = 8
 # Raster's own figure for its triangle cap: 2**28 triangles drawn in about 20 s on llvmpipe.
 RASTER_TRIANGLES_PER_S = MAX_DRAWN_TRIANGLES / 20.0

@@ -1,19 +1,11 @@
-"""The live view's requests: its shaders, the lit scene on the server, and the browser's frame posted to be judged.
+"""The live view's server side: its page config, the lit view's bounds, and the browser's frame posted to be judged.
 
-Each parser validates at the door (the server's HTTP threads run them; they
-render nothing) and raises :class:`~compare.demo.params.BadParameter` naming
-the field, answered 4xx with one line. What they return is picklable: the
-render process (``compare.demo.jobs``) does the work.
-
-``/api/live/shader``
-    :func:`parse_shader_query` -> ``webgl.live_sources`` arguments.
-``/api/lit``
-    :func:`parse_lit_request` -> :class:`LitRequest`: one of our techniques
-    drawing the lit view, with the effects it cannot draw left out and named.
-``POST /api/check``
-    :func:`parse_posted_frame` -> :class:`PostedFrame`: the browser's depth,
-    status and normals (float render targets read back), with the camera and
-    n they were marched at, and the lit view's ray counters.
+The live view's queries (``/api/live/shader``, ``/api/lit``) are parsed by ``params``, the one parser of
+the server's parameters. ``POST /api/check``'s body is parsed here, at the door (the server's threads run
+it; it renders nothing): :func:`parse_posted_frame` -> :class:`PostedFrame`, the browser's depth, status
+and normals (float render targets read back), with the camera and n they were marched at, and the lit
+view's ray counters; refusals are :class:`~compare.demo.params.BadParameter` naming the field. What it
+returns is picklable: the render process (``compare.demo.jobs``) does the work.
 """
 from __future__ import annotations
 
@@ -22,7 +14,6 @@ import binascii
 import hashlib
 import json
 from dataclasses import dataclass
-from urllib.parse import parse_qsl, urlencode
 
 import numpy as np
 
@@ -31,7 +22,7 @@ from renderers.march import DEFAULTS as MARCH_DEFAULTS
 from renderers.march import SETTINGS as MARCH_SETTINGS
 from renderers.march import check_settings
 from renderers.meshes import MeshTooLarge
-from renderers.registry import MESH_METHODS, drawable_effects, effect_support
+from renderers.registry import MESH_METHODS
 from renderers.settings import find
 from scenes import Camera, Scene, default_camera
 from scenes import effects as scene_effects
@@ -40,77 +31,21 @@ from scenes.sierpinski import counts
 
 from .. import checks, inputs, values
 from . import limits, params, webgl
-from .params import BadParameter, ViewRequest
+from .limits import (
+    MAX_EFFECTS_CHARS,
+    MAX_MARCH_WORK,
+    MAX_MESH_TRIANGLES,
+    MAX_POST_BYTES,
+    MAX_POST_SIDE,
+    MAX_VALUE_CHARS,
+)
+from .params import BadParameter, LitRequest
 
-SHADER_FIELDS = ("n", "scene", "effects", "shape", "ao_method")
-SCENES = ("bare", "lit")
-LIT_FIELDS = ("effects", "ao_method")
-# The mesh methods' cap, in triangles: copies of the tetrahedron count like levels do.
-MAX_MESH_TRIANGLES = counts(params.MAX_MESH_LEVEL)["triangles"]
-# A posted frame: at most this many pixels a side (the exact reference of
-# 512x512 is sampled, as check's is above 250,000 pixels).
-MAX_POST_SIDE = 512
-# Bytes a plane may take per pixel, as posted (base64 of float32 x 3, the normals).
-_POST_PLANES = {"depth": 1, "status": 1, "normal": 3, "shadow_rays": 1, "mirror_rays": 1}
-MAX_POST_BYTES = 4 * sum(_POST_PLANES.values()) * MAX_POST_SIDE**2 * 4 // 3 + 65536
+__all__ = ["MAX_POST_BYTES", "MAX_POST_SIDE", "PostedFrame", "check_lit_within_limits", "config",
+           "parse_posted_frame", "rays_of_counters"]
+
 BODY_FIX = "post the frame as the page does (see the README)"
 POST_FIELDS = ("n", "size", "eye", "target", "fov", "eps", "max_steps", "shape", "effects", "ao_method", "planes")
-
-
-def _pairs(query: str, names: tuple) -> dict:
-    """``{name: value}`` of a query string with names from ``names`` only, each once."""
-    try:
-        pairs = parse_qsl(query, keep_blank_values=True, max_num_fields=params.MAX_FIELDS + len(names))
-    except ValueError:
-        raise BadParameter("query", f"too many parameters: use at most {', '.join(names)}") from None
-    fields = {}
-    for name, value in pairs:
-        if name not in names:
-            raise BadParameter(name[:params.MAX_VALUE_CHARS], f"unknown parameter: use {', '.join(names)}")
-        if name in fields:
-            raise BadParameter(name[:params.MAX_VALUE_CHARS], "given more than once: pass it once")
-        if len(value) > 4 * params.MAX_VALUE_CHARS:
-            raise BadParameter(name[:params.MAX_VALUE_CHARS], f"value longer than {4 * params.MAX_VALUE_CHARS} characters")
-        fields[name] = value
-    return fields
-
-
-def _effects(text: str) -> Effects:
-    try:
-        return scene_effects.parse(text)
-    except ValueError as error:
-        raise BadParameter("effects", str(error)) from None
-
-
-AO_METHOD = find(MARCH_SETTINGS, "ao_method")  # march's declaration: its choices, default and words
-
-
-def _ao_method(text: str) -> str:
-    try:
-        return AO_METHOD.check(text)
-    except ValueError as error:
-        raise BadParameter("ao_method", str(error)) from None
-
-
-def parse_shader_query(query: str) -> dict:
-    """The keyword arguments of ``webgl.live_sources`` a ``/api/live/shader`` query asks for."""
-    fields = _pairs(query, SHADER_FIELDS)
-    try:
-        n = values.whole_number(0, "n", webgl.MAX_LEVEL)(fields.get("n", str(params.DEFAULT_LEVEL)))
-    except ValueError as error:
-        raise BadParameter("n", str(error)) from None
-    scene = fields.get("scene", "bare")
-    if scene not in SCENES:
-        raise BadParameter("scene", f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
-    if scene == "bare" and "effects" in fields:
-        raise BadParameter("effects", "effects belong to the lit scene: pass scene=lit")
-    shape = fields.get("shape", MARCH_DEFAULTS["shape"])
-    try:
-        check_settings(shape=shape)
-    except ValueError as error:
-        raise BadParameter("shape", str(error)) from None
-    return {"n": n, "effects": _effects(fields.get("effects", "light")) if scene == "lit" else None,
-            "shape": shape, "ao_method": _ao_method(fields.get("ao_method", MARCH_DEFAULTS["ao_method"]))}
 
 
 def config() -> dict:
@@ -122,50 +57,10 @@ def config() -> dict:
                      "shape": MARCH_DEFAULTS["shape"], "ao_method": MARCH_DEFAULTS["ao_method"]},
         "limits": {"max_level": webgl.MAX_LEVEL, "max_lights": scene_effects.MAX_LIGHTS,
                    "max_reflections": scene_effects.MAX_REFLECTIONS, "max_copies": scene_effects.MAX_COPIES,
-                   "max_post_side": MAX_POST_SIDE, "max_steps": params.MAX_STEPS},
+                   "max_post_side": MAX_POST_SIDE, "max_steps": limits.MAX_STEPS},
         "targets": [list(target) for target in webgl.TARGETS],
-        "ao_methods": list(AO_METHOD.choices),
+        "ao_methods": list(find(MARCH_SETTINGS, "ao_method").choices),
     }
-
-
-@dataclass(frozen=True)
-class LitRequest:
-    """One technique drawing the lit view: a view request, the effects asked for and the AO method."""
-
-    view: ViewRequest
-    effects: Effects
-    ao_method: str = "steps"
-
-    def drawn(self) -> tuple[Effects, dict]:
-        """The effects this method draws and ``{effect: why not}`` for those it cannot (the feature matrix's words)."""
-        return drawable_effects(self.view.method, self.effects)
-
-    def scene(self) -> Scene:
-        return Scene(n=self.view.n, camera=self.view.scene().camera, effects=self.drawn()[0])
-
-    def settings(self) -> dict:
-        return {**self.view.settings(), "ao_method": self.ao_method} if self.view.method == "march" else {}
-
-    def key(self) -> str:
-        canonical = json.dumps([self.view.key(), self.effects.describe(), self.settings().get("ao_method")])
-        return hashlib.sha256(canonical.encode()).hexdigest()[:16]
-
-    def describe(self) -> str:
-        return f"{self.view.method} n={self.view.n} lit ({self.effects.describe()}) at {self.view.width}x{self.view.height}"
-
-    def support(self) -> dict:
-        """``{effect: [kind, how]}`` of each effect asked for (``light`` first), from the method's EFFECTS table."""
-        table = effect_support(self.view.method)
-        return {name: list(table[name]) for name in ["light", *self.effects.names()]}
-
-
-def parse_lit_request(query: str) -> LitRequest:
-    """A ``/api/lit`` query: ``/api/render``'s parameters plus ``effects`` and ``ao_method``."""
-    fields = _pairs(query, params.PARAMETERS + LIT_FIELDS)
-    rest = urlencode([(k, v) for k, v in fields.items() if k not in LIT_FIELDS])
-    view = params.parse_request(rest)
-    return LitRequest(view, _effects(fields.get("effects", "light")),
-                      _ao_method(fields.get("ao_method", MARCH_DEFAULTS["ao_method"])))
 
 
 def check_lit_within_limits(request: LitRequest) -> Scene:
@@ -278,7 +173,7 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
         raise BadParameter("body", "body must be a JSON object with " + ", ".join(POST_FIELDS))
     unknown = sorted(set(data) - set(POST_FIELDS))
     if unknown:
-        raise BadParameter(unknown[0][:params.MAX_VALUE_CHARS], f"unknown field: use {', '.join(POST_FIELDS)}")
+        raise BadParameter(unknown[0][:MAX_VALUE_CHARS], f"unknown field: use {', '.join(POST_FIELDS)}")
     n = _number(data, "n", values.whole_number(0, "n", webgl.MAX_LEVEL))
     size = data.get("size")
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
@@ -299,14 +194,14 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
                                   ao_method=data.get("ao_method", MARCH_DEFAULTS["ao_method"]))
     except (TypeError, ValueError) as error:
         raise BadParameter("settings", str(error).splitlines()[0]) from None
-    if settings["max_steps"] * width * height > params.MAX_MARCH_WORK:
-        raise BadParameter("max_steps", f"max_steps x pixels must be at most {params.MAX_MARCH_WORK:,} on the demo server")
+    if settings["max_steps"] * width * height > MAX_MARCH_WORK:
+        raise BadParameter("max_steps", f"max_steps x pixels must be at most {MAX_MARCH_WORK:,} on the demo server")
     effects = None
     if data.get("effects") is not None:
-        if not isinstance(data["effects"], str) or len(data["effects"]) > 4 * params.MAX_VALUE_CHARS:
+        if not isinstance(data["effects"], str) or len(data["effects"]) > MAX_EFFECTS_CHARS:
             raise BadParameter("effects", f"effects must be a string like 'light,shadows' of at most "
-                                          f"{4 * params.MAX_VALUE_CHARS} characters, or null (the bare view)")
-        effects = _effects(data["effects"])
+                                          f"{MAX_EFFECTS_CHARS} characters, or null (the bare view)")
+        effects = params.parse_query([("effects", data["effects"])], (params.EFFECTS,))["effects"]
     planes = data.get("planes")
     if not isinstance(planes, dict):
         raise BadParameter("planes", "planes must be an object of base64 arrays: depth, status, normal "

@@ -1,58 +1,59 @@
-"""One ``/api/render`` query string -> a validated, bounded view request.
+"""The demo's query parameters, declared once, and the one parser of every query the server takes.
 
-Every value is parsed by the same parsers as the command line (``compare.values``
-for the scene, march's own settings declaration, ``renderers.march.SETTINGS``,
-for its settings), so the page and ``python -m compare render`` accept and
-refuse the same things with the same words, and then held to the server's
-time caps, which are tighter than the CLI's memory bounds: a page must answer
-in seconds, a batch job may take an hour. Nothing here renders; a request
-that passes has been shown feasible by ``renderers.check_feasible`` as well.
+A :class:`Parameter` is a name, the parser of its text and its default. The scene's are parsed by the
+command line's own parsers (``compare.values``), a technique's settings by their declaration in
+``renderers/<technique>.SETTINGS`` (:func:`setting`: ``Setting.parse``, with the server's cap of
+``limits`` on top where it has one), so the page and ``python -m compare render`` accept and refuse the
+same things with the same words. ``/api/render``, ``/api/lit`` and ``/api/live/shader`` each name the
+parameters they take (:data:`RENDER`, :data:`LIT`, :data:`SHADER`) and :func:`parse_query` parses any of
+them. Nothing here renders; a view that passes :func:`check_within_limits` has been shown feasible by
+``renderers.check_feasible`` as well.
 """
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 from urllib.parse import parse_qsl
 
 from renderers import OURS, check_feasible
 from renderers.meshes import MeshTooLarge
-from renderers.registry import MESH_METHODS
+from renderers.registry import (
+    MESH_METHODS,
+    declaration,
+    drawable_effects,
+    effect_support,
+)
+from renderers.settings import find
 from scenes import Camera, Scene, default_camera
+from scenes import effects as scene_effects
 from scenes.camera import MAX_FOV
+from scenes.effects import Effects
 from scenes.sierpinski import counts
 
 from .. import values
+from .limits import (
+    MAX_EFFECTS_CHARS,
+    MAX_MARCH_WORK,
+    MAX_MESH_LEVEL,
+    MAX_SIDE,
+    MAX_STEPS,
+    MAX_VALUE_CHARS,
+)
+from .webgl import MAX_LEVEL as LIVE_MAX_LEVEL
 
-# The march settings the page offers (their types, ranges and defaults: renderers.march.SETTINGS).
-MARCH_PARAMETERS = ("eps", "max_steps", "step_factor", "precision")
-PARAMETERS = ("method", "n", "size", "eye", "target", "fov", *MARCH_PARAMETERS)
 DEFAULT_LEVEL = 4
 DEFAULT_SIZE = (256, 256)
-# Server time caps (the CLI's bounds are memory bounds). Measured on 2 cores
-# with llvmpipe: n = 11 costs raster ~13 s and trace ~20 s of mesh and BVH
-# building; n = 12 would be four times that, too long to wait for on a page.
-MAX_SIDE = 1024
-MAX_MESH_LEVEL = 11
-# march's worst case is every ray running out of steps: max_steps x pixels DE
-# evaluations, ~2**30 of which llvmpipe runs in tens of seconds here.
-MAX_MARCH_WORK = 2**30
-MAX_STEPS = 100_000  # of march's 10,000,000: a page answers in seconds
-# Longer values are never meaningful ("1e-3" .. "1024x1024") and only cost parsing.
-MAX_VALUE_CHARS = 64
-MAX_FIELDS = 2 * len(PARAMETERS)
+DEFAULT_EFFECTS = "light"
+SCENES = ("bare", "lit")
 
 
 class BadParameter(ValueError):
     """A refused request parameter: answered ``400`` with ``{"error", "parameter"}``.
 
-    Parameters
-    ----------
-    parameter : str
-        The query parameter at fault (one of :data:`PARAMETERS`, or the
-        unknown name that was passed).
-    message : str
-        What was wrong and what to pass instead.
+    ``parameter`` is the field at fault (or the unknown name that was passed); ``message`` says what was
+    wrong and what to pass instead.
     """
 
     def __init__(self, parameter: str, message: str):
@@ -62,12 +63,109 @@ class BadParameter(ValueError):
 
 
 @dataclass(frozen=True)
-class ViewRequest:
-    """What one render request asks for: a method, a scene and (for march) its settings.
+class Parameter:
+    """One query parameter: ``parse(text)`` (ValueError with the words of its refusal) and its default.
 
-    ``march`` holds the march settings as sorted ``(name, value)`` pairs and
-    is empty for the other methods, so that changing eps does not throw away
-    a cached raster image of the same view.
+    ``required`` is the refusal when it is missing ("" where the default stands in); ``technique`` names
+    the technique whose setting it is, kept in a view only when that technique draws it.
+    """
+
+    name: str
+    parse: Callable[[str], object]
+    default: object = None
+    required: str = ""
+    max_chars: int = MAX_VALUE_CHARS
+    technique: str | None = None
+
+
+def setting(technique: str, name: str, cap: int | None = None) -> Parameter:
+    """The technique's setting ``name`` as a parameter: its declaration's parser and default, and at most
+    ``cap`` on the demo server."""
+    declared = find(declaration(technique), name)
+
+    def parse(text: str):
+        value = declared.parse(text)
+        if cap is not None and value > cap:
+            raise ValueError(f"{name} must be at most {cap:,} on the demo server (a page answers in seconds), "
+                             f"got {value:,}: use python -m compare render for more")
+        return value
+
+    return Parameter(name, parse, declared.default, technique=technique)
+
+
+def _choice(name: str, choices: tuple):
+    def parse(text: str) -> str:
+        if text not in choices:
+            raise ValueError(f"{name} must be one of {', '.join(choices)}, got {text!r}")
+        return text
+
+    return parse
+
+
+_CAMERA = default_camera()
+# The march settings the page's form offers (their types, ranges and defaults: renderers.march.SETTINGS).
+MARCH_PARAMETERS = ("eps", "max_steps", "step_factor", "precision")
+METHOD = Parameter("method", _choice("method", OURS), required=f"required: one of {', '.join(OURS)}")
+EFFECTS = Parameter("effects", scene_effects.parse, max_chars=MAX_EFFECTS_CHARS)
+AO_METHOD = setting("march", "ao_method")
+SHAPE = setting("march", "shape")
+RENDER = (METHOD, Parameter("n", values.level, DEFAULT_LEVEL), Parameter("size", values.size, DEFAULT_SIZE),
+          Parameter("eye", values.vector, _CAMERA.eye), Parameter("target", values.vector, _CAMERA.target),
+          Parameter("fov", values.fov("fov"), _CAMERA.fov),
+          *(setting("march", name, MAX_STEPS if name == "max_steps" else None) for name in MARCH_PARAMETERS))
+LIT = (*RENDER, EFFECTS, AO_METHOD)
+SHADER = (Parameter("n", values.whole_number(0, "n", LIVE_MAX_LEVEL), DEFAULT_LEVEL),
+          Parameter("scene", _choice("scene", SCENES), "bare"), EFFECTS, SHAPE, AO_METHOD)
+PARAMETERS = tuple(p.name for p in RENDER)
+
+
+def parse_query(query, parameters: tuple) -> dict:
+    """``{name: value}`` of every parameter in ``parameters`` (the default where one is missing).
+
+    ``query`` is a query string or its ``(name, text)`` pairs as the request parsed them. Raises
+    BadParameter naming the field: unknown, repeated, too long, too many fields, a required one
+    missing, or a value its parser refuses.
+    """
+    known = {p.name: p for p in parameters}
+    names = ", ".join(known)
+    if isinstance(query, str):
+        try:
+            pairs = parse_qsl(query, keep_blank_values=True, max_num_fields=2 * len(known))
+        except ValueError:
+            raise BadParameter("query", f"too many parameters: use at most {names}") from None
+    else:
+        pairs = list(query)
+        if len(pairs) > 2 * len(known):
+            raise BadParameter("query", f"too many parameters: use at most {names}")
+    texts = {}
+    for name, text in pairs:
+        if name not in known:
+            raise BadParameter(name[:MAX_VALUE_CHARS], f"unknown parameter: use {names}")
+        if name in texts:
+            raise BadParameter(name, "given more than once: pass it once")
+        if len(text) > known[name].max_chars:
+            raise BadParameter(name, f"value longer than {known[name].max_chars} characters")
+        texts[name] = text
+    parsed = {}
+    for parameter in parameters:
+        if parameter.name not in texts:
+            if parameter.required:
+                raise BadParameter(parameter.name, parameter.required)
+            parsed[parameter.name] = parameter.default
+            continue
+        try:
+            parsed[parameter.name] = parameter.parse(texts[parameter.name])
+        except ValueError as error:
+            raise BadParameter(parameter.name, str(error)) from None
+    return parsed
+
+
+@dataclass(frozen=True)
+class ViewRequest:
+    """What one render request asks for: a method, a scene and the method's settings.
+
+    ``march`` holds march's settings as sorted ``(name, value)`` pairs and is empty for the other
+    methods, so that changing eps does not throw away a cached raster image of the same view.
     """
 
     method: str
@@ -102,120 +200,97 @@ class ViewRequest:
         return f"{self.method} n={self.n} at {self.width}x{self.height}"
 
 
-def query_fields(query: str) -> dict:
-    """``{name: value}`` of a query string; BadParameter for unknown, repeated or oversized fields."""
-    try:
-        pairs = parse_qsl(query, keep_blank_values=True, max_num_fields=MAX_FIELDS)
-    except ValueError:
-        raise BadParameter("query", f"too many parameters: use at most {', '.join(PARAMETERS)}") from None
-    fields = {}
-    for name, value in pairs:
-        if name not in PARAMETERS:
-            raise BadParameter(name[:MAX_VALUE_CHARS], f"unknown parameter: use {', '.join(PARAMETERS)}")
-        if name in fields:
-            raise BadParameter(name, "given more than once: pass it once")
-        if len(value) > MAX_VALUE_CHARS:
-            raise BadParameter(name, f"value longer than {MAX_VALUE_CHARS} characters")
-        fields[name] = value
-    return fields
+def _view(parsed: dict) -> ViewRequest:
+    """The view of parsed :data:`RENDER` parameters: every technique's settings were validated, the
+    method's own are kept."""
+    width, height = parsed["size"]
+    kept = tuple(sorted((p.name, parsed[p.name]) for p in RENDER if p.technique == parsed["method"]))
+    return ViewRequest(method=parsed["method"], n=parsed["n"], width=width, height=height, eye=parsed["eye"],
+                       target=parsed["target"], fov=parsed["fov"], march=kept)
 
 
-def _parse(fields: dict, name: str, parse, default):
-    """One field through a value parser, its ValueError turned into BadParameter."""
-    if name not in fields:
-        return default
-    try:
-        return parse(fields[name])
-    except ValueError as error:
-        raise BadParameter(name, str(error)) from None
+def parse_request(query) -> ViewRequest:
+    """A ``/api/render`` query (:data:`RENDER`); ``method`` is required, the rest default to n = 4, 256x256,
+    :func:`scenes.default_camera` and march's defaults."""
+    return _view(parse_query(query, RENDER))
 
 
-def _choice(choices: tuple, name: str):
-    def parse(text: str) -> str:
-        """``text`` if it is one of ``choices``; ValueError naming them otherwise."""
-        if text not in choices:
-            raise ValueError(f"{name} must be one of {', '.join(choices)}, got {text!r}")
-        return text
+@dataclass(frozen=True)
+class LitRequest:
+    """One technique drawing the lit view: a view request, the effects asked for and the AO method."""
 
-    return parse
+    view: ViewRequest
+    effects: Effects
+    ao_method: str = "steps"
+
+    def drawn(self) -> tuple[Effects, dict]:
+        """The effects this method draws and ``{effect: why not}`` for those it cannot (the feature matrix's words)."""
+        return drawable_effects(self.view.method, self.effects)
+
+    def scene(self) -> Scene:
+        return Scene(n=self.view.n, camera=self.view.scene().camera, effects=self.drawn()[0])
+
+    def settings(self) -> dict:
+        return {**self.view.settings(), "ao_method": self.ao_method} if self.view.method == "march" else {}
+
+    def key(self) -> str:
+        canonical = json.dumps([self.view.key(), self.effects.describe(), self.settings().get("ao_method")])
+        return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+    def describe(self) -> str:
+        return f"{self.view.method} n={self.view.n} lit ({self.effects.describe()}) at {self.view.width}x{self.view.height}"
+
+    def support(self) -> dict:
+        """``{effect: [kind, how]}`` of each effect asked for (``light`` first), from the method's EFFECTS table."""
+        table = effect_support(self.view.method)
+        return {name: list(table[name]) for name in ["light", *self.effects.names()]}
 
 
-def _march_settings(fields: dict) -> tuple:
-    """The march settings, each parsed and checked by its declaration, then held to the server's step cap;
-    missing ones take march's defaults."""
-    from renderers.march import SETTINGS
-    from renderers.settings import find
+def _effects_or_light(effects: Effects | None) -> Effects:
+    return scene_effects.parse(DEFAULT_EFFECTS) if effects is None else effects
 
-    settings = {}
-    for name in MARCH_PARAMETERS:
-        setting = find(SETTINGS, name)
-        settings[name] = _parse(fields, name, setting.parse, setting.default)
-    if settings["max_steps"] > MAX_STEPS:
-        raise BadParameter("max_steps", f"max_steps must be at most {MAX_STEPS:,} on the demo server (a page "
-                                        f"answers in seconds), got {settings['max_steps']:,}: use python -m compare "
-                                        f"render for more")
-    return tuple(sorted(settings.items()))
+
+def parse_lit_request(query) -> LitRequest:
+    """A ``/api/lit`` query (:data:`LIT`): ``/api/render``'s parameters plus ``effects`` and ``ao_method``."""
+    parsed = parse_query(query, LIT)
+    return LitRequest(_view(parsed), _effects_or_light(parsed["effects"]), parsed["ao_method"])
+
+
+def parse_shader_query(query) -> dict:
+    """The keyword arguments of ``webgl.live_sources`` a ``/api/live/shader`` query (:data:`SHADER`) asks for."""
+    parsed = parse_query(query, SHADER)
+    if parsed["scene"] == "bare" and parsed["effects"] is not None:
+        raise BadParameter("effects", "effects belong to the lit scene: pass scene=lit")
+    effects = _effects_or_light(parsed["effects"]) if parsed["scene"] == "lit" else None
+    return {"n": parsed["n"], "effects": effects, "shape": parsed["shape"], "ao_method": parsed["ao_method"]}
 
 
 def config() -> dict:
     """What the page's form reads once (``/api/config``): its defaults and limits, from the declarations they stand for.
 
-    The page types none of them: the level and size are this module's, the
-    camera is ``scenes.default_camera``'s, the march settings' defaults, bounds
-    and choices are ``renderers.march.SETTINGS``'.
+    The page types none of them: the level and size are this module's, the camera is
+    ``scenes.default_camera``'s, the march settings' defaults, bounds and choices are
+    ``renderers.march.SETTINGS``'.
     """
-    from renderers.march import SETTINGS
-    from renderers.settings import find
     from scenes.sierpinski import MAX_LEVEL
 
-    camera = default_camera()
-    march = {name: find(SETTINGS, name) for name in MARCH_PARAMETERS}
+    march = {name: find(declaration("march"), name) for name in MARCH_PARAMETERS}
     return {
-        "defaults": {"n": DEFAULT_LEVEL, "size": "x".join(map(str, DEFAULT_SIZE)), "eye": list(camera.eye),
-                     "target": list(camera.target), "fov": camera.fov,
-                     **{name: setting.default for name, setting in march.items()}},
+        "defaults": {"n": DEFAULT_LEVEL, "size": "x".join(map(str, DEFAULT_SIZE)), "eye": list(_CAMERA.eye),
+                     "target": list(_CAMERA.target), "fov": _CAMERA.fov,
+                     **{name: declared.default for name, declared in march.items()}},
         "limits": {"max_level": MAX_LEVEL, "max_side": MAX_SIDE, "fov": [0, MAX_FOV],
-                   **{name: [setting.low, min(setting.high, MAX_STEPS) if name == "max_steps" else setting.high]
-                      for name, setting in march.items() if setting.kind in (int, float)}},
-        "choices": {name: list(setting.choices) for name, setting in march.items() if setting.choices},
+                   **{name: [declared.low, min(declared.high, MAX_STEPS) if name == "max_steps" else declared.high]
+                      for name, declared in march.items() if declared.kind in (int, float)}},
+        "choices": {name: list(declared.choices) for name, declared in march.items() if declared.choices},
     }
-
-
-def parse_request(query: str) -> ViewRequest:
-    """Parse and bound a ``/api/render`` query string; raises BadParameter naming the field.
-
-    Missing fields take the defaults of :func:`scenes.default_camera`, n = 4
-    and 256x256; ``method`` is required. The march settings are validated
-    for every method (a bad eps is a bad request whatever it is sent with)
-    but kept only for march.
-    """
-    fields = query_fields(query)
-    if "method" not in fields:
-        raise BadParameter("method", f"required: one of {', '.join(OURS)}")
-    camera = default_camera()
-    method = _parse(fields, "method", _choice(OURS, "method"), None)
-    width, height = _parse(fields, "size", values.size, DEFAULT_SIZE)
-    request = ViewRequest(
-        method=method,
-        n=_parse(fields, "n", values.level, DEFAULT_LEVEL),
-        width=width,
-        height=height,
-        eye=_parse(fields, "eye", values.vector, camera.eye),
-        target=_parse(fields, "target", values.vector, camera.target),
-        fov=_parse(fields, "fov", values.fov("fov"), camera.fov),
-        march=_march_settings(fields),
-    )
-    if method != "march":
-        request = replace(request, march=())
-    return request
 
 
 def check_within_limits(request: ViewRequest) -> Scene:
     """Refuse, before any work, what the server will not render in reasonable time or memory.
 
-    Returns the request's Scene. Raises BadParameter (the server's caps, a
-    camera that sees nothing, a mesh too large for memory) or
-    ``renderers.gl.GLUnavailable`` (not the client's fault: answered 503).
+    Returns the request's Scene. Raises BadParameter (the server's caps, a camera that sees nothing, a
+    mesh too large for memory) or ``renderers.gl.GLUnavailable`` (not the client's fault: answered 503).
     """
     if request.width > MAX_SIDE or request.height > MAX_SIDE:
         raise BadParameter("size", f"size must be at most {MAX_SIDE}x{MAX_SIDE} on the demo server, "

@@ -1,17 +1,21 @@
-"""Serving the page's files from ``compare/demo/static`` and from nowhere else.
+"""The page's files, from ``compare/demo/static`` and from nowhere else: Starlette's StaticFiles, stricter.
 
-A request path is decoded once, refused if any segment is ``..`` (or holds a
-backslash or NUL), then resolved, symlinks included, and served only if the
-result still lies inside the static folder and is a plain file of a known
-type. The segment check refuses the obvious attempts early with a clear
-status; the resolve-and-contain check is what actually keeps the server
-inside the folder, whatever the path spelled.
+The path as sent is decoded once and refused if it is not UTF-8 or holds a NUL (400), if any segment is
+``..`` or it holds a backslash (403), or if it is empty, absolute, hidden or of a type not served (404);
+StaticFiles then resolves it, symlinks included, and serves only what lies inside the folder (a symlink
+out of it: 403).
 """
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 from urllib.parse import unquote
+
+from starlette.datastructures import Headers
+from starlette.exceptions import HTTPException
+from starlette.responses import FileResponse, Response
+from starlette.staticfiles import NotModifiedResponse, StaticFiles
 
 STATIC_ROOT = Path(str(resources.files("compare.demo").joinpath("static")))
 CONTENT_TYPES = {
@@ -22,49 +26,52 @@ CONTENT_TYPES = {
     ".svg": "image/svg+xml",
     ".ico": "image/x-icon",
 }
+LEAVES = "paths may not leave the static folder"
 
 
-class Refused(Exception):
-    """A static path that is not served: ``status`` is 400, 403 or 404."""
-
-    def __init__(self, status: int, reason: str):
-        super().__init__(reason)
-        self.status = status
-
-
-def resolve(relative: str, root: Path = STATIC_ROOT) -> Path:
-    """The file under ``root`` that the URL path ``relative`` names, or Refused.
-
-    Parameters
-    ----------
-    relative : str
-        The URL path after ``/static/``, still percent-encoded.
-    root : Path
-        The folder served.
-    """
+def relative_path(raw: str) -> str:
+    """The file a still percent-encoded path below the folder names, or HTTPException (400, 403, 404)."""
     try:
-        decoded = unquote(relative, errors="strict")
+        decoded = unquote(raw, errors="strict")
     except UnicodeDecodeError:
-        raise Refused(400, "a path that is not UTF-8 once decoded") from None
+        raise HTTPException(400, "a path that is not UTF-8 once decoded") from None
     if "\0" in decoded:
-        raise Refused(400, "a NUL byte in a path")
+        raise HTTPException(400, "a NUL byte in a path")
     segments = decoded.split("/")
-    if "\\" in decoded or any(segment == ".." for segment in segments):
-        raise Refused(403, "paths may not leave the static folder")
-    if not decoded or decoded.startswith("/") or any(segment.startswith(".") for segment in segments if segment):
-        raise Refused(404, "not found")
-    base = root.resolve()
-    try:
-        path = (base / decoded).resolve(strict=True)
-    except (OSError, RuntimeError):  # missing, or a symlink loop
-        raise Refused(404, "not found") from None
-    if not path.is_relative_to(base):  # a symlink pointing out of the folder
-        raise Refused(403, "paths may not leave the static folder")
-    if not path.is_file() or path.suffix.lower() not in CONTENT_TYPES:
-        raise Refused(404, "not found")
-    return path
+    if "\\" in decoded or ".." in segments:
+        raise HTTPException(403, LEAVES)
+    if (not decoded or decoded.startswith("/") or any(segment.startswith(".") for segment in segments if segment)
+            or Path(decoded).suffix.lower() not in CONTENT_TYPES):
+        raise HTTPException(404, "not found")
+    return decoded
 
 
-def content_type(path: Path) -> str:
-    """The Content-Type header of a file :func:`resolve` returned."""
-    return CONTENT_TYPES[path.suffix.lower()]
+class StaticFolder(StaticFiles):
+    """``directory``'s files (default :data:`STATIC_ROOT`) with the refusals above, each served with its
+    type and ``Cache-Control: no-cache``."""
+
+    def __init__(self, directory: Path = STATIC_ROOT):
+        super().__init__(directory=directory)
+
+    def get_path(self, scope) -> str:
+        raw, mount = scope.get("raw_path", scope["path"].encode()).decode("latin-1"), scope.get("root_path", "")
+        if not raw.startswith(mount + "/"):  # the mount's own name percent-encoded
+            raise HTTPException(404, "not found")
+        return relative_path(raw[len(mount) + 1:])
+
+    def lookup_path(self, path: str):
+        try:
+            full_path, found = super().lookup_path(path)
+            if found is None and os.path.exists(os.path.join(self.directory, path)):
+                raise HTTPException(403, LEAVES)  # it is there, resolved outside the folder: a symlink out
+        except OSError:  # a symlink loop, a name too long
+            raise HTTPException(404, "not found") from None
+        return full_path, found
+
+    def file_response(self, full_path, stat_result, scope, status_code: int = 200) -> Response:
+        response = FileResponse(full_path, status_code=status_code, stat_result=stat_result,
+                                media_type=CONTENT_TYPES[Path(full_path).suffix.lower()],
+                                headers={"Cache-Control": "no-cache"})
+        if self.is_not_modified(response.headers, Headers(scope=scope)):
+            return NotModifiedResponse(response.headers)
+        return response

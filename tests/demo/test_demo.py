@@ -13,6 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from starlette.exceptions import HTTPException
 
 from compare.cli import main
 from compare.demo import params, static_files, timeline
@@ -286,10 +287,11 @@ def test_resolve_refuses_a_symlink_out_of_the_folder(tmp_path):
     outside.write_text("secret")
     (root / "ok.js").write_text("fine")
     (root / "link.js").symlink_to(outside)
-    assert static_files.resolve("ok.js", root) == (root / "ok.js").resolve()
-    with pytest.raises(static_files.Refused) as refusal:
-        static_files.resolve("link.js", root)
-    assert refusal.value.status == 403
+    folder = static_files.StaticFolder(root)
+    assert folder.lookup_path("ok.js")[0] == str((root / "ok.js").resolve())
+    with pytest.raises(HTTPException) as refusal:
+        folder.lookup_path("link.js")
+    assert refusal.value.status_code == 403
 
 
 def test_second_identical_request_comes_from_the_cache(server):

@@ -153,7 +153,7 @@ server = make_server("127.0.0.1", 0, job_time_limit={limit}{initialize})
 print(server.url, flush=True)
 signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
 try:
-    server.serve_forever(poll_interval=0.1)
+    server.serve_forever()
 finally:
     server.close()
 """
