@@ -18,7 +18,17 @@ from scenes.status import HIT, MISS, UNRESOLVED
 from ... import maps
 from ...io import json_text, machine, now
 from ...score import PixelSample, percent, score
-from .protocol import (AS_EXPECTED, CASE_OUTCOMES, HARD_CASES_SECTION, HARDCASES, RENDERS, Claim, Measured, expected, number)
+from .protocol import (
+    AS_EXPECTED,
+    CASE_OUTCOMES,
+    HARD_CASES_SECTION,
+    HARDCASES,
+    RENDERS,
+    Claim,
+    Measured,
+    expected,
+    number,
+)
 
 _SEP = 2  # pixels of white between the panels of a case image
 

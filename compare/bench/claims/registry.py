@@ -10,7 +10,11 @@ from __future__ import annotations
 import sys
 import time
 
-from . import (costs as cost_claims, effects as effect_claims, hardcases, march as march_claims, seeds as seed_claims)
+from . import costs as cost_claims
+from . import effects as effect_claims
+from . import hardcases
+from . import march as march_claims
+from . import seeds as seed_claims
 from .protocol import Claim, Inputs
 
 

@@ -2,7 +2,8 @@
 the claim that march's comes free."""
 from __future__ import annotations
 
-from ... import effects as judge, tolerances as tol
+from ... import effects as judge
+from ... import tolerances as tol
 from .unit import Effect, Row, free_claim
 
 NAME = "ao"

@@ -7,7 +7,8 @@ from scenes import Scene, view_camera
 from scenes.effects import parse
 from scenes.status import UNRESOLVED
 
-from ... import effects as judge, tolerances as tol
+from ... import effects as judge
+from ... import tolerances as tol
 from .unit import Effect, Row, image_text, timed, whole_image
 
 NAME = "dof"

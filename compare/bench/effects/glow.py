@@ -2,8 +2,8 @@
 free to march."""
 from __future__ import annotations
 
-from ... import tolerances as tol
 from ... import effects as judge
+from ... import tolerances as tol
 from .unit import Effect, Row, free_claim, image_text, whole_image
 
 NAME = "glow"

@@ -2,9 +2,18 @@
 from __future__ import annotations
 
 from ... import effects as judge
-from ..claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
 from .. import rules
-from .costs import cell as timed_cell, part_share, time_text
+from ..claims.protocol import (
+    DOES_NOT_HOLD,
+    HOLDS,
+    IN_PART,
+    NOT_DECIDED,
+    TIMED_OUTCOMES,
+    Measured,
+    number,
+)
+from .costs import cell as timed_cell
+from .costs import part_share, time_text
 from .unit import Effect, Row, cell, claim
 
 NAME = "light"

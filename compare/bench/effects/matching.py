@@ -15,10 +15,9 @@ one ray a pixel; a count past the largest tried says it never did.
 from __future__ import annotations
 
 from renderers import render
+from renderers.registry import EFFECTS_REFERENCE
 from scenes import Scene, view_camera
 from scenes.effects import parse
-
-from renderers.registry import EFFECTS_REFERENCE
 
 from ...stats import spread
 from .units import UNITS

@@ -119,8 +119,9 @@ def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copi
     from renderers import gl
 
     from ...io import machine, now, versions
-    from . import costs as effect_costs, matching as effect_matching
     from .. import rules
+    from . import costs as effect_costs
+    from . import matching as effect_matching
 
     if quick:
         n, size, repeats, matrix_repeats, budget_size = min(n, 4), (200, 200), 1, 1, (200, 200)

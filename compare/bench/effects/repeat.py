@@ -12,8 +12,18 @@ from scenes.effects import parse
 from scenes.status import HIT
 
 from .. import rules
-from ..claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
-from .costs import MOST_COPIES, cell as timed_cell, extra as timed_extra, time_text
+from ..claims.protocol import (
+    DOES_NOT_HOLD,
+    HOLDS,
+    IN_PART,
+    NOT_DECIDED,
+    TIMED_OUTCOMES,
+    Measured,
+    number,
+)
+from .costs import MOST_COPIES, time_text
+from .costs import cell as timed_cell
+from .costs import extra as timed_extra
 from .unit import Effect, Row, claim, timed
 
 NAME = "repeat"

@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import math
 
-from ... import effects as judge, tolerances as tol
-from ..claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
+from ... import effects as judge
+from ... import tolerances as tol
 from .. import rules
-from .costs import extra as timed_extra, share_text
+from ..claims.protocol import (
+    DOES_NOT_HOLD,
+    HOLDS,
+    IN_PART,
+    NOT_DECIDED,
+    TIMED_OUTCOMES,
+    Measured,
+    number,
+)
+from .costs import extra as timed_extra
+from .costs import share_text
 from .unit import Effect, Row, cell, claim, share, timed_text
 
 NAME = "soft-shadows"

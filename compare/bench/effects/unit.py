@@ -16,9 +16,23 @@ from renderers.registry import OURS, effect_support
 
 from ...stats import spread
 from .. import rules
-from ..claims.protocol import (CLAIMS_SECTION, DOES_NOT_HOLD, EFFECTS, EFFECTS_COMMAND, HOLDS, IN_PART, NOT_DECIDED,
-                               SEED_OUTCOMES, TIMED_OUTCOMES, Claim, Measured, number)
-from .costs import cell as timed_cell, extra as timed_extra, share_text, time_text
+from ..claims.protocol import (
+    CLAIMS_SECTION,
+    DOES_NOT_HOLD,
+    EFFECTS,
+    EFFECTS_COMMAND,
+    HOLDS,
+    IN_PART,
+    NOT_DECIDED,
+    SEED_OUTCOMES,
+    TIMED_OUTCOMES,
+    Claim,
+    Measured,
+    number,
+)
+from .costs import cell as timed_cell
+from .costs import extra as timed_extra
+from .costs import share_text, time_text
 
 # The kinds of a cell that draw the effect itself, not another quantity (an approximation) or nothing.
 EXACT_KINDS = ("native", "extra rays", "extra pass", "mesh copies")

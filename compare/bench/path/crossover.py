@@ -14,10 +14,10 @@ import numpy as np
 from renderers.registry import OURS, technique
 
 from ...stats import FASTER, NOT_DECIDED, SLOWER, holm, paired_difference
-from . import camera_path
-from ..runs import error_budget
 from .. import rules
+from ..runs import error_budget
 from ..runs import sweep as sweeps
+from . import camera_path
 from .summary import interval
 
 TECHNIQUES = OURS

@@ -8,8 +8,8 @@ from __future__ import annotations
 from renderers.registry import OURS
 
 from ..report import costs
-from . import summary as path_summary
 from ..report.doc import ms
+from . import summary as path_summary
 
 SECTION = "One frame, three benchmarks"
 

@@ -11,9 +11,9 @@ import numpy as np
 
 from ...stats import FASTER, NOT_DECIDED, SLOWER, center_interval, holm, two_cases
 from .. import rules
-from .camera_path import FRAMES
 from ..report.doc import ms
 from ..report.verdicts import ratio_text
+from .camera_path import FRAMES
 
 PAIRS = (("march", "raster"), ("march", "trace"), ("raster", "trace"))
 

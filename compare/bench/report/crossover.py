@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import math
 
-from ..path import crossover
 from .. import rules
+from ..path import crossover
 from .doc import ms
 from .plots import COLORS, figure
 

@@ -7,7 +7,10 @@ from pathlib import Path
 from renderers import OURS
 from renderers.registry import draws
 
-from ..effects import ao, costs as effect_costs, matching as effect_matching, matrix as effects, repeat
+from ..effects import ao, repeat
+from ..effects import costs as effect_costs
+from ..effects import matching as effect_matching
+from ..effects import matrix as effects
 from ..effects.unit import inexact_cell
 from .doc import ms
 

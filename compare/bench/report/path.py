@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..path import summary as path_summary
 from .. import rules
+from ..path import summary as path_summary
 from ..path.camera_path import FRAMES, RESULTS
 from .plots import figure, level_axis
 

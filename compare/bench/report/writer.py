@@ -19,17 +19,24 @@ from renderers.registry import PEER_DIFFERENCES, PEER_OF, technique
 
 from ...io import replace_folder, scratch_beside
 from ...stats import FASTER, NOT_DECIDED, SLOWER
-from ..claims import registry as claims, costs as cost_claims
-from . import costs, plots, crossover as report_crossover, path as report_path, verdicts
-from ..path import crossover, reconcile
-from ..runs import error_budget, machines
 from .. import rules
-from ..runs import record_files
+from ..claims import costs as cost_claims
+from ..claims import registry as claims
+from ..claims.protocol import CLAIMS_SECTION, FACTS_SECTION, NOT_MEASURED, Inputs
+from ..path import crossover, reconcile
+from ..runs import error_budget, machines, record_files
 from ..runs import sweep as sweeps
-from ..runs.code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
+from ..runs.code_versions import (
+    check_inputs,
+    code_sentence,
+    code_versions,
+    refuse_mixed,
+)
+from . import costs, plots, verdicts
+from . import crossover as report_crossover
+from . import path as report_path
 from .doc import Doc, link, ms, spread_cell, timing_cell
 from .plots import COLORS, figure
-from ..claims.protocol import CLAIMS_SECTION, FACTS_SECTION, NOT_MEASURED, Inputs
 
 # The peers the findings name (each against ours at its defaults); the table holds them all.
 FINDING_PEERS = ("peer-trimesh", "peer-pyrender", "peer-glsl-march", "peer-open3d", "peer-mitsuba", "peer-numba-march",

@@ -15,10 +15,10 @@ from scenes import Scene, default_camera
 
 from ...stats import NOT_DECIDED, against_goal, holm, spread
 from .. import rules
-from . import trace_floor
 from ..claims.protocol import NOT_MEASURED
 from ..path.camera_path import orbit
 from ..runs.sweep import observed
+from . import trace_floor
 
 INTERVALS = ("geometric mean of the paired ratios (ours and theirs alternating in one process, each kept for its "
              "level, its warm-up frame (setup) not counted) with a Student t 95% interval over the repeats; met / "
