@@ -7,15 +7,21 @@ the parser recurses), with no duplicate keys, no NaN or Infinity, integers of
 at most :data:`MAX_INT_DIGITS` digits and floats that stay finite. Every
 refusal is an :class:`InputError` (a ValueError) of one line naming the file,
 the line or key, and what to pass instead.
+
+A record's shape is a msgspec type (a ``msgspec.Struct``), checked by
+:func:`typed` after the JSON is parsed; its refusals are the same one line,
+naming the key by its path in the record (``'spec.n'``, ``'size[1]'``).
 """
 from __future__ import annotations
 
 import json
 import math
 import os
+import re
 import stat
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 MAX_JSON_BYTES = 64 << 20       # a bench, effects, path or spec file is kilobytes; a browser sweep a few MB
@@ -204,6 +210,118 @@ def require(record: dict, fields: dict, where: str, fix: str, optional: dict | N
             names = " or ".join(dict.fromkeys(a_kind(t()) for t in _types(kind)))
             raise InputError(f"{where}'s {key!r} must be {names}, got {a_kind(value)}: {fix}")
     return record
+
+
+def typed(value, kind, where: str, fix: str):
+    """``value`` (parsed JSON) converted to the msgspec type ``kind``, strictly (no string taken for a number, no
+    true for 1); InputError naming ``where``, the key's path, what it must be and what it holds otherwise."""
+    try:
+        return msgspec.convert(value, kind, strict=True)
+    except msgspec.ValidationError as error:
+        raise InputError(_refusal(str(error), value, msgspec.inspect.type_info(kind), where, fix)) from None
+
+
+_AT = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<path>.*)`)?$")
+_STEP = re.compile(r"\.([^.\[]+)|\[(\d+)\]")
+_NOTHING = object()
+
+
+def _refusal(message: str, value, info, where: str, fix: str) -> str:
+    """One line for msgspec's ``message`` about ``value`` of the type ``info`` (msgspec.inspect)."""
+    found = _AT.match(message)
+    what, steps = found["what"], [int(i) if i else key for key, i in _STEP.findall(found["path"] or "")]
+    nodes, described = [info], None  # the type at each step; the innermost step whose type says what it must be
+    for k, step in enumerate(steps):
+        nodes.append(_inner(nodes[-1], step))
+        if _description(nodes[-1]):
+            described = k + 1
+    here = where + (f"'s {_path(steps)!r}" if steps else "")
+    field = re.match(r"^Object (missing required|contains unknown) field `(.+)`$", what)
+    if field and field[1] == "missing required":
+        return f"{here} has no {field[2]!r}: {fix}"
+    if field:
+        struct = _plain(nodes[-1])
+        names = ", ".join(f.encode_name for f in getattr(struct, "fields", ()))
+        return f"{here} has an unknown key {crop(field[2], 60)!r} (it holds {names}): {fix}"
+    if described is not None:
+        steps, node = steps[:described], nodes[described]
+        here, expected = where + f"'s {_path(steps)!r}", _description(node)
+    else:
+        node, expected = nodes[-1], None
+    held = _at(value, steps)
+    if held is _NOTHING:
+        return f"{here} is refused ({crop(message, 120)}): {fix}"
+    if expected is None:
+        expected = " or ".join(dict.fromkeys(_said(t, held) for t in _members(node)))
+    # of another kind: a string, list or object is named by its kind; a number, true, false or null, or a value past a
+    # bound or a length, is shown
+    kind = ", got `" in what and described is None and isinstance(held, (str, list, dict))
+    return f"{here} must be {expected}, got {a_kind(held) if kind else crop(json.dumps(held), 80)}: {fix}"
+
+
+def _path(steps) -> str:
+    return "".join(f"[{s}]" if isinstance(s, int) else f".{s}" for s in steps).lstrip(".")
+
+
+def _plain(node):
+    while isinstance(node, msgspec.inspect.Metadata):
+        node = node.type
+    return node
+
+
+def _description(node) -> str | None:
+    return (node.extra_json_schema or {}).get("description") if isinstance(node, msgspec.inspect.Metadata) else None
+
+
+def _members(node) -> list:
+    node = _plain(node)
+    if isinstance(node, msgspec.inspect.UnionType):
+        return [t for m in node.types for t in _members(m)]
+    return [node]
+
+
+def _inner(node, step):
+    """The type one ``step`` (a key or an index) inside ``node``."""
+    for member in _members(node):
+        if isinstance(member, msgspec.inspect.StructType) and isinstance(step, str):
+            return next((f.type for f in member.fields if f.encode_name == step), msgspec.inspect.AnyType())
+        if isinstance(member, (msgspec.inspect.ListType, msgspec.inspect.SetType)) and isinstance(step, int):
+            return member.item_type
+        if isinstance(member, msgspec.inspect.TupleType) and isinstance(step, int):
+            return member.item_types[step]
+        if isinstance(member, msgspec.inspect.DictType):
+            return member.value_type
+    return msgspec.inspect.AnyType()
+
+
+def _at(value, steps):
+    for step in steps:
+        try:
+            value = value[step]
+        except (KeyError, IndexError, TypeError):
+            return _NOTHING
+    return value
+
+
+def _said(node, value) -> str:
+    """What a value of the type ``node`` is, in words, with its bounds."""
+    i = msgspec.inspect
+    if isinstance(node, (i.IntType, i.FloatType)):
+        bounded = (node.ge, node.gt, node.le, node.lt) != (None,) * 4
+        word = "a whole number" if isinstance(node, i.IntType) and (bounded or isinstance(value, float)) else "a number"
+        if node.ge is not None and node.le is not None:
+            return f"{word} from {node.ge} to {node.le}"
+        bounds = [f"{op} {v}" for op, v in ((">=", node.ge), (">", node.gt), ("<=", node.le), ("<", node.lt))
+                  if v is not None]
+        return " ".join([word, " and ".join(bounds)]).strip()
+    if isinstance(node, (i.ListType, i.TupleType)):
+        length = (len(node.item_types) if isinstance(node, i.TupleType)
+                  else node.min_length if node.min_length == node.max_length else None)
+        return "a list" + (f" of {length}" if length is not None else "")
+    if isinstance(node, i.LiteralType):
+        return "one of " + ", ".join(json.dumps(v) for v in node.values)
+    return {i.StrType: "a string", i.BoolType: "true or false", i.NoneType: "null", i.DictType: "an object",
+            i.StructType: "an object"}.get(type(node), "what its type says")
 
 
 def _types(kind) -> tuple:

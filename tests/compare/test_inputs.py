@@ -1,6 +1,8 @@
 """The guarded door (compare.inputs): its nesting scan against a brute-force count, and each refusal firing."""
 import json
+from typing import Annotated
 
+import msgspec
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -68,6 +70,31 @@ def test_require_names_the_key_and_the_kind():
     with pytest.raises(inputs.InputError, match="has no 'n'"):
         inputs.require({}, {"n": int}, "the spec", "fix it")
     assert inputs.require({"n": 3.5}, {"n": (int, float)}, "the spec", "fix it") == {"n": 3.5}
+
+
+class Shape(msgspec.Struct, forbid_unknown_fields=True):
+    name: str
+    sides: Annotated[list[Annotated[int, msgspec.Meta(ge=3)]], msgspec.Meta(description="a list of side counts, each >= 3")]
+    scale: Annotated[float, msgspec.Meta(gt=0)] = 1.0
+
+
+@pytest.mark.parametrize("value, words", [
+    ({"sides": [3]}, "the shape has no 'name': fix it"),
+    ({"name": "t", "sides": [3], "colour": 1}, "the shape has an unknown key 'colour' (it holds name, sides, scale)"),
+    ({"name": 1, "sides": [3]}, "the shape's 'name' must be a string, got 1"),
+    ({"name": "t", "sides": [3, 2]}, "the shape's 'sides' must be a list of side counts, each >= 3, got [3, 2]"),
+    ({"name": "t", "sides": [3], "scale": 0}, "the shape's 'scale' must be a number > 0, got 0"),
+    ({"name": "t", "sides": [3], "scale": "2"}, "the shape's 'scale' must be a number > 0, got a string"),
+    ("t", "the shape must be an object, got a string"),
+])
+def test_typed_names_the_key_by_its_path_and_what_it_must_be(value, words):
+    with pytest.raises(inputs.InputError) as refused:
+        inputs.typed(value, Shape, "the shape", "fix it")
+    assert words in str(refused.value) and str(refused.value).endswith(": fix it")
+
+
+def test_typed_takes_a_value_of_its_type():
+    assert inputs.typed({"name": "t", "sides": [3, 4], "scale": 2}, Shape, "the shape", "fix it") == Shape("t", [3, 4], 2.0)
 
 
 def test_crop_keeps_one_line_on_a_screen():
