@@ -160,13 +160,14 @@ def test_a_spec_is_checked_field_by_field():
     good = sweep.check_spec({"method": "trace", "n": 3})
     assert good["size"] == [600, 600] and good["settings"] == {} and good["repeats"] == 3
     assert "match" not in good and sweep.check_spec({"method": "march", "n": 3, "match": True})["match"] is True
-    for bad, words in (({"method": "trace"}, "needs n"), ({"method": "trace", "n": 3, "eye": [1, 2, 3]}, "unknown keys"),
-                       ({"method": "trace", "n": 3, "warmup": -1}, "warmup"),
+    for bad, words in (({"method": "trace"}, "has no 'n'"),
+                       ({"method": "trace", "n": 3, "eye": [1, 2, 3]}, "has an unknown key 'eye'"),
+                       ({"method": "trace", "n": 3, "warmup": -1}, "'warmup' must be a whole number from 0 to 100, got -1"),
                        ({"method": "trace", "n": 3, "camera": {"eye": [0, 5, 0]}}, "parallel to the up axis"),
                        ({"method": "trace", "n": 3, "settings": {"ao_rays": 0}}, "ao_rays"),
                        ({"method": "trace", "n": 3, "match": True}, "use method march"),
                        ({"method": "march", "n": 3, "match": True, "settings": {"eps": 0.1}}, "no eps in settings"),
-                       ({"method": "march", "n": 3, "match": "yes"}, "match must be true or false")):
+                       ({"method": "march", "n": 3, "match": "yes"}, "'match' must be true or false or null, got a string")):
         with pytest.raises(ValueError, match=words):
             sweep.check_spec(bad)
 

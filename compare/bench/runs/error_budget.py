@@ -35,6 +35,7 @@ from ...score import PixelSample
 from . import matching
 from .. import rules
 from .case import ERROR_SAMPLES
+from .records import TuningEntry
 
 TUNED = "error_budget.jsonl"
 METHOD = "march"
@@ -97,7 +98,7 @@ def resolve(specs: list[dict], out_dir, progress=print) -> list[dict]:
     if os.path.lexists(path):
         fix = f"delete {path} (the sweep tunes eps again)"
         for number, entry in inputs.read_json_lines(path, "the eps tuning", fix):
-            inputs.require(entry, {"key": str, "tuned": dict}, f"the eps tuning {path} line {number}", fix)
+            inputs.typed(entry, TuningEntry, f"the eps tuning {path} line {number}", fix)
             kept[entry["key"]] = entry["tuned"]
     out = []
     for spec in specs:

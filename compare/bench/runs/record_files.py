@@ -2,7 +2,7 @@
 guarded door.
 
 Each is read by :mod:`compare.inputs` (a regular file within the size cap,
-bounded JSON) and held to the keys of its kind; :func:`tried` then builds its
+bounded JSON) and held to its type (:mod:`.records`); :func:`tried` then builds its
 report section once into a throwaway document (``compare.bench.report.writer.
 read_file_inputs``), so a file whose deeper contents are not what the report
 reads is refused before any work, naming the file and what went wrong.
@@ -12,14 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from ... import inputs
+from .records import BenchRecord, MachineRecord
 
 BENCH_FIX = "pass the bench.json `python -m compare bench` wrote"
 EFFECTS_FIX = "pass the effects.json `python -m compare effects` wrote"
 PATH_FIX = "pass the --out folder of `python -m compare path`"
-BENCH_FIELDS = {"pairs": list, "floors": dict, "machine": dict, "gl": dict}
 EFFECTS_FIELDS = {"matrix": list, "repetition": list, "lights": list, "reflections": list, "ray_budget": list,
                   "dof": dict, "costs": dict, "n": int, "size": list, "date": str}
-MACHINE_FIELDS = {"cpu": str, "cores": int}
 # What a section may raise on a record whose values are of the wrong kind deeper down.
 _UNREADABLE = (KeyError, TypeError, ValueError, IndexError, AttributeError, ZeroDivisionError)
 
@@ -38,9 +37,11 @@ def tried(build, what: str, path, fix: str) -> None:
 
 
 def read_bench(path) -> dict:
-    """A ``bench.json`` of ``python -m compare bench``, held to its keys; InputError naming the file and the fix."""
+    """A ``bench.json`` of ``python -m compare bench``, held to :class:`BenchRecord`; InputError naming the file and
+    the fix."""
     record = inputs.read_json(path, "--bench", BENCH_FIX, kind=dict)
-    return inputs.require(record, BENCH_FIELDS, f"--bench {inputs.path_text(path)}", BENCH_FIX)
+    inputs.typed(record, BenchRecord, f"--bench {inputs.path_text(path)}", BENCH_FIX)
+    return record
 
 
 def read_effects(path) -> dict:
@@ -51,8 +52,10 @@ def read_effects(path) -> dict:
 
 
 def read_machine(folder, name: str) -> dict:
-    """A sweep folder's ``machine.json`` (``name``); InputError naming the file and the fix."""
+    """A sweep folder's ``machine.json`` (``name``), held to :class:`MachineRecord`; InputError naming the file and
+    the fix."""
     path = Path(folder) / name
     fix = f"delete {inputs.path_text(path)} (the sweep writes it again), or pass the folder a sweep wrote"
-    return inputs.require(inputs.read_json(path, "the sweep's", fix, kind=dict), MACHINE_FIELDS,
-                          f"the sweep's {inputs.path_text(path)}", fix)
+    record = inputs.read_json(path, "the sweep's", fix, kind=dict)
+    inputs.typed(record, MachineRecord, f"the sweep's {inputs.path_text(path)}", fix)
+    return record

@@ -28,12 +28,10 @@ from renderers.registry import OURS, PEERS, technique
 
 from ... import inputs
 from ...io import code_identity, code_version, machine_state, steal_share, under_load, write_text_whole
-from ...values import MAX_SIDE, whole_value
 from .. import rules
+from .records import CaseSpec, RunRecord
 
-RESULTS = "results.jsonl"
-# What every line of RESULTS holds, whoever wrote it (a sweep case, a camera path's run or its priming).
-RECORD_FIELDS, RECORD_OPTIONAL = {"case_id": str, "spec": dict}, {"round": int, "ok": bool, "priming": bool}
+RESULTS = "results.jsonl"  # each line a records.RunRecord
 # Each case runs this many times, each in its own process, in shuffled rounds (the quick sweep:
 # QUICK_ROUNDS, too few for a corrected comparison to decide anything): compare/bench/rules.toml.
 ROUNDS, QUICK_ROUNDS = rules.PROCESSES, rules.QUICK_PROCESSES
@@ -243,9 +241,7 @@ def load(out_dir: Path) -> list[dict]:
             file.truncate(len(keep))
     records = []
     for number, record in inputs.parse_json_lines(keep, f"results {path}", fix):
-        where = f"results {path} line {number}"
-        inputs.require(record, RECORD_FIELDS, where, fix, RECORD_OPTIONAL)
-        inputs.require(record["spec"], {"method": str, "n": int}, f"{where}'s spec", fix)
+        inputs.typed(record, RunRecord, f"results {path} line {number}", fix)
         records.append(record)
     return records
 
@@ -534,56 +530,25 @@ def selected(quick: bool, groups=None, kind: str | None = None) -> list[dict]:
     return specs
 
 
-# Every key a case spec may hold, with its default ("method" and "n" have none).
-SPEC_DEFAULTS = {"group": "custom", "size": [600, 600], "settings": {}, "repeats": 3, "warmup": 1,
-                 "camera": {}, "error": True, "error_samples": None, "warm": False, "match": None}
 SPEC_EXAMPLE = ('[{"method": "march", "n": 12, "size": [600, 600], "settings": {"eps": 0.003}, '
                 '"camera": {"eye": [3, 2.2, 3.8]}, "repeats": 3}]')
+SPEC_FIX = f"a case spec is like {SPEC_EXAMPLE[1:-1]}"
 
 
-def check_spec(spec: dict, where: str = "spec") -> dict:
-    """One case spec with its defaults filled in, every field validated; ValueError naming the fix."""
+def check_spec(spec, where: str = "spec") -> dict:
+    """One case spec with its defaults filled in: its shape checked by :class:`records.CaseSpec`, then what the
+    renderers judge (the method, its settings, whether the scene fits); ValueError naming the fix."""
     from renderers import METHODS, check_feasible
     from renderers.gl import GLUnavailable
     from renderers.meshes import MeshTooLarge
     from .case import spec_scene
 
-    if not isinstance(spec, dict):
-        raise ValueError(f"{where} must be an object like {SPEC_EXAMPLE[1:-1]}")
-    unknown = sorted(set(spec) - set(SPEC_DEFAULTS) - {"method", "n"})
-    if unknown:
-        raise ValueError(f"{where} has unknown keys {unknown}: a spec holds method, n, "
-                         f"{', '.join(SPEC_DEFAULTS)} (renderer settings such as eps go under \"settings\")")
-    missing = [k for k in ("method", "n") if k not in spec]
-    if missing:
-        raise ValueError(f"{where} needs {' and '.join(missing)}, e.g. {SPEC_EXAMPLE[1:-1]}")
-    out = {**SPEC_DEFAULTS, **spec}
-    for key in ("error_samples", "match"):  # absent unless given: a spec's id is the hash of what it holds
-        if out[key] is None:
-            del out[key]
+    out = inputs.typed(spec, CaseSpec, where, SPEC_FIX).filled()
     if out["method"] not in METHODS:
         raise ValueError(f"{where}: unknown method {out['method']!r}: use one of {', '.join(METHODS)}")
-    size = out["size"]
-    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
-            and min(size) >= 1 and max(size) <= MAX_SIDE):
-        raise ValueError(f"{where}: size must be [width, height], each side from 1 to {MAX_SIDE} pixels, like "
-                         f"[600, 600], got {size!r}")
-    whole_value(out["repeats"], f"{where}: repeats", 1, 1000)
-    whole_value(out["warmup"], f"{where}: warmup", 0, 100)
-    if "error_samples" in out:
-        whole_value(out["error_samples"], f"{where}: error_samples", 1, 10_000_000)
-    for key in ("error", "warm", "match"):
-        if key in out and not isinstance(out[key], bool):
-            raise ValueError(f"{where}: {key} must be true or false, got {out[key]!r}")
-    for key in ("settings", "camera"):
-        if not isinstance(out[key], dict):
-            raise ValueError(f"{where}: {key} must be an object, got {out[key]!r}")
     if out.get("match") and (out["method"] != "march" or "eps" in out["settings"] or not out["error"]):
         raise ValueError(f"{where}: match tunes march's eps to the error budget: use method march, no eps in "
                          f"settings, and error true")
-    bad_view = sorted(set(out["camera"]) - {"eye", "target", "fov"})
-    if bad_view:
-        raise ValueError(f"{where}: camera has unknown keys {bad_view}: use eye, target, fov")
     try:
         scene = spec_scene(out)
         check_feasible(out["method"], scene, **out["settings"])  # the door `render` refuses at
