@@ -84,9 +84,9 @@ class Protocol(H11Protocol):
 
     The deadline runs from the connection (or its last answer) until the head is in: past it the client
     is answered 408 where it sent part of a request, and the connection closed without a word where it
-    sent nothing. A client that half-closes after its request still gets its answer. Answers written here
-    half-close the connection and drop what else arrives for a moment before closing it, so that the
-    client reads them rather than a reset.
+    sent nothing. A client that half-closes after its request still gets its answer. Closing half-closes
+    the connection and drops what else arrives for a moment first, so that the client reads its answer
+    rather than a reset.
     """
 
     def __init__(self, *args, **kwargs):
@@ -96,7 +96,7 @@ class Protocol(H11Protocol):
         self._answered = False
 
     def connection_made(self, transport) -> None:
-        super().connection_made(transport)
+        super().connection_made(_GentleClose(transport, self))
         self._arm()
 
     def connection_lost(self, exc) -> None:
@@ -115,7 +115,7 @@ class Protocol(H11Protocol):
     def eof_received(self):
         cycle = self.cycle
         if self._answered or cycle is None or cycle.response_complete:
-            return None  # the transport closes
+            return None  # it sent all it will, so nothing is left unread: the transport closes at once
         cycle.keep_alive = False  # what it sent is the whole request: answer it, then close
         if cycle.more_body:
             cycle.more_body = False
@@ -147,14 +147,34 @@ class Protocol(H11Protocol):
                                                "headers at once, ending in a blank line"}))
 
     def _answer(self, data: bytes) -> None:
-        self._answered = True
         self._disarm()
         self.transport.write(data)
-        if self.transport.can_write_eof():
-            self.transport.write_eof()
-            self.loop.call_later(1.0, self.transport.close)
-        else:
-            self.transport.close()
+        self.transport.close()
+
+
+class _GentleClose:
+    """A transport whose ``close`` half-closes first and drops what else arrives for ``limits.DRAIN_S``:
+    closing with unread bytes (a refused body) sends a reset, which can discard the answer unread."""
+
+    def __init__(self, transport, protocol: Protocol):
+        self._transport, self._protocol, self._closing = transport, protocol, False
+
+    def __getattr__(self, name):
+        return getattr(self._transport, name)
+
+    def is_closing(self) -> bool:
+        return self._closing or self._transport.is_closing()
+
+    def close(self) -> None:
+        if self._closing:
+            return
+        self._closing = True
+        self._protocol._answered = True  # what arrives from now on is dropped
+        if self._transport.is_closing() or not self._transport.can_write_eof():
+            return self._transport.close()
+        self._transport.resume_reading()
+        self._transport.write_eof()
+        self._protocol.loop.call_later(limits.DRAIN_S, self._transport.close)
 
 
 def _title(name: bytes) -> bytes:

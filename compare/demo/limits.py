@@ -48,6 +48,9 @@ BODY_TIMEOUT_S = 5.0
 # A new connection's first bytes are waited for this long off the event loop (a whole health probe is answered
 # there, ahead of the loop's queue); one that has sent nothing by then is handed to the loop all the same.
 FIRST_BYTES_S = 1.0
+# A connection closed with bytes unread (a refused body) is half-closed first and what else arrives dropped for
+# this long, so that the client reads its answer rather than a reset.
+DRAIN_S = 1.0
 # An idle connection is closed this long after its last answer.
 KEEP_ALIVE_S = 5.0
 # A job is refused before it starts (400 naming its estimate and the smallest change that fits)

@@ -224,7 +224,7 @@ class DemoServer:
         content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
         if content_type != "application/json":
             return json_response(415, {"error": "post the frame as Content-Type: application/json",
-                                       "parameter": "body"})
+                                       "parameter": "body"}, {"Connection": "close"})  # its body is never read
         length = body_length(request.headers)
         if isinstance(length, Response):
             return length
