@@ -9,10 +9,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-try:
-    import tomllib
-except ImportError:  # Python 3.10: the same parser, as a package (pyproject.toml asks for it there)
-    import tomli as tomllib
+import tomllib
 
 PATH = Path(__file__).with_name("rules.toml")
 _BYTES = PATH.read_bytes()
