@@ -7,9 +7,8 @@ sweep record, so the rule that judged a run is known and a changed rule shows in
 from __future__ import annotations
 
 import hashlib
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 PATH = Path(__file__).with_name("rules.toml")
 _BYTES = PATH.read_bytes()

@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from compare.bench.path import camera_path, summary as path_summary
 from compare.bench.claims import costs as cost_claims
 from compare.bench.claims.protocol import NOT_MEASURED, Inputs
+from compare.bench.path import camera_path
+from compare.bench.path import summary as path_summary
 from scenes import default_camera
 
 

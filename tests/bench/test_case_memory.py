@@ -1,6 +1,6 @@
 """compare.bench.runs.case's memory fields: the scene's bytes from the frame, apart from the process's peak above its floor."""
-from compare.bench.runs import case
 from compare.bench.report import writer as report
+from compare.bench.runs import case
 
 
 def test_a_case_records_the_frames_scene_memory_and_its_sum_apart_from_the_image():

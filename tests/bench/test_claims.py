@@ -5,7 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from compare.bench.claims import costs as cost_claims, march as march_claims, reference_ao, seeds as seed_claims
+from compare.bench.claims import costs as cost_claims
+from compare.bench.claims import march as march_claims
+from compare.bench.claims import reference_ao
+from compare.bench.claims import seeds as seed_claims
 from compare.bench.claims.protocol import SEED_OUTCOMES, Measured
 from scenes import Scene, default_camera
 
@@ -169,8 +172,8 @@ def test_cost_fit_separates_fixed_cost_and_cost_per_triangle():
 
 
 def test_no_fit_is_drawn_through_fewer_levels_than_the_rules_ask_for():
-    from compare.bench.report import costs
     from compare.bench import rules
+    from compare.bench.report import costs
 
     rows = [{"n": n, "median": 1e-3 + 5e-7 * 4 * 4**n, "triangles": 4 * 4**n} for n in range(rules.FIT_MIN_LEVELS)]
     found = costs.fit(rows, "triangle")

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from compare import cli
-from compare.bench.runs import code_versions as versions
 from compare.bench.report import writer as report
+from compare.bench.runs import code_versions as versions
 from compare.bench.runs import sweep
 from compare.io import code_identity, code_version
 

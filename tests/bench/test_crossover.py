@@ -6,8 +6,8 @@ import re
 import numpy as np
 import pytest
 
-from compare.bench.path import crossover
 from compare.bench import rules
+from compare.bench.path import crossover
 from compare.bench.path.crossover import TECHNIQUES
 from compare.stats import FASTER, SLOWER
 

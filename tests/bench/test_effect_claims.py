@@ -6,9 +6,13 @@ import pytest
 
 from compare.bench import rules
 from compare.bench.claims import effects as ec
-from compare.bench.effects import (ao as ao_unit, costs as effect_costs, glow as glow_unit, light, lights,
-                                   matrix as effects, reflections, refraction, repeat, soft_shadows, unit)
 from compare.bench.claims.protocol import Inputs
+from compare.bench.effects import costs as effect_costs
+from compare.bench.effects import matrix as effects
+from compare.bench.effects import unit
+from compare.bench.effects.units import ao as ao_unit
+from compare.bench.effects.units import glow as glow_unit
+from compare.bench.effects.units import light, lights, reflections, refraction, repeat, soft_shadows
 
 
 def judged(claim, record) -> dict:

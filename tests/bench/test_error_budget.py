@@ -3,8 +3,8 @@ import json
 
 import pytest
 
-from compare.bench.runs import case, error_budget, sweep
 from compare.bench import rules
+from compare.bench.runs import case, error_budget, sweep
 
 pytestmark = pytest.mark.gl  # march renders here
 

@@ -8,7 +8,8 @@ import re
 
 import numpy as np
 
-from compare.bench.report import costs, writer as report, verdicts
+from compare.bench.report import costs, verdicts
+from compare.bench.report import writer as report
 
 BUDGET = {"mismatch_pct": 0.25, "depth_rel_p99": 0.01}
 

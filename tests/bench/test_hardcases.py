@@ -15,13 +15,9 @@ import pytest
 
 from compare import cli
 from compare import tolerances as tol
-from compare.bench.claims import registry as claims, hardcases
-from compare.bench.claims.protocol import (
-    AS_EXPECTED,
-    HARD_CASES_SECTION,
-    NOT_AS_EXPECTED,
-    Claim,
-)
+from compare.bench.claims import hardcases
+from compare.bench.claims import registry as claims
+from compare.bench.claims.protocol import AS_EXPECTED, HARD_CASES_SECTION, NOT_AS_EXPECTED, Claim
 
 
 @pytest.fixture(scope="module")

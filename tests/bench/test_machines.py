@@ -8,7 +8,9 @@ import re
 import pytest
 
 from compare import stats
-from compare.bench.report import costs, doc, writer as report, effects as report_effects, verdicts
+from compare.bench.report import costs, doc, verdicts
+from compare.bench.report import effects as report_effects
+from compare.bench.report import writer as report
 from compare.bench.runs import machines, sweep
 
 ROUNDS = 10  # the sweep's default processes: fewer decide nothing

@@ -4,7 +4,12 @@ import math
 
 import pytest
 
-from compare.bench.claims import (registry as claims, costs as cost_claims, effects as effect_claims, hardcases, march as march_claims, seeds as seed_claims)
+from compare.bench.claims import costs as cost_claims
+from compare.bench.claims import effects as effect_claims
+from compare.bench.claims import hardcases
+from compare.bench.claims import march as march_claims
+from compare.bench.claims import registry as claims
+from compare.bench.claims import seeds as seed_claims
 from compare.bench.claims.protocol import (
     CASE_OUTCOMES,
     CLAIMS_SECTION,

@@ -4,9 +4,11 @@ import re
 
 import pytest
 
-from compare.bench.path import camera_path
-from compare.bench.report import doc, writer as report, path as report_path
 from compare.bench.effects import matrix as effects
+from compare.bench.path import camera_path
+from compare.bench.report import doc
+from compare.bench.report import path as report_path
+from compare.bench.report import writer as report
 from compare.bench.runs import sweep
 from compare.demo.animation import make_animation
 from compare.stats import pareto

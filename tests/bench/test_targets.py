@@ -6,7 +6,8 @@ import re
 import numpy as np
 import pytest
 
-from compare.bench.targets import floors, bench as targets
+from compare.bench.targets import bench as targets
+from compare.bench.targets import floors
 
 VERDICTS = ("met", "missed", "not decided", "no target", "not measured")
 

@@ -4,7 +4,7 @@ frames, n = 3)."""
 import pytest
 
 from compare import effects as judge
-from compare.bench.effects import dof, glow, orbit_trap, reflections, refraction
+from compare.bench.effects.units import dof, glow, orbit_trap, reflections, refraction
 from renderers import render
 from scenes import Scene, view_camera
 from scenes.effects import parse

@@ -5,7 +5,7 @@ import pytest
 
 from compare import effects as judge
 from compare import tolerances as tol
-from compare.bench.effects import ao, reflections, shadows, soft_shadows
+from compare.bench.effects.units import ao, reflections, shadows, soft_shadows
 from renderers import render
 from scenes import Scene, view_camera
 from scenes.effects import parse

@@ -15,18 +15,7 @@ from ...stats import FASTER, SLOWER
 from .. import rules
 from ..report import costs, verdicts
 from ..runs import error_budget
-from .protocol import (
-    DOES_NOT_HOLD,
-    HOLDS,
-    IN_PART,
-    NOT_DECIDED,
-    PATH,
-    SWEEP,
-    TIMED_OUTCOMES,
-    Claim,
-    Measured,
-    number,
-)
+from .protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, PATH, SWEEP, TIMED_OUTCOMES, Claim, Measured, number
 
 SEED_MARCH_COST = ("Notice that the mirrors can take a single object and appear to split it into multiple pieces. "
                    "[...] That completes one iteration. [...] After just ten iterations we're already rendering a "

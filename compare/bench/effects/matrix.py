@@ -29,9 +29,8 @@ from scenes import Scene, view_camera
 from scenes.effects import parse
 from scenes.status import HIT
 
-from . import dof, lights, reflections, refraction, repeat, shadows
 from .unit import image_text, timed
-from .units import ROWS, UNITS
+from .units import ROWS, UNITS, dof, lights, reflections, refraction, repeat, shadows
 
 # The matrix's renders of each cell, in one process after one light-only warm-up frame per technique: descriptive
 # figures (the claims read the fresh-process extra costs, compare.bench.effects.costs), so one render keeps the main

@@ -7,11 +7,11 @@ from pathlib import Path
 from renderers import OURS
 from renderers.registry import draws
 
-from ..effects import ao, repeat
 from ..effects import costs as effect_costs
 from ..effects import matching as effect_matching
 from ..effects import matrix as effects
 from ..effects.unit import inexact_cell
+from ..effects.units import ao, repeat
 from .doc import ms
 
 SECTION = "Effects, technique by technique"

@@ -6,15 +6,7 @@ from __future__ import annotations
 
 from renderers.registry import OURS, PEER_OF
 
-from ...stats import (
-    EQUIVALENT,
-    FASTER,
-    NOT_DECIDED,
-    NOT_SHOWN_EQUIVALENT,
-    SLOWER,
-    holm,
-    two_cases,
-)
+from ...stats import EQUIVALENT, FASTER, NOT_DECIDED, NOT_SHOWN_EQUIVALENT, SLOWER, holm, two_cases
 from .. import rules
 from ..runs.sweep import spec_id
 from . import costs

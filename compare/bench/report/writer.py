@@ -26,12 +26,7 @@ from ..claims.protocol import CLAIMS_SECTION, FACTS_SECTION, NOT_MEASURED, Input
 from ..path import crossover, reconcile
 from ..runs import error_budget, machines, record_files
 from ..runs import sweep as sweeps
-from ..runs.code_versions import (
-    check_inputs,
-    code_sentence,
-    code_versions,
-    refuse_mixed,
-)
+from ..runs.code_versions import check_inputs, code_sentence, code_versions, refuse_mixed
 from . import costs, plots, verdicts
 from . import crossover as report_crossover
 from . import path as report_path

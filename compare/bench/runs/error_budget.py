@@ -32,8 +32,8 @@ from scenes import Scene, default_camera
 from ... import inputs
 from ...io import code_identity, code_version
 from ...score import PixelSample
-from . import matching
 from .. import rules
+from . import matching
 from .case import ERROR_SAMPLES
 from .records import TuningEntry
 

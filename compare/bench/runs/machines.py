@@ -18,8 +18,8 @@ from renderers.registry import PEER_OF
 
 from ...stats import FASTER, SLOWER
 from ..report import costs, plots, verdicts
-from . import sweep as sweeps
 from ..report.doc import timing_cell
+from . import sweep as sweeps
 
 SECTION = "Machines, side by side"
 # The machine of runs that name none: the one that ran the local sweep (its folder's machine.json).

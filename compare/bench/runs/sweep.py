@@ -478,13 +478,7 @@ class _Progress:
 
     def __enter__(self):
         if self.enabled and sys.stderr.isatty():
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeRemainingColumn,
-            )
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
             self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                 TimeRemainingColumn(), transient=False)
@@ -541,6 +535,7 @@ def check_spec(spec, where: str = "spec") -> dict:
     from renderers import METHODS, check_feasible
     from renderers.gl import GLUnavailable
     from renderers.meshes import MeshTooLarge
+
     from .case import spec_scene
 
     out = inputs.typed(spec, CaseSpec, where, SPEC_FIX).filled()

@@ -5,8 +5,8 @@ from renderers import OURS
 from scenes import Scene, view_camera
 from scenes.effects import parse
 
-from ..claims.protocol import DOES_NOT_HOLD, FACTS_SECTION, HOLDS, Measured
-from .unit import Effect, claim, one_process, timed
+from ...claims.protocol import DOES_NOT_HOLD, FACTS_SECTION, HOLDS, Measured
+from ..unit import Effect, claim, one_process, timed
 
 NAME = "lights"
 LIGHTS = (1, 2, 4)

@@ -6,8 +6,8 @@ from renderers.registry import EFFECTS_REFERENCE, declaration
 from scenes import Scene, view_camera
 from scenes.effects import parse
 
-from ... import effects as judge
-from .unit import Effect, Row
+from .... import effects as judge
+from ..unit import Effect, Row
 
 NAME = "shadows"
 ROWS = (Row("shadows", "shadows"),)

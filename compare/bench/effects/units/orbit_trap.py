@@ -1,9 +1,9 @@
 """Orbit-trap colouring (the folded hit point): a mesh method's image against march's."""
 from __future__ import annotations
 
-from ... import effects as judge
-from ... import tolerances as tol
-from .unit import Effect, Row
+from .... import effects as judge
+from .... import tolerances as tol
+from ..unit import Effect, Row
 
 NAME = "orbit-trap"
 ROWS = (Row("orbit-trap", "orbit-trap"),)

@@ -2,9 +2,9 @@
 free to march."""
 from __future__ import annotations
 
-from ... import effects as judge
-from ... import tolerances as tol
-from .unit import Effect, Row, free_claim, image_text, whole_image
+from .... import effects as judge
+from .... import tolerances as tol
+from ..unit import Effect, Row, free_claim, image_text, whole_image
 
 NAME = "glow"
 ROWS = (Row("glow", "glow"),)

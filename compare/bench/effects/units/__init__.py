@@ -4,19 +4,7 @@ from __future__ import annotations
 
 from scenes.effects import NAMES
 
-from . import (
-    ao,
-    dof,
-    glow,
-    light,
-    lights,
-    orbit_trap,
-    reflections,
-    refraction,
-    repeat,
-    shadows,
-    soft_shadows,
-)
+from . import ao, dof, glow, light, lights, orbit_trap, reflections, refraction, repeat, shadows, soft_shadows
 
 UNITS = tuple(m.UNIT for m in (light, lights, shadows, soft_shadows, ao, glow, orbit_trap, reflections, refraction,
                                dof, repeat))

@@ -2,10 +2,10 @@
 refraction is done recursively."""
 from __future__ import annotations
 
-from ... import effects as judge
-from ... import tolerances as tol
-from ..claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, Measured
-from .unit import Effect, Row, by_depth, cell, claim, exact_methods, image_error_text
+from .... import effects as judge
+from .... import tolerances as tol
+from ...claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, Measured
+from ..unit import Effect, Row, by_depth, cell, claim, exact_methods, image_error_text
 
 NAME = "refraction"
 ROWS = (Row("refraction:2", "refraction:2@1.5"),)

@@ -1,20 +1,12 @@
 """The light (seed 001's point light, Lambert and inverse square, the ground): every lit frame's image error."""
 from __future__ import annotations
 
-from ... import effects as judge
-from .. import rules
-from ..claims.protocol import (
-    DOES_NOT_HOLD,
-    HOLDS,
-    IN_PART,
-    NOT_DECIDED,
-    TIMED_OUTCOMES,
-    Measured,
-    number,
-)
-from .costs import cell as timed_cell
-from .costs import part_share, time_text
-from .unit import Effect, Row, cell, claim
+from .... import effects as judge
+from ... import rules
+from ...claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
+from ..costs import cell as timed_cell
+from ..costs import part_share, time_text
+from ..unit import Effect, Row, cell, claim
 
 NAME = "light"
 ROWS = (Row("light", "light"),)

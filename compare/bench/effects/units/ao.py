@@ -2,9 +2,9 @@
 the claim that march's comes free."""
 from __future__ import annotations
 
-from ... import effects as judge
-from ... import tolerances as tol
-from .unit import Effect, Row, free_claim
+from .... import effects as judge
+from .... import tolerances as tol
+from ..unit import Effect, Row, free_claim
 
 NAME = "ao"
 ROWS = (Row("ao", "ao"), Row("ao (five-sample)", "ao", {"march": {"ao_method": "five-sample"}}))

@@ -4,21 +4,13 @@ from __future__ import annotations
 
 import math
 
-from ... import effects as judge
-from ... import tolerances as tol
-from .. import rules
-from ..claims.protocol import (
-    DOES_NOT_HOLD,
-    HOLDS,
-    IN_PART,
-    NOT_DECIDED,
-    TIMED_OUTCOMES,
-    Measured,
-    number,
-)
-from .costs import extra as timed_extra
-from .costs import share_text
-from .unit import Effect, Row, cell, claim, share, timed_text
+from .... import effects as judge
+from .... import tolerances as tol
+from ... import rules
+from ...claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
+from ..costs import extra as timed_extra
+from ..costs import share_text
+from ..unit import Effect, Row, cell, claim, share, timed_text
 
 NAME = "soft-shadows"
 ROWS = (Row("soft-shadows", "soft-shadows"),)

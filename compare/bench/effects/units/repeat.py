@@ -11,20 +11,12 @@ from scenes import Scene, repetition_camera
 from scenes.effects import parse
 from scenes.status import HIT
 
-from .. import rules
-from ..claims.protocol import (
-    DOES_NOT_HOLD,
-    HOLDS,
-    IN_PART,
-    NOT_DECIDED,
-    TIMED_OUTCOMES,
-    Measured,
-    number,
-)
-from .costs import MOST_COPIES, time_text
-from .costs import cell as timed_cell
-from .costs import extra as timed_extra
-from .unit import Effect, Row, claim, timed
+from ... import rules
+from ...claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
+from ..costs import MOST_COPIES, time_text
+from ..costs import cell as timed_cell
+from ..costs import extra as timed_extra
+from ..unit import Effect, Row, claim, timed
 
 NAME = "repeat"
 ROWS = (Row("repeat:16", "repeat:16"),)
@@ -78,7 +70,7 @@ def repetition_growth(rows: list, method: str) -> dict | None:
 
 def mesh_repetition_text(rows: list) -> str:
     """The mesh methods' repetition in words: render growth and setup at their most copies, and any stop."""
-    from ..report.doc import ms
+    from ...report.doc import ms
 
     parts = []
     for method in MESH_OURS:
@@ -93,7 +85,7 @@ def mesh_repetition_text(rows: list) -> str:
 
 def plot(rows, path) -> None:
     """Setup and render time against the number of copies (log-log), each technique until it stops."""
-    from ..report.plots import COLORS, figure
+    from ...report.plots import COLORS, figure
 
     def draw(fig):
         setup_ax, render_ax = fig.subplots(1, 2)

@@ -9,28 +9,11 @@ from scenes import Scene, view_camera
 from scenes.effects import parse
 from scenes.status import HIT
 
-from ... import effects as judge
-from ... import tolerances as tol
-from ..claims.protocol import (
-    DOES_NOT_HOLD,
-    FACTS_SECTION,
-    HOLDS,
-    IN_PART,
-    Measured,
-    number,
-)
+from .... import effects as judge
+from .... import tolerances as tol
+from ...claims.protocol import DOES_NOT_HOLD, FACTS_SECTION, HOLDS, IN_PART, Measured, number
+from ..unit import EXACT_KINDS, Effect, Row, by_depth, cell, claim, exact_methods, image_error_text, one_process
 from . import dof
-from .unit import (
-    EXACT_KINDS,
-    Effect,
-    Row,
-    by_depth,
-    cell,
-    claim,
-    exact_methods,
-    image_error_text,
-    one_process,
-)
 
 NAME = "reflections"
 ROWS = (Row("reflections:2", "reflections:2"),)

@@ -7,9 +7,9 @@ from scenes import Scene, view_camera
 from scenes.effects import parse
 from scenes.status import UNRESOLVED
 
-from ... import effects as judge
-from ... import tolerances as tol
-from .unit import Effect, Row, image_text, timed, whole_image
+from .... import effects as judge
+from .... import tolerances as tol
+from ..unit import Effect, Row, image_text, timed, whole_image
 
 NAME = "dof"
 ROWS = (Row("dof x8", "dof:0.15@5.75x8"),)
