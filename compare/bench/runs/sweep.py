@@ -541,9 +541,12 @@ def check_spec(spec, where: str = "spec") -> dict:
     out = inputs.typed(spec, CaseSpec, where, SPEC_FIX).filled()
     if out["method"] not in METHODS:
         raise ValueError(f"{where}: unknown method {out['method']!r}: use one of {', '.join(METHODS)}")
-    if out.get("match") and (out["method"] != "march" or "eps" in out["settings"] or not out["error"]):
-        raise ValueError(f"{where}: match tunes march's eps to the error budget: use method march, no eps in "
-                         f"settings, and error true")
+    tuned = technique(out["method"]).budget_setting
+    if out.get("match") and (tuned is None or tuned in out["settings"] or not out["error"]):
+        tunable = {m: technique(m).budget_setting for m in METHODS if technique(m).budget_setting}
+        budget = ", ".join(f"{m}'s {s}" for m, s in tunable.items())
+        raise ValueError(f"{where}: match tunes {budget} to the error budget: use method {' or '.join(tunable)}, "
+                         f"no {' or '.join(tunable.values())} in settings, and error true")
     try:
         scene = spec_scene(out)
         check_feasible(out["method"], scene, **out["settings"])  # the door `render` refuses at
