@@ -1,7 +1,6 @@
-"""Effects of the lit scene held against trace's, the reference: shadow masks, penumbrae, AO, images.
-
-Every function reads Frames (their ``maps``) and returns numbers; none renders.
-The tolerances are named in ``compare.tolerances``.
+"""Effects of the lit scene held against trace's, the reference: shadow masks, penumbrae, AO, images. Every
+function reads Frames (their ``maps``) and returns numbers; none renders. The tolerances are named in
+``compare.tolerances``.
 """
 from __future__ import annotations
 

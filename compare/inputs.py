@@ -1,17 +1,8 @@
-"""The one guarded door for every file and request body the toolkit reads.
-
-A file is read only when it is a regular file (a named pipe would block, a
-device never ends, a folder cannot be read) within a size cap read from the
-file system first; JSON is parsed only within a nesting bound (scanned before
-the parser recurses), with no duplicate keys, no NaN or Infinity, integers of
-at most :data:`MAX_INT_DIGITS` digits and floats that stay finite. Every
-refusal is an :class:`InputError` (a ValueError) of one line naming the file,
-the line or key, and what to pass instead.
-
-A record's shape is a msgspec type (a ``msgspec.Struct``), checked by
-:func:`typed` after the JSON is parsed; its refusals are the same one line,
-naming the key by its path in the record (``'spec.n'``, ``'size[1]'``).
-"""
+"""The one guarded door for every file and request body the toolkit reads: a file is read only when it is a
+regular file within a size cap, JSON parsed only within a nesting bound with no duplicate keys, no NaN or
+Infinity and no numbers past what a record holds, and a record held to its msgspec type by :func:`typed`. Every
+refusal is an :class:`InputError` (a ValueError) of one line naming the file, the line or key, and what to pass
+instead."""
 from __future__ import annotations
 
 import json
@@ -55,7 +46,9 @@ def _kind(mode: int) -> str:
 def regular_file(path, what: str, limit: int, fix: str) -> int:
     """The size of ``path`` in bytes; InputError unless it is a regular file of at most ``limit`` bytes.
 
-    ``what`` names the input (``"--specs"``), ``fix`` says what to pass instead.
+    Only a regular file: a named pipe would block, a device never ends, a folder cannot be read. The size is
+    read from the file system before anything is. ``what`` names the input (``"--specs"``), ``fix`` says what
+    to pass instead.
     """
     try:
         info = os.stat(path)
@@ -132,7 +125,10 @@ FILE_FIX = "pass the file the toolkit wrote"
 
 def parse_json(data: bytes | str, where: str, max_depth: int = MAX_DEPTH, fix: str = FILE_FIX):
     """The value of the JSON text ``data``, or InputError naming ``where`` (a file, a file's line, a body) and
-    ``fix``, what to send instead."""
+    ``fix``, what to send instead.
+
+    The nesting is scanned before the parser recurses (at most ``max_depth``); keys may not repeat, NaN and
+    Infinity are refused, integers hold at most :data:`MAX_INT_DIGITS` digits and floats must stay finite."""
     raw = data.encode() if isinstance(data, str) else data
     deepest = depth(raw)
     if deepest > max_depth:
@@ -214,7 +210,8 @@ def require(record: dict, fields: dict, where: str, fix: str, optional: dict | N
 
 def typed(value, kind, where: str, fix: str):
     """``value`` (parsed JSON) converted to the msgspec type ``kind``, strictly (no string taken for a number, no
-    true for 1); InputError naming ``where``, the key's path, what it must be and what it holds otherwise."""
+    true for 1); InputError naming ``where``, the key's path in the record (``'spec.n'``, ``'size[1]'``), what it
+    must be and what it holds otherwise."""
     try:
         return msgspec.convert(value, kind, strict=True)
     except msgspec.ValidationError as error:

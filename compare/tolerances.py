@@ -1,5 +1,4 @@
 """Every tolerance the tests and ``check`` hold the renderers to, each with its reason.
-
 Depth tolerances are relative to the reference distance t; angles in degrees.
 """
 from renderers.march import DEFAULTS as _MARCH_DEFAULTS
