@@ -57,8 +57,7 @@ DEFAULT_LENS_SAMPLES = 16
 MAX_LENS_SAMPLES = 256
 
 # The effects ``--effects`` names, in the order they are described.
-NAMES = ("light", "lights", "shadows", "soft-shadows", "ao", "glow", "orbit-trap", "reflections", "refraction", "dof",
-         "repeat")
+# Every effect's name as --effects spells it, with its help; NAMES (their order) is read off it.
 _HELP = {
     "light": "point light + ground (implied by every other effect)",
     "lights": "lights:K, K point lights (1..4)",
@@ -75,6 +74,9 @@ _HELP = {
            f"e.g. dof:0.15@5.7x16",
     "repeat": "repeat:C, C copies on a square grid (1, 4, 9, ... up to 4096)",
 }
+NAMES = tuple(_HELP)
+# The effects that are on or off, each an Effects field of its own (--effects name: field).
+FLAGS = {"ao": "ao", "glow": "glow", "orbit-trap": "orbit_trap"}
 
 
 @dataclass(frozen=True)
@@ -137,7 +139,7 @@ class Effects:
             raise ValueError(f"lights must be a whole number from 1 to {MAX_LIGHTS}, got {self.lights!r}")
         if self.shadows not in ("off", "hard", "soft"):
             raise ValueError(f"shadows must be 'off', 'hard' or 'soft', got {self.shadows!r}")
-        for name in ("ao", "glow", "orbit_trap"):
+        for name in FLAGS.values():
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if isinstance(self.reflections, bool) or not isinstance(self.reflections, (int, np.integer)) \
@@ -189,7 +191,7 @@ class Effects:
             on.append("shadows")
         if self.shadows == "soft":
             on.append("soft-shadows")
-        on += [name for name, flag in (("ao", self.ao), ("glow", self.glow), ("orbit-trap", self.orbit_trap)) if flag]
+        on += [name for name, field in FLAGS.items() if getattr(self, field)]
         if self.reflections:
             on.append(f"reflections:{self.reflections}")
         if self.refraction:
@@ -211,8 +213,7 @@ class Effects:
     def without(self, names) -> Effects:
         """These effects with the named ones (``--effects`` spelling, no values) switched off."""
         off = {"lights": {"lights": 1}, "shadows": {"shadows": "off"}, "soft-shadows": {"shadows": "off"},
-               "ao": {"ao": False}, "glow": {"glow": False}, "orbit-trap": {"orbit_trap": False},
-               "reflections": {"reflections": 0}, "refraction": {"refraction": 0, "ior": DEFAULT_IOR},
+               **{name: {field: False} for name, field in FLAGS.items()}, "reflections": {"reflections": 0}, "refraction": {"refraction": 0, "ior": DEFAULT_IOR},
                "dof": {"aperture": 0.0, "focus": 1.0, "lens_samples": DEFAULT_LENS_SAMPLES}, "repeat": {"copies": 1}}
         values = self.as_dict()
         for name in names:
@@ -316,10 +317,8 @@ def parse(text: str) -> Effects:
             if values.get("shadows", "off") != "off":
                 raise ValueError("pass shadows or soft-shadows, not both")
             values["shadows"] = "hard" if name == "shadows" else "soft"
-        elif name in ("ao", "glow"):
-            values[name] = True
-        elif name == "orbit-trap":
-            values["orbit_trap"] = True
+        elif name in FLAGS:
+            values[FLAGS[name]] = True
     return Effects(**values)
 
 
