@@ -222,7 +222,8 @@ def check_effects(method: str, effects) -> None:
         if not draws(kind):
             able = [m for m in OURS if draws(effect_support(m)[name][0])]
             built = " (not built here)" if kind == "not built" else ""
-            raise ValueError(f"{method} cannot draw {name}{built}: {why}; use --method {' or '.join(able)}")
+            instead = f"use --method {' or '.join(able)}" if able else f"no technique draws it yet: leave {name} out"
+            raise ValueError(f"{method} cannot draw {name}{built}: {why}; {instead}")
 
 
 def check_feasible(method: str, scene: Scene, **settings) -> None:

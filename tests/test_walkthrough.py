@@ -64,6 +64,25 @@ assert "{NAME}," in help_text.getvalue()  # a --method choice
 '''
 
 
+EFFECT_UNIT = '''"""Tint: a colour multiply no technique draws yet (the walk-through's effect)."""
+from __future__ import annotations
+
+from ..unit import Effect
+
+UNIT = Effect("tint")
+'''
+EFFECT_CELL = ('    "tint": ("not built", "a colour multiply in the colour pass is the usual way: one more uniform, no '
+               'extra pass"),\n')
+OURS_PACKAGES = ("renderers/raster/__init__.py", "renderers/trace/__init__.py", "renderers/march/__init__.py")
+
+
+def _insert_after(path: Path, anchor: str, text: str) -> None:
+    source = path.read_text()
+    assert source.count(anchor) == 1, f"{path.name}: the step's anchor {anchor!r} is not there once"
+    at = source.index(anchor) + len(anchor)
+    path.write_text(source[:at] + text + source[at:])
+
+
 def _tracked_copy(into: Path) -> None:
     files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True, check=True).stdout
     for name in filter(None, files.decode().split("\0")):
@@ -122,3 +141,53 @@ def test_the_shared_tests_pass_on_it_and_the_command_line_draws_and_checks_it(co
     assert drawn.returncode == 0 and frame.is_file(), drawn.stderr[-2000:]
     checked = _run(copy_with_a_new_peer, "-m", "compare", "check", "--frame", str(frame))
     assert checked.returncode == 0, checked.stdout[-2000:] + checked.stderr[-2000:]
+
+
+@pytest.fixture(scope="module")
+def copy_with_a_new_effect(tmp_path_factory):
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("the walk-through copies the tracked files, which needs git and a checkout")
+    copy = tmp_path_factory.mktemp("walkthrough-effect")
+    _tracked_copy(copy)
+    effects = copy / "scenes/effects.py"  # its name and parameters: the help line, the field, the flag
+    _insert_after(effects, '    "repeat": "repeat:C, C copies on a square grid (1, 4, 9, ... up to 4096)",\n',
+                  '    "tint": "a colour multiply (no technique draws it yet)",\n')
+    _insert_after(effects, "    copies: int = 1\n", "    tint: bool = False\n")
+    _insert_after(effects, 'FLAGS = {"ao": "ao", "glow": "glow", "orbit-trap": "orbit_trap"', ', "tint": "tint"')
+    for package in OURS_PACKAGES:  # a row in every technique's EFFECTS
+        _insert_after(copy / package, "EFFECTS = {\n", EFFECT_CELL)
+    units = copy / "compare/bench/effects/units"  # one unit, listed in UNITS
+    (units / "tint.py").write_text(EFFECT_UNIT)
+    _insert_after(units / "__init__.py", "repeat, shadows, soft_shadows", ", tint")
+    _insert_after(units / "__init__.py", "dof, repeat", ", tint")
+    return copy
+
+
+def test_the_effect_steps_touch_the_paths_they_name(copy_with_a_new_effect):
+    status = subprocess.run(["git", "-C", str(copy_with_a_new_effect), "status", "--porcelain"],
+                            capture_output=True, text=True, check=True).stdout.splitlines()
+    assert sorted(line[3:] for line in status) == sorted(
+        ["scenes/effects.py", *OURS_PACKAGES, "compare/bench/effects/units/__init__.py",
+         "compare/bench/effects/units/tint.py"])
+    steps = (ROOT / "ARCHITECTURE.md").read_text()
+    for named in ("`scenes/effects.py`", "every technique's `EFFECTS`", "`compare/bench/effects/units/`",
+                  "`units.UNITS`"):
+        assert named in steps, named
+
+
+def test_the_shared_tests_hold_the_new_effect_and_the_command_line_refuses_it(copy_with_a_new_effect, tmp_path):
+    picked = _run(copy_with_a_new_effect, "-c", (
+        "from scenes.effects import NAMES, parse\n"
+        "from compare.bench.effects.units import BY_NAME\n"
+        "assert NAMES[-1] == 'tint' and parse('tint,ao').describe() == 'light,ao,tint'\n"
+        "assert parse('tint').without(['tint']) == parse('light') and 'tint' in BY_NAME\n"))
+    assert picked.returncode == 0, picked.stderr[-2000:]
+    shared = _run(copy_with_a_new_effect, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                  "tests/renderers/test_registry.py", "tests/scenes/test_optics.py")
+    assert shared.returncode == 0, shared.stdout[-3000:]
+    refused = _run(copy_with_a_new_effect, "-m", "compare", "render", "--method", "trace", "--effects", "tint",
+                   "--n", "1", "--size", "16x12", "--out", str(tmp_path / "tint"))
+    lines = refused.stderr.strip().splitlines()
+    assert refused.returncode == 2 and len(lines) == 1, refused.stderr[-2000:]
+    assert "trace cannot draw tint (not built here)" in lines[0] and "leave tint out" in lines[0], lines[0]
+    assert not (tmp_path / "tint").exists()
