@@ -1,8 +1,7 @@
-"""The verdict rules as data: ``rules.toml`` beside this module, read once, and its hash.
-
-Every margin, alpha and threshold a verdict of the report uses is in that one file;
-:data:`RULES_SHA256` (the file's bytes) is printed by the report and carried by every
-sweep record, so the rule that judged a run is known and a changed rule shows in git.
+"""The verdict rules as data: ``rules.toml`` beside this module, read once, and its hash. Every margin, alpha and
+threshold a verdict of the report uses is in that one file; :data:`RULES_SHA256` (the file's bytes) is printed by
+the report and carried by every sweep record, so the rule that judged a run is known and a changed rule shows in
+git.
 """
 from __future__ import annotations
 

@@ -1,17 +1,8 @@
-"""The seeds' claims about effects, judged from one ``python -m compare effects`` record: each effect's unit's
-(``compare.bench.effects.units.UNITS``), in the report's order.
-
-Each claim is a :class:`compare.bench.claims.protocol.Claim` measured from the
-record alone (``Inputs.effects``): its figures, the rule (a string beside
-its verdict function, which decides) and the verdict. An extra cost comes from
-the record's ``costs`` (:mod:`compare.bench.effects.costs`): the effect against
-its base timed in the same fresh processes, paired in each, as a ratio of
-geometric means with its Student t interval over the processes. A timed rule
-judges the interval's ends: "holds" (free, marginal) only when the whole
-interval of the extra share is at most rules.toml's marginal share (an
-equivalence-style bound: its upper end), and an interval that straddles the
-bound is "not decided", never support. The matrix's one-process times are
-printed as figures ("one process", min-max in parentheses) and decide nothing.
+"""The seeds' claims about effects, judged from one ``python -m compare effects`` record alone (``Inputs.effects``):
+each effect's unit's (``compare.bench.effects.units.UNITS``), in the report's order. A timed claim judges the
+interval of an extra cost from the record's fresh-process ``costs`` (``compare.bench.effects.unit.share``,
+:data:`compare.bench.effects.unit.FREE_RULE`): one that straddles the bound is "not decided", never support; the
+matrix's one-process times are printed as figures and decide nothing.
 """
 from __future__ import annotations
 

@@ -1,20 +1,7 @@
-"""The effects' extra costs, timed like the sweep: fresh processes, a warm-up, shuffled rounds, paired.
-
-One process (``python -m compare.bench.effects.costs '<json spec>'``, run by
-:func:`compare.bench.runs.sweep.run_one`) draws every cell of :data:`CELLS` once as a
-warm-up, then ``repeats`` rounds, each round every cell once in its own shuffled
-order. Every render is a one-shot ``renderers.render`` with every cache cleared
-after it (:func:`compare.bench.runs.case.clear_caches`), as the sweep's cases are. It
-prints one JSON line: each cell's ``render_s``, ``call_s`` and the span's parts (``render_parts``) per render.
-
-:func:`run` runs ``processes`` such processes one after another and
-:func:`summarise` pools them: each cell's per-process medians with the geometric
-mean and its t interval, and for each pair of :data:`PAIRS` (an effect against
-the same technique's light-only frame; soft against hard shadows) the extra cost,
-paired inside each process (its effect median over its base median, so whatever
-moves a whole process cancels), as a ratio of geometric means with its Student t
-interval over the processes' log ratios (:func:`compare.stats.paired_ratio`).
-An extra cost whose interval covers zero (a ratio interval holding 1) says so.
+"""The effects' extra costs, timed like the sweep: fresh processes, a warm-up, shuffled rounds, paired. One process
+(``python -m compare.bench.effects.costs '<json spec>'``) draws every cell of :data:`CELLS` (:func:`run_process`);
+:func:`run` runs such processes one after another and :func:`summarise` pools them into each pair's extra cost
+with its interval over the processes.
 """
 from __future__ import annotations
 
@@ -59,7 +46,13 @@ def cell_specs(cells=CELLS, repeats: int = rules.REPEATS, warmup: int = rules.WA
 
 
 def run_process(spec: dict) -> dict:
-    """One process's renders (see the module docstring): each cell's timings in the order drawn."""
+    """One process's renders: each cell's timings in the order drawn.
+
+    Run by :func:`compare.bench.runs.sweep.run_one` in a fresh process: every cell once as a warm-up, then
+    ``repeats`` rounds, each round every cell once in its own shuffled order. Every render is a one-shot
+    ``renderers.render`` with every cache cleared after it (:func:`compare.bench.runs.case.clear_caches`), as the
+    sweep's cases are. The process prints one JSON line: each cell's ``render_s``, ``call_s`` and the span's
+    parts (``render_parts``) per render."""
     from renderers import render
     from scenes import Scene, repetition_camera, view_camera
     from scenes.effects import parse
@@ -118,7 +111,14 @@ def run(n: int = 6, size=(600, 600), processes: int = rules.PROCESSES, cells=CEL
 
 
 def summarise(runs: list[dict], level: float = rules.LEVEL) -> dict:
-    """Each cell's per-process medians and centre, and each pair's paired extra cost, over the good runs."""
+    """Each cell's per-process medians and centre, and each pair's paired extra cost, over the good runs.
+
+    A cell's centre is the geometric mean of its per-process medians with its t interval. Each pair of
+    :data:`PAIRS` (an effect against the same technique's light-only frame; soft against hard shadows) is paired
+    inside each process (its effect median over its base median, so whatever moves a whole process cancels), as
+    a ratio of geometric means with its Student t interval over the processes' log ratios
+    (:func:`compare.stats.paired_ratio`). An extra cost whose interval covers zero (a ratio interval holding 1)
+    says so."""
     from ...stats import center_interval, paired_ratio, process_medians
 
     good = [r for r in runs if r.get("ok")]

@@ -1,16 +1,7 @@
-"""Effects at matched error: trace's sample rays tuned to march's error, then both timed.
-
-"Soft shadows cost march 93 ms against trace's 2.8 s" sets march's one-march
-heuristic against a 64-ray area light without asking how good either is.
-Here both are measured against one reference, trace with many rays (its
-estimate converges on the true area-light visibility and hemisphere
-occlusion); march's error against it is the target, and trace's ray count
-(``shadow_rays`` for soft shadows, ``ao_rays`` for AO) is the smallest power
-of two whose error is at most march's. Then trace at that count and march are
-timed alike (median of ``repeats`` renders in this process, labelled so).
-
-A count of 1 that already beats march says trace matches march's error with
-one ray a pixel; a count past the largest tried says it never did.
+"""Effects at matched error: trace's sample rays tuned to march's error, then both timed. Setting march's one-march
+heuristic against trace's many-ray estimate by time alone says nothing of how good either is, so both are measured
+against one reference, trace with many rays, and compared where trace's error is no worse than march's
+(:func:`match`).
 """
 from __future__ import annotations
 
@@ -36,7 +27,13 @@ def timed_median(method: str, scene: Scene, settings: dict, repeats: int) -> dic
 def match(effect: str, n: int = 6, size=(300, 300), counts=COUNTS, reference_rays: int = REFERENCE_RAYS,
           repeats: int = 3, progress=print) -> dict:
     """March's error on ``effect`` against trace's ``reference_rays`` frame, trace's error at each count until
-    one is no worse, and both timed at the match: a record (see the module docstring)."""
+    one is no worse, and both timed at the match: a record.
+
+    The reference's estimate converges on the true area-light visibility and hemisphere occlusion; march's error
+    against it is the target, and trace's ray count (``shadow_rays`` for soft shadows, ``ao_rays`` for AO) is the
+    smallest of ``counts`` whose error is at most march's. Then trace at that count and march are timed alike
+    (median of ``repeats`` renders in this process, labelled so). A count of 1 that already beats march says trace
+    matches march's error with one ray a pixel; a count past the largest tried says it never did."""
     if effect not in EFFECTS:
         raise ValueError(f"unknown effect {effect!r} for matching: use one of {', '.join(EFFECTS)}")
     setting, measure, where = EFFECTS[effect]

@@ -1,25 +1,7 @@
-"""``python -m compare effects``: every effect of every technique, what it costs and how far it is from the reference.
-
-On the picture view (``scenes.view_camera``), back to back in this one process
-except the extra costs:
-
-* the feature matrix: each row of each effect's unit (``units.ROWS``) x technique at 600x600, n = 6, with the
-  cell's kind (``renderers.registry.effect_support``), its render time in this
-  one process (``MATRIX_REPEATS`` renders: a descriptive figure), the extra work
-  over the same technique's light-only frame (rays, DE steps or passes) and each
-  unit's part of its error against the reference's frame of the same effect
-  (``renderers.registry.EFFECTS_REFERENCE``: trace);
-* the extra costs the effect claims judge (``costs``,
-  :mod:`compare.bench.effects.costs`): the timed cells in fresh processes, each
-  with a warm-up and shuffled rounds, every extra cost paired inside each
-  process and given with its interval over the processes;
-* the effects' own tables, each in its unit: repetition against the copies (``repeat``), lights (``lights``),
-  reflections and refraction by depth (``reflections``, ``refraction``), depth of field against the lens samples
-  (``dof``), the shadow map's resolution (``shadows``) and seed 001's ray budget (``reflections``); soft shadows
-  and AO at matched error (``matching``).
-
-Timings are reported, never asserted; they drift between runs, so each
-comparison is made inside one run.
+"""``python -m compare effects``: every effect of every technique, what it costs and how far it is from the
+reference. :func:`run` draws the feature matrix, times the extra costs and builds each unit's own tables on the
+picture view; the timings are reported, never asserted (they drift between runs, so each comparison is made
+inside one run).
 """
 from __future__ import annotations
 
@@ -107,9 +89,24 @@ def matrix(n: int = 6, size=(600, 600), repeats: int = 3, progress=print) -> tup
 def run(n: int = 6, size=(600, 600), repeats: int = 3, quick: bool = False, copies=None, budget_size=(600, 600),
         progress=print, depths=refraction.DEPTHS, lens=None, matrix_repeats: int = MATRIX_REPEATS,
         costs: dict | None = None, matching: dict | None = None) -> tuple[dict, dict]:
-    """Everything above: ``(record, frames)``, with ``costs``: the effects' extra costs timed in fresh
-    processes (:func:`compare.bench.effects.costs.run`, rules.toml's processes; ``costs`` overrides its
-    keywords: processes, repeats, warmup). The matrix draws each cell ``matrix_repeats`` times in this one
+    """Every effect of every technique on the picture view (``scenes.view_camera``): ``(record, frames)``.
+
+    Back to back in this one process except the extra costs:
+
+    * the feature matrix (:func:`matrix`): each row of each effect's unit (``units.ROWS``) x technique, with the
+      cell's kind (``renderers.registry.effect_support``), its render time in this one process, the extra work
+      over the same technique's light-only frame (rays, DE steps or passes) and each unit's part of its error
+      against the reference's frame of the same effect (``renderers.registry.EFFECTS_REFERENCE``: trace);
+    * the extra costs the effect claims judge (:mod:`compare.bench.effects.costs`): the timed cells in fresh
+      processes, each with a warm-up and shuffled rounds, every extra cost paired inside each process and given
+      with its interval over the processes;
+    * the effects' own tables, each in its unit: repetition against the copies (``repeat``), lights
+      (``lights``), reflections and refraction by depth (``reflections``, ``refraction``), depth of field against
+      the lens samples (``dof``), the shadow map's resolution (``shadows``) and seed 001's ray budget
+      (``reflections``); soft shadows and AO at matched error (``matching``).
+
+    ``costs`` overrides the keywords of :func:`compare.bench.effects.costs.run` (processes, repeats, warmup;
+    rules.toml's processes otherwise). The matrix draws each cell ``matrix_repeats`` times in this one
     process (descriptive figures: no claim rests on them), the other tables ``repeats`` times. ``quick``:
     n <= 4 at 200x200, one render a cell, rules.toml's quick processes (labelled), up to 64 copies, the ray
     budget at 200x200, lens samples up to 8 against 64; ``copies``, ``budget_size``, the refraction ``depths``

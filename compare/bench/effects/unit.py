@@ -1,9 +1,7 @@
-"""What one effect is to the bench (:class:`Effect`), and what every effect's module shares.
-
-An effect's module (``compare.bench.effects.<effect>``) holds its judge against
-the effects' reference (which function of the frames, which tolerances of
-``compare.tolerances``, pass or fail), its rows of the feature matrix, its own
-tables and its claims; :data:`compare.bench.effects.units.UNITS` lists them.
+"""What one effect is to the bench (:class:`Effect`), and what every effect's module shares. An effect's module
+(``compare.bench.effects.units.<effect>``) holds its judge against the effects' reference (which function of the
+frames, which tolerances of ``compare.tolerances``, pass or fail), its rows of the feature matrix, its own tables
+and its claims; :data:`compare.bench.effects.units.UNITS` lists them.
 """
 from __future__ import annotations
 

@@ -1,13 +1,6 @@
 """Every method checked on random cameras: the sweep behind ``python -m compare check --cameras K --seed S``.
-
-Cameras come from :mod:`compare.cameras` (numpy's generator seeded with S
-feeds its uniform numbers; a degenerate draw, the view along the up axis, is
-drawn again and counted). Each camera's exact reference is rendered once and
-each method's frame judged by ``compare.checks.check`` at the method's
-defaults (or the settings given). A method that cannot run a camera here (a
-mesh past this machine's memory) is recorded as not run, never as a pass; a
-camera whose exact reference sees nothing is recorded as not judged (the
-check would fail it: nothing to compare) and left out of the rates.
+Cameras come from :mod:`compare.cameras` (:func:`draw`); each camera's exact reference is rendered once and each
+method's frame judged by ``compare.checks.check`` (:func:`check_camera`).
 """
 from __future__ import annotations
 
@@ -23,7 +16,10 @@ from ...io import machine, now, versions
 
 
 def draw(count: int, seed: int, levels=cameras.LEVELS, side=cameras.SIDE, size=None):
-    """``count`` scenes from the distribution, and how many degenerate draws were replaced."""
+    """``count`` scenes from the distribution, and how many degenerate draws were replaced.
+
+    numpy's generator seeded with ``seed`` feeds the distribution's uniform numbers; a degenerate draw (the view
+    along the up axis) is drawn again and counted."""
     rng = np.random.default_rng(seed)
     scenes, redrawn = [], 0
     while len(scenes) < count:
@@ -42,7 +38,11 @@ def describe_scene(scene) -> dict:
 
 
 def check_camera(scene, methods=OURS, settings=None, sample=crosscheck.DEFAULT_SAMPLE) -> dict:
-    """One camera: ``{"scene", "judged", "methods": {m: {"passed", "failures", "worst"} or {"not_run"}}}``."""
+    """One camera: ``{"scene", "judged", "methods": {m: {"passed", "failures", "worst"} or {"not_run"}}}``.
+
+    Each method is judged at its defaults (or ``settings[method]``). A method that cannot run the camera here (a
+    mesh past this machine's memory) is recorded as not run, never as a pass; a camera whose exact reference sees
+    nothing is not judged (the check would fail it: nothing to compare) and :func:`rates` leaves it out."""
     from renderers.gl import GLUnavailable
     from renderers.meshes import MeshTooLarge
 

@@ -1,20 +1,6 @@
-"""One benchmark case, run in a process of its own: ``python -m compare.bench.runs.case '<json spec>'``.
-
-A case renders one method at one level, size and setting: a warm-up, then
-``repeats`` timed one-shot renders (``renderers.render``), then its error
-against the exact float64 reference on a pixel sample. It prints one JSON line
-and exits, so its peak memory is its own and a crash loses only this case.
-
-Every cache a repeat could reuse is cleared before each repeat
-(:func:`clear_caches`): every ``functools`` cache of the ``renderers`` and
-``scenes`` modules loaded (the level's mesh, raster's face groups, ...)
-except the process's own handles (:data:`PROCESS_HANDLES`), each method
-module's ``clear_caches()`` (numba's compiled kernel, Dr.Jit's kernels in
-memory), and the on-disk kernel folders the sweep gave this case
-(:data:`SCRATCH_CACHES`: Dr.Jit's). The record names them (``caches``). A
-spec with ``"warm": true`` clears nothing and says so (``warm``). Each
-repeat records the whole call as a user times it (``call_s``: the
-``renderers.render`` call, open to close, colour included) beside the span.
+"""One benchmark case, run in a process of its own: ``python -m compare.bench.runs.case '<json spec>'``. A case
+renders one method at one level, size and setting (:func:`run_case`), prints one JSON line and exits, so its peak
+memory is its own and a crash loses only this case.
 """
 from __future__ import annotations
 
@@ -87,7 +73,12 @@ def scene_memory(stats: dict) -> dict:
 
 
 def clear_caches() -> list[str]:
-    """Clear every cache a repeat could reuse (see the module docstring); the names of what was cleared."""
+    """Clear every cache a repeat could reuse; the names of what was cleared.
+
+    Every ``functools`` cache of the ``renderers`` and ``scenes`` modules loaded (the level's mesh, raster's face
+    groups, ...) except the process's own handles (:data:`PROCESS_HANDLES`), each method module's
+    ``clear_caches()`` (numba's compiled kernel, Dr.Jit's kernels in memory), and the on-disk kernel folders the
+    sweep gave this case (:data:`SCRATCH_CACHES`: Dr.Jit's). The record names them (``caches``)."""
     import shutil
 
     from renderers import registry
@@ -197,7 +188,12 @@ def spec_scene(spec: dict):
 
 
 def run_case(spec: dict) -> dict:
-    """Run the case ``spec`` and return its record (see module docstring)."""
+    """Run the case ``spec`` and return its record.
+
+    A warm-up, then ``repeats`` timed one-shot renders (``renderers.render``), each after
+    :func:`clear_caches`, then its error against the exact float64 reference on a pixel sample. A spec with
+    ``"warm": true`` clears nothing and says so (``warm``). Each repeat records the whole call as a user times it
+    (``call_s``: the ``renderers.render`` call, open to close, colour included) beside the span."""
     method = spec["method"]
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")

@@ -1,9 +1,7 @@
-"""Which versions of the code a report's records come from, and the refusal to mix them.
-
-Every input of a report carries its code (:func:`compare.io.code_identity`):
-each sweep run its own, a bench or effects record its machine's; the
-report's own renders run on the code here now. A report holds one version
-unless told ``--mixed``; either way it names what it holds.
+"""Which versions of the code a report's records come from (:func:`code_versions`), and the refusal to mix them
+(:func:`refuse_mixed`): every input of a report carries its code (:func:`compare.io.code_identity`), each sweep
+run its own, a bench or effects record its machine's, and the report's own renders run on the code here now. A
+report holds one version unless told ``--mixed``; either way it names what it holds.
 """
 from __future__ import annotations
 

@@ -1,40 +1,7 @@
-"""Sweeps on a Dask distributed cluster: every case a task that runs it in a fresh process on a worker.
-
-The sweep (:func:`compare.bench.runs.sweep.sweep`) is handed a :class:`DaskExecutor`
-instead of running its cases here. Each ``(spec, round)`` becomes one task,
-:func:`run_task`, which runs the case exactly as the local sweep does
-(:func:`compare.bench.runs.sweep.run_record`: a fresh interpreter, the same child
-environment) on whichever worker takes it, and returns the record with the
-worker's machine (:func:`worker_machine`) added. The records come back to the
-client, which appends each once (by case id and round) to the results folder
-it was given; nothing is written on the workers.
-
-Resources: every sweep case is timed, so every task holds the worker resource
-``bench=1`` (:data:`TIMED`). A worker started with ``--nthreads 1 --resources
-bench=1`` on a machine therefore runs one case at a time and nothing else of
-ours beside it. (Nothing timing-free runs through the sweep today; such a task
-would be submitted without the resource and could pack.)
-
-Faults:
-
-- an address is ``tcp://HOST:PORT`` (:func:`check_address`), and what answers
-  there must answer Dask's ``identity`` call as a scheduler within
-  :data:`CONNECT_TIMEOUT_S` (:func:`probe`), or the sweep stops before it
-  starts with one line saying what to pass: a port that accepts and says
-  nothing, or an HTTP server, would otherwise hold the client for ever;
-- a task's own failure cannot happen twice: the case runs in a child process
-  whose crash, kill or timeout is a failed record, and any exception of the task
-  itself is caught into a failed record naming the worker's machine, so each
-  task runs with ``retries=0`` and a case that fails on a machine is recorded as
-  that machine's failure, never retried by us;
-- a worker that dies mid-case (killed, machine lost) makes the scheduler run the
-  task again on another worker, up to the scheduler's
-  ``distributed.scheduler.allowed-failures`` (3 by default) times; past that
-  the case is recorded as failed (``KilledWorker``). The sweep writes each
-  ``(case id, round)`` once even if a record came back twice;
-- a scheduler that goes away stops the sweep with :class:`SchedulerLost`; every
-  record that came back is already in the folder (fsynced), so the same command
-  resumes it.
+"""Sweeps on a Dask distributed cluster: every case a task (:func:`run_task`) that runs it in a fresh process on a
+worker exactly as the local sweep does, its record coming back to the client with the worker's machine added;
+nothing is written on the workers. :class:`DaskExecutor` is what the sweep is handed instead of running its cases
+here; how to start a cluster and what each fault does is in docs/methodology.md ("Sweeps on several machines").
 """
 from __future__ import annotations
 
@@ -53,6 +20,9 @@ from urllib.parse import urlsplit
 from ...io import code_identity, machine_label
 from . import sweep as sweeps
 
+# Every sweep case is timed, so every task holds the worker resource bench=1: a worker started with --nthreads 1
+# --resources bench=1 runs one case at a time and nothing else of ours beside it. A timing-free task would be
+# submitted without it and could pack.
 TIMED = {"bench": 1}
 # Reaching the scheduler and its first answer: on a LAN that takes milliseconds, and a peer that accepts and then
 # says nothing (a silent port, an HTTP server waiting for a request) would otherwise hold the command for ever.
@@ -93,6 +63,9 @@ def check_address(text: str) -> str:
 
 def probe(address: str, timeout: float) -> None:
     """ValueError unless a Dask scheduler answers at ``address`` (:func:`check_address`'s) within ``timeout`` s.
+
+    What answers there must answer Dask's ``identity`` call as a scheduler: a port that accepts and says nothing,
+    or an HTTP server, would otherwise hold the client for ever.
 
     It runs in a thread of its own that is left behind past the deadline (a name lookup cannot be interrupted),
     so the time is bounded whatever the peer does."""
@@ -167,7 +140,12 @@ def worker_machine() -> dict:
 
 
 def run_task(spec: dict, r: int) -> dict:
-    """The task a worker runs: round ``r`` of ``spec`` as the local sweep runs it, with this machine added."""
+    """The task a worker runs: round ``r`` of ``spec`` as the local sweep runs it, with this machine added.
+
+    The case runs in a child process (:func:`compare.bench.runs.sweep.run_record`: a fresh interpreter, the
+    local sweep's child environment) whose crash, kill or timeout is a failed record, and an exception of the task
+    itself is caught into a failed record naming the worker's machine, so a task cannot fail twice the same way
+    and runs with ``retries=0``."""
     try:
         record = sweeps.run_record(spec, r)
     except Exception as error:  # the runner itself, not the case (run_one turns a case's failure into a record)
@@ -181,6 +159,13 @@ class DaskExecutor:
 
     ``timeout``: the seconds to reach it and get its first answer (None: :data:`CONNECT_TIMEOUT_S`). Use it as a
     with-block (it closes its client) and hand it to :func:`compare.bench.runs.sweep.sweep` as ``executor``.
+
+    Each ``(spec, round)`` becomes one task, submitted with ``retries=0``: a case that fails on a machine is that
+    machine's failure, never retried by us. A worker that dies mid-case makes the scheduler run the task again on
+    another worker, up to its ``distributed.scheduler.allowed-failures`` (3 by default); past that the case is a
+    failed record (``KilledWorker``). The sweep writes each ``(case id, round)`` once even if a record came back
+    twice. A scheduler that goes away raises :class:`SchedulerLost`; every record that came back is already in the
+    folder (fsynced), so the same command resumes it.
     """
 
     def __init__(self, address: str, timeout: float | None = None):

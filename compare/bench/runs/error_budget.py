@@ -1,24 +1,7 @@
 """One error budget for march at every level: the sweep's ``matched`` cases, each level's eps tuned to it first.
-
-"March's cost against n" compares levels whose images differ: at a fixed eps
-the marcher thickens the set's dust by eps footprints, so its error against the
-exact reference grows with n (0.025% of pixels at n = 0, 1.75% at n = 12 with
-the default eps at 600x600). Compared at one error instead, each level draws
-with the loosest eps whose error is within the budget of ``rules.toml``
-(``[error_budget]``: a status mismatch share and a depth error), measured on
-exactly the pixels the case's own error is measured on (the exact float64
-reference at :data:`compare.bench.runs.case.ERROR_SAMPLES` pixels, seed 0), so the
-case's recorded error confirms the match.
-
-A spec with ``"match": true`` is resolved by :func:`resolve` before the sweep
-schedules it: :func:`compare.bench.runs.matching.tune_eps` finds the eps (bisection
-in log eps, each step a render), and the spec gets ``settings = {"eps": ...}``
-and ``match`` = the budget, the eps it started from and whether the budget was
-reached inside the search's bracket. Tuning is deterministic for a
-deterministic renderer; its result is kept in the results folder
-(:data:`TUNED`), so a resumed sweep finds the same case ids without tuning
-again. On a Dask cluster the tuning runs on the client, before any case is
-sent out.
+Each level draws with the loosest eps whose error is within ``rules.toml``'s ``[error_budget]``, measured on the
+pixels the case's own error is measured on, so that march's cost against n compares levels at one error (why:
+docs/methodology.md, "Benchmarks and the report").
 """
 from __future__ import annotations
 
@@ -82,7 +65,15 @@ def _key(spec: dict) -> str:
 
 
 def resolve(specs: list[dict], out_dir, progress=print) -> list[dict]:
-    """``specs`` with every ``"match": true`` spec given its tuned eps (see the module docstring); others as given.
+    """``specs`` with every ``"match": true`` spec given its tuned eps; others as given.
+
+    Run before the sweep schedules the specs (on a Dask cluster, on the client before any case is sent out).
+    :func:`compare.bench.runs.matching.tune_eps` finds the eps (bisection in log eps, each step a render) on the
+    exact float64 reference at :data:`compare.bench.runs.case.ERROR_SAMPLES` pixels, seed 0, the pixels the case's
+    own error is measured on, so the case's recorded error confirms the match. The spec gets ``settings = {"eps":
+    ...}`` and ``match`` = the budget, the eps it started from and whether the budget was reached inside the
+    search's bracket. Tuning is deterministic for a deterministic renderer; its result is kept in ``out_dir``
+    (:data:`TUNED`), so a resumed sweep finds the same case ids without tuning again.
 
     ValueError for a matched spec of another method than march, or one that sets eps itself.
     """

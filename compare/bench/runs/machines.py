@@ -1,15 +1,6 @@
-"""A report of several machines: the runs split by machine before anything is pooled or compared, and the
-machines side by side.
-
-A run made on a Dask worker names its machine (``record["machine"]``, with
-its ``label``: :func:`compare.io.machine_label`); a run of the local sweep
-names none and belongs to the machine of its folder's ``machine.json``.
-:func:`split` groups the runs by machine; the report pools and compares each
-group alone (every ratio, crossover and verdict inside one machine), its
-sections show the first machine, and :func:`section` adds the machines side by
-side. With one machine the report is what it was before machines were told
-apart: :func:`split` hands back the same runs and folder machine, and there is
-no machines section.
+"""A report of several machines: the runs split by machine (:func:`split`) before anything is pooled or compared,
+every ratio, crossover and verdict inside one machine, and the machines side by side (:func:`section`). With one
+machine :func:`split` hands back the same runs and folder machine, and there is no machines section.
 """
 from __future__ import annotations
 
@@ -33,7 +24,10 @@ def label_of(run: dict) -> str:
 def split(runs: list[dict], folder_machine: dict) -> dict[str, dict]:
     """``{label: {"machine": dict, "runs": [...]}}``: the local machine first (where it ran any), then each
     worker's machine in the order its first run came back. A worker's machine is the folder's ``machine.json``
-    (its date) overlaid with what the worker's runs say of theirs (CPU, cores, GL renderer, GPUs, label)."""
+    (its date) overlaid with what the worker's runs say of theirs (CPU, cores, GL renderer, GPUs, label).
+
+    A run made on a Dask worker names its machine (``run["machine"]``, with its ``label``:
+    :func:`compare.io.machine_label`); a run of the local sweep names none and belongs to the folder's machine."""
     groups: dict[str, dict] = {}
     if any(label_of(r) == LOCAL for r in runs) or not runs:
         groups[LOCAL] = {"machine": folder_machine, "runs": []}

@@ -1,19 +1,7 @@
-"""Matched error: tune one side's accuracy parameter until its error meets the other side's, then time it.
-
-"At equal error" means the same error against one reference, not the same
-setting. For a marcher the parameter is its hit threshold ``eps`` (in pixel
-footprints): a larger eps stops rays sooner (cheaper) and thickens the set's
-dust (more status mismatches against the exact float64 reference). The error
-is the status mismatch count on one fixed pixel sample of the exact reference
-(:class:`compare.score.PixelSample`, the same pixels for every render, so the
-count is a deterministic function of eps for a deterministic renderer) and the
-depth error's 99th percentile where both hit (a larger eps stops rays farther
-from the surface).
-
-:func:`tune_eps` finds, by bisection in log eps, the largest eps whose count
-and depth error are both at most the target's: the cheapest setting of that
-side whose error is no worse on either axis. It says what it tuned (the parameter, from what, to what), the counts
-it saw and whether the target was reached at all inside the bracket.
+"""Matched error: tune one side's accuracy parameter until its error meets the other side's, then time it. "At
+equal error" means the same error against one reference, not the same setting: for a marcher the parameter is its
+hit threshold ``eps`` (in pixel footprints), which :func:`tune_eps` sets to the cheapest value whose error is no
+worse than the target's on either axis.
 """
 from __future__ import annotations
 
@@ -53,6 +41,14 @@ def tune_eps(method: str, scene: Scene, settings: dict, sample: PixelSample, tar
     Returns ``parameter`` ("eps"), ``start``, ``value`` (the eps to use), ``reached`` (False when even the
     smallest eps of the bracket misses the target: ``value`` is then that smallest eps), ``target``,
     ``error`` (at ``value``) and ``tried`` (every eps rendered with its error, in order).
+
+    A larger eps stops rays sooner (cheaper), thickens the set's dust (more status mismatches against the exact
+    float64 reference) and stops them farther from the surface (a larger depth error). The error is the status
+    mismatch count on one fixed pixel sample (:class:`compare.score.PixelSample`: the same pixels for every
+    render, so the count is a deterministic function of eps for a deterministic renderer) and the depth error's
+    99th percentile where both hit. The search is a bisection in log eps for the largest eps whose count and
+    depth error are both at most the target's: the cheapest setting of that side whose error is no worse on
+    either axis.
     """
     from renderers.registry import declaration
     from renderers.settings import find

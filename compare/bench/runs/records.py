@@ -1,9 +1,8 @@
-"""The shape of each record the bench reads back from a file, declared once as a msgspec type.
-
-Each is checked at the guarded door (:func:`compare.inputs.typed`, after the JSON is parsed there), which names the
-file, the line and the key in its refusal. Records stay plain JSON on disk and dicts in the code that reads them:
-a type that allows other keys names only those every reader relies on. What only the renderers can judge (a
-method's name, its settings, whether a scene fits) is checked after the type, by ``sweep.check_spec``.
+"""The shape of each record the bench reads back from a file, declared once as a msgspec type, checked at the guarded
+door (:func:`compare.inputs.typed`, after the JSON is parsed there). Records stay plain JSON on disk and dicts in
+the code that reads them: a type that allows other keys names only those every reader relies on. What only the
+renderers can judge (a method's name, its settings, whether a scene fits) is checked after the type, by
+``sweep.check_spec``.
 """
 from __future__ import annotations
 

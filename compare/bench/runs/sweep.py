@@ -1,14 +1,6 @@
-"""Benchmark sweeps: a grid of cases, each in its own process, resumable.
-
-Every finished case is appended to ``results.jsonl`` (flushed and fsynced)
-the moment it ends, so a sweep killed at any point resumes where it stopped:
-finished cases are skipped by id, and a half-written last line is cut off.
-
-Each run's record carries the code that ran it (``code``:
-:func:`compare.io.code_identity`), and a case's id hashes its spec *and*
-that code's version, so a sweep resumed after the code changed runs every
-case again instead of mixing the results of two versions; ``mixed=True``
-reuses finished runs of any version (the records still say which).
+"""Benchmark sweeps: a grid of cases, each in its own process, resumable. Every finished case is appended to
+``results.jsonl`` (flushed and fsynced) the moment it ends, so a sweep killed at any point resumes where it
+stopped: finished cases are skipped by id, and a half-written last line is cut off.
 """
 from __future__ import annotations
 
@@ -67,7 +59,11 @@ def spec_id(spec: dict) -> str:
 
 def case_id(spec: dict, code: dict | None = None) -> str:
     """Stable id of a case as one version of the code runs it: a hash of its spec and
-    :func:`compare.io.code_version` of ``code`` (default: the code here now)."""
+    :func:`compare.io.code_version` of ``code`` (default: the code here now).
+
+    So a sweep resumed after the code changed runs every case again instead of mixing the results of two
+    versions; :func:`sweep`'s ``mixed=True`` reuses finished runs of any version (each record's ``code``,
+    :func:`compare.io.code_identity`, still says which)."""
     version = code_version(code_identity() if code is None else code)
     return hashlib.sha1(json.dumps({"spec": spec, "code": version}, sort_keys=True).encode()).hexdigest()[:16]
 
