@@ -188,26 +188,6 @@ def a_kind(value) -> str:
     return _a(_json_type(value))
 
 
-def require(record: dict, fields: dict, where: str, fix: str, optional: dict | None = None) -> dict:
-    """``record`` when it holds every key of ``fields`` (``{key: type or tuple of types}``) of its type, and each
-    key of ``optional`` it holds of that key's type.
-
-    InputError naming the first key missing or of the wrong type.
-    """
-    if not isinstance(record, dict):
-        raise InputError(f"{where} holds {a_kind(record)} where an object goes: {fix}")
-    for key, kind in {**fields, **(optional or {})}.items():
-        if key not in record:
-            if key in fields:
-                raise InputError(f"{where} has no {key!r}: {fix}")
-            continue
-        value = record[key]
-        if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _types(kind)):
-            names = " or ".join(dict.fromkeys(a_kind(t()) for t in _types(kind)))
-            raise InputError(f"{where}'s {key!r} must be {names}, got {a_kind(value)}: {fix}")
-    return record
-
-
 def typed(value, kind, where: str, fix: str):
     """``value`` (parsed JSON) converted to the msgspec type ``kind``, strictly (no string taken for a number, no
     true for 1); InputError naming ``where``, the key's path in the record (``'spec.n'``, ``'size[1]'``), what it
@@ -319,10 +299,6 @@ def _said(node, value) -> str:
         return "one of " + ", ".join(json.dumps(v) for v in node.values)
     return {i.StrType: "a string", i.BoolType: "true or false", i.NoneType: "null", i.DictType: "an object",
             i.StructType: "an object"}.get(type(node), "what its type says")
-
-
-def _types(kind) -> tuple:
-    return kind if isinstance(kind, tuple) else (kind,)
 
 
 def path_text(path) -> str:

@@ -8,7 +8,8 @@ import pytest
 
 from compare import inputs
 from compare.bench.runs import sweep
-from compare.bench.runs.records import BenchRecord, CaseSpec, MachineRecord, RunRecord, TuningEntry
+from compare.bench.runs.records import (BenchRecord, CaseSpec, EffectsRecord, MachineRecord, RunRecord,
+                                       TuningEntry)
 
 REPORT = Path(__file__).resolve().parents[2] / "reports" / "default"
 RUN = {"case_id": "x", "spec": {"method": "march", "n": 1}, "round": 0, "ok": True}
@@ -24,6 +25,8 @@ RUN = {"case_id": "x", "spec": {"method": "march", "n": 1}, "round": 0, "ok": Tr
     (RunRecord, {**RUN, "priming": None}, "'priming' must be true or false, got null"),
     (BenchRecord, {"pairs": {}, "floors": {}, "machine": {}, "gl": {}}, "'pairs' must be a list, got an object"),
     (BenchRecord, {"pairs": [], "floors": {}, "machine": {}}, "has no 'gl'"),
+    (EffectsRecord, {"matrix": [], "n": 2}, "has no 'repetition'"),
+    (EffectsRecord, {**json.loads((REPORT / "effects.json").read_text()), "n": "2"}, "'n' must be a number, got a string"),
     (MachineRecord, {"cpu": "x"}, "has no 'cores'"),
     (MachineRecord, {"cpu": "x", "cores": True}, "'cores' must be a number, got true"),
     (TuningEntry, {"key": "k", "tuned": []}, "'tuned' must be an object, got a list"),
@@ -52,6 +55,7 @@ def test_the_records_the_toolkit_wrote_pass():
         inputs.typed(record, RunRecord, "results", "fix")
     inputs.typed(json.loads((REPORT / "bench.json").read_text()), BenchRecord, "bench", "fix")
     inputs.typed(json.loads((REPORT / "machine.json").read_text()), MachineRecord, "machine", "fix")
+    inputs.typed(json.loads((REPORT / "effects.json").read_text()), EffectsRecord, "effects", "fix")
     for line in open(REPORT / "error_budget.jsonl"):
         inputs.typed(json.loads(line), TuningEntry, "tuning", "fix")
     assert len(runs) > 100

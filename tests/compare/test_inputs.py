@@ -64,14 +64,6 @@ def test_files_are_capped_and_lines_numbered(tmp_path):
     assert inputs.read_bytes(path, "results", 101, "fix it") == b"x" * 101
 
 
-def test_require_names_the_key_and_the_kind():
-    with pytest.raises(inputs.InputError, match="'n' must be a number, got true or false"):
-        inputs.require({"n": True}, {"n": int}, "the spec", "fix it")
-    with pytest.raises(inputs.InputError, match="has no 'n'"):
-        inputs.require({}, {"n": int}, "the spec", "fix it")
-    assert inputs.require({"n": 3.5}, {"n": (int, float)}, "the spec", "fix it") == {"n": 3.5}
-
-
 class Shape(msgspec.Struct, forbid_unknown_fields=True):
     name: str
     sides: Annotated[list[Annotated[int, msgspec.Meta(ge=3)]], msgspec.Meta(description="a list of side counts, each >= 3")]

@@ -12,13 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from ... import inputs
-from .records import BenchRecord, MachineRecord
+from .records import BenchRecord, EffectsRecord, MachineRecord
 
 BENCH_FIX = "pass the bench.json `python -m compare bench` wrote"
 EFFECTS_FIX = "pass the effects.json `python -m compare effects` wrote"
 PATH_FIX = "pass the --out folder of `python -m compare path`"
-EFFECTS_FIELDS = {"matrix": list, "repetition": list, "lights": list, "reflections": list, "ray_budget": list,
-                  "dof": dict, "costs": dict, "n": int, "size": list, "date": str}
 # What a section may raise on a record whose values are of the wrong kind deeper down.
 _UNREADABLE = (KeyError, TypeError, ValueError, IndexError, AttributeError, ZeroDivisionError)
 
@@ -45,10 +43,11 @@ def read_bench(path) -> dict:
 
 
 def read_effects(path) -> dict:
-    """An ``effects.json`` of ``python -m compare effects``, held to its keys; InputError naming the file and the
-    fix."""
+    """An ``effects.json`` of ``python -m compare effects``, held to :class:`EffectsRecord`; InputError naming the
+    file and the fix."""
     record = inputs.read_json(path, "--effects", EFFECTS_FIX, kind=dict)
-    return inputs.require(record, EFFECTS_FIELDS, f"--effects {inputs.path_text(path)}", EFFECTS_FIX)
+    inputs.typed(record, EffectsRecord, f"--effects {inputs.path_text(path)}", EFFECTS_FIX)
+    return record
 
 
 def read_machine(folder, name: str) -> dict:

@@ -74,6 +74,21 @@ class BenchRecord(Struct):
     gl: dict[str, Any]
 
 
+class EffectsRecord(Struct):
+    """``effects.json`` of ``python -m compare effects``: the matrix and the effects' own tables; its section reads
+    the rest (``record_files.tried``)."""
+    matrix: list[Any]
+    repetition: list[Any]
+    lights: list[Any]
+    reflections: list[Any]
+    ray_budget: list[Any]
+    dof: dict[str, Any]
+    costs: dict[str, Any]
+    n: int
+    size: list[Any]
+    date: str
+
+
 class MachineRecord(Struct):
     """A sweep folder's ``machine.json``: what ran it (``sweep.machine``)."""
     cpu: str
