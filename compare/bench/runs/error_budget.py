@@ -10,6 +10,7 @@ import math
 import os
 from pathlib import Path
 
+from renderers.registry import TECHNIQUES
 from scenes import Scene, default_camera
 
 from ... import inputs
@@ -21,7 +22,8 @@ from .case import ERROR_SAMPLES
 from .records import TuningEntry
 
 TUNED = "error_budget.jsonl"
-METHOD = "march"
+# The technique whose eps its record says is tuned to the budget (Technique.budget_setting).
+METHOD = next(t.name for t in TECHNIQUES if t.budget_setting == "eps")
 
 
 def budget() -> dict:
