@@ -1,10 +1,7 @@
-"""The fold animation's frames: sphere traced on the GL context, the plane and caption drawn over them.
-
-``python -m compare animate --out fold.gif`` calls :func:`make_animation`.
-The geometry is the marcher's (a GLSL sphere tracer of the partial
-construction DE, ``glsl/construction.glsl``), shaded by ``scenes.shade`` like
-every renderer's frame; the sliding plane, the (1,1,1) marker and the
-caption are drawn in numpy and PIL, where they are easy to test.
+"""The fold animation's frames (``python -m compare animate --out fold.gif`` calls :func:`make_animation`): the
+geometry sphere traced on the GL context by a GLSL marcher of the partial construction DE
+(``glsl/construction.glsl``), shaded by ``scenes.shade`` like every renderer's frame; the sliding plane, the
+(1,1,1) marker and the caption drawn over them in numpy and PIL, where they are easy to test.
 """
 from __future__ import annotations
 

@@ -1,7 +1,5 @@
-"""A thread-safe least-recently-used cache, bounded by entry count and by bytes.
-
-The HTTP threads read it (``/img/...`` and repeated ``/api/render`` calls)
-while the render worker fills it, so every access holds one lock.
+"""A thread-safe least-recently-used cache, bounded by entry count and by bytes. The HTTP threads read it
+(``/img/...`` and repeated ``/api/render`` calls) while the render worker fills it, so every access holds one lock.
 """
 from __future__ import annotations
 

@@ -1,12 +1,6 @@
-"""What one render request computes: the method's frame against the exact reference.
-
-Runs on the render worker's thread (it draws with GL), through the renderers
-the demo keeps (:mod:`compare.demo.kept`): moving the camera over a level it
-holds builds nothing. The exact reference
-depends on the scene alone, so it is computed once per view and shared by
-the three methods; above ``compare.crosscheck.SAMPLE_ABOVE`` pixels it is
-traced at sampled pixels only (``reference_for``), and the figures then count
-those pixels only.
+"""What one render request computes: the method's frame against the exact reference (:class:`Comparison`), as PNGs
+and figures. It runs on the render worker's thread (it draws with GL), through the renderers the demo keeps
+(:mod:`compare.demo.kept`): moving the camera over a level it holds builds nothing.
 """
 from __future__ import annotations
 
@@ -78,6 +72,11 @@ def error_figures(frame, reference, sample=None) -> dict:
 
 class Comparison:
     """Render requests and compare them with the exact reference, keeping recent results.
+
+    The exact reference depends on the scene alone, so it is computed once per view and shared by the three
+    methods; above ``compare.crosscheck.SAMPLE_ABOVE`` pixels it is traced at sampled pixels only
+    (``reference_for``), and the figures then count those pixels only.
+
 
     Parameters
     ----------

@@ -1,12 +1,6 @@
-"""What every connection passes before a route: uvicorn's h11 protocol with the demo's deadlines, and the refusals no
-route makes, every one answered in JSON.
-
-:class:`Protocol` answers 408 to a client whose request head has not all arrived within
-``limits.HEADER_TIMEOUT_S``, answers h11's own refusals (a malformed request, a head past
-``limits.MAX_HEAD_BYTES``) as JSON, and keeps a half-closed connection open for its answer. :class:`Door`,
-the outermost ASGI layer, refuses a method, a target or a head past its bound, and a request past
-``limits.MAX_PENDING`` at once; it puts the security headers on every answer and turns an unexpected error
-into a one-line 500. :class:`Acceptor` accepts the connections and answers health probes itself.
+"""What every connection passes before a route, every refusal answered in JSON: the :class:`Acceptor` (health probes
+answered on its own thread), uvicorn's h11 :class:`Protocol` with the demo's deadlines, and the :class:`Door`, the
+outermost ASGI layer, with the refusals no route makes.
 """
 from __future__ import annotations
 
@@ -82,11 +76,12 @@ def parser_refusal(error: h11.RemoteProtocolError | None, buffered: bytes) -> tu
 class Protocol(H11Protocol):
     """uvicorn's HTTP/1.1 protocol with a deadline for the request head and JSON for the parser's refusals.
 
-    The deadline runs from the connection (or its last answer) until the head is in: past it the client
-    is answered 408 where it sent part of a request, and the connection closed without a word where it
-    sent nothing. A client that half-closes after its request still gets its answer. Closing half-closes
-    the connection and drops what else arrives for a moment first, so that the client reads its answer
-    rather than a reset.
+    The deadline (``limits.HEADER_TIMEOUT_S``) runs from the connection (or its last answer) until the head is
+    in: past it the client is answered 408 where it sent part of a request, and the connection closed without
+    a word where it sent nothing. A client that half-closes after its request still gets its answer. Closing
+    half-closes the connection and drops what else arrives for a moment first, so that the client reads its
+    answer rather than a reset. h11's own refusals (a malformed request, a head past ``limits.MAX_HEAD_BYTES``) are
+    answered as JSON.
     """
 
     def __init__(self, *args, **kwargs):
@@ -207,7 +202,10 @@ def _refusal(scope) -> tuple[int, dict, dict] | None:
 
 class Door:
     """The outermost ASGI layer: the refusals no route makes, the bound on requests at once, the security
-    headers, and one line (on stderr, and as a 500) for an error no handler caught."""
+    headers, and one line (on stderr, and as a 500) for an error no handler caught.
+
+    A method, a target or a head past its bound is refused at once, and so is a request past ``max_pending``
+    (``limits.MAX_PENDING``) in flight."""
 
     def __init__(self, app, max_pending: int = limits.MAX_PENDING):
         self.app = app

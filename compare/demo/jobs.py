@@ -1,9 +1,7 @@
-"""What the render process runs (``worker.RenderProcess``): module-level functions of picklable requests.
-
-Each returns a :class:`~compare.demo.comparison.RenderResult` (its JSON
-record and PNGs) for the server to cache. What they keep between jobs (the
-exact reference frames of recent views, and the renderers kept per method,
-level, effects and settings: :mod:`compare.demo.kept`) lives in this process only.
+"""What the render process runs (``worker.RenderProcess``): module-level functions of picklable requests, each
+returning a :class:`~compare.demo.comparison.RenderResult` (its JSON record and PNGs) for the server to cache.
+What they keep between jobs (the exact reference frames of recent views, and the renderers kept per method, level,
+effects and settings: :mod:`compare.demo.kept`) lives in this process only.
 """
 from __future__ import annotations
 

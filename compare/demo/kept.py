@@ -1,11 +1,7 @@
-"""Renderers the demo keeps (``renderers.open``), one per (method, n, effects, settings), least recently used closed first.
-
-Moving the camera over a level the demo holds draws with what that renderer
-built (mesh, Embree scene, GL buffers, compiled programs) instead of
-building it again. Held in the render process only (they own GL objects of
-its context). Bounded by count and by what the renderers say they hold
-(``stats["scene_bytes"]`` of their first frame: the mesh arrays; an Embree
-BVH comes on top); an evicted renderer is closed at once.
+"""Renderers the demo keeps (``renderers.open``), one per (method, n, effects, settings), least recently used closed
+first, so moving the camera over a level the demo holds draws with what that renderer built (mesh, Embree scene,
+GL buffers, compiled programs) instead of building it again. Held in the render process only (they own GL objects
+of its context).
 """
 from __future__ import annotations
 
@@ -24,7 +20,9 @@ class KeptRenderers:
     Parameters
     ----------
     max_entries, max_bytes : int
-        The bounds (:data:`MAX_KEPT`, :data:`MAX_KEPT_BYTES`).
+        The bounds (:data:`MAX_KEPT`, :data:`MAX_KEPT_BYTES`): by count and by what the renderers say they hold
+        (``stats["scene_bytes"]`` of their first frame: the mesh arrays; an Embree BVH comes on top). An evicted
+        renderer is closed at once.
     opener : callable
         ``opener(method, n, effects, **settings)``: ``renderers.open`` unless a test passes another.
     """

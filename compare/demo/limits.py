@@ -1,9 +1,7 @@
-"""The demo server's own limits, in one place: what a request may name, how long a client may take, what a job may
-cost, how long it may run.
-
-The caps on what a request names are read where it is parsed (``params``, ``live``); the rest bound the server
-itself: a request's head, a slow or stalled client, a job whose parameters are each within their caps but whose
-product is not (:func:`check_job`), a job that runs past its time all the same, and a flood of clients.
+"""The demo server's own limits, in one place, each with its reason: what a request may name (read where it is
+parsed, ``params`` and ``live``), a request's head, a slow or stalled client, a job whose parameters are each
+within their caps but whose product is not (:func:`check_job`), a job that runs past its time all the same, and a
+flood of clients.
 """
 from __future__ import annotations
 
@@ -35,8 +33,8 @@ POSTED_VALUES_PER_PIXEL = {"depth": 1, "status": 1, "normal": 3, "shadow_rays": 
 MAX_POST_BYTES = 4 * sum(POSTED_VALUES_PER_PIXEL.values()) * MAX_POST_SIDE**2 * 4 // 3 + 65536
 
 # A request's head: its target (path and query) at most MAX_TARGET_BYTES (past it 414), at most MAX_HEADERS
-# header lines and MAX_HEAD_BYTES in all (past either 431), the bounds http.server kept (a request line of 64 KiB,
-# 100 headers); no page request comes near them.
+# header lines and MAX_HEAD_BYTES in all (past either 431), the bounds Python's http.server sets too (a request
+# line of 64 KiB, 100 headers); no page request comes near them.
 MAX_TARGET_BYTES = 65536
 MAX_HEADERS = 100
 MAX_HEAD_BYTES = 2 * MAX_TARGET_BYTES
@@ -79,6 +77,14 @@ MAX_PENDING = 1024
 # Handlers that may wait on a render at once (a page waits on four at most); one more is answered 503 with
 # Retry-After.
 MAX_WAITING = 8
+# The live raster in the browser: each of the level's 4**n tetrahedra is one instance of a vec4 (offset xyz, scale),
+# computed in the page's JavaScript and uploaded once. At most LIVE_RASTER_MAX_BYTES of them: 16 MiB is n = 10
+# (1,048,576 instances, 4,194,304 triangles a frame), an allocation phones' and laptops' WebGL make without
+# complaint; n = 11 would be 64 MiB and 16.8 M triangles a frame, seconds a frame in a software GL (SwiftShader),
+# which leaves the page unresponsive between frames. WebGL2's own limits (an allocation refused, OUT_OF_MEMORY)
+# are asked of the browser on top.
+LIVE_RASTER_BYTES_PER_INSTANCE = 16
+LIVE_RASTER_MAX_BYTES = 2**24
 # Raster's own figure for its triangle cap: 2**28 triangles drawn in about 20 s on llvmpipe.
 RASTER_TRIANGLES_PER_S = MAX_DRAWN_TRIANGLES / 20.0
 

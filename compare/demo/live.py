@@ -1,10 +1,6 @@
 """The live view's server side: its page config, the lit view's bounds, and the browser's frame posted to be judged.
-
-The live view's queries (``/api/live/shader``, ``/api/lit``) are parsed by ``params``, the one parser of
-the server's parameters. ``POST /api/check``'s body is parsed here, at the door (the server's threads run
-it; it renders nothing): :func:`parse_posted_frame` -> :class:`PostedFrame`, the browser's depth, status
-and normals (float render targets read back), with the camera and n they were marched at, and the lit
-view's ray counters; refusals are :class:`~compare.demo.params.BadParameter` naming the field. What it
+The live view's queries (``/api/live/shader``, ``/api/lit``) are parsed by ``params``, the one parser of the
+server's parameters; ``POST /api/check``'s body is parsed here, at the door (:func:`parse_posted_frame`). What it
 returns is picklable: the render process (``compare.demo.jobs``) does the work.
 """
 from __future__ import annotations
@@ -160,6 +156,9 @@ def _plane(planes: dict, name: str, count: int, dtype) -> np.ndarray:
 
 def parse_posted_frame(body: bytes) -> PostedFrame:
     """A ``POST /api/check`` body (JSON, see the README) as a validated :class:`PostedFrame`.
+
+    It runs on the server's threads and renders nothing. The body holds the browser's depth, status and normals
+    (float render targets read back), with the camera and n they were marched at, and the lit view's ray counters.
 
     Raises BadParameter naming the field: not JSON, a missing or malformed
     field, a plane of the wrong length, a size over MAX_POST_SIDE, or arrays

@@ -1,13 +1,9 @@
-"""The demo's query parameters, declared once, and the one parser of every query the server takes.
-
-A :class:`Parameter` is a name, the parser of its text and its default. The scene's are parsed by the
-command line's own parsers (``compare.values``), a technique's settings by their declaration in
-``renderers/<technique>.SETTINGS`` (:func:`setting`: ``Setting.parse``, with the server's cap of
-``limits`` on top where it has one), so the page and ``python -m compare render`` accept and refuse the
-same things with the same words. ``/api/render``, ``/api/lit`` and ``/api/live/shader`` each name the
-parameters they take (:data:`RENDER`, :data:`LIT`, :data:`SHADER`) and :func:`parse_query` parses any of
-them. Nothing here renders; a view that passes :func:`check_within_limits` has been shown feasible by
-``renderers.check_feasible`` as well.
+"""The demo's query parameters, declared once (:class:`Parameter`), and the one parser of every query the server
+takes (:func:`parse_query`). The scene's are parsed by the command line's own parsers (``compare.values``), a
+technique's settings by their declaration in its ``SETTINGS`` (:func:`setting`), so the page and ``python -m
+compare render`` accept and refuse the same things with the same words; ``/api/render``, ``/api/lit`` and
+``/api/live/shader`` each name the parameters they take (:data:`RENDER`, :data:`LIT`, :data:`SHADER`).
+Nothing here renders.
 """
 from __future__ import annotations
 
@@ -79,8 +75,8 @@ class Parameter:
 
 
 def setting(technique: str, name: str, cap: int | None = None) -> Parameter:
-    """The technique's setting ``name`` as a parameter: its declaration's parser and default, and at most
-    ``cap`` on the demo server."""
+    """The technique's setting ``name`` as a parameter: its declaration's parser and default
+    (``Setting.parse``), and at most ``cap`` on the demo server (a cap of ``limits`` where it has one)."""
     declared = find(declaration(technique), name)
 
     def parse(text: str):
@@ -288,6 +284,8 @@ def config() -> dict:
 
 def check_within_limits(request: ViewRequest) -> Scene:
     """Refuse, before any work, what the server will not render in reasonable time or memory.
+
+    A view that passes has been shown feasible by ``renderers.check_feasible`` as well.
 
     Returns the request's Scene. Raises BadParameter (the server's caps, a camera that sees nothing, a
     mesh too large for memory) or ``renderers.gl.GLUnavailable`` (not the client's fault: answered 503).

@@ -1,14 +1,6 @@
 """Drive the demo page in headless Chromium: the README screenshots, and the helpers the tests use.
-
-Run once by hand to refresh the README's pictures::
-
-    .venv/bin/python -m compare.demo.screenshot [--out reports/demo.png] [--n 4]
-    .venv/bin/python -m compare.demo.screenshot --live [--out reports/live.png]
-
-``--live`` also prints the frames per second the live marcher drew here.
-
-Needs Playwright for Python (the ``test`` extra) and Debian's ``chromium``
-at ``/usr/bin/chromium``; Playwright's own browser download is not used.
+Needs Playwright for Python (the ``test`` extra) and Debian's ``chromium`` at ``/usr/bin/chromium``; Playwright's
+own browser download is not used.
 """
 from __future__ import annotations
 
@@ -177,7 +169,14 @@ def take_live_screenshot(out: Path, n: int = 4) -> dict:
 
 
 def main(argv=None) -> int:
-    """``python -m compare.demo.screenshot``: write a README screenshot."""
+    """``python -m compare.demo.screenshot``: write a README screenshot.
+
+    Run by hand to refresh the README's pictures::
+
+        .venv/bin/python -m compare.demo.screenshot [--out reports/demo.png] [--n 4]
+        .venv/bin/python -m compare.demo.screenshot --live [--out reports/live.png]
+
+    ``--live`` also prints the frames per second the live marcher drew here."""
     parser = argparse.ArgumentParser(prog="python -m compare.demo.screenshot", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="default reports/demo.png (reports/live.png with --live)")
     parser.add_argument("--n", type=int, default=4)

@@ -1,13 +1,7 @@
-"""The demo's HTTP server: a Starlette app served by uvicorn, its renders in a child process, its answers cached.
-
-Routes (GET unless said): ``/`` the page; ``/static/<file>`` its files, from ``static/`` only;
-``/api/render`` and ``/api/lit`` one method drawing one view (``params``), JSON; ``/api/config`` and
-``/api/live/config`` the forms' defaults and limits; ``/api/live/shader`` the live marcher's WebGL2 shaders;
-``POST /api/check`` the browser's frame judged (``live``); ``/api/health`` and ``/api/progress``;
-``/img/<key>/<name>.png`` an image of a recent render. Every answer is JSON or a file, every error one
-line. Requests are answered on one event loop (a posted frame parsed and shaders written on a few threads
-beside it), and
-every render through the one :class:`~compare.demo.worker.RenderWorker` queue in the
+"""The demo's HTTP server: a Starlette app served by uvicorn (:class:`DemoServer`, ``python -m compare serve``), its
+renders in a child process, its answers cached. Every answer is JSON or a file, every error one line. Requests
+are answered on one event loop (a posted frame parsed and shaders written on a few threads beside it), and every
+render goes through the one :class:`~compare.demo.worker.RenderWorker` queue in the
 :class:`~compare.demo.worker.RenderProcess`, so nothing a render holds stalls an answer.
 """
 from __future__ import annotations
@@ -72,6 +66,12 @@ class DemoServer:
     ``job_time_limit`` is the seconds a job may run before that process is replaced; ``handler_threads``
     parse and check requests; ``max_waiting`` requests may wait on renders at once. Raises OSError when
     the address cannot be bound.
+
+    Routes (GET unless said): ``/`` the page; ``/static/<file>`` its files, from ``static/`` only;
+    ``/api/render`` and ``/api/lit`` one method drawing one view (``params``), JSON; ``/api/config`` and
+    ``/api/live/config`` the forms' defaults and limits; ``/api/live/shader`` the live marcher's WebGL2 shaders;
+    ``POST /api/check`` the browser's frame judged (``live``); ``/api/health`` and ``/api/progress``;
+    ``/img/<key>/<name>.png`` an image of a recent render.
     """
 
     def __init__(self, address, max_queued: int = 8, cache_entries: int = 64, cache_bytes: int = 256 * 2**20,

@@ -1,9 +1,5 @@
-"""The page's files, from ``compare/demo/static`` and from nowhere else: Starlette's StaticFiles, stricter.
-
-The path as sent is decoded once and refused if it is not UTF-8 or holds a NUL (400), if any segment is
-``..`` or it holds a backslash (403), or if it is empty, absolute, hidden or of a type not served (404);
-StaticFiles then resolves it, symlinks included, and serves only what lies inside the folder (a symlink
-out of it: 403).
+"""The page's files, from ``compare/demo/static`` and from nowhere else: Starlette's StaticFiles, stricter. A path
+is decoded and refused by :func:`relative_path` before StaticFiles resolves it (:class:`StaticFolder`).
 """
 from __future__ import annotations
 
@@ -30,7 +26,10 @@ LEAVES = "paths may not leave the static folder"
 
 
 def relative_path(raw: str) -> str:
-    """The file a still percent-encoded path below the folder names, or HTTPException (400, 403, 404)."""
+    """The file a still percent-encoded path below the folder names, or HTTPException (400, 403, 404).
+
+    The path as sent is decoded once and refused if it is not UTF-8 or holds a NUL (400), if any segment is
+    ``..`` or it holds a backslash (403), or if it is empty, absolute, hidden or of a type not served (404)."""
     try:
         decoded = unquote(raw, errors="strict")
     except UnicodeDecodeError:
@@ -47,8 +46,9 @@ def relative_path(raw: str) -> str:
 
 
 class StaticFolder(StaticFiles):
-    """``directory``'s files (default :data:`STATIC_ROOT`) with the refusals above, each served with its
-    type and ``Cache-Control: no-cache``."""
+    """``directory``'s files (default :data:`STATIC_ROOT`) with the refusals of :func:`relative_path`, each
+    served with its type and ``Cache-Control: no-cache``. StaticFiles then resolves the path, symlinks included,
+    and serves only what lies inside the folder (a symlink out of it: 403)."""
 
     def __init__(self, directory: Path = STATIC_ROOT):
         super().__init__(directory=directory)

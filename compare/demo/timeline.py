@@ -1,19 +1,7 @@
-"""The fold animation's script: which construction step each frame shows, and its caption.
-
-Level k+1 of the Sierpinski tetrahedron is level k seen through one more
-"fold by the planes x+y=0, x+z=0, y+z=0, then scale by 2 about (1,1,1)",
-applied to the point *before* the k folds already made. So, in the picture,
-each level is built by four steps, each joining ahead of the ones before:
-
-1. the scale: p -> s p - (s-1)(1,1,1) with s going 1 -> 2, which shrinks the
-   whole shape by half towards the corner (1,1,1);
-2. to 4. the mirror planes y+z, x+z and x+y (the DE loop's order, reversed,
-   because each joins ahead of the last), each sliding in from offset
-   :data:`PLANE_START` to 0: whatever lies behind the plane is replaced by
-   the mirror image of what lies in front, so a copy of the shape slides in.
-
-After the four steps the shape is exactly level k+1 (``scenes.de`` with n =
-k+1). The GLSL side is ``compare/demo/glsl/construction.glsl``.
+"""The fold animation's script (:func:`timeline`): which construction step each frame shows, and its caption. Level
+k+1 of the Sierpinski tetrahedron is level k seen through one more "fold by the planes x+y=0, x+z=0, y+z=0, then
+scale by 2 about (1,1,1)", applied to the point *before* the k folds already made, so each level is built by four
+steps, each joining ahead of the ones before. The GLSL side is ``compare/demo/glsl/construction.glsl``.
 """
 from __future__ import annotations
 
@@ -111,6 +99,18 @@ def timeline(n: int, frames_per_step: int = 6, fps: float = 12.0) -> list[Animat
     fps : float
         Frame rate of the moving frames; the first and last frames are held
         longer (:data:`HOLD_FIRST_MS`, :data:`HOLD_LAST_MS`).
+
+    Notes
+    -----
+    A level's four steps:
+
+    1. the scale: p -> s p - (s-1)(1,1,1) with s going 1 -> 2, which shrinks the whole shape by half towards the
+       corner (1,1,1);
+    2. to 4. the mirror planes y+z, x+z and x+y (the DE loop's order, reversed, because each joins ahead of the
+       last), each sliding in from offset :data:`PLANE_START` to 0: whatever lies behind the plane is replaced by
+       the mirror image of what lies in front, so a copy of the shape slides in.
+
+    After the four steps the shape is exactly level k+1 (``scenes.de`` with n = k+1).
     """
     if n < 1 or frames_per_step < 1 or not fps > 0:
         raise ValueError(f"need n >= 1, frames_per_step >= 1 and fps > 0, got {n}, {frames_per_step}, {fps}")

@@ -1,31 +1,6 @@
-"""The live marcher's WebGL2 shaders, generated from the project's own GLSL: nothing is copied by hand.
-
-The page marches in the viewer's browser with the desktop lit marcher's
-code: :func:`live_sources` takes the very source ``renderers.march.lit``
-compiles (its constants as ``#define`` lines, injected exactly as the desktop
-injects them; the DE of ``scenes/glsl/sierpinski.glsl``, the shading of
-``scenes/glsl/lighting.glsl``, the scene DE of
-``renderers/glsl/lit_scene.glsl`` and the march, shadows, AO, orbit trap and
-mirrors of ``renderers/glsl/march_lit.comp``), and :func:`to_glsl_es` turns
-it into a GLSL ES 3.00 fragment shader:
-
-* ``#version 450`` becomes ``#version 300 es`` with highp floats and ints;
-* doubles are refused (GLSL ES has none): the source must be float32;
-* the llvmpipe packet code (``#ifdef PACKET`` groups) is dropped: ES never
-  defines PACKET, and its ``ldexp`` is not in ES 3.00;
-* compute-only parts go: the work-group layout, and each shader storage
-  buffer with the functions that touch it (``store``); in the buffer's place
-  comes ``glsl/live_planes.glsl``, which keeps the planes in an array for the
-  fragment outputs and defines ``store`` alike;
-* ``gl_GlobalInvocationID`` (a compute built-in) becomes ``liveInvocation()``,
-  the fragment's pixel numbered as the desktop numbers it (row from the top);
-* ``main`` becomes ``marchMain``, which ``glsl/live.frag``'s main calls.
-
-The bare scene (what ``check`` judges: the tetrahedron alone) is the same
-program with ``LIVE_BARE 1``: ``live.frag`` then marches the tetrahedra alone
-with the same ``march`` from the eye. ``glsl/live_display.frag`` turns the
-planes into the picture (shaded, or steps per pixel) with the constants of
-``scenes.shade``, ``march_lit``'s glow and the step heatmap's colormap.
+"""The live marcher's WebGL2 shaders, generated from the project's own GLSL: nothing is copied by hand. The page
+marches in the viewer's browser with the desktop lit marcher's code: :func:`live_sources` takes the very source
+``renderers.march.lit`` compiles, and :func:`to_glsl_es` turns it into a GLSL ES 3.00 fragment shader.
 """
 from __future__ import annotations
 
@@ -124,9 +99,23 @@ def to_glsl_es(source: str, storage_replacement: str | None = None) -> str:
     Returns
     -------
     str
-        The translation (see the module); ValueError where the source uses
+        The translation (see Notes); ValueError where the source uses
         what GLSL ES 3.00 lacks and no rule here replaces: doubles, compute
         built-ins other than ``gl_GlobalInvocationID``, atomics, shared memory.
+
+    Notes
+    -----
+    * ``#version 450`` becomes ``#version 300 es`` with highp floats and ints;
+    * doubles are refused (GLSL ES has none): the source must be float32;
+    * the llvmpipe packet code (``#ifdef PACKET`` groups) is dropped: ES never defines PACKET, and its ``ldexp``
+      is not in ES 3.00;
+    * compute-only parts go: the work-group layout, and each shader storage buffer with the functions that touch
+      it (``store``); in the buffer's place comes ``storage_replacement`` (the live marcher's
+      ``glsl/live_planes.glsl``, which keeps the planes in an array for the fragment outputs and defines
+      ``store`` alike);
+    * ``gl_GlobalInvocationID`` (a compute built-in) becomes ``liveInvocation()``, the fragment's pixel numbered
+      as the desktop numbers it (row from the top);
+    * ``main`` becomes ``marchMain``, which ``glsl/live.frag``'s main calls.
     """
     first, _, rest = source.partition("\n")
     if not re.fullmatch(r"#version \d+", first.strip()):
@@ -221,6 +210,16 @@ def live_sources(n: int, effects: Effects | None = None, shape: str = "planes", 
     dict
         ``vertex``, ``march`` and ``display`` sources (GLSL ES 3.00) and the
         ``defines`` the march program was built with (desktop and live ones).
+
+    Notes
+    -----
+    The march source is the one ``renderers.march.lit`` compiles: its constants as ``#define`` lines, injected
+    exactly as the desktop injects them; the DE of ``scenes/glsl/sierpinski.glsl``, the shading of
+    ``scenes/glsl/lighting.glsl``, the scene DE of ``renderers/glsl/lit_scene.glsl`` and the march, shadows, AO,
+    orbit trap and mirrors of ``renderers/glsl/march_lit.comp``. The bare scene (what ``check`` judges: the
+    tetrahedron alone) is the same program with ``LIVE_BARE 1``: ``live.frag`` then marches the tetrahedra alone
+    with the same ``march`` from the eye. ``glsl/live_display.frag`` turns the planes into the picture (shaded, or
+    steps per pixel) with the constants of ``scenes.shade``, ``march_lit``'s glow and the step heatmap's colormap.
     """
     s = check_live(n, shape, ao_method)
     lit = Effects() if effects is None else effects

@@ -1,15 +1,7 @@
-"""The render queue, and the process that renders: the HTTP threads never touch GL, nor hold the GIL long.
-
-:class:`RenderWorker` is one thread running submitted jobs in order from a
-bounded queue, so a flood of requests is answered "busy" (503) at once
-instead of piling up renders nobody will wait for; identical requests
-already waiting share one render. The demo server's jobs hand the work on to
-:class:`RenderProcess`, a child process that owns the OpenGL context (an EGL
-context is current on one thread only and moderngl is not thread safe) and
-runs every render there, so what a render holds, the GIL included, never
-stalls the server's own threads; a job past its time limit is ended by
-killing that process, which is then started again, and the process ends
-with its parent however the parent ends.
+"""The render queue (:class:`RenderWorker`), and the process that renders (:class:`RenderProcess`): the HTTP threads
+never touch GL, nor hold the GIL long. The demo server's jobs go in order through the one queue and on to the
+child process that owns the OpenGL context; a job past its time limit is ended by killing that process, which is
+then started again.
 """
 from __future__ import annotations
 
@@ -45,6 +37,9 @@ class _Job:
 
 class RenderWorker:
     """A single thread running submitted jobs in order, from a queue of at most ``max_queued``.
+
+    A bounded queue answers a flood of requests "busy" (503) at once instead of piling up renders nobody will
+    wait for; identical requests already waiting share one render.
 
     Parameters
     ----------
@@ -218,7 +213,9 @@ class RenderProcess:
     thread. Here they stall only this child, and a job that runs past its
     time limit is ended by killing it (a render cannot be interrupted from
     outside any other way). :meth:`call` is meant for one thread (the
-    :class:`RenderWorker`'s): jobs go one at a time, in order.
+    :class:`RenderWorker`'s): jobs go one at a time, in order. One process owns the GL context since an EGL
+    context is current on one thread only and moderngl is not thread safe. The child ends with its parent however
+    the parent ends.
 
     Parameters
     ----------

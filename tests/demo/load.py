@@ -1,14 +1,4 @@
 """Many clients against a demo server on loopback, and a health probe timed beside them.
-
-The clients run in a process of their own, so that their threads' GIL never
-delays the probe: what the probe times is the server's answer. Run by hand
-for the full load (against a server started with ``python -m compare serve``)::
-
-    .venv/bin/python -m tests.demo.load --port 8000 --clients 200 --seconds 60
-
-It prints one JSON object: the health probe's latencies (p50, p99, max), the
-requests sent, and how each ended (an HTTP status, or ``reset``, ``timeout``,
-``refused``: a request without an answer).
 """
 from __future__ import annotations
 
@@ -96,7 +86,11 @@ def percentile(values: list, q: float) -> float:
 
 
 def run(address, count: int = 200, seconds: float = 60.0, probe_every: float = 0.1, timeout: float = 30.0) -> dict:
-    """``count`` clients for ``seconds`` in a child process, the health probe here; the figures as a dict."""
+    """``count`` clients for ``seconds`` in a child process, the health probe here; the figures as a dict.
+
+    The clients run in a process of their own, so that their threads' GIL never delays the probe: what the probe
+    times is the server's answer. The figures: the health probe's latencies (p50, p99, max), the requests sent, and
+    how each ended (an HTTP status, or ``reset``, ``timeout``, ``refused``: a request without an answer)."""
     context = multiprocessing.get_context("spawn")
     answer = context.Queue()
     child = context.Process(target=clients, args=(tuple(address), count, seconds, timeout, answer), daemon=True)
@@ -122,6 +116,11 @@ def run(address, count: int = 200, seconds: float = 60.0, probe_every: float = 0
 
 
 def main() -> None:
+    """Run by hand for the full load, against a server started with ``python -m compare serve``::
+
+        .venv/bin/python -m tests.demo.load --port 8000 --clients 200 --seconds 60
+
+    It prints :func:`run`'s figures as one JSON object."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, required=True)

@@ -1,9 +1,7 @@
-"""The demo keeps renderers (compare.demo.kept): moving the camera over a level it holds builds nothing.
-
-A build is a frame whose stats say ``setup_ran``. Each of our techniques
-keeps its level (its module's ``open``); the demo's own bookkeeping (one
-renderer per level and settings, built once) is held with a fake kept method
-(a module ``open`` patched in, counting opens) and with a kept peer.
+"""The demo keeps renderers (compare.demo.kept): moving the camera over a level it holds builds nothing. A build is
+a frame whose stats say ``setup_ran``. Each of our techniques keeps its level (its module's ``open``); the demo's
+own bookkeeping (one renderer per level and settings, built once) is held with a fake kept method (a module
+``open`` patched in, counting opens) and with a kept peer.
 """
 from __future__ import annotations
 
