@@ -1,6 +1,6 @@
 """peer-glsl-march: the plain, textbook GLSL sphere tracer of the same DE, what a user would write first and what
 ``renderers.march`` is measured against. It runs in one pass, so ``max_steps`` must keep a ray's loops under
-llvmpipe's budget (``renderers.march.LOOP_BUDGET``); :func:`check_scene` refuses more.
+llvmpipe's budget (``renderers.march.budget.LOOP_BUDGET``); :func:`check_scene` refuses more.
 """
 from __future__ import annotations
 
