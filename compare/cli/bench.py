@@ -94,6 +94,9 @@ def register(commands) -> dict:
     fx.add_argument("--out", type=a.out_dir, default=Path("out/effects"), help="output folder (default out/effects)")
     rep.add_argument("--crossover", type=a.out_dir, help="the crossover grid's results folder, run or resumed "
                                                          "(default: crossover beside the sweep's folder)")
+    rep.add_argument("--browser", type=Path, nargs="+", default=[],
+                     help="browser sweep JSON files of the demo page (its Sweep button's download), one per GPU: a "
+                          "section of their own, never pooled with this machine's figures")
     rep.add_argument("--path", type=a.out_dir, help="a camera-path results folder of `python -m compare path` "
                                                     "(its section and the real-time claims on sustained path fps)")
     return {"hardcases": cmd_hardcases, "sweep": cmd_sweep, "report": cmd_report, "bench": cmd_bench,
@@ -273,7 +276,7 @@ def cmd_report(args) -> int:
     target = args.reports / (args.name or kind)
     a.check_writable(target)
     a.check_writable(sweep_dir, "--sweep")
-    benches, path_records = report.read_file_inputs(args.bench, args.effects, args.path)
+    benches, path_records, browsers = report.read_file_inputs(args.bench, args.effects, args.path, args.browser)
     crossover_dir = args.crossover or sweep_dir.parent / ("crossover-quick" if args.quick else "crossover")
     a.check_writable(crossover_dir, "--crossover")
     # before the animation and the sweep
@@ -287,7 +290,7 @@ def cmd_report(args) -> int:
         written = report.write(sweep_dir, target, args.quick, animation, benches=benches, effects_path=args.effects,
                                path_dir=args.path,
                                mixed=args.mixed, executor=executor, machine_dirs=args.machines, kind=kind,
-                               crossover_dir=crossover_dir)
+                               crossover_dir=crossover_dir, browsers=browsers)
     print(f"report written to {written / 'index.html'} and {written / 'README.md'} "
           f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
     return 0

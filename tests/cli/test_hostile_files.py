@@ -148,6 +148,14 @@ def _report_inputs(tmp):
     (tmp / "bench_deep_garbage.json").write_text(json.dumps({"pairs": [1, 2], "floors": {"x": 3}, "machine": {},
                                                              "gl": {}}))
     (tmp / "effects_wrong_kind.json").write_text(json.dumps({"pairs": [], "floors": {}, "machine": {}, "gl": {}}))
+    browser = {"kind": "sierpinski-browser-sweep", "version": 1, "date": "2026-12-24T18:00:00Z", "user_agent": "x",
+               "renderer": "ANGLE (SwiftShader)", "vendor": "Google", "size": [64, 64], "frames": 2, "timer": "frame",
+               "runs": [{"technique": "raster", "n": 0, "frame_ms": [1.0, 2.0]}]}
+    (tmp / "browser_short_run.json").write_text(json.dumps({**browser, "frames": 3}))
+    (tmp / "browser_zero_ms.json").write_text(json.dumps({**browser, "runs": [{**browser["runs"][0],
+                                                                                "frame_ms": [0.0, 1.0]}]}))
+    (tmp / "browser_twice.json").write_text(json.dumps({**browser, "runs": browser["runs"] * 2}))
+    (tmp / "browser_other_kind.json").write_text(json.dumps({**browser, "kind": "bench"}))
 
 
 REPORT_BAD = [
@@ -160,6 +168,11 @@ REPORT_BAD = [
     (["report", "--effects", "{tmp}/effects_wrong_kind.json"], "has no 'matrix'"),
     (["report", "--effects", "/dev/zero"], "is a device, not a file"),
     (["report", "--bench", "{tmp}/nested.json", "--mixed"], "nests 5,000 deep"),
+    (["report", "--browser", "{tmp}/browser_short_run.json"], "holds 2 frame times where the sweep says 3 frames"),
+    (["report", "--browser", "{tmp}/browser_zero_ms.json"], "must be a frame time in milliseconds above 0, got 0.0"),
+    (["report", "--browser", "{tmp}/browser_twice.json"], "holds raster at n = 0 twice"),
+    (["report", "--browser", "{tmp}/browser_other_kind.json"], "'kind' must be"),
+    (["report", "--browser", "{tmp}/a_list.json"], "holds a list where an object goes"),
 ]
 
 

@@ -470,13 +470,14 @@ def _fps_table(doc, records) -> None:
     doc.table(["size", "method", "1 / median span by level"], rows)
 
 
-def read_file_inputs(bench_paths=(), effects_path=None, path_dir=None) -> tuple[list, list]:
-    """``(benches, path runs)``: the report's file inputs read, each section built once into a throwaway
-    document before any work (the effects record's too): InputError naming the file whose contents are not what
-    its section reads (:func:`record_files.tried`)."""
+def read_file_inputs(bench_paths=(), effects_path=None, path_dir=None, browser_paths=()) -> tuple[list, list, list]:
+    """``(benches, path runs, browser sweeps)``: the report's file inputs read, each section built once into a
+    throwaway document before any work (the effects record's too): InputError naming the file whose contents are
+    not what its section reads (:func:`record_files.tried`)."""
+    from . import browser
     from . import effects as report_effects
 
-    benches, runs = [], []
+    benches, runs, browsers = [], [], []
     for path in bench_paths:
         record = record_files.read_bench(path)
         record_files.tried(lambda: bench_section(Doc(), [record]), "--bench", path, record_files.BENCH_FIX)
@@ -490,7 +491,11 @@ def read_file_inputs(bench_paths=(), effects_path=None, path_dir=None) -> tuple[
         with tempfile.TemporaryDirectory() as scratch:
             record_files.tried(lambda: report_path.section(Doc(), runs, Path(scratch)), "--path", path_dir,
                                record_files.PATH_FIX)
-    return benches, runs
+    for path in browser_paths:
+        record = record_files.read_browser(path)
+        record_files.tried(lambda: browser.section(Doc(), [record]), "--browser", path, record_files.BROWSER_FIX)
+        browsers.append(record)
+    return benches, runs, browsers
 
 
 def bench_section(doc, benches) -> None:
@@ -582,11 +587,12 @@ def findings(records, one_shot_costs: bool = True) -> list[tuple[str, str]]:
 
 def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, benches=(), effects_path=None,
           mixed: bool = False, path_records=None, kind: str = "default", crossover_records=None,
-          progress=None) -> None:
+          progress=None, browsers=()) -> None:
     """Write the report's files into ``out_dir`` (which must exist and be empty) from a sweep's runs,
     the fold animation (a .gif of ``python -m compare animate``), ``python -m compare bench`` results
     (one per machine), a ``python -m compare effects`` record (measured now when ``effects_path`` is None)
-    and the crossover grid's runs (:mod:`compare.bench.path.crossover`: the answer that opens the report).
+    and the crossover grid's runs (:mod:`compare.bench.path.crossover`: the answer that opens the report);
+    ``browsers``: the demo page's browser sweeps (:func:`record_files.read_browser`), a section of their own.
 
     Records of two code versions are refused (ValueError, nothing written) unless ``mixed``.
     """
@@ -640,6 +646,10 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
     peers_section(doc, records)
     if benches:
         bench_section(doc, benches)
+    if browsers:
+        from . import browser
+
+        browser.section(doc, browsers, out_dir)
     path = report_path.section(doc, path_records, out_dir) if path_records else None
     reconcile.section(doc, records, benches, path)
     memory_section(doc, records, out_dir)
@@ -662,7 +672,7 @@ def build(raw_records, machine, out_dir: Path, quick: bool, animation: Path, ben
 
 def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, benches=(), effects_path=None,
           mixed: bool = False, path_dir=None, executor=None, machine_dirs=(), kind: str | None = None,
-          crossover_dir=None) -> Path:
+          crossover_dir=None, browsers=()) -> Path:
     """Run or resume the sweep in ``sweep_dir`` and the crossover grid in ``crossover_dir`` (None: none, and the
     report opens without the answer), then write the report (with ``animation``, the fold .gif) into ``target``
     whole.
@@ -671,7 +681,7 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
     camera-path section and the real-time claim (None: both say not measured).
     ``executor``: where the sweep's cases run (:func:`compare.bench.runs.sweep.sweep`).
     ``machine_dirs``: finished sweep folders of other machines, read as they are (never run), their runs beside
-    these machine by machine.
+    these machine by machine. ``browsers``: browser sweeps read by :func:`read_file_inputs`.
 
     Unless ``mixed``, every input must come from the code here now: runs of
     another version in ``sweep_dir`` or ``path_dir``, or a bench or effects record of one,
@@ -702,6 +712,6 @@ def write(sweep_dir, target: Path, quick: bool, animation: Path, progress=True, 
             print("writing the report (showcase renders and the claims take a minute"
                   f"{'' if effects_path else ', the effects benchmark a few more'}) ...", file=sys.stderr)
         build(records, machine, scratch, quick, animation, benches, effects_path, mixed, path_records, kind,
-              crossover_records, progress=say)
+              crossover_records, progress=say, browsers=browsers)
         replace_folder(scratch, target)
     return target

@@ -12,11 +12,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from ... import inputs
-from .records import BenchRecord, EffectsRecord, MachineRecord
+from .records import BenchRecord, BrowserSweep, EffectsRecord, MachineRecord
 
 BENCH_FIX = "pass the bench.json `python -m compare bench` wrote"
 EFFECTS_FIX = "pass the effects.json `python -m compare effects` wrote"
 PATH_FIX = "pass the --out folder of `python -m compare path`"
+BROWSER_FIX = "pass the JSON the demo page's browser sweep offers (its Download button)"
 # What a section may raise on a record whose values are of the wrong kind deeper down.
 _UNREADABLE = (KeyError, TypeError, ValueError, IndexError, AttributeError, ZeroDivisionError)
 
@@ -57,4 +58,21 @@ def read_machine(folder, name: str) -> dict:
     fix = f"delete {inputs.path_text(path)} (the sweep writes it again), or pass the folder a sweep wrote"
     record = inputs.read_json(path, "the sweep's", fix, kind=dict)
     inputs.typed(record, MachineRecord, f"the sweep's {inputs.path_text(path)}", fix)
+    return record
+
+
+def read_browser(path) -> dict:
+    """A browser sweep's JSON (the demo page's download), held to :class:`BrowserSweep`, each run as many frames as
+    it says and each technique and level once; InputError naming the file and the fix."""
+    where = f"--browser {inputs.path_text(path)}"
+    record = inputs.read_json(path, "--browser", BROWSER_FIX, kind=dict)
+    sweep = inputs.typed(record, BrowserSweep, where, BROWSER_FIX)
+    seen = set()
+    for k, run in enumerate(sweep.runs):
+        if len(run.frame_ms) != sweep.frames:
+            raise inputs.InputError(f"{where}'s 'runs[{k}]' holds {len(run.frame_ms)} frame times where the sweep "
+                                    f"says {sweep.frames} frames: {BROWSER_FIX}")
+        if (run.technique, run.n) in seen:
+            raise inputs.InputError(f"{where} holds {run.technique} at n = {run.n} twice: {BROWSER_FIX}")
+        seen.add((run.technique, run.n))
     return record

@@ -6,7 +6,7 @@ renderers can judge (a method's name, its settings, whether a scene fits) is che
 """
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from msgspec import UNSET, Meta, Struct, UnsetType, field, to_builtins
 
@@ -93,3 +93,38 @@ class MachineRecord(Struct):
     """A sweep folder's ``machine.json``: what ran it (``sweep.machine``)."""
     cpu: str
     cores: int
+
+
+Text = Annotated[str, Meta(max_length=400)]
+FrameMs = Annotated[float, Meta(gt=0, le=1e7, description="a frame time in milliseconds above 0")]
+
+
+class BrowserRun(Struct, forbid_unknown_fields=True):
+    """One technique at one level in a browser sweep: every frame's time and what it drew."""
+    technique: Literal["raster", "march"]
+    n: Annotated[int, Meta(ge=0, le=64)]
+    frame_ms: Annotated[list[FrameMs], Meta(min_length=1, max_length=100_000)]
+    triangles: Annotated[int, Meta(ge=0)] | None = None
+    steps_per_pixel: Annotated[float, Meta(ge=0)] | None = None
+
+
+class BrowserRefusal(Struct, forbid_unknown_fields=True):
+    """A level the browser could not draw, and why."""
+    technique: Literal["raster", "march"]
+    n: Annotated[int, Meta(ge=0, le=64)]
+    reason: Text
+
+
+class BrowserSweep(Struct, forbid_unknown_fields=True):
+    """The demo page's browser sweep (its JSON download): raster and march over the levels on the viewer's GPU."""
+    kind: Literal["sierpinski-browser-sweep"]
+    version: Literal[1]
+    date: Text
+    user_agent: Text
+    renderer: Text
+    vendor: Text
+    size: Size
+    frames: Annotated[int, Meta(ge=1, le=100_000)]
+    timer: Literal["gpu", "frame"]
+    runs: Annotated[list[BrowserRun], Meta(min_length=1, max_length=1000)]
+    refused: Annotated[list[BrowserRefusal], Meta(max_length=1000)] = []
