@@ -106,7 +106,7 @@ class Effects:
         what it mirrors; the ground does not reflect (seed 001's scene).
     refraction : int
         Interfaces a ray may pass through, 0..6 (0: opaque): the tetrahedron
-        becomes a dielectric of index ``ior`` (see ``scenes.lighting.fresnel``).
+        becomes a dielectric of index ``ior`` (see ``scenes.lighting.dielectric``).
         Not with reflections (the tetrahedron has one material).
     ior : float
         Index of refraction of the tetrahedron, 1..``MAX_IOR``.

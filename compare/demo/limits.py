@@ -69,8 +69,7 @@ LISTEN_BACKLOG = 1024
 # Requests are answered on one event loop; what takes longer than a millisecond or two without rendering (a
 # posted frame of megabytes parsed, the live marcher's shaders written) runs on at most HANDLER_THREADS threads
 # beside it, so the loop keeps the GIL most of the time. Under 200 clients on 2 shared cores (tests/demo/load.py),
-# health's p50 measured 2 ms and its p99 0.12 to 0.14 s, answered by the acceptor; the threaded server before it
-# measured 0.15 s and 0.20 to 0.30 s in the same minutes.
+# health's p50 measured 2 ms and its p99 0.12 to 0.14 s, answered by the acceptor.
 HANDLER_THREADS = 4
 # Requests being handled at once, past which one more is answered 503 at once (/api/health never is).
 MAX_PENDING = 1024

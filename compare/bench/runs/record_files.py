@@ -1,12 +1,7 @@
-"""The records a report takes from files (``--bench``, ``--effects``, a sweep's ``machine.json``), read through the
-guarded door.
-
-Each is read by :mod:`compare.inputs` (a regular file within the size cap,
-bounded JSON) and held to its type (:mod:`.records`); :func:`tried` then builds its
-report section once into a throwaway document (``compare.bench.report.writer.
-read_file_inputs``), so a file whose deeper contents are not what the report
-reads is refused before any work, naming the file and what went wrong.
-"""
+"""The records a report takes from files (``--bench``, ``--effects``, ``--browser``, a sweep's ``machine.json``), each
+read through the guarded door (:mod:`compare.inputs`) and held to its type (:mod:`.records`); :func:`tried` then
+builds its report section once into a throwaway document, so a file whose deeper contents are not what the report
+reads is refused before any work."""
 from __future__ import annotations
 
 from pathlib import Path
