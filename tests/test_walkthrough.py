@@ -101,12 +101,17 @@ def _run(copy: Path, *args, timeout=300):
     return subprocess.run([sys.executable, *args], cwd=copy, env=env, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.fixture(scope="module")
-def copy_with_a_new_peer(tmp_path_factory):
+def _copy(tmp_path_factory, name: str) -> Path:
     if shutil.which("git") is None or not (ROOT / ".git").exists():
         pytest.skip("the walk-through copies the tracked files, which needs git and a checkout")
-    copy = tmp_path_factory.mktemp("walkthrough")
+    copy = tmp_path_factory.mktemp(name)
     _tracked_copy(copy)
+    return copy
+
+
+@pytest.fixture(scope="module")
+def copy_with_a_new_peer(tmp_path_factory):
+    copy = _copy(tmp_path_factory, "walkthrough")
     (copy / "renderers/peers/walkthrough.py").write_text(PEER_MODULE)
     registry = copy / "renderers/registry.py"
     text = registry.read_text()
@@ -145,10 +150,7 @@ def test_the_shared_tests_pass_on_it_and_the_command_line_draws_and_checks_it(co
 
 @pytest.fixture(scope="module")
 def copy_with_a_new_effect(tmp_path_factory):
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("the walk-through copies the tracked files, which needs git and a checkout")
-    copy = tmp_path_factory.mktemp("walkthrough-effect")
-    _tracked_copy(copy)
+    copy = _copy(tmp_path_factory, "walkthrough-effect")
     effects = copy / "scenes/effects.py"  # its name and parameters: the help line, the field, the flag
     _insert_after(effects, '    "repeat": "repeat:C, C copies on a square grid (1, 4, 9, ... up to 4096)",\n',
                   '    "tint": "a colour multiply (no technique draws it yet)",\n')

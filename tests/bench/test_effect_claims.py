@@ -51,7 +51,7 @@ def test_modulo_rule(ends, verdict):
 @pytest.mark.parametrize("args, verdict", [((0, 0.08, 0.05), "holds"), ((0, 0.5, 0.4), "holds in part"),
                                            ((0, 0.12, 0.08), "not decided"), ((5, 0.0, 0.0), "does not hold")])
 def test_lambert_rule(args, verdict):
-    assert light.lambert_verdict(*args) == verdict
+    assert unit.free_verdict(*args) == verdict  # the same marginal rule, on the extra rays
 
 
 def test_lights_reflections_like_tracing_and_budget_rules():

@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 from .... import effects as judge
-from ... import rules
-from ...claims.protocol import DOES_NOT_HOLD, HOLDS, IN_PART, NOT_DECIDED, TIMED_OUTCOMES, Measured, number
+from ...claims.protocol import TIMED_OUTCOMES, Measured, number
 from ..costs import cell as timed_cell
 from ..costs import part_share, time_text
-from ..unit import Effect, Row, cell, claim
+from ..unit import Effect, Row, cell, claim, free_verdict
 
 NAME = "light"
 ROWS = (Row("light", "light"),)
@@ -30,15 +29,6 @@ LAMBERT_RULE = ("Judged on trace's lit frame (one point light), timed in the eff
 SHADING_PARTS = ("secondary_s", "shade_s")
 
 
-def lambert_verdict(extra_rays: int, share_high: float, share_low: float) -> str:
-    """:data:`LAMBERT_RULE` on trace's rays beyond the primary ones and its shading share's interval ends."""
-    if extra_rays:
-        return DOES_NOT_HOLD
-    if share_high <= rules.MARGINAL:
-        return HOLDS
-    return IN_PART if share_low > rules.MARGINAL else NOT_DECIDED
-
-
 def lambert(record) -> Measured:
     found = cell(record, "light", "trace")
     rays = found.get("rays_by_kind") or {}
@@ -54,7 +44,7 @@ def lambert(record) -> Measured:
 
 
 LAMBERT = claim("lambert", "001", SEED_LAMBERT, LAMBERT_RULE, lambert,
-                lambda d: lambert_verdict(d["extra_rays"], number(d["share_high"]), number(d["share_low"])),
+                lambda d: free_verdict(d["extra_rays"], number(d["share_high"]), number(d["share_low"])),
                 outcomes=TIMED_OUTCOMES)
 
 # Its image error in words is the matrix's own, for a cell no other effect's words describe.
