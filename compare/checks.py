@@ -121,14 +121,16 @@ _TOLERANCES = {"march eps": _march_tolerance, "snapped raster": _raster_toleranc
 
 
 def tolerance(method: str, scene) -> Tolerance:
-    """The tolerance ``method`` is held to: the one its technique record names (``Technique.tolerance``).
+    """The tolerance ``method`` is held to: the one its technique record names (``Technique.tolerance``); a method
+    of the user's own (a frame file of theirs), float32 rays'.
 
     March is held to its default eps, not its own setting, so a coarse eps
     fails instead of excusing itself.
     """
     from renderers import registry
 
-    return _TOLERANCES[registry.technique(method).tolerance](method, scene)
+    kind = registry.technique(method).tolerance if method in registry.METHODS else "float32 rays"
+    return _TOLERANCES[kind](method, scene)
 
 
 def _exact_rays(scene, rows, cols):
