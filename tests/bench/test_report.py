@@ -94,8 +94,9 @@ def test_numbers_come_from_the_records(built):
     # The effects' extra costs come from their fresh processes, each with its interval and its processes; the
     # matrix's times say they are one process's.
     assert "### Extra costs, timed in fresh processes" in text and ", one process (" in text
-    assert re.search(r"\| march \| ao \| light \| [0-9.]+ ms \[[0-9.]+-[0-9.]+\] \| [0-9.]+ ms \[[0-9.]+-[0-9.]+\] \| "
-                     r"[-+][0-9.]+% \[[-+][0-9.]+% to [-+][0-9.]+%\] \| 2 \|", text)
+    time = r"[0-9.e+]+ m?s \[[0-9.e+]+-[0-9.e+]+\]"  # ms, or s past one second (a loaded machine's)
+    assert re.search(rf"\| march \| ao \| light \| {time} \| {time} \| "
+                     r"[-+][0-9.e+]+% \[[-+][0-9.e+]+% to [-+][0-9.e+]+%\] \| 2 \|", text)
     assert re.search(r"march ao: .* light-only; extra [-+][0-9.]+% \[.*\], 2 processes", text)
     # Soft shadows and AO at matched error: trace's rays tuned to march's error, in a table and a finding.
     assert "### Soft shadows and AO at matched error" in text
