@@ -7,6 +7,7 @@ table, so the sweep, ``check`` and the report measure ours and theirs alike.
 from __future__ import annotations
 
 import importlib
+import time
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -272,12 +273,16 @@ def render(method: str, scene: Scene, **settings):
     """Render ``scene`` with ``method`` (one of :data:`METHODS`) and return its Frame.
 
     The one-shot call: a renderer opened for the scene's level and effects,
-    drawing its camera once, then closed (:func:`open`).
+    drawing its camera once, then closed (:func:`open`). ``stats["call_s"]`` is this whole call, open to close, as a
+    user times it (a kept renderer's is its one frame's call).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a scenes.Scene, got {type(scene).__name__}")
+    start = time.perf_counter()
     with open(method, scene.n, scene.effects, **settings) as kept:
-        return kept.render(scene.camera)
+        frame = kept.render(scene.camera)
+    frame.stats["call_s"] = time.perf_counter() - start
+    return frame
 
 
 def work_estimate(method: str, scene: Scene, **settings) -> str:

@@ -61,6 +61,8 @@ def test_what_open_returns_is_a_kept_renderer(method):
 def test_render_dispatches_to_the_method_and_checks_the_scene():
     frame = render("exact", small())
     assert isinstance(frame, Frame) and frame.method == "exact" and frame.status.shape == (10, 12)
+    # the one-shot call's call_s is the whole call, open to close: past the span and setup inside it
+    assert frame.stats["call_s"] >= frame.stats["setup_s"] + frame.stats["render_s"] > 0
     with pytest.raises(ValueError, match="scene must be a scenes.Scene, got str"):
         render("exact", "a scene")
     assert list(registry.render_each(["exact", "peer-numpy-march"], small())) == ["exact", "peer-numpy-march"]

@@ -68,11 +68,9 @@ def run_process(spec: dict) -> dict:
     cleared = []
 
     def draw(k):
-        start = time.perf_counter()
-        frame = render(cells[k]["method"], scenes[k])
-        call_s = time.perf_counter() - start
+        frame = render(cells[k]["method"], scenes[k])  # its call_s: the whole one-shot call
         cleared[:] = clear_caches()
-        return frame.stats["render_s"], call_s, frame.stats.get("render_parts") or {}
+        return frame.stats["render_s"], frame.stats["call_s"], frame.stats.get("render_parts") or {}
 
     warm = [k for k, cell in enumerate(cells) for _ in range(cell["warmup"])]
     shuffle(warm)

@@ -203,9 +203,8 @@ def run_case(spec: dict) -> dict:
     warm = bool(spec.get("warm", False))
 
     def draw():
-        start = time.perf_counter()
-        frame = render(method, scene, **settings)
-        return frame, {**frame.stats, "call_s": time.perf_counter() - start}
+        frame = render(method, scene, **settings)  # its call_s: the whole one-shot call
+        return frame, dict(frame.stats)
 
     def between():
         return [] if warm else clear_caches()
