@@ -5,13 +5,15 @@ effects and settings: :mod:`compare.demo.kept`) lives in this process only.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
+from unittest import mock
 
 from renderers.gl import GLUnavailable
 from scenes import Scene
 
-from .. import crosscheck
+from .. import checks, crosscheck
 from ..io import jsonable
 from . import images
 from .cache import LRUCache
@@ -59,10 +61,24 @@ def _reference(scene):
     return crosscheck.reference_for(scene)
 
 
+@contextlib.contextmanager
+def _browser_subpixel_grid(posted: PostedFrame):
+    """A raster frame's edge allowance from the GL that drew it: ``checks``' raster tolerance reads
+    ``GL_SUBPIXEL_BITS`` of this process's GL (llvmpipe: 8), while the browser's (SwiftShader: 4) snaps vertices
+    to a coarser grid; the posted frame says its own."""
+    if posted.tolerances != "raster" or posted.subpixel_bits is None:
+        yield
+        return
+    grid = (posted.subpixel_bits, "GL_SUBPIXEL_BITS of the browser that drew the frame")
+    with mock.patch.object(checks, "subpixel_bits", lambda: grid):
+        yield
+
+
 def judge_frame(posted: PostedFrame) -> RenderResult:
     """``POST /api/check``: ``check --frame``'s verdict on the browser's frame, and its ray budget.
 
-    The frame is held to march's tolerances (it is a marcher's) against the
+    The frame is held to the tolerances it names (march's for the live
+    marcher's frame, raster's for the live raster's) against the
     exact reference of the scene its camera and n describe. With the lit
     view's counters, the budget is counted from them, and the server's own
     march of the same lit view counts its rays beside it.
@@ -70,8 +86,9 @@ def judge_frame(posted: PostedFrame) -> RenderResult:
     start = time.perf_counter()
     scene = posted.scene()
     reference, sample = _reference(scene)
-    result = crosscheck.check_frames({"browser": posted.frame}, reference, scene, sample, posted.settings,
-                                     tolerances="march")
+    with _browser_subpixel_grid(posted):
+        result = crosscheck.check_frames({"browser": posted.frame}, reference, scene, sample, posted.settings,
+                                         tolerances=posted.tolerances)
     verdict, row = result["verdicts"]["browser"], result["rows"][0]
     pictures = {name.removeprefix("browser_"): rgb for name, rgb in result["pictures"].items()}
     encoded = {name: images.png_bytes(rgb) for name, rgb in pictures.items()}
@@ -90,7 +107,7 @@ def judge_frame(posted: PostedFrame) -> RenderResult:
     key = posted.key()
     record = jsonable({
         "key": key, "passed": verdict["passed"], "verdict": row["verdict"], "failures": verdict["failures"],
-        "row": row, "tolerances": "march", "reference": result["record"]["reference"],
+        "row": row, "tolerances": posted.tolerances, "reference": result["record"]["reference"],
         "scene": {"n": posted.n, "size": [cam.width, cam.height], "eye": list(cam.eye), "target": list(cam.target),
                   "fov": cam.fov}, "settings": posted.settings, "budget": budget,
         "timing": {"wall_s": time.perf_counter() - start},

@@ -41,7 +41,12 @@ __all__ = ["MAX_POST_BYTES", "MAX_POST_SIDE", "PostedFrame", "check_lit_within_l
            "parse_posted_frame", "rays_of_counters"]
 
 BODY_FIX = "post the frame as the page does (see the README)"
-POST_FIELDS = ("n", "size", "eye", "target", "fov", "eps", "max_steps", "shape", "effects", "ao_method", "planes")
+POST_FIELDS = ("n", "size", "eye", "target", "fov", "eps", "max_steps", "shape", "effects", "ao_method", "planes",
+               "tolerances", "subpixel_bits")
+# GL_SUBPIXEL_BITS a raster frame may name: the OpenGL (ES) spec's minimum up to what any GL has.
+SUBPIXEL_BITS_RANGE = (4, 16)
+# The tolerances a posted frame may be held to: the live marcher's (the default) or the live raster's.
+POSTED_TOLERANCES = ("march", "raster")
 
 
 def config() -> dict:
@@ -53,7 +58,8 @@ def config() -> dict:
                      "shape": MARCH_DEFAULTS["shape"], "ao_method": MARCH_DEFAULTS["ao_method"]},
         "limits": {"max_level": webgl.MAX_LEVEL, "max_lights": scene_effects.MAX_LIGHTS,
                    "max_reflections": scene_effects.MAX_REFLECTIONS, "max_copies": scene_effects.MAX_COPIES,
-                   "max_post_side": MAX_POST_SIDE, "max_steps": limits.MAX_STEPS},
+                   "max_post_side": MAX_POST_SIDE, "max_steps": limits.MAX_STEPS,
+                   "raster_max_level": webgl.raster_max_level()},
         "targets": [list(target) for target in webgl.TARGETS],
         "ao_methods": list(find(MARCH_SETTINGS, "ao_method").choices),
     }
@@ -88,7 +94,7 @@ class PostedFrame:
     """The browser's frame: what it marched (camera, n, settings, effects) and what it read back.
 
     ``frame`` is the bare scene's depth, status and normals (a Frame held to
-    march's tolerances); ``counters`` the lit view's per-pixel shadow and
+    ``tolerances``: march's for the live marcher, raster's for the live raster); ``counters`` the lit view's per-pixel shadow and
     mirror rays (or None for the bare view).
     """
 
@@ -99,12 +105,14 @@ class PostedFrame:
     effects: Effects | None = None
     ao_method: str = "steps"
     counters: dict | None = None
+    tolerances: str = "march"
+    subpixel_bits: int | None = None
 
     def scene(self) -> Scene:
         return Scene(n=self.n, camera=self.camera)
 
     def describe(self) -> str:
-        return f"check of the browser's frame n={self.n} at {self.camera.width}x{self.camera.height}"
+        return f"check of the browser's {self.tolerances} frame n={self.n} at {self.camera.width}x{self.camera.height}"
 
     def key(self) -> str:
         digest = hashlib.sha256()
@@ -112,7 +120,8 @@ class PostedFrame:
             digest.update(np.ascontiguousarray(array).tobytes())
         digest.update(json.dumps([self.n, self.camera.eye, self.camera.target, self.camera.fov, self.camera.size,
                                   sorted(self.settings.items()),
-                                  None if self.effects is None else self.effects.describe()]).encode())
+                                  None if self.effects is None else self.effects.describe(),
+                                  self.tolerances, self.subpixel_bits]).encode())
         for name in sorted(self.counters or {}):
             digest.update(self.counters[name].tobytes())
         return digest.hexdigest()[:16]
@@ -180,6 +189,19 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
         raise BadParameter("size", f"size must be [width, height], each a whole number from 1 to {MAX_POST_SIDE}, "
                                    f"got {json.dumps(size)[:40]}")
     width, height = size
+    tolerances = data.get("tolerances", "march")
+    if tolerances not in POSTED_TOLERANCES:
+        raise BadParameter("tolerances", f"tolerances must be one of {', '.join(POSTED_TOLERANCES)} (whose frame "
+                                         f"it is), got {json.dumps(tolerances)[:40]}")
+    if tolerances == "raster" and data.get("effects") is not None:
+        raise BadParameter("effects", "the live raster draws the bare scene: post effects null with raster tolerances")
+    subpixel_bits = data.get("subpixel_bits")
+    low, high = SUBPIXEL_BITS_RANGE
+    if subpixel_bits is not None and not (tolerances == "raster" and isinstance(subpixel_bits, int)
+                                          and not isinstance(subpixel_bits, bool) and low <= subpixel_bits <= high):
+        raise BadParameter("subpixel_bits", f"subpixel_bits must be the raster's GL_SUBPIXEL_BITS, a whole number "
+                                            f"from {low} to {high}, with tolerances raster; got "
+                                            f"{json.dumps(subpixel_bits)[:40]}")
     eye, target = _vector(data, "eye"), _vector(data, "target")
     fov = _number(data, "fov", values.fov("fov"))
     try:
@@ -221,7 +243,8 @@ def parse_posted_frame(body: bytes) -> PostedFrame:
             if not (np.isfinite(array).all() and (array >= 0).all() and (array == np.round(array)).all()):
                 raise BadParameter(f"planes.{name}", f"planes.{name} must hold whole numbers of rays per pixel")
     return PostedFrame(n=n, camera=camera, settings={k: settings[k] for k in ("eps", "max_steps", "shape")},
-                       frame=frame, effects=effects, ao_method=settings["ao_method"], counters=counters)
+                       frame=frame, effects=effects, ao_method=settings["ao_method"], counters=counters,
+                       tolerances=tolerances, subpixel_bits=subpixel_bits)
 
 
 def rays_of_counters(width: int, height: int, counters: dict) -> dict:

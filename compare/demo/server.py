@@ -70,6 +70,7 @@ class DemoServer:
     Routes (GET unless said): ``/`` the page; ``/static/<file>`` its files, from ``static/`` only;
     ``/api/render`` and ``/api/lit`` one method drawing one view (``params``), JSON; ``/api/config`` and
     ``/api/live/config`` the forms' defaults and limits; ``/api/live/shader`` the live marcher's WebGL2 shaders;
+    ``/api/live/raster`` the live raster's programs and the mesh's constants;
     ``POST /api/check`` the browser's frame judged (``live``); ``/api/health`` and ``/api/progress``;
     ``/img/<key>/<name>.png`` an image of a recent render.
     """
@@ -96,7 +97,7 @@ class DemoServer:
             page, Route("/index.html", self.page), Mount("/static", StaticFolder()),
             Route("/api/render", self.api_render), Route("/api/lit", self.api_lit),
             Route("/api/config", self.api_config), Route("/api/live/config", self.api_live_config),
-            Route("/api/live/shader", self.api_live_shader), Route("/api/check", self.api_check, methods=["POST"]),
+            Route("/api/live/shader", self.api_live_shader), Route("/api/live/raster", self.api_live_raster), Route("/api/check", self.api_check, methods=["POST"]),
             Route("/api/health", self.api_health), Route("/api/progress", self.api_progress),
             Route("/img/{key}/{name}", self.image),
         ], exception_handlers={HTTPException: _http_error, Exception: _internal_error})
@@ -218,6 +219,13 @@ class DemoServer:
         except params.BadParameter as error:
             return bad(error)
         return json_response(200, await self._on_thread(lambda: webgl.live_sources(**arguments)))
+
+    async def api_live_raster(self, request) -> Response:
+        """``/api/live/raster``: the live raster's programs and the mesh's constants (no parameters)."""
+        for name, _ in request.query_params.multi_items():
+            return bad(params.BadParameter(name[:limits.MAX_VALUE_CHARS] or "query",
+                                           "unknown parameter: /api/live/raster takes none"))
+        return json_response(200, await self._on_thread(webgl.raster_sources))
 
     async def api_check(self, request) -> Response:
         """``POST /api/check``: the browser's frame, judged against the exact reference in the render process."""

@@ -16,10 +16,13 @@ from matplotlib import (
 from renderers import gl
 from renderers.march import check_settings
 from renderers.march import lit as march_lit
+from scenes import lighting
 from scenes.effects import Effects
 from scenes.scene import BACKGROUND, LIGHT, UNRESOLVED_RGB
 
+from .. import maps
 from .images import STEPS_COLORMAP
+from .limits import LIVE_RASTER_BYTES_PER_INSTANCE, LIVE_RASTER_MAX_BYTES
 
 ES_VERSION = "#version 300 es"
 ES_PRECISION = "precision highp float;\nprecision highp int;\n"
@@ -232,3 +235,55 @@ def live_sources(n: int, effects: Effects | None = None, shape: str = "planes", 
     display = _with_defines(f"{ES_VERSION}\n{ES_PRECISION}", defines) + _glsl_file("live_display.frag")
     desktop_defines = {name: str(value) for name, value in description.defines.items()}
     return {"vertex": vertex, "march": march, "display": display, "defines": {**desktop_defines, **defines}}
+
+
+# The live pair's status difference in compare.maps' colours (march in the role of the frame judged).
+DIFF_COLOURS = {"DIFF_AGREE_HIT": "agree_hit", "DIFF_AGREE_MISS": "agree_miss", "DIFF_MARCH_ONLY": "test_only_hit",
+                "DIFF_RASTER_ONLY": "reference_only_hit", "DIFF_UNRESOLVED": "unresolved"}
+
+
+def raster_max_level() -> int:
+    """The deepest level whose instance buffer fits ``limits.LIVE_RASTER_MAX_BYTES``."""
+    n = 0
+    while 4 ** (n + 1) * LIVE_RASTER_BYTES_PER_INSTANCE <= LIVE_RASTER_MAX_BYTES:
+        n += 1
+    return n
+
+
+@functools.lru_cache(maxsize=1)
+def raster_sources() -> dict:
+    """The live raster's WebGL2 programs and the mesh's constants the page builds its instances from.
+
+    Returns
+    -------
+    dict
+        ``raster_vertex`` and ``raster_fragment`` (``glsl/live_raster.*``: instanced tetrahedra writing the bare
+        march's planes), ``vertex`` and ``display`` (the live marcher's bare display, so both pictures are drawn
+        by the same code), ``diff`` (``glsl/live_diff.frag``, the pair's status difference); ``tetrahedron``:
+        ``scenes.sierpinski``'s ``VERTICES``, ``FACE_CORNERS`` and ``FACE_NORMALS``; ``clip``: the near and far
+        planes' and back-face culling's constants of ``renderers.raster``; ``limits``: the instance buffer's cap.
+    """
+    from renderers.raster import common as raster_common
+    from scenes import sierpinski
+
+    defines = {**live_defines(None), "real": "float", "real3": "vec3",
+               **{name: lighting.glsl_defines()[name] for name in ("ALBEDO", "AMBIENT")},
+               "LIVE_CORNERS": "vec3[4](" + ", ".join(_vec3(v) for v in sierpinski.VERTICES) + ")",
+               "LIVE_FACE_NORMALS": "vec3[4](" + ", ".join(_vec3(v.astype(np.float32)) for v in sierpinski.FACE_NORMALS)
+                                    + ")",
+               **{name: _vec3(np.array(maps._STATUS_RGB[key]) / 255.0) for name, key in DIFF_COLOURS.items()}}
+    head = f"{ES_VERSION}\n{ES_PRECISION}"
+    return {
+        "vertex": to_glsl_es(gl.glsl("fullscreen.vert")),
+        "raster_vertex": head + _glsl_file("live_raster.vert"),
+        "raster_fragment": _with_defines(head, defines) + _glsl_file("live_raster.frag"),
+        "display": _with_defines(head, live_defines(None)) + _glsl_file("live_display.frag"),
+        "diff": _with_defines(head, defines) + _glsl_file("live_diff.frag"),
+        "defines": defines,
+        "tetrahedron": {"vertices": sierpinski.VERTICES.tolist(), "face_corners": sierpinski.FACE_CORNERS.tolist(),
+                        "face_normals": sierpinski.FACE_NORMALS.tolist()},
+        "clip": {"circumradius": sierpinski.CIRCUMRADIUS, "sphere_margin": raster_common._SPHERE_MARGIN,
+                 "near_floor": raster_common.NEAR_FLOOR, "cull_slack": raster_common.CULL_SLACK},
+        "limits": {"bytes_per_instance": LIVE_RASTER_BYTES_PER_INSTANCE, "max_bytes": LIVE_RASTER_MAX_BYTES,
+                   "max_level": raster_max_level()},
+    }

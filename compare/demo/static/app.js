@@ -5,8 +5,7 @@
 "use strict";
 
 const METHODS = ["raster", "trace", "march"];
-// March first: it builds no mesh, so its picture never waits on the level's 4 x 4^n triangles
-// (which technique is fastest where is the report's decision map, not a fixed order).
+// The order the server is asked in: march builds no mesh, so its picture never waits on a level's mesh build.
 const RENDER_ORDER = ["march", "raster", "trace"];
 // Defaults and limits come from the server (/api/config: the Python declarations), never typed here.
 let CONFIG = null;

@@ -5,6 +5,9 @@
 // webgl.TARGETS) and a second program draws the picture from them; the
 // targets are what "judge this frame" reads back and posts to /api/check,
 // and what the ray budget is counted from. Uses orbit() and zoom() of app.js.
+// The one WebGL2 context draws off screen (an OffscreenCanvas) and hands each
+// picture to its canvas, so the live raster (pair.js) shares its targets: the
+// pair's status difference is computed from both on the GPU.
 "use strict";
 
 const liveMarcher = (() => {
@@ -12,8 +15,9 @@ const liveMarcher = (() => {
   const FLY_FRACTION = 0.05; // of the eye's distance to the target, per key press or click
   const BUDGET_IDLE_MS = 400; // the view must rest this long before its rays are counted
   const S = {
-    gl: null, config: null, programs: new Map(), current: null, fbo: null, textures: [], size: [0, 0],
+    gl: null, glCanvas: null, config: null, programs: new Map(), current: null, targets: null, size: [0, 0],
     camera: null, frames: 0, stamps: [], visible: false, budgetTimer: null, loading: 0, redraw: true,
+    frameMs: [], paused: false, afterFrame: [], onChange: [], onResize: [],
   };
 
   // ------------------------------------------------------------------ camera (scenes/camera.py)
@@ -22,9 +26,11 @@ const liveMarcher = (() => {
   const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
 
   // The uniforms march_lit.py sets, computed as scenes.Camera computes them (float64, then float32 in GL).
-  function uniforms() {
-    const { eye, target, fov } = S.camera;
-    const [width, height] = S.size;
+  function uniforms(camera = S.camera, size = S.size, settings = null) {
+    const { eye, target, fov } = camera;
+    const [width, height] = size;
+    const maxSteps = settings ? settings.max_steps : Number($("live-max-steps").value);
+    const eps = settings ? settings.eps : Number($("live-eps").value);
     const f = norm(sub(target, eye));
     const r = norm(cross(f, [0, 1, 0]));
     const u = cross(r, f);
@@ -32,7 +38,7 @@ const liveMarcher = (() => {
     const pixelAngle = 2 * tanHalfFov / height;
     return {
       u_eye: eye, u_forward: f, u_right: r, u_up: u, u_tan_half_fov: tanHalfFov, u_size: [width, height],
-      u_max_steps: Number($("live-max-steps").value), u_eps: Number($("live-eps").value) * pixelAngle,
+      u_max_steps: maxSteps, u_eps: eps * pixelAngle,
       u_step_factor: 1, u_max_dist: 0,
     };
   }
@@ -57,8 +63,8 @@ const liveMarcher = (() => {
 
   const lit = () => $("live-scene").value === "lit";
 
-  function shaderQuery(scene) {
-    const query = { n: $("live-n").value, scene, ao_method: $("fx-ao-method").value };
+  function shaderQuery(scene, n = $("live-n").value, aoMethod = $("fx-ao-method").value) {
+    const query = { n: String(n), scene, ao_method: aoMethod };
     if (scene === "lit") query.effects = effectsText();
     return new URLSearchParams(query).toString();
   }
@@ -105,14 +111,12 @@ const liveMarcher = (() => {
     return S.programs.get(query);
   }
 
-  function makeTargets() {
+  // Float render targets ({fbo, textures, depth, size}): `count` RGBA32F planes and, with `depth`, a depth buffer.
+  function makeTargets(width, height, count = S.config.targets.length, depth = false) {
     const gl = S.gl;
-    const [width, height] = S.size;
-    S.textures.forEach((t) => gl.deleteTexture(t));
-    if (S.fbo) gl.deleteFramebuffer(S.fbo);
-    S.fbo = gl.createFramebuffer();
-    gl.bindFramebuffer(gl.FRAMEBUFFER, S.fbo);
-    S.textures = S.config.targets.map((_, k) => {
+    const made = { fbo: gl.createFramebuffer(), textures: [], depth: null, size: [width, height] };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, made.fbo);
+    made.textures = Array.from({ length: count }, (_, k) => {
       const texture = gl.createTexture();
       gl.bindTexture(gl.TEXTURE_2D, texture);
       gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGBA32F, width, height);
@@ -120,10 +124,54 @@ const liveMarcher = (() => {
       gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0 + k, gl.TEXTURE_2D, texture, 0);
       return texture;
     });
-    gl.drawBuffers(S.textures.map((_, k) => gl.COLOR_ATTACHMENT0 + k));
+    if (depth) {
+      made.depth = gl.createRenderbuffer();
+      gl.bindRenderbuffer(gl.RENDERBUFFER, made.depth);
+      gl.renderbufferStorage(gl.RENDERBUFFER, gl.DEPTH_COMPONENT32F, width, height);
+      gl.framebufferRenderbuffer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.RENDERBUFFER, made.depth);
+    }
+    gl.drawBuffers(made.textures.map((_, k) => gl.COLOR_ATTACHMENT0 + k));
     const status = gl.checkFramebufferStatus(gl.FRAMEBUFFER);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    if (status !== gl.FRAMEBUFFER_COMPLETE) throw new Error(`float render targets are incomplete here (0x${status.toString(16)})`);
+    if (status !== gl.FRAMEBUFFER_COMPLETE) {
+      freeTargets(made);
+      throw new Error(`float render targets are incomplete here (0x${status.toString(16)})`);
+    }
+    return made;
+  }
+
+  function freeTargets(made) {
+    if (!made) return;
+    const gl = S.gl;
+    made.textures.forEach((t) => gl.deleteTexture(t));
+    if (made.depth) gl.deleteRenderbuffer(made.depth);
+    gl.deleteFramebuffer(made.fbo);
+  }
+
+  // The off-screen drawing buffer at `size` (each picture is drawn there, then handed to its canvas).
+  function sizeDrawingBuffer([width, height]) {
+    if (S.glCanvas.width !== width) S.glCanvas.width = width;
+    if (S.glCanvas.height !== height) S.glCanvas.height = height;
+  }
+
+  // Hand what the default framebuffer holds to `canvas` (sized as the drawing buffer).
+  function present(canvas) {
+    if (canvas.width !== S.glCanvas.width) canvas.width = S.glCanvas.width;
+    if (canvas.height !== S.glCanvas.height) canvas.height = S.glCanvas.height;
+    if (S.glCanvas.transferToImageBitmap) {
+      canvas.getContext("bitmaprenderer").transferFromImageBitmap(S.glCanvas.transferToImageBitmap());
+    } else {
+      canvas.getContext("2d").drawImage(S.glCanvas, 0, 0);
+    }
+  }
+
+  // Wait for the GPU to finish what was drawn into `targets`: one texel read back.
+  function sync(targets) {
+    const gl = S.gl;
+    gl.bindFramebuffer(gl.READ_FRAMEBUFFER, targets.fbo);
+    gl.readBuffer(gl.COLOR_ATTACHMENT0);
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.FLOAT, new Float32Array(4));
+    gl.bindFramebuffer(gl.READ_FRAMEBUFFER, null);
   }
 
   function setUniforms(program, values) {
@@ -138,34 +186,49 @@ const liveMarcher = (() => {
     }
   }
 
-  // March into the float targets; then, unless offscreen, draw the picture from them.
-  function draw(programs, offscreen = false) {
+  // March into the float targets (`into`, at `camera`, with `settings` or the form's eps and max steps).
+  function march(programs, into = S.targets, camera = S.camera, settings = null) {
     const gl = S.gl;
-    const [width, height] = S.size;
-    gl.bindFramebuffer(gl.FRAMEBUFFER, S.fbo);
+    const [width, height] = into.size;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, into.fbo);
     gl.viewport(0, 0, width, height);
     gl.useProgram(programs.march);
-    setUniforms(programs.march, uniforms());
+    setUniforms(programs.march, uniforms(camera, into.size, settings));
     gl.drawArrays(gl.TRIANGLES, 0, 3);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    if (offscreen) return;
-    gl.useProgram(programs.display);
+  }
+
+  // The picture of the planes in `from` (the marcher's or the raster's) into the drawing buffer.
+  function display(program, from, view = $("live-view").value, maxSteps = Number($("live-max-steps").value)) {
+    const gl = S.gl;
+    sizeDrawingBuffer(from.size);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.viewport(0, 0, from.size[0], from.size[1]);
+    gl.useProgram(program);
     ["u_hit", "u_normal", "u_radiance"].forEach((name, k) => {
       gl.activeTexture(gl.TEXTURE0 + k);
-      gl.bindTexture(gl.TEXTURE_2D, S.textures[k]);
-      gl.uniform1i(gl.getUniformLocation(programs.display, name), k);
+      gl.bindTexture(gl.TEXTURE_2D, from.textures[k]);
+      gl.uniform1i(gl.getUniformLocation(program, name), k);
     });
-    gl.uniform1i(gl.getUniformLocation(programs.display, "u_view"), $("live-view").value === "steps" ? 1 : 0);
-    gl.uniform1f(gl.getUniformLocation(programs.display, "u_max_steps"), Number($("live-max-steps").value));
+    gl.uniform1i(gl.getUniformLocation(program, "u_view"), view === "steps" ? 1 : 0);
+    gl.uniform1f(gl.getUniformLocation(program, "u_max_steps"), maxSteps);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
 
-  // Target k as rows from the top (readPixels starts at the bottom row), RGBA float32.
-  function readTarget(k) {
+  // March into the float targets; then, unless offscreen, draw the picture from them onto the live canvas.
+  function draw(programs, offscreen = false) {
+    march(programs);
+    if (offscreen) return;
+    display(programs.display, S.targets);
+    present($("live-canvas"));
+  }
+
+  // Target k of `from` as rows from the top (readPixels starts at the bottom row), RGBA float32.
+  function readTarget(k, from = S.targets) {
     const gl = S.gl;
-    const [width, height] = S.size;
+    const [width, height] = from.size;
     const raw = new Float32Array(width * height * 4);
-    gl.bindFramebuffer(gl.READ_FRAMEBUFFER, S.fbo);
+    gl.bindFramebuffer(gl.READ_FRAMEBUFFER, from.fbo);
     gl.readBuffer(gl.COLOR_ATTACHMENT0 + k);
     gl.readPixels(0, 0, width, height, gl.RGBA, gl.FLOAT, raw);
     gl.bindFramebuffer(gl.READ_FRAMEBUFFER, null);
@@ -175,11 +238,11 @@ const liveMarcher = (() => {
   }
 
   // Named planes (webgl.TARGETS) of targets, each channel a Float32Array of width * height.
-  function readPlanes(names) {
+  function readPlanes(names, from = S.targets) {
     const planes = {};
-    S.config.targets.forEach((target, k) => {
+    S.config.targets.slice(0, from.textures.length).forEach((target, k) => {
       if (!target.some((name) => names.includes(name))) return;
-      const rgba = readTarget(k);
+      const rgba = readTarget(k, from);
       target.forEach((name, c) => {
         if (!names.includes(name)) return;
         const plane = new Float32Array(rgba.length / 4);
@@ -191,25 +254,37 @@ const liveMarcher = (() => {
   }
 
   // ------------------------------------------------------------------ the frame loop
+  // Each frame is timed by itself: the wall time from its first call to the GPU having finished it (sync);
+  // its fps is 1000 / that time, averaged over the last second of frames.
   function frame(now) {
     requestAnimationFrame(frame);
-    if (!S.current || !S.visible || (!$("live-run").checked && !S.redraw)) return;
+    if (!S.current || !S.visible || S.paused || (!$("live-run").checked && !S.redraw)) return;
     S.redraw = false;
-    draw(S.current);
+    const start = performance.now();
+    march(S.current);
+    sync(S.targets);
+    const ms = performance.now() - start;
+    display(S.current.display, S.targets);
+    present($("live-canvas"));
     S.frames++;
     S.stamps.push(now);
-    while (S.stamps.length && now - S.stamps[0] > 1000) S.stamps.shift();
+    S.frameMs.push(ms);
+    while (S.stamps.length && now - S.stamps[0] > 1000) { S.stamps.shift(); S.frameMs.shift(); }
     if (S.frames % 4 === 0 || S.stamps.length < 4) {
-      const span = S.stamps.length > 1 ? (S.stamps[S.stamps.length - 1] - S.stamps[0]) / 1000 : 0;
-      $("live-fps").textContent = span > 0 ? `${((S.stamps.length - 1) / span).toFixed(1)} fps` : "- fps";
+      const mean = S.frameMs.reduce((a, b) => a + b, 0) / S.frameMs.length;
+      $("live-fps").textContent = mean > 0 ? `${(1000 / mean).toFixed(1)} fps` : "- fps";
+      $("live-ms").textContent = `${mean.toFixed(1)} ms`;
       $("live-frames").textContent = S.frames;
     }
+    S.afterFrame.forEach((hook) => hook(now));
   }
 
   function changed() {
     S.redraw = true;
+    S.onChange.forEach((hook) => hook());
     clearTimeout(S.budgetTimer);
-    S.budgetTimer = setTimeout(() => { if (S.current) showBudget(countBudget()); }, BUDGET_IDLE_MS);
+    S.budgetTimer = setTimeout(() => { if (S.current && !S.paused) { showBudget(countBudget()); showSteps(); } },
+                               BUDGET_IDLE_MS);
   }
 
   async function reload() {
@@ -245,6 +320,21 @@ const liveMarcher = (() => {
     budget.counters = planes;
     S.redraw = true;
     return budget;
+  }
+
+  // DE steps a pixel (the primary march's, the steps plane) of the frame at rest.
+  function stepsPerPixel(from = S.targets) {
+    const steps = readPlanes(["steps"], from).steps;
+    let sum = 0;
+    for (let i = 0; i < steps.length; i++) sum += steps[i];
+    return sum / steps.length;
+  }
+
+  function showSteps() {
+    draw(S.current, true);
+    const pixels = S.size[0] * S.size[1];
+    $("live-drew").textContent = `${pixels.toLocaleString("en-US")} primary rays, ${stepsPerPixel().toFixed(1)} DE steps a pixel`;
+    S.redraw = true;
   }
 
   function showBudget(budget) {
@@ -411,7 +501,6 @@ const liveMarcher = (() => {
     canvas.addEventListener("keydown", (event) => {
       if (KEYS[event.key]) { fly(KEYS[event.key]); event.preventDefault(); }
     });
-    document.querySelectorAll("[data-fly]").forEach((button) => button.addEventListener("click", () => fly(button.dataset.fly)));
   }
 
   function resetCamera() {
@@ -426,13 +515,26 @@ const liveMarcher = (() => {
     const canvas = $("live-canvas");
     canvas.width = width;
     canvas.height = height;
-    makeTargets();
+    freeTargets(S.targets);
+    S.targets = makeTargets(width, height);
+    S.onResize.forEach((hook) => hook());
     changed();
+  }
+
+  function offscreenContext() {
+    const options = { antialias: false, depth: false, preserveDrawingBuffer: false };
+    if (typeof OffscreenCanvas !== "undefined") {
+      S.glCanvas = new OffscreenCanvas(256, 256);
+      const gl = S.glCanvas.getContext("webgl2", options);
+      if (gl) return gl;
+    }
+    S.glCanvas = document.createElement("canvas");
+    return S.glCanvas.getContext("webgl2", options);
   }
 
   async function init() {
     const canvas = $("live-canvas");
-    S.gl = canvas.getContext("webgl2", { antialias: false, depth: false });
+    S.gl = offscreenContext();
     if (!S.gl) { $("live-error").textContent = "this browser has no WebGL2: the live view cannot run here"; return; }
     if (!S.gl.getExtension("EXT_color_buffer_float")) {
       $("live-error").textContent = "this browser cannot render to float targets (EXT_color_buffer_float): the live view cannot run here";
@@ -451,6 +553,7 @@ const liveMarcher = (() => {
     resetCamera();
     resize();
     attachCamera(canvas);
+    document.querySelectorAll("[data-fly]").forEach((button) => button.addEventListener("click", () => fly(button.dataset.fly)));
     $("live-n").addEventListener("input", () => { $("live-n-value").textContent = $("live-n").value; reload(); });
     $("fx-reflections").addEventListener("input", () => { $("fx-reflections-value").textContent = $("fx-reflections").value; });
     $("live-controls").addEventListener("change", (event) => {
@@ -467,8 +570,12 @@ const liveMarcher = (() => {
     requestAnimationFrame(frame);
   }
 
-  document.addEventListener("DOMContentLoaded", () => { init().catch((error) => { $("live-error").textContent = error.message; }); });
-  return { state: S, uniforms, judge, countBudget, build, programsFor, draw, readPlanes,
+  // S.ready: settled once the live view has its context, config, targets and first shader (or has said why not).
+  document.addEventListener("DOMContentLoaded", () => {
+    S.ready = init().catch((error) => { $("live-error").textContent = error.message; });
+  });
+  return { state: S, uniforms, judge, countBudget, build, programsFor, draw, readPlanes, march, display, present,
+           sync, sizeDrawingBuffer, attachCamera, makeTargets, freeTargets, readTarget, stepsPerPixel, shaderQuery, link, base64, showVerdict, changed,
            // A test hook: draw (and judge) the current choice with these sources instead of the server's.
            useSources(sources) {
              S.loading++;
