@@ -97,14 +97,14 @@ def trace_turn_px(scene) -> float:
     return tol.TRACE_RAY_ROUNDINGS * 2.0**-24 * (1.0 + float(np.linalg.norm(eye)) / nearest) / scene.camera.pixel_angle
 
 
-def _march_tolerance(method: str, scene) -> Tolerance:
+def _march_tolerance(method: str, scene, subpixel_bits=None) -> Tolerance:
     footprint = tol.MARCH_EPS_PX * scene.camera.pixel_angle
     return Tolerance(method, "march eps", tol.MARCH_DEPTH_FOOTPRINTS * footprint, tol.MARCH_HIT_SLACK * tol.MARCH_EPS_PX,
                      source=f"{tol.MARCH_HIT_SLACK:g} x the default eps ({tol.MARCH_EPS_PX:g} pixel footprints)")
 
 
-def _raster_tolerance(method: str, scene) -> Tolerance:
-    bits, source = subpixel_bits()
+def _raster_tolerance(method: str, scene, bits=None) -> Tolerance:
+    bits, source = subpixel_bits() if bits is None else (int(bits), "GL_SUBPIXEL_BITS of the GL that drew the frame")
     transform = raster_transform_px(scene)
     edge = np.sqrt(2.0) * (2.0 ** -(bits + 1) + transform)
     return Tolerance(method, "snapped raster", tol.RASTER_DEPTH_REL, float(edge), screen=True,
@@ -112,7 +112,7 @@ def _raster_tolerance(method: str, scene) -> Tolerance:
                      vertex_px=float(np.sqrt(2.0) * transform))
 
 
-def _ray_tolerance(method: str, scene) -> Tolerance:
+def _ray_tolerance(method: str, scene, subpixel_bits=None) -> Tolerance:
     return Tolerance(method, "float32 rays", tol.TRACE_DEPTH_REL, trace_turn_px(scene),
                      source=f"float32 rays: {tol.TRACE_RAY_ROUNDINGS} roundings of u (1 + |eye| / t)")
 
@@ -120,17 +120,18 @@ def _ray_tolerance(method: str, scene) -> Tolerance:
 _TOLERANCES = {"march eps": _march_tolerance, "snapped raster": _raster_tolerance, "float32 rays": _ray_tolerance}
 
 
-def tolerance(method: str, scene) -> Tolerance:
+def tolerance(method: str, scene, subpixel_bits: int | None = None) -> Tolerance:
     """The tolerance ``method`` is held to: the one its technique record names (``Technique.tolerance``); a method
     of the user's own (a frame file of theirs), float32 rays'.
 
     March is held to its default eps, not its own setting, so a coarse eps
-    fails instead of excusing itself.
+    fails instead of excusing itself. ``subpixel_bits``: the sub-pixel grid of the GL that drew a raster frame
+    (a browser's), where it is not this process's GL's.
     """
     from renderers import registry
 
     kind = registry.technique(method).tolerance if method in registry.METHODS else "float32 rays"
-    return _TOLERANCES[kind](method, scene)
+    return _TOLERANCES[kind](method, scene, subpixel_bits)
 
 
 def _exact_rays(scene, rows, cols):
@@ -453,7 +454,8 @@ def _explain(kind: str, frame, scene, candidates: np.ndarray, rule: Tolerance) -
     return explained
 
 
-def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None, traced=None) -> dict:
+def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str | None = None, traced=None,
+          subpixel_bits: int | None = None) -> dict:
     """Compare ``frame`` (a Frame, or a dict of your arrays: see :func:`as_frame`)
     with ``reference`` and judge it.
 
@@ -474,6 +476,9 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
     traced : (H, W) bool array, optional
         Where a sampled reference was traced (``compare.crosscheck``): its
         feature edges are found between traced pixels only.
+    subpixel_bits : int, optional
+        The sub-pixel grid of the GL that drew a raster frame, where it is not
+        this process's (a browser's); default: asked of this process's GL.
 
     Returns
     -------
@@ -501,7 +506,7 @@ def check(frame, reference, scene, edge_px: int = tol.EDGE_PX, tolerances: str |
                          f"got {type(scene).__name__}")
     frame = as_frame(frame, "frame", scene.camera.size)
     reference = as_frame(reference, "reference", scene.camera.size)
-    rule = tolerance(tolerances or frame.method, scene)
+    rule = tolerance(tolerances or frame.method, scene, subpixel_bits)
     failures, unusable = content_failures(frame)
     if not np.isin(frame.status, (MISS, HIT, UNRESOLVED)).all():
         return {"passed": False, "failures": failures, "summary": {"method": frame.method, "vs": reference.method},

@@ -83,10 +83,11 @@ def masked(frame, reference, traced):
 
 
 
-def judge(frame, reference, scene, sample=None, tolerances=None) -> dict:
+def judge(frame, reference, scene, sample=None, tolerances=None, subpixel_bits=None) -> dict:
     """:func:`compare.checks.check` plus, when ``sample`` = (centre, traced), the sampled figures."""
     judged = frame if sample is None else masked(frame, reference, sample[1])
-    verdict = checks.check(judged, reference, scene, tolerances=tolerances, traced=None if sample is None else sample[1])
+    verdict = checks.check(judged, reference, scene, tolerances=tolerances, traced=None if sample is None else sample[1],
+                           subpixel_bits=subpixel_bits)
     if "status" not in verdict["summary"]:
         return verdict
     summary = verdict["summary"]
@@ -137,7 +138,8 @@ def verdict_row(method, verdict, frame) -> dict:
     return row
 
 
-def check_frames(frames: dict, reference, scene, sample=None, settings=None, tolerances=None) -> dict:
+def check_frames(frames: dict, reference, scene, sample=None, settings=None, tolerances=None,
+                 subpixel_bits=None) -> dict:
     """Judge every frame in ``frames`` against ``reference``.
 
     Returns ``{"passed", "failed", "verdicts", "rows", "record", "pictures"}``:
@@ -146,7 +148,7 @@ def check_frames(frames: dict, reference, scene, sample=None, settings=None, tol
     """
     verdicts, rows, pictures = {}, [], {}
     for method, frame in frames.items():
-        verdict = judge(frame, reference, scene, sample, tolerances)
+        verdict = judge(frame, reference, scene, sample, tolerances, subpixel_bits)
         verdicts[method] = verdict
         rows.append(verdict_row(method, verdict, frame))
         if "status_unexplained" not in verdict["maps"]:

@@ -5,15 +5,13 @@ effects and settings: :mod:`compare.demo.kept`) lives in this process only.
 """
 from __future__ import annotations
 
-import contextlib
 import functools
 import time
-from unittest import mock
 
 from renderers.gl import GLUnavailable
 from scenes import Scene
 
-from .. import checks, crosscheck
+from .. import crosscheck
 from ..io import jsonable
 from . import images
 from .cache import LRUCache
@@ -61,19 +59,6 @@ def _reference(scene):
     return crosscheck.reference_for(scene)
 
 
-@contextlib.contextmanager
-def _browser_subpixel_grid(posted: PostedFrame):
-    """A raster frame's edge allowance from the GL that drew it: ``checks``' raster tolerance reads
-    ``GL_SUBPIXEL_BITS`` of this process's GL (llvmpipe: 8), while the browser's (SwiftShader: 4) snaps vertices
-    to a coarser grid; the posted frame says its own."""
-    if posted.tolerances != "raster" or posted.subpixel_bits is None:
-        yield
-        return
-    grid = (posted.subpixel_bits, "GL_SUBPIXEL_BITS of the browser that drew the frame")
-    with mock.patch.object(checks, "subpixel_bits", lambda: grid):
-        yield
-
-
 def judge_frame(posted: PostedFrame) -> RenderResult:
     """``POST /api/check``: ``check --frame``'s verdict on the browser's frame, and its ray budget.
 
@@ -86,9 +71,10 @@ def judge_frame(posted: PostedFrame) -> RenderResult:
     start = time.perf_counter()
     scene = posted.scene()
     reference, sample = _reference(scene)
-    with _browser_subpixel_grid(posted):
-        result = crosscheck.check_frames({"browser": posted.frame}, reference, scene, sample, posted.settings,
-                                         tolerances=posted.tolerances)
+    # a raster frame is held to the sub-pixel grid of the browser's GL that drew it (SwiftShader: 4 bits)
+    bits = posted.subpixel_bits if posted.tolerances == "raster" else None
+    result = crosscheck.check_frames({"browser": posted.frame}, reference, scene, sample, posted.settings,
+                                     tolerances=posted.tolerances, subpixel_bits=bits)
     verdict, row = result["verdicts"]["browser"], result["rows"][0]
     pictures = {name.removeprefix("browser_"): rgb for name, rgb in result["pictures"].items()}
     encoded = {name: images.png_bytes(rgb) for name, rgb in pictures.items()}

@@ -91,3 +91,12 @@ def test_each_technique_is_held_to_the_tolerance_its_record_names():
         assert rule.kind == technique.tolerance and rule.method == technique.name
         assert rule.coverage == (technique.tolerance != "march eps")  # a marcher's mismatch: its eps cone
     assert checks.tolerance("raster", scene).screen and not checks.tolerance("trace", scene).screen
+
+
+def test_a_raster_frame_is_held_to_the_subpixel_grid_of_the_gl_that_drew_it():
+    from compare import checks
+
+    scene = Scene(2, Camera(eye=(0.0, 0.4, 3.2), target=(0.0, 0.0, 0.0), width=32, height=24))
+    coarse, fine = checks.tolerance("raster", scene, subpixel_bits=4), checks.tolerance("raster", scene, 8)
+    assert coarse.edge_px > fine.edge_px and "the GL that drew the frame = 4" in coarse.source
+    assert checks.tolerance("trace", scene, 4).edge_px == checks.tolerance("trace", scene).edge_px  # rays: no grid
