@@ -58,6 +58,12 @@ def test_resolve_tunes_once_and_a_resumed_sweep_finds_the_same_cases(gl_context,
     again = error_budget.resolve([spec, other], tmp_path, progress=None)
     assert sweep.case_id(again[0]) == sweep.case_id(first[0])
     assert error_budget.resolve(again, tmp_path, progress=None) == again  # a resolved spec stays as it is
+    # Under another version of the code the tuning is the code's own to make; with mixed, the kept one stands.
+    monkeypatch.setattr(error_budget, "code_version", lambda code: "another-version")
+    reused = error_budget.resolve([spec], tmp_path, progress=None, mixed=True)
+    assert reused[0]["settings"]["eps"] == first[0]["settings"]["eps"]
+    with pytest.raises(pytest.fail.Exception, match="tuned again"):
+        error_budget.resolve([spec], tmp_path, progress=None)
 
 
 def test_a_matched_spec_of_another_method_or_with_its_own_eps_is_refused(tmp_path):

@@ -72,7 +72,7 @@ def run(out_dir, quick: bool = False, progress=None, mixed: bool = False) -> lis
     ``mixed``, finished under any version of the code: :func:`compare.bench.path.camera_path.run`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    specs = error_budget.resolve(grid(quick), out_dir, progress=progress)
+    specs = error_budget.resolve(grid(quick), out_dir, progress=progress, mixed=mixed)
     records = camera_path.run(out_dir, specs, design(quick)["processes"], progress=progress, mixed=mixed)
     wanted = {sweeps.spec_id(spec) for spec in specs}  # a folder may hold runs of an older grid
     return [r for r in records if sweeps.spec_id(r["spec"]) in wanted]

@@ -66,7 +66,12 @@ def _key(spec: dict) -> str:
                        "budget": budget(), "code": code_version(code_identity())}, sort_keys=True)
 
 
-def resolve(specs: list[dict], out_dir, progress=print) -> list[dict]:
+def _any_code(key: str) -> str:
+    """A tuning's key without the code version it was tuned under."""
+    return json.dumps({k: v for k, v in json.loads(key).items() if k != "code"}, sort_keys=True)
+
+
+def resolve(specs: list[dict], out_dir, progress=print, mixed: bool = False) -> list[dict]:
     """``specs`` with every ``"match": true`` spec given its tuned eps; others as given.
 
     Run before the sweep schedules the specs (on a Dask cluster, on the client before any case is sent out).
@@ -93,12 +98,16 @@ def resolve(specs: list[dict], out_dir, progress=print) -> list[dict]:
         for number, entry in inputs.read_json_lines(path, "the eps tuning", fix):
             inputs.typed(entry, TuningEntry, f"the eps tuning {path} line {number}", fix)
             kept[entry["key"]] = entry["tuned"]
+    # With mixed, as the runs it reuses, a tuning of any version of the code (the last one kept) stands.
+    of_any_code = {_any_code(key): tuned for key, tuned in kept.items()} if mixed else {}
     out = []
     for spec in specs:
         if spec.get("match") is not True:
             out.append(spec)
             continue
         key = _key(spec)
+        if key not in kept and _any_code(key) in of_any_code:
+            kept[key] = of_any_code[_any_code(key)]
         if key not in kept:
             if progress:
                 progress(f"tuning march's eps at n = {spec['n']}, {spec['size'][0]}x{spec['size'][1]} to the error "

@@ -345,7 +345,7 @@ def sweep(out_dir, specs: list[dict], progress: bool = True, retry_failed: bool 
     from . import error_budget
 
     try:
-        specs = error_budget.resolve(specs, out_dir, progress=print if progress else None)
+        specs = error_budget.resolve(specs, out_dir, progress=print if progress else None, mixed=mixed)
         now = code_identity()
         records = [r for r in held if mixed or code_version(r.get("code")) == code_version(now)]
     except KeyboardInterrupt:
