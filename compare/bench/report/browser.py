@@ -50,14 +50,15 @@ def section(doc, records: list, out_dir=None) -> None:
     doc.p("The demo page's browser sweep (`python -m compare serve`, the Sweep button): raster (the level-n mesh as "
           "instanced tetrahedra) and march (the project's lit marcher, translated to GLSL ES) drawn live in WebGL2 "
           "at one size along a short orbit, each level's frames timed by the GPU's timer query where the browser "
-          "has one, else by frame callbacks. One run of a few frames in one browser: medians to read, not decided by "
-          "any test, and never pooled with the CPU figures above (another device, another driver).")
+          "has one, else by the wall time until the frame is finished (a pixel read back). One run of a few frames "
+          "in one browser: medians to read, not decided by any test, and never pooled with the CPU figures above "
+          "(another device, another driver).")
     for k, record in enumerate(records, 1):
         width, height = record["size"]
+        timer = "GPU timer query" if record["timer"] == "gpu" else "wall time to a finished frame (no GPU timer query)"
         doc.p(f"Browser {k}: {device(record)}, vendor {plain(record['vendor'])}, {width}x{height}, "
-              f"{record['frames']} frames a level, timer: "
-              f"{'GPU timer query' if record['timer'] == 'gpu' else 'frame callbacks (no GPU timer query)'}, "
-              f"{plain(record['date'], 40)}. Lead by median frame: {lead(record)}.")
+              f"{record['frames']} frames a level, timer: {timer}, {plain(record['date'], 40)}. Lead by median "
+              f"frame: {lead(record)}.")
         found = medians(record)
         runs = {(r["technique"], r["n"]): r for r in record["runs"]}
         rows = []
