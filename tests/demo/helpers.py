@@ -90,3 +90,13 @@ def command_of(pid: int) -> str:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:200]
     except OSError:
         return ""
+
+
+def drag(page, selector: str, dx: float, dy: float, steps: int) -> None:
+    """Drag from the middle of ``selector``'s element by (dx, dy) pixels in ``steps`` moves, as a hand would."""
+    box = page.locator(selector).bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + dx, y + dy, steps=steps)
+    page.mouse.up()

@@ -21,7 +21,7 @@ from compare.demo.cache import LRUCache
 from compare.demo.screenshot import image_sources, served, wait_for_images
 from compare.demo.worker import QueueFull, RenderFailed, RenderProcess, RenderWorker
 
-from .helpers import get, get_json, request
+from .helpers import drag, get, get_json, request
 
 SMALL = "size=64x64"
 
@@ -50,12 +50,7 @@ def test_page_slider_drag_and_refusal_in_a_real_browser(server, browser, tmp_pat
 
     # Dragging on an image orbits the eye about the target, and the view re-renders.
     before_drag = image_sources(page)
-    box = page.locator("#img-march").bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
-    page.mouse.down()
-    page.mouse.move(x + 90, y + 20, steps=6)
-    page.mouse.up()
+    drag(page, "#img-march", 90, 20, steps=6)
     wait_for_images(page, old=before_drag)
     eye = [float(page.input_value(f"#eye-{axis}")) for axis in "xyz"]
     assert eye != [4.8, 1.3, 1.6]

@@ -11,7 +11,7 @@ import pytest
 from compare.demo import limits, live, params, webgl
 from scenes import sierpinski
 
-from .helpers import get_json
+from .helpers import drag, get_json
 from .test_live import SMALL_SCENE, changed_fraction, frame_body, live_page, settled, small_frame
 
 __all__ = ["live_page"]  # the fixture, shared with test_live
@@ -97,12 +97,7 @@ def test_dragging_either_picture_moves_both_and_each_shows_its_fps(pair_page):
     page.wait_for_function("() => /fps$/.test(document.getElementById('raster-fps').textContent) && "
                            "document.getElementById('raster-fps').textContent !== '- fps'", timeout=30_000)
     before = {name: canvas_pixels(page, name) for name in ("live-canvas", "raster-canvas")}
-    box = page.locator("#raster-canvas").bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
-    page.mouse.down()
-    page.mouse.move(x + 60, y + 10, steps=4)
-    page.mouse.up()
+    drag(page, "#raster-canvas", 60, 10, steps=4)
     settled(page)
     for name, pixels in before.items():
         assert changed_fraction(pixels, canvas_pixels(page, name)) > 0.02, name
