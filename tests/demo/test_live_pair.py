@@ -154,6 +154,14 @@ def test_the_browser_sweep_times_both_over_the_levels_and_offers_its_json(pair_p
     assert page.locator("#sweep-plot polyline").count() == 2
     caption = page.text_content("#pair-caption")
     assert "In this browser's sweep (96×96" in caption and "At the level shown (n = 4)" in caption
+    # The file the page offered is what `report --browser` reads: through its door, into its section.
+    from compare.bench.report import browser
+    from compare.bench.report.doc import Doc
+    from compare.bench.runs import record_files
+
+    doc = Doc()
+    browser.section(doc, [record_files.read_browser(saved)], tmp_path)
+    assert "Browser 1: " in doc.markdown() and "| 6 | " in doc.markdown() and (tmp_path / "browser.png").is_file()
 
     # A refused level is recorded with its reason; hiding the tab stops a sweep cleanly.
     top = webgl.raster_max_level()
