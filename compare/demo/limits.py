@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import math
 
-from renderers.raster.refusals import MAX_DRAWN_TRIANGLES
-from renderers.trace.common import SAMPLE_RAYS_PER_S
 from scenes.sierpinski import counts
 
 # What a request may name. Server time caps (the CLI's bounds are memory bounds): measured on 2 cores with
@@ -84,8 +82,6 @@ MAX_WAITING = 8
 # are asked of the browser on top.
 LIVE_RASTER_BYTES_PER_INSTANCE = 16
 LIVE_RASTER_MAX_BYTES = 2**24
-# Raster's own figure for its triangle cap: 2**28 triangles drawn in about 20 s on llvmpipe.
-RASTER_TRIANGLES_PER_S = MAX_DRAWN_TRIANGLES / 20.0
 
 
 class JobTooLarge(ValueError):
@@ -94,37 +90,6 @@ class JobTooLarge(ValueError):
     def __init__(self, parameter: str, message: str):
         self.parameter = parameter
         super().__init__(message)
-
-
-def _lens(effects) -> int:
-    return effects.lens_samples if effects is not None and effects.dof else 1
-
-
-def trace_rays(scene) -> int:
-    """The rays a lit trace of ``scene`` casts at most (every pixel a hit), at trace's default sample rays.
-
-    Each pixel's lens ray (one without depth of field) and each surface it
-    meets (the first, each bounce's, each interface's) casts its AO and
-    soft-shadow sample rays and one ray a light for hard shadows.
-    """
-    from renderers.trace.common import sample_rays
-
-    effects, cam = scene.effects, scene.camera
-    hard_shadow_rays = effects.lights if effects.shadows == "hard" else 0
-    surfaces = 1 + effects.reflections + effects.refraction
-    pinhole = 1 if effects.dof else 0
-    # each surface a lens ray meets casts its own ray and its hard-shadow rays here, and its AO and soft-shadow
-    # sample rays as trace counts them (sample_rays: every pixel, surface and lens point)
-    return (cam.width * cam.height * (pinhole + _lens(effects) * surfaces * (1 + hard_shadow_rays))
-            + sample_rays(scene))
-
-
-def raster_triangles(scene, dof_method: str = "accumulate") -> int:
-    """The triangles a lit raster of ``scene`` draws: a main and a colour pass per lens view, a shadow map a light."""
-    effects = scene.effects
-    views = 2 * _lens(effects) if effects.dof and dof_method == "accumulate" else 1
-    shadow_maps = effects.lights if effects.shadows != "off" else 0
-    return counts(scene.n)["triangles"] * effects.copies * (views + shadow_maps)
 
 
 def _most(fits, high: int) -> int:
@@ -163,26 +128,27 @@ def _fixes(scene, cost, fits, what: str) -> list[tuple[str, str]]:
 def check_job(method: str, scene, dof_method: str = "accumulate") -> float | None:
     """The estimated seconds of ``method`` drawing the lit ``scene``; JobTooLarge past :data:`MAX_JOB_S`.
 
-    trace counts its rays (:func:`trace_rays`) at trace's measured rate of
-    sample rays, raster its triangles (:func:`raster_triangles`) at raster's
-    figure for its cap. march has no estimate (None): its lit march runs in
-    one dispatch whose loops llvmpipe's budget caps per pixel (``check_feasible``
+    The work is the technique's own count (its package's ``lit_work``: trace's rays at its measured rate of
+    sample rays, raster's triangles at its figure for its cap). A technique without one has no estimate (None):
+    march's lit march runs in one dispatch whose loops llvmpipe's budget caps per pixel (``check_feasible``
     refuses past it), so a frame of MAX_SIDE x MAX_SIDE is seconds.
     """
-    if scene.effects is None or method not in ("trace", "raster"):
+    from renderers import registry
+
+    work = getattr(registry.module(method), "lit_work", None)
+    if scene.effects is None or work is None:
         return None
-    if method == "trace":
-        def seconds(s):
-            return trace_rays(s) / SAMPLE_RAYS_PER_S
-        figure = f"{trace_rays(scene):,} rays at {SAMPLE_RAYS_PER_S / 1e6:g} M a second"
-    else:
-        def seconds(s):
-            return raster_triangles(s, dof_method) / RASTER_TRIANGLES_PER_S
-        figure = f"{raster_triangles(scene, dof_method):,} triangles at {RASTER_TRIANGLES_PER_S / 1e6:.0f} M a second"
+    count, unit, rate = work(scene, dof_method=dof_method)
+
+    def seconds(s):
+        return work(s, dof_method=dof_method)[0] / rate
+
+    figure = f"{count:,} {unit} at {rate / 1e6:.3g} M a second"
     estimate = seconds(scene)
     if estimate <= MAX_JOB_S:
         return estimate
-    changes = _fixes(scene, seconds, lambda s: s <= MAX_JOB_S, "pixels" if method == "trace" else "triangles")
+    # rays shrink with the pixels, triangles with the level
+    changes = _fixes(scene, seconds, lambda s: s <= MAX_JOB_S, "pixels" if unit == "rays" else "triangles")
     fix = ", or ".join(change for _, change in changes) if changes else "fewer effects"
     cam = scene.camera
     raise JobTooLarge(changes[0][0] if changes else "effects",

@@ -227,7 +227,8 @@ class LitRequest:
         return Scene(n=self.view.n, camera=self.view.scene().camera, effects=self.drawn()[0])
 
     def settings(self) -> dict:
-        return {**self.view.settings(), "ao_method": self.ao_method} if self.view.method == "march" else {}
+        own = {s.name for s in declaration(self.view.method)}  # ao_method: march's setting alone
+        return {**self.view.settings(), "ao_method": self.ao_method} if "ao_method" in own else {}
 
     def key(self) -> str:
         canonical = json.dumps([self.view.key(), self.effects.describe(), self.settings().get("ao_method")])
@@ -299,7 +300,7 @@ def check_within_limits(request: ViewRequest) -> Scene:
                                 f"triangles; the demo server draws meshes up to n = {MAX_MESH_LEVEL} "
                                 f"(tens of seconds here). march needs no mesh: use it for deeper levels")
     settings = request.settings()
-    if request.method == "march" and settings["max_steps"] * request.width * request.height > MAX_MARCH_WORK:
+    if "max_steps" in settings and settings["max_steps"] * request.width * request.height > MAX_MARCH_WORK:
         raise BadParameter("max_steps", f"max_steps x pixels must be at most {MAX_MARCH_WORK:,} on the demo "
                                         f"server (the worst case: every ray runs out of steps), got "
                                         f"{settings['max_steps']} x {request.width * request.height:,}")

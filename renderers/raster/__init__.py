@@ -11,10 +11,10 @@ from scenes import Scene
 from ..frame import Frame
 from . import bare, lit
 from .common import SETTINGS, check_settings, clip_planes, view_projection
-from .refusals import MAX_DRAWN_TRIANGLES, check_scene
+from .refusals import MAX_DRAWN_TRIANGLES, check_scene, lit_work
 
-__all__ = ["SETTINGS", "EFFECTS", "MAX_DRAWN_TRIANGLES", "check_settings", "check_scene", "open", "render",
-           "clip_planes", "view_projection"]
+__all__ = ["SETTINGS", "EFFECTS", "MAX_DRAWN_TRIANGLES", "check_settings", "check_scene", "lit_work", "open",
+           "render", "clip_planes", "view_projection"]
 
 # How raster draws each effect (see renderers.registry.EFFECT_KINDS).
 EFFECTS = {

@@ -11,6 +11,18 @@ from .geometry import lit_clip_planes
 # so their triangles are bounded by time instead: llvmpipe sets up ~14 M
 # triangles a second on one thread (4,096 copies of level 6, 67 M, took 4.9 s).
 MAX_DRAWN_TRIANGLES = 1 << 28
+# That cap drawn in about 20 s on llvmpipe: the rate a lit frame's time is estimated at before it starts.
+TRIANGLES_PER_S = MAX_DRAWN_TRIANGLES / 20.0
+
+
+def lit_work(scene: Scene, dof_method: str = "accumulate", **_) -> tuple[int, str, float]:
+    """``(triangles, "triangles", triangles a second)`` a lit raster of ``scene`` draws: a main and a colour pass
+    per lens view (one view with the blurred depth of field), a shadow map a light."""
+    effects = scene.effects
+    lens = effects.lens_samples if effects.dof else 1
+    views = 2 * lens if effects.dof and dof_method == "accumulate" else 1
+    shadow_maps = effects.lights if effects.shadows != "off" else 0
+    return counts(scene.n)["triangles"] * effects.copies * (views + shadow_maps), "triangles", TRIANGLES_PER_S
 
 
 def check_scene(scene: Scene, **settings) -> None:

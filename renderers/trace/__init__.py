@@ -10,10 +10,10 @@ from __future__ import annotations
 from scenes import Scene
 
 from ..frame import Frame
-from .common import MAX_SAMPLE_RAYS, SETTINGS, check_scene, check_settings
+from .common import MAX_SAMPLE_RAYS, SETTINGS, check_scene, check_settings, lit_work
 from .held import TraceRenderer
 
-__all__ = ["SETTINGS", "EFFECTS", "MAX_SAMPLE_RAYS", "check_settings", "check_scene", "open", "render"]
+__all__ = ["SETTINGS", "EFFECTS", "MAX_SAMPLE_RAYS", "check_settings", "check_scene", "lit_work", "open", "render"]
 
 # How trace draws each effect (see renderers.registry.EFFECT_KINDS). Trace is
 # the reference every other technique's effect is measured against.

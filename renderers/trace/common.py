@@ -52,6 +52,20 @@ def sample_rays(scene: Scene, **settings) -> int:
     return scene.camera.width * scene.camera.height * per_hit * surfaces * lens
 
 
+def lit_work(scene: Scene, **_) -> tuple[int, str, float]:
+    """``(rays, "rays", rays a second)`` a lit trace of ``scene`` casts at most (every pixel a hit), at trace's
+    default sample rays: each pixel's lens ray (one without depth of field), and at each surface it meets (the
+    first, each bounce's, each interface's) its own ray, one a light for hard shadows and its AO and soft-shadow
+    sample rays (:func:`sample_rays`)."""
+    effects, cam = scene.effects, scene.camera
+    hard_shadow_rays = effects.lights if effects.shadows == "hard" else 0
+    surfaces = 1 + effects.reflections + effects.refraction
+    lens = effects.lens_samples if effects.dof else 1
+    pinhole = 1 if effects.dof else 0
+    rays = cam.width * cam.height * (pinhole + lens * surfaces * (1 + hard_shadow_rays)) + sample_rays(scene)
+    return rays, "rays", SAMPLE_RAYS_PER_S
+
+
 def check_settings(**settings) -> dict:
     """The settings of ``renderers.trace.render``, validated against :data:`SETTINGS`, defaults filled in."""
     return validate(SETTINGS, settings, "trace")
