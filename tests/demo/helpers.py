@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import re
 import socket
 from pathlib import Path
 
@@ -43,11 +44,12 @@ def raw(server, data: bytes, timeout: float = 30.0, close_write: bool = False) -
 
 
 def read_answer(connection) -> tuple[int | None, dict | None]:
-    """Read ``connection`` to its end: ``(status, JSON body)``, or ``(None, None)`` when it ended without an
-    answer (a reset, or a close with nothing sent)."""
+    """Read ``connection`` until its answer is whole (its head and Content-Length's bytes; a kept-alive connection
+    stays open after it) or the connection ends: ``(status, JSON body)``, or ``(None, None)`` when it ended without
+    an answer (a reset, or a close with nothing sent)."""
     answer = b""
     try:
-        while chunk := connection.recv(65536):
+        while not _whole(answer) and (chunk := connection.recv(65536)):
             answer += chunk
     except ConnectionResetError:
         pass
@@ -55,6 +57,14 @@ def read_answer(connection) -> tuple[int | None, dict | None]:
         return None, None
     head, _, body = answer.partition(b"\r\n\r\n")
     return int(head.split()[1]), json.loads(body) if body else None
+
+
+def _whole(answer: bytes) -> bool:
+    head, found, body = answer.partition(b"\r\n\r\n")
+    if not found:
+        return False
+    length = re.search(rb"(?im)^content-length:\s*(\d+)\s*$", head)
+    return length is not None and len(body) >= int(length[1])
 
 
 def stat_fields(pid) -> list[str] | None:
