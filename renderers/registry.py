@@ -126,7 +126,6 @@ MESH_METHODS = tuple(t.name for t in TECHNIQUES if t.mesh)
 GL_METHODS = tuple(t.name for t in TECHNIQUES if t.gl)
 KEPT_PEERS = tuple(t.name for t in TECHNIQUES if t.kind == "peer" and t.kept)
 PEER_DIFFERENCES = {t.name: t.differs for t in TECHNIQUES if t.kind == "peer"}
-_MODULES = {t.name: t.module for t in TECHNIQUES}
 _RECORDS = {t.name: t for t in TECHNIQUES}
 
 
@@ -148,7 +147,7 @@ def clear_method_caches() -> list[str]:
     import sys
 
     called = []
-    for name in _MODULES.values():
+    for name in (t.module for t in TECHNIQUES):
         hook = getattr(sys.modules.get(name), "clear_caches", None)
         if hook is not None:
             hook()

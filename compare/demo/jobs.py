@@ -71,10 +71,10 @@ def judge_frame(posted: PostedFrame) -> RenderResult:
     start = time.perf_counter()
     scene = posted.scene()
     reference, sample = _reference(scene)
-    # a raster frame is held to the sub-pixel grid of the browser's GL that drew it (SwiftShader: 4 bits)
-    bits = posted.subpixel_bits if posted.tolerances == "raster" else None
+    # a raster frame is held to the sub-pixel grid of the browser's GL that drew it (SwiftShader: 4 bits); the
+    # door takes subpixel_bits with raster tolerances alone
     result = crosscheck.check_frames({"browser": posted.frame}, reference, scene, sample, posted.settings,
-                                     tolerances=posted.tolerances, subpixel_bits=bits)
+                                     tolerances=posted.tolerances, subpixel_bits=posted.subpixel_bits)
     verdict, row = result["verdicts"]["browser"], result["rows"][0]
     pictures = {name.removeprefix("browser_"): rgb for name, rgb in result["pictures"].items()}
     encoded = {name: images.png_bytes(rgb) for name, rgb in pictures.items()}

@@ -144,7 +144,7 @@ def check_job(method: str, scene, dof_method: str = "accumulate") -> float | Non
         return work(s, dof_method=dof_method)[0] / rate
 
     figure = f"{count:,} {unit} at {rate / 1e6:.3g} M a second"
-    estimate = seconds(scene)
+    estimate = count / rate
     if estimate <= MAX_JOB_S:
         return estimate
     # rays shrink with the pixels, triangles with the level

@@ -8,8 +8,8 @@ import pytest
 
 from compare.bench import rules
 from compare.bench.path import crossover
-from compare.bench.path.crossover import TECHNIQUES
 from compare.stats import FASTER, SLOWER
+from renderers.registry import OURS
 
 SIZE = [600, 600]
 
@@ -17,7 +17,7 @@ SIZE = [600, 600]
 def run_record(method, n, first, later, label="cold", size=SIZE, process=0, spread=0.02, eps=None):
     """A camera-path run as camera_path.run_path records it (round ``process``): an open of 0, then a first call and
     later calls, all scaled by one log-normal factor of sd ``spread``, drawn for this run alone."""
-    seed = [TECHNIQUES.index(method), n, process, label == "warm"]
+    seed = [OURS.index(method), n, process, label == "warm"]
     wobble = float(np.exp(spread * np.random.default_rng(seed).standard_normal()))
     calls = [first * wobble] + [later * wobble] * 5
     return {"ok": True, "round": process, "renderer": f"{method}-kept", "open_s": 0.0,
@@ -48,7 +48,7 @@ def test_the_grid_is_every_technique_through_the_crossover_levels_and_march_beyo
     specs = crossover.grid()
     ours = {(s["method"], s["n"], tuple(s["size"]), s["label"]) for s in specs}
     for n in rules.CROSSOVER["levels"]:
-        for method in crossover.TECHNIQUES:
+        for method in OURS:
             assert {(method, n, tuple(rules.CROSSOVER["size"]), label) for label in ("cold", "warm")} <= ours
     assert {s["n"] for s in specs if s["method"] == "march"} >= set(rules.CROSSOVER["march_levels"])
     assert max(s["n"] for s in specs if s["method"] != "march") == max(rules.CROSSOVER["levels"])

@@ -26,7 +26,6 @@ SEED_REAL_TIME = ("GPUs are heavily optimized for this which is why you'll gener
                   "every second.")
 SEED_BETTER_ESTIMATE = "obviously the better the estimate, the less marches it'll take. And the faster it can render."
 FRAME_BUDGET_S = 1 / 60
-TECHNIQUES = OURS
 
 
 # --------------------------------------------------------------------------
@@ -137,17 +136,17 @@ def ray_tracing_slow_verdict(total_verdicts: list, render_verdict: str) -> str:
 
 def ray_tracing_slow(records) -> Measured:
     """Is ray tracing the slow one? Render and setup apart, at the highest level all three measured."""
-    cases = {m: {r["spec"]["n"]: r for r in costs.default_cases(records, m)} for m in TECHNIQUES}
+    cases = {m: {r["spec"]["n"]: r for r in costs.default_cases(records, m)} for m in OURS}
     common = sorted(set.intersection(*(set(v) for v in cases.values())))
     if not common:
         raise LookupError("no level measured by all three in the cost group")
     n = common[-1]
     decided = verdicts.of(records)
-    at = {m: cases[m][n] for m in TECHNIQUES}
+    at = {m: cases[m][n] for m in OURS}
     totals = {m: decided.get(at["trace"], at[m], "total_s") for m in ("raster", "march")}
     render = decided.get(at["trace"], at["march"], "render_s")
     t = {m: {k: at[m]["timing"][k].get("center", at[m]["timing"][k]["median"]) for k in ("render_s", "total_s")}
-         for m in TECHNIQUES}
+         for m in OURS}
     setup_share = 1 - t["trace"]["render_s"] / t["trace"]["total_s"]
     figure = (f"at n = {n}: trace total {t['trace']['total_s'] * 1e3:.4g} ms ({100 * setup_share:.0f}% setup: "
               f"copy + BVH), against raster {verdicts.ratio_text(totals['raster'])} ({totals['raster']['verdict']}), "
@@ -176,7 +175,7 @@ def sixty_fps_levels(path) -> dict:
     highest level whose interval's low end reaches 60 fps."""
     out = {}
     for s in path:
-        if s["label"] != "cold" or s["method"] not in TECHNIQUES or s["fps_call"] is None:
+        if s["label"] != "cold" or s["method"] not in OURS or s["fps_call"] is None:
             continue
         found = out.setdefault(tuple(s["size"]), {}).setdefault(s["method"], {"levels": [], "fps": {}, "top_60fps": None})
         found["levels"].append(s["n"])
@@ -199,7 +198,7 @@ def real_time(path) -> Measured:
     if not levels:
         raise LookupError("the camera-path record holds no cold run of raster, trace or march past its first frame")
     largest = max(levels, key=lambda s: s[0] * s[1])
-    tops = {m: levels[largest].get(m, {}).get("top_60fps") for m in TECHNIQUES}
+    tops = {m: levels[largest].get(m, {}).get("top_60fps") for m in OURS}
     words = "; ".join(f"{w}x{h}: " + ", ".join(f"{m} to n = {v['top_60fps']}" if v["top_60fps"] is not None
                                               else f"{m} never (of n = {min(v['levels'])}..{max(v['levels'])})"
                                               for m, v in found.items())

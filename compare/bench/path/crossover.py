@@ -20,7 +20,6 @@ from ..runs import sweep as sweeps
 from . import camera_path
 from .summary import interval
 
-TECHNIQUES = OURS
 # Past the mesh levels only what draws no mesh runs (the mesh would not fit).
 WITHOUT_MESH = tuple(m for m in OURS if not technique(m).mesh)
 PAIRS = tuple(itertools.combinations(sorted(OURS), 2))  # march-raster, march-trace, raster-trace
@@ -59,7 +58,7 @@ def grid(quick: bool = False) -> list[dict]:
     specs = []
     for size, levels, march_only in found["sizes"]:
         for n in (*levels, *march_only):
-            for method in TECHNIQUES if n in levels else WITHOUT_MESH:
+            for method in OURS if n in levels else WITHOUT_MESH:
                 for label in LABELS:
                     spec = {"group": GROUP, "method": method, "n": int(n), "size": list(size),
                             "frames": found["orbit"], "label": label, "budget_s": camera_path.BUDGET_S, "settings": {}}
@@ -157,13 +156,13 @@ def decide(summaries, size, label) -> dict:
     for n in levels:
         for F in FRAMES:
             mine = [t for t in tests if t["n"] == n and t["F"] == F]
-            drawn = [m for m in TECHNIQUES if find(here, m, n, size, label)]
+            drawn = [m for m in OURS if find(here, m, n, size, label)]
             centre = {m: find(here, m, n, size, label)["total"][F]["center"] for m in drawn}
             leader = min(drawn, key=lambda m: centre[m])
             beats = [_verdict_of(mine, leader, other) for other in drawn if other != leader]
             fastest = leader if all(v == FASTER for v in beats) else None
             # The leader and every technique it is not decided faster than: the cell's open question.
-            # (in TECHNIQUES' order, so neighbouring levels with the same question read as one run).
+            # (in OURS' order, so neighbouring levels with the same question read as one run).
             contenders = [m for m in drawn if m == leader or _verdict_of(mine, leader, m) != FASTER]
             open_pairs = [t for t in mine if leader in (t["a"], t["b"]) and t["verdict"] != FASTER
                           and t["verdict"] != SLOWER]

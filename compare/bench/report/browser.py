@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import statistics
 
+from ...inputs import crop
 from .doc import cell
 from .plots import COLORS, figure, level_axis
 
@@ -15,8 +16,7 @@ SOFTWARE = ("swiftshader", "llvmpipe", "softpipe", "software", "microsoft basic 
 
 def plain(text: str, limit: int = 120) -> str:
     """A string from the file as report text: no Markdown or HTML markup (links, tables, code), one line, cropped."""
-    text = re.sub(r"[\[\]`|*<>\\_#]", " ", " ".join(str(text).split()))
-    return text if len(text) <= limit else text[: limit - 1] + "…"
+    return crop(re.sub(r"[\[\]`|*<>\\_#]", " ", " ".join(str(text).split())), limit)
 
 
 def device(record: dict) -> str:

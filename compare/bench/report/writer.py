@@ -456,7 +456,7 @@ def _fps_table(doc, records) -> None:
     for group in ("cost", "resolution"):
         sizes = {tuple(r["spec"]["size"]) for r in ok(records, group)}
         for size in sorted(sizes, key=lambda s: s[0] * s[1]):
-            for method in cost_claims.TECHNIQUES:
+            for method in OURS:
                 found = costs.series(records, method, "render_s", group, size)
                 if found:
                     rows.append([f"{size[0]}x{size[1]}", method,
