@@ -23,6 +23,7 @@ INVALID_ID = 0xFFFFFFFF
 # sk_primary returns the rays it cast, sk_directions 0; both -1 where malloc failed.
 RETURNS = {"sk_primary": ctypes.c_long, "sk_directions": ctypes.c_int}
 DEFAULT_TFAR = np.float32(1e37)  # embreex's tfar where no distance is given
+TILE = 16  # csrc/kernel.c's SK_TILE: sk_primary casts camera rays in square tiles of this side
 
 
 class Pinhole(ctypes.Structure):
@@ -64,7 +65,7 @@ def _pointer(array: np.ndarray):
 
 _p, _long, _i32, _f32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_float
 SIGNATURES = {
-    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p],
+    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p, _p],
     "sk_directions": [_p, _p],
     "sk_cast": [_p, _long, _p, _long, _p, _f32, _i32, _p, _p],
     "sk_occluded": [_p, _long, _p, _long, _p, _f32, _i32, _p],
@@ -184,25 +185,32 @@ class Kernel:
         self.lib, self.embree_scene = lib, embree_scene
         self.tracer = tracer_of(embree_scene)
 
-    def primary(self, camera, threads: int | None, normal_of_code: np.ndarray, hull: np.ndarray | None = None) -> dict:
+    def primary(self, camera, threads: int | None, normal_of_code: np.ndarray, hull: np.ndarray | None = None,
+                cast_mask: bool = False) -> dict:
         """A camera ray per pixel: ``depth``, ``normal``, ``status`` and ``code`` (0 miss, face k + 1), (H, W) each,
         and ``cast``, the number of rays handed to Embree.
 
         ``normal_of_code`` (5, 3): the normal written for each code. ``hull``
         (4, 4), optional: planes (n, h) of a convex hull every triangle lies
         inside (n . x <= h), already widened past float32 rounding; a ray that
-        misses it is a miss without being cast.
+        misses it is a miss without being cast. ``cast_mask``: also
+        ``cast_mask`` (H, W) bool, which pixels' rays were handed to Embree
+        (the bench's same-rays floor casts those; a frame asks for none).
         """
         shape = (camera.height, camera.width)
         out = {"depth": np.empty(shape, np.float32), "normal": np.empty(shape + (3,), np.float32),
                "status": np.empty(shape, np.uint8), "code": np.empty(shape, np.uint8)}
+        mask = np.empty(shape, np.uint8) if cast_mask else None
         table = np.ascontiguousarray(normal_of_code, dtype=np.float32).reshape(5, 3)
         planes = None if hull is None else np.ascontiguousarray(hull, dtype=np.float64).reshape(17)
         cast = self.lib.sk_primary(ctypes.byref(self.tracer), ctypes.byref(Pinhole.of(camera)), _pointer(table),
                                    None if planes is None else _pointer(planes), _threads(threads),
-                                   *(_pointer(out[k]) for k in ("depth", "normal", "status", "code")))
+                                   *(_pointer(out[k]) for k in ("depth", "normal", "status", "code")),
+                                   None if mask is None else _pointer(mask))
         if cast < 0:
             raise MemoryError(f"no memory for {camera.width} columns of ray terms")
+        if mask is not None:
+            out["cast_mask"] = mask.view(bool)
         return {**out, "cast": int(cast)}
 
     def cast(self, origins: np.ndarray, directions: np.ndarray, threads: int | None, tfar=None) -> dict:
@@ -241,6 +249,14 @@ def _rays(origins, directions):
     if origins.shape != directions.shape:
         raise ValueError(f"origins {origins.shape} and directions {directions.shape} must both be (N, 3)")
     return origins, 3, directions
+
+
+def tile_order(height: int, width: int) -> np.ndarray:
+    """Flat pixel indices in the order ``sk_primary`` visits them: :data:`TILE`-square tiles along rows of tiles,
+    each tile row by row (tiles at the right and bottom edges cut short)."""
+    index = np.arange(height * width).reshape(height, width)
+    return np.concatenate([index[i:i + TILE, j:j + TILE].reshape(-1)
+                           for i in range(0, height, TILE) for j in range(0, width, TILE)])
 
 
 def directions(camera) -> np.ndarray:

@@ -144,7 +144,8 @@ def _passive_openmp() -> str:
 
 
 class EmbreeFloor:
-    """The floor C loop on one level's Embree scene (built as trace builds it), ready to cast frames.
+    """The floor C loop on one level's Embree scene (built as trace builds it), ready to cast frames
+    (:meth:`frame`: every camera ray) or the rays trace's kernel casts (:meth:`rays_of`, :meth:`cast`).
 
     Raises ``renderers.trace.native.Unavailable`` where it cannot be compiled
     (no C compiler, no OpenMP) or Embree's functions cannot be found.
@@ -159,6 +160,8 @@ class EmbreeFloor:
         self.lib.embree_floor.restype = None
         p = ctypes.c_void_p
         self.lib.embree_floor.argtypes = [p, p, p, ctypes.c_int, p, p]
+        self.lib.embree_floor_rays.restype = None
+        self.lib.embree_floor_rays.argtypes = [p, p, p, ctypes.c_long, p, ctypes.c_float, ctypes.c_int, p, p]
         vertices, faces, _ = gpu_mesh(n)
         self.embree_scene = embree.build(vertices, faces)[0]
         self.tracer = kernel.tracer_of(self.embree_scene)
@@ -175,6 +178,34 @@ class EmbreeFloor:
         start = time.perf_counter()
         self.lib.embree_floor(self.intersect1, self.tracer.scene, ctypes.byref(pinhole), threads,
                               tfar.ctypes.data, prim.ctypes.data)
+        return {"seconds": time.perf_counter() - start, "tfar": tfar, "prim": prim}
+
+    def rays_of(self, camera, threads: int) -> dict:
+        """The rays trace's kernel casts for ``camera``: ``origin`` (3,) and ``directions`` (N, 3) float32 (its
+        bits), ``pixels`` (N,) their flat indices in the order its tiles cast them, and ``tfar``.
+
+        Asked of the kernel itself (``Kernel.primary``'s cast mask, with trace's hull), so the set is the one
+        its tile and hull early-outs leave; the directions are ``kernel.directions``, the bits it casts.
+        """
+        from renderers.trace import kernel
+        from renderers.trace.common import HULL, NORMAL_OF_CODE
+
+        mask = kernel.Kernel(self.embree_scene).primary(camera, threads, NORMAL_OF_CODE, HULL, cast_mask=True)
+        order = kernel.tile_order(camera.height, camera.width)
+        pixels = order[mask["cast_mask"].reshape(-1)[order]]
+        directions = np.ascontiguousarray(kernel.directions(camera).reshape(-1, 3)[pixels])
+        return {"origin": np.asarray(camera.eye, np.float32), "directions": directions, "pixels": pixels,
+                "tfar": kernel.DEFAULT_TFAR}
+
+    def cast(self, rays: dict, threads: int) -> dict:
+        """The same-rays floor: ``rays`` (:meth:`rays_of`) cast, one ``rtcIntersect1`` each on OpenMP threads;
+        seconds (around the C call), distances and primitives (-1: miss)."""
+        count = len(rays["directions"])
+        tfar, prim = np.empty(count, np.float32), np.empty(count, np.int32)
+        start = time.perf_counter()
+        self.lib.embree_floor_rays(self.intersect1, self.tracer.scene, rays["origin"].ctypes.data, count,
+                                   rays["directions"].ctypes.data, float(rays["tfar"]), threads,
+                                   tfar.ctypes.data, prim.ctypes.data)
         return {"seconds": time.perf_counter() - start, "tfar": tfar, "prim": prim}
 
 

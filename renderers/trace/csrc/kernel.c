@@ -156,7 +156,8 @@ struct sk_primary_job {
   const double *column;        /* per column j: f + x_j r (3), 1 + x_j^2 */
   float *depth, *normal;
   uint8_t *status, *code;
-  long cast; /* rays handed to Embree, summed atomically */
+  uint8_t *cast_mask; /* 1 where the pixel's ray was handed to Embree; NULL (a frame's) writes none */
+  long cast;          /* rays handed to Embree, summed atomically */
 };
 
 /* Pixel p: its ray made, cast unless it misses the hull, its depth, normal, status and code written.
@@ -179,6 +180,7 @@ static inline int sk_primary_pixel(const struct sk_primary_job *job, const float
     }
   }
   if (!code) job->depth[p] = INFINITY;
+  if (job->cast_mask) job->cast_mask[p] = (uint8_t)cast;
   memcpy(job->normal + 3 * p, job->normal_of_code + 3 * code, 3 * sizeof(float));
   job->status[p] = code != 0; /* HIT 1, MISS 0 */
   job->code[p] = code;
@@ -247,6 +249,7 @@ static void sk_primary_tiles(void *ctx, long first, long last) {
         }
         memset(job->status + p, 0, count);
         memset(job->code + p, 0, count);
+        if (job->cast_mask) memset(job->cast_mask + p, 0, count);
         continue;
       }
       double yu[3], y2;
@@ -257,12 +260,15 @@ static void sk_primary_tiles(void *ctx, long first, long last) {
   __atomic_fetch_add(&job->cast, cast, __ATOMIC_RELAXED);
 }
 
-/* The number of rays cast (the rest missed the hull), or -1 without memory for the column terms. */
+/* The number of rays cast (the rest missed the hull), or -1 without memory for the column terms.
+ * cast_mask (H x W bytes, or NULL): which pixels' rays were cast, for the bench's same-rays floor. */
 long sk_primary(const struct sk_tracer *tracer, const struct sk_pinhole *camera, const float *normal_of_code,
-               const double *hull, int threads, float *depth, float *normal, uint8_t *status, uint8_t *code) {
+               const double *hull, int threads, float *depth, float *normal, uint8_t *status, uint8_t *code,
+               uint8_t *cast_mask) {
   double *column = sk_columns(camera);
   if (!column) return -1;
-  struct sk_primary_job job = {tracer, camera, normal_of_code, hull, column, depth, normal, status, code, 0};
+  struct sk_primary_job job = {tracer, camera, normal_of_code, hull, column, depth, normal,
+                               status, code, cast_mask, 0};
   const long tiles = (long)((camera->width + SK_TILE - 1) / SK_TILE) * ((camera->height + SK_TILE - 1) / SK_TILE);
   sk_parallel(sk_primary_tiles, &job, tiles, 1, threads);
   free(column);

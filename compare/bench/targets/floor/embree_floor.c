@@ -1,4 +1,5 @@
-/* The Embree floor: Embree called natively on the camera's rays, nothing else.
+/* The Embree floor: Embree called natively on the camera's rays, nothing else
+ * (embree_floor: every camera ray; embree_floor_rays: the rays trace's kernel casts).
  *
  * The plainest C loop a user of Embree would write for one frame: rays made
  * where they are cast (float32 pinhole arithmetic), one rtcIntersect1 each,
@@ -45,5 +46,21 @@ void embree_floor(rtc_intersect1_fn intersect1, void *scene, const struct floor_
       tfar[p] = rh.ray.tfar;
       prim[p] = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? -1 : (int32_t)rh.hit.primID;
     }
+  }
+}
+
+/* The same-rays floor: Embree on given rays, nothing else. The caller hands the
+ * exact float32 directions trace's kernel casts (one origin for all), in the
+ * order its tiles cast them, with its tfar; one rtcIntersect1 each, blocks of
+ * rays shared by OpenMP threads, the hit distance and primitive written out. */
+void embree_floor_rays(rtc_intersect1_fn intersect1, void *scene, const float org[3], long count, const float *dir,
+                       float tfar_init, int threads, float *tfar, int32_t *prim) {
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+  for (long i = 0; i < count; i++) {
+    struct RTCRayHit rh;
+    rtc_init_rayhit(&rh, org, dir + 3 * i, tfar_init);
+    intersect1(scene, &rh, NULL);
+    tfar[i] = rh.ray.tfar;
+    prim[i] = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? -1 : (int32_t)rh.hit.primID;
   }
 }
