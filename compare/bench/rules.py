@@ -34,3 +34,4 @@ def identity() -> dict:
     return {"file": "compare/bench/rules.toml", "sha256": RULES_SHA256}
 CROSSOVER = RULES["crossover"]
 FIT_MIN_LEVELS = RULES["fits"]["min_levels"]
+REALTIME = RULES["realtime"]

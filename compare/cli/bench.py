@@ -182,6 +182,9 @@ def cmd_path(args) -> int:
     print_table(path_summary.rows(summaries))
     for c in path_summary.crossovers(summaries):
         print(path_summary.crossover_sentence(c))
+    if path_summary.realtime(summaries):
+        print("real time (rules.toml [realtime]):")
+        print_table(path_summary.realtime(summaries))
     failed = [r for r in records if not r.get("ok")]
     for r in failed:
         print(f"  failed: {r['spec']['method']} n={r['spec']['n']} {r['spec']['label']}: {r['error']}", file=sys.stderr)

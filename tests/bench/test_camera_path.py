@@ -132,6 +132,19 @@ def test_the_real_time_claim_reads_sustained_path_fps_or_says_not_measured():
     assert found["verdict"] == "holds in part" and "march to n = 8" in found["figure"]
 
 
+def test_real_time_is_met_or_missed_only_where_the_whole_interval_is_on_one_side(monkeypatch):
+    from compare.bench import rules
+
+    monkeypatch.setitem(rules.REALTIME, "size", [64, 64])
+    runs = (synthetic("raster", 8, 0.5, 0.01) + synthetic("trace", 8, 0.5, 0.02) + synthetic("march", 8, 0.5, 1 / 60)
+            + synthetic("march", 6, 0.5, 0.001) + synthetic("trace", 8, 0.5, 0.001, label="warm"))
+    found = {r["method"]: r for r in path_summary.realtime(path_summary.summarise(runs))}
+    assert set(found) == {"raster", "trace", "march"}  # n = 8, cold: the other level and label are not judged
+    assert found["raster"]["verdict"] == "met" and found["trace"]["verdict"] == "missed"  # 100 and 50 fps
+    assert found["march"]["verdict"] == "not decided"  # 60 fps, slowed 0-2% by the round: its interval holds 60
+    assert found["raster"]["fps with colour"].startswith("99") and found["raster"]["goal"] == ">= 60 fps"
+
+
 def test_the_path_command_prints_every_case_and_its_crossovers(tmp_path, capsys):
     from compare.cli import main
 

@@ -1,13 +1,14 @@
 """``python -m compare bench``: pairs of kept renderers alternating, the floor, held frames; every target a row
 saying met / missed / not decided / no target / not measured with its figure and interval, decided by a
 t-test against the goal Holm-corrected over the targets. No speed is asserted."""
+import dataclasses
 import re
 
 import numpy as np
 import pytest
 
 from compare.bench.targets import bench as targets
-from compare.bench.targets import floors
+from compare.bench.targets import floors, realtime
 
 VERDICTS = ("met", "missed", "not decided", "no target", "not measured")
 
@@ -110,15 +111,53 @@ def test_every_kind_of_target_is_a_row_and_a_failure_says_why(monkeypatch):
     monkeypatch.setattr(trace_floor, "measure", lambda *a: (_ for _ in ()).throw(RuntimeError("no C compiler")))
     missing = targets.Target("trace", "peer-trimesh", 1, 1.8)
     monkeypatch.setattr(targets, "run_pair", lambda *a: (_ for _ in ()).throw(RuntimeError("peer not here")))
+    ablation = realtime.Ablation("trace", "the compiled kernel", {"cast": "embreex"}, 1)
     record = targets.run([missing], (8, 8), 1, floor_targets=[targets.FloorTarget(1)],
-                         held_targets=[targets.HeldTarget("trace", 1)])
+                         held_targets=[targets.HeldTarget("trace", 1)],
+                         realtime_targets=[realtime.RealtimeTarget("trace", 1)], ablations=[ablation])
     rows = targets.table(record)
     assert [r["target"] for r in rows] == [missing.label, "trace vs Embree's native floor at n = 1",
-                                            "trace: frames after the first of a held level at n = 1"]
+                                            "trace: frames after the first of a held level at n = 1",
+                                            "trace: kept frames per second with colour at n = 1", ablation.label]
+    assert rows[3]["goal"] == ">= 60 fps" and rows[4]["verdict"] == "no target"
     assert rows[0]["verdict"] == "not measured" and "RuntimeError: peer not here" in rows[0]["measured"]
     assert rows[1]["verdict"] == "not measured" and "RuntimeError: no C compiler" in rows[1]["measured"]
     assert all(r["verdict"] in VERDICTS and r["measured"] for r in rows)
     assert "paired ratios" in record["intervals"] and "Holm" in record["intervals"]
+
+
+def test_real_time_frames_are_decided_on_their_rates_and_say_their_sustained_fps():
+    r = {"kind": "realtime", **realtime.run_realtime(realtime.RealtimeTarget("march", 2), (24, 16), 1, frames=4)}
+    assert len(r["fps_values"]) == 4 and r["later_setups"] == 0
+    assert r["sustained_fps"] == pytest.approx(4 / sum(1 / f for f in r["fps_values"]))
+    (decided,) = targets.decide([r])
+    assert decided["decision"]["ratio"] == pytest.approx(np.exp(np.log(r["fps_values"]).mean()))
+    slow = targets.decide([{**r, "fps_values": [30.0, 31.0, 29.5, 30.2, 30.8]}])[0]
+    assert slow["decision"]["verdict"] == "missed"
+    fast = targets.decide([{**r, "fps_values": [90.0, 91.0, 89.5, 90.2, 90.8]}])[0]
+    assert fast["decision"]["verdict"] == "met" and targets.row(fast)["measured"].startswith("90")
+
+
+def test_an_ablation_times_both_sides_on_the_same_cameras_and_says_whether_the_frames_are_the_same():
+    ablation = realtime.Ablation("march", "4-ray packets", {"packet": 1}, 2)
+    r = {"kind": "ablation", **realtime.run_ablation(ablation, (24, 16), 1, frames=3)}
+    assert len(r["paired_ratios"]) == 3 and r["same_frames"] == 3  # packets march the same rays
+    row = targets.row(targets.decide([r])[0])
+    assert row["verdict"] == "no target" and "same frames on all 3" in row["detail"]
+    assert "frames differ on 2 of 3" in targets.row(targets.decide([{**r, "same_frames": 1}])[0])["detail"]
+
+
+def test_same_frame_sees_one_changed_value():
+    import renderers
+    from scenes import Scene, default_camera
+
+    frame = renderers.render("march", Scene(2, default_camera(16, 12)))
+    assert realtime.same_frame(frame, frame)
+    for name in realtime.FRAME_ARRAYS:
+        other = dataclasses.replace(frame, **{name: getattr(frame, name).copy()})
+        changed = getattr(other, name)
+        changed.flat[5] = changed.flat[5] + 1 if np.isfinite(changed.flat[5]) else 0  # a miss's depth is inf
+        assert not realtime.same_frame(frame, other), name
 
 
 def test_every_target_names_a_registered_pair_and_the_issues_targets_are_there():

@@ -25,7 +25,7 @@ SEED_REAL_TIME = ("GPUs are heavily optimized for this which is why you'll gener
                   "[...] This allows games to run in real-time. / Imagine trying to render this for a game 60 times "
                   "every second.")
 SEED_BETTER_ESTIMATE = "obviously the better the estimate, the less marches it'll take. And the faster it can render."
-FRAME_BUDGET_S = 1 / 60
+FRAME_BUDGET_S = 1 / rules.REALTIME["fps"]
 
 
 # --------------------------------------------------------------------------

@@ -173,3 +173,23 @@ def rows(summaries) -> list[dict]:
              "later setups": f"{s['later_setups']}/{s['later_frames']}" + (" (cut short)" if s["cut_short"] else ""),
              "rounds under load": loaded(s)}
             for s in summaries]
+
+
+def realtime(summaries) -> list[dict]:
+    """Each technique's sustained fps with colour at rules.toml's real-time level and size (cold, as the real-time
+    claim reads it) against its goal.
+
+    Met where the whole t 95% interval over the rounds lies above the goal, missed where it lies below, else not
+    decided; the intervals are each case's own (one case a technique, so no family to correct over).
+    """
+    goal, n, size = rules.REALTIME["fps"], rules.REALTIME["level"], rules.REALTIME["size"]
+    out = []
+    for s in summaries:
+        if s["n"] != n or s["size"] != list(size) or s["label"] != "cold" or not s["fps_call"]:
+            continue
+        low, high = s["fps_call"]["ci95"]
+        verdict = "met" if low > goal else "missed" if high < goal else NOT_DECIDED
+        out.append({"method": s["method"], "n": n, "fps with colour": f"{s['fps_call']['center']:.3g} "
+                    f"[{low:.3g}-{high:.3g}]", "goal": f">= {goal:g} fps", "verdict": verdict,
+                    "rounds": s["rounds"]})
+    return out

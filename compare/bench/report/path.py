@@ -74,6 +74,13 @@ def section(doc, records, out_dir: Path) -> list[dict]:
     plot_fps(summaries, out_dir / "path_fps.png")
     doc.img("path_fps.png", "sustained frames per second with colour against n on the camera path")
     doc.table(list(path_summary.rows(summaries)[0]), [list(r.values()) for r in path_summary.rows(summaries)])
+    realtime = path_summary.realtime(summaries)
+    if realtime:
+        goal = rules.REALTIME
+        doc.p(f"Real time, seed 001's bar: sustained fps with colour at n = {goal['level']}, "
+              f"{goal['size'][0]}x{goal['size'][1]}, cold (the later frames' rate), against {goal['fps']:g} fps; met or missed where the "
+              "whole interval over the rounds lies on one side (rules.toml's [realtime]).")
+        doc.table(list(realtime[0]), [list(r.values()) for r in realtime])
     found = path_summary.crossovers(summaries)
     if found:
         doc.p("Still frame against animation: at each measured F, whose path total is lower by more than "

@@ -18,7 +18,7 @@ from .. import rules
 from ..claims.protocol import NOT_MEASURED
 from ..path.camera_path import orbit
 from ..runs.sweep import observed
-from . import trace_floor
+from . import realtime, trace_floor
 
 INTERVALS = ("geometric mean of the paired ratios (ours and theirs alternating in one process, each kept for its "
              "level, its warm-up frame (setup) not counted) with a Student t 95% interval over the repeats; met / "
@@ -222,9 +222,13 @@ def run_held(target: HeldTarget, size, repeats: int) -> dict:
             "call": spread([f["call_s"] for f in later]), "span": spread([f["render_s"] for f in later])}
 
 
+KINDS = ("pairs", "floor_targets", "held", "realtime", "ablations")
+
+
 def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor_targets=FLOOR_TARGETS,
-        held_targets=HELD_TARGETS) -> dict:
-    """Every target's pair, the floor targets, the held-frame targets, then the floors; the results record."""
+        held_targets=HELD_TARGETS, realtime_targets=realtime.REALTIME_TARGETS, ablations=realtime.ABLATIONS) -> dict:
+    """Every target's pair, the floor targets, the held-frame and real-time targets, the ablations, then the
+    floors; the results record."""
     from renderers import gl
 
     from ...io import machine, now, versions
@@ -237,7 +241,8 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
             try:  # the machine's state before and after, as the sweep records it
                 results.append({"kind": kind, **observed(lambda: measure(target, size, repeats))})
             except Exception as error:  # noqa: BLE001  e.g. a peer not installed: its row says why, the rest run
-                goal = target.fraction if kind == "floor" else target.ratio
+                goal = {"floor": getattr(target, "fraction", None), "realtime": getattr(target, "fps", None),
+                        "ablation": None}.get(kind, getattr(target, "ratio", None))
                 results.append({"kind": kind, "target": target.label, "goal": goal,
                                 "why": f"{NOT_MEASURED}: {type(error).__name__}: {str(error).splitlines()[0]}"})
             if progress:  # the verdict waits for the whole family (decide)
@@ -245,8 +250,10 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
         return results
 
     record = {"pairs": each("pair", targets, run_pair), "floor_targets": each("floor", floor_targets, run_floor),
-              "held": each("held", held_targets, run_held)}
-    decide([r for key in ("pairs", "floor_targets", "held") for r in record[key]])
+              "held": each("held", held_targets, run_held),
+              "realtime": each("realtime", realtime_targets, realtime.run_realtime),
+              "ablations": each("ablation", ablations, realtime.run_ablation)}
+    decide([r for key in KINDS for r in record[key]])
     trace_levels = [r["measured"] for r in record["floor_targets"] if "measured" in r]
     if progress:
         progress("floors ...")
@@ -265,6 +272,10 @@ def ratios_of(result) -> list | None:
         return result.get("paired_ratios")
     if kind == "floor":
         return result.get("measured", {}).get("round_fraction_values")
+    if kind == "realtime":
+        return result.get("fps_values")
+    if kind == "ablation":
+        return result.get("paired_ratios")
     return result.get("call_over_span_values")
 
 
@@ -274,7 +285,9 @@ def decide(results) -> list[dict]:
 
     A pair or the floor is met when its ratio is decided above its goal, missed when decided below (a pair at
     equal error is also missed when our error is worse); held frames are met when call / span is decided
-    below 1.2x with no later setup, missed when decided above or with any; else "not decided".
+    below 1.2x with no later setup, missed when decided above or with any; real-time frames are met when their
+    rate (1 / the whole call) is decided above the goal; else "not decided". An ablation has no goal: its speed-up
+    is reported with its interval ("no target").
 
     The figure is the geometric mean of its ratios with a Student t 95% interval, a two-sided t-test of the
     log ratios against the goal gives a p-value, Holm-adjusted over the record's targets; "met" or "missed"
@@ -332,6 +345,22 @@ def row(result) -> dict:
         measured = _figure(result, result["fraction"], low, high, " of the floor")
         detail = (f"floor {1e3 * result['floor_s']:.3g} ms, ours {1e3 * result['ours']['median']:.3g} ms "
                   f"({1e3 * result['beyond_floor_s']:.3g} ms beyond it)")
+    elif kind == "realtime":
+        low, high = min(result["fps_values"]), max(result["fps_values"])
+        measured = _figure(result, float(np.median(result["fps_values"])), low, high, " fps")
+        detail = (f"sustained {result['sustained_fps']:.3g} fps with colour ({result['span_fps']:.3g} by span) over "
+                  f"{result['frames']} orbit frames at {result['size'][0]}x{result['size'][1]}; setup on "
+                  f"{result['later_setups']} of them")
+    elif kind == "ablation":
+        low, high = min(result["paired_ratios"]), max(result["paired_ratios"])
+        measured = _figure(result, float(np.median(result["paired_ratios"])), low, high, "x speed-up")
+        differs = result["frames"] - result["same_frames"]
+        status = (f"status of up to {100 * result['status_differs_max']:.2g}% of pixels" if result["status_differs_max"]
+                  else "every status equal")
+        same = (f"same frames on all {result['frames']}" if not differs else
+                f"frames differ on {differs} of {result['frames']} ({status})")
+        detail = (f"{result['fps_on']:.3g} fps on, {result['fps_off']:.3g} off; span "
+                  f"{1e3 * result['span_on']['median']:.3g} ms on, {1e3 * result['span_off']['median']:.3g} off; {same}")
     else:
         low, high = result["call_over_span_interval"]
         measured = (f"call {_figure(result, result['call_over_span'], low, high, 'x the span')}, setup on {result['later_setups']} of "
@@ -361,12 +390,15 @@ def _goal(result) -> str:
         return f">= {goal} of the floor"
     if kind == "held":
         return f"no setup, call <= {goal}x span"
+    if kind == "realtime":
+        return f">= {goal:g} fps"
     return f">= {goal}x"
 
 
 def table(record) -> list[dict]:
-    """Every target's row (:func:`row`), pairs, floor and held frames, for :func:`compare.io.print_table`."""
-    return [row(r) for r in decide([dict(r) for key in ("pairs", "floor_targets", "held") for r in record.get(key, [])])]
+    """Every target's row (:func:`row`), pairs, floor, held and real-time frames, ablations, for
+    :func:`compare.io.print_table`."""
+    return [row(r) for r in decide([dict(r) for key in KINDS for r in record.get(key, [])])]
 
 
 def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict:
