@@ -64,10 +64,14 @@ def test_a_target_is_met_or_missed_only_where_the_corrected_test_decides():
 def _measured(floor_ms, render_ms):
     from compare.stats import spread
 
-    return {"n": 2, "floor_ms": spread(floor_ms), "render_ms": spread(render_ms),
-            "fraction_of_floor": spread(floor_ms)["median"] / spread(render_ms)["median"],
-            "round_fractions": spread([f / r for f, r in zip(floor_ms, render_ms)]),
-            "round_fraction_values": [f / r for f, r in zip(floor_ms, render_ms)]}
+    """trace_floor.measure's record: the same-rays floor ``floor_ms``, the floor on every ray twice as long."""
+    every = [2 * f for f in floor_ms]
+    return {"n": 2, "same_rays_floor_ms": spread(floor_ms), "floor_ms": spread(every), "render_ms": spread(render_ms),
+            "fraction_of_same_rays_floor": spread(floor_ms)["median"] / spread(render_ms)["median"],
+            "round_same_rays_fractions": spread([f / r for f, r in zip(floor_ms, render_ms)]),
+            "round_same_rays_fraction_values": [f / r for f, r in zip(floor_ms, render_ms)],
+            "fraction_of_floor": spread(every)["median"] / spread(render_ms)["median"],
+            "round_fraction_values": [f / r for f, r in zip(every, render_ms)], "same_rays": 12}
 
 
 def test_the_floor_target_is_the_floors_median_over_ours(monkeypatch):
@@ -79,6 +83,7 @@ def test_the_floor_target_is_the_floors_median_over_ours(monkeypatch):
     assert r["fraction_interval"] == [0.5, 1.0]
     row = targets.row(targets.decide([r])[0])  # 0.5, 0.5, 1.0 against 0.7: three rounds this far apart decide nothing
     assert row["verdict"] == "not decided" and row["goal"] == ">= 0.7 of the floor" and "beyond it" in row["detail"]
+    assert "on the 12 rays ours casts" in row["detail"] and "ours at 1.00 of it" in row["detail"]
     assert row["measured"].startswith(f"{np.exp(np.log([0.5, 0.5, 1.0]).mean()):.2f} of the floor [")
     monkeypatch.setattr(trace_floor, "measure", lambda n, size, repeats: _measured([1.0] * 5, [1.6, 1.62, 1.58, 1.61, 1.6]))
     r = targets.decide([{"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (16, 16), 5)}])[0]
@@ -87,7 +92,8 @@ def test_the_floor_target_is_the_floors_median_over_ours(monkeypatch):
 
 def test_the_floor_target_measures_trace_against_the_native_floor():
     r = {"kind": "floor", **targets.run_floor(targets.FloorTarget(2), (24, 16), 2)}
-    assert r["fraction"] == pytest.approx(r["measured"]["fraction_of_floor"]) and r["fraction"] > 0
+    assert r["fraction"] == pytest.approx(r["measured"]["fraction_of_same_rays_floor"]) and r["fraction"] > 0
+    assert r["all_rays_fraction"] == pytest.approx(r["measured"]["fraction_of_floor"])
     assert r["measured"]["cast_route"] == "compiled" and len(r["measured"]["round_fraction_values"]) == 2
     assert targets.row(targets.decide([r])[0])["verdict"] in VERDICTS
 
@@ -116,7 +122,7 @@ def test_every_kind_of_target_is_a_row_and_a_failure_says_why(monkeypatch):
                          held_targets=[targets.HeldTarget("trace", 1)],
                          realtime_targets=[realtime.RealtimeTarget("trace", 1)], ablations=[ablation])
     rows = targets.table(record)
-    assert [r["target"] for r in rows] == [missing.label, "trace vs Embree's native floor at n = 1",
+    assert [r["target"] for r in rows] == [missing.label, "trace vs Embree's native floor on the same rays at n = 1",
                                             "trace: frames after the first of a held level at n = 1",
                                             "trace: kept frames per second with colour at n = 1", ablation.label]
     assert rows[3]["goal"] == ">= 60 fps" and rows[4]["verdict"] == "no target"

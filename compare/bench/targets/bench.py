@@ -65,14 +65,15 @@ QUICK_TARGETS = tuple(t for t in TARGETS if t.n == 8 or t.ours == "march" and t.
 
 @dataclass(frozen=True)
 class FloorTarget:
-    """trace's span against Embree's native floor at level n: floor seconds / our span >= ``fraction``."""
+    """trace's span against Embree's native floor on the same rays at level n: floor seconds / our span >=
+    ``fraction`` (the floor on every camera ray is measured alongside and reported)."""
 
     n: int
     fraction: float = trace_floor.GOAL
 
     @property
     def label(self) -> str:
-        return f"trace vs Embree's native floor at n = {self.n}"
+        return f"trace vs Embree's native floor on the same rays at n = {self.n}"
 
 
 @dataclass(frozen=True)
@@ -187,18 +188,21 @@ def threads_of(method: str, frame):
 
 
 def run_floor(target: FloorTarget, size, repeats: int) -> dict:
-    """Embree's native floor over trace's span at level n, alternating (``compare.bench.targets.trace_floor.measure``).
+    """Embree's native floors over trace's span at level n, alternating (``compare.bench.targets.trace_floor.measure``).
 
-    A frame of each per round, alternating, one ratio (floor / ours) a round.
+    A frame of each per round, one ratio (floor / ours) a round; the target is the floor on the rays ours casts
+    (``fraction``), the floor on every camera ray beside it (``all_rays_fraction``), what the peers that cast
+    every ray are measured against.
     """
     measured = trace_floor.measure(target.n, size, repeats)
     ours = {k: v / 1e3 for k, v in measured["render_ms"].items()}
-    fraction = measured["fraction_of_floor"]
-    floor_s = measured["floor_ms"]["median"] / 1e3
+    floor_s = measured["same_rays_floor_ms"]["median"] / 1e3
     return {"target": target.label, "goal": target.fraction, "n": target.n, "floor_s": floor_s, "ours": ours,
-            "fraction": fraction, "fraction_interval": [measured["round_fractions"]["min"],
-                                                        measured["round_fractions"]["max"]],
-            "beyond_floor_s": ours["median"] - floor_s,
+            "fraction": measured["fraction_of_same_rays_floor"],
+            "fraction_interval": [measured["round_same_rays_fractions"]["min"],
+                                  measured["round_same_rays_fractions"]["max"]],
+            "beyond_floor_s": ours["median"] - floor_s, "same_rays": measured["same_rays"],
+            "all_rays_floor_s": measured["floor_ms"]["median"] / 1e3, "all_rays_fraction": measured["fraction_of_floor"],
             "measured": measured}
 
 
@@ -270,8 +274,9 @@ def ratios_of(result) -> list | None:
     kind = result.get("kind", "pair")
     if kind == "pair":
         return result.get("paired_ratios")
-    if kind == "floor":
-        return result.get("measured", {}).get("round_fraction_values")
+    if kind == "floor":  # records made before the same-rays floor decided on the floor over every ray
+        measured = result.get("measured", {})
+        return measured.get("round_same_rays_fraction_values", measured.get("round_fraction_values"))
     if kind == "realtime":
         return result.get("fps_values")
     if kind == "ablation":
@@ -345,6 +350,9 @@ def row(result) -> dict:
         measured = _figure(result, result["fraction"], low, high, " of the floor")
         detail = (f"floor {1e3 * result['floor_s']:.3g} ms, ours {1e3 * result['ours']['median']:.3g} ms "
                   f"({1e3 * result['beyond_floor_s']:.3g} ms beyond it)")
+        if "same_rays" in result:
+            detail += (f"; on the {result['same_rays']:,} rays ours casts; the floor on every camera ray "
+                       f"{1e3 * result['all_rays_floor_s']:.3g} ms, ours at {result['all_rays_fraction']:.2f} of it")
     elif kind == "realtime":
         low, high = min(result["fps_values"]), max(result["fps_values"])
         measured = _figure(result, float(np.median(result["fps_values"])), low, high, " fps")
