@@ -150,3 +150,25 @@ def test_bench_results_of_several_machines_sit_side_by_side():
     assert re.search(r"\| trace vs peer-open3d at n = 8 \| >= 2.0x \| 1.20x \[1.1[0-9]-1.2[0-9]\], p\(Holm\) \S+: missed "
                      r"\| 2.40x \[2.3[0-9]-2.4[0-9]\], p\(Holm\) \S+: met \|", text)
     assert "| trace vs Embree's native floor at n = 8 | >= 0.7 of the floor | floor: not measured" in text
+    assert "Speed notes" not in text  # records without ablations
+
+
+def test_the_speed_notes_tabulate_each_ablation_and_say_when_its_frames_differ():
+    def ablation(technique, ratio, same):
+        return {"kind": "ablation", "target": f"march at n = 8: {technique} (off: x=1)", "goal": None,
+                "paired_ratios": [ratio * f for f in (0.97, 1.0, 1.03)], "fps_on": 30.0, "fps_off": 30.0 / ratio,
+                "span_on": {"median": 0.02}, "span_off": {"median": 0.02 * ratio}, "same_frames": same, "frames": 3,
+                "status_differs_max": 0.0 if same == 3 else 0.001}
+    failed = {"kind": "ablation", "target": "trace at n = 8: the kernel (off: cast=embreex)", "goal": None,
+              "why": "not measured: RuntimeError: no compiler"}
+    record = {"pairs": [], "floor_targets": [], "held": [], "floors": {}, "gl": {"GL_RENDERER": "llvmpipe"},
+              "machine": {"cpu": "x"}, "date": "today", "size": [600, 600], "repeats": 7,
+              "ablations": [ablation("packets", 1.5, 3), ablation("relaxed steps", 1.2, 1), failed]}
+    document = doc.Doc()
+    report.ablation_notes(document, [record])
+    text = document.markdown()
+    assert "Speed notes: each technique on and off" in text
+    assert re.search(r"\| 1 \| march at n = 8: packets \(off: x=1\) \| 1.50x speed-up \[[0-9.]+-[0-9.]+\] \| "
+                     r"30 fps on, 20 off; span 20 ms on, 30 off \| same frames on all 3 \|", text)
+    assert "frames differ on 2 of 3 (status of up to 0.1% of pixels)" in text
+    assert "| trace at n = 8: the kernel (off: cast=embreex) | not measured: RuntimeError: no compiler |" in text

@@ -516,7 +516,8 @@ def bench_section(doc, benches) -> None:
           "that, not decided. Machines: "
           + "; ".join(f"{k + 1}: {name} ({b['date']}, {b['size'][0]}x{b['size'][1]}, {b['repeats']} repeats)"
                       for k, (name, b) in enumerate(zip(names, benches))) + ".")
-    by_machine = [{r["target"]: r for r in targets.table(b)} for b in benches]
+    by_machine = [{r["target"]: r for r in targets.table({k: v for k, v in b.items() if k != "ablations"})}
+                  for b in benches]
     labels = list(dict.fromkeys(label for rows in by_machine for label in rows))
     rows = []
     for label in labels:
@@ -529,6 +530,7 @@ def bench_section(doc, benches) -> None:
              for k, b in enumerate(benches) for pair in b.get("pairs", []) if pair.get("matched")]
     if tuned:
         doc.bullets(tuned)
+    ablation_notes(doc, benches)
     doc.table(["technique", *(f"fraction of floor, machine {k + 1}" for k in range(len(benches)))],
               [[t, *(f"{b['floors'][t]['fraction_of_floor']:.2f} (n = {b['floors'][t]['n']})" for b in benches)]
                for t in ("march", "raster", "trace")])
@@ -537,6 +539,23 @@ def bench_section(doc, benches) -> None:
           "natively on the same camera rays (compare/bench/targets/floor/embree_floor.c, a frame of it alternating with "
           "a frame of our kept renderer; a record without that native floor: embreex's loop at its one-thread rate "
           "times our threads).")
+
+
+def ablation_notes(doc, benches) -> None:
+    """The speed notes: each speed technique of ours switched off, its speed-up and whether the frames stay the same."""
+    from ..targets import bench as targets
+
+    rows = [[k + 1, result["target"], result["why"], "-", "-"] if "why" in result else
+            [k + 1, result["target"], targets.row(result)["measured"], *targets.ablation_words(result)]
+            for k, b in enumerate(benches) for result in targets.decide([dict(r) for r in b.get("ablations", [])])]
+    if not rows:
+        return
+    doc.h("Speed notes: each technique on and off", level=3)
+    doc.p("Each speed technique of ours switched off in a second kept renderer (the settings named), both drawing "
+          "the same orbit cameras in turn at the bench's size, one paired ratio a camera (the whole call off / on, "
+          "colour included): the speed-up is their geometric mean with its Student t 95% interval; fps = the "
+          "cameras over the summed calls; the frames are compared array by array (colour, depth, normal, status).")
+    doc.table(["machine", "technique", "speed-up (on over off)", "fps and span, on and off", "frames"], rows)
 
 
 def agreement(summaries, n, size) -> str:

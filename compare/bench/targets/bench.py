@@ -362,13 +362,7 @@ def row(result) -> dict:
     elif kind == "ablation":
         low, high = min(result["paired_ratios"]), max(result["paired_ratios"])
         measured = _figure(result, float(np.median(result["paired_ratios"])), low, high, "x speed-up")
-        differs = result["frames"] - result["same_frames"]
-        status = (f"status of up to {100 * result['status_differs_max']:.2g}% of pixels" if result["status_differs_max"]
-                  else "every status equal")
-        same = (f"same frames on all {result['frames']}" if not differs else
-                f"frames differ on {differs} of {result['frames']} ({status})")
-        detail = (f"{result['fps_on']:.3g} fps on, {result['fps_off']:.3g} off; span "
-                  f"{1e3 * result['span_on']['median']:.3g} ms on, {1e3 * result['span_off']['median']:.3g} off; {same}")
+        detail = "; ".join(ablation_words(result))
     else:
         low, high = result["call_over_span_interval"]
         measured = (f"call {_figure(result, result['call_over_span'], low, high, 'x the span')}, setup on {result['later_setups']} of "
@@ -376,6 +370,17 @@ def row(result) -> dict:
         detail = f"call {1e3 * result['call']['median']:.3g} ms, span {1e3 * result['span']['median']:.3g} ms"
     return {"target": result["target"], "measured": measured, "goal": _goal(result), "verdict": verdict(result),
             "detail": detail}
+
+
+def ablation_words(result) -> tuple[str, str]:
+    """An ablation's fps and span on and off, and whether its frames were the same, in words."""
+    differs = result["frames"] - result["same_frames"]
+    status = (f"status of up to {100 * result['status_differs_max']:.2g}% of pixels" if result["status_differs_max"]
+              else "every status equal")
+    same = (f"same frames on all {result['frames']}" if not differs else
+            f"frames differ on {differs} of {result['frames']} ({status})")
+    return (f"{result['fps_on']:.3g} fps on, {result['fps_off']:.3g} off; span {1e3 * result['span_on']['median']:.3g} "
+            f"ms on, {1e3 * result['span_off']['median']:.3g} off", same)
 
 
 def _figure(result, median: float, low: float, high: float, unit: str) -> str:
