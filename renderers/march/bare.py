@@ -23,21 +23,35 @@ PACKET_SHAPE = {1: (1, 1), 2: (1, 2), 4: (2, 2)}
 # Packets per work group of MODE_FIRST, across and down (march.frag's packetBase).
 GROUP_SHAPE = (8, 8)
 LANES_PER_GROUP = 64  # march.frag's local_size_x
+# llvmpipe runs a compute shader's invocations 8 to a 256-bit vector, consecutive in
+# gl_LocalInvocationIndex; packetBase makes each vector this block of packets, across and
+# down, so a vector's rays are one block of the image and march as long as its slowest.
+LANE_PACKETS = (4, 2)
+
+
+def lane_block(packet: int) -> tuple[int, int]:
+    """Pixels (across, down) one SIMD vector of the first stage marches in lock step with ``packet`` rays a lane."""
+    packet_w, packet_h = PACKET_SHAPE[packet]
+    return LANE_PACKETS[0] * packet_w, LANE_PACKETS[1] * packet_h
 ENTRY_FLOATS = 12  # march.frag's ENTRY: one listed ray's state
 _VECTOR_TYPES = {"float32": "vec", "float64": "dvec"}
 _MODES = {"first": 0, "list": 1}
 
 
 def stage_caps(n: int, s: dict) -> list[int]:
-    """Steps of each stage, in order, summing to ``max_steps``: as many as the loop budget allows."""
+    """Steps of each stage, in order, summing to ``max_steps``: a first of ``first_stage`` (0: as many as
+    the loop budget allows), then as many as the loop budget allows."""
     if s["de"] == "min-of-n":
         longest = min_of_n_steps_per_pass(n)
         if longest < 1:
             raise ValueError(min_of_n_too_deep(n))
     else:
         longest = steps_per_pass(n, s["shape"], s["packet"])
-    full, rest = divmod(s["max_steps"], longest)
-    return [longest] * full + [rest] * (rest > 0)
+    # A fixed march's rays all take many steps: listing them early would only add the list's cost.
+    first = longest if s["stepping"] == "fixed" else min(s["first_stage"] or longest, longest)
+    first = min(first, s["max_steps"])
+    full, rest = divmod(s["max_steps"] - first, longest)
+    return [first] + [longest] * full + [rest] * (rest > 0)
 
 
 def open(n: int, s: dict) -> "Kept":  # noqa: A001 (the package's open, as renderers.open)
