@@ -53,6 +53,11 @@ SETTINGS = (
              "the normal", choices=AO_METHODS, effects=("ao",)),
     _Setting("packet", int, 4, "neighbouring rays one shader invocation marches at once (the same frame)",
              choices=PACKETS, cli=False),
+    # A first stage this short ends with ~3% of rays (n = 20) still marching; they go on listed densely,
+    # so 8x4-pixel SIMD vectors no longer all wait for the slowest ray in them.
+    _Setting("first_stage", int, 32, "steps of the first stage before the rays still marching are listed and "
+             "marched densely (0: as many as llvmpipe's loop budget allows; the same frame)", low=0,
+             high=MAX_STEPS, cli=False),
     _Setting("stepping", str, "sphere", "step by the DE (sphere tracing) or by --fixed-step, the DE only testing "
              "each sample for a hit (the seeds' fixed march)", choices=STEPPINGS),
     _Setting("fixed_step", float, 0.0, f"with --stepping fixed: world units a step (the object is {EDGE_LENGTH:.2f} "

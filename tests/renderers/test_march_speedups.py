@@ -95,12 +95,22 @@ def test_every_packet_size_gives_the_same_frame(gl_context, settings):
 def test_stages_resume_each_ray_exactly(gl_context, monkeypatch, precision):
     """A march split into many stages (as the loop budget splits long ones) is the one-stage march."""
     scene = scene_for(6, "side")
-    whole = march.render(scene, precision=precision)
+    whole = march.render(scene, precision=precision, first_stage=0)
     assert whole.stats["stages"] == 1
     monkeypatch.setattr(bare, "steps_per_pass", lambda n, shape="planes", packet=4: 3)
     split = march.render(scene, precision=precision)
     assert split.stats["stages"] > 5 and split.stats["stage_rays"][0] > 0
     assert_same_frame(whole, split)
+
+
+@pytest.mark.parametrize("n, first_stage", [(6, 32), (10, 32), (10, 4), (10, 1)])
+def test_a_short_first_stage_is_the_one_stage_march(gl_context, n, first_stage):
+    """The rays a short first stage lists go on densely to the same end: the one-stage frame, bit for bit."""
+    scene = Scene(n, default_camera(160, 120))
+    whole = march.render(scene, first_stage=0)
+    short = march.render(scene, first_stage=first_stage)
+    assert whole.stats["stages"] == 1 and short.stats["stages"] == 2 and short.stats["stage_rays"][0] > 0
+    assert_same_frame(whole, short)
 
 
 def test_de_evals_count_full_evaluations(gl_context):
