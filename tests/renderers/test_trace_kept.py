@@ -125,6 +125,33 @@ def test_the_camera_rays_are_numpys_and_the_hull_changes_no_answer(eye):
         assert np.array_equal(out["status"].reshape(-1), hits["hit"].astype(np.uint8))
 
 
+def _random_cameras(count: int, seed: int = 3):
+    """Eyes all round the hull, far and close (some of its corners behind the eye's plane), looking near it."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        direction = rng.normal(size=3)
+        eye = direction / np.linalg.norm(direction) * rng.uniform(0.9, 6.0)
+        target = rng.uniform(-0.4, 0.4, 3)
+        yield Camera(eye=tuple(eye), target=tuple(target), fov=float(rng.uniform(20, 90)),
+                     width=int(rng.integers(40, 90)), height=int(rng.integers(30, 70)))
+
+
+def test_the_hulls_rows_change_no_answer_and_cast_every_ray_that_meets_the_hull():
+    """Each row casts the columns of the hull's image, widened; the frames equal the frames of every ray cast."""
+    from renderers.trace.common import HULL, NORMAL_OF_CODE
+
+    scene = _level(4)
+    bounded = 0
+    for camera in _random_cameras(40):
+        culled = kernel.Kernel(scene).primary(camera, 2, NORMAL_OF_CODE, HULL, cast_mask=True)
+        every = kernel.Kernel(scene).primary(camera, 2, NORMAL_OF_CODE)
+        for name in ("depth", "normal", "status", "code"):
+            assert np.array_equal(culled[name], every[name]), (camera, name)
+        assert not (every["status"].astype(bool) & ~culled["cast_mask"]).any()
+        bounded += culled["cast"] < every["cast"]
+    assert bounded >= 20  # most of these views leave rays out
+
+
 def test_the_default_view_casts_only_the_rays_that_meet_the_hull():
     frame = renderers.render("trace", Scene(3, default_camera(*SIZE)))
     assert frame.hit.sum() <= frame.stats["rays_cast"] < frame.stats["rays"]

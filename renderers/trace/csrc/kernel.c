@@ -4,8 +4,11 @@
  *               scenes.Camera.directions (float64, then float32), cast with
  *               rtcIntersect1; depth, normal, status and the face code written
  *               straight into the Frame's arrays. Early-outs: a tile whose rays
- *               all miss the level-0 hull's sphere makes no ray, and a ray that
- *               misses the sphere or the hull's planes is not cast.
+ *               all miss the level-0 hull's sphere makes no ray, and each row
+ *               casts only the columns of the hull's image (widened); where that
+ *               image cannot be bounded (the eye inside the hull, a corner of it
+ *               behind the eye), a ray that misses the hull's sphere or planes is
+ *               not cast.
  * sk_cast     - closest hits of given float32 rays (the lit scene's rays).
  * sk_occluded - any-hit queries of given float32 rays (shadow, AO rays).
  * sk_shade    - the colour: scenes.shade's quantisation of linear radiance.
@@ -157,17 +160,18 @@ struct sk_primary_job {
   float *depth, *normal;
   uint8_t *status, *code;
   uint8_t *cast_mask; /* 1 where the pixel's ray was handed to Embree; NULL (a frame's) writes none */
+  const long *spans;  /* per row, the columns [first, last) whose rays may meet the hull; or NULL */
   long cast;          /* rays handed to Embree, summed atomically */
 };
 
-/* Pixel p: its ray made, cast unless it misses the hull, its depth, normal, status and code written.
- * Returns whether it was cast. */
+/* Pixel p: its ray made, cast unless `test` and it misses the hull, its depth, normal, status and code
+ * written. Returns whether it was cast. */
 static inline int sk_primary_pixel(const struct sk_primary_job *job, const float org[3], long p, const double *col,
-                                    const double yu[3], double y2) {
+                                    const double yu[3], double y2, int test) {
   float dir[3];
   sk_direction(col, yu, y2, dir);
   uint8_t code = 0;
-  const int cast = !job->hull || sk_meets_hull(job->hull, org, dir);
+  const int cast = !test || sk_meets_hull(job->hull, org, dir);
   if (cast) {
     struct RTCRayHit rh;
     rtc_init_rayhit(&rh, org, dir, 1e37f);
@@ -226,6 +230,113 @@ static int sk_tile_misses_sphere(const struct sk_primary_job *job, long i0, long
   return sk_angle(centre, towards) > asin(radius / distance) + spread + 1e-6;
 }
 
+/* Pixels [p, p + count) written as misses without a ray made. */
+static void sk_misses(const struct sk_primary_job *job, long p, long count) {
+  if (count <= 0) return;
+  for (long k = 0; k < count; k++) {
+    job->depth[p + k] = INFINITY;
+    memcpy(job->normal + 3 * (p + k), job->normal_of_code, 3 * sizeof(float)); /* row 0: no hit */
+  }
+  memset(job->status + p, 0, count);
+  memset(job->code + p, 0, count);
+  if (job->cast_mask) memset(job->cast_mask + p, 0, count);
+}
+
+/* ---- the hull's rows ---------------------------------------------------- */
+
+/* The hull's image, row by row: where every corner of the hull lies in front of the eye, the hull
+ * projects to the convex hull of its four corners' images, so the rays of a row that meet it are
+ * the columns of one interval. Each row's interval is taken over the band of image rows within
+ * SK_SPAN_MARGIN rows of it and widened by SK_SPAN_MARGIN columns each way: a ray that hits the
+ * level lies inside the hull by HULL_MARGIN (1e-4), ~100x more than its float32 rounding moves it,
+ * so its exact ray meets the hull and its pixel lies inside the exact image, which the margins
+ * hold against the rounding of this arithmetic (~1e-15 of a pixel's ~1e-3). Inside an interval every
+ * ray is cast without a test of its own; outside, none is. */
+enum { SK_SPAN_MARGIN = 1 };
+
+/* The hull's four corners, each the meeting point of three of its planes (Cramer's rule). */
+static void sk_hull_corners(const double *hull, double corner[4][3]) {
+  for (int m = 0; m < 4; m++) {
+    const double *p[3];
+    for (int k = 0, used = 0; k < 4; k++)
+      if (k != m) p[used++] = hull + 4 * k;
+    const double det = p[0][0] * (p[1][1] * p[2][2] - p[1][2] * p[2][1]) -
+                       p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0]) +
+                       p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0]);
+    for (int a = 0; a < 3; a++) {
+      double q[3][3];
+      for (int r = 0; r < 3; r++)
+        for (int k = 0; k < 3; k++) q[r][k] = k == a ? p[r][3] : p[r][k];
+      corner[m][a] = (q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) -
+                      q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
+                      q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0])) / det;
+    }
+  }
+}
+
+/* Row i's interval: the image-plane x range of the corners' convex hull over the band of image
+ * y in [ylo, yhi], from its edges (every pair of corners: the hull of four points is bounded by
+ * some of them, the rest lie inside) cut by the band, and the corners inside the band. */
+static int sk_band_range(const double im[4][2], double ylo, double yhi, double *xlo, double *xhi) {
+  double lo = INFINITY, hi = -INFINITY;
+  for (int a = 0; a < 4; a++) {
+    if (im[a][1] >= ylo && im[a][1] <= yhi) {
+      lo = fmin(lo, im[a][0]);
+      hi = fmax(hi, im[a][0]);
+    }
+    for (int b = a + 1; b < 4; b++) {
+      const double ys[2] = {ylo, yhi};
+      for (int k = 0; k < 2; k++) {
+        const double da = im[a][1] - ys[k], db = im[b][1] - ys[k];
+        if ((da < 0.0) == (db < 0.0) || da == db) continue;
+        const double x = im[a][0] + (im[b][0] - im[a][0]) * (da / (da - db));
+        lo = fmin(lo, x);
+        hi = fmax(hi, x);
+      }
+    }
+  }
+  *xlo = lo;
+  *xhi = hi;
+  return lo <= hi;
+}
+
+/* Each row's columns [spans[2 i], spans[2 i + 1]) whose rays may meet the hull; 0, or -1 where the
+ * rows cannot be bounded so (the eye inside the hull, or a corner not in front of it). */
+static int sk_hull_spans(const struct sk_pinhole *c, const double *hull, long *spans) {
+  double corner[4][3], im[4][2];
+  sk_hull_corners(hull, corner);
+  const double scale = sqrt(hull[16]);
+  for (int m = 0; m < 4; m++) {
+    double q[3], depth = 0.0, x = 0.0, y = 0.0;
+    for (int a = 0; a < 3; a++) q[a] = corner[m][a] - c->eye[a];
+    for (int a = 0; a < 3; a++) {
+      depth += q[a] * c->forward[a];
+      x += q[a] * c->right[a];
+      y += q[a] * c->up[a];
+    }
+    if (!(depth > 1e-6 * scale)) return -1;
+    im[m][0] = x / depth;
+    im[m][1] = y / depth;
+  }
+  const double per_x = c->tan_half_fov * c->width / c->height * 2.0 / c->width; /* image x per column */
+  const double per_y = c->tan_half_fov * 2.0 / c->height;                      /* image y per row */
+  for (long i = 0; i < c->height; i++) {
+    const double y = sk_y(c, (int)i);
+    double lo, hi;
+    long first = 0, last = 0;
+    if (sk_band_range(im, y - SK_SPAN_MARGIN * per_y, y + SK_SPAN_MARGIN * per_y, &lo, &hi)) {
+      /* x_j = ((j + 0.5) / W * 2 - 1) tan W / H: j = (x / per_x) + W / 2 - 0.5 */
+      const double jlo = floor(lo / per_x + c->width / 2.0 - 0.5) - SK_SPAN_MARGIN;
+      const double jhi = ceil(hi / per_x + c->width / 2.0 - 0.5) + SK_SPAN_MARGIN + 1;
+      first = jlo < 0.0 ? 0 : (jlo > c->width ? c->width : (long)jlo);
+      last = jhi < (double)first ? first : (jhi > c->width ? c->width : (long)jhi);
+    }
+    spans[2 * i] = first;
+    spans[2 * i + 1] = last;
+  }
+  return 0;
+}
+
 /* Tiles [first, last) of the image, numbered along rows of tiles; a tile that misses
  * the hull's sphere is written as misses without a ray made (a view that misses
  * everything: 2.0x faster, one thread; the default view at n = 6: 1.03x). */
@@ -242,19 +353,22 @@ static void sk_primary_tiles(void *ctx, long first, long last) {
     const int empty = job->hull && sk_tile_misses_sphere(job, i0, i1, j0, j1);
     for (long i = i0; i < i1; i++) {
       if (empty) {
-        const long p = i * c->width + j0, count = j1 - j0;
-        for (long k = 0; k < count; k++) {
-          job->depth[p + k] = INFINITY;
-          memcpy(job->normal + 3 * (p + k), job->normal_of_code, 3 * sizeof(float)); /* row 0: no hit */
-        }
-        memset(job->status + p, 0, count);
-        memset(job->code + p, 0, count);
-        if (job->cast_mask) memset(job->cast_mask + p, 0, count);
+        sk_misses(job, i * c->width + j0, j1 - j0);
         continue;
       }
+      long ja = j0, jb = j1; /* the columns that may meet the hull */
+      if (job->spans) {
+        ja = job->spans[2 * i] > j0 ? job->spans[2 * i] : j0;
+        jb = job->spans[2 * i + 1] < j1 ? job->spans[2 * i + 1] : j1;
+        if (jb < ja) jb = ja;
+        sk_misses(job, i * c->width + j0, ja - j0);
+        sk_misses(job, i * c->width + jb, j1 - jb);
+      }
+      const int test = job->hull && !job->spans;
       double yu[3], y2;
       sk_row_terms(c, i, yu, &y2);
-      for (long j = j0; j < j1; j++) cast += sk_primary_pixel(job, org, i * c->width + j, job->column + 4 * j, yu, y2);
+      for (long j = ja; j < jb; j++)
+        cast += sk_primary_pixel(job, org, i * c->width + j, job->column + 4 * j, yu, y2, test);
     }
   }
   __atomic_fetch_add(&job->cast, cast, __ATOMIC_RELAXED);
@@ -267,10 +381,16 @@ long sk_primary(const struct sk_tracer *tracer, const struct sk_pinhole *camera,
                uint8_t *cast_mask) {
   double *column = sk_columns(camera);
   if (!column) return -1;
+  long *spans = hull ? malloc(2 * sizeof(long) * (size_t)camera->height) : NULL;
+  if (spans && sk_hull_spans(camera, hull, spans) < 0) {
+    free(spans); /* the per-ray test instead */
+    spans = NULL;
+  }
   struct sk_primary_job job = {tracer, camera, normal_of_code, hull, column, depth, normal,
-                               status, code, cast_mask, 0};
+                               status, code, cast_mask, spans, 0};
   const long tiles = (long)((camera->width + SK_TILE - 1) / SK_TILE) * ((camera->height + SK_TILE - 1) / SK_TILE);
   sk_parallel(sk_primary_tiles, &job, tiles, 1, threads);
+  free(spans);
   free(column);
   return job.cast;
 }
