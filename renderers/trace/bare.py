@@ -12,12 +12,13 @@ from .common import HULL, NORMAL_OF_CODE, colour, surface_hits
 from .embree import cast
 
 
-def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, **_) -> Frame:
+def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, early_outs: str = "rows", **_) -> Frame:
     """The bare ``scene`` cast into ``level`` (``held.Level``) on ``threads`` threads (default: all cores).
 
     With the compiled kernel (``level.kernel``) the rays are made where they are cast and the kernel writes
     depth, normal, status and each pixel's face code (``cast_s``); camera rays that miss the level-0 hull
-    (``common.HULL``) are misses without a cast. Without it (embreex, the fallback) the rays are made in numpy
+    (``common.HULL``) are misses without a cast (``early_outs``: found row by row, ray by ray, or not at all:
+    the same frame). Without it (embreex, the fallback) the rays are made in numpy
     (``rays_s``), cast in chunks (``cast_s``) and converted (``convert_s``). Either way the colour is made
     inside the span (``shade_s``, ``common.colour``): in the bare scene a pixel's radiance depends on its face
     alone, so the rule runs on ``common.RADIANCE_OF_CODE``, five rows.
@@ -27,7 +28,8 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, **_) ->
     span = Timer()
     if level.kernel is not None:
         with span("cast_s"):
-            out = level.kernel.primary(cam, threads, NORMAL_OF_CODE, HULL)
+            out = level.kernel.primary(cam, threads, NORMAL_OF_CODE, None if early_outs == "none" else HULL,
+                                       rows=early_outs == "rows")
         depth, normal, status = out["depth"], out["normal"], out["status"]
         cast_rays = out["cast"]
         with span("shade_s"):

@@ -22,6 +22,7 @@ HULL_MARGIN = 1e-4
 HULL = np.append(np.column_stack([FACE_NORMALS, (VERTICES @ FACE_NORMALS.T).max(axis=0) + HULL_MARGIN]),
                  (CIRCUMRADIUS + HULL_MARGIN) ** 2)
 
+EARLY_OUTS = ("rows", "rays", "none")
 SETTINGS = (
     Setting("threads", int, None, "threads casting rays", low=1, high=256, none=True,
             default_text="all cores", cli=False),
@@ -32,6 +33,8 @@ SETTINGS = (
             high=2**32 - 1, effects=("soft-shadows", "ao")),
     Setting("cast", str, "compiled", "how rays are cast: the compiled kernel (embreex where it cannot be built) "
             "or always embreex's loop", choices=("compiled", "embreex"), cli=False),
+    Setting("early_outs", str, "rows", "the compiled kernel's camera rays left uncast: outside the hull's image row "
+            "by row, missing its sphere or planes ray by ray, or none (the same frame)", choices=EARLY_OUTS, cli=False),
 )
 # Per-hit sample rays (soft shadows, AO) a frame may ask for: 2**31 is about five
 # minutes of casting on two cores (~7 M rays a second); past it a frame is a hang.

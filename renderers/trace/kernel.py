@@ -65,7 +65,7 @@ def _pointer(array: np.ndarray):
 
 _p, _long, _i32, _f32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_float
 SIGNATURES = {
-    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p, _p],
+    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p, _p, _i32],
     "sk_directions": [_p, _p],
     "sk_cast": [_p, _long, _p, _long, _p, _f32, _i32, _p, _p],
     "sk_occluded": [_p, _long, _p, _long, _p, _f32, _i32, _p],
@@ -186,7 +186,7 @@ class Kernel:
         self.tracer = tracer_of(embree_scene)
 
     def primary(self, camera, threads: int | None, normal_of_code: np.ndarray, hull: np.ndarray | None = None,
-                cast_mask: bool = False) -> dict:
+                cast_mask: bool = False, rows: bool = True) -> dict:
         """A camera ray per pixel: ``depth``, ``normal``, ``status`` and ``code`` (0 miss, face k + 1), (H, W) each,
         and ``cast``, the number of rays handed to Embree.
 
@@ -195,7 +195,9 @@ class Kernel:
         inside (n . x <= h), already widened past float32 rounding; a ray that
         misses it is a miss without being cast. ``cast_mask``: also
         ``cast_mask`` (H, W) bool, which pixels' rays were handed to Embree
-        (the bench's same-rays floor casts those; a frame asks for none).
+        (the bench's same-rays floor casts those; a frame asks for none). ``rows``: with a hull, each row casts
+        the columns of the hull's image (widened) without a test per ray; else each ray is tested against the
+        hull's sphere and planes.
         """
         shape = (camera.height, camera.width)
         out = {"depth": np.empty(shape, np.float32), "normal": np.empty(shape + (3,), np.float32),
@@ -206,7 +208,7 @@ class Kernel:
         cast = self.lib.sk_primary(ctypes.byref(self.tracer), ctypes.byref(Pinhole.of(camera)), _pointer(table),
                                    None if planes is None else _pointer(planes), _threads(threads),
                                    *(_pointer(out[k]) for k in ("depth", "normal", "status", "code")),
-                                   None if mask is None else _pointer(mask))
+                                   None if mask is None else _pointer(mask), int(rows))
         if cast < 0:
             raise MemoryError(f"no memory for {camera.width} columns of ray terms")
         if mask is not None:

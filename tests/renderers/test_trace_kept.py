@@ -152,6 +152,16 @@ def test_the_hulls_rows_change_no_answer_and_cast_every_ray_that_meets_the_hull(
     assert bounded >= 20  # most of these views leave rays out
 
 
+def test_every_early_out_setting_draws_the_same_frame():
+    camera = default_camera(*SIZE)
+    frames = {way: renderers.render("trace", Scene(4, camera), early_outs=way) for way in ("rows", "rays", "none")}
+    for way in ("rays", "none"):
+        for name in ("color", "depth", "normal", "status"):
+            assert np.array_equal(getattr(frames[way], name), getattr(frames["rows"], name)), (way, name)
+    cast = {way: f.stats["rays_cast"] for way, f in frames.items()}
+    assert cast["rays"] <= cast["rows"] < cast["none"] == camera.width * camera.height
+
+
 def test_the_default_view_casts_only_the_rays_that_meet_the_hull():
     frame = renderers.render("trace", Scene(3, default_camera(*SIZE)))
     assert frame.hit.sum() <= frame.stats["rays_cast"] < frame.stats["rays"]

@@ -52,8 +52,11 @@ class Ablation:
 REALTIME_TARGETS = tuple(RealtimeTarget(m) for m in renderers.OURS)
 ABLATIONS = (
     Ablation("march", "4-ray packets", {"packet": 1}),
+    Ablation("march", "a first stage, then the rays left marched densely", {"first_stage": 0}),
     Ablation("march", "over-relaxed steps", {"relax": 1.0}),
     Ablation("march", "rays start at the level-0 tetrahedron", {"bound": "sphere"}),
+    Ablation("trace", "the hull's image row by row (against a test per ray)", {"early_outs": "rays"}),
+    Ablation("trace", "rays outside the hull not cast", {"early_outs": "none"}),
     Ablation("trace", "the compiled kernel", {"cast": "embreex"}),
 )
 

@@ -375,13 +375,14 @@ static void sk_primary_tiles(void *ctx, long first, long last) {
 }
 
 /* The number of rays cast (the rest missed the hull), or -1 without memory for the column terms.
- * cast_mask (H x W bytes, or NULL): which pixels' rays were cast, for the bench's same-rays floor. */
+ * cast_mask (H x W bytes, or NULL): which pixels' rays were cast, for the bench's same-rays floor.
+ * rows: with a hull, bound each row by the hull's image (else every ray is tested on its own). */
 long sk_primary(const struct sk_tracer *tracer, const struct sk_pinhole *camera, const float *normal_of_code,
                const double *hull, int threads, float *depth, float *normal, uint8_t *status, uint8_t *code,
-               uint8_t *cast_mask) {
+               uint8_t *cast_mask, int rows) {
   double *column = sk_columns(camera);
   if (!column) return -1;
-  long *spans = hull ? malloc(2 * sizeof(long) * (size_t)camera->height) : NULL;
+  long *spans = hull && rows ? malloc(2 * sizeof(long) * (size_t)camera->height) : NULL;
   if (spans && sk_hull_spans(camera, hull, spans) < 0) {
     free(spans); /* the per-ray test instead */
     spans = NULL;
