@@ -182,6 +182,17 @@ def test_every_target_names_a_registered_pair_and_the_issues_targets_are_there()
         assert any(t.peer == peer for t in targets.TARGETS)
 
 
+def test_each_floor_row_gives_the_same_work_and_the_plain_floor_and_old_records_say_so():
+    record = {"floors": {"march": {"n": 10, "fraction_of_floor": 0.2, "fraction_of_divergent_floor": 0.5},
+                         "raster": {"n": 8, "fraction_of_floor": 0.3, "same_triangles": {"fraction_of_floor": 0.6}},
+                         "trace": {"n": 8, "fraction_of_floor": 1.1, "fraction_of_same_rays_floor": 0.75}}}
+    rows = {r["technique"]: r for r in targets.floor_rows(record)}
+    assert [rows[t]["fraction of the floor on the same work"] for t in ("march", "raster", "trace")] == ["0.50", "0.60", "0.75"]
+    assert [rows[t]["fraction of the plain floor"] for t in ("march", "raster", "trace")] == ["0.20", "0.30", "1.10"]
+    old = {"floors": {t: {"n": 8, "fraction_of_floor": 0.5} for t in ("march", "raster", "trace")}}
+    assert {r["fraction of the floor on the same work"] for r in targets.floor_rows(old)} == {"-"}
+
+
 def test_floors_are_positive_throughputs(gl_context):
     from scenes import Scene, default_camera
 

@@ -531,14 +531,21 @@ def bench_section(doc, benches) -> None:
     if tuned:
         doc.bullets(tuned)
     ablation_notes(doc, benches)
-    doc.table(["technique", *(f"fraction of floor, machine {k + 1}" for k in range(len(benches)))],
-              [[t, *(f"{b['floors'][t]['fraction_of_floor']:.2f} (n = {b['floors'][t]['n']})" for b in benches)]
-               for t in ("march", "raster", "trace")])
-    doc.p("The floors: march's DE evaluations times the operations each costs, over the GLSL kernel of fused "
-          "multiply-adds' throughput; raster's triangles through a trivial pipeline; trace's: Embree called "
-          "natively on the same camera rays (compare/bench/targets/floor/embree_floor.c, a frame of it alternating with "
-          "a frame of our kept renderer; a record without that native floor: embreex's loop at its one-thread rate "
-          "times our threads).")
+    doc.table(["technique", "floor", *(f"machine {k + 1}" for k in range(len(benches)))],
+              [[name, floor, *(floor_cell(b["floors"][name], name, same) for b in benches)]
+               for name in ("march", "raster", "trace")
+               for same, floor in ((True, targets.FLOOR_OF[name]), (False, targets.PLAIN_FLOOR_OF[name]))])
+    doc.p("Each technique's fraction of its floor (the floor's seconds over ours): first on the same work (the rays "
+          "ours casts, the triangles ours draws, the lanes' steps as they run), then on the plain floor. A record "
+          "made before the same-work floors shows '-' there.")
+
+
+def floor_cell(floor: dict, name: str, same: bool) -> str:
+    """One machine's fraction of one floor, with its level; '-' where the record has none."""
+    from ..targets import bench as targets
+
+    value = targets.floor_fractions(floor, name)[0 if same else 1]
+    return "-" if value is None else f"{value:.2f} (n = {floor['n']})"
 
 
 def ablation_notes(doc, benches) -> None:

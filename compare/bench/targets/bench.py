@@ -419,15 +419,16 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict
 
     ``trace_levels``: the floor targets' measurements (``trace_floor.measure``), reused rather than measured twice.
     """
-    from . import floors
+    from . import floors, march_floor
 
     out = {"gl_flops": floors.gl_flops(), "numpy_flops": floors.numpy_flops()}
-    march_scene = Scene(n_march, default_camera(*size))
-    frame = renderers.render("march", march_scene)
-    steps = int(frame.steps.sum())
-    floor_s = floors.march_floor(frame.stats["de_evals"], n_march, steps, out["gl_flops"]["flops_per_s"])
-    out["march"] = {"n": n_march, "de_evals": frame.stats["de_evals"], "floor_s": floor_s,
-                    "render_s": frame.stats["render_s"], "fraction_of_floor": floor_s / frame.stats["render_s"]}
+    camera = default_camera(*size)
+    with renderers.open("march", n_march) as kept:  # a kept frame of median span: no setup in it
+        kept.render(camera)
+        frames = sorted((kept.render(camera) for _ in range(5)), key=lambda f: f.stats["render_s"])
+    frame = frames[len(frames) // 2]
+    lanes = march_floor.divergent_floor(frame, n_march, out["gl_flops"]["flops_per_s"])
+    out["march"] = {"n": n_march, "de_evals": frame.stats["de_evals"], **lanes}
     mesh_scene = Scene(n_mesh, default_camera(*size))
     ceiling = floors.raster_ceiling(mesh_scene)
     raster = renderers.render("raster", mesh_scene)
@@ -435,6 +436,7 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict
                      "fraction_of_floor": ceiling["seconds"] / raster.stats["render_s"]}
     if trace_levels:
         out["trace"] = {"n": trace_levels[0]["n"], "fraction_of_floor": trace_levels[0]["fraction_of_floor"],
+                        "fraction_of_same_rays_floor": trace_levels[0]["fraction_of_same_rays_floor"],
                         "levels": list(trace_levels)}
     else:
         out["trace"] = trace_floor.run(size)  # at n = 8 and 10, alternating with the Embree floor
@@ -442,10 +444,32 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict
     return out
 
 
+FLOOR_OF = {"march": "the lanes' floor: each block of rays marching in lock step as long as its slowest ray, at "
+                      "the GLSL FMA peak (march_floor.py)",
+            "raster": "the trivial pipeline drawing the triangles ours drew (raster_floor.py)",
+            "trace": "Embree called natively on the rays ours casts (floor/embree_floor.c)"}
+PLAIN_FLOOR_OF = {"march": "the arithmetic floor: the DE evaluations the rays need at the peak",
+                  "raster": "the trivial pipeline drawing every triangle of the mesh",
+                  "trace": "Embree called natively on every camera ray"}
+
+
+def floor_fractions(floor: dict, name: str) -> tuple[float | None, float]:
+    """One technique's fraction of its floor on the same work (None in records made before it) and of its plain
+    floor (:data:`FLOOR_OF`, :data:`PLAIN_FLOOR_OF`)."""
+    same = {"march": floor.get("fraction_of_divergent_floor"),
+            "raster": (floor.get("same_triangles") or {}).get("fraction_of_floor"),
+            "trace": floor.get("fraction_of_same_rays_floor")}[name]
+    return same, floor["fraction_of_floor"]
+
+
 def floor_rows(record) -> list[dict]:
+    """Each technique against its floor on the same work and its plain floor, for :func:`compare.io.print_table`."""
     f = record["floors"]
-    return [{"technique": name, "n": f[name]["n"], "fraction_of_floor": f[name]["fraction_of_floor"],
-             "floor_from": {"march": f"GLSL FMA peak {f['gl_flops']['flops_per_s'] / 1e9:.1f} GFLOP/s",
-                            "raster": f"trivial pipeline {f['raster']['triangles_per_s'] / 1e6:.1f} M tri/s",
-                            "trace": "Embree called natively on the same rays (floor/embree_floor.c)"}[name]}
-            for name in ("march", "raster", "trace")]
+    rows = []
+    for name in ("march", "raster", "trace"):
+        same, plain = floor_fractions(f[name], name)
+        rows.append({"technique": name, "n": f[name]["n"],
+                     "fraction of the floor on the same work": "-" if same is None else f"{same:.2f}",
+                     "that floor": FLOOR_OF[name], "fraction of the plain floor": f"{plain:.2f}",
+                     "plain floor": PLAIN_FLOOR_OF[name]})
+    return rows

@@ -63,6 +63,7 @@ def measure(n: int, size=(600, 600), repeats: int = 7, threads: int | None = Non
 
 
 def run(size=(600, 600), repeats: int = 7, levels=LEVELS) -> dict:
-    """:func:`measure` at each level; the record's ``n`` and ``fraction_of_floor`` are the first level's."""
+    """:func:`measure` at each level; the record's ``n`` and fractions of each floor are the first level's."""
     by_level = [measure(n, size, repeats) for n in levels]
-    return {"n": by_level[0]["n"], "fraction_of_floor": by_level[0]["fraction_of_floor"], "levels": by_level}
+    return {"n": by_level[0]["n"], "fraction_of_floor": by_level[0]["fraction_of_floor"],
+            "fraction_of_same_rays_floor": by_level[0]["fraction_of_same_rays_floor"], "levels": by_level}
