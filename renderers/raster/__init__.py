@@ -60,7 +60,8 @@ def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook
     """
     s = check_settings(**settings)
     if effects is None:
-        return bare.open(n, near=s["near"], far=s["far"], depth_format=s["depth_format"], supersample=s["supersample"])
+        return bare.open(n, near=s["near"], far=s["far"], depth_format=s["depth_format"], supersample=s["supersample"],
+                         occlusion=s["occlusion"], host_culling=s["host_culling"])
     return lit.open(n, effects, near=s["near"], far=s["far"], depth_format=s["depth_format"],
                     shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"], dof_method=s["dof_method"])
 

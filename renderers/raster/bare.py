@@ -30,12 +30,15 @@ from .common import (
     view_projection,
 )
 from .culling import Culler
+from .occlusion import Occlusion
 from .refusals import check_scene
 
 
-def open(n: int, *, near: float | None, far: float | None, depth_format: str, supersample: int) -> "Kept":  # noqa: A001
+def open(n: int, *, near: float | None, far: float | None, depth_format: str, supersample: int,  # noqa: A001
+         occlusion: bool = False, host_culling: bool = True) -> "Kept":
     """The bare scene's rasterizer kept for level ``n`` (settings checked by ``renderers.raster``): see :class:`Kept`."""
-    return Kept(n, {"near": near, "far": far, "depth_format": depth_format, "supersample": supersample})
+    return Kept(n, {"near": near, "far": far, "depth_format": depth_format, "supersample": supersample,
+                    "occlusion": occlusion, "host_culling": host_culling})
 
 
 class Kept(gl.KeptPipelines):
@@ -60,11 +63,18 @@ class Kept(gl.KeptPipelines):
     object is; the resulting error is reported in ``stats["depth_quantum"]``. The fragment shader writes the
     pixel's colour too (``scenes/glsl/shade.glsl``, the twin of ``scenes.shade``), with the face code in its
     alpha, so the picture is inside the span (``draw_shade_s``).
+
+    What is drawn: the faces the host culling keeps (``host_culling``,
+    :mod:`.culling`), in waves of subtrees nearest first, each wave's
+    subtrees that an occlusion query finds hidden left out (``occlusion``,
+    :mod:`.occlusion`); either off draws the same frame. The frame's draws
+    are kept (:meth:`drawn_faces`).
     """
 
     def __init__(self, n: int, settings: dict):
         super().__init__("raster", n, None, settings)
         self.reversed_z = settings["depth_format"] == "float32"
+        self.last_draws = []
 
     def _render(self, scene: Scene) -> Frame:
         check_scene(scene, **self.settings)
@@ -74,6 +84,17 @@ class Kept(gl.KeptPipelines):
         cam = scene.camera
         fine = super()._render(Scene(scene.n, replace(cam, width=cam.width * k, height=cam.height * k)))
         return _resolved(fine, scene, k)
+
+    def drawn_faces(self) -> np.ndarray:
+        """(M, 3) int32: the faces the last frame handed llvmpipe, in its order (the mesh's vertex indices)."""
+        level, rows = self.level, []
+        for _, vao, first, count in self.last_draws:
+            if vao is level.vao:
+                rows.append(level.culler.grouped.reshape(-1, 3)[first:first + count])
+            else:
+                data = level.kept_ibo.read(size=12 * count, offset=12 * first)
+                rows.append(np.frombuffer(data, dtype=np.int32).reshape(-1, 3))
+        return np.concatenate(rows) if rows else np.zeros((0, 3), dtype=np.int32)
 
     def level_pipeline(self, setup: Timer) -> "_Level":
         return _Level(self.n, setup)
@@ -90,12 +111,15 @@ class Kept(gl.KeptPipelines):
         set_ray_uniforms(level.program, scene, near, far, reversed_z)
         cull = cull_safe(cam.eye, cam.basis()[0], near, np.zeros((1, 3)))
         if not level.warm:
-            setup.parts["jit_s"] = level.first_draws(targets.fbo, reversed_z)
+            setup.parts["jit_s"] = level.first_draws(targets, reversed_z)
         span = Timer()
         with span("cull_s"):  # faces that cannot make a fragment left out (the same frame): see .culling
-            draws = level.draws(level.culler.plan(scene, vp, near, far, cull))
-        with span("draw_shade_s"):  # the fragment shader writes the colour too (shade.glsl)
-            _draw(scene, level, targets, reversed_z, cull, draws)
+            culler = level.culler
+            plan = culler.plan(scene, vp, near, far, cull) if self.settings["host_culling"] else culler.whole()
+            waves, testable = level.occlusion.schedule(scene, vp, near, far, reversed_z, self.settings["occlusion"])
+        with span("draw_shade_s"):  # the fragment shader writes the colour too (shade.glsl); hidden subtrees left out
+            draws, drawn = _draw(scene, level, targets, reversed_z, cull, plan, waves, testable)
+        self.last_draws = draws
         with span("readback_s"):
             rgba = read_plane(targets.colour, cam.size, np.uint8, components=4)
             t = read_plane(targets.t, cam.size, np.float32)
@@ -114,7 +138,8 @@ class Kept(gl.KeptPipelines):
                 triangles=counts(scene.n)["triangles"], scene_bytes=mesh_bytes(scene.n),
                 near=near, far=far, depth_format=self.settings["depth_format"],
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull), color_part="draw_shade_s",
-                drawn_triangles=sum(count for group in draws for _, _, count in group),
+                drawn_triangles=sum(count for _, _, _, count in draws), occlusion=self.settings["occlusion"],
+                subtrees_drawn=int(np.count_nonzero(drawn)), subtrees=len(drawn), occlusion_waves=len(waves),
                 scene_memory=level.scene_memory(), image_memory=targets.memory(TARGET_PARTS),
             ),
         )
@@ -135,6 +160,7 @@ class _Level(gl.Pipeline):
             self.culler = Culler(n, vertices, grouped.reshape(4, -1, 3))
         with setup("compile_s"):
             self.program = self.own(gl.program(PROGRAM))
+            self.occlusion = Occlusion(n, self.own)
         with setup("upload_s"):
             self.vbo = self.own(ctx.buffer(vertices))
             self.ibo = self.own(ctx.buffer(grouped))
@@ -150,30 +176,34 @@ class _Level(gl.Pipeline):
         """The bytes the level holds, by part: its GL buffers (:meth:`gl.Pipeline.memory`) and the culling's host arrays."""
         return {**self.memory(LEVEL_PARTS), "culling host arrays": self.culler.host_bytes()}
 
-    def draws(self, plan) -> list:
-        """Each group's draws, (vertex array, first face, faces), from a :meth:`Culler.plan` (copied faces uploaded)."""
-        kind, parts = plan
-        if kind == "runs":
-            return [[(self.vao, k * self.group + first, count) for first, count in runs] for k, runs in enumerate(parts)]
-        out, first = [], 0
-        for faces in parts:
-            if len(faces):
-                self.kept_ibo.write(faces, offset=12 * first)
-            out.append([(self.kept_vao, first, len(faces))] if len(faces) else [])
-            first += len(faces)
+    def draws(self, plan, subtrees: np.ndarray, first: int) -> list:
+        """Group by group, the draws of ``plan`` (:meth:`Culler.plan`) in the subtrees ``subtrees`` marks: (group,
+        vertex array, first face, faces); copied faces are uploaded into the kept index buffer from face ``first``."""
+        out = []
+        for k in range(4):
+            kind, part = self.culler.select(plan, subtrees, k)
+            if kind == "runs":
+                out += [(k, self.vao, k * self.group + a, count) for a, count in part]
+            elif len(part):
+                self.kept_ibo.write(part, offset=12 * first)
+                out.append((k, self.kept_vao, first, len(part)))
+                first += len(part)
         return out
 
-    def first_draws(self, fbo, reversed_z: bool) -> float:
-        """llvmpipe's first draw with this program in each culling state (it compiles per state at first use)."""
+    def first_draws(self, targets, reversed_z: bool) -> float:
+        """llvmpipe's first draw with this program in each culling state, and the occlusion test's (it compiles per
+        state at first use)."""
         ctx = gl.context()
-        fbo.use()
+        targets.fbo.use()
         ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = ">" if reversed_z else "<"
         gl.clip_control(zero_to_one=reversed_z)
         seconds = 0.0
         for cull in (True, False):
+            targets.fbo.use()
             set_culling(ctx, cull)
             seconds += gl.first_draw(self.vao)
+        seconds += self.occlusion.first_draw(targets.depth_fbo)
         gl.clip_control(zero_to_one=False)
         self.warm = True
         return seconds
@@ -189,6 +219,12 @@ class _Targets(gl.Pipeline):
             self.t = self.own(ctx.texture(size, 1, dtype="f4"))
             self.depth = self.own(gl.depth_texture(size, depth_format))
             self.fbo = self.own(ctx.framebuffer(color_attachments=[self.colour, self.t], depth_attachment=self.depth))
+            # The occlusion test's target: the same attachments, none written (llvmpipe runs no fragment shader
+            # into a framebuffer with no colour attachment, side effects or not).
+            self.depth_fbo = self.own(ctx.framebuffer(color_attachments=[self.colour, self.t],
+                                                      depth_attachment=self.depth))
+            self.depth_fbo.color_mask = ((False,) * 4, (False,) * 4)
+            self.depth_fbo.depth_mask = False
         self.size = size
 
 
@@ -203,29 +239,45 @@ PROGRAM = gl.ProgramDescription(vertex_shader="raster.vert", fragment_shader="ra
 CLEAR = tuple(float(v) / 255.0 for v in BACKGROUND) + (0.0,)
 
 
-def _draw(scene: Scene, level: _Level, targets: _Targets, reversed_z: bool, cull: bool, draws: list) -> None:
-    """The four face groups, each with its face code and normal, into the cleared framebuffer; waits for them.
+def _draw(scene: Scene, level: _Level, targets: _Targets, reversed_z: bool, cull: bool, plan, waves: list,
+          testable: np.ndarray) -> tuple:
+    """The waves of subtrees, each wave's four face groups with their face code and normal, into the cleared
+    framebuffer, each wave's ``testable`` subtrees found hidden left out (:mod:`.occlusion`); waits for them.
 
-    ``draws``: each group's (vertex array, first face, faces) (``_Level.draws``).
+    Returns the draws, (group, vertex array, first face, faces) in order, and the (S,) bool of subtrees drawn.
     """
     ctx = gl.context()
     cam = scene.camera
     targets.fbo.use()
     ctx.enable(ctx.DEPTH_TEST)
     ctx.depth_func = ">" if reversed_z else "<"
-    set_culling(ctx, cull)
     gl.clip_control(zero_to_one=reversed_z)
     ctx.viewport = (0, 0, cam.width, cam.height)
     targets.fbo.clear(*CLEAR, depth=0.0 if reversed_z else 1.0)
     gl.clear_to_infinity(targets.fbo, 1)
     program = level.program
-    for k in range(4):
-        program["u_code"].value = k + 1
-        program["u_normal"].value = tuple(float(v) for v in NORMAL_OF_CODE[k + 1])
-        for vao, first, count in draws[k]:
-            vao.render(vertices=3 * count, first=3 * first)
+    drawn = np.zeros(len(testable), dtype=bool)
+    draws, copied = [], 0
+    for w, ids in enumerate(waves):
+        drawn[ids] = True
+        tested = ids[testable[ids]] if w else ids[:0]
+        if len(tested):  # the earlier waves' depth is what hides a subtree
+            drawn[level.occlusion.hidden(targets.depth_fbo, cam.size, w, tested)] = False
+        wave = np.zeros_like(drawn)
+        wave[ids] = drawn[ids]
+        part = level.draws(plan, wave, copied)
+        copied += sum(count for _, vao, _, count in part if vao is level.kept_vao)
+        targets.fbo.use()
+        set_culling(ctx, cull)
+        for k in range(4):
+            program["u_code"].value = k + 1
+            program["u_normal"].value = tuple(float(v) for v in NORMAL_OF_CODE[k + 1])
+            for _, vao, first, count in (d for d in part if d[0] == k):
+                vao.render(vertices=3 * count, first=3 * first)
+        draws += part
     ctx.finish()
     gl.clip_control(zero_to_one=False)
+    return draws, drawn
 
 
 def _resolved(fine: Frame, scene: Scene, k: int) -> Frame:

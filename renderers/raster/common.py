@@ -36,6 +36,11 @@ SETTINGS = (
     Setting("depth_format", str, "float32", "depth buffer (float32 is drawn reversed-Z)", choices=gl.DEPTH_FORMATS),
     Setting("supersample", int, 1, "k x k samples a pixel, resolved (the bare scene only)", low=1,
             high=MAX_SUPERSAMPLE, cli=False),
+    Setting("occlusion", bool, False, "draw subtrees in waves, nearest first, leaving out those an occlusion test "
+            "finds hidden behind the earlier waves (the same frame; off: measured slower; the bare scene only)",
+            cli=False),
+    Setting("host_culling", bool, True, "leave out, on the host, faces that cannot make a fragment: too small to "
+            "cover a pixel centre or turned away (the same frame; the bare scene only)", cli=False),
     Setting("shadow_map", int, 2048, "raster shadows: shadow-map texels per side", low=MIN_SHADOW_MAP,
             high=MAX_SHADOW_MAP, effects=("shadows",)),
     Setting("ssao_samples", int, 16, "raster AO: screen-space samples per pixel", low=MIN_SSAO_SAMPLES,

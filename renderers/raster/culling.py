@@ -119,16 +119,16 @@ class Culler:
         return ~(eye_offset[None, :] < self.lowest_offset - safe_distance(self.n, near, far, focal_px))
 
     def plan(self, scene: Scene, view_projection: np.ndarray, near: float, far: float, culled: bool):
-        """What to draw: ``("runs", runs)``, each group's list of (first face, faces) runs of the mesh's index
-        buffer, or ``("copy", faces)``, each group's face rows left, in order (``(k, 3)`` arrays).
+        """What to draw: ``("runs", keep)``, ``keep`` (chunks, 4) bool, the chunks of each group drawn as runs of the
+        mesh's index buffer, or ``("copy", keep)``, ``keep`` (4, T) bool, the faces of each group left, copied in
+        the mesh's order into an index buffer of their own (:meth:`select` turns either into draws).
 
         ``culled``: the frame culls back faces (``common.cull_safe``); the
         facing test applies only then.
 
         Where the coverage test leaves most tetrahedra (faces of a pixel or more: n <= 9 at 600x600) the faces
         are drawn from the mesh's own index buffer, the chunks the facing test keeps as runs of it; else the
-        faces left are copied, in the mesh's order, into an index buffer of their own (``cull_s`` on the clock
-        either way).
+        faces left are copied (``cull_s`` on the clock either way).
         """
         facing = self.facing(scene, near, far) if culled else np.ones((4 ** self.chunk_level, 4), dtype=bool)
         cam = scene.camera
@@ -136,12 +136,29 @@ class Culler:
         if 2.0 * float(self.radius) * focal_px / far >= 1.0:
             # Every tetrahedron's box is a pixel wide at least, so it holds a pixel centre where it is on
             # screen: coverage could drop only what lies off screen, not worth the test.
-            return "runs", [_runs(facing[:, k], self.per_chunk) for k in range(4)]
+            return "runs", facing
         covering = self.covering(scene, view_projection)
         if np.count_nonzero(covering) >= COPY_BELOW * len(covering):
-            return "runs", [_runs(facing[:, k], self.per_chunk) for k in range(4)]
-        return "copy", [np.take(self.grouped[k], np.flatnonzero(covering & np.repeat(facing[:, k], self.per_chunk)),
-                                axis=0) for k in range(4)]
+            return "runs", facing
+        return "copy", np.stack([covering & np.repeat(facing[:, k], self.per_chunk) for k in range(4)])
+
+    def whole(self):
+        """The plan that draws every face (no host culling)."""
+        return "runs", np.ones((4 ** self.chunk_level, 4), dtype=bool)
+
+    def select(self, plan, subtrees: np.ndarray, k: int):
+        """Group ``k``'s part of ``plan`` in the subtrees ``subtrees`` marks ((4**L,) bool, the level's subtrees of
+        some level L): ``("runs", [(first face, faces), ...])`` of the mesh's group, or ``("copy", rows)``."""
+        kind, keep = plan
+        if kind == "runs":
+            # Both masks at the finer of the two levels, its units a run of faces each.
+            units = max(len(keep), len(subtrees))
+            chunks = np.repeat(keep[:, k], units // len(keep)) & np.repeat(subtrees, units // len(subtrees))
+            return "runs", _runs(chunks, self.grouped.shape[1] // units)
+        ids = np.flatnonzero(subtrees)
+        per = keep.shape[1] // len(subtrees)
+        left = keep[k].reshape(len(subtrees), per)[ids]
+        return "copy", self.grouped[k].reshape(len(subtrees), per, 3)[ids][left]
 
 
 def _runs(keep: np.ndarray, per_chunk: int) -> list:

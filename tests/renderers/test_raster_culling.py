@@ -20,10 +20,6 @@ CAMERAS = {
 }
 
 
-def whole_mesh(self, scene, view_projection, near, far, culled):
-    return "runs", [[(0, self.grouped.shape[1])] for _ in range(4)]
-
-
 @pytest.mark.parametrize("n", [4, 6, 8])
 @pytest.mark.parametrize("camera", CAMERAS)
 def test_culling_draws_the_full_draws_frame(gl_context, monkeypatch, n, camera):
@@ -31,8 +27,7 @@ def test_culling_draws_the_full_draws_frame(gl_context, monkeypatch, n, camera):
     real = culling.Culler.plan
     monkeypatch.setattr(culling.Culler, "plan", lambda self, *a: plans.append(real(self, *a)) or plans[-1])
     culled = renderers.render("raster", Scene(n, CAMERAS[camera]))
-    monkeypatch.setattr(culling.Culler, "plan", whole_mesh)
-    full = renderers.render("raster", Scene(n, CAMERAS[camera]))
+    full = renderers.render("raster", Scene(n, CAMERAS[camera]), host_culling=False)
     for name in ("color", "depth", "normal", "status"):
         np.testing.assert_array_equal(getattr(culled, name), getattr(full, name), err_msg=name)
     assert culled.stats["drawn_triangles"] <= full.stats["drawn_triangles"] == full.stats["triangles"]
