@@ -419,7 +419,7 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict
 
     ``trace_levels``: the floor targets' measurements (``trace_floor.measure``), reused rather than measured twice.
     """
-    from . import floors, march_floor
+    from . import floors, march_floor, raster_floor
 
     out = {"gl_flops": floors.gl_flops(), "numpy_flops": floors.numpy_flops()}
     camera = default_camera(*size)
@@ -433,7 +433,8 @@ def floors_of(size, n_mesh: int = 8, n_march: int = 10, trace_levels=()) -> dict
     ceiling = floors.raster_ceiling(mesh_scene)
     raster = renderers.render("raster", mesh_scene)
     out["raster"] = {"n": n_mesh, **ceiling, "draw_s": raster.stats["render_parts"]["draw_shade_s"],
-                     "fraction_of_floor": ceiling["seconds"] / raster.stats["render_s"]}
+                     "fraction_of_floor": ceiling["seconds"] / raster.stats["render_s"],
+                     "same_triangles": raster_floor.measure(n_mesh, size)}
     if trace_levels:
         out["trace"] = {"n": trace_levels[0]["n"], "fraction_of_floor": trace_levels[0]["fraction_of_floor"],
                         "fraction_of_same_rays_floor": trace_levels[0]["fraction_of_same_rays_floor"],

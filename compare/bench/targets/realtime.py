@@ -58,6 +58,7 @@ ABLATIONS = (
     Ablation("trace", "the hull's image row by row (against a test per ray)", {"early_outs": "rays"}),
     Ablation("trace", "rays outside the hull not cast", {"early_outs": "none"}),
     Ablation("trace", "the compiled kernel", {"cast": "embreex"}),
+    Ablation("raster", "faces that cannot make a fragment left out on the host", {"host_culling": False}),
 )
 
 
