@@ -9,6 +9,8 @@ import numpy as np
 from scenes import Scene
 from scenes.sierpinski import EDGE_LENGTH, FACE_NORMALS, tetrahedra
 
+from . import small_faces
+
 # Chunks of the facing test: the level-6 subtrees (4,096), or the level's tetrahedra below it.
 CHUNK_LEVEL = 6
 # Screen boxes are widened by this (pixels): llvmpipe snaps vertices to 1/256
@@ -20,6 +22,9 @@ SNAP_AREA_PER_PERIMETER = 2.0 / 256
 # Fewer tetrahedra than this fraction covering a pixel centre: copying the faces left pays; more: they are
 # drawn as runs of the mesh's own index buffer (measured at n = 8: the copy cost what it saved).
 COPY_BELOW = 0.8
+# Tetrahedra narrower than this (pixels, their circumsphere at the far plane): each face is tested against the pixel
+# centres (.small_faces), and the faces left copied.
+FACE_TEST_BELOW_PX = 1.0
 
 
 def safe_distance(n: int, near: float, far: float, focal_px: float) -> float:
@@ -39,9 +44,9 @@ def safe_distance(n: int, near: float, far: float, focal_px: float) -> float:
 
 
 class Culler:
-    """What the two tests need of one level, kept with it: the tetrahedra's centres and the chunks' face offsets.
+    """What the tests need of one level, kept with it: the tetrahedra's centres and the chunks' face offsets.
 
-    Two tests leave out faces that cannot change a pixel:
+    Three tests leave out faces that cannot change a pixel:
 
     * coverage, per tetrahedron: its circumsphere's projection bounds its four
       faces' screen boxes; a tetrahedron whose box (widened past llvmpipe's
@@ -52,7 +57,11 @@ class Culler:
       every face plane of that direction in the chunk by more than
       :func:`safe_distance`, each of those faces is turned away from the eye by
       more than vertex snapping can turn it back, so GL's own back-face culling
-      drops each of them (only where the frame culls at all).
+      drops each of them (only where the frame culls at all);
+    * small faces, per face, where the tetrahedra are under ``FACE_TEST_BELOW_PX``
+      wide (and a C compiler is found): a face within ``FACE_MARGIN_PX`` of no
+      pixel centre makes no fragment (:mod:`.small_faces`); it replaces the
+      coverage test there.
 
     Parameters
     ----------
@@ -133,6 +142,8 @@ class Culler:
         facing = self.facing(scene, near, far) if culled else np.ones((4 ** self.chunk_level, 4), dtype=bool)
         cam = scene.camera
         focal_px = cam.height / (2.0 * cam.tan_half_fov)
+        if 2.0 * float(self.radius) * focal_px / far < FACE_TEST_BELOW_PX and small_faces.available():
+            return "copy", self.small_faces_left(scene, view_projection, facing)
         if 2.0 * float(self.radius) * focal_px / far >= 1.0:
             # Every tetrahedron's box is a pixel wide at least, so it holds a pixel centre where it is on
             # screen: coverage could drop only what lies off screen, not worth the test.
@@ -141,6 +152,12 @@ class Culler:
         if np.count_nonzero(covering) >= COPY_BELOW * len(covering):
             return "runs", facing
         return "copy", np.stack([covering & np.repeat(facing[:, k], self.per_chunk) for k in range(4)])
+
+    def small_faces_left(self, scene: Scene, view_projection: np.ndarray, facing: np.ndarray) -> np.ndarray:
+        """(4, T) bool: the faces the facing test keeps that come within reach of a pixel centre
+        (:func:`.small_faces.faces_left`)."""
+        return small_faces.faces_left(self.centres, self.n, view_projection, scene.camera.size, facing,
+                                      self.per_chunk)
 
     def whole(self):
         """The plan that draws every face (no host culling)."""
@@ -155,6 +172,8 @@ class Culler:
             units = max(len(keep), len(subtrees))
             chunks = np.repeat(keep[:, k], units // len(keep)) & np.repeat(subtrees, units // len(subtrees))
             return "runs", _runs(chunks, self.grouped.shape[1] // units)
+        if subtrees.all():  # one wave of everything: no copy of the whole group on the way
+            return "copy", np.take(self.grouped[k], np.flatnonzero(keep[k]), axis=0)
         ids = np.flatnonzero(subtrees)
         per = keep.shape[1] // len(subtrees)
         left = keep[k].reshape(len(subtrees), per)[ids]

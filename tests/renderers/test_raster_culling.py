@@ -40,6 +40,7 @@ def test_culling_draws_the_full_draws_frame(gl_context, monkeypatch, n, camera):
 
 def test_the_coverage_test_can_tell_a_missing_face(gl_context, monkeypatch):
     """Without its margin, and with a radius too small, the coverage test drops faces that make fragments."""
+    monkeypatch.setattr(culling, "FACE_TEST_BELOW_PX", 0.0)  # the coverage test alone (no small-face test)
     scene = Scene(8, CAMERAS["default"])
     full = renderers.render("raster", scene)
     real_init = culling.Culler.__init__
