@@ -61,7 +61,7 @@ def open(n: int, effects=None, **settings):  # noqa: A001 (renderers.open's hook
     s = check_settings(**settings)
     if effects is None:
         return bare.open(n, near=s["near"], far=s["far"], depth_format=s["depth_format"], supersample=s["supersample"],
-                         occlusion=s["occlusion"], host_culling=s["host_culling"])
+                         occlusion=s["occlusion"], host_culling=s["host_culling"], small_faces=s["small_faces"])
     return lit.open(n, effects, near=s["near"], far=s["far"], depth_format=s["depth_format"],
                     shadow_map=s["shadow_map"], ssao_samples=s["ssao_samples"], dof_method=s["dof_method"])
 

@@ -35,10 +35,10 @@ from .refusals import check_scene
 
 
 def open(n: int, *, near: float | None, far: float | None, depth_format: str, supersample: int,  # noqa: A001
-         occlusion: bool = False, host_culling: bool = True) -> "Kept":
+         occlusion: bool = False, host_culling: bool = True, small_faces: bool = True) -> "Kept":
     """The bare scene's rasterizer kept for level ``n`` (settings checked by ``renderers.raster``): see :class:`Kept`."""
     return Kept(n, {"near": near, "far": far, "depth_format": depth_format, "supersample": supersample,
-                    "occlusion": occlusion, "host_culling": host_culling})
+                    "occlusion": occlusion, "host_culling": host_culling, "small_faces": small_faces})
 
 
 class Kept(gl.KeptPipelines):
@@ -115,7 +115,8 @@ class Kept(gl.KeptPipelines):
         span = Timer()
         with span("cull_s"):  # faces that cannot make a fragment left out (the same frame): see .culling
             culler = level.culler
-            plan = culler.plan(scene, vp, near, far, cull) if self.settings["host_culling"] else culler.whole()
+            plan = (culler.plan(scene, vp, near, far, cull, self.settings["small_faces"])
+                    if self.settings["host_culling"] else culler.whole())
             waves, testable = level.occlusion.schedule(scene, vp, near, far, reversed_z, self.settings["occlusion"])
         with span("draw_shade_s"):  # the fragment shader writes the colour too (shade.glsl); hidden subtrees left out
             draws, drawn = _draw(scene, level, targets, reversed_z, cull, plan, waves, testable)
@@ -140,6 +141,7 @@ class Kept(gl.KeptPipelines):
                 depth_quantum=depth_quantum(near, far, reversed_z), culled=bool(cull), color_part="draw_shade_s",
                 drawn_triangles=sum(count for _, _, _, count in draws), occlusion=self.settings["occlusion"],
                 subtrees_drawn=int(np.count_nonzero(drawn)), subtrees=len(drawn), occlusion_waves=len(waves),
+                host_culling=self.settings["host_culling"], cull_plan=plan[0],
                 scene_memory=level.scene_memory(), image_memory=targets.memory(TARGET_PARTS),
             ),
         )

@@ -41,6 +41,9 @@ SETTINGS = (
             cli=False),
     Setting("host_culling", bool, True, "leave out, on the host, faces that cannot make a fragment: too small to "
             "cover a pixel centre or turned away (the same frame; the bare scene only)", cli=False),
+    Setting("small_faces", bool, True, "leave out, on the host, faces within 1/64 pixel of no pixel centre, where "
+            "the tetrahedra are under a pixel wide (the same frame; needs a C compiler; the bare scene only)",
+            cli=False),
     Setting("shadow_map", int, 2048, "raster shadows: shadow-map texels per side", low=MIN_SHADOW_MAP,
             high=MAX_SHADOW_MAP, effects=("shadows",)),
     Setting("ssao_samples", int, 16, "raster AO: screen-space samples per pixel", low=MIN_SSAO_SAMPLES,

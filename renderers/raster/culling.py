@@ -127,13 +127,14 @@ class Culler:
         eye_offset = FACE_NORMALS @ np.asarray(cam.eye)
         return ~(eye_offset[None, :] < self.lowest_offset - safe_distance(self.n, near, far, focal_px))
 
-    def plan(self, scene: Scene, view_projection: np.ndarray, near: float, far: float, culled: bool):
+    def plan(self, scene: Scene, view_projection: np.ndarray, near: float, far: float, culled: bool,
+             small: bool = True):
         """What to draw: ``("runs", keep)``, ``keep`` (chunks, 4) bool, the chunks of each group drawn as runs of the
         mesh's index buffer, or ``("copy", keep)``, ``keep`` (4, T) bool, the faces of each group left, copied in
         the mesh's order into an index buffer of their own (:meth:`select` turns either into draws).
 
         ``culled``: the frame culls back faces (``common.cull_safe``); the
-        facing test applies only then.
+        facing test applies only then. ``small``: the small-face test may run.
 
         Where the coverage test leaves most tetrahedra (faces of a pixel or more: n <= 9 at 600x600) the faces
         are drawn from the mesh's own index buffer, the chunks the facing test keeps as runs of it; else the
@@ -142,7 +143,7 @@ class Culler:
         facing = self.facing(scene, near, far) if culled else np.ones((4 ** self.chunk_level, 4), dtype=bool)
         cam = scene.camera
         focal_px = cam.height / (2.0 * cam.tan_half_fov)
-        if 2.0 * float(self.radius) * focal_px / far < FACE_TEST_BELOW_PX and small_faces.available():
+        if small and 2.0 * float(self.radius) * focal_px / far < FACE_TEST_BELOW_PX and small_faces.available():
             return "copy", self.small_faces_left(scene, view_projection, facing)
         if 2.0 * float(self.radius) * focal_px / far >= 1.0:
             # Every tetrahedron's box is a pixel wide at least, so it holds a pixel centre where it is on

@@ -70,7 +70,7 @@ def available() -> bool:
 
     try:
         _library()
-    except native.Unavailable:
+    except (native.Unavailable, OSError):  # OSError: the source not installed with the package
         return False
     return True
 

@@ -83,3 +83,11 @@ def test_without_its_margin_the_face_test_drops_faces_that_draw(compiled, gl_con
     monkeypatch.setattr(small_faces, "FACE_MARGIN_PX", -0.1)
     broken = renderers.render("raster", Scene(8, camera))
     assert any((getattr(broken, name) != getattr(full, name)).any() for name in ARRAYS)
+
+
+def test_the_setting_switches_the_face_test_off(compiled, gl_context):
+    scene = Scene(9, default_camera(96, 80))
+    on, off = renderers.render("raster", scene), renderers.render("raster", scene, small_faces=False)
+    for array in ARRAYS:
+        np.testing.assert_array_equal(getattr(on, array), getattr(off, array), err_msg=array)
+    assert on.stats["cull_plan"] == "copy" and on.stats["drawn_triangles"] < off.stats["drawn_triangles"]
