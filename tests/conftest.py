@@ -12,7 +12,7 @@ import tempfile
 
 import pytest
 
-from renderers.trace import native
+from renderers import native
 
 if not os.environ.get(native.CACHE_ENV):
     os.environ[native.CACHE_ENV] = tempfile.mkdtemp(prefix="sierpinski-native-")

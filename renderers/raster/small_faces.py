@@ -45,7 +45,7 @@ def _rows_and_offsets(n: int, view_projection: np.ndarray):
 def faces_left(centres: np.ndarray, n: int, view_projection: np.ndarray, size: tuple, facing: np.ndarray,
                per_chunk: int) -> np.ndarray:
     """(4, T) bool: :func:`faces_covering` and ``facing`` ((chunks, 4) bool, ``per_chunk`` tetrahedra a chunk), in
-    one compiled pass (``csrc/small_faces.c``, bit for bit the numpy's). Raises ``renderers.trace.native.Unavailable``
+    one compiled pass (``csrc/small_faces.c``, bit for bit the numpy's). Raises ``renderers.native.Unavailable``
     where no C compiler is found."""
     lib = _library()
     count = centres.shape[1]
@@ -66,7 +66,7 @@ def faces_left(centres: np.ndarray, n: int, view_projection: np.ndarray, size: t
 
 def available() -> bool:
     """Whether the compiled pass loads (a C compiler is found); without it the faces are drawn untested."""
-    from ..trace import native
+    from .. import native
 
     try:
         _library()
@@ -77,7 +77,7 @@ def available() -> bool:
 
 @functools.lru_cache(maxsize=1)
 def _library():
-    from ..trace import native
+    from .. import native
 
     lib = native.library("raster_small_faces", SOURCE, include=(SOURCE.parent,), flags=FLAGS,
                          symbols=("small_faces",))

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 from ..frame import Timer
 from ..kept import Renderer
 from ..meshes import gpu_mesh
-from . import bare, embree, kernel, lit, native
+from .. import native
+from . import bare, embree, kernel, lit
 from .common import check_scene
 
 

@@ -11,10 +11,14 @@ import functools
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from . import capi, native
+from .. import native
+from . import capi
+
+SOURCES = Path(__file__).parent / "csrc"  # kernel.c and embree4.h, which the bench's floor includes too
 
 RAYHIT_BYTES, GUARD_BYTES = 96, 64
 # Field offsets in RTCRayHit (csrc/embree4.h): the ray's tfar, the hit's Ng, u, v, primID, geomID, instID[0].
@@ -87,7 +91,7 @@ def loaded():
     """``(library, None, seconds)`` once compiled, loaded and checked, else ``(None, why, seconds)``."""
     start = time.perf_counter()
     try:
-        lib = native.library("trace_kernel", native.SOURCES / "kernel.c", symbols=SYMBOLS)
+        lib = native.library("trace_kernel", SOURCES / "kernel.c", include=(SOURCES,), symbols=SYMBOLS)
         _declare(lib)
         problem = layout_problem(lib)
     except native.Unavailable as error:

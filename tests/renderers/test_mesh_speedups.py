@@ -106,7 +106,8 @@ def test_direct_embree_copy_gives_identical_hits():
 
 
 def test_direct_path_is_taken_and_falls_back(monkeypatch):
-    from renderers.trace import capi, embree, kernel, native
+    from renderers import native
+    from renderers.trace import capi, embree, kernel
 
     v, f, _ = gpu_mesh(2)
     scene = embree.build(v, f)[0]

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import renderers
-from renderers.trace import held, kernel, native
+from renderers import native
+from renderers.trace import held, kernel
 from scenes import Camera, Scene, default_camera, shade
 from scenes.effects import parse
 

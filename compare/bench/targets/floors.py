@@ -147,16 +147,17 @@ class EmbreeFloor:
     """The floor C loop on one level's Embree scene (built as trace builds it), ready to cast frames
     (:meth:`frame`: every camera ray) or the rays trace's kernel casts (:meth:`rays_of`, :meth:`cast`).
 
-    Raises ``renderers.trace.native.Unavailable`` where it cannot be compiled
+    Raises ``renderers.native.Unavailable`` where it cannot be compiled
     (no C compiler, no OpenMP) or Embree's functions cannot be found.
     """
 
     def __init__(self, n: int):
         from renderers.meshes import gpu_mesh
-        from renderers.trace import capi, embree, kernel, native
+        from renderers import native
+        from renderers.trace import capi, embree, kernel
 
         self.omp_wait_policy = _passive_openmp()
-        self.lib = native.library("embree_floor", FLOOR_SOURCE, flags=("-fopenmp",))
+        self.lib = native.library("embree_floor", FLOOR_SOURCE, include=(kernel.SOURCES,), flags=("-fopenmp",))
         self.lib.embree_floor.restype = None
         p = ctypes.c_void_p
         self.lib.embree_floor.argtypes = [p, p, p, ctypes.c_int, p, p]

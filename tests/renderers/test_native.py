@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import renderers
-from renderers.trace import kernel, native
+from renderers import native
+from renderers.trace import kernel
 from scenes import Scene, default_camera
 
 SIZE = (32, 24)

@@ -1,5 +1,6 @@
 """C compiled at first use with the system compiler into a cache, loaded with ctypes (:func:`library`): the route
-for trace's kernel (:mod:`.kernel`) and the bench's Embree floor. Where no compiler is found, ``$CC`` is no
+for trace's kernel (:mod:`renderers.trace.kernel`), raster's small-face pass (:mod:`renderers.raster.small_faces`)
+and the bench's Embree floor; shared by the renderers, as :mod:`renderers.gl` is. Where no compiler is found, ``$CC`` is no
 compiler, the compile fails or the result does not load, :func:`library` raises :class:`Unavailable` with the
 reason and what to do, and the callers fall back to embreex, saying so.
 """
@@ -18,7 +19,6 @@ import threading
 from pathlib import Path
 
 CACHE_ENV = "SIERPINSKI_NATIVE_CACHE"
-SOURCES = Path(__file__).parent / "csrc"
 # No fused multiply-adds and no fast math: every operation rounds as numpy's does.
 FLAGS = ("-O2", "-std=gnu11", "-fPIC", "-shared", "-pthread", "-ffp-contract=off", "-fno-fast-math")
 # csrc/kernel.c compiles in about 0.3 s on 2 cores, 50 times that is slow load; a compiler still busy after it is
@@ -111,7 +111,7 @@ def compiler() -> str:
     raise Unavailable(f"no C compiler on PATH: {_fix()}")
 
 
-def library(name: str, source: Path, include: tuple[Path, ...] = (SOURCES,), flags: tuple[str, ...] = (),
+def library(name: str, source: Path, include: tuple[Path, ...] = (), flags: tuple[str, ...] = (),
             symbols: tuple[str, ...] = ()):
     """``source`` compiled (once per text, compiler and flags), checked and loaded: a ``ctypes.CDLL``.
 
