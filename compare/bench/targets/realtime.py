@@ -36,17 +36,20 @@ class RealtimeTarget:
 
 @dataclass(frozen=True)
 class Ablation:
-    """One speed technique of ``method``, switched off by ``off`` (settings of the kept renderer)."""
+    """One speed technique of ``method``: on with ``on`` (the defaults where it is kept), off with ``off`` (settings
+    of the kept renderer). A technique built and not kept has its settings in ``on`` and none in ``off``."""
 
     method: str
     technique: str
     off: dict = field(default_factory=dict)
     n: int = LEVEL
+    on: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
-        words = ", ".join(f"{k}={v}" for k, v in self.off.items())
-        return f"{self.method} at n = {self.n}: {self.technique} (off: {words})"
+        def words(settings):
+            return ", ".join(f"{k}={v}" for k, v in settings.items()) or "the defaults"
+        return f"{self.method} at n = {self.n}: {self.technique} (on: {words(self.on)}; off: {words(self.off)})"
 
 
 REALTIME_TARGETS = tuple(RealtimeTarget(m) for m in renderers.OURS)
@@ -59,6 +62,10 @@ ABLATIONS = (
     Ablation("trace", "rays outside the hull not cast", {"early_outs": "none"}),
     Ablation("trace", "the compiled kernel", {"cast": "embreex"}),
     Ablation("raster", "faces that cannot make a fragment left out on the host", {"host_culling": False}),
+    Ablation("raster", "faces within 1/64 px of no pixel centre left out (where tetrahedra are under a pixel)",
+             {"small_faces": False}, 10),
+    Ablation("raster", "hidden subtrees left out by an occlusion test in waves (built, not kept)", {}, 8,
+             {"occlusion": True}),
 )
 
 
@@ -92,7 +99,8 @@ def same_frame(a, b) -> bool:
 
 
 def run_ablation(ablation: Ablation, size, repeats: int, frames: int = FRAMES) -> dict:
-    """The technique on (defaults) and off (``ablation.off``), two kept renderers drawing each orbit camera in turn.
+    """The technique on (``ablation.on``) and off (``ablation.off``), two kept renderers drawing each orbit camera in
+    turn.
 
     Per camera: both frames' whole calls and spans, their ratio (off / on: the technique's speed-up), and whether
     the frames are the same (:func:`same_frame`); where they differ, the share of pixels whose status differs.
@@ -102,7 +110,7 @@ def run_ablation(ablation: Ablation, size, repeats: int, frames: int = FRAMES) -
     cameras = orbit(frames, *size)
     times = {"on": {"call": [], "span": []}, "off": {"call": [], "span": []}}
     same, status_differs = [], []
-    with renderers.open(ablation.method, ablation.n) as on, \
+    with renderers.open(ablation.method, ablation.n, **ablation.on) as on, \
             renderers.open(ablation.method, ablation.n, **ablation.off) as off:
         on.render(cameras[0])  # each builds its level
         off.render(cameras[0])
@@ -116,7 +124,7 @@ def run_ablation(ablation: Ablation, size, repeats: int, frames: int = FRAMES) -
     ratios = (np.asarray(times["off"]["call"]) / np.asarray(times["on"]["call"])).tolist()
     fps = {side: len(t["call"]) / float(np.sum(t["call"])) for side, t in times.items()}
     return {"target": ablation.label, "method": ablation.method, "technique": ablation.technique,
-            "off_settings": dict(ablation.off), "n": ablation.n, "goal": None, "paired_ratios": ratios,
+            "on_settings": dict(ablation.on), "off_settings": dict(ablation.off), "n": ablation.n, "goal": None, "paired_ratios": ratios,
             "fps_on": fps["on"], "fps_off": fps["off"],
             "span_on": spread(times["on"]["span"]), "span_off": spread(times["off"]["span"]),
             "same_frames": int(sum(same)), "frames": frames, "status_differs_max": max(status_differs),
