@@ -8,7 +8,7 @@ import numpy as np
 from scenes import Scene
 
 from ..frame import Frame, Timer, cost
-from .common import HULL, NORMAL_OF_CODE, colour, surface_hits
+from .common import HULL, NORMAL_OF_CODE, RGB_OF_CODE, colour, surface_hits
 from .embree import cast
 
 
@@ -16,12 +16,12 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, early_o
     """The bare ``scene`` cast into ``level`` (``held.Level``) on ``threads`` threads (default: all cores).
 
     With the compiled kernel (``level.kernel``) the rays are made where they are cast and the kernel writes
-    depth, normal, status and each pixel's face code (``cast_s``); camera rays that miss the level-0 hull
+    depth, normal, status, each pixel's face code and its colour (``cast_s``; the bare scene's colour depends on
+    the face alone, ``common.RGB_OF_CODE``); camera rays that miss the level-0 hull
     (``common.HULL``) are misses without a cast (``early_outs``: found row by row, ray by ray, or not at all:
     the same frame). Without it (embreex, the fallback) the rays are made in numpy
-    (``rays_s``), cast in chunks (``cast_s``) and converted (``convert_s``). Either way the colour is made
-    inside the span (``shade_s``, ``common.colour``): in the bare scene a pixel's radiance depends on its face
-    alone, so the rule runs on ``common.RADIANCE_OF_CODE``, five rows.
+    (``rays_s``), cast in chunks (``cast_s``), converted (``convert_s``) and coloured by ``scenes.shade``
+    (``shade_s``). Either way the colour is made inside the span.
     """
     cam = scene.camera
     shape = (cam.height, cam.width)
@@ -29,11 +29,9 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, early_o
     if level.kernel is not None:
         with span("cast_s"):
             out = level.kernel.primary(cam, threads, NORMAL_OF_CODE, None if early_outs == "none" else HULL,
-                                       rows=early_outs == "rows")
-        depth, normal, status = out["depth"], out["normal"], out["status"]
+                                       rows=early_outs == "rows", rgb_of_code=RGB_OF_CODE)
+        depth, normal, status, color = out["depth"], out["normal"], out["status"], out["color"]
         cast_rays = out["cast"]
-        with span("shade_s"):
-            color = colour(status, threads, True, codes=out["code"])
     else:
         with span("rays_s"):
             directions = cam.directions().reshape(-1, 3).astype(np.float32)
@@ -65,6 +63,7 @@ def draw(level, scene: Scene, setup_parts: dict, *, threads: int | None, early_o
             # The camera rays handed to Embree: the kernel answers those that miss the hull without it.
             rays_cast=int(cast_rays),
             cast_route=level.route,
+            color_part="shade_s" if "shade_s" in span.parts else "cast_s",  # the kernel writes it with the hit
             # The arrays handed to Embree, counted as raster counts its upload;
             # scene_memory has them by part with what Embree holds (its memory
             # monitor's figures, memory_source says); the RSS growth across its

@@ -100,6 +100,10 @@ FIXED_COLOURS = np.concatenate([BACKGROUND, UNRESOLVED_RGB]).astype(np.uint8)
 # Linear radiance of each face code in the bare scene (row 0, a miss, is never
 # shaded): what scenes.shade computes for every pixel with that face's normal.
 RADIANCE_OF_CODE = radiance(NORMAL_OF_CODE)
+# The bare scene's colour of each face code (row 0: a miss), scenes.shade's own rule on the five normals:
+# the kernel writes it with each hit.
+RGB_OF_CODE = np.ascontiguousarray(
+    shade(NORMAL_OF_CODE.reshape(1, 5, 3), np.array([[0, 1, 1, 1, 1]], np.uint8)).reshape(5, 3), dtype=np.uint8)
 
 
 def colour(status: np.ndarray, threads: int | None, compiled: bool, *, codes: np.ndarray | None = None,

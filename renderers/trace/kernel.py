@@ -69,7 +69,7 @@ def _pointer(array: np.ndarray):
 
 _p, _long, _i32, _f32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_float
 SIGNATURES = {
-    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p, _p, _i32],
+    "sk_primary": [_p, _p, _p, _p, _i32, _p, _p, _p, _p, _p, _i32, _p, _p],
     "sk_directions": [_p, _p],
     "sk_cast": [_p, _long, _p, _long, _p, _f32, _i32, _p, _p],
     "sk_occluded": [_p, _long, _p, _long, _p, _f32, _i32, _p],
@@ -190,7 +190,7 @@ class Kernel:
         self.tracer = tracer_of(embree_scene)
 
     def primary(self, camera, threads: int | None, normal_of_code: np.ndarray, hull: np.ndarray | None = None,
-                cast_mask: bool = False, rows: bool = True) -> dict:
+                cast_mask: bool = False, rows: bool = True, rgb_of_code: np.ndarray | None = None) -> dict:
         """A camera ray per pixel: ``depth``, ``normal``, ``status`` and ``code`` (0 miss, face k + 1), (H, W) each,
         and ``cast``, the number of rays handed to Embree.
 
@@ -201,18 +201,24 @@ class Kernel:
         ``cast_mask`` (H, W) bool, which pixels' rays were handed to Embree
         (the bench's same-rays floor casts those; a frame asks for none). ``rows``: with a hull, each row casts
         the columns of the hull's image (widened) without a test per ray; else each ray is tested against the
-        hull's sphere and planes.
+        hull's sphere and planes. ``rgb_of_code`` (5, 3) uint8, optional: each code's colour, written with the
+        hit into ``color`` (H, W, 3).
         """
         shape = (camera.height, camera.width)
         out = {"depth": np.empty(shape, np.float32), "normal": np.empty(shape + (3,), np.float32),
                "status": np.empty(shape, np.uint8), "code": np.empty(shape, np.uint8)}
         mask = np.empty(shape, np.uint8) if cast_mask else None
+        if rgb_of_code is not None:
+            rgb_of_code = np.ascontiguousarray(rgb_of_code, dtype=np.uint8).reshape(5, 3)
+            out["color"] = np.empty(shape + (3,), np.uint8)
         table = np.ascontiguousarray(normal_of_code, dtype=np.float32).reshape(5, 3)
         planes = None if hull is None else np.ascontiguousarray(hull, dtype=np.float64).reshape(17)
         cast = self.lib.sk_primary(ctypes.byref(self.tracer), ctypes.byref(Pinhole.of(camera)), _pointer(table),
                                    None if planes is None else _pointer(planes), _threads(threads),
                                    *(_pointer(out[k]) for k in ("depth", "normal", "status", "code")),
-                                   None if mask is None else _pointer(mask), int(rows))
+                                   None if mask is None else _pointer(mask), int(rows),
+                                   None if rgb_of_code is None else _pointer(rgb_of_code),
+                                   None if rgb_of_code is None else _pointer(out["color"]))
         if cast < 0:
             raise MemoryError(f"no memory for {camera.width} columns of ray terms")
         if mask is not None:

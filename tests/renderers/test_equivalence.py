@@ -82,14 +82,15 @@ def test_long_marches_span_passes_and_never_turn_into_false_misses(gl_context):
     scene = Scene(4, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), fov=40, width=48, height=48))
     per_pass = steps_per_pass(scene.n)
     reference = exact.render(scene)
-    long = march.render(scene, step_factor=0.002, max_steps=3 * per_pass + 7)
+    # One stage (first_stage=0): the passes alone split the march (the first stage's split: test_march_speedups).
+    long = march.render(scene, step_factor=0.002, max_steps=3 * per_pass + 7, first_stage=0)
     assert long.stats["passes"] == 4
     assert long.steps.max() > per_pass  # rays really marched on in later passes
     false_miss = (long.status == 0) & (reference.status == 1)
     off_edge = status_mismatch(long.status, reference.status)["off_edge_map"]
     assert not (false_miss & off_edge).any()
     # Cut at one pass's worth, the same rays are unresolved, not misses.
-    short = march.render(scene, step_factor=0.002, max_steps=per_pass)
+    short = march.render(scene, step_factor=0.002, max_steps=per_pass, first_stage=0)
     assert short.stats["passes"] == 1
     decided_later = (short.status == 2) & (long.status != 2)
     assert decided_later.any()

@@ -38,7 +38,7 @@ def test_the_second_frame_runs_no_setup_and_equals_a_one_shot_frame(text):
     for later in (moved, second):
         assert later.stats["setup_ran"] is False
         assert later.stats["setup_s"] == 0 and later.stats["setup_parts"] == {}
-    assert "shade_s" in second.stats["render_parts"]
+    assert second.stats.get("color_part", "shade_s") in second.stats["render_parts"]  # the colour inside the span
     _same(first, once)
     _same(second, once)
     assert not np.array_equal(moved.depth, second.depth)  # the other camera really drew something else

@@ -232,10 +232,18 @@ KINDS = ("pairs", "floor_targets", "held", "realtime", "ablations")
 def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor_targets=FLOOR_TARGETS,
         held_targets=HELD_TARGETS, realtime_targets=realtime.REALTIME_TARGETS, ablations=realtime.ABLATIONS) -> dict:
     """Every target's pair, the floor targets, the held-frame and real-time targets, the ablations, then the
-    floors; the results record."""
+    floors; the results record.
+
+    OpenMP's threads are asked to sleep between frames before anything loads libgomp (Open3D's and the floor's
+    pools): spinning, libgomp's default, they would take a core from whichever frame comes next, ours or a
+    peer's (the record's ``omp_wait_policy`` says which held).
+    """
     from renderers import gl
 
     from ...io import machine, now, versions
+    from . import floors
+
+    omp_wait_policy = floors.passive_openmp()
 
     def each(kind, chosen, measure):
         results = []
@@ -266,7 +274,7 @@ def run(targets=TARGETS, size=(600, 600), repeats: int = 7, progress=None, floor
     cache = "off" if os.environ.get("MESA_SHADER_CACHE_DISABLE", "").lower() in ("1", "true", "yes") else "on"
     return {**record, "floors": floors_of(size, trace_levels=trace_levels), "machine": machine(), "rules": rules.identity(), "gl": gl.renderer_info(),
             "versions": versions(), "date": now(), "size": list(size), "repeats": repeats, "intervals": INTERVALS,
-            "mesa_shader_cache": cache}
+            "mesa_shader_cache": cache, "omp_wait_policy": omp_wait_policy}
 
 
 def ratios_of(result) -> list | None:

@@ -129,7 +129,7 @@ FLOOR_SOURCE = Path(__file__).parent / "floor" / "embree_floor.c"
 
 
 @functools.lru_cache(maxsize=1)
-def _passive_openmp() -> str:
+def passive_openmp() -> str:
     """Ask OpenMP's threads to sleep, not spin, between frames, where libgomp is not loaded yet; the policy in force.
 
     Spinning, libgomp's default, keeps a core busy for milliseconds after each
@@ -156,7 +156,7 @@ class EmbreeFloor:
         from renderers import native
         from renderers.trace import capi, embree, kernel
 
-        self.omp_wait_policy = _passive_openmp()
+        self.omp_wait_policy = passive_openmp()
         self.lib = native.library("embree_floor", FLOOR_SOURCE, include=(kernel.SOURCES,), flags=("-fopenmp",))
         self.lib.embree_floor.restype = None
         p = ctypes.c_void_p

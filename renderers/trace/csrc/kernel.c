@@ -2,8 +2,9 @@
  *
  * sk_primary  - one camera ray per pixel, made here by the arithmetic of
  *               scenes.Camera.directions (float64, then float32), cast with
- *               rtcIntersect1; depth, normal, status and the face code written
- *               straight into the Frame's arrays. Early-outs: a tile whose rays
+ *               rtcIntersect1; depth, normal, status, the face code and (in the
+ *               bare scene, where it depends on the face alone) the colour
+ *               written straight into the Frame's arrays. Early-outs: a tile whose rays
  *               all miss the level-0 hull's sphere makes no ray, and each row
  *               casts only the columns of the hull's image (widened); where that
  *               image cannot be bounded (the eye inside the hull, a corner of it
@@ -160,6 +161,8 @@ struct sk_primary_job {
   float *depth, *normal;
   uint8_t *status, *code;
   uint8_t *cast_mask; /* 1 where the pixel's ray was handed to Embree; NULL (a frame's) writes none */
+  const uint8_t *rgb_of_code; /* 5 x 3: each code's colour (the bare scene's depends on the face alone); or NULL */
+  uint8_t *rgb;               /* the colour written with the hit, where rgb_of_code is given */
   const long *spans;  /* per row, the columns [first, last) whose rays may meet the hull; or NULL */
   long cast;          /* rays handed to Embree, summed atomically */
 };
@@ -186,6 +189,7 @@ static inline int sk_primary_pixel(const struct sk_primary_job *job, const float
   if (!code) job->depth[p] = INFINITY;
   if (job->cast_mask) job->cast_mask[p] = (uint8_t)cast;
   memcpy(job->normal + 3 * p, job->normal_of_code + 3 * code, 3 * sizeof(float));
+  if (job->rgb) memcpy(job->rgb + 3 * p, job->rgb_of_code + 3 * code, 3);
   job->status[p] = code != 0; /* HIT 1, MISS 0 */
   job->code[p] = code;
   return cast;
@@ -236,6 +240,7 @@ static void sk_misses(const struct sk_primary_job *job, long p, long count) {
   for (long k = 0; k < count; k++) {
     job->depth[p + k] = INFINITY;
     memcpy(job->normal + 3 * (p + k), job->normal_of_code, 3 * sizeof(float)); /* row 0: no hit */
+    if (job->rgb) memcpy(job->rgb + 3 * (p + k), job->rgb_of_code, 3);
   }
   memset(job->status + p, 0, count);
   memset(job->code + p, 0, count);
@@ -376,10 +381,11 @@ static void sk_primary_tiles(void *ctx, long first, long last) {
 
 /* The number of rays cast (the rest missed the hull), or -1 without memory for the column terms.
  * cast_mask (H x W bytes, or NULL): which pixels' rays were cast, for the bench's same-rays floor.
- * rows: with a hull, bound each row by the hull's image (else every ray is tested on its own). */
+ * rows: with a hull, bound each row by the hull's image (else every ray is tested on its own).
+ * rgb_of_code (5 x 3 bytes, or NULL): each code's colour, written into rgb (H x W x 3) with the hit. */
 long sk_primary(const struct sk_tracer *tracer, const struct sk_pinhole *camera, const float *normal_of_code,
                const double *hull, int threads, float *depth, float *normal, uint8_t *status, uint8_t *code,
-               uint8_t *cast_mask, int rows) {
+               uint8_t *cast_mask, int rows, const uint8_t *rgb_of_code, uint8_t *rgb) {
   double *column = sk_columns(camera);
   if (!column) return -1;
   long *spans = hull && rows ? malloc(2 * sizeof(long) * (size_t)camera->height) : NULL;
@@ -388,7 +394,7 @@ long sk_primary(const struct sk_tracer *tracer, const struct sk_pinhole *camera,
     spans = NULL;
   }
   struct sk_primary_job job = {tracer, camera, normal_of_code, hull, column, depth, normal,
-                               status, code, cast_mask, spans, 0};
+                               status, code, cast_mask, rgb_of_code, rgb_of_code ? rgb : NULL, spans, 0};
   const long tiles = (long)((camera->width + SK_TILE - 1) / SK_TILE) * ((camera->height + SK_TILE - 1) / SK_TILE);
   sk_parallel(sk_primary_tiles, &job, tiles, 1, threads);
   free(spans);
