@@ -71,7 +71,7 @@ def test_render_dispatches_to_the_method_and_checks_the_scene():
 def test_unknown_methods_and_settings_are_refused_naming_the_choices():
     with pytest.raises(ValueError, match="unknown method 'rasterize': use one of raster, trace, march, exact, peer-"):
         render("rasterize", small())
-    with pytest.raises(ValueError, match="^trace has no such setting 'rays': use threads, ao_rays, shadow_rays, seed, cast$"):
+    with pytest.raises(ValueError, match="^trace has no such setting 'rays': use threads, ao_rays, shadow_rays, seed, cast, early_outs$"):
         registry.check_settings("trace", rays=3)
     with pytest.raises(ValueError, match="^exact has no such setting 'eps': use none$"):
         registry.check_settings("exact", eps=0.1)
