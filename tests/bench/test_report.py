@@ -151,6 +151,7 @@ def test_bench_results_of_several_machines_sit_side_by_side():
                      r"\| 2.40x \[2.3[0-9]-2.4[0-9]\], p\(Holm\) \S+: met \|", text)
     assert "| trace vs Embree's native floor at n = 8 | >= 0.7 of the floor | floor: not measured" in text
     assert "Speed notes" not in text  # records without ablations
+    assert "machine 1: none recorded" in text  # these records keep no yardstick
 
 
 def test_the_speed_notes_tabulate_each_ablation_and_say_when_its_frames_differ():

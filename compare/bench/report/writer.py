@@ -537,7 +537,21 @@ def bench_section(doc, benches) -> None:
                for same, floor in ((True, targets.FLOOR_OF[name]), (False, targets.PLAIN_FLOOR_OF[name]))])
     doc.p("Each technique's fraction of its floor (the floor's seconds over ours): first on the same work (the rays "
           "ours casts, the triangles ours draws, the lanes' steps as they run), then on the plain floor. A record "
-          "made before the same-work floors shows '-' there.")
+          "made before the same-work floors shows '-' there. The machine's yardsticks when each record ran, which "
+          "tell two records of one machine apart (a shared machine drifts): "
+          + "; ".join(f"machine {k + 1}: {yardsticks(b['floors'])}" for k, b in enumerate(benches)) + ".")
+
+
+def yardsticks(floors: dict) -> str:
+    """The fixed workloads of a bench record's floors in words: GLSL FMA peak, numpy's matrix multiply, the trivial
+    pipeline's triangles, Embree's native floor over every ray (each where the record has it)."""
+    words = [f"GLSL FMA peak {floors['gl_flops']['flops_per_s'] / 1e9:.1f} GFLOP/s" if "gl_flops" in floors else None,
+             f"numpy matmul {floors['numpy_flops']['flops_per_s'] / 1e9:.0f} GFLOP/s" if "numpy_flops" in floors else None,
+             f"trivial pipeline {floors['raster']['triangles_per_s'] / 1e6:.1f} M triangles/s"
+             if "triangles_per_s" in floors.get("raster", {}) else None]
+    words += [f"Embree's floor on every ray {level['floor_ms']['median']:.1f} ms at n = {level['n']}"
+              for level in floors.get("trace", {}).get("levels", [])]
+    return ", ".join(w for w in words if w) or "none recorded"
 
 
 def floor_cell(floor: dict, name: str, same: bool) -> str:
