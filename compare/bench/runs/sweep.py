@@ -296,15 +296,39 @@ def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:
     return {"ok": True, "wall_s": wall, **json.loads(stdout.strip().splitlines()[-1])}
 
 
+# How long a stop waits for the killed group's other members (a compiler, a library's load check) to be gone:
+# SIGKILL lands at once, but a process tearing down a large address space on a loaded machine takes a while.
+GROUP_EXIT_S = 5.0
+
+
 def _kill_group(child: subprocess.Popen) -> None:
-    """SIGKILL ``child``'s process group (it leads one: :func:`run_child`) and reap the child. SIGKILL, not SIGTERM
-    first: the children hold nothing a kill can spoil (the sweep writes the records), and a second Ctrl-C during a
-    grace period could otherwise leave one running."""
+    """SIGKILL ``child``'s process group (it leads one: :func:`run_child`), reap the child and wait, up to
+    :data:`GROUP_EXIT_S`, until no other member of the group is alive. SIGKILL, not SIGTERM first: the children
+    hold nothing a kill can spoil (the sweep writes the records), and a second Ctrl-C during a grace period could
+    otherwise leave one running."""
     try:
         os.killpg(child.pid, signal.SIGKILL)
     except ProcessLookupError:  # the group is gone already
         pass
     child.wait()
+    deadline = time.monotonic() + GROUP_EXIT_S
+    while _group_alive(child.pid) and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+def _group_alive(group: int) -> bool:
+    """Whether a process of ``group`` is still alive (a zombie, awaiting its reaper, is not); False without /proc."""
+    proc = Path("/proc")
+    for entry in proc.iterdir() if proc.is_dir() else ():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == group and fields[0] != "Z":  # after the name: state, ppid, pgrp
+            return True
+    return False
 
 
 def schedule(specs: list[dict], rounds: int, seed: int = 0) -> list[tuple[dict, int]]:
