@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import Scene, shade
-from scenes.scene import BACKGROUND, UNRESOLVED_RGB, radiance
+from scenes.scene import BACKGROUND, UNRESOLVED_RGB
 from scenes.sierpinski import CIRCUMRADIUS, FACE_NORMALS, VERTICES
 
 from ..meshes import check_fits
@@ -97,30 +97,24 @@ def check_scene(scene: Scene, **settings) -> None:
 
 # The colour's fixed entries (scenes.shade): a miss, then an unresolved pixel.
 FIXED_COLOURS = np.concatenate([BACKGROUND, UNRESOLVED_RGB]).astype(np.uint8)
-# Linear radiance of each face code in the bare scene (row 0, a miss, is never
-# shaded): what scenes.shade computes for every pixel with that face's normal.
-RADIANCE_OF_CODE = radiance(NORMAL_OF_CODE)
 # The bare scene's colour of each face code (row 0: a miss), scenes.shade's own rule on the five normals:
 # the kernel writes it with each hit.
 RGB_OF_CODE = np.ascontiguousarray(
     shade(NORMAL_OF_CODE.reshape(1, 5, 3), np.array([[0, 1, 1, 1, 1]], np.uint8)).reshape(5, 3), dtype=np.uint8)
 
 
-def colour(status: np.ndarray, threads: int | None, compiled: bool, *, codes: np.ndarray | None = None,
-           value: np.ndarray | None = None, normal: np.ndarray | None = None) -> np.ndarray:
-    """The frame's colour by ``scenes.shade``'s rule, for the bare and the lit scene alike.
+def colour(status: np.ndarray, threads: int | None, compiled: bool, *, value: np.ndarray | None = None,
+           normal: np.ndarray | None = None) -> np.ndarray:
+    """The frame's colour by ``scenes.shade``'s rule, where the kernel did not write it with the hits (the lit
+    scene; the bare scene cast through embreex).
 
     Each hit pixel's linear radiance is clipped to 0..1, scaled by 255 and
     rounded half to even; a miss gets the background. The radiance is the lit
-    scene's per-pixel ``value`` (H, W, 3), or in the bare scene the row of
-    :data:`RADIANCE_OF_CODE` for the pixel's face ``codes`` (a pixel's radiance
-    there depends on its face alone). ``compiled``: on the kernel's threads
+    scene's per-pixel ``value`` (H, W, 3). ``compiled``: on the kernel's threads
     (:func:`.kernel.shade`); otherwise ``scenes.shade`` itself on the host, of
     ``normal`` (and ``value`` where given).
     """
     if compiled:
-        if codes is not None:
-            return kernel.shade(RADIANCE_OF_CODE, codes, status, FIXED_COLOURS, threads)
         return kernel.shade(value, None, status, FIXED_COLOURS, threads)
     return shade(normal, status, value=value)
 

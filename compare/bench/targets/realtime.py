@@ -69,10 +69,6 @@ ABLATIONS = (
 )
 
 
-def _orbit_calls(kept, cameras) -> list[dict]:
-    return [kept.render(camera).stats for camera in cameras]
-
-
 def run_realtime(target: RealtimeTarget, size, repeats: int, frames: int = FRAMES) -> dict:
     """``target.method`` kept for its level, an orbit of ``frames`` cameras after one warm-up frame (the setup).
 
@@ -84,7 +80,7 @@ def run_realtime(target: RealtimeTarget, size, repeats: int, frames: int = FRAME
     cameras = orbit(frames, *size)
     with renderers.open(target.method, target.n) as kept:
         kept.render(cameras[0])  # the setup, not timed
-        stats = _orbit_calls(kept, cameras)
+        stats = [kept.render(camera).stats for camera in cameras]
     calls = [s["call_s"] for s in stats]
     spans = [s["render_s"] for s in stats]
     return {"target": target.label, "method": target.method, "n": target.n, "goal": target.fps,
