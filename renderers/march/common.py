@@ -54,7 +54,7 @@ SETTINGS = (
     _Setting("packet", int, 4, "neighbouring rays one shader invocation marches at once (the same frame)",
              choices=PACKETS, cli=False),
     # A first stage this short ends with ~3% of rays (n = 20) still marching; they go on listed densely,
-    # so 8x4-pixel SIMD vectors no longer all wait for the slowest ray in them.
+    # so an 8x4-pixel SIMD vector does not wait for its slowest ray while its other lanes sit idle.
     _Setting("first_stage", int, 32, "steps of the first stage before the rays still marching are listed and "
              "marched densely (0: as many as llvmpipe's loop budget allows; the same frame)", low=0,
              high=MAX_STEPS, cli=False),
