@@ -314,7 +314,7 @@ def write_outputs(out_dir, files: dict) -> None:
                     raise OSError(error.errno, error.strerror, str(out_dir / name)) from None
                 raise
         out_dir.mkdir(exist_ok=True)
-        with _stops_held():
+        with stops_held():
             for name in files:
                 os.replace(scratch / name, out_dir / name)
 
@@ -342,7 +342,7 @@ def replace_folder(built, target) -> None:
     """
     built, target = Path(built), Path(target)
     with scratch_beside(target) as aside:
-        with _stops_held():
+        with stops_held():
             if os.path.lexists(target):
                 target.rename(aside / target.name)
             built.rename(target)
@@ -414,7 +414,7 @@ def remove_stale_scratch(folder) -> list[Path]:
 
 
 @contextlib.contextmanager
-def _stops_held(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+def stops_held(signals=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
     """Hold ``signals`` until the block ends, then handle them as they would have been (a handler's
     KeyboardInterrupt, or the default's end). Off the main thread, which alone handles signals, nothing is held;
     an ignored signal stays ignored, and one handled outside Python is left to that handler."""

@@ -66,15 +66,17 @@ def _fix() -> str:
 
 
 def _run(command: list[str], timeout: float) -> subprocess.CompletedProcess:
-    """``command`` run to its end, or its whole process group killed past ``timeout`` (TimeoutExpired).
+    """``command`` run to its end, or its whole process group killed past ``timeout`` (TimeoutExpired) or on an
+    interrupt (re-raised).
 
-    Its own session, so a compiler driver's children (or a shell script's ``sleep``) die with it; subprocess.run
-    kills only the process it started."""
+    A process group of its own, so a compiler driver's children (or a shell script's ``sleep``) die with it
+    (subprocess.run kills only the process it started); not a session of its own, so a sweep that kills the
+    session of the case calling this ends them too."""
     with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, errors="replace",
-                          start_new_session=True) as process:
+                          process_group=0) as process:
         try:
             out, err = process.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
+        except BaseException:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
             raise

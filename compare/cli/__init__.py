@@ -85,7 +85,7 @@ def _cwd_exists() -> bool:
 
 
 # The stops a command cleans up after as after Ctrl-C (SIGINT, Python's KeyboardInterrupt already): `kill` or a
-# service manager (SIGTERM), and a closed terminal (SIGHUP: a sweep's cases run in process groups of their own,
+# service manager (SIGTERM), and a closed terminal (SIGHUP: a sweep's cases run in sessions of their own,
 # which the terminal's hangup does not reach, so the sweep must live to kill them).
 STOPS = (signal.SIGTERM, signal.SIGHUP)
 

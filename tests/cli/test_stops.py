@@ -9,6 +9,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -48,6 +49,17 @@ def holding(token: str, command_part: str = "") -> list[int]:
         if f"{TOKEN}={token}".encode() in environ and state != "Z" and command_part in command:
             pids.append(int(entry.name))
     return pids
+
+
+def commands(pids: list[int]) -> list[str]:
+    """The command lines of ``pids`` (those still there), to name what a stop left behind."""
+    named = []
+    for pid in pids:
+        try:
+            named.append(Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:200])
+        except OSError:
+            named.append(f"{pid} (gone since)")
+    return named
 
 
 def wait_until(ready, seconds: float, what: str) -> None:
@@ -116,7 +128,8 @@ def test_a_stopped_sweep_says_what_it_kept_leaves_no_process_and_resumes(tmp_pat
     kept = KEPT.match(last)
     assert kept, last
     assert int(kept[1]) == len(lines(results)) >= 1 and int(kept[2]) == 4 and kept[3] == str(results)
-    assert holding(token) == [], "a process of the sweep outlived it"
+    left = holding(token)
+    assert left == [], f"a process of the sweep outlived it: {commands(left)}"
     assert took < 10, f"{took:.1f} s from the stop to the exit"
 
     done = subprocess.run(command, capture_output=True, text=True, timeout=120, cwd=REPO, env={**os.environ, TOKEN: token})
@@ -128,6 +141,66 @@ def test_a_stopped_sweep_says_what_it_kept_leaves_no_process_and_resumes(tmp_pat
     resumed = code_version(records[-1]["code"])
     assert (sorted(sweep.spec_id(r["spec"]) for r in records if code_version(r["code"]) == resumed)
             == sorted(sweep.spec_id(s) for s in sweep.read_specs(tmp_path / "specs.json")))
+
+
+# A case that starts a process the way the trace kernel's compiler calls do (renderers.native: a process group of
+# its own), says where that process's id is, and waits for it.
+COMPILING_CASE = """
+import json, sys
+from renderers import native
+
+native._run(["sh", "-c", 'echo $$ > "$0.part" && mv "$0.part" "$0" && exec sleep 300',
+             json.loads(sys.argv[1])["pidfile"]], 300)
+"""
+
+
+def case_module(tmp_path, token) -> dict:
+    """The environment that runs ``python -m compiling_case`` (written to ``tmp_path``) with the token."""
+    (tmp_path / "compiling_case.py").write_text(COMPILING_CASE)
+    path = os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")]))
+    return {**os.environ, TOKEN: token, "PYTHONPATH": path}
+
+
+@pytest.fixture
+def ctrl_c_raises():
+    """SIGINT raises KeyboardInterrupt in this process for the test (a background job may have it ignored)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_a_stopped_case_ends_with_what_its_compiler_call_started(tmp_path, token, ctrl_c_raises):
+    pidfile = tmp_path / "grandchild.pid"
+
+    def ctrl_c_once_started():
+        deadline = time.monotonic() + 60
+        while not pidfile.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=ctrl_c_once_started, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_child("compiling_case", {"pidfile": str(pidfile)}, case_module(tmp_path, token), timeout=120)
+    assert pidfile.exists(), "the case's own child never started"
+    left = holding(token)
+    assert left == [], f"a process of the stopped case outlived the stop: {commands(left)}"
+
+
+def test_a_stop_that_lands_while_a_case_starts_ends_the_case(tmp_path, token, ctrl_c_raises, monkeypatch):
+    started = []
+
+    def popen_then_ctrl_c(*args, **kwargs):  # the stop lands the moment the case's process exists
+        started.append(real_popen(*args, **kwargs))
+        signal.raise_signal(signal.SIGINT)
+        return started[-1]
+
+    real_popen = subprocess.Popen
+    monkeypatch.setattr(sweep.subprocess, "Popen", popen_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_child("compiling_case", {"pidfile": str(tmp_path / "grandchild.pid")},
+                        case_module(tmp_path, token), timeout=120)
+    assert started and started[0].returncode is not None, "the case was left running"
+    assert holding(token) == [], commands(holding(token))
 
 
 def scratch_of(parent: Path, name: str) -> list[Path]:

@@ -19,7 +19,8 @@ from typing import Iterator
 from renderers.registry import OURS, PEERS, technique
 
 from ... import inputs
-from ...io import code_identity, code_version, machine_state, steal_share, under_load, write_text_whole
+from ...io import (code_identity, code_version, machine_state, steal_share, stops_held, under_load,
+                   write_text_whole)
 from .. import rules
 from .records import CaseSpec, RunRecord
 
@@ -274,20 +275,24 @@ def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:
     """``python -m module '<spec as JSON>'`` in a fresh interpreter: its last stdout line (a JSON record) with
     ``ok`` and ``wall_s``, or a failed record (a crash, a kill, a timeout) saying why.
 
-    The child runs in a process group of its own, so a timeout or an interrupt here (Ctrl-C, or the command
-    line's SIGTERM and SIGHUP) kills it with whatever it started (VTK's server, pyrender's renderer) and reaps
-    it before this returns or raises: a stopped sweep leaves no process behind."""
+    The child leads a session of its own, so a timeout or an interrupt here (Ctrl-C, or the command line's
+    SIGTERM and SIGHUP) kills it with whatever it started (a compiler, VTK's server, pyrender's renderer) and
+    reaps it before this returns or raises: a stopped sweep leaves no process behind. A stop that lands while
+    the child is being started is held until it has started, so it is killed too."""
     start = time.perf_counter()
-    with subprocess.Popen([sys.executable, "-m", module, json.dumps(spec)], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, env=env, start_new_session=True) as child:
-        try:
-            stdout, stderr = child.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            _kill_group(child)
-            return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
-        except BaseException:
-            _kill_group(child)
-            raise
+    child = None
+    try:
+        with stops_held():
+            child = subprocess.Popen([sys.executable, "-m", module, json.dumps(spec)], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+        stdout, stderr = child.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _kill_session(child)
+        return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
+    except BaseException:
+        if child is not None:
+            _kill_session(child)
+        raise
     wall = time.perf_counter() - start
     if child.returncode != 0:
         lines = (stderr or "").strip().splitlines() or [f"exit code {child.returncode}"]
@@ -296,29 +301,40 @@ def run_child(module: str, spec: dict, env: dict, timeout: float) -> dict:
     return {"ok": True, "wall_s": wall, **json.loads(stdout.strip().splitlines()[-1])}
 
 
-# How long a stop waits for the killed group's other members (a compiler, a library's load check) to be gone:
+# How long a stop waits for the killed session's other members (a compiler, a library's load check) to be gone:
 # SIGKILL lands at once, but a process tearing down a large address space on a loaded machine takes a while.
-GROUP_EXIT_S = 5.0
+SESSION_EXIT_S = 5.0
 
 
-def _kill_group(child: subprocess.Popen) -> None:
-    """SIGKILL ``child``'s process group (it leads one: :func:`run_child`), reap the child and wait, up to
-    :data:`GROUP_EXIT_S`, until no other member of the group is alive. SIGKILL, not SIGTERM first: the children
-    hold nothing a kill can spoil (the sweep writes the records), and a second Ctrl-C during a grace period could
-    otherwise leave one running."""
-    try:
-        os.killpg(child.pid, signal.SIGKILL)
-    except ProcessLookupError:  # the group is gone already
-        pass
-    child.wait()
-    deadline = time.monotonic() + GROUP_EXIT_S
-    while _group_alive(child.pid) and time.monotonic() < deadline:
-        time.sleep(0.01)
+def _kill_session(child: subprocess.Popen) -> None:
+    """SIGKILL ``child``'s session (it leads one: :func:`run_child`), reap the child, close its pipes, and kill
+    the session's other members until none is alive, for up to :data:`SESSION_EXIT_S`. The session, not the
+    process group: what the child starts in groups of its own (:mod:`renderers.native`'s compiler calls, killed
+    by group on their own timeouts) stays in it. SIGKILL, not SIGTERM first: the children hold nothing a kill can
+    spoil (the sweep writes the records). Stops are held meanwhile, so a second Ctrl-C cannot cut the killing
+    short."""
+    with stops_held():
+        try:
+            os.killpg(child.pid, signal.SIGKILL)
+        except ProcessLookupError:  # the group is gone already
+            pass
+        child.wait()
+        for pipe in (child.stdout, child.stderr):
+            pipe.close()
+        deadline = time.monotonic() + SESSION_EXIT_S
+        while (members := _session_members(child.pid)) and time.monotonic() < deadline:
+            for pid in members:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            time.sleep(0.01)
 
 
-def _group_alive(group: int) -> bool:
-    """Whether a process of ``group`` is still alive (a zombie, awaiting its reaper, is not); False without /proc."""
+def _session_members(session: int) -> list[int]:
+    """The live processes of ``session`` (a zombie, awaiting its reaper, is not live); none without /proc."""
     proc = Path("/proc")
+    members = []
     for entry in proc.iterdir() if proc.is_dir() else ():
         if not entry.name.isdigit():
             continue
@@ -326,9 +342,9 @@ def _group_alive(group: int) -> bool:
             fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
         except (OSError, IndexError):
             continue
-        if int(fields[2]) == group and fields[0] != "Z":  # after the name: state, ppid, pgrp
-            return True
-    return False
+        if int(fields[3]) == session and fields[0] != "Z":  # after the name: state, ppid, pgrp, session
+            members.append(int(entry.name))
+    return members
 
 
 def schedule(specs: list[dict], rounds: int, seed: int = 0) -> list[tuple[dict, int]]:
