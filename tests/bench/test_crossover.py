@@ -8,6 +8,7 @@ import pytest
 
 from compare.bench import rules
 from compare.bench.path import crossover
+from compare.io import code_identity
 from compare.stats import FASTER, SLOWER
 from renderers.registry import OURS
 
@@ -56,7 +57,8 @@ def test_the_grid_is_every_technique_through_the_crossover_levels_and_march_beyo
     assert large == set(rules.CROSSOVER["large_levels"])
     assert all(s["match"] is True for s in specs if s["method"] == "march")
     assert not any("match" in s for s in specs if s["method"] != "march")
-    assert len({crossover.camera_path.sweeps.case_id(s) for s in specs}) == len(specs)
+    code = code_identity()  # once: each case's id is its spec's and this code's
+    assert len({crossover.camera_path.sweeps.case_id(s, code) for s in specs}) == len(specs)
     assert crossover.design()["processes"] == rules.CROSSOVER["processes"] >= 5
 
 

@@ -12,6 +12,7 @@ from compare.bench.report import costs, doc, verdicts
 from compare.bench.report import effects as report_effects
 from compare.bench.report import writer as report
 from compare.bench.runs import machines, sweep
+from compare.io import code_identity
 
 ROUNDS = 10  # the sweep's default processes: fewer decide nothing
 
@@ -19,7 +20,7 @@ ROUNDS = 10  # the sweep's default processes: fewer decide nothing
 def runs(march_times: float = 1.0, label=None) -> list[dict]:
     """ROUNDS rounds of raster, trace and march at n = 0..3 and a numpy-march peer at n = 3, timed like a machine where
     march's times are ``march_times`` ours; named as a worker labelled ``label`` names its runs (None: local)."""
-    out = []
+    out, code = [], code_identity()  # once: each case's id is its spec's and this code's
     base = {"raster": lambda n: 2e-3 * 4.0 ** n / 8, "trace": lambda n: 3e-3 * 4.0 ** n / 8,
             "march": lambda n: 4e-3 * (1 + 0.1 * n) * march_times, "peer-numpy-march": lambda n: 0.5}
     cases = [("cost", m, n) for m in ("raster", "trace", "march") for n in range(4)] + [("peers", "peer-numpy-march", 3)]
@@ -30,7 +31,7 @@ def runs(march_times: float = 1.0, label=None) -> list[dict]:
             samples = {}
             for key, part in (("setup_s", 0.5), ("render_s", 1.0), ("total_s", 1.5)):
                 samples[key] = [part * base[method](n) * (1 + 0.01 * (k + r)) for k in range(3)]
-            run = {"case_id": sweep.case_id(spec), "round": r, "spec": spec, "ok": True,
+            run = {"case_id": sweep.case_id(spec, code), "round": r, "spec": spec, "ok": True,
                    "timing": {k: {"median": sorted(v)[1], "min": min(v), "max": max(v)} for k, v in samples.items()},
                    "samples": samples, "triangles": 0 if method == "march" else 4 * 4 ** n, "scene_bytes": 100 * 4 ** n,
                    "scene_peak_bytes": 1000, "baseline_rss_bytes": 10 ** 8, "de_evals": 1000,

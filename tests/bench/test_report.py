@@ -1,6 +1,7 @@
 """The report: built from a small real sweep, every section present, with measured numbers."""
 import json
 import re
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -21,6 +22,13 @@ def spec(group, method, n, settings=None, size=(48, 48)):
             "repeats": 2, "warmup": 0, "error_samples": 300}
 
 
+def two_at_once(todo, announce):
+    """The sweep's cases two at a time, one a core: the times of this sweep are not what is tested here, but what
+    the report says of the records it is handed."""
+    with ThreadPoolExecutor(2) as pool:
+        yield from pool.map(lambda planned: sweep.run_record(*planned), todo)
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
@@ -31,7 +39,7 @@ def built(tmp_path_factory):
               spec("pareto", "raster", 3, {"supersample": 2})]
     specs += [spec("peers", "peer-numpy-march", 3), spec("peers", "peer-trimesh", 3), spec("peers", "peer-open3d", 3)]
     specs += [{**spec("matched", "march", n), "match": True} for n in (0, 6)]  # eps tuned to the error budget first
-    records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2)
+    records = sweep.sweep(root / "sweep", specs, progress=False, rounds=2, executor=two_at_once)
     path = camera_path.run(root / "path", camera_path.grid(methods=camera_path.OURS, levels=(2,), frames=3,
                                                            size=(24, 24)), rounds=2)
     machine = json.loads((root / "sweep" / sweep.MACHINE).read_text())

@@ -9,6 +9,7 @@ import time
 import pytest
 
 from compare.bench.runs import sweep
+from compare.io import code_identity
 from renderers import PEERS
 
 pytestmark = pytest.mark.gl  # raster and march render here (in this process or its children)
@@ -104,6 +105,7 @@ def test_bad_specs_file_is_one_line_exit_2(tmp_path):
 
 def test_default_grids_cover_what_the_report_needs():
     full, default, quick = sweep.grid(kind="full"), sweep.grid(), sweep.grid(quick=True)
+    code = code_identity()  # once: each case's id is its spec's and this code's
     assert max(s["n"] for s in full if s["method"] == "march") == 24
     assert max(s["n"] for s in full if s["method"] in ("raster", "trace")) == 10
     assert {s["size"][0] for s in full if s["group"] == "cost"} == {600}
@@ -116,7 +118,7 @@ def test_default_grids_cover_what_the_report_needs():
         matched = [s for s in grid if s["group"] == "matched"]
         assert len(matched) >= 2 and all(s["match"] is True and s["method"] == "march" and not s["settings"]
                                          for s in matched)
-        assert len({sweep.case_id(s) for s in grid}) == len(grid)
+        assert len({sweep.case_id(s, code) for s in grid}) == len(grid)
     # every peer stands in the full grid's peers group, beside ours at the same level
     assert set(PEERS) <= {s["method"] for s in full if s["group"] == "peers"}
     # The main command's grid: a subset of the full one (what it leaves out is said), every level measured by all
