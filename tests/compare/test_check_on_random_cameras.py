@@ -13,6 +13,7 @@ from hypothesis.errors import UnsatisfiedAssumption
 
 from compare.cameras import DRAWS, LEVELS, SIDE, scene_from_draws
 from compare.checks import check, tolerance
+from compare.coverage import TooManyCandidates
 from compare.tolerances import NORMAL_DEG
 from renderers import OURS, check_feasible, exact, render
 from renderers.meshes import MeshTooLarge
@@ -42,7 +43,7 @@ _COMMON = dict(deadline=None, derandomize=True, database=None,
 def holds(numbers, levels, side, tally=None) -> None:
     """Every method passes on this camera and every spoiled frame of it fails.
 
-    ``tally`` (optional) counts ``{(method, n): [passed, judged]}`` as the cameras go.
+    ``tally`` (optional) counts ``{(method, n): [passed, judged, refused]}`` as the cameras go.
 
     Cameras are handled deliberately where the property does not apply: a degenerate draw (the view along the
     up axis) is refused by ``scenes.Camera`` and rejected (a test below holds that refusal); a camera whose
@@ -50,7 +51,9 @@ def holds(numbers, levels, side, tally=None) -> None:
     changes the frame by no more than the method's own tolerance anywhere (every pixel a hit already, when the
     object fills the image; a one-pixel shift along a face whose depth does not change that way, with no edge
     crossing it) is no spoil there and is skipped, noted; a method that cannot run the camera on this machine
-    (a mesh past its memory) is skipped with ``check_feasible``'s reason noted.
+    (a mesh past its memory) is skipped with ``check_feasible``'s reason noted; a frame the check refuses to
+    judge (a pixel meeting more tetrahedra than ``compare.coverage.MAX_CANDIDATES``, rays grazing n = 12) is
+    counted as refused, noted, and shown in the slow set's table.
     """
     scene = scene_from_draws(numbers, levels=levels, side=side)
     if scene is None:
@@ -69,12 +72,19 @@ def holds(numbers, levels, side, tally=None) -> None:
             from compare.bench.runs.case import clear_caches
 
             clear_caches()
-        verdict = check(frame, reference, scene)
+        if tally is not None:
+            counts = tally.setdefault((method, scene.n), [0, 0, 0])
+        try:
+            verdict = check(frame, reference, scene)
+        except TooManyCandidates as refusal:
+            note(f"{method} not judged: {refusal}")
+            if tally is not None:
+                counts[2] += 1
+            continue
         if not (reference.status == HIT).any():
             assert not verdict["passed"] and any("not judged" in line for line in verdict["failures"])
             continue
         if tally is not None:
-            counts = tally.setdefault((method, scene.n), [0, 0])
             counts[0], counts[1] = counts[0] + verdict["passed"], counts[1] + 1
         assert verdict["passed"], (method, verdict["failures"])
         rule = tolerance(method, scene)
@@ -175,8 +185,8 @@ def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
             with capsys.disabled():  # at once: a run cut short still names what failed
                 print(f"\nFAIL {failures[-1][:2000]}", flush=True)
         with capsys.disabled():  # a running total, so a run cut short still says how far it got
-            judged = sum(v[1] for v in tally.values())
-            print(f"\r{judged} frames judged, {sum(v[0] for v in tally.values())} passed, "
+            passed, judged, refused = np.sum(list(tally.values()), axis=0) if tally else (0, 0, 0)
+            print(f"\r{judged} frames judged, {passed} passed, {refused} refused by the check, "
                   f"{len(failures)} failures", end="", flush=True)
 
     try:
@@ -189,15 +199,17 @@ def test_slow_cameras_pass_and_spoiled_frames_fail(gl_context, capsys):
 
 
 def pass_rates(tally: dict) -> str:
-    """``{(method, n): [passed, judged]}`` as a table: one row per n, one column per method, and a total."""
+    """``{(method, n): [passed, judged, refused]}`` as a table: one row per n, one column per method, and a
+    total; a cell says how many frames the check refused to judge where it refused any."""
+    def cell(passed, judged, refused):
+        return f"{passed}/{judged}" + (f" ({refused} refused)" if refused else "")
+
     methods = sorted({m for m, _ in tally}, key=OURS.index)
     rows = [f"| n | {' | '.join(methods)} |", "|---|" + "---|" * len(methods)]
     for n in sorted({n for _, n in tally}):
-        cells = (f"{tally[m, n][0]}/{tally[m, n][1]}" if (m, n) in tally else "-" for m in methods)
-        rows.append(f"| {n} | {' | '.join(cells)} |")
-    totals = ((sum(v[0] for (m2, _), v in tally.items() if m2 == m), sum(v[1] for (m2, _), v in tally.items() if m2 == m))
-              for m in methods)
-    rows.append(f"| all | {' | '.join(f'{p}/{j}' for p, j in totals)} |")
+        rows.append(f"| {n} | {' | '.join(cell(*tally[m, n]) if (m, n) in tally else '-' for m in methods)} |")
+    totals = (np.sum([v for (other, _), v in tally.items() if other == m], axis=0) for m in methods)
+    rows.append(f"| all | {' | '.join(cell(*total) for total in totals)} |")
     return "\n".join(rows)
 
 

@@ -148,3 +148,22 @@ def test_chunks_of_pixels_give_the_same_answers(monkeypatch):
     assert np.array_equal(coverage.explained(shifted, scene, rows, cols, 0.003, 3e-5, True), whole)
     assert np.array_equal(coverage.silhouette_distance(scene, rows, cols), far)
     assert not whole.all() and whole.any()  # both answers occur, so the comparison can tell them apart
+
+
+def test_a_pixel_past_the_walks_bound_is_refused_naming_it_and_what_to_do(monkeypatch):
+    # A chunk past MAX_CANDIDATES is halved until it fits; one pixel alone past it is refused, never judged on
+    # part of its candidates. The bound lowered here so that a level-3 pixel is past it; the frame shifted by a
+    # pixel, so that some pixels disagree with the reference and are explained by the walk.
+    from compare.checks import check
+    from renderers import exact
+
+    scene = Scene(3, Camera(eye=(4.8, 1.3, 1.6), target=(0, 0, 0), fov=40, width=24, height=20))
+    reference = exact.render(scene)
+    shifted = exact.render(scene)
+    for name in ("depth", "status", "normal"):
+        getattr(shifted, name)[:] = np.roll(getattr(reference, name), 1, axis=1)
+    check(shifted, reference, scene)  # judged, whatever the verdict, within the real bound
+    monkeypatch.setattr(coverage, "MAX_CANDIDATES", 3)
+    with pytest.raises(coverage.TooManyCandidates, match=r"^judging pixel \(row \d+, col \d+\) means walking more "
+                                                          r"than 3 of the level-\d tetrahedra .*check at n = \d"):
+        check(shifted, reference, scene)
