@@ -93,8 +93,9 @@ def holds(numbers, levels, side, tally=None) -> None:
             if wrong is wrong_face_normal and _no_face_interior(reference):
                 note("no reference pixel shows one face with its neighbours: every normal is on a crease")
                 continue
-            if wrong is wrong_face_normal and _every_face_within_slack(arrays, frame, scene, rule):
-                note(f"every {method} hit point lies within its hit slack of a face with the wrong normal: no spoil")
+            if wrong is wrong_face_normal and _every_judged_normal_excused(arrays, frame, reference, scene, rule):
+                note(f"every {method} normal the check judges is excused after the spoil (the reference's, or a "
+                     f"face's within the hit slack): no spoil")
                 continue
             if not _tells_apart(arrays, frame, rule):
                 note(f"{wrong.__name__} leaves {method}'s frame within its own tolerance: no spoil here")
@@ -114,23 +115,33 @@ def _no_face_interior(reference) -> bool:
     return not (same & (face >= 0)).any()
 
 
-def _every_face_within_slack(arrays, frame, scene, rule) -> bool:
-    """Whether, at every hit pixel, a leaf face with the spoiled normal lies within the method's hit slack of the
-    frame's hit point (compare.surface.faces_near): then the wrong face is one the method may honestly report
-    (as for march at n = 12 on 32-pixel-wide images, leaves far smaller than the slack).
+def _every_judged_normal_excused(arrays, frame, reference, scene, rule) -> bool:
+    """Whether every pixel whose normal the check judges (both hit, the same depth within the method's
+    tolerance) keeps an excusable normal after the spoil: within ``NORMAL_DEG`` of the reference's, or the normal
+    of a leaf face within the method's hit slack of the frame's hit point (compare.surface.faces_near). Then the
+    wrong face is one the method may honestly report (as for march at n = 12 on 32-pixel-wide images, leaves far
+    smaller than the slack; or at n = 10, 207x32, fov 15, where the pixels off the slack's faces are all at
+    sub-pixel edges, whose normals the check does not judge).
     Only a method with a hit slack (march) can have this: a mesh method decides coverage per triangle."""
     from compare.surface import faces_near
 
     if rule.coverage:
         return False
-    hit = frame.status == HIT
-    rows, cols = np.nonzero(hit)
+    both = (frame.status == HIT) & (reference.status == HIT)
+    t_ref = reference.depth.astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        same = both & (np.abs(frame.depth.astype(np.float64) - t_ref) <= rule.depth_rel * t_ref)
+    rows, cols = np.nonzero(same)
     cam = scene.camera
     t = frame.depth[rows, cols].astype(np.float64)
     points = np.asarray(cam.eye) + t[:, None] * cam.directions(rows, cols)
     near = faces_near(points, scene.n, rule.surface_slack(t, cam.pixel_angle))  # (P, 4)
-    spoiled = np.argmax(arrays["normal"][rows, cols].astype(np.float64) @ FACE_NORMALS.T, axis=1)
-    return bool(near[np.arange(len(rows)), spoiled].all())
+    spoiled = arrays["normal"][rows, cols].astype(np.float64)
+    spoiled /= np.linalg.norm(spoiled, axis=1, keepdims=True)
+    truth = reference.normal[rows, cols].astype(np.float64)  # exact: unit
+    agrees = np.einsum("ij,ij->i", spoiled, truth) >= np.cos(np.radians(NORMAL_DEG))
+    face = np.argmax(spoiled @ FACE_NORMALS.T, axis=1)
+    return bool((agrees | near[np.arange(len(rows)), face]).all())
 
 
 def _tells_apart(arrays, frame, rule) -> bool:
