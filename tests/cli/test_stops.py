@@ -43,7 +43,7 @@ def holding(token: str, command_part: str = "") -> list[int]:
         try:
             environ = (entry / "environ").read_bytes().split(b"\0")
             state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
-            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            command = command_line(int(entry.name))
         except (OSError, IndexError):
             continue
         if f"{TOKEN}={token}".encode() in environ and state != "Z" and command_part in command:
@@ -51,12 +51,17 @@ def holding(token: str, command_part: str = "") -> list[int]:
     return pids
 
 
+def command_line(pid: int) -> str:
+    """``pid``'s command line, its arguments joined by spaces (OSError once the process is gone)."""
+    return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+
+
 def commands(pids: list[int]) -> list[str]:
     """The command lines of ``pids`` (those still there), to name what a stop left behind."""
     named = []
     for pid in pids:
         try:
-            named.append(Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:200])
+            named.append(command_line(pid)[:200])
         except OSError:
             named.append(f"{pid} (gone since)")
     return named
@@ -200,7 +205,8 @@ def test_a_stop_that_lands_while_a_case_starts_ends_the_case(tmp_path, token, ct
         sweep.run_child("compiling_case", {"pidfile": str(tmp_path / "grandchild.pid")},
                         case_module(tmp_path, token), timeout=120)
     assert started and started[0].returncode is not None, "the case was left running"
-    assert holding(token) == [], commands(holding(token))
+    left = holding(token)
+    assert left == [], f"a process of the case outlived the stop: {commands(left)}"
 
 
 def scratch_of(parent: Path, name: str) -> list[Path]:

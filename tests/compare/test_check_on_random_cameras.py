@@ -72,20 +72,17 @@ def holds(numbers, levels, side, tally=None) -> None:
             from compare.bench.runs.case import clear_caches
 
             clear_caches()
-        if tally is not None:
-            counts = tally.setdefault((method, scene.n), [0, 0, 0])
+        counts = [0, 0, 0] if tally is None else tally.setdefault((method, scene.n), [0, 0, 0])
         try:
             verdict = check(frame, reference, scene)
         except TooManyCandidates as refusal:
             note(f"{method} not judged: {refusal}")
-            if tally is not None:
-                counts[2] += 1
+            counts[2] += 1
             continue
         if not (reference.status == HIT).any():
             assert not verdict["passed"] and any("not judged" in line for line in verdict["failures"])
             continue
-        if tally is not None:
-            counts[0], counts[1] = counts[0] + verdict["passed"], counts[1] + 1
+        counts[0], counts[1] = counts[0] + verdict["passed"], counts[1] + 1
         assert verdict["passed"], (method, verdict["failures"])
         rule = tolerance(method, scene)
         for wrong in WRONG:
